@@ -1,0 +1,5 @@
+"""Sub-commands of the CLI. Each module defines add_parser(subparsers), which registers the
+sub-command and sets `run` (a function of the parsed arguments that returns the exit code)."""
+
+COMMANDS = (
+)

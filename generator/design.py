@@ -1,0 +1,128 @@
+"""Offline design of the paper's Procedure 1: C, M, eps_max, L, K, R*, and the terminal weight P.
+
+Equation numbers are those of nmpc-attitude-ctc.md; errata.md items are cited as "errata N".
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .config import Config
+
+# Stage weight inflation in the discrete Lyapunov equation (errata 10): the torque, not mu,
+# is held over a sample, which the double-integrator model of the sampled CTC loop ignores.
+# 1 % covers that O(delta^2) gap; the sampled decrease certificate checks that it does.
+DISCRETE_STAGE_INFLATION = 0.01
+
+
+@dataclass(frozen=True)
+class Design:
+    """Everything Procedure 1 computes, in SI units."""
+
+    C: np.ndarray  # (18), 3
+    M: np.ndarray  # (19), 3
+    eps_max: float  # (20)
+    L: float  # (23) with eps = eps_max
+    K: np.ndarray  # (29), 3x6
+    A_K: np.ndarray  # CTC closed loop e' = A_K e, 6x6
+    S: np.ndarray  # I + K^T K, the shape of the terminal set (30)
+    Q: np.ndarray  # 6x6
+    R: np.ndarray  # 3x3
+    R_star: np.ndarray  # (38), 6x6
+    P_continuous: np.ndarray  # (37)
+    P_discrete: np.ndarray  # errata 10: A_d^T P A_d - P + (1 + inflation) delta (Q + R*) = 0
+    terminal_weight: str  # which P the controller uses
+    eps_rate_bound: float  # omega_max / sqrt(1 + sin^2 phi_max), third term of (33)
+    angle_max: float  # rad
+    sample_time: float
+
+    @property
+    def P(self) -> np.ndarray:
+        """The terminal weight of the controller (11)."""
+        return self.P_continuous if self.terminal_weight == "continuous" else self.P_discrete
+
+    def eps(self, eta_d) -> float:
+        """Terminal set radius for the set point eta_d, per (33). Negative: no terminal set."""
+        phi_d, theta_d = float(eta_d[0]), float(eta_d[1])
+        angle_room = self.angle_max - max(abs(phi_d), abs(theta_d))
+        return min(self.eps_max, angle_room, self.eps_rate_bound)
+
+    def invariance_lmi_max_eig(self) -> float:
+        """Largest eigenvalue of A_K^T S + S A_K: <= 0 makes (30) invariant (errata 6)."""
+        return float(np.max(np.linalg.eigvalsh(self.A_K.T @ self.S + self.S @ self.A_K)))
+
+
+def constant_C(inertia, angle_max) -> np.ndarray:
+    """C of (18)."""
+    jx, jy, jz = inertia
+    return np.array([jx * math.sqrt(1 + math.sin(angle_max) ** 2), jy, jz])
+
+
+def constant_M(inertia, angle_max) -> np.ndarray:
+    """M of (19), with its factor 1/2 (errata 1: Table 1 prints 2 M)."""
+    jx, jy, jz = inertia
+    root = math.sqrt(1 + math.sin(angle_max) ** 2)
+    return 0.5 * np.array([
+        jx + 2 * abs(jz - jy),
+        2 * jy + 2 * root * abs(jz - jx),
+        2 * jz + 2 * root * abs(jx - jy),
+    ])
+
+
+def largest_eps(C, M, torque_max) -> float:
+    """eps_max of (20): the smallest positive root of M_i e^2 + C_i e = u_max,i (errata 2)."""
+    C, M, u = (np.asarray(a, dtype=float) for a in (C, M, torque_max))
+    roots = (-C + np.sqrt(C * C + 4 * M * u)) / (2 * M)
+    return float(np.min(roots))
+
+
+def gain_matrix(K_angle, K_rate) -> np.ndarray:
+    """K of (29): mu = K (x - x_e)."""
+    return np.hstack([np.diag(K_angle), np.diag(K_rate)])
+
+
+def closed_loop_matrix(K) -> np.ndarray:
+    """A_K = [0 I; K]: the CTC loop is a double integrator per axis driven by mu = K e."""
+    return np.vstack([np.hstack([np.zeros((3, 3)), np.eye(3)]), K])
+
+
+def sampled_closed_loop_matrix(K, delta) -> np.ndarray:
+    """A_d = Phi + Gamma K: the double integrator with mu held for one sample."""
+    Phi = np.block([[np.eye(3), delta * np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
+    Gamma = np.vstack([0.5 * delta**2 * np.eye(3), delta * np.eye(3)])
+    return Phi + Gamma @ K
+
+
+def _symmetric(a):
+    return 0.5 * (a + a.T)
+
+
+def design(config: Config) -> Design:
+    """Run Procedure 1 for a configuration."""
+    inertia = config.vehicle.inertia
+    cons = config.constraints
+    ctl = config.controller
+    phi_max = cons.angle_max
+
+    C = constant_C(inertia, phi_max)
+    M = constant_M(inertia, phi_max)
+    eps_max = largest_eps(C, M, cons.torque_max)
+    L = float(np.sum((C + M * eps_max) ** 2))
+    K = gain_matrix(ctl.K_angle, ctl.K_rate)
+    A_K = closed_loop_matrix(K)
+    S = np.eye(6) + K.T @ K
+    Q = np.diag(ctl.Q)
+    R = np.diag(ctl.R)
+    R_star = float(np.max(np.linalg.eigvalsh(R))) * L * S  # (38), with equality
+    # (37): A_K^T P + P A_K + Q + R* = 0.
+    P_cont = _symmetric(scipy.linalg.solve_continuous_lyapunov(A_K.T, -(Q + R_star)))
+    A_d = sampled_closed_loop_matrix(K, ctl.sample_time)
+    stage = (1 + DISCRETE_STAGE_INFLATION) * ctl.sample_time * (Q + R_star)
+    P_disc = _symmetric(scipy.linalg.solve_discrete_lyapunov(A_d.T, stage))
+    rate_bound = cons.rate_max / math.sqrt(1 + math.sin(phi_max) ** 2)
+    return Design(C=C, M=M, eps_max=eps_max, L=L, K=K, A_K=A_K, S=S, Q=Q, R=R, R_star=R_star,
+                  P_continuous=P_cont, P_discrete=P_disc, terminal_weight=ctl.terminal_weight,
+                  eps_rate_bound=rate_bound, angle_max=phi_max, sample_time=ctl.sample_time)

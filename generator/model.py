@@ -1,0 +1,110 @@
+"""Symbolic attitude model (CasADi): W (3), the eta_dot-form dynamics (6)/(9), the CTC law
+(7)-(8), body rates, and the RK4 discretization with the torque held for one sample.
+
+State x = [phi, theta, psi, dphi, dtheta, dpsi] (errata 11), input u = torques (N m).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .config import Config
+from .design import Design
+
+NX, NU = 6, 3
+
+
+def W_matrix(eta):
+    """W of (3): omega = W(eta) eta_dot."""
+    phi, theta = eta[0], eta[1]
+    s, c = ca.sin, ca.cos
+    return ca.vertcat(
+        ca.horzcat(1, 0, -s(theta)),
+        ca.horzcat(0, c(phi), s(phi) * c(theta)),
+        ca.horzcat(0, -s(phi), c(phi) * c(theta)),
+    )
+
+
+def W_inverse(eta):
+    """W^-1 of (3): eta_dot = W^-1(eta) omega."""
+    phi, theta = eta[0], eta[1]
+    s, c, t = ca.sin, ca.cos, ca.tan
+    return ca.vertcat(
+        ca.horzcat(1, s(phi) * t(theta), c(phi) * t(theta)),
+        ca.horzcat(0, c(phi), -s(phi)),
+        ca.horzcat(0, s(phi) / c(theta), c(phi) / c(theta)),
+    )
+
+
+def W_dot(eta, eta_dot):
+    """Time derivative of W along eta_dot."""
+    W = W_matrix(eta)
+    return ca.reshape(ca.jtimes(ca.vec(W), eta, eta_dot), 3, 3)
+
+
+def ctc_bias(J, eta, eta_dot):
+    """J W_dot eta_dot + omega x (J omega), the terms of (6) that are not J W eta_ddot."""
+    omega = ca.mtimes(W_matrix(eta), eta_dot)
+    return ca.mtimes(J, ca.mtimes(W_dot(eta, eta_dot), eta_dot)) + ca.cross(omega, ca.mtimes(J, omega))
+
+
+@dataclass(frozen=True)
+class Model:
+    """CasADi functions of one vehicle, with its numbers baked in."""
+
+    dynamics: ca.Function  # (x, u) -> x_dot, (9)
+    ctc: ca.Function  # (x, eta_d) -> u_CTC, (7)-(8) with mu = K (x - x_e)
+    rk4: ca.Function  # (x, u) -> x+, one sample with u held
+    rk4_jacobians: ca.Function  # (x, u) -> (x+, dx+/dx, dx+/du)
+    body_rates: ca.Function  # x -> omega = W eta_dot
+    eta_dot_from_rates: ca.Function  # (eta, omega) -> eta_dot = W^-1 omega
+    sample_time: float
+
+
+def build_model(config: Config, design: Design) -> Model:
+    J = ca.diag(ca.DM(list(config.vehicle.inertia)))
+    J_inv = ca.diag(ca.DM([1.0 / j for j in config.vehicle.inertia]))
+    delta = config.controller.sample_time
+
+    x = ca.SX.sym("x", NX)
+    u = ca.SX.sym("u", NU)
+    eta_d = ca.SX.sym("eta_d", 3)
+    eta, eta_dot = x[:3], x[3:]
+
+    # (6) solved for eta_ddot: J W eta_ddot = u - J W_dot eta_dot - omega x (J omega).
+    eta_ddot = ca.mtimes(W_inverse(eta), ca.mtimes(J_inv, u - ctc_bias(J, eta, eta_dot)))
+    x_dot = ca.vertcat(eta_dot, eta_ddot)
+    dynamics = ca.Function("dynamics", [x, u], [x_dot], ["x", "u"], ["x_dot"])
+
+    # (7)-(8) for a step reference: mu = K_eta e_eta + K_deta e_deta = K (x - x_e).
+    x_e = ca.vertcat(eta_d, ca.DM.zeros(3))
+    mu = ca.mtimes(ca.DM(design.K), x - x_e)
+    u_ctc = ca.mtimes(J, ca.mtimes(W_matrix(eta), mu)) + ctc_bias(J, eta, eta_dot)
+    ctc = ca.Function("ctc", [x, eta_d], [u_ctc], ["x", "eta_d"], ["u"])
+
+    k1 = dynamics(x, u)
+    k2 = dynamics(x + 0.5 * delta * k1, u)
+    k3 = dynamics(x + 0.5 * delta * k2, u)
+    k4 = dynamics(x + delta * k3, u)
+    x_next = x + delta / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    rk4 = ca.Function("rk4", [x, u], [x_next], ["x", "u"], ["x_next"])
+    rk4_jacobians = ca.Function(
+        "rk4_jacobians", [x, u],
+        [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, u)],
+        ["x", "u"], ["x_next", "A", "B"])
+
+    body_rates = ca.Function("body_rates", [x], [ca.mtimes(W_matrix(eta), eta_dot)],
+                             ["x"], ["omega"])
+    omega = ca.SX.sym("omega", 3)
+    eta_dot_from_rates = ca.Function("eta_dot_from_rates", [eta_d, omega],
+                                     [ca.mtimes(W_inverse(eta_d), omega)],
+                                     ["eta", "omega"], ["eta_dot"])
+    return Model(dynamics, ctc, rk4, rk4_jacobians, body_rates, eta_dot_from_rates, delta)
+
+
+def as_array(dm) -> np.ndarray:
+    """A CasADi DM as a flat (vector) or 2-D numpy array."""
+    a = np.array(dm, dtype=float)
+    return a.ravel() if a.ndim == 2 and 1 in a.shape and a.shape[1] == 1 else a

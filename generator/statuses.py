@@ -1,0 +1,33 @@
+"""Controller status codes, shared by the Python controllers and the generated C.
+
+0: the applied plan is certified (its nonlinear rollout satisfies (12b)-(12c));
+> 0: a documented fallback was applied; < 0: bad input (C API only).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Status:
+    code: int
+    c_name: str  # suffix of the C enum constant <NAME>_STATUS_<c_name>
+    message: str
+
+
+STATUSES = (
+    Status(0, "CERTIFIED", "certified plan applied"),
+    Status(1, "FALLBACK_SHIFTED", "fallback: previous certified plan, shifted, applied"),
+    Status(2, "FALLBACK_CTC", "fallback: saturated computed-torque law applied"),
+)
+
+CERTIFIED = 0
+FALLBACK_SHIFTED = 1
+FALLBACK_CTC = 2
+
+_BY_CODE = {s.code: s for s in STATUSES}
+
+
+def status_message(code: int) -> str:
+    status = _BY_CODE.get(int(code))
+    return status.message if status else f"unknown status {code}"
