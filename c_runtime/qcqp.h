@@ -1,0 +1,88 @@
+/*
+ * qcqp.h: the QP of qp.h plus one exact convex quadratic constraint
+ *
+ *     ||Lq z + cq||^2 <= r2        (Lq: p x n, row-major; r2 > 0)
+ *
+ * solved by a one-dimensional search on its multiplier lam >= 0. For a given lam, the
+ * Lagrangian minimizer z(lam) over the linear constraints is the QP with
+ *     H + 2 lam Lq'Lq,   g + 2 lam Lq'cq,
+ * and h(lam) = ||Lq z(lam) + cq||^2 - r2 is the derivative of the (concave) dual function,
+ * hence nonincreasing. The solution is lam = 0 if h(0) <= 0, else a root of h.
+ *
+ * The search: a safeguarded Newton method on
+ *     psi(lam) = 1/||Lq z(lam) + cq|| - 1/rho_t,    rho_t^2 = r2 (1 - tolerance/2),
+ * which is nearly linear in lam (exactly so when H is a multiple of Lq'Lq on the free
+ * subspace). Its derivative comes from the active-set KKT system of the current QP:
+ * dz/dlam = -2 J2 J2' Lq'(Lq z + cq), with J2 the null-space part of the QP factorization.
+ * A bracket [lo, hi] (h(lo) > 0 >= h(hi)) is kept; a Newton point outside it is replaced by
+ * its midpoint, and before any feasible point is known, a lam whose Newton step is undefined
+ * is doubled (at least to trace(H) / (2 ||Lq||_F^2)). Every QP is warm-started from the
+ * active set of the previous lam.
+ *
+ * Acceptance (status SOLVED): lam = 0 with h(0) <= 0, or h(lam) in [-tolerance r2, 0]
+ * (feasible, and active within the relative tolerance: the Newton target is the middle of
+ * that band). Recommended tolerance: 1e-6 in double, 1e-4 in float (h is computed with a
+ * relative rounding error of a few p n eps).
+ *
+ * Infeasibility (status INFEASIBLE): the lam = 0 QP is infeasible (the linear constraints
+ * have no common point), or the dual certificate phi(lam) = f(z(lam)) + lam h(lam) > F_ub
+ * holds, where F_ub = sum_ij |H_ij| / 2 + sum_i |g_i| (scaled by max(|lb_i|, |ub_i|)) bounds
+ * the objective f over the box lb <= z <= ub: weak duality gives phi(lam) <= f(z) for every
+ * feasible z, so no z satisfies the linear constraints and the ellipsoid. The certificate
+ * needs every bound finite; without it an infeasible problem ends with MAX_ITERATIONS.
+ *
+ * Limits: at most max_multiplier_steps lam values after the first, and max_iterations
+ * active-set iterations in total over all QPs. When a limit is hit: INEXACT with the best
+ * feasible iterate (the smallest feasible lam tried, closest to active), else
+ * MAX_ITERATIONS with the last iterate. A failed QP at lam > 0 ends the search the same
+ * way (INEXACT if a feasible iterate is known, else the QP's status).
+ *
+ * The returned z satisfies the KKT conditions of the QCQP up to the band:
+ *     H z + g + 2 lam Lq'(Lq z + cq) = A' y_rows + y_bounds    (signs as in qp.h).
+ */
+#ifndef NMPC_RT_QCQP_H
+#define NMPC_RT_QCQP_H
+
+#include "qp.h"
+
+typedef struct {
+    int p;                  /* rows of Lq, 1 <= p <= NMPC_RT_QCQP_PMAX */
+    const nmpc_rt_real *Lq; /* p x n, row-major */
+    const nmpc_rt_real *cq; /* p */
+    nmpc_rt_real r2;        /* > 0 */
+} NMPC_RT(qcqp_ellipsoid);
+
+typedef struct {
+    int status;           /* NMPC_RT_QP_* or NMPC_RT_QCQP_INEXACT */
+    nmpc_rt_real lam;     /* the multiplier of the quadratic constraint, >= 0 */
+    nmpc_rt_real h;       /* ||Lq z + cq||^2 - r2 at the returned z */
+    int multiplier_steps; /* lam values tried after the first */
+    int iterations;       /* active-set iterations summed over all QPs */
+    NMPC_RT(qp_result) qp; /* the QP at the returned lam: z, multipliers, active set */
+} NMPC_RT(qcqp_result);
+
+/* Workspace (owned by the caller; no initialization needed; fields internal). */
+typedef struct {
+    NMPC_RT(qp_workspace) qp;
+    nmpc_rt_real H_lam[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX]; /* H + 2 lam Lq'Lq */
+    nmpc_rt_real g_lam[NMPC_RT_QP_NMAX];                    /* g + 2 lam Lq'cq */
+    nmpc_rt_real LtL[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];   /* Lq'Lq */
+    nmpc_rt_real Ltc[NMPC_RT_QP_NMAX];                      /* Lq'cq */
+    nmpc_rt_real residual[NMPC_RT_QCQP_PMAX];               /* Lq z + cq */
+    nmpc_rt_real w[NMPC_RT_QP_NMAX];                        /* Lq'(Lq z + cq) */
+    NMPC_RT(qp_result) trial; /* the QP at the current lam */
+    NMPC_RT(qp_result) best;  /* the QP at the smallest feasible lam so far */
+} NMPC_RT(qcqp_workspace);
+
+/*
+ * Solves the QCQP. lam_start >= 0 is the first lam tried (0, or the previous controller
+ * step's lam to save steps); warm_start (may be NULL) is the working set of its QP. The
+ * tolerance is the relative band above, in (0, 1). Returns result->status.
+ */
+int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                        const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
+                        const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
+                        int max_iterations, int max_multiplier_steps, nmpc_rt_real tolerance,
+                        NMPC_RT(qcqp_result) *result);
+
+#endif /* NMPC_RT_QCQP_H */

@@ -1,0 +1,111 @@
+/*
+ * qp.h: dense strictly convex QP by the dual active-set method of Goldfarb and Idnani
+ * (D. Goldfarb, A. Idnani, "A numerically stable dual method for solving strictly convex
+ * quadratic programs", Math. Programming 27, 1983), with a warm start from a working set.
+ *
+ *     minimize    1/2 z'Hz + g'z
+ *     subject to  lbA <= A z <= ubA    (m general rows)
+ *                 lb  <=   z <= ub     (n bounds)
+ *
+ * H (n x n) is symmetric positive definite (only its lower triangle is read), A is m x n;
+ * all matrices are dense, row-major and contiguous (leading dimension n). A bound whose
+ * magnitude is >= NMPC_RT_QP_INF (+-INFINITY included) is absent. lbA = ubA (lb = ub) makes
+ * an equality. A two-sided constraint has at most one side active.
+ *
+ * Constraint numbering (working sets, multipliers): constraint c in [0, m) is row c of A,
+ * constraint m + i is the bound on z_i. Sides: NMPC_RT_QP_LOWER (-1), NMPC_RT_QP_UPPER (+1).
+ *
+ * Multipliers (sign convention): stationarity reads
+ *     H z + g = A' y_rows + y_bounds,
+ * so y > 0 on an active lower side, y < 0 on an active upper side, y = 0 when inactive.
+ *
+ * Iterations: one iteration is one change of the active set (a constraint added by a full
+ * step, or dropped by a partial or a dual step), including the drops of the warm start.
+ * max_iterations bounds them, so the worst-case time is known.
+ *
+ * The numpy mirror generator/qp.py performs the same operations in the same order.
+ */
+#ifndef NMPC_RT_QP_H
+#define NMPC_RT_QP_H
+
+#include "nmpc_rt.h"
+
+#define NMPC_RT_QP_LOWER (-1)
+#define NMPC_RT_QP_UPPER 1
+
+/* Statuses of qp_solve and qcqp_solve (one code space). */
+#define NMPC_RT_QP_SOLVED 0                /* KKT point found: z is the solution */
+#define NMPC_RT_QP_MAX_ITERATIONS 1        /* limit hit: z is the last (dual feasible) iterate */
+#define NMPC_RT_QP_INFEASIBLE 2            /* the constraints have no common point */
+#define NMPC_RT_QP_NOT_POSITIVE_DEFINITE 3 /* H is not (numerically) positive definite */
+#define NMPC_RT_QCQP_INEXACT 4             /* qcqp only: best feasible iterate, see qcqp.h */
+#define NMPC_RT_QP_INVALID_INPUT (-1)      /* bad dimensions, NULL, bad warm start */
+
+/* The problem: pointers to caller-owned data, never written. */
+typedef struct {
+    int n;                   /* variables, 1 <= n <= NMPC_RT_QP_NMAX */
+    int m;                   /* general rows, 0 <= m <= NMPC_RT_QP_MMAX */
+    const nmpc_rt_real *H;   /* n x n, symmetric positive definite */
+    const nmpc_rt_real *g;   /* n */
+    const nmpc_rt_real *A;   /* m x n (may be NULL when m = 0) */
+    const nmpc_rt_real *lbA; /* m */
+    const nmpc_rt_real *ubA; /* m */
+    const nmpc_rt_real *lb;  /* n */
+    const nmpc_rt_real *ub;  /* n */
+} NMPC_RT(qp_problem);
+
+/* An ordered working set: constraint[k] (numbering above) is active on side[k]. */
+typedef struct {
+    int size; /* 0 <= size <= NMPC_RT_QP_NMAX */
+    int constraint[NMPC_RT_QP_NMAX];
+    int side[NMPC_RT_QP_NMAX];
+} NMPC_RT(qp_working_set);
+
+typedef struct {
+    int status;
+    int iterations;
+    nmpc_rt_real z[NMPC_RT_QP_NMAX];
+    nmpc_rt_real y_rows[NMPC_RT_QP_MMAX];
+    nmpc_rt_real y_bounds[NMPC_RT_QP_NMAX];
+    NMPC_RT(qp_working_set) active; /* the final active set, in the order it was built */
+} NMPC_RT(qp_result);
+
+/*
+ * Workspace (owned by the caller, e.g. static; no initialization needed). The fields are
+ * internal; qcqp.c reads the factorization of the last solve (Jt, q) for its Newton step.
+ */
+typedef struct {
+    /* Jt = J' with J = L^-T Q (H = L L'): rows 0..q-1 of Jt span the active normals' part,
+       rows q..n-1 the null space, in the metric of H (Goldfarb-Idnani's J). */
+    nmpc_rt_real Jt[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];
+    /* R: q x q upper triangular, J' N = [R; 0] for the active normals N (stride NMAX). */
+    nmpc_rt_real R[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];
+    nmpc_rt_real d[NMPC_RT_QP_NMAX];    /* J' n_p */
+    nmpc_rt_real step[NMPC_RT_QP_NMAX]; /* primal step direction J2 d2 */
+    nmpc_rt_real r[NMPC_RT_QP_NMAX];    /* dual step direction R^-1 d1 */
+    nmpc_rt_real u[NMPC_RT_QP_NMAX + 1];      /* multipliers of the active set (+ the new one) */
+    nmpc_rt_real normal_norm[NMPC_RT_QP_NMAX]; /* ||n_j||_{H^-1} of each active constraint */
+    nmpc_rt_real row_norm1[NMPC_RT_QP_MMAX];   /* ||a_i||_1 */
+    NMPC_RT(qp_working_set) warm;              /* copy of the warm start (may alias result) */
+    int q;                                     /* size of the active set */
+    int active_constraint[NMPC_RT_QP_NMAX];
+    int active_side[NMPC_RT_QP_NMAX];
+} NMPC_RT(qp_workspace);
+
+/*
+ * Solves the QP. warm_start (may be NULL, may point into *result) is an ordered working
+ * set, typically the previous solution's result->active: its constraints are factored in
+ * order (linearly dependent ones and absent bounds are skipped), the equality-constrained
+ * solution on them is computed, and constraints with negative multipliers are dropped (the
+ * most negative first) until the point is dual feasible; then the usual iterations follow.
+ * Returns result->status. On NOT_POSITIVE_DEFINITE and INVALID_INPUT, z is zero and the
+ * active set empty.
+ */
+int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                      const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
+                      NMPC_RT(qp_result) *result);
+
+/* A static string describing a status of qp_solve or qcqp_solve. */
+const char *NMPC_RT(qp_status_message)(int status);
+
+#endif /* NMPC_RT_QP_H */
