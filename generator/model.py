@@ -59,6 +59,7 @@ class Model:
     rk4: ca.Function  # (x, u) -> x+, one sample with u held
     rk4_jacobians: ca.Function  # (x, u) -> (x+, dx+/dx, dx+/du)
     body_rates: ca.Function  # x -> omega = W eta_dot
+    rate_constraint: ca.Function  # x -> ([omega_x, omega_y], their Jacobian 2x6), (4)
     eta_dot_from_rates: ca.Function  # (eta, omega) -> eta_dot = W^-1 omega
     sample_time: float
 
@@ -95,13 +96,18 @@ def build_model(config: Config, design: Design) -> Model:
         [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, u)],
         ["x", "u"], ["x_next", "A", "B"])
 
-    body_rates = ca.Function("body_rates", [x], [ca.mtimes(W_matrix(eta), eta_dot)],
-                             ["x"], ["omega"])
+    omega_of_x = ca.mtimes(W_matrix(eta), eta_dot)
+    body_rates = ca.Function("body_rates", [x], [omega_of_x], ["x"], ["omega"])
+    omega_xy = omega_of_x[:2]
+    rate_constraint = ca.Function("rate_constraint", [x],
+                                  [omega_xy, ca.jacobian(omega_xy, x)],
+                                  ["x"], ["omega_xy", "jacobian"])
     omega = ca.SX.sym("omega", 3)
     eta_dot_from_rates = ca.Function("eta_dot_from_rates", [eta_d, omega],
                                      [ca.mtimes(W_inverse(eta_d), omega)],
                                      ["eta", "omega"], ["eta_dot"])
-    return Model(dynamics, ctc, rk4, rk4_jacobians, body_rates, eta_dot_from_rates, delta)
+    return Model(dynamics, ctc, rk4, rk4_jacobians, body_rates, rate_constraint,
+                 eta_dot_from_rates, delta)
 
 
 def as_array(dm) -> np.ndarray:

@@ -1,0 +1,192 @@
+"""python-rti: SQP real-time iteration in numpy, the algorithm the generated C implements.
+
+One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
+1. prepare: shift the previous plan by one sample, append u_CTC at its end, and linearize it
+   along its rollout from the predicted state (the previous state and input through RK4);
+2. feedback: eps from (33); the QP with the exact terminal ellipsoid (qp.solve_qcqp),
+   warm-started from the previous active set; roll the new plan through the nonlinear
+   model and check (12b)-(12c) (plan_check.py); while it is not certified, relinearize along
+   the new plan from the measured state and solve again, at most rti.max_linearizations
+   subproblems in all;
+3. the fallback ladder: a certified plan (status 0); else the previous certified plan,
+   shifted, with u_CTC appended, while it is valid for the current set point (status 1);
+   else the saturated CTC law (status 2). The torque is clipped to |u| <= u_max.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import qp, statuses
+from ..config import Config
+from ..design import Design, design as run_design
+from ..model import NU, Model, as_array, build_model
+from ..plan_check import PlanCheck, check_plan, rollout
+from ..rti_subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, Linearization, QcqpData, SubproblemData,
+                              feedback_qp, linearize)
+from .base import StepResult
+
+
+@dataclass
+class Subproblem:
+    """One linearization and its QP solve, kept for comparison with the C code."""
+
+    qcqp: QcqpData
+    result: qp.QCQPResult
+    check: PlanCheck | None
+
+
+@dataclass
+class RtiTrace:
+    """Every intermediate of one step."""
+
+    eps: float
+    subproblems: list[Subproblem] = field(default_factory=list)
+    status: int = statuses.FALLBACK_CTC
+    u: np.ndarray | None = None
+
+
+def shift_working_set(active: qp.WorkingSet, N: int) -> qp.WorkingSet:
+    """The previous solution's active set moved one stage earlier (constraints of stage 0,
+    which leaves the horizon, are dropped; the appended stage has none)."""
+    nrows = ROWS_PER_STAGE * N
+    constraints, sides = [], []
+    for c, s in zip(active.constraints, active.sides):
+        if c < nrows:
+            if c >= ROWS_PER_STAGE:
+                constraints.append(c - ROWS_PER_STAGE)
+                sides.append(s)
+        elif c - nrows >= NU:
+            constraints.append(c - NU)
+            sides.append(s)
+    return qp.WorkingSet(tuple(constraints), tuple(sides))
+
+
+class PythonRtiController:
+    name = "python-rti"
+
+    def __init__(self, config: Config, design: Design | None = None,
+                 model: Model | None = None):
+        self.config = config
+        self.design = design or run_design(config)
+        self.model = model or build_model(config, self.design)
+        self.data = SubproblemData.from_design(config, self.design)
+        self.u_max = np.array(config.constraints.torque_max, dtype=float)
+        self.last_trace: RtiTrace | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        self.plan: np.ndarray | None = None  # last QP plan (N x 3), warm start
+        self.active = qp.WorkingSet()
+        self.lam = 0.0  # the terminal ellipsoid's multiplier of the last subproblem
+        self.certified_plan: np.ndarray | None = None  # shifted each sample
+        self.certified_eta_d: np.ndarray | None = None
+        self.prev_x: np.ndarray | None = None
+        self.prev_u: np.ndarray | None = None
+        self.linearization: Linearization | None = None
+
+    # -- pieces -------------------------------------------------------------------------
+
+    def saturated_ctc(self, x, eta_d) -> np.ndarray:
+        return np.clip(as_array(self.model.ctc(x, eta_d)), -self.u_max, self.u_max)
+
+    def shifted(self, plan: np.ndarray, x0, eta_d) -> np.ndarray:
+        """plan[1:], then u_CTC at the end of their rollout from x0 (the paper's candidate)."""
+        head = plan[1:]
+        x_end = rollout(self.model, x0, head)[-1]
+        return np.vstack([head, self.saturated_ctc(x_end, eta_d)])
+
+    def initial_plan(self, x0, eta_d) -> np.ndarray:
+        """The saturated CTC law rolled out from x0: the plan before any QP."""
+        plan = np.zeros((self.data.N, NU))
+        x = np.array(x0, dtype=float)
+        for k in range(self.data.N):
+            plan[k] = self.saturated_ctc(x, eta_d)
+            x = as_array(self.model.rk4(x, plan[k]))
+        return plan
+
+    # -- the two RTI phases --------------------------------------------------------------
+
+    def prepare(self, eta_d) -> None:
+        """Linearize the shifted plan along its rollout from the predicted state."""
+        self.linearization = None
+        if self.plan is None or self.prev_x is None:
+            return
+        x_pred = as_array(self.model.rk4(self.prev_x, self.prev_u))
+        self.plan = self.shifted(self.plan, x_pred, eta_d)
+        self.active = shift_working_set(self.active, self.data.N)
+        self.linearization = linearize(self.model, self.data, x_pred, self.plan)
+
+    def feedback(self, x, eta_d) -> tuple[np.ndarray, RtiTrace]:
+        x = np.asarray(x, dtype=float)
+        eta_d = np.asarray(eta_d, dtype=float)
+        eps = self.design.eps(eta_d)
+        trace = RtiTrace(eps=eps)
+        rti = self.config.rti
+        if self.linearization is None:
+            self.plan = self.initial_plan(x, eta_d)
+            self.active, self.lam = qp.WorkingSet(), 0.0
+            self.linearization = linearize(self.model, self.data, x, self.plan)
+        lin = self.linearization
+        applied = None
+        for j in range(rti.max_linearizations):
+            if j > 0:
+                lin = linearize(self.model, self.data, x, self.plan)
+            sub = feedback_qp(self.data, lin, x, eta_d, eps)
+            result = qp.solve_qcqp(
+                qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub),
+                sub.Lq, sub.cq, 1.0, warm_start=self.active, lam_start=self.lam,
+                max_iterations=rti.qp_max_iterations,
+                max_multiplier_steps=rti.multiplier_iterations,
+                tolerance=QCQP_TOLERANCE["double"])
+            record = Subproblem(sub, result, None)
+            trace.subproblems.append(record)
+            if result.status not in (qp.SOLVED, qp.INEXACT):
+                break
+            self.active, self.lam = result.qp.active, result.lam
+            self.plan = np.clip(result.z, -1.0, 1.0).reshape(self.data.N, NU) * self.u_max
+            record.check = check_plan(self.model, self.config, self.design, x, self.plan,
+                                      eta_d, eps)
+            if record.check.certified:
+                applied = self.plan[0]
+                trace.status = statuses.CERTIFIED
+                self.certified_plan = self.plan.copy()
+                self.certified_eta_d = eta_d.copy()
+                break
+
+        if applied is None:
+            if (self.certified_plan is not None
+                    and np.array_equal(self.certified_eta_d, eta_d)):
+                self.certified_plan = self.shifted(self.certified_plan, x, eta_d)
+                applied = self.certified_plan[0]
+                trace.status = statuses.FALLBACK_SHIFTED
+            else:
+                self.certified_plan = None
+                applied = self.saturated_ctc(x, eta_d)
+                trace.status = statuses.FALLBACK_CTC
+        u = np.clip(applied, -self.u_max, self.u_max)
+        trace.u = u
+        self.prev_x, self.prev_u = x, u
+        self.last_trace = trace
+        return u, trace
+
+    def step(self, x, eta_d) -> StepResult:
+        start = time.perf_counter()
+        self.prepare(eta_d)
+        u, trace = self.feedback(x, eta_d)
+        elapsed = (time.perf_counter() - start) * 1e6
+        cost = next((s.check.cost for s in reversed(trace.subproblems) if s.check), np.nan)
+        return StepResult(
+            u=u, status=trace.status, eps=trace.eps, solve_us=elapsed,
+            qp_solves=len(trace.subproblems),
+            details={
+                "qp_iterations": sum(s.result.iterations for s in trace.subproblems),
+                "multiplier_steps": sum(s.result.multiplier_steps for s in trace.subproblems),
+                "cost": cost,
+            })
+
+
+def make(config: Config, **options) -> PythonRtiController:
+    return PythonRtiController(config)

@@ -1,0 +1,173 @@
+"""The SQP-RTI subproblem: linearize the RK4 model along a plan, condense, and lay out the
+dense QP with the terminal ellipsoid kept exact.
+
+Decision variable: z = [u_0; ...; u_{N-1}] / u_max (scaled torques, |z| <= 1).
+Along the plan (x_bar, z_bar) rolled out from x_lin, the linearized states are
+    x_k(z) = x_bar_k + G_k (z - z_bar) + E_k dx0,     dx0 = x - x_lin,
+with G_0 = 0, G_{k+1} = A_k G_k + [0 .. B_k U .. 0] and E_0 = I, E_{k+1} = A_k E_k.
+
+The QP (costs divided by delta, so that the stage weights keep their size):
+    min 1/2 z'Hz + g'z   s.t.  lbA <= A z <= ubA  (phi, theta, omega_x, omega_y at k = 1..N,
+                                                    each row scaled by its bound),
+                               -1 <= z <= 1,
+                               ||Lq z + cq||^2 <= 1  (terminal set (30), scaled by its radius),
+where H = 2 [sum_{k=1}^{N-1} G_k'Q G_k + blkdiag(U R U) + G_N'P G_N / delta], the cost (11)
+discretized as delta sum_k l(x_k, u_k) + V(x_N). The preparation (linearize, condense, H) needs
+only the plan; the feedback (g, the bounds, the ellipsoid offset) needs x and eta_d.
+
+This module is the specification of the generated C (templates/rti/*): same order of steps.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .design import Design
+from .model import NU, NX, Model, as_array
+
+# Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qcqp.h):
+# h is computed with a relative rounding error of a few p n eps.
+QCQP_TOLERANCE = {"double": 1e-6, "float": 1e-4}
+
+# Rows per stage k = 1..N, in this order.
+ROWS_PER_STAGE = 4  # phi, theta, omega_x, omega_y
+
+
+@dataclass(frozen=True)
+class SubproblemData:
+    """Constants of the subproblem for one configuration."""
+
+    N: int
+    u_max: np.ndarray  # (3,)
+    Q: np.ndarray
+    R: np.ndarray
+    P_over_delta: np.ndarray
+    S_factor_T: np.ndarray  # L^T with S = L L^T (lower Cholesky factor L)
+    angle_max: float
+    rate_max: float
+    backoff: float  # the subproblem tightens eps^2 and the state bounds by (1 - backoff)
+
+    @staticmethod
+    def from_design(config: Config, design: Design) -> "SubproblemData":
+        L = np.linalg.cholesky(design.S)
+        return SubproblemData(
+            N=config.controller.horizon_steps,
+            u_max=np.array(config.constraints.torque_max, dtype=float),
+            Q=design.Q, R=design.R, P_over_delta=design.P / config.controller.sample_time,
+            S_factor_T=L.T, angle_max=config.constraints.angle_max,
+            rate_max=config.constraints.rate_max, backoff=config.rti.terminal_backoff)
+
+    @property
+    def nz(self) -> int:
+        return NU * self.N
+
+    @property
+    def nrows(self) -> int:
+        return ROWS_PER_STAGE * self.N
+
+
+@dataclass
+class Linearization:
+    """The preparation phase's result: the plan and its sensitivities."""
+
+    x_lin: np.ndarray  # (6,) initial state of the rollout
+    z_bar: np.ndarray  # (3N,) scaled plan
+    x_bar: np.ndarray  # (N+1, 6) nonlinear rollout of the plan from x_lin
+    G: np.ndarray  # (N+1, 6, 3N) d x_k / d z
+    E: np.ndarray  # (N+1, 6, 6) d x_k / d x_0
+    omega_bar: np.ndarray  # (N+1, 2) [omega_x, omega_y] along x_bar
+    omega_jac: np.ndarray  # (N+1, 2, 6) their Jacobians
+    H: np.ndarray  # (3N, 3N) QP Hessian
+
+
+@dataclass
+class QcqpData:
+    """The feedback phase's QP: min 1/2 z'Hz + g'z, bounds, rows, and the ellipsoid."""
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray  # (4N, 3N)
+    lbA: np.ndarray
+    ubA: np.ndarray
+    lb: np.ndarray  # (3N,) = -1
+    ub: np.ndarray  # (3N,) = +1
+    Lq: np.ndarray  # (6, 3N)
+    cq: np.ndarray  # (6,)
+
+
+def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
+              u_plan: np.ndarray) -> Linearization:
+    """Roll the plan (N x 3 torques) out from x_lin and condense (preparation phase)."""
+    N, nz = data.N, data.nz
+    U = np.diag(data.u_max)
+    x_bar = np.zeros((N + 1, NX))
+    G = np.zeros((N + 1, NX, nz))
+    E = np.zeros((N + 1, NX, NX))
+    omega_bar = np.zeros((N + 1, 2))
+    omega_jac = np.zeros((N + 1, 2, NX))
+    x_bar[0] = x_lin
+    E[0] = np.eye(NX)
+    for k in range(N):
+        x_next, A_k, B_k = model.rk4_jacobians(x_bar[k], u_plan[k])
+        A_k, B_k = as_array(A_k), as_array(B_k)
+        x_bar[k + 1] = as_array(x_next)
+        G[k + 1] = A_k @ G[k]
+        G[k + 1][:, NU * k:NU * (k + 1)] = B_k @ U
+        E[k + 1] = A_k @ E[k]
+    for k in range(1, N + 1):
+        w, dw = model.rate_constraint(x_bar[k])
+        omega_bar[k], omega_jac[k] = as_array(w), as_array(dw).reshape(2, NX)
+
+    H = np.zeros((nz, nz))
+    for k in range(1, N):
+        H += G[k].T @ data.Q @ G[k]
+    H += G[N].T @ data.P_over_delta @ G[N]
+    URU = U @ data.R @ U
+    for k in range(N):
+        H[NU * k:NU * (k + 1), NU * k:NU * (k + 1)] += URU
+    H = 2.0 * H
+    z_bar = (u_plan / data.u_max).reshape(-1)
+    return Linearization(x_lin=np.array(x_lin, dtype=float), z_bar=z_bar, x_bar=x_bar, G=G,
+                         E=E, omega_bar=omega_bar, omega_jac=omega_jac, H=H)
+
+
+def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: np.ndarray,
+                eps: float) -> QcqpData:
+    """The QP for the measured state x and set point eta_d (feedback phase)."""
+    N, nz = data.N, data.nz
+    x_e = np.concatenate([eta_d, np.zeros(3)])
+    dx0 = np.asarray(x, dtype=float) - lin.x_lin
+    # Affine parts c_k of x_k(z) = c_k + G_k z.
+    c = np.array([lin.x_bar[k] - lin.G[k] @ lin.z_bar + lin.E[k] @ dx0 for k in range(N + 1)])
+
+    g = np.zeros(nz)
+    for k in range(1, N):
+        g += lin.G[k].T @ (data.Q @ (c[k] - x_e))
+    g += lin.G[N].T @ (data.P_over_delta @ (c[N] - x_e))
+    g = 2.0 * g
+
+    tight = 1.0 - data.backoff
+    A = np.zeros((data.nrows, nz))
+    lbA = np.zeros(data.nrows)
+    ubA = np.zeros(data.nrows)
+    for k in range(1, N + 1):
+        r = ROWS_PER_STAGE * (k - 1)
+        # Angles, linear in x: rows phi, theta scaled by angle_max.
+        for i in range(2):
+            A[r + i] = lin.G[k][i] / data.angle_max
+            offset = c[k][i] / data.angle_max
+            lbA[r + i], ubA[r + i] = -tight - offset, tight - offset
+        # Rates omega_x, omega_y, linearized about x_bar_k, scaled by rate_max.
+        for i in range(2):
+            row = lin.omega_jac[k][i]
+            A[r + 2 + i] = row @ lin.G[k] / data.rate_max
+            offset = (lin.omega_bar[k][i] + row @ (c[k] - lin.x_bar[k])) / data.rate_max
+            lbA[r + 2 + i], ubA[r + 2 + i] = -tight - offset, tight - offset
+
+    radius = eps * np.sqrt(tight)
+    Lq = data.S_factor_T @ lin.G[N] / radius
+    cq = data.S_factor_T @ (c[N] - x_e) / radius
+    return QcqpData(H=lin.H, g=g, A=A, lbA=lbA, ubA=ubA, lb=-np.ones(nz), ub=np.ones(nz),
+                    Lq=Lq, cq=cq)
