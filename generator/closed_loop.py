@@ -1,0 +1,177 @@
+"""The closed loop: a controller (Controller protocol) drives the simulated vehicle (plant.py)
+through a scenario's set points, one sample at a time.
+
+Step k, at t = k delta: the plant is measured (x = [eta, eta_dot], errata 11), the controller
+returns a torque for eta_d(k), the plant holds the applied torque until t + delta. The
+Trajectory keeps, per step, the true state at t, the torque applied from t, and what the
+controller reported.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm import tqdm
+
+from .config import Config
+from .controllers.base import Controller, StepResult
+from .plant import Plant, PlantError, PlantOptions, euler_rates
+from .scenarios import Scenario
+
+
+@dataclass
+class Trajectory:
+    """One closed-loop run: row k of every array belongs to step k (time t[k])."""
+
+    controller: str  # the controller's name
+    config_name: str
+    scenario: str
+    sample_time: float  # s
+    plant_options: PlantOptions
+    t: np.ndarray  # s, (N,)
+    eta: np.ndarray  # true Euler angles at t, rad (N, 3)
+    eta_dot: np.ndarray  # true Euler-angle rates W^-1(eta) omega at t, rad/s (N, 3)
+    omega: np.ndarray  # true body rates at t, rad/s (N, 3)
+    u: np.ndarray  # torque applied to the plant from t to t + delta, N m (N, 3)
+    u_command: np.ndarray  # torque the controller returned at t (differs with input delay)
+    eta_d: np.ndarray  # set point at t, rad (N, 3)
+    x_measured: np.ndarray  # what the controller received, [eta, eta_dot] (N, 6)
+    eps: np.ndarray  # terminal radius (33) the controller used (N,)
+    status: np.ndarray  # controller status code (N,), see statuses.py
+    solve_us: np.ndarray  # controller-reported solve time, microseconds (N,)
+    qp_solves: np.ndarray  # QP (RTI) or NLP (Ipopt) solves of the step (N,)
+    final_state: np.ndarray  # true [eta, omega] at t = N delta, after the last step (6,)
+    details: dict[str, np.ndarray] = field(default_factory=dict)
+    # StepResult.details, one array per key with a row per step: float with NaN where a step
+    # did not report the key, or an object array (None where missing) for non-numbers.
+
+    @property
+    def steps(self) -> int:
+        return len(self.t)
+
+
+class ClosedLoopError(RuntimeError):
+    """The run could not go on. `trajectory` holds the steps completed before the failure."""
+
+    def __init__(self, message: str, trajectory: Trajectory):
+        super().__init__(message)
+        self.trajectory = trajectory
+
+
+def _stack_details(values: list) -> np.ndarray:
+    """One array for a details key: rows of equal-shaped numbers, NaN where missing."""
+    present = [v for v in values if v is not None]
+    try:
+        arrays = [np.asarray(v, dtype=float) for v in present]
+    except (TypeError, ValueError):
+        arrays = None
+    if arrays and all(a.shape == arrays[0].shape for a in arrays):
+        stacked = np.full((len(values), *arrays[0].shape), np.nan)
+        rows = [i for i, v in enumerate(values) if v is not None]
+        stacked[rows] = arrays
+        return stacked
+    stacked = np.empty(len(values), dtype=object)
+    for i, v in enumerate(values):
+        stacked[i] = v
+    return stacked
+
+
+class _Recorder:
+    def __init__(self, steps: int):
+        self.steps = steps
+        self.rows: dict[str, np.ndarray] = {
+            "eta": np.zeros((steps, 3)), "eta_dot": np.zeros((steps, 3)),
+            "omega": np.zeros((steps, 3)), "u": np.zeros((steps, 3)),
+            "u_command": np.zeros((steps, 3)), "eta_d": np.zeros((steps, 3)),
+            "x_measured": np.zeros((steps, 6)), "eps": np.zeros(steps),
+            "status": np.zeros(steps, dtype=int), "solve_us": np.zeros(steps),
+            "qp_solves": np.zeros(steps, dtype=int)}
+        self.details: dict[str, list] = {}
+        self.done = 0
+
+    def record(self, k, plant_state, x_measured, eta_d, result: StepResult, u_applied):
+        r = self.rows
+        r["eta"][k] = plant_state[:3]
+        r["omega"][k] = plant_state[3:]
+        r["eta_dot"][k] = euler_rates(plant_state[0], plant_state[1], plant_state[3:])
+        r["x_measured"][k] = x_measured
+        r["eta_d"][k] = eta_d
+        r["u_command"][k] = result.u
+        r["u"][k] = u_applied
+        r["eps"][k] = result.eps
+        r["status"][k] = result.status
+        r["solve_us"][k] = result.solve_us
+        r["qp_solves"][k] = result.qp_solves
+        for key, value in result.details.items():
+            self.details.setdefault(key, [None] * self.steps)[k] = value
+        self.done = k + 1
+
+    def trajectory(self, config, controller, scenario, options, final_state) -> Trajectory:
+        n = self.done
+        dt = config.controller.sample_time
+        return Trajectory(
+            controller=controller.name, config_name=config.name, scenario=scenario.name,
+            sample_time=dt, plant_options=options, t=dt * np.arange(n),
+            final_state=np.array(final_state, dtype=float),
+            details={key: _stack_details(values[:n]) for key, values in self.details.items()},
+            **{key: array[:n].copy() for key, array in self.rows.items()})
+
+
+class BadStepResult(ValueError):
+    """A controller returned something the plant cannot apply."""
+
+
+def _checked(result: StepResult, controller: Controller) -> StepResult:
+    u = np.asarray(result.u, dtype=float)
+    problem = None
+    if u.shape != (3,):
+        problem = f"a torque of shape {u.shape} instead of 3 values"
+    elif not np.all(np.isfinite(u)):
+        problem = f"a non-finite torque {u!r}"
+    elif not (np.isfinite(result.eps) and np.isfinite(result.solve_us)):
+        problem = f"eps = {result.eps!r}, solve_us = {result.solve_us!r} (not finite)"
+    if problem:
+        raise BadStepResult(f"controller {controller.name!r} returned {problem}")
+    result.u = u
+    return result
+
+
+def run_closed_loop(config: Config, controller: Controller, scenario: Scenario,
+                    steps: int | None = None, plant_options: PlantOptions = PlantOptions(),
+                    progress: bool | None = None) -> Trajectory:
+    """Run `steps` samples (default: the scenario's length) from the level rest state.
+
+    progress: show a tqdm bar on stderr; None shows it only when stderr is a terminal.
+    Raises ClosedLoopError (with the completed steps) if the controller or the plant fails.
+    """
+    if scenario.sample_time != config.controller.sample_time:
+        raise ValueError(f"scenario {scenario.name!r} is sampled every {scenario.sample_time} s,"
+                         f" the controller every {config.controller.sample_time} s")
+    steps = scenario.length if steps is None else steps
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    show = sys.stderr.isatty() if progress is None else progress
+    plant = Plant(config, plant_options)
+    controller.reset()
+    recorder = _Recorder(steps)
+    bar = tqdm(total=steps, disable=not show, unit="step", file=sys.stderr,
+               desc=f"{controller.name} on {scenario.name}")
+    try:
+        for k in range(steps):
+            state = plant.state.copy()
+            x_measured = plant.measure()
+            eta_d = scenario.eta_d(k)
+            try:
+                result = _checked(controller.step(x_measured, eta_d), controller)
+                u_applied = plant.advance(result.u)
+            except (BadStepResult, PlantError) as exc:
+                partial = recorder.trajectory(config, controller, scenario, plant_options,
+                                              plant.state)
+                raise ClosedLoopError(f"step {k} (t = {k * plant.sample_time:.6g} s): {exc}",
+                                      partial) from exc
+            recorder.record(k, state, x_measured, eta_d, result, u_applied)
+            bar.update()
+    finally:
+        bar.close()
+    return recorder.trajectory(config, controller, scenario, plant_options, plant.state)

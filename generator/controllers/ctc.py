@@ -1,0 +1,42 @@
+"""The "ctc" baseline: the computed-torque law (7)-(8) with mu = K (x - x_e), saturated.
+
+It is the local controller of the terminal set and the last rung of the fallback ladder
+(status FALLBACK_CTC): each axis is clipped to |u_i| <= torque_max_i. Users can run it as a
+baseline, and the closed-loop tests use it because it needs no solver.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .. import statuses
+from ..config import Config
+from ..design import design
+from ..model import as_array, build_model
+from .base import StepResult
+
+
+class CtcController:
+    name = "ctc"
+
+    def __init__(self, config: Config):
+        self.design = design(config)
+        self._ctc = build_model(config, self.design).ctc
+        self.torque_max = np.array(config.constraints.torque_max)
+
+    def reset(self) -> None:
+        """The law has no memory."""
+
+    def step(self, x: np.ndarray, eta_d: np.ndarray) -> StepResult:
+        start = time.perf_counter()
+        u_ctc = as_array(self._ctc(x, eta_d))
+        u = np.clip(u_ctc, -self.torque_max, self.torque_max)
+        eps = self.design.eps(eta_d)
+        solve_us = 1e6 * (time.perf_counter() - start)
+        return StepResult(u=u, status=statuses.FALLBACK_CTC, eps=eps, solve_us=solve_us,
+                          qp_solves=0, details={"u_ctc": u_ctc})
+
+
+def make(config: Config) -> CtcController:
+    return CtcController(config)

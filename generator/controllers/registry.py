@@ -1,0 +1,63 @@
+"""Controllers by their CLI name, imported only when asked for.
+
+Each entry maps a name to "module:factory". The factory is called as factory(config,
+**options) and returns an object of the Controller protocol (base.py). A new controller adds
+one line to CONTROLLERS. Options the user did not give are not passed, and an option the
+factory does not declare is refused with a clear message (e.g. --precision for python-ipopt).
+"""
+from __future__ import annotations
+
+import importlib
+import inspect
+
+from ..config import Config
+from .base import Controller
+
+CONTROLLERS = {
+    "python-ipopt": "attitude_nmpc.controllers.python_ipopt:make",
+    "python-rti": "attitude_nmpc.controllers.python_rti:make",
+    "c-rti": "attitude_nmpc.controllers.c_rti:make",
+    "ctc": "attitude_nmpc.controllers.ctc:make",
+}
+
+
+class ControllerUnavailable(RuntimeError):
+    """The controller cannot be created: not installed yet, or an option it does not take."""
+
+
+def controller_names() -> tuple[str, ...]:
+    return tuple(CONTROLLERS)
+
+
+def _factory(name: str):
+    if name not in CONTROLLERS:
+        raise ControllerUnavailable(f"unknown controller {name!r}; choose one of "
+                                    f"{', '.join(CONTROLLERS)}")
+    module_name, _, attribute = CONTROLLERS[name].partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == module_name or module_name.startswith(f"{exc.name}."):
+            raise ControllerUnavailable(f"controller {name!r} is not available: its module "
+                                        f"{module_name} is not part of this installation") from None
+        raise ControllerUnavailable(f"controller {name!r} is not available: it needs the "
+                                    f"module {exc.name!r}, which is not installed") from None
+    try:
+        return getattr(module, attribute)
+    except AttributeError:
+        raise ControllerUnavailable(f"controller {name!r} is not available: {module_name} has "
+                                    f"no factory {attribute!r}") from None
+
+
+def make_controller(name: str, config: Config, **options) -> Controller:
+    """Create the controller called `name` (see CONTROLLERS) for a configuration."""
+    factory = _factory(name)
+    parameters = inspect.signature(factory).parameters.values()
+    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters)
+    accepted = {p.name for p in parameters if p.kind in (inspect.Parameter.KEYWORD_ONLY,
+                                                         inspect.Parameter.POSITIONAL_OR_KEYWORD)}
+    refused = sorted(set(options) - accepted) if not takes_any else []
+    if refused:
+        raise ControllerUnavailable(f"controller {name!r} does not take the option(s) "
+                                    f"{', '.join(refused)}")
+    return factory(config, **options)

@@ -1,0 +1,164 @@
+"""metrics.json: the summary numbers of a closed-loop run (issue 3), and its text forms.
+
+Constraint checks are made on the true plant state at the sample instants and on the torque
+actually applied. A step counts as a violation of a bound b when |value| > b (1 + tolerance),
+with a relative tolerance of 1e-6 by default: far above double round-off and the plant
+integrator's error (below 1e-10 per sample, plant.py), far below anything physical (1e-6 of
+5 deg is 5e-6 deg). Solver-tolerance overshoots such as IPOPT's (errata 9: 4e-6 on phi, 6e-6
+on u_psi) are therefore counted; `max_constraint_ratio` (max |value| / bound, raw, without
+tolerance) shows how large every overshoot is.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import statuses
+from .closed_loop import Trajectory
+from .config import Config
+
+METRICS_FILE = "metrics.json"
+VIOLATION_TOLERANCE = 1e-6
+BOUNDED = ("phi", "theta", "omega_x", "omega_y", "u_phi", "u_theta", "u_psi")
+REQUIRED_KEYS = ("steps", "rms_angle_error_deg", "max_abs_angle_deg", "max_abs_rate",
+                 "max_torque_ratio", "constraint_violations", "status_counts",
+                 "certified_steps", "qp_solves_per_step", "solve_us")
+PAPER_TABLE2_MS = {"mean": 54.0, "min": 30.9, "max": 93.7, "std": 10.0}  # Table 2, 1500 steps
+
+
+class MetricsFormatError(ValueError):
+    """A metrics.json that cannot be read or lacks keys of the contract."""
+
+
+def _statistics(values: np.ndarray) -> dict:
+    values = np.asarray(values, dtype=float)
+    return {"mean": float(np.mean(values)), "median": float(np.median(values)),
+            "min": float(np.min(values)), "max": float(np.max(values)),
+            "std": float(np.std(values))}
+
+
+def constraint_ratios(trajectory: Trajectory, config: Config) -> dict[str, np.ndarray]:
+    """|value| / bound per step for every bound of (4)-(5)."""
+    cons = config.constraints
+    tr = trajectory
+    return {
+        "phi": np.abs(tr.eta[:, 0]) / cons.angle_max,
+        "theta": np.abs(tr.eta[:, 1]) / cons.angle_max,
+        "omega_x": np.abs(tr.omega[:, 0]) / cons.rate_max,
+        "omega_y": np.abs(tr.omega[:, 1]) / cons.rate_max,
+        "u_phi": np.abs(tr.u[:, 0]) / cons.torque_max[0],
+        "u_theta": np.abs(tr.u[:, 1]) / cons.torque_max[1],
+        "u_psi": np.abs(tr.u[:, 2]) / cons.torque_max[2],
+    }
+
+
+def compute_metrics(trajectory: Trajectory, config: Config,
+                    tolerance: float = VIOLATION_TOLERANCE) -> dict:
+    tr = trajectory
+    error = tr.eta - tr.eta_d  # yaw is not wrapped: the plant's psi is continuous
+    ratios = constraint_ratios(tr, config)
+    codes, counts = np.unique(tr.status, return_counts=True)
+    observed = dict(zip(codes.tolist(), counts.tolist()))
+    all_codes = sorted(set(s.code for s in statuses.STATUSES) | set(observed))
+    certified = observed.get(statuses.CERTIFIED, 0)
+    return {
+        "controller": tr.controller,
+        "config": tr.config_name,
+        "scenario": tr.scenario,
+        "sample_time": tr.sample_time,
+        "plant": tr.plant_options.as_dict(),
+        "steps": tr.steps,
+        "rms_angle_error_deg": np.degrees(np.sqrt(np.mean(error**2, axis=0))).tolist(),
+        "max_abs_angle_deg": np.degrees(np.max(np.abs(tr.eta[:, :2]), axis=0)).tolist(),
+        "max_abs_rate": np.max(np.abs(tr.omega[:, :2]), axis=0).tolist(),
+        "max_torque_ratio": [float(ratios[k].max()) for k in ("u_phi", "u_theta", "u_psi")],
+        "constraint_violations": {k: int(np.sum(r > 1 + tolerance)) for k, r in ratios.items()},
+        "constraint_tolerance": tolerance,
+        "max_constraint_ratio": {k: float(r.max()) for k, r in ratios.items()},
+        "status_counts": {str(c): {"count": int(observed.get(c, 0)),
+                                   "message": statuses.status_message(c)} for c in all_codes},
+        "certified_steps": int(certified),
+        "certified_fraction": certified / tr.steps,
+        "qp_solves_per_step": {"mean": float(np.mean(tr.qp_solves)),
+                               "max": int(np.max(tr.qp_solves))},
+        "solve_us": _statistics(tr.solve_us),
+    }
+
+
+def write_metrics(metrics: dict, path) -> Path:
+    """Write metrics.json (path: the file, or a directory to put it in)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / METRICS_FILE
+    path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    return path
+
+
+def read_metrics(path) -> dict:
+    path = Path(path)
+    if path.is_dir():
+        path = path / METRICS_FILE
+    try:
+        metrics = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise MetricsFormatError(f"{path}: cannot read the file: {exc.strerror}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise MetricsFormatError(f"{path}: not valid JSON: {exc}") from None
+    if not isinstance(metrics, dict):
+        raise MetricsFormatError(f"{path}: expected a JSON object")
+    missing = [k for k in REQUIRED_KEYS if k not in metrics]
+    if missing:
+        raise MetricsFormatError(f"{path}: missing key(s) {', '.join(missing)}")
+    return metrics
+
+
+def _triple(values, digits=3) -> str:
+    return " / ".join(f"{v:.{digits}f}" for v in values)
+
+
+def timing_table(metrics: dict) -> str:
+    """The run's solve time per step next to the paper's Table 2 (ms)."""
+    ms = {k: v / 1000.0 for k, v in metrics["solve_us"].items()}
+    header = f"{'':24s}{'Mean':>9s}{'Min':>9s}{'Max':>9s}{'Std':>9s}{'Median':>9s}"
+
+    def row(label, values):
+        return label.ljust(24) + "".join(
+            f"{values[k]:9.3f}" if k in values else f"{'-':>9s}"
+            for k in ("mean", "min", "max", "std", "median"))
+
+    return "\n".join([
+        f"Computing time per step [ms], {metrics['steps']} steps, controller "
+        f"{metrics.get('controller', '?')} (cf. Table 2 of the paper)",
+        header,
+        row("this run", ms),
+        row("paper (Python + IPOPT)", PAPER_TABLE2_MS),
+    ])
+
+
+def summary(metrics: dict) -> str:
+    """A few lines for the terminal."""
+    m = metrics
+    violations = {k: n for k, n in m["constraint_violations"].items() if n}
+    ratios = m.get("max_constraint_ratio", {})
+    statuses_seen = ", ".join(f"{code}: {s['count']} ({s['message']})"
+                              for code, s in m["status_counts"].items() if s["count"])
+    lines = [
+        f"{m.get('controller', '?')} on {m.get('scenario', '?')} ({m.get('config', '?')}), "
+        f"{m['steps']} steps",
+        f"  RMS angle error phi/theta/psi: {_triple(m['rms_angle_error_deg'])} deg",
+        f"  max |phi| / |theta|: {_triple(m['max_abs_angle_deg'])} deg, "
+        f"max |omega_x| / |omega_y|: {_triple(m['max_abs_rate'])} rad/s",
+        f"  max |u_i| / u_max,i: {_triple(m['max_torque_ratio'], 6)}",
+        "  constraint violations: " + (
+            ", ".join(f"{k}: {n} steps (max ratio {ratios.get(k, math.nan):.7f})"
+                      for k, n in violations.items()) if violations else
+            f"none (tolerance {m.get('constraint_tolerance', VIOLATION_TOLERANCE):g} relative)"),
+        f"  status: {statuses_seen}",
+        f"  certified steps: {m['certified_steps']} / {m['steps']}, QP solves per step: mean "
+        f"{m['qp_solves_per_step']['mean']:.3f}, max {m['qp_solves_per_step']['max']}",
+        timing_table(m),
+    ]
+    return "\n".join(lines)
