@@ -2,4 +2,6 @@
 sub-command and sets `run` (a function of the parsed arguments that returns the exit code)."""
 
 COMMANDS = (
+    "simulate",
+    "compare",
 )

@@ -1,0 +1,161 @@
+"""`attitude-nmpc simulate`: run a controller in closed loop with the simulated vehicle."""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from ..closed_loop import ClosedLoopError, run_closed_loop
+from ..config import load_config
+from ..controllers.registry import ControllerUnavailable, controller_names, make_controller
+from ..metrics import compute_metrics, summary, write_metrics
+from ..plant import PlantOptions
+from ..scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
+from ..trajectory_io import write_trajectory
+
+EXIT_FAILED_RUN = 1  # the controller or the plant failed during the run
+EXIT_BAD_INPUT = 2  # bad configuration, set-point file, option or output directory
+
+DESCRIPTION = """\
+Run a controller in closed loop with the simulated vehicle (the rigid body (1)-(2), integrated
+independently of the controller's model) through a scenario of set points, from the level rest
+state. Prints a summary; with --out, writes trajectory.csv and metrics.json there (and the
+figures of the paper's Figs. 1-4 and a Table-2-style timing summary with --plot)."""
+
+EPILOG = """\
+set-point file (--setpoints): a CSV with the header t,phi_d,theta_d,psi_d (seconds, radians);
+each row holds from its t until the next row, the first t is 0, t strictly increases, and
+|phi_d|, |theta_d| stay below the angle limit. The last row holds for 1 s unless --steps says
+otherwise.
+exit status: 0 done, 1 the run failed (the steps before the failure are written to --out),
+2 bad configuration, set-point file, option or output directory."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _float(text: str, *, positive: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    if positive and value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {value!r}")
+    if not positive and value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    return _float(text, positive=True)
+
+
+def _nonnegative_float(text: str) -> float:
+    return _float(text, positive=False)
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "simulate", help="run a controller in closed loop with the simulated vehicle",
+        description=DESCRIPTION, epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p.add_argument("--controller", required=True, choices=controller_names(),
+                   help="python-ipopt: the paper's full NLP solved by IPOPT every step; "
+                        "python-rti: the SQP-RTI reference in Python; c-rti: the generated C "
+                        "controller through cffi; ctc: the saturated computed-torque law (7)-(8)")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--scenario", choices=SCENARIO_NAMES,
+                        help="built-in set points (default: paper): paper = a smooth reference "
+                             "within 80%% of the angle limit, held for 0.1 s, 15 s (Fig. 1); "
+                             "steps = set-point jumps up to nearly the full angle range, 15 s")
+    source.add_argument("--setpoints", metavar="FILE",
+                        help="set points from a CSV file (format below) instead of a scenario")
+    p.add_argument("--steps", type=_positive_int, metavar="N",
+                   help="number of samples to run (default: the scenario's length, 1500 for "
+                        "paper and steps)")
+    p.add_argument("--out", metavar="DIR",
+                   help="write trajectory.csv and metrics.json into DIR (created if needed)")
+    p.add_argument("--plot", action="store_true",
+                   help="also write PNG figures (angles, eps, rates, torques, controller) and "
+                        "timing.txt into --out")
+    p.add_argument("--precision", choices=("double", "float"),
+                   help="arithmetic of the generated C controller (c-rti only; default double)")
+    plant = p.add_argument_group("simulated vehicle")
+    plant.add_argument("--inertia-mismatch", type=_positive_float, nargs=3,
+                       metavar=("FX", "FY", "FZ"), default=(1.0, 1.0, 1.0),
+                       help="the true inertia is diag(FX Jx, FY Jy, FZ Jz) while the "
+                            "controller uses J of the configuration (default: 1 1 1)")
+    plant.add_argument("--gyro-noise", type=_nonnegative_float, metavar="STD", default=0.0,
+                       help="standard deviation of the gyro (body rate) noise, rad/s "
+                            "(default: 0)")
+    plant.add_argument("--angle-noise", type=_nonnegative_float, metavar="STD", default=0.0,
+                       help="standard deviation of the Euler angle noise, rad (default: 0)")
+    plant.add_argument("--input-delay", action="store_true",
+                       help="apply each torque one sample late (zero during the first sample)")
+    plant.add_argument("--seed", type=int, metavar="N", default=0,
+                       help="seed of the measurement noise (default: 0)")
+    p.set_defaults(run=run)
+
+
+def _error(message: str) -> None:
+    print(f"attitude-nmpc simulate: error: {message}", file=sys.stderr)
+
+
+def run(args) -> int:
+    if args.plot and not args.out:
+        _error("--plot needs --out DIR (the figures are written there)")
+        return EXIT_BAD_INPUT
+    config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
+    options = PlantOptions(inertia_mismatch=tuple(args.inertia_mismatch),
+                           gyro_noise=args.gyro_noise, angle_noise=args.angle_noise,
+                           input_delay=args.input_delay, seed=args.seed)
+    try:
+        scenario = (from_csv(args.setpoints, config) if args.setpoints else
+                    by_name(args.scenario or "paper", config, args.steps))
+    except SetpointError as exc:
+        _error(f"bad set-point file: {exc}")
+        return EXIT_BAD_INPUT
+    controller_options = {"precision": args.precision} if args.precision else {}
+    try:
+        controller = make_controller(args.controller, config, **controller_options)
+    except ControllerUnavailable as exc:
+        _error(str(exc))
+        return EXIT_BAD_INPUT
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            _error(f"cannot create the output directory {out}: {exc.strerror}")
+            return EXIT_BAD_INPUT
+
+    try:
+        trajectory = run_closed_loop(config, controller, scenario, args.steps, options)
+    except ClosedLoopError as exc:
+        _error(f"the run stopped at {exc}")
+        if out is not None and exc.trajectory.steps:
+            path = write_trajectory(exc.trajectory, out)
+            print(f"the {exc.trajectory.steps} steps before the failure are in {path}",
+                  file=sys.stderr)
+        return EXIT_FAILED_RUN
+
+    metrics = compute_metrics(trajectory, config)
+    print(summary(metrics))
+    if out is not None:
+        written = [write_trajectory(trajectory, out), write_metrics(metrics, out)]
+        if args.plot:
+            from ..plots import write_figures  # matplotlib only when figures are asked for
+            written += write_figures(trajectory, config, metrics, out)
+        print("wrote " + ", ".join(str(p) for p in written))
+    return 0
