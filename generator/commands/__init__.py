@@ -2,6 +2,7 @@
 sub-command and sets `run` (a function of the parsed arguments that returns the exit code)."""
 
 COMMANDS = (
+    "design",
     "simulate",
     "compare",
 )

@@ -1,0 +1,147 @@
+"""`attitude-nmpc design CONFIG [--json]`: Procedure 1 and its certificates.
+
+Exit status: 0 when every certificate holds, 1 when one fails, 2 for a bad configuration
+(a ConfigError, reported by cli.main).
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from ..certificates import Certification, certify
+from ..config import load_config
+from ..design import Design, design
+
+EXIT_CERTIFIED = 0
+EXIT_CERTIFICATE_FAILS = 1
+
+# Set points of the report's eps (33) table, as fractions of the angle limit.
+SET_POINT_FRACTIONS = (0.0, 0.5, 0.9)
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "design", help="run Procedure 1 and check its certificates",
+        description="Compute the offline design of Procedure 1 (Table 1 quantities) and "
+                    "check the stability certificates, in continuous time and for the "
+                    "sampled controller. Exit 0 when all hold, 1 when one fails.")
+    parser.add_argument("config", help="controller configuration (TOML)")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object instead of the readable report")
+    parser.set_defaults(run=run)
+
+
+def run(args) -> int:
+    config = load_config(args.config)
+    d = design(config)
+    certification = certify(config, d)
+    if args.json:
+        print(json.dumps(design_json(d, certification), indent=2))
+    else:
+        print(design_report(config.name, config.source, d, certification))
+    return EXIT_CERTIFIED if certification.all_hold else EXIT_CERTIFICATE_FAILS
+
+
+def eps_terms(d: Design, eta_d) -> dict[str, float]:
+    """The three terms of (33) for a set point; eps is their minimum."""
+    room = d.angle_max - max(abs(eta_d[0]), abs(eta_d[1]))
+    return {"eps_max": d.eps_max, "angle": room, "rate": d.eps_rate_bound}
+
+
+def _set_points(d: Design):
+    return [(f * d.angle_max, 0.0, 0.0) for f in SET_POINT_FRACTIONS]
+
+
+def _number(value: float):
+    """A JSON number; null for a value that is not finite (JSON has no NaN)."""
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _matrix(a) -> list:
+    return [[_number(v) for v in row] for row in np.atleast_2d(a)]
+
+
+def _vector(a) -> list:
+    return [_number(v) for v in np.ravel(a)]
+
+
+def design_json(d: Design, certification: Certification) -> dict:
+    """The --json object. Keys C, M, eps_max, L, K, Q, P, R_star, R, certificates are a
+    contract; the others are extras."""
+    return {
+        "C": _vector(d.C),
+        "M": _vector(d.M),
+        "eps_max": _number(d.eps_max),
+        "L": _number(d.L),
+        "K": _matrix(d.K),
+        "Q": _matrix(d.Q),
+        "P": _matrix(d.P),
+        "R_star": _matrix(d.R_star),
+        "R": _matrix(d.R),
+        "certificates": {c.name: {"holds": c.holds, "margin": _number(c.margin)}
+                         for c in certification.certificates},
+        "all_hold": certification.all_hold,
+        "terminal_weight": d.terminal_weight,
+        "P_continuous": _matrix(d.P_continuous),
+        "P_discrete": _matrix(d.P_discrete),
+        "S": _matrix(d.S),
+        "eps_rate_bound": _number(d.eps_rate_bound),
+        "sampled_decrease_by_terminal_weight": {
+            weight: {"holds": c.holds, "margin": _number(c.margin)}
+            for weight, c in certification.sampled_decrease_by_weight.items()},
+        "eps_at_set_points": [{"eta_d": list(eta_d), "eps": _number(d.eps(eta_d))}
+                              for eta_d in _set_points(d)],
+        "samples": certification.samples,
+        "seed": certification.seed,
+    }
+
+
+def _format_matrix(a, indent: str) -> str:
+    # + 0.0 turns the solvers' signed zeros into plain zeros.
+    rows = [" ".join(f"{v + 0.0: .4e}" for v in row) for row in np.atleast_2d(a)]
+    return "\n".join(indent + "[" + row + " ]" for row in rows)
+
+
+def design_report(name: str, source: str | None, d: Design, cert: Certification) -> str:
+    """The readable report: Table 1 quantities, certificates, eps (33) at a few set points."""
+    indent = " " * 6
+    lines = [f"attitude-nmpc design: {name}" + (f" ({source})" if source else ""), "",
+             "Procedure 1 (SI units; Table 1 as corrected in errata.md)",
+             f"  C (18)        {' '.join(f'{v:.5g}' for v in d.C)}",
+             f"  M (19)        {' '.join(f'{v:.5g}' for v in d.M)}",
+             f"  eps_max (20)  {d.eps_max:.5g}",
+             f"  L (23)        {d.L:.5g}",
+             "  K (29)", _format_matrix(d.K, indent),
+             f"  Q (11)        diag {' '.join(f'{v:g}' for v in np.diag(d.Q))}",
+             f"  R (11)        diag {' '.join(f'{v:g}' for v in np.diag(d.R))}",
+             "  R* (38)", _format_matrix(d.R_star, indent),
+             "  P continuous (37)", _format_matrix(d.P_continuous, indent),
+             "  P discrete (errata 10)", _format_matrix(d.P_discrete, indent),
+             f"  terminal weight in use: {d.terminal_weight}", ""]
+
+    lines.append("Terminal set radius eps (33) = min(eps_max, angle room, rate term), with "
+                 f"eps_max = {d.eps_max:.5g}, rate term = {d.eps_rate_bound:.5g}")
+    for eta_d in _set_points(d):
+        terms = eps_terms(d, eta_d)
+        binding = min(terms, key=terms.get)
+        lines.append(f"  phi_d = {np.degrees(eta_d[0]):6.2f} deg: eps = {d.eps(eta_d):.5g}"
+                     f"  ({binding} term binds)")
+    lines.append("")
+
+    lines.append(f"Certificates ({cert.samples} sampled points of X_f, seed {cert.seed}; "
+                 "margin >= 0 holds)")
+    width = max(len(c.name) for c in cert.certificates)
+    for c in cert.certificates:
+        verdict = "PASS" if c.holds else "FAIL"
+        lines.append(f"  {verdict}  {c.name:<{width}}  {c.margin: .3e}  {c.description}")
+    lines.append("  sampled decrease for each terminal weight (margin per ||x - x_e||^2):")
+    for weight, c in cert.sampled_decrease_by_weight.items():
+        verdict = "PASS" if c.holds else "FAIL"
+        lines.append(f"    {verdict}  {weight:<10}  {c.margin: .3e}")
+    lines.append("")
+    lines.append("all certificates hold" if cert.all_hold else
+                 "FAILED: " + ", ".join(c.name for c in cert.certificates if not c.holds))
+    return "\n".join(lines)
