@@ -152,9 +152,12 @@ def test_continuous_terminal_weight_fails_only_the_sampled_decrease(tmp_path):
     certification = certify(load_config(path))
     assert failing(certification) == ["sampled_decrease"]
     assert not certification.all_hold
-    assert certification["sampled_decrease"].margin == \
-        certification.sampled_decrease_by_weight["continuous"].margin < 0
-    assert certification.sampled_decrease_by_weight["discrete"].holds
+    # Orders of magnitude as in test_sampled_decrease_continuous_fails_discrete_holds.
+    margin = certification["sampled_decrease"].margin
+    assert margin == certification.sampled_decrease_by_weight["continuous"].margin
+    assert 3e-5 < -margin < 1e-4
+    discrete = certification.sampled_decrease_by_weight["discrete"]
+    assert discrete.holds and 3e-6 < discrete.margin < 3e-5
 
 
 def test_gains_that_break_the_invariance_lmi_fail(tmp_path):
