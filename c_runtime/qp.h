@@ -56,7 +56,7 @@ typedef struct {
 
 /* An ordered working set: constraint[k] (numbering above) is active on side[k]. */
 typedef struct {
-    int size; /* 0 <= size <= NMPC_RT_QP_NMAX */
+    int size; /* 0 <= size <= n */
     int constraint[NMPC_RT_QP_NMAX];
     int side[NMPC_RT_QP_NMAX];
 } NMPC_RT(qp_working_set);
@@ -83,9 +83,11 @@ typedef struct {
     nmpc_rt_real d[NMPC_RT_QP_NMAX];    /* J' n_p */
     nmpc_rt_real step[NMPC_RT_QP_NMAX]; /* primal step direction J2 d2 */
     nmpc_rt_real r[NMPC_RT_QP_NMAX];    /* dual step direction R^-1 d1 */
-    nmpc_rt_real u[NMPC_RT_QP_NMAX + 1];      /* multipliers of the active set (+ the new one) */
+    nmpc_rt_real u[NMPC_RT_QP_NMAX];           /* multipliers of the active set */
     nmpc_rt_real normal_norm[NMPC_RT_QP_NMAX]; /* ||n_j||_{H^-1} of each active constraint */
     nmpc_rt_real row_norm1[NMPC_RT_QP_MMAX];   /* ||a_i||_1 */
+    nmpc_rt_real z0[NMPC_RT_QP_NMAX];          /* unconstrained minimizer -H^-1 g */
+    int is_active[NMPC_RT_QP_MMAX + NMPC_RT_QP_NMAX];
     NMPC_RT(qp_working_set) warm;              /* copy of the warm start (may alias result) */
     int q;                                     /* size of the active set */
     int active_constraint[NMPC_RT_QP_NMAX];

@@ -2,6 +2,8 @@
 of the C runtime (c_runtime/qp.c, c_runtime/qcqp.c): same operations in the same order, same
 tie-breaking, tolerances and limits, so that in double both give the same active sets,
 iteration counts and statuses. See c_runtime/qp.h and c_runtime/qcqp.h for the maths.
+The sums run in the C loops' order (the _dot, _matvec, ... kernels below), so that in double
+the two agree to the last bits on most problems, far below the 1e-12 the lockstep needs.
 
     minimize 1/2 z'Hz + g'z  s.t.  lbA <= A z <= ubA,  lb <= z <= ub
     (QCQP: and ||Lq z + cq||^2 <= r2)
@@ -73,15 +75,502 @@ class QCQPResult:
     qp: QPResult = field(repr=False)
 
 
+
+
+class QPInputError(ValueError):
+    """Bad dimensions or a bad warm start (the C code returns INVALID_INPUT)."""
+
+
+# -- kernels that sum in the order of c_runtime/linalg.c (products are exact elementwise) ----
+def _dot(x: np.ndarray, y: np.ndarray) -> float:
+    """x'y summed in index order (nmpc_rt_dot)."""
+    return float(np.add.accumulate(x * y)[-1]) if x.shape[0] > 0 else 0.0
+
+
+def _matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x, each row summed in index order (matvec)."""
+    if A.shape[1] == 0:
+        return np.zeros(A.shape[0])
+    return np.add.accumulate(A * x, axis=1)[:, -1]
+
+
+def _matvec_transposed(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A'x accumulated row by row, y += x_i A_i (matvec_transposed)."""
+    if A.shape[0] == 0:
+        return np.zeros(A.shape[1])
+    return np.add.accumulate(A * x[:, None], axis=0)[-1]
+
+
+def _cholesky(H: np.ndarray) -> np.ndarray | None:
+    """Lower Cholesky factor from the lower triangle of H, or None when a pivot is not above
+    PD_TOL times its diagonal entry (cholesky)."""
+    n = H.shape[0]
+    L = np.tril(H).astype(float)
+    for j in range(n):
+        pivot = L[j, j] - _dot(L[j, :j], L[j, :j])
+        if not pivot > PD_TOL * L[j, j]:
+            return None
+        diag = np.sqrt(pivot)
+        L[j, j] = diag
+        if j + 1 < n:
+            L[j + 1:, j] = (L[j + 1:, j] - _matvec(L[j + 1:, :j], L[j, :j])) / diag
+    return L
+
+
+def _lower_inverse(L: np.ndarray) -> np.ndarray:
+    """L^-1 row by row: X_ij = -(sum_{k=j}^{i-1} L_ik X_kj) / L_ii (lower_inverse; X is lower
+    triangular, so summing from k = 0 only adds exact zeros first)."""
+    n = L.shape[0]
+    X = np.zeros((n, n))
+    for i in range(n):
+        inv_diag = 1.0 / L[i, i]
+        if i > 0:
+            X[i, :i] = -np.add.accumulate(L[i, :i, None] * X[:i, :i], axis=0)[-1] * inv_diag
+        X[i, i] = inv_diag
+    return X
+
+
+def _present(b: float) -> bool:
+    return abs(b) < INF
+
+
+class _Workspace:
+    """The state of one Goldfarb-Idnani solve (mirror of NMPC_RT(qp_workspace)).
+
+    Constraints n'z >= b: a lower side has n = a, b = lb; an upper side n = -a, b = -ub.
+    H = L L', J = L^-T Q with L^-1 N = Q [R; 0] for the active normals N; Jt = J'.
+    H^-1 = J J'; for a new constraint p the primal step direction is J2 J2' n_p and the dual
+    step direction is R^-1 J1' n_p.
+    """
+
+    def __init__(self, p: QPProblem):
+        self.p = p
+        self.n = p.H.shape[0]
+        self.m = p.A.shape[0]
+        n = self.n
+        self.Jt = np.zeros((n, n))
+        self.R = np.zeros((n, n))
+        self.u = np.zeros(n)                # multipliers of the active set
+        self.normal_norm = np.zeros(n)      # ||n_j||_{H^-1} of the active constraints
+        self.active_constraint = [0] * n
+        self.active_side = [0] * n
+        self.is_active = [0] * (self.m + n)
+        self.q = 0
+        self.row_norm1 = (np.add.accumulate(np.abs(p.A), axis=1)[:, -1] if self.m > 0
+                          else np.zeros(0))
+
+    # -- the constraints ---------------------------------------------------------------------
+    def side_bound(self, c: int, side: int) -> float:
+        p = self.p
+        if c < self.m:
+            return float(p.lbA[c] if side == LOWER else p.ubA[c])
+        return float(p.lb[c - self.m] if side == LOWER else p.ub[c - self.m])
+
+    def side_violation(self, c: int, side: int, z: np.ndarray) -> float:
+        """b - n'z: lb - a'z (lower side) or a'z - ub (upper side)."""
+        value = _dot(self.p.A[c], z) if c < self.m else float(z[c - self.m])
+        bound = self.side_bound(c, side)
+        return bound - value if side == LOWER else value - bound
+
+    def transformed_normal(self, c: int, side: int) -> np.ndarray:
+        """d = J' n for the normal n of constraint c on its side."""
+        d = _matvec(self.Jt, self.p.A[c]) if c < self.m else self.Jt[:, c - self.m].copy()
+        return -d if side == UPPER else d
+
+    # -- Goldfarb-Idnani updates of J and R --------------------------------------------------
+    def add_constraint(self, d: np.ndarray, c: int, side: int, normal_norm: float,
+                       multiplier: float) -> None:
+        """Givens rotations from the bottom zero d[q+1:], applied to the rows of Jt; then
+        column q of R is d[:q+1]."""
+        q, Jt = self.q, self.Jt
+        for k in range(self.n - 1, q, -1):
+            if d[k] != 0.0:
+                h = np.sqrt(d[k - 1] * d[k - 1] + d[k] * d[k])
+                cs, sn = d[k - 1] / h, d[k] / h
+                d[k - 1], d[k] = h, 0.0
+                x, y = Jt[k - 1].copy(), Jt[k].copy()
+                Jt[k - 1] = cs * x + sn * y
+                Jt[k] = cs * y - sn * x
+        self.R[:q + 1, q] = d[:q + 1]
+        self.active_constraint[q] = c
+        self.active_side[q] = side
+        self.normal_norm[q] = normal_norm
+        self.u[q] = multiplier
+        self.is_active[c] = side
+        self.q = q + 1
+
+    def drop_constraint(self, l: int) -> None:
+        """Remove column l of R; Givens rotations on rows j, j+1 (of R and Jt) restore the
+        triangular form of the Hessenberg remainder."""
+        q, R, Jt = self.q, self.R, self.Jt
+        self.is_active[self.active_constraint[l]] = 0
+        for j in range(l, q - 1):
+            R[:j + 2, j] = R[:j + 2, j + 1]
+            self.active_constraint[j] = self.active_constraint[j + 1]
+            self.active_side[j] = self.active_side[j + 1]
+            self.normal_norm[j] = self.normal_norm[j + 1]
+            self.u[j] = self.u[j + 1]
+        for j in range(l, q - 1):
+            a, b = R[j, j], R[j + 1, j]
+            if b != 0.0:
+                h = np.sqrt(a * a + b * b)
+                cs, sn = a / h, b / h
+                R[j, j], R[j + 1, j] = h, 0.0
+                x, y = R[j, j + 1:q - 1].copy(), R[j + 1, j + 1:q - 1].copy()
+                R[j, j + 1:q - 1] = cs * x + sn * y
+                R[j + 1, j + 1:q - 1] = cs * y - sn * x
+                x, y = Jt[j].copy(), Jt[j + 1].copy()
+                Jt[j] = cs * x + sn * y
+                Jt[j + 1] = cs * y - sn * x
+        self.q = q - 1
+
+    def upper_solve(self, x: np.ndarray) -> np.ndarray:
+        """R^-1 x for the q x q active block, back substitution (upper_solve)."""
+        q, R = self.q, self.R
+        x = x.copy()
+        for i in range(q - 1, -1, -1):
+            x[i] = (x[i] - _dot(R[i, i + 1:q], x[i + 1:q])) / R[i, i]
+        return x
+
+    def upper_transposed_solve(self, x: np.ndarray) -> np.ndarray:
+        """R^-T x for the q x q active block, forward substitution (upper_transposed_solve)."""
+        q, R = self.q, self.R
+        x = x.copy()
+        for i in range(q):
+            x[i] = (x[i] - _dot(R[:i, i], x[:i])) / R[i, i]
+        return x
+
+    def most_violated(self, z: np.ndarray) -> tuple[int, int, float]:
+        """Goldfarb-Idnani step 1: the most violated inactive constraint (violation above its
+        tolerance FEAS_TOL (1 + ||a||_1 ||z||_inf + |bound|); first on ties: rows before
+        bounds, lower before upper). Returns (constraint, side, violation), -1 if none."""
+        p, m = self.p, self.m
+        z_inf = float(np.max(np.abs(z)))
+        values = np.concatenate((_matvec(p.A, z), z))
+        scales = 1.0 + np.concatenate((self.row_norm1, np.ones(self.n))) * z_inf
+        lowers = np.concatenate((p.lbA, p.lb))
+        uppers = np.concatenate((p.ubA, p.ub))
+        best, chosen, side = 0.0, -1, LOWER
+        for c in range(m + self.n):
+            if self.is_active[c] != 0:
+                continue
+            lower, upper = lowers[c], uppers[c]
+            if _present(lower):
+                v = lower - values[c]
+                if v > FEAS_TOL * (scales[c] + abs(lower)) and v > best:
+                    best, chosen, side = v, c, LOWER
+            if _present(upper):
+                v = values[c] - upper
+                if v > FEAS_TOL * (scales[c] + abs(upper)) and v > best:
+                    best, chosen, side = v, c, UPPER
+        return chosen, side, float(best)
+
+    def result(self, z: np.ndarray, status: int, iterations: int) -> QPResult:
+        y_rows, y_bounds = np.zeros(self.m), np.zeros(self.n)
+        for k in range(self.q):
+            c = self.active_constraint[k]
+            y = self.u[k] if self.active_side[k] == LOWER else -self.u[k]
+            if c < self.m:
+                y_rows[c] = y
+            else:
+                y_bounds[c - self.m] = y
+        active = WorkingSet(tuple(self.active_constraint[:self.q]),
+                            tuple(self.active_side[:self.q]))
+        return QPResult(z=z, status=status, active=active, y_rows=y_rows, y_bounds=y_bounds,
+                        iterations=iterations)
+
+
+def _check_problem(problem: QPProblem) -> QPProblem:
+    H = np.asarray(problem.H, dtype=float)
+    n = H.shape[0] if H.ndim == 2 else 0
+    if H.ndim != 2 or H.shape != (n, n) or n < 1:
+        raise QPInputError(f"H must be square n x n with n >= 1, got shape {H.shape}")
+    A = np.asarray(problem.A, dtype=float).reshape(-1, n)
+    m = A.shape[0]
+    arrays = {}
+    for name, size in (("g", n), ("lbA", m), ("ubA", m), ("lb", n), ("ub", n)):
+        value = np.asarray(getattr(problem, name), dtype=float).reshape(-1)
+        if value.shape != (size,):
+            raise QPInputError(f"{name} must have {size} entries, got {value.shape[0]}")
+        arrays[name] = value
+    return QPProblem(H=H, A=A, **arrays)
+
+
+def _check_working_set(ws: WorkingSet | None, n: int, m: int) -> WorkingSet:
+    if ws is None:
+        return WorkingSet()
+    if len(ws.constraints) != len(ws.sides) or len(ws.constraints) > n:
+        raise QPInputError("warm start: constraints and sides must have one length <= n")
+    for c, side in zip(ws.constraints, ws.sides):
+        if not 0 <= c < m + n or side not in (LOWER, UPPER):
+            raise QPInputError(f"warm start: bad entry (constraint {c}, side {side})")
+    return ws
+
+
+def _solve_qp(problem: QPProblem, warm_start: WorkingSet,
+              max_iterations: int) -> tuple[QPResult, _Workspace]:
+    """qp_solve of c_runtime/qp.c on a checked problem; also returns the factorization."""
+    ws = _Workspace(problem)
+    p, n, m = problem, ws.n, ws.m
+    zeros = np.zeros(n)
+
+    # Crossed bounds: no common point.
+    lowers, uppers = np.concatenate((p.lbA, p.lb)), np.concatenate((p.ubA, p.ub))
+    for c in range(m + n):
+        if _present(lowers[c]) and _present(uppers[c]) and lowers[c] > uppers[c]:
+            return ws.result(zeros, INFEASIBLE, 0), ws
+
+    # Step 0: H = L L', Jt = L^-1 (J = L^-T), unconstrained minimizer z0 = -J J' g: the dual
+    # feasible starting point with no active constraint.
+    L = _cholesky(p.H)
+    if L is None:
+        return ws.result(zeros, NOT_POSITIVE_DEFINITE, 0), ws
+    ws.Jt = _lower_inverse(L)
+    z0 = -_matvec_transposed(ws.Jt, _matvec(ws.Jt, p.g))
+    iterations = 0
+
+    # Warm start: factor the working set in order (skip absent bounds, repeated and dependent
+    # constraints), then drop the most negative multiplier of the equality-constrained
+    # problem until all are >= 0: a dual feasible start.
+    for c, side in zip(warm_start.constraints, warm_start.sides):
+        if ws.is_active[c] != 0 or not _present(ws.side_bound(c, side)):
+            continue
+        d = ws.transformed_normal(c, side)
+        dnorm2 = _dot(d, d)
+        d2norm2 = _dot(d[ws.q:], d[ws.q:])
+        if d2norm2 <= DEP_TOL * DEP_TOL * dnorm2:
+            continue
+        ws.add_constraint(d, c, side, np.sqrt(dnorm2), 0.0)
+    hit_limit = False
+    while True:
+        q = ws.q
+        # e = b_W - N'z0, v = R^-T e, u = R^-1 v (the EQP multipliers); z = z0 + J1 v.
+        e = np.array([ws.side_violation(ws.active_constraint[k], ws.active_side[k], z0)
+                      for k in range(q)])
+        v = ws.upper_transposed_solve(e)
+        ws.u[:q] = ws.upper_solve(v)
+        l, most_negative = -1, 0.0
+        for k in range(q):
+            if ws.u[k] < most_negative:
+                most_negative, l = ws.u[k], k
+        if l < 0:
+            break
+        if iterations >= max_iterations:
+            hit_limit = True
+            break
+        ws.drop_constraint(l)
+        iterations += 1
+    z = np.add.accumulate(np.vstack((z0, v[:, None] * ws.Jt[:ws.q])), axis=0)[-1]
+    if hit_limit:
+        return ws.result(z, MAX_ITERATIONS, iterations), ws
+
+    while True:
+        # Step 1: choose a violated constraint p; none means z is optimal.
+        cp, side, violation = ws.most_violated(z)
+        if cp < 0:
+            return ws.result(z, SOLVED, iterations), ws
+        u_plus = 0.0  # multiplier of p while it is being added
+        # Step 2: steps towards p until it is added by a full step.
+        while True:
+            q = ws.q
+            if iterations >= max_iterations:
+                return ws.result(z, MAX_ITERATIONS, iterations), ws
+            # (a) step directions: d = J'n_p; primal step J2 d2, dual r = R^-1 d1.
+            d = ws.transformed_normal(cp, side)
+            dnorm2 = _dot(d, d)
+            dnorm = np.sqrt(dnorm2)
+            d2norm2 = _dot(d[q:], d[q:])
+            dependent = d2norm2 <= DEP_TOL * DEP_TOL * dnorm2
+            r = ws.upper_solve(d[:q])
+            # (b) partial step length t1: the first active multiplier to reach zero along -r
+            # (only significantly positive r_j count).
+            t1, l = 0.0, -1
+            for k in range(q):
+                if r[k] * ws.normal_norm[k] > DEP_TOL * dnorm:
+                    ratio = max(ws.u[k], 0.0) / r[k]
+                    if l < 0 or ratio < t1:
+                        t1, l = ratio, k
+            # (c) no primal step (n_p depends on the active normals) and no dual step:
+            # the constraints are infeasible.
+            if dependent and l < 0:
+                return ws.result(z, INFEASIBLE, iterations), ws
+            if dependent:
+                # (d) dual step only: z unchanged, drop l.
+                ws.u[:q] -= t1 * r
+                u_plus += t1
+                ws.drop_constraint(l)
+                iterations += 1
+                continue
+            # (e) full step length t2 makes p active (n_p' step = ||d2||^2).
+            t2 = violation / d2norm2
+            step = _matvec_transposed(ws.Jt[q:], d[q:])
+            full = l < 0 or t2 <= t1
+            t = t2 if full else t1
+            z = z + t * step
+            ws.u[:q] -= t * r
+            u_plus += t
+            iterations += 1
+            if full:
+                # full step: p joins the active set; back to step 1.
+                ws.add_constraint(d, cp, side, dnorm, u_plus)
+                break
+            # partial step: drop l, p stays violated by the rest.
+            violation -= t * d2norm2
+            ws.drop_constraint(l)
+
+
 def solve_qp(problem: QPProblem, warm_start: WorkingSet | None = None,
              max_iterations: int = 1000) -> QPResult:
-    """Solve the QP; see c_runtime/qp.h (qp_solve)."""
-    raise NotImplementedError  # implemented in the next commit
+    """Solve the QP by the Goldfarb-Idnani dual active-set method (c_runtime/qp.h).
+
+    warm_start: an ordered working set (e.g. the previous result's `active`). Raises
+    QPInputError for bad dimensions or a bad warm start (the C code's INVALID_INPUT).
+    """
+    if max_iterations < 0:
+        raise QPInputError("max_iterations must be >= 0")
+    problem = _check_problem(problem)
+    n, m = problem.H.shape[0], problem.A.shape[0]
+    result, _ = _solve_qp(problem, _check_working_set(warm_start, n, m), max_iterations)
+    return result
+
+
+# -- QCQP ------------------------------------------------------------------------------------
+GROWTH = 10.0  # before a feasible lam is known, one step grows lam at most this much
+
+
+def _objective(problem: QPProblem, z: np.ndarray) -> float:
+    """1/2 z'Hz + g'z from the lower triangle of H (objective)."""
+    H = problem.H
+    quadratic = 0.0
+    for i in range(z.shape[0]):
+        quadratic += z[i] * (2.0 * _dot(H[i, :i], z[:i]) + H[i, i] * z[i])
+    return 0.5 * quadratic + _dot(problem.g, z)
+
+
+def _objective_bound(problem: QPProblem) -> float | None:
+    """Upper bound of the objective over the box (s_i = max |bound_i|):
+    1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i; None if a bound is absent (objective_bound)."""
+    lower, upper = np.abs(problem.lb), np.abs(problem.ub)
+    if not (np.all(lower < INF) and np.all(upper < INF)):
+        return None
+    s = np.where(lower > upper, lower, upper)
+    H = np.abs(problem.H)
+    quadratic = linear = 0.0
+    for i in range(s.shape[0]):
+        quadratic += s[i] * (2.0 * _dot(H[i, :i], s[:i]) + H[i, i] * s[i])
+        linear += abs(problem.g[i]) * s[i]
+    return 0.5 * quadratic + linear
 
 
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                warm_start: WorkingSet | None = None, lam_start: float = 0.0,
                max_iterations: int = 1000, max_multiplier_steps: int = 20,
                tolerance: float = 1e-6) -> QCQPResult:
-    """Solve the QCQP; see c_runtime/qcqp.h (qcqp_solve)."""
-    raise NotImplementedError  # implemented in the next commit
+    """The QP plus ||Lq z + cq||^2 <= r2, by a safeguarded Newton search on its multiplier lam
+    (c_runtime/qcqp.h): each lam is the QP with H + 2 lam Lq'Lq, g + 2 lam Lq'cq, warm-started
+    from the previous lam's active set; SOLVED when lam = 0 is feasible or
+    h = ||Lq z + cq||^2 - r2 is in [-tolerance r2, 0]. max_iterations bounds the active-set
+    iterations summed over all QPs, max_multiplier_steps the lam values after lam_start.
+    """
+    problem = _check_problem(problem)
+    n, m = problem.H.shape[0], problem.A.shape[0]
+    Lq = np.asarray(Lq, dtype=float).reshape(-1, n)
+    cq = np.asarray(cq, dtype=float).reshape(-1)
+    if Lq.shape[0] < 1 or cq.shape != (Lq.shape[0],):
+        raise QPInputError(f"Lq must be p x {n} and cq of length p >= 1")
+    if not (0.0 < r2 < INF) or not (0.0 <= lam_start < INF) or not (0.0 < tolerance < 1.0):
+        raise QPInputError("need 0 < r2, 0 <= lam_start (finite) and 0 < tolerance < 1")
+    if max_iterations < 0 or max_multiplier_steps < 0:
+        raise QPInputError("max_iterations and max_multiplier_steps must be >= 0")
+    warm = _check_working_set(warm_start, n, m)
+
+    # Lq'Lq (lower triangle), Lq'cq, and the scales of the search.
+    LtL = np.tril(np.add.accumulate(Lq[:, :, None] * Lq[:, None, :], axis=0)[-1])
+    Ltc = _matvec_transposed(Lq, cq)
+    trace_H = float(np.add.accumulate(np.diag(problem.H))[-1])
+    trace_LtL = float(np.add.accumulate(np.diag(LtL))[-1])
+    # the lam at which 2 lam Lq'Lq weighs as much as H (on average over the diagonal)
+    lam_scale = trace_H / (2.0 * trace_LtL) if trace_LtL > 0.0 else 1.0
+    F_ub = _objective_bound(problem)
+    rho_t = np.sqrt(r2 * (1.0 - 0.5 * tolerance))
+    H_low = np.tril(problem.H)
+
+    lam = float(lam_start)
+    lo = hi = 0.0
+    lo_known = hi_known = False
+    best: QPResult | None = None
+    best_lam = best_h = 0.0
+    steps = iterations = 0
+
+    def finish(status: int, qp: QPResult, lam: float, h: float) -> QCQPResult:
+        return QCQPResult(z=qp.z.copy(), status=status, lam=float(lam), h=float(h),
+                          multiplier_steps=steps, iterations=iterations, qp=qp)
+
+    while True:
+        # The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq.
+        two_lam = 2.0 * lam
+        lam_problem = QPProblem(H=H_low + two_lam * LtL, g=problem.g + two_lam * Ltc,
+                                A=problem.A, lbA=problem.lbA, ubA=problem.ubA,
+                                lb=problem.lb, ub=problem.ub)
+        trial, factor = _solve_qp(lam_problem, warm, max_iterations - iterations)
+        iterations += trial.iterations
+        if trial.status != SOLVED:
+            if best is not None:
+                return finish(INEXACT, best, best_lam, best_h)
+            return finish(trial.status, trial, lam, 0.0)
+        warm = trial.active
+
+        # h(lam) = ||Lq z + cq||^2 - r2
+        residual = _matvec(Lq, trial.z) + cq
+        rho2 = _dot(residual, residual)
+        h = rho2 - r2
+        if h <= 0.0:
+            # feasible: the smallest feasible lam is the closest to active (h nonincreasing)
+            if best is None or lam < best_lam:
+                best, best_lam, best_h = trial, lam, h
+            hi, hi_known = lam, True
+            if lam == 0.0 or h >= -tolerance * r2:
+                return finish(SOLVED, trial, lam, h)
+        else:
+            lo, lo_known = lam, True
+            if F_ub is not None:
+                # dual certificate: phi(lam) = f(z) + lam h above the max of f over the box
+                phi = _objective(problem, trial.z) + lam * h
+                if phi - F_ub > FEAS_TOL * (F_ub + abs(phi)):
+                    return finish(INFEASIBLE, trial, lam, h)
+        if steps >= max_multiplier_steps:
+            break
+        if lo_known and hi_known and hi - lo <= np.sqrt(EPS) * hi:
+            break  # the bracket is at the rounding noise of h: no further progress
+
+        # Newton on psi = 1/rho - 1/rho_t with this QP's active set held:
+        # dh/dlam = -4 sigma, sigma = ||J2' w||^2, w = Lq'(Lq z + cq).
+        w = _matvec_transposed(Lq, residual)
+        v = _matvec(factor.Jt[factor.q:], w)
+        sigma = _dot(v, v)
+        nxt = 0.0
+        newton_ok = sigma > 0.0
+        if newton_ok:
+            rho = np.sqrt(rho2)
+            nxt = lam + (rho - rho_t) * rho2 / (2.0 * rho_t * sigma)
+            newton_ok = bool(np.isfinite(nxt)) and abs(nxt) < INF
+        if hi_known:
+            left = lo if lo_known else 0.0
+            if newton_ok and left < nxt < hi:
+                pass  # Newton point inside the bracket
+            elif newton_ok and not lo_known and nxt <= 0.0:
+                nxt = 0.0  # lam = 0 not tried yet: it may be the solution
+            else:
+                nxt = 0.5 * (left + hi)
+        else:
+            # no feasible lam yet (h > 0 here, so a Newton step increases lam)
+            base = lam if lam > lam_scale else lam_scale
+            if not newton_ok:
+                nxt = 2.0 * base
+            elif nxt > GROWTH * base:
+                nxt = GROWTH * base
+        lam = float(nxt)
+        steps += 1
+    if best is not None:
+        return finish(INEXACT, best, best_lam, best_h)
+    return finish(MAX_ITERATIONS, trial, lam, h)

@@ -1,0 +1,275 @@
+/*
+ * qcqp.c: QP plus one exact ellipsoid by a safeguarded Newton search on its multiplier
+ * (see qcqp.h). The numpy mirror generator/qp.py (solve_qcqp) follows it step by step.
+ */
+#include "qcqp.h"
+
+#include "linalg.h"
+
+#define NMPC_RT_QCQP_ZERO NMPC_RT_LITERAL(0.0)
+#define NMPC_RT_QCQP_HALF NMPC_RT_LITERAL(0.5)
+#define NMPC_RT_QCQP_TWO NMPC_RT_LITERAL(2.0)
+/* Before a feasible lam is known, a Newton step may grow lam by at most this factor (of
+   max(lam, lam_scale)), so that H + 2 lam Lq'Lq stays well conditioned. */
+#define NMPC_RT_QCQP_GROWTH NMPC_RT_LITERAL(10.0)
+
+static int finite_real(nmpc_rt_real x)
+{
+    return x == x && NMPC_RT_FABS(x) < NMPC_RT_QP_INF;
+}
+
+/* 1/2 z'Hz + g'z from the lower triangle of H. */
+static nmpc_rt_real objective(const NMPC_RT(qp_problem) *qp, const nmpc_rt_real *z)
+{
+    const int n = qp->n;
+    nmpc_rt_real quadratic = NMPC_RT_QCQP_ZERO;
+    int i;
+    for (i = 0; i < n; ++i) {
+        const nmpc_rt_real *row = qp->H + i * n;
+        quadratic += z[i] * (NMPC_RT_QCQP_TWO * nmpc_rt_dot(i, row, z) + row[i] * z[i]);
+    }
+    return NMPC_RT_QCQP_HALF * quadratic + nmpc_rt_dot(n, qp->g, z);
+}
+
+/*
+ * Upper bound of the objective over the box lb <= z <= ub (s_i = max |bound_i|):
+ * 1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i. Returns 0 if a bound is absent.
+ */
+static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
+{
+    const int n = qp->n;
+    nmpc_rt_real s[NMPC_RT_QP_NMAX];
+    nmpc_rt_real quadratic = NMPC_RT_QCQP_ZERO, linear = NMPC_RT_QCQP_ZERO;
+    int i, j;
+    for (i = 0; i < n; ++i) {
+        const nmpc_rt_real lower = NMPC_RT_FABS(qp->lb[i]);
+        const nmpc_rt_real upper = NMPC_RT_FABS(qp->ub[i]);
+        if (!(lower < NMPC_RT_QP_INF && upper < NMPC_RT_QP_INF)) {
+            return 0;
+        }
+        s[i] = lower > upper ? lower : upper;
+    }
+    for (i = 0; i < n; ++i) {
+        nmpc_rt_real row = NMPC_RT_QCQP_ZERO;
+        for (j = 0; j < i; ++j) {
+            row += NMPC_RT_FABS(qp->H[i * n + j]) * s[j];
+        }
+        quadratic += s[i] * (NMPC_RT_QCQP_TWO * row + NMPC_RT_FABS(qp->H[i * n + i]) * s[i]);
+        linear += NMPC_RT_FABS(qp->g[i]) * s[i];
+    }
+    *bound = NMPC_RT_QCQP_HALF * quadratic + linear;
+    return 1;
+}
+
+static void copy_result(const NMPC_RT(qp_result) *from, int n, int m, NMPC_RT(qp_result) *to)
+{
+    int k;
+    to->status = from->status;
+    to->iterations = from->iterations;
+    for (k = 0; k < n; ++k) {
+        to->z[k] = from->z[k];
+        to->y_bounds[k] = from->y_bounds[k];
+    }
+    for (k = 0; k < m; ++k) {
+        to->y_rows[k] = from->y_rows[k];
+    }
+    to->active.size = from->active.size;
+    for (k = 0; k < from->active.size; ++k) {
+        to->active.constraint[k] = from->active.constraint[k];
+        to->active.side[k] = from->active.side[k];
+    }
+}
+
+static int finish(int status, const NMPC_RT(qp_result) *qp_result, nmpc_rt_real lam,
+                  nmpc_rt_real h, int steps, int iterations, int n, int m,
+                  NMPC_RT(qcqp_result) *result)
+{
+    copy_result(qp_result, n, m, &result->qp);
+    result->status = status;
+    result->lam = lam;
+    result->h = h;
+    result->multiplier_steps = steps;
+    result->iterations = iterations;
+    return status;
+}
+
+static int invalid(NMPC_RT(qcqp_result) *result)
+{
+    if (result != 0) {
+        result->status = NMPC_RT_QP_INVALID_INPUT;
+        result->lam = NMPC_RT_QCQP_ZERO;
+        result->h = NMPC_RT_QCQP_ZERO;
+        result->multiplier_steps = 0;
+        result->iterations = 0;
+        result->qp.status = NMPC_RT_QP_INVALID_INPUT;
+        result->qp.iterations = 0;
+        result->qp.active.size = 0;
+    }
+    return NMPC_RT_QP_INVALID_INPUT;
+}
+
+int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                        const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
+                        const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
+                        int max_iterations, int max_multiplier_steps, nmpc_rt_real tolerance,
+                        NMPC_RT(qcqp_result) *result)
+{
+    NMPC_RT(qp_problem) lam_qp;
+    const NMPC_RT(qp_working_set) *warm = warm_start;
+    nmpc_rt_real F_ub = NMPC_RT_QCQP_ZERO, lam_scale, rho_t, trace_H = NMPC_RT_QCQP_ZERO,
+                 trace_LtL = NMPC_RT_QCQP_ZERO;
+    nmpc_rt_real lam = lam_start, lo = NMPC_RT_QCQP_ZERO, hi = NMPC_RT_QCQP_ZERO;
+    nmpc_rt_real best_lam = NMPC_RT_QCQP_ZERO, best_h = NMPC_RT_QCQP_ZERO;
+    int lo_known = 0, hi_known = 0, best_known = 0, have_bound;
+    int n, m, p, i, j, k, steps = 0, iterations = 0;
+
+    if (ws == 0 || qp == 0 || ellipsoid == 0 || result == 0 || qp->n < 1 ||
+        qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX || qp->H == 0 ||
+        qp->g == 0 || qp->lb == 0 || qp->ub == 0 || ellipsoid->p < 1 ||
+        ellipsoid->p > NMPC_RT_QCQP_PMAX || ellipsoid->Lq == 0 || ellipsoid->cq == 0 ||
+        !(ellipsoid->r2 > NMPC_RT_QCQP_ZERO) || !finite_real(ellipsoid->r2) ||
+        !(lam_start >= NMPC_RT_QCQP_ZERO) || !finite_real(lam_start) ||
+        !(tolerance > NMPC_RT_QCQP_ZERO && tolerance < NMPC_RT_LITERAL(1.0)) ||
+        max_iterations < 0 || max_multiplier_steps < 0) {
+        return invalid(result);
+    }
+    n = qp->n;
+    m = qp->m;
+    p = ellipsoid->p;
+
+    /* Lq'Lq (lower triangle), Lq'cq, and the scales of the search. */
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j <= i; ++j) {
+            nmpc_rt_real s = NMPC_RT_QCQP_ZERO;
+            for (k = 0; k < p; ++k) {
+                s += ellipsoid->Lq[k * n + i] * ellipsoid->Lq[k * n + j];
+            }
+            ws->LtL[i * NMPC_RT_QP_NMAX + j] = s;
+        }
+        trace_H += qp->H[i * n + i];
+        trace_LtL += ws->LtL[i * NMPC_RT_QP_NMAX + i];
+    }
+    NMPC_RT(matvec_transposed)(p, n, ellipsoid->Lq, n, ellipsoid->cq, ws->Ltc);
+    /* The lam at which 2 lam Lq'Lq weighs as much as H (on average over the diagonal). */
+    lam_scale = trace_LtL > NMPC_RT_QCQP_ZERO ? trace_H / (NMPC_RT_QCQP_TWO * trace_LtL)
+                                              : NMPC_RT_LITERAL(1.0);
+    have_bound = objective_bound(qp, &F_ub);
+    rho_t = NMPC_RT_SQRT(ellipsoid->r2 * (NMPC_RT_LITERAL(1.0) - NMPC_RT_QCQP_HALF * tolerance));
+
+    lam_qp = *qp;
+    lam_qp.H = ws->H_lam;
+    lam_qp.g = ws->g_lam;
+    for (;;) {
+        nmpc_rt_real rho2, h, sigma, two_lam = NMPC_RT_QCQP_TWO * lam, next;
+        int status, newton_ok;
+        /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq. */
+        for (i = 0; i < n; ++i) {
+            for (j = 0; j <= i; ++j) {
+                ws->H_lam[i * n + j] = qp->H[i * n + j] + two_lam * ws->LtL[i * NMPC_RT_QP_NMAX + j];
+            }
+            for (j = i + 1; j < n; ++j) {
+                ws->H_lam[i * n + j] = NMPC_RT_QCQP_ZERO; /* never read */
+            }
+            ws->g_lam[i] = qp->g[i] + two_lam * ws->Ltc[i];
+        }
+        status = NMPC_RT(qp_solve)(&ws->qp, &lam_qp, warm, max_iterations - iterations, &ws->trial);
+        if (status == NMPC_RT_QP_INVALID_INPUT) {
+            return invalid(result);
+        }
+        iterations += ws->trial.iterations;
+        if (status != NMPC_RT_QP_SOLVED) {
+            if (best_known) {
+                return finish(NMPC_RT_QCQP_INEXACT, &ws->best, best_lam, best_h, steps,
+                              iterations, n, m, result);
+            }
+            return finish(status, &ws->trial, lam, NMPC_RT_QCQP_ZERO, steps, iterations, n, m,
+                          result);
+        }
+        warm = &ws->trial.active;
+
+        /* h(lam) = ||Lq z + cq||^2 - r2 */
+        for (k = 0; k < p; ++k) {
+            ws->residual[k] = nmpc_rt_dot(n, ellipsoid->Lq + k * n, ws->trial.z) + ellipsoid->cq[k];
+        }
+        rho2 = nmpc_rt_dot(p, ws->residual, ws->residual);
+        h = rho2 - ellipsoid->r2;
+        if (h <= NMPC_RT_QCQP_ZERO) {
+            /* feasible: the smallest feasible lam is the closest to active (h nonincreasing) */
+            if (!best_known || lam < best_lam) {
+                copy_result(&ws->trial, n, m, &ws->best);
+                best_lam = lam;
+                best_h = h;
+                best_known = 1;
+            }
+            hi = lam;
+            hi_known = 1;
+            if (lam == NMPC_RT_QCQP_ZERO || h >= -tolerance * ellipsoid->r2) {
+                return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations, n, m,
+                              result);
+            }
+        } else {
+            lo = lam;
+            lo_known = 1;
+            if (have_bound) {
+                /* dual certificate: phi(lam) = f(z) + lam h > max of f over the box */
+                const nmpc_rt_real phi = objective(qp, ws->trial.z) + lam * h;
+                if (phi - F_ub > NMPC_RT_QP_FEAS_TOL * (F_ub + NMPC_RT_FABS(phi))) {
+                    return finish(NMPC_RT_QP_INFEASIBLE, &ws->trial, lam, h, steps, iterations,
+                                  n, m, result);
+                }
+            }
+        }
+        if (steps >= max_multiplier_steps) {
+            break;
+        }
+        if (lo_known && hi_known && hi - lo <= NMPC_RT_SQRT(NMPC_RT_EPS) * hi) {
+            break; /* the bracket is at the rounding noise of h: no further progress */
+        }
+
+        /* Newton on psi = 1/rho - 1/rho_t with the active set of this QP held:
+           dh/dlam = -4 sigma, sigma = ||J2' w||^2, w = Lq'(Lq z + cq). */
+        NMPC_RT(matvec_transposed)(p, n, ellipsoid->Lq, n, ws->residual, ws->w);
+        sigma = NMPC_RT_QCQP_ZERO;
+        for (k = ws->qp.q; k < n; ++k) {
+            const nmpc_rt_real v = nmpc_rt_dot(n, ws->qp.Jt + k * NMPC_RT_QP_NMAX, ws->w);
+            sigma += v * v;
+        }
+        next = NMPC_RT_QCQP_ZERO;
+        newton_ok = sigma > NMPC_RT_QCQP_ZERO;
+        if (newton_ok) {
+            const nmpc_rt_real rho = NMPC_RT_SQRT(rho2);
+            next = lam + (rho - rho_t) * rho2 / (NMPC_RT_QCQP_TWO * rho_t * sigma);
+            newton_ok = finite_real(next);
+        }
+        if (hi_known) {
+            const nmpc_rt_real left = lo_known ? lo : NMPC_RT_QCQP_ZERO;
+            if (newton_ok && next > left && next < hi) {
+                /* Newton point inside the bracket */
+            } else if (newton_ok && !lo_known && next <= NMPC_RT_QCQP_ZERO) {
+                next = NMPC_RT_QCQP_ZERO; /* lam = 0 not tried yet: it may be the solution */
+            } else {
+                next = NMPC_RT_QCQP_HALF * (left + hi);
+            }
+        } else {
+            /* no feasible lam yet (h > 0 here, so a Newton step increases lam) */
+            const nmpc_rt_real base = lam > lam_scale ? lam : lam_scale;
+            if (!newton_ok) {
+                next = NMPC_RT_QCQP_TWO * base;
+            } else if (next > NMPC_RT_QCQP_GROWTH * base) {
+                next = NMPC_RT_QCQP_GROWTH * base;
+            }
+        }
+        lam = next;
+        ++steps;
+    }
+    if (best_known) {
+        return finish(NMPC_RT_QCQP_INEXACT, &ws->best, best_lam, best_h, steps, iterations, n, m,
+                      result);
+    }
+    /* the last iterate (trial is still the QP at the last lam: h was > 0 there) */
+    {
+        nmpc_rt_real rho2 = nmpc_rt_dot(p, ws->residual, ws->residual);
+        return finish(NMPC_RT_QP_MAX_ITERATIONS, &ws->trial, lam, rho2 - ellipsoid->r2, steps,
+                      iterations, n, m, result);
+    }
+}

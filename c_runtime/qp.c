@@ -1,0 +1,517 @@
+/*
+ * qp.c: Goldfarb-Idnani dual active-set QP (see qp.h). Notation of the paper:
+ *   constraints n_i'z >= b_i (a lower side: n = a, b = lb; an upper side: n = -a, b = -ub),
+ *   H = L L', J = L^-T Q with L^-1 N = Q [R; 0] for the active normals N, J = [J1 J2].
+ *   Then H^-1 = J J', the primal step direction for a new constraint p is
+ *   z = J2 J2' n_p and the dual step direction is r = R^-1 J1' n_p.
+ * Jt = J' is stored so that the rotations and products work on contiguous rows.
+ * The numpy mirror generator/qp.py follows this file step by step.
+ */
+#include "qp.h"
+
+#include "linalg.h"
+
+#define NMPC_RT_QP_ZERO NMPC_RT_LITERAL(0.0)
+#define NMPC_RT_QP_ONE NMPC_RT_LITERAL(1.0)
+
+static int bound_present(nmpc_rt_real b)
+{
+    return NMPC_RT_FABS(b) < NMPC_RT_QP_INF;
+}
+
+/* The bound of constraint c on its given side, as the problem stores it. */
+static nmpc_rt_real side_bound(const NMPC_RT(qp_problem) *qp, int c, int side)
+{
+    if (c < qp->m) {
+        return side == NMPC_RT_QP_LOWER ? qp->lbA[c] : qp->ubA[c];
+    }
+    return side == NMPC_RT_QP_LOWER ? qp->lb[c - qp->m] : qp->ub[c - qp->m];
+}
+
+/* a_c'z for a row (z_i for a bound). */
+static nmpc_rt_real constraint_value(const NMPC_RT(qp_problem) *qp, int c, const nmpc_rt_real *z)
+{
+    if (c < qp->m) {
+        return nmpc_rt_dot(qp->n, qp->A + c * qp->n, z);
+    }
+    return z[c - qp->m];
+}
+
+/* Violation b - n'z of constraint c on its side: lb - a'z (lower) or a'z - ub (upper). */
+static nmpc_rt_real side_violation(const NMPC_RT(qp_problem) *qp, int c, int side,
+                                   const nmpc_rt_real *z)
+{
+    const nmpc_rt_real value = constraint_value(qp, c, z);
+    const nmpc_rt_real bound = side_bound(qp, c, side);
+    return side == NMPC_RT_QP_LOWER ? bound - value : value - bound;
+}
+
+/* d = J' n for the normal n of constraint c on its side (n = a or -a). */
+static void transformed_normal(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                               int c, int side, nmpc_rt_real *d)
+{
+    const int n = qp->n;
+    int k;
+    if (c < qp->m) {
+        NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->A + c * n, d);
+    } else {
+        for (k = 0; k < n; ++k) {
+            d[k] = ws->Jt[k * NMPC_RT_QP_NMAX + (c - qp->m)];
+        }
+    }
+    if (side == NMPC_RT_QP_UPPER) {
+        for (k = 0; k < n; ++k) {
+            d[k] = -d[k];
+        }
+    }
+}
+
+/*
+ * Adds the constraint whose transformed normal is d = J'n_p (Goldfarb-Idnani's update of
+ * J and R): Givens rotations from the bottom zero d[q+1..n-1] (applied to the rows of Jt),
+ * then column q of R is d[0..q].
+ */
+static void add_constraint(NMPC_RT(qp_workspace) *ws, int n, int c, int side,
+                           nmpc_rt_real normal_norm, nmpc_rt_real multiplier)
+{
+    nmpc_rt_real *d = ws->d;
+    const int q = ws->q;
+    int k;
+    for (k = n - 1; k > q; --k) {
+        if (d[k] != NMPC_RT_QP_ZERO) {
+            const nmpc_rt_real h = NMPC_RT_SQRT(d[k - 1] * d[k - 1] + d[k] * d[k]);
+            const nmpc_rt_real cs = d[k - 1] / h;
+            const nmpc_rt_real sn = d[k] / h;
+            d[k - 1] = h;
+            d[k] = NMPC_RT_QP_ZERO;
+            nmpc_rt_rotate(n, cs, sn, ws->Jt + (k - 1) * NMPC_RT_QP_NMAX,
+                           ws->Jt + k * NMPC_RT_QP_NMAX);
+        }
+    }
+    for (k = 0; k <= q; ++k) {
+        ws->R[k * NMPC_RT_QP_NMAX + q] = d[k];
+    }
+    ws->active_constraint[q] = c;
+    ws->active_side[q] = side;
+    ws->normal_norm[q] = normal_norm;
+    ws->u[q] = multiplier;
+    ws->is_active[c] = side;
+    ws->q = q + 1;
+}
+
+/*
+ * Drops the active constraint at position l: its column leaves R, and Givens rotations on
+ * rows j, j+1 (of R and of Jt) restore the triangular form of the Hessenberg remainder.
+ */
+static void drop_constraint(NMPC_RT(qp_workspace) *ws, int n, int l)
+{
+    const int q = ws->q;
+    nmpc_rt_real *R = ws->R;
+    int i, j, k;
+    ws->is_active[ws->active_constraint[l]] = 0;
+    for (j = l; j < q - 1; ++j) {
+        for (i = 0; i <= j + 1; ++i) {
+            R[i * NMPC_RT_QP_NMAX + j] = R[i * NMPC_RT_QP_NMAX + j + 1];
+        }
+        ws->active_constraint[j] = ws->active_constraint[j + 1];
+        ws->active_side[j] = ws->active_side[j + 1];
+        ws->normal_norm[j] = ws->normal_norm[j + 1];
+        ws->u[j] = ws->u[j + 1];
+    }
+    for (j = l; j < q - 1; ++j) {
+        nmpc_rt_real *rowj = R + j * NMPC_RT_QP_NMAX;
+        nmpc_rt_real *rowj1 = rowj + NMPC_RT_QP_NMAX;
+        const nmpc_rt_real a = rowj[j];
+        const nmpc_rt_real b = rowj1[j];
+        if (b != NMPC_RT_QP_ZERO) {
+            const nmpc_rt_real h = NMPC_RT_SQRT(a * a + b * b);
+            const nmpc_rt_real cs = a / h;
+            const nmpc_rt_real sn = b / h;
+            rowj[j] = h;
+            rowj1[j] = NMPC_RT_QP_ZERO;
+            for (k = j + 1; k < q - 1; ++k) {
+                const nmpc_rt_real x = rowj[k];
+                const nmpc_rt_real y = rowj1[k];
+                rowj[k] = cs * x + sn * y;
+                rowj1[k] = cs * y - sn * x;
+            }
+            nmpc_rt_rotate(n, cs, sn, ws->Jt + j * NMPC_RT_QP_NMAX,
+                           ws->Jt + (j + 1) * NMPC_RT_QP_NMAX);
+        }
+    }
+    ws->q = q - 1;
+}
+
+/* z = z0 + J1 v (v = R^-T e, in ws->r): the equality-constrained minimizer on the active set. */
+static void equality_point(const NMPC_RT(qp_workspace) *ws, int n, nmpc_rt_real *z)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        z[k] = ws->z0[k];
+    }
+    for (k = 0; k < ws->q; ++k) {
+        nmpc_rt_axpy(n, ws->r[k], ws->Jt + k * NMPC_RT_QP_NMAX, z);
+    }
+}
+
+/*
+ * Warm start: factor the given working set in order (skipping absent bounds, repeated and
+ * linearly dependent constraints), then drop the most negative multiplier of the
+ * equality-constrained problem until all are >= 0. Leaves z and the multipliers u of a dual
+ * feasible point (the starting point of the Goldfarb-Idnani iterations). Returns 0, or 1 if
+ * the iteration limit stopped the drops.
+ */
+static int warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                      int max_iterations, int *iterations, nmpc_rt_real *z)
+{
+    const int n = qp->n;
+    int k;
+    for (k = 0; k < ws->warm.size; ++k) {
+        const int c = ws->warm.constraint[k];
+        const int side = ws->warm.side[k];
+        nmpc_rt_real dnorm2, d2norm2;
+        if (ws->is_active[c] != 0 || !bound_present(side_bound(qp, c, side))) {
+            continue;
+        }
+        transformed_normal(ws, qp, c, side, ws->d);
+        dnorm2 = nmpc_rt_dot(n, ws->d, ws->d);
+        d2norm2 = nmpc_rt_dot(n - ws->q, ws->d + ws->q, ws->d + ws->q);
+        if (d2norm2 <= NMPC_RT_QP_DEP_TOL * NMPC_RT_QP_DEP_TOL * dnorm2) {
+            continue;
+        }
+        add_constraint(ws, n, c, side, NMPC_RT_SQRT(dnorm2), NMPC_RT_QP_ZERO);
+    }
+    for (;;) {
+        int l = -1;
+        nmpc_rt_real most_negative = NMPC_RT_QP_ZERO;
+        /* e = b_W - N'z0 in r, then v = R^-T e (kept in r) and u = R^-1 v. */
+        for (k = 0; k < ws->q; ++k) {
+            ws->r[k] = side_violation(qp, ws->active_constraint[k], ws->active_side[k], ws->z0);
+        }
+        NMPC_RT(upper_transposed_solve)(ws->q, ws->R, NMPC_RT_QP_NMAX, ws->r);
+        for (k = 0; k < ws->q; ++k) {
+            ws->u[k] = ws->r[k];
+        }
+        NMPC_RT(upper_solve)(ws->q, ws->R, NMPC_RT_QP_NMAX, ws->u);
+        for (k = 0; k < ws->q; ++k) {
+            if (ws->u[k] < most_negative) {
+                most_negative = ws->u[k];
+                l = k;
+            }
+        }
+        if (l < 0) {
+            break;
+        }
+        if (*iterations >= max_iterations) {
+            equality_point(ws, n, z);
+            return 1;
+        }
+        drop_constraint(ws, n, l);
+        ++*iterations;
+    }
+    equality_point(ws, n, z);
+    return 0;
+}
+
+/*
+ * Goldfarb-Idnani step 1: the most violated inactive constraint (largest violation above
+ * its tolerance; the first one on ties, rows before bounds, lower before upper side).
+ * Returns its index or -1 if z is feasible; *side and *violation describe it.
+ */
+static int most_violated(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                         const nmpc_rt_real *z, int *side, nmpc_rt_real *violation)
+{
+    const int n = qp->n;
+    nmpc_rt_real z_inf = NMPC_RT_QP_ZERO;
+    nmpc_rt_real best = NMPC_RT_QP_ZERO;
+    int chosen = -1;
+    int c;
+    for (c = 0; c < n; ++c) {
+        const nmpc_rt_real a = NMPC_RT_FABS(z[c]);
+        if (a > z_inf) {
+            z_inf = a;
+        }
+    }
+    for (c = 0; c < qp->m + n; ++c) {
+        nmpc_rt_real value, scale, lower, upper;
+        if (ws->is_active[c] != 0) {
+            continue;
+        }
+        if (c < qp->m) {
+            value = nmpc_rt_dot(n, qp->A + c * n, z);
+            scale = NMPC_RT_QP_ONE + ws->row_norm1[c] * z_inf;
+            lower = qp->lbA[c];
+            upper = qp->ubA[c];
+        } else {
+            value = z[c - qp->m];
+            scale = NMPC_RT_QP_ONE + z_inf;
+            lower = qp->lb[c - qp->m];
+            upper = qp->ub[c - qp->m];
+        }
+        if (bound_present(lower)) {
+            const nmpc_rt_real v = lower - value;
+            if (v > NMPC_RT_QP_FEAS_TOL * (scale + NMPC_RT_FABS(lower)) && v > best) {
+                best = v;
+                chosen = c;
+                *side = NMPC_RT_QP_LOWER;
+            }
+        }
+        if (bound_present(upper)) {
+            const nmpc_rt_real v = value - upper;
+            if (v > NMPC_RT_QP_FEAS_TOL * (scale + NMPC_RT_FABS(upper)) && v > best) {
+                best = v;
+                chosen = c;
+                *side = NMPC_RT_QP_UPPER;
+            }
+        }
+    }
+    *violation = best;
+    return chosen;
+}
+
+static void write_result(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                         int status, int iterations, NMPC_RT(qp_result) *result)
+{
+    int k;
+    for (k = 0; k < qp->m; ++k) {
+        result->y_rows[k] = NMPC_RT_QP_ZERO;
+    }
+    for (k = 0; k < qp->n; ++k) {
+        result->y_bounds[k] = NMPC_RT_QP_ZERO;
+    }
+    for (k = 0; k < ws->q; ++k) {
+        const int c = ws->active_constraint[k];
+        const nmpc_rt_real y = ws->active_side[k] == NMPC_RT_QP_LOWER ? ws->u[k] : -ws->u[k];
+        if (c < qp->m) {
+            result->y_rows[c] = y;
+        } else {
+            result->y_bounds[c - qp->m] = y;
+        }
+        result->active.constraint[k] = c;
+        result->active.side[k] = ws->active_side[k];
+    }
+    result->active.size = ws->q;
+    result->status = status;
+    result->iterations = iterations;
+}
+
+static int fail(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int status,
+                NMPC_RT(qp_result) *result)
+{
+    int k;
+    ws->q = 0;
+    for (k = 0; k < qp->n; ++k) {
+        result->z[k] = NMPC_RT_QP_ZERO;
+    }
+    write_result(ws, qp, status, 0, result);
+    return status;
+}
+
+static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                       const NMPC_RT(qp_working_set) *warm, int max_iterations,
+                       const NMPC_RT(qp_result) *result)
+{
+    int k;
+    if (ws == 0 || qp == 0 || result == 0 || max_iterations < 0) {
+        return 0;
+    }
+    if (qp->n < 1 || qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX) {
+        return 0;
+    }
+    if (qp->H == 0 || qp->g == 0 || qp->lb == 0 || qp->ub == 0) {
+        return 0;
+    }
+    if (qp->m > 0 && (qp->A == 0 || qp->lbA == 0 || qp->ubA == 0)) {
+        return 0;
+    }
+    if (warm != 0) {
+        if (warm->size < 0 || warm->size > qp->n) {
+            return 0;
+        }
+        for (k = 0; k < warm->size; ++k) {
+            if (warm->constraint[k] < 0 || warm->constraint[k] >= qp->m + qp->n ||
+                (warm->side[k] != NMPC_RT_QP_LOWER && warm->side[k] != NMPC_RT_QP_UPPER)) {
+                return 0;
+            }
+        }
+    }
+    return 1;
+}
+
+int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                      const NMPC_RT(qp_working_set) *warm_start_set, int max_iterations,
+                      NMPC_RT(qp_result) *result)
+{
+    int n, c, k, iterations = 0;
+    nmpc_rt_real *z;
+    if (!valid_input(ws, qp, warm_start_set, max_iterations, result)) {
+        if (ws != 0 && qp != 0 && result != 0 && qp->n >= 1 && qp->n <= NMPC_RT_QP_NMAX &&
+            qp->m >= 0 && qp->m <= NMPC_RT_QP_MMAX) {
+            return fail(ws, qp, NMPC_RT_QP_INVALID_INPUT, result);
+        }
+        if (result != 0) {
+            result->status = NMPC_RT_QP_INVALID_INPUT;
+            result->iterations = 0;
+            result->active.size = 0;
+        }
+        return NMPC_RT_QP_INVALID_INPUT;
+    }
+    n = qp->n;
+    z = result->z;
+    /* The warm start may alias result->active: copy it before anything is written. */
+    ws->warm.size = warm_start_set != 0 ? warm_start_set->size : 0;
+    for (k = 0; k < ws->warm.size; ++k) {
+        ws->warm.constraint[k] = warm_start_set->constraint[k];
+        ws->warm.side[k] = warm_start_set->side[k];
+    }
+    ws->q = 0;
+    for (c = 0; c < qp->m + n; ++c) {
+        ws->is_active[c] = 0;
+    }
+
+    /* Crossed bounds: no common point. */
+    for (c = 0; c < qp->m + n; ++c) {
+        const nmpc_rt_real lower = side_bound(qp, c, NMPC_RT_QP_LOWER);
+        const nmpc_rt_real upper = side_bound(qp, c, NMPC_RT_QP_UPPER);
+        if (bound_present(lower) && bound_present(upper) && lower > upper) {
+            return fail(ws, qp, NMPC_RT_QP_INFEASIBLE, result);
+        }
+    }
+
+    /* Step 0: H = L L', Jt = L^-1 (J = L^-T), and the unconstrained minimizer
+       z0 = -H^-1 g = -J J' g: the dual feasible starting point with no active constraint. */
+    for (k = 0; k < n; ++k) {
+        for (c = 0; c <= k; ++c) {
+            ws->Jt[k * NMPC_RT_QP_NMAX + c] = qp->H[k * n + c];
+        }
+        for (c = k + 1; c < n; ++c) {
+            ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
+        }
+    }
+    if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
+        return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
+    }
+    NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX);
+    NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->g, ws->d);
+    NMPC_RT(matvec_transposed)(n, n, ws->Jt, NMPC_RT_QP_NMAX, ws->d, ws->z0);
+    for (k = 0; k < n; ++k) {
+        ws->z0[k] = -ws->z0[k];
+    }
+    for (c = 0; c < qp->m; ++c) {
+        nmpc_rt_real s = NMPC_RT_QP_ZERO;
+        for (k = 0; k < n; ++k) {
+            s += NMPC_RT_FABS(qp->A[c * n + k]);
+        }
+        ws->row_norm1[c] = s;
+    }
+
+    if (warm_start(ws, qp, max_iterations, &iterations, z) != 0) {
+        write_result(ws, qp, NMPC_RT_QP_MAX_ITERATIONS, iterations, result);
+        return NMPC_RT_QP_MAX_ITERATIONS;
+    }
+
+    for (;;) {
+        /* Step 1: choose a violated constraint p; none means z is optimal. */
+        int side = NMPC_RT_QP_LOWER;
+        nmpc_rt_real violation;
+        nmpc_rt_real u_plus = NMPC_RT_QP_ZERO; /* multiplier of p while it is being added */
+        const int p = most_violated(ws, qp, z, &side, &violation);
+        if (p < 0) {
+            write_result(ws, qp, NMPC_RT_QP_SOLVED, iterations, result);
+            return NMPC_RT_QP_SOLVED;
+        }
+        /* Step 2: steps towards p until it is added (full step). */
+        for (;;) {
+            const int q = ws->q;
+            nmpc_rt_real dnorm2, dnorm, d2norm2, t, t1 = NMPC_RT_QP_ZERO, t2;
+            int l = -1, dependent, full;
+            if (iterations >= max_iterations) {
+                write_result(ws, qp, NMPC_RT_QP_MAX_ITERATIONS, iterations, result);
+                return NMPC_RT_QP_MAX_ITERATIONS;
+            }
+            /* (a) step directions: d = J'n_p; primal z_step = J2 d2, dual r = R^-1 d1. */
+            transformed_normal(ws, qp, p, side, ws->d);
+            dnorm2 = nmpc_rt_dot(n, ws->d, ws->d);
+            dnorm = NMPC_RT_SQRT(dnorm2);
+            d2norm2 = nmpc_rt_dot(n - q, ws->d + q, ws->d + q);
+            dependent = d2norm2 <= NMPC_RT_QP_DEP_TOL * NMPC_RT_QP_DEP_TOL * dnorm2;
+            for (k = 0; k < q; ++k) {
+                ws->r[k] = ws->d[k];
+            }
+            NMPC_RT(upper_solve)(q, ws->R, NMPC_RT_QP_NMAX, ws->r);
+            /* (b) partial step length t1: the first active multiplier to reach zero along
+               -r (only significantly positive r_j count). */
+            for (k = 0; k < q; ++k) {
+                if (ws->r[k] * ws->normal_norm[k] > NMPC_RT_QP_DEP_TOL * dnorm) {
+                    const nmpc_rt_real uk = ws->u[k] > NMPC_RT_QP_ZERO ? ws->u[k] : NMPC_RT_QP_ZERO;
+                    const nmpc_rt_real ratio = uk / ws->r[k];
+                    if (l < 0 || ratio < t1) {
+                        t1 = ratio;
+                        l = k;
+                    }
+                }
+            }
+            /* (c) no primal step (n_p depends on the active normals) and no dual step:
+               the constraints are infeasible. */
+            if (dependent && l < 0) {
+                write_result(ws, qp, NMPC_RT_QP_INFEASIBLE, iterations, result);
+                return NMPC_RT_QP_INFEASIBLE;
+            }
+            if (dependent) {
+                /* (d) dual step only: z unchanged, drop constraint l. */
+                t = t1;
+                for (k = 0; k < q; ++k) {
+                    ws->u[k] -= t * ws->r[k];
+                }
+                u_plus += t;
+                drop_constraint(ws, n, l);
+                ++iterations;
+                continue;
+            }
+            /* (e) full step length t2 makes p active: n_p'z_step = ||d2||^2. */
+            t2 = violation / d2norm2;
+            for (k = 0; k < n; ++k) {
+                ws->step[k] = NMPC_RT_QP_ZERO;
+            }
+            for (k = q; k < n; ++k) {
+                nmpc_rt_axpy(n, ws->d[k], ws->Jt + k * NMPC_RT_QP_NMAX, ws->step);
+            }
+            full = l < 0 || t2 <= t1;
+            t = full ? t2 : t1;
+            nmpc_rt_axpy(n, t, ws->step, z);
+            for (k = 0; k < q; ++k) {
+                ws->u[k] -= t * ws->r[k];
+            }
+            u_plus += t;
+            ++iterations;
+            if (full) {
+                /* full step: p joins the active set, back to step 1. */
+                add_constraint(ws, n, p, side, dnorm, u_plus);
+                break;
+            }
+            /* partial step: drop l, p stays violated by the rest. */
+            violation -= t * d2norm2;
+            drop_constraint(ws, n, l);
+        }
+    }
+}
+
+const char *NMPC_RT(qp_status_message)(int status)
+{
+    switch (status) {
+    case NMPC_RT_QP_SOLVED:
+        return "solved";
+    case NMPC_RT_QP_MAX_ITERATIONS:
+        return "iteration limit reached";
+    case NMPC_RT_QP_INFEASIBLE:
+        return "infeasible constraints";
+    case NMPC_RT_QP_NOT_POSITIVE_DEFINITE:
+        return "Hessian not positive definite";
+    case NMPC_RT_QCQP_INEXACT:
+        return "multiplier search stopped at the best feasible iterate";
+    case NMPC_RT_QP_INVALID_INPUT:
+        return "invalid input";
+    default:
+        return "unknown status";
+    }
+}
