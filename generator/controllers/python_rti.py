@@ -1,8 +1,9 @@
 """python-rti: SQP real-time iteration in numpy, the algorithm the generated C implements.
 
 One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
-1. prepare: shift the previous plan by one sample, append u_CTC at its end, and linearize it
-   along its rollout from the predicted state (the previous state and input through RK4);
+1. prepare (before the measurement arrives): shift the previous plan by one sample, append
+   u_CTC (for the previous set point) at its end, and linearize it along its rollout from the
+   predicted state (the previous state and input through RK4);
 2. feedback: eps from (33); the QP with the exact terminal ellipsoid (qp.solve_qcqp),
    warm-started from the previous active set; roll the new plan through the nonlinear
    model and check (12b)-(12c) (plan_check.py); while it is not certified, relinearize along
@@ -85,6 +86,7 @@ class PythonRtiController:
         self.certified_eta_d: np.ndarray | None = None
         self.prev_x: np.ndarray | None = None
         self.prev_u: np.ndarray | None = None
+        self.prev_eta_d: np.ndarray | None = None
         self.linearization: Linearization | None = None
 
     # -- pieces -------------------------------------------------------------------------
@@ -109,13 +111,13 @@ class PythonRtiController:
 
     # -- the two RTI phases --------------------------------------------------------------
 
-    def prepare(self, eta_d) -> None:
+    def prepare(self) -> None:
         """Linearize the shifted plan along its rollout from the predicted state."""
         self.linearization = None
         if self.plan is None or self.prev_x is None:
             return
         x_pred = as_array(self.model.rk4(self.prev_x, self.prev_u))
-        self.plan = self.shifted(self.plan, x_pred, eta_d)
+        self.plan = self.shifted(self.plan, x_pred, self.prev_eta_d)
         self.active = shift_working_set(self.active, self.data.N)
         self.linearization = linearize(self.model, self.data, x_pred, self.plan)
 
@@ -168,13 +170,13 @@ class PythonRtiController:
                 trace.status = statuses.FALLBACK_CTC
         u = np.clip(applied, -self.u_max, self.u_max)
         trace.u = u
-        self.prev_x, self.prev_u = x, u
+        self.prev_x, self.prev_u, self.prev_eta_d = x, u, eta_d
         self.last_trace = trace
         return u, trace
 
     def step(self, x, eta_d) -> StepResult:
         start = time.perf_counter()
-        self.prepare(eta_d)
+        self.prepare()
         u, trace = self.feedback(x, eta_d)
         elapsed = (time.perf_counter() - start) * 1e6
         cost = next((s.check.cost for s in reversed(trace.subproblems) if s.check), np.nan)
