@@ -5,12 +5,13 @@ backend switch), so they can be made on machines without a display.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from . import statuses
 from .closed_loop import Trajectory
@@ -101,6 +102,12 @@ def torques_figure(tr: Trajectory, config: Config) -> Figure:
     return fig
 
 
+def _log_tick(value: float, _position) -> str:
+    """Plain numbers at 1, 2 and 5 times a power of ten, nothing at the other log ticks."""
+    mantissa = value / 10 ** math.floor(math.log10(value) + 1e-9)
+    return f"{value:g}" if any(abs(mantissa - m) < 1e-6 for m in (1, 2, 5)) else ""
+
+
 def _status_name(code: int) -> str:
     names = {s.code: s.c_name for s in statuses.STATUSES}
     return names.get(code, "UNKNOWN")
@@ -129,6 +136,8 @@ def solver_figure(tr: Trajectory, config: Config) -> Figure:
                     label=f"sample time {1000.0 * config.controller.sample_time:g} ms")
     axes[2].set_ylabel("solve time [ms]")
     axes[2].set_yscale("log")  # spans microseconds (C) to tens of milliseconds (IPOPT)
+    axes[2].yaxis.set_major_formatter(FuncFormatter(_log_tick))
+    axes[2].yaxis.set_minor_formatter(FuncFormatter(_log_tick))
     _legend(axes[2])
     return fig
 

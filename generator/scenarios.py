@@ -22,19 +22,23 @@ STEPS_HOLD = 1.0  # s: each set point of `steps` holds this long
 FILE_TAIL = 1.0  # s: by default a set-point file runs until its last row's t plus this
 SETPOINT_HEADER = ("t", "phi_d", "theta_d", "psi_d")
 
-# `paper`: per axis, sines (amplitude, frequency in Hz, phase in rad). The amplitudes of an
-# axis sum to 1, so the reference never leaves +-PAPER_FRACTION * angle_max; the phases are
-# zero so that it starts at the level rest state. Yaw has no limit in (4); it gets the same
-# scale so that the three axes are equally exercised.
+# `paper`: per axis, sines (relative amplitude, frequency in Hz, phase in rad). The
+# amplitudes of an axis sum to 1: roll and pitch never leave +-PAPER_FRACTION * angle_max,
+# yaw +-PAPER_YAW_AMPLITUDE. The phases are zero so that the reference starts at the level
+# rest state. Yaw has no limit in (4); 30 deg makes its rate large enough to couple into
+# omega_x and omega_y through W(eta), which is what makes the terminal set hard to reach
+# (design notes), while the problem stays feasible at every step for the paper's vehicle.
+PAPER_YAW_AMPLITUDE = math.radians(30.0)
 PAPER_SINES = (
     ((0.6, 0.20, 0.0), (0.4, 0.53, 0.0)),  # phi_d
     ((0.5, 0.13, 0.0), (0.5, 0.41, 0.0)),  # theta_d
     ((0.7, 0.09, 0.0), (0.3, 0.31, 0.0)),  # psi_d
 )
 
-# `steps`: set points as fractions of angle_max, each held STEPS_HOLD seconds. They include
-# jumps over nearly the whole range (-0.95 -> +0.95 angle_max on phi and on theta, together
-# and separately), yaw jumps, and returns to level.
+# `steps`: set points as fractions of angle_max (roll, pitch) and of PAPER_YAW_AMPLITUDE
+# (yaw), each held STEPS_HOLD seconds. They include jumps over nearly the whole range
+# (-0.95 -> +0.95 angle_max on phi and on theta, together and separately), yaw jumps of up to
+# 48 deg, and returns to level.
 STEPS_FRACTIONS = (
     (0.0, 0.0, 0.0),
     (0.5, 0.0, 0.0),
@@ -90,7 +94,7 @@ def _steps_for(duration: float, sample_time: float) -> int:
 
 
 def paper(config: Config, steps: int | None = None) -> Scenario:
-    """Fig. 1-like: sums of sines within +-80 % of angle_max, held for 0.1 s.
+    """Fig. 1-like: sums of sines within +-80 % of angle_max (yaw +-30 deg), held for 0.1 s.
 
     Covers PAPER_DURATION by default, or `steps` samples if that is longer."""
     dt = config.controller.sample_time
@@ -98,10 +102,10 @@ def paper(config: Config, steps: int | None = None) -> Scenario:
     duration = max(length, steps or 0) * dt
     times = np.arange(0.0, duration + PAPER_HOLD, PAPER_HOLD)
     # arange's last point is exact enough: rows past the end of the run are never read.
-    scale = PAPER_FRACTION * config.constraints.angle_max
+    angle = PAPER_FRACTION * config.constraints.angle_max
     setpoints = np.column_stack([
         scale * sum(a * np.sin(2 * math.pi * f * times + p) for a, f, p in axis)
-        for axis in PAPER_SINES])
+        for scale, axis in zip((angle, angle, PAPER_YAW_AMPLITUDE), PAPER_SINES)])
     return Scenario("paper", dt, times, setpoints, length)
 
 
@@ -109,7 +113,8 @@ def steps(config: Config) -> Scenario:
     """Set-point jumps, up to nearly the full angle range, each held STEPS_HOLD seconds."""
     dt = config.controller.sample_time
     times = STEPS_HOLD * np.arange(len(STEPS_FRACTIONS))
-    setpoints = config.constraints.angle_max * np.array(STEPS_FRACTIONS, dtype=float)
+    angle = config.constraints.angle_max
+    setpoints = np.array(STEPS_FRACTIONS, dtype=float) * [angle, angle, PAPER_YAW_AMPLITUDE]
     return Scenario("steps", dt, times, setpoints,
                     _steps_for(STEPS_HOLD * len(STEPS_FRACTIONS), dt))
 

@@ -51,14 +51,19 @@ def ctc_paper():
                            progress=False)
 
 
-def test_ctc_follows_the_sampled_computed_torque_loop(ctc_paper):
+def test_ctc_follows_the_sampled_computed_torque_loop():
     """Under (7)-(8) the vehicle is a double integrator per axis driven by mu = K (x - x_e)
     (the paper's linearization effect): with mu held, x+ - x_e = A_d (x - x_e). What this
     neglects is W(eta) and the bias of (6) changing within a sample: eta_ddot differs from the
     held mu by about |mu| |eta_dot| delta ~ 0.02 * 0.015 * 0.01 = 3e-6 rad/s^2, i.e. 3e-8 rad/s
     per sample, which the loop accumulates over its time constant (~200 samples) to at most
-    ~1e-5. The trajectory itself is ~1.7e-2 (1 deg), so a wrong gain, sign or W would show."""
-    tr = ctc_paper
+    ~1e-5. The trajectory itself is ~1.7e-2 (1 deg), so a wrong gain, sign or W would show.
+    Roll and pitch of `paper` only: its 30 deg yaw makes the neglected terms larger."""
+    s = paper(CONFIG)
+    roll_pitch = Scenario("paper roll and pitch", DT, s.times, s.setpoints * [1, 1, 0],
+                          s.length)
+    tr = run_closed_loop(CONFIG, make_controller("ctc", CONFIG), roll_pitch, 200,
+                         progress=False)
     A_d = sampled_closed_loop_matrix(design(CONFIG).K, DT)
     x, predicted = np.zeros(6), []
     for eta_d in tr.eta_d:
@@ -89,10 +94,11 @@ def test_ctc_run_metrics(ctc_paper):
     # eps (33) of every step, from the set point: the angle term binds (errata 9).
     angle_room = CONFIG.constraints.angle_max - np.max(np.abs(tr.eta_d[:, :2]), axis=1)
     np.testing.assert_array_equal(tr.eps, np.minimum(angle_room, design(CONFIG).eps_max))
-    # The CTC torques stay tiny on this scenario (errata 9: below 0.1 % of u_max), unsaturated:
-    # the applied torque is the law's own output, kept in the details.
+    # The slow gains keep the CTC torques far from saturation: on yaw, J_z (|K_psi| |e_psi| +
+    # |K_dpsi| |dpsi|) < 2.2e-5 (0.5 * 0.5 + 0.8 * 0.2) = 1e-5 N m, 0.6 % of u_max. So the
+    # applied torque is the law's own output, kept in the details.
     np.testing.assert_array_equal(tr.details["u_ctc"], tr.u)
-    assert 0 < max(m["max_torque_ratio"]) < 1e-3
+    assert 0 < max(m["max_torque_ratio"]) < 1e-2
     np.testing.assert_allclose(m["max_torque_ratio"], np.max(np.abs(tr.u), axis=0) / U_MAX,
                                rtol=1e-15)
     # The rates are the true body rates omega = W(eta) eta_dot (model.py's W, written apart).

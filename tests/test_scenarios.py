@@ -20,8 +20,10 @@ def test_paper_is_15_s_within_80_percent_and_uses_the_range():
     assert s.length == 1500
     eta_d = s.eta_d_sequence(s.length)
     assert np.max(np.abs(eta_d[:, :2])) <= 0.8 * ANGLE_MAX
-    # The sines are not a token reference: every axis goes beyond 70 % of the limit.
-    assert np.all(np.max(np.abs(eta_d), axis=0) > 0.7 * ANGLE_MAX)
+    assert np.max(np.abs(eta_d[:, 2])) <= math.radians(30)
+    # The sines are not a token reference: every axis goes beyond 70 % of its range.
+    assert np.all(np.max(np.abs(eta_d[:, :2]), axis=0) > 0.7 * 0.8 * ANGLE_MAX)
+    assert np.max(np.abs(eta_d[:, 2])) > 0.7 * math.radians(30)
     np.testing.assert_array_equal(eta_d[0], np.zeros(3))  # starts at the level rest state
 
 
@@ -43,9 +45,10 @@ def test_paper_is_deterministic_and_extends_for_longer_runs():
     np.testing.assert_array_equal(long.eta_d_sequence(1500), paper(CONFIG).eta_d_sequence(1500))
 
 
-def test_paper_scales_with_the_angle_limit():
+def test_paper_roll_and_pitch_scale_with_the_angle_limit_and_yaw_does_not():
     wide = replace(CONFIG, constraints=replace(CONFIG.constraints, angle_max_deg=20.0))
-    np.testing.assert_allclose(paper(wide).setpoints, 4 * paper(CONFIG).setpoints, rtol=1e-14)
+    np.testing.assert_allclose(paper(wide).setpoints, paper(CONFIG).setpoints * [4, 4, 1],
+                               rtol=1e-14)
 
 
 def test_steps_has_jumps_of_nearly_the_full_range_strictly_inside():
