@@ -21,11 +21,19 @@ STATUSES = (
     Status(2, "FALLBACK_CTC", "fallback: saturated computed-torque law applied"),
 )
 
+# Bad input, returned by the generated C API only (the controller state is left unchanged).
+INPUT_ERRORS = (
+    Status(-1, "NULL_POINTER", "bad input: a NULL pointer argument"),
+    Status(-2, "NON_FINITE_STATE", "bad input: the state x is not finite"),
+    Status(-3, "NON_FINITE_SETPOINT", "bad input: the set point eta_d is not finite"),
+    Status(-4, "NOT_INITIALIZED", "bad input: the workspace was not set up by init"),
+)
+
 CERTIFIED = 0
 FALLBACK_SHIFTED = 1
 FALLBACK_CTC = 2
 
-_BY_CODE = {s.code: s for s in STATUSES}
+_BY_CODE = {s.code: s for s in STATUSES + INPUT_ERRORS}
 
 
 def status_message(code: int) -> str:

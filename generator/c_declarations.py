@@ -1,0 +1,119 @@
+"""C declarations described once in Python, rendered twice: for the generated public header
+(array sizes as the header's macros, with comments) and for cffi's cdef (the same types with
+the sizes as numbers, which is what cffi's ABI mode needs). The cdef is never obtained by
+parsing C: both texts come from the same description, so they cannot drift apart.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Dim:
+    """An array dimension: the C expression the header uses, and its value."""
+
+    expr: str
+    value: int
+
+
+@dataclass(frozen=True)
+class Field:
+    ctype: str
+    name: str
+    dims: tuple[Dim, ...] = ()
+    doc: str = ""
+
+    def declaration(self, numbers: bool) -> str:
+        sizes = "".join(f"[{d.value if numbers else d.expr}]" for d in self.dims)
+        return f"{self.ctype} {self.name}{sizes};"
+
+
+@dataclass(frozen=True)
+class Struct:
+    name: str
+    doc: str
+    fields: tuple[Field, ...]
+
+    def header(self) -> str:
+        lines = [f"/* {self.doc} */", "typedef struct {"]
+        for f in self.fields:
+            comment = f" /* {f.doc} */" if f.doc else ""
+            lines.append(f"    {f.declaration(numbers=False)}{comment}")
+        lines.append(f"}} {self.name};")
+        return "\n".join(lines)
+
+    def cdef(self) -> str:
+        body = "\n".join(f"    {f.declaration(numbers=True)}" for f in self.fields)
+        return f"typedef struct {{\n{body}\n}} {self.name};"
+
+
+@dataclass(frozen=True)
+class EnumMember:
+    name: str
+    value: int
+    doc: str
+
+
+@dataclass(frozen=True)
+class Enum:
+    name: str
+    doc: str
+    members: tuple[EnumMember, ...]
+
+    def header(self) -> str:
+        lines = [f"/* {self.doc} */", "typedef enum {"]
+        for i, m in enumerate(self.members):
+            comma = "," if i + 1 < len(self.members) else ""
+            lines.append(f"    {m.name} = {m.value}{comma} /* {m.doc} */")
+        lines.append(f"}} {self.name};")
+        return "\n".join(lines)
+
+    def cdef(self) -> str:
+        members = ", ".join(f"{m.name} = {m.value}" for m in self.members)
+        return f"typedef enum {{ {members} }} {self.name};"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    ctype: str  # e.g. "const paper_quad_real"
+    name: str
+    dims: tuple[Dim, ...] = ()  # array parameters, e.g. x[6]
+
+    def declaration(self, numbers: bool) -> str:
+        sizes = "".join(f"[{d.value if numbers else d.expr}]" for d in self.dims)
+        pointer = self.ctype.endswith("*")
+        return f"{self.ctype}{'' if pointer else ' '}{self.name}{sizes}"
+
+
+@dataclass(frozen=True)
+class Function:
+    returns: str
+    name: str
+    parameters: tuple[Parameter, ...]
+    doc: str  # comment lines above the prototype in the header
+
+    def prototype(self, numbers: bool) -> str:
+        params = ", ".join(p.declaration(numbers) for p in self.parameters) or "void"
+        space = "" if self.returns.endswith("*") else " "
+        return f"{self.returns}{space}{self.name}({params});"
+
+    def header(self) -> str:
+        doc = "\n".join(f" * {line}".rstrip() for line in self.doc.splitlines())
+        return f"/*\n{doc}\n */\n{self.prototype(numbers=False)}"
+
+
+@dataclass(frozen=True)
+class Api:
+    """The declarations of one generated library, in header order."""
+
+    typedefs: tuple[tuple[str, str], ...]  # (C type, name), e.g. ("double", "paper_quad_real")
+    enums: tuple[Enum, ...]
+    structs: tuple[Struct, ...]
+    functions: tuple[Function, ...]
+
+    def cdef(self) -> str:
+        parts = [f"typedef {ctype} {name};" for ctype, name in self.typedefs]
+        parts += [e.cdef() for e in self.enums]
+        parts += [s.cdef() for s in self.structs]
+        parts += [f.prototype(numbers=True) for f in self.functions]
+        return "\n".join(parts) + "\n"

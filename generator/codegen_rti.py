@@ -1,0 +1,364 @@
+"""The generated C SQP-RTI controller: `generate(config, out_dir, name, precision)`.
+
+Writes into out_dir, and nothing else:
+    <name>.h            public API: status codes, info and workspace structs, functions
+    <name>_config.h     dimensions, the <name>_real typedef, the constants of the design
+    <name>.c            the controller (templates/rti/controller.c.j2): python-rti's steps
+    <name>_model.c/.h   the CasADi stage functions (one RK4 step with its Jacobians, ...)
+    nmpc_rt_config.h    the configuration of the copied runtime (c_runtime/nmpc_rt.h)
+    c_runtime/*         copied verbatim: the dense QP/QCQP solver
+    CMakeLists.txt      a static library target <name> (C99, libm)
+    README.md           how to call it
+
+Every number is computed here, in Python, from the same SubproblemData as python-rti; the
+templates only lay out numbers and names. `api(...)` describes the public declarations once,
+for the header and for cffi's cdef (c_declarations.py).
+"""
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from . import __version__, statuses
+from .c_declarations import Api, Dim, Enum, EnumMember, Field, Function, Parameter, Struct
+from .casadi_c import PRECISIONS, CFunction, GeneratedModule, generate_module
+from .config import NAME_PATTERN, Config
+from .design import Design, design as run_design
+from .model import NU, NX, Model, build_model
+from .resources import c_runtime_dir, templates_dir
+from .rti_subproblem import QCQP_TOLERANCE, ROWS_PER_STAGE, SubproblemData
+
+ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h)
+# ws->initialized holds this after <name>_init: a zero-initialized (static) workspace that
+# was never initialized is refused (status NOT_INITIALIZED).
+INITIALIZED_MARK = 0x4E4D5043  # "NMPC"
+
+
+class GenerateError(ValueError):
+    """A bad name, precision or output directory."""
+
+
+def check_name(name: str) -> str:
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise GenerateError(f"invalid controller name {name!r}: it is the C prefix of every "
+                            "symbol and must match [a-z][a-z0-9_]*")
+    if len(name) > 40:
+        raise GenerateError(f"invalid controller name {name!r}: at most 40 characters")
+    return name
+
+
+def c_literal(value: float, precision: str) -> str:
+    """A C floating literal that parses to `value` rounded to the precision (exactly the
+    double for double; the nearest float, shortest form, for float)."""
+    value = float(value)
+    if not np.isfinite(value):
+        raise GenerateError(f"cannot emit the non-finite constant {value!r}")
+    if precision == "float":
+        return np.format_float_scientific(np.float32(value), unique=True, trim="0") + "f"
+    text = repr(value)
+    return text if ("." in text or "e" in text) else text + ".0"
+
+
+def c_initializer(values, precision: str, per_line: int = 6) -> str:
+    """A brace initializer of the flattened (row-major) values."""
+    flat = [c_literal(v, precision) for v in np.asarray(values, dtype=float).ravel()]
+    rows = [", ".join(flat[i:i + per_line]) for i in range(0, len(flat), per_line)]
+    return "{" + (", \\\n    ".join(rows)) + "}"
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Names, dimensions and constants of one generated controller."""
+
+    name: str
+    NAME: str  # upper-case prefix of the macros
+    precision: str
+    real: str  # <name>_real
+    N: int
+    nz: int
+    nrows: int
+    max_linearizations: int
+    solver_storage: int  # reals reserved for the runtime's workspace (see _solver_storage)
+
+
+def _solver_storage(nz: int, nrows: int, p: int) -> int:
+    """Reals (an int counted as a real, which is never smaller) reserved in the public
+    workspace for the runtime's qcqp workspace, its result and a working set (c_runtime/
+    qcqp.h, qp.h): about 4 nz^2 + 28 nz + 5 m + p values today. The controller checks at
+    compile time that they fit, so a runtime that grows beyond this bound fails to build."""
+    return 5 * nz * nz + 32 * nz + 8 * nrows + 2 * p + 64
+
+
+def layout(config: Config, name: str, precision: str) -> Layout:
+    N = config.controller.horizon_steps
+    nz, nrows = NU * N, ROWS_PER_STAGE * N
+    return Layout(name=name, NAME=name.upper(), precision=precision, real=f"{name}_real",
+                  N=N, nz=nz, nrows=nrows, max_linearizations=config.rti.max_linearizations,
+                  solver_storage=_solver_storage(nz, nrows, ELLIPSOID_ROWS))
+
+
+def status_members(lay: Layout) -> tuple[EnumMember, ...]:
+    codes = statuses.STATUSES + statuses.INPUT_ERRORS
+    return tuple(EnumMember(f"{lay.NAME}_STATUS_{s.c_name}", s.code, s.message) for s in codes)
+
+
+def api(lay: Layout) -> Api:
+    """The public declarations of <name>.h (and of the cdef)."""
+    n, N, r = lay.name, lay.NAME, lay.real
+
+    def d(macro: str, value: int) -> Dim:
+        return Dim(f"{N}_{macro}", value)
+
+    NXd, NUd, NZd, NRd = d("NX", NX), d("NU", NU), d("NZ", lay.nz), d("NROWS", lay.nrows)
+    NPd, LINd = d("NELLIPSOID", ELLIPSOID_ROWS), d("MAX_LINEARIZATIONS", lay.max_linearizations)
+    stages = lay.N + 1
+    STd = Dim(f"({N}_N + 1)", stages)
+    three = Dim("3", 3)
+
+    info = Struct(f"{n}_info", "What one step did (filled by <name>_feedback and <name>_step).", (
+        Field("int", "status", doc="the return value: a <NAME>_STATUS_* code"),
+        Field("int", "qp_solves", doc="QP subproblems solved this step (linearizations)"),
+        Field("int", "qp_iterations", doc="active-set iterations, summed over the subproblems"),
+        Field("int", "multiplier_steps",
+              doc="ellipsoid multiplier values tried after the first, summed"),
+        Field("int", "qp_status", doc="status of the last subproblem's QCQP (c_runtime/qp.h)"),
+        Field(r, "eps", doc="terminal set radius of (33) for eta_d"),
+        Field(r, "cost", doc="cost (11) of the last checked plan's rollout; NaN if none"),
+        Field(r, "lam", doc="multiplier of the terminal ellipsoid in the last subproblem"),
+        Field(r, "terminal_ratio", doc="(x_N-x_e)'S(x_N-x_e)/eps^2 of the last checked plan"),
+    ))
+    trace = lambda ctype, field, doc: Field(ctype, field, (LINd,), doc)
+    workspace = Struct(f"{n}_workspace", (
+        "The controller's memory, owned by the caller (e.g. static). Set up by <name>_init; "
+        "the fields are read-only for the caller: the lockstep tests read them."), (
+        Field("int", "initialized", doc=f"{INITIALIZED_MARK:#x} once <name>_init has run"),
+        Field("int", "has_plan", doc="plan holds the last QP plan (the warm start)"),
+        Field(r, "plan", (NZd,), "torques u_0..u_{N-1}, N m, row by row"),
+        Field("int", "active_size", doc="working set of the last QP (warm start)"),
+        Field("int", "active_constraint", (NZd,), "constraint numbers, c_runtime/qp.h"),
+        Field("int", "active_side", (NZd,), "-1 lower, +1 upper"),
+        Field(r, "lam", doc="the terminal ellipsoid's multiplier of the last subproblem"),
+        Field("int", "has_certified", doc="certified_plan is valid for certified_eta_d"),
+        Field(r, "certified_plan", (NZd,), "last certified plan, shifted every sample"),
+        Field(r, "certified_eta_d", (three,), "set point it was certified for"),
+        Field("int", "has_previous", doc="previous_x/u hold the last sample"),
+        Field(r, "previous_x", (NXd,), "state measured at the last sample"),
+        Field(r, "previous_u", (NUd,), "torque applied at the last sample"),
+        Field(r, "previous_eta_d", (three,), "set point of the last sample"),
+        Field("int", "has_linearization", doc="prepared for this sample"),
+        Field(r, "x_lin", (NXd,), "initial state of the linearization's rollout"),
+        Field(r, "z_bar", (NZd,), "scaled plan u / u_max"),
+        Field(r, "x_bar", (STd, NXd), "rollout of the plan from x_lin"),
+        Field(r, "G", (STd, NXd, NZd), "d x_k / d z"),
+        Field(r, "E", (STd, NXd, NXd), "d x_k / d x_0"),
+        Field(r, "omega_bar", (STd, Dim("2", 2)), "omega_x, omega_y along x_bar"),
+        Field(r, "omega_jac", (STd, Dim("2", 2), NXd), "their Jacobians"),
+        Field(r, "c", (STd, NXd), "affine parts of the linearized states"),
+        Field(r, "H", (NZd, NZd), "QP Hessian"),
+        Field(r, "g", (NZd,), "QP gradient"),
+        Field(r, "A", (NRd, NZd), "QP rows: phi, theta, omega_x, omega_y at k = 1..N"),
+        Field(r, "lbA", (NRd,), ""),
+        Field(r, "ubA", (NRd,), ""),
+        Field(r, "lb", (NZd,), "-1"),
+        Field(r, "ub", (NZd,), "+1"),
+        Field(r, "Lq", (NPd, NZd), "terminal ellipsoid ||Lq z + cq||^2 <= 1"),
+        Field(r, "cq", (NPd,), ""),
+        Field(r, "y_rows", (NRd,), "multipliers of the rows in the last QP"),
+        Field(r, "y_bounds", (NZd,), "multipliers of the bounds in the last QP"),
+        Field(r, "rollout", (STd, NXd), "nonlinear rollout of the last checked plan"),
+        Field(r, "product", (NXd, NZd), "scratch: a weight times G_k"),
+        Field("int", "trace_count", doc="subproblems of the last step, recorded below"),
+        trace("int", "trace_qp_status", "QCQP status per subproblem"),
+        trace("int", "trace_iterations", "active-set iterations per subproblem"),
+        trace("int", "trace_multiplier_steps", "multiplier steps per subproblem"),
+        trace("int", "trace_certified", "1 if the plan passed the check, -1 if unchecked"),
+        trace(r, "trace_lam", "ellipsoid multiplier per subproblem"),
+        trace(r, "trace_terminal_ratio", "terminal ratio of the check"),
+        Field(r, "solver_storage", (d("SOLVER_STORAGE", lay.solver_storage),),
+              "the QP solver's workspace (internal)"),
+    ))
+    status = Enum(f"{n}_status", "Return values of the functions below (see "
+                  f"{n}_status_message).", status_members(lay))
+    ws_p = Parameter(f"{n}_workspace *", "ws")
+    cr = f"const {r}"
+    functions = (
+        Function("int", f"{n}_init", (ws_p,),
+                 "Sets up the workspace (a fresh closed loop). Returns 0, or\n"
+                 f"{N}_STATUS_NULL_POINTER."),
+        Function("int", f"{n}_prepare", (ws_p,),
+                 "RTI preparation, before the state is measured: shifts the last plan (with\n"
+                 "u_CTC for the last set point appended at its end), predicts the state from\n"
+                 "the last sample and linearizes and condenses along the shifted plan.\n"
+                 "Returns 0 or a negative status (nothing done)."),
+        Function("int", f"{n}_feedback", (ws_p, Parameter(cr, "x", (NXd,)),
+                                          Parameter(cr, "eta_d", (three,)),
+                                          Parameter(r, "u", (NUd,)),
+                                          Parameter(f"{n}_info *", "info")),
+                 "RTI feedback for the measured x = [phi, theta, psi, dphi, dtheta, dpsi]\n"
+                 "(rad, rad/s) and the set point eta_d (rad): the QP with the exact terminal\n"
+                 "ellipsoid, the nonlinear check of the plan, relinearizations while it is not\n"
+                 "certified, the fallback ladder. Writes the torque u (N m, |u_i| <= u_max_i)\n"
+                 "and, if info is not NULL, *info. Returns the status (0: certified plan, > 0:\n"
+                 "a fallback, < 0: bad input, u set to zero and the workspace unchanged)."),
+        Function("int", f"{n}_step", (ws_p, Parameter(cr, "x", (NXd,)),
+                                      Parameter(cr, "eta_d", (three,)),
+                                      Parameter(r, "u", (NUd,)),
+                                      Parameter(f"{n}_info *", "info")),
+                 f"One sample: {n}_prepare(ws) then {n}_feedback(ws, x, eta_d, u, info)."),
+        Function("const char *", f"{n}_status_message", (Parameter("int", "status"),),
+                 "A static string describing a status code."),
+        Function("void", f"{n}_eta_dot_from_body_rates",
+                 (Parameter(cr, "eta", (three,)), Parameter(cr, "omega", (three,)),
+                  Parameter(r, "eta_dot", (three,))),
+                 "eta_dot = W(eta)^-1 omega, (1) and (3): the controller's state from the\n"
+                 "gyro's body rates omega (rad/s) and the Euler angles eta (rad)."),
+    )
+    real_type = "float" if lay.precision == "float" else "double"
+    return Api(typedefs=((real_type, r),), enums=(status,), structs=(info, workspace),
+               functions=functions)
+
+
+def cdef(config: Config, name: str, precision: str = "double") -> str:
+    """The cffi cdef of the generated library (the same declarations as <name>.h)."""
+    return api(layout(config, check_name(name), _check_precision(precision))).cdef()
+
+
+def _check_precision(precision: str) -> str:
+    if precision not in PRECISIONS:
+        raise GenerateError(f"precision must be one of {', '.join(PRECISIONS)}, "
+                            f"got {precision!r}")
+    return precision
+
+
+def model_functions(lay: Layout, model: Model) -> list[CFunction]:
+    """The stage functions, named <name>_model_<function>."""
+    p = f"{lay.name}_model_"
+    return [CFunction(p + "rk4_jacobians", model.rk4_jacobians),
+            CFunction(p + "rk4", model.rk4),
+            CFunction(p + "rate_constraint", model.rate_constraint),
+            CFunction(p + "ctc", model.ctc),
+            CFunction(p + "body_rates", model.body_rates),
+            CFunction(p + "eta_dot_from_rates", model.eta_dot_from_rates)]
+
+
+def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, str, str]]:
+    """(macro suffix, C value, comment) for <name>_config.h."""
+    data = SubproblemData.from_design(config, design)
+    p = lay.precision
+    lit = lambda v: c_literal(v, p)
+    init = lambda v: c_initializer(v, p)
+    tight = 1.0 - data.backoff
+    return [
+        ("SAMPLE_TIME", lit(config.controller.sample_time), "delta, s"),
+        ("U_MAX", init(data.u_max), "torque bounds (5), N m"),
+        ("Q", init(data.Q), "stage weight of (11), 6x6 row-major"),
+        ("R", init(data.R), "input weight of (11), 3x3"),
+        ("P", init(design.P), f"terminal weight ({design.terminal_weight}), 6x6"),
+        ("P_OVER_DELTA", init(data.P_over_delta), "P / delta, the QP's terminal weight"),
+        ("S", init(design.S), "S = I + K'K, the shape of the terminal set (30)"),
+        ("S_FACTOR_T", init(data.S_factor_T), "L' with S = L L' (lower Cholesky factor L)"),
+        ("K", init(design.K), "K of (29), 3x6 (in the CTC law of the model)"),
+        ("INERTIA", init(config.vehicle.inertia), "diagonal of J, kg m^2 (in the model)"),
+        ("ANGLE_MAX", lit(data.angle_max), "phi_max of (4), rad"),
+        ("RATE_MAX", lit(data.rate_max), "omega_max of (4), rad/s"),
+        ("EPS_MAX", lit(design.eps_max), "eps_max of (20)"),
+        ("EPS_RATE_BOUND", lit(design.eps_rate_bound), "omega_max / sqrt(1 + sin^2 phi_max), (33)"),
+        ("TERMINAL_BACKOFF", lit(data.backoff), "the subproblem uses eps^2 (1 - backoff)"),
+        ("TIGHTENING", lit(tight), "1 - backoff: state rows and eps^2 in the subproblem"),
+        ("SQRT_TIGHTENING", lit(float(np.sqrt(tight))), "sqrt(1 - backoff): the radius factor"),
+        ("QCQP_TOLERANCE", lit(QCQP_TOLERANCE[p]), "relative band of the ellipsoid (qcqp.h)"),
+    ]
+
+
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(templates_dir())), undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
+
+
+def render(config: Config, name: str, precision: str, design: Design | None = None,
+           model: Model | None = None) -> dict[str, str]:
+    """The generated files (name -> text), the runtime copy excepted."""
+    name, precision = check_name(name), _check_precision(precision)
+    design = design or run_design(config)
+    model = model or build_model(config, design)
+    lay = layout(config, name, precision)
+    declarations = api(lay)
+    module: GeneratedModule = generate_module(f"{name}_model", model_functions(lay, model),
+                                              precision)
+    runtime_sources = [p.name for p in runtime_files() if p.suffix == ".c"]
+    context = {
+        "name": name, "NAME": lay.NAME, "precision": precision, "real": lay.real,
+        "version": __version__, "config_name": config.name,
+        "sample_time_ms": f"{1000 * config.controller.sample_time:g}",
+        "single": 1 if precision == "float" else 0,
+        "real_type": "float" if precision == "float" else "double",
+        "N": lay.N, "NX": NX, "NU": NU, "nz": lay.nz, "nrows": lay.nrows,
+        "rows_per_stage": ROWS_PER_STAGE, "ellipsoid_rows": ELLIPSOID_ROWS,
+        "max_linearizations": lay.max_linearizations,
+        "qp_max_iterations": config.rti.qp_max_iterations,
+        "multiplier_iterations": config.rti.multiplier_iterations,
+        "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",
+        "constants": constants(config, design, lay),
+        "api": declarations, "statuses": status_members(lay),
+        "model_functions": [f.name for f in model_functions(lay, model)],
+        "sources": [f"{name}.c", f"{name}_model.c", *runtime_sources],
+        "runtime_prefix": f"{name}_rt_",
+    }
+    env = _environment()
+    files = [
+        (f"{name}.h", env.get_template("rti/controller.h.j2").render(context)),
+        (f"{name}_config.h", env.get_template("rti/config.h.j2").render(context)),
+        (f"{name}.c", env.get_template("rti/controller.c.j2").render(context)),
+        (f"{name}_model.c", module.source),
+        (f"{name}_model.h", module.header),
+        ("nmpc_rt_config.h", env.get_template("rti/nmpc_rt_config.h.j2").render(context)),
+        ("CMakeLists.txt", env.get_template("rti/CMakeLists.txt.j2").render(context)),
+        ("README.md", env.get_template("rti/README.md.j2").render(context)),
+    ]
+    runtime = {p.name for p in runtime_files()}
+    names = [file_name for file_name, _ in files]
+    clash = sorted(runtime.intersection(names) | {n for n in names if names.count(n) > 1})
+    if clash:
+        raise GenerateError(f"invalid controller name {name!r}: its files would overwrite "
+                            f"{', '.join(clash)} (of the runtime or of the controller)")
+    return dict(files)
+
+
+def write_files(out_dir: Path, files: dict[str, str], copies: list[Path]) -> list[Path]:
+    """Write (replace) exactly these files into out_dir, created if needed."""
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GenerateError(f"cannot create the output directory {out_dir}: "
+                            f"{exc.strerror}") from None
+    written = []
+    try:
+        for file_name, text in files.items():
+            path = out_dir / file_name
+            path.write_text(text, encoding="utf-8", newline="\n")
+            written.append(path)
+        for source in copies:
+            path = out_dir / source.name
+            shutil.copyfile(source, path)
+            written.append(path)
+    except OSError as exc:
+        raise GenerateError(f"cannot write into {out_dir}: {exc.strerror}") from None
+    return written
+
+
+def runtime_files() -> list[Path]:
+    """The hand-written runtime copied into every controller: c_runtime/*.c and *.h."""
+    return sorted(p for p in c_runtime_dir().iterdir() if p.is_file() and p.suffix in (".c", ".h"))
+
+
+def generate(config: Config, out_dir, name: str | None = None,
+             precision: str = "double") -> list[Path]:
+    """Generate the C controller into out_dir; returns the files written."""
+    name = check_name(config.name if name is None else name)
+    return write_files(Path(out_dir), render(config, name, precision), runtime_files())
