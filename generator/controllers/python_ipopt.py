@@ -1,0 +1,164 @@
+"""python-ipopt: the paper's method. Every sample, the OCP (11)-(12) (ocp.py) is solved to
+convergence by CasADi's nlpsol with Ipopt, warm-started from the shifted previous solution.
+
+One sample:
+1. eps from (33). The initial guess is the previous plan shifted by one sample with the
+   saturated u_CTC(x_N) appended (Ocp.shifted), or, without a previous plan, the rollout of the
+   saturated CTC law from the measured state. The multipliers of the previous converged solve
+   are shifted the same way and passed with Ipopt's warm start (measured on the `paper`
+   scenario: 3.6 Ipopt iterations per step on average instead of 7.8, half the time, and
+   the same closed loop to 1e-7 deg).
+2. The solve is certified (status 0) when Ipopt converged (Solve_Succeeded or
+   Solved_To_Acceptable_Level) and the nonlinear rollout of the clipped inputs from the
+   measured state satisfies (12b)-(12c) within ocp.CERTIFY_TOL (1e-6 of each bound, of the
+   terminal radius for (12c)). That tolerance absorbs Ipopt's bound relaxation (errata 9);
+   see ocp.py for why 1e-6.
+3. Otherwise (infeasible OCP after a set-point jump, iteration limit, ...): the previous plan
+   shifted (status 1, FALLBACK_SHIFTED) while the set point is the one it was planned for,
+   else the saturated CTC law (status 2, FALLBACK_CTC). A set point with eps <= 0 (on or
+   beyond the angle limit) has no terminal set: the OCP is not solved and the same ladder
+   applies.
+The applied torque is clipped to |u| <= torque_max. StepResult.solve_us is the wall time of
+the whole step (guess, solve, check, fallback); details hold the Ipopt iterations, its return
+status, the time of the nlpsol call alone, and the cost (11) of the applied plan on its
+nonlinear rollout from the measured state.
+"""
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from .. import statuses
+from ..config import Config
+from ..design import design as run_design
+from ..model import NX, build_model
+from ..ocp import Ocp, Plan, build_ocp
+from .base import StepResult
+
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+# Ipopt's warm start: the given multipliers are used, mu starts small, and the initial point
+# is pushed only slightly away from the bounds it touches. Used on every solve (with zero
+# multipliers when there is no previous solution): measured on the `steps` scenario, a
+# separate cold-start option set certifies the same 815/1500 steps and saves no time.
+WARM_START_OPTIONS = {
+    "warm_start_init_point": "yes",
+    "mu_init": 1e-4,
+    "warm_start_bound_push": 1e-6,
+    "warm_start_mult_bound_push": 1e-6,
+}
+
+
+def ipopt_options(config: Config) -> dict:
+    """The Ipopt options of the controller (shared by the generated Ipopt backend)."""
+    return {
+        "tol": config.ipopt.tol,
+        "max_iter": config.ipopt.max_iter,
+        "print_level": config.ipopt.print_level,
+        "sb": "yes",
+        # An "ipopt.opt" file in the working directory would otherwise change the options.
+        "option_file_name": "",
+        **WARM_START_OPTIONS,
+    }
+
+
+def shift_multipliers(ocp: Ocp, lam_g: np.ndarray, lam_x: np.ndarray):
+    """Multipliers moved one stage earlier, like the plan; the last stage keeps its own."""
+    stage_g = (ocp.n_g - 1) // ocp.N  # per stage: dynamics (6), omega_x, omega_y
+    stage_w = ocp.n_w // ocp.N  # per stage: u_k (3), x_{k+1} (6)
+    g, x = lam_g.copy(), lam_x.copy()
+    g[:ocp.n_g - 1 - stage_g] = lam_g[stage_g:ocp.n_g - 1]
+    x[:ocp.n_w - stage_w] = lam_x[stage_w:]
+    return g, x
+
+
+class PythonIpoptController:
+    name = "python-ipopt"
+
+    def __init__(self, config: Config):
+        self.config = config
+        self.design = run_design(config)
+        self.model = build_model(config, self.design)
+        self.ocp = build_ocp(config, self.design, self.model)
+        options = {"ipopt." + key: value for key, value in ipopt_options(config).items()}
+        options.update({"print_time": False, "expand": True})
+        self.solver = ca.nlpsol("python_ipopt", "ipopt", self.ocp.nlp, options)
+        self.torque_max = np.array(config.constraints.torque_max, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        self._plan: Plan | None = None  # the plan applied last sample
+        self._plan_eta_d: np.ndarray | None = None  # the set point it was made for
+        self._multipliers = None  # (lam_g, lam_x) of the previous sample's converged solve
+
+    @property
+    def plan(self) -> Plan | None:
+        """The plan applied at the last sample (None after reset or a CTC fallback)."""
+        return self._plan
+
+    def step(self, x, eta_d) -> StepResult:
+        start = time.perf_counter()
+        x = _finite(x, NX, "x")
+        eta_d = _finite(eta_d, 3, "eta_d")
+        ocp = self.ocp
+        eps = self.design.eps(eta_d)
+        if self._plan is not None:
+            guess = ocp.shifted(self._plan, eta_d)
+        else:
+            guess = ocp.ctc_rollout(x, eta_d)
+        details = {"ipopt_iterations": 0, "ipopt_status": "not solved: eps <= 0",
+                   "ipopt_us": 0.0}
+
+        certified_u = None
+        if eps > 0:
+            args = dict(x0=ocp.pack(guess), p=ocp.parameters(x, eta_d, eps),
+                        lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
+            if self._multipliers is not None:
+                args["lam_g0"], args["lam_x0"] = shift_multipliers(ocp, *self._multipliers)
+            solve_start = time.perf_counter()
+            solution = self.solver(**args)
+            details["ipopt_us"] = 1e6 * (time.perf_counter() - solve_start)
+            stats = self.solver.stats()
+            details["ipopt_iterations"] = int(stats["iter_count"])
+            details["ipopt_status"] = str(stats["return_status"])
+            u_plan = np.clip(ocp.unpack(np.array(solution["x"]).ravel(), x).u,
+                             -self.torque_max, self.torque_max)
+            if (details["ipopt_status"] in CONVERGED
+                    and ocp.is_certified(x, eta_d, eps, u_plan)):
+                certified_u = u_plan
+                self._multipliers = (np.array(solution["lam_g"]).ravel(),
+                                     np.array(solution["lam_x"]).ravel())
+        if certified_u is None:
+            self._multipliers = None
+
+        if certified_u is not None:
+            status = statuses.CERTIFIED
+            self._plan = ocp.rollout_plan(x, certified_u)
+            applied = certified_u
+        elif self._plan is not None and np.array_equal(self._plan_eta_d, eta_d):
+            status = statuses.FALLBACK_SHIFTED
+            self._plan = guess
+            applied = guess.u
+        else:
+            status = statuses.FALLBACK_CTC
+            self._plan = None
+            applied = ocp.ctc_rollout(x, eta_d).u
+        self._plan_eta_d = eta_d if self._plan is not None else None
+        u = np.clip(applied[0], -self.torque_max, self.torque_max)
+        details["cost"] = ocp.cost(x, eta_d, applied)
+        return StepResult(u=u, status=status, eps=eps,
+                          solve_us=1e6 * (time.perf_counter() - start), qp_solves=int(eps > 0),
+                          details=details)
+
+
+def _finite(a, n, name) -> np.ndarray:
+    a = np.asarray(a, dtype=float).ravel()
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be {n} finite numbers, got {a!r}")
+    return a.copy()
+
+
+def make(config: Config) -> PythonIpoptController:
+    return PythonIpoptController(config)

@@ -1,0 +1,297 @@
+"""The optimal control problem (11)-(12) as one NLP, built once with CasADi.
+
+Shared by the python-ipopt reference controller, the generated Ipopt C backend and the tests.
+It is discretized as what really runs on the vehicle: N = horizon_steps samples of length
+delta, the torque held over each sample, one RK4 step (`model.rk4`) per sample.
+
+    min  delta * sum_{k=0}^{N-1} (|x_k - x_e|_Q^2 + |u_k|_R^2) + |x_N - x_e|_P^2        (11)
+    s.t. x_{k+1} = rk4(x_k, u_k),  x_0 = measured state                              (12a)
+         |phi_k|, |theta_k| <= angle_max, |omega_x,k|, |omega_y,k| <= rate_max,
+         k = 1..N, with omega = W(eta) eta_dot;  |u_k| <= torque_max, k = 0..N-1       (12b)
+         (x_N - x_e)' S (x_N - x_e) <= eps^2, eps from (33)                           (12c, 30)
+
+Multiple shooting: the decision vector w holds, for k = 0..N-1, the scaled input
+v_k = u_k / torque_max followed by the scaled state z_{k+1} = x_{k+1} / state_scale, where
+state_scale is angle_max for the angles and rate_max for their derivatives. So every bound of
+(12b) on a decision variable is +-1, and Ipopt sees variables of order one instead of torques
+of ~1e-3 N m. The constraint vector g holds, per stage, the dynamics residual (scaled like
+the state) and omega_x, omega_y of x_{k+1} divided by rate_max, then the terminal constraint
+as (x_N - x_e)' S (x_N - x_e) / eps^2 <= 1 (measured in units of the terminal set's size,
+so its conditioning does not depend on how small eps is). The objective is the cost divided
+by `cost_scale` (see COST_SCALE_NOTE below). All bounds are constants; the parameters are
+p = [x0 (6), eta_d (3), eps (1)], so one Ipopt problem serves every step.
+
+Besides the NLP, the module builds the plan helpers as CasADi Functions, so that Python and
+the generated C share one definition: the nonlinear rollout of a plan's inputs, its cost,
+its constraint margins (the certification check), the shift used for warm starts and for the
+shifted fallback, and the saturated CTC rollout used as a cold start.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .config import Config
+from .design import Design
+from .model import NX, NU, Model
+
+NP = NX + 3 + 1  # parameters: x0, eta_d, eps
+
+# Relative tolerance of the certification check: a plan is certified when its nonlinear
+# rollout satisfies every bound of (12b) and the terminal radius of (12c) to within this
+# fraction of the bound. Ipopt's converged iterates sit inside bounds relaxed by
+# bound_relax_factor = 1e-8 (absolute, on the constraint as Ipopt sees it) and satisfy the
+# dynamics to tol. Errata 9 measured overshoots of ~6e-6 relative for an unscaled
+# formulation: 1e-8 N m of relaxation on a 1.7e-3 N m bound. In this scaled formulation
+# the bounds are O(1), and the largest overshoot measured over the `paper` and `steps`
+# scenarios (2300 converged solves) is 1e-8 of a bound. 1e-6 certifies every converged
+# solution with a margin of 100 and still rejects a plan that really leaves the set.
+CERTIFY_TOL = 1e-6
+
+# COST_SCALE_NOTE: Ipopt's dual infeasibility test (tol) is absolute, and the cost of a
+# typical plan is ~1e-5..1e-2 (angle errors of ~1e-2 rad, Q = 1, delta = 0.01, P ~ 1.5).
+# The objective is therefore divided by the terminal cost of an error of angle_max on one angle,
+# |angle_max e_1|_P^2 (0.011 for the paper's vehicle), which makes plans near the bounds cost
+# O(1). Measured on 400 steps of the `paper` scenario against a solve at tol = 1e-12: the
+# first input u_0 / u_max is within 5e-8 at tol = 1e-8, against 4e-6 without this scaling.
+
+
+@dataclass(frozen=True)
+class Plan:
+    """An input sequence with its predicted states, in SI units."""
+
+    u: np.ndarray  # (N, 3) torques, N m; u[k] is held over sample k
+    x: np.ndarray  # (N + 1, 6) states; x[0] is the state the plan starts from
+
+
+@dataclass(frozen=True)
+class Ocp:
+    """The NLP of (11)-(12) and the plan helpers, for one configuration."""
+
+    N: int
+    n_w: int  # decision variables, 9 N
+    n_g: int  # constraints, 8 N + 1
+    nlp: dict  # {'x': w, 'p': p, 'f': f, 'g': g} (MX), for casadi.nlpsol
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    u_scale: np.ndarray  # torque_max (3)
+    x_scale: np.ndarray  # state_scale (6)
+    cost_scale: float  # NLP objective = cost / cost_scale
+    # CasADi Functions (see build_ocp for their signatures):
+    rollout: ca.Function
+    plan_cost: ca.Function
+    plan_margins: ca.Function
+    shift: ca.Function
+    ctc_plan: ca.Function
+    terminal_radius: ca.Function
+
+    # --- decision vector layout -------------------------------------------------------
+    def u_index(self, k: int) -> slice:
+        """Slice of w holding v_k = u_k / torque_max."""
+        return slice(9 * k, 9 * k + NU)
+
+    def x_index(self, k: int) -> slice:
+        """Slice of w holding z_k = x_k / state_scale, k = 1..N."""
+        if not 1 <= k <= self.N:
+            raise IndexError(f"state x_{k} is not a decision variable (k = 1..{self.N})")
+        return slice(9 * (k - 1) + NU, 9 * k)
+
+    def pack(self, plan: Plan) -> np.ndarray:
+        """The scaled decision vector w of a plan (its x[0] is not part of w)."""
+        u, x = _plan_arrays(plan, self.N)
+        w = np.empty(self.n_w)
+        for k in range(self.N):
+            w[self.u_index(k)] = u[k] / self.u_scale
+            w[self.x_index(k + 1)] = x[k + 1] / self.x_scale
+        return w
+
+    def unpack(self, w, x0) -> Plan:
+        """The plan (SI units) of a decision vector, starting from x0."""
+        w = np.asarray(w, dtype=float).ravel()
+        if w.shape != (self.n_w,):
+            raise ValueError(f"decision vector has {w.size} entries, expected {self.n_w}")
+        u = np.array([w[self.u_index(k)] * self.u_scale for k in range(self.N)])
+        x = np.vstack([np.asarray(x0, dtype=float).reshape(1, NX)]
+                      + [w[self.x_index(k)] * self.x_scale for k in range(1, self.N + 1)])
+        return Plan(u, x)
+
+    def parameters(self, x0, eta_d, eps) -> np.ndarray:
+        """p = [x0, eta_d, eps]."""
+        return np.concatenate([_vector(x0, NX, "x0"), _vector(eta_d, 3, "eta_d"),
+                               [float(eps)]])
+
+    # --- plan helpers (numpy wrappers of the CasADi Functions) ------------------------
+    def rollout_plan(self, x0, u) -> Plan:
+        """The plan made of inputs u (N, 3) and their nonlinear rollout from x0."""
+        u = np.asarray(u, dtype=float).reshape(self.N, NU)
+        x = np.array(self.rollout(_vector(x0, NX, "x0"), u.ravel())).reshape(self.N + 1, NX)
+        return Plan(u, x)
+
+    def cost(self, x0, eta_d, u) -> float:
+        """Cost (11) of inputs u (N, 3) on their nonlinear rollout from x0."""
+        u = np.asarray(u, dtype=float).reshape(self.N, NU)
+        return float(self.plan_cost(_vector(x0, NX, "x0"), _vector(eta_d, 3, "eta_d"),
+                                    u.ravel()))
+
+    def margins(self, x0, eta_d, eps, u) -> np.ndarray:
+        """Relative constraint margins of inputs u on their rollout from x0; <= 0 is feasible.
+
+        Order: |phi_k|/angle_max - 1, |theta_k|/angle_max - 1 (k = 1..N), then
+        |omega_x,k|/rate_max - 1, |omega_y,k|/rate_max - 1 (k = 1..N), then
+        |u_k,i|/torque_max_i - 1 (k = 0..N-1, i = 0..2), then sqrt(e' S e)/eps - 1.
+        """
+        u = np.asarray(u, dtype=float).reshape(self.N, NU)
+        return np.array(self.plan_margins(_vector(x0, NX, "x0"), _vector(eta_d, 3, "eta_d"),
+                                          float(eps), u.ravel())).ravel()
+
+    def is_certified(self, x0, eta_d, eps, u, tol: float = CERTIFY_TOL) -> bool:
+        """Whether the rollout of u from x0 satisfies (12b)-(12c) within tol (relative)."""
+        return bool(np.max(self.margins(x0, eta_d, eps, u)) <= tol)
+
+    def shifted(self, plan: Plan, eta_d) -> Plan:
+        """The plan one sample later: drop u_0 and x_0, append the saturated u_CTC(x_N) and
+        its RK4 step. Feasible by the paper's construction when x_N is in the terminal set."""
+        u, x = _plan_arrays(plan, self.N)
+        u1, x1 = self.shift(u.ravel(), x.ravel(), _vector(eta_d, 3, "eta_d"))
+        return Plan(np.array(u1).reshape(self.N, NU), np.array(x1).reshape(self.N + 1, NX))
+
+    def ctc_rollout(self, x0, eta_d) -> Plan:
+        """The plan of the saturated CTC law applied at every sample from x0 (a cold start)."""
+        u, x = self.ctc_plan(_vector(x0, NX, "x0"), _vector(eta_d, 3, "eta_d"))
+        return Plan(np.array(u).reshape(self.N, NU), np.array(x).reshape(self.N + 1, NX))
+
+
+def _vector(a, n, name) -> np.ndarray:
+    a = np.asarray(a, dtype=float).ravel()
+    if a.shape != (n,):
+        raise ValueError(f"{name} has {a.size} entries, expected {n}")
+    return a
+
+
+def _plan_arrays(plan: Plan, N: int):
+    u = np.asarray(plan.u, dtype=float)
+    x = np.asarray(plan.x, dtype=float)
+    if u.shape != (N, NU) or x.shape != (N + 1, NX):
+        raise ValueError(f"plan has u {u.shape} and x {x.shape}, expected ({N}, {NU}) and "
+                         f"({N + 1}, {NX})")
+    return u, x
+
+
+def _omega_xy(model: Model, x):
+    return model.body_rates(x)[:2]
+
+
+def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
+    N = config.controller.horizon_steps
+    delta = config.controller.sample_time
+    angle_max = config.constraints.angle_max
+    rate_max = config.constraints.rate_max
+    u_max = np.array(config.constraints.torque_max, dtype=float)
+    x_scale = np.array([angle_max] * 3 + [rate_max] * 3)
+    Q, R, P, S = (ca.DM(m) for m in (design.Q, design.R, design.P, design.S))
+    e1 = np.zeros(NX)
+    e1[0] = angle_max
+    cost_scale = float(e1 @ design.P @ e1)
+
+    def stage_cost(x, u, x_e):
+        e = x - x_e
+        return delta * (ca.bilin(Q, e, e) + ca.bilin(R, u, u))
+
+    def terminal_cost(x, x_e):
+        e = x - x_e
+        return ca.bilin(P, e, e)
+
+    def terminal_form(x, x_e):
+        e = x - x_e
+        return ca.bilin(S, e, e)
+
+    # --- the NLP ----------------------------------------------------------------------
+    w = ca.MX.sym("w", 9 * N)
+    p = ca.MX.sym("p", NP)
+    x0, eta_d, eps = p[:NX], p[NX:NX + 3], p[NX + 3]
+    x_e = ca.vertcat(eta_d, ca.DM.zeros(3))
+    cost = 0
+    g = []
+    lbw, ubw, lbg, ubg = [], [], [], []
+    x_k = x0
+    for k in range(N):
+        v_k = w[9 * k:9 * k + NU]
+        z_next = w[9 * k + NU:9 * (k + 1)]
+        u_k = v_k * ca.DM(u_max)
+        x_next = z_next * ca.DM(x_scale)
+        cost += stage_cost(x_k, u_k, x_e)
+        g.append((model.rk4(x_k, u_k) - x_next) / ca.DM(x_scale))
+        g.append(_omega_xy(model, x_next) / rate_max)
+        lbw += [-1.0] * NU + [-1.0, -1.0] + [-np.inf] * 4
+        ubw += [1.0] * NU + [1.0, 1.0] + [np.inf] * 4
+        lbg += [0.0] * NX + [-1.0, -1.0]
+        ubg += [0.0] * NX + [1.0, 1.0]
+        x_k = x_next
+    cost += terminal_cost(x_k, x_e)
+    g.append(terminal_form(x_k, x_e) / eps**2)
+    lbg.append(-np.inf)
+    ubg.append(1.0)
+    nlp = {"x": w, "p": p, "f": cost / cost_scale, "g": ca.vertcat(*g)}
+
+    # --- plan helpers -----------------------------------------------------------------
+    x0s = ca.MX.sym("x0", NX)
+    eta_ds = ca.MX.sym("eta_d", 3)
+    eps_s = ca.MX.sym("eps")
+    us = ca.MX.sym("u", NU * N)
+    xs = ca.MX.sym("x", NX * (N + 1))
+    x_es = ca.vertcat(eta_ds, ca.DM.zeros(3))
+    u_maxs = ca.DM(u_max)
+
+    def saturate(u):
+        return ca.fmin(ca.fmax(u, -u_maxs), u_maxs)
+
+    states = [x0s]
+    for k in range(N):
+        states.append(model.rk4(states[-1], us[NU * k:NU * (k + 1)]))
+    rollout = ca.Function("rollout", [x0s, us], [ca.vertcat(*states)], ["x0", "u"], ["x"])
+
+    plan_cost = sum(stage_cost(states[k], us[NU * k:NU * (k + 1)], x_es) for k in range(N))
+    plan_cost += terminal_cost(states[N], x_es)
+    plan_cost = ca.Function("plan_cost", [x0s, eta_ds, us], [plan_cost],
+                            ["x0", "eta_d", "u"], ["cost"])
+
+    angle_margins = [ca.fabs(states[k][:2]) / angle_max - 1 for k in range(1, N + 1)]
+    rate_margins = [ca.fabs(_omega_xy(model, states[k])) / rate_max - 1
+                    for k in range(1, N + 1)]
+    torque_margins = [ca.fabs(us[NU * k:NU * (k + 1)]) / u_maxs - 1 for k in range(N)]
+    terminal_margin = ca.sqrt(terminal_form(states[N], x_es)) / eps_s - 1
+    plan_margins = ca.Function(
+        "plan_margins", [x0s, eta_ds, eps_s, us],
+        [ca.vertcat(*angle_margins, *rate_margins, *torque_margins, terminal_margin)],
+        ["x0", "eta_d", "eps", "u"], ["margins"])
+
+    x_last = xs[NX * N:]
+    u_append = saturate(model.ctc(x_last, eta_ds))
+    shift = ca.Function(
+        "shift", [us, xs, eta_ds],
+        [ca.vertcat(us[NU:], u_append), ca.vertcat(xs[NX:], model.rk4(x_last, u_append))],
+        ["u", "x", "eta_d"], ["u_shifted", "x_shifted"])
+
+    ctc_states, ctc_inputs = [x0s], []
+    for k in range(N):
+        ctc_inputs.append(saturate(model.ctc(ctc_states[-1], eta_ds)))
+        ctc_states.append(model.rk4(ctc_states[-1], ctc_inputs[-1]))
+    ctc_plan = ca.Function("ctc_plan", [x0s, eta_ds],
+                           [ca.vertcat(*ctc_inputs), ca.vertcat(*ctc_states)],
+                           ["x0", "eta_d"], ["u", "x"])
+
+    # (33), the same formula as Design.eps, for the generated C.
+    eps_eta = ca.fmin(ca.fmin(design.eps_max,
+                              angle_max - ca.fmax(ca.fabs(eta_ds[0]), ca.fabs(eta_ds[1]))),
+                      design.eps_rate_bound)
+    terminal_radius = ca.Function("terminal_radius", [eta_ds], [eps_eta], ["eta_d"], ["eps"])
+
+    return Ocp(N=N, n_w=9 * N, n_g=8 * N + 1, nlp=nlp,
+               lbw=np.array(lbw), ubw=np.array(ubw), lbg=np.array(lbg), ubg=np.array(ubg),
+               u_scale=u_max, x_scale=x_scale, cost_scale=cost_scale,
+               rollout=rollout, plan_cost=plan_cost, plan_margins=plan_margins, shift=shift,
+               ctc_plan=ctc_plan, terminal_radius=terminal_radius)
