@@ -48,14 +48,15 @@ static inline void nmpc_rt_rotate(int n, nmpc_rt_real c, nmpc_rt_real s, nmpc_rt
  * In-place Cholesky factorization A = L L' of the lower triangle of the n x n matrix A
  * (leading dimension lda); the strict upper triangle is not touched. Returns 0, or j + 1 if
  * the pivot of column j is not above tol times A_jj (not numerically positive definite).
+ * work holds 2 n entries.
  */
-int NMPC_RT(cholesky)(int n, nmpc_rt_real *A, int lda, nmpc_rt_real tol);
+int NMPC_RT(cholesky)(int n, nmpc_rt_real *A, int lda, nmpc_rt_real tol, nmpc_rt_real *work);
 
 /* In-place inverse of a nonsingular lower triangular matrix (its strict upper triangle is
-   not touched). */
-void NMPC_RT(lower_inverse)(int n, nmpc_rt_real *L, int ldl);
+   not touched); work holds n entries. */
+void NMPC_RT(lower_inverse)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *work);
 
-/* y = A x, A m x n (leading dimension lda). */
+/* y = A x, A m x n (leading dimension lda); each y_i summed in the order of j. */
 void NMPC_RT(matvec)(int m, int n, const nmpc_rt_real *A, int lda, const nmpc_rt_real *x,
                      nmpc_rt_real *y);
 
@@ -68,5 +69,11 @@ void NMPC_RT(upper_solve)(int n, const nmpc_rt_real *R, int ldr, nmpc_rt_real *x
 
 /* In place x <- R^-T x, R n x n upper triangular (leading dimension ldr). */
 void NMPC_RT(upper_transposed_solve)(int n, const nmpc_rt_real *R, int ldr, nmpc_rt_real *x);
+
+/* In place x <- L^-1 x, L n x n lower triangular (leading dimension ldl). */
+void NMPC_RT(lower_solve)(int n, const nmpc_rt_real *L, int ldl, nmpc_rt_real *x);
+
+/* In place x <- L^-T x, L n x n lower triangular (leading dimension ldl). */
+void NMPC_RT(lower_transposed_solve)(int n, const nmpc_rt_real *L, int ldl, nmpc_rt_real *x);
 
 #endif /* NMPC_RT_LINALG_H */

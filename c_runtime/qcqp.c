@@ -12,6 +12,8 @@
 /* Before a feasible lam is known, a Newton step may grow lam by at most this factor (of
    max(lam, lam_scale)), so that H + 2 lam Lq'Lq stays well conditioned. */
 #define NMPC_RT_QCQP_GROWTH NMPC_RT_LITERAL(10.0)
+/* Newton steps on the residual model per multiplier step. */
+#define NMPC_RT_QCQP_MODEL_STEPS 20
 
 static int finite_real(nmpc_rt_real x)
 {
@@ -58,6 +60,102 @@ static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
         linear += NMPC_RT_FABS(qp->g[i]) * s[i];
     }
     *bound = NMPC_RT_QCQP_HALF * quadratic + linear;
+    return 1;
+}
+
+/*
+ * The residual model of the current QP's active set: with the active constraints held and
+ * lam = lam_c + mu, the QP solution is z(mu) = z_c + J2 y(mu) (J2: rows q..n-1 of Jt, with
+ * J2' H_lam_c J2 = I), and its residual is Lq z(mu) + cq = (I + 2 mu K)^-1 e, where
+ * e = Lq z_c + cq and K = M M', M = Lq J2 (p x p, so the model costs O(p^3) per mu).
+ * model_build forms M and K; model_eval gives rho2 = ||w||^2, w = (I + 2 mu K)^-1 e, and
+ * s = w'(I + 2 mu K)^-1 K w, so that d rho2 / d mu = -4 s. Returns 0 if I + 2 mu K is not
+ * positive definite.
+ */
+static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int p, int n)
+{
+    const int q = ws->qp.q;
+    const int r = n - q;
+    int a, b;
+    for (a = 0; a < p; ++a) {
+        NMPC_RT(matvec)(r, n, ws->qp.Jt + q * NMPC_RT_QP_NMAX, NMPC_RT_QP_NMAX, Lq + a * n,
+                        ws->M + a * NMPC_RT_QP_NMAX);
+    }
+    for (a = 0; a < p; ++a) {
+        for (b = 0; b <= a; ++b) {
+            const nmpc_rt_real k = nmpc_rt_dot(r, ws->M + a * NMPC_RT_QP_NMAX,
+                                               ws->M + b * NMPC_RT_QP_NMAX);
+            ws->K[a * NMPC_RT_QCQP_PMAX + b] = k;
+            ws->K[b * NMPC_RT_QCQP_PMAX + a] = k;
+        }
+    }
+}
+
+static int model_eval(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real mu, nmpc_rt_real *rho2,
+                      nmpc_rt_real *s)
+{
+    const nmpc_rt_real two_mu = NMPC_RT_QCQP_TWO * mu;
+    int a, b;
+    for (a = 0; a < p; ++a) {
+        for (b = 0; b <= a; ++b) {
+            ws->model_factor[a * NMPC_RT_QCQP_PMAX + b] =
+                (a == b ? NMPC_RT_LITERAL(1.0) : NMPC_RT_QCQP_ZERO) +
+                two_mu * ws->K[a * NMPC_RT_QCQP_PMAX + b];
+        }
+    }
+    if (NMPC_RT(cholesky)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, NMPC_RT_QP_PD_TOL,
+                          ws->model_work) != 0) {
+        return 0;
+    }
+    for (a = 0; a < p; ++a) {
+        ws->model_w[a] = ws->residual[a];
+    }
+    NMPC_RT(lower_solve)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, ws->model_w);
+    NMPC_RT(lower_transposed_solve)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, ws->model_w);
+    NMPC_RT(matvec)(p, p, ws->K, NMPC_RT_QCQP_PMAX, ws->model_w, ws->model_t);
+    NMPC_RT(lower_solve)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, ws->model_t);
+    NMPC_RT(lower_transposed_solve)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, ws->model_t);
+    *rho2 = nmpc_rt_dot(p, ws->model_w, ws->model_w);
+    *s = nmpc_rt_dot(p, ws->model_w, ws->model_t);
+    return 1;
+}
+
+/*
+ * The lam in [lam_lo, lam_hi] (lam_hi only if has_hi) where the residual model reaches
+ * rho_t: Newton on 1/rho(mu), which is concave in mu, so that the iterates end left of (or
+ * at) the model's root and converge to it monotonically; stops when rho2 is within
+ * tolerance r2 / 20 of rho_t^2 (a tenth of the acceptance band's half width), at a clamped
+ * end, or after NMPC_RT_QCQP_MODEL_STEPS steps. Returns 0 when the model has no slope.
+ */
+static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real lam,
+                              nmpc_rt_real lam_lo, int has_hi, nmpc_rt_real lam_hi,
+                              nmpc_rt_real rho_t, nmpc_rt_real band, nmpc_rt_real *prediction)
+{
+    const nmpc_rt_real rho_t2 = rho_t * rho_t;
+    nmpc_rt_real mu = NMPC_RT_QCQP_ZERO, rho2, s;
+    int k;
+    if (!model_eval(ws, p, mu, &rho2, &s) || !(s > NMPC_RT_QCQP_ZERO)) {
+        return 0;
+    }
+    for (k = 0; k < NMPC_RT_QCQP_MODEL_STEPS; ++k) {
+        const nmpc_rt_real rho = NMPC_RT_SQRT(rho2);
+        nmpc_rt_real next = mu + (rho - rho_t) * rho2 / (NMPC_RT_QCQP_TWO * rho_t * s);
+        if (next < lam_lo - lam) {
+            next = lam_lo - lam;
+        }
+        if (has_hi && next > lam_hi - lam) {
+            next = lam_hi - lam;
+        }
+        if (next == mu) {
+            break;
+        }
+        mu = next;
+        if (!model_eval(ws, p, mu, &rho2, &s) || !(s > NMPC_RT_QCQP_ZERO) ||
+            NMPC_RT_FABS(rho2 - rho_t2) <= band) {
+            break;
+        }
+    }
+    *prediction = lam + mu;
     return 1;
 }
 
@@ -140,12 +238,16 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     /* Lq'Lq (lower triangle), Lq'cq, and the scales of the search. */
     for (i = 0; i < n; ++i) {
         for (j = 0; j <= i; ++j) {
-            nmpc_rt_real s = NMPC_RT_QCQP_ZERO;
-            for (k = 0; k < p; ++k) {
-                s += ellipsoid->Lq[k * n + i] * ellipsoid->Lq[k * n + j];
-            }
-            ws->LtL[i * NMPC_RT_QP_NMAX + j] = s;
+            ws->LtL[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QCQP_ZERO;
         }
+    }
+    for (k = 0; k < p; ++k) {
+        const nmpc_rt_real *row = ellipsoid->Lq + k * n;
+        for (i = 0; i < n; ++i) {
+            nmpc_rt_axpy(i + 1, row[i], row, ws->LtL + i * NMPC_RT_QP_NMAX);
+        }
+    }
+    for (i = 0; i < n; ++i) {
         trace_H += qp->H[i * n + i];
         trace_LtL += ws->LtL[i * NMPC_RT_QP_NMAX + i];
     }
@@ -160,7 +262,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     lam_qp.H = ws->H_lam;
     lam_qp.g = ws->g_lam;
     for (;;) {
-        nmpc_rt_real rho2, h, sigma, two_lam = NMPC_RT_QCQP_TWO * lam, next;
+        nmpc_rt_real rho2, h, two_lam = NMPC_RT_QCQP_TWO * lam, next;
         int status, newton_ok;
         /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq. */
         for (i = 0; i < n; ++i) {
@@ -188,8 +290,9 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         warm = &ws->trial.active;
 
         /* h(lam) = ||Lq z + cq||^2 - r2 */
+        NMPC_RT(matvec)(p, n, ellipsoid->Lq, n, ws->trial.z, ws->residual);
         for (k = 0; k < p; ++k) {
-            ws->residual[k] = nmpc_rt_dot(n, ellipsoid->Lq + k * n, ws->trial.z) + ellipsoid->cq[k];
+            ws->residual[k] += ellipsoid->cq[k];
         }
         rho2 = nmpc_rt_dot(p, ws->residual, ws->residual);
         h = rho2 - ellipsoid->r2;
@@ -226,21 +329,15 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
             break; /* the bracket is at the rounding noise of h: no further progress */
         }
 
-        /* Newton on psi = 1/rho - 1/rho_t with the active set of this QP held:
-           dh/dlam = -4 sigma, sigma = ||J2' w||^2, w = Lq'(Lq z + cq). */
-        NMPC_RT(matvec_transposed)(p, n, ellipsoid->Lq, n, ws->residual, ws->w);
-        sigma = NMPC_RT_QCQP_ZERO;
-        for (k = ws->qp.q; k < n; ++k) {
-            const nmpc_rt_real v = nmpc_rt_dot(n, ws->qp.Jt + k * NMPC_RT_QP_NMAX, ws->w);
-            sigma += v * v;
-        }
+        /* Next lam: the root of the residual model of this QP's active set (its first
+           step is Newton on psi = 1/rho - 1/rho_t). */
+        model_build(ws, ellipsoid->Lq, p, n);
         next = NMPC_RT_QCQP_ZERO;
-        newton_ok = sigma > NMPC_RT_QCQP_ZERO;
-        if (newton_ok) {
-            const nmpc_rt_real rho = NMPC_RT_SQRT(rho2);
-            next = lam + (rho - rho_t) * rho2 / (NMPC_RT_QCQP_TWO * rho_t * sigma);
-            newton_ok = finite_real(next);
-        }
+        newton_ok = predict_multiplier(ws, p, lam, lo_known ? lo : NMPC_RT_QCQP_ZERO,
+                                       hi_known, hi, rho_t,
+                                       NMPC_RT_LITERAL(0.05) * tolerance * ellipsoid->r2,
+                                       &next) &&
+                    finite_real(next);
         if (hi_known) {
             const nmpc_rt_real left = lo_known ? lo : NMPC_RT_QCQP_ZERO;
             if (newton_ok && next > left && next < hi) {
@@ -253,8 +350,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         } else {
             /* no feasible lam yet (h > 0 here, so a Newton step increases lam) */
             const nmpc_rt_real base = lam > lam_scale ? lam : lam_scale;
-            if (!newton_ok) {
-                next = NMPC_RT_QCQP_TWO * base;
+            if (!newton_ok || next <= lam) {
+                next = NMPC_RT_QCQP_TWO * base; /* no slope, or no progress (rounding) */
             } else if (next > NMPC_RT_QCQP_GROWTH * base) {
                 next = NMPC_RT_QCQP_GROWTH * base;
             }

@@ -9,15 +9,17 @@
  * and h(lam) = ||Lq z(lam) + cq||^2 - r2 is the derivative of the (concave) dual function,
  * hence nonincreasing. The solution is lam = 0 if h(0) <= 0, else a root of h.
  *
- * The search: a safeguarded Newton method on
- *     psi(lam) = 1/||Lq z(lam) + cq|| - 1/rho_t,    rho_t^2 = r2 (1 - tolerance/2),
- * which is nearly linear in lam (exactly so when H is a multiple of Lq'Lq on the free
- * subspace). Its derivative comes from the active-set KKT system of the current QP:
- * dz/dlam = -2 J2 J2' Lq'(Lq z + cq), with J2 the null-space part of the QP factorization.
- * A bracket [lo, hi] (h(lo) > 0 >= h(hi)) is kept; a Newton point outside it is replaced by
- * its midpoint, and before any feasible point is known, a lam whose Newton step is undefined
- * is doubled (at least to trace(H) / (2 ||Lq||_F^2)). Every QP is warm-started from the
- * active set of the previous lam.
+ * The search: after each QP (at lam_c, active set W), the next lam is the root of the
+ * residual model of W: with W's constraints held, the QP solution at lam_c + mu has the
+ * residual Lq z + cq = (I + 2 mu K)^-1 e, e = Lq z(lam_c) + cq, K = M M', M = Lq J2 (J2 the
+ * null-space part of the QP factorization, J2' (H + 2 lam_c Lq'Lq) J2 = I): a p x p secular
+ * equation, solved by Newton on 1/||residual|| - 1/rho_t, rho_t^2 = r2 (1 - tolerance/2)
+ * (1/rho is concave in mu, so these iterates converge monotonically from the left). While
+ * W does not change, the next QP lands on the root: most problems need one or two steps.
+ * A bracket [lo, hi] (h(lo) > 0 >= h(hi)) is kept; a prediction outside it is replaced by
+ * its midpoint, and before any feasible point is known, a lam whose model has no slope is
+ * doubled (at least to trace(H) / (2 ||Lq||_F^2)) and a prediction grows lam by at most a
+ * factor 10. Every QP is warm-started from the active set of the previous lam.
  *
  * Acceptance (status SOLVED): lam = 0 with h(0) <= 0, or h(lam) in [-tolerance r2, 0]
  * (feasible, and active within the relative tolerance: the Newton target is the middle of
@@ -36,7 +38,9 @@
  * below sqrt(eps) hi (h is then at its rounding noise). When it stops so: INEXACT with the best
  * feasible iterate (the smallest feasible lam tried, closest to active), else
  * MAX_ITERATIONS with the last iterate. A failed QP at lam > 0 ends the search the same
- * way (INEXACT if a feasible iterate is known, else the QP's status).
+ * way (INEXACT if a feasible iterate is known, else the QP's status; NOT_POSITIVE_DEFINITE
+ * there means H + 2 lam Lq'Lq lost definiteness in rounding at a huge lam: the ellipsoid is
+ * out of reach of the linear constraints in this precision).
  *
  * The returned z satisfies the KKT conditions of the QCQP up to the band:
  *     H z + g + 2 lam Lq'(Lq z + cq) = A' y_rows + y_bounds    (signs as in qp.h).
@@ -70,7 +74,12 @@ typedef struct {
     nmpc_rt_real LtL[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];   /* Lq'Lq */
     nmpc_rt_real Ltc[NMPC_RT_QP_NMAX];                      /* Lq'cq */
     nmpc_rt_real residual[NMPC_RT_QCQP_PMAX];               /* Lq z + cq */
-    nmpc_rt_real w[NMPC_RT_QP_NMAX];                        /* Lq'(Lq z + cq) */
+    nmpc_rt_real M[NMPC_RT_QCQP_PMAX * NMPC_RT_QP_NMAX];    /* Lq J2 (residual model) */
+    nmpc_rt_real K[NMPC_RT_QCQP_PMAX * NMPC_RT_QCQP_PMAX];  /* M M' */
+    nmpc_rt_real model_factor[NMPC_RT_QCQP_PMAX * NMPC_RT_QCQP_PMAX]; /* chol(I + 2 mu K) */
+    nmpc_rt_real model_w[NMPC_RT_QCQP_PMAX];
+    nmpc_rt_real model_t[NMPC_RT_QCQP_PMAX];
+    nmpc_rt_real model_work[2 * NMPC_RT_QCQP_PMAX];
     NMPC_RT(qp_result) trial; /* the QP at the current lam */
     NMPC_RT(qp_result) best;  /* the QP at the smallest feasible lam so far */
 } NMPC_RT(qcqp_workspace);

@@ -218,7 +218,7 @@ static int warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
  * its tolerance; the first one on ties, rows before bounds, lower before upper side).
  * Returns its index or -1 if z is feasible; *side and *violation describe it.
  */
-static int most_violated(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+static int most_violated(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                          const nmpc_rt_real *z, int *side, nmpc_rt_real *violation)
 {
     const int n = qp->n;
@@ -232,13 +232,14 @@ static int most_violated(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
             z_inf = a;
         }
     }
+    NMPC_RT(matvec)(qp->m, n, qp->A, n, z, ws->row_value);
     for (c = 0; c < qp->m + n; ++c) {
         nmpc_rt_real value, scale, lower, upper;
         if (ws->is_active[c] != 0) {
             continue;
         }
         if (c < qp->m) {
-            value = nmpc_rt_dot(n, qp->A + c * n, z);
+            value = ws->row_value[c];
             scale = NMPC_RT_QP_ONE + ws->row_norm1[c] * z_inf;
             lower = qp->lbA[c];
             upper = qp->ubA[c];
@@ -388,21 +389,22 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
         }
     }
-    if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
+    if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL, ws->work) != 0) {
         return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
     }
-    NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX);
+    NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
     NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->g, ws->d);
     NMPC_RT(matvec_transposed)(n, n, ws->Jt, NMPC_RT_QP_NMAX, ws->d, ws->z0);
     for (k = 0; k < n; ++k) {
         ws->z0[k] = -ws->z0[k];
     }
     for (c = 0; c < qp->m; ++c) {
-        nmpc_rt_real s = NMPC_RT_QP_ZERO;
-        for (k = 0; k < n; ++k) {
-            s += NMPC_RT_FABS(qp->A[c * n + k]);
+        ws->row_norm1[c] = NMPC_RT_QP_ZERO;
+    }
+    for (k = 0; k < n; ++k) { /* row sums side by side, each in the order of k */
+        for (c = 0; c < qp->m; ++c) {
+            ws->row_norm1[c] += NMPC_RT_FABS(qp->A[c * n + k]);
         }
-        ws->row_norm1[c] = s;
     }
 
     if (warm_start(ws, qp, max_iterations, &iterations, z) != 0) {

@@ -102,19 +102,22 @@ def _matvec_transposed(A: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def _cholesky(H: np.ndarray) -> np.ndarray | None:
-    """Lower Cholesky factor from the lower triangle of H, or None when a pivot is not above
-    PD_TOL times its diagonal entry (cholesky)."""
+    """Lower Cholesky factor from the lower triangle of H, right-looking (cholesky): after
+    column j is scaled, every trailing entry has L_ij L_kj subtracted, in the order of j.
+    None when a pivot is not above PD_TOL times the original diagonal entry."""
     n = H.shape[0]
-    L = np.tril(H).astype(float)
+    A = np.tril(H).astype(float)
+    diagonal = np.diag(A).copy()
     for j in range(n):
-        pivot = L[j, j] - _dot(L[j, :j], L[j, :j])
-        if not pivot > PD_TOL * L[j, j]:
+        pivot = A[j, j]
+        if not pivot > PD_TOL * diagonal[j]:
             return None
         diag = np.sqrt(pivot)
-        L[j, j] = diag
-        if j + 1 < n:
-            L[j + 1:, j] = (L[j + 1:, j] - _matvec(L[j + 1:, :j], L[j, :j])) / diag
-    return L
+        A[j, j] = diag
+        A[j + 1:, j] /= diag
+        column = A[j + 1:, j]
+        A[j + 1:, j + 1:] -= np.tril(column[:, None] * column[None, :])
+    return A
 
 
 def _lower_inverse(L: np.ndarray) -> np.ndarray:
@@ -128,6 +131,22 @@ def _lower_inverse(L: np.ndarray) -> np.ndarray:
             X[i, :i] = -np.add.accumulate(L[i, :i, None] * X[:i, :i], axis=0)[-1] * inv_diag
         X[i, i] = inv_diag
     return X
+
+
+def _lower_solve(L: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """L^-1 x, forward substitution (lower_solve)."""
+    x = x.copy()
+    for i in range(x.shape[0]):
+        x[i] = (x[i] - _dot(L[i, :i], x[:i])) / L[i, i]
+    return x
+
+
+def _lower_transposed_solve(L: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """L^-T x, back substitution (lower_transposed_solve)."""
+    x = x.copy()
+    for i in range(x.shape[0] - 1, -1, -1):
+        x[i] = (x[i] - _dot(L[i + 1:, i], x[i + 1:])) / L[i, i]
+    return x
 
 
 def _present(b: float) -> bool:
@@ -436,6 +455,7 @@ def solve_qp(problem: QPProblem, warm_start: WorkingSet | None = None,
 
 # -- QCQP ------------------------------------------------------------------------------------
 GROWTH = 10.0  # before a feasible lam is known, one step grows lam at most this much
+MODEL_STEPS = 20  # Newton steps on the residual model per multiplier step
 
 
 def _objective(problem: QPProblem, z: np.ndarray) -> float:
@@ -460,6 +480,66 @@ def _objective_bound(problem: QPProblem) -> float | None:
         quadratic += s[i] * (2.0 * _dot(H[i, :i], s[:i]) + H[i, i] * s[i])
         linear += abs(problem.g[i]) * s[i]
     return 0.5 * quadratic + linear
+
+
+class _ResidualModel:
+    """The residual of the QP solution as a function of lam = lam_c + mu with the active set
+    of the QP at lam_c held: z(mu) = z_c + J2 y(mu) (J2' H_lam_c J2 = I) gives
+    Lq z(mu) + cq = (I + 2 mu K)^-1 e, e = Lq z_c + cq, K = M M', M = Lq J2 (p x p)."""
+
+    def __init__(self, Lq: np.ndarray, factor: _Workspace, residual: np.ndarray):
+        q, n = factor.q, factor.n
+        p = Lq.shape[0]
+        self.p = p
+        self.e = residual
+        M = np.zeros((p, n - q))
+        for a in range(p):
+            M[a] = _matvec(factor.Jt[q:], Lq[a])
+        K = np.zeros((p, p))
+        for a in range(p):
+            for b in range(a + 1):
+                K[a, b] = K[b, a] = _dot(M[a], M[b])
+        self.K = K
+
+    def eval(self, mu: float) -> tuple[float, float] | None:
+        """(rho2, s): rho2 = ||w||^2, w = (I + 2 mu K)^-1 e, s = w'(I + 2 mu K)^-1 K w
+        (d rho2/d mu = -4 s); None if I + 2 mu K is not positive definite."""
+        L = _cholesky(np.eye(self.p) + (2.0 * mu) * self.K)
+        if L is None:
+            return None
+        w = _lower_transposed_solve(L, _lower_solve(L, self.e))
+        t = _lower_transposed_solve(L, _lower_solve(L, _matvec(self.K, w)))
+        return _dot(w, w), _dot(w, t)
+
+    def predict(self, lam: float, lam_lo: float, has_hi: bool, lam_hi: float, rho_t: float,
+                band: float) -> float | None:
+        """The lam in [lam_lo, lam_hi] where the model reaches rho_t: Newton on 1/rho(mu)
+        (concave in mu, so the iterates converge monotonically from the left), until rho2 is
+        within band of rho_t^2, at a clamped end, or after MODEL_STEPS steps. None when the
+        model has no slope."""
+        rho_t2 = rho_t * rho_t
+        mu = 0.0
+        value = self.eval(mu)
+        if value is None or not value[1] > 0.0:
+            return None
+        rho2, s = value
+        for _ in range(MODEL_STEPS):
+            rho = np.sqrt(rho2)
+            nxt = mu + (rho - rho_t) * rho2 / (2.0 * rho_t * s)
+            if nxt < lam_lo - lam:
+                nxt = lam_lo - lam
+            if has_hi and nxt > lam_hi - lam:
+                nxt = lam_hi - lam
+            if nxt == mu:
+                break
+            mu = nxt
+            value = self.eval(mu)
+            if value is None:
+                break
+            rho2, s = value
+            if not s > 0.0 or abs(rho2 - rho_t2) <= band:
+                break
+        return lam + mu
 
 
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
@@ -543,17 +623,12 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
         if lo_known and hi_known and hi - lo <= np.sqrt(EPS) * hi:
             break  # the bracket is at the rounding noise of h: no further progress
 
-        # Newton on psi = 1/rho - 1/rho_t with this QP's active set held:
-        # dh/dlam = -4 sigma, sigma = ||J2' w||^2, w = Lq'(Lq z + cq).
-        w = _matvec_transposed(Lq, residual)
-        v = _matvec(factor.Jt[factor.q:], w)
-        sigma = _dot(v, v)
-        nxt = 0.0
-        newton_ok = sigma > 0.0
-        if newton_ok:
-            rho = np.sqrt(rho2)
-            nxt = lam + (rho - rho_t) * rho2 / (2.0 * rho_t * sigma)
-            newton_ok = bool(np.isfinite(nxt)) and abs(nxt) < INF
+        # Next lam: the root of the residual model of this QP's active set (its first step
+        # is Newton on psi = 1/rho - 1/rho_t).
+        model = _ResidualModel(Lq, factor, residual)
+        nxt = model.predict(lam, lo if lo_known else 0.0, hi_known, hi, rho_t,
+                            0.05 * tolerance * r2)
+        newton_ok = nxt is not None and bool(np.isfinite(nxt)) and abs(nxt) < INF
         if hi_known:
             left = lo if lo_known else 0.0
             if newton_ok and left < nxt < hi:
@@ -565,8 +640,8 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
         else:
             # no feasible lam yet (h > 0 here, so a Newton step increases lam)
             base = lam if lam > lam_scale else lam_scale
-            if not newton_ok:
-                nxt = 2.0 * base
+            if not newton_ok or nxt <= lam:
+                nxt = 2.0 * base  # no slope, or no progress (rounding)
             elif nxt > GROWTH * base:
                 nxt = GROWTH * base
         lam = float(nxt)
