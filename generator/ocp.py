@@ -210,32 +210,36 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
         return ca.bilin(S, e, e)
 
     # --- the NLP ----------------------------------------------------------------------
+    # One stage, an SX function mapped over the horizon: its cost term and its constraint
+    # rows [dynamics residual (6), omega_x, omega_y of x_{k+1} (2)]. The map keeps the
+    # horizon out of the expression graph: derivatives and generated C are those of one
+    # stage, looped N times.
+    xk, xk1, x_ek = (ca.SX.sym(n, NX) for n in ("x_k", "x_next", "x_e"))
+    uk = ca.SX.sym("u_k", NU)
+    stage = ca.Function(
+        "ocp_stage", [xk, uk, xk1, x_ek],
+        [stage_cost(xk, uk, x_ek),
+         ca.vertcat((model.rk4(xk, uk) - xk1) / ca.DM(x_scale), _omega_xy(model, xk1) / rate_max)],
+        ["x_k", "u_k", "x_next", "x_e"], ["cost", "g"])
+
     w = ca.MX.sym("w", 9 * N)
     p = ca.MX.sym("p", NP)
     x0, eta_d, eps = p[:NX], p[NX:NX + 3], p[NX + 3]
     x_e = ca.vertcat(eta_d, ca.DM.zeros(3))
-    cost = 0
-    g = []
-    lbw, ubw, lbg, ubg = [], [], [], []
-    x_k = x0
-    for k in range(N):
-        v_k = w[9 * k:9 * k + NU]
-        z_next = w[9 * k + NU:9 * (k + 1)]
-        u_k = v_k * ca.DM(u_max)
-        x_next = z_next * ca.DM(x_scale)
-        cost += stage_cost(x_k, u_k, x_e)
-        g.append((model.rk4(x_k, u_k) - x_next) / ca.DM(x_scale))
-        g.append(_omega_xy(model, x_next) / rate_max)
-        lbw += [-1.0] * NU + [-1.0, -1.0] + [-np.inf] * 4
-        ubw += [1.0] * NU + [1.0, 1.0] + [np.inf] * 4
-        lbg += [0.0] * NX + [-1.0, -1.0]
-        ubg += [0.0] * NX + [1.0, 1.0]
-        x_k = x_next
-    cost += terminal_cost(x_k, x_e)
-    g.append(terminal_form(x_k, x_e) / eps**2)
-    lbg.append(-np.inf)
-    ubg.append(1.0)
-    nlp = {"x": w, "p": p, "f": cost / cost_scale, "g": ca.vertcat(*g)}
+    stages = ca.reshape(w, 9, N)  # column k: [v_k; z_{k+1}]
+    U = stages[:NU, :] * ca.repmat(ca.DM(u_max), 1, N)
+    X = stages[NU:, :] * ca.repmat(ca.DM(x_scale), 1, N)  # x_1 .. x_N
+    X_prev = ca.horzcat(x0, X[:, :N - 1])  # x_0 .. x_{N-1}
+    costs, G = stage.map(N)(X_prev, U, X, ca.repmat(x_e, 1, N))
+    x_N = X[:, N - 1]
+    cost = ca.sum2(costs) + terminal_cost(x_N, x_e)
+    g = ca.vertcat(ca.vec(G), terminal_form(x_N, x_e) / eps**2)
+    nlp = {"x": w, "p": p, "f": cost / cost_scale, "g": g}
+    stage_lbw = [-1.0] * NU + [-1.0, -1.0] + [-np.inf] * 4
+    stage_ubw = [1.0] * NU + [1.0, 1.0] + [np.inf] * 4
+    lbw, ubw = stage_lbw * N, stage_ubw * N
+    lbg = ([0.0] * NX + [-1.0, -1.0]) * N + [-np.inf]
+    ubg = ([0.0] * NX + [1.0, 1.0]) * N + [1.0]
 
     # --- plan helpers -----------------------------------------------------------------
     x0s = ca.MX.sym("x0", NX)
