@@ -5,4 +5,7 @@ COMMANDS = (
     "design",
     "simulate",
     "compare",
+    "generate",
+    "verify",
+    "bench",
 )

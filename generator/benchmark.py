@@ -1,0 +1,215 @@
+"""Host benchmark of the generated controller's <name>_step, with no Python in the timed loop.
+
+For each precision: generate the controller (timed), run its closed loop on the `paper`
+scenario through cffi to record the measured states and set points, compile the controller
+(timed: the sources to objects with the project's flags, as a firmware build would) and a C
+harness that replays those inputs (templates/bench), and run it: one untimed warm-up pass,
+then REPEATS timed passes, every step timed alone with clock_gettime(CLOCK_MONOTONIC). The
+replay reproduces the closed loop exactly (the controller is deterministic: every pass does
+the same work, which the harness's statuses confirm), so the statistics are those of each
+step's fastest pass: the step's own cost, without the preemptions and cache pollution of a
+shared machine. The slowest single measurement is reported too.
+In the same run, python-ipopt (the paper's method: the full NLP by IPOPT) is timed on the
+first steps of the same scenario, for the ratio.
+"""
+from __future__ import annotations
+
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from . import cbuild, codegen_rti
+from .closed_loop import run_closed_loop
+from .config import Config
+from .controllers.c_rti import CRtiController
+from .controllers.registry import ControllerUnavailable, make_controller
+from .resources import templates_dir
+from .scenarios import paper
+
+PRECISIONS = ("double", "float")
+TARGET_MEDIAN_US = 10.0  # issue 4, on this 2-core host (reported, not asserted)
+TARGET_MAX_US = 50.0
+REPEATS = 5  # timed passes over the scenario
+
+
+@dataclass(frozen=True)
+class Statistics:
+    mean: float
+    median: float
+    min: float
+    max: float
+    std: float
+
+    @staticmethod
+    def of(values_us) -> "Statistics":
+        v = np.asarray(values_us, dtype=float)
+        return Statistics(float(np.mean(v)), float(np.median(v)), float(np.min(v)),
+                          float(np.max(v)), float(np.std(v)))
+
+
+@dataclass(frozen=True)
+class PrecisionRun:
+    precision: str
+    generate_s: float  # codegen_rti.generate
+    build_s: float  # cc -c of the controller's sources
+    step_us: Statistics  # per step, its fastest pass
+    worst_single_us: float  # the slowest step of any pass
+    steps: int
+    certified: int
+    qp_solves_mean: float
+    replay_matches: bool  # the harness's statuses are those of the cffi closed loop
+
+
+@dataclass(frozen=True)
+class IpoptRun:
+    steps: int
+    step_us: Statistics | None  # None: python-ipopt is not available
+    unavailable: str = ""
+
+
+@dataclass(frozen=True)
+class HorizonRun:
+    N: int
+    runs: dict[str, PrecisionRun]
+    ipopt: IpoptRun
+
+    @property
+    def ratio(self) -> float | None:
+        """python-ipopt's mean step time over the double C controller's."""
+        if self.ipopt.step_us is None:
+            return None
+        return self.ipopt.step_us.mean / self.runs["double"].step_us.mean
+
+
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(templates_dir())),
+                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
+                              trim_blocks=True, lstrip_blocks=True, autoescape=False)
+
+
+def _rows(values: np.ndarray, precision: str) -> list[str]:
+    return [codegen_rti.c_initializer(row, precision, per_line=len(row)) for row in values]
+
+
+def _run(command: list[str], what: str) -> str:
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise cbuild.BuildError(f"{what} failed ({' '.join(command)}):\n"
+                                f"{done.stdout}{done.stderr}")
+    return done.stdout
+
+
+def time_precision(config: Config, precision: str, steps: int, work: Path) -> PrecisionRun:
+    name = config.name
+    source = work / f"{name}_{precision}"
+    start = time.perf_counter()
+    codegen_rti.generate(config, source, name, precision)
+    generate_s = time.perf_counter() - start
+
+    controller = CRtiController(config, precision, build_root=work / "cffi")
+    trajectory = run_closed_loop(config, controller, paper(config, steps), steps,
+                                 progress=False)
+
+    objects = work / f"objects_{precision}"
+    objects.mkdir(exist_ok=True)
+    cc = cbuild.compiler()
+    flags = [*cbuild.STRICT_FLAGS, *cbuild.OPTIMIZATION]
+    start = time.perf_counter()
+    for c_file in cbuild.sources(source):
+        _run([*cc, *flags, f"-I{source}", "-c", str(c_file), "-o",
+              str(objects / (c_file.stem + ".o"))], "the controller build")
+    build_s = time.perf_counter() - start
+
+    harness = work / f"harness_{precision}"
+    harness.mkdir(exist_ok=True)
+    env = _environment()
+    context = {"name": name, "real": f"{name}_real", "steps": trajectory.steps,
+               "repeats": REPEATS,
+               "x": _rows(trajectory.x_measured, precision),
+               "eta_d": _rows(trajectory.eta_d, precision)}
+    (harness / "bench_data.h").write_text(
+        env.get_template("bench/bench_data.h.j2").render(context), encoding="utf-8")
+    (harness / "bench_main.c").write_text(
+        env.get_template("bench/bench_main.c.j2").render(context), encoding="utf-8")
+    executable = harness / "bench"
+    _run([*cc, *flags, f"-I{source}", f"-I{harness}", str(harness / "bench_main.c"),
+          *sorted(str(p) for p in objects.glob("*.o")), "-o", str(executable), "-lm"],
+         "the harness build")
+    lines = _run([str(executable)], "the benchmark").split()
+    table = np.array(lines, dtype=np.int64).reshape(-1, 3 + REPEATS)
+    statuses, qp_solves, ns = table[:, 1], table[:, 2], table[:, 3:]
+    return PrecisionRun(precision=precision, generate_s=generate_s, build_s=build_s,
+                        step_us=Statistics.of(ns.min(axis=1) / 1000.0),
+                        worst_single_us=float(ns.max()) / 1000.0, steps=len(ns),
+                        certified=int(np.sum(statuses == 0)),
+                        qp_solves_mean=float(np.mean(qp_solves)),
+                        replay_matches=bool(np.array_equal(statuses, trajectory.status)))
+
+
+def time_ipopt(config: Config, steps: int) -> IpoptRun:
+    try:
+        controller = make_controller("python-ipopt", config)
+    except ControllerUnavailable as exc:
+        return IpoptRun(steps=0, step_us=None, unavailable=str(exc))
+    trajectory = run_closed_loop(config, controller, paper(config, steps), steps,
+                                 progress=False)
+    return IpoptRun(steps=trajectory.steps, step_us=Statistics.of(trajectory.solve_us))
+
+
+def bench(config: Config, horizons: list[int] | None = None, steps: int | None = None,
+          ipopt_steps: int = 100, work_dir=None) -> list[HorizonRun]:
+    """One HorizonRun per horizon (default: the configuration's)."""
+    steps = steps or paper(config).length
+    horizons = horizons or [config.controller.horizon_steps]
+    results = []
+    with tempfile.TemporaryDirectory(prefix="attitude_nmpc_bench_") as tmp:
+        root = Path(work_dir) if work_dir else Path(tmp)
+        for N in horizons:
+            cfg = config.with_changes(horizon_steps=N)
+            work = root / f"N{N}"
+            work.mkdir(parents=True, exist_ok=True)
+            runs = {p: time_precision(cfg, p, steps, work) for p in PRECISIONS}
+            ipopt = time_ipopt(cfg, min(ipopt_steps, steps)) if ipopt_steps > 0 else \
+                IpoptRun(steps=0, step_us=None, unavailable="not asked for (--ipopt-steps 0)")
+            results.append(HorizonRun(N=N, runs=runs, ipopt=ipopt))
+    return results
+
+
+def report(results: list[HorizonRun]) -> str:
+    header = (f"{'N':>3} {'precision':<9} {'gen s':>6} {'build s':>7} {'mean':>8} "
+              f"{'median':>8} {'min':>8} {'max':>8} {'std':>7} {'certified':>11} "
+              f"{'QPs/step':>8} {'worst 1x':>9}")
+    lines = [f"step time of the generated controller, us: C harness, paper scenario replayed, "
+             f"each step's fastest of {REPEATS} passes (worst 1x: the slowest single "
+             f"measurement)", header]
+    for h in results:
+        for p in PRECISIONS:
+            r = h.runs[p]
+            s = r.step_us
+            lines.append(f"{h.N:>3} {p:<9} {r.generate_s:>6.2f} {r.build_s:>7.2f} "
+                         f"{s.mean:>8.2f} {s.median:>8.2f} {s.min:>8.2f} {s.max:>8.2f} "
+                         f"{s.std:>7.2f} {r.certified:>5}/{r.steps:<5} {r.qp_solves_mean:>8.3f} "
+                         f"{r.worst_single_us:>9.1f}"
+                         + ("" if r.replay_matches else "  (replay statuses differ!)"))
+    lines.append("")
+    for h in results:
+        if h.ipopt.step_us is None:
+            lines.append(f"N = {h.N}: python-ipopt not timed: {h.ipopt.unavailable}")
+            continue
+        s = h.ipopt.step_us
+        lines.append(f"N = {h.N}: python-ipopt on the first {h.ipopt.steps} steps: mean "
+                     f"{s.mean:.0f} us, median {s.median:.0f} us, max {s.max:.0f} us; "
+                     f"ratio python-ipopt / C (double, mean) = {h.ratio:.0f}")
+    for h in results:
+        d = h.runs["double"].step_us
+        f = h.runs["float"].step_us
+        met = lambda s: ("met" if s.median <= TARGET_MEDIAN_US and s.max <= TARGET_MAX_US
+                         else "not met")
+        lines.append(f"N = {h.N}: targets median <= {TARGET_MEDIAN_US:g} us and max <= "
+                     f"{TARGET_MAX_US:g} us: double {met(d)}, float {met(f)}")
+    return "\n".join(lines)

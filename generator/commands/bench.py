@@ -1,0 +1,89 @@
+"""`attitude-nmpc bench`: host timing of the generated controller (benchmark.py)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import benchmark
+from ..cbuild import BuildError
+from ..closed_loop import ClosedLoopError
+from ..config import ConfigError, load_config
+from .generate import BackendUnavailable, backend_function
+
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+DESCRIPTION = f"""\
+Generate and build the C controller (both timed), then time <name>_step in a C harness over
+the `paper` scenario's closed loop (its measured states and set points replayed, no Python
+in the timed loop), in double and in float: mean, median, min, max and std in microseconds,
+and the certified steps. In the same run, python-ipopt is timed on the first steps of the
+scenario for the ratio. Targets (reported, not enforced): median <=
+{benchmark.TARGET_MEDIAN_US:g} us and max <= {benchmark.TARGET_MAX_US:g} us per step."""
+
+BACKENDS = {"rti": None, "ipopt": "attitude_nmpc.bench_ipopt:run"}
+
+
+def _horizons(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected integers separated by commas, got "
+                                         f"{text!r}") from None
+    if not values or any(v < 1 for v in values):
+        raise argparse.ArgumentTypeError(f"horizons must be integers >= 1, got {text!r}")
+    return values
+
+
+def _count(text: str, minimum: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+    return value
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("bench", help="time the generated C controller",
+                              description=DESCRIPTION)
+    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p.add_argument("--horizon", type=_horizons, metavar="N[,N...]",
+                   help="horizons to time, one row each, e.g. 5,10,20,40 (default: the "
+                        "configuration's)")
+    p.add_argument("--steps", type=lambda t: _count(t, 1), metavar="N",
+                   help="closed-loop steps timed (default: the paper scenario's 1500)")
+    p.add_argument("--ipopt-steps", type=lambda t: _count(t, 0), default=100, metavar="N",
+                   help="steps of python-ipopt timed for the ratio (default: 100; 0: skip)")
+    p.add_argument("--backend", choices=tuple(BACKENDS), default="rti",
+                   help="rti: the generated SQP-RTI controller (default); ipopt: the Ipopt "
+                        "backend's own benchmark")
+    p.set_defaults(run=run)
+
+
+def _error(message: str) -> int:
+    print(f"attitude-nmpc bench: error: {message}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def run(args) -> int:
+    config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
+    if args.backend == "ipopt":
+        try:
+            bench_ipopt = backend_function("ipopt", BACKENDS["ipopt"])
+        except BackendUnavailable as exc:
+            return _error(str(exc))
+        return int(bench_ipopt(config, args))
+    for N in args.horizon or []:
+        try:
+            config.with_changes(horizon_steps=N)
+        except ConfigError as exc:
+            return _error(f"--horizon {N}: {exc.reason}")
+    try:
+        results = benchmark.bench(config, args.horizon, args.steps, args.ipopt_steps)
+    except (BuildError, ClosedLoopError) as exc:
+        print(f"attitude-nmpc bench: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print(benchmark.report(results))
+    return 0

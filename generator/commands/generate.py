@@ -1,0 +1,100 @@
+"""`attitude-nmpc generate`: write the self-contained C controller of a configuration."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+
+from ..codegen_rti import GenerateError, check_name
+from ..config import load_config
+
+EXIT_BAD_INPUT = 2  # bad configuration, name, option or output directory
+
+DESCRIPTION = """\
+Generate the C controller of a configuration into DIR: <name>.h (the API), <name>_config.h
+(dimensions, real type, constants), <name>.c, the CasADi stage functions <name>_model.c/.h,
+the QP runtime, a CMakeLists.txt with a static library target <name>, and a README. It needs
+nothing but a C99 compiler and libm. Existing files of the same names are replaced; nothing
+else in DIR is touched."""
+
+BACKENDS = {
+    "rti": "attitude_nmpc.codegen_rti:generate",  # SQP-RTI with the dense QP of c_runtime/
+    "ipopt": "attitude_nmpc.codegen_ipopt:generate",  # the full NLP through Debian's Ipopt
+}
+
+
+class BackendUnavailable(RuntimeError):
+    pass
+
+
+def backend_function(backend: str, entry: str):
+    """The function behind "module:function", or BackendUnavailable naming what is missing."""
+    module_name, _, attribute = entry.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == module_name or module_name.startswith(f"{exc.name}."):
+            raise BackendUnavailable(f"the {backend!r} backend is not available: its module "
+                                     f"{module_name} is not part of this installation") from None
+        raise BackendUnavailable(f"the {backend!r} backend is not available: it needs the "
+                                 f"module {exc.name!r}, which is not installed") from None
+    try:
+        return getattr(module, attribute)
+    except AttributeError:
+        raise BackendUnavailable(f"the {backend!r} backend is not available: {module_name} "
+                                 f"has no function {attribute!r}") from None
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("generate", help="generate the C controller",
+                              description=DESCRIPTION)
+    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p.add_argument("-o", "--out", metavar="DIR", required=True,
+                   help="output directory (created if needed)")
+    p.add_argument("--precision", choices=("double", "float"), default="double",
+                   help="arithmetic of the generated code (default: double; float for "
+                        "single-precision FPUs such as the Cortex-M4F)")
+    p.add_argument("--name", metavar="NAME",
+                   help="C prefix of every symbol and file, [a-z][a-z0-9_]* (default: the "
+                        "configuration's name)")
+    p.add_argument("--backend", choices=tuple(BACKENDS), default="rti",
+                   help="rti: SQP real-time iteration with our dense QP (default); ipopt: the "
+                        "full NLP solved by Ipopt (needs libipopt on the target)")
+    p.set_defaults(run=run)
+
+
+def _error(message: str) -> int:
+    print(f"attitude-nmpc generate: error: {message}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def run(args) -> int:
+    config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
+    try:
+        name = check_name(args.name if args.name is not None else config.name)
+    except GenerateError as exc:
+        return _error(str(exc))
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        return _error(f"{out} exists and is not a directory")
+    try:
+        if args.backend == "rti":
+            generate = backend_function("rti", BACKENDS["rti"])
+            written = generate(config, out, name, args.precision)
+        else:
+            if args.precision != "double":
+                return _error("the ipopt backend generates double precision only")
+            generate = backend_function("ipopt", BACKENDS["ipopt"])
+            written = generate(config, out, name)
+    except BackendUnavailable as exc:
+        return _error(str(exc))
+    except GenerateError as exc:
+        return _error(str(exc))
+    except OSError as exc:
+        return _error(f"cannot write into {out}: {exc.strerror or exc}")
+    print(f"wrote {len(written)} files of the {name} controller ({args.backend}, "
+          f"{args.precision}) into {out}:")
+    for path in written:
+        print(f"  {Path(path).name}")
+    return 0

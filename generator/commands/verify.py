@@ -1,0 +1,79 @@
+"""`attitude-nmpc verify`: the generated C controller against python-rti (lockstep.py)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import lockstep
+from ..cbuild import BuildError
+from ..closed_loop import ClosedLoopError
+from ..config import load_config
+from .generate import BackendUnavailable, backend_function
+
+EXIT_FAILED = 1  # the C controller does not match its specification
+EXIT_BAD_INPUT = 2
+
+DESCRIPTION = f"""\
+Generate and build the C controller and run it on the `paper` scenario's closed loop.
+double: in lockstep with python-rti (the same measured state to both every step): the
+torques must agree within {lockstep.DOUBLE_TOLERANCE:g} u_max on every step and the statuses
+must be identical; the QP iterates are compared too, and the first differing step reported.
+float: the float C closed loop against the double C closed loop: every axis' RMS tracking
+error within {100 * lockstep.FLOAT_RMS_TOLERANCE:g} % of double's, and the same constraint
+record. Exit status 0 when every check passes, 1 when one fails, 2 on bad input."""
+
+BACKENDS = {"rti": None, "ipopt": "attitude_nmpc.verify_ipopt:run"}
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("verify", help="check the C controller against python-rti",
+                              description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p.add_argument("--precision", choices=("double", "float", "both"), default="both",
+                   help="which check to run (default: both)")
+    p.add_argument("--steps", type=_positive_int, metavar="N",
+                   help="closed-loop steps (default: the paper scenario's 1500)")
+    p.add_argument("--backend", choices=tuple(BACKENDS), default="rti",
+                   help="rti: the generated SQP-RTI controller (default); ipopt: the Ipopt "
+                        "backend's own verification")
+    p.set_defaults(run=run)
+
+
+def _error(message: str) -> int:
+    print(f"attitude-nmpc verify: error: {message}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def run(args) -> int:
+    config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
+    if args.backend == "ipopt":
+        try:
+            verify = backend_function("ipopt", BACKENDS["ipopt"])
+        except BackendUnavailable as exc:
+            return _error(str(exc))
+        return int(verify(config, args))
+    passed = True
+    try:
+        if args.precision in ("double", "both"):
+            report = lockstep.double_lockstep(config, args.steps)
+            print(report.summary())
+            passed &= report.passed
+        if args.precision in ("float", "both"):
+            report = lockstep.float_against_double(config, args.steps)
+            print(report.summary())
+            passed &= report.passed
+    except (BuildError, ClosedLoopError) as exc:
+        print(f"attitude-nmpc verify: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0 if passed else EXIT_FAILED

@@ -1,0 +1,219 @@
+"""Lockstep of the generated C controller (c-rti) with its Python specification (python-rti).
+
+double: both controllers receive the same measured state every step of the closed loop
+(python-rti's torque drives the plant). The contract: the torques agree within
+DOUBLE_TOLERANCE * u_max on every step and the statuses are identical. Both run the same
+operations in double, in the same order except the summation order of the condensing and
+of the QP's dot products (numpy's BLAS against plain loops): the torques differ by a few
+1e-16 relative, amplified by the QP's conditioning (about 1e2 to 1e4 here), so 1e-9 u_max
+leaves a wide margin for rounding and none for a wrong formula or a different active set.
+The QP iterates (the subproblems' statuses, iteration counts, ellipsoid multipliers and
+certificates, and the working set after the step) are compared too: the first step where
+they differ is reported, because it usually explains a later torque mismatch.
+
+float: the float C controller and the double C controller each run their own closed loop
+(floating-point differences change the trajectory, so a lockstep on one trajectory would
+compare float with a state it never produced). The contract: every axis' RMS tracking error
+within FLOAT_RMS_TOLERANCE of double's, and the same constraint record (violation counts per
+bound, metrics.py). The float controller's QP tolerances are relative to FLT_EPSILON
+(about 1e-7): the torques differ by about 1e-4 u_max step by step, the tracking error (about
+1e-2 rad) by far less than 2 % of itself, unless float changes what the controller does,
+e.g. many more fallbacks: that is what the bound is there to catch.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .closed_loop import Trajectory, run_closed_loop
+from .config import Config
+from .controllers.base import StepResult
+from .controllers.c_rti import CRtiController
+from .controllers.python_rti import PythonRtiController
+from .metrics import compute_metrics
+from .scenarios import Scenario, paper
+
+DOUBLE_TOLERANCE = 1e-9  # |u_python - u_c| <= DOUBLE_TOLERANCE * u_max, every axis, every step
+FLOAT_RMS_TOLERANCE = 0.02  # |rms_float - rms_double| <= 2 % of rms_double, every axis
+LAM_TOLERANCE = 1e-6  # relative: multipliers that agree to this are "the same iterate"
+
+
+@dataclass
+class StepComparison:
+    step: int
+    du_ratio: float  # max_i |u_python,i - u_c,i| / u_max_i
+    python_status: int
+    c_status: int
+    iterate_difference: str | None  # the first QP iterate that differs, in words
+
+
+@dataclass
+class DoubleLockstepReport:
+    steps: int
+    max_du_ratio: float
+    max_du_step: int
+    status_mismatches: int
+    first_failure: StepComparison | None  # the first step breaking the contract
+    first_iterate_difference: StepComparison | None
+    certified_python: int
+    certified_c: int
+    qp_solves_python: int
+    qp_solves_c: int
+    comparisons: list[StepComparison] = field(repr=False, default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return self.first_failure is None
+
+    def summary(self) -> str:
+        lines = [f"double lockstep on {self.steps} steps: "
+                 f"{'PASSED' if self.passed else 'FAILED'}",
+                 f"  max |u_python - u_c| / u_max = {self.max_du_ratio:.3e} at step "
+                 f"{self.max_du_step} (bound {DOUBLE_TOLERANCE:g})",
+                 f"  status mismatches: {self.status_mismatches}",
+                 f"  certified steps: python-rti {self.certified_python}, c-rti "
+                 f"{self.certified_c} of {self.steps}",
+                 f"  QP subproblems: python-rti {self.qp_solves_python}, c-rti {self.qp_solves_c}"]
+        first = self.first_iterate_difference
+        lines.append("  QP iterates: identical on every step" if first is None else
+                     f"  first QP iterate difference at step {first.step}: "
+                     f"{first.iterate_difference}")
+        if self.first_failure is not None:
+            f = self.first_failure
+            lines.append(f"  first failing step {f.step}: |du|/u_max = {f.du_ratio:.3e}, status "
+                         f"python {f.python_status} / c {f.c_status}"
+                         + (f"; iterates: {f.iterate_difference}" if f.iterate_difference else ""))
+        return "\n".join(lines)
+
+
+def _close(a: float, b: float, rel: float) -> bool:
+    return abs(a - b) <= rel * max(abs(a), abs(b), 1e-300) or (np.isnan(a) and np.isnan(b))
+
+
+def iterate_difference(python: PythonRtiController, c: CRtiController) -> str | None:
+    """The first QP iterate of the last step that differs between the two, or None."""
+    trace, ws = python.last_trace, c.workspace
+    if len(trace.subproblems) != ws.trace_count:
+        return f"{len(trace.subproblems)} subproblems in python-rti, {ws.trace_count} in C"
+    for j, sub in enumerate(trace.subproblems):
+        r = sub.result
+        pairs = (("QCQP status", r.status, ws.trace_qp_status[j]),
+                 ("active-set iterations", r.iterations, ws.trace_iterations[j]),
+                 ("multiplier steps", r.multiplier_steps, ws.trace_multiplier_steps[j]))
+        for what, a, b in pairs:
+            if a != b:
+                return f"subproblem {j}: {what} {a} (python) vs {b} (C)"
+        if not _close(r.lam, ws.trace_lam[j], LAM_TOLERANCE):
+            return f"subproblem {j}: ellipsoid multiplier {r.lam!r} vs {ws.trace_lam[j]!r}"
+        certified = -1 if sub.check is None else int(sub.check.certified)
+        if certified != ws.trace_certified[j]:
+            return f"subproblem {j}: certified {certified} (python) vs {ws.trace_certified[j]} (C)"
+    active_c = (tuple(ws.active_constraint[0:ws.active_size]),
+                tuple(ws.active_side[0:ws.active_size]))
+    if (python.active.constraints, python.active.sides) != active_c:
+        return (f"working set after the step {python.active.constraints}/"
+                f"{python.active.sides} (python) vs {active_c[0]}/{active_c[1]} (C)")
+    return None
+
+
+class LockstepPair:
+    """A Controller (base.py) that steps python-rti and c-rti on the same measured state and
+    returns python-rti's result, recording the comparison of each step."""
+
+    name = "python-rti+c-rti"
+
+    def __init__(self, config: Config, build_root=None):
+        self.python = PythonRtiController(config)
+        self.c = CRtiController(config, "double", build_root=build_root)
+        self.u_max = np.array(config.constraints.torque_max, dtype=float)
+        self.comparisons: list[StepComparison] = []
+        self.qp_solves = [0, 0]
+
+    def reset(self) -> None:
+        self.python.reset()
+        self.c.reset()
+        self.comparisons = []
+        self.qp_solves = [0, 0]
+
+    def step(self, x, eta_d) -> StepResult:
+        a = self.python.step(x, eta_d)
+        b = self.c.step(x, eta_d)
+        du = float(np.max(np.abs(a.u - b.u) / self.u_max))
+        self.comparisons.append(StepComparison(len(self.comparisons), du, a.status, b.status,
+                                               iterate_difference(self.python, self.c)))
+        self.qp_solves[0] += a.qp_solves
+        self.qp_solves[1] += b.qp_solves
+        return a
+
+
+def double_lockstep(config: Config, steps: int | None = None, build_root=None,
+                    scenario: Scenario | None = None, progress: bool | None = None
+                    ) -> DoubleLockstepReport:
+    scenario = scenario or paper(config, steps)
+    pair = LockstepPair(config, build_root)
+    run_closed_loop(config, pair, scenario, steps, progress=progress)
+    cs = pair.comparisons
+    worst = max(cs, key=lambda c: c.du_ratio)
+    failing = [c for c in cs if c.du_ratio > DOUBLE_TOLERANCE or c.python_status != c.c_status]
+    differing = [c for c in cs if c.iterate_difference is not None]
+    return DoubleLockstepReport(
+        steps=len(cs), max_du_ratio=worst.du_ratio, max_du_step=worst.step,
+        status_mismatches=sum(c.python_status != c.c_status for c in cs),
+        first_failure=failing[0] if failing else None,
+        first_iterate_difference=differing[0] if differing else None,
+        certified_python=sum(c.python_status == 0 for c in cs),
+        certified_c=sum(c.c_status == 0 for c in cs),
+        qp_solves_python=pair.qp_solves[0], qp_solves_c=pair.qp_solves[1], comparisons=cs)
+
+
+@dataclass
+class FloatReport:
+    steps: int
+    rms_double: list[float]  # deg per axis
+    rms_float: list[float]
+    violations_double: dict
+    violations_float: dict
+    certified_double: int
+    certified_float: int
+
+    @property
+    def rms_ratio(self) -> list[float]:
+        return [abs(f - d) / d for f, d in zip(self.rms_float, self.rms_double)]
+
+    @property
+    def passed(self) -> bool:
+        return (all(r <= FLOAT_RMS_TOLERANCE for r in self.rms_ratio)
+                and self.violations_double == self.violations_float)
+
+    def summary(self) -> str:
+        axes = ("phi", "theta", "psi")
+        rows = [f"float closed loop against double on {self.steps} steps: "
+                f"{'PASSED' if self.passed else 'FAILED'}"]
+        for axis, d, f, r in zip(axes, self.rms_double, self.rms_float, self.rms_ratio):
+            rows.append(f"  RMS {axis} error: double {d:.6f} deg, float {f:.6f} deg, "
+                        f"difference {100 * r:.4f} % (bound {100 * FLOAT_RMS_TOLERANCE:g} %)")
+        same = self.violations_double == self.violations_float
+        rows.append(f"  constraint record: {'identical' if same else 'DIFFERENT'} "
+                    f"(double {self.violations_double}, float {self.violations_float})")
+        rows.append(f"  certified steps: double {self.certified_double}, float "
+                    f"{self.certified_float} of {self.steps}")
+        return "\n".join(rows)
+
+
+def closed_loop(config: Config, precision: str, steps: int | None = None, build_root=None,
+                progress: bool | None = None) -> Trajectory:
+    controller = CRtiController(config, precision, build_root=build_root)
+    return run_closed_loop(config, controller, paper(config, steps), steps, progress=progress)
+
+
+def float_against_double(config: Config, steps: int | None = None, build_root=None,
+                         progress: bool | None = None) -> FloatReport:
+    runs = {p: compute_metrics(closed_loop(config, p, steps, build_root, progress), config)
+            for p in ("double", "float")}
+    d, f = runs["double"], runs["float"]
+    return FloatReport(steps=d["steps"], rms_double=d["rms_angle_error_deg"],
+                       rms_float=f["rms_angle_error_deg"],
+                       violations_double=d["constraint_violations"],
+                       violations_float=f["constraint_violations"],
+                       certified_double=d["certified_steps"], certified_float=f["certified_steps"])
