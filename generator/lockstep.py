@@ -147,24 +147,30 @@ class LockstepPair:
         return a
 
 
+    def report(self) -> DoubleLockstepReport:
+        cs = self.comparisons
+        worst = max(cs, key=lambda c: c.du_ratio)
+        failing = [c for c in cs
+                   if c.du_ratio > DOUBLE_TOLERANCE or c.python_status != c.c_status]
+        differing = [c for c in cs if c.iterate_difference is not None]
+        return DoubleLockstepReport(
+            steps=len(cs), max_du_ratio=worst.du_ratio, max_du_step=worst.step,
+            status_mismatches=sum(c.python_status != c.c_status for c in cs),
+            first_failure=failing[0] if failing else None,
+            first_iterate_difference=differing[0] if differing else None,
+            certified_python=sum(c.python_status == 0 for c in cs),
+            certified_c=sum(c.c_status == 0 for c in cs),
+            qp_solves_python=self.qp_solves[0], qp_solves_c=self.qp_solves[1], comparisons=cs)
+
+
 def double_lockstep(config: Config, steps: int | None = None, build_root=None,
                     scenario: Scenario | None = None, progress: bool | None = None
                     ) -> DoubleLockstepReport:
+    """The double lockstep on a scenario (default: `paper`) from the level rest state."""
     scenario = scenario or paper(config, steps)
     pair = LockstepPair(config, build_root)
     run_closed_loop(config, pair, scenario, steps, progress=progress)
-    cs = pair.comparisons
-    worst = max(cs, key=lambda c: c.du_ratio)
-    failing = [c for c in cs if c.du_ratio > DOUBLE_TOLERANCE or c.python_status != c.c_status]
-    differing = [c for c in cs if c.iterate_difference is not None]
-    return DoubleLockstepReport(
-        steps=len(cs), max_du_ratio=worst.du_ratio, max_du_step=worst.step,
-        status_mismatches=sum(c.python_status != c.c_status for c in cs),
-        first_failure=failing[0] if failing else None,
-        first_iterate_difference=differing[0] if differing else None,
-        certified_python=sum(c.python_status == 0 for c in cs),
-        certified_c=sum(c.c_status == 0 for c in cs),
-        qp_solves_python=pair.qp_solves[0], qp_solves_c=pair.qp_solves[1], comparisons=cs)
+    return pair.report()
 
 
 @dataclass
