@@ -118,3 +118,43 @@ def random_qcqp(rng: np.random.Generator, n: int, m: int, p: int = 6,
     value = float(np.sum((Lq @ z_qp + cq) ** 2))
     r2 = value * float(np.exp(rng.uniform(np.log(0.3), np.log(3.0))))
     return problem, Lq, cq, r2
+
+
+def kkt_residuals(problem: QPProblem, z: np.ndarray, y_rows: np.ndarray,
+                  y_bounds: np.ndarray, extra_gradient: np.ndarray | None = None
+                  ) -> dict[str, float]:
+    """Scaled KKT residuals of a QP solution with multipliers in the solver's convention
+    (H z + g = A' y_rows + y_bounds, y > 0 at an active lower side, y < 0 at an upper one).
+    extra_gradient is added to H z + g (the QCQP's 2 lam Lq'(Lq z + cq)).
+
+    stationarity: ||H z + g (+ extra) - A'y_rows - y_bounds||_inf / (||H|| ||z|| + ||g|| + 1)
+    primal: largest bound violation, relative to 1 + |bound|
+    dual: largest multiplier of the wrong sign (y > 0 where only the upper side can be
+          active counts, as does y < 0 at a lower side), relative to 1 + ||y||_inf
+    complementarity: largest |y_i| * distance of row i to the side its sign activates,
+          relative to (1 + ||y||_inf)(1 + |bound|)
+    """
+    H, g, A = problem.H, problem.g, problem.A
+    grad = H @ z + g
+    if extra_gradient is not None:
+        grad = grad + extra_gradient
+    scale = np.linalg.norm(H, np.inf) * np.linalg.norm(z, np.inf) + np.linalg.norm(g, np.inf)
+    stationarity = np.linalg.norm(grad - A.T @ y_rows - y_bounds, np.inf) / (scale + 1.0)
+    values = np.concatenate((A @ z, z))
+    lower = np.concatenate((problem.lbA, problem.lb))
+    upper = np.concatenate((problem.ubA, problem.ub))
+    y = np.concatenate((y_rows, y_bounds))
+    y_scale = 1.0 + np.max(np.abs(y), initial=0.0)
+    with np.errstate(invalid="ignore"):
+        primal = np.max(np.concatenate((
+            np.where(np.isfinite(lower), (lower - values) / (1.0 + np.abs(lower)), 0.0),
+            np.where(np.isfinite(upper), (values - upper) / (1.0 + np.abs(upper)), 0.0),
+            [0.0])))
+        lower_gap = np.where(y > 0, (values - lower) / (1.0 + np.abs(lower)), 0.0)
+        upper_gap = np.where(y < 0, (upper - values) / (1.0 + np.abs(upper)), 0.0)
+    dual = np.max(np.concatenate((np.where(~np.isfinite(lower), np.maximum(y, 0.0), 0.0),
+                                  np.where(~np.isfinite(upper), np.maximum(-y, 0.0), 0.0),
+                                  [0.0]))) / y_scale
+    complementarity = np.max(np.abs(y) * np.abs(lower_gap + upper_gap), initial=0.0) / y_scale
+    return {"stationarity": float(stationarity), "primal": float(primal), "dual": float(dual),
+            "complementarity": float(complementarity)}
