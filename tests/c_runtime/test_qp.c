@@ -1,0 +1,450 @@
+/*
+ * Unit tests of the C runtime's QP and QCQP solvers, built once per precision (the test
+ * nmpc_rt_config.h in config_double/ or config_float/ decides). Checks KKT residuals of
+ * random strictly convex QPs, degenerate and infeasible QPs, the warm start, and the QCQP
+ * with an active, an inactive and an unreachable ellipsoid. Prints one line per failure and
+ * a summary; exits 1 on any failure.
+ */
+#include <stdio.h>
+#include <string.h>
+
+#include "linalg.h"
+#include "qcqp.h"
+
+#define N 15
+#define M 20
+#define P 6
+#define INF_REAL ((nmpc_rt_real)INFINITY)
+
+/* Residual tolerance: the problems below have cond(H) <= ~20 and entries O(1); a backward
+   stable solve leaves KKT residuals of a few n eps relative. 100 n eps leaves room for the
+   active-set updates (double: 3e-13, float: 2e-4) and still catches a wrong step. */
+#define KKT_TOL (NMPC_RT_LITERAL(100.0) * (nmpc_rt_real)N * NMPC_RT_EPS)
+
+static int failures = 0;
+static int checks = 0;
+
+static void check(int ok, const char *test, const char *what, double value)
+{
+    ++checks;
+    if (!ok) {
+        ++failures;
+        printf("FAIL %s: %s (%g)\n", test, what, value);
+    }
+}
+
+/* xorshift64*: deterministic uniform numbers in [-1, 1). */
+static unsigned long long rng_state = 0x9E3779B97F4A7C15ULL;
+static nmpc_rt_real uniform(void)
+{
+    unsigned long long x = rng_state;
+    x ^= x >> 12;
+    x ^= x << 25;
+    x ^= x >> 27;
+    rng_state = x;
+    return (nmpc_rt_real)((double)((x * 0x2545F4914F6CDD1DULL) >> 11) / 4503599627370496.0 -
+                          1.0);
+}
+
+typedef struct {
+    int n, m;
+    nmpc_rt_real H[N * N], g[N], A[(M + 8) * N], lbA[M + 8], ubA[M + 8], lb[N], ub[N];
+} problem_data;
+
+static NMPC_RT(qp_problem) view(const problem_data *d)
+{
+    NMPC_RT(qp_problem) qp;
+    qp.n = d->n;
+    qp.m = d->m;
+    qp.H = d->H;
+    qp.g = d->g;
+    qp.A = d->A;
+    qp.lbA = d->lbA;
+    qp.ubA = d->ubA;
+    qp.lb = d->lb;
+    qp.ub = d->ub;
+    return qp;
+}
+
+/* H = B'B / n + I/2 (cond <= ~20), g large enough to leave the feasible set, rows with
+   bounds around A z_c for a z_c inside the box (feasible). */
+static void random_problem(problem_data *d, int n, int m)
+{
+    nmpc_rt_real B[N * N], zc[N];
+    int i, j, k;
+    d->n = n;
+    d->m = m;
+    for (i = 0; i < n * n; ++i) {
+        B[i] = uniform();
+    }
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j) {
+            nmpc_rt_real s = 0;
+            for (k = 0; k < n; ++k) {
+                s += B[k * n + i] * B[k * n + j];
+            }
+            d->H[i * n + j] = s / (nmpc_rt_real)n + (i == j ? NMPC_RT_LITERAL(0.5) : 0);
+        }
+        d->g[i] = 3 * uniform();
+        zc[i] = NMPC_RT_LITERAL(0.5) * uniform();
+        d->lb[i] = -1;
+        d->ub[i] = 1;
+    }
+    for (i = 0; i < m; ++i) {
+        nmpc_rt_real center = 0;
+        for (j = 0; j < n; ++j) {
+            d->A[i * n + j] = uniform();
+            center += d->A[i * n + j] * zc[j];
+        }
+        d->lbA[i] = center - NMPC_RT_LITERAL(0.3) - NMPC_RT_LITERAL(0.25) * uniform();
+        d->ubA[i] = center + NMPC_RT_LITERAL(0.3) + NMPC_RT_LITERAL(0.25) * uniform();
+    }
+}
+
+static nmpc_rt_real absolute(nmpc_rt_real x)
+{
+    return x < 0 ? -x : x;
+}
+
+/*
+ * KKT residuals (relative, as in tests/qp_problems.py): stationarity of
+ * H z + g + extra = A'y_rows + y_bounds, primal violation, and complementarity (a nonzero
+ * multiplier on a side that is not active).
+ */
+static void check_kkt(const char *test, const problem_data *d, const NMPC_RT(qp_result) *r,
+                      const nmpc_rt_real *extra)
+{
+    const int n = d->n, m = d->m;
+    nmpc_rt_real worst_stat = 0, worst_primal = 0, worst_compl = 0, y_max = 1, scale = 1;
+    int i, j;
+    for (i = 0; i < n; ++i) {
+        scale += absolute(d->g[i]);
+        for (j = 0; j < n; ++j) {
+            scale += absolute(d->H[i * n + j]) * absolute(r->z[j]);
+        }
+        if (absolute(r->y_bounds[i]) + 1 > y_max) {
+            y_max = absolute(r->y_bounds[i]) + 1;
+        }
+    }
+    for (i = 0; i < m; ++i) {
+        if (absolute(r->y_rows[i]) + 1 > y_max) {
+            y_max = absolute(r->y_rows[i]) + 1;
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        nmpc_rt_real s = d->g[i] - r->y_bounds[i] + (extra != 0 ? extra[i] : 0);
+        for (j = 0; j < n; ++j) {
+            s += d->H[i * n + j] * r->z[j];
+        }
+        for (j = 0; j < m; ++j) {
+            s -= d->A[j * n + i] * r->y_rows[j];
+        }
+        if (absolute(s) / scale > worst_stat) {
+            worst_stat = absolute(s) / scale;
+        }
+    }
+    for (i = 0; i < m + n; ++i) {
+        nmpc_rt_real value = 0, lo, hi, y, v;
+        if (i < m) {
+            for (j = 0; j < n; ++j) {
+                value += d->A[i * n + j] * r->z[j];
+            }
+            lo = d->lbA[i];
+            hi = d->ubA[i];
+            y = r->y_rows[i];
+        } else {
+            value = r->z[i - m];
+            lo = d->lb[i - m];
+            hi = d->ub[i - m];
+            y = r->y_bounds[i - m];
+        }
+        if (absolute(lo) < NMPC_RT_QP_INF && (v = (lo - value) / (1 + absolute(lo))) > worst_primal) {
+            worst_primal = v;
+        }
+        if (absolute(hi) < NMPC_RT_QP_INF && (v = (value - hi) / (1 + absolute(hi))) > worst_primal) {
+            worst_primal = v;
+        }
+        if (y > 0) {
+            v = absolute(lo) < NMPC_RT_QP_INF ? y * absolute(value - lo) / (1 + absolute(lo)) : y;
+        } else if (y < 0) {
+            v = absolute(hi) < NMPC_RT_QP_INF ? -y * absolute(hi - value) / (1 + absolute(hi)) : -y;
+        } else {
+            v = 0;
+        }
+        if (v / y_max > worst_compl) {
+            worst_compl = v / y_max;
+        }
+    }
+    check(worst_stat <= KKT_TOL, test, "stationarity", (double)worst_stat);
+    check(worst_primal <= KKT_TOL, test, "primal feasibility", (double)worst_primal);
+    check(worst_compl <= KKT_TOL, test, "complementarity", (double)worst_compl);
+    for (i = 0; i < r->active.size; ++i) {
+        const int c = r->active.constraint[i];
+        const nmpc_rt_real y = c < m ? r->y_rows[c] : r->y_bounds[c - m];
+        check(y * (nmpc_rt_real)r->active.side[i] <= 0, test, "multiplier sign", (double)y);
+    }
+}
+
+static NMPC_RT(qcqp_workspace) ws; /* the QP workspace is its first member */
+static NMPC_RT(qp_result) result, second;
+static NMPC_RT(qcqp_result) qcqp_result;
+
+static void test_random_qps(void)
+{
+    problem_data d;
+    int k, active_total = 0;
+    for (k = 0; k < 50; ++k) {
+        NMPC_RT(qp_problem) qp;
+        random_problem(&d, N, M);
+        qp = view(&d);
+        check(NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 200, &result) == NMPC_RT_QP_SOLVED,
+              "random", "status", (double)result.status);
+        check_kkt("random", &d, &result, 0);
+        active_total += result.active.size;
+        /* warm start from the solution's own active set: same z, no iteration */
+        check(NMPC_RT(qp_solve)(&ws.qp, &qp, &result.active, 200, &second) ==
+                  NMPC_RT_QP_SOLVED && second.iterations == 0,
+              "warm start", "status/iterations", (double)second.iterations);
+        {
+            nmpc_rt_real diff = 0;
+            int i;
+            for (i = 0; i < N; ++i) {
+                if (absolute(second.z[i] - result.z[i]) > diff) {
+                    diff = absolute(second.z[i] - result.z[i]);
+                }
+            }
+            check(diff <= KKT_TOL, "warm start", "same solution", (double)diff);
+        }
+        /* a limit of one iteration less stops with MAX_ITERATIONS */
+        if (result.iterations > 0) {
+            check(NMPC_RT(qp_solve)(&ws.qp, &qp, 0, result.iterations - 1, &second) ==
+                      NMPC_RT_QP_MAX_ITERATIONS,
+                  "iteration limit", "status", (double)second.status);
+        }
+    }
+    check(active_total >= 100, "random", "active constraints were exercised", active_total);
+}
+
+static void test_degenerate(void)
+{
+    problem_data d, base;
+    NMPC_RT(qp_problem) qp;
+    nmpc_rt_real z_f[N];
+    int i, j;
+    random_problem(&base, N, M);
+    qp = view(&base);
+    NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 200, &result);
+    /* duplicate rows (8 copies of active or inactive rows) */
+    d = base;
+    d.m = M + 8;
+    for (i = 0; i < 8; ++i) {
+        memcpy(d.A + (M + i) * N, base.A + i * N, sizeof(nmpc_rt_real) * N);
+        d.lbA[M + i] = base.lbA[i];
+        d.ubA[M + i] = base.ubA[i];
+    }
+    qp = view(&d);
+    check(NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 200, &second) == NMPC_RT_QP_SOLVED, "duplicates",
+          "status", (double)second.status);
+    check_kkt("duplicates", &d, &second, 0);
+    /* zero-width rows and a fixed variable at a feasible point z_f */
+    d = base;
+    for (i = 0; i < N; ++i) {
+        z_f[i] = NMPC_RT_LITERAL(0.5) * result.z[i];
+    }
+    z_f[0] = NMPC_RT_LITERAL(0.25);
+    for (i = 0; i < M; ++i) {
+        nmpc_rt_real v = 0;
+        for (j = 0; j < N; ++j) {
+            v += d.A[i * N + j] * z_f[j];
+        }
+        if (i < 4) {
+            d.lbA[i] = d.ubA[i] = v;
+        } else {
+            d.lbA[i] = v < d.lbA[i] ? v : d.lbA[i];
+            d.ubA[i] = v > d.ubA[i] ? v : d.ubA[i];
+        }
+    }
+    d.lb[0] = d.ub[0] = NMPC_RT_LITERAL(0.25);
+    qp = view(&d);
+    check(NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 200, &second) == NMPC_RT_QP_SOLVED, "zero width",
+          "status", (double)second.status);
+    check_kkt("zero width", &d, &second, 0);
+    /* a vertex where four constraints meet: min ||z - (3, 2)||^2, z <= 1, z0 + z1 <= 2,
+       z0 - z1 <= 0; solution (1, 1) */
+    memset(&d, 0, sizeof d);
+    d.n = 2;
+    d.m = 2;
+    d.H[0] = d.H[3] = 2;
+    d.g[0] = -6;
+    d.g[1] = -4;
+    d.A[0] = d.A[1] = d.A[2] = 1;
+    d.A[3] = -1;
+    d.lbA[0] = d.lbA[1] = -INF_REAL;
+    d.ubA[0] = 2;
+    d.ubA[1] = 0;
+    d.lb[0] = d.lb[1] = -INF_REAL;
+    d.ub[0] = d.ub[1] = 1;
+    qp = view(&d);
+    check(NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 200, &second) == NMPC_RT_QP_SOLVED, "vertex",
+          "status", (double)second.status);
+    check(absolute(second.z[0] - 1) <= KKT_TOL && absolute(second.z[1] - 1) <= KKT_TOL, "vertex",
+          "solution (1, 1)", (double)second.z[0]);
+    check(second.active.size == 2, "vertex", "a basis of two", second.active.size);
+    check_kkt("vertex", &d, &second, 0);
+}
+
+static void test_infeasible(void)
+{
+    problem_data d, base;
+    NMPC_RT(qp_problem) qp;
+    int i, status;
+    random_problem(&base, N, M);
+    /* a'z >= 1 and -a'z >= 1 */
+    d = base;
+    d.m = M + 2;
+    for (i = 0; i < N; ++i) {
+        d.A[M * N + i] = base.A[i];
+        d.A[(M + 1) * N + i] = -base.A[i];
+    }
+    d.lbA[M] = d.lbA[M + 1] = 1;
+    d.ubA[M] = d.ubA[M + 1] = INF_REAL;
+    qp = view(&d);
+    status = NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 500, &result);
+    check(status == NMPC_RT_QP_INFEASIBLE && result.iterations < 100, "contradicting rows",
+          "status", (double)status);
+    /* sum z >= n + 1 with |z| <= 1 */
+    d = base;
+    d.m = M + 1;
+    for (i = 0; i < N; ++i) {
+        d.A[M * N + i] = 1;
+    }
+    d.lbA[M] = (nmpc_rt_real)(N + 1);
+    d.ubA[M] = INF_REAL;
+    qp = view(&d);
+    status = NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 500, &result);
+    check(status == NMPC_RT_QP_INFEASIBLE && result.iterations < 100, "rows against box",
+          "status", (double)status);
+    /* crossed bounds of a row */
+    d = base;
+    d.lbA[3] = d.ubA[3] + 1;
+    qp = view(&d);
+    check(NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 500, &result) == NMPC_RT_QP_INFEASIBLE,
+          "crossed row", "status", (double)result.status);
+    /* not positive definite */
+    d = base;
+    d.H[5 * N + 5] = -1;
+    qp = view(&d);
+    check(NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 500, &result) == NMPC_RT_QP_NOT_POSITIVE_DEFINITE,
+          "not positive definite", "status", (double)result.status);
+}
+
+/* An ellipsoid ||Lq z + cq||^2 <= r2 centered at a point z_c of the box (rows relaxed to
+   contain it); r2 is `factor` times the value at the QP solution. */
+static void make_ellipsoid(problem_data *d, nmpc_rt_real *Lq, nmpc_rt_real *cq,
+                           nmpc_rt_real *r2, nmpc_rt_real factor, nmpc_rt_real offset)
+{
+    NMPC_RT(qp_problem) qp;
+    nmpc_rt_real zc[N], value = 0;
+    int i, j;
+    qp = view(d);
+    NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 200, &result);
+    for (i = 0; i < N; ++i) {
+        zc[i] = NMPC_RT_LITERAL(0.3) * uniform() + offset;
+    }
+    for (i = 0; i < P; ++i) {
+        nmpc_rt_real s = 0, t = 0;
+        for (j = 0; j < N; ++j) {
+            Lq[i * N + j] = uniform();
+            s += Lq[i * N + j] * zc[j];
+            t += Lq[i * N + j] * result.z[j];
+        }
+        cq[i] = -s;
+        value += (t - s) * (t - s);
+    }
+    for (i = 0; i < M; ++i) { /* rows contain z_c: the QCQP is feasible for offset 0 */
+        nmpc_rt_real v = 0;
+        for (j = 0; j < N; ++j) {
+            v += d->A[i * N + j] * zc[j];
+        }
+        d->lbA[i] = v < d->lbA[i] ? v : d->lbA[i];
+        d->ubA[i] = v > d->ubA[i] ? v : d->ubA[i];
+    }
+    *r2 = factor * value;
+}
+
+static void test_qcqp(void)
+{
+    const nmpc_rt_real tolerance = NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3)
+                                                            : NMPC_RT_LITERAL(1e-8);
+    nmpc_rt_real Lq[P * N], cq[P], r2, extra[N], residual[P];
+    problem_data d;
+    int k, i, j, status, active = 0;
+    for (k = 0; k < 30; ++k) {
+        NMPC_RT(qp_problem) qp;
+        NMPC_RT(qcqp_ellipsoid) e;
+        nmpc_rt_real h = 0;
+        random_problem(&d, N, M);
+        make_ellipsoid(&d, Lq, cq, &r2, k % 2 == 0 ? NMPC_RT_LITERAL(0.3) : NMPC_RT_LITERAL(3.0),
+                       0);
+        qp = view(&d);
+        e.p = P;
+        e.Lq = Lq;
+        e.cq = cq;
+        e.r2 = r2;
+        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, 500, 30, tolerance, &qcqp_result);
+        check(status == NMPC_RT_QP_SOLVED, "qcqp", "status", (double)status);
+        for (i = 0; i < P; ++i) {
+            residual[i] = cq[i];
+            for (j = 0; j < N; ++j) {
+                residual[i] += Lq[i * N + j] * qcqp_result.qp.z[j];
+            }
+            h += residual[i] * residual[i];
+        }
+        h -= r2;
+        for (j = 0; j < N; ++j) {
+            extra[j] = 0;
+            for (i = 0; i < P; ++i) {
+                extra[j] += 2 * qcqp_result.lam * Lq[i * N + j] * residual[i];
+            }
+        }
+        /* KKT with the ellipsoid's gradient; h in the band when active, <= 0 when not
+           (h carries rounding of ~P eps times the squares, below KKT_TOL r2) */
+        check_kkt("qcqp", &d, &qcqp_result.qp, extra);
+        check(h <= KKT_TOL * r2, "qcqp", "ellipsoid feasible", (double)h);
+        if (qcqp_result.lam > 0) {
+            ++active;
+            check(h >= -(tolerance + KKT_TOL) * r2, "qcqp", "ellipsoid active", (double)h);
+        }
+        if (k % 2 == 1) {
+            check(qcqp_result.lam == 0, "qcqp", "inactive ellipsoid: lam = 0",
+                  (double)qcqp_result.lam);
+        }
+    }
+    check(active >= 10, "qcqp", "active ellipsoids were exercised", active);
+    /* unreachable ellipsoid: its center far outside the box */
+    {
+        NMPC_RT(qp_problem) qp;
+        NMPC_RT(qcqp_ellipsoid) e;
+        random_problem(&d, N, M);
+        make_ellipsoid(&d, Lq, cq, &r2, NMPC_RT_LITERAL(0.3), 10);
+        qp = view(&d);
+        e.p = P;
+        e.Lq = Lq;
+        e.cq = cq;
+        e.r2 = 1;
+        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, 500, 50, tolerance, &qcqp_result);
+        check(status == NMPC_RT_QP_INFEASIBLE && qcqp_result.multiplier_steps < 30,
+              "qcqp infeasible", "status", (double)status);
+    }
+}
+
+int main(void)
+{
+    test_random_qps();
+    test_degenerate();
+    test_infeasible();
+    test_qcqp();
+    printf("%s precision: %d checks, %d failed\n",
+           NMPC_RT_SINGLE_PRECISION ? "single" : "double", checks, failures);
+    return failures == 0 ? 0 : 1;
+}
