@@ -8,4 +8,5 @@ COMMANDS = (
     "generate",
     "verify",
     "bench",
+    "target_report",
 )

@@ -1,0 +1,98 @@
+"""`attitude-nmpc target-report`: the controller's footprint on a Cortex-M4F (QEMU)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .. import target_report
+from ..codegen_rti import GenerateError
+from ..config import load_config
+from ..target_build import DEFAULT_OPTIMIZATION, TargetError
+from ..target_stack import StackAnalysisError
+
+EXIT_FAILED = 1  # the build, the QEMU run or a measurement failed, or a tool is missing
+EXIT_BAD_INPUT = 2
+
+DESCRIPTION = f"""\
+Generate the float controller, cross-build it and the example firmware (examples/firmware/)
+for the Cortex-M4F with cmake/arm-none-eabi-cortex-m4f.cmake, run the firmware's `paper`
+closed loop in qemu-system-arm -M mps2-an386 -icount shift=0, and report: instructions per
+step (mean, max; QEMU counts instructions, not cycles), flash (text + rodata of the
+library), RAM (data + bss + the caller-owned workspace), the worst-case stack of
+<name>_step (-fstack-usage over its call tree), and that no double-precision soft-float
+routine (__aeabi_d*) and no malloc/free is linked. Targets (a benchmark, reported, not
+enforced): mean <= {target_report.TARGET_INSTRUCTIONS_MEAN:,} instructions per step, flash <=
+{target_report.TARGET_FLASH // 1024} KiB, RAM <= {target_report.TARGET_RAM // 1024} KiB, stack
+<= {target_report.TARGET_STACK // 1024} KiB. Needs arm-none-eabi-gcc with newlib, cmake and
+qemu-system-arm (Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)."""
+
+EPILOG = """\
+exit status: 0 report written (whether or not the targets are met), 1 the build, the run or
+a measurement failed or a tool is missing, 2 bad configuration or option."""
+
+
+def _positive(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+        return value
+    return parse
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("target-report", help="footprint on a Cortex-M4F (QEMU)",
+                              description=DESCRIPTION, epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p.add_argument("--out", metavar="DIR",
+                   help="keep the generated controller, the build and the firmware's output "
+                        "here, and write target_report.json (default: a temporary folder)")
+    p.add_argument("--json", action="store_true",
+                   help="print the report as JSON instead of the table")
+    p.add_argument("--name", metavar="NAME",
+                   help="C prefix of the controller (default: the configuration's name)")
+    p.add_argument("--optimization", choices=("-O2", "-O3", "-Os"),
+                   default=DEFAULT_OPTIMIZATION,
+                   help=f"compiler optimization of the build (default: {DEFAULT_OPTIMIZATION})")
+    p.add_argument("--steps", type=_positive(int), metavar="N",
+                   help="closed-loop steps run (default: the paper scenario's 1500)")
+    p.add_argument("--timeout", type=_positive(float), default=300.0, metavar="SECONDS",
+                   help="time limit of the QEMU run (default: 300)")
+    p.set_defaults(run=run)
+
+
+def _error(message: str, status: int) -> int:
+    print(f"attitude-nmpc target-report: error: {message}", file=sys.stderr)
+    return status
+
+
+def run(args) -> int:
+    config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        return _error(f"{out} exists and is not a directory", EXIT_BAD_INPUT)
+    try:
+        report = target_report.target_report(config, out, name=args.name,
+                                             optimization=args.optimization,
+                                             steps=args.steps, timeout=args.timeout)
+    except GenerateError as exc:
+        return _error(str(exc), EXIT_BAD_INPUT)
+    except (TargetError, StackAnalysisError) as exc:
+        return _error(str(exc), EXIT_FAILED)
+    except OSError as exc:
+        return _error(f"{exc.filename or ''}: {exc.strerror or exc}", EXIT_FAILED)
+    data = report.as_json()
+    if out is not None:
+        (out / "target_report.json").write_text(json.dumps(data, indent=2) + "\n",
+                                                encoding="utf-8")
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(target_report.format_report(report))
+    return 0
