@@ -4,11 +4,13 @@ For each precision: generate the controller (timed), run its closed loop on the 
 scenario through cffi to record the measured states and set points, compile the controller
 (timed: the sources to objects with the project's flags, as a firmware build would) and a C
 harness that replays those inputs (templates/bench), and run it: one untimed warm-up pass,
-then REPEATS timed passes, every step timed alone with clock_gettime(CLOCK_MONOTONIC). The
-replay reproduces the closed loop exactly (the controller is deterministic: every pass does
-the same work, which the harness's statuses confirm), so the statistics are those of each
-step's fastest pass: the step's own cost, without the preemptions and cache pollution of a
-shared machine. The slowest single measurement is reported too.
+then a timed pass through REPEATS identical controllers side by side: each step is taken by
+each of them on the same input, timed alone with clock_gettime(CLOCK_MONOTONIC). The replay
+reproduces the closed loop exactly and the controllers agree (the controller is
+deterministic, which the harness's statuses confirm), so a step's REPEATS measurements time
+the same work, back to back, and the statistics are those of each step's fastest one: the
+step's own cost, without the preemptions and cache pollution a shared machine adds to some
+measurements. The slowest single measurement is reported too.
 In the same run, python-ipopt (the paper's method: the full NLP by IPOPT) is timed on the
 first steps of the same scenario, for the ratio.
 """
@@ -34,7 +36,7 @@ from .scenarios import paper
 PRECISIONS = ("double", "float")
 TARGET_MEDIAN_US = 10.0  # issue 4, on this 2-core host (reported, not asserted)
 TARGET_MAX_US = 50.0
-REPEATS = 5  # timed passes over the scenario
+REPEATS = 5  # controllers side by side in the harness: measurements per step
 
 
 @dataclass(frozen=True)
@@ -62,7 +64,8 @@ class PrecisionRun:
     steps: int
     certified: int
     qp_solves_mean: float
-    replay_matches: bool  # the harness's statuses are those of the cffi closed loop
+    replay_matches: bool  # the harness's statuses are those of the cffi closed loop, and
+    # its REPEATS controllers agreed on every step
 
 
 @dataclass(frozen=True)
@@ -141,14 +144,15 @@ def time_precision(config: Config, precision: str, steps: int, work: Path) -> Pr
           *sorted(str(p) for p in objects.glob("*.o")), "-o", str(executable), "-lm"],
          "the harness build")
     lines = _run([str(executable)], "the benchmark").split()
-    table = np.array(lines, dtype=np.int64).reshape(-1, 3 + REPEATS)
-    statuses, qp_solves, ns = table[:, 1], table[:, 2], table[:, 3:]
+    table = np.array(lines, dtype=np.int64).reshape(-1, 4 + REPEATS)
+    statuses, qp_solves, agree, ns = table[:, 1], table[:, 2], table[:, 3], table[:, 4:]
     return PrecisionRun(precision=precision, generate_s=generate_s, build_s=build_s,
                         step_us=Statistics.of(ns.min(axis=1) / 1000.0),
                         worst_single_us=float(ns.max()) / 1000.0, steps=len(ns),
                         certified=int(np.sum(statuses == 0)),
                         qp_solves_mean=float(np.mean(qp_solves)),
-                        replay_matches=bool(np.array_equal(statuses, trajectory.status)))
+                        replay_matches=bool(np.array_equal(statuses, trajectory.status)
+                                            and np.all(agree == 1)))
 
 
 def time_ipopt(config: Config, steps: int) -> IpoptRun:
@@ -185,8 +189,8 @@ def report(results: list[HorizonRun]) -> str:
               f"{'median':>8} {'min':>8} {'max':>8} {'std':>7} {'certified':>11} "
               f"{'QPs/step':>8} {'worst 1x':>9}")
     lines = [f"step time of the generated controller, us: C harness, paper scenario replayed, "
-             f"each step's fastest of {REPEATS} passes (worst 1x: the slowest single "
-             f"measurement)", header]
+             f"each step's fastest of {REPEATS} measurements (worst 1x: the slowest single "
+             f"one)", header]
     for h in results:
         for p in PRECISIONS:
             r = h.runs[p]

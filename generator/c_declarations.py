@@ -5,7 +5,15 @@ parsing C: both texts come from the same description, so they cannot drift apart
 """
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass
+
+
+def _comment(text: str, width: int = 94) -> str:
+    lines = textwrap.wrap(text, width - 3)
+    if len(lines) == 1:
+        return f"/* {lines[0]} */"
+    return "/*\n" + "\n".join(f" * {line}" for line in lines) + "\n */"
 
 
 @dataclass(frozen=True)
@@ -27,6 +35,14 @@ class Field:
         sizes = "".join(f"[{d.value if numbers else d.expr}]" for d in self.dims)
         return f"{self.ctype} {self.name}{sizes};"
 
+    @property
+    def elements(self) -> int:
+        """Scalars in the field (1 for a scalar)."""
+        count = 1
+        for d in self.dims:
+            count *= d.value
+        return count
+
 
 @dataclass(frozen=True)
 class Struct:
@@ -35,12 +51,16 @@ class Struct:
     fields: tuple[Field, ...]
 
     def header(self) -> str:
-        lines = [f"/* {self.doc} */", "typedef struct {"]
+        lines = [_comment(self.doc), "typedef struct {"]
         for f in self.fields:
             comment = f" /* {f.doc} */" if f.doc else ""
             lines.append(f"    {f.declaration(numbers=False)}{comment}")
         lines.append(f"}} {self.name};")
         return "\n".join(lines)
+
+    def bytes(self, sizes: dict[str, int]) -> int:
+        """The size of the struct without padding, for sizes of the field types."""
+        return sum(sizes[f.ctype] * f.elements for f in self.fields)
 
     def cdef(self) -> str:
         body = "\n".join(f"    {f.declaration(numbers=True)}" for f in self.fields)
@@ -61,7 +81,7 @@ class Enum:
     members: tuple[EnumMember, ...]
 
     def header(self) -> str:
-        lines = [f"/* {self.doc} */", "typedef enum {"]
+        lines = [_comment(self.doc), "typedef enum {"]
         for i, m in enumerate(self.members):
             comma = "," if i + 1 < len(self.members) else ""
             lines.append(f"    {m.name} = {m.value}{comma} /* {m.doc} */")

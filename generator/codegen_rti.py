@@ -119,8 +119,8 @@ def api(lay: Layout) -> Api:
     STd = Dim(f"({N}_N + 1)", stages)
     three = Dim("3", 3)
 
-    info = Struct(f"{n}_info", "What one step did (filled by <name>_feedback and <name>_step).", (
-        Field("int", "status", doc="the return value: a <NAME>_STATUS_* code"),
+    info = Struct(f"{n}_info", f"What one step did (filled by {n}_feedback and {n}_step).", (
+        Field("int", "status", doc=f"the return value: a {N}_STATUS_* code"),
         Field("int", "qp_solves", doc="QP subproblems solved this step (linearizations)"),
         Field("int", "qp_iterations", doc="active-set iterations, summed over the subproblems"),
         Field("int", "multiplier_steps",
@@ -133,9 +133,9 @@ def api(lay: Layout) -> Api:
     ))
     trace = lambda ctype, field, doc: Field(ctype, field, (LINd,), doc)
     workspace = Struct(f"{n}_workspace", (
-        "The controller's memory, owned by the caller (e.g. static). Set up by <name>_init; "
-        "the fields are read-only for the caller: the lockstep tests read them."), (
-        Field("int", "initialized", doc=f"{INITIALIZED_MARK:#x} once <name>_init has run"),
+        f"The controller's memory, owned by the caller (e.g. static). Set up by {n}_init; "
+        "the fields are read-only for the caller (the lockstep tests read them)."), (
+        Field("int", "initialized", doc=f"{INITIALIZED_MARK:#x} once {n}_init has run"),
         Field("int", "has_plan", doc="plan holds the last QP plan (the warm start)"),
         Field(r, "plan", (NZd,), "torques u_0..u_{N-1}, N m, row by row"),
         Field("int", "active_size", doc="working set of the last QP (warm start)"),
@@ -295,6 +295,8 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
     module: GeneratedModule = generate_module(f"{name}_model", model_functions(lay, model),
                                               precision)
     runtime_sources = [p.name for p in runtime_files() if p.suffix == ".c"]
+    workspace = next(st for st in declarations.structs if st.name == f"{name}_workspace")
+    workspace_bytes = workspace.bytes({lay.real: 4 if precision == "float" else 8, "int": 4})
     context = {
         "name": name, "NAME": lay.NAME, "precision": precision, "real": lay.real,
         "version": __version__, "config_name": config.name,
@@ -312,6 +314,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "model_functions": [f.name for f in model_functions(lay, model)],
         "sources": [f"{name}.c", f"{name}_model.c", *runtime_sources],
         "runtime_prefix": f"{name}_rt_",
+        "workspace_kib": f"{workspace_bytes / 1024:.0f}",
     }
     env = _environment()
     files = [

@@ -223,17 +223,18 @@ def test_eta_dot_from_body_rates_is_W_inverse(c_double):
     np.testing.assert_allclose(list(eta_dot), expected, rtol=1e-14, atol=1e-15)
 
 
-def test_split_prepare_feedback_equals_step(config, c_double):
-    other = CRtiController(config, "double", build_root=c_double.library.path.parent.parent)
+def test_split_prepare_feedback_equals_step(c_double):
     ffi, lib = c_double.ffi, c_double.lib
+    other = ffi.new("paper_quad_workspace *")
+    assert lib.paper_quad_init(other) == 0
     c_double.reset()
     x = np.array([0.01, -0.02, 0.1, 0.2, -0.1, 0.3])
     eta_d = np.array([0.03, 0.02, 0.2])
     u = ffi.new("paper_quad_real[3]")
     for _ in range(4):
         a = c_double.step(x, eta_d)
-        assert lib.paper_quad_prepare(other.workspace) == 0
-        status = lib.paper_quad_feedback(other.workspace, ffi.new("paper_quad_real[6]", list(x)),
+        assert lib.paper_quad_prepare(other) == 0
+        status = lib.paper_quad_feedback(other, ffi.new("paper_quad_real[6]", list(x)),
                                          ffi.new("paper_quad_real[3]", list(eta_d)), u, ffi.NULL)
         assert status == a.status and list(u) == list(a.u)  # the same code: bit-identical
         x = x + 0.01 * np.array([x[3], x[4], x[5], 0.0, 0.0, 0.0])
