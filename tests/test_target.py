@@ -367,3 +367,105 @@ def test_stack_bound_refuses_indirect_calls_and_dynamic_frames(tmp_path):
     _, refusals = target_stack.parse_disassembly(
         _DISASSEMBLY.replace("bl\t1100 <__rem>", "blx\tr3"))
     assert "indirect call" in refusals["sinf"]
+
+
+# ---- the Crazyflie adapter's conversions, on the host -------------------------------------
+
+_CRAZYFLIE_CDEF = """
+typedef struct { float x, y, z; } Axis3f;
+typedef struct { uint32_t timestamp; float roll, pitch, yaw; } attitude_t;
+typedef enum { modeDisable = 0, modeAbs, modeVelocity } stab_mode_t;
+typedef struct { attitude_t attitude; attitude_t attitudeRate; float thrust;
+                 struct { stab_mode_t roll, pitch, yaw; } mode; } setpoint_t;
+typedef struct { Axis3f gyro; } sensorData_t;
+typedef struct { attitude_t attitude; } state_t;
+typedef enum { controlModeLegacy = 0, controlModeForceTorque = 1, controlModeForce = 2 }
+    control_mode_t;
+typedef struct { float thrustSi; float torqueX, torqueY, torqueZ; control_mode_t controlMode; }
+    control_t;
+void controllerOutOfTreeInit(void);
+bool controllerOutOfTreeTest(void);
+void controllerOutOfTree(control_t *control, const setpoint_t *setpoint,
+                         const sensorData_t *sensors, const state_t *state,
+                         const uint32_t tick);
+"""
+
+
+@pytest.fixture(scope="module")
+def crazyflie_adapter(work):
+    """The adapter and a generated crazyflie controller in one host shared library."""
+    import cffi
+
+    from attitude_nmpc import cbuild
+    config = load_config(CRAZYFLIE_TOML)
+    controller = work / "controller_crazyflie_host"
+    codegen_rti.generate(config, controller, config.name, "float")
+    adapter_dir = target_build.firmware_dir() / "crazyflie_adapter"
+    library = work / "libcrazyflie_adapter.so"
+    subprocess.run([*cbuild.compiler(), *cbuild.STRICT_FLAGS, "-O2", *cbuild.SHARED,
+                    f"-I{controller}", f"-I{adapter_dir}", f"-I{adapter_dir.parent}",
+                    f"-DNMPC_CONTROLLER={config.name}",
+                    f"-DNMPC_CONTROLLER_UPPER={config.name.upper()}",
+                    f'-DNMPC_CONTROLLER_HEADER="{config.name}.h"',
+                    str(adapter_dir / "controller_nmpc.c"),
+                    *map(str, sorted(controller.glob("*.c"))), "-o", str(library), "-lm"],
+                   check=True, capture_output=True, text=True)
+    ffi = cffi.FFI()
+    ffi.cdef(_CRAZYFLIE_CDEF)
+    return config, ffi, ffi.dlopen(str(library))
+
+
+def _crazyflie_call(adapter, tick, roll=0.0, pitch=0.0, yaw=0.0, gyro=(0.0, 0.0, 0.0),
+                    set_roll=0.0, set_pitch=0.0, set_yaw=0.0, control=None):
+    _, ffi, lib = adapter
+    control = control or ffi.new("control_t *")
+    setpoint = ffi.new("setpoint_t *")
+    setpoint.attitude.roll, setpoint.attitude.pitch, setpoint.attitude.yaw = (
+        set_roll, set_pitch, set_yaw)
+    setpoint.mode.roll = setpoint.mode.pitch = setpoint.mode.yaw = lib.modeAbs
+    setpoint.thrust = 30000.0
+    sensors = ffi.new("sensorData_t *")
+    sensors.gyro.x, sensors.gyro.y, sensors.gyro.z = gyro
+    state = ffi.new("state_t *")
+    state.attitude.roll, state.attitude.pitch, state.attitude.yaw = roll, pitch, yaw
+    lib.controllerOutOfTree(control, setpoint, sensors, state, tick)
+    return control
+
+
+def test_crazyflie_adapter_conversions(crazyflie_adapter):
+    config, ffi, lib = crazyflie_adapter
+    lib.controllerOutOfTreeInit()
+    assert lib.controllerOutOfTreeTest()  # 10 ms = 10 stabilizer ticks at 1 kHz
+    control = _crazyflie_call(crazyflie_adapter, 0, set_roll=5.0)
+    assert control.controlMode == lib.controlModeForceTorque
+    assert control.thrustSi == pytest.approx(30000.0 * 0.6 / 65535.0, rel=1e-6)
+    assert control.torqueX > 0 and abs(control.torqueY) < 1e-3 * control.torqueX
+    # Between samples (ticks 1..9) the torque is held, whatever the estimate says.
+    torque = (control.torqueX, control.torqueY, control.torqueZ)
+    for tick in range(1, 10):
+        _crazyflie_call(crazyflie_adapter, tick, roll=-10.0, control=control)
+        assert (control.torqueX, control.torqueY, control.torqueZ) == torque
+    # A bad estimate (NaN) at a sample: the step refuses it and the torque is kept.
+    _crazyflie_call(crazyflie_adapter, 10, roll=float("nan"), control=control)
+    assert (control.torqueX, control.torqueY, control.torqueZ) == torque
+
+    # The legacy pitch sign: a set point pitch of +5 deg is theta_d = -5 deg, a negative
+    # torque about y; the estimate pitch of +5 deg is theta = -5 deg, restored by a positive
+    # one.
+    lib.controllerOutOfTreeInit()
+    assert _crazyflie_call(crazyflie_adapter, 0, set_pitch=5.0).torqueY < 0
+    lib.controllerOutOfTreeInit()
+    assert _crazyflie_call(crazyflie_adapter, 0, pitch=5.0).torqueY > 0
+    # The gyro is used as is: a positive body rate about x is damped by a negative torque.
+    lib.controllerOutOfTreeInit()
+    assert _crazyflie_call(crazyflie_adapter, 0, gyro=(30.0, 0.0, 0.0)).torqueX < 0
+
+    # Yaw across the +-180 deg wrap: from 179 deg to -179 deg (2 deg on), with the set point
+    # at 179 deg, the error is +2 deg (a negative torque), not -358 deg.
+    lib.controllerOutOfTreeInit()
+    _crazyflie_call(crazyflie_adapter, 0, yaw=179.0, set_yaw=179.0)
+    assert _crazyflie_call(crazyflie_adapter, 10, yaw=-179.0, set_yaw=179.0).torqueZ < 0
+    # And a set point across the wrap is reached the short way: -179 deg from 179 deg is a
+    # +2 deg turn (a positive torque).
+    lib.controllerOutOfTreeInit()
+    assert _crazyflie_call(crazyflie_adapter, 0, yaw=179.0, set_yaw=-179.0).torqueZ > 0
