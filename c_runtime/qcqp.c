@@ -129,11 +129,13 @@ static int model_eval(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real mu, nmpc_
  */
 static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real lam,
                               nmpc_rt_real lam_lo, int has_hi, nmpc_rt_real lam_hi,
-                              nmpc_rt_real rho_t, nmpc_rt_real band, nmpc_rt_real *prediction)
+                              nmpc_rt_real rho_t, nmpc_rt_real band, nmpc_rt_real *prediction,
+                              int *converged)
 {
     const nmpc_rt_real rho_t2 = rho_t * rho_t;
     nmpc_rt_real mu = NMPC_RT_QCQP_ZERO, rho2, s;
     int k;
+    *converged = 0;
     if (!model_eval(ws, p, mu, &rho2, &s) || !(s > NMPC_RT_QCQP_ZERO)) {
         return 0;
     }
@@ -150,13 +152,97 @@ static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real l
             break;
         }
         mu = next;
-        if (!model_eval(ws, p, mu, &rho2, &s) || !(s > NMPC_RT_QCQP_ZERO) ||
-            NMPC_RT_FABS(rho2 - rho_t2) <= band) {
+        if (!model_eval(ws, p, mu, &rho2, &s)) {
+            break;
+        }
+        if (NMPC_RT_FABS(rho2 - rho_t2) <= band) {
+            *converged = 1; /* model_w is w at mu */
+            break;
+        }
+        if (!(s > NMPC_RT_QCQP_ZERO)) {
             break;
         }
     }
+    ws->model_mu = mu;
     *prediction = lam + mu;
     return 1;
+}
+
+/*
+ * The QP solution at lam_c + mu by the residual model (after a converged prediction), with
+ * the active set W of the QP at lam_c held: z = z_c + J2 y, y = -2 mu M'w, and the active
+ * multipliers u = u_c + 2 mu R^-1 J1' Lq'w (from the KKT system of W: J1'H_c J2 = 0,
+ * J1'N = R). If it is optimal (u >= 0 and no inactive constraint violated, the solver's own
+ * tests), writes it into ws->trial (0 iterations) and returns 1.
+ */
+static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
+                          const nmpc_rt_real *Lq, int p)
+{
+    const int n = lam_qp->n, m = lam_qp->m, q = ws->qp.q;
+    const nmpc_rt_real two_mu = NMPC_RT_QCQP_TWO * ws->model_mu;
+    nmpc_rt_real violation;
+    int k, side;
+    for (k = 0; k < n; ++k) {
+        ws->model_z[k] = ws->trial.z[k];
+    }
+    for (k = 0; k < n - q; ++k) { /* z += y_k J2_k, y_k = -2 mu (M'w)_k */
+        nmpc_rt_real mw = NMPC_RT_QCQP_ZERO;
+        int a;
+        for (a = 0; a < p; ++a) {
+            mw += ws->M[a * NMPC_RT_QP_NMAX + k] * ws->model_w[a];
+        }
+        nmpc_rt_axpy(n, -two_mu * mw, ws->qp.Jt + (q + k) * NMPC_RT_QP_NMAX, ws->model_z);
+    }
+    NMPC_RT(matvec_transposed)(p, n, Lq, n, ws->model_w, ws->model_v);
+    NMPC_RT(matvec)(q, n, ws->qp.Jt, NMPC_RT_QP_NMAX, ws->model_v, ws->model_u);
+    NMPC_RT(upper_solve)(q, ws->qp.R, NMPC_RT_QP_NMAX, ws->model_u);
+    for (k = 0; k < q; ++k) {
+        ws->model_u[k] = ws->qp.u[k] + two_mu * ws->model_u[k];
+        if (ws->model_u[k] < NMPC_RT_QCQP_ZERO) {
+            return 0;
+        }
+    }
+    if (NMPC_RT(qp_most_violated)(&ws->qp, lam_qp, ws->model_z, &side, &violation) >= 0) {
+        return 0;
+    }
+    for (k = 0; k < n; ++k) {
+        ws->trial.z[k] = ws->model_z[k];
+        ws->trial.y_bounds[k] = NMPC_RT_QCQP_ZERO;
+    }
+    for (k = 0; k < m; ++k) {
+        ws->trial.y_rows[k] = NMPC_RT_QCQP_ZERO;
+    }
+    for (k = 0; k < q; ++k) {
+        const int c = ws->qp.active_constraint[k];
+        const nmpc_rt_real y = ws->qp.active_side[k] == NMPC_RT_QP_LOWER ? ws->model_u[k]
+                                                                         : -ws->model_u[k];
+        if (c < m) {
+            ws->trial.y_rows[c] = y;
+        } else {
+            ws->trial.y_bounds[c - m] = y;
+        }
+    }
+    ws->trial.iterations = 0;
+    return 1;
+}
+
+/* Lq'Lq (lower triangle) and Lq'cq, the terms of the QPs at lam > 0. */
+static void lam_terms(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
+                      int n)
+{
+    int i, j, k;
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j <= i; ++j) {
+            ws->LtL[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QCQP_ZERO;
+        }
+    }
+    for (k = 0; k < ellipsoid->p; ++k) {
+        const nmpc_rt_real *row = ellipsoid->Lq + k * n;
+        for (i = 0; i < n; ++i) {
+            nmpc_rt_axpy(i + 1, row[i], row, ws->LtL + i * NMPC_RT_QP_NMAX);
+        }
+    }
+    NMPC_RT(matvec_transposed)(ellipsoid->p, n, ellipsoid->Lq, n, ellipsoid->cq, ws->Ltc);
 }
 
 static void copy_result(const NMPC_RT(qp_result) *from, int n, int m, NMPC_RT(qp_result) *to)
@@ -218,7 +304,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                  trace_LtL = NMPC_RT_QCQP_ZERO;
     nmpc_rt_real lam = lam_start, lo = NMPC_RT_QCQP_ZERO, hi = NMPC_RT_QCQP_ZERO;
     nmpc_rt_real best_lam = NMPC_RT_QCQP_ZERO, best_h = NMPC_RT_QCQP_ZERO;
-    int lo_known = 0, hi_known = 0, best_known = 0, have_bound;
+    int lo_known = 0, hi_known = 0, best_known = 0, have_terms = 0, have_bound = -1;
     int n, m, p, i, j, k, steps = 0, iterations = 0;
 
     if (ws == 0 || qp == 0 || ellipsoid == 0 || result == 0 || qp->n < 1 ||
@@ -235,44 +321,46 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     m = qp->m;
     p = ellipsoid->p;
 
-    /* Lq'Lq (lower triangle), Lq'cq, and the scales of the search. */
+    /* The scale of the search: the lam at which 2 lam Lq'Lq weighs as much as H (on average
+       over the diagonal), with diag(Lq'Lq) summed in the order lam_terms uses. */
     for (i = 0; i < n; ++i) {
-        for (j = 0; j <= i; ++j) {
-            ws->LtL[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QCQP_ZERO;
+        nmpc_rt_real column2 = NMPC_RT_QCQP_ZERO;
+        for (k = 0; k < p; ++k) {
+            column2 += ellipsoid->Lq[k * n + i] * ellipsoid->Lq[k * n + i];
         }
-    }
-    for (k = 0; k < p; ++k) {
-        const nmpc_rt_real *row = ellipsoid->Lq + k * n;
-        for (i = 0; i < n; ++i) {
-            nmpc_rt_axpy(i + 1, row[i], row, ws->LtL + i * NMPC_RT_QP_NMAX);
-        }
-    }
-    for (i = 0; i < n; ++i) {
         trace_H += qp->H[i * n + i];
-        trace_LtL += ws->LtL[i * NMPC_RT_QP_NMAX + i];
+        trace_LtL += column2;
     }
-    NMPC_RT(matvec_transposed)(p, n, ellipsoid->Lq, n, ellipsoid->cq, ws->Ltc);
-    /* The lam at which 2 lam Lq'Lq weighs as much as H (on average over the diagonal). */
     lam_scale = trace_LtL > NMPC_RT_QCQP_ZERO ? trace_H / (NMPC_RT_QCQP_TWO * trace_LtL)
                                               : NMPC_RT_LITERAL(1.0);
-    have_bound = objective_bound(qp, &F_ub);
     rho_t = NMPC_RT_SQRT(ellipsoid->r2 * (NMPC_RT_LITERAL(1.0) - NMPC_RT_QCQP_HALF * tolerance));
 
     lam_qp = *qp;
-    lam_qp.H = ws->H_lam;
-    lam_qp.g = ws->g_lam;
     for (;;) {
-        nmpc_rt_real rho2, h, two_lam = NMPC_RT_QCQP_TWO * lam, next;
-        int status, newton_ok;
-        /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq. */
-        for (i = 0; i < n; ++i) {
-            for (j = 0; j <= i; ++j) {
-                ws->H_lam[i * n + j] = qp->H[i * n + j] + two_lam * ws->LtL[i * NMPC_RT_QP_NMAX + j];
+        nmpc_rt_real rho2, h, two_lam = NMPC_RT_QCQP_TWO * lam, next, model_next;
+        int status, newton_ok, converged;
+        /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq (at lam = 0, the
+           QP itself). */
+        if (lam == NMPC_RT_QCQP_ZERO) {
+            lam_qp.H = qp->H;
+            lam_qp.g = qp->g;
+        } else {
+            if (!have_terms) {
+                lam_terms(ws, ellipsoid, n);
+                have_terms = 1;
             }
-            for (j = i + 1; j < n; ++j) {
-                ws->H_lam[i * n + j] = NMPC_RT_QCQP_ZERO; /* never read */
+            for (i = 0; i < n; ++i) {
+                for (j = 0; j <= i; ++j) {
+                    ws->H_lam[i * n + j] =
+                        qp->H[i * n + j] + two_lam * ws->LtL[i * NMPC_RT_QP_NMAX + j];
+                }
+                for (j = i + 1; j < n; ++j) {
+                    ws->H_lam[i * n + j] = NMPC_RT_QCQP_ZERO; /* never read */
+                }
+                ws->g_lam[i] = qp->g[i] + two_lam * ws->Ltc[i];
             }
-            ws->g_lam[i] = qp->g[i] + two_lam * ws->Ltc[i];
+            lam_qp.H = ws->H_lam;
+            lam_qp.g = ws->g_lam;
         }
         status = NMPC_RT(qp_solve)(&ws->qp, &lam_qp, warm, max_iterations - iterations, &ws->trial);
         if (status == NMPC_RT_QP_INVALID_INPUT) {
@@ -313,7 +401,10 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         } else {
             lo = lam;
             lo_known = 1;
-            if (have_bound) {
+            if (have_bound < 0 && lam > NMPC_RT_QCQP_ZERO) {
+                have_bound = objective_bound(qp, &F_ub); /* at lam = 0, phi <= F_ub */
+            }
+            if (have_bound > 0 && lam > NMPC_RT_QCQP_ZERO) {
                 /* dual certificate: phi(lam) = f(z) + lam h > max of f over the box */
                 const nmpc_rt_real phi = objective(qp, ws->trial.z) + lam * h;
                 if (phi - F_ub > NMPC_RT_QP_FEAS_TOL * (F_ub + NMPC_RT_FABS(phi))) {
@@ -336,8 +427,9 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         newton_ok = predict_multiplier(ws, p, lam, lo_known ? lo : NMPC_RT_QCQP_ZERO,
                                        hi_known, hi, rho_t,
                                        NMPC_RT_LITERAL(0.05) * tolerance * ellipsoid->r2,
-                                       &next) &&
+                                       &next, &converged) &&
                     finite_real(next);
+        model_next = next;
         if (hi_known) {
             const nmpc_rt_real left = lo_known ? lo : NMPC_RT_QCQP_ZERO;
             if (newton_ok && next > left && next < hi) {
@@ -358,6 +450,20 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         }
         lam = next;
         ++steps;
+        /* The model's solution at a converged prediction that the safeguards kept: if it
+           is optimal there and h is in the band, no further QP is needed. */
+        if (newton_ok && converged && next == model_next &&
+            model_solution(ws, &lam_qp, ellipsoid->Lq, p)) {
+            NMPC_RT(matvec)(p, n, ellipsoid->Lq, n, ws->trial.z, ws->residual);
+            for (k = 0; k < p; ++k) {
+                ws->residual[k] += ellipsoid->cq[k];
+            }
+            h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
+            if (h <= NMPC_RT_QCQP_ZERO && h >= -tolerance * ellipsoid->r2) {
+                return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations, n, m,
+                              result);
+            }
+        }
     }
     if (best_known) {
         return finish(NMPC_RT_QCQP_INEXACT, &ws->best, best_lam, best_h, steps, iterations, n, m,

@@ -14,8 +14,11 @@
  * residual Lq z + cq = (I + 2 mu K)^-1 e, e = Lq z(lam_c) + cq, K = M M', M = Lq J2 (J2 the
  * null-space part of the QP factorization, J2' (H + 2 lam_c Lq'Lq) J2 = I): a p x p secular
  * equation, solved by Newton on 1/||residual|| - 1/rho_t, rho_t^2 = r2 (1 - tolerance/2)
- * (1/rho is concave in mu, so these iterates converge monotonically from the left). While
- * W does not change, the next QP lands on the root: most problems need one or two steps.
+ * (1/rho is concave in mu, so these iterates converge monotonically from the left). The
+ * model also gives the QP solution at the predicted lam without a new factorization (z,
+ * and the active multipliers by the KKT system of W): when it is optimal there (multipliers
+ * >= 0, no inactive constraint violated: the solver's own tests) and h is in the band, the
+ * search ends without another QP. Most problems need one QP, or two when W changes.
  * A bracket [lo, hi] (h(lo) > 0 >= h(hi)) is kept; a prediction outside it is replaced by
  * its midpoint, and before any feasible point is known, a lam whose model has no slope is
  * doubled (at least to trace(H) / (2 ||Lq||_F^2)) and a prediction grows lam by at most a
@@ -80,6 +83,10 @@ typedef struct {
     nmpc_rt_real model_w[NMPC_RT_QCQP_PMAX];
     nmpc_rt_real model_t[NMPC_RT_QCQP_PMAX];
     nmpc_rt_real model_work[2 * NMPC_RT_QCQP_PMAX];
+    nmpc_rt_real model_mu;                                  /* mu of the last prediction */
+    nmpc_rt_real model_z[NMPC_RT_QP_NMAX];                  /* z at lam_c + mu (model) */
+    nmpc_rt_real model_u[NMPC_RT_QP_NMAX];                  /* active multipliers there */
+    nmpc_rt_real model_v[NMPC_RT_QP_NMAX];                  /* Lq'w */
     NMPC_RT(qp_result) trial; /* the QP at the current lam */
     NMPC_RT(qp_result) best;  /* the QP at the smallest feasible lam so far */
 } NMPC_RT(qcqp_workspace);

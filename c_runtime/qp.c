@@ -218,8 +218,8 @@ static int warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
  * its tolerance; the first one on ties, rows before bounds, lower before upper side).
  * Returns its index or -1 if z is feasible; *side and *violation describe it.
  */
-static int most_violated(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
-                         const nmpc_rt_real *z, int *side, nmpc_rt_real *violation)
+int NMPC_RT(qp_most_violated)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                              const nmpc_rt_real *z, int *side, nmpc_rt_real *violation)
 {
     const int n = qp->n;
     nmpc_rt_real z_inf = NMPC_RT_QP_ZERO;
@@ -417,7 +417,7 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
         int side = NMPC_RT_QP_LOWER;
         nmpc_rt_real violation;
         nmpc_rt_real u_plus = NMPC_RT_QP_ZERO; /* multiplier of p while it is being added */
-        const int p = most_violated(ws, qp, z, &side, &violation);
+        const int p = NMPC_RT(qp_most_violated)(ws, qp, z, &side, &violation);
         if (p < 0) {
             write_result(ws, qp, NMPC_RT_QP_SOLVED, iterations, result);
             return NMPC_RT_QP_SOLVED;

@@ -109,6 +109,13 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                       const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
                       NMPC_RT(qp_result) *result);
 
+/*
+ * Internal, for qcqp.c: the solver's step 1 at a point z for the active set of the last
+ * solve in ws (same problem rows and bounds): the most violated inactive constraint, or -1.
+ */
+int NMPC_RT(qp_most_violated)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                              const nmpc_rt_real *z, int *side, nmpc_rt_real *violation);
+
 /* A static string describing a status of qp_solve or qcqp_solve. */
 const char *NMPC_RT(qp_status_message)(int status);
 

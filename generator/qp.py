@@ -500,6 +500,7 @@ class _ResidualModel:
             for b in range(a + 1):
                 K[a, b] = K[b, a] = _dot(M[a], M[b])
         self.K = K
+        self.M = M
 
     def eval(self, mu: float) -> tuple[float, float] | None:
         """(rho2, s): rho2 = ||w||^2, w = (I + 2 mu K)^-1 e, s = w'(I + 2 mu K)^-1 K w
@@ -509,16 +510,18 @@ class _ResidualModel:
             return None
         w = _lower_transposed_solve(L, _lower_solve(L, self.e))
         t = _lower_transposed_solve(L, _lower_solve(L, _matvec(self.K, w)))
+        self.w = w
         return _dot(w, w), _dot(w, t)
 
     def predict(self, lam: float, lam_lo: float, has_hi: bool, lam_hi: float, rho_t: float,
                 band: float) -> float | None:
         """The lam in [lam_lo, lam_hi] where the model reaches rho_t: Newton on 1/rho(mu)
         (concave in mu, so the iterates converge monotonically from the left), until rho2 is
-        within band of rho_t^2, at a clamped end, or after MODEL_STEPS steps. None when the
-        model has no slope."""
+        within band of rho_t^2 (then self.converged, with self.w and self.mu there), at a
+        clamped end, or after MODEL_STEPS steps. None when the model has no slope."""
         rho_t2 = rho_t * rho_t
         mu = 0.0
+        self.converged = False
         value = self.eval(mu)
         if value is None or not value[1] > 0.0:
             return None
@@ -537,9 +540,42 @@ class _ResidualModel:
             if value is None:
                 break
             rho2, s = value
-            if not s > 0.0 or abs(rho2 - rho_t2) <= band:
+            if abs(rho2 - rho_t2) <= band:
+                self.converged = True
                 break
+            if not s > 0.0:
+                break
+        self.mu = mu
         return lam + mu
+
+    def solution(self, Lq: np.ndarray, factor: _Workspace, trial: QPResult) -> QPResult | None:
+        """The QP solution at lam_c + mu (after a converged prediction) with the active set W
+        of the QP at lam_c held: z = z_c + J2 y, y = -2 mu M'w, and the active multipliers
+        u = u_c + 2 mu R^-1 J1' Lq'w (the KKT system of W: J1'H_c J2 = 0, J1'N = R). None
+        unless it is optimal (u >= 0, no inactive constraint violated)."""
+        q, n, m = factor.q, factor.n, factor.m
+        two_mu = 2.0 * self.mu
+        z = trial.z.copy()
+        for k in range(n - q):
+            z = z + (-two_mu * _dot(self.M[:, k], self.w)) * factor.Jt[q + k]
+        v = _matvec_transposed(Lq, self.w)
+        u = factor.upper_solve(_matvec(factor.Jt[:q], v))
+        for k in range(q):
+            u[k] = factor.u[k] + two_mu * u[k]
+            if u[k] < 0.0:
+                return None
+        if factor.most_violated(z)[0] >= 0:
+            return None
+        y_rows, y_bounds = np.zeros(m), np.zeros(n)
+        for k in range(q):
+            c = factor.active_constraint[k]
+            y = u[k] if factor.active_side[k] == LOWER else -u[k]
+            if c < m:
+                y_rows[c] = y
+            else:
+                y_bounds[c - m] = y
+        return QPResult(z=z, status=SOLVED, active=trial.active, y_rows=y_rows,
+                        y_bounds=y_bounds, iterations=0)
 
 
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
@@ -613,7 +649,7 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 return finish(SOLVED, trial, lam, h)
         else:
             lo, lo_known = lam, True
-            if F_ub is not None:
+            if F_ub is not None and lam > 0.0:  # at lam = 0, phi = f(z) <= F_ub
                 # dual certificate: phi(lam) = f(z) + lam h above the max of f over the box
                 phi = _objective(problem, trial.z) + lam * h
                 if phi - F_ub > FEAS_TOL * (F_ub + abs(phi)):
@@ -629,6 +665,7 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
         nxt = model.predict(lam, lo if lo_known else 0.0, hi_known, hi, rho_t,
                             0.05 * tolerance * r2)
         newton_ok = nxt is not None and bool(np.isfinite(nxt)) and abs(nxt) < INF
+        model_next = nxt
         if hi_known:
             left = lo if lo_known else 0.0
             if newton_ok and left < nxt < hi:
@@ -646,6 +683,16 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 nxt = GROWTH * base
         lam = float(nxt)
         steps += 1
+        # The model's solution at a converged prediction that the safeguards kept: if it is
+        # optimal there and h is in the band, no further QP is needed.
+        if newton_ok and model.converged and nxt == model_next:
+            solution = model.solution(Lq, factor, trial)
+            if solution is not None:
+                residual = _matvec(Lq, solution.z) + cq
+                h = _dot(residual, residual) - r2
+                if 0.0 >= h >= -tolerance * r2:
+                    trial = solution
+                    return finish(SOLVED, trial, lam, h)
     if best is not None:
         return finish(INEXACT, best, best_lam, best_h)
     return finish(MAX_ITERATIONS, trial, lam, h)

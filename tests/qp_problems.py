@@ -31,7 +31,8 @@ def random_qp(rng: np.random.Generator, n: int, m: int, box: float = 1.0,
     return QPProblem(H=H, g=g, A=A, lbA=lbA, ubA=ubA, lb=-box * np.ones(n), ub=box * np.ones(n))
 
 
-def attitude_qcqp(rng: np.random.Generator, N: int = 5, ellipsoid_scale: float | None = None
+def attitude_qcqp(rng: np.random.Generator, N: int = 5, ellipsoid_scale: float | None = None,
+                  x0_shift: np.ndarray | None = None
                   ) -> tuple[QPProblem, np.ndarray, np.ndarray, float]:
     """A QCQP like the paper's subproblem: returns (problem, Lq, cq, r2 = 1).
 
@@ -40,7 +41,9 @@ def attitude_qcqp(rng: np.random.Generator, N: int = 5, ellipsoid_scale: float |
     (5 deg, 2 rad/s). Cost: sum_k x_k'Q x_k + z'Rz + x_N'P x_N / delta (as the subproblem
     divides by delta). The terminal radius is drawn around the unconstrained terminal value
     (ellipsoid_scale times it, default log-uniform in [0.3, 3]), so the ellipsoid is active
-    about half of the time.
+    about half of the time. x0_shift (6, scaled units) moves the initial state after the
+    draws: the same generator state with a small shift gives the next step of a closed
+    loop (for warm starts).
     """
     delta = 0.01
     angle_max, rate_max = np.deg2rad(5.0), 2.0
@@ -59,6 +62,8 @@ def attitude_qcqp(rng: np.random.Generator, N: int = 5, ellipsoid_scale: float |
 
     x0 = np.concatenate((rng.uniform(-1.0, 1.0, 3), rng.uniform(-1.0, 1.0, 3)))
     x_ref = np.concatenate((rng.uniform(-0.8, 0.8, 3), np.zeros(3)))
+    if x0_shift is not None:
+        x0 = x0 + x0_shift
     n = 3 * N
     Phi, Gamma = [], []
     Pk, Gk = np.eye(6), np.zeros((6, n))

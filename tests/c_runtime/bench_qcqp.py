@@ -46,13 +46,13 @@ def main() -> int:
         for _ in range(args.problems):
             state = rng.bit_generator.state
             problem, Lq, cq, r2 = qp_problems.attitude_qcqp(rng)
-            # the neighbouring problem: same draw with 1 % noise on g and cq
-            rng_neighbour = np.random.default_rng()
-            rng_neighbour.bit_generator.state = state
-            near, Lq_n, cq_n, _ = qp_problems.attitude_qcqp(rng_neighbour)
-            near = type(near)(**{**near.__dict__, "g": near.g * (1 + 0.01 * rng.standard_normal(15))})
-            previous = rt.solve_qcqp(near, Lq_n, cq_n * (1 + 0.01 * rng.standard_normal(6)), r2,
-                                     tolerance=tolerance)
+            # the previous step of a closed loop: the same draw with the initial state 1 % of
+            # its bounds away
+            rng_previous = np.random.default_rng()
+            rng_previous.bit_generator.state = state
+            near, Lq_n, cq_n, r2_n = qp_problems.attitude_qcqp(
+                rng_previous, x0_shift=0.01 * rng.standard_normal(6))
+            previous = rt.solve_qcqp(near, Lq_n, cq_n, r2_n, tolerance=tolerance)
             for mode in ("cold", "warm"):
                 keep: list = []
                 qp = rt._problem(problem, keep)
