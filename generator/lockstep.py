@@ -8,8 +8,9 @@ of the QP's dot products (numpy's BLAS against plain loops): the torques differ 
 1e-16 relative, amplified by the QP's conditioning (about 1e2 to 1e4 here), so 1e-9 u_max
 leaves a wide margin for rounding and none for a wrong formula or a different active set.
 The QP iterates (the subproblems' statuses, iteration counts, ellipsoid multipliers and
-certificates, and the working set after the step) are compared too: the first step where
-they differ is reported, because it usually explains a later torque mismatch.
+certificates, the last QP's multipliers, and the working set after the step) are compared
+too: the first step where they differ is reported, because it usually explains a later
+torque mismatch.
 
 float: the float C controller and the double C controller each run their own closed loop
 (floating-point differences change the trajectory, so a lockstep on one trajectory would
@@ -37,6 +38,9 @@ from .scenarios import Scenario, paper
 DOUBLE_TOLERANCE = 1e-9  # |u_python - u_c| <= DOUBLE_TOLERANCE * u_max, every axis, every step
 FLOAT_RMS_TOLERANCE = 0.02  # |rms_float - rms_double| <= 2 % of rms_double, every axis
 LAM_TOLERANCE = 1e-6  # relative: multipliers that agree to this are "the same iterate"
+# The QP's multipliers y (qp.h) of the last accepted subproblem, relative to max |y|: they
+# solve the same KKT system, so they agree to rounding times its conditioning.
+MULTIPLIER_TOLERANCE = 1e-6
 
 
 @dataclass
@@ -109,6 +113,17 @@ def iterate_difference(python: PythonRtiController, c: CRtiController) -> str | 
         certified = -1 if sub.check is None else int(sub.check.certified)
         if certified != ws.trace_certified[j]:
             return f"subproblem {j}: certified {certified} (python) vs {ws.trace_certified[j]} (C)"
+    last = trace.subproblems[-1] if trace.subproblems else None
+    if last is not None and last.check is not None:  # accepted: C copied its multipliers
+        ffi = c.ffi
+        y_python = np.concatenate([last.result.qp.y_rows, last.result.qp.y_bounds])
+        y_c = np.array(ffi.unpack(ws.y_rows, len(last.result.qp.y_rows))
+                       + ffi.unpack(ws.y_bounds, len(last.result.qp.y_bounds)))
+        scale = max(float(np.max(np.abs(y_python))), 1e-300)
+        worst = float(np.max(np.abs(y_python - y_c))) / scale
+        if worst > MULTIPLIER_TOLERANCE:
+            return (f"subproblem {len(trace.subproblems) - 1}: QP multipliers differ by "
+                    f"{worst:.2e} of max |y|")
     active_c = (tuple(ws.active_constraint[0:ws.active_size]),
                 tuple(ws.active_side[0:ws.active_size]))
     if (python.active.constraints, python.active.sides) != active_c:

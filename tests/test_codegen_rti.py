@@ -257,3 +257,31 @@ def test_first_steps_equal_python_rti(config, c_double):
         assert a.details["qp_iterations"] == b.details["qp_iterations"]
         assert b.details["cost"] == pytest.approx(a.details["cost"], rel=1e-9)
         x = np.asarray(python.model.rk4(x, a.u), dtype=float).ravel()
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_cdef_layout_is_the_compiled_layout(config, generated, tmp_path, precision):
+    """cffi's ABI mode trusts the cdef: every offset and size must be the compiler's."""
+    import cffi
+    lay = codegen_rti.layout(config, NAME, precision)
+    declarations = codegen_rti.api(lay)
+    ffi = cffi.FFI()
+    ffi.cdef(declarations.cdef())
+    probe = ["#include <stddef.h>", "#include <stdio.h>", f'#include "{NAME}.h"',
+             "int main(void)", "{"]
+    expected = []
+    for struct in declarations.structs:
+        probe.append(f'    printf("%lu\\n", (unsigned long)sizeof({struct.name}));')
+        expected.append(ffi.sizeof(struct.name))
+        for field in struct.fields:
+            probe.append(f'    printf("%lu\\n", (unsigned long)offsetof({struct.name}, '
+                         f'{field.name}));')
+            expected.append(ffi.offsetof(struct.name, field.name))
+    probe += ["    return 0;", "}"]
+    source = tmp_path / "probe.c"
+    source.write_text("\n".join(probe) + "\n")
+    subprocess.run([*cbuild.compiler(), *cbuild.STRICT_FLAGS, f"-I{generated[precision]}",
+                    str(source), "-o", str(tmp_path / "probe")], check=True)
+    printed = subprocess.run([str(tmp_path / "probe")], capture_output=True, text=True,
+                             check=True).stdout.split()
+    assert [int(v) for v in printed] == expected
