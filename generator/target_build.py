@@ -107,6 +107,8 @@ def write_scenario_source(config: Config, path, scenario: str = "paper",
     options = PlantOptions()
     lit = lambda v: c_literal(v, "float")
     rows = ",\n".join(f"    {{{', '.join(lit(v) for v in row)}}}" for row in eta_d)
+    inertia = ", ".join(lit(j) for j in config.vehicle.inertia)
+    plant = f"{{{{{inertia}}}, {lit(config.controller.sample_time)}, {options.substeps}}}"
     text = f"""\
 /* The `{sc.name}` scenario of configuration "{config.name}" for examples/firmware, written by
  * attitude_nmpc.target_build.write_scenario_source; do not edit. */
@@ -119,7 +121,7 @@ static const float eta_d[{n}][3] = {{
 const firmware_scenario firmware_scenario_data = {{
     "{sc.name}",
     {n},
-    {{{{{', '.join(lit(j) for j in config.vehicle.inertia)}}}, {lit(config.controller.sample_time)}, {options.substeps}}},
+    {plant},
     {{0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}},
     eta_d,
 }};
@@ -131,9 +133,9 @@ const firmware_scenario firmware_scenario_data = {{
 
 # ---- building --------------------------------------------------------------------------
 
-def _run(command: list[str], what: str, timeout: float, cwd=None) -> subprocess.CompletedProcess:
+def _run(command: list[str], what: str, timeout: float) -> subprocess.CompletedProcess:
     try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout, cwd=cwd)
+        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         raise TargetError(f"{what} did not finish within {timeout:g} s: "
                           f"{' '.join(command)}") from None

@@ -47,8 +47,7 @@ def _positive(kind):
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("target-report", help="footprint on a Cortex-M4F (QEMU)",
-                              description=DESCRIPTION, epilog=EPILOG,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=DESCRIPTION, epilog=EPILOG)
     p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
     p.add_argument("--out", metavar="DIR",
                    help="keep the generated controller, the build and the firmware's output "
