@@ -38,8 +38,8 @@
  *
  * Limits: at most max_multiplier_steps lam values after the first, and max_iterations
  * active-set iterations in total over all QPs; the search also stops when the bracket is
- * below sqrt(eps) hi (h is then at its rounding noise). When it stops so: INEXACT with the best
- * feasible iterate (the smallest feasible lam tried, closest to active), else
+ * below sqrt(eps) hi (h is then at its rounding noise). When it stops so: INEXACT with the
+ * best feasible iterate (the smallest feasible lam tried, closest to active), else
  * MAX_ITERATIONS with the last iterate. A failed QP at lam > 0 ends the search the same
  * way (INEXACT if a feasible iterate is known, else the QP's status; NOT_POSITIVE_DEFINITE
  * there means H + 2 lam Lq'Lq lost definiteness in rounding at a huge lam: the ellipsoid is
@@ -64,9 +64,11 @@ typedef struct {
     int status;           /* NMPC_RT_QP_* or NMPC_RT_QCQP_INEXACT */
     nmpc_rt_real lam;     /* the multiplier of the quadratic constraint, >= 0 */
     nmpc_rt_real h;       /* ||Lq z + cq||^2 - r2 at the returned z */
-    int multiplier_steps; /* lam values tried after the first */
+    int multiplier_steps; /* lam values tried after the first (the last one possibly by
+                             the residual model alone, without a QP) */
     int iterations;       /* active-set iterations summed over all QPs */
-    NMPC_RT(qp_result) qp; /* the QP at the returned lam: z, multipliers, active set */
+    NMPC_RT(qp_result) qp; /* the QP at the returned lam: z, multipliers, active set (its
+                              iterations: those of that QP, 0 if the model gave it) */
 } NMPC_RT(qcqp_result);
 
 /* Workspace (owned by the caller; no initialization needed; fields internal). */
