@@ -14,7 +14,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from attitude_nmpc import cli, codegen_rti, scenarios, target_build, target_stack
+from attitude_nmpc import cli, codegen_rti, plant, scenarios, target_build, target_stack
 from attitude_nmpc.config import load_config
 from attitude_nmpc.target_build import TargetError
 
@@ -141,6 +141,34 @@ def test_firmware_runs_the_paper_scenario_in_qemu(paper, target_run):
     assert np.all(np.isfinite(run.u)) and np.all(np.isfinite(run.final_state))
     assert np.all(np.abs(run.u) <= np.float32(paper.constraints.torque_max))
     assert 0 < run.stack_bytes < 8192  # painted window: 8 KiB
+
+
+def _body_rates(eta, eta_dot) -> np.ndarray:
+    """omega = W(eta) eta_dot, (3): the inverse of plant.euler_rates."""
+    phi, theta = eta[0], eta[1]
+    dphi, dtheta, dpsi = eta_dot
+    return np.array([dphi - np.sin(theta) * dpsi,
+                     np.cos(phi) * dtheta + np.sin(phi) * np.cos(theta) * dpsi,
+                     -np.sin(phi) * dtheta + np.cos(phi) * np.cos(theta) * dpsi])
+
+
+@needs_qemu
+def test_firmware_plant_matches_the_python_plant(paper, target_run):
+    """Every sample of the target's float plant (plant.c) against generator/plant.py in
+    double, from the same state and torque. One sample is 10 RK4 substeps of a handful of
+    float operations each, plus the measurement x = [eta, W^-1 omega]: its rounding error is
+    a few tens of float ulps of the state at most; 64 ulps (eps = 2^-23) of each component's
+    largest magnitude bound it (measured: 3)."""
+    x, u = target_run.x.astype(float), target_run.u.astype(float)
+    predicted = np.empty_like(x[1:])
+    for k in range(len(x) - 1):
+        s = np.concatenate([x[k, :3], _body_rates(x[k, :3], x[k, 3:])])
+        s = plant.integrate_sample(s, u[k], paper.vehicle.inertia,
+                                   paper.controller.sample_time, plant.PlantOptions().substeps)
+        predicted[k] = [*s[:3], *plant.euler_rates(s[0], s[1], s[3:])]
+    bound = 64 * np.finfo(np.float32).eps * np.abs(x).max(axis=0)
+    assert np.all(np.abs(predicted - x[1:]) <= bound)
+    assert np.abs(x).max(axis=0).min() > 0.01  # the run moves every component
 
 
 @needs_qemu
