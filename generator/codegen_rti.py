@@ -51,21 +51,26 @@ def check_name(name: str) -> str:
     return name
 
 
-def c_literal(value: float, precision: str) -> str:
-    """A C floating literal that parses to `value` rounded to the precision (exactly the
-    double for double; the nearest float, shortest form, for float)."""
+def c_literal(value: float, precision: str, toward_zero: bool = False) -> str:
+    """A C floating literal that parses to `value` rounded to the precision: exactly the
+    double for double; for float the nearest float (shortest form), or with toward_zero the
+    nearest one no larger in magnitude (for a bound: |u| <= u_max must hold exactly)."""
     value = float(value)
     if not np.isfinite(value):
         raise GenerateError(f"cannot emit the non-finite constant {value!r}")
     if precision == "float":
-        return np.format_float_scientific(np.float32(value), unique=True, trim="0") + "f"
+        single = np.float32(value)
+        if toward_zero and abs(float(single)) > abs(value):
+            single = np.nextafter(single, np.float32(0.0))
+        return np.format_float_scientific(single, unique=True, trim="0") + "f"
     text = repr(value)
     return text if ("." in text or "e" in text) else text + ".0"
 
 
-def c_initializer(values, precision: str, per_line: int = 6) -> str:
+def c_initializer(values, precision: str, per_line: int = 6, toward_zero: bool = False) -> str:
     """A brace initializer of the flattened (row-major) values."""
-    flat = [c_literal(v, precision) for v in np.asarray(values, dtype=float).ravel()]
+    flat = [c_literal(v, precision, toward_zero)
+            for v in np.asarray(values, dtype=float).ravel()]
     rows = [", ".join(flat[i:i + per_line]) for i in range(0, len(flat), per_line)]
     return "{" + (", \\\n    ".join(rows)) + "}"
 
@@ -255,10 +260,13 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
     p = lay.precision
     lit = lambda v: c_literal(v, p)
     init = lambda v: c_initializer(v, p)
+    # The bounds of (4), (5) and (33) are rounded toward zero in float: the torque clip and
+    # the certificate then hold for the configuration's bounds, not for ones 1 ulp larger.
+    bound = lambda v: c_literal(v, p, toward_zero=True)
     tight = 1.0 - data.backoff
     return [
         ("SAMPLE_TIME", lit(config.controller.sample_time), "delta, s"),
-        ("U_MAX", init(data.u_max), "torque bounds (5), N m"),
+        ("U_MAX", c_initializer(data.u_max, p, toward_zero=True), "torque bounds (5), N m"),
         ("Q", init(data.Q), "stage weight of (11), 6x6 row-major"),
         ("R", init(data.R), "input weight of (11), 3x3"),
         ("P", init(design.P), f"terminal weight ({design.terminal_weight}), 6x6"),
@@ -267,10 +275,11 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("S_FACTOR_T", init(data.S_factor_T), "L' with S = L L' (lower Cholesky factor L)"),
         ("K", init(design.K), "K of (29), 3x6 (in the CTC law of the model)"),
         ("INERTIA", init(config.vehicle.inertia), "diagonal of J, kg m^2 (in the model)"),
-        ("ANGLE_MAX", lit(data.angle_max), "phi_max of (4), rad"),
-        ("RATE_MAX", lit(data.rate_max), "omega_max of (4), rad/s"),
-        ("EPS_MAX", lit(design.eps_max), "eps_max of (20)"),
-        ("EPS_RATE_BOUND", lit(design.eps_rate_bound), "omega_max / sqrt(1 + sin^2 phi_max), (33)"),
+        ("ANGLE_MAX", bound(data.angle_max), "phi_max of (4), rad"),
+        ("RATE_MAX", bound(data.rate_max), "omega_max of (4), rad/s"),
+        ("EPS_MAX", bound(design.eps_max), "eps_max of (20)"),
+        ("EPS_RATE_BOUND", bound(design.eps_rate_bound),
+         "omega_max / sqrt(1 + sin^2 phi_max), (33)"),
         ("TERMINAL_BACKOFF", lit(data.backoff), "the subproblem uses eps^2 (1 - backoff)"),
         ("TIGHTENING", lit(tight), "1 - backoff: state rows and eps^2 in the subproblem"),
         ("SQRT_TIGHTENING", lit(float(np.sqrt(tight))), "sqrt(1 - backoff): the radius factor"),

@@ -197,6 +197,7 @@ class FloatReport:
     violations_float: dict
     certified_double: int
     certified_float: int
+    max_torque_ratio_float: float  # max_k,i |u_k,i| / u_max,i of the float loop: <= 1
 
     @property
     def rms_ratio(self) -> list[float]:
@@ -205,7 +206,8 @@ class FloatReport:
     @property
     def passed(self) -> bool:
         return (all(r <= FLOAT_RMS_TOLERANCE for r in self.rms_ratio)
-                and self.violations_double == self.violations_float)
+                and self.violations_double == self.violations_float
+                and self.max_torque_ratio_float <= 1.0)
 
     def summary(self) -> str:
         axes = ("phi", "theta", "psi")
@@ -219,6 +221,8 @@ class FloatReport:
                     f"(double {self.violations_double}, float {self.violations_float})")
         rows.append(f"  certified steps: double {self.certified_double}, float "
                     f"{self.certified_float} of {self.steps}")
+        rows.append(f"  float torques: max |u_i| / u_max,i = {self.max_torque_ratio_float!r} "
+                    f"(bound 1, exactly)")
         return "\n".join(rows)
 
 
@@ -237,4 +241,5 @@ def float_against_double(config: Config, steps: int | None = None, build_root=No
                        rms_float=f["rms_angle_error_deg"],
                        violations_double=d["constraint_violations"],
                        violations_float=f["constraint_violations"],
-                       certified_double=d["certified_steps"], certified_float=f["certified_steps"])
+                       certified_double=d["certified_steps"], certified_float=f["certified_steps"],
+                       max_torque_ratio_float=max(f["max_torque_ratio"]))

@@ -62,6 +62,7 @@ def test_float_closed_loop_within_two_percent_of_double(config, build_root):
     assert report.passed, report.summary()
     assert all(r <= lockstep.FLOAT_RMS_TOLERANCE for r in report.rms_ratio)
     assert report.violations_float == report.violations_double
+    assert report.max_torque_ratio_float <= 1.0  # no tolerance: the float bound is rounded down
     assert report.certified_float >= 0.98 * report.steps
 
 

@@ -134,6 +134,15 @@ def test_constants_are_the_designs_numbers_exactly(config, generated):
     assert "typedef float paper_quad_real;" in (generated["float"] / f"{NAME}_config.h").read_text()
 
 
+def test_float_bounds_are_rounded_toward_zero():
+    def single(text):  # the float the C compiler makes of a literal "...f"
+        return float(np.float32(text[:-1]))
+    assert single(codegen_rti.c_literal(17e-4, "float", toward_zero=True)) <= 17e-4
+    assert single(codegen_rti.c_literal(17e-4, "float")) > 17e-4  # the nearest is above
+    assert codegen_rti.c_literal(0.5, "float", toward_zero=True) == "5.0e-01f"  # exact
+    assert codegen_rti.c_literal(17e-4, "double") == "0.0017"
+
+
 def test_single_precision_rewrite_of_casadi_output():
     text = "a0=2.5000000000000000e+00;\n  a1=sin(a0)*1.e-3+cos(x)/sqrt(1.5) + fabs(y);\n" \
            "  casadi_fabs(z); int i=3; /* CasADi 3.8.2 */"
