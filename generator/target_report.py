@@ -25,6 +25,8 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from . import codegen_rti, statuses, target_build, target_stack
 from .config import Config
 from .target_build import FirmwareBuild, FirmwareRun, TargetError, Tools
@@ -193,6 +195,7 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
                           "-icount shift=0?")
 
     dependencies = dependency_sizes(compiled, linked, sizes)
+    per_step = run.ticks * run.instructions_per_tick  # empty without the firmware's trace
     soft_lib, dyn_lib = forbidden_symbols(undefined_symbols(tools, build.library))
     soft_elf, dyn_elf = forbidden_symbols(sizes)
     figures = [
@@ -234,6 +237,9 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
                              "ticks": run.calibration_ticks,
                              "instructions_per_tick": run.instructions_per_tick},
              "total_ticks": run.total_ticks,
+             **({"instructions_median": float(np.median(per_step)),
+                 "instructions_p99": float(np.percentile(per_step, 99))} if per_step.size
+                else {}),
              "final_state": [float(v) for v in run.final_state],
              "checksum": f"{run.checksum:#010x}"},
         soft_double_symbols=sorted(set(soft_lib) | set(soft_elf)),
@@ -287,6 +293,9 @@ def format_report(report: TargetReport) -> str:
         if i == 0:
             lines.append("  ".join("-" * w for w in widths) + "  " + "-" * 6)
     s = report.sections
+    if "instructions_median" in report.run:
+        lines += ["", f"instructions per step: median {report.run['instructions_median']:,.0f}, "
+                      f"99th percentile {report.run['instructions_p99']:,.0f}"]
     lines += ["",
               f"library sections: text {s['text']} B, rodata {s['rodata']} B, data "
               f"{s['data']} B, bss {s['bss']} B; caller-owned workspace {s['workspace']} B",
