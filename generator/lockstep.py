@@ -4,9 +4,10 @@ double: both controllers receive the same measured state every step of the close
 (python-rti's torque drives the plant). The contract: the torques agree within
 DOUBLE_TOLERANCE * u_max on every step and the statuses are identical. Both run the same
 operations in double, in the same order except the summation order of the condensing and
-of the QP's dot products (numpy's BLAS against plain loops): the torques differ by a few
-1e-16 relative, amplified by the QP's conditioning (about 1e2 to 1e4 here), so 1e-9 u_max
-leaves a wide margin for rounding and none for a wrong formula or a different active set.
+of the QP's dot products (numpy's BLAS against plain loops): rounding differences of a few
+1e-16, amplified by the QP's conditioning. Measured on the paper scenario: at most 4e-12
+u_max (1e-11 on the Crazyflie's). 1e-9 u_max leaves a wide margin for rounding and none for
+a wrong formula, a different active set or a different fallback.
 The QP iterates (the subproblems' statuses, iteration counts, ellipsoid multipliers and
 certificates, the last QP's multipliers, and the working set after the step) are compared
 too: the first step where they differ is reported, because it usually explains a later
@@ -16,10 +17,12 @@ float: the float C controller and the double C controller each run their own clo
 (floating-point differences change the trajectory, so a lockstep on one trajectory would
 compare float with a state it never produced). The contract: every axis' RMS tracking error
 within FLOAT_RMS_TOLERANCE of double's, and the same constraint record (violation counts per
-bound, metrics.py). The float controller's QP tolerances are relative to FLT_EPSILON
-(about 1e-7): the torques differ by about 1e-4 u_max step by step, the tracking error (about
-1e-2 rad) by far less than 2 % of itself, unless float changes what the controller does,
-e.g. many more fallbacks: that is what the bound is there to catch.
+bound, metrics.py). The float controller rounds at FLT_EPSILON (about 1e-7) and its QP
+tolerances are relative to it: its torques differ from double's by about 1e-4 u_max step by
+step, and the RMS errors by about 1e-5 of themselves (measured on the paper scenario), far
+below 2 %, unless float changes what the controller does (many more fallbacks, a different
+active set that sticks): that is what the bound is there to catch. And |u| <= u_max holds
+exactly in float too (the bounds are rounded toward zero, codegen_rti.c_literal).
 """
 from __future__ import annotations
 
