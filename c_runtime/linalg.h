@@ -8,15 +8,23 @@
 
 #include "nmpc_rt.h"
 
-/* x'y, summed in index order. */
+/*
+ * x'y with two partial sums, of the even and of the odd indices (each in index order),
+ * added at the end: half the dependent additions of one running sum (faster where the
+ * addition latency limits, as on x86), and few instructions per product (as on Cortex-M).
+ */
 static inline nmpc_rt_real nmpc_rt_dot(int n, const nmpc_rt_real *x, const nmpc_rt_real *y)
 {
-    nmpc_rt_real s = NMPC_RT_LITERAL(0.0);
+    nmpc_rt_real even = NMPC_RT_LITERAL(0.0), odd = NMPC_RT_LITERAL(0.0);
     int i;
-    for (i = 0; i < n; ++i) {
-        s += x[i] * y[i];
+    for (i = 0; i + 1 < n; i += 2) {
+        even += x[i] * y[i];
+        odd += x[i + 1] * y[i + 1];
     }
-    return s;
+    if (i < n) {
+        even += x[i] * y[i];
+    }
+    return even + odd;
 }
 
 /* y += a x */
@@ -46,17 +54,18 @@ static inline void nmpc_rt_rotate(int n, nmpc_rt_real c, nmpc_rt_real s, nmpc_rt
 
 /*
  * In-place Cholesky factorization A = L L' of the lower triangle of the n x n matrix A
- * (leading dimension lda); the strict upper triangle is not touched. Returns 0, or j + 1 if
- * the pivot of column j is not above tol times A_jj (not numerically positive definite).
- * work holds 2 n entries.
+ * (leading dimension lda), left-looking with nmpc_rt_dot; the strict upper triangle is not
+ * touched. Returns 0, or j + 1 if the pivot of column j is not above tol times A_jj (not
+ * numerically positive definite).
  */
-int NMPC_RT(cholesky)(int n, nmpc_rt_real *A, int lda, nmpc_rt_real tol, nmpc_rt_real *work);
+int NMPC_RT(cholesky)(int n, nmpc_rt_real *A, int lda, nmpc_rt_real tol);
 
-/* In-place inverse of a nonsingular lower triangular matrix (its strict upper triangle is
-   not touched); work holds n entries. */
+/* In-place inverse of a nonsingular lower triangular matrix, column by column by forward
+   substitution with nmpc_rt_dot (its strict upper triangle is not touched); work holds n
+   entries. */
 void NMPC_RT(lower_inverse)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *work);
 
-/* y = A x, A m x n (leading dimension lda); each y_i summed in the order of j. */
+/* y = A x, A m x n (leading dimension lda), y_i = nmpc_rt_dot(row i, x). */
 void NMPC_RT(matvec)(int m, int n, const nmpc_rt_real *A, int lda, const nmpc_rt_real *x,
                      nmpc_rt_real *y);
 

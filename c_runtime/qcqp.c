@@ -103,8 +103,7 @@ static int model_eval(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real mu, nmpc_
                 two_mu * ws->K[a * NMPC_RT_QCQP_PMAX + b];
         }
     }
-    if (NMPC_RT(cholesky)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, NMPC_RT_QP_PD_TOL,
-                          ws->model_work) != 0) {
+    if (NMPC_RT(cholesky)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, NMPC_RT_QP_PD_TOL) != 0) {
         return 0;
     }
     for (a = 0; a < p; ++a) {

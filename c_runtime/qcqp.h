@@ -84,7 +84,6 @@ typedef struct {
     nmpc_rt_real model_factor[NMPC_RT_QCQP_PMAX * NMPC_RT_QCQP_PMAX]; /* chol(I + 2 mu K) */
     nmpc_rt_real model_w[NMPC_RT_QCQP_PMAX];
     nmpc_rt_real model_t[NMPC_RT_QCQP_PMAX];
-    nmpc_rt_real model_work[2 * NMPC_RT_QCQP_PMAX];
     nmpc_rt_real model_mu;                                  /* mu of the last prediction */
     nmpc_rt_real model_z[NMPC_RT_QP_NMAX];                  /* z at lam_c + mu (model) */
     nmpc_rt_real model_u[NMPC_RT_QP_NMAX];                  /* active multipliers there */

@@ -14,6 +14,21 @@
 #define NMPC_RT_QP_ZERO NMPC_RT_LITERAL(0.0)
 #define NMPC_RT_QP_ONE NMPC_RT_LITERAL(1.0)
 
+/* sum |x_i|, with the even and odd partial sums of nmpc_rt_dot */
+static nmpc_rt_real abs_sum(int n, const nmpc_rt_real *x)
+{
+    nmpc_rt_real even = NMPC_RT_QP_ZERO, odd = NMPC_RT_QP_ZERO;
+    int i;
+    for (i = 0; i + 1 < n; i += 2) {
+        even += NMPC_RT_FABS(x[i]);
+        odd += NMPC_RT_FABS(x[i + 1]);
+    }
+    if (i < n) {
+        even += NMPC_RT_FABS(x[i]);
+    }
+    return even + odd;
+}
+
 static int bound_present(nmpc_rt_real b)
 {
     return NMPC_RT_FABS(b) < NMPC_RT_QP_INF;
@@ -389,7 +404,7 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
         }
     }
-    if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL, ws->work) != 0) {
+    if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
         return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
     }
     NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
@@ -399,12 +414,7 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
         ws->z0[k] = -ws->z0[k];
     }
     for (c = 0; c < qp->m; ++c) {
-        ws->row_norm1[c] = NMPC_RT_QP_ZERO;
-    }
-    for (k = 0; k < n; ++k) { /* row sums side by side, each in the order of k */
-        for (c = 0; c < qp->m; ++c) {
-            ws->row_norm1[c] += NMPC_RT_FABS(qp->A[c * n + k]);
-        }
+        ws->row_norm1[c] = abs_sum(n, qp->A + c * n);
     }
 
     if (warm_start(ws, qp, max_iterations, &iterations, z) != 0) {

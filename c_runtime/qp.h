@@ -88,7 +88,7 @@ typedef struct {
     nmpc_rt_real row_norm1[NMPC_RT_QP_MMAX];   /* ||a_i||_1 */
     nmpc_rt_real z0[NMPC_RT_QP_NMAX];          /* unconstrained minimizer -H^-1 g */
     nmpc_rt_real row_value[NMPC_RT_QP_MMAX];   /* A z */
-    nmpc_rt_real work[2 * NMPC_RT_QP_NMAX];    /* scratch of the linear algebra */
+    nmpc_rt_real work[NMPC_RT_QP_NMAX];        /* scratch of the linear algebra */
     int is_active[NMPC_RT_QP_MMAX + NMPC_RT_QP_NMAX];
     NMPC_RT(qp_working_set) warm;              /* copy of the warm start (may alias result) */
     int q;                                     /* size of the active set */

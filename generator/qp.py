@@ -83,15 +83,26 @@ class QPInputError(ValueError):
 
 # -- kernels that sum in the order of c_runtime/linalg.c (products are exact elementwise) ----
 def _dot(x: np.ndarray, y: np.ndarray) -> float:
-    """x'y summed in index order (nmpc_rt_dot)."""
+    """x'y as nmpc_rt_dot: the even and the odd indices summed separately (each in index
+    order), then added."""
+    p = x * y
+    even = np.add.accumulate(p[0::2])[-1] if p.shape[0] > 0 else 0.0
+    odd = np.add.accumulate(p[1::2])[-1] if p.shape[0] > 1 else 0.0
+    return float(even + odd)
+
+
+def _dot_in_order(x: np.ndarray, y: np.ndarray) -> float:
+    """x'y as one running sum in index order (the explicit loops of the C code)."""
     return float(np.add.accumulate(x * y)[-1]) if x.shape[0] > 0 else 0.0
 
 
 def _matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A x, each row summed in index order (matvec)."""
-    if A.shape[1] == 0:
-        return np.zeros(A.shape[0])
-    return np.add.accumulate(A * x, axis=1)[:, -1]
+    """A x, each row as _dot (matvec)."""
+    m, n = A.shape
+    P = A * x
+    even = np.add.accumulate(P[:, 0::2], axis=1)[:, -1] if n > 0 else np.zeros(m)
+    odd = np.add.accumulate(P[:, 1::2], axis=1)[:, -1] if n > 1 else np.zeros(m)
+    return even + odd
 
 
 def _matvec_transposed(A: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -101,35 +112,42 @@ def _matvec_transposed(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.add.accumulate(A * x[:, None], axis=0)[-1]
 
 
+def _abs_sums(A: np.ndarray) -> np.ndarray:
+    """sum_j |A_ij| per row, with the partial sums of _dot (abs_sum in qp.c)."""
+    m, n = A.shape
+    B = np.abs(A)
+    even = np.add.accumulate(B[:, 0::2], axis=1)[:, -1] if n > 0 else np.zeros(m)
+    odd = np.add.accumulate(B[:, 1::2], axis=1)[:, -1] if n > 1 else np.zeros(m)
+    return even + odd
+
+
 def _cholesky(H: np.ndarray) -> np.ndarray | None:
-    """Lower Cholesky factor from the lower triangle of H, right-looking (cholesky): after
-    column j is scaled, every trailing entry has L_ij L_kj subtracted, in the order of j.
-    None when a pivot is not above PD_TOL times the original diagonal entry."""
+    """Lower Cholesky factor from the lower triangle of H, left-looking with _dot
+    (cholesky); None when a pivot is not above PD_TOL times its diagonal entry."""
     n = H.shape[0]
-    A = np.tril(H).astype(float)
-    diagonal = np.diag(A).copy()
+    L = np.tril(H).astype(float)
     for j in range(n):
-        pivot = A[j, j]
-        if not pivot > PD_TOL * diagonal[j]:
+        pivot = L[j, j] - _dot(L[j, :j], L[j, :j])
+        if not pivot > PD_TOL * L[j, j]:
             return None
         diag = np.sqrt(pivot)
-        A[j, j] = diag
-        A[j + 1:, j] /= diag
-        column = A[j + 1:, j]
-        A[j + 1:, j + 1:] -= np.tril(column[:, None] * column[None, :])
-    return A
+        L[j, j] = diag
+        if j + 1 < n:
+            L[j + 1:, j] = (L[j + 1:, j] - _matvec(L[j + 1:, :j], L[j, :j])) / diag
+    return L
 
 
 def _lower_inverse(L: np.ndarray) -> np.ndarray:
-    """L^-1 row by row: X_ij = -(sum_{k=j}^{i-1} L_ik X_kj) / L_ii (lower_inverse; X is lower
-    triangular, so summing from k = 0 only adds exact zeros first)."""
+    """L^-1 column by column (lower_inverse): x_j = 1 / L_jj and
+    x_i = -(sum_{k=j}^{i-1} L_ik x_k) / L_ii for i > j."""
     n = L.shape[0]
     X = np.zeros((n, n))
-    for i in range(n):
-        inv_diag = 1.0 / L[i, i]
-        if i > 0:
-            X[i, :i] = -np.add.accumulate(L[i, :i, None] * X[:i, :i], axis=0)[-1] * inv_diag
-        X[i, i] = inv_diag
+    for j in range(n):
+        x = np.zeros(n)
+        x[j] = 1.0 / L[j, j]
+        for i in range(j + 1, n):
+            x[i] = -_dot(L[i, j:i], x[j:i]) / L[i, i]
+        X[j:, j] = x[j:]
     return X
 
 
@@ -145,7 +163,7 @@ def _lower_transposed_solve(L: np.ndarray, x: np.ndarray) -> np.ndarray:
     """L^-T x, back substitution (lower_transposed_solve)."""
     x = x.copy()
     for i in range(x.shape[0] - 1, -1, -1):
-        x[i] = (x[i] - _dot(L[i + 1:, i], x[i + 1:])) / L[i, i]
+        x[i] = (x[i] - _dot_in_order(L[i + 1:, i], x[i + 1:])) / L[i, i]
     return x
 
 
@@ -175,8 +193,7 @@ class _Workspace:
         self.active_side = [0] * n
         self.is_active = [0] * (self.m + n)
         self.q = 0
-        self.row_norm1 = (np.add.accumulate(np.abs(p.A), axis=1)[:, -1] if self.m > 0
-                          else np.zeros(0))
+        self.row_norm1 = _abs_sums(p.A) if self.m > 0 else np.zeros(0)
 
     # -- the constraints ---------------------------------------------------------------------
     def side_bound(self, c: int, side: int) -> float:
@@ -256,7 +273,7 @@ class _Workspace:
         q, R = self.q, self.R
         x = x.copy()
         for i in range(q):
-            x[i] = (x[i] - _dot(R[:i, i], x[:i])) / R[i, i]
+            x[i] = (x[i] - _dot_in_order(R[:i, i], x[:i])) / R[i, i]
         return x
 
     def most_violated(self, z: np.ndarray) -> tuple[int, int, float]:
@@ -477,7 +494,7 @@ def _objective_bound(problem: QPProblem) -> float | None:
     H = np.abs(problem.H)
     quadratic = linear = 0.0
     for i in range(s.shape[0]):
-        quadratic += s[i] * (2.0 * _dot(H[i, :i], s[:i]) + H[i, i] * s[i])
+        quadratic += s[i] * (2.0 * _dot_in_order(H[i, :i], s[:i]) + H[i, i] * s[i])
         linear += abs(problem.g[i]) * s[i]
     return 0.5 * quadratic + linear
 
@@ -557,7 +574,7 @@ class _ResidualModel:
         two_mu = 2.0 * self.mu
         z = trial.z.copy()
         for k in range(n - q):
-            z = z + (-two_mu * _dot(self.M[:, k], self.w)) * factor.Jt[q + k]
+            z = z + (-two_mu * _dot_in_order(self.M[:, k], self.w)) * factor.Jt[q + k]
         v = _matvec_transposed(Lq, self.w)
         u = factor.upper_solve(_matvec(factor.Jt[:q], v))
         for k in range(q):
