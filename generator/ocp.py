@@ -54,8 +54,10 @@ CERTIFY_TOL = 1e-6
 # typical plan is ~1e-5..1e-2 (angle errors of ~1e-2 rad, Q = 1, delta = 0.01, P ~ 1.5).
 # The objective is therefore divided by the terminal cost of an error of angle_max on one angle,
 # |angle_max e_1|_P^2 (0.011 for the paper's vehicle), which makes plans near the bounds cost
-# O(1). Measured on 400 steps of the `paper` scenario against a solve at tol = 1e-12: the
-# first input u_0 / u_max is within 5e-8 at tol = 1e-8, against 4e-6 without this scaling.
+# O(1). Measured on 400 steps of the `paper` scenario against solves at tol = 1e-12: at
+# tol = 1e-8 the first input u_0 / u_max is within 6e-7 on 99 % of the steps (median 6e-9;
+# up to 3e-5 on the 4 steps where the terminal constraint is active with a multiplier of
+# ~1e-10, a degenerate optimum), against 1.4e-4 (median 6e-7) without this scaling.
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,8 @@ class Ocp:
     x_scale: np.ndarray  # state_scale (6)
     cost_scale: float  # NLP objective = cost / cost_scale
     # CasADi Functions (see build_ocp for their signatures):
+    pack_plan: ca.Function
+    unpack_plan: ca.Function
     rollout: ca.Function
     plan_cost: ca.Function
     plan_margins: ca.Function
@@ -103,21 +107,15 @@ class Ocp:
     def pack(self, plan: Plan) -> np.ndarray:
         """The scaled decision vector w of a plan (its x[0] is not part of w)."""
         u, x = _plan_arrays(plan, self.N)
-        w = np.empty(self.n_w)
-        for k in range(self.N):
-            w[self.u_index(k)] = u[k] / self.u_scale
-            w[self.x_index(k + 1)] = x[k + 1] / self.x_scale
-        return w
+        return np.array(self.pack_plan(u.ravel(), x.ravel())).ravel()
 
     def unpack(self, w, x0) -> Plan:
         """The plan (SI units) of a decision vector, starting from x0."""
         w = np.asarray(w, dtype=float).ravel()
         if w.shape != (self.n_w,):
             raise ValueError(f"decision vector has {w.size} entries, expected {self.n_w}")
-        u = np.array([w[self.u_index(k)] * self.u_scale for k in range(self.N)])
-        x = np.vstack([np.asarray(x0, dtype=float).reshape(1, NX)]
-                      + [w[self.x_index(k)] * self.x_scale for k in range(1, self.N + 1)])
-        return Plan(u, x)
+        u, x = self.unpack_plan(w, _vector(x0, NX, "x0"))
+        return Plan(np.array(u).reshape(self.N, NU), np.array(x).reshape(self.N + 1, NX))
 
     def parameters(self, x0, eta_d, eps) -> np.ndarray:
         """p = [x0, eta_d, eps]."""
@@ -253,6 +251,22 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
     def saturate(u):
         return ca.fmin(ca.fmax(u, -u_maxs), u_maxs)
 
+    # w <-> plan: w = [v_0, z_1, v_1, z_2, ..., v_{N-1}, z_N] (see u_index, x_index).
+    u_columns = ca.reshape(us, NU, N)  # column k: u_k
+    x_columns = ca.reshape(xs, NX, N + 1)  # column k: x_k
+    pack_plan = ca.Function(
+        "pack_plan", [us, xs],
+        [ca.vec(ca.vertcat(u_columns / ca.repmat(u_maxs, 1, N),
+                           x_columns[:, 1:] / ca.repmat(ca.DM(x_scale), 1, N)))],
+        ["u", "x"], ["w"])
+    ws = ca.MX.sym("w", 9 * N)
+    w_columns = ca.reshape(ws, 9, N)
+    unpack_plan = ca.Function(
+        "unpack_plan", [ws, x0s],
+        [ca.vec(w_columns[:NU, :] * ca.repmat(u_maxs, 1, N)),
+         ca.vertcat(x0s, ca.vec(w_columns[NU:, :] * ca.repmat(ca.DM(x_scale), 1, N)))],
+        ["w", "x0"], ["u", "x"])
+
     states = [x0s]
     for k in range(N):
         states.append(model.rk4(states[-1], us[NU * k:NU * (k + 1)]))
@@ -297,5 +311,5 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
     return Ocp(N=N, n_w=9 * N, n_g=8 * N + 1, nlp=nlp,
                lbw=np.array(lbw), ubw=np.array(ubw), lbg=np.array(lbg), ubg=np.array(ubg),
                u_scale=u_max, x_scale=x_scale, cost_scale=cost_scale,
-               rollout=rollout, plan_cost=plan_cost, plan_margins=plan_margins, shift=shift,
+               pack_plan=pack_plan, unpack_plan=unpack_plan, rollout=rollout, plan_cost=plan_cost, plan_margins=plan_margins, shift=shift,
                ctc_plan=ctc_plan, terminal_radius=terminal_radius)

@@ -6,8 +6,8 @@ One sample:
    saturated u_CTC(x_N) appended (Ocp.shifted), or, without a previous plan, the rollout of the
    saturated CTC law from the measured state. The multipliers of the previous converged solve
    are shifted the same way and passed with Ipopt's warm start (measured on the `paper`
-   scenario: 3.6 Ipopt iterations per step on average instead of 7.8, half the time, and
-   the same closed loop to 1e-7 deg).
+   scenario: 3.9 Ipopt iterations per step on average instead of 9.6 with the primal guess
+   alone, and the same closed loop).
 2. The solve is certified (status 0) when Ipopt converged (Solve_Succeeded or
    Solved_To_Acceptable_Level) and the nonlinear rollout of the clipped inputs from the
    measured state satisfies (12b)-(12c) within ocp.CERTIFY_TOL (1e-6 of each bound, of the
@@ -38,16 +38,28 @@ from ..ocp import Ocp, Plan, build_ocp
 from .base import StepResult
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+NOT_SOLVED = "Not_Solved"  # details["ipopt_status"] when eps <= 0: no terminal set, no solve
 
 # Ipopt's warm start: the given multipliers are used, mu starts small, and the initial point
 # is pushed only slightly away from the bounds it touches. Used on every solve (with zero
 # multipliers when there is no previous solution): measured on the `steps` scenario, a
-# separate cold-start option set certifies the same 815/1500 steps and saves no time.
+# separate cold-start option set certifies the same steps and saves no time.
 WARM_START_OPTIONS = {
     "warm_start_init_point": "yes",
-    "mu_init": 1e-4,
+    "mu_init": 1e-6,
     "warm_start_bound_push": 1e-6,
     "warm_start_mult_bound_push": 1e-6,
+}
+# The KKT systems (86 rows, scaled variables) are small and well conditioned: MUMPS's own
+# scaling and Ipopt's minimum of one iterative refinement cost more than they give. Measured
+# with the generated C on 150 steps of `paper` (user CPU per step): 2.60 ms with Ipopt's
+# defaults, 2.20 ms without the refinement, 2.53 ms without MUMPS's scaling, 1.67 ms with
+# both and mu_init 1e-6 (instead of 1e-4); the same closed loop and the same certified steps
+# on `paper` (1500/1500) and `steps` (700/1500).
+LINEAR_SOLVER_OPTIONS = {
+    "min_refinement_steps": 0,
+    "mumps_permuting_scaling": 0,
+    "mumps_scaling": 0,
 }
 
 
@@ -61,6 +73,7 @@ def ipopt_options(config: Config) -> dict:
         # An "ipopt.opt" file in the working directory would otherwise change the options.
         "option_file_name": "",
         **WARM_START_OPTIONS,
+        **LINEAR_SOLVER_OPTIONS,
     }
 
 
@@ -108,7 +121,7 @@ class PythonIpoptController:
             guess = ocp.shifted(self._plan, eta_d)
         else:
             guess = ocp.ctc_rollout(x, eta_d)
-        details = {"ipopt_iterations": 0, "ipopt_status": "not solved: eps <= 0",
+        details = {"ipopt_iterations": 0, "ipopt_status": NOT_SOLVED,
                    "ipopt_us": 0.0}
 
         certified_u = None

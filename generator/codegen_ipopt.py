@@ -1,0 +1,370 @@
+"""The generated Ipopt backend: `generate(config, out_dir, name)`.
+
+A C controller with the API of the SQP-RTI controller (<name>_init, <name>_step,
+<name>_status_message, <name>_info, <name>_eta_dot_from_body_rates) plus <name>_free, that
+solves the full NLP of ocp.py every sample with Ipopt's C interface (IpStdCInterface.h), the
+algorithm of python-ipopt step for step: warm start from the shifted previous solution
+(primal and dual), certification of the converged plan on the nonlinear rollout, the
+fallback ladder. Double precision only (Ipopt's Number is double).
+
+Writes into out_dir, and nothing else:
+    <name>.h           public API: status codes, info and workspace structs, functions
+    <name>_config.h    dimensions, the <name>_real typedef (double), the constants
+    <name>.c           the controller (templates/ipopt/controller.c.j2): Ipopt's callbacks
+                       and the step
+    <name>_nlp.c/.h    CasADi-generated: the NLP callbacks (objective, gradient, constraints,
+                       their Jacobian, the Hessian of the Lagrangian) and the plan helpers
+                       of ocp.py (pack, unpack, rollout, cost, margins, shift, CTC rollout)
+    CMakeLists.txt     a static library target <name>; finds Ipopt or stops with a message
+    README.md          how to build and call it
+
+Every number is computed here from the same Ocp as python-ipopt: the templates only lay out
+numbers and names. The C compiles against Ipopt 3.11 (Debian's coinor-libipopt-dev) and
+3.14 (which renamed the C types and made Bool a C99 bool); the file picks the types from
+IpoptConfig.h.
+"""
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+import numpy as np
+
+from . import __version__, statuses
+from .c_declarations import Api, Dim, Enum, EnumMember, Field, Function, Parameter, Struct
+from .casadi_c import _quiet_unused_parameters as quiet_unused_parameters
+from .codegen_rti import GenerateError, c_initializer, c_literal, check_name, write_files
+from .config import Config
+from .controllers.python_ipopt import CONVERGED, NOT_SOLVED, ipopt_options
+from .design import design as run_design
+from .model import NU, NX, build_model
+from .ocp import CERTIFY_TOL, NP, Ocp, build_ocp
+from .resources import templates_dir
+
+# ws->initialized holds this after <name>_init (as in the RTI controller).
+INITIALIZED_MARK = 0x49504F50  # "IPOP"
+# Ipopt reads bounds at or beyond +-1e19 (nlp_upper_bound_inf) as infinite.
+IPOPT_INFINITY = 1e20
+# info->ipopt_status when the OCP was not solved (eps <= 0: no terminal set).
+IPOPT_NOT_SOLVED = 1000
+# Derivatives are propagated one direction at a time through the stage function: the
+# generated C holds one forward, one reverse and one forward-over-reverse copy of the stage
+# (about 11 000 lines for any N) instead of a copy per direction (38 000 lines for N = 5).
+MAX_NUM_DIR = 1
+
+SETUP_FAILED = statuses.Status(-5, "IPOPT_SETUP_FAILED",
+                               "Ipopt could not be set up (problem or option refused)")
+
+# Ipopt's ApplicationReturnStatus (IpReturnCodes_inc.h), by the names CasADi reports.
+IPOPT_RETURN_STATUS = {
+    0: "Solve_Succeeded", 1: "Solved_To_Acceptable_Level", 2: "Infeasible_Problem_Detected",
+    3: "Search_Direction_Becomes_Too_Small", 4: "Diverging_Iterates",
+    5: "User_Requested_Stop", 6: "Feasible_Point_Found", -1: "Maximum_Iterations_Exceeded",
+    -2: "Restoration_Failed", -3: "Error_In_Step_Computation", -4: "Maximum_CpuTime_Exceeded",
+    -5: "Maximum_WallTime_Exceeded", -10: "Not_Enough_Degrees_Of_Freedom",
+    -11: "Invalid_Problem_Definition", -12: "Invalid_Option", -13: "Invalid_Number_Detected",
+    -100: "Unrecoverable_Exception", -101: "NonIpopt_Exception_Thrown",
+    -102: "Insufficient_Memory", -199: "Internal_Error", IPOPT_NOT_SOLVED: NOT_SOLVED,
+}
+CONVERGED_CODES = tuple(code for code, text in IPOPT_RETURN_STATUS.items() if text in CONVERGED)
+
+
+@dataclass(frozen=True)
+class CasadiFunction:
+    """A CasADi function emitted under `name`, with its work sizes."""
+
+    name: str
+    function: ca.Function
+
+
+@dataclass(frozen=True)
+class Layout:
+    name: str
+    NAME: str
+    real: str
+    N: int
+    n_w: int
+    n_g: int
+    n_margins: int
+    jac_rows: tuple[int, ...]  # Ipopt's triplets of the Jacobian of g, in CasADi's order
+    jac_cols: tuple[int, ...]
+    hess_rows: tuple[int, ...]  # of the lower triangle of the Hessian of the Lagrangian
+    hess_cols: tuple[int, ...]
+    sz_arg: int  # CasADi work sizes, the largest over the functions
+    sz_res: int
+    sz_iw: int
+    sz_w: int
+
+
+def _renamed(name: str, f: ca.Function) -> ca.Function:
+    """f under a new name, its expression inlined (no wrapper call in the C), with dense
+    outputs (the C side reads them as plain arrays)."""
+    sym = ca.SX.sym if f.is_a("SXFunction") else ca.MX.sym
+    inputs = [sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outputs = f.call(inputs, True, False)
+    return ca.Function(name, inputs, [ca.densify(o) for o in outputs],
+                       [f.name_in(i) for i in range(f.n_in())],
+                       [f.name_out(i) for i in range(f.n_out())])
+
+
+def nlp_callbacks(ocp: Ocp, prefix: str) -> list[CasadiFunction]:
+    """Ipopt's callbacks as CasADi functions: f(w, p), its gradient, g(w, p), the Jacobian
+    of g (sparse, CasADi's column-major nonzeros) and the lower triangle of the Hessian of
+    sigma f + lam' g (sparse)."""
+    w, p = ocp.nlp["x"], ocp.nlp["p"]
+    sigma = ca.MX.sym("sigma")
+    lam = ca.MX.sym("lam", ocp.n_g)
+    options = {"max_num_dir": MAX_NUM_DIR}
+    nlp = ca.Function("nlp", [w, p], [ocp.nlp["f"], ocp.nlp["g"]], ["w", "p"], ["f", "g"],
+                      options)
+    lagrangian = ca.Function("lagrangian", [w, p, sigma, lam],
+                             [sigma * ocp.nlp["f"] + ca.dot(lam, ocp.nlp["g"])],
+                             ["w", "p", "sigma", "lam"], ["L"], options)
+    made = [
+        nlp.factory(prefix + "f", ["w", "p"], ["f"]),
+        nlp.factory(prefix + "grad_f", ["w", "p"], ["densify:grad:f:w"]),
+        nlp.factory(prefix + "g", ["w", "p"], ["densify:g"]),
+        nlp.factory(prefix + "jac_g", ["w", "p"], ["jac:g:w"]),
+        lagrangian.factory(prefix + "hess_l", ["w", "p", "sigma", "lam"], ["tril:hess:L:w:w"]),
+    ]
+    return [CasadiFunction(f.name(), f) for f in made]
+
+
+def plan_helpers(ocp: Ocp, model, prefix: str) -> list[CasadiFunction]:
+    """The plan functions of ocp.py (and the model's eta_dot conversion) for the C step."""
+    pairs = [("plan_pack", ocp.pack_plan), ("plan_unpack", ocp.unpack_plan),
+             ("plan_rollout", ocp.rollout), ("plan_cost", ocp.plan_cost),
+             ("plan_margins", ocp.plan_margins), ("plan_shift", ocp.shift),
+             ("plan_ctc", ocp.ctc_plan), ("terminal_radius", ocp.terminal_radius),
+             ("eta_dot_from_rates", model.eta_dot_from_rates)]
+    return [CasadiFunction(prefix + short, _renamed(prefix + short, f)) for short, f in pairs]
+
+
+def _triplets(sparsity: ca.Sparsity) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    return tuple(int(r) for r in sparsity.row()), tuple(int(c) for c in sparsity.get_col())
+
+
+def layout(config: Config, name: str, ocp: Ocp, functions: list[CasadiFunction]) -> Layout:
+    by_name = {f.name: f.function for f in functions}
+    jac = by_name[f"{name}_nlp_jac_g"].sparsity_out(0)
+    hess = by_name[f"{name}_nlp_hess_l"].sparsity_out(0)
+    jac_rows, jac_cols = _triplets(jac)
+    hess_rows, hess_cols = _triplets(hess)
+    if any(r < c for r, c in zip(hess_rows, hess_cols)):
+        raise GenerateError("internal: the Hessian of the Lagrangian is not lower triangular")
+    n_margins = int(ocp.plan_margins.sparsity_out(0).nnz())
+    fs = [f.function for f in functions]
+    return Layout(
+        name=name, NAME=name.upper(), real=f"{name}_real", N=ocp.N, n_w=ocp.n_w, n_g=ocp.n_g,
+        n_margins=n_margins, jac_rows=jac_rows, jac_cols=jac_cols, hess_rows=hess_rows,
+        hess_cols=hess_cols, sz_arg=max(int(f.sz_arg()) for f in fs),
+        sz_res=max(int(f.sz_res()) for f in fs), sz_iw=max(max(int(f.sz_iw()) for f in fs), 1),
+        sz_w=max(int(f.sz_w()) for f in fs))
+
+
+def status_members(lay: Layout) -> tuple[EnumMember, ...]:
+    codes = statuses.STATUSES + statuses.INPUT_ERRORS + (SETUP_FAILED,)
+    return tuple(EnumMember(f"{lay.NAME}_STATUS_{s.c_name}", s.code, s.message) for s in codes)
+
+
+def api(lay: Layout) -> Api:
+    """The public declarations of <name>.h (and of the cdef)."""
+    n, N, r = lay.name, lay.NAME, lay.real
+
+    def d(macro: str, value: int) -> Dim:
+        return Dim(f"{N}_{macro}", value)
+
+    NXd, NUd, NWd, NGd = d("NX", NX), d("NU", NU), d("NW", lay.n_w), d("NG", lay.n_g)
+    Nd, NPd, NMd = d("N", lay.N), d("NP", NP), d("NMARGINS", lay.n_margins)
+    STd = Dim(f"({N}_N + 1)", lay.N + 1)
+    three = Dim("3", 3)
+    info = Struct(f"{n}_info", "What one step did (filled by <name>_step).", (
+        Field("int", "status", doc="the return value: a <NAME>_STATUS_* code"),
+        Field("int", "qp_iterations", doc="Ipopt iterations of this step's solve"),
+        Field("int", "qp_solves", doc="NLP solves this step: 1, or 0 when eps <= 0"),
+        Field("int", "ipopt_status",
+              doc=f"Ipopt's ApplicationReturnStatus, {N}_IPOPT_NOT_SOLVED if not solved"),
+        Field(r, "eps", doc="terminal set radius of (33) for eta_d"),
+        Field(r, "cost", doc="cost (11) of the applied plan's rollout from x"),
+        Field(r, "max_margin",
+              doc="largest relative constraint margin of the solution's rollout (<= "
+                  f"{N}_CERTIFY_TOL: certified); NaN if not checked"),
+    ))
+    workspace = Struct(f"{n}_workspace", (
+        "The controller's memory, owned by the caller (e.g. static, or zeroed before the "
+        "first <name>_init). The fields are read-only for the caller: the lockstep tests "
+        "read them."), (
+        Field("int", "initialized", doc=f"{INITIALIZED_MARK:#x} once <name>_init has run"),
+        Field("void *", "problem", doc="Ipopt's IpoptProblem, made by <name>_init, freed by "
+                                        "<name>_free"),
+        Field("int", "has_plan", doc="plan_u/plan_x hold the plan applied last sample"),
+        Field(r, "plan_u", (Nd, NUd), "its torques u_0..u_{N-1}, N m"),
+        Field(r, "plan_x", (STd, NXd), "its predicted states x_0..x_N"),
+        Field(r, "plan_eta_d", (three,), "the set point it was made for"),
+        Field("int", "has_multipliers", doc="the multipliers below are last sample's"),
+        Field(r, "lam_g", (NGd,), "Ipopt's constraint multipliers"),
+        Field(r, "z_l", (NWd,), "Ipopt's lower bound multipliers"),
+        Field(r, "z_u", (NWd,), "Ipopt's upper bound multipliers"),
+        Field(r, "w", (NWd,), "Ipopt's variables (scaled plan, see ocp.py)"),
+        Field(r, "p", (NPd,), "NLP parameters [x0, eta_d, eps]"),
+        Field(r, "guess_u", (Nd, NUd), "initial guess: the shifted plan or the CTC rollout"),
+        Field(r, "guess_x", (STd, NXd), ""),
+        Field(r, "solution_u", (Nd, NUd), "Ipopt's torques, clipped to the bounds"),
+        Field(r, "solution_x", (STd, NXd), "Ipopt's states"),
+        Field(r, "margins", (NMd,), "constraint margins of the solution's rollout"),
+        Field(r, "objective", doc="Ipopt's final objective (scaled cost)"),
+        Field("int", "iterations", doc="Ipopt iterations of the last solve"),
+        Field("const " + r + " *", "arg", (d("SZ_ARG", lay.sz_arg),), "CasADi's work"),
+        Field(r + " *", "res", (d("SZ_RES", lay.sz_res),), ""),
+        Field("int", "iw", (d("SZ_IW", lay.sz_iw),), ""),
+        Field(r, "work", (d("SZ_W", lay.sz_w),), ""),
+    ))
+    status = Enum(f"{n}_status", f"Return values of the functions below (see "
+                  f"{n}_status_message).", status_members(lay))
+    ws_p = Parameter(f"{n}_workspace *", "ws")
+    cr = f"const {r}"
+    functions = (
+        Function("int", f"{n}_init", (ws_p,),
+                 "Sets up Ipopt (once per workspace: its problem object is kept) and starts a\n"
+                 "fresh closed loop. The workspace must be zeroed before its first init\n"
+                 f"(static storage is). Returns 0, {N}_STATUS_NULL_POINTER or\n"
+                 f"{N}_STATUS_IPOPT_SETUP_FAILED."),
+        Function("int", f"{n}_step", (ws_p, Parameter(cr, "x", (NXd,)),
+                                      Parameter(cr, "eta_d", (three,)),
+                                      Parameter(r, "u", (NUd,)),
+                                      Parameter(f"{n}_info *", "info")),
+                 "One sample for the measured x = [phi, theta, psi, dphi, dtheta, dpsi] (rad,\n"
+                 "rad/s) and the set point eta_d (rad): the OCP (11)-(12) solved by Ipopt,\n"
+                 "warm-started from the shifted previous solution, the nonlinear check of the\n"
+                 "plan, the fallback ladder. Writes the torque u (N m, |u_i| <= u_max_i) and,\n"
+                 "if info is not NULL, *info. Returns the status (0: certified plan, > 0: a\n"
+                 "fallback, < 0: bad input, u set to zero and the workspace unchanged)."),
+        Function("void", f"{n}_free", (ws_p,),
+                 "Releases Ipopt's problem object; init sets the workspace up again."),
+        Function("const char *", f"{n}_status_message", (Parameter("int", "status"),),
+                 "A static string describing a status code."),
+        Function("void", f"{n}_eta_dot_from_body_rates",
+                 (Parameter(cr, "eta", (three,)), Parameter(cr, "omega", (three,)),
+                  Parameter(r, "eta_dot", (three,))),
+                 "eta_dot = W(eta)^-1 omega, (1) and (3): the controller's state from the\n"
+                 "gyro's body rates omega (rad/s) and the Euler angles eta (rad)."),
+    )
+    return Api(typedefs=(("double", r),), enums=(status,), structs=(info, workspace),
+               functions=functions)
+
+
+def _ipopt_option_calls(config: Config) -> list[tuple[str, str, str]]:
+    """(Ipopt C function, option name, C value) for every option of python-ipopt."""
+    calls = []
+    for key, value in ipopt_options(config).items():
+        if isinstance(value, str):
+            calls.append(("AddIpoptStrOption", key, '"' + value + '"'))
+        elif isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise GenerateError(f"internal: Ipopt option {key} = {value!r} has no C form")
+        elif isinstance(value, int):
+            calls.append(("AddIpoptIntOption", key, str(value)))
+        else:
+            calls.append(("AddIpoptNumOption", key, c_literal(value, "double")))
+    return calls
+
+
+def _bounds(values) -> str:
+    finite = np.clip(np.asarray(values, dtype=float), -IPOPT_INFINITY, IPOPT_INFINITY)
+    return c_initializer(finite, "double")
+
+
+def _int_initializer(values, per_line: int = 16) -> str:
+    flat = [str(int(v)) for v in values]
+    rows = [", ".join(flat[i:i + per_line]) for i in range(0, len(flat), per_line)]
+    return "{\n    " + ",\n    ".join(rows) + "\n}"
+
+
+def _casadi_module(module: str, functions: list[CasadiFunction]) -> tuple[str, str]:
+    """(<module>.c, <module>.h) from CasADi, internal symbols prefixed <module>_casadi_."""
+    generator = ca.CodeGenerator(f"{module}.c", {
+        "with_header": True, "casadi_real": "double", "casadi_int": "int",
+        "prefix": f"{module}_casadi_", "with_export": False})
+    for item in functions:
+        generator.add(item.function)
+    with tempfile.TemporaryDirectory(prefix="attitude_nmpc_casadi_") as tmp:
+        generator.generate(tmp + "/")
+        source = (Path(tmp) / f"{module}.c").read_text(encoding="utf-8")
+        header = (Path(tmp) / f"{module}.h").read_text(encoding="utf-8")
+    return quiet_unused_parameters(source), header
+
+
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(templates_dir())), undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
+
+
+@dataclass(frozen=True)
+class Generated:
+    files: dict[str, str]  # file name -> text
+    layout: Layout
+    api: Api
+
+
+def build(config: Config, name: str) -> Generated:
+    """The generated files and their description (no file is written)."""
+    name = check_name(name)
+    design = run_design(config)
+    model = build_model(config, design)
+    ocp = build_ocp(config, design, model)
+    callbacks = nlp_callbacks(ocp, f"{name}_nlp_")
+    helpers = plan_helpers(ocp, model, f"{name}_")
+    functions = callbacks + helpers
+    lay = layout(config, name, ocp, functions)
+    declarations = api(lay)
+    source, header = _casadi_module(f"{name}_nlp", functions)
+    cons = config.constraints
+    context = {
+        "name": name, "NAME": lay.NAME, "real": lay.real, "version": __version__,
+        "config_name": config.name, "N": lay.N, "NX": NX, "NU": NU, "NP": NP,
+        "n_w": lay.n_w, "n_g": lay.n_g, "n_margins": lay.n_margins,
+        "stage_w": ocp.n_w // ocp.N, "stage_g": (ocp.n_g - 1) // ocp.N,
+        "jac_nnz": len(lay.jac_rows), "hess_nnz": len(lay.hess_rows),
+        "jac_rows": _int_initializer(lay.jac_rows), "jac_cols": _int_initializer(lay.jac_cols),
+        "hess_rows": _int_initializer(lay.hess_rows),
+        "hess_cols": _int_initializer(lay.hess_cols),
+        "lbw": _bounds(ocp.lbw), "ubw": _bounds(ocp.ubw),
+        "lbg": _bounds(ocp.lbg), "ubg": _bounds(ocp.ubg),
+        "sz_arg": lay.sz_arg, "sz_res": lay.sz_res, "sz_iw": lay.sz_iw, "sz_w": lay.sz_w,
+        "u_max": c_initializer(cons.torque_max, "double"),
+        "certify_tol": c_literal(CERTIFY_TOL, "double"),
+        "sample_time": c_literal(config.controller.sample_time, "double"),
+        "sample_time_ms": f"{1000 * config.controller.sample_time:g}",
+        "ipopt_infinity": c_literal(IPOPT_INFINITY, "double"),
+        "not_solved": IPOPT_NOT_SOLVED, "converged_codes": CONVERGED_CODES,
+        "initialized_mark": f"{INITIALIZED_MARK:#x}",
+        "options": _ipopt_option_calls(config), "api": declarations,
+        "statuses": status_members(lay), "functions": [f.name for f in functions],
+        "sources": [f"{name}.c", f"{name}_nlp.c"],
+        "tol": config.ipopt.tol, "max_iter": config.ipopt.max_iter,
+    }
+    env = _environment()
+    files = {
+        f"{name}.h": env.get_template("ipopt/controller.h.j2").render(context),
+        f"{name}_config.h": env.get_template("ipopt/config.h.j2").render(context),
+        f"{name}.c": env.get_template("ipopt/controller.c.j2").render(context),
+        f"{name}_nlp.c": source,
+        f"{name}_nlp.h": header,
+        "CMakeLists.txt": env.get_template("ipopt/CMakeLists.txt.j2").render(context),
+        "README.md": env.get_template("ipopt/README.md.j2").render(context),
+    }
+    return Generated(files=files, layout=lay, api=declarations)
+
+
+def cdef(config: Config, name: str) -> str:
+    """The cffi cdef of the generated library (the same declarations as <name>.h)."""
+    return build(config, name).api.cdef()
+
+
+def generate(config: Config, out_dir, name: str | None = None) -> list[Path]:
+    """Generate the Ipopt C controller into out_dir; returns the files written."""
+    name = check_name(config.name if name is None else name)
+    return write_files(Path(out_dir), build(config, name).files, [])
