@@ -6,7 +6,7 @@ Writes into out_dir, and nothing else:
     <name>.c            the controller (templates/rti/controller.c.j2): python-rti's steps
     <name>_model.c/.h   the CasADi stage functions (one RK4 step with its Jacobians, ...)
     nmpc_rt_config.h    the configuration of the copied runtime (c_runtime/nmpc_rt.h)
-    c_runtime/*         copied verbatim: the dense QP/QCQP solver
+    qp.c, qcqp.c, ...   every .c/.h file of c_runtime/, copied verbatim (the QP solver)
     CMakeLists.txt      a static library target <name> (C99, libm)
     README.md           how to call it
 
