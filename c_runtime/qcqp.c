@@ -294,8 +294,8 @@ static int invalid(NMPC_RT(qcqp_result) *result)
 int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                         const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
-                        int max_iterations, int max_multiplier_steps, nmpc_rt_real tolerance,
-                        NMPC_RT(qcqp_result) *result)
+                        nmpc_rt_real lam_max, int max_iterations, int max_multiplier_steps,
+                        nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result)
 {
     NMPC_RT(qp_problem) lam_qp;
     const NMPC_RT(qp_working_set) *warm = warm_start;
@@ -303,7 +303,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                  trace_LtL = NMPC_RT_QCQP_ZERO;
     nmpc_rt_real lam = lam_start, lo = NMPC_RT_QCQP_ZERO, hi = NMPC_RT_QCQP_ZERO;
     nmpc_rt_real best_lam = NMPC_RT_QCQP_ZERO, best_h = NMPC_RT_QCQP_ZERO;
-    int lo_known = 0, hi_known = 0, best_known = 0, have_terms = 0, have_bound = -1;
+    int lo_known = 0, hi_known = 0, best_known = 0, have_terms = 0, have_bound = -1, soft;
     int n, m, p, i, j, k, steps = 0, iterations = 0;
 
     if (ws == 0 || qp == 0 || ellipsoid == 0 || result == 0 || qp->n < 1 ||
@@ -312,6 +312,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         ellipsoid->p > NMPC_RT_QCQP_PMAX || ellipsoid->Lq == 0 || ellipsoid->cq == 0 ||
         !(ellipsoid->r2 > NMPC_RT_QCQP_ZERO) || !finite_real(ellipsoid->r2) ||
         !(lam_start >= NMPC_RT_QCQP_ZERO) || !finite_real(lam_start) ||
+        !(lam_max > NMPC_RT_QCQP_ZERO) ||
         !(tolerance > NMPC_RT_QCQP_ZERO && tolerance < NMPC_RT_LITERAL(1.0)) ||
         max_iterations < 0 || max_multiplier_steps < 0) {
         return invalid(result);
@@ -319,6 +320,10 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     n = qp->n;
     m = qp->m;
     p = ellipsoid->p;
+    soft = lam_max < NMPC_RT_QP_INF;
+    if (lam > lam_max) {
+        lam = lam_max;
+    }
 
     /* The scale of the search: the lam at which 2 lam Lq'Lq weighs as much as H (on average
        over the diagonal), with diag(Lq'Lq) summed in the order lam_terms uses. */
@@ -400,7 +405,11 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         } else {
             lo = lam;
             lo_known = 1;
-            if (have_bound < 0 && lam > NMPC_RT_QCQP_ZERO) {
+            if (soft && lam == lam_max) {
+                return finish(NMPC_RT_QCQP_PENALIZED, &ws->trial, lam, h, steps, iterations, n,
+                              m, result);
+            }
+            if (!soft && have_bound < 0 && lam > NMPC_RT_QCQP_ZERO) {
                 have_bound = objective_bound(qp, &F_ub); /* at lam = 0, phi <= F_ub */
             }
             if (have_bound > 0 && lam > NMPC_RT_QCQP_ZERO) {
@@ -445,6 +454,9 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 next = NMPC_RT_QCQP_TWO * base; /* no slope, or no progress (rounding) */
             } else if (next > NMPC_RT_QCQP_GROWTH * base) {
                 next = NMPC_RT_QCQP_GROWTH * base;
+            }
+            if (next > lam_max) {
+                next = lam_max;
             }
         }
         lam = next;

@@ -45,6 +45,13 @@
  * there means H + 2 lam Lq'Lq lost definiteness in rounding at a huge lam: the ellipsoid is
  * out of reach of the linear constraints in this precision).
  *
+ * Soft constraint (lam_max < NMPC_RT_QP_INF): the problem becomes the exact L1 penalty
+ *     minimize 1/2 z'Hz + g'z + lam_max max(0, ||Lq z + cq||^2 - r2)
+ * over the linear constraints, whose multiplier is min(lam*, lam_max): lam is capped at
+ * lam_max, and when h(lam_max) > 0 the QP at lam_max is the solution (status PENALIZED).
+ * The infeasibility certificate is not used then. lam_max = NMPC_RT_QP_INF (or +INFINITY)
+ * keeps the constraint hard.
+ *
  * The returned z satisfies the KKT conditions of the QCQP up to the band:
  *     H z + g + 2 lam Lq'(Lq z + cq) = A' y_rows + y_bounds    (signs as in qp.h).
  */
@@ -61,7 +68,7 @@ typedef struct {
 } NMPC_RT(qcqp_ellipsoid);
 
 typedef struct {
-    int status;           /* NMPC_RT_QP_* or NMPC_RT_QCQP_INEXACT */
+    int status;           /* NMPC_RT_QP_*, NMPC_RT_QCQP_INEXACT or NMPC_RT_QCQP_PENALIZED */
     nmpc_rt_real lam;     /* the multiplier of the quadratic constraint, >= 0 */
     nmpc_rt_real h;       /* ||Lq z + cq||^2 - r2 at the returned z */
     int multiplier_steps; /* lam values tried after the first (the last one possibly by
@@ -93,14 +100,15 @@ typedef struct {
 } NMPC_RT(qcqp_workspace);
 
 /*
- * Solves the QCQP. lam_start >= 0 is the first lam tried (0, or the previous controller
+ * Solves the QCQP. lam_max > 0 caps the multiplier (soft constraint, see above; INF: hard).
+ * lam_start >= 0 is the first lam tried (0, or the previous controller
  * step's lam to save steps); warm_start (may be NULL) is the working set of its QP. The
  * tolerance is the relative band above, in (0, 1). Returns result->status.
  */
 int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                         const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
-                        int max_iterations, int max_multiplier_steps, nmpc_rt_real tolerance,
-                        NMPC_RT(qcqp_result) *result);
+                        nmpc_rt_real lam_max, int max_iterations, int max_multiplier_steps,
+                        nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result);
 
 #endif /* NMPC_RT_QCQP_H */

@@ -521,6 +521,8 @@ const char *NMPC_RT(qp_status_message)(int status)
         return "Hessian not positive definite";
     case NMPC_RT_QCQP_INEXACT:
         return "multiplier search stopped at the best feasible iterate";
+    case NMPC_RT_QCQP_PENALIZED:
+        return "quadratic constraint violated at the penalty multiplier (exact-penalty solution)";
     case NMPC_RT_QP_INVALID_INPUT:
         return "invalid input";
     default:

@@ -39,6 +39,7 @@
 #define NMPC_RT_QP_INFEASIBLE 2            /* the constraints have no common point */
 #define NMPC_RT_QP_NOT_POSITIVE_DEFINITE 3 /* H is not (numerically) positive definite */
 #define NMPC_RT_QCQP_INEXACT 4             /* qcqp only: best feasible iterate, see qcqp.h */
+#define NMPC_RT_QCQP_PENALIZED 5           /* qcqp only: lam = lam_max, h > 0 (soft), qcqp.h */
 #define NMPC_RT_QP_INVALID_INPUT (-1)      /* bad dimensions, NULL, bad warm start */
 
 /* The problem: pointers to caller-owned data, never written. */

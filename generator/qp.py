@@ -26,6 +26,7 @@ MAX_ITERATIONS = 1
 INFEASIBLE = 2
 NOT_POSITIVE_DEFINITE = 3
 INEXACT = 4  # QCQP only
+PENALIZED = 5  # QCQP only: lam reached lam_max with h > 0 (the exact-penalty solution)
 INVALID_INPUT = -1
 
 INF = 1e20  # a bound with |value| >= INF is absent (so are +-inf)
@@ -597,13 +598,15 @@ class _ResidualModel:
 
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                warm_start: WorkingSet | None = None, lam_start: float = 0.0,
-               max_iterations: int = 1000, max_multiplier_steps: int = 20,
-               tolerance: float = 1e-6) -> QCQPResult:
+               lam_max: float = np.inf, max_iterations: int = 1000,
+               max_multiplier_steps: int = 20, tolerance: float = 1e-6) -> QCQPResult:
     """The QP plus ||Lq z + cq||^2 <= r2, by a safeguarded Newton search on its multiplier lam
     (c_runtime/qcqp.h): each lam is the QP with H + 2 lam Lq'Lq, g + 2 lam Lq'cq, warm-started
     from the previous lam's active set; SOLVED when lam = 0 is feasible or
     h = ||Lq z + cq||^2 - r2 is in [-tolerance r2, 0]. max_iterations bounds the active-set
     iterations summed over all QPs, max_multiplier_steps the lam values after lam_start.
+    A finite lam_max makes the constraint soft, the exact L1 penalty lam_max max(0, h): lam is
+    capped there and, if h(lam_max) > 0, z(lam_max) is the solution (status PENALIZED).
     """
     problem = _check_problem(problem)
     n, m = problem.H.shape[0], problem.A.shape[0]
@@ -613,6 +616,9 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
         raise QPInputError(f"Lq must be p x {n} and cq of length p >= 1")
     if not (0.0 < r2 < INF) or not (0.0 <= lam_start < INF) or not (0.0 < tolerance < 1.0):
         raise QPInputError("need 0 < r2, 0 <= lam_start (finite) and 0 < tolerance < 1")
+    if not lam_max > 0.0:
+        raise QPInputError("need lam_max > 0 (inf for a hard constraint)")
+    soft = lam_max < INF
     if max_iterations < 0 or max_multiplier_steps < 0:
         raise QPInputError("max_iterations and max_multiplier_steps must be >= 0")
     warm = _check_working_set(warm_start, n, m)
@@ -624,11 +630,11 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
     trace_LtL = float(np.add.accumulate(np.diag(LtL))[-1])
     # the lam at which 2 lam Lq'Lq weighs as much as H (on average over the diagonal)
     lam_scale = trace_H / (2.0 * trace_LtL) if trace_LtL > 0.0 else 1.0
-    F_ub = _objective_bound(problem)
+    F_ub = None if soft else _objective_bound(problem)
     rho_t = np.sqrt(r2 * (1.0 - 0.5 * tolerance))
     H_low = np.tril(problem.H)
 
-    lam = float(lam_start)
+    lam = min(float(lam_start), lam_max)
     lo = hi = 0.0
     lo_known = hi_known = False
     best: QPResult | None = None
@@ -666,6 +672,8 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 return finish(SOLVED, trial, lam, h)
         else:
             lo, lo_known = lam, True
+            if soft and lam == lam_max:
+                return finish(PENALIZED, trial, lam, h)
             if F_ub is not None and lam > 0.0:  # at lam = 0, phi = f(z) <= F_ub
                 # dual certificate: phi(lam) = f(z) + lam h above the max of f over the box
                 phi = _objective(problem, trial.z) + lam * h
@@ -698,6 +706,8 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 nxt = 2.0 * base  # no slope, or no progress (rounding)
             elif nxt > GROWTH * base:
                 nxt = GROWTH * base
+            if nxt > lam_max:
+                nxt = lam_max
         lam = float(nxt)
         steps += 1
         # The model's solution at a converged prediction that the safeguards kept: if it is

@@ -54,8 +54,9 @@ typedef struct {{
 int {prefix}qp_solve(void *ws, const qp_problem *qp, const qp_working_set *warm,
                      int max_iterations, qp_result *result);
 int {prefix}qcqp_solve(void *ws, const qp_problem *qp, const qcqp_ellipsoid *ellipsoid,
-                       const qp_working_set *warm, {real} lam_start, int max_iterations,
-                       int max_multiplier_steps, {real} tolerance, qcqp_result *result);
+                       const qp_working_set *warm, {real} lam_start, {real} lam_max,
+                       int max_iterations, int max_multiplier_steps, {real} tolerance,
+                       qcqp_result *result);
 const char *{prefix}qp_status_message(int status);
 size_t {prefix}sizeof_qp_problem(void);
 size_t {prefix}sizeof_qp_result(void);
@@ -162,8 +163,8 @@ class CRuntime:
 
     def solve_qcqp(self, problem: pyqp.QPProblem, Lq, cq, r2: float,
                    warm_start: pyqp.WorkingSet | None = None, lam_start: float = 0.0,
-                   max_iterations: int = 1000, max_multiplier_steps: int = 20,
-                   tolerance: float = 1e-6) -> pyqp.QCQPResult:
+                   lam_max: float = np.inf, max_iterations: int = 1000,
+                   max_multiplier_steps: int = 20, tolerance: float = 1e-6) -> pyqp.QCQPResult:
         keep: list = []
         qp = self._problem(problem, keep)
         ellipsoid = self.ffi.new("qcqp_ellipsoid *")
@@ -173,8 +174,8 @@ class CRuntime:
         ellipsoid.r2 = r2
         result = self.ffi.new("qcqp_result *")
         self._fn["qcqp_solve"](self.workspace, qp, ellipsoid, self._working_set(warm_start),
-                               lam_start, max_iterations, max_multiplier_steps, tolerance,
-                               result)
+                               lam_start, lam_max, max_iterations, max_multiplier_steps,
+                               tolerance, result)
         inner = self._qp_result(result.qp, qp.n, qp.m)
         return pyqp.QCQPResult(z=inner.z.copy(), status=result.status, lam=float(result.lam),
                                h=float(result.h), multiplier_steps=result.multiplier_steps,

@@ -223,3 +223,19 @@ def test_ctest_suite(tmp_path):
         done = subprocess.run(command, capture_output=True, text=True)
         assert done.returncode == 0, done.stdout + done.stderr
     assert "100% tests passed" in done.stdout
+
+
+def test_double_soft_qcqp_lockstep(c_double):
+    """The capped multiplier (exact-penalty ellipsoid) in C equals the numpy mirror."""
+    statuses = Counter()
+    for problem, Lq, cq, r2 in problems(211, 100):
+        hard = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6)
+        lam_max = 0.5 * hard.lam if hard.lam > 0.0 else 1.0
+        py = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6)
+        c = c_double.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6)
+        assert (c.status, c.multiplier_steps, c.iterations) == (
+            py.status, py.multiplier_steps, py.iterations)
+        assert_same_qp(py.qp, c.qp)
+        assert close(c.lam, py.lam, scale=0.0) and close(c.h, py.h, scale=r2)
+        statuses[py.status] += 1
+    assert statuses[qp.PENALIZED] >= 20  # every problem whose ellipsoid was active

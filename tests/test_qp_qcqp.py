@@ -202,3 +202,42 @@ def test_bad_input_is_refused():
         qp.solve_qcqp(problem, Lq, cq, r2, tolerance=0.0)
     with pytest.raises(qp.QPInputError):
         qp.solve_qcqp(problem, Lq, cq, r2, lam_start=-1.0)
+
+
+def test_soft_ellipsoid_is_the_exact_penalty_solution():
+    """lam_max caps the multiplier: below the cap the hard solution, above it z(lam_max)."""
+    generator = np.random.default_rng(59)
+    penalized = 0
+    for _ in range(40):
+        problem, Lq, cq, r2 = attitude_qcqp(generator)
+        hard = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=TOLERANCE)
+        if hard.status != qp.SOLVED or hard.lam == 0.0:
+            continue
+        # A cap above lam*: the same (hard) solution, to the band of the search.
+        above = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=2.0 * hard.lam, tolerance=TOLERANCE)
+        assert above.status == qp.SOLVED
+        assert above.lam == pytest.approx(hard.lam, rel=1e-6)
+        np.testing.assert_allclose(above.z, hard.z, atol=1e-6)
+        # A cap below lam*: the QP at lam = lam_max, still violating the ellipsoid.
+        cap = 0.5 * hard.lam
+        soft = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=cap, tolerance=TOLERANCE)
+        assert soft.status == qp.PENALIZED and soft.lam == cap and soft.h > 0.0
+        fixed = qp.solve_qp(qp.QPProblem(problem.H + 2 * cap * Lq.T @ Lq,
+                                         problem.g + 2 * cap * Lq.T @ cq, problem.A,
+                                         problem.lbA, problem.ubA, problem.lb, problem.ub))
+        np.testing.assert_allclose(soft.z, fixed.z, atol=1e-12)
+        penalized += 1
+    assert penalized >= 10
+
+
+def test_soft_ellipsoid_out_of_reach_gives_the_penalty_solution():
+    # The same problem as the dual-certificate test: hard, it is infeasible; soft, the
+    # minimizer of f + lam_max h over the box.
+    problem = qp.QPProblem(H=np.eye(2), g=np.zeros(2), A=np.zeros((0, 2)), lbA=np.zeros(0),
+                           ubA=np.zeros(0), lb=-np.ones(2), ub=np.ones(2))
+    Lq, cq, r2 = np.eye(2), np.array([-3.0, 0.0]), 1.0
+    assert qp.solve_qcqp(problem, Lq, cq, r2).status == qp.INFEASIBLE
+    soft = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=100.0)
+    assert soft.status == qp.PENALIZED and soft.lam == 100.0
+    np.testing.assert_allclose(soft.z, [1.0, 0.0], atol=1e-12)  # as close as the box allows
+    assert soft.h == pytest.approx(3.0)  # ||(1, 0) - (3, 0)||^2 - 1

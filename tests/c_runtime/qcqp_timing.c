@@ -24,8 +24,8 @@ int NMPC_RT(time_qcqp)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *q
     int k, status = 0;
     for (k = 0; k < repeats; ++k) {
         const double start = seconds();
-        status = NMPC_RT(qcqp_solve)(ws, qp, ellipsoid, warm_start, lam_start, max_iterations,
-                                     max_multiplier_steps, tolerance, result);
+        status = NMPC_RT(qcqp_solve)(ws, qp, ellipsoid, warm_start, lam_start, NMPC_RT_QP_INF,
+                                     max_iterations, max_multiplier_steps, tolerance, result);
         durations[k] = seconds() - start;
     }
     return status;

@@ -391,7 +391,8 @@ static void test_qcqp(void)
         e.Lq = Lq;
         e.cq = cq;
         e.r2 = r2;
-        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, 500, 30, tolerance, &qcqp_result);
+        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 30, tolerance,
+                                      &qcqp_result);
         check(status == NMPC_RT_QP_SOLVED, "qcqp", "status", (double)status);
         for (i = 0; i < P; ++i) {
             residual[i] = cq[i];
@@ -432,7 +433,8 @@ static void test_qcqp(void)
         e.Lq = Lq;
         e.cq = cq;
         e.r2 = 1;
-        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, 500, 50, tolerance, &qcqp_result);
+        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 50, tolerance,
+                                      &qcqp_result);
         check(status == NMPC_RT_QP_INFEASIBLE && qcqp_result.multiplier_steps < 30,
               "qcqp infeasible", "status", (double)status);
     }
