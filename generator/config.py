@@ -63,7 +63,7 @@ class RtiSettings:
     """Options of the SQP-RTI controller (optional [rti] table)."""
 
     max_linearizations: int = 5  # QP subproblems per step at most (1 + relinearizations)
-    qp_max_iterations: int = 60  # active-set iterations per QP at most
+    qp_max_iterations: int = 60  # active-set iterations per subproblem (all its QPs) at most
     terminal_backoff: float = 1e-3  # the subproblem uses eps^2 (1 - backoff)
     multiplier_iterations: int = 30  # 1-D search steps on the ellipsoid multiplier at most
 

@@ -28,8 +28,9 @@ from .design import Design
 from .model import NU, NX, Model, as_array
 
 # Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qcqp.h):
-# h is computed with a relative rounding error of a few p n eps.
-QCQP_TOLERANCE = {"double": 1e-6, "float": 1e-4}
+# h carries a rounding noise of about cond(H) eps: in float (cond(H) ~ 1e5 here) a band of 1e-4
+# left the search INEXACT on ~28 % of attitude-like problems, 1e-3 on ~1 %.
+QCQP_TOLERANCE = {"double": 1e-6, "float": 1e-3}
 
 # Rows per stage k = 1..N, in this order.
 ROWS_PER_STAGE = 4  # phi, theta, omega_x, omega_y
