@@ -74,7 +74,7 @@ CONVERGED_CODES = tuple(code for code, text in IPOPT_RETURN_STATUS.items() if te
 
 @dataclass(frozen=True)
 class CasadiFunction:
-    """A CasADi function emitted under `name`, with its work sizes."""
+    """A CasADi function emitted as the C function `name`."""
 
     name: str
     function: ca.Function

@@ -1,0 +1,211 @@
+"""`attitude-nmpc bench CONFIG --backend ipopt`: host timing of the generated Ipopt
+controller's <name>_step, with no Python in the timed loop, next to python-ipopt and the
+paper's Table 2.
+
+For each horizon: generate the controller (timed), run its closed loop on the `paper`
+scenario through cffi to record the measured states and set points, compile the controller
+(timed) and a C harness (templates/ipopt/bench_main.c.j2) that replays them, and run it: one
+untimed pass, then every step timed alone with clock_gettime(CLOCK_MONOTONIC). The replay
+is the closed loop exactly (the controller is deterministic), which the harness's statuses
+confirm. In the same run, python-ipopt (CasADi's nlpsol) is timed on the first steps of the
+same scenario; the ratio compares the two on those steps.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from . import cbuild, codegen_ipopt
+from .closed_loop import ClosedLoopError, run_closed_loop
+from .codegen_rti import c_initializer
+from .config import Config, ConfigError
+from .controllers.c_ipopt import CIpoptController
+from .controllers.python_ipopt import PythonIpoptController
+from .ipopt_build import IpoptInstallation, IpoptNotFound, system_ipopt
+from .metrics import PAPER_TABLE2_MS
+from .resources import templates_dir
+from .scenarios import paper
+
+TARGET_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Per-step times, ms."""
+
+    mean: float
+    median: float
+    min: float
+    max: float
+    std: float
+
+    @staticmethod
+    def of(values_ms) -> "Timing":
+        v = np.asarray(values_ms, dtype=float)
+        return Timing(float(np.mean(v)), float(np.median(v)), float(np.min(v)),
+                      float(np.max(v)), float(np.std(v)))
+
+
+@dataclass(frozen=True)
+class HorizonBench:
+    N: int
+    ipopt_version: str
+    generate_s: float
+    build_s: float
+    steps: int
+    c_ms: np.ndarray  # per step, the C harness
+    certified: int
+    iterations_mean: float
+    replay_matches: bool  # the harness's statuses are those of the cffi closed loop
+    python_ms: np.ndarray  # per step, python-ipopt on the first steps (may be empty)
+
+    @property
+    def ratio(self) -> float | None:
+        """python-ipopt's mean step time over the C controller's, on the same steps."""
+        n = len(self.python_ms)
+        return float(np.mean(self.python_ms) / np.mean(self.c_ms[:n])) if n else None
+
+
+def _rows(values: np.ndarray) -> list[str]:
+    return [c_initializer(row, "double", per_line=len(row)) for row in values]
+
+
+def _run(command: list[str], what: str) -> str:
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise cbuild.BuildError(f"{what} failed ({' '.join(command)}):\n"
+                                f"{done.stdout}{done.stderr}")
+    return done.stdout
+
+
+def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptInstallation,
+                  work: Path) -> HorizonBench:
+    name = config.name
+    source = work / "controller"
+    start = time.perf_counter()
+    codegen_ipopt.generate(config, source, name)
+    generate_s = time.perf_counter() - start
+
+    controller = CIpoptController(config, build_root=work / "cffi", ipopt=ipopt)
+    try:
+        trajectory = run_closed_loop(config, controller, paper(config, steps), steps,
+                                     progress=False)
+    finally:
+        controller.close()
+
+    cc = cbuild.compiler()
+    flags = [*cbuild.STRICT_FLAGS, *cbuild.OPTIMIZATION, *ipopt.flags]
+    objects = work / "objects"
+    objects.mkdir(exist_ok=True)
+    start = time.perf_counter()
+    for c_file in cbuild.sources(source):
+        _run([*cc, *flags, f"-I{source}", "-c", str(c_file), "-o",
+              str(objects / (c_file.stem + ".o"))], "the controller build")
+    build_s = time.perf_counter() - start
+
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(templates_dir())),
+                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
+                             trim_blocks=True, lstrip_blocks=True, autoescape=False)
+    harness = work / "bench_main.c"
+    harness.write_text(env.get_template("ipopt/bench_main.c.j2").render(
+        name=name, real=f"{name}_real", steps=trajectory.steps,
+        x=_rows(trajectory.x_measured), eta_d=_rows(trajectory.eta_d)), encoding="utf-8")
+    executable = work / "bench"
+    _run([*cc, *flags, f"-I{source}", str(harness), *sorted(str(p) for p in
+          objects.glob("*.o")), "-o", str(executable), "-lipopt", "-lm"], "the harness build")
+    table = np.array(_run([str(executable)], "the benchmark").split(),
+                     dtype=np.int64).reshape(-1, 5)
+    statuses, iterations, ns = table[:, 1], table[:, 2], table[:, 4]
+
+    python_ms = np.zeros(0)
+    if python_steps > 0:
+        reference = run_closed_loop(config, PythonIpoptController(config),
+                                    paper(config, steps), min(python_steps, steps),
+                                    progress=False)
+        python_ms = reference.solve_us / 1000.0
+    return HorizonBench(N=config.controller.horizon_steps, ipopt_version=ipopt.version,
+                        generate_s=generate_s, build_s=build_s, steps=len(ns),
+                        c_ms=ns / 1e6, certified=int(np.sum(statuses == 0)),
+                        iterations_mean=float(np.mean(iterations)),
+                        replay_matches=bool(np.array_equal(statuses, trajectory.status)),
+                        python_ms=python_ms)
+
+
+def bench(config: Config, horizons: list[int] | None = None, steps: int | None = None,
+          python_steps: int = 100, ipopt: IpoptInstallation | None = None,
+          work_dir=None) -> list[HorizonBench]:
+    steps = steps or paper(config).length
+    ipopt = ipopt or system_ipopt()
+    results = []
+    with tempfile.TemporaryDirectory(prefix="attitude_nmpc_bench_ipopt_") as tmp:
+        root = Path(work_dir) if work_dir else Path(tmp)
+        for N in horizons or [config.controller.horizon_steps]:
+            work = root / f"N{N}"
+            work.mkdir(parents=True, exist_ok=True)
+            results.append(bench_horizon(config.with_changes(horizon_steps=N), steps,
+                                         python_steps, ipopt, work))
+    return results
+
+
+def report(results: list[HorizonBench]) -> str:
+    lines = []
+    for r in results:
+        c = Timing.of(r.c_ms)
+        row = lambda label, t: (f"{label:<34} {t.mean:>8.3f} {t.min:>8.3f} {t.max:>8.3f} "
+                                f"{t.std:>8.3f} {t.median:>8.3f}")
+        lines += [
+            f"N = {r.N}: computing time per step [ms] of the generated Ipopt controller "
+            f"(Ipopt {r.ipopt_version}), C harness, paper scenario replayed, {r.steps} steps "
+            f"(cf. Table 2 of the paper)",
+            f"{'':<34} {'Mean':>8} {'Min':>8} {'Max':>8} {'Std':>8} {'Median':>8}",
+            row("generated C + Ipopt", c)]
+        if len(r.python_ms):
+            p = Timing.of(r.python_ms)
+            first = Timing.of(r.c_ms[:len(r.python_ms)])
+            lines += [row(f"  the same, first {len(r.python_ms)} steps", first),
+                      row(f"python-ipopt, first {len(r.python_ms)} steps", p)]
+        t = PAPER_TABLE2_MS
+        lines.append(f"{'paper (Python + IPOPT), Table 2':<34} {t['mean']:>8.3f} "
+                     f"{t['min']:>8.3f} {t['max']:>8.3f} {t['std']:>8.3f} {'-':>8}")
+        lines.append(f"  certified {r.certified}/{r.steps}, Ipopt iterations per step "
+                     f"{r.iterations_mean:.2f}, generate {r.generate_s:.2f} s, build "
+                     f"{r.build_s:.2f} s"
+                     + ("" if r.replay_matches else "; replay statuses differ from the "
+                        "closed loop!"))
+        if r.ratio is not None:
+            lines.append(f"  ratio python-ipopt / C (mean, same steps) = {r.ratio:.1f}")
+        lines.append(f"  target mean <= {TARGET_MEAN_MS:g} ms per step: "
+                     f"{'met' if c.mean <= TARGET_MEAN_MS else 'not met'} "
+                     f"(mean {c.mean:.3f} ms)")
+    return "\n".join(lines)
+
+
+def run(config: Config, args) -> int:
+    """The bench sub-command for --backend ipopt (args: horizon, steps, ipopt_steps)."""
+    horizons = getattr(args, "horizon", None)
+    for N in horizons or []:
+        try:
+            config.with_changes(horizon_steps=N)
+        except ConfigError as exc:
+            print(f"attitude-nmpc bench: error: --horizon {N}: {exc.reason}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    try:
+        results = bench(config, horizons, getattr(args, "steps", None),
+                        getattr(args, "ipopt_steps", 100))
+    except IpoptNotFound as exc:
+        print(f"attitude-nmpc bench: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (cbuild.BuildError, ClosedLoopError) as exc:
+        print(f"attitude-nmpc bench: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print(report(results))
+    return 0
