@@ -9,4 +9,5 @@ COMMANDS = (
     "verify",
     "bench",
     "target_report",
+    "campaign",
 )
