@@ -46,8 +46,8 @@ NP = NX + 3 + 1  # parameters: x0, eta_d, eps
 # dynamics to tol. Errata 9 measured overshoots of ~6e-6 relative for an unscaled
 # formulation: 1e-8 N m of relaxation on a 1.7e-3 N m bound. In this scaled formulation
 # the bounds are O(1), and the largest overshoot measured over the `paper` and `steps`
-# scenarios (2300 converged solves) is 1e-8 of a bound. 1e-6 certifies every converged
-# solution with a margin of 100 and still rejects a plan that really leaves the set.
+# scenarios (2200 converged solves) is 4e-9 of a bound. 1e-6 certifies every converged
+# solution with a wide margin and still rejects a plan that really leaves the set.
 CERTIFY_TOL = 1e-6
 
 # COST_SCALE_NOTE: Ipopt's dual infeasibility test (tol) is absolute, and the cost of a
