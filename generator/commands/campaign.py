@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -14,17 +15,18 @@ from ..config import load_config
 EXIT_DIVERGED = 1  # at least one run diverged
 EXIT_BAD_INPUT = 2  # bad configuration, option or output directory
 
-DESCRIPTION = f"""\
-Monte Carlo closed loops of the generated C controller (c-rti) against the simulated vehicle.
-Each run draws, from its own seeded generator, an inertia mismatch per axis (uniform in
-{campaign.INERTIA_RANGE[0]:g}..{campaign.INERTIA_RANGE[1]:g}), gyro noise (std up to
-{campaign.GYRO_NOISE_MAX:g} rad/s), angle noise (std up to {campaign.ANGLE_NOISE_MAX:g} rad), a
-one-sample input delay (probability {campaign.DELAY_PROBABILITY:g}) and random set-point steps
-(roll and pitch within {100 * campaign.TILT_FRACTION:g} % of the angle limit, yaw within
-+-{math.degrees(campaign.YAW_RANGE):g} deg, each held
-{campaign.HOLD_RANGE[0]:g}-{campaign.HOLD_RANGE[1]:g} s). Runs in parallel; writes
-campaign.json and campaign.png into --out and prints a summary. The same seed gives the same
-campaign.json, whatever the number of workers."""
+DESCRIPTION = textwrap.fill(
+    "Monte Carlo closed loops of the generated C controller (c-rti) against the simulated "
+    "vehicle. Each run draws, from its own seeded generator, an inertia mismatch per axis "
+    f"(uniform in {campaign.INERTIA_RANGE[0]:g}..{campaign.INERTIA_RANGE[1]:g}), gyro noise "
+    f"(std up to {campaign.GYRO_NOISE_MAX:g} rad/s), angle noise (std up to "
+    f"{campaign.ANGLE_NOISE_MAX:g} rad), a one-sample input delay (probability "
+    f"{campaign.DELAY_PROBABILITY:g}) and random set-point steps (roll and pitch within "
+    f"{100 * campaign.TILT_FRACTION:g} % of the angle limit, yaw within "
+    f"+-{math.degrees(campaign.YAW_RANGE):g} deg, each held {campaign.HOLD_RANGE[0]:g}-"
+    f"{campaign.HOLD_RANGE[1]:g} s). Runs in parallel; writes campaign.json and campaign.png "
+    "into --out and prints a summary. The same seed gives the same campaign.json, whatever "
+    "the number of workers.", width=92)
 
 EPILOG = f"""\
 a run diverged: it stopped (the vehicle reached |theta| = 90 deg, or no usable torque), or the
