@@ -147,7 +147,7 @@ def _triplets(sparsity: ca.Sparsity) -> tuple[tuple[int, ...], tuple[int, ...]]:
     return tuple(int(r) for r in sparsity.row()), tuple(int(c) for c in sparsity.get_col())
 
 
-def layout(config: Config, name: str, ocp: Ocp, functions: list[CasadiFunction]) -> Layout:
+def layout(name: str, ocp: Ocp, functions: list[CasadiFunction]) -> Layout:
     by_name = {f.name: f.function for f in functions}
     jac = by_name[f"{name}_nlp_jac_g"].sparsity_out(0)
     hess = by_name[f"{name}_nlp_hess_l"].sparsity_out(0)
@@ -318,7 +318,7 @@ def build(config: Config, name: str) -> Generated:
     callbacks = nlp_callbacks(ocp, f"{name}_nlp_")
     helpers = plan_helpers(ocp, model, f"{name}_")
     functions = callbacks + helpers
-    lay = layout(config, name, ocp, functions)
+    lay = layout(name, ocp, functions)
     declarations = api(lay)
     source, header = _casadi_module(f"{name}_nlp", functions)
     cons = config.constraints

@@ -14,9 +14,10 @@ from attitude_nmpc.cli import main
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_ipopt import CIpoptController
 from attitude_nmpc.controllers.python_ipopt import CONVERGED, NOT_SOLVED, PythonIpoptController
+from attitude_nmpc.design import design
+from attitude_nmpc.model import build_model
+from attitude_nmpc.ocp import build_ocp
 from attitude_nmpc.ipopt_build import IpoptNotFound, casadi_ipopt, system_ipopt
-from attitude_nmpc.plant import Plant
-from attitude_nmpc.scenarios import paper
 from attitude_nmpc.verify_ipopt import TOLERANCE, lockstep
 
 from conftest import PAPER_TOML
@@ -94,6 +95,45 @@ def test_the_nlp_callbacks_are_horizon_independent_code():
              .files[f"{NAME}_nlp.c"].count("\n") for N in (5, 20)}
     assert lines[20] < 1.3 * lines[5]
     assert lines[5] < 20000
+
+
+def test_callbacks_are_the_derivatives_of_the_nlp():
+    """The functions the C hands to Ipopt, against central differences of f and g at a
+    random point: the gradient, the Jacobian (scattered from its triplets, as Ipopt reads
+    them) and the lower triangle of the Hessian of sigma f + lam' g. With h = 1e-6 on O(1)
+    scaled variables, the differences have rounding errors of ~1e-16 * |value| / h, 1e-8
+    for values up to 100, and truncation errors of ~h^2: hence atol 1e-8 on the first
+    derivatives and 1e-6 on the Hessian (differences of the gradient, two roundings)."""
+    design_ = design(CONFIG)
+    ocp = build_ocp(CONFIG, design_, build_model(CONFIG, design_))
+    f, grad, g, jac, hess = (c.function for c in codegen_ipopt.nlp_callbacks(ocp, "t_"))
+    rng = np.random.default_rng(2)
+    w = rng.uniform(-0.5, 0.5, ocp.n_w)
+    p = ocp.parameters(rng.uniform(-0.05, 0.05, 6), [0.01, -0.02, 0.1], 0.05)
+    sigma, lam = 0.7, rng.normal(size=ocp.n_g)
+    h = 1e-6
+    value = lambda fn, v: np.array(fn(v, p)).ravel()
+    dense = lambda sp, values: _scatter(sp, np.array(values).ravel())
+    J = dense(jac.sparsity_out(0), jac(w, p).nonzeros())
+    H = dense(hess.sparsity_out(0), hess(w, p, sigma, lam).nonzeros())
+    grad_lagrangian = lambda v: sigma * value(grad, v) + dense(
+        jac.sparsity_out(0), jac(v, p).nonzeros()).T @ lam
+    for i in range(ocp.n_w):
+        e = np.zeros(ocp.n_w)
+        e[i] = h
+        df = (value(f, w + e) - value(f, w - e)) / (2 * h)
+        assert value(grad, w)[i] == pytest.approx(df[0], rel=1e-6, abs=1e-8)
+        np.testing.assert_allclose(J[:, i], (value(g, w + e) - value(g, w - e)) / (2 * h),
+                                   rtol=1e-6, atol=1e-8)
+        column = (grad_lagrangian(w + e) - grad_lagrangian(w - e)) / (2 * h)
+        np.testing.assert_allclose(H[i:, i], column[i:], rtol=1e-6, atol=1e-6)
+    assert np.all(np.triu(H, 1) == 0)
+
+
+def _scatter(sparsity, values):
+    dense = np.zeros(sparsity.shape)
+    dense[np.array(sparsity.row()), np.array(sparsity.get_col())] = values
+    return dense
 
 
 @pytest.mark.parametrize("installation", installations())
