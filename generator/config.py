@@ -66,6 +66,13 @@ class RtiSettings:
     qp_max_iterations: int = 60  # active-set iterations per subproblem (all its QPs) at most
     terminal_backoff: float = 1e-3  # the subproblem uses eps^2 (1 - backoff)
     multiplier_iterations: int = 30  # 1-D search steps on the ellipsoid multiplier at most
+    # Exact-penalty (L1) weights of the soft subproblem, solved when the hard one is
+    # infeasible: per unit of state-bound violation (the slack, in units of the bounds) and
+    # per unit of terminal violation ((x_N - x_e)'S(x_N - x_e) / eps^2 - 1). The state bounds
+    # come first (safety), the terminal set after: on the `steps` scenario these defaults
+    # keep every bound within the 1e-3 backoff on the paper's vehicle and the Crazyflie.
+    state_penalty: float = 1e4
+    terminal_penalty: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -220,6 +227,10 @@ def parse_config(data: dict, source: str | None = None) -> Config:
         multiplier_iterations=_number(t.key("multiplier_iterations"),
                                       t.get("multiplier_iterations", d.multiplier_iterations),
                                       source, integer=True),
+        state_penalty=_number(t.key("state_penalty"), t.get("state_penalty", d.state_penalty),
+                              source),
+        terminal_penalty=_number(t.key("terminal_penalty"),
+                                 t.get("terminal_penalty", d.terminal_penalty), source),
     )
     t.reject_unknown()
     _check(1 <= rti.max_linearizations <= 20, "rti.max_linearizations", rti.max_linearizations,
@@ -230,6 +241,9 @@ def parse_config(data: dict, source: str | None = None) -> Config:
            "must be in [0, 0.5)", source)
     _check(1 <= rti.multiplier_iterations <= 200, "rti.multiplier_iterations",
            rti.multiplier_iterations, "must be in [1, 200]", source)
+    for key in ("state_penalty", "terminal_penalty"):
+        value = getattr(rti, key)
+        _check(0 < value <= 1e6, f"rti.{key}", value, "must be in (0, 1e6]", source)
 
     t = top.table("ipopt", required=False)
     d = IpoptSettings()

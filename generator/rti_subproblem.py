@@ -15,6 +15,14 @@ where H = 2 [sum_{k=1}^{N-1} G_k'Q G_k + blkdiag(U R U) + G_N'P G_N / delta], th
 discretized as delta sum_k l(x_k, u_k) + V(x_N). The preparation (linearize, condense, H) needs
 only the plan; the feedback (g, the bounds, the ellipsoid offset) needs x and eta_d.
 
+When that QP has no solution (the OCP is infeasible after a large set-point jump, errata 9),
+the soft subproblem is the exact (L1) penalty of the state rows and the terminal set:
+    min 1/2 z'Hz + g'z + 1/2 sigma s^2 + rho_s s + rho_t max(0, ||Lq z + cq||^2 - 1)
+    s.t. lbA - s <= A z <= ubA + s (each row split into its two sides), -1 <= z <= 1, s >= 0,
+with one slack s for all state rows (in units of their bounds) and the terminal violation
+priced through the ellipsoid multiplier capped at rho_t (c_runtime/qcqp.h). A feasible
+problem never gets here: it is solved hard first.
+
 This module is the specification of the generated C (templates/rti/*): same order of steps.
 """
 from __future__ import annotations
@@ -31,6 +39,10 @@ from .model import NU, NX, Model, as_array
 # h carries a rounding noise of about cond(H) eps: in float (cond(H) ~ 1e5 here) a band of 1e-4
 # left the search INEXACT on ~28 % of attitude-like problems, 1e-3 on ~1 %.
 QCQP_TOLERANCE = {"double": 1e-6, "float": 1e-3}
+
+# Quadratic weight of the slack in the soft subproblem: it keeps the QP strictly convex
+# (c_runtime/qp.h needs H > 0) and is small against the linear price rho_s of the slack.
+SLACK_HESSIAN = 1e-2
 
 # Rows per stage k = 1..N, in this order.
 ROWS_PER_STAGE = 4  # phi, theta, omega_x, omega_y
@@ -49,6 +61,8 @@ class SubproblemData:
     angle_max: float
     rate_max: float
     backoff: float  # the subproblem tightens eps^2 and the state bounds by (1 - backoff)
+    state_penalty: float  # rho_s of the soft subproblem
+    terminal_penalty: float  # rho_t of the soft subproblem (the cap of the multiplier)
 
     @staticmethod
     def from_design(config: Config, design: Design) -> "SubproblemData":
@@ -58,7 +72,9 @@ class SubproblemData:
             u_max=np.array(config.constraints.torque_max, dtype=float),
             Q=design.Q, R=design.R, P_over_delta=design.P / config.controller.sample_time,
             S_factor_T=L.T, angle_max=config.constraints.angle_max,
-            rate_max=config.constraints.rate_max, backoff=config.rti.terminal_backoff)
+            rate_max=config.constraints.rate_max, backoff=config.rti.terminal_backoff,
+            state_penalty=config.rti.state_penalty,
+            terminal_penalty=config.rti.terminal_penalty)
 
     @property
     def nz(self) -> int:
@@ -172,3 +188,25 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
     cq = data.S_factor_T @ (c[N] - x_e) / radius
     return QcqpData(H=lin.H, g=g, A=A, lbA=lbA, ubA=ubA, lb=-np.ones(nz), ub=np.ones(nz),
                     Lq=Lq, cq=cq)
+
+
+def soft_qcqp(data: SubproblemData, sub: QcqpData) -> QcqpData:
+    """The exact-penalty subproblem in [z; s]: row i of sub becomes rows 2i (its upper side,
+    A_i z - s <= ubA_i) and 2i + 1 (its lower side, A_i z + s >= lbA_i)."""
+    nz, m = data.nz, data.nrows
+    H = np.zeros((nz + 1, nz + 1))
+    H[:nz, :nz] = sub.H
+    H[nz, nz] = SLACK_HESSIAN
+    A = np.zeros((2 * m, nz + 1))
+    A[0::2, :nz] = sub.A
+    A[0::2, nz] = -1.0
+    A[1::2, :nz] = sub.A
+    A[1::2, nz] = 1.0
+    lbA = np.full(2 * m, -np.inf)
+    ubA = np.full(2 * m, np.inf)
+    ubA[0::2] = sub.ubA
+    lbA[1::2] = sub.lbA
+    return QcqpData(
+        H=H, g=np.append(sub.g, data.state_penalty), A=A, lbA=lbA, ubA=ubA,
+        lb=np.append(sub.lb, 0.0), ub=np.append(sub.ub, np.inf),
+        Lq=np.hstack([sub.Lq, np.zeros((sub.Lq.shape[0], 1))]), cq=sub.cq)

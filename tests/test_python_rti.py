@@ -1,5 +1,7 @@
 """python-rti: the SQP-RTI reference controller, its fallback ladder, and its closed loop on
-the paper scenario."""
+the paper and steps scenarios."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers import python_rti
 from attitude_nmpc.controllers.python_rti import PythonRtiController, shift_working_set
 from attitude_nmpc.plant import euler_rates, integrate_sample
-from attitude_nmpc.scenarios import paper
+from attitude_nmpc.scenarios import paper, steps
 
 from conftest import PAPER_TOML
 
@@ -99,7 +101,7 @@ def test_certified_plans_reach_the_terminal_set_on_the_plant(paper_run, config):
     assert worst <= 1.0 + 1e-6
 
 
-def test_fallback_shifted_then_ctc(config, monkeypatch):
+def test_fallback_ladder(config, monkeypatch):
     controller = PythonRtiController(config)
     x = np.array([0.01, -0.01, 0.0, 0.1, 0.0, 0.0])
     eta_d = np.array([0.02, 0.0, 0.05])
@@ -115,13 +117,28 @@ def test_fallback_shifted_then_ctc(config, monkeypatch):
     np.testing.assert_array_equal(second.u, plan[1])
     assert second.qp_solves == config.rti.max_linearizations
 
-    # A new set point invalidates the shifted plan: saturated CTC (rung 3).
+    # A new set point invalidates the shifted plan: the last subproblem's plan (rung 3).
     new_eta_d = np.array([-0.03, 0.01, 0.0])
     third = controller.step(x1, new_eta_d)
-    assert third.status == statuses.FALLBACK_CTC
+    assert third.status == statuses.FALLBACK_UNCERTIFIED
+    np.testing.assert_array_equal(third.u, controller.plan[0])
+
+    # No subproblem solves: the saturated CTC law (rung 4).
+    failed = dataclasses.replace(controller.solve(*_any_subproblem(controller, x1, new_eta_d)),
+                                 status=qp.MAX_ITERATIONS)
+    monkeypatch.setattr(controller, "solve", lambda *args: failed)
+    fourth = controller.step(x1, new_eta_d)
+    assert fourth.status == statuses.FALLBACK_CTC
     ctc = controller.model.ctc(x1, new_eta_d).full().ravel()
-    np.testing.assert_allclose(third.u, np.clip(ctc, -controller.u_max, controller.u_max))
-    assert np.all(np.abs(third.u) <= controller.u_max)
+    np.testing.assert_allclose(fourth.u, np.clip(ctc, -controller.u_max, controller.u_max))
+    assert np.all(np.abs(fourth.u) <= controller.u_max)
+
+
+def _any_subproblem(controller, x, eta_d):
+    plan = controller.initial_plan(x, eta_d)
+    lin = python_rti.linearize(controller.model, controller.data, x, plan)
+    sub = python_rti.feedback_qp(controller.data, lin, x, eta_d, controller.design.eps(eta_d))
+    return sub, qp.WorkingSet(), 0.0, np.inf
 
 
 def _never_certified(check_plan):
@@ -129,3 +146,45 @@ def _never_certified(check_plan):
         result = check_plan(*args, **kwargs)
         return type(result)(**{**result.__dict__, "certified": False})
     return check
+
+
+@pytest.fixture(scope="module")
+def steps_run(config):
+    controller = PythonRtiController(config)
+    return run_closed_loop(config, controller, steps(config), progress=False)
+
+
+def test_steps_scenario_runs_safely_through_infeasible_jumps(steps_run, config):
+    tr = steps_run
+    assert tr.steps == 1500
+    assert np.all(np.isfinite(tr.u)) and np.all(np.isfinite(tr.eta))
+    assert np.all(np.abs(tr.u) <= np.asarray(config.constraints.torque_max))
+    documented = {s.code for s in statuses.STATUSES}
+    assert set(np.unique(tr.status)) <= documented
+    # The jumps make the OCP infeasible: the least-violation plans are applied then.
+    uncertified = np.count_nonzero(tr.status == statuses.FALLBACK_UNCERTIFIED)
+    assert uncertified > 0
+    assert np.count_nonzero(tr.status == statuses.CERTIFIED) >= 0.85 * tr.steps
+    # The soft subproblem keeps the state bounds first: its plans satisfy the linearized rows
+    # with the 1e-3 backoff, and the linearization error over one sample is below it.
+    cons = config.constraints
+    assert np.max(np.abs(tr.eta[:, :2])) <= cons.angle_max * (1 + 1e-3)
+    assert np.max(np.abs(tr.omega[:, :2])) <= cons.rate_max * (1 + 1e-3)
+
+
+def test_soft_subproblem_is_exact_on_a_feasible_problem(config):
+    """With penalties above the multipliers, the soft subproblem has the hard solution."""
+    controller = PythonRtiController(config)
+    x = np.array([0.005, -0.005, 0.025, 0.1, -0.05, 0.15])
+    eta_d = np.array([0.02, -0.01, 0.1])
+    sub, *_ = _any_subproblem(controller, x, eta_d)
+    hard = controller.solve(sub, qp.WorkingSet(), 0.0, np.inf)
+    assert hard.status == qp.SOLVED and hard.lam > 0.0  # the terminal set is active
+    data = dataclasses.replace(controller.data, state_penalty=1e4,
+                               terminal_penalty=10.0 * hard.lam)
+    soft = controller.solve(python_rti.soft_qcqp(data, sub), qp.WorkingSet(), 0.0,
+                            data.terminal_penalty)
+    assert soft.status == qp.SOLVED
+    assert soft.z[-1] == 0.0  # no slack: its lower bound is active
+    # Both are solutions of the same strictly convex problem, to the band 1e-6 of the search.
+    np.testing.assert_allclose(soft.z[:-1], hard.z, atol=1e-5)

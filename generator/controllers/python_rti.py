@@ -9,9 +9,17 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    model and check (12b)-(12c) (plan_check.py); while it is not certified, relinearize along
    the new plan from the measured state and solve again, at most rti.max_linearizations
    subproblems in all;
-3. the fallback ladder: a certified plan (status 0); else the previous certified plan,
-   shifted, with u_CTC appended, while it is valid for the current set point (status 1);
-   else the saturated CTC law (status 2). The torque is clipped to |u| <= u_max.
+   When a subproblem has no solution (the OCP is infeasible, errata 9), its exact-penalty
+   version (rti_subproblem.soft_qcqp) gives the least-violation plan instead, and the
+   relinearization stops there;
+3. the fallback ladder (statuses.py): a certified plan (status 0); else the previous
+   certified plan, shifted, with u_CTC appended, while the set point is unchanged (status 1);
+   else the last subproblem's plan, uncertified (status 3); else the saturated CTC law
+   (status 2). The torque is clipped to |u| <= u_max.
+
+A certified plan's cost (11) is also compared with that of the shifted previous certified
+plan, the candidate of the suboptimal-MPC stability argument; a higher cost is reported
+(details["cost_increase"]), not corrected.
 """
 from __future__ import annotations
 
@@ -25,8 +33,8 @@ from ..config import Config
 from ..design import Design, design as run_design
 from ..model import NU, Model, as_array, build_model
 from ..plan_check import PlanCheck, check_plan, rollout
-from ..rti_subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, Linearization, QcqpData, SubproblemData,
-                              feedback_qp, linearize)
+from ..rti_subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, Linearization, QcqpData,
+                              SubproblemData, feedback_qp, linearize, soft_qcqp)
 from .base import StepResult
 
 
@@ -37,6 +45,7 @@ class Subproblem:
     qcqp: QcqpData
     result: qp.QCQPResult
     check: PlanCheck | None
+    soft: bool  # the exact-penalty subproblem (the hard one had no solution)
 
 
 @dataclass
@@ -47,6 +56,9 @@ class RtiTrace:
     subproblems: list[Subproblem] = field(default_factory=list)
     status: int = statuses.FALLBACK_CTC
     u: np.ndarray | None = None
+    state_slack: float = 0.0  # the soft subproblem's slack s (units of the state bounds)
+    terminal_slack: float = 0.0  # its terminal violation, ||Lq z + cq||^2 - 1 when > 0
+    cost_increase: bool = False  # certified plan costlier than the shifted candidate
 
 
 def shift_working_set(active: qp.WorkingSet, N: int) -> qp.WorkingSet:
@@ -109,6 +121,20 @@ class PythonRtiController:
             x = as_array(self.model.rk4(x, plan[k]))
         return plan
 
+    def certified_for(self, eta_d) -> bool:
+        """Is there a certified plan (shifted every sample since) for this set point?"""
+        return self.certified_plan is not None and np.array_equal(self.certified_eta_d, eta_d)
+
+    def solve(self, sub: QcqpData, warm_start: qp.WorkingSet, lam_start: float,
+              lam_max: float) -> qp.QCQPResult:
+        rti = self.config.rti
+        return qp.solve_qcqp(
+            qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub),
+            sub.Lq, sub.cq, 1.0, warm_start=warm_start, lam_start=lam_start, lam_max=lam_max,
+            max_iterations=rti.qp_max_iterations,
+            max_multiplier_steps=rti.multiplier_iterations,
+            tolerance=QCQP_TOLERANCE["double"])
+
     # -- the two RTI phases --------------------------------------------------------------
 
     def prepare(self) -> None:
@@ -133,41 +159,59 @@ class PythonRtiController:
             self.linearization = linearize(self.model, self.data, x, self.plan)
         lin = self.linearization
         applied = None
+        solved = False  # a subproblem's plan is in self.plan
         for j in range(rti.max_linearizations):
             if j > 0:
                 lin = linearize(self.model, self.data, x, self.plan)
             sub = feedback_qp(self.data, lin, x, eta_d, eps)
-            result = qp.solve_qcqp(
-                qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub),
-                sub.Lq, sub.cq, 1.0, warm_start=self.active, lam_start=self.lam,
-                max_iterations=rti.qp_max_iterations,
-                max_multiplier_steps=rti.multiplier_iterations,
-                tolerance=QCQP_TOLERANCE["double"])
-            record = Subproblem(sub, result, None)
+            result = self.solve(sub, self.active, self.lam, np.inf)
+            soft = result.status not in (qp.SOLVED, qp.INEXACT)
+            if soft:
+                sub = soft_qcqp(self.data, sub)
+                result = self.solve(sub, qp.WorkingSet(), 0.0, self.data.terminal_penalty)
+            record = Subproblem(sub, result, None, soft)
             trace.subproblems.append(record)
-            if result.status not in (qp.SOLVED, qp.INEXACT):
+            if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
                 break
-            self.active, self.lam = result.qp.active, result.lam
-            self.plan = np.clip(result.z, -1.0, 1.0).reshape(self.data.N, NU) * self.u_max
+            if soft:
+                # The soft QP's working set does not fit the hard QP: the next one starts cold.
+                self.active, self.lam = qp.WorkingSet(), 0.0
+                trace.state_slack = float(result.z[self.data.nz])
+                trace.terminal_slack = max(float(result.h), 0.0)
+            else:
+                self.active, self.lam = result.qp.active, result.lam
+            z = np.clip(result.z[:self.data.nz], -1.0, 1.0)
+            self.plan = z.reshape(self.data.N, NU) * self.u_max
+            solved = True
             record.check = check_plan(self.model, self.config, self.design, x, self.plan,
                                       eta_d, eps)
             if record.check.certified:
                 applied = self.plan[0]
                 trace.status = statuses.CERTIFIED
+                if self.certified_for(eta_d):
+                    candidate = self.shifted(self.certified_plan, x, eta_d)
+                    cost = check_plan(self.model, self.config, self.design, x, candidate,
+                                      eta_d, eps).cost
+                    trace.cost_increase = record.check.cost > cost
                 self.certified_plan = self.plan.copy()
                 self.certified_eta_d = eta_d.copy()
                 break
+            if soft:
+                break  # relinearizing does not make an infeasible subproblem feasible
 
         if applied is None:
-            if (self.certified_plan is not None
-                    and np.array_equal(self.certified_eta_d, eta_d)):
+            if self.certified_for(eta_d):
                 self.certified_plan = self.shifted(self.certified_plan, x, eta_d)
                 applied = self.certified_plan[0]
                 trace.status = statuses.FALLBACK_SHIFTED
             else:
                 self.certified_plan = None
-                applied = self.saturated_ctc(x, eta_d)
-                trace.status = statuses.FALLBACK_CTC
+                if solved:
+                    applied = self.plan[0]
+                    trace.status = statuses.FALLBACK_UNCERTIFIED
+                else:
+                    applied = self.saturated_ctc(x, eta_d)
+                    trace.status = statuses.FALLBACK_CTC
         u = np.clip(applied, -self.u_max, self.u_max)
         trace.u = u
         self.prev_x, self.prev_u, self.prev_eta_d = x, u, eta_d
@@ -187,6 +231,9 @@ class PythonRtiController:
                 "qp_iterations": sum(s.result.iterations for s in trace.subproblems),
                 "multiplier_steps": sum(s.result.multiplier_steps for s in trace.subproblems),
                 "cost": cost,
+                "state_slack": trace.state_slack,
+                "terminal_slack": trace.terminal_slack,
+                "cost_increase": float(trace.cost_increase),
             })
 
 
