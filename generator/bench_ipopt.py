@@ -171,8 +171,9 @@ def report(results: list[HorizonBench]) -> str:
         if len(r.python_ms):
             p = Timing.of(r.python_ms)
             first = Timing.of(r.c_ms[:len(r.python_ms)])
-            lines += [row(f"  the same, first {len(r.python_ms)} steps", first),
-                      row(f"python-ipopt, first {len(r.python_ms)} steps", p)]
+            if len(r.python_ms) < r.steps:
+                lines.append(row(f"  the same, first {len(r.python_ms)} steps", first))
+            lines.append(row(f"python-ipopt, first {len(r.python_ms)} steps", p))
         t = PAPER_TABLE2_MS
         lines.append(f"{'paper (Python + IPOPT), Table 2':<34} {t['mean']:>8.3f} "
                      f"{t['min']:>8.3f} {t['max']:>8.3f} {t['std']:>8.3f} {'-':>8}")
