@@ -30,7 +30,7 @@ from .config import NAME_PATTERN, Config
 from .design import Design, design as run_design
 from .model import NU, NX, Model, build_model
 from .resources import c_runtime_dir, templates_dir
-from .rti_subproblem import QCQP_TOLERANCE, ROWS_PER_STAGE, SubproblemData
+from .rti_subproblem import QCQP_TOLERANCE, ROWS_PER_STAGE, SLACK_HESSIAN, SubproblemData
 
 ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h)
 # ws->initialized holds this after <name>_init: a zero-initialized (static) workspace that
@@ -86,6 +86,8 @@ class Layout:
     N: int
     nz: int
     nrows: int
+    soft_nz: int  # variables of the soft subproblem: z and its slack
+    soft_rows: int  # rows of the soft subproblem: each state row split into its two sides
     max_linearizations: int
     solver_storage: int  # reals reserved for the runtime's workspace (see _solver_storage)
 
@@ -101,9 +103,11 @@ def _solver_storage(nz: int, nrows: int, p: int) -> int:
 def layout(config: Config, name: str, precision: str) -> Layout:
     N = config.controller.horizon_steps
     nz, nrows = NU * N, ROWS_PER_STAGE * N
+    soft_nz, soft_rows = nz + 1, 2 * nrows
     return Layout(name=name, NAME=name.upper(), precision=precision, real=f"{name}_real",
-                  N=N, nz=nz, nrows=nrows, max_linearizations=config.rti.max_linearizations,
-                  solver_storage=_solver_storage(nz, nrows, ELLIPSOID_ROWS))
+                  N=N, nz=nz, nrows=nrows, soft_nz=soft_nz, soft_rows=soft_rows,
+                  max_linearizations=config.rti.max_linearizations,
+                  solver_storage=_solver_storage(soft_nz, soft_rows, ELLIPSOID_ROWS))
 
 
 def status_members(lay: Layout) -> tuple[EnumMember, ...]:
@@ -120,6 +124,7 @@ def api(lay: Layout) -> Api:
 
     NXd, NUd, NZd, NRd = d("NX", NX), d("NU", NU), d("NZ", lay.nz), d("NROWS", lay.nrows)
     NPd, LINd = d("NELLIPSOID", ELLIPSOID_ROWS), d("MAX_LINEARIZATIONS", lay.max_linearizations)
+    SZd, SRd = d("SOFT_NZ", lay.soft_nz), d("SOFT_ROWS", lay.soft_rows)
     stages = lay.N + 1
     STd = Dim(f"({N}_N + 1)", stages)
     three = Dim("3", 3)
@@ -135,6 +140,12 @@ def api(lay: Layout) -> Api:
         Field(r, "cost", doc="cost (11) of the last checked plan's rollout; NaN if none"),
         Field(r, "lam", doc="multiplier of the terminal ellipsoid in the last subproblem"),
         Field(r, "terminal_ratio", doc="(x_N-x_e)'S(x_N-x_e)/eps^2 of the last checked plan"),
+        Field(r, "state_slack",
+              doc="slack of the soft subproblem's state rows (units of the bounds); 0 if hard"),
+        Field(r, "terminal_slack",
+              doc="its terminal violation ||Lq z + cq||^2 - 1 (> 0), 0 if hard or met"),
+        Field("int", "cost_increase",
+              doc="1: the certified plan costs more than the shifted previous one"),
     ))
     trace = lambda ctype, field, doc: Field(ctype, field, (LINd,), doc)
     workspace = Struct(f"{n}_workspace", (
@@ -179,12 +190,22 @@ def api(lay: Layout) -> Api:
         Field(r, "cq", (NPd,), ""),
         Field(r, "y_rows", (NRd,), "multipliers of the rows in the last QP"),
         Field(r, "y_bounds", (NZd,), "multipliers of the bounds in the last QP"),
+        Field(r, "soft_H", (SZd, SZd), "soft subproblem (rti_subproblem.soft_qcqp): Hessian"),
+        Field(r, "soft_g", (SZd,), "its gradient"),
+        Field(r, "soft_A", (SRd, SZd), "its rows: 2i the upper side of row i, 2i+1 the lower"),
+        Field(r, "soft_lbA", (SRd,), ""),
+        Field(r, "soft_ubA", (SRd,), ""),
+        Field(r, "soft_lb", (SZd,), "-1 and 0 for the slack"),
+        Field(r, "soft_ub", (SZd,), "+1 and no bound for the slack"),
+        Field(r, "soft_Lq", (NPd, SZd), "Lq with a zero column for the slack"),
+        Field(r, "candidate", (NZd,), "the shifted previous certified plan (cost check)"),
         Field(r, "rollout", (STd, NXd), "nonlinear rollout of the last checked plan"),
         Field("int", "trace_count", doc="subproblems of the last step, recorded below"),
         trace("int", "trace_qp_status", "QCQP status per subproblem"),
         trace("int", "trace_iterations", "active-set iterations per subproblem"),
         trace("int", "trace_multiplier_steps", "multiplier steps per subproblem"),
         trace("int", "trace_certified", "1 if the plan passed the check, -1 if unchecked"),
+        trace("int", "trace_soft", "1 for the soft (exact-penalty) subproblem"),
         trace(r, "trace_lam", "ellipsoid multiplier per subproblem"),
         trace(r, "trace_terminal_ratio", "terminal ratio of the check"),
         Field(r, "solver_storage", (d("SOLVER_STORAGE", lay.solver_storage),),
@@ -284,6 +305,10 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("TIGHTENING", lit(tight), "1 - backoff: state rows and eps^2 in the subproblem"),
         ("SQRT_TIGHTENING", lit(float(np.sqrt(tight))), "sqrt(1 - backoff): the radius factor"),
         ("QCQP_TOLERANCE", lit(QCQP_TOLERANCE[p]), "relative band of the ellipsoid (qcqp.h)"),
+        ("STATE_PENALTY", lit(data.state_penalty), "rho_s: price of the state-row slack"),
+        ("TERMINAL_PENALTY", lit(data.terminal_penalty),
+         "rho_t: cap of the ellipsoid multiplier in the soft subproblem"),
+        ("SLACK_HESSIAN", lit(SLACK_HESSIAN), "quadratic weight of the slack"),
     ]
 
 
@@ -313,6 +338,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "single": 1 if precision == "float" else 0,
         "real_type": "float" if precision == "float" else "double",
         "N": lay.N, "NX": NX, "NU": NU, "nz": lay.nz, "nrows": lay.nrows,
+        "soft_nz": lay.soft_nz, "soft_rows": lay.soft_rows,
         "rows_per_stage": ROWS_PER_STAGE, "ellipsoid_rows": ELLIPSOID_ROWS,
         "max_linearizations": lay.max_linearizations,
         "qp_max_iterations": config.rti.qp_max_iterations,

@@ -85,7 +85,21 @@ def compute_metrics(trajectory: Trajectory, config: Config,
         "qp_solves_per_step": {"mean": float(np.mean(tr.qp_solves)),
                                "max": int(np.max(tr.qp_solves))},
         "solve_us": _statistics(tr.solve_us),
+        **_rti_guarantees(tr),
     }
+
+
+def _rti_guarantees(tr: Trajectory) -> dict:
+    """What the RTI controllers report of their guarantees, where they report it: the steps
+    whose certified plan cost more than the shifted candidate (the suboptimal-MPC decrease
+    failed), and the largest slacks of the exact-penalty subproblem."""
+    out = {}
+    if "cost_increase" in tr.details:
+        out["cost_decrease_failures"] = int(np.nansum(tr.details["cost_increase"]))
+    for key in ("state_slack", "terminal_slack"):
+        if key in tr.details:
+            out[f"max_{key}"] = float(np.nanmax(tr.details[key]))
+    return out
 
 
 def write_metrics(metrics: dict, path) -> Path:

@@ -8,7 +8,7 @@ from attitude_nmpc import cli, lockstep
 from attitude_nmpc.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.registry import make_controller
-from attitude_nmpc.scenarios import paper
+from attitude_nmpc.scenarios import paper, steps
 
 from conftest import PAPER_TOML
 
@@ -34,6 +34,21 @@ def test_double_lockstep_on_the_whole_paper_scenario(config, build_root):
     # Like python-rti, at least 98 % of the steps are certified (issue 4).
     assert report.certified_c >= 0.98 * report.steps
     assert "PASSED" in report.summary()
+
+
+def test_double_lockstep_through_infeasible_jumps(config, build_root):
+    """The `steps` scenario exercises the soft subproblem and every fallback rung."""
+    report = lockstep.double_lockstep(config, build_root=build_root, scenario=steps(config),
+                                      progress=False)
+    assert report.steps == 1500
+    assert report.status_mismatches == 0
+    assert report.first_iterate_difference is None  # same statuses, iterations, multipliers
+    statuses_seen = {c.c_status for c in report.comparisons}
+    assert {0, 3} <= statuses_seen  # certified plans and least-violation plans
+    # The soft QP prices the state slack at rho_s = 1e4, against multipliers of O(1) in the
+    # hard QPs: rounding differences (4e-12 u_max on the paper scenario) grow by up to that
+    # ratio. Measured: 3.4e-9 u_max.
+    assert report.max_du_ratio <= 1e-7
 
 
 def test_lockstep_reports_the_first_mismatching_step(config, build_root):

@@ -62,7 +62,7 @@ def test_metrics_json_keys_and_shapes(run, tmp_path):
     assert set(data["max_constraint_ratio"]) == set(data["constraint_violations"])
     assert set(data["solve_us"]) == {"mean", "median", "min", "max", "std"}
     assert set(data["qp_solves_per_step"]) == {"mean", "max"}
-    assert set(data["status_counts"]) == {"0", "1", "2"}
+    assert set(data["status_counts"]) == {"0", "1", "2", "3"}
     assert sum(s["count"] for s in data["status_counts"].values()) == 120
     assert data["plant"]["gyro_noise"] == 1e-3
     assert read_metrics(tmp_path) == data

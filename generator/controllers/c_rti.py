@@ -62,12 +62,16 @@ class CRtiController:
             raise ValueError(f"{self.c_name}_step refused its input: "
                              f"{self.status_message(status)} (status {status})")
         return StepResult(
-            u=np.array(self.ffi.unpack(self._u, 3), dtype=float), status=int(status), eps=float(info.eps),
+            u=np.array(self.ffi.unpack(self._u, 3), dtype=float), status=int(status),
+            eps=float(info.eps),
             solve_us=elapsed, qp_solves=int(info.qp_solves),
             details={"qp_iterations": int(info.qp_iterations),
                      "multiplier_steps": int(info.multiplier_steps),
                      "cost": float(info.cost), "lam": float(info.lam),
-                     "qp_status": int(info.qp_status)})
+                     "qp_status": int(info.qp_status),
+                     "state_slack": float(info.state_slack),
+                     "terminal_slack": float(info.terminal_slack),
+                     "cost_increase": float(info.cost_increase)})
 
 
 def make(config: Config, precision: str = "double", build_root=None) -> CRtiController:

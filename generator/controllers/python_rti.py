@@ -45,7 +45,7 @@ class Subproblem:
     qcqp: QcqpData
     result: qp.QCQPResult
     check: PlanCheck | None
-    soft: bool  # the exact-penalty subproblem (the hard one had no solution)
+    failed_hard: qp.QCQPResult | None  # the hard subproblem's failed solve, if result is soft
 
 
 @dataclass
@@ -165,11 +165,13 @@ class PythonRtiController:
                 lin = linearize(self.model, self.data, x, self.plan)
             sub = feedback_qp(self.data, lin, x, eta_d, eps)
             result = self.solve(sub, self.active, self.lam, np.inf)
+            failed_hard = None
             soft = result.status not in (qp.SOLVED, qp.INEXACT)
             if soft:
+                failed_hard = result
                 sub = soft_qcqp(self.data, sub)
                 result = self.solve(sub, qp.WorkingSet(), 0.0, self.data.terminal_penalty)
-            record = Subproblem(sub, result, None, soft)
+            record = Subproblem(sub, result, None, failed_hard)
             trace.subproblems.append(record)
             if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
                 break
@@ -228,8 +230,12 @@ class PythonRtiController:
             u=u, status=trace.status, eps=trace.eps, solve_us=elapsed,
             qp_solves=len(trace.subproblems),
             details={
-                "qp_iterations": sum(s.result.iterations for s in trace.subproblems),
-                "multiplier_steps": sum(s.result.multiplier_steps for s in trace.subproblems),
+                "qp_iterations": sum(s.result.iterations + (s.failed_hard.iterations
+                                                            if s.failed_hard else 0)
+                                     for s in trace.subproblems),
+                "multiplier_steps": sum(s.result.multiplier_steps + (
+                    s.failed_hard.multiplier_steps if s.failed_hard else 0)
+                    for s in trace.subproblems),
                 "cost": cost,
                 "state_slack": trace.state_slack,
                 "terminal_slack": trace.terminal_slack,
