@@ -298,6 +298,8 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("INERTIA", init(config.vehicle.inertia), "diagonal of J, kg m^2 (in the model)"),
         ("ANGLE_MAX", bound(data.angle_max), "phi_max of (4), rad"),
         ("RATE_MAX", bound(data.rate_max), "omega_max of (4), rad/s"),
+        ("RATE_INPUT_MAX", lit(statuses.ABSURD_RATE_FACTOR * data.rate_max),
+         "|x[3..5]| from here on are refused as absurd Euler rates (status ABSURD_RATE)"),
         ("EPS_MAX", bound(design.eps_max), "eps_max of (20)"),
         ("EPS_RATE_BOUND", bound(design.eps_rate_bound),
          "omega_max / sqrt(1 + sin^2 phi_max), (33)"),

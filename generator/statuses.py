@@ -34,7 +34,15 @@ INPUT_ERRORS = (
     Status(-2, "NON_FINITE_STATE", "bad input: the state x is not finite"),
     Status(-3, "NON_FINITE_SETPOINT", "bad input: the set point eta_d is not finite"),
     Status(-4, "NOT_INITIALIZED", "bad input: the workspace was not set up by init"),
+    Status(-5, "SETPOINT_OUT_OF_RANGE",
+           "bad input: |phi_d| or |theta_d| is not below the angle limit"),
+    Status(-6, "ABSURD_RATE", "bad input: an Euler rate is beyond the plausible bound"),
 )
+
+# Euler rates |x[3..5]| above this many times rate_max are refused as absurd (a broken gyro
+# or estimator): a MEMS gyro's full range, 2000 deg/s = 35 rad/s, is 17 rate_max for the
+# paper's vehicle, and the Euler rates of a plausible state stay well below 50 rate_max.
+ABSURD_RATE_FACTOR = 50.0
 
 CERTIFIED = 0
 FALLBACK_SHIFTED = 1

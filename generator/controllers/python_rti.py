@@ -214,7 +214,9 @@ class PythonRtiController:
                 else:
                     applied = self.saturated_ctc(x, eta_d)
                     trace.status = statuses.FALLBACK_CTC
-        u = np.clip(applied, -self.u_max, self.u_max)
+                    self.plan = None  # the next sample starts again from the CTC plan
+        # NaN only comes from a state far outside the model's domain (W singular): 0 then.
+        u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
         trace.u = u
         self.prev_x, self.prev_u, self.prev_eta_d = x, u, eta_d
         self.last_trace = trace
