@@ -8,7 +8,9 @@ from pathlib import Path
 
 from ..codegen_rti import GenerateError, check_name
 from ..config import load_config
+from ..generation_checks import refusals
 
+EXIT_REFUSED = 1  # the design is not certified (see generation_checks.py); --force overrides
 EXIT_BAD_INPUT = 2  # bad configuration, name, option or output directory
 
 DESCRIPTION = """\
@@ -16,7 +18,10 @@ Generate the C controller of a configuration into DIR: <name>.h (the API), <name
 (dimensions, real type, constants), <name>.c, the CasADi stage functions <name>_model.c/.h,
 the QP runtime, a CMakeLists.txt with a static library target <name>, and a README. It needs
 nothing but a C99 compiler and libm. Existing files of the same names are replaced; nothing
-else in DIR is touched."""
+else in DIR is touched.
+
+A design that `attitude-nmpc design` does not certify (a failing certificate, or limits that
+leave no terminal set) is refused (exit 1) unless --force is given."""
 
 BACKENDS = {
     "rti": "attitude_nmpc.codegen_rti:generate",  # SQP-RTI with the dense QP of c_runtime/
@@ -61,6 +66,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--backend", choices=tuple(BACKENDS), default="rti",
                    help="rti: SQP real-time iteration with our dense QP (default); ipopt: the "
                         "full NLP solved by Ipopt (needs libipopt on the target)")
+    p.add_argument("--force", action="store_true",
+                   help="generate even a design whose certificates fail (with a warning): "
+                        "its stability guarantee does not hold")
     p.set_defaults(run=run)
 
 
@@ -78,6 +86,16 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         return _error(f"{out} exists and is not a directory")
+    reasons = refusals(config)
+    if reasons:
+        lines = "\n".join(f"  - {r}" for r in reasons)
+        if not args.force:
+            print(f"attitude-nmpc generate: refused: {args.config} is not certified:\n{lines}\n"
+                  "  (--force generates it anyway, without the stability guarantee)",
+                  file=sys.stderr)
+            return EXIT_REFUSED
+        print(f"attitude-nmpc generate: warning: generating an uncertified design (--force):"
+              f"\n{lines}", file=sys.stderr)
     try:
         if args.backend == "rti":
             generate = backend_function("rti", BACKENDS["rti"])

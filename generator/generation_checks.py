@@ -1,0 +1,34 @@
+"""What `generate` refuses without --force: a design whose stability guarantee does not hold.
+
+A configuration that cannot be loaded at all (a horizon or a sample time of 0, say) is a
+configuration error (exit 2) and cannot be forced; these are designs that load but that the
+paper's argument does not cover.
+"""
+from __future__ import annotations
+
+from .certificates import certify
+from .config import Config
+from .design import design as run_design
+
+# The terminal set at the level set point must have a radius of at least this fraction of the
+# angle limit: below it the torque (20) or rate (33) limits leave no usable terminal set, and
+# no plan can be certified (the OCP (12c) is then infeasible at every step in practice).
+MIN_TERMINAL_FRACTION = 1e-3
+
+
+def refusals(config: Config) -> list[str]:
+    """Reasons not to generate this design (empty: it is certified)."""
+    d = run_design(config)
+    reasons = []
+    hover_radius = d.eps([0.0, 0.0, 0.0])
+    if hover_radius < MIN_TERMINAL_FRACTION * d.angle_max:
+        reasons.append(
+            f"impossible limits: the terminal set (33) at the level set point has radius "
+            f"{hover_radius:.3g} (eps_max {d.eps_max:.3g} from the torque limits (20), "
+            f"{d.eps_rate_bound:.3g} from the rate limit), below {MIN_TERMINAL_FRACTION:g} of "
+            f"the angle limit {d.angle_max:.3g} rad: no plan can be certified")
+    for c in certify(config, d).certificates:
+        if not c.holds:
+            reasons.append(f"certificate {c.name} fails (margin {c.margin:.3g}): "
+                           f"{c.description}")
+    return reasons
