@@ -21,6 +21,7 @@ def test_the_table_names_the_agreed_modules():
         "python-ipopt": "attitude_nmpc.controllers.python_ipopt:make",
         "python-rti": "attitude_nmpc.controllers.python_rti:make",
         "c-rti": "attitude_nmpc.controllers.c_rti:make",
+        "c-ipopt": "attitude_nmpc.controllers.c_ipopt:make",
         "ctc": "attitude_nmpc.controllers.ctc:make",
     }
 

@@ -17,6 +17,7 @@ CONTROLLERS = {
     "python-ipopt": "attitude_nmpc.controllers.python_ipopt:make",
     "python-rti": "attitude_nmpc.controllers.python_rti:make",
     "c-rti": "attitude_nmpc.controllers.c_rti:make",
+    "c-ipopt": "attitude_nmpc.controllers.c_ipopt:make",
     "ctc": "attitude_nmpc.controllers.ctc:make",
 }
 
