@@ -77,6 +77,7 @@ static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int
     const int q = ws->qp.q;
     const int r = n - q;
     int a, b;
+    NMPC_RT(qp_form_J)(&ws->qp, n);
     for (a = 0; a < p; ++a) {
         NMPC_RT(matvec)(r, n, ws->qp.Jt + q * NMPC_RT_QP_NMAX, NMPC_RT_QP_NMAX, Lq + a * n,
                         ws->M + a * NMPC_RT_QP_NMAX);

@@ -61,12 +61,21 @@ static nmpc_rt_real side_violation(const NMPC_RT(qp_problem) *qp, int c, int sid
     return side == NMPC_RT_QP_LOWER ? bound - value : value - bound;
 }
 
+void NMPC_RT(qp_form_J)(NMPC_RT(qp_workspace) *ws, int n)
+{
+    if (!ws->inverted) {
+        NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
+        ws->inverted = 1;
+    }
+}
+
 /* d = J' n for the normal n of constraint c on its side (n = a or -a). */
-static void transformed_normal(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+static void transformed_normal(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                                int c, int side, nmpc_rt_real *d)
 {
     const int n = qp->n;
     int k;
+    NMPC_RT(qp_form_J)(ws, n);
     if (c < qp->m) {
         NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->A + c * n, d);
     } else {
@@ -394,8 +403,9 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
         }
     }
 
-    /* Step 0: H = L L', Jt = L^-1 (J = L^-T), and the unconstrained minimizer
-       z0 = -H^-1 g = -J J' g: the dual feasible starting point with no active constraint. */
+    /* Step 0: H = L L' (J = L^-T, formed when a constraint needs it), and the unconstrained
+       minimizer z0 = -H^-1 g = -L^-T L^-1 g: the dual feasible starting point with no active
+       constraint. */
     for (k = 0; k < n; ++k) {
         for (c = 0; c <= k; ++c) {
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = qp->H[k * n + c];
@@ -407,9 +417,12 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
     if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
         return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
     }
-    NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
-    NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->g, ws->d);
-    NMPC_RT(matvec_transposed)(n, n, ws->Jt, NMPC_RT_QP_NMAX, ws->d, ws->z0);
+    ws->inverted = 0;
+    for (k = 0; k < n; ++k) {
+        ws->z0[k] = qp->g[k];
+    }
+    NMPC_RT(lower_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
+    NMPC_RT(lower_transposed_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
     for (k = 0; k < n; ++k) {
         ws->z0[k] = -ws->z0[k];
     }

@@ -357,13 +357,14 @@ def _solve_qp(problem: QPProblem, warm_start: WorkingSet,
         if _present(lowers[c]) and _present(uppers[c]) and lowers[c] > uppers[c]:
             return ws.result(zeros, INFEASIBLE, 0), ws
 
-    # Step 0: H = L L', Jt = L^-1 (J = L^-T), unconstrained minimizer z0 = -J J' g: the dual
-    # feasible starting point with no active constraint.
+    # Step 0: H = L L', Jt = L^-1 (J = L^-T; the C code forms it when first needed, with the
+    # same values), unconstrained minimizer z0 = -L^-T L^-1 g: the dual feasible starting
+    # point with no active constraint.
     L = _cholesky(p.H)
     if L is None:
         return ws.result(zeros, NOT_POSITIVE_DEFINITE, 0), ws
     ws.Jt = _lower_inverse(L)
-    z0 = -_matvec_transposed(ws.Jt, _matvec(ws.Jt, p.g))
+    z0 = -_lower_transposed_solve(L, _lower_solve(L, p.g))
     iterations = 0
 
     # Warm start: factor the working set in order (skip absent bounds, repeated and dependent
