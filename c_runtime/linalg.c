@@ -13,7 +13,15 @@ int NMPC_RT(cholesky)(int n, nmpc_rt_real *A, int lda, nmpc_rt_real tol)
         }
         diag = NMPC_RT_SQRT(pivot);
         rowj[j] = diag;
-        for (i = j + 1; i < n; ++i) {
+        for (i = j + 1; i + 1 < n; i += 2) { /* two rows per pass over row j */
+            nmpc_rt_real *rowi = A + i * lda;
+            nmpc_rt_real *rowi1 = rowi + lda;
+            nmpc_rt_real s0, s1;
+            nmpc_rt_dot2(j, rowi, rowi1, rowj, &s0, &s1);
+            rowi[j] = (rowi[j] - s0) / diag;
+            rowi1[j] = (rowi1[j] - s1) / diag;
+        }
+        if (i < n) {
             nmpc_rt_real *rowi = A + i * lda;
             rowi[j] = (rowi[j] - nmpc_rt_dot(j, rowi, rowj)) / diag;
         }
@@ -43,7 +51,10 @@ void NMPC_RT(matvec)(int m, int n, const nmpc_rt_real *A, int lda, const nmpc_rt
                      nmpc_rt_real *y)
 {
     int i;
-    for (i = 0; i < m; ++i) {
+    for (i = 0; i + 1 < m; i += 2) { /* two rows per pass over x */
+        nmpc_rt_dot2(n, A + i * lda, A + (i + 1) * lda, x, y + i, y + i + 1);
+    }
+    if (i < m) {
         y[i] = nmpc_rt_dot(n, A + i * lda, x);
     }
 }

@@ -27,6 +27,32 @@ static inline nmpc_rt_real nmpc_rt_dot(int n, const nmpc_rt_real *x, const nmpc_
     return even + odd;
 }
 
+/*
+ * The two dot products x0'y and x1'y, each summed exactly as nmpc_rt_dot sums it (the same
+ * results), in one pass that loads y once for both.
+ */
+static inline void nmpc_rt_dot2(int n, const nmpc_rt_real *x0, const nmpc_rt_real *x1,
+                                const nmpc_rt_real *y, nmpc_rt_real *d0, nmpc_rt_real *d1)
+{
+    nmpc_rt_real even0 = NMPC_RT_LITERAL(0.0), odd0 = NMPC_RT_LITERAL(0.0);
+    nmpc_rt_real even1 = NMPC_RT_LITERAL(0.0), odd1 = NMPC_RT_LITERAL(0.0);
+    int i;
+    for (i = 0; i + 1 < n; i += 2) {
+        const nmpc_rt_real y0 = y[i];
+        const nmpc_rt_real y1 = y[i + 1];
+        even0 += x0[i] * y0;
+        odd0 += x0[i + 1] * y1;
+        even1 += x1[i] * y0;
+        odd1 += x1[i + 1] * y1;
+    }
+    if (i < n) {
+        even0 += x0[i] * y[i];
+        even1 += x1[i] * y[i];
+    }
+    *d0 = even0 + odd0;
+    *d1 = even1 + odd1;
+}
+
 /* y += a x */
 static inline void nmpc_rt_axpy(int n, nmpc_rt_real a, const nmpc_rt_real *x, nmpc_rt_real *y)
 {

@@ -230,19 +230,38 @@ static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem)
 static void lam_terms(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                       int n)
 {
+    const nmpc_rt_real *Lq = ellipsoid->Lq;
+    const int p = ellipsoid->p;
     int i, j, k;
+    /* (Lq'Lq)_ij = sum_k Lq_ki Lq_kj, each summed in the order k = 0, 1, ..., p - 1; four
+       entries of a row at a time, so that Lq_ki is loaded once for them. */
     for (i = 0; i < n; ++i) {
-        for (j = 0; j <= i; ++j) {
-            ws->LtL[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QCQP_ZERO;
+        nmpc_rt_real *out = ws->LtL + i * NMPC_RT_QP_NMAX;
+        for (j = 0; j + 3 <= i; j += 4) {
+            nmpc_rt_real s0 = NMPC_RT_QCQP_ZERO, s1 = NMPC_RT_QCQP_ZERO;
+            nmpc_rt_real s2 = NMPC_RT_QCQP_ZERO, s3 = NMPC_RT_QCQP_ZERO;
+            for (k = 0; k < p; ++k) {
+                const nmpc_rt_real *row = Lq + k * n;
+                const nmpc_rt_real a = row[i];
+                s0 += a * row[j];
+                s1 += a * row[j + 1];
+                s2 += a * row[j + 2];
+                s3 += a * row[j + 3];
+            }
+            out[j] = s0;
+            out[j + 1] = s1;
+            out[j + 2] = s2;
+            out[j + 3] = s3;
+        }
+        for (; j <= i; ++j) {
+            nmpc_rt_real s = NMPC_RT_QCQP_ZERO;
+            for (k = 0; k < p; ++k) {
+                s += Lq[k * n + i] * Lq[k * n + j];
+            }
+            out[j] = s;
         }
     }
-    for (k = 0; k < ellipsoid->p; ++k) {
-        const nmpc_rt_real *row = ellipsoid->Lq + k * n;
-        for (i = 0; i < n; ++i) {
-            nmpc_rt_axpy(i + 1, row[i], row, ws->LtL + i * NMPC_RT_QP_NMAX);
-        }
-    }
-    NMPC_RT(matvec_transposed)(ellipsoid->p, n, ellipsoid->Lq, n, ellipsoid->cq, ws->Ltc);
+    NMPC_RT(matvec_transposed)(p, n, Lq, n, ellipsoid->cq, ws->Ltc);
 }
 
 static void copy_result(const NMPC_RT(qp_result) *from, int n, int m, NMPC_RT(qp_result) *to)
