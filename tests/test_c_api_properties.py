@@ -27,6 +27,7 @@ from hypothesis import HealthCheck, Phase, assume, given, settings, strategies a
 from attitude_nmpc import codegen_rti, statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
+from attitude_nmpc.plant import Plant, PlantError, PlantOptions
 
 from conftest import PAPER_TOML
 
@@ -36,6 +37,8 @@ ABSURD_RATE_MACRO = "RATE_INPUT_MAX"
 GUARD_BYTES = 64  # guard zone before and after every buffer passed to the C code
 CANARY = 0xA5  # the guard zones' byte; 0xA5A5... is neither a small number nor a NaN
 EXAMPLES = 150  # per property and precision: about 2 s for the module on one core
+TUMBLING_EXAMPLES = 30  # closed loops of up to TUMBLING_STEPS steps: about 2 s per precision
+TUMBLING_STEPS = 200
 
 # No shrinking phase: it can take minutes on a failure of a C call, and the first failing
 # example, printed as is, already shows the input.
@@ -300,6 +303,33 @@ def test_valid_calls_give_a_bounded_finite_torque(api):
             assert call.status >= 0, (f"valid input refused: x = {x}, eta_d = {eta_d}: "
                                       f"{api.message(call.status)}")
             assert ws.guards_intact(), "write outside the workspace"
+
+    prop()
+
+
+def test_a_tumbling_vehicle_gets_a_bounded_finite_torque_at_every_step(api, config):
+    """Closed loops that diverge: with a one-sample input delay (which the controller does not
+    model) and a mismatched inertia, the vehicle tumbles through theta = +-90 deg within one
+    or two seconds, with Euler rates of hundreds of rad/s, while the warm start carries the
+    extreme plans along. Found by the campaign: at b17b4bf about one run in five got a NaN
+    torque (status 1, the shifted plan). Steps whose rates the API refuses get u = 0."""
+    @settings(DETERMINISTIC, max_examples=TUMBLING_EXAMPLES)
+    @given(factors=st.tuples(*[st.floats(0.7, 1.3)] * 3),
+           rates=st.tuples(*[st.floats(-5.0, 5.0)] * 3),
+           eta_d=st.tuples(tilt_setpoint(api), tilt_setpoint(api), st.floats(-0.5, 0.5)))
+    def prop(factors, rates, eta_d):
+        plant = Plant(config, PlantOptions(inertia_mismatch=factors, input_delay=True))
+        plant.reset([0.0, 0.0, 0.0, *rates])
+        ws = api.workspace()
+        for _ in range(TUMBLING_STEPS):
+            x = plant.measure()
+            call = api.call(ws, x, eta_d)
+            call.check_common()
+            assert call.status >= 0 or np.all(call.u == 0.0)
+            try:
+                plant.advance(call.u)
+            except PlantError:  # |theta| reached 90 deg: the plant's model ends there
+                return
 
     prop()
 
