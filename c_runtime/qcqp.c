@@ -71,16 +71,25 @@ static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
  * model_build forms M and K; model_eval gives rho2 = ||w||^2, w = (I + 2 mu K)^-1 e, and
  * s = w'(I + 2 mu K)^-1 K w, so that d rho2 / d mu = -4 s. Returns 0 if I + 2 mu K is not
  * positive definite.
+ * When the QP never formed J (ws->qp.inverted = 0: no constraint entered, q = 0), J2 = J =
+ * L^-T with L in ws->qp.Jt, and M' = L^-1 Lq' comes from p forward substitutions.
  */
 static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int p, int n)
 {
     const int q = ws->qp.q;
     const int r = n - q;
-    int a, b;
-    NMPC_RT(qp_form_J)(&ws->qp, n);
+    int a, b, k;
     for (a = 0; a < p; ++a) {
-        NMPC_RT(matvec)(r, n, ws->qp.Jt + q * NMPC_RT_QP_NMAX, NMPC_RT_QP_NMAX, Lq + a * n,
-                        ws->M + a * NMPC_RT_QP_NMAX);
+        nmpc_rt_real *row = ws->M + a * NMPC_RT_QP_NMAX;
+        if (ws->qp.inverted) {
+            NMPC_RT(matvec)(r, n, ws->qp.Jt + q * NMPC_RT_QP_NMAX, NMPC_RT_QP_NMAX, Lq + a * n,
+                            row);
+        } else {
+            for (k = 0; k < n; ++k) {
+                row[k] = Lq[a * n + k];
+            }
+            NMPC_RT(lower_solve)(n, ws->qp.Jt, NMPC_RT_QP_NMAX, row);
+        }
     }
     for (a = 0; a < p; ++a) {
         for (b = 0; b <= a; ++b) {
@@ -173,7 +182,8 @@ static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real l
  * the active set W of the QP at lam_c held: z = z_c + J2 y, y = -2 mu M'w, and the active
  * multipliers u = u_c + 2 mu R^-1 J1' Lq'w (from the KKT system of W: J1'H_c J2 = 0,
  * J1'N = R). If it is optimal (u >= 0 and no inactive constraint violated, the solver's own
- * tests), writes it into ws->trial (0 iterations) and returns 1.
+ * tests), writes it into ws->trial (0 iterations) and returns 1. Without J (see
+ * model_build), J2 y = L^-T y by back substitution.
  */
 static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
                           const nmpc_rt_real *Lq, int p)
@@ -185,13 +195,23 @@ static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem)
     for (k = 0; k < n; ++k) {
         ws->model_z[k] = ws->trial.z[k];
     }
-    for (k = 0; k < n - q; ++k) { /* z += y_k J2_k, y_k = -2 mu (M'w)_k */
+    for (k = 0; k < n - q; ++k) { /* y_k = -2 mu (M'w)_k; z += y_k J2_k */
         nmpc_rt_real mw = NMPC_RT_QCQP_ZERO;
         int a;
         for (a = 0; a < p; ++a) {
             mw += ws->M[a * NMPC_RT_QP_NMAX + k] * ws->model_w[a];
         }
-        nmpc_rt_axpy(n, -two_mu * mw, ws->qp.Jt + (q + k) * NMPC_RT_QP_NMAX, ws->model_z);
+        if (ws->qp.inverted) {
+            nmpc_rt_axpy(n, -two_mu * mw, ws->qp.Jt + (q + k) * NMPC_RT_QP_NMAX, ws->model_z);
+        } else {
+            ws->qp.work[k] = -two_mu * mw;
+        }
+    }
+    if (!ws->qp.inverted) { /* q = 0: z += L^-T y */
+        NMPC_RT(lower_transposed_solve)(n, ws->qp.Jt, NMPC_RT_QP_NMAX, ws->qp.work);
+        for (k = 0; k < n; ++k) {
+            ws->model_z[k] += ws->qp.work[k];
+        }
     }
     NMPC_RT(matvec_transposed)(p, n, Lq, n, ws->model_w, ws->model_v);
     NMPC_RT(matvec)(q, n, ws->qp.Jt, NMPC_RT_QP_NMAX, ws->model_v, ws->model_u);

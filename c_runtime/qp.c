@@ -61,7 +61,8 @@ static nmpc_rt_real side_violation(const NMPC_RT(qp_problem) *qp, int c, int sid
     return side == NMPC_RT_QP_LOWER ? bound - value : value - bound;
 }
 
-void NMPC_RT(qp_form_J)(NMPC_RT(qp_workspace) *ws, int n)
+/* J = L^-T, formed in place (Jt = L^-1) the first time a constraint needs it. */
+static void form_J(NMPC_RT(qp_workspace) *ws, int n)
 {
     if (!ws->inverted) {
         NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
@@ -75,7 +76,7 @@ static void transformed_normal(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
 {
     const int n = qp->n;
     int k;
-    NMPC_RT(qp_form_J)(ws, n);
+    form_J(ws, n);
     if (c < qp->m) {
         NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->A + c * n, d);
     } else {

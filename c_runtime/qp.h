@@ -73,14 +73,14 @@ typedef struct {
 
 /*
  * Workspace (owned by the caller, e.g. static; no initialization needed). The fields are
- * internal; qcqp.c reads the factorization of the last solve (Jt after qp_form_J, q) for
- * its Newton step.
+ * internal; qcqp.c reads the factorization of the last solve (Jt, inverted, q) for its
+ * Newton step.
  */
 typedef struct {
     /* Jt = J' with J = L^-T Q (H = L L'): rows 0..q-1 of Jt span the active normals' part,
-       rows q..n-1 the null space, in the metric of H (Goldfarb-Idnani's J). Formed when
-       first needed (a constraint enters, or qcqp.c asks): until then (inverted = 0) Jt holds
-       L, and J = L^-T is implied. */
+       rows q..n-1 the null space, in the metric of H (Goldfarb-Idnani's J). Formed when a
+       constraint first enters: until then (inverted = 0, q = 0) Jt holds L (lower
+       triangle), and J = L^-T is implied. */
     nmpc_rt_real Jt[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];
     int inverted;
     /* R: q x q upper triangular, J' N = [R; 0] for the active normals N (stride NMAX). */
@@ -93,7 +93,7 @@ typedef struct {
     nmpc_rt_real row_norm1[NMPC_RT_QP_MMAX];   /* ||a_i||_1 */
     nmpc_rt_real z0[NMPC_RT_QP_NMAX];          /* unconstrained minimizer -H^-1 g */
     nmpc_rt_real row_value[NMPC_RT_QP_MMAX];   /* A z */
-    nmpc_rt_real work[NMPC_RT_QP_NMAX];        /* scratch of the linear algebra */
+    nmpc_rt_real work[NMPC_RT_QP_NMAX];        /* scratch (linear algebra, qcqp.c's model) */
     int is_active[NMPC_RT_QP_MMAX + NMPC_RT_QP_NMAX];
     NMPC_RT(qp_working_set) warm;              /* copy of the warm start (may alias result) */
     int q;                                     /* size of the active set */
@@ -120,12 +120,6 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
  */
 int NMPC_RT(qp_most_violated)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                               const nmpc_rt_real *z, int *side, nmpc_rt_real *violation);
-
-/*
- * Internal, for qcqp.c: makes ws->Jt hold J' of the last solve (forms L^-1 if no constraint
- * needed it yet). n is that solve's number of variables.
- */
-void NMPC_RT(qp_form_J)(NMPC_RT(qp_workspace) *ws, int n);
 
 /* A static string describing a status of qp_solve or qcqp_solve. */
 const char *NMPC_RT(qp_status_message)(int status);

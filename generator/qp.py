@@ -187,6 +187,8 @@ class _Workspace:
         self.m = p.A.shape[0]
         n = self.n
         self.Jt = np.zeros((n, n))
+        self.L = np.zeros((n, n))  # the Cholesky factor of H
+        self.inverted = False  # the C code has formed J (a constraint has entered)
         self.R = np.zeros((n, n))
         self.u = np.zeros(n)                # multipliers of the active set
         self.normal_norm = np.zeros(n)      # ||n_j||_{H^-1} of the active constraints
@@ -211,6 +213,7 @@ class _Workspace:
 
     def transformed_normal(self, c: int, side: int) -> np.ndarray:
         """d = J' n for the normal n of constraint c on its side."""
+        self.inverted = True
         d = _matvec(self.Jt, self.p.A[c]) if c < self.m else self.Jt[:, c - self.m].copy()
         return -d if side == UPPER else d
 
@@ -363,6 +366,7 @@ def _solve_qp(problem: QPProblem, warm_start: WorkingSet,
     L = _cholesky(p.H)
     if L is None:
         return ws.result(zeros, NOT_POSITIVE_DEFINITE, 0), ws
+    ws.L = L
     ws.Jt = _lower_inverse(L)
     z0 = -_lower_transposed_solve(L, _lower_solve(L, p.g))
     iterations = 0
@@ -504,7 +508,9 @@ def _objective_bound(problem: QPProblem) -> float | None:
 class _ResidualModel:
     """The residual of the QP solution as a function of lam = lam_c + mu with the active set
     of the QP at lam_c held: z(mu) = z_c + J2 y(mu) (J2' H_lam_c J2 = I) gives
-    Lq z(mu) + cq = (I + 2 mu K)^-1 e, e = Lq z_c + cq, K = M M', M = Lq J2 (p x p)."""
+    Lq z(mu) + cq = (I + 2 mu K)^-1 e, e = Lq z_c + cq, K = M M', M = Lq J2 (p x p).
+    Before the C code has formed J (q = 0), J2 = L^-T, so M' = L^-1 Lq' (forward
+    substitutions) and J2 y = L^-T y."""
 
     def __init__(self, Lq: np.ndarray, factor: _Workspace, residual: np.ndarray):
         q, n = factor.q, factor.n
@@ -513,7 +519,8 @@ class _ResidualModel:
         self.e = residual
         M = np.zeros((p, n - q))
         for a in range(p):
-            M[a] = _matvec(factor.Jt[q:], Lq[a])
+            M[a] = (_matvec(factor.Jt[q:], Lq[a]) if factor.inverted
+                    else _lower_solve(factor.L, Lq[a]))
         K = np.zeros((p, p))
         for a in range(p):
             for b in range(a + 1):
@@ -575,8 +582,12 @@ class _ResidualModel:
         q, n, m = factor.q, factor.n, factor.m
         two_mu = 2.0 * self.mu
         z = trial.z.copy()
-        for k in range(n - q):
-            z = z + (-two_mu * _dot_in_order(self.M[:, k], self.w)) * factor.Jt[q + k]
+        y = np.array([-two_mu * _dot_in_order(self.M[:, k], self.w) for k in range(n - q)])
+        if factor.inverted:
+            for k in range(n - q):
+                z = z + y[k] * factor.Jt[q + k]
+        else:
+            z = z + _lower_transposed_solve(factor.L, y)
         v = _matvec_transposed(Lq, self.w)
         u = factor.upper_solve(_matvec(factor.Jt[:q], v))
         for k in range(q):
