@@ -69,11 +69,16 @@ def write_figure(report: dict, out_dir) -> Path:
     rms = np.array([r["rms_tilt_error_deg"] for r in runs if r["rms_tilt_error_deg"] is not None])
     diverged = np.array([r["rms_tilt_error_deg"] for r in runs
                          if r["diverged"] and r["rms_tilt_error_deg"] is not None])
-    bins = np.histogram_bin_edges(rms, bins="auto") if rms.size else 10
+    # Log-spaced bins when the runs span decades (diverged runs next to sub-degree ones).
+    wide = rms.size and rms.min() > 0 and rms.max() / rms.min() > 20
+    bins = (np.geomspace(rms.min(), rms.max(), 30) if wide else
+            np.histogram_bin_edges(rms, bins="auto") if rms.size else 10)
     left.hist(rms, bins=bins, color="tab:blue", edgecolor="white", label="runs")
     if diverged.size:
         left.hist(diverged, bins=bins, color="tab:red", edgecolor="white", label="diverged")
         left.legend()
+    if wide:
+        left.set_xscale("log")
     left.set_xlabel("RMS roll/pitch error per run [deg]")
     left.set_ylabel("runs")
     left.grid(True, linewidth=0.3)
