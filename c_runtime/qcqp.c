@@ -14,6 +14,11 @@
 #define NMPC_RT_QCQP_GROWTH NMPC_RT_LITERAL(10.0)
 /* Newton steps on the residual model per multiplier step. */
 #define NMPC_RT_QCQP_MODEL_STEPS 20
+/* The model has no slope where s <= SLOPE_TOL trace(K) rho2: K = M M' carries rounding
+   errors of about n eps |M|^2 <= n eps trace(K), so below that s (and a Newton step from
+   it) is rounding noise, e.g. when the active constraints pin Lq z and only K's rounding
+   errors respond to mu. */
+#define NMPC_RT_QCQP_SLOPE_TOL (NMPC_RT_LITERAL(256.0) * NMPC_RT_EPS)
 
 static int finite_real(nmpc_rt_real x)
 {
@@ -134,7 +139,8 @@ static int model_eval(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real mu, nmpc_
  * rho_t: Newton on 1/rho(mu), which is concave in mu, so that the iterates end left of (or
  * at) the model's root and converge to it monotonically; stops when rho2 is within
  * tolerance r2 / 20 of rho_t^2 (a tenth of the acceptance band's half width), at a clamped
- * end, or after NMPC_RT_QCQP_MODEL_STEPS steps. Returns 0 when the model has no slope.
+ * end, where the slope vanishes (NMPC_RT_QCQP_SLOPE_TOL), or after
+ * NMPC_RT_QCQP_MODEL_STEPS steps. Returns 0 when the model has no slope at mu = 0.
  */
 static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real lam,
                               nmpc_rt_real lam_lo, int has_hi, nmpc_rt_real lam_hi,
@@ -142,10 +148,14 @@ static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real l
                               int *converged)
 {
     const nmpc_rt_real rho_t2 = rho_t * rho_t;
-    nmpc_rt_real mu = NMPC_RT_QCQP_ZERO, rho2, s;
+    nmpc_rt_real mu = NMPC_RT_QCQP_ZERO, rho2, s, trace_K = NMPC_RT_QCQP_ZERO, slope_tol;
     int k;
     *converged = 0;
-    if (!model_eval(ws, p, mu, &rho2, &s) || !(s > NMPC_RT_QCQP_ZERO)) {
+    for (k = 0; k < p; ++k) {
+        trace_K += ws->K[k * NMPC_RT_QCQP_PMAX + k];
+    }
+    slope_tol = NMPC_RT_QCQP_SLOPE_TOL * trace_K;
+    if (!model_eval(ws, p, mu, &rho2, &s) || !(s > slope_tol * rho2)) {
         return 0;
     }
     for (k = 0; k < NMPC_RT_QCQP_MODEL_STEPS; ++k) {
@@ -168,7 +178,7 @@ static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real l
             *converged = 1; /* model_w is w at mu */
             break;
         }
-        if (!(s > NMPC_RT_QCQP_ZERO)) {
+        if (!(s > slope_tol * rho2)) {
             break;
         }
     }

@@ -479,6 +479,9 @@ def solve_qp(problem: QPProblem, warm_start: WorkingSet | None = None,
 # -- QCQP ------------------------------------------------------------------------------------
 GROWTH = 10.0  # before a feasible lam is known, one step grows lam at most this much
 MODEL_STEPS = 20  # Newton steps on the residual model per multiplier step
+# The model has no slope where s <= SLOPE_TOL trace(K) rho2: K's rounding errors, about
+# n eps trace(K), dominate s below that (qcqp.c).
+SLOPE_TOL = 256.0 * EPS
 
 
 def _objective(problem: QPProblem, z: np.ndarray) -> float:
@@ -544,12 +547,17 @@ class _ResidualModel:
         """The lam in [lam_lo, lam_hi] where the model reaches rho_t: Newton on 1/rho(mu)
         (concave in mu, so the iterates converge monotonically from the left), until rho2 is
         within band of rho_t^2 (then self.converged, with self.w and self.mu there), at a
-        clamped end, or after MODEL_STEPS steps. None when the model has no slope."""
+        clamped end, where the slope vanishes (SLOPE_TOL), or after MODEL_STEPS steps. None
+        when the model has no slope at mu = 0."""
         rho_t2 = rho_t * rho_t
         mu = 0.0
         self.converged = False
+        trace_K = 0.0
+        for a in range(self.p):
+            trace_K += self.K[a, a]
+        slope_tol = SLOPE_TOL * trace_K
         value = self.eval(mu)
-        if value is None or not value[1] > 0.0:
+        if value is None or not value[1] > slope_tol * value[0]:
             return None
         rho2, s = value
         for _ in range(MODEL_STEPS):
@@ -569,7 +577,7 @@ class _ResidualModel:
             if abs(rho2 - rho_t2) <= band:
                 self.converged = True
                 break
-            if not s > 0.0:
+            if not s > slope_tol * rho2:
                 break
         self.mu = mu
         return lam + mu
