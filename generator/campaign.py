@@ -38,7 +38,7 @@ import numpy as np
 from tqdm import tqdm
 
 from . import statuses
-from .closed_loop import BadStepResult, ClosedLoopError, run_closed_loop
+from .closed_loop import ClosedLoopError, run_closed_loop
 from .config import Config
 from .metrics import BOUNDED, compute_metrics
 from .plant import PlantOptions
@@ -99,29 +99,11 @@ def draw_run(config: Config, seed: int, index: int, steps: int) -> RunDraw:
     return RunDraw(index, plant, tuple(times), tuple(setpoints))
 
 
-class _RefusalEndsTheRun:
-    """c-rti raises ValueError when the C API refuses its input (a negative status). In a
-    campaign that ends the run as a bad step does, keeping the steps before it."""
-
-    def __init__(self, controller):
-        self.controller = controller
-        self.name = controller.name
-
-    def reset(self) -> None:
-        self.controller.reset()
-
-    def step(self, x, eta_d):
-        try:
-            return self.controller.step(x, eta_d)
-        except ValueError as exc:
-            raise BadStepResult(str(exc)) from exc
-
-
 def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
     """One closed loop of the draw; its results (no timing)."""
     failure = None
     try:
-        trajectory = run_closed_loop(config, _RefusalEndsTheRun(controller),
+        trajectory = run_closed_loop(config, controller,
                                      draw.scenario(config, steps), steps, draw.plant,
                                      progress=False)
     except ClosedLoopError as exc:

@@ -15,7 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .config import Config
-from .controllers.base import Controller, StepResult
+from .controllers.base import Controller, InputRefused, StepResult
 from .plant import Plant, PlantError, PlantOptions, euler_rates
 from .scenarios import Scenario
 
@@ -165,7 +165,7 @@ def run_closed_loop(config: Config, controller: Controller, scenario: Scenario,
             try:
                 result = _checked(controller.step(x_measured, eta_d), controller)
                 u_applied = plant.advance(result.u)
-            except (BadStepResult, PlantError) as exc:
+            except (BadStepResult, InputRefused, PlantError) as exc:
                 partial = recorder.trajectory(config, controller, scenario, plant_options,
                                               plant.state)
                 raise ClosedLoopError(f"step {k} (t = {k * plant.sample_time:.6g} s): {exc}",

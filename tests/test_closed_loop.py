@@ -8,6 +8,7 @@ import pytest
 
 from attitude_nmpc import statuses
 from attitude_nmpc.closed_loop import ClosedLoopError, run_closed_loop
+from attitude_nmpc.controllers.base import InputRefused
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.base import StepResult
 from attitude_nmpc.controllers.registry import make_controller
@@ -206,6 +207,19 @@ def test_a_non_finite_torque_stops_the_run_with_the_completed_steps():
     with pytest.raises(ClosedLoopError, match=r"step 5 \(t = 0.05 s\).*non-finite") as info:
         run_closed_loop(CONFIG, controller, level_scenario(), progress=False)
     assert info.value.trajectory.steps == 5
+
+
+def test_a_refused_input_stops_the_run_with_the_completed_steps():
+    class Refusing(Scripted):
+        def step(self, x, eta_d):
+            if self.k == 7:
+                raise InputRefused("c_step refused its input: an absurd rate (status -6)")
+            return super().step(x, eta_d)
+
+    with pytest.raises(ClosedLoopError, match=r"step 7 .*refused its input") as info:
+        run_closed_loop(CONFIG, Refusing(lambda k: np.zeros(3)), level_scenario(),
+                        progress=False)
+    assert info.value.trajectory.steps == 7
 
 
 def test_a_torque_of_the_wrong_shape_stops_the_run():

@@ -17,6 +17,10 @@ class StepResult:
     details: dict = field(default_factory=dict)  # controller-specific intermediates
 
 
+class InputRefused(ValueError):
+    """The controller refused its input (a generated C controller's negative status)."""
+
+
 class Controller(Protocol):
     name: str
 

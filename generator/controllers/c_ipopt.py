@@ -20,7 +20,7 @@ from ..config import Config
 from ..ipopt_build import IpoptInstallation, system_ipopt
 from ..model import NU, NX
 from ..ocp import Plan
-from .base import StepResult
+from .base import InputRefused, StepResult
 
 
 def build_library(config: Config, c_name: str, ipopt: IpoptInstallation,
@@ -89,7 +89,7 @@ class CIpoptController:
         elapsed = (time.perf_counter() - start) * 1e6
         info = self.info
         if status < 0:
-            raise ValueError(f"{self.c_name}_step refused its input: "
+            raise InputRefused(f"{self.c_name}_step refused its input: "
                              f"{self.status_message(status)} (status {status})")
         ipopt_status = codegen_ipopt.IPOPT_RETURN_STATUS.get(
             int(info.ipopt_status), f"unknown Ipopt status {info.ipopt_status}")

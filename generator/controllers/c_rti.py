@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import cbuild, codegen_rti
 from ..config import Config
-from .base import StepResult
+from .base import InputRefused, StepResult
 
 
 class CRtiController:
@@ -59,7 +59,7 @@ class CRtiController:
         elapsed = (time.perf_counter() - start) * 1e6
         info = self.info
         if status < 0:
-            raise ValueError(f"{self.c_name}_step refused its input: "
+            raise InputRefused(f"{self.c_name}_step refused its input: "
                              f"{self.status_message(status)} (status {status})")
         return StepResult(
             u=np.array(self.ffi.unpack(self._u, 3), dtype=float), status=int(status),
