@@ -23,7 +23,7 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from . import __version__, statuses
+from . import __version__, stage_functions, statuses
 from .c_declarations import Api, Dim, Enum, EnumMember, Field, Function, Parameter, Struct
 from .casadi_c import PRECISIONS, CFunction, GeneratedModule, generate_module
 from .config import NAME_PATTERN, Config
@@ -265,9 +265,10 @@ def _check_precision(precision: str) -> str:
 
 
 def model_functions(lay: Layout, model: Model) -> list[CFunction]:
-    """The stage functions, named <name>_model_<function>."""
+    """The stage functions, named <name>_model_<function>; the RK4 step with its Jacobians
+    by forward sensitivities (stage_functions.py), the others as the model defines them."""
     p = f"{lay.name}_model_"
-    return [CFunction(p + "rk4_jacobians", model.rk4_jacobians),
+    return [CFunction(p + "rk4_jacobians", stage_functions.rk4_jacobians(model)),
             CFunction(p + "rk4", model.rk4),
             CFunction(p + "rate_constraint", model.rate_constraint),
             CFunction(p + "ctc", model.ctc),
