@@ -28,9 +28,11 @@ def W_matrix(eta):
 
 
 def W_inverse(eta):
-    """W^-1 of (3): eta_dot = W^-1(eta) omega."""
+    """W^-1 of (3): eta_dot = W^-1(eta) omega (tan theta as sin theta / cos theta: the sine
+    and cosine are needed anyway, a division is cheaper than a tangent)."""
     phi, theta = eta[0], eta[1]
-    s, c, t = ca.sin, ca.cos, ca.tan
+    s, c = ca.sin, ca.cos
+    t = lambda angle: s(angle) / c(angle)
     return ca.vertcat(
         ca.horzcat(1, s(phi) * t(theta), c(phi) * t(theta)),
         ca.horzcat(0, c(phi), -s(phi)),
