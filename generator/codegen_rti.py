@@ -344,6 +344,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "soft_nz": lay.soft_nz, "soft_rows": lay.soft_rows,
         "rows_per_stage": ROWS_PER_STAGE, "ellipsoid_rows": ELLIPSOID_ROWS,
         "max_linearizations": lay.max_linearizations,
+        "input_delay_steps": config.controller.input_delay_steps,
         "qp_max_iterations": config.rti.qp_max_iterations,
         "multiplier_iterations": config.rti.multiplier_iterations,
         "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",

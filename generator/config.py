@@ -56,6 +56,10 @@ class ControllerSettings:
     K_angle: tuple[float, float, float]  # K_phi, K_theta, K_psi of (8)
     K_rate: tuple[float, float, float]  # K_dphi, K_dtheta, K_dpsi of (8)
     terminal_weight: str = "discrete"  # "continuous" (37) or "discrete" (errata 10)
+    # Samples between the measurement and the torque computed from it taking effect (0 or 1):
+    # with 1, the controller plans from the state predicted one sample ahead under the torque
+    # still in flight (the previous one).
+    input_delay_steps: int = 0
 
 
 @dataclass(frozen=True)
@@ -169,6 +173,8 @@ def _validate_controller(c: ControllerSettings, source):
                    source)
     _check(c.terminal_weight in TERMINAL_WEIGHTS, k + "terminal_weight", c.terminal_weight,
            f"must be one of {', '.join(repr(w) for w in TERMINAL_WEIGHTS)}", source)
+    _check(c.input_delay_steps in (0, 1), k + "input_delay_steps", c.input_delay_steps,
+           "must be 0 or 1", source)
 
 
 def parse_config(data: dict, source: str | None = None) -> Config:
@@ -209,6 +215,8 @@ def parse_config(data: dict, source: str | None = None) -> Config:
         K_angle=_vector(t.key("K_angle"), t.get("K_angle"), 3, source),
         K_rate=_vector(t.key("K_rate"), t.get("K_rate"), 3, source),
         terminal_weight=weight,
+        input_delay_steps=_number(t.key("input_delay_steps"), t.get("input_delay_steps", 0),
+                                  source, integer=True),
     )
     t.reject_unknown()
     _validate_controller(controller, source)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .closed_loop import Trajectory, run_closed_loop
+from .plant import PlantOptions
 from .config import Config
 from .controllers.base import StepResult
 from .controllers.c_rti import CRtiController
@@ -160,6 +161,13 @@ class LockstepPair:
     def step(self, x, eta_d) -> StepResult:
         a = self.python.step(x, eta_d)
         b = self.c.step(x, eta_d)
+        if self.python.config.controller.input_delay_steps:
+            # The torque in flight is an input of a delay-compensated controller, like x: both
+            # must predict with the one the plant really gets (python-rti's). Left to its own,
+            # the C controller would feed its rounding differences back through the
+            # prediction, and they grow by the controller's gain every sample.
+            for i, value in enumerate(a.u):
+                self.c.workspace.previous_u[i] = value
         du = float(np.max(np.abs(a.u - b.u) / self.u_max))
         self.comparisons.append(StepComparison(len(self.comparisons), du, a.status, b.status,
                                                iterate_difference(self.python, self.c)))
@@ -184,13 +192,18 @@ class LockstepPair:
             qp_solves_python=self.qp_solves[0], qp_solves_c=self.qp_solves[1], comparisons=cs)
 
 
+def modeled_plant(config: Config) -> PlantOptions:
+    """The plant the configuration's controller expects: with its input delay, if any."""
+    return PlantOptions(input_delay=bool(config.controller.input_delay_steps))
+
+
 def double_lockstep(config: Config, steps: int | None = None, build_root=None,
                     scenario: Scenario | None = None, progress: bool | None = None
                     ) -> DoubleLockstepReport:
     """The double lockstep on a scenario (default: `paper`) from the level rest state."""
     scenario = scenario or paper(config, steps)
     pair = LockstepPair(config, build_root)
-    run_closed_loop(config, pair, scenario, steps, progress=progress)
+    run_closed_loop(config, pair, scenario, steps, modeled_plant(config), progress=progress)
     return pair.report()
 
 
@@ -235,7 +248,8 @@ class FloatReport:
 def closed_loop(config: Config, precision: str, steps: int | None = None, build_root=None,
                 progress: bool | None = None) -> Trajectory:
     controller = CRtiController(config, precision, build_root=build_root)
-    return run_closed_loop(config, controller, paper(config, steps), steps, progress=progress)
+    return run_closed_loop(config, controller, paper(config, steps), steps,
+                           modeled_plant(config), progress=progress)
 
 
 def float_against_double(config: Config, steps: int | None = None, build_root=None,

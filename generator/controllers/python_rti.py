@@ -150,6 +150,11 @@ class PythonRtiController:
     def feedback(self, x, eta_d) -> tuple[np.ndarray, RtiTrace]:
         x = np.asarray(x, dtype=float)
         eta_d = np.asarray(eta_d, dtype=float)
+        if self.config.controller.input_delay_steps:
+            # The torque computed now takes effect one sample later: plan from the state
+            # then, predicted with the torque in flight (zero before the first one).
+            in_flight = self.prev_u if self.prev_u is not None else np.zeros(NU)
+            x = as_array(self.model.rk4(x, in_flight))
         eps = self.design.eps(eta_d)
         trace = RtiTrace(eps=eps)
         rti = self.config.rti
