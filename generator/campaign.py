@@ -140,19 +140,28 @@ def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
 _worker: dict = {}
 
 
-def _make_controller(config: Config, precision: str, build_root):
+def _make_controllers(config: Config, precision: str, build_root,
+                      delay_compensation: bool) -> dict:
+    """The controller of each kind of run (input_delay False/True): with
+    delay_compensation, the delayed runs get one configured with input_delay_steps = 1."""
     from .controllers.c_rti import CRtiController  # cffi and the build only when running
-    return CRtiController(config, precision=precision, build_root=build_root)
+    plain = CRtiController(config, precision=precision, build_root=build_root)
+    if not delay_compensation:
+        return {False: plain, True: plain}
+    return {False: plain, True: CRtiController(config.with_changes(input_delay_steps=1),
+                                               precision=precision, build_root=build_root)}
 
 
-def _start_worker(config: Config, precision: str, build_root, steps: int) -> None:
-    """In each worker process: load the controller once (the library is already built)."""
-    _worker.update(config=config, steps=steps,
-                   controller=_make_controller(config, precision, build_root))
+def _start_worker(config: Config, precision: str, build_root, steps: int,
+                  delay_compensation: bool) -> None:
+    """In each worker process: load the controllers once (the libraries are already built)."""
+    _worker.update(config=config, steps=steps, controllers=_make_controllers(
+        config, precision, build_root, delay_compensation))
 
 
 def _run_in_worker(draw: RunDraw) -> dict:
-    return run_one(_worker["config"], _worker["controller"], draw, _worker["steps"])
+    controller = _worker["controllers"][draw.plant.input_delay]
+    return run_one(_worker["config"], controller, draw, _worker["steps"])
 
 
 def default_workers() -> int:
@@ -164,9 +173,11 @@ def default_workers() -> int:
 
 def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_STEPS,
                  workers: int | None = None, precision: str = "double", build_root=None,
-                 progress: bool | None = None) -> dict:
+                 progress: bool | None = None, delay_compensation: bool = False) -> dict:
     """The campaign report. workers: processes (default: all cores); 1 runs in this process.
-    progress: a tqdm bar on stderr (None: only when stderr is a terminal)."""
+    progress: a tqdm bar on stderr (None: only when stderr is a terminal).
+    delay_compensation: the delay is known, and the delayed runs' controller compensates it
+    (input_delay_steps = 1); by default it is not modeled."""
     if runs < 1 or steps < 1:
         raise ValueError(f"runs and steps must be >= 1, got {runs} and {steps}")
     workers = default_workers() if workers is None else workers
@@ -174,7 +185,7 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
         raise ValueError(f"workers must be >= 1, got {workers}")
     draws = [draw_run(config, seed, i, steps) for i in range(runs)]
     # Built here, once (cached by the hash of its sources): the workers only load it.
-    controller = _make_controller(config, precision, build_root)
+    controllers = _make_controllers(config, precision, build_root, delay_compensation)
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=runs, disable=not show, unit="run", file=sys.stderr,
                desc=f"campaign {config.name}")
@@ -182,13 +193,15 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
     try:
         if workers == 1:
             for draw in draws:
-                results[draw.index] = run_one(config, controller, draw, steps)
+                results[draw.index] = run_one(config, controllers[draw.plant.input_delay],
+                                              draw, steps)
                 bar.update()
         else:
             # spawn: fresh interpreters, whatever threads this process runs (tqdm's monitor)
             with ProcessPoolExecutor(max_workers=min(workers, runs), mp_context=get_context(
                     "spawn"), initializer=_start_worker,
-                    initargs=(config, precision, build_root, steps)) as pool:
+                    initargs=(config, precision, build_root, steps,
+                              delay_compensation)) as pool:
                 futures = {pool.submit(_run_in_worker, draw): draw.index for draw in draws}
                 for future in as_completed(futures):
                     results[futures[future]] = future.result()
@@ -199,6 +212,7 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
         "config": config.name,
         "controller": "c-rti",
         "precision": precision,
+        "delay_compensation": delay_compensation,
         "seed": seed,
         "runs": runs,
         "steps": steps,

@@ -167,3 +167,25 @@ def test_the_figure_is_written_for_a_campaign_with_diverged_runs(config, tmp_pat
     report = {"config": config.name, "runs": 1, "steps": 100, "seed": 0,
               "runs_detail": [result], "aggregate": campaign.aggregate([result])}
     assert write_figure(report, tmp_path).stat().st_size > 10_000
+
+
+def test_known_delay_is_compensated(config, build_root):
+    """--delay-compensation: the runs that draw the delay get a controller with
+    input_delay_steps = 1. Seed 0's first runs include delayed ones that the plain
+    controller loses (the 200-run campaign: 96 of 107 delayed runs diverge) and none of
+    them diverges compensated."""
+    draws = [campaign.draw_run(config, 0, i, 400) for i in range(6)]
+    assert any(d.plant.input_delay for d in draws)
+    plain = campaign.run_campaign(config, 6, seed=0, steps=400, workers=1,
+                                  build_root=build_root, progress=False)
+    known = campaign.run_campaign(config, 6, seed=0, steps=400, workers=2,
+                                  build_root=build_root, progress=False,
+                                  delay_compensation=True)
+    assert known["delay_compensation"] is True and plain["delay_compensation"] is False
+    delayed = [d.index for d in draws if d.plant.input_delay]
+    assert any(plain["runs_detail"][i]["diverged"] for i in delayed)
+    assert not any(known["runs_detail"][i]["diverged"] for i in delayed)
+    # The runs without delay use the same controller either way.
+    for d in draws:
+        if not d.plant.input_delay:
+            assert known["runs_detail"][d.index] == plain["runs_detail"][d.index]

@@ -74,6 +74,10 @@ def add_parser(subparsers) -> None:
                         "default: campaign-<name> in the current directory)")
     p.add_argument("--precision", choices=("double", "float"), default="double",
                    help="arithmetic of the generated C controller (default: double)")
+    p.add_argument("--delay-compensation", action="store_true",
+                   help="the delay is known: the runs that draw it use a controller with "
+                        "[controller] input_delay_steps = 1 (default: the delay is not "
+                        "modeled, a stress test)")
     p.set_defaults(run=run)
 
 
@@ -91,7 +95,8 @@ def run(args) -> int:
         return EXIT_BAD_INPUT
     start = time.perf_counter()
     report = campaign.run_campaign(config, args.runs, seed=args.seed, steps=args.steps,
-                                   workers=args.workers, precision=args.precision)
+                                   workers=args.workers, precision=args.precision,
+                                   delay_compensation=args.delay_compensation)
     wall = time.perf_counter() - start
     written = [write_report(report, out), write_figure(report, out)]
     print(summary_table(report))
