@@ -3,7 +3,7 @@ for a plant that applies each torque one sample late."""
 import numpy as np
 import pytest
 
-from attitude_nmpc import cli, statuses
+from attitude_nmpc import statuses
 from attitude_nmpc.closed_loop import run_closed_loop
 from attitude_nmpc.config import ConfigError, load_config
 from attitude_nmpc.controllers.python_rti import PythonRtiController

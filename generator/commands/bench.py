@@ -9,6 +9,7 @@ from ..cbuild import BuildError
 from ..closed_loop import ClosedLoopError
 from ..config import ConfigError, load_config
 from .generate import BackendUnavailable, backend_function
+from .arguments import nonnegative_int, positive_int
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -35,16 +36,6 @@ def _horizons(text: str) -> list[int]:
     return values
 
 
-def _count(text: str, minimum: int) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < minimum:
-        raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
-    return value
-
-
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("bench", help="time the generated C controller",
                               description=DESCRIPTION)
@@ -52,9 +43,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--horizon", type=_horizons, metavar="N[,N...]",
                    help="horizons to time, one row each, e.g. 5,10,20,40 (default: the "
                         "configuration's)")
-    p.add_argument("--steps", type=lambda t: _count(t, 1), metavar="N",
+    p.add_argument("--steps", type=positive_int, metavar="N",
                    help="closed-loop steps timed (default: the paper scenario's 1500)")
-    p.add_argument("--ipopt-steps", type=lambda t: _count(t, 0), default=100, metavar="N",
+    p.add_argument("--ipopt-steps", type=nonnegative_int, default=100, metavar="N",
                    help="steps of python-ipopt timed for the ratio (default: 100; 0: skip)")
     p.add_argument("--backend", choices=tuple(BACKENDS), default="rti",
                    help="rti: the generated SQP-RTI controller (default); ipopt: the Ipopt "

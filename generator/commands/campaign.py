@@ -11,6 +11,7 @@ from pathlib import Path
 from .. import campaign
 from ..campaign_report import summary_table, write_figure, write_report
 from ..config import load_config
+from .arguments import nonnegative_int, positive_int
 
 EXIT_DIVERGED = 1  # at least one run diverged
 EXIT_BAD_INPUT = 2  # bad configuration, option or output directory
@@ -35,39 +36,19 @@ exit status: 0 no run diverged, 1 at least one run diverged, 2 bad configuration
 output directory."""
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
-
-
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "campaign", help="Monte Carlo robustness runs of the C controller",
         description=DESCRIPTION, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
-    p.add_argument("--runs", type=_positive_int, required=True, metavar="N",
+    p.add_argument("--runs", type=positive_int, required=True, metavar="N",
                    help="number of closed-loop runs")
-    p.add_argument("--workers", type=_positive_int, metavar="K",
+    p.add_argument("--workers", type=positive_int, metavar="K",
                    help="worker processes (default: all cores; 1 runs in this process)")
-    p.add_argument("--seed", type=_seed, default=0, metavar="S",
+    p.add_argument("--seed", type=nonnegative_int, default=0, metavar="S",
                    help="seed of the campaign; run i draws from its i-th child (default: 0)")
-    p.add_argument("--steps", type=_positive_int, default=campaign.DEFAULT_STEPS,
+    p.add_argument("--steps", type=positive_int, default=campaign.DEFAULT_STEPS,
                    metavar="STEPS", help=f"samples per run (default: {campaign.DEFAULT_STEPS})")
     p.add_argument("--out", metavar="DIR",
                    help="write campaign.json and campaign.png into DIR (created if needed; "

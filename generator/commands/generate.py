@@ -1,7 +1,6 @@
 """`attitude-nmpc generate`: write the self-contained C controller of a configuration."""
 from __future__ import annotations
 
-import argparse
 import importlib
 import sys
 from pathlib import Path

@@ -13,6 +13,7 @@ from ..metrics import compute_metrics, summary, write_metrics
 from ..plant import PlantOptions
 from ..scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
 from ..trajectory_io import write_trajectory
+from .arguments import positive_int
 
 EXIT_FAILED_RUN = 1  # the controller or the plant failed during the run
 EXIT_BAD_INPUT = 2  # bad configuration, set-point file, option or output directory
@@ -30,16 +31,6 @@ each row holds from its t until the next row, the first t is 0, t strictly incre
 otherwise.
 exit status: 0 done, 1 the run failed (the steps before the failure are written to --out),
 2 bad configuration, set-point file, option or output directory."""
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 def _float(text: str, *, positive: bool) -> float:
@@ -81,7 +72,7 @@ def add_parser(subparsers) -> None:
                              "steps = set-point jumps up to nearly the full angle range, 15 s")
     source.add_argument("--setpoints", metavar="FILE",
                         help="set points from a CSV file (format below) instead of a scenario")
-    p.add_argument("--steps", type=_positive_int, metavar="N",
+    p.add_argument("--steps", type=positive_int, metavar="N",
                    help="number of samples to run (default: the scenario's length, 1500 for "
                         "paper and steps)")
     p.add_argument("--out", metavar="DIR",

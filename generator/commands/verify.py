@@ -9,6 +9,7 @@ from ..cbuild import BuildError
 from ..closed_loop import ClosedLoopError
 from ..config import load_config
 from .generate import BackendUnavailable, backend_function
+from .arguments import positive_int
 
 EXIT_FAILED = 1  # the C controller does not match its specification
 EXIT_BAD_INPUT = 2
@@ -25,16 +26,6 @@ record. Exit status 0 when every check passes, 1 when one fails, 2 on bad input.
 BACKENDS = {"rti": None, "ipopt": "attitude_nmpc.verify_ipopt:run"}
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("verify", help="check the C controller against python-rti",
                               description=DESCRIPTION,
@@ -42,7 +33,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
     p.add_argument("--precision", choices=("double", "float", "both"), default="both",
                    help="which check to run (default: both)")
-    p.add_argument("--steps", type=_positive_int, metavar="N",
+    p.add_argument("--steps", type=positive_int, metavar="N",
                    help="closed-loop steps (default: the paper scenario's 1500)")
     p.add_argument("--backend", choices=tuple(BACKENDS), default="rti",
                    help="rti: the generated SQP-RTI controller (default); ipopt: the Ipopt "
