@@ -162,7 +162,7 @@ class PythonRtiController:
             self.plan = self.initial_plan(x, eta_d)
             self.active, self.lam = qp.WorkingSet(), 0.0
             self.linearization = linearize(self.model, self.data, x, self.plan)
-        lin = self.linearization
+        lin, self.linearization = self.linearization, None  # used by this sample
         applied = None
         solved = False  # a subproblem's plan is in self.plan
         for j in range(rti.max_linearizations):
