@@ -431,7 +431,8 @@ def test_null_info_is_allowed_and_init_and_prepare_refuse_null(api):
     with_info = api.call(api.workspace(), x, eta_d)
     ws = api.workspace()
     u = api.guarded(f"{api.name}_real *", 3 * api.real_size)
-    status = api.step_raw(ws.ptr, api.reals(x).ptr, api.reals(eta_d).ptr, u.ptr, ffi.NULL)
+    x_buffer, eta_d_buffer = api.reals(x), api.reals(eta_d)  # alive during the call
+    status = api.step_raw(ws.ptr, x_buffer.ptr, eta_d_buffer.ptr, u.ptr, ffi.NULL)
     assert status == with_info.status >= 0
     assert u.interior() == with_info.u_buffer.interior() and u.guards_intact()
     null = api.code("NULL_POINTER")
