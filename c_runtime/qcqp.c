@@ -32,7 +32,7 @@ static nmpc_rt_real objective(const NMPC_RT(qp_problem) *qp, const nmpc_rt_real 
     nmpc_rt_real quadratic = NMPC_RT_QCQP_ZERO;
     int i;
     for (i = 0; i < n; ++i) {
-        const nmpc_rt_real *row = qp->H + i * n;
+        const nmpc_rt_real *row = qp->H + i * NMPC_RT_QP_STRIDE(qp->ldh, n);
         quadratic += z[i] * (NMPC_RT_QCQP_TWO * nmpc_rt_dot(i, row, z) + row[i] * z[i]);
     }
     return NMPC_RT_QCQP_HALF * quadratic + nmpc_rt_dot(n, qp->g, z);
@@ -45,6 +45,7 @@ static nmpc_rt_real objective(const NMPC_RT(qp_problem) *qp, const nmpc_rt_real 
 static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
 {
     const int n = qp->n;
+    const int ldh = NMPC_RT_QP_STRIDE(qp->ldh, n);
     nmpc_rt_real s[NMPC_RT_QP_NMAX];
     nmpc_rt_real quadratic = NMPC_RT_QCQP_ZERO, linear = NMPC_RT_QCQP_ZERO;
     int i, j;
@@ -59,9 +60,9 @@ static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
     for (i = 0; i < n; ++i) {
         nmpc_rt_real row = NMPC_RT_QCQP_ZERO;
         for (j = 0; j < i; ++j) {
-            row += NMPC_RT_FABS(qp->H[i * n + j]) * s[j];
+            row += NMPC_RT_FABS(qp->H[i * ldh + j]) * s[j];
         }
-        quadratic += s[i] * (NMPC_RT_QCQP_TWO * row + NMPC_RT_FABS(qp->H[i * n + i]) * s[i]);
+        quadratic += s[i] * (NMPC_RT_QCQP_TWO * row + NMPC_RT_FABS(qp->H[i * ldh + i]) * s[i]);
         linear += NMPC_RT_FABS(qp->g[i]) * s[i];
     }
     *bound = NMPC_RT_QCQP_HALF * quadratic + linear;
@@ -79,7 +80,8 @@ static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
  * When the QP never formed J (ws->qp.inverted = 0: no constraint entered, q = 0), J2 = J =
  * L^-T with L in ws->qp.Jt, and M' = L^-1 Lq' comes from p forward substitutions.
  */
-static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int p, int n)
+static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int ldl, int p,
+                        int n)
 {
     const int q = ws->qp.q;
     const int r = n - q;
@@ -87,11 +89,11 @@ static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int
     for (a = 0; a < p; ++a) {
         nmpc_rt_real *row = ws->M + a * NMPC_RT_QP_NMAX;
         if (ws->qp.inverted) {
-            NMPC_RT(matvec)(r, n, ws->qp.Jt + q * NMPC_RT_QP_NMAX, NMPC_RT_QP_NMAX, Lq + a * n,
-                            row);
+            NMPC_RT(matvec)(r, n, ws->qp.Jt + q * NMPC_RT_QP_NMAX, NMPC_RT_QP_NMAX,
+                            Lq + a * ldl, row);
         } else {
             for (k = 0; k < n; ++k) {
-                row[k] = Lq[a * n + k];
+                row[k] = Lq[a * ldl + k];
             }
             NMPC_RT(lower_solve)(n, ws->qp.Jt, NMPC_RT_QP_NMAX, row);
         }
@@ -196,7 +198,7 @@ static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real l
  * model_build), J2 y = L^-T y by back substitution.
  */
 static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
-                          const nmpc_rt_real *Lq, int p)
+                          const nmpc_rt_real *Lq, int ldl, int p)
 {
     const int n = lam_qp->n, m = lam_qp->m, q = ws->qp.q;
     const nmpc_rt_real two_mu = NMPC_RT_QCQP_TWO * ws->model_mu;
@@ -223,7 +225,7 @@ static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem)
             ws->model_z[k] += ws->qp.work[k];
         }
     }
-    NMPC_RT(matvec_transposed)(p, n, Lq, n, ws->model_w, ws->model_v);
+    NMPC_RT(matvec_transposed)(p, n, Lq, ldl, ws->model_w, ws->model_v);
     NMPC_RT(matvec)(q, n, ws->qp.Jt, NMPC_RT_QP_NMAX, ws->model_v, ws->model_u);
     NMPC_RT(upper_solve)(q, ws->qp.R, NMPC_RT_QP_NMAX, ws->model_u);
     for (k = 0; k < q; ++k) {
@@ -256,47 +258,57 @@ static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem)
     return 1;
 }
 
-/* Lq'Lq (lower triangle) and Lq'cq, the terms of the QPs at lam > 0. */
-static void lam_terms(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
-                      int n)
+/*
+ * The Hessian of the QP at lam > 0, H + 2 lam Lq'Lq (lower triangle), into the QP's factor
+ * storage ws->qp.Jt (strict upper triangle zero) for qp_solve_prepared. (Lq'Lq)_ij =
+ * sum_k Lq_ki Lq_kj is summed in the order k = 0, 1, ..., p - 1, four entries of a row at a
+ * time so that Lq_ki is loaded once for them.
+ */
+static void lam_hessian(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                        const NMPC_RT(qcqp_ellipsoid) *ellipsoid, nmpc_rt_real two_lam)
 {
+    const int n = qp->n, p = ellipsoid->p;
+    const int ldh = NMPC_RT_QP_STRIDE(qp->ldh, n), ldl = NMPC_RT_QP_STRIDE(ellipsoid->ldl, n);
     const nmpc_rt_real *Lq = ellipsoid->Lq;
-    const int p = ellipsoid->p;
     int i, j, k;
-    /* (Lq'Lq)_ij = sum_k Lq_ki Lq_kj, each summed in the order k = 0, 1, ..., p - 1; four
-       entries of a row at a time, so that Lq_ki is loaded once for them. */
     for (i = 0; i < n; ++i) {
-        nmpc_rt_real *out = ws->LtL + i * NMPC_RT_QP_NMAX;
+        const nmpc_rt_real *H = qp->H + i * ldh;
+        nmpc_rt_real *out = ws->qp.Jt + i * NMPC_RT_QP_NMAX;
         for (j = 0; j + 3 <= i; j += 4) {
             nmpc_rt_real s0 = NMPC_RT_QCQP_ZERO, s1 = NMPC_RT_QCQP_ZERO;
             nmpc_rt_real s2 = NMPC_RT_QCQP_ZERO, s3 = NMPC_RT_QCQP_ZERO;
             for (k = 0; k < p; ++k) {
-                const nmpc_rt_real *row = Lq + k * n;
+                const nmpc_rt_real *row = Lq + k * ldl;
                 const nmpc_rt_real a = row[i];
                 s0 += a * row[j];
                 s1 += a * row[j + 1];
                 s2 += a * row[j + 2];
                 s3 += a * row[j + 3];
             }
-            out[j] = s0;
-            out[j + 1] = s1;
-            out[j + 2] = s2;
-            out[j + 3] = s3;
+            out[j] = H[j] + two_lam * s0;
+            out[j + 1] = H[j + 1] + two_lam * s1;
+            out[j + 2] = H[j + 2] + two_lam * s2;
+            out[j + 3] = H[j + 3] + two_lam * s3;
         }
         for (; j <= i; ++j) {
             nmpc_rt_real s = NMPC_RT_QCQP_ZERO;
             for (k = 0; k < p; ++k) {
-                s += Lq[k * n + i] * Lq[k * n + j];
+                s += Lq[k * ldl + i] * Lq[k * ldl + j];
             }
-            out[j] = s;
+            out[j] = H[j] + two_lam * s;
+        }
+        for (j = i + 1; j < n; ++j) {
+            out[j] = NMPC_RT_QCQP_ZERO;
         }
     }
-    NMPC_RT(matvec_transposed)(p, n, Lq, n, ellipsoid->cq, ws->Ltc);
 }
 
 static void copy_result(const NMPC_RT(qp_result) *from, int n, int m, NMPC_RT(qp_result) *to)
 {
     int k;
+    if (from == to) {
+        return;
+    }
     to->status = from->status;
     to->iterations = from->iterations;
     for (k = 0; k < n; ++k) {
@@ -354,7 +366,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     nmpc_rt_real lam = lam_start, lo = NMPC_RT_QCQP_ZERO, hi = NMPC_RT_QCQP_ZERO;
     nmpc_rt_real best_lam = NMPC_RT_QCQP_ZERO, best_h = NMPC_RT_QCQP_ZERO;
     int lo_known = 0, hi_known = 0, best_known = 0, have_terms = 0, have_bound = -1, soft;
-    int n, m, p, i, j, k, steps = 0, iterations = 0;
+    int n, m, p, ldl, i, k, steps = 0, iterations = 0;
 
     if (ws == 0 || qp == 0 || ellipsoid == 0 || result == 0 || qp->n < 1 ||
         qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX || qp->H == 0 ||
@@ -364,25 +376,28 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         !(lam_start >= NMPC_RT_QCQP_ZERO) || !finite_real(lam_start) ||
         !(lam_max > NMPC_RT_QCQP_ZERO) ||
         !(tolerance > NMPC_RT_QCQP_ZERO && tolerance < NMPC_RT_LITERAL(1.0)) ||
-        max_iterations < 0 || max_multiplier_steps < 0) {
+        max_iterations < 0 || max_multiplier_steps < 0 || ellipsoid->ldl < 0 ||
+        (ellipsoid->ldl > 0 && ellipsoid->ldl < qp->n) || qp->ldh < 0 ||
+        (qp->ldh > 0 && qp->ldh < qp->n)) {
         return invalid(result);
     }
     n = qp->n;
     m = qp->m;
     p = ellipsoid->p;
+    ldl = NMPC_RT_QP_STRIDE(ellipsoid->ldl, n);
     soft = lam_max < NMPC_RT_QP_INF;
     if (lam > lam_max) {
         lam = lam_max;
     }
 
     /* The scale of the search: the lam at which 2 lam Lq'Lq weighs as much as H (on average
-       over the diagonal), with diag(Lq'Lq) summed in the order lam_terms uses. */
+       over the diagonal), with diag(Lq'Lq) summed in the order lam_hessian uses. */
     for (i = 0; i < n; ++i) {
         nmpc_rt_real column2 = NMPC_RT_QCQP_ZERO;
         for (k = 0; k < p; ++k) {
-            column2 += ellipsoid->Lq[k * n + i] * ellipsoid->Lq[k * n + i];
+            column2 += ellipsoid->Lq[k * ldl + i] * ellipsoid->Lq[k * ldl + i];
         }
-        trace_H += qp->H[i * n + i];
+        trace_H += qp->H[i * NMPC_RT_QP_STRIDE(qp->ldh, n) + i];
         trace_LtL += column2;
     }
     lam_scale = trace_LtL > NMPC_RT_QCQP_ZERO ? trace_H / (NMPC_RT_QCQP_TWO * trace_LtL)
@@ -396,34 +411,29 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq (at lam = 0, the
            QP itself). */
         if (lam == NMPC_RT_QCQP_ZERO) {
-            lam_qp.H = qp->H;
             lam_qp.g = qp->g;
+            status = NMPC_RT(qp_solve)(&ws->qp, &lam_qp, warm, max_iterations - iterations,
+                                       &ws->trial);
         } else {
             if (!have_terms) {
-                lam_terms(ws, ellipsoid, n);
+                NMPC_RT(matvec_transposed)(p, n, ellipsoid->Lq, ldl, ellipsoid->cq, ws->Ltc);
                 have_terms = 1;
             }
             for (i = 0; i < n; ++i) {
-                for (j = 0; j <= i; ++j) {
-                    ws->H_lam[i * n + j] =
-                        qp->H[i * n + j] + two_lam * ws->LtL[i * NMPC_RT_QP_NMAX + j];
-                }
-                for (j = i + 1; j < n; ++j) {
-                    ws->H_lam[i * n + j] = NMPC_RT_QCQP_ZERO; /* never read */
-                }
                 ws->g_lam[i] = qp->g[i] + two_lam * ws->Ltc[i];
             }
-            lam_qp.H = ws->H_lam;
             lam_qp.g = ws->g_lam;
+            lam_hessian(ws, qp, ellipsoid, two_lam);
+            status = NMPC_RT(qp_solve_prepared)(&ws->qp, &lam_qp, warm,
+                                                max_iterations - iterations, &ws->trial);
         }
-        status = NMPC_RT(qp_solve)(&ws->qp, &lam_qp, warm, max_iterations - iterations, &ws->trial);
         if (status == NMPC_RT_QP_INVALID_INPUT) {
             return invalid(result);
         }
         iterations += ws->trial.iterations;
         if (status != NMPC_RT_QP_SOLVED) {
             if (best_known) {
-                return finish(NMPC_RT_QCQP_INEXACT, &ws->best, best_lam, best_h, steps,
+                return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps,
                               iterations, n, m, result);
             }
             return finish(status, &ws->trial, lam, NMPC_RT_QCQP_ZERO, steps, iterations, n, m,
@@ -432,7 +442,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         warm = &ws->trial.active;
 
         /* h(lam) = ||Lq z + cq||^2 - r2 */
-        NMPC_RT(matvec)(p, n, ellipsoid->Lq, n, ws->trial.z, ws->residual);
+        NMPC_RT(matvec)(p, n, ellipsoid->Lq, ldl, ws->trial.z, ws->residual);
         for (k = 0; k < p; ++k) {
             ws->residual[k] += ellipsoid->cq[k];
         }
@@ -441,7 +451,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         if (h <= NMPC_RT_QCQP_ZERO) {
             /* feasible: the smallest feasible lam is the closest to active (h nonincreasing) */
             if (!best_known || lam < best_lam) {
-                copy_result(&ws->trial, n, m, &ws->best);
+                copy_result(&ws->trial, n, m, &result->qp);
                 best_lam = lam;
                 best_h = h;
                 best_known = 1;
@@ -480,7 +490,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
 
         /* Next lam: the root of the residual model of this QP's active set (its first
            step is Newton on psi = 1/rho - 1/rho_t). */
-        model_build(ws, ellipsoid->Lq, p, n);
+        model_build(ws, ellipsoid->Lq, ldl, p, n);
         next = NMPC_RT_QCQP_ZERO;
         newton_ok = predict_multiplier(ws, p, lam, lo_known ? lo : NMPC_RT_QCQP_ZERO,
                                        hi_known, hi, rho_t,
@@ -514,8 +524,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         /* The model's solution at a converged prediction that the safeguards kept: if it
            is optimal there and h is in the band, no further QP is needed. */
         if (newton_ok && converged && next == model_next &&
-            model_solution(ws, &lam_qp, ellipsoid->Lq, p)) {
-            NMPC_RT(matvec)(p, n, ellipsoid->Lq, n, ws->trial.z, ws->residual);
+            model_solution(ws, &lam_qp, ellipsoid->Lq, ldl, p)) {
+            NMPC_RT(matvec)(p, n, ellipsoid->Lq, ldl, ws->trial.z, ws->residual);
             for (k = 0; k < p; ++k) {
                 ws->residual[k] += ellipsoid->cq[k];
             }
@@ -527,8 +537,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         }
     }
     if (best_known) {
-        return finish(NMPC_RT_QCQP_INEXACT, &ws->best, best_lam, best_h, steps, iterations, n, m,
-                      result);
+        return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps, iterations, n,
+                      m, result);
     }
     /* the last iterate (trial is still the QP at the last lam: h was > 0 there) */
     {

@@ -65,6 +65,7 @@ typedef struct {
     const nmpc_rt_real *Lq; /* p x n, row-major */
     const nmpc_rt_real *cq; /* p */
     nmpc_rt_real r2;        /* > 0 */
+    int ldl;                /* row stride of Lq: 0 (= n) or >= n */
 } NMPC_RT(qcqp_ellipsoid);
 
 typedef struct {
@@ -78,12 +79,11 @@ typedef struct {
                               iterations: those of that QP, 0 if the model gave it) */
 } NMPC_RT(qcqp_result);
 
-/* Workspace (owned by the caller; no initialization needed; fields internal). */
+/* Workspace (owned by the caller; no initialization needed; fields internal). The QP at
+   lam > 0 gets H + 2 lam Lq'Lq formed directly in qp.Jt (qp_solve_prepared). */
 typedef struct {
     NMPC_RT(qp_workspace) qp;
-    nmpc_rt_real H_lam[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX]; /* H + 2 lam Lq'Lq */
     nmpc_rt_real g_lam[NMPC_RT_QP_NMAX];                    /* g + 2 lam Lq'cq */
-    nmpc_rt_real LtL[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];   /* Lq'Lq */
     nmpc_rt_real Ltc[NMPC_RT_QP_NMAX];                      /* Lq'cq */
     nmpc_rt_real residual[NMPC_RT_QCQP_PMAX];               /* Lq z + cq */
     nmpc_rt_real M[NMPC_RT_QCQP_PMAX * NMPC_RT_QP_NMAX];    /* Lq J2 (residual model) */
@@ -95,15 +95,16 @@ typedef struct {
     nmpc_rt_real model_z[NMPC_RT_QP_NMAX];                  /* z at lam_c + mu (model) */
     nmpc_rt_real model_u[NMPC_RT_QP_NMAX];                  /* active multipliers there */
     nmpc_rt_real model_v[NMPC_RT_QP_NMAX];                  /* Lq'w */
-    NMPC_RT(qp_result) trial; /* the QP at the current lam */
-    NMPC_RT(qp_result) best;  /* the QP at the smallest feasible lam so far */
+    NMPC_RT(qp_result) trial; /* the QP at the current lam (the smallest feasible lam's
+                                 QP so far is kept in the caller's result->qp) */
 } NMPC_RT(qcqp_workspace);
 
 /*
  * Solves the QCQP. lam_max > 0 caps the multiplier (soft constraint, see above; INF: hard).
  * lam_start >= 0 is the first lam tried (0, or the previous controller
  * step's lam to save steps); warm_start (may be NULL) is the working set of its QP. The
- * tolerance is the relative band above, in (0, 1). Returns result->status.
+ * tolerance is the relative band above, in (0, 1). Returns result->status. result->qp is
+ * written during the search (warm_start is read before that, so it may point into it).
  */
 int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid,

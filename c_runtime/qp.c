@@ -47,7 +47,7 @@ static nmpc_rt_real side_bound(const NMPC_RT(qp_problem) *qp, int c, int side)
 static nmpc_rt_real constraint_value(const NMPC_RT(qp_problem) *qp, int c, const nmpc_rt_real *z)
 {
     if (c < qp->m) {
-        return nmpc_rt_dot(qp->n, qp->A + c * qp->n, z);
+        return nmpc_rt_dot(qp->n, qp->A + c * NMPC_RT_QP_STRIDE(qp->lda, qp->n), z);
     }
     return z[c - qp->m];
 }
@@ -78,7 +78,8 @@ static void transformed_normal(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
     int k;
     form_J(ws, n);
     if (c < qp->m) {
-        NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->A + c * n, d);
+        NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX,
+                        qp->A + c * NMPC_RT_QP_STRIDE(qp->lda, n), d);
     } else {
         for (k = 0; k < n; ++k) {
             d[k] = ws->Jt[k * NMPC_RT_QP_NMAX + (c - qp->m)];
@@ -257,7 +258,7 @@ int NMPC_RT(qp_most_violated)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
             z_inf = a;
         }
     }
-    NMPC_RT(matvec)(qp->m, n, qp->A, n, z, ws->row_value);
+    NMPC_RT(matvec)(qp->m, n, qp->A, NMPC_RT_QP_STRIDE(qp->lda, n), z, ws->row_value);
     for (c = 0; c < qp->m + n; ++c) {
         nmpc_rt_real value, scale, lower, upper;
         if (ws->is_active[c] != 0) {
@@ -350,6 +351,10 @@ static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
     if (qp->m > 0 && (qp->A == 0 || qp->lbA == 0 || qp->ubA == 0)) {
         return 0;
     }
+    if (qp->ldh < 0 || (qp->ldh > 0 && qp->ldh < qp->n) || qp->lda < 0 ||
+        (qp->lda > 0 && qp->lda < qp->n)) {
+        return 0;
+    }
     if (warm != 0) {
         if (warm->size < 0 || warm->size > qp->n) {
             return 0;
@@ -364,9 +369,10 @@ static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
     return 1;
 }
 
-int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
-                      const NMPC_RT(qp_working_set) *warm_start_set, int max_iterations,
-                      NMPC_RT(qp_result) *result)
+/* qp_solve; prepared: the Hessian is already in ws->Jt (qp_solve_prepared). */
+static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                 const NMPC_RT(qp_working_set) *warm_start_set, int max_iterations,
+                 NMPC_RT(qp_result) *result, int prepared)
 {
     int n, c, k, iterations = 0;
     nmpc_rt_real *z;
@@ -407,9 +413,10 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
     /* Step 0: H = L L' (J = L^-T, formed when a constraint needs it), and the unconstrained
        minimizer z0 = -H^-1 g = -L^-T L^-1 g: the dual feasible starting point with no active
        constraint. */
-    for (k = 0; k < n; ++k) {
+    for (k = 0; k < n && !prepared; ++k) {
+        const nmpc_rt_real *row = qp->H + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
         for (c = 0; c <= k; ++c) {
-            ws->Jt[k * NMPC_RT_QP_NMAX + c] = qp->H[k * n + c];
+            ws->Jt[k * NMPC_RT_QP_NMAX + c] = row[c];
         }
         for (c = k + 1; c < n; ++c) {
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
@@ -428,7 +435,7 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
         ws->z0[k] = -ws->z0[k];
     }
     for (c = 0; c < qp->m; ++c) {
-        ws->row_norm1[c] = abs_sum(n, qp->A + c * n);
+        ws->row_norm1[c] = abs_sum(n, qp->A + c * NMPC_RT_QP_STRIDE(qp->lda, n));
     }
 
     if (warm_start(ws, qp, max_iterations, &iterations, z) != 0) {
@@ -520,6 +527,20 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
             drop_constraint(ws, n, l);
         }
     }
+}
+
+int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                      const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
+                      NMPC_RT(qp_result) *result)
+{
+    return solve(ws, qp, warm_start, max_iterations, result, 0);
+}
+
+int NMPC_RT(qp_solve_prepared)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                               const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
+                               NMPC_RT(qp_result) *result)
+{
+    return solve(ws, qp, warm_start, max_iterations, result, 1);
 }
 
 const char *NMPC_RT(qp_status_message)(int status)

@@ -8,7 +8,8 @@
  *                 lb  <=   z <= ub     (n bounds)
  *
  * H (n x n) is symmetric positive definite (only its lower triangle is read), A is m x n;
- * all matrices are dense, row-major and contiguous (leading dimension n). A bound whose
+ * both are dense and row-major, with the row strides ldh and lda (0: n, contiguous), so
+ * that a problem can live inside the arrays of a larger one. A bound whose
  * magnitude is >= NMPC_RT_QP_INF (+-INFINITY included) is absent. lbA = ubA (lb = ub) makes
  * an equality. A two-sided constraint has at most one side active.
  *
@@ -53,7 +54,12 @@ typedef struct {
     const nmpc_rt_real *ubA; /* m */
     const nmpc_rt_real *lb;  /* n */
     const nmpc_rt_real *ub;  /* n */
+    int ldh;                 /* row stride of H: 0 (= n) or >= n */
+    int lda;                 /* row stride of A: 0 (= n) or >= n */
 } NMPC_RT(qp_problem);
+
+/* The row stride ld of an n-column matrix (0: n). */
+#define NMPC_RT_QP_STRIDE(ld, n) ((ld) > 0 ? (ld) : (n))
 
 /* An ordered working set: constraint[k] (numbering above) is active on side[k]. */
 typedef struct {
@@ -113,6 +119,14 @@ typedef struct {
 int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                       const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
                       NMPC_RT(qp_result) *result);
+
+/*
+ * Internal, for qcqp.c: qp_solve with the Hessian already in ws->Jt (its lower triangle,
+ * row stride NMPC_RT_QP_NMAX, the strict upper triangle zero) instead of read from qp->H.
+ */
+int NMPC_RT(qp_solve_prepared)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                               const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
+                               NMPC_RT(qp_result) *result);
 
 /*
  * Internal, for qcqp.c: the solver's step 1 at a point z for the active set of the last

@@ -93,11 +93,19 @@ class Layout:
 
 
 def _solver_storage(nz: int, nrows: int, p: int) -> int:
-    """Reals (an int counted as a real, which is never smaller) reserved in the public
-    workspace for the runtime's qcqp workspace, its result and a working set (c_runtime/
-    qcqp.h, qp.h): about 4 nz^2 + 28 nz + 5 m + p values today. The controller checks at
-    compile time that they fit, so a runtime that grows beyond this bound fails to build."""
-    return 5 * nz * nz + 32 * nz + 8 * nrows + 2 * p + 64
+    """Reals (an int counted as a real, which is never smaller and so covers the padding
+    after it) reserved in the public workspace for the runtime's qcqp workspace, its result
+    and a working set (c_runtime/qcqp.h, qp.h) with NMAX = nz, MMAX = nrows, PMAX = p,
+    member by member:
+        qp_workspace    2 nz^2 + 12 nz + 3 m + 3
+        qcqp_workspace  its qp_workspace + 9 nz + p nz + 2 p^2 + 3 p + 1 + trial (qp_result)
+        qp_result       4 nz + m + 3;  qcqp_result: 5 + a qp_result;  working set: 2 nz + 1
+    The controller checks at compile time that they fit (a runtime that grows fails to
+    build)."""
+    qp_result = 4 * nz + nrows + 3
+    qp_workspace = 2 * nz * nz + 12 * nz + 3 * nrows + 3
+    qcqp_workspace = qp_workspace + 9 * nz + p * nz + 2 * p * p + 3 * p + 1 + qp_result
+    return qcqp_workspace + (5 + qp_result) + (2 * nz + 1)
 
 
 def layout(config: Config, name: str, precision: str) -> Layout:

@@ -40,6 +40,7 @@ typedef struct {{
     int n; int m;
     const {real} *H; const {real} *g; const {real} *A;
     const {real} *lbA; const {real} *ubA; const {real} *lb; const {real} *ub;
+    int ldh; int lda;
 }} qp_problem;
 typedef struct {{ int size; int constraint[{nmax}]; int side[{nmax}]; }} qp_working_set;
 typedef struct {{
@@ -47,7 +48,7 @@ typedef struct {{
     {real} z[{nmax}]; {real} y_rows[{mmax}]; {real} y_bounds[{nmax}];
     qp_working_set active;
 }} qp_result;
-typedef struct {{ int p; const {real} *Lq; const {real} *cq; {real} r2; }} qcqp_ellipsoid;
+typedef struct {{ int p; const {real} *Lq; const {real} *cq; {real} r2; int ldl; }} qcqp_ellipsoid;
 typedef struct {{
     int status; {real} lam; {real} h; int multiplier_steps; int iterations; qp_result qp;
 }} qcqp_result;
@@ -124,12 +125,22 @@ class CRuntime:
         keep.append(data)
         return self.ffi.cast(f"{self.precision} *", self.ffi.from_buffer(data))
 
-    def _problem(self, problem: pyqp.QPProblem, keep: list):
+    def _matrix(self, values, columns: int, padding: int, keep: list):
+        """A row-major matrix with `padding` extra entries per row (NaN: a read out of
+        place would show) and its row stride (0 when contiguous)."""
+        rows = np.asarray(values, dtype=self.dtype).reshape(-1, columns)
+        padded = np.full((rows.shape[0], columns + padding), np.nan, dtype=self.dtype)
+        padded[:, :columns] = rows
+        return self._array(padded, keep), (columns + padding if padding else 0)
+
+    def _problem(self, problem: pyqp.QPProblem, keep: list, padding: int = 0):
         qp = self.ffi.new("qp_problem *")
         qp.n = problem.H.shape[0]
         qp.m = np.asarray(problem.A).reshape(-1, qp.n).shape[0]
-        for name in ("H", "g", "A", "lbA", "ubA", "lb", "ub"):
+        for name in ("g", "lbA", "ubA", "lb", "ub"):
             setattr(qp, name, self._array(getattr(problem, name), keep))
+        qp.H, qp.ldh = self._matrix(problem.H, qp.n, padding, keep)
+        qp.A, qp.lda = self._matrix(problem.A, qp.n, padding, keep)
         keep.append(qp)
         return qp
 
@@ -153,9 +164,10 @@ class CRuntime:
             iterations=r.iterations)
 
     def solve_qp(self, problem: pyqp.QPProblem, warm_start: pyqp.WorkingSet | None = None,
-                 max_iterations: int = 1000) -> pyqp.QPResult:
+                 max_iterations: int = 1000, padding: int = 0) -> pyqp.QPResult:
+        """padding > 0: H and A stored with that many extra entries per row (strides)."""
         keep: list = []
-        qp = self._problem(problem, keep)
+        qp = self._problem(problem, keep, padding)
         result = self.ffi.new("qp_result *")
         self._fn["qp_solve"](self.workspace, qp, self._working_set(warm_start),
                              max_iterations, result)
@@ -164,12 +176,14 @@ class CRuntime:
     def solve_qcqp(self, problem: pyqp.QPProblem, Lq, cq, r2: float,
                    warm_start: pyqp.WorkingSet | None = None, lam_start: float = 0.0,
                    lam_max: float = np.inf, max_iterations: int = 1000,
-                   max_multiplier_steps: int = 20, tolerance: float = 1e-6) -> pyqp.QCQPResult:
+                   max_multiplier_steps: int = 20, tolerance: float = 1e-6,
+                   padding: int = 0) -> pyqp.QCQPResult:
+        """padding > 0: H, A and Lq stored with that many extra entries per row."""
         keep: list = []
-        qp = self._problem(problem, keep)
+        qp = self._problem(problem, keep, padding)
         ellipsoid = self.ffi.new("qcqp_ellipsoid *")
         ellipsoid.p = np.asarray(cq).reshape(-1).shape[0]
-        ellipsoid.Lq = self._array(Lq, keep)
+        ellipsoid.Lq, ellipsoid.ldl = self._matrix(Lq, qp.n, padding, keep)
         ellipsoid.cq = self._array(cq, keep)
         ellipsoid.r2 = r2
         result = self.ffi.new("qcqp_result *")

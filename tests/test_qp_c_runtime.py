@@ -239,3 +239,31 @@ def test_double_soft_qcqp_lockstep(c_double):
         assert close(c.lam, py.lam, scale=0.0) and close(c.h, py.h, scale=r2)
         statuses[py.status] += 1
     assert statuses[qp.PENALIZED] >= 20  # every problem whose ellipsoid was active
+
+
+def test_strided_storage_gives_the_same_results(c_double):
+    """H, A and Lq read with row strides (ldh, lda, ldl: a problem stored inside the arrays
+    of a larger one, padded here with NaN) give bit for bit the results of contiguous
+    storage: the same entries in the same operations."""
+    for problem, Lq, cq, r2 in problems(307, 40):
+        dense = c_double.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6)
+        strided = c_double.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6, padding=3)
+        assert (strided.status, strided.multiplier_steps, strided.iterations, strided.lam) == (
+            dense.status, dense.multiplier_steps, dense.iterations, dense.lam)
+        np.testing.assert_array_equal(strided.z, dense.z)
+        np.testing.assert_array_equal(strided.qp.y_rows, dense.qp.y_rows)
+        qp_dense = c_double.solve_qp(problem)
+        qp_strided = c_double.solve_qp(problem, padding=1)
+        assert qp_strided.active == qp_dense.active
+        np.testing.assert_array_equal(qp_strided.z, qp_dense.z)
+
+
+def test_strides_below_the_row_length_are_invalid(c_double):
+    problem = random_qp(np.random.default_rng(2), 4, 2)
+    keep: list = []
+    c_problem = c_double._problem(problem, keep)
+    c_problem.lda = 3  # rows of 4 entries cannot be 3 apart
+    result = c_double.ffi.new("qp_result *")
+    status = c_double._fn["qp_solve"](c_double.workspace, c_problem, c_double.ffi.NULL, 100,
+                                      result)
+    assert status == qp.INVALID_INPUT

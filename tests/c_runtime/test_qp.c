@@ -63,6 +63,8 @@ static NMPC_RT(qp_problem) view(const problem_data *d)
     qp.ubA = d->ubA;
     qp.lb = d->lb;
     qp.ub = d->ub;
+    qp.ldh = 0; /* contiguous */
+    qp.lda = 0;
     return qp;
 }
 
@@ -391,6 +393,7 @@ static void test_qcqp(void)
         e.Lq = Lq;
         e.cq = cq;
         e.r2 = r2;
+        e.ldl = 0;
         status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 30, tolerance,
                                       &qcqp_result);
         check(status == NMPC_RT_QP_SOLVED, "qcqp", "status", (double)status);
@@ -433,6 +436,7 @@ static void test_qcqp(void)
         e.Lq = Lq;
         e.cq = cq;
         e.r2 = 1;
+        e.ldl = 0;
         status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 50, tolerance,
                                       &qcqp_result);
         check(status == NMPC_RT_QP_INFEASIBLE && qcqp_result.multiplier_steps < 30,
