@@ -44,8 +44,8 @@ _RELEASE_SIGNATURE = re.compile(r"^(void \w+_release\(int mem\) \{)$", re.MULTIL
 
 @dataclass(frozen=True)
 class CFunction:
-    """A CasADi function to emit as C under `name`; its outputs are laid out dense and, for
-    matrices, row-major (the C side indexes out[i * ncols + j] = M[i, j])."""
+    """A CasADi function to emit as C under `name`; its inputs and outputs are laid out dense
+    and, for matrices, row-major (the C side indexes M[i * ncols + j] = M[i, j])."""
 
     name: str
     function: ca.Function
@@ -59,12 +59,22 @@ class GeneratedModule:
 
 
 def dense_row_major(name: str, function: ca.Function) -> ca.Function:
-    """The same function with dense outputs stored row-major (the transpose, column-major,
-    is CasADi's storage), and with common subexpressions merged (ca.cse: the same operations
-    on the same values, so the results are bit-identical and the code is shorter)."""
-    inputs = [ca.SX.sym(function.name_in(i), function.sparsity_in(i))
-              for i in range(function.n_in())]
-    outputs = function(*inputs)
+    """The same function with dense inputs and outputs stored row-major (the transpose,
+    column-major, is CasADi's storage), and with common subexpressions merged (ca.cse: the
+    same operations on the same values, so the results are bit-identical and the code is
+    shorter)."""
+    inputs, arguments = [], []
+    for i in range(function.n_in()):
+        rows, columns = function.size1_in(i), function.size2_in(i)
+        if columns > 1:  # stored row-major: the transpose of CasADi's column-major matrix
+            symbol = ca.SX.sym(function.name_in(i), columns, rows)
+            inputs.append(symbol)
+            arguments.append(symbol.T)
+        else:
+            symbol = ca.SX.sym(function.name_in(i), function.sparsity_in(i))
+            inputs.append(symbol)
+            arguments.append(symbol)
+    outputs = function(*arguments)
     if not isinstance(outputs, (list, tuple)):
         outputs = [outputs]
     laid_out = [ca.densify(out.T) if out.size2() > 1 else ca.densify(out) for out in outputs]

@@ -177,35 +177,42 @@ def api(lay: Layout) -> Api:
         Field(r, "x_lin", (NXd,), "initial state of the linearization's rollout"),
         Field(r, "z_bar", (NZd,), "scaled plan u / u_max"),
         Field(r, "x_bar", (STd, NXd), "rollout of the plan from x_lin"),
-        Field(r, "G", (STd, NXd, NZd), "d x_k / d z"),
         Field(r, "dynamics_A", (d("N", lay.N), Dim(f"{N}_NX * {N}_NX", NX * NX)),
               "A_k = d x_{k+1} / d x_k, row-major"),
         Field(r, "input_B", (d("N", lay.N), Dim(f"{N}_NX * {N}_NU", NX * NU)),
-              "d x_{k+1} / d u_k diag(u_max), row-major"),
-        Field(r, "Lambda", (STd, Dim(f"{N}_NX * {N}_NX", NX * NX)),
-              "backward recursion of the condensed Hessian, k = 1..N"),
+              "Bu_k = d x_{k+1} / d u_k diag(u_max), row-major"),
+        Field(r, "input_gain", (d("N", lay.N), Dim(f"{N}_NX * {N}_NU", NX * NU)),
+              "LB_k = Lambda_{k+1} Bu_k of the condensing, row-major"),
         Field(r, "omega_bar", (STd, Dim("2", 2)), "omega_x, omega_y along x_bar"),
-        Field(r, "omega_jac", (STd, Dim("2", 2), NXd), "their Jacobians"),
+        Field(r, "omega_jac", (STd, Dim(f"2 * {N}_NX", 2 * NX)),
+              "their Jacobians (2 x 6, row-major)"),
         Field(r, "c", (STd, NXd), "affine parts of the linearized states"),
-        Field(r, "H", (NZd, NZd), "QP Hessian"),
-        Field(r, "g", (NZd,), "QP gradient"),
-        Field(r, "A", (NRd, NZd), "QP rows: phi, theta, omega_x, omega_y at k = 1..N"),
-        Field(r, "lbA", (NRd,), ""),
+        Field(r, "qp_H", (SZd, SZd), "QP Hessian, lower triangle: the hard QP's in the leading "
+              "NZ x NZ block, the soft QP's slack last"),
+        Field(r, "qp_g", (SZd,), "QP gradient (the soft QP's slack price last)"),
+        Field(r, "qp_A", (SRd, SZd), "QP rows (phi, theta, omega_x, omega_y at k = 1..N): the "
+              "hard QP's row i is row 2i; the soft QP's rows 2i (A_i z - s <= ubA_i) and 2i+1 "
+              "(A_i z + s >= lbA_i), the slack's coefficient last"),
+        Field(r, "lbA", (NRd,), "bounds of the hard QP's rows"),
         Field(r, "ubA", (NRd,), ""),
-        Field(r, "lb", (NZd,), "-1"),
-        Field(r, "ub", (NZd,), "+1"),
-        Field(r, "Lq", (NPd, NZd), "terminal ellipsoid ||Lq z + cq||^2 <= 1"),
+        Field(r, "soft_lbA", (SRd,), "bounds of the soft QP's rows"),
+        Field(r, "soft_ubA", (SRd,), ""),
+        Field(r, "lb", (SZd,), "-1 (the slack: 0)"),
+        Field(r, "ub", (SZd,), "+1 (the slack: none)"),
+        Field(r, "Lq", (NPd, SZd), "terminal ellipsoid ||Lq z + cq||^2 <= 1 (the slack's "
+              "column zero); S_factor_T G_N between prepare and feedback"),
         Field(r, "cq", (NPd,), ""),
         Field(r, "y_rows", (NRd,), "multipliers of the rows in the last QP"),
         Field(r, "y_bounds", (NZd,), "multipliers of the bounds in the last QP"),
-        Field(r, "soft_H", (SZd, SZd), "soft subproblem (rti_subproblem.soft_qcqp): Hessian"),
-        Field(r, "soft_g", (SZd,), "its gradient"),
-        Field(r, "soft_A", (SRd, SZd), "its rows: 2i the upper side of row i, 2i+1 the lower"),
-        Field(r, "soft_lbA", (SRd,), ""),
-        Field(r, "soft_ubA", (SRd,), ""),
-        Field(r, "soft_lb", (SZd,), "-1 and 0 for the slack"),
-        Field(r, "soft_ub", (SZd,), "+1 and no bound for the slack"),
-        Field(r, "soft_Lq", (NPd, SZd), "Lq with a zero column for the slack"),
+        Field(r, "cost_to_go", (Dim("2", 2), Dim(f"{N}_NX * {N}_NX", NX * NX)),
+              "condensing scratch: Lambda_{k+1}, Lambda_k"),
+        Field(r, "column", (Dim("2", 2), Dim(f"{N}_NX * {N}_NU", NX * NU)),
+              "condensing scratch: G_{k,j}, G_{k+1,j}"),
+        Field(r, "block", (Dim(f"{N}_NU * {N}_NU", NU * NU),), "condensing scratch: H block"),
+        Field(r, "block_rows", (Dim(f"4 * {N}_NU", ROWS_PER_STAGE * NU),),
+              "condensing scratch: a stage's rows on one block column"),
+        Field(r, "block_TV", (Dim(f"{N}_NX * {N}_NU", NX * NU),),
+              "condensing scratch: S_factor_T G_{N,j}"),
         Field(r, "candidate", (NZd,), "the shifted previous certified plan (cost check)"),
         Field(r, "rollout", (STd, NXd), "nonlinear rollout of the last checked plan"),
         Field("int", "trace_count", doc="subproblems of the last step, recorded below"),
@@ -272,11 +279,15 @@ def _check_precision(precision: str) -> str:
     return precision
 
 
-def model_functions(lay: Layout, model: Model) -> list[CFunction]:
-    """The stage functions, named <name>_model_<function>; the RK4 step with its Jacobians
-    by forward sensitivities (stage_functions.py), the others as the model defines them."""
+def model_functions(lay: Layout, model: Model, data: SubproblemData) -> list[CFunction]:
+    """The stage functions, named <name>_model_<function>: the RK4 step with its Jacobians
+    by forward sensitivities and the condensing products (stage_functions.py), the others as
+    the model defines them."""
     p = f"{lay.name}_model_"
-    return [CFunction(p + "rk4_jacobians", stage_functions.rk4_jacobians(model)),
+    kernels = stage_functions.condensing_kernels(data)
+    return [CFunction(p + "rk4_jacobians", stage_functions.rk4_jacobians(model, data.u_max)),
+            *(CFunction(p + name, kernels[name])
+              for name in ("cost_to_go", "input_gain", "advance", "terminal")),
             CFunction(p + "rk4", model.rk4),
             CFunction(p + "rate_constraint", model.rate_constraint),
             CFunction(p + "ctc", model.ctc),
@@ -316,6 +327,8 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("TIGHTENING", lit(tight), "1 - backoff: state rows and eps^2 in the subproblem"),
         ("SQRT_TIGHTENING", lit(float(np.sqrt(tight))), "sqrt(1 - backoff): the radius factor"),
         ("QCQP_TOLERANCE", lit(QCQP_TOLERANCE[p]), "relative band of the ellipsoid (qcqp.h)"),
+        ("QP_INPUT_HESSIAN", init(2.0 * np.diag(data.u_max) @ data.R @ np.diag(data.u_max)),
+         "2 U R U, U = diag(u_max): the torque weight's part of each diagonal block of H"),
         ("STATE_PENALTY", lit(data.state_penalty), "rho_s: price of the state-row slack"),
         ("TERMINAL_PENALTY", lit(data.terminal_penalty),
          "rho_t: cap of the ellipsoid multiplier in the soft subproblem"),
@@ -337,8 +350,8 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
     model = model or build_model(config, design)
     lay = layout(config, name, precision)
     declarations = api(lay)
-    module: GeneratedModule = generate_module(f"{name}_model", model_functions(lay, model),
-                                              precision)
+    functions = model_functions(lay, model, SubproblemData.from_design(config, design))
+    module: GeneratedModule = generate_module(f"{name}_model", functions, precision)
     runtime_sources = [p.name for p in runtime_files() if p.suffix == ".c"]
     workspace = next(st for st in declarations.structs if st.name == f"{name}_workspace")
     workspace_bytes = workspace.bytes({lay.real: 4 if precision == "float" else 8, "int": 4})
@@ -358,7 +371,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",
         "constants": constants(config, design, lay),
         "api": declarations, "statuses": status_members(lay),
-        "model_functions": [f.name for f in model_functions(lay, model)],
+        "model_functions": [f.name for f in functions],
         "sources": [f"{name}.c", f"{name}_model.c", *runtime_sources],
         "runtime_prefix": f"{name}_rt_",
         "workspace_kib": f"{workspace_bytes / 1024:.0f}",

@@ -1,29 +1,42 @@
-"""CasADi stage functions shaped for code generation: the same maths as model.py, arranged
-so that the generated C does less work per stage.
+"""CasADi functions shaped for code generation: the stage computations of the generated
+controller (templates/rti/controller.c.j2), each a straight-line C function of fixed size
+that the controller calls in its loops over the horizon (never unrolled over it).
 
-`rk4_jacobians(model)`: one RK4 step x+ = Phi(x, u) (u held for delta) with A = dx+/dx and
-B = dx+/du, by forward sensitivities through the four stages instead of CasADi's jacobian
-of the whole RK4 expression. With S = d(stage state)/d(x, u) (6 x 9) and the dynamics'
-Jacobian [F_x F_u] at each stage,
+`rk4_jacobians(model, u_max)`: one RK4 step x+ = Phi(x, u) (u held for delta) with
+A = dx+/dx and Bu = (dx+/du) diag(u_max), by forward sensitivities through the four stages
+instead of CasADi's jacobian of the whole RK4 expression. With S = d(stage state)/d(x, u)
+(6 x 9) and the dynamics' Jacobian [F_x F_u] at each stage,
 
     k_i = f(s_i, u),   dk_i = F_x(s_i, u) S_i + F_u(s_i, u) E,   E = d u / d(x, u) = [0 I],
     S_1 = [I 0],  S_2 = S_1 + delta/2 dk_1,  S_3 = S_1 + delta/2 dk_2,  S_4 = S_1 + delta dk_3,
     [A B] = S_1 + delta/6 (dk_1 + 2 dk_2 + 2 dk_3 + dk_4),
 
 the chain rule through the RK4 formula term by term, so A and B equal model.rk4_jacobians'
-up to rounding. F_x is sparse: its upper half is [0 I] (eta' = eta_dot) and the yaw psi
-appears nowhere, so that only a 3 x 5 block and the 3 x 3 F_u are computed; the SX graph
-keeps the structural zeros out of the products. About 2 400 operations instead of 4 000.
+up to rounding, and x+ is the model's RK4 expression itself. F_x is sparse: its upper half
+is [0 I] (eta' = eta_dot) and the yaw psi appears nowhere, so only a 3 x 5 block and the
+3 x 3 F_u are computed; the SX graph keeps the structural zeros out of the products.
+
+`condensing_kernels(data)`: the fixed-size products of the condensing (rti_subproblem.py's
+H, rows and terminal factor), evaluated by the backward and forward recursions described in
+the controller template, with the weights and bounds of the design baked in:
+    cost_to_go(Lambda_next, A)      Lambda = Q + A' Lambda_next A   (lower triangle read)
+    input_gain(Lambda_next, Bu)     LB = Lambda_next Bu
+    advance(A_k, V, LB, Omega_k)    A_k V, 2 LB'V, and the four rows of stage k: V's phi,
+                                    theta rows over angle_max, Omega_k V over rate_max
+    terminal(V, LB, Omega_N)        S_factor_T V, 2 LB'V, and the rows of stage N
+with V = G_{k,j} (block j of d x_k / d z).
 """
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
 from .model import NU, NX, Model
+from .rti_subproblem import SubproblemData
 
 
-def rk4_jacobians(model: Model) -> ca.Function:
-    """(x, u) -> (x_next, A, B), outputs as model.rk4_jacobians."""
+def rk4_jacobians(model: Model, u_max) -> ca.Function:
+    """(x, u) -> (x_next, A, Bu): model.rk4_jacobians with B scaled by diag(u_max)."""
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
     delta = model.sample_time
@@ -44,5 +57,44 @@ def rk4_jacobians(model: Model) -> ca.Function:
     k4, dk4 = stage(x + delta * k3, S_1 + delta * dk3)
     x_next = x + delta / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     AB = S_1 + delta / 6.0 * (dk1 + 2 * dk2 + 2 * dk3 + dk4)
-    return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], AB[:, NX:]],
-                       ["x", "u"], ["x_next", "A", "B"])
+    Bu = ca.mtimes(AB[:, NX:], ca.diag(ca.DM(list(np.asarray(u_max, dtype=float)))))
+    return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], Bu],
+                       ["x", "u"], ["x_next", "A", "Bu"])
+
+
+def _symmetric_from_lower(name: str) -> tuple[ca.SX, ca.SX]:
+    """A 6 x 6 input whose lower triangle defines the symmetric matrix used (the upper
+    triangle of the argument is never read)."""
+    M = ca.SX.sym(name, NX, NX)
+    lower = ca.tril(M)
+    return M, lower + ca.tril(M, False).T
+
+
+def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
+    """The condensing products (see the module docstring), by name."""
+    Q = ca.DM(data.Q)
+    T = ca.DM(data.S_factor_T)
+    A = ca.SX.sym("A", NX, NX)
+    Bu = ca.SX.sym("Bu", NX, NU)
+    V = ca.SX.sym("V", NX, NU)
+    LB = ca.SX.sym("LB", NX, NU)
+    Omega = ca.SX.sym("Omega", 2, NX)
+    Lambda_arg, Lambda = _symmetric_from_lower("Lambda_next")
+
+    def rows(V_k):
+        return ca.vertcat(V_k[0:2, :] / data.angle_max, ca.mtimes(Omega, V_k) / data.rate_max)
+
+    coupling = 2.0 * ca.mtimes(LB.T, V)
+    return {
+        "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A],
+                                  [Q + ca.mtimes(A.T, ca.mtimes(Lambda, A))],
+                                  ["Lambda_next", "A"], ["Lambda"]),
+        "input_gain": ca.Function("input_gain", [Lambda_arg, Bu], [ca.mtimes(Lambda, Bu)],
+                                  ["Lambda_next", "Bu"], ["LB"]),
+        "advance": ca.Function("advance", [A, V, LB, Omega],
+                               [ca.mtimes(A, V), coupling, rows(V)],
+                               ["A", "V", "LB", "Omega"], ["V_next", "H_block", "rows"]),
+        "terminal": ca.Function("terminal", [V, LB, Omega],
+                                [ca.mtimes(T, V), coupling, rows(V)],
+                                ["V", "LB", "Omega"], ["TV", "H_block", "rows"]),
+    }

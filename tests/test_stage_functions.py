@@ -1,5 +1,6 @@
-"""The code-generation stage functions (stage_functions.py) against the model they are built
-from: the same RK4 step and the same Jacobians, with fewer operations."""
+"""The code-generation stage functions (stage_functions.py) against what they stand for:
+the model's RK4 step and Jacobians (with fewer operations), and the condensing products in
+numpy; and their C layout (row-major inputs and outputs, casadi_c.dense_row_major)."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,6 +11,7 @@ from attitude_nmpc.casadi_c import dense_row_major
 from attitude_nmpc.config import load_config
 from attitude_nmpc.design import design
 from attitude_nmpc.model import build_model
+from attitude_nmpc.rti_subproblem import SubproblemData
 from conftest import CRAZYFLIE_TOML, PAPER_TOML
 from test_model import random_states
 
@@ -17,30 +19,71 @@ from test_model import random_states
 @pytest.fixture(scope="module", params=[PAPER_TOML, CRAZYFLIE_TOML], ids=["paper", "crazyflie"])
 def vehicle(request):
     config = load_config(request.param)
-    return config, build_model(config, design(config))
+    d = design(config)
+    return config, build_model(config, d), SubproblemData.from_design(config, d)
 
 
 def test_rk4_jacobians_equal_the_model_s(vehicle):
-    config, model = vehicle
-    stage = stage_functions.rk4_jacobians(model)
-    torque_max = np.array(config.constraints.torque_max)
+    config, model, data = vehicle
+    stage = stage_functions.rk4_jacobians(model, data.u_max)
     rng = np.random.default_rng(11)
     for x in random_states(rng, 200):
-        u = rng.uniform(-1, 1, 3) * torque_max
-        x_next, A, B = (np.array(v) for v in stage(x, u))
+        u = rng.uniform(-1, 1, 3) * data.u_max
+        x_next, A, Bu = (np.array(v) for v in stage(x, u))
         x_ref, A_ref, B_ref = (np.array(v) for v in model.rk4_jacobians(x, u))
+        Bu_ref = B_ref * data.u_max
         # x_next is the model's RK4 expression itself: the same operations, bit for bit.
         np.testing.assert_array_equal(x_next, np.array(model.rk4(x, u)))
         # The same chain rule in another order: each entry is a sum of some hundred rounded
         # products no larger than the largest entry, so the two agree to a few hundred eps
         # of it (measured: below 3 eps).
         np.testing.assert_allclose(A, A_ref, rtol=0, atol=1e-13 * np.abs(A_ref).max())
-        np.testing.assert_allclose(B, B_ref, rtol=0, atol=1e-13 * np.abs(B_ref).max())
+        np.testing.assert_allclose(Bu, Bu_ref, rtol=0, atol=1e-13 * np.abs(Bu_ref).max())
 
 
 def test_rk4_jacobians_need_fewer_operations(vehicle):
-    _, model = vehicle
-    ours = dense_row_major("stage", stage_functions.rk4_jacobians(model)).n_instructions()
-    casadi = dense_row_major("model", model.rk4_jacobians).n_instructions()
+    _, model, data = vehicle
+    ours = dense_row_major("stage", stage_functions.rk4_jacobians(model, data.u_max))
+    casadi = dense_row_major("model", model.rk4_jacobians)
     # Measured on the paper's vehicle: 2360 against 3993 operations.
-    assert ours < 0.65 * casadi
+    assert ours.n_instructions() < 0.65 * casadi.n_instructions()
+
+
+def test_condensing_kernels_against_numpy(vehicle):
+    _, _, data = vehicle
+    kernels = stage_functions.condensing_kernels(data)
+    rng = np.random.default_rng(12)
+    # Products of a few dozen terms of size up to |inputs|^2 <= 1e2 (x 2 Q, P entries up to
+    # ~1e3 here): rounding below 1e-12 of the largest entry in double.
+    close = lambda a, b: np.testing.assert_allclose(np.array(a), b, rtol=0,
+                                                    atol=1e-12 * max(1.0, np.abs(b).max()))
+    for _ in range(20):
+        A, V, LB = rng.normal(size=(6, 6)), rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
+        Omega = rng.normal(size=(2, 6))
+        M = rng.normal(size=(6, 6))
+        Lam = M @ M.T
+        garbage_upper = np.tril(Lam) + np.triu(rng.normal(size=(6, 6)), 1)
+        close(kernels["cost_to_go"](garbage_upper, A), data.Q + A.T @ Lam @ A)
+        close(kernels["input_gain"](garbage_upper, V), Lam @ V)
+        rows = np.vstack([V[:2] / data.angle_max, Omega @ V / data.rate_max])
+        V_next, H_block, stage_rows = kernels["advance"](A, V, LB, Omega)
+        close(V_next, A @ V)
+        close(H_block, 2 * LB.T @ V)
+        close(stage_rows, rows)
+        TV, H_block, stage_rows = kernels["terminal"](V, LB, Omega)
+        close(TV, data.S_factor_T @ V)
+        close(H_block, 2 * LB.T @ V)
+        close(stage_rows, rows)
+
+
+def test_c_layout_is_row_major(vehicle):
+    """dense_row_major: a matrix argument and result are read and written row by row. In
+    CasADi's column-major storage that is the transpose: the generated function takes A' for
+    A and returns (A V)' for A V."""
+    _, _, data = vehicle
+    advance = dense_row_major("advance", stage_functions.condensing_kernels(data)["advance"])
+    rng = np.random.default_rng(13)
+    A, V, LB, Omega = (rng.normal(size=s) for s in ((6, 6), (6, 3), (6, 3), (2, 6)))
+    assert (advance.size1_in(3), advance.size2_in(3)) == (6, 2)
+    V_next = np.array(advance(A.T, V.T, LB.T, Omega.T)[0])
+    np.testing.assert_allclose(V_next, (A @ V).T, rtol=1e-14, atol=1e-14)
