@@ -24,6 +24,7 @@ the controller template, with the weights and bounds of the design baked in:
     advance(A_k, V, LB, Omega_k)    A_k V, 2 LB'V, and the four rows of stage k: V's phi,
                                     theta rows over angle_max, Omega_k V over rate_max
     terminal(V, LB, Omega_N)        S_factor_T V, 2 LB'V, and the rows of stage N
+(the rows of 2 LB'V, of the stage's rows and of S_factor_T V each a separate output)
 with V = G_{k,j} (block j of d x_k / d z).
 """
 from __future__ import annotations
@@ -84,7 +85,14 @@ def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
     def rows(V_k):
         return ca.vertcat(V_k[0:2, :] / data.angle_max, ca.mtimes(Omega, V_k) / data.rate_max)
 
+    # One output per row of the H block, of the stage's rows and of S_factor_T V: the C
+    # passes the place of each in qp_H, qp_A and Lq (no copy from a scratch block).
     coupling = 2.0 * ca.mtimes(LB.T, V)
+    H_rows = [coupling[a, :] for a in range(NU)]
+    stage_rows = [rows(V)[a, :] for a in range(4)]
+    TV = ca.mtimes(T, V)
+    H_names = [f"H_block_{a}" for a in range(NU)]
+    row_names = [f"rows_{a}" for a in range(4)]
     return {
         "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A],
                                   [Q + ca.mtimes(A.T, ca.mtimes(Lambda, A))],
@@ -92,9 +100,10 @@ def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
         "input_gain": ca.Function("input_gain", [Lambda_arg, Bu], [ca.mtimes(Lambda, Bu)],
                                   ["Lambda_next", "Bu"], ["LB"]),
         "advance": ca.Function("advance", [A, V, LB, Omega],
-                               [ca.mtimes(A, V), coupling, rows(V)],
-                               ["A", "V", "LB", "Omega"], ["V_next", "H_block", "rows"]),
+                               [ca.mtimes(A, V), *H_rows, *stage_rows],
+                               ["A", "V", "LB", "Omega"], ["V_next", *H_names, *row_names]),
         "terminal": ca.Function("terminal", [V, LB, Omega],
-                                [ca.mtimes(T, V), coupling, rows(V)],
-                                ["V", "LB", "Omega"], ["TV", "H_block", "rows"]),
+                                [*(TV[a, :] for a in range(NX)), *H_rows, *stage_rows],
+                                ["V", "LB", "Omega"],
+                                [*(f"TV_{a}" for a in range(NX)), *H_names, *row_names]),
     }

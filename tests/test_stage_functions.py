@@ -66,14 +66,15 @@ def test_condensing_kernels_against_numpy(vehicle):
         close(kernels["cost_to_go"](garbage_upper, A), data.Q + A.T @ Lam @ A)
         close(kernels["input_gain"](garbage_upper, V), Lam @ V)
         rows = np.vstack([V[:2] / data.angle_max, Omega @ V / data.rate_max])
-        V_next, H_block, stage_rows = kernels["advance"](A, V, LB, Omega)
-        close(V_next, A @ V)
-        close(H_block, 2 * LB.T @ V)
-        close(stage_rows, rows)
-        TV, H_block, stage_rows = kernels["terminal"](V, LB, Omega)
-        close(TV, data.S_factor_T @ V)
-        close(H_block, 2 * LB.T @ V)
-        close(stage_rows, rows)
+        stack = lambda parts: np.vstack([np.array(p) for p in parts])
+        out = kernels["advance"](A, V, LB, Omega)  # V_next, 3 rows of H, 4 stage rows
+        close(out[0], A @ V)
+        close(stack(out[1:4]), 2 * LB.T @ V)
+        close(stack(out[4:8]), rows)
+        out = kernels["terminal"](V, LB, Omega)  # 6 rows of T V, 3 of H, 4 stage rows
+        close(stack(out[0:6]), data.S_factor_T @ V)
+        close(stack(out[6:9]), 2 * LB.T @ V)
+        close(stack(out[9:13]), rows)
 
 
 def test_c_layout_is_row_major(vehicle):
