@@ -204,6 +204,9 @@ def api(lay: Layout) -> Api:
         Field(r, "cq", (NPd,), ""),
         Field(r, "y_rows", (NRd,), "multipliers of the rows in the last QP"),
         Field(r, "y_bounds", (NZd,), "multipliers of the bounds in the last QP"),
+        Field(r, "stage_angles", (Dim(str(stage_functions.RK4_ANGLES),
+                                          stage_functions.RK4_ANGLES),),
+              "linearization scratch: the sines and cosines of one RK4 step"),
         Field(r, "cost_to_go", (Dim("2", 2), Dim(f"{N}_NX * {N}_NX", NX * NX)),
               "condensing scratch: Lambda_{k+1}, Lambda_k"),
         Field(r, "column", (Dim("2", 2), Dim(f"{N}_NX * {N}_NU", NX * NU)),
@@ -276,11 +279,12 @@ def _check_precision(precision: str) -> str:
 
 def model_functions(lay: Layout, model: Model, data: SubproblemData) -> list[CFunction]:
     """The stage functions, named <name>_model_<function>: the RK4 step with its Jacobians
-    by forward sensitivities and the condensing products (stage_functions.py), the others as
-    the model defines them."""
+    by forward sensitivities, its sines and cosines apart, and the condensing products
+    (stage_functions.py), the others as the model defines them."""
     p = f"{lay.name}_model_"
     kernels = stage_functions.condensing_kernels(data)
-    return [CFunction(p + "rk4_jacobians", stage_functions.rk4_jacobians(model, data.u_max)),
+    angles, jacobians = stage_functions.rk4_with_angles(model, data.u_max)
+    return [CFunction(p + "rk4_angles", angles), CFunction(p + "rk4_jacobians", jacobians),
             *(CFunction(p + name, kernels[name])
               for name in ("cost_to_go", "input_gain", "advance", "terminal")),
             CFunction(p + "rk4", model.rk4),

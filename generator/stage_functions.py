@@ -16,6 +16,9 @@ up to rounding, and x+ is the model's RK4 expression itself. F_x is sparse: its 
 is [0 I] (eta' = eta_dot) and the yaw psi appears nowhere, so only a 3 x 5 block and the
 3 x 3 F_u are computed; the SX graph keeps the structural zeros out of the products.
 
+`rk4_with_angles(model, u_max)`: the same split in two (hoist_trigonometry): the sines and
+cosines first, then the rest from them, which calls no libm function.
+
 `condensing_kernels(data)`: the fixed-size products of the condensing (rti_subproblem.py's
 H, rows and terminal factor), evaluated by the backward and forward recursions described in
 the controller template, with the weights and bounds of the design baked in:
@@ -61,6 +64,76 @@ def rk4_jacobians(model: Model, u_max) -> ca.Function:
     Bu = ca.mtimes(AB[:, NX:], ca.diag(ca.DM(list(np.asarray(u_max, dtype=float)))))
     return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], Bu],
                        ["x", "u"], ["x_next", "A", "Bu"])
+
+
+_TRIGONOMETRIC = (ca.OP_SIN, ca.OP_COS)
+
+
+def hoist_trigonometry(f: ca.Function) -> tuple[ca.Function, ca.Function]:
+    """f split into (angles, rest): angles(inputs) -> t, the sines and cosines f evaluates,
+    and rest(inputs, t) -> f's outputs, with t in place of those calls. rest calls no libm
+    function, so that the controller calls the trigonometry from a small frame and the
+    large straight-line rest is a leaf: a lower bound on the deepest stack (libm's sinf
+    and cosf reduce huge arguments in a large frame of their own). The same operations on
+    the same values: the results are bit-identical to f's.
+
+    Both are built by replaying f's SX algorithm instruction by instruction."""
+    inputs = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    plain = [None] * f.sz_w()  # f's own expressions
+    hoisted = [None] * f.sz_w()  # the same with a symbol for each sine and cosine
+    outputs = [[None] * f.nnz_out(i) for i in range(f.n_out())]
+    angles, symbols, seen = [], [], {}
+    alive = []  # every replayed node: their addresses (element_hash) must stay unique
+    for k in range(f.n_instructions()):
+        op, args, res = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
+        if op == ca.OP_INPUT:
+            plain[res[0]] = hoisted[res[0]] = inputs[args[0]].nz[args[1]]
+        elif op == ca.OP_OUTPUT:
+            outputs[res[0]][res[1]] = hoisted[args[0]]
+        elif op == ca.OP_CONST:
+            plain[res[0]] = hoisted[res[0]] = ca.SX(f.instruction_constant(k))
+        elif op in _TRIGONOMETRIC:
+            alive.append(hoisted[args[0]])
+            key = (op, hoisted[args[0]].element_hash())
+            if key not in seen:
+                seen[key] = ca.SX.sym(f"t{len(symbols)}")
+                symbols.append(seen[key])
+                angles.append(ca.SX.unary(op, plain[args[0]]))
+            plain[res[0]] = ca.SX.unary(op, plain[args[0]])
+            hoisted[res[0]] = seen[key]
+        elif len(args) == 1:
+            plain[res[0]] = ca.SX.unary(op, plain[args[0]])
+            hoisted[res[0]] = ca.SX.unary(op, hoisted[args[0]])
+        elif len(args) == 2:
+            plain[res[0]] = ca.SX.binary(op, plain[args[0]], plain[args[1]])
+            hoisted[res[0]] = ca.SX.binary(op, hoisted[args[0]], hoisted[args[1]])
+        else:
+            raise ValueError(f"hoist_trigonometry: {f.name()} has an operation with "
+                             f"{len(args)} operands (code {op}), which it cannot replay")
+    t = ca.SX.sym("t", len(symbols))
+    rest_outputs = [ca.substitute(ca.SX(f.sparsity_out(i), ca.vertcat(*outputs[i])),
+                                  ca.vertcat(*symbols), t) for i in range(f.n_out())]
+    names_in = [f.name_in(i) for i in range(f.n_in())]
+    angles_fn = ca.Function(f.name() + "_angles", inputs, [ca.vertcat(*angles)], names_in,
+                            ["t"])
+    rest_fn = ca.Function(f.name(), inputs + [t], rest_outputs, names_in + ["t"],
+                          [f.name_out(i) for i in range(f.n_out())])
+    return angles_fn, rest_fn
+
+
+# The sines and cosines of the RK4 step: phi and theta at each of its four stages.
+RK4_ANGLES = 4 * 2 * 2
+
+
+def rk4_with_angles(model: Model, u_max) -> tuple[ca.Function, ca.Function]:
+    """rk4_jacobians split by hoist_trigonometry: rk4_angles(x, u) -> t (RK4_ANGLES values)
+    and rk4_jacobians(x, u, t) -> (x_next, A, Bu)."""
+    angles, jacobians = hoist_trigonometry(rk4_jacobians(model, u_max))
+    if angles.nnz_out(0) != RK4_ANGLES:
+        raise ValueError(f"the RK4 step evaluates {angles.nnz_out(0)} sines and cosines, "
+                         f"not {RK4_ANGLES} (phi and theta at four stages): update RK4_ANGLES")
+    return ca.Function("rk4_angles", angles.sx_in(), angles.call(angles.sx_in()),
+                       [angles.name_in(i) for i in range(angles.n_in())], ["t"]), jacobians
 
 
 def _symmetric_from_lower(name: str) -> tuple[ca.SX, ca.SX]:

@@ -3,6 +3,7 @@ the model's RK4 step and Jacobians (with fewer operations), and the condensing p
 numpy; and their C layout (row-major inputs and outputs, casadi_c.dense_row_major)."""
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -88,3 +89,20 @@ def test_c_layout_is_row_major(vehicle):
     assert (advance.size1_in(3), advance.size2_in(3)) == (6, 2)
     V_next = np.array(advance(A.T, V.T, LB.T, Omega.T)[0])
     np.testing.assert_allclose(V_next, (A @ V).T, rtol=1e-14, atol=1e-14)
+
+
+def test_the_trigonometry_hoisted_out_gives_the_same_bits(vehicle):
+    """rk4_with_angles: the sines and cosines first, then the rest from them: the same
+    operations on the same values as rk4_jacobians (bit for bit), and the rest evaluates
+    no sine or cosine (it calls no libm function in C)."""
+    _, model, data = vehicle
+    whole = stage_functions.rk4_jacobians(model, data.u_max)
+    angles, rest = stage_functions.rk4_with_angles(model, data.u_max)
+    assert angles.nnz_out(0) == stage_functions.RK4_ANGLES
+    libm = (ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_EXP, ca.OP_LOG, ca.OP_POW, ca.OP_SQRT)
+    assert not [k for k in range(rest.n_instructions()) if rest.instruction_id(k) in libm]
+    rng = np.random.default_rng(14)
+    for x in random_states(rng, 50):
+        u = rng.uniform(-1, 1, 3) * data.u_max
+        for a, b in zip(whole(x, u), rest(x, u, angles(x, u))):
+            np.testing.assert_array_equal(np.array(a), np.array(b))
