@@ -68,6 +68,15 @@ typedef double nmpc_rt_real;
 #define NMPC_RT_LITERAL(x) x
 #endif
 
+/* A helper marked NOINLINE keeps its frame out of its caller's (gcc inlines the static
+   functions called once, and their frames then add up in the caller's): a smaller
+   worst-case stack over the call tree. No effect with other compilers. */
+#if defined(__GNUC__)
+#define NMPC_RT_NOINLINE __attribute__((noinline))
+#else
+#define NMPC_RT_NOINLINE
+#endif
+
 /* A bound with |value| >= NMPC_RT_QP_INF is absent (so are +-INFINITY). */
 #define NMPC_RT_QP_INF NMPC_RT_LITERAL(1e20)
 

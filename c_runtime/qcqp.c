@@ -42,7 +42,7 @@ static nmpc_rt_real objective(const NMPC_RT(qp_problem) *qp, const nmpc_rt_real 
  * Upper bound of the objective over the box lb <= z <= ub (s_i = max |bound_i|):
  * 1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i. Returns 0 if a bound is absent.
  */
-static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
+NMPC_RT_NOINLINE static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
 {
     const int n = qp->n;
     const int ldh = NMPC_RT_QP_STRIDE(qp->ldh, n);
@@ -80,7 +80,7 @@ static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
  * When the QP never formed J (ws->qp.inverted = 0: no constraint entered, q = 0), J2 = J =
  * L^-T with L in ws->qp.Jt, and M' = L^-1 Lq' comes from p forward substitutions.
  */
-static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int ldl, int p,
+NMPC_RT_NOINLINE static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int ldl, int p,
                         int n)
 {
     const int q = ws->qp.q;
@@ -144,7 +144,7 @@ static int model_eval(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real mu, nmpc_
  * end, where the slope vanishes (NMPC_RT_QCQP_SLOPE_TOL), or after
  * NMPC_RT_QCQP_MODEL_STEPS steps. Returns 0 when the model has no slope at mu = 0.
  */
-static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real lam,
+NMPC_RT_NOINLINE static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real lam,
                               nmpc_rt_real lam_lo, int has_hi, nmpc_rt_real lam_hi,
                               nmpc_rt_real rho_t, nmpc_rt_real band, nmpc_rt_real *prediction,
                               int *converged)
@@ -197,7 +197,7 @@ static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real l
  * tests), writes it into ws->trial (0 iterations) and returns 1. Without J (see
  * model_build), J2 y = L^-T y by back substitution.
  */
-static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
+NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
                           const nmpc_rt_real *Lq, int ldl, int p)
 {
     const int n = lam_qp->n, m = lam_qp->m, q = ws->qp.q;
@@ -264,7 +264,7 @@ static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem)
  * sum_k Lq_ki Lq_kj is summed in the order k = 0, 1, ..., p - 1, four entries of a row at a
  * time so that Lq_ki is loaded once for them.
  */
-static void lam_hessian(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+NMPC_RT_NOINLINE static void lam_hessian(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid, nmpc_rt_real two_lam)
 {
     const int n = qp->n, p = ellipsoid->p;
