@@ -30,29 +30,13 @@ from .controllers.c_ipopt import CIpoptController
 from .controllers.python_ipopt import PythonIpoptController
 from .ipopt_build import IpoptInstallation, IpoptNotFound, system_ipopt
 from .metrics import PAPER_TABLE2_MS
+from .benchmark import Statistics
 from .resources import templates_dir
 from .scenarios import paper
 
 TARGET_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
-
-
-@dataclass(frozen=True)
-class Timing:
-    """Per-step times, ms."""
-
-    mean: float
-    median: float
-    min: float
-    max: float
-    std: float
-
-    @staticmethod
-    def of(values_ms) -> "Timing":
-        v = np.asarray(values_ms, dtype=float)
-        return Timing(float(np.mean(v)), float(np.median(v)), float(np.min(v)),
-                      float(np.max(v)), float(np.std(v)))
 
 
 @dataclass(frozen=True)
@@ -159,7 +143,7 @@ def bench(config: Config, horizons: list[int] | None = None, steps: int | None =
 def report(results: list[HorizonBench]) -> str:
     lines = []
     for r in results:
-        c = Timing.of(r.c_ms)
+        c = Statistics.of(r.c_ms)
         row = lambda label, t: (f"{label:<34} {t.mean:>8.3f} {t.min:>8.3f} {t.max:>8.3f} "
                                 f"{t.std:>8.3f} {t.median:>8.3f}")
         lines += [
@@ -169,8 +153,8 @@ def report(results: list[HorizonBench]) -> str:
             f"{'':<34} {'Mean':>8} {'Min':>8} {'Max':>8} {'Std':>8} {'Median':>8}",
             row("generated C + Ipopt", c)]
         if len(r.python_ms):
-            p = Timing.of(r.python_ms)
-            first = Timing.of(r.c_ms[:len(r.python_ms)])
+            p = Statistics.of(r.python_ms)
+            first = Statistics.of(r.c_ms[:len(r.python_ms)])
             if len(r.python_ms) < r.steps:
                 lines.append(row(f"  the same, first {len(r.python_ms)} steps", first))
             lines.append(row(f"python-ipopt, first {len(r.python_ms)} steps", p))

@@ -41,6 +41,8 @@ REPEATS = 5  # controllers side by side in the harness: measurements per step
 
 @dataclass(frozen=True)
 class Statistics:
+    """Mean, median, min, max and std of per-step times (in the unit of the values)."""
+
     mean: float
     median: float
     min: float
