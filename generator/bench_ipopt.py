@@ -12,7 +12,6 @@ same scenario; the ratio compares the two on those steps.
 """
 from __future__ import annotations
 
-import subprocess
 import sys
 import tempfile
 import time
@@ -63,14 +62,6 @@ def _rows(values: np.ndarray) -> list[str]:
     return [c_initializer(row, "double", per_line=len(row)) for row in values]
 
 
-def _run(command: list[str], what: str) -> str:
-    done = subprocess.run(command, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise cbuild.BuildError(f"{what} failed ({' '.join(command)}):\n"
-                                f"{done.stdout}{done.stderr}")
-    return done.stdout
-
-
 def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptInstallation,
                   work: Path) -> HorizonBench:
     name = config.name
@@ -92,7 +83,7 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
     objects.mkdir(exist_ok=True)
     start = time.perf_counter()
     for c_file in cbuild.sources(source):
-        _run([*cc, *flags, f"-I{source}", "-c", str(c_file), "-o",
+        cbuild.run_checked([*cc, *flags, f"-I{source}", "-c", str(c_file), "-o",
               str(objects / (c_file.stem + ".o"))], "the controller build")
     build_s = time.perf_counter() - start
 
@@ -104,9 +95,9 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
         name=name, real=f"{name}_real", steps=trajectory.steps,
         x=_rows(trajectory.x_measured), eta_d=_rows(trajectory.eta_d)), encoding="utf-8")
     executable = work / "bench"
-    _run([*cc, *flags, f"-I{source}", str(harness), *sorted(str(p) for p in
+    cbuild.run_checked([*cc, *flags, f"-I{source}", str(harness), *sorted(str(p) for p in
           objects.glob("*.o")), "-o", str(executable), "-lipopt", "-lm"], "the harness build")
-    table = np.array(_run([str(executable)], "the benchmark").split(),
+    table = np.array(cbuild.run_checked([str(executable)], "the benchmark").split(),
                      dtype=np.int64).reshape(-1, 5)
     statuses, iterations, ns = table[:, 1], table[:, 2], table[:, 4]
 

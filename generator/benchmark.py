@@ -16,7 +16,6 @@ first steps of the same scenario, for the ratio.
 """
 from __future__ import annotations
 
-import subprocess
 import tempfile
 import time
 from dataclasses import dataclass
@@ -101,14 +100,6 @@ def _rows(values: np.ndarray, precision: str) -> list[str]:
     return [codegen_rti.c_initializer(row, precision, per_line=len(row)) for row in values]
 
 
-def _run(command: list[str], what: str) -> str:
-    done = subprocess.run(command, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise cbuild.BuildError(f"{what} failed ({' '.join(command)}):\n"
-                                f"{done.stdout}{done.stderr}")
-    return done.stdout
-
-
 def time_precision(config: Config, precision: str, steps: int, work: Path) -> PrecisionRun:
     name = config.name
     source = work / f"{name}_{precision}"
@@ -126,7 +117,7 @@ def time_precision(config: Config, precision: str, steps: int, work: Path) -> Pr
     flags = [*cbuild.STRICT_FLAGS, *cbuild.OPTIMIZATION]
     start = time.perf_counter()
     for c_file in cbuild.sources(source):
-        _run([*cc, *flags, f"-I{source}", "-c", str(c_file), "-o",
+        cbuild.run_checked([*cc, *flags, f"-I{source}", "-c", str(c_file), "-o",
               str(objects / (c_file.stem + ".o"))], "the controller build")
     build_s = time.perf_counter() - start
 
@@ -142,10 +133,10 @@ def time_precision(config: Config, precision: str, steps: int, work: Path) -> Pr
     (harness / "bench_main.c").write_text(
         env.get_template("bench/bench_main.c.j2").render(context), encoding="utf-8")
     executable = harness / "bench"
-    _run([*cc, *flags, f"-I{source}", f"-I{harness}", str(harness / "bench_main.c"),
+    cbuild.run_checked([*cc, *flags, f"-I{source}", f"-I{harness}", str(harness / "bench_main.c"),
           *sorted(str(p) for p in objects.glob("*.o")), "-o", str(executable), "-lm"],
          "the harness build")
-    lines = _run([str(executable)], "the benchmark").split()
+    lines = cbuild.run_checked([str(executable)], "the benchmark").split()
     table = np.array(lines, dtype=np.int64).reshape(-1, 4 + REPEATS)
     statuses, qp_solves, agree, ns = table[:, 1], table[:, 2], table[:, 3], table[:, 4:]
     return PrecisionRun(precision=precision, generate_s=generate_s, build_s=build_s,

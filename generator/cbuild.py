@@ -36,6 +36,14 @@ class BuildError(RuntimeError):
     """The C compiler failed; the message holds its command line and output."""
 
 
+def run_checked(command: list[str], what: str) -> str:
+    """Run a build step or a harness; its stdout, or BuildError with its output."""
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise BuildError(f"{what} failed ({shlex.join(command)}):\n{done.stdout}{done.stderr}")
+    return done.stdout
+
+
 @dataclass(frozen=True)
 class Library:
     ffi: cffi.FFI

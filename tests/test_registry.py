@@ -62,7 +62,7 @@ def test_a_missing_dependency_is_reported(monkeypatch, tmp_path):
 
 def test_a_missing_factory_and_an_unknown_name(monkeypatch):
     monkeypatch.setitem(registry.CONTROLLERS, "nofactory", "attitude_nmpc.controllers.ctc:build")
-    with pytest.raises(ControllerUnavailable, match="no factory 'build'"):
+    with pytest.raises(ControllerUnavailable, match="no function 'build'"):
         make_controller("nofactory", CONFIG)
     with pytest.raises(ControllerUnavailable, match="unknown controller 'lqr'"):
         make_controller("lqr", CONFIG)

@@ -1,10 +1,10 @@
 """`attitude-nmpc generate`: write the self-contained C controller of a configuration."""
 from __future__ import annotations
 
-import importlib
 import sys
 from pathlib import Path
 
+from .. import entry_points
 from ..codegen_rti import GenerateError, check_name
 from ..config import load_config
 from ..generation_checks import refusals
@@ -28,26 +28,12 @@ BACKENDS = {
 }
 
 
-class BackendUnavailable(RuntimeError):
-    pass
+BackendUnavailable = entry_points.Unavailable
 
 
 def backend_function(backend: str, entry: str):
     """The function behind "module:function", or BackendUnavailable naming what is missing."""
-    module_name, _, attribute = entry.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name == module_name or module_name.startswith(f"{exc.name}."):
-            raise BackendUnavailable(f"the {backend!r} backend is not available: its module "
-                                     f"{module_name} is not part of this installation") from None
-        raise BackendUnavailable(f"the {backend!r} backend is not available: it needs the "
-                                 f"module {exc.name!r}, which is not installed") from None
-    try:
-        return getattr(module, attribute)
-    except AttributeError:
-        raise BackendUnavailable(f"the {backend!r} backend is not available: {module_name} "
-                                 f"has no function {attribute!r}") from None
+    return entry_points.load(entry, f"the {backend!r} backend")
 
 
 def add_parser(subparsers) -> None:

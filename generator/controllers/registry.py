@@ -7,9 +7,9 @@ factory does not declare is refused with a clear message (e.g. --precision for p
 """
 from __future__ import annotations
 
-import importlib
 import inspect
 
+from .. import entry_points
 from ..config import Config
 from .base import Controller
 
@@ -34,20 +34,10 @@ def _factory(name: str):
     if name not in CONTROLLERS:
         raise ControllerUnavailable(f"unknown controller {name!r}; choose one of "
                                     f"{', '.join(CONTROLLERS)}")
-    module_name, _, attribute = CONTROLLERS[name].partition(":")
     try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name == module_name or module_name.startswith(f"{exc.name}."):
-            raise ControllerUnavailable(f"controller {name!r} is not available: its module "
-                                        f"{module_name} is not part of this installation") from None
-        raise ControllerUnavailable(f"controller {name!r} is not available: it needs the "
-                                    f"module {exc.name!r}, which is not installed") from None
-    try:
-        return getattr(module, attribute)
-    except AttributeError:
-        raise ControllerUnavailable(f"controller {name!r} is not available: {module_name} has "
-                                    f"no factory {attribute!r}") from None
+        return entry_points.load(CONTROLLERS[name], f"controller {name!r}")
+    except entry_points.Unavailable as exc:
+        raise ControllerUnavailable(str(exc)) from None
 
 
 def make_controller(name: str, config: Config, **options) -> Controller:
