@@ -5,9 +5,9 @@ import argparse
 import importlib
 import sys
 
-from . import __version__
-from .commands import COMMANDS
-from .config import ConfigError
+from attitude_nmpc import __version__
+from attitude_nmpc.commands import COMMANDS
+from attitude_nmpc.config import ConfigError
 
 EXIT_BAD_CONFIG = 2
 

@@ -1,4 +1,11 @@
-"""Where the templates and the hand-written C runtime are, installed or in a source tree."""
+"""Where the package's data folders are: installed (inside the package) or in a source tree.
+
+    installed name            source tree
+    templates/                templates/          Jinja2 templates of the generated C
+    c_runtime/                c_runtime/          hand-written C copied into controllers
+    firmware/                 examples/firmware/  the QEMU firmware of target-report
+    cmake/                    cmake/              the Cortex-M4F toolchain file
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,11 +13,13 @@ from pathlib import Path
 _PACKAGE = Path(__file__).resolve().parent
 
 
-def _find(name: str) -> Path:
-    for candidate in (_PACKAGE / name, _PACKAGE.parent / name):
+def _find(installed: str, source: str | None = None) -> Path:
+    for candidate in (_PACKAGE / installed, _PACKAGE.parent / (source or installed)):
         if candidate.is_dir():
             return candidate
-    raise FileNotFoundError(f"attitude_nmpc: cannot find the '{name}' folder next to {_PACKAGE}")
+    raise FileNotFoundError(f"attitude_nmpc: cannot find its '{installed}' folder in "
+                            f"{_PACKAGE} (installed) or '{source or installed}' next to it "
+                            "(source tree): the installation is incomplete")
 
 
 def templates_dir() -> Path:
@@ -19,3 +28,11 @@ def templates_dir() -> Path:
 
 def c_runtime_dir() -> Path:
     return _find("c_runtime")
+
+
+def firmware_dir() -> Path:
+    return _find("firmware", "examples/firmware")
+
+
+def cmake_dir() -> Path:
+    return _find("cmake")

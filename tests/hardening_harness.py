@@ -10,8 +10,9 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from attitude_nmpc import cbuild, codegen_rti
-from attitude_nmpc.scenarios import paper, steps
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc.simulation.scenarios import paper, steps
 
 HARNESS = Path(__file__).resolve().parent / "c_harness" / "harness.c"
 CHECKS_FAILED = 3  # the harness's exit status when one of its checks failed

@@ -5,7 +5,8 @@ import re
 import numpy as np
 import pytest
 
-from attitude_nmpc import benchmark, cli
+from attitude_nmpc.verify import bench_rti as benchmark
+from attitude_nmpc import cli
 
 from conftest import PAPER_TOML
 

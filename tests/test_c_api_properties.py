@@ -24,10 +24,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, assume, given, settings, strategies as st
 
-from attitude_nmpc import codegen_rti, statuses
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc import statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
-from attitude_nmpc.plant import Plant, PlantError, PlantOptions
+from attitude_nmpc.simulation.plant import Plant, PlantError, PlantOptions
 
 from conftest import PAPER_TOML
 

@@ -4,11 +4,12 @@ simulate --controller c-rti)."""
 import numpy as np
 import pytest
 
-from attitude_nmpc import cli, lockstep
-from attitude_nmpc.closed_loop import run_closed_loop
+from attitude_nmpc import cli
+from attitude_nmpc.verify import lockstep_rti as lockstep
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.registry import make_controller
-from attitude_nmpc.scenarios import paper, steps
+from attitude_nmpc.simulation.scenarios import paper, steps
 
 from conftest import PAPER_TOML
 

@@ -7,12 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from attitude_nmpc import campaign, cli
-from attitude_nmpc.campaign_report import FIGURE_FILE, REPORT_FILE, summary_table, write_figure
+from attitude_nmpc.simulation import campaign
+from attitude_nmpc import cli
+from attitude_nmpc.simulation.campaign_report import (FIGURE_FILE, REPORT_FILE, summary_table,
+    write_figure)
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.base import StepResult
 from attitude_nmpc.controllers.c_rti import CRtiController
-from attitude_nmpc.metrics import BOUNDED
+from attitude_nmpc.simulation.metrics import BOUNDED
 
 from conftest import PAPER_TOML
 

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from attitude_nmpc.certificates import certify, sample_terminal_set
+from attitude_nmpc import api
+from attitude_nmpc.design.certificates import certify, sample_terminal_set
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design import design
-from attitude_nmpc.model import build_model
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import build_model
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER_TEXT = (EXAMPLES / "paper.toml").read_text(encoding="utf-8")
@@ -28,12 +29,12 @@ def paper_config():
 
 @pytest.fixture(scope="module")
 def paper(paper_config):
-    return certify(paper_config)
+    return api.certify(paper_config)
 
 
 @pytest.fixture(scope="module")
 def crazyflie():
-    return certify(load_config(EXAMPLES / "crazyflie.toml"))
+    return api.certify(load_config(EXAMPLES / "crazyflie.toml"))
 
 
 def failing(certification):
@@ -149,7 +150,7 @@ def test_terminal_set_sample(paper_config):
 def test_continuous_terminal_weight_fails_only_the_sampled_decrease(tmp_path):
     path = tmp_path / "continuous.toml"
     path.write_text(PAPER_TEXT + 'terminal_weight = "continuous"\n', encoding="utf-8")
-    certification = certify(load_config(path))
+    certification = api.certify(load_config(path))
     assert failing(certification) == ["sampled_decrease"]
     assert not certification.all_hold
     # Orders of magnitude as in test_sampled_decrease_continuous_fails_discrete_holds.
@@ -168,7 +169,7 @@ def test_gains_that_break_the_invariance_lmi_fail(tmp_path):
     text = PAPER_TEXT.replace("K_angle = [-0.5, -0.5, -0.5]", "K_angle = [-4.0, -4.0, -4.0]")
     path = tmp_path / "underdamped.toml"
     path.write_text(text, encoding="utf-8")
-    certification = certify(load_config(path))
+    certification = api.certify(load_config(path))
     eigenvalue = invariance_lmi_eigenvalue(-4.0, -0.8)
     assert eigenvalue == pytest.approx(5.756, abs=1e-3)
     lmi = certification["C3_invariance_lmi"]
@@ -183,7 +184,7 @@ def test_positive_gain_fails(paper_config):
     # The loader refuses a positive gain (test_config); build one past it.
     unstable = replace(paper_config,
                        controller=replace(paper_config.controller, K_angle=(0.5, -0.5, -0.5)))
-    certification = certify(unstable)
+    certification = api.certify(unstable)
     gains = certification["gains_negative"]
     assert not gains.holds and gains.margin == -0.5
     # A_K is unstable: (37) still has a solution, but an indefinite one, and the invariance
@@ -201,7 +202,7 @@ def test_tiny_torque_limits_are_reported(paper_config):
     # check still holds (eps_max > 0) but its margin, eps_max / angle_max, says so.
     weak = replace(paper_config, constraints=replace(paper_config.constraints,
                                                      torque_max=(1e-9, 1e-9, 1e-9)))
-    certification = certify(weak)
+    certification = api.certify(weak)
     margin = certification["eps_max_positive"].margin
     assert certification["eps_max_positive"].holds
     assert margin == pytest.approx(design(weak).eps_max / np.radians(5), rel=1e-12)

@@ -4,7 +4,7 @@ import re
 import pytest
 
 from attitude_nmpc import cli
-from attitude_nmpc.trajectory_io import read_trajectory
+from attitude_nmpc.simulation.trajectory_io import read_trajectory
 
 from conftest import PAPER_TOML
 

@@ -13,7 +13,7 @@ import pytest
 
 from attitude_nmpc.cli import main
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design import design
+from attitude_nmpc.design.procedure import design
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TOML = REPO / "examples" / "paper.toml"
@@ -105,9 +105,15 @@ def test_exit_2_for_a_bad_config(tmp_path, capsys):
 def _copy_source_tree(destination: Path):
     """The repository's files, without its git data and local build output, so that the
     build writes into tmp_path and not into the repository."""
-    shutil.copytree(REPO, destination, ignore=shutil.ignore_patterns(
-        ".git", "build", "dist", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis",
-        ".venv", "venv", "out", "runs"))
+    output = shutil.ignore_patterns(".git", "build", "dist", "*.egg-info", "__pycache__",
+                                    ".pytest_cache", ".hypothesis", ".venv", "venv", "out",
+                                    "runs")
+
+    def ignore(folder, names):  # generator/build is the package's build stage, not output
+        ignored = output(folder, names)
+        return ignored - {"build"} if Path(folder) == REPO / "generator" else ignored
+
+    shutil.copytree(REPO, destination, ignore=ignore)
 
 
 def test_pip_install_into_a_fresh_venv(tmp_path):
@@ -136,14 +142,18 @@ def test_pip_install_into_a_fresh_venv(tmp_path):
     assert all(c["holds"] for c in report["certificates"].values())
 
     probe = ("import attitude_nmpc, attitude_nmpc.resources as r; "
-             "print(attitude_nmpc.__file__); print(r.templates_dir()); print(r.c_runtime_dir())")
+             "print(attitude_nmpc.__file__); print(r.templates_dir()); print(r.c_runtime_dir()); "
+             "print(r.firmware_dir()); print(r.cmake_dir())")
     result = subprocess.run([str(python), "-c", probe], capture_output=True, text=True,
                             timeout=120, cwd=elsewhere, env=env)
     assert result.returncode == 0, result.stderr
-    package, templates, c_runtime = (Path(line).resolve() for line in
-                                     result.stdout.splitlines())
+    package, templates, c_runtime, firmware, cmake = (Path(line).resolve() for line in
+                                                      result.stdout.splitlines())
     package_dir = package.parent
     assert package_dir.is_relative_to(venv.resolve())
-    for folder in (templates, c_runtime):
+    for folder in (templates, c_runtime, firmware, cmake):
         assert folder.parent == package_dir, folder
         assert any(folder.iterdir()), f"{folder} is empty"
+    # target-report's sources: the firmware (with its board folder) and the toolchain file
+    assert (firmware / "main.c").is_file() and (firmware / "mps2_an386" / "startup.c").is_file()
+    assert (cmake / "arm-none-eabi-cortex-m4f.cmake").is_file()

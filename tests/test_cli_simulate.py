@@ -7,7 +7,7 @@ import pytest
 
 from attitude_nmpc import cli
 from attitude_nmpc.controllers import registry
-from attitude_nmpc.plots import FIGURES
+from attitude_nmpc.simulation.plots import FIGURES
 
 from conftest import PAPER_TOML
 

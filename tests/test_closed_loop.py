@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 
 from attitude_nmpc import statuses
-from attitude_nmpc.closed_loop import ClosedLoopError, run_closed_loop
+from attitude_nmpc.simulation.closed_loop import ClosedLoopError, run_closed_loop
 from attitude_nmpc.controllers.base import InputRefused
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.base import StepResult
 from attitude_nmpc.controllers.registry import make_controller
-from attitude_nmpc.design import design, sampled_closed_loop_matrix
-from attitude_nmpc.metrics import compute_metrics
-from attitude_nmpc.model import as_array, build_model
-from attitude_nmpc.plant import PlantOptions
-from attitude_nmpc.scenarios import Scenario, paper, steps
+from attitude_nmpc.design.procedure import design, sampled_closed_loop_matrix
+from attitude_nmpc.simulation.metrics import compute_metrics
+from attitude_nmpc.problem.model import as_array, build_model
+from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.simulation.scenarios import Scenario, paper, steps
 
 from conftest import PAPER_TOML
 

@@ -6,7 +6,7 @@ import subprocess
 
 import pytest
 
-from attitude_nmpc import codegen_rti
+from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc.config import load_config
 
 from conftest import CRAZYFLIE_TOML, PAPER_TOML

@@ -7,12 +7,14 @@ import subprocess
 import numpy as np
 import pytest
 
-from attitude_nmpc import cbuild, codegen_rti, statuses
-from attitude_nmpc.casadi_c import single_precision
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc import statuses
+from attitude_nmpc.codegen.casadi_c import single_precision
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
-from attitude_nmpc.plant import euler_rates
+from attitude_nmpc.simulation.plant import euler_rates
 from attitude_nmpc.resources import c_runtime_dir
 
 from conftest import PAPER_TOML
@@ -122,7 +124,7 @@ def test_unknown_precision_and_unwritable_directory(config, tmp_path):
 
 
 def test_constants_are_the_designs_numbers_exactly(config, generated):
-    from attitude_nmpc.design import design
+    from attitude_nmpc.design.procedure import design
     d = design(config)
     text = (generated["double"] / f"{NAME}_config.h").read_text()
     # repr() literals parse back to the same doubles: the C uses python-rti's numbers.

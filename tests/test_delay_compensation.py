@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from attitude_nmpc import statuses
-from attitude_nmpc.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import ConfigError, load_config
 from attitude_nmpc.controllers.python_rti import PythonRtiController
-from attitude_nmpc.lockstep import double_lockstep
-from attitude_nmpc.plant import PlantOptions
-from attitude_nmpc.scenarios import paper, steps
+from attitude_nmpc.verify.lockstep_rti import double_lockstep
+from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.simulation.scenarios import paper, steps
 
 from conftest import PAPER_TOML
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design import DISCRETE_STAGE_INFLATION, design, sampled_closed_loop_matrix
+from attitude_nmpc.design.procedure import (DISCRETE_STAGE_INFLATION, design,
+    sampled_closed_loop_matrix)
 
 PAPER_TOML = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
 

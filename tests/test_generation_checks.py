@@ -5,7 +5,8 @@ import pytest
 
 from attitude_nmpc import cli
 from attitude_nmpc.config import load_config
-from attitude_nmpc.generation_checks import MIN_TERMINAL_FRACTION, refusals
+from attitude_nmpc.api import refusals
+from attitude_nmpc.design.generation_checks import MIN_TERMINAL_FRACTION
 
 from conftest import PAPER_TOML
 

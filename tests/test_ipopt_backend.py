@@ -8,17 +8,20 @@ import subprocess
 import numpy as np
 import pytest
 
-from attitude_nmpc import cbuild, codegen_ipopt, statuses
-from attitude_nmpc.bench_ipopt import bench, report
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import ipopt as codegen_ipopt
+from attitude_nmpc import statuses
+from attitude_nmpc.verify.bench_ipopt import bench, report
 from attitude_nmpc.cli import main
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_ipopt import CIpoptController
-from attitude_nmpc.controllers.python_ipopt import CONVERGED, NOT_SOLVED, PythonIpoptController
-from attitude_nmpc.design import design
-from attitude_nmpc.model import build_model
-from attitude_nmpc.ocp import build_ocp
-from attitude_nmpc.ipopt_build import IpoptNotFound, casadi_ipopt, system_ipopt
-from attitude_nmpc.verify_ipopt import TOLERANCE, lockstep
+from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
+from attitude_nmpc.problem.ipopt_options import CONVERGED, NOT_SOLVED
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import build_model
+from attitude_nmpc.problem.ocp import build_ocp
+from attitude_nmpc.build.ipopt import IpoptNotFound, casadi_ipopt, system_ipopt
+from attitude_nmpc.verify.lockstep_ipopt import TOLERANCE, lockstep
 
 from conftest import PAPER_TOML
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design import design
-from attitude_nmpc.model import W_inverse, W_matrix, build_model
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import W_inverse, W_matrix, build_model
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 LIMIT = math.radians(80.0)  # random attitudes up to 80 deg, away from the pitch singularity

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design import design
-from attitude_nmpc.model import as_array, build_model
-from attitude_nmpc.ocp import Plan, build_ocp
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import as_array, build_model
+from attitude_nmpc.problem.ocp import Plan, build_ocp
 
 from conftest import PAPER_TOML
 

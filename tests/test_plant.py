@@ -7,10 +7,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design import design
-from attitude_nmpc.model import as_array, build_model
-from attitude_nmpc.plant import (Plant, PlantError, PlantOptions, euler_rates, integrate_sample,
-                                 rigid_body_derivative)
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import as_array, build_model
+from attitude_nmpc.simulation.plant import (Plant, PlantError, PlantOptions, euler_rates,
+    integrate_sample, rigid_body_derivative)
 
 from conftest import PAPER_TOML
 

@@ -3,13 +3,14 @@ import numpy as np
 import pytest
 
 from attitude_nmpc import statuses
-from attitude_nmpc.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
-from attitude_nmpc.controllers.python_ipopt import CONVERGED, shift_multipliers
+from attitude_nmpc.controllers.python_ipopt import shift_multipliers
+from attitude_nmpc.problem.ipopt_options import CONVERGED
 from attitude_nmpc.controllers.registry import make_controller
-from attitude_nmpc.metrics import compute_metrics
-from attitude_nmpc.model import as_array
-from attitude_nmpc.scenarios import paper
+from attitude_nmpc.simulation.metrics import compute_metrics
+from attitude_nmpc.problem.model import as_array
+from attitude_nmpc.simulation.scenarios import paper
 
 from conftest import PAPER_TOML
 

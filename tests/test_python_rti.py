@@ -5,13 +5,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from attitude_nmpc import qp, statuses
-from attitude_nmpc.closed_loop import run_closed_loop
+from attitude_nmpc.problem import qp
+from attitude_nmpc import statuses
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers import python_rti
 from attitude_nmpc.controllers.python_rti import PythonRtiController, shift_working_set
-from attitude_nmpc.plant import euler_rates, integrate_sample
-from attitude_nmpc.scenarios import paper, steps
+from attitude_nmpc.simulation.plant import euler_rates, integrate_sample
+from attitude_nmpc.simulation.scenarios import paper, steps
 
 from conftest import PAPER_TOML
 

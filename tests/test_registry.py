@@ -8,8 +8,8 @@ from attitude_nmpc import statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers import registry
 from attitude_nmpc.controllers.registry import ControllerUnavailable, make_controller
-from attitude_nmpc.design import design
-from attitude_nmpc.model import as_array, build_model
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import as_array, build_model
 
 from conftest import PAPER_TOML
 

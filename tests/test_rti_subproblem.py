@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design import design as run_design
-from attitude_nmpc.model import build_model
-from attitude_nmpc.plan_check import plan_cost, rollout
-from attitude_nmpc.rti_subproblem import SubproblemData, feedback_qp, linearize
+from attitude_nmpc.design.procedure import design as run_design
+from attitude_nmpc.problem.model import build_model
+from attitude_nmpc.problem.plan_check import plan_cost, rollout
+from attitude_nmpc.problem.subproblem import SubproblemData, feedback_qp, linearize
 
 from conftest import PAPER_TOML
 

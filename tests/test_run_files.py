@@ -4,14 +4,15 @@ import json
 import numpy as np
 import pytest
 
-from attitude_nmpc.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.registry import make_controller
-from attitude_nmpc.metrics import (MetricsFormatError, compute_metrics, read_metrics, summary,
-                                   timing_table, write_metrics)
-from attitude_nmpc.plant import PlantOptions
-from attitude_nmpc.scenarios import steps
-from attitude_nmpc.trajectory_io import TrajectoryFormatError, read_trajectory, write_trajectory
+from attitude_nmpc.simulation.metrics import (MetricsFormatError, compute_metrics, read_metrics,
+    summary, timing_table, write_metrics)
+from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.simulation.scenarios import steps
+from attitude_nmpc.simulation.trajectory_io import (TrajectoryFormatError, read_trajectory,
+    write_trajectory)
 
 from conftest import PAPER_TOML
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.scenarios import SetpointError, by_name, from_csv, paper, steps
+from attitude_nmpc.simulation.scenarios import SetpointError, by_name, from_csv, paper, steps
 
 from conftest import PAPER_TOML
 

@@ -7,12 +7,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from attitude_nmpc import stage_functions
-from attitude_nmpc.casadi_c import dense_row_major
+from attitude_nmpc.codegen import stage_functions
+from attitude_nmpc.codegen.casadi_c import dense_row_major
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design import design
-from attitude_nmpc.model import build_model
-from attitude_nmpc.rti_subproblem import SubproblemData
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import build_model
+from attitude_nmpc.problem.subproblem import SubproblemData
 from conftest import CRAZYFLIE_TOML, PAPER_TOML
 from test_model import random_states
 

@@ -14,9 +14,14 @@ import subprocess
 import numpy as np
 import pytest
 
-from attitude_nmpc import cli, codegen_rti, plant, scenarios, target_build, target_stack
+from attitude_nmpc import cli
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc.simulation import plant
+from attitude_nmpc.simulation import scenarios
+from attitude_nmpc.target import build as target_build
+from attitude_nmpc.target import stack as target_stack
 from attitude_nmpc.config import load_config
-from attitude_nmpc.target_build import TargetError
+from attitude_nmpc.target.build import TargetError
 
 from conftest import CRAZYFLIE_TOML, PAPER_TOML
 
@@ -424,7 +429,7 @@ def crazyflie_adapter(work):
     """The adapter and a generated crazyflie controller in one host shared library."""
     import cffi
 
-    from attitude_nmpc import cbuild
+    from attitude_nmpc.build import cbuild
     config = load_config(CRAZYFLIE_TOML)
     controller = work / "controller_crazyflie_host"
     codegen_rti.generate(config, controller, config.name, "float")

@@ -4,12 +4,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import benchmark
-from ..cbuild import BuildError
-from ..closed_loop import ClosedLoopError
-from ..config import ConfigError, load_config
-from .generate import BackendUnavailable, backend_function
-from .arguments import nonnegative_int, positive_int
+from attitude_nmpc.verify import bench_rti as benchmark
+from attitude_nmpc.build.cbuild import BuildError
+from attitude_nmpc.simulation.closed_loop import ClosedLoopError
+from attitude_nmpc.config import ConfigError, load_config
+from attitude_nmpc.commands.generate import BackendUnavailable, backend_function
+from attitude_nmpc.commands.arguments import nonnegative_int, positive_int
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -22,7 +22,7 @@ and the certified steps. In the same run, python-ipopt is timed on the first ste
 scenario for the ratio. Targets (reported, not enforced): median <=
 {benchmark.TARGET_MEDIAN_US:g} us and max <= {benchmark.TARGET_MAX_US:g} us per step."""
 
-BACKENDS = {"rti": None, "ipopt": "attitude_nmpc.bench_ipopt:run"}
+BACKENDS = {"rti": None, "ipopt": "attitude_nmpc.verify.bench_ipopt:run"}
 
 
 def _horizons(text: str) -> list[int]:

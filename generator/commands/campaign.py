@@ -8,10 +8,10 @@ import textwrap
 import time
 from pathlib import Path
 
-from .. import campaign
-from ..campaign_report import summary_table, write_figure, write_report
-from ..config import load_config
-from .arguments import nonnegative_int, positive_int
+from attitude_nmpc.simulation import campaign
+from attitude_nmpc.simulation.campaign_report import summary_table, write_figure, write_report
+from attitude_nmpc.config import load_config
+from attitude_nmpc.commands.arguments import nonnegative_int, positive_int
 
 EXIT_DIVERGED = 1  # at least one run diverged
 EXIT_BAD_INPUT = 2  # bad configuration, option or output directory

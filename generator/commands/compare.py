@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..metrics import MetricsFormatError, read_metrics
-from ..trajectory_io import COLUMNS, TrajectoryFormatError, read_trajectory
+from attitude_nmpc.simulation.metrics import MetricsFormatError, read_metrics
+from attitude_nmpc.simulation.trajectory_io import COLUMNS, TrajectoryFormatError, read_trajectory
 
 EXIT_BAD_INPUT = 2
 

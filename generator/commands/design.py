@@ -10,9 +10,10 @@ import math
 
 import numpy as np
 
-from ..certificates import Certification, certify
-from ..config import load_config
-from ..design import Design, design
+from attitude_nmpc import api
+from attitude_nmpc.design.certificates import Certification
+from attitude_nmpc.config import load_config
+from attitude_nmpc.design.procedure import Design, design
 
 EXIT_CERTIFIED = 0
 EXIT_CERTIFICATE_FAILS = 1
@@ -36,7 +37,7 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     config = load_config(args.config)
     d = design(config)
-    certification = certify(config, d)
+    certification = api.certify(config, d)
     if args.json:
         print(json.dumps(design_json(d, certification), indent=2))
     else:

@@ -4,10 +4,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .. import entry_points
-from ..codegen_rti import GenerateError, check_name
-from ..config import load_config
-from ..generation_checks import refusals
+from attitude_nmpc import api, entry_points
+from attitude_nmpc.codegen.rti import GenerateError, check_name
+from attitude_nmpc.config import load_config
 
 EXIT_REFUSED = 1  # the design is not certified (see generation_checks.py); --force overrides
 EXIT_BAD_INPUT = 2  # bad configuration, name, option or output directory
@@ -23,8 +22,8 @@ A design that `attitude-nmpc design` does not certify (a failing certificate, or
 leave no terminal set) is refused (exit 1) unless --force is given."""
 
 BACKENDS = {
-    "rti": "attitude_nmpc.codegen_rti:generate",  # SQP-RTI with the dense QP of c_runtime/
-    "ipopt": "attitude_nmpc.codegen_ipopt:generate",  # the full NLP through Debian's Ipopt
+    "rti": "attitude_nmpc.codegen.rti:generate",  # SQP-RTI with the dense QP of c_runtime/
+    "ipopt": "attitude_nmpc.codegen.ipopt:generate",  # the full NLP through Debian's Ipopt
 }
 
 
@@ -71,7 +70,7 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         return _error(f"{out} exists and is not a directory")
-    reasons = refusals(config)
+    reasons = api.refusals(config)
     if reasons:
         lines = "\n".join(f"  - {r}" for r in reasons)
         if not args.force:

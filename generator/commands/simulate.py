@@ -6,14 +6,15 @@ import math
 import sys
 from pathlib import Path
 
-from ..closed_loop import ClosedLoopError, run_closed_loop
-from ..config import load_config
-from ..controllers.registry import ControllerUnavailable, controller_names, make_controller
-from ..metrics import compute_metrics, summary, write_metrics
-from ..plant import PlantOptions
-from ..scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
-from ..trajectory_io import write_trajectory
-from .arguments import positive_int
+from attitude_nmpc.simulation.closed_loop import ClosedLoopError, run_closed_loop
+from attitude_nmpc.config import load_config
+from attitude_nmpc.controllers.registry import (ControllerUnavailable, controller_names,
+    make_controller)
+from attitude_nmpc.simulation.metrics import compute_metrics, summary, write_metrics
+from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
+from attitude_nmpc.simulation.trajectory_io import write_trajectory
+from attitude_nmpc.commands.arguments import positive_int
 
 EXIT_FAILED_RUN = 1  # the controller or the plant failed during the run
 EXIT_BAD_INPUT = 2  # bad configuration, set-point file, option or output directory
@@ -146,7 +147,8 @@ def run(args) -> int:
     if out is not None:
         written = [write_trajectory(trajectory, out), write_metrics(metrics, out)]
         if args.plot:
-            from ..plots import write_figures  # matplotlib only when figures are asked for
+            # matplotlib only when figures are asked for
+            from attitude_nmpc.simulation.plots import write_figures
             written += write_figures(trajectory, config, metrics, out)
         print("wrote " + ", ".join(str(p) for p in written))
     return 0

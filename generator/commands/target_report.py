@@ -6,11 +6,11 @@ import json
 import sys
 from pathlib import Path
 
-from .. import target_report
-from ..codegen_rti import GenerateError
-from ..config import load_config
-from ..target_build import DEFAULT_OPTIMIZATION, TargetError
-from ..target_stack import StackAnalysisError
+from attitude_nmpc.target import report as target_report
+from attitude_nmpc.codegen.rti import GenerateError
+from attitude_nmpc.config import load_config
+from attitude_nmpc.target.build import DEFAULT_OPTIMIZATION, TargetError
+from attitude_nmpc.target.stack import StackAnalysisError
 
 EXIT_FAILED = 1  # the build, the QEMU run or a measurement failed, or a tool is missing
 EXIT_BAD_INPUT = 2

@@ -4,12 +4,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import lockstep
-from ..cbuild import BuildError
-from ..closed_loop import ClosedLoopError
-from ..config import load_config
-from .generate import BackendUnavailable, backend_function
-from .arguments import positive_int
+from attitude_nmpc.verify import lockstep_rti as lockstep
+from attitude_nmpc.build.cbuild import BuildError
+from attitude_nmpc.simulation.closed_loop import ClosedLoopError
+from attitude_nmpc.config import load_config
+from attitude_nmpc.commands.generate import BackendUnavailable, backend_function
+from attitude_nmpc.commands.arguments import positive_int
 
 EXIT_FAILED = 1  # the C controller does not match its specification
 EXIT_BAD_INPUT = 2
@@ -23,7 +23,7 @@ float: the float C closed loop against the double C closed loop: every axis' RMS
 error within {100 * lockstep.FLOAT_RMS_TOLERANCE:g} % of double's, and the same constraint
 record. Exit status 0 when every check passes, 1 when one fails, 2 on bad input."""
 
-BACKENDS = {"rti": None, "ipopt": "attitude_nmpc.verify_ipopt:run"}
+BACKENDS = {"rti": None, "ipopt": "attitude_nmpc.verify.lockstep_ipopt:run"}
 
 
 def add_parser(subparsers) -> None:

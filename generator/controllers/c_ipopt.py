@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import cbuild, codegen_ipopt
-from ..config import Config
-from ..ipopt_build import IpoptInstallation, system_ipopt
-from ..model import NU, NX
-from ..ocp import Plan
-from .base import InputRefused, StepResult
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import ipopt as codegen_ipopt
+from attitude_nmpc.config import Config
+from attitude_nmpc.build.ipopt import IpoptInstallation, system_ipopt
+from attitude_nmpc.problem.model import NU, NX
+from attitude_nmpc.problem.ocp import Plan
+from attitude_nmpc.controllers.base import InputRefused, StepResult
 
 
 def build_library(config: Config, c_name: str, ipopt: IpoptInstallation,

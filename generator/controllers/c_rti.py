@@ -12,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import cbuild, codegen_rti
-from ..config import Config
-from .base import InputRefused, StepResult
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc.config import Config
+from attitude_nmpc.controllers.base import InputRefused, StepResult
 
 
 class CRtiController:

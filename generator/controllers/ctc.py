@@ -10,11 +10,11 @@ import time
 
 import numpy as np
 
-from .. import statuses
-from ..config import Config
-from ..design import design
-from ..model import as_array, build_model
-from .base import StepResult
+from attitude_nmpc import statuses
+from attitude_nmpc.config import Config
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import as_array, build_model
+from attitude_nmpc.controllers.base import StepResult
 
 
 class CtcController:

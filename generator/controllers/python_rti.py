@@ -28,14 +28,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import qp, statuses
-from ..config import Config
-from ..design import Design, design as run_design
-from ..model import NU, Model, as_array, build_model
-from ..plan_check import PlanCheck, check_plan, rollout
-from ..rti_subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, Linearization, QcqpData,
-                              SubproblemData, feedback_qp, linearize, soft_qcqp)
-from .base import StepResult
+from attitude_nmpc.problem import qp
+from attitude_nmpc import statuses
+from attitude_nmpc.config import Config
+from attitude_nmpc.design.procedure import Design, design as run_design
+from attitude_nmpc.problem.model import NU, Model, as_array, build_model
+from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
+from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, Linearization,
+    QcqpData, SubproblemData, feedback_qp, linearize, soft_qcqp)
+from attitude_nmpc.controllers.base import StepResult
 
 
 @dataclass

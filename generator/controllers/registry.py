@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import inspect
 
-from .. import entry_points
-from ..config import Config
-from .base import Controller
+from attitude_nmpc import entry_points
+from attitude_nmpc.config import Config
+from attitude_nmpc.controllers.base import Controller
 
 CONTROLLERS = {
     "python-ipopt": "attitude_nmpc.controllers.python_ipopt:make",

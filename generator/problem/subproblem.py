@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Config
-from .design import Design
-from .model import NU, NX, Model, as_array
+from attitude_nmpc.config import Config
+from attitude_nmpc.design.procedure import Design
+from attitude_nmpc.problem.model import NU, NX, Model, as_array
 
 # Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qcqp.h):
 # h carries a rounding noise of about cond(H) eps: in float (cond(H) ~ 1e5 here) a band of 1e-4

@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .config import Config
+from attitude_nmpc.config import Config
 
 
 class PlantError(RuntimeError):

@@ -24,13 +24,14 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .cbuild import BuildError
-from .config import Config
-from .controllers.c_ipopt import CIpoptController
-from .controllers.python_ipopt import CONVERGED, PythonIpoptController
-from .ipopt_build import IpoptInstallation, IpoptNotFound, casadi_ipopt, system_ipopt
-from .plant import Plant
-from .scenarios import paper
+from attitude_nmpc.build.cbuild import BuildError
+from attitude_nmpc.config import Config
+from attitude_nmpc.controllers.c_ipopt import CIpoptController
+from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
+from attitude_nmpc.problem.ipopt_options import CONVERGED
+from attitude_nmpc.build.ipopt import IpoptInstallation, IpoptNotFound, casadi_ipopt, system_ipopt
+from attitude_nmpc.simulation.plant import Plant
+from attitude_nmpc.simulation.scenarios import paper
 
 TOLERANCE = 1e-6  # torques agree within this fraction of u_max on steps where both converged
 EXIT_FAILED = 1

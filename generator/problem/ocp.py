@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .config import Config
-from .design import Design
-from .model import NX, NU, Model
+from attitude_nmpc.config import Config
+from attitude_nmpc.design.procedure import Design
+from attitude_nmpc.problem.model import NX, NU, Model
 
 NP = NX + 3 + 1  # parameters: x0, eta_d, eps
 

@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .codegen_rti import c_literal
-from .config import Config
-from .plant import PlantOptions
-from .scenarios import by_name
+from attitude_nmpc.codegen.rti import c_literal
+from attitude_nmpc import resources
+from attitude_nmpc.config import Config
+from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.simulation.scenarios import by_name
 
-_PACKAGE = Path(__file__).resolve().parent
 QEMU_MACHINE = "mps2-an386"
 CROSS_PREFIX = "arm-none-eabi-"
 DEFAULT_OPTIMIZATION = "-O2"
@@ -72,21 +72,12 @@ def find_tools(need_qemu: bool = True) -> Tools:
     return Tools(qemu=qemu, **found)
 
 
-def _source_tree_path(*parts: str) -> Path:
-    path = _PACKAGE.parent.joinpath(*parts)
-    if not path.exists():
-        raise TargetError(f"cannot find {'/'.join(parts)} next to {_PACKAGE}: the target "
-                          "build needs the attitude-nmpc source tree (its cmake/ and "
-                          "examples/firmware/ folders)")
-    return path
-
-
 def toolchain_file() -> Path:
-    return _source_tree_path("cmake", "arm-none-eabi-cortex-m4f.cmake")
+    return resources.cmake_dir() / "arm-none-eabi-cortex-m4f.cmake"
 
 
 def firmware_dir() -> Path:
-    return _source_tree_path("examples", "firmware")
+    return resources.firmware_dir()
 
 
 # ---- the scenario table ----------------------------------------------------------------
@@ -111,7 +102,7 @@ def write_scenario_source(config: Config, path, scenario: str = "paper",
     plant = f"{{{{{inertia}}}, {lit(config.controller.sample_time)}, {options.substeps}}}"
     text = f"""\
 /* The `{sc.name}` scenario of configuration "{config.name}" for examples/firmware, written by
- * attitude_nmpc.target_build.write_scenario_source; do not edit. */
+ * attitude_nmpc.target.build.write_scenario_source; do not edit. */
 #include "scenario.h"
 
 static const float eta_d[{n}][3] = {{

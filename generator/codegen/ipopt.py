@@ -33,16 +33,19 @@ import casadi as ca
 import jinja2
 import numpy as np
 
-from . import __version__, statuses
-from .c_declarations import Api, Dim, Enum, EnumMember, Field, Function, Parameter, Struct
-from .casadi_c import _quiet_unused_parameters as quiet_unused_parameters
-from .codegen_rti import GenerateError, c_initializer, c_literal, check_name, write_files
-from .config import Config
-from .controllers.python_ipopt import CONVERGED, NOT_SOLVED, ipopt_options
-from .design import design as run_design
-from .model import NU, NX, build_model
-from .ocp import CERTIFY_TOL, NP, Ocp, build_ocp
-from .resources import templates_dir
+from attitude_nmpc import __version__
+from attitude_nmpc import statuses
+from attitude_nmpc.codegen.c_declarations import (Api, Dim, Enum, EnumMember, Field, Function,
+    Parameter, Struct)
+from attitude_nmpc.codegen.casadi_c import _quiet_unused_parameters as quiet_unused_parameters
+from attitude_nmpc.codegen.rti import (GenerateError, c_initializer, c_literal, check_name,
+    write_files)
+from attitude_nmpc.config import Config
+from attitude_nmpc.problem.ipopt_options import CONVERGED, NOT_SOLVED, ipopt_options
+from attitude_nmpc.design.procedure import design as run_design
+from attitude_nmpc.problem.model import NU, NX, build_model
+from attitude_nmpc.problem.ocp import CERTIFY_TOL, NP, Ocp, build_ocp
+from attitude_nmpc.resources import templates_dir
 
 # ws->initialized holds this after <name>_init (as in the RTI controller).
 INITIALIZED_MARK = 0x49504F50  # "IPOP"

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .config import Config
-from .design import Design
+from attitude_nmpc.config import Config
+from attitude_nmpc.design.procedure import Design
 
 NX, NU = 6, 3
 

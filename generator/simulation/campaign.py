@@ -37,12 +37,12 @@ from multiprocessing import get_context
 import numpy as np
 from tqdm import tqdm
 
-from . import statuses
-from .closed_loop import ClosedLoopError, run_closed_loop
-from .config import Config
-from .metrics import BOUNDED, compute_metrics
-from .plant import PlantOptions
-from .scenarios import PAPER_YAW_AMPLITUDE, Scenario
+from attitude_nmpc import statuses
+from attitude_nmpc.simulation.closed_loop import ClosedLoopError, run_closed_loop
+from attitude_nmpc.config import Config
+from attitude_nmpc.simulation.metrics import BOUNDED, compute_metrics
+from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.simulation.scenarios import PAPER_YAW_AMPLITUDE, Scenario
 
 INERTIA_RANGE = (0.7, 1.3)  # factor on each J_i
 GYRO_NOISE_MAX = 0.01  # rad/s, standard deviation
@@ -144,7 +144,8 @@ def _make_controllers(config: Config, precision: str, build_root,
                       delay_compensation: bool) -> dict:
     """The controller of each kind of run (input_delay False/True): with
     delay_compensation, the delayed runs get one configured with input_delay_steps = 1."""
-    from .controllers.c_rti import CRtiController  # cffi and the build only when running
+    # cffi and the build only when running
+    from attitude_nmpc.controllers.c_rti import CRtiController
     plain = CRtiController(config, precision=precision, build_root=build_root)
     if not delay_compensation:
         return {False: plain, True: plain}

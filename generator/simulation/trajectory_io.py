@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .closed_loop import Trajectory
+from attitude_nmpc.simulation.closed_loop import Trajectory
 
 TRAJECTORY_FILE = "trajectory.csv"
 COLUMNS = ("t", "phi", "theta", "psi", "dphi", "dtheta", "dpsi", "u_phi", "u_theta", "u_psi",

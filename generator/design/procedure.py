@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .config import Config
+from attitude_nmpc.config import Config
 
 # Stage weight inflation in the discrete Lyapunov equation (errata 10): the torque, not mu,
 # is held over a sample, which the double-integrator model of the sampled CTC loop ignores.

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import statuses
-from .closed_loop import Trajectory
-from .config import Config
+from attitude_nmpc import statuses
+from attitude_nmpc.simulation.closed_loop import Trajectory
+from attitude_nmpc.config import Config
 
 METRICS_FILE = "metrics.json"
 VIOLATION_TOLERANCE = 1e-6

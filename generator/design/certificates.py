@@ -24,9 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Config
-from .design import Design, design as run_design
-from .model import Model, build_model
+from attitude_nmpc.config import Config
+from attitude_nmpc.design.procedure import Design
 
 SAMPLES = 4000
 SEED = 2024
@@ -246,7 +245,7 @@ class _Evaluation:
     omega: np.ndarray  # n x 3, body rates W(eta) eta_dot
 
 
-def _evaluate(model: Model, sample: TerminalSetSample) -> _Evaluation:
+def _evaluate(model, sample: TerminalSetSample) -> _Evaluation:
     n = len(sample)
     x, eta_d = sample.x.T, sample.eta_d.T
     u = model.ctc.map(n)(x, eta_d)
@@ -333,11 +332,12 @@ def sampled_decrease(d: Design, sample: TerminalSetSample, ev: _Evaluation,
 
 # ---------------------------------------------------------------------------------------
 
-def certify(config: Config, design: Design | None = None, model: Model | None = None,
-            samples: int = SAMPLES, seed: int = SEED) -> Certification:
-    """Every certificate of a configuration (continuous time and sampled data)."""
-    d = design if design is not None else run_design(config)
-    m = model if model is not None else build_model(config, d)
+def certify(config: Config, d: Design, model, samples: int = SAMPLES,
+            seed: int = SEED) -> Certification:
+    """Every certificate of a configuration (continuous time and sampled data). `model` is
+    the CasADi model that the sampled checks run (problem.model.build_model(config, d)): the
+    design stage certifies the dynamics it is given and does not build them."""
+    m = model
     cons = config.constraints
     sample = sample_terminal_set(d, samples, seed)
     ev = _evaluate(m, sample)

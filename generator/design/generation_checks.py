@@ -6,9 +6,9 @@ paper's argument does not cover.
 """
 from __future__ import annotations
 
-from .certificates import certify
-from .config import Config
-from .design import design as run_design
+from attitude_nmpc.config import Config
+from attitude_nmpc.design.certificates import certify
+from attitude_nmpc.design.procedure import Design
 
 # The terminal set at the level set point must have a radius of at least this fraction of the
 # angle limit: below it the torque (20) or rate (33) limits leave no usable terminal set, and
@@ -16,9 +16,9 @@ from .design import design as run_design
 MIN_TERMINAL_FRACTION = 1e-3
 
 
-def refusals(config: Config) -> list[str]:
-    """Reasons not to generate this design (empty: it is certified)."""
-    d = run_design(config)
+def refusals(config: Config, d: Design, model) -> list[str]:
+    """Reasons not to generate the design d of config (empty: it is certified); `model` as
+    for certificates.certify."""
     reasons = []
     hover_radius = d.eps([0.0, 0.0, 0.0])
     if hover_radius < MIN_TERMINAL_FRACTION * d.angle_max:
@@ -27,7 +27,7 @@ def refusals(config: Config) -> list[str]:
             f"{hover_radius:.3g} (eps_max {d.eps_max:.3g} from the torque limits (20), "
             f"{d.eps_rate_bound:.3g} from the rate limit), below {MIN_TERMINAL_FRACTION:g} of "
             f"the angle limit {d.angle_max:.3g} rad: no plan can be certified")
-    for c in certify(config, d).certificates:
+    for c in certify(config, d, model).certificates:
         if not c.holds:
             reasons.append(f"certificate {c.name} fails (margin {c.margin:.3g}): "
                            f"{c.description}")

@@ -27,9 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import codegen_rti, statuses, target_build, target_stack
-from .config import Config
-from .target_build import FirmwareBuild, FirmwareRun, TargetError, Tools
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc import statuses
+from attitude_nmpc.target import build as target_build
+from attitude_nmpc.target import stack as target_stack
+from attitude_nmpc.config import Config
+from attitude_nmpc.target.build import FirmwareBuild, FirmwareRun, TargetError, Tools
 
 KIB = 1024
 TARGET_INSTRUCTIONS_MEAN = 100_000  # per step: well under 1 ms at 168 MHz (10 ms sample)

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from .config import Config
-from .controllers.base import Controller, InputRefused, StepResult
-from .plant import Plant, PlantError, PlantOptions, euler_rates
-from .scenarios import Scenario
+from attitude_nmpc.config import Config
+from attitude_nmpc.controllers.base import Controller, InputRefused, StepResult
+from attitude_nmpc.simulation.plant import Plant, PlantError, PlantOptions, euler_rates
+from attitude_nmpc.simulation.scenarios import Scenario
 
 
 @dataclass

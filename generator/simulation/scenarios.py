@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config
+from attitude_nmpc.config import Config
 
 SCENARIO_NAMES = ("paper", "steps")
 PAPER_DURATION = 15.0  # s: 1500 steps of 10 ms, as in Section 5

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Config
-from .design import Design
-from .model import NX, Model, as_array
+from attitude_nmpc.config import Config
+from attitude_nmpc.design.procedure import Design
+from attitude_nmpc.problem.model import NX, Model, as_array
 
 
 @dataclass(frozen=True)

@@ -24,13 +24,14 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from . import cbuild, codegen_rti
-from .closed_loop import run_closed_loop
-from .config import Config
-from .controllers.c_rti import CRtiController
-from .controllers.registry import ControllerUnavailable, make_controller
-from .resources import templates_dir
-from .scenarios import paper
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
+from attitude_nmpc.config import Config
+from attitude_nmpc.controllers.c_rti import CRtiController
+from attitude_nmpc.controllers.registry import ControllerUnavailable, make_controller
+from attitude_nmpc.resources import templates_dir
+from attitude_nmpc.simulation.scenarios import paper
 
 PRECISIONS = ("double", "float")
 TARGET_MEDIAN_US = 10.0  # issue 4, on this 2-core host (reported, not asserted)

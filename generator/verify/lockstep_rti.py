@@ -30,14 +30,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closed_loop import Trajectory, run_closed_loop
-from .plant import PlantOptions
-from .config import Config
-from .controllers.base import StepResult
-from .controllers.c_rti import CRtiController
-from .controllers.python_rti import PythonRtiController
-from .metrics import compute_metrics
-from .scenarios import Scenario, paper
+from attitude_nmpc.simulation.closed_loop import Trajectory, run_closed_loop
+from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.config import Config
+from attitude_nmpc.controllers.base import StepResult
+from attitude_nmpc.controllers.c_rti import CRtiController
+from attitude_nmpc.controllers.python_rti import PythonRtiController
+from attitude_nmpc.simulation.metrics import compute_metrics
+from attitude_nmpc.simulation.scenarios import Scenario, paper
 
 DOUBLE_TOLERANCE = 1e-9  # |u_python - u_c| <= DOUBLE_TOLERANCE * u_max, every axis, every step
 FLOAT_RMS_TOLERANCE = 0.02  # |rms_float - rms_double| <= 2 % of rms_double, every axis

@@ -35,8 +35,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .model import NU, NX, Model
-from .rti_subproblem import SubproblemData
+from attitude_nmpc.problem.model import NU, NX, Model
+from attitude_nmpc.problem.subproblem import SubproblemData
 
 
 def rk4_jacobians(model: Model, u_max) -> ca.Function:

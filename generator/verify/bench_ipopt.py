@@ -21,17 +21,18 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from . import cbuild, codegen_ipopt
-from .closed_loop import ClosedLoopError, run_closed_loop
-from .codegen_rti import c_initializer
-from .config import Config, ConfigError
-from .controllers.c_ipopt import CIpoptController
-from .controllers.python_ipopt import PythonIpoptController
-from .ipopt_build import IpoptInstallation, IpoptNotFound, system_ipopt
-from .metrics import PAPER_TABLE2_MS
-from .benchmark import Statistics
-from .resources import templates_dir
-from .scenarios import paper
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import ipopt as codegen_ipopt
+from attitude_nmpc.simulation.closed_loop import ClosedLoopError, run_closed_loop
+from attitude_nmpc.codegen.rti import c_initializer
+from attitude_nmpc.config import Config, ConfigError
+from attitude_nmpc.controllers.c_ipopt import CIpoptController
+from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
+from attitude_nmpc.build.ipopt import IpoptInstallation, IpoptNotFound, system_ipopt
+from attitude_nmpc.simulation.metrics import PAPER_TABLE2_MS
+from attitude_nmpc.verify.bench_rti import Statistics
+from attitude_nmpc.resources import templates_dir
+from attitude_nmpc.simulation.scenarios import paper
 
 TARGET_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)
 EXIT_FAILED = 1

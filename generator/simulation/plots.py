@@ -13,10 +13,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, MaxNLocator
 
-from . import statuses
-from .closed_loop import Trajectory
-from .config import Config
-from .metrics import timing_table
+from attitude_nmpc import statuses
+from attitude_nmpc.simulation.closed_loop import Trajectory
+from attitude_nmpc.config import Config
+from attitude_nmpc.simulation.metrics import timing_table
 
 TIMING_FILE = "timing.txt"
 AXIS_COLORS = ("tab:red", "tab:green", "tab:blue")  # phi, theta, psi as in Fig. 1

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import BOUNDED, VIOLATION_TOLERANCE
+from attitude_nmpc.simulation.metrics import BOUNDED, VIOLATION_TOLERANCE
 
 REPORT_FILE = "campaign.json"
 FIGURE_FILE = "campaign.png"
