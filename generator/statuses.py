@@ -3,10 +3,11 @@
 0: the applied plan is certified (its nonlinear rollout satisfies (12b)-(12c));
 > 0: a documented fallback was applied; < 0: bad input (C API only).
 
-The fallback ladder of the RTI controllers, in order: a certified plan (0); else the previous
-certified plan, shifted, while the set point is unchanged (1); else the subproblem's plan,
-uncertified: the least-violation plan of the exact-penalty subproblem when the OCP is
-infeasible (3); else, when no subproblem could be solved, the saturated CTC law (2).
+The fallback ladder of the RTI controllers (docs/method.md §9), the codes in its order: a
+certified plan (0); else the previous certified plan, shifted, while the set point is
+unchanged (1); else the subproblem's plan, uncertified: the least-violation plan of the
+exact-penalty subproblem when the OCP is infeasible (2); else, when no subproblem could be
+solved, the saturated CTC law (3).
 """
 from __future__ import annotations
 
@@ -23,9 +24,9 @@ class Status:
 STATUSES = (
     Status(0, "CERTIFIED", "certified plan applied"),
     Status(1, "FALLBACK_SHIFTED", "fallback: previous certified plan, shifted, applied"),
-    Status(2, "FALLBACK_CTC", "fallback: saturated computed-torque law applied"),
-    Status(3, "FALLBACK_UNCERTIFIED", "fallback: uncertified plan applied (least violation of "
+    Status(2, "FALLBACK_UNCERTIFIED", "fallback: uncertified plan applied (least violation of "
                                       "the constraints when the OCP is infeasible)"),
+    Status(3, "FALLBACK_CTC", "fallback: saturated computed-torque law applied"),
 )
 
 # Bad input, returned by the generated C API only (the controller state is left unchanged).
@@ -46,8 +47,8 @@ ABSURD_RATE_FACTOR = 50.0
 
 CERTIFIED = 0
 FALLBACK_SHIFTED = 1
-FALLBACK_CTC = 2
-FALLBACK_UNCERTIFIED = 3
+FALLBACK_UNCERTIFIED = 2
+FALLBACK_CTC = 3
 
 _BY_CODE = {s.code: s for s in STATUSES + INPUT_ERRORS}
 

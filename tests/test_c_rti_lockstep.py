@@ -4,7 +4,7 @@ simulate --controller c-rti)."""
 import numpy as np
 import pytest
 
-from attitude_nmpc import cli
+from attitude_nmpc import cli, statuses
 from attitude_nmpc.verify import lockstep_rti as lockstep
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
@@ -45,7 +45,7 @@ def test_double_lockstep_through_infeasible_jumps(config, build_root):
     assert report.status_mismatches == 0
     assert report.first_iterate_difference is None  # same statuses, iterations, multipliers
     statuses_seen = {c.c_status for c in report.comparisons}
-    assert {0, 3} <= statuses_seen  # certified plans and least-violation plans
+    assert {statuses.CERTIFIED, statuses.FALLBACK_UNCERTIFIED} <= statuses_seen
     # The soft QP prices the state slack at rho_s = 1e4, against multipliers of O(1) in the
     # hard QPs: rounding differences (4e-12 u_max on the paper scenario) grow by up to that
     # ratio. Measured: 3.4e-9 u_max.

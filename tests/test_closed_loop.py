@@ -88,7 +88,8 @@ def test_ctc_run_metrics(ctc_paper):
     m = compute_metrics(tr, CONFIG)
     assert m["steps"] == 200 and m["controller"] == "ctc" and m["config"] == "paper_quad"
     assert m["scenario"] == "paper"
-    assert m["status_counts"]["2"] == {"count": 200, "message": statuses.status_message(2)}
+    ctc = statuses.FALLBACK_CTC
+    assert m["status_counts"][str(ctc)] == {"count": 200, "message": statuses.status_message(ctc)}
     assert m["status_counts"]["0"]["count"] == 0 and m["certified_steps"] == 0
     assert m["qp_solves_per_step"] == {"mean": 0.0, "max": 0}
     assert all(n == 0 for n in m["constraint_violations"].values())

@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from attitude_nmpc import statuses
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.registry import make_controller
@@ -38,7 +39,7 @@ def test_trajectory_csv_header_and_exact_round_trip(run, tmp_path):
     lines = path.read_text().splitlines()
     assert lines[0] == HEADER
     assert len(lines) == 1 + tr.steps
-    assert lines[1].split(",")[14] == "2"  # status as an integer
+    assert lines[1].split(",")[14] == str(statuses.FALLBACK_CTC)  # status as an integer
     back = read_trajectory(tmp_path)
     for name, values in (("t", tr.t), ("eps", tr.eps), ("solve_us", tr.solve_us)):
         np.testing.assert_array_equal(back[name], values)  # repr round-trips exactly

@@ -15,7 +15,7 @@ One sample:
    see ocp.py for why 1e-6.
 3. Otherwise (infeasible OCP after a set-point jump, iteration limit, ...): the previous plan
    shifted (status 1, FALLBACK_SHIFTED) while the set point is the one it was planned for,
-   else the saturated CTC law (status 2, FALLBACK_CTC). A set point with eps <= 0 (on or
+   else the saturated CTC law (status 3, FALLBACK_CTC). A set point with eps <= 0 (on or
    beyond the angle limit) has no terminal set: the OCP is not solved and the same ladder
    applies.
 The applied torque is clipped to |u| <= torque_max. StepResult.solve_us is the wall time of

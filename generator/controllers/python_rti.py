@@ -14,8 +14,8 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    relinearization stops there;
 3. the fallback ladder (statuses.py): a certified plan (status 0); else the previous
    certified plan, shifted, with u_CTC appended, while the set point is unchanged (status 1);
-   else the last subproblem's plan, uncertified (status 3); else the saturated CTC law
-   (status 2). The torque is clipped to |u| <= u_max.
+   else the last subproblem's plan, uncertified (status 2); else the saturated CTC law
+   (status 3). The torque is clipped to |u| <= u_max.
 
 A certified plan's cost (11) is also compared with that of the shifted previous certified
 plan, the candidate of the suboptimal-MPC stability argument; a higher cost is reported
