@@ -36,10 +36,10 @@ import numpy as np
 from attitude_nmpc import __version__
 from attitude_nmpc import statuses
 from attitude_nmpc.codegen.c_declarations import (Api, Dim, Enum, EnumMember, Field, Function,
-    Parameter, Struct)
+                                                  Parameter, Struct)
 from attitude_nmpc.codegen.casadi_c import _quiet_unused_parameters as quiet_unused_parameters
 from attitude_nmpc.codegen.rti import (GenerateError, c_initializer, c_literal, check_name,
-    write_files)
+                                       write_files)
 from attitude_nmpc.config import Config
 from attitude_nmpc.problem.ipopt_options import CONVERGED, NOT_SOLVED, ipopt_options
 from attitude_nmpc.design.procedure import design as run_design

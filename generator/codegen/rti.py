@@ -27,14 +27,14 @@ from attitude_nmpc import __version__
 from attitude_nmpc.codegen import stage_functions
 from attitude_nmpc import statuses
 from attitude_nmpc.codegen.c_declarations import (Api, Dim, Enum, EnumMember, Field, Function,
-    Parameter, Struct)
+                                                  Parameter, Struct)
 from attitude_nmpc.codegen.casadi_c import PRECISIONS, CFunction, GeneratedModule, generate_module
 from attitude_nmpc.config import NAME_PATTERN, Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.model import NU, NX, Model, build_model
 from attitude_nmpc.resources import c_runtime_dir, templates_dir
 from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, SLACK_HESSIAN,
-    SubproblemData)
+                                              SubproblemData)
 
 ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h)
 # ws->initialized holds this after <name>_init: a zero-initialized (static) workspace that

@@ -9,7 +9,7 @@ from pathlib import Path
 from attitude_nmpc.simulation.closed_loop import ClosedLoopError, run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.registry import (ControllerUnavailable, controller_names,
-    make_controller)
+                                                make_controller)
 from attitude_nmpc.simulation.metrics import compute_metrics, summary, write_metrics
 from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv

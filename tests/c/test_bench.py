@@ -1,0 +1,43 @@
+"""`attitude-nmpc bench`: a short run of the C harness (no timing assertions: the speed
+targets are reported by the benchmark, not tested)."""
+import re
+
+import numpy as np
+import pytest
+
+from attitude_nmpc.verify import bench_rti as benchmark
+from attitude_nmpc import cli
+
+from helpers.paths import PAPER_TOML
+
+
+def test_statistics():
+    s = benchmark.Statistics.of([3.0, 1.0, 2.0, 10.0])
+    assert (s.mean, s.median, s.min, s.max) == (4.0, 2.5, 1.0, 10.0)
+    assert s.std == pytest.approx(np.std([3.0, 1.0, 2.0, 10.0]))
+
+
+def test_bench_cli_one_row_per_horizon_and_precision(capsys):
+    code = cli.main(["bench", str(PAPER_TOML), "--horizon", "3,5", "--steps", "30",
+                     "--ipopt-steps", "2"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    rows = [line.split() for line in out.splitlines()
+            if re.match(r"\s*[35] (double|float) ", line)]
+    assert [(r[0], r[1]) for r in rows] == [("3", "double"), ("3", "float"),
+                                            ("5", "double"), ("5", "float")]
+    for r in rows:
+        generate_s, build_s, mean, median, minimum, maximum, std = map(float, r[2:9])
+        assert generate_s > 0 and build_s > 0
+        assert 0 < minimum <= median <= maximum and minimum <= mean <= maximum and std >= 0
+        certified, steps = map(int, r[9].split("/"))
+        assert steps == 30 and 0 <= certified <= 30
+    # The replay in C reproduced the cffi closed loop's statuses on every step.
+    assert "replay statuses differ" not in out
+    assert out.count("ratio python-ipopt / C") == 2
+    assert "targets median <= 10 us and max <= 50 us" in out
+
+
+def test_bench_cli_rejects_a_bad_horizon(capsys):
+    assert cli.main(["bench", str(PAPER_TOML), "--horizon", "5,500"]) == 2
+    assert "--horizon 500" in capsys.readouterr().err

@@ -1,0 +1,321 @@
+"""The generated Ipopt backend (codegen_ipopt.py): the files, the quality gates (strict builds
+against Ipopt 3.11 and 3.14, symbols, determinism, prefixing, CMake), the C API's answers to
+bad input, lockstep with python-ipopt on a subset of `paper` and on the fallbacks, and the
+verify and bench commands on a few steps."""
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import ipopt as codegen_ipopt
+from attitude_nmpc import statuses
+from attitude_nmpc.verify.bench_ipopt import bench, report
+from attitude_nmpc.cli import main
+from attitude_nmpc.config import load_config
+from attitude_nmpc.controllers.c_ipopt import CIpoptController
+from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
+from attitude_nmpc.problem.ipopt_options import CONVERGED, NOT_SOLVED
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import build_model
+from attitude_nmpc.problem.ocp import build_ocp
+from attitude_nmpc.build.ipopt import IpoptNotFound, casadi_ipopt, system_ipopt
+from attitude_nmpc.verify.lockstep_ipopt import TOLERANCE, lockstep
+
+from helpers.paths import PAPER_TOML
+
+CONFIG = load_config(PAPER_TOML)
+NAME = "paper_quad"
+U_MAX = np.array(CONFIG.constraints.torque_max)
+FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}.c", f"{NAME}_nlp.c", f"{NAME}_nlp.h",
+         "CMakeLists.txt", "README.md"}
+# Symbols the generated objects may not need (Ipopt itself allocates and may print: it is
+# a library the user links, not generated code).
+FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprintf", "puts",
+             "fputs", "putchar", "fopen", "fwrite", "exit", "_exit", "abort"}
+IPOPT_API = {"CreateIpoptProblem", "FreeIpoptProblem", "AddIpoptStrOption",
+             "AddIpoptNumOption", "AddIpoptIntOption", "SetIntermediateCallback", "IpoptSolve"}
+# libm, and the libc memory copies the compiler makes of loops.
+LIBC = {"sin", "cos", "tan", "sincos", "sqrt", "fabs", "fmin", "fmax", "memset", "memcpy",
+        "memmove"}
+
+
+def defined_globals(nm_lines):
+    """The external symbols an object defines (nm: upper-case kinds other than U)."""
+    return [line.split()[-1] for line in nm_lines
+            if line.split()[-2].isupper() and line.split()[-2] != "U"]
+
+
+def installations():
+    found = [pytest.param(system_ipopt, id="system")]
+    try:
+        casadi_ipopt()
+        found.append(pytest.param(casadi_ipopt, id="casadi"))
+    except IpoptNotFound:
+        pass
+    return found
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("gen_ipopt")
+    written = codegen_ipopt.generate(CONFIG, out, NAME)
+    return out, written
+
+
+@pytest.fixture(scope="module")
+def build_root(tmp_path_factory):
+    return tmp_path_factory.mktemp("cffi_ipopt")
+
+
+@pytest.fixture(scope="module")
+def c_controller(build_root):
+    controller = CIpoptController(CONFIG, build_root=build_root)
+    yield controller
+    controller.close()
+
+
+@pytest.fixture(scope="module")
+def python_controller():
+    return PythonIpoptController(CONFIG)
+
+
+def test_generate_writes_exactly_the_documented_files_deterministically(generated,
+                                                                        tmp_path):
+    out, written = generated
+    assert {p.name for p in written} == FILES
+    assert {p.name for p in out.iterdir()} == FILES
+    again = codegen_ipopt.generate(CONFIG, tmp_path, NAME)
+    for path in again:
+        assert path.read_bytes() == (out / path.name).read_bytes(), path.name
+
+
+def test_the_nlp_callbacks_are_horizon_independent_code():
+    """One stage function looped over the horizon: the generated NLP file barely grows
+    with N (the MX wrappers hold a few lines per stage), unlike unrolled code."""
+    lines = {N: codegen_ipopt.build(CONFIG.with_changes(horizon_steps=N), NAME)
+             .files[f"{NAME}_nlp.c"].count("\n") for N in (5, 20)}
+    assert lines[20] < 1.3 * lines[5]
+    assert lines[5] < 20000
+
+
+def test_callbacks_are_the_derivatives_of_the_nlp():
+    """The functions the C hands to Ipopt, against central differences of f and g at a
+    random point: the gradient, the Jacobian (scattered from its triplets, as Ipopt reads
+    them) and the lower triangle of the Hessian of sigma f + lam' g. With h = 1e-6 on O(1)
+    scaled variables, the differences have rounding errors of ~1e-16 * |value| / h, 1e-8
+    for values up to 100, and truncation errors of ~h^2: hence atol 1e-8 on the first
+    derivatives and 1e-6 on the Hessian (differences of the gradient, two roundings)."""
+    design_ = design(CONFIG)
+    ocp = build_ocp(CONFIG, design_, build_model(CONFIG, design_))
+    f, grad, g, jac, hess = (c.function for c in codegen_ipopt.nlp_callbacks(ocp, "t_"))
+    rng = np.random.default_rng(2)
+    w = rng.uniform(-0.5, 0.5, ocp.n_w)
+    p = ocp.parameters(rng.uniform(-0.05, 0.05, 6), [0.01, -0.02, 0.1], 0.05)
+    sigma, lam = 0.7, rng.normal(size=ocp.n_g)
+    h = 1e-6
+    value = lambda fn, v: np.array(fn(v, p)).ravel()
+    dense = lambda sp, values: _scatter(sp, np.array(values).ravel())
+    J = dense(jac.sparsity_out(0), jac(w, p).nonzeros())
+    H = dense(hess.sparsity_out(0), hess(w, p, sigma, lam).nonzeros())
+    grad_lagrangian = lambda v: sigma * value(grad, v) + dense(
+        jac.sparsity_out(0), jac(v, p).nonzeros()).T @ lam
+    for i in range(ocp.n_w):
+        e = np.zeros(ocp.n_w)
+        e[i] = h
+        df = (value(f, w + e) - value(f, w - e)) / (2 * h)
+        assert value(grad, w)[i] == pytest.approx(df[0], rel=1e-6, abs=1e-8)
+        np.testing.assert_allclose(J[:, i], (value(g, w + e) - value(g, w - e)) / (2 * h),
+                                   rtol=1e-6, atol=1e-8)
+        column = (grad_lagrangian(w + e) - grad_lagrangian(w - e)) / (2 * h)
+        np.testing.assert_allclose(H[i:, i], column[i:], rtol=1e-6, atol=1e-6)
+    assert np.all(np.triu(H, 1) == 0)
+
+
+def _scatter(sparsity, values):
+    dense = np.zeros(sparsity.shape)
+    dense[np.array(sparsity.row()), np.array(sparsity.get_col())] = values
+    return dense
+
+
+@pytest.mark.parametrize("installation", installations())
+def test_builds_warning_free_against_ipopt(generated, tmp_path, installation):
+    """Every .c alone with -std=c99 -Wall -Wextra -Wpedantic -Wdouble-promotion -Werror,
+    against the headers of Debian's Ipopt 3.11 and of CasADi's 3.14 (new C types)."""
+    out, _ = generated
+    ipopt = installation()
+    undefined, defined = set(), set()
+    for c_file in cbuild.sources(out):
+        obj = tmp_path / (c_file.stem + ".o")
+        done = subprocess.run([*cbuild.compiler(), *cbuild.STRICT_FLAGS, "-O2",
+                               *ipopt.flags[:1], f"-I{out}", "-c", str(c_file), "-o",
+                               str(obj)], capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert done.stderr == ""
+        table = subprocess.run(["nm", str(obj)], capture_output=True, text=True,
+                               check=True).stdout.splitlines()
+        for line in table:
+            kind, symbol = line.split()[-2:]
+            (undefined if kind == "U" else defined).add(symbol)
+        assert all(s.startswith(NAME) for s in defined_globals(table)), c_file.name
+    undefined -= defined
+    assert not undefined & FORBIDDEN
+    assert undefined <= IPOPT_API | LIBC, undefined - IPOPT_API - LIBC
+
+
+@pytest.mark.parametrize("installation", installations())
+def test_lockstep_with_python_ipopt_on_the_paper_scenario(build_root, installation):
+    """60 steps of `paper` (the start, with the largest set-point changes): the same
+    measured state to both. The two solve the same NLP from the same guess with the same
+    options, so the torques agree far below the tolerance (measured: ~1e-15 u_max)."""
+    report = lockstep(CONFIG, 60, ipopt=installation(), build_root=build_root)
+    assert report.python_converged == report.c_converged == report.both_converged == 60
+    assert report.status_equal == 60
+    assert report.passed and report.max_difference <= TOLERANCE
+
+
+def run_both(c_controller, python_controller, states_and_setpoints):
+    c_controller.reset()
+    python_controller.reset()
+    results = []
+    for x, eta_d in states_and_setpoints:
+        results.append((python_controller.step(x, eta_d), c_controller.step(x, eta_d)))
+    return results
+
+
+def assert_same_step(py, c):
+    assert c.status == py.status
+    assert c.qp_solves == py.qp_solves
+    assert c.details["ipopt_status"] == py.details["ipopt_status"]
+    if py.details["ipopt_status"] in CONVERGED:
+        # The same iterations to a solution; on an infeasible OCP the counts differ (the
+        # case below: 92 in python-ipopt, 114 in C with Ipopt 3.11, 93 with Ipopt 3.14).
+        assert c.details["ipopt_iterations"] == py.details["ipopt_iterations"]
+    # Equal algorithms on equal data: rounding of the derivatives only (see verify_ipopt).
+    np.testing.assert_allclose(c.u, py.u, rtol=0, atol=TOLERANCE * U_MAX.max())
+    assert c.eps == py.eps
+    assert c.details["cost"] == pytest.approx(py.details["cost"], rel=1e-6, abs=1e-15)
+    assert np.all(np.abs(c.u) <= U_MAX) and np.all(np.isfinite(c.u))
+
+
+def test_fallbacks_match_python_ipopt(c_controller, python_controller):
+    """The ladder of python_ipopt: a certified step, a failed solve with the same set point
+    (the previous plan shifted: status 1), a failed solve after a set-point change (CTC:
+    status 2), and a set point on the angle limit (eps = 0: no solve, CTC)."""
+    eta_d = np.array([0.02, 0.0, 0.0])
+    disturbed = np.array([0.0, 0.0, 0.4, 0.0, 0.0, 0.0])
+    limit = np.array([CONFIG.constraints.angle_max, 0.0, 0.0])
+    steps = [(np.zeros(6), eta_d), (disturbed, eta_d), (disturbed, eta_d + [0, 0, 0.01]),
+             (np.zeros(6), limit)]
+    results = run_both(c_controller, python_controller, steps)
+    assert [c.status for _, c in results] == [statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
+                                              statuses.FALLBACK_CTC, statuses.FALLBACK_CTC]
+    for py, c in results:
+        assert_same_step(py, c)
+    assert results[0][1].details["ipopt_status"] in CONVERGED
+    assert results[1][1].details["ipopt_status"] not in CONVERGED
+    assert results[3][1].details["ipopt_status"] == NOT_SOLVED
+    assert results[3][1].qp_solves == 0 and results[3][1].details["ipopt_iterations"] == 0
+
+
+def test_plan_and_reset(c_controller, python_controller):
+    steps = [(np.zeros(6), np.array([0.03, -0.01, 0.1]))] * 3
+    run_both(c_controller, python_controller, steps)
+    c_plan, py_plan = c_controller.plan, python_controller.plan
+    np.testing.assert_allclose(c_plan.u, py_plan.u, rtol=0, atol=TOLERANCE * U_MAX.max())
+    np.testing.assert_allclose(c_plan.x, py_plan.x, rtol=0, atol=1e-9)
+    problem = c_controller.workspace.problem
+    c_controller.reset()  # init again: a fresh closed loop with the same Ipopt problem
+    assert c_controller.plan is None and c_controller.workspace.problem == problem
+
+
+def test_bad_input_and_uninitialized_workspace(c_controller):
+    ffi, lib = c_controller.ffi, c_controller.lib
+    x, eta_d = ffi.new("double[6]"), ffi.new("double[3]")
+    u, info = ffi.new("double[3]", [1.0, 1.0, 1.0]), ffi.new(f"{NAME}_info *")
+    step = getattr(lib, f"{NAME}_step")
+    c_controller.reset()
+    assert step(ffi.NULL, x, eta_d, u, info) == statuses.INPUT_ERRORS[0].code
+    assert list(u) == [0.0, 0.0, 0.0] and info.status == -1
+    x[1] = float("nan")
+    assert step(c_controller.workspace, x, eta_d, u, info) == -2
+    x[1] = 0.0
+    eta_d[2] = float("inf")
+    assert step(c_controller.workspace, x, eta_d, u, info) == -3
+    fresh = ffi.new(f"{NAME}_workspace *")  # zeroed, never initialized
+    eta_d[2] = 0.0
+    assert step(fresh, x, eta_d, u, info) == -4
+    getattr(lib, f"{NAME}_free")(fresh)  # harmless on a workspace never set up
+    message = lambda code: ffi.string(getattr(lib, f"{NAME}_status_message")(code)).decode()
+    for s in statuses.STATUSES + statuses.INPUT_ERRORS + (codegen_ipopt.SETUP_FAILED,):
+        assert message(s.code) == s.message
+    assert message(99) == "unknown status"
+
+
+def test_two_controllers_link_into_one_library(tmp_path):
+    """Every symbol is prefixed: two controllers (other names, another horizon) compile into
+    one shared library and run side by side."""
+    short = CONFIG.with_changes(horizon_steps=3)
+    a, b = codegen_ipopt.build(CONFIG, "alpha"), codegen_ipopt.build(short, "beta")
+    for files in (a.files, b.files):
+        for file_name, text in files.items():
+            if file_name.endswith((".c", ".h")):
+                (tmp_path / file_name).write_text(text)
+    library = cbuild.build_and_load(tmp_path, "alpha_beta", a.api.cdef() + b.api.cdef(),
+                                    build_root=tmp_path / "build",
+                                    extra_flags=system_ipopt().flags, libraries=("ipopt", "m"))
+    ffi, lib = library.ffi, library.lib
+    x = ffi.new("double[6]", [0.01, 0, 0, 0, 0, 0])
+    eta_d = ffi.new("double[3]")
+    for n, horizon in (("alpha", 5), ("beta", 3)):
+        ws, u, info = ffi.new(f"{n}_workspace *"), ffi.new("double[3]"), ffi.new(f"{n}_info *")
+        assert getattr(lib, f"{n}_init")(ws) == 0
+        assert getattr(lib, f"{n}_step")(ws, x, eta_d, u, info) == 0
+        assert len(ws.plan_u) == horizon and u[0] < 0  # drives phi back to 0
+        getattr(lib, f"{n}_free")(ws)
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
+def test_cmake_builds_the_library_or_stops_with_a_clear_message(generated, tmp_path):
+    out, _ = generated
+    build = tmp_path / "build"
+    done = subprocess.run(["cmake", "-S", str(out), "-B", str(build)], capture_output=True,
+                          text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    done = subprocess.run(["cmake", "--build", str(build)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert (build / f"lib{NAME}.a").is_file()
+    # No Ipopt to be found: every search confined to a folder that does not exist.
+    missing = subprocess.run(
+        ["cmake", "-S", str(out), "-B", str(tmp_path / "missing"),
+         "-DCMAKE_FIND_ROOT_PATH=/nonexistent", "-DCMAKE_FIND_ROOT_PATH_MODE_INCLUDE=ONLY",
+         "-DCMAKE_FIND_ROOT_PATH_MODE_LIBRARY=ONLY"],
+        capture_output=True, text=True, env={"PATH": "/usr/bin:/bin",
+                                             "PKG_CONFIG_LIBDIR": "/nonexistent"})
+    assert missing.returncode != 0
+    assert "Ipopt was not found" in missing.stderr
+    assert "coinor-libipopt-dev" in missing.stderr
+
+
+def test_cli_generate_and_verify(tmp_path, capsys):
+    assert main(["generate", str(PAPER_TOML), "-o", str(tmp_path), "--backend", "ipopt"]) == 0
+    assert {p.name for p in tmp_path.iterdir()} == FILES
+    assert main(["verify", str(PAPER_TOML), "--backend", "ipopt", "--steps", "20",
+                 "--precision", "double"]) == 0
+    out = capsys.readouterr().out
+    assert "both 20" in out and "PASS" in out
+    assert main(["verify", str(PAPER_TOML), "--backend", "ipopt", "--precision",
+                 "float"]) == 2
+
+
+def test_bench_replays_the_closed_loop(tmp_path):
+    """A short bench: the C harness replays the cffi closed loop (same statuses) and the
+    report prints the Table 2 comparison. The timing itself is not asserted."""
+    results = bench(CONFIG, steps=20, python_steps=5, work_dir=tmp_path)
+    (r,) = results
+    assert r.steps == 20 and r.certified == 20 and r.replay_matches
+    assert len(r.python_ms) == 5 and r.ratio > 0
+    assert np.all(r.c_ms > 0)
+    text = report(results)
+    assert "Table 2" in text and "54.000" in text and "ratio python-ipopt / C" in text

@@ -1,0 +1,269 @@
+"""The C runtime's QP/QCQP (c_runtime/, built with cc and loaded through cffi) against its
+numpy mirror: in double the same statuses, active sets and iteration counts and the same
+numbers; in float, the numbers within what single precision allows. Also the symbol rules
+(prefix, no malloc/stdio/exit) and the runtime's own CTest suite."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from attitude_nmpc.problem import qp
+from attitude_nmpc.resources import c_runtime_dir
+from helpers.qp_problems import attitude_qcqp, random_qcqp, random_qp
+from helpers.qp_runtime import WARNINGS, build_runtime
+
+EPS_FLOAT = float(np.finfo(np.float32).eps)
+# Double lockstep: same operations in the same order, so the results agree to the last
+# bits; 1e-12 relative (the lead's lockstep requirement) leaves room for a compiler that
+# orders a sum differently.
+LOCKSTEP_RTOL = 1e-12
+
+
+@pytest.fixture(scope="module")
+def c_double(tmp_path_factory):
+    return build_runtime(tmp_path_factory.mktemp("qp_double"), "double", nmax=15, mmax=20)
+
+
+@pytest.fixture(scope="module")
+def c_float(tmp_path_factory):
+    return build_runtime(tmp_path_factory.mktemp("qp_float"), "float", nmax=15, mmax=20)
+
+
+def close(a, b, scale=1.0):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return np.max(np.abs(a - b), initial=0.0) <= LOCKSTEP_RTOL * max(
+        scale, np.max(np.abs(a), initial=0.0))
+
+
+def problems(seed: int, count: int):
+    """Problems shaped like the subproblem (n = 15, m = 20): half from the attitude model,
+    half random (with more active rows)."""
+    rng = np.random.default_rng(seed)
+    for k in range(count):
+        yield attitude_qcqp(rng) if k % 2 == 0 else random_qcqp(rng, 15, 20)
+
+
+def assert_same_qp(py: qp.QPResult, c: qp.QPResult) -> None:
+    assert (c.status, c.iterations, c.active) == (py.status, py.iterations, py.active)
+    assert close(c.z, py.z)
+    scale = max(1.0, np.max(np.abs(py.y_rows), initial=0.0), np.max(np.abs(py.y_bounds)))
+    assert close(c.y_rows, py.y_rows, scale) and close(c.y_bounds, py.y_bounds, scale)
+
+
+def test_double_qp_lockstep(c_double):
+    statuses = Counter()
+    for problem, _, _, _ in problems(101, 200):
+        py, c = qp.solve_qp(problem), c_double.solve_qp(problem)
+        assert_same_qp(py, c)
+        statuses[py.status] += 1
+        # warm start from a neighbouring problem's active set
+        nearby = qp.QPProblem(**{**problem.__dict__, "g": problem.g * 1.05})
+        warm = qp.solve_qp(nearby).active
+        assert_same_qp(qp.solve_qp(problem, warm), c_double.solve_qp(problem, warm))
+    assert statuses[qp.SOLVED] >= 180
+
+
+def test_double_qcqp_lockstep(c_double):
+    statuses, active = Counter(), 0
+    for problem, Lq, cq, r2 in problems(103, 300):
+        py = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6)
+        c = c_double.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6)
+        assert (c.status, c.multiplier_steps, c.iterations) == (
+            py.status, py.multiplier_steps, py.iterations)
+        assert_same_qp(py.qp, c.qp)
+        assert close(c.lam, py.lam, scale=0.0) and close(c.h, py.h, scale=r2)
+        statuses[py.status] += 1
+        active += py.lam > 0.0
+        # warm start from the previous lam and active set of a neighbouring problem
+        nearby = qp.solve_qcqp(problem, Lq, cq * 1.02, r2, tolerance=1e-6)
+        py = qp.solve_qcqp(problem, Lq, cq, r2, warm_start=nearby.qp.active,
+                           lam_start=nearby.lam, tolerance=1e-6)
+        c = c_double.solve_qcqp(problem, Lq, cq, r2, warm_start=nearby.qp.active,
+                                lam_start=nearby.lam, tolerance=1e-6)
+        assert (c.status, c.multiplier_steps, c.iterations) == (
+            py.status, py.multiplier_steps, py.iterations)
+        assert_same_qp(py.qp, c.qp)
+    assert statuses[qp.SOLVED] >= 270
+    assert 90 <= active <= 210  # the ellipsoid is active about half of the time
+
+
+def test_double_special_cases_lockstep(c_double):
+    rng = np.random.default_rng(5)
+    base = random_qp(rng, 10, 8)
+    cases = [base]
+    # duplicate and zero-width rows
+    A = np.vstack((base.A, base.A[:3]))
+    lbA, ubA = np.concatenate((base.lbA, base.lbA[:3])), np.concatenate((base.ubA, base.ubA[:3]))
+    cases.append(qp.QPProblem(**{**base.__dict__, "A": A, "lbA": lbA, "ubA": ubA}))
+    z_f = 0.5 * qp.solve_qp(base).z
+    values = base.A @ z_f
+    lo, hi = np.minimum(base.lbA, values), np.maximum(base.ubA, values)
+    lo[:3] = hi[:3] = values[:3]
+    cases.append(qp.QPProblem(**{**base.__dict__, "lbA": lo, "ubA": hi}))
+    # infeasible: crossed row, contradicting rows
+    crossed = base.lbA.copy()
+    crossed[0] = base.ubA[0] + 1.0
+    cases.append(qp.QPProblem(**{**base.__dict__, "lbA": crossed}))
+    cases.append(qp.QPProblem(**{**base.__dict__, "A": np.vstack((base.A, base.A[0], -base.A[0])),
+                                 "lbA": np.concatenate((base.lbA, [1.0, 1.0])),
+                                 "ubA": np.concatenate((base.ubA, [np.inf, np.inf]))}))
+    # not positive definite, absent bounds
+    cases.append(qp.QPProblem(**{**base.__dict__, "H": base.H - 2 * np.linalg.eigvalsh(base.H)[0]
+                                 * np.eye(10)}))
+    cases.append(qp.QPProblem(**{**base.__dict__, "lb": np.full(10, -np.inf),
+                                 "ubA": np.full(8, 1e30)}))
+    seen = set()
+    for problem in cases:
+        py, c = qp.solve_qp(problem), c_double.solve_qp(problem)
+        assert_same_qp(py, c)
+        for limit in (0, 1, 2):
+            assert_same_qp(qp.solve_qp(problem, max_iterations=limit),
+                           c_double.solve_qp(problem, max_iterations=limit))
+        seen.add(py.status)
+    assert {qp.SOLVED, qp.INFEASIBLE, qp.NOT_POSITIVE_DEFINITE} <= seen
+
+
+def test_invalid_input_in_c(c_double):
+    problem = random_qp(np.random.default_rng(1), 4, 2)
+    bad = c_double.solve_qp(problem, warm_start=qp.WorkingSet((99,), (qp.LOWER,)))
+    assert bad.status == qp.INVALID_INPUT
+    assert c_double.status_message(qp.INVALID_INPUT) == "invalid input"
+    assert c_double.status_message(qp.INEXACT).startswith("multiplier search")
+    Lq, cq = np.ones((1, 4)), np.zeros(1)
+    assert c_double.solve_qcqp(problem, Lq, cq, -1.0).status == qp.INVALID_INPUT
+    assert c_double.solve_qcqp(problem, Lq, cq, 1.0, tolerance=2.0).status == qp.INVALID_INPUT
+
+
+def float_bound(H: np.ndarray, z: np.ndarray) -> float:
+    """What single precision allows: a backward stable solve (Cholesky, orthogonal updates)
+    has a backward error of a few n eps, so the forward error is below n cond(H) eps
+    relative (the textbook bound, not fitted to these runs)."""
+    n = H.shape[0]
+    return n * np.linalg.cond(H) * EPS_FLOAT * max(1.0, np.max(np.abs(z)))
+
+
+def test_float_qp_against_double(c_float):
+    statuses = Counter()
+    for problem, _, _, _ in problems(107, 200):
+        py, c = qp.solve_qp(problem), c_float.solve_qp(problem)
+        statuses[(py.status, c.status)] += 1
+        if py.status == qp.SOLVED and c.status == qp.SOLVED:
+            assert np.max(np.abs(c.z - py.z)) <= float_bound(problem.H, py.z)
+    # the same statuses, but for a few borderline problems in 200
+    assert sum(v for (a, b), v in statuses.items() if a == b) >= 195, statuses
+
+
+def test_float_qcqp_against_double(c_float):
+    tolerance = 1e-3  # the recommended float band: h is computed with ~cond(H) eps noise
+    statuses = Counter()
+    for problem, Lq, cq, r2 in problems(109, 200):
+        py = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=tolerance)
+        c = c_float.solve_qcqp(problem, Lq, cq, r2, tolerance=tolerance)
+        statuses[(py.status, c.status)] += 1
+        if py.status == qp.INFEASIBLE:
+            # far from feasible: certified, or H + 2 lam Lq'Lq lost definiteness in float
+            assert c.status in (qp.INFEASIBLE, qp.NOT_POSITIVE_DEFINITE)
+            continue
+        assert py.status == qp.SOLVED
+        assert c.status in (qp.SOLVED, qp.INEXACT)
+        # the float z is the QP solution at its own lam, to float accuracy ...
+        G = Lq.T @ Lq
+        at_lam = qp.QPProblem(**{**problem.__dict__, "H": problem.H + 2 * c.lam * G,
+                                 "g": problem.g + 2 * c.lam * Lq.T @ cq})
+        reference = qp.solve_qp(at_lam)
+        bound = float_bound(at_lam.H, reference.z)
+        assert np.max(np.abs(c.z - reference.z)) <= bound
+        # ... and that lam puts h in the band, up to the effect of that error on h
+        residual = Lq @ c.z + cq
+        h = float(residual @ residual) - r2
+        h_error = 2.0 * np.linalg.norm(Lq, 2) * np.linalg.norm(residual) * bound * np.sqrt(15)
+        if c.lam > 0.0:
+            assert -tolerance * r2 - h_error <= h <= h_error
+        else:
+            assert h <= h_error
+    # INEXACT only where float rounding keeps h from the band
+    assert statuses[(qp.SOLVED, qp.INEXACT)] <= 10, statuses
+
+
+def test_runtime_symbols_are_prefixed_and_free_of_forbidden_calls(tmp_path):
+    runtime = c_runtime_dir()
+    (tmp_path / "nmpc_rt_config.h").write_text(
+        "#define NMPC_RT_PREFIX sym_test_\n#define NMPC_RT_SINGLE_PRECISION 1\n"
+        "#define NMPC_RT_QP_NMAX 15\n#define NMPC_RT_QP_MMAX 20\n")
+    forbidden = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "putchar",
+                 "fputs", "fwrite", "exit", "abort", "_exit", "stdout", "stderr"}
+    for source in sorted(runtime.glob("*.c")):
+        obj = tmp_path / (source.stem + ".o")
+        subprocess.run(["cc", *WARNINGS, "-O2", "-I", str(tmp_path), "-I", str(runtime), "-c",
+                        str(source), "-o", str(obj)], check=True)
+        symbols = subprocess.run(["nm", str(obj)], check=True, capture_output=True,
+                                 text=True).stdout.split("\n")
+        for line in symbols:
+            parts = line.split()
+            if len(parts) == 3 and parts[1] in "TDBR":
+                assert parts[2].startswith("sym_test_"), f"{source.name}: {parts[2]}"
+            if len(parts) == 2 and parts[0] == "U":
+                assert parts[1] not in forbidden, f"{source.name} uses {parts[1]}"
+                # float build: no double maths (sqrt/fabs instead of sqrtf/fabsf)
+                assert parts[1] not in ("sqrt", "fabs"), f"{source.name} uses {parts[1]}"
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
+def test_ctest_suite(tmp_path):
+    source = Path(__file__).resolve().parents[1] / "c_runtime"
+    build = tmp_path / "build"
+    for command in (["cmake", "-S", str(source), "-B", str(build)],
+                    ["cmake", "--build", str(build)],
+                    ["ctest", "--test-dir", str(build), "--output-on-failure"]):
+        done = subprocess.run(command, capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout + done.stderr
+    assert "100% tests passed" in done.stdout
+
+
+def test_double_soft_qcqp_lockstep(c_double):
+    """The capped multiplier (exact-penalty ellipsoid) in C equals the numpy mirror."""
+    statuses = Counter()
+    for problem, Lq, cq, r2 in problems(211, 100):
+        hard = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6)
+        lam_max = 0.5 * hard.lam if hard.lam > 0.0 else 1.0
+        py = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6)
+        c = c_double.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6)
+        assert (c.status, c.multiplier_steps, c.iterations) == (
+            py.status, py.multiplier_steps, py.iterations)
+        assert_same_qp(py.qp, c.qp)
+        assert close(c.lam, py.lam, scale=0.0) and close(c.h, py.h, scale=r2)
+        statuses[py.status] += 1
+    assert statuses[qp.PENALIZED] >= 20  # every problem whose ellipsoid was active
+
+
+def test_strided_storage_gives_the_same_results(c_double):
+    """H, A and Lq read with row strides (ldh, lda, ldl: a problem stored inside the arrays
+    of a larger one, padded here with NaN) give bit for bit the results of contiguous
+    storage: the same entries in the same operations."""
+    for problem, Lq, cq, r2 in problems(307, 40):
+        dense = c_double.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6)
+        strided = c_double.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6, padding=3)
+        assert (strided.status, strided.multiplier_steps, strided.iterations, strided.lam) == (
+            dense.status, dense.multiplier_steps, dense.iterations, dense.lam)
+        np.testing.assert_array_equal(strided.z, dense.z)
+        np.testing.assert_array_equal(strided.qp.y_rows, dense.qp.y_rows)
+        qp_dense = c_double.solve_qp(problem)
+        qp_strided = c_double.solve_qp(problem, padding=1)
+        assert qp_strided.active == qp_dense.active
+        np.testing.assert_array_equal(qp_strided.z, qp_dense.z)
+
+
+def test_strides_below_the_row_length_are_invalid(c_double):
+    problem = random_qp(np.random.default_rng(2), 4, 2)
+    keep: list = []
+    c_problem = c_double._problem(problem, keep)
+    c_problem.lda = 3  # rows of 4 entries cannot be 3 apart
+    result = c_double.ffi.new("qp_result *")
+    status = c_double._fn["qp_solve"](c_double.workspace, c_problem, c_double.ffi.NULL, 100,
+                                      result)
+    assert status == qp.INVALID_INPUT

@@ -1,0 +1,504 @@
+"""The Cortex-M4F target (issue 5): the cross build of a generated float controller, the
+example firmware in QEMU, its trajectory against the host build of the same program, the
+Crazyflie adapter and `attitude-nmpc target-report`.
+
+Skipped only where the Arm cross toolchain or qemu-system-arm is missing (CI installs both).
+"""
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from attitude_nmpc import cli
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc.simulation import plant
+from attitude_nmpc.simulation import scenarios
+from attitude_nmpc.target import build as target_build
+from attitude_nmpc.target import stack as target_stack
+from attitude_nmpc.config import load_config
+from attitude_nmpc.target.build import TargetError
+
+from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
+
+HAVE_TOOLCHAIN = all(shutil.which(f"arm-none-eabi-{tool}")
+                     for tool in ("gcc", "size", "nm", "objdump", "readelf"))
+HAVE_QEMU = shutil.which("qemu-system-arm") is not None
+needs_toolchain = pytest.mark.skipif(
+    not HAVE_TOOLCHAIN, reason="the Arm cross toolchain is not installed (apt-get install "
+                               "gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+needs_qemu = pytest.mark.skipif(
+    not (HAVE_TOOLCHAIN and HAVE_QEMU), reason="the Arm cross toolchain or qemu-system-arm "
+                                               "is not installed (apt-get install "
+                                               "gcc-arm-none-eabi libnewlib-arm-none-eabi "
+                                               "qemu-system-arm)")
+QEMU_TIMEOUT = 120.0  # s; the 1500-step run takes about 2 s under -icount shift=0
+
+# ---- shared builds (module scope: each is built once) ------------------------------------
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_config(PAPER_TOML)
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    return tmp_path_factory.mktemp("target")
+
+
+@pytest.fixture(scope="module")
+def float_controller(paper, work):
+    codegen_rti.generate(paper, work / "controller_float", paper.name, "float")
+    return work / "controller_float"
+
+
+@pytest.fixture(scope="module")
+def scenario_source(paper, work):
+    return target_build.write_scenario_source(paper, work / "scenario.c")
+
+
+@pytest.fixture(scope="module")
+def target_firmware(paper, work, float_controller, scenario_source):
+    return target_build.build_firmware(float_controller, paper.name, scenario_source,
+                                       work / "build_target", cross=True, stack_usage=True)
+
+
+@pytest.fixture(scope="module")
+def target_run(target_firmware):
+    return target_build.run_qemu(target_build.find_tools(), target_firmware.executable,
+                                 timeout=QEMU_TIMEOUT)
+
+
+@pytest.fixture(scope="module")
+def host_float_run(paper, work, float_controller, scenario_source):
+    build = target_build.build_firmware(float_controller, paper.name, scenario_source,
+                                        work / "build_host_float", cross=False)
+    return target_build.run_host(build.executable)
+
+
+@pytest.fixture(scope="module")
+def host_double_run(paper, work, scenario_source):
+    codegen_rti.generate(paper, work / "controller_double", paper.name, "double")
+    build = target_build.build_firmware(work / "controller_double", paper.name,
+                                        scenario_source, work / "build_host_double",
+                                        cross=False)
+    return target_build.run_host(build.executable)
+
+
+def _readelf_attributes(path) -> str:
+    return subprocess.run(["arm-none-eabi-readelf", "-A", str(path)], capture_output=True,
+                          text=True, check=True).stdout
+
+
+# ---- the cross build ---------------------------------------------------------------------
+
+
+@needs_toolchain
+def test_generated_controller_cross_builds_unchanged_with_the_toolchain_file(
+        paper, work, float_controller):
+    build = target_build.cmake_build(float_controller, work / "build_library", cross=True)
+    library = build / f"lib{paper.name}.a"
+    objects = sorted((build / "CMakeFiles" / f"{paper.name}.dir").glob("*.obj"))
+    assert library.is_file() and len(objects) == len(list(float_controller.glob("*.c")))
+    for obj in objects:
+        attributes = _readelf_attributes(obj)
+        # Cortex-M4 (ARMv7E-M), Thumb-2, FPv4-SP: floats passed in FPU registers (hard-float
+        # ABI) and only single-precision FPU instructions used.
+        assert 'Tag_CPU_name: "7E-M"' in attributes, obj.name
+        assert "Tag_THUMB_ISA_use: Thumb-2" in attributes, obj.name
+        assert "Tag_FP_arch: VFPv4-D16" in attributes, obj.name
+        assert "Tag_ABI_VFP_args: VFP registers" in attributes, obj.name
+        if "Tag_ABI_HardFP_use" in attributes:
+            assert "Tag_ABI_HardFP_use: SP only" in attributes, obj.name
+    undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(library)], capture_output=True,
+                               text=True, check=True).stdout.split()
+    assert not [s for s in undefined if s.startswith("__aeabi_d")]
+    assert not {"malloc", "calloc", "realloc", "free"} & set(undefined)
+    assert {"sinf", "cosf"} <= set(undefined)  # the float libm, not sin/cos
+
+
+# ---- the firmware in QEMU ----------------------------------------------------------------
+
+
+@needs_qemu
+def test_firmware_runs_the_paper_scenario_in_qemu(paper, target_run):
+    run = target_run
+    assert run.controller == paper.name and run.scenario == "paper"
+    assert run.steps == 1500 and len(run.u) == 1500 and len(run.x) == 1500
+    assert sum(run.status_counts.values()) == 1500
+    assert min(run.status_counts) >= 0  # no step refused its input
+    assert np.array_equal(np.sort(np.unique(run.status)), np.array(sorted(run.status_counts)))
+    # The instruction count: 40 per SysTick tick, checked on a loop of exactly 100 000
+    # instructions; the two timer reads around it cost a few instructions, below one tick.
+    assert run.instructions_per_tick == 40
+    assert run.calibration_instructions == 100_000
+    assert abs(run.calibration_ticks * 40 - 100_000) <= 40
+    assert run.ticks.sum() == run.total_ticks and run.ticks.max() == run.max_ticks
+    assert run.instructions_max == 40 * run.max_ticks >= run.mean_instructions > 0
+    assert run.max_ticks_step == int(np.argmax(run.ticks))
+    # The printed checksum is the one of the printed torques: nothing lost on the way.
+    assert run.checksum == target_build.fnv1a_checksum(run.u)
+    assert np.all(np.isfinite(run.u)) and np.all(np.isfinite(run.final_state))
+    assert np.all(np.abs(run.u) <= np.float32(paper.constraints.torque_max))
+    assert 0 < run.stack_bytes < 8192  # painted window: 8 KiB
+
+
+def _body_rates(eta, eta_dot) -> np.ndarray:
+    """omega = W(eta) eta_dot, (3): the inverse of plant.euler_rates."""
+    phi, theta = eta[0], eta[1]
+    dphi, dtheta, dpsi = eta_dot
+    return np.array([dphi - np.sin(theta) * dpsi,
+                     np.cos(phi) * dtheta + np.sin(phi) * np.cos(theta) * dpsi,
+                     -np.sin(phi) * dtheta + np.cos(phi) * np.cos(theta) * dpsi])
+
+
+@needs_qemu
+def test_firmware_plant_matches_the_python_plant(paper, target_run):
+    """Every sample of the target's float plant (plant.c) against generator/plant.py in
+    double, from the same state and torque. One sample is 10 RK4 substeps of a handful of
+    float operations each, plus the measurement x = [eta, W^-1 omega]: its rounding error is
+    a few tens of float ulps of the state at most; 64 ulps (eps = 2^-23) of each component's
+    largest magnitude bound it (measured: 3)."""
+    x, u = target_run.x.astype(float), target_run.u.astype(float)
+    predicted = np.empty_like(x[1:])
+    for k in range(len(x) - 1):
+        s = np.concatenate([x[k, :3], _body_rates(x[k, :3], x[k, 3:])])
+        s = plant.integrate_sample(s, u[k], paper.vehicle.inertia,
+                                   paper.controller.sample_time, plant.PlantOptions().substeps)
+        predicted[k] = [*s[:3], *plant.euler_rates(s[0], s[1], s[3:])]
+    bound = 64 * np.finfo(np.float32).eps * np.abs(x).max(axis=0)
+    assert np.all(np.abs(predicted - x[1:]) <= bound)
+    assert np.abs(x).max(axis=0).min() > 0.01  # the run moves every component
+
+
+@needs_qemu
+def test_rest_steps_are_bit_identical_to_the_host_build(paper, target_run, host_float_run):
+    """While the set point is still zero the loop stays exactly at rest: every value is
+    0 or computed from zeros, the same on both machines, bit for bit."""
+    eta_d = scenarios.paper(paper).eta_d_sequence(1500)
+    rest = int(np.argmax(np.any(eta_d != 0, axis=1)))
+    assert rest >= 5
+    assert np.array_equal(target_run.u[:rest].view(np.uint32),
+                          host_float_run.u[:rest].view(np.uint32))
+    assert np.array_equal(target_run.x[:rest].view(np.uint32),
+                          host_float_run.x[:rest].view(np.uint32))
+
+
+def _deviation(a, b, u_max) -> np.ndarray:
+    """Per torque axis the largest |u_a - u_b| / u_max, per state component the largest
+    |x_a - x_b| over the run, and the number of steps whose statuses differ."""
+    du = np.max(np.abs(a.u.astype(float) - b.u.astype(float)), axis=0) / u_max
+    dx = np.max(np.abs(a.x.astype(float) - b.x.astype(float)), axis=0)
+    return np.concatenate([du, dx, [np.count_nonzero(a.status != b.status)]])
+
+
+# The target runs the same C as the host float build (controller, plant.c, main.c) on the
+# same float inputs, in the same IEEE-754 binary32 arithmetic (x86-64 SSE has no excess
+# precision; the M4F's FPv4 rounds to nearest with subnormals, FPSCR.FZ = 0 after reset), and
+# neither build contracts a*b+c into a fused multiply-add (ISO C99, -std=c99, implies
+# -ffp-contract=off in gcc). What differs is libm: newlib's sinf/cosf/tanf against glibc's,
+# each within 1 ulp of the exact value, so they differ by at most 2 ulp (sqrtf is correctly
+# rounded in both). The closed loop's response to rounding is, to first order, linear in
+# the size of the perturbation. The float-vs-double host comparison perturbs every
+# operation by up to 0.5 ulp; the target-vs-host one perturbs a subset of them (the libm
+# calls) by up to 2 ulp, 4 times as much: so the target's deviation from the host float
+# build stays within 4 times float's deviation from double, per torque axis, per state
+# component and in the number of steps whose status differs (measured: at most 1.8 times).
+LIBM_TO_FLOAT_ROUNDING = 4.0
+
+
+@needs_qemu
+def test_target_trajectory_matches_the_host_float_build(paper, target_run, host_float_run,
+                                                        host_double_run):
+    u_max = np.array(paper.constraints.torque_max)
+    target = _deviation(target_run, host_float_run, u_max)
+    float_precision = _deviation(host_float_run, host_double_run, u_max)
+    assert float_precision[:9].max() > 0  # the yardstick is not trivially zero
+    over = target > LIBM_TO_FLOAT_ROUNDING * float_precision
+    assert not over.any(), (f"target vs host float {target}, host float vs double "
+                            f"{float_precision}")
+    # The closed loops end in the same state, to the same precision.
+    final = np.abs(target_run.final_state.astype(float) - host_float_run.final_state)
+    final_precision = np.abs(host_float_run.final_state.astype(float) -
+                             host_double_run.final_state)
+    assert np.all(final <= LIBM_TO_FLOAT_ROUNDING * np.maximum(final_precision,
+                                                               float_precision[3:9]))
+
+
+# ---- the Crazyflie adapter ---------------------------------------------------------------
+
+
+@needs_toolchain
+def test_crazyflie_adapter_cross_compiles(work):
+    config = load_config(CRAZYFLIE_TOML)
+    controller = work / "controller_crazyflie"
+    codegen_rti.generate(config, controller, config.name, "float")
+    build = target_build.cmake_build(target_build.firmware_dir() / "crazyflie_adapter",
+                                     work / "build_adapter", cross=True, defines={
+                                         "CONTROLLER_DIR": str(controller),
+                                         "CONTROLLER_NAME": config.name})
+    adapter = build / "libnmpc_crazyflie_adapter.a"
+    symbols = subprocess.run(["arm-none-eabi-nm", str(adapter)], capture_output=True,
+                             text=True, check=True).stdout
+    defined = set(re.findall(r" T (\w+)", symbols))
+    assert {"controllerOutOfTreeInit", "controllerOutOfTreeTest",
+            "controllerOutOfTree"} <= defined
+    called = set(re.findall(r" U (\w+)", symbols))
+    assert {f"{config.name}_init", f"{config.name}_step",
+            f"{config.name}_eta_dot_from_body_rates"} <= called
+    assert not [s for s in called if s.startswith("__aeabi_d")]
+    assert "Tag_ABI_VFP_args: VFP registers" in _readelf_attributes(adapter)
+
+
+# ---- target-report -----------------------------------------------------------------------
+
+
+@needs_qemu
+def test_target_report_json(paper, work, target_run, capsys):
+    out = work / "report"
+    assert cli.main(["target-report", str(PAPER_TOML), "--json", "--out", str(out)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert json.loads((out / "target_report.json").read_text()) == data
+    assert data["controller"] == paper.name and data["precision"] == "float"
+    figures = data["figures"]
+    assert set(figures) == {"instructions_mean", "instructions_max", "flash", "ram", "stack"}
+    targets = {"instructions_mean": 100_000, "flash": 64 * 1024, "ram": 16 * 1024,
+               "stack": 1024}
+    for key, figure in figures.items():
+        assert figure["value"] > 0 and figure["source"]
+        assert figure["target"] == targets.get(key)
+        if figure["target"] is not None:
+            assert figure["ratio"] == pytest.approx(figure["value"] / figure["target"])
+    # The same generator, flags and QEMU as the target_run fixture: the same instructions,
+    # up to the timer's resolution of one tick (40 instructions) per step.
+    assert abs(figures["instructions_mean"]["value"] - target_run.mean_instructions) <= 40
+    assert figures["instructions_max"]["value"] >= figures["instructions_mean"]["value"]
+    sections = data["sections"]
+    assert figures["flash"]["value"] == sections["text"] + sections["rodata"]
+    assert figures["ram"]["value"] == (sections["data"] + sections["bss"] +
+                                       sections["workspace"])
+    assert 1024 < sections["text"] < 1024 * 1024
+    assert sections["workspace"] > 4 * 15 * 15  # at least the QP Hessian in float
+    # The static bound covers what the firmware measured by painting the stack.
+    assert data["stack"]["measured_bytes"] <= figures["stack"]["value"]
+    assert data["stack"]["worst_case_path"][0] == f"{paper.name}_step"
+    assert {"sinf", "cosf"} <= set(data["dependencies"])
+    assert data["checks"] == {"no_double_soft_float": True, "double_soft_float_symbols": [],
+                              "no_dynamic_memory": True, "dynamic_memory_symbols": []}
+    assert sum(data["run"]["status_counts"].values()) == data["run"]["steps"] == 1500
+    assert any("instructions, not cycles" in note for note in data["notes"])
+
+
+def test_missing_toolchain_is_a_clear_error(monkeypatch, capsys):
+    real_which = shutil.which
+    monkeypatch.setattr(shutil, "which",
+                        lambda name: None if name.startswith("arm-none-eabi-") else
+                        real_which(name))
+    with pytest.raises(TargetError, match="apt-get install gcc-arm-none-eabi"):
+        target_build.find_tools()
+    assert cli.main(["target-report", str(PAPER_TOML)]) == 1
+    assert "arm-none-eabi-gcc" in capsys.readouterr().err
+
+
+def test_missing_qemu_is_a_clear_error(monkeypatch):
+    real_which = shutil.which
+    monkeypatch.setattr(shutil, "which", lambda name: None if name == "qemu-system-arm" else
+                        real_which(name))
+    if not HAVE_TOOLCHAIN:
+        pytest.skip("the Arm cross toolchain is not installed (apt-get install "
+                    "gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+    with pytest.raises(TargetError, match="apt-get install qemu-system-arm"):
+        target_build.find_tools(need_qemu=True)
+    assert target_build.find_tools(need_qemu=False).qemu is None
+
+
+def test_incomplete_firmware_output_is_refused():
+    with pytest.raises(TargetError, match="incomplete"):
+        target_build.parse_firmware_output("firmware paper_quad paper 1500 40\nt 0 0 1 0\n")
+
+
+# ---- the stack analysis ------------------------------------------------------------------
+
+# Files as gcc -fstack-usage -fcallgraph-info=su writes them, for a.c with
+#   int leaf(int);  static int helper(int) {... leaf ...}  int api(int) {... helper, sinf}
+_SU = ("/src/a.c:3:12:helper\t48\tstatic\n"
+       "/src/a.c:9:5:api\t16\tstatic\n"
+       "/src/a.c:1:5:leaf\t8\tstatic\n")
+_CI = ('graph: { title: "/src/a.c"\n'
+       'node: { title: "/src/a.c:helper" label: "helper\\n/src/a.c:3:12\\n48 bytes (static)" }\n'
+       'node: { title: "leaf" label: "leaf\\n/src/a.c:1:5\\n8 bytes (static)" }\n'
+       'edge: { sourcename: "/src/a.c:helper" targetname: "leaf" label: "/src/a.c:4:9" }\n'
+       'node: { title: "api" label: "api\\n/src/a.c:9:5\\n16 bytes (static)" }\n'
+       'edge: { sourcename: "api" targetname: "/src/a.c:helper" label: "/src/a.c:10:9" }\n'
+       'node: { title: "sinf" label: "sinf\\n/usr/include/math.h:1:1" shape : ellipse }\n'
+       'edge: { sourcename: "api" targetname: "sinf" label: "/src/a.c:11:9" }\n'
+       'node: { title: "memset" label: "__builtin_memset\\n<built-in>" shape : ellipse }\n'
+       'edge: { sourcename: "leaf" targetname: "memset" label: "/src/a.c:2:3" }\n'
+       '}\n')
+# objdump -d --no-show-raw-insn of the library functions that api reaches.
+_DISASSEMBLY = """\
+00001000 <sinf>:
+    1000:	push	{r4, lr}
+    1002:	sub	sp, #16
+    1004:	bl	1100 <__rem>
+    1008:	add	sp, #16
+    100a:	pop	{r4, pc}
+
+00001100 <__rem>:
+    1100:	push.w	{r4, r5, r6, r7, r8, lr}
+    1104:	vpush	{d8-d9}
+    1108:	sub.w	sp, sp, #200	@ 0xc8
+    110c:	b.w	1200 <__scale>
+
+00001200 <__scale>:
+    1200:	str.w	lr, [sp, #-4]!
+    1204:	ldr.w	pc, [sp], #4
+"""
+
+
+def _compiled(tmp_path, su=_SU, ci=_CI):
+    (tmp_path / "a.c.su").write_text(su)
+    (tmp_path / "a.c.ci").write_text(ci)
+    return target_stack.read_stack_usage(tmp_path)
+
+
+def test_stack_bound_sums_the_deepest_chain(tmp_path):
+    linked, refusals = target_stack.parse_disassembly(_DISASSEMBLY)
+    assert linked["sinf"].frame == 8 + 16
+    assert linked["__rem"].frame == 24 + 16 + 200 and linked["__rem"].callees == ("__scale",)
+    assert linked["__scale"].frame == 4 and not refusals
+    bound = target_stack.worst_case_stack("api", _compiled(tmp_path), linked, refusals)
+    # api -> sinf -> __rem -> __scale (16 + 24 + 240 + 4) beats api -> helper -> leaf
+    # (16 + 48 + 8, memset expanded inline: it is not in the firmware).
+    assert bound.bytes == 284
+    assert bound.path == ("api", "sinf", "__rem", "__scale")
+    assert bound.frames["/src/a.c:helper"].frame == 48
+
+
+def test_stack_bound_refuses_recursion(tmp_path):
+    ci = _CI.replace('targetname: "memset"', 'targetname: "/src/a.c:helper"')
+    with pytest.raises(target_stack.StackAnalysisError, match="recursion helper -> leaf"):
+        target_stack.worst_case_stack("api", _compiled(tmp_path, ci=ci), {}, {})
+
+
+def test_stack_bound_refuses_indirect_calls_and_dynamic_frames(tmp_path):
+    ci = _CI.replace('targetname: "memset"', 'targetname: "__indirect_call"')
+    linked, refusals = target_stack.parse_disassembly(_DISASSEMBLY)
+    with pytest.raises(target_stack.StackAnalysisError, match="leaf makes an indirect call"):
+        target_stack.worst_case_stack("api", _compiled(tmp_path, ci=ci), linked, refusals)
+    with pytest.raises(target_stack.StackAnalysisError, match="dynamic stack frame"):
+        _compiled(tmp_path, su=_SU.replace("48\tstatic", "48\tdynamic"))
+    _, refusals = target_stack.parse_disassembly(
+        _DISASSEMBLY.replace("sub.w\tsp, sp, #200\t@ 0xc8", "sub\tsp, r3"))
+    with pytest.raises(target_stack.StackAnalysisError, match="lowers sp by a register"):
+        target_stack.worst_case_stack("api", _compiled(tmp_path), linked, refusals)
+    _, refusals = target_stack.parse_disassembly(
+        _DISASSEMBLY.replace("bl\t1100 <__rem>", "blx\tr3"))
+    assert "indirect call" in refusals["sinf"]
+
+
+# ---- the Crazyflie adapter's conversions, on the host -------------------------------------
+
+_CRAZYFLIE_CDEF = """
+typedef struct { float x, y, z; } Axis3f;
+typedef struct { uint32_t timestamp; float roll, pitch, yaw; } attitude_t;
+typedef enum { modeDisable = 0, modeAbs, modeVelocity } stab_mode_t;
+typedef struct { attitude_t attitude; attitude_t attitudeRate; float thrust;
+                 struct { stab_mode_t roll, pitch, yaw; } mode; } setpoint_t;
+typedef struct { Axis3f gyro; } sensorData_t;
+typedef struct { attitude_t attitude; } state_t;
+typedef enum { controlModeLegacy = 0, controlModeForceTorque = 1, controlModeForce = 2 }
+    control_mode_t;
+typedef struct { float thrustSi; float torqueX, torqueY, torqueZ; control_mode_t controlMode; }
+    control_t;
+void controllerOutOfTreeInit(void);
+bool controllerOutOfTreeTest(void);
+void controllerOutOfTree(control_t *control, const setpoint_t *setpoint,
+                         const sensorData_t *sensors, const state_t *state,
+                         const uint32_t tick);
+"""
+
+
+@pytest.fixture(scope="module")
+def crazyflie_adapter(work):
+    """The adapter and a generated crazyflie controller in one host shared library."""
+    import cffi
+
+    from attitude_nmpc.build import cbuild
+    config = load_config(CRAZYFLIE_TOML)
+    controller = work / "controller_crazyflie_host"
+    codegen_rti.generate(config, controller, config.name, "float")
+    adapter_dir = target_build.firmware_dir() / "crazyflie_adapter"
+    library = work / "libcrazyflie_adapter.so"
+    subprocess.run([*cbuild.compiler(), *cbuild.STRICT_FLAGS, "-O2", *cbuild.SHARED,
+                    f"-I{controller}", f"-I{adapter_dir}", f"-I{adapter_dir.parent}",
+                    f"-DNMPC_CONTROLLER={config.name}",
+                    f"-DNMPC_CONTROLLER_UPPER={config.name.upper()}",
+                    f'-DNMPC_CONTROLLER_HEADER="{config.name}.h"',
+                    str(adapter_dir / "controller_nmpc.c"),
+                    *map(str, sorted(controller.glob("*.c"))), "-o", str(library), "-lm"],
+                   check=True, capture_output=True, text=True)
+    ffi = cffi.FFI()
+    ffi.cdef(_CRAZYFLIE_CDEF)
+    return config, ffi, ffi.dlopen(str(library))
+
+
+def _crazyflie_call(adapter, tick, roll=0.0, pitch=0.0, yaw=0.0, gyro=(0.0, 0.0, 0.0),
+                    set_roll=0.0, set_pitch=0.0, set_yaw=0.0, control=None):
+    _, ffi, lib = adapter
+    control = control or ffi.new("control_t *")
+    setpoint = ffi.new("setpoint_t *")
+    setpoint.attitude.roll, setpoint.attitude.pitch, setpoint.attitude.yaw = (
+        set_roll, set_pitch, set_yaw)
+    setpoint.mode.roll = setpoint.mode.pitch = setpoint.mode.yaw = lib.modeAbs
+    setpoint.thrust = 30000.0
+    sensors = ffi.new("sensorData_t *")
+    sensors.gyro.x, sensors.gyro.y, sensors.gyro.z = gyro
+    state = ffi.new("state_t *")
+    state.attitude.roll, state.attitude.pitch, state.attitude.yaw = roll, pitch, yaw
+    lib.controllerOutOfTree(control, setpoint, sensors, state, tick)
+    return control
+
+
+def test_crazyflie_adapter_conversions(crazyflie_adapter):
+    config, ffi, lib = crazyflie_adapter
+    lib.controllerOutOfTreeInit()
+    assert lib.controllerOutOfTreeTest()  # 10 ms = 10 stabilizer ticks at 1 kHz
+    control = _crazyflie_call(crazyflie_adapter, 0, set_roll=5.0)
+    assert control.controlMode == lib.controlModeForceTorque
+    assert control.thrustSi == pytest.approx(30000.0 * 0.6 / 65535.0, rel=1e-6)
+    assert control.torqueX > 0 and abs(control.torqueY) < 1e-3 * control.torqueX
+    # Between samples (ticks 1..9) the torque is held, whatever the estimate says.
+    torque = (control.torqueX, control.torqueY, control.torqueZ)
+    for tick in range(1, 10):
+        _crazyflie_call(crazyflie_adapter, tick, roll=-10.0, control=control)
+        assert (control.torqueX, control.torqueY, control.torqueZ) == torque
+    # A bad estimate (NaN) at a sample: the step refuses it and the torque is kept.
+    _crazyflie_call(crazyflie_adapter, 10, roll=float("nan"), control=control)
+    assert (control.torqueX, control.torqueY, control.torqueZ) == torque
+
+    # The legacy pitch sign: a set point pitch of +5 deg is theta_d = -5 deg, a negative
+    # torque about y; the estimate pitch of +5 deg is theta = -5 deg, restored by a positive
+    # one.
+    lib.controllerOutOfTreeInit()
+    assert _crazyflie_call(crazyflie_adapter, 0, set_pitch=5.0).torqueY < 0
+    lib.controllerOutOfTreeInit()
+    assert _crazyflie_call(crazyflie_adapter, 0, pitch=5.0).torqueY > 0
+    # The gyro is used as is: a positive body rate about x is damped by a negative torque.
+    lib.controllerOutOfTreeInit()
+    assert _crazyflie_call(crazyflie_adapter, 0, gyro=(30.0, 0.0, 0.0)).torqueX < 0
+
+    # Yaw across the +-180 deg wrap: from 179 deg to -179 deg (2 deg on), with the set point
+    # at 179 deg, the error is +2 deg (a negative torque), not -358 deg.
+    lib.controllerOutOfTreeInit()
+    _crazyflie_call(crazyflie_adapter, 0, yaw=179.0, set_yaw=179.0)
+    assert _crazyflie_call(crazyflie_adapter, 10, yaw=-179.0, set_yaw=179.0).torqueZ < 0
+    # And a set point across the wrap is reached the short way: -179 deg from 179 deg is a
+    # +2 deg turn (a positive torque).
+    lib.controllerOutOfTreeInit()
+    assert _crazyflie_call(crazyflie_adapter, 0, yaw=179.0, set_yaw=-179.0).torqueZ > 0

@@ -1,0 +1,191 @@
+"""python-rti: the SQP-RTI reference controller, its fallback ladder, and its closed loop on
+the paper and steps scenarios."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from attitude_nmpc.problem import qp
+from attitude_nmpc import statuses
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
+from attitude_nmpc.config import load_config
+from attitude_nmpc.controllers import python_rti
+from attitude_nmpc.controllers.python_rti import PythonRtiController, shift_working_set
+from attitude_nmpc.simulation.plant import euler_rates, integrate_sample
+from attitude_nmpc.simulation.scenarios import paper, steps
+
+from helpers.paths import PAPER_TOML
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_config(PAPER_TOML)
+
+
+class Recording(PythonRtiController):
+    """python-rti that keeps, per step, the plan it applied when that plan was certified."""
+
+    def reset(self):
+        super().reset()
+        self.applied = []
+
+    def step(self, x, eta_d):
+        result = super().step(x, eta_d)
+        plan = self.certified_plan if result.status == statuses.CERTIFIED else None
+        self.applied.append((np.array(x), np.array(eta_d), None if plan is None else plan.copy()))
+        return result
+
+
+@pytest.fixture(scope="module")
+def paper_run(config):
+    controller = Recording(config)
+    trajectory = run_closed_loop(config, controller, paper(config), progress=False)
+    return controller, trajectory
+
+
+def test_shift_working_set_moves_constraints_one_stage_earlier():
+    N = 5
+    rows = 4 * N
+    active = qp.WorkingSet(constraints=(1, 6, rows + 0, rows + 4, rows + 14),
+                           sides=(1, -1, 1, -1, 1))
+    shifted = shift_working_set(active, N)
+    # Row 1 (stage 1) and the bound on z_0 leave the horizon; row 6 -> 2, z_4 -> z_1, z_14 -> z_11.
+    assert shifted.constraints == (2, rows + 1, rows + 11)
+    assert shifted.sides == (-1, -1, 1)
+
+
+def test_paper_scenario_certifies_at_least_98_percent(paper_run, config):
+    _, tr = paper_run
+    assert tr.steps == 1500
+    certified = np.count_nonzero(tr.status == statuses.CERTIFIED)
+    assert certified >= 0.98 * tr.steps
+    assert set(np.unique(tr.status)) <= {statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
+                                         statuses.FALLBACK_CTC}
+    # At most 1.3 QP subproblems per step on average, never more than the configured bound.
+    assert tr.qp_solves.mean() <= 1.3
+    assert tr.qp_solves.max() <= config.rti.max_linearizations
+
+
+def test_paper_scenario_respects_every_bound_on_the_plant(paper_run, config):
+    _, tr = paper_run
+    cons = config.constraints
+    # Torques: clipped by construction, so exactly within the bound.
+    assert np.all(np.abs(tr.u) <= np.asarray(cons.torque_max))
+    # States: certified plans satisfy the bounds on the RK4 model; the plant differs from one
+    # RK4 step by O(delta^5) ~ 1e-10 relative, far below the 1e-3 backoff of the subproblem.
+    assert np.max(np.abs(tr.eta[:, :2])) <= cons.angle_max
+    assert np.max(np.abs(tr.omega[:, :2])) <= cons.rate_max
+
+
+def test_certified_plans_reach_the_terminal_set_on_the_plant(paper_run, config):
+    controller, _ = paper_run
+    design = controller.design
+    inertia = config.vehicle.inertia
+    delta = config.controller.sample_time
+    worst = 0.0
+    for x, eta_d, plan in controller.applied[::10]:
+        if plan is None:
+            continue
+        # Integrate the plan with the independent plant (body-rate state), from the measured x.
+        eta, eta_dot = x[:3], x[3:]
+        W = np.array([[1, 0, -np.sin(eta[1])],
+                      [0, np.cos(eta[0]), np.sin(eta[0]) * np.cos(eta[1])],
+                      [0, -np.sin(eta[0]), np.cos(eta[0]) * np.cos(eta[1])]])
+        state = np.concatenate([eta, W @ eta_dot])
+        for u in plan:
+            state = integrate_sample(state, u, inertia, delta, substeps=20)
+        x_N = np.concatenate([state[:3], euler_rates(state[0], state[1], state[3:])])
+        e = x_N - np.concatenate([eta_d, np.zeros(3)])
+        worst = max(worst, e @ design.S @ e / design.eps(eta_d) ** 2)
+    # The plan was certified on the RK4 model with the true eps; RK4 with one step per sample
+    # and the plant's 20 substeps differ by ~1e-9 relative over the horizon.
+    assert worst <= 1.0 + 1e-6
+
+
+def test_fallback_ladder(config, monkeypatch):
+    controller = PythonRtiController(config)
+    x = np.array([0.01, -0.01, 0.0, 0.1, 0.0, 0.0])
+    eta_d = np.array([0.02, 0.0, 0.05])
+    first = controller.step(x, eta_d)
+    assert first.status == statuses.CERTIFIED
+    plan = controller.certified_plan.copy()
+
+    # No subproblem certifies any more: the previous certified plan is shifted (rung 2).
+    monkeypatch.setattr(python_rti, "check_plan", _never_certified(python_rti.check_plan))
+    x1 = controller.model.rk4(x, first.u).full().ravel()
+    second = controller.step(x1, eta_d)
+    assert second.status == statuses.FALLBACK_SHIFTED
+    np.testing.assert_array_equal(second.u, plan[1])
+    assert second.qp_solves == config.rti.max_linearizations
+
+    # A new set point invalidates the shifted plan: the last subproblem's plan (rung 3).
+    new_eta_d = np.array([-0.03, 0.01, 0.0])
+    third = controller.step(x1, new_eta_d)
+    assert third.status == statuses.FALLBACK_UNCERTIFIED
+    np.testing.assert_array_equal(third.u, controller.plan[0])
+
+    # No subproblem solves: the saturated CTC law (rung 4).
+    failed = dataclasses.replace(controller.solve(*_any_subproblem(controller, x1, new_eta_d)),
+                                 status=qp.MAX_ITERATIONS)
+    monkeypatch.setattr(controller, "solve", lambda *args: failed)
+    fourth = controller.step(x1, new_eta_d)
+    assert fourth.status == statuses.FALLBACK_CTC
+    ctc = controller.model.ctc(x1, new_eta_d).full().ravel()
+    np.testing.assert_allclose(fourth.u, np.clip(ctc, -controller.u_max, controller.u_max))
+    assert np.all(np.abs(fourth.u) <= controller.u_max)
+
+
+def _any_subproblem(controller, x, eta_d):
+    plan = controller.initial_plan(x, eta_d)
+    lin = python_rti.linearize(controller.model, controller.data, x, plan)
+    sub = python_rti.feedback_qp(controller.data, lin, x, eta_d, controller.design.eps(eta_d))
+    return sub, qp.WorkingSet(), 0.0, np.inf
+
+
+def _never_certified(check_plan):
+    def check(*args, **kwargs):
+        result = check_plan(*args, **kwargs)
+        return type(result)(**{**result.__dict__, "certified": False})
+    return check
+
+
+@pytest.fixture(scope="module")
+def steps_run(config):
+    controller = PythonRtiController(config)
+    return run_closed_loop(config, controller, steps(config), progress=False)
+
+
+def test_steps_scenario_runs_safely_through_infeasible_jumps(steps_run, config):
+    tr = steps_run
+    assert tr.steps == 1500
+    assert np.all(np.isfinite(tr.u)) and np.all(np.isfinite(tr.eta))
+    assert np.all(np.abs(tr.u) <= np.asarray(config.constraints.torque_max))
+    documented = {s.code for s in statuses.STATUSES}
+    assert set(np.unique(tr.status)) <= documented
+    # The jumps make the OCP infeasible: the least-violation plans are applied then.
+    uncertified = np.count_nonzero(tr.status == statuses.FALLBACK_UNCERTIFIED)
+    assert uncertified > 0
+    assert np.count_nonzero(tr.status == statuses.CERTIFIED) >= 0.85 * tr.steps
+    # The soft subproblem keeps the state bounds first: its plans satisfy the linearized rows
+    # with the 1e-3 backoff, and the linearization error over one sample is below it.
+    cons = config.constraints
+    assert np.max(np.abs(tr.eta[:, :2])) <= cons.angle_max * (1 + 1e-3)
+    assert np.max(np.abs(tr.omega[:, :2])) <= cons.rate_max * (1 + 1e-3)
+
+
+def test_soft_subproblem_is_exact_on_a_feasible_problem(config):
+    """With penalties above the multipliers, the soft subproblem has the hard solution."""
+    controller = PythonRtiController(config)
+    x = np.array([0.005, -0.005, 0.025, 0.1, -0.05, 0.15])
+    eta_d = np.array([0.02, -0.01, 0.1])
+    sub, *_ = _any_subproblem(controller, x, eta_d)
+    hard = controller.solve(sub, qp.WorkingSet(), 0.0, np.inf)
+    assert hard.status == qp.SOLVED and hard.lam > 0.0  # the terminal set is active
+    data = dataclasses.replace(controller.data, state_penalty=1e4,
+                               terminal_penalty=10.0 * hard.lam)
+    soft = controller.solve(python_rti.soft_qcqp(data, sub), qp.WorkingSet(), 0.0,
+                            data.terminal_penalty)
+    assert soft.status == qp.SOLVED
+    assert soft.z[-1] == 0.0  # no slack: its lower bound is active
+    # Both are solutions of the same strictly convex problem, to the band 1e-6 of the search.
+    np.testing.assert_allclose(soft.z[:-1], hard.z, atol=1e-5)

@@ -1,0 +1,108 @@
+"""The code-generation stage functions (stage_functions.py) against what they stand for:
+the model's RK4 step and Jacobians (with fewer operations), and the condensing products in
+numpy; and their C layout (row-major inputs and outputs, casadi_c.dense_row_major)."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from attitude_nmpc.codegen import stage_functions
+from attitude_nmpc.codegen.casadi_c import dense_row_major
+from attitude_nmpc.config import load_config
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import build_model
+from attitude_nmpc.problem.subproblem import SubproblemData
+from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
+from test_model import random_states
+
+
+@pytest.fixture(scope="module", params=[PAPER_TOML, CRAZYFLIE_TOML], ids=["paper", "crazyflie"])
+def vehicle(request):
+    config = load_config(request.param)
+    d = design(config)
+    return config, build_model(config, d), SubproblemData.from_design(config, d)
+
+
+def test_rk4_jacobians_equal_the_model_s(vehicle):
+    config, model, data = vehicle
+    stage = stage_functions.rk4_jacobians(model, data.u_max)
+    rng = np.random.default_rng(11)
+    for x in random_states(rng, 200):
+        u = rng.uniform(-1, 1, 3) * data.u_max
+        x_next, A, Bu = (np.array(v) for v in stage(x, u))
+        x_ref, A_ref, B_ref = (np.array(v) for v in model.rk4_jacobians(x, u))
+        Bu_ref = B_ref * data.u_max
+        # x_next is the model's RK4 expression itself: the same operations, bit for bit.
+        np.testing.assert_array_equal(x_next, np.array(model.rk4(x, u)))
+        # The same chain rule in another order: each entry is a sum of some hundred rounded
+        # products no larger than the largest entry, so the two agree to a few hundred eps
+        # of it (measured: below 3 eps).
+        np.testing.assert_allclose(A, A_ref, rtol=0, atol=1e-13 * np.abs(A_ref).max())
+        np.testing.assert_allclose(Bu, Bu_ref, rtol=0, atol=1e-13 * np.abs(Bu_ref).max())
+
+
+def test_rk4_jacobians_need_fewer_operations(vehicle):
+    _, model, data = vehicle
+    ours = dense_row_major("stage", stage_functions.rk4_jacobians(model, data.u_max))
+    casadi = dense_row_major("model", model.rk4_jacobians)
+    # Measured on the paper's vehicle: 2360 against 3993 operations.
+    assert ours.n_instructions() < 0.65 * casadi.n_instructions()
+
+
+def test_condensing_kernels_against_numpy(vehicle):
+    _, _, data = vehicle
+    kernels = stage_functions.condensing_kernels(data)
+    rng = np.random.default_rng(12)
+    # Products of a few dozen terms of size up to |inputs|^2 <= 1e2 (x 2 Q, P entries up to
+    # ~1e3 here): rounding below 1e-12 of the largest entry in double.
+    close = lambda a, b: np.testing.assert_allclose(np.array(a), b, rtol=0,
+                                                    atol=1e-12 * max(1.0, np.abs(b).max()))
+    for _ in range(20):
+        A, V, LB = rng.normal(size=(6, 6)), rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
+        Omega = rng.normal(size=(2, 6))
+        M = rng.normal(size=(6, 6))
+        Lam = M @ M.T
+        garbage_upper = np.tril(Lam) + np.triu(rng.normal(size=(6, 6)), 1)
+        close(kernels["cost_to_go"](garbage_upper, A), data.Q + A.T @ Lam @ A)
+        close(kernels["input_gain"](garbage_upper, V), Lam @ V)
+        rows = np.vstack([V[:2] / data.angle_max, Omega @ V / data.rate_max])
+        stack = lambda parts: np.vstack([np.array(p) for p in parts])
+        out = kernels["advance"](A, V, LB, Omega)  # V_next, 3 rows of H, 4 stage rows
+        close(out[0], A @ V)
+        close(stack(out[1:4]), 2 * LB.T @ V)
+        close(stack(out[4:8]), rows)
+        out = kernels["terminal"](V, LB, Omega)  # 6 rows of T V, 3 of H, 4 stage rows
+        close(stack(out[0:6]), data.S_factor_T @ V)
+        close(stack(out[6:9]), 2 * LB.T @ V)
+        close(stack(out[9:13]), rows)
+
+
+def test_c_layout_is_row_major(vehicle):
+    """dense_row_major: a matrix argument and result are read and written row by row. In
+    CasADi's column-major storage that is the transpose: the generated function takes A' for
+    A and returns (A V)' for A V."""
+    _, _, data = vehicle
+    advance = dense_row_major("advance", stage_functions.condensing_kernels(data)["advance"])
+    rng = np.random.default_rng(13)
+    A, V, LB, Omega = (rng.normal(size=s) for s in ((6, 6), (6, 3), (6, 3), (2, 6)))
+    assert (advance.size1_in(3), advance.size2_in(3)) == (6, 2)
+    V_next = np.array(advance(A.T, V.T, LB.T, Omega.T)[0])
+    np.testing.assert_allclose(V_next, (A @ V).T, rtol=1e-14, atol=1e-14)
+
+
+def test_the_trigonometry_hoisted_out_gives_the_same_bits(vehicle):
+    """rk4_with_angles: the sines and cosines first, then the rest from them: the same
+    operations on the same values as rk4_jacobians (bit for bit), and the rest evaluates
+    no sine or cosine (it calls no libm function in C)."""
+    _, model, data = vehicle
+    whole = stage_functions.rk4_jacobians(model, data.u_max)
+    angles, rest = stage_functions.rk4_with_angles(model, data.u_max)
+    assert angles.nnz_out(0) == stage_functions.RK4_ANGLES
+    libm = (ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_EXP, ca.OP_LOG, ca.OP_POW, ca.OP_SQRT)
+    assert not [k for k in range(rest.n_instructions()) if rest.instruction_id(k) in libm]
+    rng = np.random.default_rng(14)
+    for x in random_states(rng, 50):
+        u = rng.uniform(-1, 1, 3) * data.u_max
+        for a, b in zip(whole(x, u), rest(x, u, angles(x, u))):
+            np.testing.assert_array_equal(np.array(a), np.array(b))
