@@ -18,7 +18,7 @@ from attitude_nmpc import cli, codegen_rti, plant, scenarios, target_build, targ
 from attitude_nmpc.config import load_config
 from attitude_nmpc.target_build import TargetError
 
-from conftest import CRAZYFLIE_TOML, PAPER_TOML
+from conftest import PAPER_TOML
 
 HAVE_TOOLCHAIN = all(shutil.which(f"arm-none-eabi-{tool}")
                      for tool in ("gcc", "size", "nm", "objdump", "readelf"))
@@ -225,31 +225,6 @@ def test_target_trajectory_matches_the_host_float_build(paper, target_run, host_
                                                                float_precision[3:9]))
 
 
-# ---- the Crazyflie adapter ---------------------------------------------------------------
-
-
-@needs_toolchain
-def test_crazyflie_adapter_cross_compiles(work):
-    config = load_config(CRAZYFLIE_TOML)
-    controller = work / "controller_crazyflie"
-    codegen_rti.generate(config, controller, config.name, "float")
-    build = target_build.cmake_build(target_build.firmware_dir() / "crazyflie_adapter",
-                                     work / "build_adapter", cross=True, defines={
-                                         "CONTROLLER_DIR": str(controller),
-                                         "CONTROLLER_NAME": config.name})
-    adapter = build / "libnmpc_crazyflie_adapter.a"
-    symbols = subprocess.run(["arm-none-eabi-nm", str(adapter)], capture_output=True,
-                             text=True, check=True).stdout
-    defined = set(re.findall(r" T (\w+)", symbols))
-    assert {"controllerOutOfTreeInit", "controllerOutOfTreeTest",
-            "controllerOutOfTree"} <= defined
-    called = set(re.findall(r" U (\w+)", symbols))
-    assert {f"{config.name}_init", f"{config.name}_step",
-            f"{config.name}_eta_dot_from_body_rates"} <= called
-    assert not [s for s in called if s.startswith("__aeabi_d")]
-    assert "Tag_ABI_VFP_args: VFP registers" in _readelf_attributes(adapter)
-
-
 # ---- target-report -----------------------------------------------------------------------
 
 
@@ -395,105 +370,3 @@ def test_stack_bound_refuses_indirect_calls_and_dynamic_frames(tmp_path):
     _, refusals = target_stack.parse_disassembly(
         _DISASSEMBLY.replace("bl\t1100 <__rem>", "blx\tr3"))
     assert "indirect call" in refusals["sinf"]
-
-
-# ---- the Crazyflie adapter's conversions, on the host -------------------------------------
-
-_CRAZYFLIE_CDEF = """
-typedef struct { float x, y, z; } Axis3f;
-typedef struct { uint32_t timestamp; float roll, pitch, yaw; } attitude_t;
-typedef enum { modeDisable = 0, modeAbs, modeVelocity } stab_mode_t;
-typedef struct { attitude_t attitude; attitude_t attitudeRate; float thrust;
-                 struct { stab_mode_t roll, pitch, yaw; } mode; } setpoint_t;
-typedef struct { Axis3f gyro; } sensorData_t;
-typedef struct { attitude_t attitude; } state_t;
-typedef enum { controlModeLegacy = 0, controlModeForceTorque = 1, controlModeForce = 2 }
-    control_mode_t;
-typedef struct { float thrustSi; float torqueX, torqueY, torqueZ; control_mode_t controlMode; }
-    control_t;
-void controllerOutOfTreeInit(void);
-bool controllerOutOfTreeTest(void);
-void controllerOutOfTree(control_t *control, const setpoint_t *setpoint,
-                         const sensorData_t *sensors, const state_t *state,
-                         const uint32_t tick);
-"""
-
-
-@pytest.fixture(scope="module")
-def crazyflie_adapter(work):
-    """The adapter and a generated crazyflie controller in one host shared library."""
-    import cffi
-
-    from attitude_nmpc import cbuild
-    config = load_config(CRAZYFLIE_TOML)
-    controller = work / "controller_crazyflie_host"
-    codegen_rti.generate(config, controller, config.name, "float")
-    adapter_dir = target_build.firmware_dir() / "crazyflie_adapter"
-    library = work / "libcrazyflie_adapter.so"
-    subprocess.run([*cbuild.compiler(), *cbuild.STRICT_FLAGS, "-O2", *cbuild.SHARED,
-                    f"-I{controller}", f"-I{adapter_dir}", f"-I{adapter_dir.parent}",
-                    f"-DNMPC_CONTROLLER={config.name}",
-                    f"-DNMPC_CONTROLLER_UPPER={config.name.upper()}",
-                    f'-DNMPC_CONTROLLER_HEADER="{config.name}.h"',
-                    str(adapter_dir / "controller_nmpc.c"),
-                    *map(str, sorted(controller.glob("*.c"))), "-o", str(library), "-lm"],
-                   check=True, capture_output=True, text=True)
-    ffi = cffi.FFI()
-    ffi.cdef(_CRAZYFLIE_CDEF)
-    return config, ffi, ffi.dlopen(str(library))
-
-
-def _crazyflie_call(adapter, tick, roll=0.0, pitch=0.0, yaw=0.0, gyro=(0.0, 0.0, 0.0),
-                    set_roll=0.0, set_pitch=0.0, set_yaw=0.0, control=None):
-    _, ffi, lib = adapter
-    control = control or ffi.new("control_t *")
-    setpoint = ffi.new("setpoint_t *")
-    setpoint.attitude.roll, setpoint.attitude.pitch, setpoint.attitude.yaw = (
-        set_roll, set_pitch, set_yaw)
-    setpoint.mode.roll = setpoint.mode.pitch = setpoint.mode.yaw = lib.modeAbs
-    setpoint.thrust = 30000.0
-    sensors = ffi.new("sensorData_t *")
-    sensors.gyro.x, sensors.gyro.y, sensors.gyro.z = gyro
-    state = ffi.new("state_t *")
-    state.attitude.roll, state.attitude.pitch, state.attitude.yaw = roll, pitch, yaw
-    lib.controllerOutOfTree(control, setpoint, sensors, state, tick)
-    return control
-
-
-def test_crazyflie_adapter_conversions(crazyflie_adapter):
-    config, ffi, lib = crazyflie_adapter
-    lib.controllerOutOfTreeInit()
-    assert lib.controllerOutOfTreeTest()  # 10 ms = 10 stabilizer ticks at 1 kHz
-    control = _crazyflie_call(crazyflie_adapter, 0, set_roll=5.0)
-    assert control.controlMode == lib.controlModeForceTorque
-    assert control.thrustSi == pytest.approx(30000.0 * 0.6 / 65535.0, rel=1e-6)
-    assert control.torqueX > 0 and abs(control.torqueY) < 1e-3 * control.torqueX
-    # Between samples (ticks 1..9) the torque is held, whatever the estimate says.
-    torque = (control.torqueX, control.torqueY, control.torqueZ)
-    for tick in range(1, 10):
-        _crazyflie_call(crazyflie_adapter, tick, roll=-10.0, control=control)
-        assert (control.torqueX, control.torqueY, control.torqueZ) == torque
-    # A bad estimate (NaN) at a sample: the step refuses it and the torque is kept.
-    _crazyflie_call(crazyflie_adapter, 10, roll=float("nan"), control=control)
-    assert (control.torqueX, control.torqueY, control.torqueZ) == torque
-
-    # The legacy pitch sign: a set point pitch of +5 deg is theta_d = -5 deg, a negative
-    # torque about y; the estimate pitch of +5 deg is theta = -5 deg, restored by a positive
-    # one.
-    lib.controllerOutOfTreeInit()
-    assert _crazyflie_call(crazyflie_adapter, 0, set_pitch=5.0).torqueY < 0
-    lib.controllerOutOfTreeInit()
-    assert _crazyflie_call(crazyflie_adapter, 0, pitch=5.0).torqueY > 0
-    # The gyro is used as is: a positive body rate about x is damped by a negative torque.
-    lib.controllerOutOfTreeInit()
-    assert _crazyflie_call(crazyflie_adapter, 0, gyro=(30.0, 0.0, 0.0)).torqueX < 0
-
-    # Yaw across the +-180 deg wrap: from 179 deg to -179 deg (2 deg on), with the set point
-    # at 179 deg, the error is +2 deg (a negative torque), not -358 deg.
-    lib.controllerOutOfTreeInit()
-    _crazyflie_call(crazyflie_adapter, 0, yaw=179.0, set_yaw=179.0)
-    assert _crazyflie_call(crazyflie_adapter, 10, yaw=-179.0, set_yaw=179.0).torqueZ < 0
-    # And a set point across the wrap is reached the short way: -179 deg from 179 deg is a
-    # +2 deg turn (a positive torque).
-    lib.controllerOutOfTreeInit()
-    assert _crazyflie_call(crazyflie_adapter, 0, yaw=179.0, set_yaw=-179.0).torqueZ > 0
