@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
-from attitude_nmpc import cbuild, cli, plant, scenarios
+from attitude_nmpc import cbuild, cli, plant, scenarios, target_build
 from attitude_nmpc.config import load_config
 
 from conftest import CRAZYFLIE_TOML, EXAMPLES
@@ -341,3 +342,37 @@ def test_conventions_and_modes(adapter):
                                                   rel=1e-6)
     assert loop.control.torqueX > 0  # toward the position controller's 5 deg of roll
     assert abs(loop.control.torqueZ) < 0.05 * config.constraints.torque_max[2]
+
+
+@pytest.mark.skipif(not (shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm")),
+                    reason="the Arm cross toolchain or qemu-system-arm is not installed")
+def test_cost_per_stabilizer_tick_on_the_target(tmp_path):
+    """examples/crazyflie_app/qemu on the Cortex-M4F (QEMU counts instructions): the 1 kHz
+    loop's share stays a small part of a tick, the task's step fits one sample."""
+    config = load_config(CRAZYFLIE_TOML)
+    generated = tmp_path / "nmpc"
+    assert cli.main(["generate", str(CRAZYFLIE_TOML), "-o", str(generated), "--precision",
+                     "float", "--name", config.name]) == 0
+    scenario = target_build.write_scenario_source(config, tmp_path / "scenario.c")
+    build = target_build.cmake_build(APP / "qemu", tmp_path / "build", cross=True, defines={
+        "CONTROLLER_DIR": str(generated), "CONTROLLER_NAME": config.name,
+        "FIRMWARE_SCENARIO": str(scenario)})
+    tools = target_build.find_tools(need_qemu=True)
+    console = tmp_path / "console.txt"
+    subprocess.run(target_build.qemu_command(tools.qemu, build / "crazyflie_app_timing.elf",
+                                             console), check=True, timeout=300)
+    lines = {line.split()[0]: line.split()[1:]
+             for line in console.read_text().splitlines() if line}
+    assert lines["end"] == ["0"] and lines["crazyflie_app"][2] == "1500"
+    tick_mean, tick_max = map(int, lines["tick"])
+    task_mean, task_max = map(int, lines["task"])
+    print(f"per stabilizer tick: mean {tick_mean}, max {tick_max} instructions; "
+          f"NMPC task per sample: mean {task_mean}, max {task_max} instructions")
+    # At 168 MHz a tick is 168 000 cycles, shared with the estimator and the rest of the loop;
+    # the adapter keeps under 1 % of it. A sample (10 ticks) is 1.68 M cycles.
+    assert 0 < tick_max < 1680
+    assert 0 < task_mean < task_max < 1_680_000
+    # The closed loop ends near the set point (within the scenario's 0.1 s hold).
+    final = np.array([float(v) for v in lines["final_decimal"]])
+    assert np.all(np.isfinite(final))
+    assert np.all(np.abs(final[:3]) < config.constraints.angle_max)

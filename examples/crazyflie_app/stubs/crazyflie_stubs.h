@@ -7,8 +7,8 @@
  *
  * The structs keep every field up to the last one the adapter touches, in the firmware's
  * order, so that a test fills them as the firmware does; the static asserts below pin the
- * offsets the adapter uses to the firmware's layout (the same on the Cortex-M4 and on a
- * 64-bit host: 4-byte floats, enums and uint32_t, 8-byte-aligned uint64_t).
+ * offsets the adapter uses to the firmware's layout (4-byte floats and uint32_t, 8-byte-aligned
+ * uint64_t on the Cortex-M4 and on a 64-bit host; the enums' size differs, see below).
  * The functions are implemented by firmware_environment.c in a stub build.
  */
 #ifndef CRAZYFLIE_STUBS_H
@@ -156,7 +156,11 @@ typedef struct setpoint_s {
     setpoint_mode_t mode;
 } setpoint_t;
 
-/* The firmware's layout, from its headers (byte offsets). */
+/* The firmware's layout, from its headers (byte offsets). Enums take 1 byte on the firmware's
+ * target (arm-none-eabi's AAPCS: the smallest integer type that holds them) and 4 on a usual
+ * host, which moves setpoint_t's modes: mode.x is at 121 on the target, 124 on such a host. */
+#define CF_STUB_ENUM_BYTES sizeof(stab_mode_t)
+_Static_assert(CF_STUB_ENUM_BYTES == 1 || CF_STUB_ENUM_BYTES == 4, "enum size");
 _Static_assert(offsetof(setpoint_t, attitude.roll) == 8, "setpoint_t layout");
 _Static_assert(offsetof(setpoint_t, attitude.pitch) == 12, "setpoint_t layout");
 _Static_assert(offsetof(setpoint_t, attitude.yaw) == 16, "setpoint_t layout");
@@ -165,12 +169,18 @@ _Static_assert(offsetof(setpoint_t, attitudeRate.yaw) == 32, "setpoint_t layout"
 _Static_assert(offsetof(setpoint_t, attitudeQuaternion.x) == 36, "setpoint_t layout");
 _Static_assert(offsetof(setpoint_t, attitudeQuaternion.w) == 48, "setpoint_t layout");
 _Static_assert(offsetof(setpoint_t, thrust) == 52, "setpoint_t layout");
-_Static_assert(offsetof(setpoint_t, mode.x) == 124, "setpoint_t layout");
-_Static_assert(offsetof(setpoint_t, mode.z) == 132, "setpoint_t layout");
-_Static_assert(offsetof(setpoint_t, mode.roll) == 136, "setpoint_t layout");
-_Static_assert(offsetof(setpoint_t, mode.yaw) == 144, "setpoint_t layout");
-_Static_assert(offsetof(setpoint_t, mode.quat) == 148, "setpoint_t layout");
-_Static_assert(sizeof(setpoint_t) == 152, "setpoint_t layout");
+_Static_assert(offsetof(setpoint_t, velocity_body) == 120, "setpoint_t layout");
+_Static_assert(offsetof(setpoint_t, mode.x) == (CF_STUB_ENUM_BYTES == 1 ? 121 : 124),
+               "setpoint_t layout");
+_Static_assert(offsetof(setpoint_t, mode.z) == offsetof(setpoint_t, mode.x) + 2 * CF_STUB_ENUM_BYTES,
+               "setpoint_t layout");
+_Static_assert(offsetof(setpoint_t, mode.roll) ==
+               offsetof(setpoint_t, mode.x) + 3 * CF_STUB_ENUM_BYTES, "setpoint_t layout");
+_Static_assert(offsetof(setpoint_t, mode.yaw) ==
+               offsetof(setpoint_t, mode.x) + 5 * CF_STUB_ENUM_BYTES, "setpoint_t layout");
+_Static_assert(offsetof(setpoint_t, mode.quat) ==
+               offsetof(setpoint_t, mode.x) + 6 * CF_STUB_ENUM_BYTES, "setpoint_t layout");
+_Static_assert(sizeof(setpoint_t) == (CF_STUB_ENUM_BYTES == 1 ? 128 : 152), "setpoint_t layout");
 _Static_assert(offsetof(sensorData_t, gyro.x) == 12, "sensorData_t layout");
 _Static_assert(offsetof(sensorData_t, gyro.z) == 20, "sensorData_t layout");
 _Static_assert(offsetof(state_t, attitude.roll) == 4, "state_t layout");
