@@ -162,19 +162,27 @@ class FirmwareLoop:
         sp.attitude.yaw = math.degrees(math.remainder(eta_d[2], 2 * math.pi))
         sp.thrust = thrust
 
-    def run_tick(self):
+    def fill(self):
+        """state_t and sensorData_t from the plant's state s."""
         phi, theta, psi, wx, wy, wz = self.s
         self.state.attitude.roll = math.degrees(phi)
         self.state.attitude.pitch = -math.degrees(theta)
         self.state.attitude.yaw = math.degrees(math.remainder(psi, 2 * math.pi))
         self.sensors.gyro.x, self.sensors.gyro.y, self.sensors.gyro.z = (
             math.degrees(wx), math.degrees(wy), math.degrees(wz))
+
+    def run_tick(self, move=True, fill=True):
+        """One stabilizer tick, then the NMPC task; move: the plant advances one tick under
+        the motors' torque (returned); fill: the firmware's structs are refilled first."""
+        if fill:
+            self.fill()
         self.lib.environmentSetMicros(self.tick * 1000)
         self.lib.controllerOutOfTree(self.control, self.setpoint, self.sensors, self.state,
                                      self.tick)
         assert self.control.controlMode == self.lib.controlModeForceTorque
         u = body_torque(motor_forces(self.control))
-        self.s = plant.integrate_sample(self.s, u, self.config.vehicle.inertia, TICK, 1)
+        if move:
+            self.s = plant.integrate_sample(self.s, u, self.config.vehicle.inertia, TICK, 1)
         self.lib.controllerNmpcWorkerRun()
         self.tick += 1
         return u
@@ -274,26 +282,14 @@ def test_conventions_and_modes(adapter):
     lib.environmentSetArmed(True)
 
     def first_torque(s=(0.0,) * 6, eta_d=(0.0, 0.0, 0.0)):
-        """The torque applied from the second sample on, from a fresh start at s."""
+        """The loop after the torque of a fresh start's first step (at s) is applied."""
         lib.controllerOutOfTreeInit()
         loop = FirmwareLoop(adapter)
         loop.s = np.array(s, dtype=float)
         loop.command(eta_d)
         for _ in range(period + 1):
-            loop.lib.controllerOutOfTree(loop.control, loop.setpoint, loop.sensors,
-                                         _filled(loop), loop.tick)
-            lib.controllerNmpcWorkerRun()
-            loop.tick += 1
+            loop.run_tick(move=False)
         return loop
-
-    def _filled(loop):
-        phi, theta, psi, wx, wy, wz = loop.s
-        loop.state.attitude.roll = math.degrees(phi)
-        loop.state.attitude.pitch = -math.degrees(theta)
-        loop.state.attitude.yaw = math.degrees(math.remainder(psi, 2 * math.pi))
-        loop.sensors.gyro.x, loop.sensors.gyro.y, loop.sensors.gyro.z = map(math.degrees,
-                                                                             (wx, wy, wz))
-        return loop.state
 
     # theta_d = +5 deg (setpoint_t pitch -5 deg) needs a positive torque about y; an estimate
     # of theta = +5 deg (state_t pitch -5 deg) a negative one.
@@ -309,18 +305,13 @@ def test_conventions_and_modes(adapter):
 
     # A NaN estimate from the next sample on: that sample still applies the step of the last
     # valid one; the steps of the NaN ones refuse their input and that torque stays.
-    def ticks(count):
-        for _ in range(count):
-            lib.controllerOutOfTree(loop.control, loop.setpoint, loop.sensors, loop.state,
-                                    loop.tick)
-            lib.controllerNmpcWorkerRun()
-            loop.tick += 1
-
     loop.state.attitude.roll = float("nan")
-    ticks(period)  # up to the next sample (ticks_active 20)
+    for _ in range(period):  # up to the next sample (ticks_active 20)
+        loop.run_tick(move=False, fill=False)
     torque = loop.torque()
     assert all(math.isfinite(t) for t in torque) and torque[2] > 0
-    ticks(2 * period)
+    for _ in range(2 * period):
+        loop.run_tick(move=False, fill=False)
     assert loop.torque() == torque
 
     # Position mode (thrust 0 in the set point, as the high-level commander sends it): the
@@ -335,9 +326,7 @@ def test_conventions_and_modes(adapter):
     sp.mode.x = sp.mode.y = sp.mode.z = lib.modeAbs
     sp.mode.roll = sp.mode.pitch = sp.mode.yaw = lib.modeDisable
     for _ in range(2 * period + 1):  # positionController runs at ticks 10, 20, ...
-        lib.controllerOutOfTree(loop.control, sp, loop.sensors, _filled(loop), loop.tick)
-        lib.controllerNmpcWorkerRun()
-        loop.tick += 1
+        loop.run_tick(move=False)
     assert loop.control.thrustSi == pytest.approx(40000.0 / THRUST_FULL_SCALE * 4 * THRUST_MAX,
                                                   rel=1e-6)
     assert loop.control.torqueX > 0  # toward the position controller's 5 deg of roll

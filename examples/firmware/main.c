@@ -12,10 +12,10 @@
  *   stack <max bytes>                         deepest stack used by <name>_step (painting)
  *   final <s0 .. s5>                          plant state [eta, omega] after the last step
  *   final_decimal <s0 .. s5>
- *   checksum <0x........>                     FNV-1a of the applied torques' bits
+ *   checksum <0x........>                     FNV-1a of the torques' bits (u above)
  *   end <exit status>
  *
- * Floats are IEEE-754 bits in 8 hex digits; u is the torque applied from step k on, x the
+ * Floats are IEEE-754 bits in 8 hex digits; u is the torque step k returned, x the
  * controller's input at step k. attitude_nmpc.target_build parses this text.
  */
 #include <math.h>
@@ -95,6 +95,7 @@ int main(void)
     uint32_t checksum = 2166136261u; /* FNV-1a offset basis */
     int exit_status = EXIT_OK;
     float s[6];
+    float u_in_flight[3] = {0.0f, 0.0f, 0.0f}; /* the torque acting, with a delay */
 
     platform_init();
     for (int i = 0; i < 6; ++i) {
@@ -170,7 +171,17 @@ int main(void)
         }
         text_line_end();
 #endif
-        plant_advance(&scenario->plant, s, u);
+        /* A controller generated with input_delay_steps = 1 plans for a torque that acts one
+         * sample after its measurement (zero during the first): so does its plant. Without
+         * the delay, u acts from step k on. */
+        if (NMPC_MACRO(INPUT_DELAY_STEPS) == 1) {
+            plant_advance(&scenario->plant, s, u_in_flight);
+            for (int i = 0; i < 3; ++i) {
+                u_in_flight[i] = u[i];
+            }
+        } else {
+            plant_advance(&scenario->plant, s, u);
+        }
         if (!all_finite(s, 6)) {
             text_word("error state_not_finite");
             text_int(step);
