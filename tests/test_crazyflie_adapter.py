@@ -365,3 +365,13 @@ def test_cost_per_stabilizer_tick_on_the_target(tmp_path):
     final = np.array([float(v) for v in lines["final_decimal"]])
     assert np.all(np.isfinite(final))
     assert np.all(np.abs(final[:3]) < config.constraints.angle_max)
+
+
+def test_adapter_refuses_to_build_without_a_choice_of_headers(tmp_path):
+    """Neither CRAZYFLIE_FW (the firmware's build) nor NMPC_CF_STUBS: an #error, not a silent
+    build against the stubs' layouts."""
+    done = subprocess.run([*cbuild.compiler(), "-std=c11", "-fsyntax-only",
+                           f"-I{APP / 'stubs'}", str(APP / "src" / "controller_nmpc.c")],
+                          capture_output=True, text=True)
+    assert done.returncode != 0
+    assert "define CRAZYFLIE_FW (the firmware's build) or NMPC_CF_STUBS" in done.stderr

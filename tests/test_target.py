@@ -18,7 +18,7 @@ from attitude_nmpc import cli, codegen_rti, plant, scenarios, target_build, targ
 from attitude_nmpc.config import load_config
 from attitude_nmpc.target_build import TargetError
 
-from conftest import PAPER_TOML
+from conftest import CRAZYFLIE_TOML, PAPER_TOML
 
 HAVE_TOOLCHAIN = all(shutil.which(f"arm-none-eabi-{tool}")
                      for tool in ("gcc", "size", "nm", "objdump", "readelf"))
@@ -152,23 +152,46 @@ def _body_rates(eta, eta_dot) -> np.ndarray:
                      -np.sin(phi) * dtheta + np.cos(phi) * np.cos(theta) * dpsi])
 
 
-@needs_qemu
-def test_firmware_plant_matches_the_python_plant(paper, target_run):
-    """Every sample of the target's float plant (plant.c) against generator/plant.py in
-    double, from the same state and torque. One sample is 10 RK4 substeps of a handful of
-    float operations each, plus the measurement x = [eta, W^-1 omega]: its rounding error is
-    a few tens of float ulps of the state at most; 64 ulps (eps = 2^-23) of each component's
-    largest magnitude bound it (measured: 3)."""
-    x, u = target_run.x.astype(float), target_run.u.astype(float)
+def _plant_deviation(run, config, u_acting) -> np.ndarray:
+    """Per step and component, |x_{k+1} - the Python plant's sample from x_k under
+    u_acting[k]| over the bound of a float sample: 64 float ulps (eps = 2^-23) of each
+    component's largest magnitude. One sample is 10 RK4 substeps of a handful of float
+    operations each, plus the measurement x = [eta, W^-1 omega]: its rounding error is a few
+    tens of float ulps of the state at most (measured: 3)."""
+    x = run.x.astype(float)
     predicted = np.empty_like(x[1:])
     for k in range(len(x) - 1):
         s = np.concatenate([x[k, :3], _body_rates(x[k, :3], x[k, 3:])])
-        s = plant.integrate_sample(s, u[k], paper.vehicle.inertia,
-                                   paper.controller.sample_time, plant.PlantOptions().substeps)
+        s = plant.integrate_sample(s, u_acting[k], config.vehicle.inertia,
+                                   config.controller.sample_time, plant.PlantOptions().substeps)
         predicted[k] = [*s[:3], *plant.euler_rates(s[0], s[1], s[3:])]
-    bound = 64 * np.finfo(np.float32).eps * np.abs(x).max(axis=0)
-    assert np.all(np.abs(predicted - x[1:]) <= bound)
-    assert np.abs(x).max(axis=0).min() > 0.01  # the run moves every component
+    return np.abs(predicted - x[1:]) / (64 * np.finfo(np.float32).eps * np.abs(x).max(axis=0))
+
+
+@needs_qemu
+def test_firmware_plant_matches_the_python_plant(paper, target_run):
+    """Every sample of the target's float plant (plant.c) against generator/plant.py in
+    double, from the same state and torque."""
+    assert _plant_deviation(target_run, paper, target_run.u.astype(float)).max() <= 1.0
+    assert np.abs(target_run.x).max(axis=0).min() > 0.01  # the run moves every component
+
+
+def test_firmware_plant_applies_the_torque_a_sample_late_for_a_delay_config(work):
+    """crazyflie.toml has input_delay_steps = 1: the firmware's plant (its host build) gets
+    each torque one sample after the step that returned it, zero during the first."""
+    config = load_config(CRAZYFLIE_TOML)
+    assert config.controller.input_delay_steps == 1
+    controller = work / "controller_crazyflie"
+    codegen_rti.generate(config, controller, config.name, "float")
+    source = target_build.write_scenario_source(config, work / "scenario_crazyflie.c")
+    build = target_build.build_firmware(controller, config.name, source,
+                                        work / "build_host_crazyflie", cross=False)
+    run = target_build.run_host(build.executable)
+    u = run.u.astype(float)
+    late = np.vstack([np.zeros((1, 3)), u[:-1]])
+    assert _plant_deviation(run, config, late).max() <= 1.0
+    assert _plant_deviation(run, config, u).max() > 1e3  # the two are told apart
+    assert np.all(run.status >= 0)
 
 
 @needs_qemu

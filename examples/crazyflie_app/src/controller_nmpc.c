@@ -367,7 +367,8 @@ void controllerOutOfTree(control_t *control, const setpoint_t *setpoint,
         positionController(&actuator_thrust, &attitude_position, setpoint, state);
     }
     const float thrust = setpoint->mode.z == modeDisable ? setpoint->thrust : actuator_thrust;
-    if (!supervisorIsArmed() || !(thrust > 0.0f)) {
+    /* period_ticks is 0 only for a sample time below half a tick (the self-test fails). */
+    if (!supervisorIsArmed() || !(thrust > 0.0f) || period_ticks == 0u) {
         reset_output(control, state);
         return;
     }
