@@ -8,20 +8,26 @@ algorithm of python-ipopt step for step: warm start from the shifted previous so
 fallback ladder. Double precision only (Ipopt's Number is double).
 
 Writes into out_dir, and nothing else:
-    <name>.h           public API: status codes, info and workspace structs, functions
-    <name>_config.h    dimensions, the <name>_real typedef (double), the constants
-    <name>.c           the controller (templates/ipopt/controller.c.j2): Ipopt's callbacks
-                       and the step
-    <name>_nlp.c/.h    CasADi-generated: the NLP callbacks (objective, gradient, constraints,
-                       their Jacobian, the Hessian of the Lagrangian) and the plan helpers
-                       of ocp.py (pack, unpack, rollout, cost, margins, shift, CTC rollout)
-    CMakeLists.txt     a static library target <name>; finds Ipopt or stops with a message
-    README.md          how to build and call it
+    <name>.h             public API: status codes, the info struct, the opaque workspace
+                         (a sized storage block), the functions
+    <name>_config.h      dimensions, the <name>_real typedef (double), the constants, the
+                         NLP's bounds and sparsity, Ipopt's options, the status messages
+    <name>_internal.h    the workspace's layout (for the controller's C and the tests)
+    <name>_nlp.c/.h      CasADi-generated: the NLP callbacks (objective, gradient,
+                         constraints, their Jacobian, the Hessian of the Lagrangian) and the
+                         plan helpers of ocp.py (pack, unpack, rollout, cost, margins, shift,
+                         CTC rollout)
+    <name>_nlp_calls.h   a typed call for each of those functions, from its signature
+    nmpc_ipopt_config.h  binds the static C to this controller (prefixes, headers)
+    nmpc_ipopt.h, *.c    c_runtime/ipopt/, copied verbatim: the controller's C (Ipopt's
+                         callbacks, the warm start, the solve, the fallback ladder, the API)
+    CMakeLists.txt       a static library target <name>; finds Ipopt or stops with a message
+    README.md            how to build and call it
 
 Every number is computed here from the same Ocp as python-ipopt: the templates only lay out
-numbers and names. The C compiles against Ipopt 3.11 (Debian's coinor-libipopt-dev) and
-3.14 (which renamed the C types and made Bool a C99 bool); the file picks the types from
-IpoptConfig.h.
+numbers and names, and the C is in c_runtime/ipopt/. It compiles against Ipopt 3.11
+(Debian's coinor-libipopt-dev) and 3.14 (which renamed the C types and made Bool a C99
+bool); nmpc_ipopt.h picks the types from IpoptConfig.h.
 """
 from __future__ import annotations
 
@@ -38,11 +44,11 @@ from .c_declarations import Api, Dim, Enum, EnumMember, Field, Function, Paramet
 from .casadi_c import _quiet_unused_parameters as quiet_unused_parameters
 from .codegen_rti import GenerateError, c_initializer, c_literal, check_name, write_files
 from .config import Config
-from .controllers.python_ipopt import CONVERGED, NOT_SOLVED, ipopt_options
+from .controllers.python_ipopt import NOT_SOLVED, ipopt_options
 from .design import design as run_design
 from .model import NU, NX, build_model
 from .ocp import CERTIFY_TOL, NP, Ocp, build_ocp
-from .resources import templates_dir
+from .resources import c_runtime_dir, templates_dir
 
 # ws->initialized holds this after <name>_init (as in the RTI controller).
 INITIALIZED_MARK = 0x49504F50  # "IPOP"
@@ -69,7 +75,6 @@ IPOPT_RETURN_STATUS = {
     -100: "Unrecoverable_Exception", -101: "NonIpopt_Exception_Thrown",
     -102: "Insufficient_Memory", -199: "Internal_Error", IPOPT_NOT_SOLVED: NOT_SOLVED,
 }
-CONVERGED_CODES = tuple(code for code, text in IPOPT_RETURN_STATUS.items() if text in CONVERGED)
 
 
 @dataclass(frozen=True)
@@ -170,21 +175,85 @@ def status_members(lay: Layout) -> tuple[EnumMember, ...]:
     return tuple(EnumMember(f"{lay.NAME}_STATUS_{s.c_name}", s.code, s.message) for s in codes)
 
 
-def api(lay: Layout) -> Api:
-    """The public declarations of <name>.h (and of the cdef)."""
+# Bytes and alignment of the layout's member types on an LP64 host, an upper bound for
+# ILP32 (a pointer there is 4 bytes): <name>_workspace is sized from them, and api.c checks
+# at compile time that the layout fits.
+_POINTER_BYTES = 8
+_REAL_BYTES = 8
+
+
+def _padded_bytes(struct: Struct, sizes: dict[str, int]) -> int:
+    """sizeof(struct) with every member aligned to its size (at most 8) and the end to 8."""
+    offset = 0
+    for f in struct.fields:
+        size = _POINTER_BYTES if f.ctype.endswith("*") else sizes[f.ctype]
+        align = min(size, 8)
+        offset = -(-offset // align) * align + size * f.elements
+    return -(-offset // 8) * 8
+
+
+def internal_structs(lay: Layout) -> tuple[Struct, Struct]:
+    """The layout of the opaque workspace (<name>_internal.h): CasADi's work arrays, and the
+    controller's memory."""
     n, N, r = lay.name, lay.NAME, lay.real
 
     def d(macro: str, value: int) -> Dim:
         return Dim(f"{N}_{macro}", value)
 
-    NXd, NUd, NWd, NGd = d("NX", NX), d("NU", NU), d("NW", lay.n_w), d("NG", lay.n_g)
-    Nd, NPd, NMd = d("N", lay.N), d("NP", NP), d("NMARGINS", lay.n_margins)
-    STd = Dim(f"({N}_N + 1)", lay.N + 1)
+    NWd, NGd = d("NW", lay.n_w), d("NG", lay.n_g)
+    NPd, NMd = d("NP", NP), d("NMARGINS", lay.n_margins)
+    # Plans are flat, stage after stage, as CasADi's functions take them.
+    plan_u = Dim(f"{N}_N * {N}_NU", lay.N * NU)
+    plan_x = Dim(f"({N}_N + 1) * {N}_NX", (lay.N + 1) * NX)
+    casadi_work = Struct(f"{n}_casadi_work", "The work arrays of CasADi's functions.", (
+        Field("const " + r + " *", "arg", (d("SZ_ARG", lay.sz_arg),), "their inputs"),
+        Field(r + " *", "res", (d("SZ_RES", lay.sz_res),), "their outputs"),
+        Field("int", "iw", (d("SZ_IW", lay.sz_iw),), ""),
+        Field(r, "w", (d("SZ_W", lay.sz_w),), ""),
+    ))
+    memory = Struct(f"{n}_workspace_layout", f"What {n}_workspace holds.", (
+        Field("int", "initialized", doc=f"{N}_INITIALIZED_MARK once <name>_init has run"),
+        Field("void *", "problem", doc="Ipopt's IpoptProblem, made by <name>_init, freed by "
+                                        "<name>_free"),
+        Field("int", "has_plan", doc="plan_u/plan_x hold the plan applied last sample"),
+        Field(r, "plan_u", (plan_u,), "its torques u_0..u_{N-1}, N m"),
+        Field(r, "plan_x", (plan_x,), "its predicted states x_0..x_N"),
+        Field(r, "plan_eta_d", (Dim("3", 3),), "the set point it was made for"),
+        Field("int", "has_multipliers", doc="the multipliers below are last sample's"),
+        Field(r, "lam_g", (NGd,), "Ipopt's constraint multipliers"),
+        Field(r, "z_l", (NWd,), "Ipopt's lower bound multipliers"),
+        Field(r, "z_u", (NWd,), "Ipopt's upper bound multipliers"),
+        Field(r, "w", (NWd,), "Ipopt's variables (scaled plan, see ocp.py)"),
+        Field(r, "p", (NPd,), "NLP parameters [x0, eta_d, eps]"),
+        Field(r, "guess_u", (plan_u,), "initial guess: the shifted plan or the CTC rollout"),
+        Field(r, "guess_x", (plan_x,), ""),
+        Field(r, "solution_u", (plan_u,), "Ipopt's torques, clipped to the bounds"),
+        Field(r, "solution_x", (plan_x,), "Ipopt's states"),
+        Field(r, "margins", (NMd,), "constraint margins of the solution's rollout"),
+        Field(r, "objective", doc="Ipopt's final objective (scaled cost)"),
+        Field("int", "iterations", doc="Ipopt iterations of the last solve"),
+        Field(casadi_work.name, "casadi", doc="CasADi's work arrays"),
+    ))
+    return casadi_work, memory
+
+
+def workspace_doubles(lay: Layout) -> int:
+    """Doubles of the public storage block: the layout's padded size."""
+    casadi_work, memory = internal_structs(lay)
+    sizes = {"int": 4, lay.real: _REAL_BYTES}
+    sizes[casadi_work.name] = _padded_bytes(casadi_work, sizes)
+    return _padded_bytes(memory, sizes) // 8
+
+
+def api(lay: Layout) -> Api:
+    """The public declarations of <name>.h (and of the cdef)."""
+    n, N, r = lay.name, lay.NAME, lay.real
+    NXd, NUd = Dim(f"{N}_NX", NX), Dim(f"{N}_NU", NU)
     three = Dim("3", 3)
     info = Struct(f"{n}_info", "What one step did (filled by <name>_step).", (
         Field("int", "status", doc="the return value: a <NAME>_STATUS_* code"),
-        Field("int", "qp_iterations", doc="Ipopt iterations of this step's solve"),
-        Field("int", "qp_solves", doc="NLP solves this step: 1, or 0 when eps <= 0"),
+        Field("int", "nlp_iterations", doc="Ipopt iterations of this step's NLP solve"),
+        Field("int", "nlp_solves", doc="NLP solves this step: 1, or 0 when eps <= 0"),
         Field("int", "ipopt_status",
               doc=f"Ipopt's ApplicationReturnStatus, {N}_IPOPT_NOT_SOLVED if not solved"),
         Field(r, "eps", doc="terminal set radius of (33) for eta_d"),
@@ -195,32 +264,9 @@ def api(lay: Layout) -> Api:
     ))
     workspace = Struct(f"{n}_workspace", (
         "The controller's memory, owned by the caller (e.g. static, or zeroed before the "
-        "first <name>_init). The fields are read-only for the caller: the lockstep tests "
-        "read them."), (
-        Field("int", "initialized", doc=f"{INITIALIZED_MARK:#x} once <name>_init has run"),
-        Field("void *", "problem", doc="Ipopt's IpoptProblem, made by <name>_init, freed by "
-                                        "<name>_free"),
-        Field("int", "has_plan", doc="plan_u/plan_x hold the plan applied last sample"),
-        Field(r, "plan_u", (Nd, NUd), "its torques u_0..u_{N-1}, N m"),
-        Field(r, "plan_x", (STd, NXd), "its predicted states x_0..x_N"),
-        Field(r, "plan_eta_d", (three,), "the set point it was made for"),
-        Field("int", "has_multipliers", doc="the multipliers below are last sample's"),
-        Field(r, "lam_g", (NGd,), "Ipopt's constraint multipliers"),
-        Field(r, "z_l", (NWd,), "Ipopt's lower bound multipliers"),
-        Field(r, "z_u", (NWd,), "Ipopt's upper bound multipliers"),
-        Field(r, "w", (NWd,), "Ipopt's variables (scaled plan, see ocp.py)"),
-        Field(r, "p", (NPd,), "NLP parameters [x0, eta_d, eps]"),
-        Field(r, "guess_u", (Nd, NUd), "initial guess: the shifted plan or the CTC rollout"),
-        Field(r, "guess_x", (STd, NXd), ""),
-        Field(r, "solution_u", (Nd, NUd), "Ipopt's torques, clipped to the bounds"),
-        Field(r, "solution_x", (STd, NXd), "Ipopt's states"),
-        Field(r, "margins", (NMd,), "constraint margins of the solution's rollout"),
-        Field(r, "objective", doc="Ipopt's final objective (scaled cost)"),
-        Field("int", "iterations", doc="Ipopt iterations of the last solve"),
-        Field("const " + r + " *", "arg", (d("SZ_ARG", lay.sz_arg),), "CasADi's work"),
-        Field(r + " *", "res", (d("SZ_RES", lay.sz_res),), ""),
-        Field("int", "iw", (d("SZ_IW", lay.sz_iw),), ""),
-        Field(r, "work", (d("SZ_W", lay.sz_w),), ""),
+        "first <name>_init): an opaque block, aligned as a double, whose layout is internal "
+        "to the controller."), (
+        Field("double", "storage", (Dim(f"{N}_WORKSPACE_DOUBLES", workspace_doubles(lay)),)),
     ))
     status = Enum(f"{n}_status", f"Return values of the functions below (see "
                   f"{n}_status_message).", status_members(lay))
@@ -241,7 +287,9 @@ def api(lay: Layout) -> Api:
                  "warm-started from the shifted previous solution, the nonlinear check of the\n"
                  "plan, the fallback ladder. Writes the torque u (N m, |u_i| <= u_max_i) and,\n"
                  "if info is not NULL, *info. Returns the status (0: certified plan, > 0: a\n"
-                 "fallback, < 0: bad input, u set to zero and the workspace unchanged)."),
+                 "fallback, < 0: bad input, u set to zero and the workspace unchanged; bad\n"
+                 f"input includes |phi_d| or |theta_d| not below {N}_ANGLE_MAX and an Euler\n"
+                 f"rate |x[3..5]| not below {N}_RATE_INPUT_MAX)."),
         Function("void", f"{n}_free", (ws_p,),
                  "Releases Ipopt's problem object; init sets the workspace up again."),
         Function("const char *", f"{n}_status_message", (Parameter("int", "status"),),
@@ -256,19 +304,20 @@ def api(lay: Layout) -> Api:
                functions=functions)
 
 
-def _ipopt_option_calls(config: Config) -> list[tuple[str, str, str]]:
-    """(Ipopt C function, option name, C value) for every option of python-ipopt."""
-    calls = []
+def _ipopt_options(config: Config) -> list[tuple[str, str, str]]:
+    """(kind, option name, C value) for every option of python-ipopt; the kind is the
+    argument of <name>_config.h's X-macro that adds it (nlp_callbacks.c)."""
+    options = []
     for key, value in ipopt_options(config).items():
-        if isinstance(value, str):
-            calls.append(("AddIpoptStrOption", key, '"' + value + '"'))
-        elif isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise GenerateError(f"internal: Ipopt option {key} = {value!r} has no C form")
-        elif isinstance(value, int):
-            calls.append(("AddIpoptIntOption", key, str(value)))
+        if type(value) is str:
+            options.append(("STRING", key, '"' + value + '"'))
+        elif type(value) is int:
+            options.append(("INT", key, str(value)))
+        elif type(value) is float:
+            options.append(("NUMBER", key, c_literal(value, "double")))
         else:
-            calls.append(("AddIpoptNumOption", key, c_literal(value, "double")))
-    return calls
+            raise GenerateError(f"internal: Ipopt option {key} = {value!r} has no C form")
+    return options
 
 
 def _bounds(values) -> str:
@@ -277,9 +326,10 @@ def _bounds(values) -> str:
 
 
 def _int_initializer(values, per_line: int = 16) -> str:
+    """A brace initializer for a macro (continued lines)."""
     flat = [str(int(v)) for v in values]
     rows = [", ".join(flat[i:i + per_line]) for i in range(0, len(flat), per_line)]
-    return "{\n    " + ",\n    ".join(rows) + "\n}"
+    return "{" + ", \\\n    ".join(rows) + "}"
 
 
 def _casadi_module(module: str, functions: list[CasadiFunction]) -> tuple[str, str]:
@@ -296,17 +346,63 @@ def _casadi_module(module: str, functions: list[CasadiFunction]) -> tuple[str, s
     return quiet_unused_parameters(source), header
 
 
+@dataclass(frozen=True)
+class CallParameter:
+    name: str
+    size: int  # nonzeros
+
+
+@dataclass(frozen=True)
+class Call:
+    """The typed wrapper <controller>_call_<short> of the CasADi function `name`."""
+
+    name: str
+    wrapper: str
+    inputs: tuple[CallParameter, ...]
+    outputs: tuple[CallParameter, ...]
+
+
+def calls(name: str, functions: list[CasadiFunction]) -> list[Call]:
+    """The wrappers of <name>_nlp_calls.h, from the functions' signatures."""
+    made = []
+    for item in functions:
+        f = item.function
+        inputs = tuple(CallParameter(f.name_in(i), int(f.sparsity_in(i).nnz()))
+                       for i in range(f.n_in()))
+        outputs = tuple(CallParameter(f.name_out(i), int(f.sparsity_out(i).nnz()))
+                        for i in range(f.n_out()))
+        names = [p.name for p in inputs + outputs]
+        if len(set(names)) != len(names) or "work" in names:
+            raise GenerateError(f"internal: {item.name} has clashing argument names {names}")
+        made.append(Call(item.name, f"{name}_call_{item.name[len(name) + 1:]}", inputs,
+                         outputs))
+    return made
+
+
 def _environment() -> jinja2.Environment:
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(templates_dir())), undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
 
 
+def runtime_files() -> list[Path]:
+    """The Ipopt backend's hand-written C, copied into every such controller:
+    c_runtime/ipopt/*.c and *.h."""
+    folder = c_runtime_dir() / "ipopt"
+    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix in (".c", ".h"))
+
+
 @dataclass(frozen=True)
 class Generated:
-    files: dict[str, str]  # file name -> text
+    files: dict[str, str]  # file name -> text (the runtime's copies included)
     layout: Layout
     api: Api
+    internal: tuple[Struct, ...]  # the workspace's layout
+
+    def cdef(self) -> str:
+        """cffi's declarations: the public API and the workspace's layout (for the tests
+        and the lockstep, which read it through a cast)."""
+        return self.api.cdef() + "\n".join(s.cdef() for s in self.internal) + "\n"
 
 
 def build(config: Config, name: str) -> Generated:
@@ -320,8 +416,12 @@ def build(config: Config, name: str) -> Generated:
     functions = callbacks + helpers
     lay = layout(name, ocp, functions)
     declarations = api(lay)
+    internal = internal_structs(lay)
     source, header = _casadi_module(f"{name}_nlp", functions)
     cons = config.constraints
+    runtime = runtime_files()
+    sources = sorted([f"{name}_nlp.c", *(p.name for p in runtime if p.suffix == ".c")])
+    eta_dot = f"{name}_eta_dot_from_rates"  # called by api.c directly, without a workspace
     context = {
         "name": name, "NAME": lay.NAME, "real": lay.real, "version": __version__,
         "config_name": config.name, "N": lay.N, "NX": NX, "NU": NU, "NP": NP,
@@ -334,34 +434,39 @@ def build(config: Config, name: str) -> Generated:
         "lbw": _bounds(ocp.lbw), "ubw": _bounds(ocp.ubw),
         "lbg": _bounds(ocp.lbg), "ubg": _bounds(ocp.ubg),
         "sz_arg": lay.sz_arg, "sz_res": lay.sz_res, "sz_iw": lay.sz_iw, "sz_w": lay.sz_w,
+        "workspace_doubles": workspace_doubles(lay),
         "u_max": c_initializer(cons.torque_max, "double"),
+        "angle_max": c_literal(cons.angle_max, "double"),
+        "rate_input_max": c_literal(statuses.ABSURD_RATE_FACTOR * cons.rate_max, "double"),
         "certify_tol": c_literal(CERTIFY_TOL, "double"),
         "sample_time": c_literal(config.controller.sample_time, "double"),
         "sample_time_ms": f"{1000 * config.controller.sample_time:g}",
         "ipopt_infinity": c_literal(IPOPT_INFINITY, "double"),
-        "not_solved": IPOPT_NOT_SOLVED, "converged_codes": CONVERGED_CODES,
-        "initialized_mark": f"{INITIALIZED_MARK:#x}",
-        "options": _ipopt_option_calls(config), "api": declarations,
-        "statuses": status_members(lay), "functions": [f.name for f in functions],
-        "sources": [f"{name}.c", f"{name}_nlp.c"],
+        "not_solved": IPOPT_NOT_SOLVED, "initialized_mark": f"{INITIALIZED_MARK:#x}",
+        "options": _ipopt_options(config), "api": declarations, "internal": internal,
+        "casadi_work": internal[0].name,
+        "calls": [c for c in calls(name, functions) if c.name != eta_dot],
+        "statuses": status_members(lay), "sources": sources,
         "tol": config.ipopt.tol, "max_iter": config.ipopt.max_iter,
     }
     env = _environment()
-    files = {
-        f"{name}.h": env.get_template("ipopt/controller.h.j2").render(context),
-        f"{name}_config.h": env.get_template("ipopt/config.h.j2").render(context),
-        f"{name}.c": env.get_template("ipopt/controller.c.j2").render(context),
-        f"{name}_nlp.c": source,
-        f"{name}_nlp.h": header,
-        "CMakeLists.txt": env.get_template("ipopt/CMakeLists.txt.j2").render(context),
-        "README.md": env.get_template("ipopt/README.md.j2").render(context),
+    rendered = {
+        f"{name}.h": "controller.h.j2", f"{name}_config.h": "config.h.j2",
+        f"{name}_internal.h": "internal.h.j2", f"{name}_nlp_calls.h": "nlp_calls.h.j2",
+        "nmpc_ipopt_config.h": "nmpc_ipopt_config.h.j2", "CMakeLists.txt": "CMakeLists.txt.j2",
+        "README.md": "README.md.j2",
     }
-    return Generated(files=files, layout=lay, api=declarations)
+    files = {file_name: env.get_template("ipopt/" + template).render(context)
+             for file_name, template in rendered.items()}
+    files[f"{name}_nlp.c"] = source
+    files[f"{name}_nlp.h"] = header
+    files.update({p.name: p.read_text(encoding="utf-8") for p in runtime})
+    return Generated(files=files, layout=lay, api=declarations, internal=internal)
 
 
 def cdef(config: Config, name: str) -> str:
-    """The cffi cdef of the generated library (the same declarations as <name>.h)."""
-    return build(config, name).api.cdef()
+    """The cffi cdef of the generated library: <name>.h's declarations and the layout."""
+    return build(config, name).cdef()
 
 
 def generate(config: Config, out_dir, name: str | None = None) -> list[Path]:

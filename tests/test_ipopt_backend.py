@@ -1,23 +1,28 @@
-"""The generated Ipopt backend (codegen_ipopt.py): the files, the quality gates (strict builds
-against Ipopt 3.11 and 3.14, symbols, determinism, prefixing, CMake), the C API's answers to
-bad input, lockstep with python-ipopt on a subset of `paper` and on the fallbacks, and the
-verify and bench commands on a few steps."""
+"""The generated Ipopt backend (codegen_ipopt.py, c_runtime/ipopt/): the files, the quality
+gates (strict builds against Ipopt 3.11 and 3.14, symbols, determinism, prefixing, CMake, a
+program that includes only <name>.h), the C API's answers to bad input (the RTI controller's
+refusals, shared with python-ipopt), lockstep with python-ipopt on the start of `paper` and
+(slow) on all of it, on the fallbacks, and the verify and bench commands on a few steps."""
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from attitude_nmpc import cbuild, codegen_ipopt, statuses
+from attitude_nmpc import cbuild, codegen_ipopt, codegen_rti, statuses
 from attitude_nmpc.bench_ipopt import bench, report
 from attitude_nmpc.cli import main
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_ipopt import CIpoptController
-from attitude_nmpc.controllers.python_ipopt import CONVERGED, NOT_SOLVED, PythonIpoptController
+from attitude_nmpc.controllers.base import InputRefused
+from attitude_nmpc.controllers.python_ipopt import CONVERGED, PythonIpoptController, input_status
 from attitude_nmpc.design import design
 from attitude_nmpc.model import build_model
 from attitude_nmpc.ocp import build_ocp
+from attitude_nmpc.resources import templates_dir
 from attitude_nmpc.ipopt_build import IpoptNotFound, casadi_ipopt, system_ipopt
+from attitude_nmpc.scenarios import paper
 from attitude_nmpc.verify_ipopt import TOLERANCE, lockstep
 
 from conftest import PAPER_TOML
@@ -25,8 +30,10 @@ from conftest import PAPER_TOML
 CONFIG = load_config(PAPER_TOML)
 NAME = "paper_quad"
 U_MAX = np.array(CONFIG.constraints.torque_max)
-FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}.c", f"{NAME}_nlp.c", f"{NAME}_nlp.h",
-         "CMakeLists.txt", "README.md"}
+RUNTIME = {p.name for p in codegen_ipopt.runtime_files()}
+FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}_internal.h", f"{NAME}_nlp.c", f"{NAME}_nlp.h",
+         f"{NAME}_nlp_calls.h", "nmpc_ipopt_config.h", "CMakeLists.txt", "README.md"} | RUNTIME
+CODE = {s.c_name: s.code for s in statuses.INPUT_ERRORS}  # the refusals, by name
 # Symbols the generated objects may not need (Ipopt itself allocates and may print: it is
 # a library the user links, not generated code).
 FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprintf", "puts",
@@ -86,6 +93,29 @@ def test_generate_writes_exactly_the_documented_files_deterministically(generate
     again = codegen_ipopt.generate(CONFIG, tmp_path, NAME)
     for path in again:
         assert path.read_bytes() == (out / path.name).read_bytes(), path.name
+
+
+def test_each_backend_copies_only_its_own_runtime():
+    """The Ipopt backend's C is c_runtime/ipopt/ verbatim and nothing of the QP runtime; the
+    RTI backend gets none of it."""
+    ipopt = codegen_ipopt.runtime_files()
+    assert {p.suffix for p in ipopt} == {".c", ".h"} and len(ipopt) >= 5
+    assert {p.parent.name for p in ipopt} == {"ipopt"}
+    files = codegen_ipopt.build(CONFIG, NAME).files
+    for path in ipopt:
+        assert files[path.name] == path.read_text(encoding="utf-8")
+    rti = codegen_rti.runtime_files()
+    assert rti and not {p.resolve() for p in rti} & {p.resolve() for p in ipopt}
+    assert not {p.name for p in rti} & set(files)
+
+
+def test_templates_stay_short():
+    """The controller's C is in c_runtime/ipopt/: the backend's templates lay out data, each
+    in at most 250 lines."""
+    lengths = {t.name: t.read_text(encoding="utf-8").count("\n")
+               for t in (templates_dir() / "ipopt").iterdir()}
+    assert "controller.c.j2" not in lengths
+    assert max(lengths.values()) <= 250, lengths
 
 
 def test_the_nlp_callbacks_are_horizon_independent_code():
@@ -162,13 +192,27 @@ def test_builds_warning_free_against_ipopt(generated, tmp_path, installation):
 
 
 @pytest.mark.parametrize("installation", installations())
-def test_lockstep_with_python_ipopt_on_the_paper_scenario(build_root, installation):
+def test_lockstep_with_python_ipopt_on_the_start_of_the_paper_scenario(build_root,
+                                                                        installation):
     """60 steps of `paper` (the start, with the largest set-point changes): the same
     measured state to both. The two solve the same NLP from the same guess with the same
     options, so the torques agree far below the tolerance (measured: ~1e-15 u_max)."""
     report = lockstep(CONFIG, 60, ipopt=installation(), build_root=build_root)
     assert report.python_converged == report.c_converged == report.both_converged == 60
     assert report.status_equal == 60
+    assert report.passed and report.max_difference <= TOLERANCE
+
+
+@pytest.mark.slow
+def test_lockstep_with_python_ipopt_on_the_whole_paper_scenario(build_root):
+    """All 1500 steps of `paper` against the system's Ipopt (what `attitude-nmpc verify
+    --backend ipopt` runs): every step converged in both, identical statuses, and the torques
+    within rounding (measured: 6.7e-15 u_max) of python-ipopt's."""
+    steps = paper(CONFIG).length
+    report = lockstep(CONFIG, ipopt=system_ipopt(), build_root=build_root)
+    assert report.steps == steps == 1500
+    assert report.python_converged == report.c_converged == report.both_converged == steps
+    assert report.status_equal == steps and not report.status_mismatches
     assert report.passed and report.max_difference <= TOLERANCE
 
 
@@ -198,22 +242,18 @@ def assert_same_step(py, c):
 
 def test_fallbacks_match_python_ipopt(c_controller, python_controller):
     """The ladder of python_ipopt: a certified step, a failed solve with the same set point
-    (the previous plan shifted: status 1), a failed solve after a set-point change (CTC:
-    status 2), and a set point on the angle limit (eps = 0: no solve, CTC)."""
+    (the previous plan shifted), a failed solve after a set-point change (the CTC law)."""
     eta_d = np.array([0.02, 0.0, 0.0])
     disturbed = np.array([0.0, 0.0, 0.4, 0.0, 0.0, 0.0])
-    limit = np.array([CONFIG.constraints.angle_max, 0.0, 0.0])
-    steps = [(np.zeros(6), eta_d), (disturbed, eta_d), (disturbed, eta_d + [0, 0, 0.01]),
-             (np.zeros(6), limit)]
+    steps = [(np.zeros(6), eta_d), (disturbed, eta_d), (disturbed, eta_d + [0, 0, 0.01])]
     results = run_both(c_controller, python_controller, steps)
     assert [c.status for _, c in results] == [statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
-                                              statuses.FALLBACK_CTC, statuses.FALLBACK_CTC]
+                                              statuses.FALLBACK_CTC]
     for py, c in results:
         assert_same_step(py, c)
+        assert c.qp_solves == 1 and c.details["ipopt_iterations"] > 0
     assert results[0][1].details["ipopt_status"] in CONVERGED
     assert results[1][1].details["ipopt_status"] not in CONVERGED
-    assert results[3][1].details["ipopt_status"] == NOT_SOLVED
-    assert results[3][1].qp_solves == 0 and results[3][1].details["ipopt_iterations"] == 0
 
 
 def test_plan_and_reset(c_controller, python_controller):
@@ -222,27 +262,93 @@ def test_plan_and_reset(c_controller, python_controller):
     c_plan, py_plan = c_controller.plan, python_controller.plan
     np.testing.assert_allclose(c_plan.u, py_plan.u, rtol=0, atol=TOLERANCE * U_MAX.max())
     np.testing.assert_allclose(c_plan.x, py_plan.x, rtol=0, atol=1e-9)
-    problem = c_controller.workspace.problem
+    problem = c_controller.layout.problem
     c_controller.reset()  # init again: a fresh closed loop with the same Ipopt problem
-    assert c_controller.plan is None and c_controller.workspace.problem == problem
+    assert c_controller.plan is None and c_controller.layout.problem == problem
 
 
-def test_bad_input_and_uninitialized_workspace(c_controller):
+ANGLE_MAX = CONFIG.constraints.angle_max
+RATE_INPUT_MAX = statuses.ABSURD_RATE_FACTOR * CONFIG.constraints.rate_max
+# (x, eta_d, the status that refuses them): each refusal of the RTI controller, at its
+# threshold (the comparisons are strict), and where two apply, the first in its order.
+REFUSED = [
+    ([0, np.nan, 0, 0, 0, 0], [0, 0, 0], "NON_FINITE_STATE"),
+    ([0, 0, 0, 0, 0, np.inf], [0, 0, 0], "NON_FINITE_STATE"),
+    ([0] * 6, [0, 0, np.inf], "NON_FINITE_SETPOINT"),
+    ([0] * 6, [ANGLE_MAX, 0, 0], "SETPOINT_OUT_OF_RANGE"),
+    ([0] * 6, [0, -ANGLE_MAX, 0], "SETPOINT_OUT_OF_RANGE"),
+    ([0] * 6, [0, np.nextafter(ANGLE_MAX, 1.0), 0], "SETPOINT_OUT_OF_RANGE"),
+    ([0, 0, 0, RATE_INPUT_MAX, 0, 0], [0, 0, 0], "ABSURD_RATE"),
+    ([0, 0, 0, 0, 0, -RATE_INPUT_MAX], [0, 0, 0], "ABSURD_RATE"),
+    ([0, 0, 0, 0, RATE_INPUT_MAX, 0], [2 * ANGLE_MAX, 0, 0], "SETPOINT_OUT_OF_RANGE"),
+]
+
+
+def c_arrays(ffi, x, eta_d):
+    return ffi.new("double[6]", [float(v) for v in x]), ffi.new("double[3]",
+                                                                  [float(v) for v in eta_d])
+
+
+@pytest.mark.parametrize("x, eta_d, refusal", REFUSED)
+def test_refuses_what_the_rti_controller_refuses_and_so_does_python_ipopt(
+        c_controller, python_controller, x, eta_d, refusal):
+    """After a certified step: the bad input gets its status, u = 0, info says why, and the
+    workspace is not touched (byte for byte), so the next valid step is the one it would have
+    been. python-ipopt refuses the same input with the same status."""
+    ffi, lib = c_controller.ffi, c_controller.lib
+    step = getattr(lib, f"{NAME}_step")
+    c_controller.reset()
+    good_x, good_eta_d = np.zeros(6), np.array([0.02, -0.01, 0.05])
+    assert c_controller.step(good_x, good_eta_d).status == statuses.CERTIFIED
+    before = bytes(ffi.buffer(c_controller.workspace))
+    bad_x, bad_eta_d = c_arrays(ffi, x, eta_d)
+    u, info = ffi.new("double[3]", [1.0, 1.0, 1.0]), ffi.new(f"{NAME}_info *")
+    assert step(c_controller.workspace, bad_x, bad_eta_d, u, info) == CODE[refusal]
+    assert list(u) == [0.0, 0.0, 0.0]
+    assert info.status == CODE[refusal] and info.nlp_solves == 0 and info.nlp_iterations == 0
+    assert bytes(ffi.buffer(c_controller.workspace)) == before
+    assert input_status(CONFIG, np.array(x, float), np.array(eta_d, float)) == CODE[refusal]
+    python_controller.reset()
+    with pytest.raises(InputRefused, match=f"status {CODE[refusal]}"):
+        python_controller.step(x, eta_d)
+    # The next valid step continues the closed loop as if the bad call had not happened.
+    after = c_controller.step(good_x, good_eta_d)
+    c_controller.reset()
+    c_controller.step(good_x, good_eta_d)
+    expected = c_controller.step(good_x, good_eta_d)
+    assert after.status == expected.status and np.array_equal(after.u, expected.u)
+    assert after.details == expected.details
+
+
+def test_just_inside_the_limits_is_accepted(c_controller, python_controller):
+    """The largest set point and Euler rates below the thresholds are not refused (the
+    comparisons are strict), in C and in python-ipopt."""
+    inside = np.nextafter(ANGLE_MAX, 0.0)
+    rate = np.nextafter(RATE_INPUT_MAX, 0.0)
+    x, eta_d = np.array([0, 0, 0, rate, -rate, rate]), np.array([inside, -inside, 0.0])
+    assert input_status(CONFIG, x, eta_d) == 0
+    c_controller.reset()
+    result = c_controller.step(x, eta_d)
+    assert result.status >= 0 and np.all(np.abs(result.u) <= U_MAX)
+
+
+def test_null_pointers_and_uninitialized_workspace(c_controller):
+    """The RTI controller's order: the workspace (NULL, then never initialized) before the
+    other pointers."""
     ffi, lib = c_controller.ffi, c_controller.lib
     x, eta_d = ffi.new("double[6]"), ffi.new("double[3]")
     u, info = ffi.new("double[3]", [1.0, 1.0, 1.0]), ffi.new(f"{NAME}_info *")
     step = getattr(lib, f"{NAME}_step")
     c_controller.reset()
-    assert step(ffi.NULL, x, eta_d, u, info) == statuses.INPUT_ERRORS[0].code
-    assert list(u) == [0.0, 0.0, 0.0] and info.status == -1
-    x[1] = float("nan")
-    assert step(c_controller.workspace, x, eta_d, u, info) == -2
-    x[1] = 0.0
-    eta_d[2] = float("inf")
-    assert step(c_controller.workspace, x, eta_d, u, info) == -3
+    assert step(ffi.NULL, x, eta_d, u, info) == CODE["NULL_POINTER"]
+    assert list(u) == [0.0, 0.0, 0.0] and info.status == CODE["NULL_POINTER"]
+    for args in ((ffi.NULL, eta_d, u), (x, ffi.NULL, u), (x, eta_d, ffi.NULL)):
+        assert step(c_controller.workspace, *args, info) == CODE["NULL_POINTER"]
     fresh = ffi.new(f"{NAME}_workspace *")  # zeroed, never initialized
-    eta_d[2] = 0.0
-    assert step(fresh, x, eta_d, u, info) == -4
+    assert step(fresh, x, eta_d, u, info) == CODE["NOT_INITIALIZED"]
+    assert step(fresh, ffi.NULL, eta_d, u, info) == CODE["NOT_INITIALIZED"]
+    nan_x = ffi.new("double[6]", [float("nan")] * 6)
+    assert step(fresh, nan_x, eta_d, u, info) == CODE["NOT_INITIALIZED"]
     getattr(lib, f"{NAME}_free")(fresh)  # harmless on a workspace never set up
     message = lambda code: ffi.string(getattr(lib, f"{NAME}_status_message")(code)).decode()
     for s in statuses.STATUSES + statuses.INPUT_ERRORS + (codegen_ipopt.SETUP_FAILED,):
@@ -250,27 +356,90 @@ def test_bad_input_and_uninitialized_workspace(c_controller):
     assert message(99) == "unknown status"
 
 
+def test_the_workspace_is_an_opaque_block_that_holds_its_layout(c_controller):
+    ffi = c_controller.ffi
+    storage, layout = ffi.sizeof(f"{NAME}_workspace"), ffi.sizeof(f"{NAME}_workspace_layout")
+    assert layout <= storage < layout + 64  # the estimate's padding, at most a few words
+    assert ffi.alignof(f"{NAME}_workspace") == ffi.alignof("double")
+    generated = codegen_ipopt.build(CONFIG, NAME)
+    header = generated.files[f"{NAME}.h"]
+    assert f"{NAME}_workspace_layout" not in header and "_internal.h" not in header
+    (public,) = [s for s in generated.api.structs if s.name == f"{NAME}_workspace"]
+    assert [f.name for f in public.fields] == ["storage"]
+
+
+def compile_controller(generated, folder, ipopt, *flags):
+    """Write a generated controller into its own folder and compile each of its .c files
+    (strict flags); the object files."""
+    codegen_ipopt.write_files(folder, generated.files, [])
+    objects = []
+    for c_file in cbuild.sources(folder):
+        obj = folder / (c_file.stem + ".o")
+        cbuild.run_checked([*cbuild.compiler(), *cbuild.STRICT_FLAGS, "-O2", *flags,
+                            *ipopt.flags[:1], f"-I{folder}", "-c", str(c_file), "-o",
+                            str(obj)], f"compiling {c_file.name}")
+        objects.append(str(obj))
+    return objects
+
+
 def test_two_controllers_link_into_one_library(tmp_path):
-    """Every symbol is prefixed: two controllers (other names, another horizon) compile into
-    one shared library and run side by side."""
+    """Every symbol is prefixed: two controllers (other names, another horizon), each in its
+    own folder, link into one shared library and run side by side."""
+    ipopt = system_ipopt()
     short = CONFIG.with_changes(horizon_steps=3)
     a, b = codegen_ipopt.build(CONFIG, "alpha"), codegen_ipopt.build(short, "beta")
-    for files in (a.files, b.files):
-        for file_name, text in files.items():
-            if file_name.endswith((".c", ".h")):
-                (tmp_path / file_name).write_text(text)
-    library = cbuild.build_and_load(tmp_path, "alpha_beta", a.api.cdef() + b.api.cdef(),
-                                    build_root=tmp_path / "build",
-                                    extra_flags=system_ipopt().flags, libraries=("ipopt", "m"))
+    objects = [*compile_controller(a, tmp_path / "alpha", ipopt, "-fPIC"),
+               *compile_controller(b, tmp_path / "beta", ipopt, "-fPIC")]
+    shared = tmp_path / "libalpha_beta.so"
+    cbuild.run_checked([*cbuild.compiler(), *cbuild.SHARED, *objects, "-o", str(shared),
+                        *ipopt.flags[1:], "-lipopt", "-lm"], "linking both")
+    library = cbuild.load(shared, a.cdef() + b.cdef())
     ffi, lib = library.ffi, library.lib
     x = ffi.new("double[6]", [0.01, 0, 0, 0, 0, 0])
     eta_d = ffi.new("double[3]")
     for n, horizon in (("alpha", 5), ("beta", 3)):
         ws, u, info = ffi.new(f"{n}_workspace *"), ffi.new("double[3]"), ffi.new(f"{n}_info *")
         assert getattr(lib, f"{n}_init")(ws) == 0
-        assert getattr(lib, f"{n}_step")(ws, x, eta_d, u, info) == 0
-        assert len(ws.plan_u) == horizon and u[0] < 0  # drives phi back to 0
+        assert getattr(lib, f"{n}_step")(ws, x, eta_d, u, info) == statuses.CERTIFIED
+        layout = ffi.cast(f"{n}_workspace_layout *", ws)
+        assert len(layout.plan_u) == 3 * horizon and u[0] < 0  # drives phi back to 0
         getattr(lib, f"{n}_free")(ws)
+
+
+USER_PROGRAM = """
+#include "paper_quad.h"
+
+static paper_quad_workspace ws;
+
+int main(void)
+{
+    const paper_quad_real x[6] = {0.01, 0.0, 0.0, 0.0, 0.0, 0.0};
+    const paper_quad_real eta_d[3] = {0.0, 0.0, 0.0};
+    paper_quad_real u[3];
+    paper_quad_info info;
+    int certified;
+    if (paper_quad_init(&ws) != 0) {
+        return 1;
+    }
+    certified = paper_quad_step(&ws, x, eta_d, u, &info) == PAPER_QUAD_STATUS_CERTIFIED;
+    paper_quad_free(&ws);
+    return certified && info.nlp_solves == 1 && info.nlp_iterations > 0 && u[0] < 0.0 ? 0 : 2;
+}
+"""
+
+
+def test_a_program_that_includes_only_the_public_header_compiles_and_runs(tmp_path):
+    """The user's rule: <name>.h alone declares everything a caller needs (the workspace as
+    a block of storage, the info, the functions)."""
+    ipopt = system_ipopt()
+    objects = compile_controller(codegen_ipopt.build(CONFIG, NAME), tmp_path / "ctrl", ipopt)
+    main_c = tmp_path / "main.c"
+    main_c.write_text(USER_PROGRAM, encoding="utf-8")
+    program = tmp_path / "main"
+    cbuild.run_checked([*cbuild.compiler(), *cbuild.STRICT_FLAGS, f"-I{tmp_path / 'ctrl'}",
+                        str(main_c), *objects, "-o", str(program), *ipopt.flags[1:],
+                        "-lipopt", "-lm"], "the user's program")
+    assert subprocess.run([str(program)]).returncode == 0
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")

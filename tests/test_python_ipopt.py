@@ -5,6 +5,7 @@ import pytest
 from attitude_nmpc import statuses
 from attitude_nmpc.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
+from attitude_nmpc.controllers.base import InputRefused
 from attitude_nmpc.controllers.python_ipopt import CONVERGED, shift_multipliers
 from attitude_nmpc.controllers.registry import make_controller
 from attitude_nmpc.metrics import compute_metrics
@@ -131,14 +132,17 @@ def test_failed_solve_with_an_unchanged_set_point_applies_the_shifted_plan(contr
     assert controller.step(x, eta_d).status == statuses.FALLBACK_CTC
 
 
-def test_set_point_on_the_angle_limit_has_no_terminal_set(controller):
-    """eps = angle_max - |phi_d| = 0: (12c) is empty, the OCP is not solved (qp_solves = 0),
-    and the saturated CTC law is applied."""
+def test_set_point_on_the_angle_limit_is_refused_like_the_c_controllers_do(controller):
+    """eps = angle_max - |phi_d| = 0: (12c) is empty. The generated C controllers refuse such
+    a set point (SETPOINT_OUT_OF_RANGE), and so does python-ipopt, leaving its plan alone."""
     controller.reset()
-    result = controller.step(np.zeros(6), np.array([ANGLE_MAX, 0.0, 0.0]))
-    assert result.eps == pytest.approx(0.0, abs=1e-17)
-    assert result.status == statuses.FALLBACK_CTC and result.qp_solves == 0
-    assert np.all(np.abs(result.u) <= U_MAX)
+    eta_d = np.array([0.02, 0.0, 0.0])
+    controller.step(np.zeros(6), eta_d)
+    plan = controller.plan
+    (refusal,) = [s for s in statuses.INPUT_ERRORS if s.c_name == "SETPOINT_OUT_OF_RANGE"]
+    with pytest.raises(InputRefused, match=f"status {refusal.code}"):
+        controller.step(np.zeros(6), np.array([ANGLE_MAX, 0.0, 0.0]))
+    assert controller.plan is plan
 
 
 @pytest.mark.parametrize("x, eta_d", [(np.full(6, np.nan), np.zeros(3)),

@@ -2,9 +2,10 @@
 
 The controller is generated into a temporary directory, built into a shared library against
 an Ipopt installation (ipopt_build.py; cached by the hash of its sources and flags,
-cbuild.py) and loaded. step() calls <name>_step; the workspace stays readable for the
-lockstep comparison with python-ipopt. Ipopt's problem object is released by close() (or
-when the controller is garbage-collected).
+cbuild.py) and loaded. step() calls <name>_step. The workspace is opaque to C callers; the
+cdef also declares its layout (<name>_internal.h), which `layout` reads through a cast for
+the lockstep comparison with python-ipopt. Ipopt's problem object is released by close()
+(or when the controller is garbage-collected).
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ def build_library(config: Config, c_name: str, ipopt: IpoptInstallation,
     with tempfile.TemporaryDirectory(prefix="attitude_nmpc_c_ipopt_") as tmp:
         codegen_ipopt.write_files(Path(tmp), generated.files, [])
         suffix = "_ipopt" + "".join(str(v) for v in ipopt.major_minor)
-        return cbuild.build_and_load(Path(tmp), c_name + suffix, generated.api.cdef(),
+        return cbuild.build_and_load(Path(tmp), c_name + suffix, generated.cdef(),
                                      build_root=build_root, extra_flags=ipopt.flags,
                                      libraries=("ipopt", "m"))
 
@@ -49,6 +50,7 @@ class CIpoptController:
         self._step = getattr(self.lib, f"{n}_step")
         self._init = getattr(self.lib, f"{n}_init")
         self.workspace = self.ffi.new(f"{n}_workspace *")
+        self.layout = self.ffi.cast(f"{n}_workspace_layout *", self.workspace)
         self.info = self.ffi.new(f"{n}_info *")
         self._x = self.ffi.new(f"{n}_real[6]")
         self._eta_d = self.ffi.new(f"{n}_real[3]")
@@ -74,7 +76,7 @@ class CIpoptController:
     @property
     def plan(self) -> Plan | None:
         """The plan applied at the last sample (None after init or a CTC fallback)."""
-        ws = self.workspace
+        ws = self.layout
         if not ws.has_plan:
             return None
         u = np.frombuffer(self.ffi.buffer(ws.plan_u), dtype=float).reshape(self.N, NU)
@@ -95,8 +97,8 @@ class CIpoptController:
             int(info.ipopt_status), f"unknown Ipopt status {info.ipopt_status}")
         return StepResult(
             u=np.array(self.ffi.unpack(self._u, 3), dtype=float), status=int(status),
-            eps=float(info.eps), solve_us=elapsed, qp_solves=int(info.qp_solves),
-            details={"ipopt_iterations": int(info.qp_iterations), "ipopt_status": ipopt_status,
+            eps=float(info.eps), solve_us=elapsed, qp_solves=int(info.nlp_solves),
+            details={"ipopt_iterations": int(info.nlp_iterations), "ipopt_status": ipopt_status,
                      "cost": float(info.cost), "max_margin": float(info.max_margin)})
 
 

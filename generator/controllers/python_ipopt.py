@@ -14,10 +14,13 @@ One sample:
    terminal radius for (12c)). That tolerance absorbs Ipopt's bound relaxation (errata 9);
    see ocp.py for why 1e-6.
 3. Otherwise (infeasible OCP after a set-point jump, iteration limit, ...): the previous plan
-   shifted (status 1, FALLBACK_SHIFTED) while the set point is the one it was planned for,
-   else the saturated CTC law (status 2, FALLBACK_CTC). A set point with eps <= 0 (on or
-   beyond the angle limit) has no terminal set: the OCP is not solved and the same ladder
-   applies.
+   shifted (FALLBACK_SHIFTED) while the set point is the one it was planned for, else the
+   saturated CTC law (FALLBACK_CTC). Were eps <= 0 (no terminal set; a set point on or
+   beyond the angle limit is refused before), the OCP would not be solved and the same
+   ladder would apply.
+The inputs the generated C controllers refuse are refused here too (InputRefused, with the
+same status, input_status): x or eta_d not finite, |phi_d| or |theta_d| not below
+angle_max (no terminal set), an Euler rate not below ABSURD_RATE_FACTOR rate_max.
 The applied torque is clipped to |u| <= torque_max. StepResult.solve_us is the wall time of
 the whole step (guess, solve, check, fallback); details hold the Ipopt iterations, its return
 status, the time of the nlpsol call alone, and the cost (11) of the applied plan on its
@@ -35,7 +38,7 @@ from ..config import Config
 from ..design import design as run_design
 from ..model import NX, build_model
 from ..ocp import Ocp, Plan, build_ocp
-from .base import StepResult
+from .base import InputRefused, StepResult
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 NOT_SOLVED = "Not_Solved"  # details["ipopt_status"] when eps <= 0: no terminal set, no solve
@@ -113,8 +116,11 @@ class PythonIpoptController:
 
     def step(self, x, eta_d) -> StepResult:
         start = time.perf_counter()
-        x = _finite(x, NX, "x")
-        eta_d = _finite(eta_d, 3, "eta_d")
+        x, eta_d = _vector(x, NX, "x"), _vector(eta_d, 3, "eta_d")
+        refused = input_status(self.config, x, eta_d)
+        if refused:
+            raise InputRefused(f"python-ipopt refused its input: "
+                               f"{statuses.status_message(refused)} (status {refused})")
         ocp = self.ocp
         eps = self.design.eps(eta_d)
         if self._plan is not None:
@@ -166,11 +172,29 @@ class PythonIpoptController:
                           details=details)
 
 
-def _finite(a, n, name) -> np.ndarray:
+def _vector(a, n, name) -> np.ndarray:
     a = np.asarray(a, dtype=float).ravel()
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be {n} finite numbers, got {a!r}")
+    if a.shape != (n,):
+        raise ValueError(f"{name} must be {n} numbers, got {a!r}")
     return a.copy()
+
+
+_INPUT_ERROR = {s.c_name: s.code for s in statuses.INPUT_ERRORS}
+
+
+def input_status(config: Config, x: np.ndarray, eta_d: np.ndarray) -> int:
+    """0, or the status with which the generated C controllers refuse this x and eta_d
+    (their input checks, in their order)."""
+    if not np.all(np.isfinite(x)):
+        return _INPUT_ERROR["NON_FINITE_STATE"]
+    if not np.all(np.isfinite(eta_d)):
+        return _INPUT_ERROR["NON_FINITE_SETPOINT"]
+    angle_max = config.constraints.angle_max
+    if not (abs(eta_d[0]) < angle_max and abs(eta_d[1]) < angle_max):
+        return _INPUT_ERROR["SETPOINT_OUT_OF_RANGE"]
+    if not np.all(np.abs(x[3:]) < statuses.ABSURD_RATE_FACTOR * config.constraints.rate_max):
+        return _INPUT_ERROR["ABSURD_RATE"]
+    return 0
 
 
 def make(config: Config) -> PythonIpoptController:

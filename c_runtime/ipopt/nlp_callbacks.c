@@ -1,0 +1,143 @@
+/*
+ * nlp_callbacks.c: the NLP of ocp.py handed to Ipopt. Its bounds, the sparsity of its
+ * constraint Jacobian and of the lower triangle of the Hessian of its Lagrangian, Ipopt's
+ * options (<name>_config.h), and the callbacks that evaluate it with CasADi's functions
+ * (<name>_nlp.c). Ipopt's user_data is the workspace.
+ */
+#include "nmpc_ipopt.h"
+
+static workspace *of(UserDataPtr user)
+{
+    return (workspace *)user;
+}
+
+static ip_bool eval_f(ip_index n, ip_number *w, ip_bool new_w, ip_number *f, UserDataPtr user)
+{
+    workspace *ws = of(user);
+    (void)n;
+    (void)new_w;
+    return NMPC_CALL(nlp_f)(&ws->casadi, w, ws->p, f);
+}
+
+static ip_bool eval_grad_f(ip_index n, ip_number *w, ip_bool new_w, ip_number *grad,
+                           UserDataPtr user)
+{
+    workspace *ws = of(user);
+    (void)n;
+    (void)new_w;
+    return NMPC_CALL(nlp_grad_f)(&ws->casadi, w, ws->p, grad);
+}
+
+static ip_bool eval_g(ip_index n, ip_number *w, ip_bool new_w, ip_index m, ip_number *g,
+                      UserDataPtr user)
+{
+    workspace *ws = of(user);
+    (void)n;
+    (void)new_w;
+    (void)m;
+    return NMPC_CALL(nlp_g)(&ws->casadi, w, ws->p, g);
+}
+
+/* Ipopt asks for the structure (values NULL) once, then for the values in that order. */
+static void structure(const int *rows, const int *cols, int nnz, ip_index *row,
+                      ip_index *col)
+{
+    int k;
+    for (k = 0; k < nnz; ++k) {
+        row[k] = rows[k];
+        col[k] = cols[k];
+    }
+}
+
+static ip_bool eval_jac_g(ip_index n, ip_number *w, ip_bool new_w, ip_index m,
+                          ip_index nele_jac, ip_index *row, ip_index *col, ip_number *values,
+                          UserDataPtr user)
+{
+    /* In the order of CasADi's (column-major) nonzeros, C indexing. */
+    static const int jacobian_row[NMPC_CONFIG(JAC_NNZ)] = NMPC_CONFIG(JACOBIAN_ROW);
+    static const int jacobian_col[NMPC_CONFIG(JAC_NNZ)] = NMPC_CONFIG(JACOBIAN_COL);
+    workspace *ws = of(user);
+    (void)n;
+    (void)new_w;
+    (void)m;
+    if (values == 0) {
+        structure(jacobian_row, jacobian_col, nele_jac, row, col);
+        return 1;
+    }
+    return NMPC_CALL(nlp_jac_g)(&ws->casadi, w, ws->p, values);
+}
+
+static ip_bool eval_h(ip_index n, ip_number *w, ip_bool new_w, ip_number obj_factor,
+                      ip_index m, ip_number *lambda, ip_bool new_lambda, ip_index nele_hess,
+                      ip_index *row, ip_index *col, ip_number *values, UserDataPtr user)
+{
+    static const int hessian_row[NMPC_CONFIG(HESS_NNZ)] = NMPC_CONFIG(HESSIAN_ROW);
+    static const int hessian_col[NMPC_CONFIG(HESS_NNZ)] = NMPC_CONFIG(HESSIAN_COL);
+    workspace *ws = of(user);
+    (void)n;
+    (void)new_w;
+    (void)m;
+    (void)new_lambda;
+    if (values == 0) {
+        structure(hessian_row, hessian_col, nele_hess, row, col);
+        return 1;
+    }
+    return NMPC_CALL(nlp_hess_l)(&ws->casadi, w, ws->p, &obj_factor, lambda, values);
+}
+
+/* Called once per Ipopt iteration: counts them. */
+static ip_bool intermediate(ip_index alg_mod, ip_index iter_count, ip_number obj_value,
+                            ip_number inf_pr, ip_number inf_du, ip_number mu, ip_number d_norm,
+                            ip_number regularization_size, ip_number alpha_du,
+                            ip_number alpha_pr, ip_index ls_trials, UserDataPtr user)
+{
+    (void)alg_mod;
+    (void)obj_value;
+    (void)inf_pr;
+    (void)inf_du;
+    (void)mu;
+    (void)d_norm;
+    (void)regularization_size;
+    (void)alpha_du;
+    (void)alpha_pr;
+    (void)ls_trials;
+    of(user)->iterations = iter_count;
+    return 1;
+}
+
+IpoptProblem NMPC_API(nlp_create)(void)
+{
+    /* Ipopt reads +-NMPC_CONFIG(IPOPT_INFINITY) as no bound. Copied: 3.11 takes them
+       non-const. */
+    static const real lower_w[NW] = NMPC_CONFIG(LOWER_W);
+    static const real upper_w[NW] = NMPC_CONFIG(UPPER_W);
+    static const real lower_g[NG] = NMPC_CONFIG(LOWER_G);
+    static const real upper_g[NG] = NMPC_CONFIG(UPPER_G);
+    real x_l[NW], x_u[NW], g_l[NG], g_u[NG];
+    IpoptProblem problem;
+    int ok = 1;
+    copy(x_l, lower_w, NW);
+    copy(x_u, upper_w, NW);
+    copy(g_l, lower_g, NG);
+    copy(g_u, upper_g, NG);
+    problem = CreateIpoptProblem(NW, x_l, x_u, NG, g_l, g_u, NMPC_CONFIG(JAC_NNZ),
+                                 NMPC_CONFIG(HESS_NNZ), 0, eval_f, eval_g, eval_grad_f,
+                                 eval_jac_g, eval_h);
+    if (problem == 0) {
+        return 0;
+    }
+    /* python_ipopt.ipopt_options, one Add*Option call per option. */
+#define STRING_OPTION(key, value) ok = ok && AddIpoptStrOption(problem, key, value);
+#define INT_OPTION(key, value) ok = ok && AddIpoptIntOption(problem, key, value);
+#define NUMBER_OPTION(key, value) ok = ok && AddIpoptNumOption(problem, key, value);
+    NMPC_CONFIG(IPOPT_OPTIONS)(STRING_OPTION, INT_OPTION, NUMBER_OPTION)
+#undef STRING_OPTION
+#undef INT_OPTION
+#undef NUMBER_OPTION
+    ok = ok && SetIntermediateCallback(problem, intermediate);
+    if (!ok) {
+        FreeIpoptProblem(problem);
+        return 0;
+    }
+    return problem;
+}

@@ -1,0 +1,131 @@
+/*
+ * nmpc_ipopt.h: common internal header of the Ipopt backend's C (c_runtime/ipopt/), copied
+ * verbatim into every controller generated with `--backend ipopt`.
+ *
+ * Contract of "nmpc_ipopt_config.h" (generated for each controller):
+ *   NMPC_IPOPT_API_PREFIX     the controller's name and "_", e.g. paper_quad_: every external
+ *                             symbol is NMPC_API(x) = <name>_x.
+ *   NMPC_IPOPT_CONFIG_PREFIX  its upper-case form, e.g. PAPER_QUAD_: the constants of
+ *                             <name>_config.h are NMPC_CONFIG(X) = <NAME>_X.
+ *   and it includes <name>.h (the public API), <name>_internal.h (the workspace's layout),
+ *   <name>_nlp.h (CasADi's functions) and <name>_nlp_calls.h (their typed call wrappers).
+ *
+ * The algorithm is python-ipopt's (controllers/python_ipopt.py, ocp.py), step for step.
+ */
+#ifndef NMPC_IPOPT_H
+#define NMPC_IPOPT_H
+
+#include "nmpc_ipopt_config.h"
+
+#include <math.h>
+
+#include "IpoptConfig.h"
+#include "IpStdCInterface.h"
+
+#if !defined(NMPC_IPOPT_API_PREFIX) || !defined(NMPC_IPOPT_CONFIG_PREFIX)
+#error "nmpc_ipopt_config.h must define NMPC_IPOPT_API_PREFIX and NMPC_IPOPT_CONFIG_PREFIX"
+#endif
+
+/* Two levels, so that the prefix macro is expanded before it is pasted. */
+#define NMPC_PASTE2(a, b) a##b
+#define NMPC_PASTE(a, b) NMPC_PASTE2(a, b)
+#define NMPC_API(name) NMPC_PASTE(NMPC_IPOPT_API_PREFIX, name)
+#define NMPC_CONFIG(name) NMPC_PASTE(NMPC_IPOPT_CONFIG_PREFIX, name)
+/* The typed wrapper of the CasADi function f (<name>_nlp_calls.h). */
+#define NMPC_CALL(f) NMPC_API(call_##f)
+
+/* Ipopt 3.14 renamed the C types (Number -> ipnumber, Index -> ipindex) and made Bool a C99
+   bool; 3.11 has Number, Index and an int Bool. */
+#if IPOPT_VERSION_MAJOR > 3 || (IPOPT_VERSION_MAJOR == 3 && IPOPT_VERSION_MINOR >= 14)
+typedef ipnumber ip_number;
+typedef ipindex ip_index;
+typedef bool ip_bool;
+#else
+typedef Number ip_number;
+typedef Index ip_index;
+typedef Bool ip_bool;
+#endif
+
+typedef NMPC_API(real) real;
+typedef NMPC_API(workspace_layout) workspace;
+typedef NMPC_API(info) step_info;
+
+/* Enumerators, not macros: NMPC_CONFIG(N) must not see an N macro. */
+enum {
+    N = NMPC_CONFIG(N),
+    NX = NMPC_CONFIG(NX),
+    NU = NMPC_CONFIG(NU),
+    NW = NMPC_CONFIG(NW),
+    NG = NMPC_CONFIG(NG),
+    NMARGINS = NMPC_CONFIG(NMARGINS),
+    STAGE_W = NMPC_CONFIG(STAGE_W), /* NLP variables per stage: u_k, x_k+1 */
+    STAGE_G = NMPC_CONFIG(STAGE_G)  /* NLP constraints per stage: dynamics, omega_x, omega_y */
+};
+
+/* Compile-time checks (C99 has no static_assert): a negative array size fails the build. */
+#define NMPC_CHECK(condition, name) typedef char name[(condition) ? 1 : -1]
+
+static inline void copy(real *to, const real *from, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        to[i] = from[i];
+    }
+}
+
+static inline void clear(real *to, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        to[i] = 0.0;
+    }
+}
+
+static inline int all_finite(const real *a, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(a[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* |u_i| <= u_max_i for every stage; fmin and fmax return the other argument for a NaN, so
+   the result is always a number. */
+static inline void clip(real *u, int stages)
+{
+    static const real u_max[NU] = NMPC_CONFIG(U_MAX);
+    int k, i;
+    for (k = 0; k < stages; ++k) {
+        for (i = 0; i < NU; ++i) {
+            u[k * NU + i] = fmin(fmax(u[k * NU + i], -u_max[i]), u_max[i]);
+        }
+    }
+}
+
+/* nlp_callbacks.c: Ipopt's problem object with the NLP's bounds, sparsity and callbacks and
+   python-ipopt's options; NULL if Ipopt refused it. Ipopt's user_data is the workspace. */
+IpoptProblem NMPC_API(nlp_create)(void);
+
+/* warm_start.c: the initial guess (ws->guess_u/x) and, in ws->lam_g/z_l/z_u, the
+   multipliers Ipopt starts from. */
+void NMPC_API(warm_start_guess)(workspace *ws, const real x[NX], const real eta_d[3]);
+void NMPC_API(warm_start_multipliers)(workspace *ws);
+
+/* nlp_solve.c: solves the NLP from the warm start for ws->p = [x, eta_d, eps]; 1 if Ipopt
+   converged and the rollout of its clipped torques (ws->solution_u) is certified. */
+int NMPC_API(nlp_solve)(workspace *ws, const real x[NX], real *max_margin, int *ipopt_status);
+
+/* input_checks.c: 0, or the negative status that refuses these arguments of <name>_step. */
+int NMPC_API(check_inputs)(const workspace *ws, const real x[NX], const real eta_d[3],
+                           const real u[NU]);
+/* A refusal: u = 0 (when it can be written), *info says why. Returns status. */
+int NMPC_API(refuse)(int status, real u[NU], step_info *info);
+
+/* fallback_ladder.c: one sample on checked inputs (the body of <name>_step). */
+int NMPC_API(sample)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
+                     step_info *info);
+
+#endif /* NMPC_IPOPT_H */
