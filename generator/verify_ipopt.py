@@ -1,9 +1,10 @@
 """`attitude-nmpc verify CONFIG --backend ipopt`: the generated Ipopt controller in lockstep
 with python-ipopt.
 
-On the `paper` scenario, the simulated vehicle is driven by python-ipopt; at every step the
-same measured state and set point go to python-ipopt and, through cffi, to the generated C
-controller built against the system's Ipopt (Debian's 3.11; CasADi bundles 3.14). Checked:
+On the whole `paper` scenario (its 1500 steps, unless `steps` says otherwise), the simulated
+vehicle is driven by python-ipopt; at every step the same measured state and set point go
+to python-ipopt and, through cffi, to the generated C controller built against the system's
+Ipopt (Debian's 3.11; CasADi bundles 3.14). Checked:
 on the steps where both converged, the torques agree within TOLERANCE * u_max (per axis).
 Reported: how many steps converged in each, the steps where the statuses differ, and for
 every disagreement what each solver did (return status, iterations, the largest constraint
@@ -11,7 +12,9 @@ margin of the C plan), so that a difference can be explained.
 
 Both sides solve the same NLP (ocp.py) with the same options from the same initial guess and
 multipliers, and the two Ipopt versions take the same iterations: measured on `paper`, the
-torques agree to ~1e-15 u_max. What can make them differ is the evaluation of the
+torques agree to ~1e-15 u_max (6.7e-15 over the 1500 steps, every one converged in both,
+statuses identical). Both refuse the same inputs (python_ipopt.input_status); a refusal on
+either side ends the run as a failure, since the scenario has none. What can make them differ is the evaluation of the
 derivatives (CasADi's SX virtual machine in Python, the generated C here: rounding only) on
 an ill-conditioned step, where it can change Ipopt's path, e.g. when the terminal constraint
 is active with a vanishing multiplier.
@@ -19,6 +22,7 @@ is active with a vanishing multiplier.
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -26,6 +30,7 @@ import numpy as np
 
 from .cbuild import BuildError
 from .config import Config
+from .controllers.base import InputRefused
 from .controllers.c_ipopt import CIpoptController
 from .controllers.python_ipopt import CONVERGED, PythonIpoptController
 from .ipopt_build import IpoptInstallation, IpoptNotFound, casadi_ipopt, system_ipopt
@@ -63,6 +68,7 @@ class LockstepReport:
     worst_step: int = -1
     disagreements: list[StepRecord] = field(default_factory=list)  # > TOLERANCE, both conv.
     status_mismatches: list[StepRecord] = field(default_factory=list)
+    seconds: float = 0.0  # wall time of the closed loop (both controllers and the plant)
 
     @property
     def passed(self) -> bool:
@@ -72,7 +78,7 @@ class LockstepReport:
         lines = [
             f"lockstep: generated C (Ipopt {self.c_ipopt_version}) against python-ipopt "
             f"(CasADi {ca.__version__}, Ipopt {self.python_ipopt_version}), paper scenario, "
-            f"{self.steps} steps, the same measured state to both",
+            f"{self.steps} steps, the same measured state to both ({self.seconds:.1f} s)",
             f"  Ipopt converged: python-ipopt {self.python_converged}, C {self.c_converged}, "
             f"both {self.both_converged}; statuses equal on {self.status_equal} steps",
             f"  torques on the steps where both converged: max difference "
@@ -112,6 +118,7 @@ def lockstep(config: Config, steps: int | None = None, ipopt: IpoptInstallation 
                             python_ipopt_version=python_version)
     u_max = np.array(config.constraints.torque_max)
     plant = Plant(config)
+    start = time.perf_counter()
     try:
         for k in range(steps):
             x = plant.measure()
@@ -141,6 +148,7 @@ def lockstep(config: Config, steps: int | None = None, ipopt: IpoptInstallation 
             plant.advance(py.u)
     finally:
         c.close()
+    report.seconds = time.perf_counter() - start
     return report
 
 
@@ -155,7 +163,7 @@ def run(config: Config, args) -> int:
     except IpoptNotFound as exc:
         print(f"attitude-nmpc verify: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except BuildError as exc:
+    except (BuildError, InputRefused) as exc:
         print(f"attitude-nmpc verify: failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
     print(report.summary())

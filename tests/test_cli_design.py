@@ -147,3 +147,4 @@ def test_pip_install_into_a_fresh_venv(tmp_path):
     for folder in (templates, c_runtime):
         assert folder.parent == package_dir, folder
         assert any(folder.iterdir()), f"{folder} is empty"
+    assert {"api.c", "nmpc_ipopt.h"} <= {p.name for p in (c_runtime / "ipopt").iterdir()}
