@@ -61,7 +61,9 @@ IPOPT_NOT_SOLVED = 1000
 # (about 11 000 lines for any N) instead of a copy per direction (38 000 lines for N = 5).
 MAX_NUM_DIR = 1
 
-SETUP_FAILED = statuses.Status(-7, "IPOPT_SETUP_FAILED",
+# This backend's own refusal of init, next to the bad-input codes of statuses.py.
+SETUP_FAILED = statuses.Status(min(s.code for s in statuses.INPUT_ERRORS) - 1,
+                               "IPOPT_SETUP_FAILED",
                                "Ipopt could not be set up (problem or option refused)")
 
 # Ipopt's ApplicationReturnStatus (IpReturnCodes_inc.h), by the names CasADi reports.

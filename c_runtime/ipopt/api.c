@@ -6,13 +6,19 @@
 
 #include <stddef.h>
 
-/* The layout fits the public block, and needs no stricter alignment than its double. */
-struct alignment_probe {
+/* The layout fits the public block and needs no stricter alignment than it has (the
+   offset of a member after a char is its alignment). */
+struct layout_alignment {
     char c;
     workspace layout;
 };
+struct storage_alignment {
+    char c;
+    NMPC_API(workspace) storage;
+};
 NMPC_CHECK(sizeof(workspace) <= sizeof(NMPC_API(workspace)), workspace_storage_fits);
-NMPC_CHECK(offsetof(struct alignment_probe, layout) <= sizeof(double),
+NMPC_CHECK(offsetof(struct layout_alignment, layout) <=
+               offsetof(struct storage_alignment, storage),
            workspace_storage_is_aligned);
 NMPC_CHECK(sizeof(ip_number) == sizeof(real), ipopt_number_is_double);
 NMPC_CHECK(sizeof(ip_index) == sizeof(int), ipopt_index_is_int);
