@@ -18,10 +18,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
-from . import cbuild, codegen_ipopt
+from . import cbuild, codegen_ipopt, statuses
 from .closed_loop import ClosedLoopError, run_closed_loop
 from .codegen_rti import c_initializer
 from .config import Config, ConfigError
@@ -30,7 +29,6 @@ from .controllers.python_ipopt import PythonIpoptController
 from .ipopt_build import IpoptInstallation, IpoptNotFound, system_ipopt
 from .metrics import PAPER_TABLE2_MS
 from .benchmark import Statistics
-from .resources import templates_dir
 from .scenarios import paper
 
 TARGET_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)
@@ -87,11 +85,9 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
               str(objects / (c_file.stem + ".o"))], "the controller build")
     build_s = time.perf_counter() - start
 
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(templates_dir())),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             trim_blocks=True, lstrip_blocks=True, autoescape=False)
     harness = work / "bench_main.c"
-    harness.write_text(env.get_template("ipopt/bench_main.c.j2").render(
+    template = codegen_ipopt.environment().get_template("ipopt/bench_main.c.j2")
+    harness.write_text(template.render(
         name=name, real=f"{name}_real", steps=trajectory.steps,
         x=_rows(trajectory.x_measured), eta_d=_rows(trajectory.eta_d)), encoding="utf-8")
     executable = work / "bench"
@@ -99,7 +95,7 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
           objects.glob("*.o")), "-o", str(executable), "-lipopt", "-lm"], "the harness build")
     table = np.array(cbuild.run_checked([str(executable)], "the benchmark").split(),
                      dtype=np.int64).reshape(-1, 5)
-    statuses, iterations, ns = table[:, 1], table[:, 2], table[:, 4]
+    replayed, iterations, ns = table[:, 1], table[:, 2], table[:, 4]
 
     python_ms = np.zeros(0)
     if python_steps > 0:
@@ -109,9 +105,9 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
         python_ms = reference.solve_us / 1000.0
     return HorizonBench(N=config.controller.horizon_steps, ipopt_version=ipopt.version,
                         generate_s=generate_s, build_s=build_s, steps=len(ns),
-                        c_ms=ns / 1e6, certified=int(np.sum(statuses == 0)),
+                        c_ms=ns / 1e6, certified=int(np.sum(replayed == statuses.CERTIFIED)),
                         iterations_mean=float(np.mean(iterations)),
-                        replay_matches=bool(np.array_equal(statuses, trajectory.status)),
+                        replay_matches=bool(np.array_equal(replayed, trajectory.status)),
                         python_ms=python_ms)
 
 

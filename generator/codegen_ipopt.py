@@ -381,7 +381,8 @@ def calls(name: str, functions: list[CasadiFunction]) -> list[Call]:
     return made
 
 
-def _environment() -> jinja2.Environment:
+def environment() -> jinja2.Environment:
+    """The templates of templates/, rendered strictly (an unknown name is an error)."""
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(templates_dir())), undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
@@ -451,7 +452,7 @@ def build(config: Config, name: str) -> Generated:
         "statuses": status_members(lay), "sources": sources,
         "tol": config.ipopt.tol, "max_iter": config.ipopt.max_iter,
     }
-    env = _environment()
+    env = environment()
     rendered = {
         f"{name}.h": "controller.h.j2", f"{name}_config.h": "config.h.j2",
         f"{name}_internal.h": "internal.h.j2", f"{name}_nlp_calls.h": "nlp_calls.h.j2",

@@ -5,7 +5,6 @@ refusals, shared with python-ipopt), lockstep with python-ipopt on the start of 
 (slow) on all of it, on the fallbacks, and the verify and bench commands on a few steps."""
 import shutil
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
