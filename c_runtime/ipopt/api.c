@@ -23,6 +23,8 @@ NMPC_CHECK(offsetof(struct layout_alignment, layout) <=
 NMPC_CHECK(sizeof(ip_number) == sizeof(real), ipopt_number_is_double);
 NMPC_CHECK(sizeof(ip_index) == sizeof(int), ipopt_index_is_int);
 
+/* The caller only declares and passes the block: the controller's C is its one reader, and
+   always through this view. */
 static workspace *layout_of(NMPC_API(workspace) *ws)
 {
     return (workspace *)(void *)ws;
