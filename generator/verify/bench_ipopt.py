@@ -18,9 +18,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
+from attitude_nmpc import statuses
 from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import ipopt as codegen_ipopt
 from attitude_nmpc.simulation.closed_loop import ClosedLoopError, run_closed_loop
@@ -88,11 +88,9 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
               str(objects / (c_file.stem + ".o"))], "the controller build")
     build_s = time.perf_counter() - start
 
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(templates_dir())),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             trim_blocks=True, lstrip_blocks=True, autoescape=False)
     harness = work / "bench_main.c"
-    harness.write_text(env.get_template("ipopt/bench_main.c.j2").render(
+    template = codegen_ipopt.environment().get_template("ipopt/bench_main.c.j2")
+    harness.write_text(template.render(
         name=name, real=f"{name}_real", steps=trajectory.steps,
         x=_rows(trajectory.x_measured), eta_d=_rows(trajectory.eta_d)), encoding="utf-8")
     executable = work / "bench"
@@ -100,7 +98,7 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
           objects.glob("*.o")), "-o", str(executable), "-lipopt", "-lm"], "the harness build")
     table = np.array(cbuild.run_checked([str(executable)], "the benchmark").split(),
                      dtype=np.int64).reshape(-1, 5)
-    statuses, iterations, ns = table[:, 1], table[:, 2], table[:, 4]
+    replayed, iterations, ns = table[:, 1], table[:, 2], table[:, 4]
 
     python_ms = np.zeros(0)
     if python_steps > 0:
@@ -110,9 +108,9 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
         python_ms = reference.solve_us / 1000.0
     return HorizonBench(N=config.controller.horizon_steps, ipopt_version=ipopt.version,
                         generate_s=generate_s, build_s=build_s, steps=len(ns),
-                        c_ms=ns / 1e6, certified=int(np.sum(statuses == 0)),
+                        c_ms=ns / 1e6, certified=int(np.sum(replayed == statuses.CERTIFIED)),
                         iterations_mean=float(np.mean(iterations)),
-                        replay_matches=bool(np.array_equal(statuses, trajectory.status)),
+                        replay_matches=bool(np.array_equal(replayed, trajectory.status)),
                         python_ms=python_ms)
 
 

@@ -157,3 +157,4 @@ def test_pip_install_into_a_fresh_venv(tmp_path):
     # target-report's sources: the firmware (with its board folder) and the toolchain file
     assert (firmware / "main.c").is_file() and (firmware / "mps2_an386" / "startup.c").is_file()
     assert (cmake / "arm-none-eabi-cortex-m4f.cmake").is_file()
+    assert {"api.c", "nmpc_ipopt.h"} <= {p.name for p in (c_runtime / "ipopt").iterdir()}
