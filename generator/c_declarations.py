@@ -49,9 +49,10 @@ class Struct:
     name: str
     doc: str
     fields: tuple[Field, ...]
+    kind: str = "struct"  # or "union"
 
     def header(self) -> str:
-        lines = [_comment(self.doc), "typedef struct {"]
+        lines = [_comment(self.doc), f"typedef {self.kind} {{"]
         for f in self.fields:
             comment = f" /* {f.doc} */" if f.doc else ""
             lines.append(f"    {f.declaration(numbers=False)}{comment}")
@@ -62,9 +63,20 @@ class Struct:
         """The size of the struct without padding, for sizes of the field types."""
         return sum(sizes[f.ctype] * f.elements for f in self.fields)
 
+    def aligned_size(self, sizes: dict[str, int]) -> int:
+        """sizeof of the struct for field types aligned to their size (int, float, double
+        on the x86-64 and the Cortex-M ABIs): each field at the next multiple of its
+        alignment, the total rounded up to the largest one."""
+        offset, alignment = 0, 1
+        for f in self.fields:
+            size = sizes[f.ctype]
+            offset = -(-offset // size) * size + size * f.elements
+            alignment = max(alignment, size)
+        return -(-offset // alignment) * alignment
+
     def cdef(self) -> str:
         body = "\n".join(f"    {f.declaration(numbers=True)}" for f in self.fields)
-        return f"typedef struct {{\n{body}\n}} {self.name};"
+        return f"typedef {self.kind} {{\n{body}\n}} {self.name};"
 
 
 @dataclass(frozen=True)

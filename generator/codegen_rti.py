@@ -1,18 +1,26 @@
 """The generated C SQP-RTI controller: `generate(config, out_dir, name, precision)`.
 
 Writes into out_dir, and nothing else:
-    <name>.h            public API: status codes, info and workspace structs, functions
-    <name>_config.h     dimensions, the <name>_real typedef, the constants of the design
-    <name>.c            the controller (templates/rti/controller.c.j2): python-rti's steps
-    <name>_model.c/.h   the CasADi stage functions (one RK4 step with its Jacobians, ...)
-    nmpc_rt_config.h    the configuration of the copied runtime (c_runtime/nmpc_rt.h)
-    qp.c, qcqp.c, ...   every .c/.h file of c_runtime/, copied verbatim (the QP solver)
-    CMakeLists.txt      a static library target <name> (C99, libm)
-    README.md           how to call it
+    <name>.h             public API: status codes, the info struct, the workspace as an opaque
+                         aligned block of <NAME>_WORKSPACE_BYTES, the functions
+    <name>_config.h      dimensions, the <name>_real typedef, the constants of the design
+    <name>_internal.h    the workspace's layout (for the controller's C and the tests)
+    <name>_model.c/.h    the CasADi stage functions (one RK4 step with its Jacobians, ...)
+    <name>_model_calls.h typed wrappers of those functions (model_calls.py)
+    nmpc_rt_config.h     the configuration of the QP runtime (c_runtime/qp/nmpc_rt.h)
+    nmpc_rti_config.h    the names of the controller for its C (c_runtime/rti/rti.h)
+    qp.c, ..., api.c, .. the hand-written C of c_runtime/qp/ (the QP solver) and
+                         c_runtime/rti/ (the controller), copied verbatim
+    CMakeLists.txt       a static library target <name> (C99, libm)
+    README.md            how to call it
 
 Every number is computed here, in Python, from the same SubproblemData as python-rti; the
 templates only lay out numbers and names. `api(...)` describes the public declarations once,
-for the header and for cffi's cdef (c_declarations.py).
+for the header and for cffi's cdef (c_declarations.py); `workspace_layout(...)` the internal
+one.
+
+This module is also the C-text library of the other generators (c_literal, c_initializer,
+check_name, write_files, GenerateError).
 """
 from __future__ import annotations
 
@@ -24,6 +32,7 @@ import jinja2
 import numpy as np
 
 from . import __version__, stage_functions, statuses
+from .model_calls import model_calls
 from .c_declarations import Api, Dim, Enum, EnumMember, Field, Function, Parameter, Struct
 from .casadi_c import PRECISIONS, CFunction, GeneratedModule, generate_module
 from .config import NAME_PATTERN, Config
@@ -33,6 +42,8 @@ from .resources import c_runtime_dir, templates_dir
 from .rti_subproblem import QCQP_TOLERANCE, ROWS_PER_STAGE, SLACK_HESSIAN, SubproblemData
 
 ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h)
+# The hand-written C copied into every controller: the QP runtime and the controller.
+RUNTIME_FOLDERS = ("qp", "rti")
 # ws->initialized holds this after <name>_init: a zero-initialized (static) workspace that
 # was never initialized is refused (status NOT_INITIALIZED).
 INITIALIZED_MARK = 0x4E4D5043  # "NMPC"
@@ -123,47 +134,32 @@ def status_members(lay: Layout) -> tuple[EnumMember, ...]:
     return tuple(EnumMember(f"{lay.NAME}_STATUS_{s.c_name}", s.code, s.message) for s in codes)
 
 
-def api(lay: Layout) -> Api:
-    """The public declarations of <name>.h (and of the cdef)."""
+def _dims(lay: Layout):
+    """d(macro, value): the dimension <NAME>_<macro> of the header, of that value."""
+    return lambda macro, value: Dim(f"{lay.NAME}_{macro}", value)
+
+
+REAL_SIZES = {"double": 8, "float": 4}
+
+
+def workspace_layout(lay: Layout) -> Struct:
+    """The layout behind <name>_workspace (<name>_internal.h)."""
     n, N, r = lay.name, lay.NAME, lay.real
-
-    def d(macro: str, value: int) -> Dim:
-        return Dim(f"{N}_{macro}", value)
-
+    d = _dims(lay)
     NXd, NUd, NZd, NRd = d("NX", NX), d("NU", NU), d("NZ", lay.nz), d("NROWS", lay.nrows)
     NPd, LINd = d("NELLIPSOID", ELLIPSOID_ROWS), d("MAX_LINEARIZATIONS", lay.max_linearizations)
     SZd, SRd = d("SOFT_NZ", lay.soft_nz), d("SOFT_ROWS", lay.soft_rows)
-    stages = lay.N + 1
-    STd = Dim(f"({N}_N + 1)", stages)
+    STd = Dim(f"({N}_N + 1)", lay.N + 1)
     three = Dim("3", 3)
-
-    info = Struct(f"{n}_info", f"What one step did (filled by {n}_feedback and {n}_step).", (
-        Field("int", "status", doc=f"the return value: a {N}_STATUS_* code"),
-        Field("int", "qp_solves", doc="QP subproblems solved this step (linearizations)"),
-        Field("int", "qp_iterations", doc="active-set iterations, summed over the subproblems"),
-        Field("int", "multiplier_steps",
-              doc="ellipsoid multiplier values tried after the first, summed"),
-        Field("int", "qp_status", doc="status of the last subproblem's QCQP (c_runtime/qp.h)"),
-        Field(r, "eps", doc="terminal set radius of (33) for eta_d"),
-        Field(r, "cost", doc="cost (11) of the last checked plan's rollout; NaN if none"),
-        Field(r, "lam", doc="multiplier of the terminal ellipsoid in the last subproblem"),
-        Field(r, "terminal_ratio", doc="(x_N-x_e)'S(x_N-x_e)/eps^2 of the last checked plan"),
-        Field(r, "state_slack",
-              doc="slack of the soft subproblem's state rows (units of the bounds); 0 if hard"),
-        Field(r, "terminal_slack",
-              doc="its terminal violation ||Lq z + cq||^2 - 1 (> 0), 0 if hard or met"),
-        Field("int", "cost_increase",
-              doc="1: the certified plan costs more than the shifted previous one"),
-    ))
     trace = lambda ctype, field, doc: Field(ctype, field, (LINd,), doc)
-    workspace = Struct(f"{n}_workspace", (
-        f"The controller's memory, owned by the caller (e.g. static). Set up by {n}_init; "
-        "the fields are read-only for the caller (the lockstep tests read them)."), (
+    return Struct(f"{n}_workspace_layout", (
+        f"The layout of {n}_workspace (internal: it changes without notice). Set up by "
+        f"{n}_init; the tests read it."), (
         Field("int", "initialized", doc=f"{INITIALIZED_MARK:#x} once {n}_init has run"),
         Field("int", "has_plan", doc="plan holds the last QP plan (the warm start)"),
         Field(r, "plan", (NZd,), "torques u_0..u_{N-1}, N m, row by row"),
         Field("int", "active_size", doc="working set of the last QP (warm start)"),
-        Field("int", "active_constraint", (NZd,), "constraint numbers, c_runtime/qp.h"),
+        Field("int", "active_constraint", (NZd,), "constraint numbers, c_runtime/qp/qp.h"),
         Field("int", "active_side", (NZd,), "-1 lower, +1 upper"),
         Field(r, "lam", doc="the terminal ellipsoid's multiplier of the last subproblem"),
         Field("int", "has_certified", doc="certified_plan is valid for certified_eta_d"),
@@ -224,6 +220,44 @@ def api(lay: Layout) -> Api:
         Field(r, "solver_storage", (d("SOLVER_STORAGE", lay.solver_storage),),
               "the QP solver's workspace (internal)"),
     ))
+
+
+def workspace_bytes(lay: Layout) -> int:
+    """sizeof of the layout (ints of 4 bytes, reals of their precision's size, each aligned
+    to its size: x86-64 and Cortex-M alike); the C checks at compile time that it fits."""
+    return workspace_layout(lay).aligned_size({lay.real: REAL_SIZES[lay.precision], "int": 4})
+
+
+def api(lay: Layout) -> Api:
+    """The public declarations of <name>.h (and of the cdef)."""
+    n, N, r = lay.name, lay.NAME, lay.real
+    d = _dims(lay)
+    NXd, NUd, three = d("NX", NX), d("NU", NU), Dim("3", 3)
+    info = Struct(f"{n}_info", f"What one step did (filled by {n}_feedback and {n}_step).", (
+        Field("int", "status", doc=f"the return value: a {N}_STATUS_* code"),
+        Field("int", "qp_solves", doc="QP subproblems solved this step (linearizations)"),
+        Field("int", "qp_iterations", doc="active-set iterations, summed over the subproblems"),
+        Field("int", "multiplier_steps",
+              doc="ellipsoid multiplier values tried after the first, summed"),
+        Field("int", "qp_status", doc="status of the last subproblem's QCQP (c_runtime/qp/qp.h)"),
+        Field(r, "eps", doc="terminal set radius of (33) for eta_d"),
+        Field(r, "cost", doc="cost (11) of the last checked plan's rollout; NaN if none"),
+        Field(r, "lam", doc="multiplier of the terminal ellipsoid in the last subproblem"),
+        Field(r, "terminal_ratio", doc="(x_N-x_e)'S(x_N-x_e)/eps^2 of the last checked plan"),
+        Field(r, "state_slack",
+              doc="slack of the soft subproblem's state rows (units of the bounds); 0 if hard"),
+        Field(r, "terminal_slack",
+              doc="its terminal violation ||Lq z + cq||^2 - 1 (> 0), 0 if hard or met"),
+        Field("int", "cost_increase",
+              doc="1: the certified plan costs more than the shifted previous one"),
+    ))
+    workspace = Struct(f"{n}_workspace", (
+        f"The controller's memory, owned by the caller (e.g. static), opaque: set up by "
+        f"{n}_init, read and written by the functions below only."), (
+        Field("unsigned char", "bytes", (d("WORKSPACE_BYTES", workspace_bytes(lay)),)),
+        Field(r, "align_real", doc="aligns the block for the reals and ints inside"),
+        Field("int", "align_int"),
+    ), kind="union")
     status = Enum(f"{n}_status", "Return values of the functions below (see "
                   f"{n}_status_message).", status_members(lay))
     ws_p = Parameter(f"{n}_workspace *", "ws")
@@ -266,8 +300,10 @@ def api(lay: Layout) -> Api:
 
 
 def cdef(config: Config, name: str, precision: str = "double") -> str:
-    """The cffi cdef of the generated library (the same declarations as <name>.h)."""
-    return api(layout(config, check_name(name), _check_precision(precision))).cdef()
+    """The cffi cdef of the generated library: the declarations of <name>.h and the
+    workspace's layout of <name>_internal.h (cast a <name>_workspace * to read it)."""
+    lay = layout(config, check_name(name), _check_precision(precision))
+    return api(lay).cdef() + workspace_layout(lay).cdef() + "\n"
 
 
 def _check_precision(precision: str) -> str:
@@ -352,8 +388,8 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
     functions = model_functions(lay, model, SubproblemData.from_design(config, design))
     module: GeneratedModule = generate_module(f"{name}_model", functions, precision)
     runtime_sources = [p.name for p in runtime_files() if p.suffix == ".c"]
-    workspace = next(st for st in declarations.structs if st.name == f"{name}_workspace")
-    workspace_bytes = workspace.bytes({lay.real: 4 if precision == "float" else 8, "int": 4})
+    layout_struct = workspace_layout(lay)
+    workspace_size = workspace_bytes(lay)
     context = {
         "name": name, "NAME": lay.NAME, "precision": precision, "real": lay.real,
         "version": __version__, "config_name": config.name,
@@ -368,23 +404,27 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "qp_max_iterations": config.rti.qp_max_iterations,
         "multiplier_iterations": config.rti.multiplier_iterations,
         "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",
+        "workspace_bytes": workspace_size,
         "constants": constants(config, design, lay),
-        "api": declarations, "statuses": status_members(lay),
-        "model_functions": [f.name for f in functions],
-        "sources": [f"{name}.c", f"{name}_model.c", *runtime_sources],
+        "api": declarations, "layout": layout_struct, "statuses": status_members(lay),
+        "calls": model_calls(functions, f"{name}_model_"),
+        "sources": [f"{name}_model.c", *runtime_sources],
         "runtime_prefix": f"{name}_rt_",
-        "workspace_kib": f"{workspace_bytes / 1024:.0f}",
+        "workspace_kib": f"{workspace_size / 1024:.0f}",
     }
     env = _environment()
+    rendered = lambda template: env.get_template(f"rti/{template}").render(context)
     files = [
-        (f"{name}.h", env.get_template("rti/controller.h.j2").render(context)),
-        (f"{name}_config.h", env.get_template("rti/config.h.j2").render(context)),
-        (f"{name}.c", env.get_template("rti/controller.c.j2").render(context)),
+        (f"{name}.h", rendered("controller.h.j2")),
+        (f"{name}_config.h", rendered("config.h.j2")),
+        (f"{name}_internal.h", rendered("internal.h.j2")),
         (f"{name}_model.c", module.source),
         (f"{name}_model.h", module.header),
-        ("nmpc_rt_config.h", env.get_template("rti/nmpc_rt_config.h.j2").render(context)),
-        ("CMakeLists.txt", env.get_template("rti/CMakeLists.txt.j2").render(context)),
-        ("README.md", env.get_template("rti/README.md.j2").render(context)),
+        (f"{name}_model_calls.h", rendered("model_calls.h.j2")),
+        ("nmpc_rt_config.h", rendered("nmpc_rt_config.h.j2")),
+        ("nmpc_rti_config.h", rendered("nmpc_rti_config.h.j2")),
+        ("CMakeLists.txt", rendered("CMakeLists.txt.j2")),
+        ("README.md", rendered("README.md.j2")),
     ]
     runtime = {p.name for p in runtime_files()}
     names = [file_name for file_name, _ in files]
@@ -419,8 +459,10 @@ def write_files(out_dir: Path, files: dict[str, str], copies: list[Path]) -> lis
 
 
 def runtime_files() -> list[Path]:
-    """The hand-written runtime copied into every controller: c_runtime/*.c and *.h."""
-    return sorted(p for p in c_runtime_dir().iterdir() if p.is_file() and p.suffix in (".c", ".h"))
+    """The hand-written C copied into every controller: the .c and .h files of the
+    RUNTIME_FOLDERS of c_runtime/ (the QP runtime and the controller)."""
+    return sorted((p for folder in RUNTIME_FOLDERS for p in (c_runtime_dir() / folder).iterdir()
+                   if p.is_file() and p.suffix in (".c", ".h")), key=lambda p: p.name)
 
 
 def generate(config: Config, out_dir, name: str | None = None,

@@ -101,7 +101,7 @@ def _close(a: float, b: float, rel: float) -> bool:
 
 def iterate_difference(python: PythonRtiController, c: CRtiController) -> str | None:
     """The first QP iterate of the last step that differs between the two, or None."""
-    trace, ws = python.last_trace, c.workspace
+    trace, ws = python.last_trace, c.internal
     if len(trace.subproblems) != ws.trace_count:
         return f"{len(trace.subproblems)} subproblems in python-rti, {ws.trace_count} in C"
     for j, sub in enumerate(trace.subproblems):
@@ -167,7 +167,7 @@ class LockstepPair:
             # the C controller would feed its rounding differences back through the
             # prediction, and they grow by the controller's gain every sample.
             for i, value in enumerate(a.u):
-                self.c.workspace.previous_u[i] = value
+                self.c.internal.previous_u[i] = value
         du = float(np.max(np.abs(a.u - b.u) / self.u_max))
         self.comparisons.append(StepComparison(len(self.comparisons), du, a.status, b.status,
                                                iterate_difference(self.python, self.c)))

@@ -81,7 +81,7 @@ def build_runtime(out_dir: Path, precision: str, nmax: int = 40, mmax: int = 60,
     (out_dir / "nmpc_rt_config.h").write_text(_CONFIG.format(
         prefix=prefix, single=int(precision == "float"), nmax=nmax, mmax=mmax, pmax=pmax))
     (out_dir / "sizes.c").write_text(_SIZES)
-    runtime = c_runtime_dir()
+    runtime = c_runtime_dir() / "qp"
     sources = (sorted(str(p) for p in runtime.glob("*.c")) + [str(out_dir / "sizes.c")]
                + [str(p) for p in extra_sources])
     library = out_dir / f"lib{prefix}.so"

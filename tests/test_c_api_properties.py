@@ -381,7 +381,7 @@ def test_a_bad_call_leaves_no_trace_on_the_next_valid_ones(api):
 
 
 def test_a_workspace_never_initialized_is_refused(api):
-    offset = api.ffi.offsetof(f"{api.name}_workspace", "initialized")
+    offset = api.ffi.offsetof(f"{api.name}_workspace_layout", "initialized")
     garbage = st.one_of(st.sampled_from([bytes(api.ws_size), b"\xff" * api.ws_size]),
                         st.binary(min_size=api.ws_size, max_size=api.ws_size))
 

@@ -3,6 +3,7 @@ determinism, prefixing, single precision), the C API's answers to bad input, and
 steps against python-rti. The closed-loop lockstep is in test_c_rti_lockstep.py."""
 import math
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,13 +14,13 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.plant import euler_rates
-from attitude_nmpc.resources import c_runtime_dir
 
 from conftest import PAPER_TOML
 
 NAME = "paper_quad"
-OWN_FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}.c", f"{NAME}_model.c", f"{NAME}_model.h",
-             "nmpc_rt_config.h", "CMakeLists.txt", "README.md"}
+OWN_FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}_internal.h", f"{NAME}_model.c",
+             f"{NAME}_model.h", f"{NAME}_model_calls.h", "nmpc_rt_config.h", "nmpc_rti_config.h",
+             "CMakeLists.txt", "README.md"}
 # Symbols no object of a generated controller may need: dynamic memory, stdio, process exit.
 FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprintf", "snprintf",
              "vprintf", "vfprintf", "puts", "fputs", "putchar", "fputc", "putc", "fopen",
@@ -84,15 +85,18 @@ def test_generate_writes_its_files_replaces_them_and_touches_nothing_else(config
     out = tmp_path / "controller"
     out.mkdir()
     (out / "firmware_notes.txt").write_text("mine")
-    (out / f"{NAME}.c").write_text("stale")
+    (out / f"{NAME}.h").write_text("stale")
     written = codegen_rti.generate(config, out, NAME, "double")
-    runtime = {p.name for p in c_runtime_dir().iterdir() if p.suffix in (".c", ".h")}
-    assert {p.name for p in written} == OWN_FILES | runtime
-    assert {p.name for p in out.iterdir()} == OWN_FILES | runtime | {"firmware_notes.txt"}
+    runtime = {p.name: p for p in codegen_rti.runtime_files()}
+    # the QP runtime and the controller's C, not the other folders of c_runtime/
+    assert {"qcqp.c", "nmpc_rt.h", "rti.h", "api.c", "ladder.c"} <= set(runtime)
+    assert {p.parent.name for p in runtime.values()} == {"qp", "rti"}
+    assert {p.name for p in written} == OWN_FILES | set(runtime)
+    assert {p.name for p in out.iterdir()} == OWN_FILES | set(runtime) | {"firmware_notes.txt"}
     assert (out / "firmware_notes.txt").read_text() == "mine"
-    assert (out / f"{NAME}.c").read_text().startswith("/*")
-    for name in runtime:  # a verbatim copy of the runtime
-        assert (out / name).read_bytes() == (c_runtime_dir() / name).read_bytes()
+    assert (out / f"{NAME}.h").read_text().startswith("/*")
+    for name, source in runtime.items():  # a verbatim copy of the hand-written C
+        assert (out / name).read_bytes() == source.read_bytes()
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -105,7 +109,8 @@ def test_generating_twice_is_byte_identical(config, generated, tmp_path, precisi
         assert (tmp_path / name).read_bytes() == (first / name).read_bytes(), name
 
 
-@pytest.mark.parametrize("name", ["Paper", "1quad", "quad-x", "", "qp", "linalg", "nmpc_rt"])
+@pytest.mark.parametrize("name", ["Paper", "1quad", "quad-x", "", "qp", "linalg", "nmpc_rt",
+                                  "rti"])
 def test_invalid_names_are_refused(config, tmp_path, name):
     with pytest.raises(codegen_rti.GenerateError, match="invalid controller name"):
         codegen_rti.generate(config, tmp_path, name, "double")
@@ -275,11 +280,11 @@ def test_cdef_layout_is_the_compiled_layout(config, generated, tmp_path, precisi
     lay = codegen_rti.layout(config, NAME, precision)
     declarations = codegen_rti.api(lay)
     ffi = cffi.FFI()
-    ffi.cdef(declarations.cdef())
-    probe = ["#include <stddef.h>", "#include <stdio.h>", f'#include "{NAME}.h"',
+    ffi.cdef(codegen_rti.cdef(config, NAME, precision))
+    probe = ["#include <stddef.h>", "#include <stdio.h>", f'#include "{NAME}_internal.h"',
              "int main(void)", "{"]
     expected = []
-    for struct in declarations.structs:
+    for struct in (*declarations.structs, codegen_rti.workspace_layout(lay)):
         probe.append(f'    printf("%lu\\n", (unsigned long)sizeof({struct.name}));')
         expected.append(ffi.sizeof(struct.name))
         for field in struct.fields:
@@ -294,3 +299,23 @@ def test_cdef_layout_is_the_compiled_layout(config, generated, tmp_path, precisi
     printed = subprocess.run([str(tmp_path / "probe")], capture_output=True, text=True,
                              check=True).stdout.split()
     assert [int(v) for v in printed] == expected
+    # the opaque block is exactly the layout's size (computed in Python for the target)
+    layout_size = ffi.sizeof(f"{NAME}_workspace_layout")
+    assert layout_size == codegen_rti.workspace_bytes(lay) == ffi.sizeof(f"{NAME}_workspace")
+    assert ffi.alignof(f"{NAME}_workspace_layout") == ffi.alignof(f"{NAME}_workspace")
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_a_program_that_includes_only_the_public_header_runs(generated, tmp_path, precision):
+    """The rule for users: <name>.h alone (the workspace an opaque block) is enough."""
+    source = generated[precision]
+    program = Path(__file__).resolve().parent / "c_public" / "header_only.c"
+    assert f'"{NAME}_internal.h"' not in (source / f"{NAME}.h").read_text()
+    binary = tmp_path / "header_only"
+    done = subprocess.run([*cbuild.compiler(), *cbuild.STRICT_FLAGS, "-O2", f"-I{source}",
+                           f"-DCONTROLLER={NAME}", f"-DCONTROLLER_UPPER={NAME.upper()}",
+                           str(program), *map(str, cbuild.sources(source)), "-o", str(binary),
+                           "-lm"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    run = subprocess.run([str(binary)], capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.endswith("OK\n"), run.stdout

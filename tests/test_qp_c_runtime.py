@@ -191,7 +191,7 @@ def test_float_qcqp_against_double(c_float):
 
 
 def test_runtime_symbols_are_prefixed_and_free_of_forbidden_calls(tmp_path):
-    runtime = c_runtime_dir()
+    runtime = c_runtime_dir() / "qp"
     (tmp_path / "nmpc_rt_config.h").write_text(
         "#define NMPC_RT_PREFIX sym_test_\n#define NMPC_RT_SINGLE_PRECISION 1\n"
         "#define NMPC_RT_QP_NMAX 15\n#define NMPC_RT_QP_MMAX 20\n")

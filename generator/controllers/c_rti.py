@@ -1,8 +1,9 @@
 """c-rti: the generated C SQP-RTI controller (codegen_rti.py), built and called through cffi.
 
 The controller is generated into a temporary directory, built into a shared library (cached
-by the hash of its sources, cbuild.py) and loaded. step() calls <name>_step; the workspace
-stays readable (`workspace`) for the lockstep comparison with python-rti.
+by the hash of its sources, cbuild.py) and loaded. step() calls <name>_step on `workspace`
+(the opaque block of <name>.h); `internal` is the same memory seen through its layout
+(<name>_workspace_layout of <name>_internal.h), for the lockstep comparison with python-rti.
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ class CRtiController:
         self._step = getattr(self.lib, f"{n}_step")
         self._init = getattr(self.lib, f"{n}_init")
         self.workspace = self.ffi.new(f"{n}_workspace *")
+        self.internal = self.ffi.cast(f"{n}_workspace_layout *", self.workspace)
         self.info = self.ffi.new(f"{n}_info *")
         self._x = self.ffi.new(f"{n}_real[6]")
         self._eta_d = self.ffi.new(f"{n}_real[3]")

@@ -1,4 +1,4 @@
-# CTest suite of the C runtime (c_runtime/): the QP/QCQP unit tests, built in double and in
+# CTest suite of the C runtime (c_runtime/qp/): the QP/QCQP unit tests, built in double and in
 # single precision with the project's warning flags.
 #   cmake -S tests/c_runtime -B /tmp/x && cmake --build /tmp/x && ctest --test-dir /tmp/x
 cmake_minimum_required(VERSION 3.16)
@@ -11,7 +11,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-set(RUNTIME_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../c_runtime)
+set(RUNTIME_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../c_runtime/qp)
 set(RUNTIME_SOURCES ${RUNTIME_DIR}/linalg.c ${RUNTIME_DIR}/qp.c ${RUNTIME_DIR}/qcqp.c)
 
 enable_testing()

@@ -63,7 +63,7 @@ def main() -> int:
     parser.add_argument("--optimization", choices=("-O2", "-O3", "-Os"), default="-O2")
     args = parser.parse_args()
     board = REPO / "examples" / "firmware" / "mps2_an386"
-    runtime = REPO / "c_runtime"
+    runtime = REPO / "c_runtime" / "qp"
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         (out / "nmpc_rt_config.h").write_text(CONFIG)

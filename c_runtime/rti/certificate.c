@@ -1,0 +1,107 @@
+/*
+ * certificate.c: a plan's nonlinear rollout and the test of (12b)-(12c) with no tolerance
+ * (plan_check.check_plan), the cost (11) of a plan and of the suboptimal-MPC candidate (the
+ * last certified plan shifted); see rti.h.
+ */
+#include "rti.h"
+
+static const real u_max[NU] = NMPC_CONFIG(U_MAX);
+static const real weight_Q[NX * NX] = NMPC_CONFIG(Q);
+static const real weight_R[NU * NU] = NMPC_CONFIG(R);
+static const real weight_P[NX * NX] = NMPC_CONFIG(P);
+static const real terminal_S[NX * NX] = NMPC_CONFIG(S);
+
+/* The cost (11) of a plan along its rollout ws->rollout:
+   delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k||_R^2) + ||x_N - x_e||_P^2. */
+static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[NX])
+{
+    real e[NX], stage_x = LIT(0.0), stage_u = LIT(0.0);
+    int k, i, j;
+    for (k = 0; k < N; ++k) {
+        const real *u = plan + NU * k;
+        for (i = 0; i < NX; ++i) {
+            e[i] = ws->rollout[k][i] - x_e[i];
+        }
+        stage_x += quadratic(weight_Q, e, e);
+        for (i = 0; i < NU; ++i) {
+            real row = LIT(0.0);
+            for (j = 0; j < NU; ++j) {
+                row += weight_R[i * NU + j] * u[j];
+            }
+            stage_u += u[i] * row;
+        }
+    }
+    for (i = 0; i < NX; ++i) {
+        e[i] = ws->rollout[N][i] - x_e[i];
+    }
+    return NMPC_CONFIG(SAMPLE_TIME) * (stage_x + stage_u) + quadratic(weight_P, e, e);
+}
+
+/* Roll the plan through the nonlinear model from x (into ws->rollout) and test (12b)-(12c)
+   with no tolerance. Returns 1 when certified; sets the terminal ratio and the cost (11). */
+NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX],
+                                     const real x_e[NX], real eps, real *terminal_ratio,
+                                     real *cost)
+{
+    real angle = LIT(0.0), rate = LIT(0.0), input_ratio = LIT(0.0);
+    real omega[3], e[NX];
+    real angle_ratio, rate_ratio;
+    int k, i;
+    copy(NX, x, ws->rollout[0]);
+    for (k = 0; k < N; ++k) {
+        model_rk4(ws->rollout[k], plan + NU * k, ws->rollout[k + 1]);
+    }
+    for (k = 1; k <= N; ++k) {
+        for (i = 0; i < 2; ++i) {
+            const real a = ABS(ws->rollout[k][i]);
+            angle = a > angle ? a : angle;
+        }
+        model_body_rates(ws->rollout[k], omega);
+        for (i = 0; i < 2; ++i) {
+            const real w = ABS(omega[i]);
+            rate = w > rate ? w : rate;
+        }
+    }
+    for (k = 0; k < N; ++k) {
+        for (i = 0; i < NU; ++i) {
+            const real v = ABS(plan[NU * k + i]) / u_max[i];
+            input_ratio = v > input_ratio ? v : input_ratio;
+        }
+    }
+    angle_ratio = angle / NMPC_CONFIG(ANGLE_MAX);
+    rate_ratio = rate / NMPC_CONFIG(RATE_MAX);
+    for (i = 0; i < NX; ++i) {
+        e[i] = ws->rollout[N][i] - x_e[i];
+    }
+    *terminal_ratio = eps > LIT(0.0) ? quadratic(terminal_S, e, e) / (eps * eps)
+                                     : (real)INFINITY;
+    *cost = plan_cost(ws, plan, x_e);
+    return angle_ratio <= LIT(1.0) && rate_ratio <= LIT(1.0) && input_ratio <= LIT(1.0) &&
+           *terminal_ratio <= LIT(1.0);
+}
+
+/* The cost (11) of the candidate: the last certified plan shifted, with u_CTC (for eta_d)
+   appended at the end of its rollout from x; shift and rollout in one pass (ws->candidate,
+   ws->rollout). */
+NOINLINE real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
+                                          const real eta_d[3])
+{
+    int k;
+    copy(NX, x, ws->rollout[0]);
+    for (k = 0; k < N; ++k) {
+        if (k + 1 < N) {
+            copy(NU, ws->certified_plan + NU * (k + 1), ws->candidate + NU * k);
+        } else {
+            saturated_ctc(ws->rollout[k], eta_d, ws->candidate + NU * k);
+        }
+        model_rk4(ws->rollout[k], ws->candidate + NU * k, ws->rollout[k + 1]);
+    }
+    return plan_cost(ws, ws->candidate, x_e);
+}
+
+/* Is there a certified plan (shifted every sample since) for this set point? */
+int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3])
+{
+    return ws->has_certified && ws->certified_eta_d[0] == eta_d[0] &&
+           ws->certified_eta_d[1] == eta_d[1] && ws->certified_eta_d[2] == eta_d[2];
+}

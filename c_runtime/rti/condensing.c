@@ -1,0 +1,143 @@
+/*
+ * condensing.c: the linearization of the RK4 model along the plan and the condensed QP's
+ * parts that do not depend on the measurement (rti_subproblem.linearize); see rti.h.
+ *
+ * Along the plan (x_bar, z_bar) rolled out from x_lin, with A_k = d x_{k+1} / d x_k and
+ * Bu_k = (d x_{k+1} / d u_k) diag(u_max), the linearized states are
+ *     x_k(z) = c_k + G_k z,   G_{k+1} = A_k G_k + [0 .. Bu_k .. 0],   G_0 = 0.
+ * rti_subproblem.py forms the QP from these sums:
+ *     H = 2 [sum_{k=1}^{N-1} G_k'Q G_k + G_N'(P/delta) G_N + blkdiag(U R U)],
+ *     g = 2 [sum_{k=1}^{N-1} G_k'Q (c_k - x_e) + G_N'(P/delta)(c_N - x_e)].
+ * Here they are evaluated by recursions, the same quantities in O(N^2) instead of O(N^3)
+ * operations and without storing G (the sums differ by rounding only): with W_k = Q
+ * (k < N), W_N = P/delta, backward
+ *     Lambda_N = W_N,  Lambda_k = W_k + A_k' Lambda_{k+1} A_k,  LB_i = Lambda_{i+1} Bu_i,
+ * and, block column j by block column, forward along V = G_{k,j} (block j of G_k; zero for
+ * k <= j): V = Bu_j at k = j + 1, then V <- A_k V, with
+ *     H_{k-1,j} = 2 LB_{k-1}' G_{k,j}  (+ 2 U R U on the diagonal),
+ * the rows of stage k from G_{k,j}, and S_factor_T G_{N,j} for the terminal set, since
+ * sum_{k>i} G_{k,i}' W_k G_{k,j} = Bu_i' [sum_{k>i} Phi_{k,i+1}' W_k Phi_{k,i+1}] G_{i+1,j}
+ * with Phi_{k,m} = A_{k-1} .. A_m. The products are the model's condensing kernels
+ * (model_cost_to_go, model_input_gain, model_advance, model_terminal); the gradient and the
+ * affine parts c_k follow in feedback_qp.c.
+ */
+#include "rti.h"
+
+static const real u_max[NU] = NMPC_CONFIG(U_MAX);
+static const real weight_P_over_delta[NX * NX] = NMPC_CONFIG(P_OVER_DELTA);
+static const real input_hessian[NU * NU] = NMPC_CONFIG(QP_INPUT_HESSIAN);
+
+/* The hard QP's row i is qp_A[2 i] (the soft QP's rows 2i, 2i + 1 share its storage). */
+static real *hard_row(workspace *ws, int i)
+{
+    return ws->qp_A[2 * i];
+}
+
+/* A_k V into V_next, and, for block column j of stage k, the H block 2 LB'V into rows
+   NU (k - 1) .. of qp_H and the stage's four rows into the hard QP's rows (advance), or
+   S_factor_T V into Lq instead of A_k V (terminal, k = N): the kernels write into the
+   workspace through these pointers. */
+static void advance(workspace *ws, int k, int j, const real V[NX * NU], real V_next[NX * NU])
+{
+    real *H_block[NU], *rows[ROWS_PER_STAGE];
+    int a;
+    for (a = 0; a < NU; ++a) {
+        H_block[a] = &ws->qp_H[NU * (k - 1) + a][NU * j];
+    }
+    for (a = 0; a < ROWS_PER_STAGE; ++a) {
+        rows[a] = hard_row(ws, ROWS_PER_STAGE * (k - 1) + a) + NU * j;
+    }
+    model_advance(ws->dynamics_A[k], V, ws->input_gain[k - 1], ws->omega_jac[k], V_next,
+                  H_block, rows);
+}
+
+static void terminal(workspace *ws, int j, const real V[NX * NU])
+{
+    real *TV[NP], *H_block[NU], *rows[ROWS_PER_STAGE];
+    int a;
+    for (a = 0; a < NP; ++a) {
+        TV[a] = &ws->Lq[a][NU * j];
+    }
+    for (a = 0; a < NU; ++a) {
+        H_block[a] = &ws->qp_H[NU * (N - 1) + a][NU * j];
+    }
+    for (a = 0; a < ROWS_PER_STAGE; ++a) {
+        rows[a] = hard_row(ws, ROWS_PER_STAGE * (N - 1) + a) + NU * j;
+    }
+    model_terminal(V, ws->input_gain[N - 1], ws->omega_jac[N], TV, H_block, rows);
+}
+
+/* H (lower triangle), the QP rows and S_factor_T G_N (into Lq, scaled in feedback_qp). The
+   rows of stage k are zero on the torques from stage k on: init wrote those zeros once. */
+NOINLINE static void condense(workspace *ws)
+{
+    real *Lambda = ws->cost_to_go[0], *Lambda_prev = ws->cost_to_go[1];
+    int i, j, k, a, b;
+    copy(NX * NX, weight_P_over_delta, Lambda);
+    for (i = N - 1; i >= 0; --i) {
+        model_input_gain(Lambda, ws->input_B[i], ws->input_gain[i]);
+        if (i > 0) {
+            real *swap;
+            model_cost_to_go(Lambda, ws->dynamics_A[i], Lambda_prev);
+            swap = Lambda;
+            Lambda = Lambda_prev;
+            Lambda_prev = swap;
+        }
+    }
+    for (j = 0; j < N; ++j) {
+        const real *V = ws->input_B[j]; /* G_{j+1,j} */
+        real *V_next = ws->column[0];
+        for (k = j + 1; k < N; ++k) {
+            advance(ws, k, j, V, V_next);
+            V = V_next;
+            V_next = V_next == ws->column[0] ? ws->column[1] : ws->column[0];
+        }
+        terminal(ws, j, V);
+    }
+    for (k = 0; k < N; ++k) { /* + 2 U R U on the diagonal blocks */
+        for (a = 0; a < NU; ++a) {
+            for (b = 0; b < NU; ++b) {
+                ws->qp_H[NU * k + a][NU * k + b] += input_hessian[a * NU + b];
+            }
+        }
+    }
+}
+
+/* x_next = RK4(x, u), A = d x_next / d x, Bu = (d x_next / d u) diag(u_max), row-major;
+   the step's sines and cosines first (model_rk4_angles, into angles), so that the large
+   model_rk4_jacobians calls no libm function (a leaf: the stack bound). */
+static void rk4_jacobians(const real x[NX], const real u[NU], real angles[], real x_next[NX],
+                          real A[NX * NX], real Bu[NX * NU])
+{
+    model_rk4_angles(x, u, angles);
+    model_rk4_jacobians(x, u, angles, x_next, A, Bu);
+}
+
+/*
+ * The torques of the stages from ctc_from on become the saturated CTC law (for eta_d) at
+ * their state on the way: ctc_from = N - 1 appends u_CTC to a shifted plan (the paper's
+ * candidate), 0 makes the initial CTC plan, N keeps the plan.
+ */
+NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NX], int ctc_from,
+                                     const real eta_d[3])
+{
+    int k, j;
+    copy(NX, x_lin, ws->x_lin);
+    copy(NX, x_lin, ws->x_bar[0]);
+    for (k = 0; k < N; ++k) {
+        if (k >= ctc_from) {
+            saturated_ctc(ws->x_bar[k], eta_d, ws->plan + NU * k);
+        }
+        rk4_jacobians(ws->x_bar[k], ws->plan + NU * k, ws->stage_angles, ws->x_bar[k + 1],
+                      ws->dynamics_A[k], ws->input_B[k]);
+    }
+    fill(2, LIT(0.0), ws->omega_bar[0]);
+    fill(2 * NX, LIT(0.0), ws->omega_jac[0]);
+    for (k = 1; k <= N; ++k) {
+        model_rate_constraint(ws->x_bar[k], ws->omega_bar[k], ws->omega_jac[k]);
+    }
+    for (j = 0; j < NZ; ++j) {
+        ws->z_bar[j] = ws->plan[j] / u_max[j % NU];
+    }
+    condense(ws);
+}

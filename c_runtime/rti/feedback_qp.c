@@ -1,0 +1,204 @@
+/*
+ * feedback_qp.c: the parts of the QP that depend on the measurement and the set point
+ * (rti_subproblem.feedback_qp), the hard and the soft (exact-penalty) subproblem, and their
+ * solution by the QCQP of c_runtime/qp/ (qcqp.h); see rti.h and condensing.c.
+ *
+ * The gradient: rho_N = W_N (c_N - x_e), rho_k = W_k (c_k - x_e) + A_k' rho_{k+1},
+ * g_i = 2 Bu_i' rho_{i+1}, with c_k = x_bar_k + d_k, d_0 = x - x_lin,
+ * d_{k+1} = A_k d_k - Bu_k z_bar_k (that is, x_bar_k - G_k z_bar + E_k (x - x_lin)).
+ */
+#include "rti.h"
+
+static const real u_max[NU] = NMPC_CONFIG(U_MAX);
+static const real weight_Q[NX * NX] = NMPC_CONFIG(Q);
+static const real weight_P_over_delta[NX * NX] = NMPC_CONFIG(P_OVER_DELTA);
+static const real terminal_factor_T[NX * NX] = NMPC_CONFIG(S_FACTOR_T);
+
+/* y = M v (6x6 M), or y = M' v when transposed. */
+static void matrix_vector(const real *M, const real *v, int transposed, real *y)
+{
+    int i, r;
+    for (i = 0; i < NX; ++i) {
+        real s = LIT(0.0);
+        for (r = 0; r < NX; ++r) {
+            s += (transposed ? M[r * NX + i] : M[i * NX + r]) * v[r];
+        }
+        y[i] = s;
+    }
+}
+
+/* Lq <- Lq / radius once per linearization: linearize leaves S_factor_T G_N there. */
+NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX],
+                                       real eps)
+{
+    const real tight = NMPC_CONFIG(TIGHTENING);
+    real d[NX], next[NX], e[NX], rho[NX], t[NX];
+    real radius;
+    int k, i, j;
+    /* The affine parts c_k of x_k(z) = c_k + G_k z. */
+    for (i = 0; i < NX; ++i) {
+        d[i] = x[i] - ws->x_lin[i];
+    }
+    for (k = 0; k <= N; ++k) {
+        for (i = 0; i < NX; ++i) {
+            ws->c[k][i] = ws->x_bar[k][i] + d[i];
+        }
+        if (k == N) {
+            break;
+        }
+        matrix_vector(ws->dynamics_A[k], d, 0, next);
+        for (i = 0; i < NX; ++i) {
+            real s = LIT(0.0);
+            for (j = 0; j < NU; ++j) {
+                s += ws->input_B[k][i * NU + j] * ws->z_bar[NU * k + j];
+            }
+            d[i] = next[i] - s;
+        }
+    }
+    /* g_i = 2 Bu_i' rho_{i+1}, rho backward from rho_N = (P/delta)(c_N - x_e). */
+    for (i = 0; i < NX; ++i) {
+        e[i] = ws->c[N][i] - x_e[i];
+    }
+    matrix_vector(weight_P_over_delta, e, 0, rho);
+    for (k = N - 1; k >= 0; --k) {
+        for (j = 0; j < NU; ++j) {
+            real s = LIT(0.0);
+            for (i = 0; i < NX; ++i) {
+                s += ws->input_B[k][i * NU + j] * rho[i];
+            }
+            ws->qp_g[NU * k + j] = LIT(2.0) * s;
+        }
+        if (k == 0) {
+            break;
+        }
+        matrix_vector(ws->dynamics_A[k], rho, 1, next);
+        for (i = 0; i < NX; ++i) {
+            t[i] = ws->c[k][i] - x_e[i];
+        }
+        matrix_vector(weight_Q, t, 0, rho);
+        for (i = 0; i < NX; ++i) {
+            rho[i] += next[i];
+        }
+    }
+
+    for (k = 1; k <= N; ++k) {
+        const int r = ROWS_PER_STAGE * (k - 1);
+        for (i = 0; i < 2; ++i) {
+            const real offset = ws->c[k][i] / NMPC_CONFIG(ANGLE_MAX);
+            ws->lbA[r + i] = -tight - offset;
+            ws->ubA[r + i] = tight - offset;
+        }
+        for (i = 0; i < 2; ++i) {
+            real v = LIT(0.0);
+            real offset;
+            for (j = 0; j < NX; ++j) {
+                v += ws->omega_jac[k][i * NX + j] * (ws->c[k][j] - ws->x_bar[k][j]);
+            }
+            offset = (ws->omega_bar[k][i] + v) / NMPC_CONFIG(RATE_MAX);
+            ws->lbA[r + 2 + i] = -tight - offset;
+            ws->ubA[r + 2 + i] = tight - offset;
+        }
+    }
+
+    /* The terminal set (30), scaled by its tightened radius: ||Lq z + cq||^2 <= 1. */
+    radius = eps * NMPC_CONFIG(SQRT_TIGHTENING);
+    for (i = 0; i < NP; ++i) {
+        real s = LIT(0.0);
+        for (j = 0; j < NZ; ++j) {
+            ws->Lq[i][j] = ws->Lq[i][j] / radius;
+        }
+        for (k = 0; k < NX; ++k) {
+            s += terminal_factor_T[i * NX + k] * e[k];
+        }
+        ws->cq[i] = s / radius;
+    }
+}
+
+/* The exact-penalty subproblem (rti_subproblem.soft_qcqp) from the hard one, in the same
+   storage: [z; s] with one slack s for the state rows; row i becomes rows 2i
+   (A_i z - s <= ubA_i, the hard row itself) and 2i + 1 (A_i z + s >= lbA_i). The slack's
+   entries of qp_H, qp_g, qp_A, Lq, lb and ub are constant (set by init). */
+static void soft_subproblem(workspace *ws)
+{
+    int i;
+    for (i = 0; i < NROWS; ++i) {
+        copy(NZ, ws->qp_A[2 * i], ws->qp_A[2 * i + 1]);
+        ws->soft_lbA[2 * i] = -NMPC_RT_QP_INF;
+        ws->soft_ubA[2 * i] = ws->ubA[i];
+        ws->soft_lbA[2 * i + 1] = ws->lbA[i];
+        ws->soft_ubA[2 * i + 1] = NMPC_RT_QP_INF;
+    }
+}
+
+/* The QCQP of this subproblem: hard, warm-started from ws's working set and multiplier; or
+   soft, cold, with the ellipsoid multiplier capped at the terminal penalty. */
+NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int soft)
+{
+    solver_state *s = solver(ws);
+    NMPC_RT(qp_problem) qp;
+    NMPC_RT(qcqp_ellipsoid) ellipsoid;
+    int k;
+    qp.H = &ws->qp_H[0][0];
+    qp.ldh = SOFT_NZ;
+    qp.g = ws->qp_g;
+    qp.A = &ws->qp_A[0][0];
+    qp.lb = ws->lb;
+    qp.ub = ws->ub;
+    ellipsoid.p = NP;
+    ellipsoid.Lq = &ws->Lq[0][0];
+    ellipsoid.ldl = SOFT_NZ;
+    ellipsoid.cq = ws->cq;
+    ellipsoid.r2 = LIT(1.0);
+    if (soft) {
+        soft_subproblem(ws);
+        qp.n = SOFT_NZ;
+        qp.m = SOFT_ROWS;
+        qp.lda = SOFT_NZ;
+        qp.lbA = ws->soft_lbA;
+        qp.ubA = ws->soft_ubA;
+        s->warm_start.size = 0;
+        return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, LIT(0.0),
+                                   NMPC_CONFIG(TERMINAL_PENALTY),
+                                   NMPC_CONFIG(QP_MAX_ITERATIONS),
+                                   NMPC_CONFIG(MULTIPLIER_ITERATIONS),
+                                   NMPC_CONFIG(QCQP_TOLERANCE), &s->result);
+    }
+    qp.n = NZ;
+    qp.m = NROWS;
+    qp.lda = 2 * SOFT_NZ;
+    qp.lbA = ws->lbA;
+    qp.ubA = ws->ubA;
+    s->warm_start.size = ws->active_size;
+    for (k = 0; k < ws->active_size; ++k) {
+        s->warm_start.constraint[k] = ws->active_constraint[k];
+        s->warm_start.side[k] = ws->active_side[k];
+    }
+    return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, ws->lam,
+                               NMPC_RT_QP_INF, NMPC_CONFIG(QP_MAX_ITERATIONS),
+                               NMPC_CONFIG(MULTIPLIER_ITERATIONS), NMPC_CONFIG(QCQP_TOLERANCE),
+                               &s->result);
+}
+
+/* A solved subproblem becomes the plan and, if hard, the next warm start (the soft QP's
+   working set does not fit the hard QP: the next one starts cold). */
+void NMPC_RT(rti_accept_solution)(workspace *ws, int soft)
+{
+    const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
+    int k;
+    if (soft) {
+        ws->active_size = 0;
+        ws->lam = LIT(0.0);
+    } else {
+        ws->active_size = result->qp.active.size;
+        for (k = 0; k < result->qp.active.size; ++k) {
+            ws->active_constraint[k] = result->qp.active.constraint[k];
+            ws->active_side[k] = result->qp.active.side[k];
+        }
+        ws->lam = result->lam;
+        copy(NROWS, result->qp.y_rows, ws->y_rows);
+        copy(NZ, result->qp.y_bounds, ws->y_bounds);
+    }
+    for (k = 0; k < NZ; ++k) {
+        ws->plan[k] = clip(result->qp.z[k], LIT(1.0)) * u_max[k % NU];
+    }
+}

@@ -1,0 +1,168 @@
+/*
+ * ladder.c: the feedback after the checks of the input (python_rti.py's feedback): the
+ * subproblems and the fallback ladder's rungs; see rti.h. The QP with the exact terminal ellipsoid, warm-started; the plan rolled through
+ * the nonlinear model and tested; while it is not certified, a relinearization along the
+ * new plan from the measured state and another subproblem (at most MAX_LINEARIZATIONS);
+ * when a subproblem has no solution (the OCP is infeasible), its exact-penalty version gives
+ * the least-violation plan and the relinearization stops. Then the rungs: the certified plan,
+ * the last certified plan shifted (same set point), the last subproblem's plan uncertified,
+ * the saturated CTC law. The applied torque is clipped: |u_i| <= u_max_i always.
+ */
+#include "rti.h"
+
+static const real u_max[NU] = NMPC_CONFIG(U_MAX);
+
+/* plan <- plan[1:], then u_CTC at the end of their rollout from x0 (the paper's candidate). */
+NOINLINE static void shift_plan(real plan[NZ], const real x0[NX], const real eta_d[3])
+{
+    real x[NX], x_next[NX];
+    int k;
+    copy(NX, x0, x);
+    for (k = 1; k < N; ++k) {
+        model_rk4(x, plan + NU * k, x_next);
+        copy(NX, x_next, x);
+    }
+    for (k = 0; k + 1 < N; ++k) {
+        copy(NU, plan + NU * (k + 1), plan + NU * k);
+    }
+    saturated_ctc(x, eta_d, plan + NU * (N - 1));
+}
+
+/* eps of (33): min(eps_max, phi_max - max(|phi_d|, |theta_d|), omega_max / sqrt(1 + s^2)). */
+static real terminal_radius(const real eta_d[3])
+{
+    const real phi_d = ABS(eta_d[0]);
+    const real theta_d = ABS(eta_d[1]);
+    const real room = NMPC_CONFIG(ANGLE_MAX) - (phi_d > theta_d ? phi_d : theta_d);
+    real eps = NMPC_CONFIG(EPS_MAX);
+    if (room < eps) {
+        eps = room;
+    }
+    if (NMPC_CONFIG(EPS_RATE_BOUND) < eps) {
+        eps = NMPC_CONFIG(EPS_RATE_BOUND);
+    }
+    return eps;
+}
+
+/* The applied torque: clipped, and 0 for NaN (only a state far outside the model's domain,
+   where W (3) is singular, gives one: e.g. theta at +-90 deg). */
+static real saturate(real v, real bound)
+{
+    return v == v ? clip(v, bound) : LIT(0.0);
+}
+
+int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
+                           info_t *info)
+{
+    real x_e[NX], fallback[NU];
+    const real *applied = 0;
+    real eps, terminal_ratio = (real)NAN, cost = (real)NAN;
+    real state_slack = LIT(0.0), terminal_slack = LIT(0.0);
+    int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, solved = 0;
+    int cost_increase = 0;
+    int j, i;
+    for (i = 0; i < NX; ++i) {
+        x_e[i] = i < 3 ? eta_d[i] : LIT(0.0);
+    }
+    eps = terminal_radius(eta_d);
+    if (!ws->has_linearization) {
+        ws->active_size = 0;
+        ws->lam = LIT(0.0);
+        NMPC_RT(rti_linearize)(ws, x, 0, eta_d); /* the saturated CTC law rolled out from x */
+    }
+    ws->has_linearization = 0; /* used by this sample */
+    ws->trace_count = 0;
+    status = NMPC_CONFIG(STATUS_FALLBACK_CTC);
+    /* The subproblems: relinearized along the last plan while it is not certified. */
+    for (j = 0; j < NMPC_CONFIG(MAX_LINEARIZATIONS); ++j) {
+        const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
+        int soft;
+        if (j > 0) {
+            NMPC_RT(rti_linearize)(ws, x, N, eta_d);
+        }
+        NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps);
+        qp_status = NMPC_RT(rti_solve_subproblem)(ws, 0);
+        soft = qp_status != NMPC_RT_QP_SOLVED && qp_status != NMPC_RT_QCQP_INEXACT;
+        if (soft) {
+            qp_iterations += result->iterations;
+            multiplier_steps += result->multiplier_steps;
+            qp_status = NMPC_RT(rti_solve_subproblem)(ws, 1);
+        }
+        qp_iterations += result->iterations;
+        multiplier_steps += result->multiplier_steps;
+        ws->trace_qp_status[j] = qp_status;
+        ws->trace_iterations[j] = result->iterations;
+        ws->trace_multiplier_steps[j] = result->multiplier_steps;
+        ws->trace_lam[j] = result->lam;
+        ws->trace_certified[j] = -1;
+        ws->trace_soft[j] = soft;
+        ws->trace_terminal_ratio[j] = (real)NAN;
+        ws->trace_count = j + 1;
+        if (qp_status != NMPC_RT_QP_SOLVED && qp_status != NMPC_RT_QCQP_INEXACT &&
+            qp_status != NMPC_RT_QCQP_PENALIZED) {
+            break;
+        }
+        if (soft) {
+            state_slack = result->qp.z[NZ];
+            terminal_slack = result->h > LIT(0.0) ? result->h : LIT(0.0);
+        }
+        NMPC_RT(rti_accept_solution)(ws, soft);
+        solved = 1;
+        ws->trace_certified[j] = NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps,
+                                                         &terminal_ratio, &cost);
+        ws->trace_terminal_ratio[j] = terminal_ratio;
+        if (ws->trace_certified[j]) {
+            applied = ws->plan;
+            status = NMPC_CONFIG(STATUS_CERTIFIED);
+            if (NMPC_RT(rti_certified_for)(ws, eta_d)) {
+                cost_increase = cost > NMPC_RT(rti_candidate_cost)(ws, x, x_e, eta_d);
+            }
+            copy(NZ, ws->plan, ws->certified_plan);
+            copy(3, eta_d, ws->certified_eta_d);
+            ws->has_certified = 1;
+            break;
+        }
+        if (soft) {
+            break; /* relinearizing does not make an infeasible subproblem feasible */
+        }
+    }
+    /* The rungs below a certified plan. */
+    if (applied == 0) {
+        if (NMPC_RT(rti_certified_for)(ws, eta_d)) {
+            shift_plan(ws->certified_plan, x, eta_d);
+            applied = ws->certified_plan;
+            status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
+        } else {
+            ws->has_certified = 0;
+            if (solved) {
+                applied = ws->plan;
+                status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
+            } else {
+                saturated_ctc(x, eta_d, fallback);
+                applied = fallback;
+                status = NMPC_CONFIG(STATUS_FALLBACK_CTC);
+            }
+        }
+    }
+    for (i = 0; i < NU; ++i) {
+        u[i] = saturate(applied[i], u_max[i]);
+    }
+    copy(NU, u, ws->previous_u);
+    ws->has_previous = 1;
+    ws->has_plan = solved; /* none solved: the next sample starts again from the CTC plan */
+    if (info != 0) {
+        info->status = status;
+        info->qp_solves = ws->trace_count;
+        info->qp_iterations = qp_iterations;
+        info->multiplier_steps = multiplier_steps;
+        info->qp_status = qp_status;
+        info->eps = eps;
+        info->cost = cost;
+        info->lam = ws->trace_lam[ws->trace_count - 1];
+        info->terminal_ratio = terminal_ratio;
+        info->state_slack = state_slack;
+        info->terminal_slack = terminal_slack;
+        info->cost_increase = cost_increase;
+    }
+    return status;
+}

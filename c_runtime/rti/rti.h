@@ -1,0 +1,164 @@
+/*
+ * rti.h: internal header of the SQP-RTI controller (c_runtime/rti/), shared by its files:
+ *     condensing.c   linearize the RK4 model along the plan and condense (H, the rows, G_N)
+ *     feedback_qp.c  the parts of the QP that depend on the measurement; the hard and the
+ *                    soft (exact-penalty) subproblem solved by the QCQP of c_runtime/qp/
+ *     certificate.c  the nonlinear rollout of a plan and the test of (12b)-(12c); costs (11)
+ *     ladder.c       the feedback's subproblems and the fallback ladder's rungs
+ *     api.c          <name>_init/prepare/feedback/step/..., the checks of the input, refusal
+ * The algorithm is python-rti's (generator/controllers/python_rti.py, rti_subproblem.py,
+ * plan_check.py), operation for operation: the lockstep compares the two.
+ *
+ * Configuration: one controller per build of these files. The generator writes, next to
+ * them, the fixed-name header "nmpc_rti_config.h", which defines
+ *     NMPC_API_PREFIX      the controller's name and an underscore, e.g. paper_quad_
+ *     NMPC_CONFIG_PREFIX   its upper-case macro prefix, e.g. PAPER_QUAD_
+ * and includes <name>_internal.h (the workspace's layout, with <name>.h and <name>_config.h)
+ * and <name>_model_calls.h (typed wrappers of the CasADi model functions, model_*). Then
+ *     NMPC_API(init)       -> paper_quad_init         (the exported API)
+ *     NMPC_CONFIG(U_MAX)   -> PAPER_QUAD_U_MAX        (the constants of <name>_config.h)
+ *     NMPC_RT(rti_linearize) -> paper_quad_rt_rti_linearize (internal symbols shared by
+ *                            these files, with the prefix of the QP runtime, nmpc_rt.h)
+ * The public <name>_workspace is an opaque, aligned block; these files see it through its
+ * layout (workspace below, checked at compile time to fit).
+ */
+#ifndef NMPC_RTI_H
+#define NMPC_RTI_H
+
+#include "nmpc_rti_config.h"
+#include "qcqp.h"
+
+#include <math.h>
+
+#if !defined(NMPC_API_PREFIX) || !defined(NMPC_CONFIG_PREFIX)
+#error "nmpc_rti_config.h must define NMPC_API_PREFIX and NMPC_CONFIG_PREFIX"
+#endif
+
+#define NMPC_API(name) NMPC_RT_CONCAT(NMPC_API_PREFIX, name)
+#define NMPC_CONFIG(name) NMPC_RT_CONCAT(NMPC_CONFIG_PREFIX, name)
+
+#if NMPC_RT_SINGLE_PRECISION != NMPC_CONFIG(SINGLE_PRECISION)
+#error "nmpc_rt_config.h and <name>_config.h disagree on the precision"
+#endif
+
+typedef NMPC_API(real) real;
+typedef NMPC_API(workspace_layout) workspace;
+typedef NMPC_API(info) info_t;
+
+#define LIT(x) NMPC_RT_LITERAL(x)
+#define ABS(x) NMPC_RT_FABS(x)
+
+enum {
+    N = NMPC_CONFIG(N),
+    NX = NMPC_CONFIG(NX),
+    NU = NMPC_CONFIG(NU),
+    NZ = NMPC_CONFIG(NZ),
+    NROWS = NMPC_CONFIG(NROWS),
+    SOFT_NZ = NMPC_CONFIG(SOFT_NZ),
+    SOFT_ROWS = NMPC_CONFIG(SOFT_ROWS),
+    NP = NMPC_CONFIG(NELLIPSOID),
+    ROWS_PER_STAGE = NMPC_CONFIG(ROWS_PER_STAGE), /* phi, theta, omega_x, omega_y */
+    INITIALIZED = NMPC_CONFIG(INITIALIZED_MARK)
+};
+
+/* The worst-case stack (target-report) is the deepest chain of frames: the helpers with
+   arrays or calls of their own stay out of their callers' frames. */
+#define NOINLINE NMPC_RT_NOINLINE
+
+/* Compile-time checks (C99 has no static_assert): a negative array size fails the build. */
+#define NMPC_RTI_CHECK(condition, name) typedef char name[(condition) ? 1 : -1]
+
+/* The QP runtime's workspace lives in ws->solver_storage. */
+typedef struct {
+    NMPC_RT(qcqp_workspace) qcqp;
+    NMPC_RT(qcqp_result) result;
+    NMPC_RT(qp_working_set) warm_start;
+} solver_state;
+
+static inline solver_state *solver(workspace *ws)
+{
+    return (solver_state *)(void *)ws->solver_storage;
+}
+
+/* The layout behind the opaque <name>_workspace. */
+static inline workspace *layout_of(NMPC_API(workspace) *ws)
+{
+    return (workspace *)(void *)ws;
+}
+
+/* ---- small helpers ------------------------------------------------------------------ */
+
+static inline void copy(int n, const real *restrict from, real *restrict to)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        to[i] = from[i];
+    }
+}
+
+static inline void fill(int n, real value, real *to)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        to[i] = value;
+    }
+}
+
+/* np.clip(v, -bound, bound) */
+static inline real clip(real v, real bound)
+{
+    return v > bound ? bound : (v < -bound ? -bound : v);
+}
+
+/* x'M y for a 6x6 row-major M. */
+static inline real quadratic(const real *M, const real *x, const real *y)
+{
+    real s = LIT(0.0);
+    int i, j;
+    for (i = 0; i < NX; ++i) {
+        real row = LIT(0.0);
+        for (j = 0; j < NX; ++j) {
+            row += M[i * NX + j] * y[j];
+        }
+        s += x[i] * row;
+    }
+    return s;
+}
+
+/* u_CTC of (7)-(8), each torque clipped to its bound. */
+static inline void saturated_ctc(const real x[NX], const real eta_d[3], real u[NU])
+{
+    static const real u_max[NU] = NMPC_CONFIG(U_MAX);
+    int i;
+    model_ctc(x, eta_d, u);
+    for (i = 0; i < NU; ++i) {
+        u[i] = clip(u[i], u_max[i]);
+    }
+}
+
+/* ---- the parts, across files --------------------------------------------------------- */
+
+/* condensing.c: roll ws->plan out from x_lin (its stages from ctc_from on replaced by the
+   saturated CTC law for eta_d on the way), linearize along it and condense. */
+void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NX], int ctc_from,
+                            const real eta_d[3]);
+
+/* feedback_qp.c */
+void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX], real eps);
+int NMPC_RT(rti_solve_subproblem)(workspace *ws, int soft);
+void NMPC_RT(rti_accept_solution)(workspace *ws, int soft);
+
+/* certificate.c */
+int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX],
+                            const real x_e[NX], real eps, real *terminal_ratio, real *cost);
+real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
+                                 const real eta_d[3]);
+int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);
+
+/* ladder.c: the feedback for the checked (and, with an input delay, predicted) state x and
+   set point eta_d, which ws->previous_x and ws->previous_eta_d may hold (the next sample's
+   prepare reads them there): the torque u, *info if not NULL, the status. */
+int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
+                          info_t *info);
+
+#endif /* NMPC_RTI_H */
