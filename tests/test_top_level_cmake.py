@@ -1,4 +1,5 @@
-"""The repository's CMakeLists.txt: the runtime's CTest suite, plus a generated controller."""
+"""The repository's CMakeLists.txt: the CTest suites of the QP runtime and of the controller's C,
+plus a generated controller."""
 import subprocess
 
 from attitude_nmpc import cli
@@ -20,7 +21,10 @@ def test_top_level_build_runs_the_runtime_tests_and_builds_a_controller(tmp_path
     run("cmake", "--build", str(build), "-j", "2")
     assert (build / "controller" / "libpaper_quad.a").is_file()
     out = run("ctest", "--test-dir", str(build), "--output-on-failure")
-    assert "100% tests passed" in out and "qp_double" in out and "qp_float" in out
+    assert "100% tests passed" in out
+    suites = ("qp_double", "qp_float", "rti_double_full", "rti_float_full",
+              "rti_double_no_qp_iterations", "rti_float_no_qp_iterations")
+    assert all(suite in out for suite in suites), out
 
 
 def test_a_controller_dir_without_cmakelists_is_a_clear_error(tmp_path):
