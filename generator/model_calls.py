@@ -46,6 +46,12 @@ class ModelCall:
     inputs: tuple[Argument, ...]
     outputs: tuple[Argument, ...]
 
+    def parameters(self, real: str) -> list[str]:
+        """The wrapper's parameter declarations, inputs first."""
+        return ([f"const {real} *{a.name}" for a in self.inputs]
+                + [f"{real} *const {a.name}[{a.count}]" if a.count else f"{real} *{a.name}"
+                   for a in self.outputs])
+
 
 def _shape(rows: int, columns: int) -> str:
     return str(rows) if columns == 1 else f"{rows}x{columns}"

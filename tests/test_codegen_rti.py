@@ -319,3 +319,23 @@ def test_a_program_that_includes_only_the_public_header_runs(generated, tmp_path
     assert done.returncode == 0 and done.stderr == "", done.stderr
     run = subprocess.run([str(binary)], capture_output=True, text=True)
     assert run.returncode == 0 and run.stdout.endswith("OK\n"), run.stdout
+
+
+def test_model_call_wrappers_follow_the_casadi_signatures():
+    import casadi as ca
+    from attitude_nmpc.casadi_c import CFunction
+    from attitude_nmpc.model_calls import model_calls
+    a, b = ca.SX.sym("a", 6, 3), ca.SX.sym("b", 2)
+    numbered = ca.Function("f", [a, b], [a[0, :], a[1, :], b, 2 * b],
+                           ["a", "b"], ["rows_0", "rows_1", "rows_2x", "c"])
+    (call,) = model_calls([CFunction("pq_model_f", numbered)], "pq_model_")
+    assert call.wrapper == "model_f" and call.function == "pq_model_f"
+    assert [(x.name, x.shape, x.first, x.count) for x in call.outputs] == [
+        ("rows", "1x3", 0, 2), ("rows_2x", "2", 2, 0), ("c", "2", 3, 0)]
+    assert call.parameters("real") == ["const real *a", "const real *b",
+                                       "real *const rows[2]", "real *rows_2x", "real *c"]
+    assert [slot for x in call.outputs for slot in x.slots] == [
+        (0, "rows[0]"), (1, "rows[1]"), (2, "rows_2x"), (3, "c")]
+    clash = ca.Function("g", [b], [b], ["arg"], ["y"])  # "arg" is the wrapper's own array
+    with pytest.raises(ValueError, match="C parameter names"):
+        model_calls([CFunction("pq_model_g", clash)], "pq_model_")

@@ -1,12 +1,13 @@
 /*
  * ladder.c: the feedback after the checks of the input (python_rti.py's feedback): the
- * subproblems and the fallback ladder's rungs; see rti.h. The QP with the exact terminal ellipsoid, warm-started; the plan rolled through
- * the nonlinear model and tested; while it is not certified, a relinearization along the
- * new plan from the measured state and another subproblem (at most MAX_LINEARIZATIONS);
- * when a subproblem has no solution (the OCP is infeasible), its exact-penalty version gives
- * the least-violation plan and the relinearization stops. Then the rungs: the certified plan,
- * the last certified plan shifted (same set point), the last subproblem's plan uncertified,
- * the saturated CTC law. The applied torque is clipped: |u_i| <= u_max_i always.
+ * subproblems and the fallback ladder's rungs; see rti.h. The QP with the exact terminal
+ * ellipsoid, warm-started; the plan rolled through the nonlinear model and tested; while it
+ * is not certified, a relinearization along the new plan from the measured state and
+ * another subproblem (at most MAX_LINEARIZATIONS); when a subproblem has no solution (the OCP
+ * is infeasible), its exact-penalty version gives the least-violation plan and the
+ * relinearization stops. Then the rungs: the certified plan, the last certified plan shifted
+ * (same set point), the last subproblem's plan uncertified, the saturated CTC law. The
+ * applied torque is clipped: |u_i| <= u_max_i always.
  */
 #include "rti.h"
 

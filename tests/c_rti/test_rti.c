@@ -166,7 +166,9 @@ static void test_condensing(void)
                 h += input_hessian[(i % NU) * NU + j % NU];
             }
             H_scale = ABS(h) > H_scale ? ABS(h) : H_scale;
-            check(close_to(ws->qp_H[i][j], h, ABS(h) + LIT(1e-3)), t, "H", (double)(ws->qp_H[i][j] - h));
+            /* relative, with a floor of 1e-3 (the entries of H are 1e-6 .. 1) */
+            check(close_to(ws->qp_H[i][j], h, ABS(h) + LIT(1e-3)), t, "H",
+                  (double)(ws->qp_H[i][j] - h));
         }
     }
     check(H_scale > LIT(0.0), t, "H is not zero", (double)H_scale);
