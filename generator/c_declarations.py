@@ -59,10 +59,6 @@ class Struct:
         lines.append(f"}} {self.name};")
         return "\n".join(lines)
 
-    def bytes(self, sizes: dict[str, int]) -> int:
-        """The size of the struct without padding, for sizes of the field types."""
-        return sum(sizes[f.ctype] * f.elements for f in self.fields)
-
     def aligned_size(self, sizes: dict[str, int]) -> int:
         """sizeof of the struct for field types aligned to their size (int, float, double
         on the x86-64 and the Cortex-M ABIs): each field at the next multiple of its

@@ -147,3 +147,5 @@ def test_pip_install_into_a_fresh_venv(tmp_path):
     for folder in (templates, c_runtime):
         assert folder.parent == package_dir, folder
         assert any(folder.iterdir()), f"{folder} is empty"
+    # the hand-written C of the RTI backend, in its folders (copied into every controller)
+    assert (c_runtime / "qp" / "qcqp.c").is_file() and (c_runtime / "rti" / "api.c").is_file()

@@ -17,7 +17,7 @@ def test_generate_with_a_name_and_float(tmp_path, capsys):
 
 def test_default_name_is_the_configurations(tmp_path):
     assert cli.main(["generate", str(PAPER_TOML), "-o", str(tmp_path)]) == 0
-    assert (tmp_path / "paper_quad.h").is_file() and (tmp_path / "paper_quad.c").is_file()
+    assert (tmp_path / "paper_quad.h").is_file() and (tmp_path / "paper_quad_model.c").is_file()
 
 
 def test_bad_config_exits_2(tmp_path, capsys):

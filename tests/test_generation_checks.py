@@ -36,7 +36,7 @@ def test_gains_that_break_invariance_are_refused_unless_forced(tmp_path, capsys)
     assert cli.main(["generate", str(path), "-o", str(out), "--force"]) == 0
     err = capsys.readouterr().err
     assert "warning" in err and "C3_invariance_lmi fails" in err
-    assert (out / "paper_quad.c").is_file()
+    assert (out / "paper_quad_model.c").is_file()
 
 
 def test_impossible_torque_limits_are_refused(tmp_path, capsys):
