@@ -3,6 +3,7 @@ determinism, prefixing, single precision), the C API's answers to bad input, and
 steps against python-rti. The closed-loop lockstep is in test_c_rti_lockstep.py."""
 import math
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,8 +21,9 @@ from attitude_nmpc.resources import c_runtime_dir
 from helpers.paths import PAPER_TOML
 
 NAME = "paper_quad"
-OWN_FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}.c", f"{NAME}_model.c", f"{NAME}_model.h",
-             "nmpc_rt_config.h", "CMakeLists.txt", "README.md"}
+OWN_FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}_internal.h", f"{NAME}_model.c",
+             f"{NAME}_model.h", f"{NAME}_model_calls.h", "nmpc_rt_config.h", "nmpc_rti_config.h",
+             "CMakeLists.txt", "README.md"}
 # Symbols no object of a generated controller may need: dynamic memory, stdio, process exit.
 FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprintf", "snprintf",
              "vprintf", "vfprintf", "puts", "fputs", "putchar", "fputc", "putc", "fopen",
@@ -86,15 +88,18 @@ def test_generate_writes_its_files_replaces_them_and_touches_nothing_else(config
     out = tmp_path / "controller"
     out.mkdir()
     (out / "firmware_notes.txt").write_text("mine")
-    (out / f"{NAME}.c").write_text("stale")
+    (out / f"{NAME}.h").write_text("stale")
     written = codegen_rti.generate(config, out, NAME, "double")
-    runtime = {p.name for p in c_runtime_dir().iterdir() if p.suffix in (".c", ".h")}
-    assert {p.name for p in written} == OWN_FILES | runtime
-    assert {p.name for p in out.iterdir()} == OWN_FILES | runtime | {"firmware_notes.txt"}
+    runtime = {p.name: p for p in codegen_rti.runtime_files()}
+    # the QP runtime and the controller's C, not the other folders of c_runtime/
+    assert {"qcqp.c", "nmpc_rt.h", "rti.h", "api.c", "ladder.c"} <= set(runtime)
+    assert {p.parent.name for p in runtime.values()} == {"qp", "rti"}
+    assert {p.name for p in written} == OWN_FILES | set(runtime)
+    assert {p.name for p in out.iterdir()} == OWN_FILES | set(runtime) | {"firmware_notes.txt"}
     assert (out / "firmware_notes.txt").read_text() == "mine"
-    assert (out / f"{NAME}.c").read_text().startswith("/*")
-    for name in runtime:  # a verbatim copy of the runtime
-        assert (out / name).read_bytes() == (c_runtime_dir() / name).read_bytes()
+    assert (out / f"{NAME}.h").read_text().startswith("/*")
+    for name, source in runtime.items():  # a verbatim copy of the hand-written C
+        assert (out / name).read_bytes() == source.read_bytes()
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -107,7 +112,8 @@ def test_generating_twice_is_byte_identical(config, generated, tmp_path, precisi
         assert (tmp_path / name).read_bytes() == (first / name).read_bytes(), name
 
 
-@pytest.mark.parametrize("name", ["Paper", "1quad", "quad-x", "", "qp", "linalg", "nmpc_rt"])
+@pytest.mark.parametrize("name", ["Paper", "1quad", "quad-x", "", "qp", "linalg", "nmpc_rt",
+                                  "rti"])
 def test_invalid_names_are_refused(config, tmp_path, name):
     with pytest.raises(codegen_rti.GenerateError, match="invalid controller name"):
         codegen_rti.generate(config, tmp_path, name, "double")
@@ -277,11 +283,11 @@ def test_cdef_layout_is_the_compiled_layout(config, generated, tmp_path, precisi
     lay = codegen_rti.layout(config, NAME, precision)
     declarations = codegen_rti.api(lay)
     ffi = cffi.FFI()
-    ffi.cdef(declarations.cdef())
-    probe = ["#include <stddef.h>", "#include <stdio.h>", f'#include "{NAME}.h"',
+    ffi.cdef(codegen_rti.cdef(config, NAME, precision))
+    probe = ["#include <stddef.h>", "#include <stdio.h>", f'#include "{NAME}_internal.h"',
              "int main(void)", "{"]
     expected = []
-    for struct in declarations.structs:
+    for struct in (*declarations.structs, codegen_rti.workspace_layout(lay)):
         probe.append(f'    printf("%lu\\n", (unsigned long)sizeof({struct.name}));')
         expected.append(ffi.sizeof(struct.name))
         for field in struct.fields:
@@ -296,3 +302,43 @@ def test_cdef_layout_is_the_compiled_layout(config, generated, tmp_path, precisi
     printed = subprocess.run([str(tmp_path / "probe")], capture_output=True, text=True,
                              check=True).stdout.split()
     assert [int(v) for v in printed] == expected
+    # the opaque block is exactly the layout's size (computed in Python for the target)
+    layout_size = ffi.sizeof(f"{NAME}_workspace_layout")
+    assert layout_size == codegen_rti.workspace_bytes(lay) == ffi.sizeof(f"{NAME}_workspace")
+    assert ffi.alignof(f"{NAME}_workspace_layout") == ffi.alignof(f"{NAME}_workspace")
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_a_program_that_includes_only_the_public_header_runs(generated, tmp_path, precision):
+    """The rule for users: <name>.h alone (the workspace an opaque block) is enough."""
+    source = generated[precision]
+    program = Path(__file__).resolve().parent / "public" / "header_only.c"
+    assert f'"{NAME}_internal.h"' not in (source / f"{NAME}.h").read_text()
+    binary = tmp_path / "header_only"
+    done = subprocess.run([*cbuild.compiler(), *cbuild.STRICT_FLAGS, "-O2", f"-I{source}",
+                           f"-DCONTROLLER={NAME}", f"-DCONTROLLER_UPPER={NAME.upper()}",
+                           str(program), *map(str, cbuild.sources(source)), "-o", str(binary),
+                           "-lm"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    run = subprocess.run([str(binary)], capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.endswith("OK\n"), run.stdout
+
+
+def test_model_call_wrappers_follow_the_casadi_signatures():
+    import casadi as ca
+    from attitude_nmpc.casadi_c import CFunction
+    from attitude_nmpc.model_calls import model_calls
+    a, b = ca.SX.sym("a", 6, 3), ca.SX.sym("b", 2)
+    numbered = ca.Function("f", [a, b], [a[0, :], a[1, :], b, 2 * b],
+                           ["a", "b"], ["rows_0", "rows_1", "rows_2x", "c"])
+    (call,) = model_calls([CFunction("pq_model_f", numbered)], "pq_model_")
+    assert call.wrapper == "model_f" and call.function == "pq_model_f"
+    assert [(x.name, x.shape, x.first, x.count) for x in call.outputs] == [
+        ("rows", "1x3", 0, 2), ("rows_2x", "2", 2, 0), ("c", "2", 3, 0)]
+    assert call.parameters("real") == ["const real *a", "const real *b",
+                                       "real *const rows[2]", "real *rows_2x", "real *c"]
+    assert [slot for x in call.outputs for slot in x.slots] == [
+        (0, "rows[0]"), (1, "rows[1]"), (2, "rows_2x"), (3, "c")]
+    clash = ca.Function("g", [b], [b], ["arg"], ["y"])  # "arg" is the wrapper's own array
+    with pytest.raises(ValueError, match="C parameter names"):
+        model_calls([CFunction("pq_model_g", clash)], "pq_model_")

@@ -191,7 +191,7 @@ def test_float_qcqp_against_double(c_float):
 
 
 def test_runtime_symbols_are_prefixed_and_free_of_forbidden_calls(tmp_path):
-    runtime = c_runtime_dir()
+    runtime = c_runtime_dir() / "qp"
     (tmp_path / "nmpc_rt_config.h").write_text(
         "#define NMPC_RT_PREFIX sym_test_\n#define NMPC_RT_SINGLE_PRECISION 1\n"
         "#define NMPC_RT_QP_NMAX 15\n#define NMPC_RT_QP_MMAX 20\n")
@@ -215,7 +215,7 @@ def test_runtime_symbols_are_prefixed_and_free_of_forbidden_calls(tmp_path):
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
 def test_ctest_suite(tmp_path):
-    source = Path(__file__).resolve().parents[1] / "c_runtime"
+    source = Path(__file__).resolve().parent / "runtime"
     build = tmp_path / "build"
     for command in (["cmake", "-S", str(source), "-B", str(build)],
                     ["cmake", "--build", str(build)],

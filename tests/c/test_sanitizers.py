@@ -1,7 +1,7 @@
 """The generated controller under AddressSanitizer + UndefinedBehaviorSanitizer, in a
 standalone C harness (no Python in the process: loading ASan into Python is fragile). In
 double and float, the harness runs the `paper` and `steps` scenarios closed loop and the
-adversarial calls of the C API contract (tests/c_harness/harness.c). Any sanitizer report
+adversarial calls of the C API contract (tests/c/harness/harness.c). Any sanitizer report
 ends the process (-fno-sanitize-recover=all) with its own exit status."""
 import os
 

@@ -1,6 +1,6 @@
 """valgrind memcheck on the C hardening harness built without sanitizers (the product's -O2,
 plus -g): the `paper` and `steps` closed loops and the adversarial calls, in double and
-float (tests/c_harness/harness.c). The harness's closed-loop workspace comes from malloc,
+float (tests/c/harness/harness.c). The harness's closed-loop workspace comes from malloc,
 not zeroed, so memcheck also sees any read of a workspace field that init does not set up.
 The harness's own contract checks are asserted under ASan (test_sanitizers.py); here
 memcheck must find no error and no leak."""

@@ -1,4 +1,4 @@
-"""Builds and runs the C hardening harness (tests/c_harness/harness.c) on a generated
+"""Builds and runs the C hardening harness (tests/c/harness/harness.c) on a generated
 controller, for test_sanitizers.py and test_valgrind.py.
 
 The harness runs the `paper` and `steps` scenarios closed loop (set points written here from
@@ -14,7 +14,7 @@ from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc.simulation.scenarios import paper, steps
 
-HARNESS = Path(__file__).resolve().parents[1] / "c_harness" / "harness.c"
+HARNESS = Path(__file__).resolve().parents[1] / "c" / "harness" / "harness.c"
 CHECKS_FAILED = 3  # the harness's exit status when one of its checks failed
 
 

@@ -158,3 +158,5 @@ def test_pip_install_into_a_fresh_venv(tmp_path):
     assert (firmware / "main.c").is_file() and (firmware / "mps2_an386" / "startup.c").is_file()
     assert (cmake / "arm-none-eabi-cortex-m4f.cmake").is_file()
     assert {"api.c", "nmpc_ipopt.h"} <= {p.name for p in (c_runtime / "ipopt").iterdir()}
+    # the hand-written C of the RTI backend, in its folders (copied into every controller)
+    assert (c_runtime / "qp" / "qcqp.c").is_file() and (c_runtime / "rti" / "api.c").is_file()

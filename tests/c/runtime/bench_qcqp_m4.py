@@ -2,7 +2,7 @@
 QEMU (mps2-an386, -icount shift=0: QEMU counts instructions, not cycles), on the problems
 of bench_qcqp.py: cold, warm from the previous closed-loop step, and the plain QP.
 
-    python tests/c_runtime/bench_qcqp_m4.py [--problems 60] [--optimization -O2]
+    python tests/c/runtime/bench_qcqp_m4.py [--problems 60] [--optimization -O2]
 
 Needs arm-none-eabi-gcc with newlib and qemu-system-arm; uses the board files of
 examples/firmware/mps2_an386 (startup, semihosting, SysTick).
@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-REPO = HERE.parents[1]
-sys.path.insert(0, str(HERE.parent))
+REPO = HERE.parents[2]
+sys.path.insert(0, str(HERE.parents[1]))  # tests/: the helpers package
 
-import qp_problems  # noqa: E402
+from helpers import qp_problems  # noqa: E402
 
 CONFIG = """#define NMPC_RT_PREFIX m4_bench_
 #define NMPC_RT_SINGLE_PRECISION 1
@@ -63,7 +63,7 @@ def main() -> int:
     parser.add_argument("--optimization", choices=("-O2", "-O3", "-Os"), default="-O2")
     args = parser.parse_args()
     board = REPO / "examples" / "firmware" / "mps2_an386"
-    runtime = REPO / "c_runtime"
+    runtime = REPO / "c_runtime" / "qp"
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         (out / "nmpc_rt_config.h").write_text(CONFIG)

@@ -2,7 +2,7 @@
 m = 20), cold (lam = 0, no warm start) and warm (the active set and lam of a neighbouring
 problem, as in a closed loop). Prints medians and percentiles in microseconds.
 
-    python tests/c_runtime/bench_qcqp.py [--problems 200] [--repeats 200] [--precision double]
+    python tests/c/runtime/bench_qcqp.py [--problems 200] [--repeats 200] [--precision double]
 """
 from __future__ import annotations
 
@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # tests/: the helpers package
 
-import qp_problems  # noqa: E402
-from qp_runtime import build_runtime  # noqa: E402
+from helpers import qp_problems  # noqa: E402
+from helpers.qp_runtime import build_runtime  # noqa: E402
 
 TIMING_CDEF = """
 int {prefix}time_qcqp(void *ws, const qp_problem *qp, const qcqp_ellipsoid *ellipsoid,
