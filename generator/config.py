@@ -89,6 +89,16 @@ class IpoptSettings:
 
 
 @dataclass(frozen=True)
+class Disturbance:
+    """Optional [disturbance] table: an unknown, slowly varying body torque d that enters
+    like the control torque, its bound, and the bandwidth of its estimator (estimator.py)."""
+
+    torque_max: tuple[float, float, float]  # N m, |d_i| <= torque_max_i < constraints.torque_max_i
+    # rad/s: at the level hover the estimation error decays as exp(-bandwidth t).
+    estimator_bandwidth: float = 10.0
+
+
+@dataclass(frozen=True)
 class Config:
     name: str
     vehicle: Vehicle
@@ -97,11 +107,14 @@ class Config:
     rti: RtiSettings = field(default_factory=RtiSettings)
     ipopt: IpoptSettings = field(default_factory=IpoptSettings)
     source: str | None = None
+    disturbance: Disturbance | None = None  # None: no [disturbance] table, the nominal design
 
     def with_changes(self, **controller_changes: Any) -> "Config":
         """A copy with some [controller] values changed (validated like a file)."""
         settings = replace(self.controller, **controller_changes)
         _validate_controller(settings, self.source)
+        if self.disturbance is not None:  # its bandwidth is bounded by the sample time
+            _validate_disturbance(self.disturbance, self.constraints, settings, self.source)
         return replace(self, controller=settings)
 
 
@@ -175,6 +188,37 @@ def _validate_controller(c: ControllerSettings, source):
            f"must be one of {', '.join(repr(w) for w in TERMINAL_WEIGHTS)}", source)
     _check(c.input_delay_steps in (0, 1), k + "input_delay_steps", c.input_delay_steps,
            "must be 0 or 1", source)
+
+
+def _validate_disturbance(d: Disturbance, constraints: Constraints,
+                          controller: ControllerSettings, source):
+    k = "disturbance."
+    for i, (bound, limit) in enumerate(zip(d.torque_max, constraints.torque_max)):
+        _check(bound >= 0, f"{k}torque_max[{i}]", bound, "must be >= 0", source)
+        _check(bound < limit, f"{k}torque_max[{i}]", bound,
+               f"must be below constraints.torque_max[{i}] = {limit!r} (the torque left for "
+               "control, torque_max - disturbance.torque_max, must be > 0)", source)
+    nyquist = math.pi / controller.sample_time
+    _check(0 < d.estimator_bandwidth <= nyquist, k + "estimator_bandwidth",
+           d.estimator_bandwidth,
+           f"must be in (0, pi / controller.sample_time] = (0, {nyquist:.6g}] rad/s", source)
+
+
+def _parse_disturbance(top: _Table, constraints: Constraints, controller: ControllerSettings,
+                       source) -> Disturbance | None:
+    if "disturbance" not in top.data:
+        return None
+    t = top.table("disturbance")
+    default = Disturbance((0.0, 0.0, 0.0))
+    disturbance = Disturbance(
+        torque_max=_vector(t.key("torque_max"), t.get("torque_max"), 3, source),
+        estimator_bandwidth=_number(t.key("estimator_bandwidth"),
+                                    t.get("estimator_bandwidth",
+                                          default.estimator_bandwidth), source),
+    )
+    t.reject_unknown()
+    _validate_disturbance(disturbance, constraints, controller, source)
+    return disturbance
 
 
 def parse_config(data: dict, source: str | None = None) -> Config:
@@ -267,8 +311,10 @@ def parse_config(data: dict, source: str | None = None) -> Config:
     _check(0 <= ipopt.print_level <= 12, "ipopt.print_level", ipopt.print_level,
            "must be in [0, 12]", source)
 
+    disturbance = _parse_disturbance(top, constraints, controller, source)
+
     top.reject_unknown()
-    return Config(name, vehicle, constraints, controller, rti, ipopt, source)
+    return Config(name, vehicle, constraints, controller, rti, ipopt, source, disturbance)
 
 
 def load_config(path: str | Path) -> Config:
