@@ -10,6 +10,11 @@ docstring says how its margin is normalized):
   delta, from points of the terminal set. This is where the continuous P of (37) fails the
   decrease condition and the discrete P of design.py holds (errata 10).
 
+With a [disturbance] table the torque limits of these checks are the torque left for control,
+torque_max - disturbance.torque_max (design.py says why), and three checks are added: the
+reduced box still leaves a terminal set, and the two certificates of the disturbance
+estimator (estimator.py).
+
 The sample: a fixed seed, set points with |phi_d|, |theta_d| < angle_max and any psi_d,
 eps = design.eps(eta_d) per (33), half of the points on the boundary of the ellipsoid
 (x - x_e)' S (x - x_e) = eps^2 (where invariance and admissibility are tightest), half
@@ -26,6 +31,7 @@ import numpy as np
 
 from .config import Config
 from .design import Design, design as run_design
+from .estimator import DisturbanceEstimator
 from .model import Model, build_model
 
 SAMPLES = 4000
@@ -37,6 +43,11 @@ SEED = 2024
 # Bartels-Stewart solve, or of the root of (20), about 1e-15. 1e-12 leaves three decades
 # for stiffer tunings and still rejects anything that is a real violation.
 ROUNDOFF = 1e-12
+
+# The terminal set at the level set point must have a radius of at least this fraction of the
+# angle limit: below it the torque (20) or rate (33) limits leave no usable terminal set, and
+# no plan can be certified (the OCP (12c) is then infeasible at every step in practice).
+MIN_TERMINAL_FRACTION = 1e-3
 
 
 @dataclass(frozen=True)
@@ -185,7 +196,8 @@ def c1_bound(d: Design, rate_max: float) -> Certificate:
 
 
 def c2_bound(d: Design, torque_max) -> Certificate:
-    """C2 (15) by Proposition 2: on X_f, |u_CTC,i| <= (C_i + M_i eps) eps (21)-(22).
+    """C2 (15) by Proposition 2: on X_f, |u_CTC,i| <= (C_i + M_i eps) eps (21)-(22), with
+    torque_max the box of Procedure 1 (the torque left for control).
 
     Margin: min_i 1 - (C_i eps + M_i eps^2) / u_max,i at the largest eps of any set point.
     It is zero when eps_max binds (20); a round-off residual (|margin| <= ROUNDOFF) is
@@ -214,6 +226,35 @@ def c4_lyapunov(d: Design) -> Certificate:
     margin = _definiteness(P) if residual <= ROUNDOFF else -residual
     return _certificate("C4_lyapunov", margin,
                         "C4: (16) with the continuous P, Lyapunov identity (37)-(41)")
+
+
+def reduced_terminal_set(d: Design) -> Certificate:
+    """With a [disturbance] table: the torque left for control still leaves a terminal set,
+    a radius (33) at the level set point of at least MIN_TERMINAL_FRACTION of the angle
+    limit (the check `generate` makes of every design). Margin: that radius / angle_max -
+    MIN_TERMINAL_FRACTION."""
+    margin = _largest_terminal_radius(d) / d.angle_max - MIN_TERMINAL_FRACTION
+    return _certificate("reduced_terminal_set", margin,
+                        "torque_max - disturbance.torque_max leaves a terminal set (33) of "
+                        f"at least {MIN_TERMINAL_FRACTION:g} angle_max")
+
+
+def estimator_spectral_radius(estimator: DisturbanceEstimator) -> Certificate:
+    """The estimation error of d_hat is stable on the linearization of the augmented model:
+    spectral radius of I - L G < 1 over the envelope grid (estimator.py). Margin:
+    1 - the largest spectral radius."""
+    return _certificate("estimator_spectral_radius", 1.0 - estimator.spectral_radius.value,
+                        "disturbance estimator: spectral radius of the error dynamics < 1 "
+                        "at every grid point of the envelope", strict=True)
+
+
+def estimator_contraction(estimator: DisturbanceEstimator) -> Certificate:
+    """The estimation error contracts in the 2-norm at every grid point of the envelope,
+    which covers the nonlinear error and the clamp (estimator.py). Margin: 1 - the largest
+    ||I - L G||_2."""
+    return _certificate("estimator_contraction", 1.0 - estimator.contraction.value,
+                        "disturbance estimator: ||I - L G||_2 < 1 at every grid point of "
+                        "the envelope (nonlinear error, clamped)", strict=True)
 
 
 # ---------------------------------------------------------------------------------------
@@ -276,8 +317,9 @@ def c1_sampled(sample: TerminalSetSample, ev: _Evaluation, angle_max: float,
 
 
 def c2_sampled(ev: _Evaluation, torque_max) -> Certificate:
-    """C2 on the sample; u_CTC(x) is also the torque the sampled controller holds, so this
-    is its input admissibility. Margin: 1 - max_i |u_i| / u_max,i, worst point."""
+    """C2 on the sample; u_CTC(x) is also the torque the sampled controller holds (less
+    d_hat with a disturbance), so this is its input admissibility in the box of Procedure 1.
+    Margin: 1 - max_i |u_i| / u_max,i, worst point."""
     usage = np.abs(ev.u) / np.asarray(torque_max, dtype=float)
     return _certificate("C2_sampled", 1.0 - np.max(usage),
                         "C2: u_CTC(x) within the torque limits (5) at sampled X_f points")
@@ -348,8 +390,8 @@ def certify(config: Config, design: Design | None = None, model: Model | None = 
         eps_max_positive(d),
         c1_bound(d, cons.rate_max),
         c1_sampled(sample, ev, cons.angle_max, cons.rate_max),
-        c2_bound(d, cons.torque_max),
-        c2_sampled(ev, cons.torque_max),
+        c2_bound(d, d.control_torque_max),
+        c2_sampled(ev, d.control_torque_max),
         invariance_lmi(d),
         c3_sampled(d, sample, ev),
         c4_lyapunov(d),
@@ -357,4 +399,7 @@ def certify(config: Config, design: Design | None = None, model: Model | None = 
         sampled_invariance(d, sample, ev),
         by_weight[d.terminal_weight],
     )
+    if d.estimator is not None:
+        certificates += (reduced_terminal_set(d), estimator_spectral_radius(d.estimator),
+                         estimator_contraction(d.estimator))
     return Certification(certificates, by_weight, samples, seed)

@@ -1,16 +1,32 @@
 """Offline design of the paper's Procedure 1: C, M, eps_max, L, K, R*, and the terminal weight P.
 
+With a [disturbance] table (an unknown constant body torque d, |d_i| <= d_max,i), the terminal
+ingredients are those of the offset-free controller. At the set point the equilibrium torque
+is u_e = -d_hat, the CTC terminal law is u_CTC(x) - d_hat, and the stage cost penalizes
+u - u_e = u_CTC(x). With d_hat = d the terminal closed loop is then the nominal CTC loop, with
+the same stage cost, and only its admissibility changes: |u_CTC,i(x) - d_hat,i| <= u_max,i for
+every |d_hat,i| <= d_max,i needs |u_CTC,i(x)| <= u_max,i - d_max,i. So Procedure 1 runs on the
+torque left for control, u_max - d_max: eps_max (20), hence L (23), R* (38) and the
+continuous and discrete P shrink with it, so does the radius (33) where eps_max binds, and C2
+(15) is checked against it.
+The estimation transient (d_hat != d) is not covered by these certificates. The estimator of
+d_hat is designed in estimator.py.
+
 Equation numbers are those of nmpc-attitude-ctc.md; errata.md items are cited as "errata N".
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
 
 from .config import Config
+
+if TYPE_CHECKING:
+    from .estimator import DisturbanceEstimator
 
 # Stage weight inflation in the discrete Lyapunov equation (errata 10): the torque, not mu,
 # is held over a sample, which the double-integrator model of the sampled CTC loop ignores.
@@ -38,6 +54,9 @@ class Design:
     eps_rate_bound: float  # omega_max / sqrt(1 + sin^2 phi_max), third term of (33)
     angle_max: float  # rad
     sample_time: float
+    # The torque box of Procedure 1: torque_max, less disturbance.torque_max with the table.
+    control_torque_max: np.ndarray
+    estimator: DisturbanceEstimator | None = None  # with a [disturbance] table
 
     @property
     def P(self) -> np.ndarray:
@@ -100,8 +119,17 @@ def _symmetric(a):
     return 0.5 * (a + a.T)
 
 
+def control_torque_max(config: Config) -> np.ndarray:
+    """The torque left for control: torque_max, less the disturbance bound with the table."""
+    torque_max = np.asarray(config.constraints.torque_max, dtype=float)
+    if config.disturbance is None:
+        return torque_max
+    return torque_max - np.asarray(config.disturbance.torque_max, dtype=float)
+
+
 def design(config: Config) -> Design:
-    """Run Procedure 1 for a configuration."""
+    """Run Procedure 1 for a configuration, and design the disturbance estimator if it has
+    a [disturbance] table."""
     inertia = config.vehicle.inertia
     cons = config.constraints
     ctl = config.controller
@@ -109,7 +137,8 @@ def design(config: Config) -> Design:
 
     C = constant_C(inertia, phi_max)
     M = constant_M(inertia, phi_max)
-    eps_max = largest_eps(C, M, cons.torque_max)
+    u_control = control_torque_max(config)
+    eps_max = largest_eps(C, M, u_control)
     L = float(np.sum((C + M * eps_max) ** 2))
     K = gain_matrix(ctl.K_angle, ctl.K_rate)
     A_K = closed_loop_matrix(K)
@@ -123,6 +152,12 @@ def design(config: Config) -> Design:
     stage = (1 + DISCRETE_STAGE_INFLATION) * ctl.sample_time * (Q + R_star)
     P_disc = _symmetric(scipy.linalg.solve_discrete_lyapunov(A_d.T, stage))
     rate_bound = cons.rate_max / math.sqrt(1 + math.sin(phi_max) ** 2)
-    return Design(C=C, M=M, eps_max=eps_max, L=L, K=K, A_K=A_K, S=S, Q=Q, R=R, R_star=R_star,
-                  P_continuous=P_cont, P_discrete=P_disc, terminal_weight=ctl.terminal_weight,
-                  eps_rate_bound=rate_bound, angle_max=phi_max, sample_time=ctl.sample_time)
+    d = Design(C=C, M=M, eps_max=eps_max, L=L, K=K, A_K=A_K, S=S, Q=Q, R=R, R_star=R_star,
+               P_continuous=P_cont, P_discrete=P_disc, terminal_weight=ctl.terminal_weight,
+               eps_rate_bound=rate_bound, angle_max=phi_max, sample_time=ctl.sample_time,
+               control_torque_max=u_control)
+    if config.disturbance is None:
+        return d
+    # Imported here: the estimator evaluates the model, and model.py imports this module.
+    from .estimator import design_estimator
+    return replace(d, estimator=design_estimator(config, d))

@@ -6,14 +6,9 @@ paper's argument does not cover.
 """
 from __future__ import annotations
 
-from .certificates import certify
+from .certificates import MIN_TERMINAL_FRACTION, certify
 from .config import Config
 from .design import design as run_design
-
-# The terminal set at the level set point must have a radius of at least this fraction of the
-# angle limit: below it the torque (20) or rate (33) limits leave no usable terminal set, and
-# no plan can be certified (the OCP (12c) is then infeasible at every step in practice).
-MIN_TERMINAL_FRACTION = 1e-3
 
 
 def refusals(config: Config) -> list[str]:
@@ -22,9 +17,11 @@ def refusals(config: Config) -> list[str]:
     reasons = []
     hover_radius = d.eps([0.0, 0.0, 0.0])
     if hover_radius < MIN_TERMINAL_FRACTION * d.angle_max:
+        torque = ("the torque limits" if config.disturbance is None else
+                  "the torque left for control torque_max - disturbance.torque_max")
         reasons.append(
             f"impossible limits: the terminal set (33) at the level set point has radius "
-            f"{hover_radius:.3g} (eps_max {d.eps_max:.3g} from the torque limits (20), "
+            f"{hover_radius:.3g} (eps_max {d.eps_max:.3g} from {torque} (20), "
             f"{d.eps_rate_bound:.3g} from the rate limit), below {MIN_TERMINAL_FRACTION:g} of "
             f"the angle limit {d.angle_max:.3g} rad: no plan can be certified")
     for c in certify(config, d).certificates:

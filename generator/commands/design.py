@@ -1,4 +1,5 @@
-"""`attitude-nmpc design CONFIG [--json]`: Procedure 1 and its certificates.
+"""`attitude-nmpc design CONFIG [--json]`: Procedure 1 and its certificates, and with a
+[disturbance] table the torque left for control and the disturbance estimator.
 
 Exit status: 0 when every certificate holds, 1 when one fails, 2 for a bad configuration
 (a ConfigError, reported by cli.main).
@@ -13,6 +14,7 @@ import numpy as np
 from ..certificates import Certification, certify
 from ..config import load_config
 from ..design import Design, design
+from ..estimator import DisturbanceEstimator, Worst
 
 EXIT_CERTIFIED = 0
 EXIT_CERTIFICATE_FAILS = 1
@@ -68,9 +70,33 @@ def _vector(a) -> list:
     return [_number(v) for v in np.ravel(a)]
 
 
+def _worst_json(worst: Worst) -> dict:
+    return {"value": _number(worst.value), "x": _vector(worst.at.x),
+            "net_torque": _vector(worst.at.net_torque)}
+
+
+def disturbance_json(d: Design) -> dict:
+    """The "disturbance" entry of --json (with a [disturbance] table)."""
+    e = d.estimator
+    return {
+        "torque_max": _vector(e.bound),
+        "control_torque_max": _vector(d.control_torque_max),
+        "estimator": {
+            "bandwidth": _number(e.bandwidth),
+            "pole": _number(e.pole),
+            "gain": _matrix(e.gain),
+            "set_point_spectral_radius": _worst_json(e.set_point_spectral_radius),
+            "spectral_radius": _worst_json(e.spectral_radius),
+            "contraction": _worst_json(e.contraction),
+            "grid_points": e.grid_points,
+        },
+    }
+
+
 def design_json(d: Design, certification: Certification) -> dict:
     """The --json object. Keys C, M, eps_max, L, K, Q, P, R_star, R, certificates are a
-    contract; the others are extras."""
+    contract; the others are extras ("disturbance" only with a [disturbance] table)."""
+    extras = {} if d.estimator is None else {"disturbance": disturbance_json(d)}
     return {
         "C": _vector(d.C),
         "M": _vector(d.M),
@@ -96,6 +122,7 @@ def design_json(d: Design, certification: Certification) -> dict:
                               for eta_d in _set_points(d)],
         "samples": certification.samples,
         "seed": certification.seed,
+        **extras,
     }
 
 
@@ -105,11 +132,44 @@ def _format_matrix(a, indent: str) -> str:
     return "\n".join(indent + "[" + row + " ]" for row in rows)
 
 
+def _format_vector(a) -> str:
+    return " ".join(f"{v:.5g}" for v in a)
+
+
+def _format_worst(worst: Worst) -> str:
+    x = worst.at.x
+    return (f"{worst.value:.5f} (margin {1.0 - worst.value:.3e}) at phi = "
+            f"{np.degrees(x[0]):.2f} deg, theta = {np.degrees(x[1]):.2f} deg, eta_dot = "
+            f"[{_format_vector(x[3:])}] rad/s, net torque = "
+            f"[{_format_vector(worst.at.net_torque)}] N m")
+
+
+def estimator_report(e: DisturbanceEstimator, indent: str) -> list[str]:
+    """The lines on the disturbance estimator: its law, gain and certificate."""
+    return [
+        "Disturbance estimator (estimator.py): d_hat = clamp(d_hat- + L (eta_dot - "
+        "RK4(x-, u- + d_hat-)[3:6]), -d_max, d_max)",
+        f"  bandwidth {e.bandwidth:g} rad/s: error eigenvalue at the level hover "
+        f"exp(-bandwidth delta) = {e.pole:.5f}",
+        "  L (N m per rad/s)", _format_matrix(e.gain, indent),
+        f"  worst spectral radius of I - L G ({e.grid_points} grid points of the envelope: "
+        "|phi|, |theta| <= angle_max, |omega_i| <= rate_max, |u + d| <= torque_max + d_max)",
+        f"    at the set points    {_format_worst(e.set_point_spectral_radius)}",
+        f"    over the envelope    {_format_worst(e.spectral_radius)}",
+        f"  worst ||I - L G||_2    {_format_worst(e.contraction)}", ""]
+
+
 def design_report(name: str, source: str | None, d: Design, cert: Certification) -> str:
-    """The readable report: Table 1 quantities, certificates, eps (33) at a few set points."""
+    """The readable report: Table 1 quantities, certificates, eps (33) at a few set points,
+    and with a [disturbance] table the torque left for control and the estimator."""
     indent = " " * 6
-    lines = [f"attitude-nmpc design: {name}" + (f" ({source})" if source else ""), "",
-             "Procedure 1 (SI units; Table 1 as corrected in errata.md)",
+    lines = [f"attitude-nmpc design: {name}" + (f" ({source})" if source else ""), ""]
+    if d.estimator is not None:
+        lines += [f"Disturbance bound d_max = [{_format_vector(d.estimator.bound)}] N m: "
+                  "Procedure 1 runs on the torque left for control,",
+                  f"  torque_max - d_max = [{_format_vector(d.control_torque_max)}] N m "
+                  "(u_e = -d_hat at the set point; the CTC terminal law cancels d_hat)", ""]
+    lines += ["Procedure 1 (SI units; Table 1 as corrected in errata.md)",
              f"  C (18)        {' '.join(f'{v:.5g}' for v in d.C)}",
              f"  M (19)        {' '.join(f'{v:.5g}' for v in d.M)}",
              f"  eps_max (20)  {d.eps_max:.5g}",
@@ -130,6 +190,8 @@ def design_report(name: str, source: str | None, d: Design, cert: Certification)
         lines.append(f"  phi_d = {np.degrees(eta_d[0]):6.2f} deg: eps = {d.eps(eta_d):.5g}"
                      f"  ({binding} term binds)")
     lines.append("")
+    if d.estimator is not None:
+        lines += estimator_report(d.estimator, indent)
 
     lines.append(f"Certificates ({cert.samples} sampled points of X_f, seed {cert.seed}; "
                  "margin >= 0 holds)")

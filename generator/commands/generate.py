@@ -20,7 +20,8 @@ nothing but a C99 compiler and libm. Existing files of the same names are replac
 else in DIR is touched.
 
 A design that `attitude-nmpc design` does not certify (a failing certificate, or limits that
-leave no terminal set) is refused (exit 1) unless --force is given."""
+leave no terminal set, with a [disturbance] table those of the torque left for control) is
+refused (exit 1) unless --force is given."""
 
 BACKENDS = {
     "rti": "attitude_nmpc.codegen_rti:generate",  # SQP-RTI with the dense QP of c_runtime/
