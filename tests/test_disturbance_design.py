@@ -17,7 +17,7 @@ from attitude_nmpc.estimator import envelope_grid, error_matrices, rate_input_ja
 from attitude_nmpc.generation_checks import refusals
 from attitude_nmpc.model import build_model
 
-from conftest import PAPER_TOML
+from conftest import CRAZYFLIE_TOML, PAPER_TOML
 
 PAPER_TEXT = PAPER_TOML.read_text(encoding="utf-8")
 INERTIA = np.array([1.4e-5, 1.4e-5, 2.2e-5])  # examples/paper.toml
@@ -217,24 +217,65 @@ def test_the_gain_inverts_the_hover_prediction(quarter):
     np.testing.assert_array_equal(e.bound, QUARTER)
 
 
-def test_the_set_point_certificate_by_hand(quarter):
-    # At a set point (x = [eta_d, 0], net torque 0) the rate Jacobian is delta W^-1(eta) J^-1
-    # (3): the error matrix is I - (1 - p) J W^-1 J^-1, on the same 7 x 7 grid of angles.
-    e = quarter.estimator
+def set_point_radius_by_hand(angle_max, pole):
+    """The worst spectral radius at the set points of the 7 x 7 grid of angles, apart from
+    estimator.py. At a set point (x = [eta_d, 0], net torque 0) the rate Jacobian of RK4 is
+    delta W^-1(eta) J^-1 (3), so the error matrix is I - (1 - p) J W^-1 J^-1."""
     J = np.diag(INERTIA)
+    s, c, t = math.sin, math.cos, math.tan
     worst = 0.0
-    for phi in np.linspace(-ANGLE_MAX, ANGLE_MAX, 7):
-        for theta in np.linspace(-ANGLE_MAX, ANGLE_MAX, 7):
-            s, c, t = math.sin, math.cos, math.tan
+    for phi in np.linspace(-angle_max, angle_max, 7):
+        for theta in np.linspace(-angle_max, angle_max, 7):
             W_inv = np.array([[1, s(phi) * t(theta), c(phi) * t(theta)],
                               [0, c(phi), -s(phi)],
                               [0, s(phi) / c(theta), c(phi) / c(theta)]])
-            E = np.eye(3) - (1 - e.pole) * J @ W_inv @ np.linalg.inv(J)
+            E = np.eye(3) - (1 - pole) * J @ W_inv @ np.linalg.inv(J)
             worst = max(worst, np.max(np.abs(np.linalg.eigvals(E))))
+    return worst
+
+
+def test_the_set_point_certificate_by_hand(quarter):
+    e = quarter.estimator
     # RK4 with the torque held reproduces delta W^-1 J^-1 up to round-off at an
     # equilibrium; eigenvalues of a 3x3 to ~1e-15.
-    assert e.set_point_spectral_radius.value == pytest.approx(worst, abs=1e-12)
+    assert e.set_point_spectral_radius.value == \
+        pytest.approx(set_point_radius_by_hand(ANGLE_MAX, e.pole), abs=1e-12)
     assert e.set_point_spectral_radius.value > e.pole  # the tilt couples the axes
+
+
+def test_a_near_deadbeat_gain_fails_at_steep_tilts(tmp_path, capsys):
+    # 300 rad/s (p = 0.05) inverts the hover prediction almost in one sample; at 60 deg the
+    # tilt makes J W^-1 J^-1 far from I, and the error grows: rho = 1.175 at the set points.
+    path = tmp_path / "steep.toml"
+    path.write_text(PAPER_TEXT.replace("angle_max_deg = 5.0", "angle_max_deg = 60.0")
+                    + "\n[disturbance]\ntorque_max = [1e-4, 1e-4, 1e-4]\n"
+                    "estimator_bandwidth = 300.0\n", encoding="utf-8")
+    config = load_config(path)
+    d = design(config)
+    e = d.estimator
+    assert e.set_point_spectral_radius.value == \
+        pytest.approx(set_point_radius_by_hand(math.radians(60), e.pole), abs=1e-12)
+    assert e.set_point_spectral_radius.value > 1.17
+    certification = certify(config, d)
+    assert not certification["estimator_spectral_radius"].holds
+    assert not certification["estimator_contraction"].holds
+    assert certification["estimator_spectral_radius"].margin == \
+        pytest.approx(1 - e.spectral_radius.value, rel=1e-15)
+
+
+def test_the_estimator_is_certified_on_the_crazyflie(tmp_path):
+    # 25 % of the Crazyflie's torque_max; its 20 deg angle limit couples the axes more.
+    text = (CRAZYFLIE_TOML.read_text(encoding="utf-8")
+            + "\n[disturbance]\ntorque_max = [6.5e-4, 6.5e-4, 0.775e-4]\n")
+    path = tmp_path / "crazyflie.toml"
+    path.write_text(text, encoding="utf-8")
+    config = load_config(path)
+    d = design(config)
+    certification = certify(config, d)
+    assert certification.all_hold
+    # Measured: rho 0.91284, ||.||_2 0.93067 (`attitude-nmpc design`).
+    assert d.estimator.spectral_radius.value == pytest.approx(0.91284, abs=1e-5)
+    assert d.estimator.contraction.value == pytest.approx(0.93067, abs=1e-5)
 
 
 def test_the_envelope_certificate(quarter):
