@@ -170,8 +170,8 @@ def design_report(name: str, source: str | None, d: Design, cert: Certification)
                   f"  torque_max - d_max = [{_format_vector(d.control_torque_max)}] N m "
                   "(u_e = -d_hat at the set point; the CTC terminal law cancels d_hat)", ""]
     lines += ["Procedure 1 (SI units; Table 1 as corrected in errata.md)",
-             f"  C (18)        {' '.join(f'{v:.5g}' for v in d.C)}",
-             f"  M (19)        {' '.join(f'{v:.5g}' for v in d.M)}",
+             f"  C (18)        {_format_vector(d.C)}",
+             f"  M (19)        {_format_vector(d.M)}",
              f"  eps_max (20)  {d.eps_max:.5g}",
              f"  L (23)        {d.L:.5g}",
              "  K (29)", _format_matrix(d.K, indent),
