@@ -15,7 +15,7 @@ from attitude_nmpc.config import ConfigError, load_config
 from attitude_nmpc.design import design, sampled_closed_loop_matrix
 from attitude_nmpc.estimator import envelope_grid, error_matrices, rate_input_jacobian
 from attitude_nmpc.generation_checks import refusals
-from attitude_nmpc.model import build_model
+from attitude_nmpc.model import as_array, build_model
 
 from conftest import CRAZYFLIE_TOML, PAPER_TOML
 
@@ -327,6 +327,33 @@ def test_the_augmented_observer_has_the_same_spectrum(quarter_config, quarter):
     at = e.spectral_radius.at
     assert np.max(np.abs(np.linalg.eigvals(error_matrices(
         G, e.gain, at.x[None], at.net_torque[None])[0]))) == e.spectral_radius.value
+
+
+def test_the_observer_contracts_on_the_nonlinear_model(quarter_config, quarter):
+    # The law of estimator.py on the RK4 model with a constant torque of 20 % of torque_max,
+    # under a stiff PD loop (2500 / s^2, 100 / s, with -d_hat) that keeps the state in the
+    # envelope of the certificate: each step shrinks ||d - d_hat|| by at most the certified
+    # worst ||I - L G||_2.
+    model = build_model(quarter_config, quarter)
+    e = quarter.estimator
+    d = 0.2 * TORQUE_MAX * np.array([1.0, -1.0, 1.0])
+    eta_d = np.array([0.02, -0.03, 0.05])
+    x, d_hat, ratios, omegas = np.zeros(6), np.zeros(3), [], []
+    for _ in range(300):
+        u = np.clip(-d_hat + INERTIA * (-2500 * (x[:3] - eta_d) - 100 * x[3:]), -TORQUE_MAX,
+                    TORQUE_MAX)
+        x_next = as_array(model.rk4(x, u + d))  # the plant
+        predicted = as_array(model.rk4(x, u + d_hat))
+        d_next = np.clip(d_hat + e.gain @ (x_next[3:] - predicted[3:]), -e.bound, e.bound)
+        ratios.append(np.linalg.norm(d - d_next) / np.linalg.norm(d - d_hat))
+        x, d_hat = x_next, d_next
+        omegas.append(as_array(model.body_rates(x)))
+        assert np.max(np.abs(x[:2])) <= ANGLE_MAX
+    assert np.max(np.abs(omegas)) <= 2.0  # rate_max, on all three axes
+    assert e.pole - 1e-3 < np.max(ratios) <= e.contraction.value  # measured 0.9061
+    # 300 steps at 0.905 per step: 1e-13 of the initial error, near the double round-off of
+    # the rate prediction error (~1e-16 rad/s against the 70 rad/s^2 d / J).
+    assert np.linalg.norm(d - d_hat) <= 1e-12 * np.linalg.norm(d)
 
 
 def test_a_slower_estimator_has_a_pole_nearer_one(tmp_path):
