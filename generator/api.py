@@ -10,13 +10,26 @@ line (attitude-nmpc ...) is a thin layer over the same functions.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 from attitude_nmpc.config import Config, load_config
 from attitude_nmpc.design.certificates import Certification, certify as _certify
 from attitude_nmpc.design.generation_checks import refusals as _refusals
-from attitude_nmpc.design.procedure import Design, design
+from attitude_nmpc.design import procedure
+from attitude_nmpc.design.procedure import Design
+from attitude_nmpc.problem.estimator import design_estimator
 from attitude_nmpc.problem.model import build_model
 
 __all__ = ["load_config", "design", "certify", "refusals"]
+
+
+def design(config: Config) -> Design:
+    """Procedure 1 for config and, with a [disturbance] table, the disturbance observer
+    designed and certified on the prediction model (Design.estimator)."""
+    d = procedure.design(config)
+    if config.disturbance is None:
+        return d
+    return replace(d, estimator=design_estimator(config, d))
 
 
 def certify(config: Config, d: Design | None = None, **sampling) -> Certification:
