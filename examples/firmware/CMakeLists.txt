@@ -11,7 +11,7 @@
 #         -semihosting-config enable=on,target=native -kernel build/nmpc_firmware.elf
 #
 # FIRMWARE_SCENARIO is the C table of set points and vehicle that
-# attitude_nmpc.target_build.write_scenario_source writes (`attitude-nmpc target-report`
+# attitude_nmpc.target.build.write_scenario_source writes (`attitude-nmpc target-report`
 # does all of the above).
 cmake_minimum_required(VERSION 3.13)
 project(nmpc_firmware LANGUAGES C)
@@ -20,7 +20,7 @@ set(CONTROLLER_DIR "" CACHE PATH
     "directory of a generated controller (attitude-nmpc generate --precision float)")
 set(CONTROLLER_NAME "" CACHE STRING "the controller's name, its C prefix")
 set(FIRMWARE_SCENARIO "" CACHE FILEPATH
-    "the scenario C file (attitude_nmpc.target_build.write_scenario_source)")
+    "the scenario C file (attitude_nmpc.target.build.write_scenario_source)")
 option(FIRMWARE_TRACE "print every step's status, time, torque and state" ON)
 
 foreach(required CONTROLLER_DIR CONTROLLER_NAME FIRMWARE_SCENARIO)

@@ -16,7 +16,7 @@
  *   end <exit status>
  *
  * Floats are IEEE-754 bits in 8 hex digits; u is the torque step k returned, x the
- * controller's input at step k. attitude_nmpc.target_build parses this text.
+ * controller's input at step k. attitude_nmpc.target.build parses this text.
  */
 #include <math.h>
 #include <stdint.h>

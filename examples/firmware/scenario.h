@@ -1,6 +1,6 @@
 /*
  * scenario.h: the closed-loop run the firmware performs. The definition is a C file that
- * attitude_nmpc.target_build.write_scenario_source() generates on the host from the
+ * attitude_nmpc.target.build.write_scenario_source() generates on the host from the
  * configuration and generator/scenarios.py, so that the target, the host build of this
  * program and the Python closed loop get the same set points (the double values of the
  * scenario rounded to float) and the same vehicle.

@@ -2,7 +2,7 @@
  * text_output.h: line-oriented console output without stdio (the firmware has no printf).
  * Items are appended to a line buffer, separated by spaces; text_line_end() writes the line
  * with one platform_write. Floats are written as their IEEE-754 bits in 8 hex digits (exact,
- * parsed by attitude_nmpc.target_build) or, for people, in %.6e-like decimal.
+ * parsed by attitude_nmpc.target.build) or, for people, in %.6e-like decimal.
  */
 #ifndef FIRMWARE_TEXT_OUTPUT_H
 #define FIRMWARE_TEXT_OUTPUT_H

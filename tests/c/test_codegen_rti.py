@@ -326,8 +326,8 @@ def test_a_program_that_includes_only_the_public_header_runs(generated, tmp_path
 
 def test_model_call_wrappers_follow_the_casadi_signatures():
     import casadi as ca
-    from attitude_nmpc.casadi_c import CFunction
-    from attitude_nmpc.model_calls import model_calls
+    from attitude_nmpc.codegen.casadi_c import CFunction
+    from attitude_nmpc.codegen.model_calls import model_calls
     a, b = ca.SX.sym("a", 6, 3), ca.SX.sym("b", 2)
     numbered = ca.Function("f", [a, b], [a[0, :], a[1, :], b, 2 * b],
                            ["a", "b"], ["rows_0", "rows_1", "rows_2x", "c"])

@@ -18,7 +18,7 @@ project(crazyflie_app_timing LANGUAGES C)
 set(CONTROLLER_DIR "" CACHE PATH "directory of a generated float controller")
 set(CONTROLLER_NAME "" CACHE STRING "the controller's name, its C prefix")
 set(FIRMWARE_SCENARIO "" CACHE FILEPATH
-    "the scenario C file (attitude_nmpc.target_build.write_scenario_source)")
+    "the scenario C file (attitude_nmpc.target.build.write_scenario_source)")
 foreach(required CONTROLLER_DIR CONTROLLER_NAME FIRMWARE_SCENARIO)
     if("${${required}}" STREQUAL "")
         message(FATAL_ERROR "crazyflie_app/qemu: set -D${required}=... (see CMakeLists.txt)")
