@@ -10,6 +10,8 @@ from attitude_nmpc import cli
 
 from helpers.paths import PAPER_TOML
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 
 def test_statistics():
     s = benchmark.Statistics.of([3.0, 1.0, 2.0, 10.0])

@@ -32,6 +32,8 @@ from attitude_nmpc.simulation.plant import Plant, PlantError, PlantOptions
 
 from helpers.paths import PAPER_TOML
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 # The macro of <name>_config.h that bounds the Euler rates the API accepts (rad/s): larger
 # |x[3..5]| are absurd (a broken gyro or estimator) and refused with a negative status.
 ABSURD_RATE_MACRO = "RATE_INPUT_MAX"

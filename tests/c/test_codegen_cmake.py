@@ -11,7 +11,8 @@ from attitude_nmpc.config import load_config
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
-pytestmark = pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
+pytestmark = [pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed"),
+              pytest.mark.slow]  # builds and runs generated C
 
 # Each controller closes a crude loop on its own: the Euler-angle double integrator with
 # eta_ddot = u / J, integrated by explicit Euler. The numbers only need to be deterministic

@@ -30,6 +30,8 @@ from attitude_nmpc.verify.lockstep_ipopt import TOLERANCE, lockstep
 
 from helpers.paths import PAPER_TOML
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 CONFIG = load_config(PAPER_TOML)
 NAME = "paper_quad"
 U_MAX = np.array(CONFIG.constraints.torque_max)
@@ -109,7 +111,8 @@ def test_each_backend_copies_only_its_own_runtime():
         assert files[path.name] == path.read_text(encoding="utf-8")
     rti = codegen_rti.runtime_files()
     assert rti and not {p.resolve() for p in rti} & {p.resolve() for p in ipopt}
-    assert not {p.name for p in rti} & set(files)
+    # (both backends have an api.c: the names may meet, the contents may not)
+    assert not [p.name for p in rti if files.get(p.name) == p.read_text(encoding="utf-8")]
 
 
 def test_templates_stay_short():

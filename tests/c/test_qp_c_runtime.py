@@ -17,6 +17,8 @@ from attitude_nmpc.resources import c_runtime_dir
 from helpers.qp_problems import attitude_qcqp, random_qcqp, random_qp
 from helpers.qp_runtime import WARNINGS, build_runtime
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 EPS_FLOAT = float(np.finfo(np.float32).eps)
 # Double lockstep: same operations in the same order, so the results agree to the last
 # bits; 1e-12 relative (the lead's lockstep requirement) leaves room for a compiler that

@@ -12,6 +12,8 @@ from attitude_nmpc.config import load_config
 from helpers import hardening_harness as harness
 from helpers.paths import PAPER_TOML
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
             "-fno-omit-frame-pointer", "-g", "-O1")
 ASAN_EXIT, UBSAN_EXIT = 98, 97  # distinct from the harness's own exit statuses (0, 2, 3)

@@ -2,9 +2,13 @@
 plus a generated controller."""
 import subprocess
 
+import pytest
+
 from attitude_nmpc import cli
 
 from helpers.paths import PAPER_TOML, REPO
+
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
 
 
 def run(*command, cwd=None):

@@ -18,7 +18,8 @@ VALGRIND = shutil.which("valgrind")
 MEMCHECK = ("valgrind", "--error-exitcode=1", "--leak-check=full")
 BUILD = ("-O2", "-g")
 
-pytestmark = pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed")
+pytestmark = [pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed"),
+              pytest.mark.slow]  # builds and runs generated C
 
 
 @pytest.fixture(scope="module")

@@ -18,6 +18,8 @@ from attitude_nmpc.simulation.metrics import BOUNDED
 
 from helpers.paths import PAPER_TOML
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 RUNS, STEPS = 6, 200
 
 

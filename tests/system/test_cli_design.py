@@ -116,6 +116,7 @@ def _copy_source_tree(destination: Path):
     shutil.copytree(REPO, destination, ignore=ignore)
 
 
+@pytest.mark.slow
 def test_pip_install_into_a_fresh_venv(tmp_path):
     """`pip install .` works offline, and the installed command runs from elsewhere and
     finds the templates and the C runtime inside the installed package."""

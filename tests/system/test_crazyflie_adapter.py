@@ -21,6 +21,8 @@ from attitude_nmpc.config import load_config
 
 from helpers.paths import CRAZYFLIE_TOML, EXAMPLES
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 APP = EXAMPLES / "crazyflie_app"
 TICK = 1e-3  # s, the stabilizer loop (RATE_MAIN_LOOP)
 THRUST_FULL_SCALE = 65535.0

@@ -25,6 +25,8 @@ from attitude_nmpc.target.build import TargetError
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 HAVE_TOOLCHAIN = all(shutil.which(f"arm-none-eabi-{tool}")
                      for tool in ("gcc", "size", "nm", "objdump", "readelf"))
 HAVE_QEMU = shutil.which("qemu-system-arm") is not None

@@ -18,6 +18,8 @@ from attitude_nmpc.problem.model import as_array, build_model
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 PAPER_TEXT = PAPER_TOML.read_text(encoding="utf-8")
 INERTIA = np.array([1.4e-5, 1.4e-5, 2.2e-5])  # examples/paper.toml
 TORQUE_MAX = np.array([43e-4, 43e-4, 17e-4])

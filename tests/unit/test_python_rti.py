@@ -54,6 +54,7 @@ def test_shift_working_set_moves_constraints_one_stage_earlier():
     assert shifted.sides == (-1, -1, 1)
 
 
+@pytest.mark.slow
 def test_paper_scenario_certifies_at_least_98_percent(paper_run, config):
     _, tr = paper_run
     assert tr.steps == 1500
@@ -155,6 +156,7 @@ def steps_run(config):
     return run_closed_loop(config, controller, steps(config), progress=False)
 
 
+@pytest.mark.slow
 def test_steps_scenario_runs_safely_through_infeasible_jumps(steps_run, config):
     tr = steps_run
     assert tr.steps == 1500

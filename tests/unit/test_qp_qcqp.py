@@ -78,7 +78,7 @@ def assert_qcqp_kkt(problem, Lq, cq, r2, result, tol=1e-9):
         assert h >= -TOLERANCE * r2  # active within the band: complementarity
 
 
-@pytest.mark.parametrize("generator", ["attitude", "random"])
+@pytest.mark.parametrize("generator", [pytest.param("attitude", marks=pytest.mark.slow), "random"])
 def test_qcqp_matches_scipy_and_satisfies_kkt(generator):
     rng = np.random.default_rng(31 if generator == "attitude" else 37)
     active = inactive = 0

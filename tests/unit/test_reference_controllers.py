@@ -13,6 +13,8 @@ from attitude_nmpc.simulation.scenarios import paper
 
 from helpers.paths import PAPER_TOML
 
+pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+
 CONFIG = load_config(PAPER_TOML)
 
 
