@@ -17,10 +17,12 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
+from attitude_nmpc import entry_points
+
 DEBIAN_INCLUDE_DIR = Path("/usr/include/coin")
 
 
-class IpoptNotFound(RuntimeError):
+class IpoptNotFound(entry_points.Unavailable):
     """No usable Ipopt C interface (header and library)."""
 
 

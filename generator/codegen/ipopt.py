@@ -470,12 +470,21 @@ def build(config: Config, name: str) -> Generated:
     return Generated(files=files, layout=lay, api=declarations, internal=internal)
 
 
-def cdef(config: Config, name: str) -> str:
+def check_precision(precision: str) -> str:
+    if precision != "double":
+        raise GenerateError("the ipopt backend generates double precision only")
+    return precision
+
+
+def cdef(config: Config, name: str, precision: str = "double") -> str:
     """The cffi cdef of the generated library: <name>.h's declarations and the layout."""
+    check_precision(precision)
     return build(config, name).cdef()
 
 
-def generate(config: Config, out_dir, name: str | None = None) -> list[Path]:
+def generate(config: Config, out_dir, name: str | None = None,
+             precision: str = "double") -> list[Path]:
     """Generate the Ipopt C controller into out_dir; returns the files written."""
+    check_precision(precision)
     name = check_name(config.name if name is None else name)
     return write_files(Path(out_dir), build(config, name).files, [])

@@ -2,17 +2,15 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from attitude_nmpc.verify import bench_rti as benchmark
+from attitude_nmpc import backends, entry_points
 from attitude_nmpc.build.cbuild import BuildError
-from attitude_nmpc.simulation.closed_loop import ClosedLoopError
-from attitude_nmpc.config import ConfigError, load_config
-from attitude_nmpc.commands.generate import BackendUnavailable, backend_function
+from attitude_nmpc.codegen.rti import GenerateError
 from attitude_nmpc.commands.arguments import nonnegative_int, positive_int
-
-EXIT_FAILED = 1
-EXIT_BAD_INPUT = 2
+from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
+from attitude_nmpc.config import ConfigError, load_config
+from attitude_nmpc.simulation.closed_loop import ClosedLoopError
+from attitude_nmpc.verify import bench_rti as benchmark
 
 DESCRIPTION = f"""\
 Generate and build the C controller (both timed), then time <name>_step in a C harness over
@@ -21,9 +19,6 @@ in the timed loop), in double and in float: mean, median, min, max and std in mi
 and the certified steps. In the same run, python-ipopt is timed on the first steps of the
 scenario for the ratio. Targets (reported, not enforced): median <=
 {benchmark.TARGET_MEDIAN_US:g} us and max <= {benchmark.TARGET_MAX_US:g} us per step."""
-
-BACKENDS = {"rti": None, "ipopt": "attitude_nmpc.verify.bench_ipopt:run"}
-
 
 def _horizons(text: str) -> list[int]:
     try:
@@ -47,34 +42,24 @@ def add_parser(subparsers) -> None:
                    help="closed-loop steps timed (default: the paper scenario's 1500)")
     p.add_argument("--ipopt-steps", type=nonnegative_int, default=100, metavar="N",
                    help="steps of python-ipopt timed for the ratio (default: 100; 0: skip)")
-    p.add_argument("--backend", choices=tuple(BACKENDS), default="rti",
-                   help="rti: the generated SQP-RTI controller (default); ipopt: the Ipopt "
-                        "backend's own benchmark")
+    p.add_argument("--backend", choices=tuple(backends.BACKENDS), default=backends.DEFAULT,
+                   help=backends.backend_help() + " (ipopt: double only)")
     p.set_defaults(run=run)
-
-
-def _error(message: str) -> int:
-    print(f"attitude-nmpc bench: error: {message}", file=sys.stderr)
-    return EXIT_BAD_INPUT
 
 
 def run(args) -> int:
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
-    if args.backend == "ipopt":
-        try:
-            bench_ipopt = backend_function("ipopt", BACKENDS["ipopt"])
-        except BackendUnavailable as exc:
-            return _error(str(exc))
-        return int(bench_ipopt(config, args))
     for N in args.horizon or []:
         try:
             config.with_changes(horizon_steps=N)
         except ConfigError as exc:
-            return _error(f"--horizon {N}: {exc.reason}")
+            return error("bench", f"--horizon {N}: {exc.reason}")
+    backend = backends.BACKENDS[args.backend]
     try:
-        results = benchmark.bench(config, args.horizon, args.steps, args.ipopt_steps)
+        results = backend.function("bench")(config, args.horizon, args.steps, args.ipopt_steps)
+        print(backend.function("bench_report")(results))
+    except (entry_points.Unavailable, GenerateError) as exc:
+        return error("bench", str(exc))
     except (BuildError, ClosedLoopError) as exc:
-        print(f"attitude-nmpc bench: failed: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    print(benchmark.report(results))
-    return 0
+        return failed("bench", str(exc))
+    return EXIT_OK

@@ -103,5 +103,6 @@ class CIpoptController:
                      "cost": float(info.cost), "max_margin": float(info.max_margin)})
 
 
-def make(config: Config, build_root=None) -> CIpoptController:
+def make(config: Config, precision: str = "double", build_root=None) -> CIpoptController:
+    codegen_ipopt.check_precision(precision)
     return CIpoptController(config, build_root=build_root)

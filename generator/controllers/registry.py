@@ -9,15 +9,15 @@ from __future__ import annotations
 
 import inspect
 
-from attitude_nmpc import entry_points
+from attitude_nmpc import backends, entry_points
 from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.base import Controller
 
 CONTROLLERS = {
     "python-ipopt": "attitude_nmpc.controllers.python_ipopt:make",
     "python-rti": "attitude_nmpc.controllers.python_rti:make",
-    "c-rti": "attitude_nmpc.controllers.c_rti:make",
-    "c-ipopt": "attitude_nmpc.controllers.c_ipopt:make",
+    # the generated C of each backend: c-rti, c-ipopt
+    **{f"c-{name}": dict(b.entries)["controller"] for name, b in backends.BACKENDS.items()},
     "ctc": "attitude_nmpc.controllers.ctc:make",
 }
 

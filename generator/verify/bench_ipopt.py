@@ -12,7 +12,6 @@ same scenario; the ratio compares the two on those steps.
 """
 from __future__ import annotations
 
-import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -23,20 +22,18 @@ import numpy as np
 from attitude_nmpc import statuses
 from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import ipopt as codegen_ipopt
-from attitude_nmpc.simulation.closed_loop import ClosedLoopError, run_closed_loop
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.codegen.rti import c_initializer
-from attitude_nmpc.config import Config, ConfigError
+from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.c_ipopt import CIpoptController
 from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
-from attitude_nmpc.build.ipopt import IpoptInstallation, IpoptNotFound, system_ipopt
+from attitude_nmpc.build.ipopt import IpoptInstallation, system_ipopt
 from attitude_nmpc.simulation.metrics import PAPER_TABLE2_MS
 from attitude_nmpc.verify.bench_rti import Statistics
 from attitude_nmpc.resources import templates_dir
 from attitude_nmpc.simulation.scenarios import paper
 
 TARGET_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)
-EXIT_FAILED = 1
-EXIT_BAD_INPUT = 2
 
 
 @dataclass(frozen=True)
@@ -63,7 +60,7 @@ def _rows(values: np.ndarray) -> list[str]:
     return [c_initializer(row, "double", per_line=len(row)) for row in values]
 
 
-def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptInstallation,
+def bench_horizon(config: Config, steps: int, ipopt_steps: int, ipopt: IpoptInstallation,
                   work: Path) -> HorizonBench:
     name = config.name
     source = work / "controller"
@@ -101,9 +98,9 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
     replayed, iterations, ns = table[:, 1], table[:, 2], table[:, 4]
 
     python_ms = np.zeros(0)
-    if python_steps > 0:
+    if ipopt_steps > 0:
         reference = run_closed_loop(config, PythonIpoptController(config),
-                                    paper(config, steps), min(python_steps, steps),
+                                    paper(config, steps), min(ipopt_steps, steps),
                                     progress=False)
         python_ms = reference.solve_us / 1000.0
     return HorizonBench(N=config.controller.horizon_steps, ipopt_version=ipopt.version,
@@ -115,7 +112,7 @@ def bench_horizon(config: Config, steps: int, python_steps: int, ipopt: IpoptIns
 
 
 def bench(config: Config, horizons: list[int] | None = None, steps: int | None = None,
-          python_steps: int = 100, ipopt: IpoptInstallation | None = None,
+          ipopt_steps: int = 100, ipopt: IpoptInstallation | None = None,
           work_dir=None) -> list[HorizonBench]:
     steps = steps or paper(config).length
     ipopt = ipopt or system_ipopt()
@@ -126,7 +123,7 @@ def bench(config: Config, horizons: list[int] | None = None, steps: int | None =
             work = root / f"N{N}"
             work.mkdir(parents=True, exist_ok=True)
             results.append(bench_horizon(config.with_changes(horizon_steps=N), steps,
-                                         python_steps, ipopt, work))
+                                         ipopt_steps, ipopt, work))
     return results
 
 
@@ -162,25 +159,3 @@ def report(results: list[HorizonBench]) -> str:
                      f"{'met' if c.mean <= TARGET_MEAN_MS else 'not met'} "
                      f"(mean {c.mean:.3f} ms)")
     return "\n".join(lines)
-
-
-def run(config: Config, args) -> int:
-    """The bench sub-command for --backend ipopt (args: horizon, steps, ipopt_steps)."""
-    horizons = getattr(args, "horizon", None)
-    for N in horizons or []:
-        try:
-            config.with_changes(horizon_steps=N)
-        except ConfigError as exc:
-            print(f"attitude-nmpc bench: error: --horizon {N}: {exc.reason}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-    try:
-        results = bench(config, horizons, getattr(args, "steps", None),
-                        getattr(args, "ipopt_steps", 100))
-    except IpoptNotFound as exc:
-        print(f"attitude-nmpc bench: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (cbuild.BuildError, ClosedLoopError) as exc:
-        print(f"attitude-nmpc bench: failed: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    print(report(results))
-    return 0

@@ -21,16 +21,14 @@ is active with a vanishing multiplier.
 """
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from attitude_nmpc.build.cbuild import BuildError
+from attitude_nmpc.codegen.rti import GenerateError
 from attitude_nmpc.config import Config
-from attitude_nmpc.controllers.base import InputRefused
 from attitude_nmpc.controllers.c_ipopt import CIpoptController
 from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
 from attitude_nmpc.problem.ipopt_options import CONVERGED
@@ -39,8 +37,6 @@ from attitude_nmpc.simulation.plant import Plant
 from attitude_nmpc.simulation.scenarios import paper
 
 TOLERANCE = 1e-6  # torques agree within this fraction of u_max on steps where both converged
-EXIT_FAILED = 1
-EXIT_BAD_INPUT = 2
 
 
 @dataclass
@@ -153,19 +149,10 @@ def lockstep(config: Config, steps: int | None = None, ipopt: IpoptInstallation 
     return report
 
 
-def run(config: Config, args) -> int:
-    """The verify sub-command for --backend ipopt (args: steps, precision)."""
-    if getattr(args, "precision", "double") == "float":
-        print("attitude-nmpc verify: error: the ipopt backend is double precision only",
-              file=sys.stderr)
-        return EXIT_BAD_INPUT
-    try:
-        report = lockstep(config, getattr(args, "steps", None))
-    except IpoptNotFound as exc:
-        print(f"attitude-nmpc verify: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (BuildError, InputRefused) as exc:
-        print(f"attitude-nmpc verify: failed: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    print(report.summary())
-    return 0 if report.passed else EXIT_FAILED
+def verify(config: Config, precision: str = "double", steps: int | None = None,
+           build_root=None) -> list[LockstepReport]:
+    """The check of `attitude-nmpc verify --backend ipopt` (backends.py): the lockstep with
+    python-ipopt on the `paper` scenario ("both" is accepted and means double)."""
+    if precision not in ("double", "both"):
+        raise GenerateError("the ipopt backend is double precision only")
+    return [lockstep(config, steps, build_root=build_root)]

@@ -32,6 +32,7 @@ import numpy as np
 
 from attitude_nmpc.simulation.closed_loop import Trajectory, run_closed_loop
 from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.codegen.rti import GenerateError
 from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.base import StepResult
 from attitude_nmpc.controllers.c_rti import CRtiController
@@ -41,6 +42,7 @@ from attitude_nmpc.simulation.scenarios import Scenario, paper
 
 DOUBLE_TOLERANCE = 1e-9  # |u_python - u_c| <= DOUBLE_TOLERANCE * u_max, every axis, every step
 FLOAT_RMS_TOLERANCE = 0.02  # |rms_float - rms_double| <= 2 % of rms_double, every axis
+VERIFY_PRECISIONS = ("double", "float", "both")
 LAM_TOLERANCE = 1e-6  # relative: multipliers that agree to this are "the same iterate"
 # The QP's multipliers y (qp.h) of the last accepted subproblem, relative to max |y|: they
 # solve the same KKT system, so they agree to rounding times its conditioning.
@@ -250,6 +252,21 @@ def closed_loop(config: Config, precision: str, steps: int | None = None, build_
     controller = CRtiController(config, precision, build_root=build_root)
     return run_closed_loop(config, controller, paper(config, steps), steps,
                            modeled_plant(config), progress=progress)
+
+
+def verify(config: Config, precision: str = "both", steps: int | None = None,
+           build_root=None) -> list:
+    """The checks of `attitude-nmpc verify` (backends.py) on the `paper` scenario: the double
+    lockstep, the float closed loop against double, or both."""
+    if precision not in VERIFY_PRECISIONS:
+        raise GenerateError(f"precision must be one of {', '.join(VERIFY_PRECISIONS)}, "
+                            f"got {precision!r}")
+    reports = []
+    if precision in ("double", "both"):
+        reports.append(double_lockstep(config, steps, build_root))
+    if precision in ("float", "both"):
+        reports.append(float_against_double(config, steps, build_root))
+    return reports
 
 
 def float_against_double(config: Config, steps: int | None = None, build_root=None,

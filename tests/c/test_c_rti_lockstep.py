@@ -4,13 +4,14 @@ simulate --controller c-rti)."""
 import numpy as np
 import pytest
 
-from attitude_nmpc import cli, statuses
+from attitude_nmpc import backends, cli, statuses
 from attitude_nmpc.verify import lockstep_rti as lockstep
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.registry import make_controller
 from attitude_nmpc.simulation.scenarios import paper, steps
 
+from helpers.backends import unavailable
 from helpers.paths import PAPER_TOML
 
 pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
@@ -100,10 +101,10 @@ def test_verify_cli_passes_on_a_short_run(capsys):
 
 
 def test_verify_cli_ipopt_backend_unavailable_is_a_clear_error(monkeypatch, capsys):
-    from attitude_nmpc.commands import verify
-    monkeypatch.setitem(verify.BACKENDS, "ipopt", "attitude_nmpc.no_such_module:run")
+    monkeypatch.setitem(backends.BACKENDS, "ipopt",
+                        unavailable(backends.BACKENDS["ipopt"], "verify"))
     assert cli.main(["verify", str(PAPER_TOML), "--backend", "ipopt"]) == 2
-    assert "not available" in capsys.readouterr().err
+    assert "the 'ipopt' backend is not available" in capsys.readouterr().err
 
 
 def test_simulate_cli_with_the_c_controller(tmp_path, capsys):

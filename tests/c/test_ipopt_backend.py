@@ -484,7 +484,7 @@ def test_cli_generate_and_verify(tmp_path, capsys):
 def test_bench_replays_the_closed_loop(tmp_path):
     """A short bench: the C harness replays the cffi closed loop (same statuses) and the
     report prints the Table 2 comparison. The timing itself is not asserted."""
-    results = bench(CONFIG, steps=20, python_steps=5, work_dir=tmp_path)
+    results = bench(CONFIG, steps=20, ipopt_steps=5, work_dir=tmp_path)
     (r,) = results
     assert r.steps == 20 and r.certified == 20 and r.replay_matches
     assert len(r.python_ms) == 5 and r.ratio > 0

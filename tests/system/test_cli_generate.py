@@ -1,7 +1,7 @@
 """`attitude-nmpc generate`: output, names, precisions, backends and the error exits."""
-from attitude_nmpc import cli
-from attitude_nmpc.commands import generate
+from attitude_nmpc import backends, cli
 
+from helpers.backends import unavailable
 from helpers.paths import PAPER_TOML
 
 
@@ -44,7 +44,8 @@ def test_unwritable_directory_exits_2(tmp_path, capsys):
 
 
 def test_ipopt_backend_missing_is_a_clear_error(tmp_path, monkeypatch, capsys):
-    monkeypatch.setitem(generate.BACKENDS, "ipopt", "attitude_nmpc.no_such_module:generate")
+    monkeypatch.setitem(backends.BACKENDS, "ipopt",
+                        unavailable(backends.BACKENDS["ipopt"], "generate"))
     assert cli.main(["generate", str(PAPER_TOML), "-o", str(tmp_path), "--backend",
                      "ipopt"]) == 2
     assert "the 'ipopt' backend is not available" in capsys.readouterr().err

@@ -4,9 +4,12 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from helpers.paths import REPO
 
 
+@pytest.mark.slow
 def test_the_readme_python_example_runs():
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     section = readme[readme.index("## From Python"):]
@@ -14,4 +17,5 @@ def test_the_readme_python_example_runs():
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
                             text=True, timeout=300, env=dict(os.environ))
     assert result.returncode == 0, result.stderr
-    assert result.stdout == "eps_max = 8.3047, certified: True\n"
+    assert result.stdout == ("eps_max = 8.3047, certified: True\n"
+                             "certified steps: 200 of 200\n")

@@ -1,6 +1,7 @@
 """The pipeline runs one way: no stage of generator/ imports a later one (issue 10).
 
-Order: the shared modules at the package's top (config, statuses, resources, entry_points)
+Order: the shared modules at the package's top (config, statuses, resources, entry_points,
+backends: lazy entries only)
 < design < problem < codegen < build < controllers < simulation < verify < target < api (the
 Python API) < commands < cli. Imports inside functions count too."""
 import ast
@@ -9,7 +10,7 @@ from pathlib import Path
 import attitude_nmpc
 
 PACKAGE = Path(attitude_nmpc.__file__).resolve().parent
-SHARED = {"config", "statuses", "resources", "entry_points", "__init__"}
+SHARED = {"config", "statuses", "resources", "entry_points", "backends", "__init__"}
 STAGES = ("design", "problem", "codegen", "build", "controllers", "simulation", "verify",
           "target", "api", "commands", "cli")
 
