@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,16 +30,34 @@ class ConfigError(ValueError):
 _MISSING = object()
 
 
+def _key(kind: str, length: int = 0, rule=None, reason: str = ""):
+    """How a field is read from its TOML key: kind "number", "integer", "vector" (of `length`
+    numbers) or "string"; `rule(value)` (each element of a vector) must hold, else `reason`."""
+    return {"kind": kind, "length": length, "rule": rule, "reason": reason}
+
+
+def _positive(reason="must be > 0"):
+    return lambda v: v > 0, reason
+
+
+def _within(low, high, reason):
+    return lambda v: low <= v <= high, reason
+
+
 @dataclass(frozen=True)
 class Vehicle:
-    inertia: tuple[float, float, float]  # kg m^2, diagonal of J
+    inertia: tuple[float, float, float] = field(  # kg m^2, diagonal of J
+        metadata=_key("vector", 3, *_positive()))
 
 
 @dataclass(frozen=True)
 class Constraints:
-    angle_max_deg: float  # |phi|, |theta| <= angle_max
-    rate_max: float  # rad/s, |omega_x|, |omega_y| <= rate_max
-    torque_max: tuple[float, float, float]  # N m, |u_i| <= torque_max_i
+    angle_max_deg: float = field(  # |phi|, |theta| <= angle_max
+        metadata=_key("number", 0, lambda v: 0 < v < 90, "must be in (0, 90)"))
+    rate_max: float = field(  # rad/s, |omega_x|, |omega_y| <= rate_max
+        metadata=_key("number", 0, *_positive()))
+    torque_max: tuple[float, float, float] = field(  # N m, |u_i| <= torque_max_i
+        metadata=_key("vector", 3, *_positive()))
 
     @property
     def angle_max(self) -> float:
@@ -49,53 +67,70 @@ class Constraints:
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    sample_time: float  # delta, s
-    horizon_steps: int  # N; T_p = N * delta
-    Q: tuple[float, ...]  # diagonal of Q (6)
-    R: tuple[float, float, float]  # diagonal of R (3)
-    K_angle: tuple[float, float, float]  # K_phi, K_theta, K_psi of (8)
-    K_rate: tuple[float, float, float]  # K_dphi, K_dtheta, K_dpsi of (8)
-    terminal_weight: str = "discrete"  # "continuous" (37) or "discrete" (errata 10)
+    sample_time: float = field(metadata=_key("number"))  # delta, s
+    horizon_steps: int = field(metadata=_key("integer"))  # N; T_p = N * delta
+    Q: tuple[float, ...] = field(metadata=_key("vector", 6))  # diagonal of Q (6)
+    R: tuple[float, float, float] = field(metadata=_key("vector", 3))  # diagonal of R (3)
+    K_angle: tuple[float, float, float] = field(  # K_phi, K_theta, K_psi of (8)
+        metadata=_key("vector", 3))
+    K_rate: tuple[float, float, float] = field(  # K_dphi, K_dtheta, K_dpsi of (8)
+        metadata=_key("vector", 3))
+    # "continuous" (37) or "discrete" (docs/method.md §7)
+    terminal_weight: str = field(default="discrete", metadata=_key("string"))
     # Samples between the measurement and the torque computed from it taking effect (0 or 1):
     # with 1, the controller plans from the state predicted one sample ahead under the torque
     # still in flight (the previous one).
-    input_delay_steps: int = 0
+    input_delay_steps: int = field(default=0, metadata=_key("integer"))
 
 
 @dataclass(frozen=True)
 class RtiSettings:
     """Options of the SQP-RTI controller (optional [rti] table)."""
 
-    max_linearizations: int = 5  # QP subproblems per step at most (1 + relinearizations)
-    qp_max_iterations: int = 60  # active-set iterations per subproblem (all its QPs) at most
-    terminal_backoff: float = 1e-3  # the subproblem uses eps^2 (1 - backoff)
-    multiplier_iterations: int = 30  # 1-D search steps on the ellipsoid multiplier at most
+    # QP subproblems per step at most (1 + relinearizations)
+    max_linearizations: int = field(default=5, metadata=_key(
+        "integer", 0, *_within(1, 20, "must be in [1, 20]")))
+    # active-set iterations per subproblem (all its QPs) at most
+    qp_max_iterations: int = field(default=60, metadata=_key(
+        "integer", 0, *_within(1, 10000, "must be in [1, 10000]")))
+    # the subproblem uses eps^2 (1 - backoff)
+    terminal_backoff: float = field(default=1e-3, metadata=_key(
+        "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
+    # 1-D search steps on the ellipsoid multiplier at most
+    multiplier_iterations: int = field(default=30, metadata=_key(
+        "integer", 0, *_within(1, 200, "must be in [1, 200]")))
     # Exact-penalty (L1) weights of the soft subproblem, solved when the hard one is
     # infeasible: per unit of state-bound violation (the slack, in units of the bounds) and
     # per unit of terminal violation ((x_N - x_e)'S(x_N - x_e) / eps^2 - 1). The state bounds
     # come first (safety), the terminal set after: on the `steps` scenario these defaults
     # keep every bound within the 1e-3 backoff on the paper's vehicle and the Crazyflie.
-    state_penalty: float = 1e4
-    terminal_penalty: float = 0.1
+    state_penalty: float = field(default=1e4, metadata=_key(
+        "number", 0, lambda v: 0 < v <= 1e6, "must be in (0, 1e6]"))
+    terminal_penalty: float = field(default=0.1, metadata=_key(
+        "number", 0, lambda v: 0 < v <= 1e6, "must be in (0, 1e6]"))
 
 
 @dataclass(frozen=True)
 class IpoptSettings:
     """Options passed to Ipopt by the python-ipopt reference and the Ipopt backend."""
 
-    tol: float = 1e-8
-    max_iter: int = 200
-    print_level: int = 0
+    tol: float = field(default=1e-8, metadata=_key("number", 0, *_positive()))
+    max_iter: int = field(default=200, metadata=_key(
+        "integer", 0, lambda v: v >= 1, "must be >= 1"))
+    print_level: int = field(default=0, metadata=_key(
+        "integer", 0, *_within(0, 12, "must be in [0, 12]")))
 
 
 @dataclass(frozen=True)
 class Disturbance:
     """Optional [disturbance] table: an unknown, slowly varying body torque d that enters
-    like the control torque, its bound, and the bandwidth of its estimator (estimator.py)."""
+    like the control torque, its bound, and the bandwidth of its estimator
+    (problem/estimator.py)."""
 
-    torque_max: tuple[float, float, float]  # N m, |d_i| <= torque_max_i < constraints.torque_max_i
+    # N m, |d_i| <= torque_max_i < constraints.torque_max_i
+    torque_max: tuple[float, float, float] = field(metadata=_key("vector", 3))
     # rad/s: at the level hover the estimation error decays as exp(-bandwidth t).
-    estimator_bandwidth: float = 10.0
+    estimator_bandwidth: float = field(default=10.0, metadata=_key("number"))
 
 
 @dataclass(frozen=True)
@@ -170,6 +205,29 @@ class _Table:
             if name not in self.used:
                 raise ConfigError(self.key(name), self.data[name], "unknown key", self.source)
 
+    def read(self, cls):
+        """An instance of the dataclass cls, each field read as its metadata (_key) says,
+        its rule checked; then no other key may be in the table."""
+        values = {}
+        for f in fields(cls):
+            spec, key = f.metadata, self.key(f.name)
+            default = f.default if f.default is not MISSING else _MISSING
+            raw = self.get(f.name, default)
+            if spec["kind"] == "vector":
+                value = _vector(key, raw, spec["length"], self.source)
+                elements = [(f"{key}[{i}]", v) for i, v in enumerate(value)]
+            elif spec["kind"] == "string":
+                _check(isinstance(raw, str), key, raw, "expected a string", self.source)
+                value, elements = raw, []
+            else:
+                value = _number(key, raw, self.source, integer=spec["kind"] == "integer")
+                elements = [(key, value)]
+            for element_key, v in elements if spec["rule"] else []:
+                _check(spec["rule"](v), element_key, v, spec["reason"], self.source)
+            values[f.name] = value
+        self.reject_unknown()
+        return cls(**values)
+
 
 def _validate_controller(c: ControllerSettings, source):
     k = "controller."
@@ -204,115 +262,22 @@ def _validate_disturbance(d: Disturbance, constraints: Constraints,
            f"must be in (0, pi / controller.sample_time] = (0, {nyquist:.6g}] rad/s", source)
 
 
-def _parse_disturbance(top: _Table, constraints: Constraints, controller: ControllerSettings,
-                       source) -> Disturbance | None:
-    if "disturbance" not in top.data:
-        return None
-    t = top.table("disturbance")
-    default = Disturbance((0.0, 0.0, 0.0))
-    disturbance = Disturbance(
-        torque_max=_vector(t.key("torque_max"), t.get("torque_max"), 3, source),
-        estimator_bandwidth=_number(t.key("estimator_bandwidth"),
-                                    t.get("estimator_bandwidth",
-                                          default.estimator_bandwidth), source),
-    )
-    t.reject_unknown()
-    _validate_disturbance(disturbance, constraints, controller, source)
-    return disturbance
-
-
 def parse_config(data: dict, source: str | None = None) -> Config:
     """Validate a TOML document (already parsed) into a Config."""
     top = _Table(data, "", source)
     name = top.get("name")
     _check(isinstance(name, str) and NAME_PATTERN.match(name), "name", name,
            "must match [a-z][a-z0-9_]* (it is the C prefix)", source)
-
-    t = top.table("vehicle")
-    inertia = _vector(t.key("inertia"), t.get("inertia"), 3, source)
-    for i, v in enumerate(inertia):
-        _check(v > 0, f"vehicle.inertia[{i}]", v, "must be > 0", source)
-    t.reject_unknown()
-    vehicle = Vehicle(inertia)
-
-    t = top.table("constraints")
-    angle = _number(t.key("angle_max_deg"), t.get("angle_max_deg"), source)
-    _check(0 < angle < 90, t.key("angle_max_deg"), angle, "must be in (0, 90)", source)
-    rate = _number(t.key("rate_max"), t.get("rate_max"), source)
-    _check(rate > 0, t.key("rate_max"), rate, "must be > 0", source)
-    torque = _vector(t.key("torque_max"), t.get("torque_max"), 3, source)
-    for i, v in enumerate(torque):
-        _check(v > 0, f"constraints.torque_max[{i}]", v, "must be > 0", source)
-    t.reject_unknown()
-    constraints = Constraints(angle, rate, torque)
-
-    t = top.table("controller")
-    weight = t.get("terminal_weight", "discrete")
-    _check(isinstance(weight, str), t.key("terminal_weight"), weight, "expected a string",
-           source)
-    controller = ControllerSettings(
-        sample_time=_number(t.key("sample_time"), t.get("sample_time"), source),
-        horizon_steps=_number(t.key("horizon_steps"), t.get("horizon_steps"), source,
-                              integer=True),
-        Q=_vector(t.key("Q"), t.get("Q"), 6, source),
-        R=_vector(t.key("R"), t.get("R"), 3, source),
-        K_angle=_vector(t.key("K_angle"), t.get("K_angle"), 3, source),
-        K_rate=_vector(t.key("K_rate"), t.get("K_rate"), 3, source),
-        terminal_weight=weight,
-        input_delay_steps=_number(t.key("input_delay_steps"), t.get("input_delay_steps", 0),
-                                  source, integer=True),
-    )
-    t.reject_unknown()
+    vehicle = top.table("vehicle").read(Vehicle)
+    constraints = top.table("constraints").read(Constraints)
+    controller = top.table("controller").read(ControllerSettings)
     _validate_controller(controller, source)
-
-    t = top.table("rti", required=False)
-    d = RtiSettings()
-    rti = RtiSettings(
-        max_linearizations=_number(t.key("max_linearizations"),
-                                   t.get("max_linearizations", d.max_linearizations), source,
-                                   integer=True),
-        qp_max_iterations=_number(t.key("qp_max_iterations"),
-                                  t.get("qp_max_iterations", d.qp_max_iterations), source,
-                                  integer=True),
-        terminal_backoff=_number(t.key("terminal_backoff"),
-                                 t.get("terminal_backoff", d.terminal_backoff), source),
-        multiplier_iterations=_number(t.key("multiplier_iterations"),
-                                      t.get("multiplier_iterations", d.multiplier_iterations),
-                                      source, integer=True),
-        state_penalty=_number(t.key("state_penalty"), t.get("state_penalty", d.state_penalty),
-                              source),
-        terminal_penalty=_number(t.key("terminal_penalty"),
-                                 t.get("terminal_penalty", d.terminal_penalty), source),
-    )
-    t.reject_unknown()
-    _check(1 <= rti.max_linearizations <= 20, "rti.max_linearizations", rti.max_linearizations,
-           "must be in [1, 20]", source)
-    _check(1 <= rti.qp_max_iterations <= 10000, "rti.qp_max_iterations", rti.qp_max_iterations,
-           "must be in [1, 10000]", source)
-    _check(0 <= rti.terminal_backoff < 0.5, "rti.terminal_backoff", rti.terminal_backoff,
-           "must be in [0, 0.5)", source)
-    _check(1 <= rti.multiplier_iterations <= 200, "rti.multiplier_iterations",
-           rti.multiplier_iterations, "must be in [1, 200]", source)
-    for key in ("state_penalty", "terminal_penalty"):
-        value = getattr(rti, key)
-        _check(0 < value <= 1e6, f"rti.{key}", value, "must be in (0, 1e6]", source)
-
-    t = top.table("ipopt", required=False)
-    d = IpoptSettings()
-    ipopt = IpoptSettings(
-        tol=_number(t.key("tol"), t.get("tol", d.tol), source),
-        max_iter=_number(t.key("max_iter"), t.get("max_iter", d.max_iter), source, integer=True),
-        print_level=_number(t.key("print_level"), t.get("print_level", d.print_level), source,
-                            integer=True),
-    )
-    t.reject_unknown()
-    _check(ipopt.tol > 0, "ipopt.tol", ipopt.tol, "must be > 0", source)
-    _check(ipopt.max_iter >= 1, "ipopt.max_iter", ipopt.max_iter, "must be >= 1", source)
-    _check(0 <= ipopt.print_level <= 12, "ipopt.print_level", ipopt.print_level,
-           "must be in [0, 12]", source)
-
-    disturbance = _parse_disturbance(top, constraints, controller, source)
-
+    rti = top.table("rti", required=False).read(RtiSettings)
+    ipopt = top.table("ipopt", required=False).read(IpoptSettings)
+    disturbance = None
+    if "disturbance" in data:
+        disturbance = top.table("disturbance").read(Disturbance)
+        _validate_disturbance(disturbance, constraints, controller, source)
     top.reject_unknown()
     return Config(name, vehicle, constraints, controller, rti, ipopt, source, disturbance)
 

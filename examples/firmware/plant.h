@@ -17,7 +17,8 @@ typedef struct {
 /* Advances s by one sample with the torque u (N m) held. */
 void plant_advance(const plant_params *params, float s[6], const float u[3]);
 
-/* The controller's input x = [eta, W^-1(eta) omega] (errata 11), from the state s. */
+/* The controller's input x = [eta, W^-1(eta) omega] (docs/method.md §6 item 11), from the
+   state s. */
 void plant_measure(const float s[6], float x[6]);
 
 #endif /* FIRMWARE_PLANT_H */

@@ -170,7 +170,7 @@ def design_report(name: str, source: str | None, d: Design, cert: Certification)
                   "Procedure 1 runs on the torque left for control,",
                   f"  torque_max - d_max = [{_format_vector(d.control_torque_max)}] N m "
                   "(u_e = -d_hat at the set point; the CTC terminal law cancels d_hat)", ""]
-    lines += ["Procedure 1 (SI units; Table 1 as corrected in errata.md)",
+    lines += ["Procedure 1 (SI units; Table 1 as corrected in docs/method.md §6)",
              f"  C (18)        {_format_vector(d.C)}",
              f"  M (19)        {_format_vector(d.M)}",
              f"  eps_max (20)  {d.eps_max:.5g}",
@@ -180,7 +180,7 @@ def design_report(name: str, source: str | None, d: Design, cert: Certification)
              f"  R (11)        diag {' '.join(f'{v:g}' for v in np.diag(d.R))}",
              "  R* (38)", _format_matrix(d.R_star, indent),
              "  P continuous (37)", _format_matrix(d.P_continuous, indent),
-             "  P discrete (errata 10)", _format_matrix(d.P_discrete, indent),
+             "  P discrete (docs/method.md §7)", _format_matrix(d.P_discrete, indent),
              f"  terminal weight in use: {d.terminal_weight}", ""]
 
     lines.append("Terminal set radius eps (33) = min(eps_max, angle room, rate term), with "

@@ -11,8 +11,8 @@ One sample:
 2. The solve is certified (status 0) when Ipopt converged (Solve_Succeeded or
    Solved_To_Acceptable_Level) and the nonlinear rollout of the clipped inputs from the
    measured state satisfies (12b)-(12c) within ocp.CERTIFY_TOL (1e-6 of each bound, of the
-   terminal radius for (12c)). That tolerance absorbs Ipopt's bound relaxation (errata 9);
-   see ocp.py for why 1e-6.
+   terminal radius for (12c)). That tolerance absorbs Ipopt's bound relaxation
+   (docs/method.md §6 item 9); see ocp.py for why 1e-6.
 3. Otherwise (infeasible OCP after a set-point jump, iteration limit, ...): the previous plan
    shifted (FALLBACK_SHIFTED) while the set point is the one it was planned for, else the
    saturated CTC law (FALLBACK_CTC). Were eps <= 0 (no terminal set; a set point on or

@@ -4,11 +4,12 @@ Two groups of named checks, each with `holds` and a `margin` (>= 0 holds; each c
 docstring says how its margin is normalized):
 
 - continuous time, as the paper states them: the gains, the invariance matrix inequality
-  (errata 6), and C1-C4 of Section 3, each both by its analytic bound and by sampling the
-  terminal set (30) on the nonlinear model under the continuously updated CTC law (7)-(8);
+  (docs/method.md §6 item 6), and C1-C4 of Section 3, each both by its analytic bound and
+  by sampling the terminal set (30) on the nonlinear model under the continuously updated
+  CTC law (7)-(8);
 - sampled data, what really runs: the RK4 model with u = u_CTC(x) held for one sample of
   delta, from points of the terminal set. This is where the continuous P of (37) fails the
-  decrease condition and the discrete P of design.py holds (errata 10).
+  decrease condition and the discrete P of design.py holds (docs/method.md §7).
 
 With a [disturbance] table the torque limits of these checks are the torque left for control,
 torque_max - disturbance.torque_max (design.py says why), and three checks are added: the
@@ -20,7 +21,7 @@ eps = design.eps(eta_d) per (33), half of the points on the boundary of the elli
 (x - x_e)' S (x - x_e) = eps^2 (where invariance and admissibility are tightest), half
 uniformly inside it. All points are evaluated at once through CasADi's Function.map.
 
-Equation numbers are those of nmpc-attitude-ctc.md; errata.md items are cited as "errata N".
+Equation numbers are the paper's; docs/method.md gives the method, §6 its corrections.
 """
 from __future__ import annotations
 
@@ -152,8 +153,8 @@ def eps_max_positive(d: Design) -> Certificate:
 
     Margin: min(eps_max, rate term) / angle_max, the torque and rate terms of (33) relative
     to the angle room of the hover set point. Above 1, the angle term binds at every set
-    point (errata 9); below 1, the torque or rate limits shrink the terminal set; near 0
-    the limits are impossible for this vehicle and the terminal set is a point.
+    point (docs/method.md §6 item 9); below 1, the torque or rate limits shrink the terminal
+    set; near 0 the limits are impossible for this vehicle and the terminal set is a point.
     """
     margin = min(d.eps_max, d.eps_rate_bound) / d.angle_max
     return _certificate("eps_max_positive", margin,
@@ -162,12 +163,13 @@ def eps_max_positive(d: Design) -> Certificate:
 
 
 def invariance_lmi(d: Design) -> Certificate:
-    """C3 (errata 6): A_K' S + S A_K <= 0 makes the ellipsoid (30) invariant under the CTC
-    loop e_dot = A_K e. Margin: -(largest eigenvalue), i.e. the slowest decay rate of
+    """C3 (docs/method.md §6 item 6): A_K' S + S A_K <= 0 makes the ellipsoid (30) invariant
+    under the CTC loop e_dot = A_K e. Margin: -(largest eigenvalue), i.e. the slowest decay rate of
     e' S e per unit ||e||^2 (1/s)."""
     lmi = d.A_K.T @ d.S + d.S @ d.A_K
     return _certificate("C3_invariance_lmi", -_largest_eigenvalue(lmi),
-                        "C3: A_K' S + S A_K <= 0, X_f invariant under u_CTC (errata 6)")
+                        "C3: A_K' S + S A_K <= 0, X_f invariant under u_CTC "
+                        "(docs/method.md §6 item 6)")
 
 
 def c1_bound(d: Design, rate_max: float) -> Certificate:
@@ -358,7 +360,7 @@ def sampled_invariance(d: Design, sample: TerminalSetSample, ev: _Evaluation) ->
 def sampled_decrease(d: Design, sample: TerminalSetSample, ev: _Evaluation,
                      weight: str) -> Certificate:
     """V(x+) - V(x) + delta l(x, u) <= 0 with V = ||x - x_e||_P^2 (P of the terminal weight
-    "continuous" (37) or "discrete" (errata 10)) and l = ||x - x_e||_Q^2 + ||u||_R^2,
+    "continuous" (37) or "discrete" (docs/method.md §7)) and l = ||x - x_e||_Q^2 + ||u||_R^2,
     u = u_CTC(x) held. Margin: -max of it / ||x - x_e||^2, worst point; negative
     lambda_min(P) / lambda_max(P) if P is not positive definite."""
     P = d.P_continuous if weight == "continuous" else d.P_discrete

@@ -12,7 +12,7 @@ continuous and discrete P shrink with it, so does the radius (33) where eps_max 
 The estimation transient (d_hat != d) is not covered by these certificates. The estimator of
 d_hat is designed on the prediction model in problem/estimator.py.
 
-Equation numbers are those of nmpc-attitude-ctc.md; errata.md items are cited as "errata N".
+Equation numbers are the paper's; docs/method.md gives the method, §6 its corrections.
 """
 from __future__ import annotations
 
@@ -25,8 +25,9 @@ import scipy.linalg
 from attitude_nmpc.config import Config
 
 
-# Stage weight inflation in the discrete Lyapunov equation (errata 10): the torque, not mu,
-# is held over a sample, which the double-integrator model of the sampled CTC loop ignores.
+# Stage weight inflation in the discrete Lyapunov equation (docs/method.md §7): the torque,
+# not mu, is held over a sample, which the double-integrator model of the sampled CTC loop
+# ignores.
 # 1 % covers that O(delta^2) gap; the sampled decrease certificate checks that it does.
 DISCRETE_STAGE_INFLATION = 0.01
 
@@ -46,7 +47,8 @@ class Design:
     R: np.ndarray  # 3x3
     R_star: np.ndarray  # (38), 6x6
     P_continuous: np.ndarray  # (37)
-    P_discrete: np.ndarray  # errata 10: A_d^T P A_d - P + (1 + inflation) delta (Q + R*) = 0
+    # docs/method.md §7: A_d^T P A_d - P + (1 + inflation) delta (Q + R*) = 0
+    P_discrete: np.ndarray
     terminal_weight: str  # which P the controller uses
     eps_rate_bound: float  # omega_max / sqrt(1 + sin^2 phi_max), third term of (33)
     angle_max: float  # rad
@@ -68,7 +70,8 @@ class Design:
         return min(self.eps_max, angle_room, self.eps_rate_bound)
 
     def invariance_lmi_max_eig(self) -> float:
-        """Largest eigenvalue of A_K^T S + S A_K: <= 0 makes (30) invariant (errata 6)."""
+        """Largest eigenvalue of A_K^T S + S A_K: <= 0 makes (30) invariant (docs/method.md §6
+        item 6)."""
         return float(np.max(np.linalg.eigvalsh(self.A_K.T @ self.S + self.S @ self.A_K)))
 
 
@@ -79,7 +82,7 @@ def constant_C(inertia, angle_max) -> np.ndarray:
 
 
 def constant_M(inertia, angle_max) -> np.ndarray:
-    """M of (19), with its factor 1/2 (errata 1: Table 1 prints 2 M)."""
+    """M of (19), with its factor 1/2 (docs/method.md §6 item 1: Table 1 prints 2 M)."""
     jx, jy, jz = inertia
     root = math.sqrt(1 + math.sin(angle_max) ** 2)
     return 0.5 * np.array([
@@ -90,7 +93,8 @@ def constant_M(inertia, angle_max) -> np.ndarray:
 
 
 def largest_eps(C, M, torque_max) -> float:
-    """eps_max of (20): the smallest positive root of M_i e^2 + C_i e = u_max,i (errata 2)."""
+    """eps_max of (20): the smallest positive root of M_i e^2 + C_i e = u_max,i
+    (docs/method.md §6 item 2)."""
     C, M, u = (np.asarray(a, dtype=float) for a in (C, M, torque_max))
     roots = (-C + np.sqrt(C * C + 4 * M * u)) / (2 * M)
     return float(np.min(roots))

@@ -1,7 +1,8 @@
 """Symbolic attitude model (CasADi): W (3), the eta_dot-form dynamics (6)/(9), the CTC law
 (7)-(8), body rates, and the RK4 discretization with the torque held for one sample.
 
-State x = [phi, theta, psi, dphi, dtheta, dpsi] (errata 11), input u = torques (N m).
+State x = [phi, theta, psi, dphi, dtheta, dpsi] (docs/method.md §6 item 11), input u = torques
+(N m).
 """
 from __future__ import annotations
 

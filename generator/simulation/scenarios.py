@@ -16,7 +16,7 @@ from attitude_nmpc.config import Config
 
 SCENARIO_NAMES = ("paper", "steps")
 PAPER_DURATION = 15.0  # s: 1500 steps of 10 ms, as in Section 5
-PAPER_HOLD = 0.1  # s: the zero-order hold of the reference (Fig. 1, errata 7)
+PAPER_HOLD = 0.1  # s: the zero-order hold of the reference (Fig. 1, docs/method.md §6 item 7)
 PAPER_FRACTION = 0.8  # the smooth reference stays within +-80 % of the angle limit
 STEPS_HOLD = 1.0  # s: each set point of `steps` holds this long
 FILE_TAIL = 1.0  # s: by default a set-point file runs until its last row's t plus this

@@ -32,7 +32,7 @@ from attitude_nmpc.simulation.plant import Plant, PlantError, PlantOptions
 
 from helpers.paths import PAPER_TOML
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 # The macro of <name>_config.h that bounds the Euler rates the API accepts (rad/s): larger
 # |x[3..5]| are absurd (a broken gyro or estimator) and refused with a negative status.
@@ -279,8 +279,8 @@ def config():
 
 
 @pytest.fixture(scope="module", params=PRECISIONS)
-def api(request, config, tmp_path_factory):
-    return Api(config, request.param, tmp_path_factory.mktemp(f"build_{request.param}"))
+def api(request, config, build_root):
+    return Api(config, request.param, build_root)
 
 
 # -- the properties -----------------------------------------------------------------------

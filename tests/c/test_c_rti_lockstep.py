@@ -14,17 +14,12 @@ from attitude_nmpc.simulation.scenarios import paper, steps
 from helpers.backends import unavailable
 from helpers.paths import PAPER_TOML
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 
 @pytest.fixture(scope="module")
 def config():
     return load_config(PAPER_TOML)
-
-
-@pytest.fixture(scope="module")
-def build_root(tmp_path_factory):
-    return tmp_path_factory.mktemp("build")
 
 
 def test_double_lockstep_on_the_whole_paper_scenario(config, build_root):

@@ -78,8 +78,8 @@ def symbols(obj, kind: str) -> set[str]:
 
 
 @pytest.fixture(scope="module")
-def c_double(config, tmp_path_factory):
-    return CRtiController(config, "double", build_root=tmp_path_factory.mktemp("build"))
+def c_double(config, build_root):
+    return CRtiController(config, "double", build_root=build_root)
 
 
 # -- the files -----------------------------------------------------------------------------

@@ -30,7 +30,7 @@ from attitude_nmpc.verify.lockstep_ipopt import TOLERANCE, lockstep
 
 from helpers.paths import PAPER_TOML
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 CONFIG = load_config(PAPER_TOML)
 NAME = "paper_quad"
@@ -71,11 +71,6 @@ def generated(tmp_path_factory):
     out = tmp_path_factory.mktemp("gen_ipopt")
     written = codegen_ipopt.generate(CONFIG, out, NAME)
     return out, written
-
-
-@pytest.fixture(scope="module")
-def build_root(tmp_path_factory):
-    return tmp_path_factory.mktemp("cffi_ipopt")
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from attitude_nmpc.resources import c_runtime_dir
 from helpers.qp_problems import attitude_qcqp, random_qcqp, random_qp
 from helpers.qp_runtime import WARNINGS, build_runtime
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 EPS_FLOAT = float(np.finfo(np.float32).eps)
 # Double lockstep: same operations in the same order, so the results agree to the last

@@ -8,7 +8,7 @@ from attitude_nmpc import cli
 
 from helpers.paths import PAPER_TOML, REPO
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 
 def run(*command, cwd=None):

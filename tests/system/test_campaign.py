@@ -18,7 +18,7 @@ from attitude_nmpc.simulation.metrics import BOUNDED
 
 from helpers.paths import PAPER_TOML
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 RUNS, STEPS = 6, 200
 

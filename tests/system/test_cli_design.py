@@ -68,7 +68,7 @@ def test_readable_report(capsys):
     assert main(["design", str(PAPER_TOML)]) == 0
     out = capsys.readouterr().out
     for text in ("eps_max (20)  8.3047", "L (23)        9.9911e-08", "P continuous (37)",
-                 "P discrete (errata 10)", "terminal weight in use: discrete",
+                 "P discrete (docs/method.md §7)", "terminal weight in use: discrete",
                  "PASS  C3_invariance_lmi", "FAIL  continuous", "all certificates hold"):
         assert text in out, text
     # eps (33) at 0, 50 % and 90 % of the 5 deg limit: the angle room binds.

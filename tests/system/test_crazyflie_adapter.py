@@ -21,7 +21,7 @@ from attitude_nmpc.config import load_config
 
 from helpers.paths import CRAZYFLIE_TOML, EXAMPLES
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 APP = EXAMPLES / "crazyflie_app"
 TICK = 1e-3  # s, the stabilizer loop (RATE_MAIN_LOOP)

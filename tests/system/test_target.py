@@ -25,7 +25,7 @@ from attitude_nmpc.target.build import TargetError
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 HAVE_TOOLCHAIN = all(shutil.which(f"arm-none-eabi-{tool}")
                      for tool in ("gcc", "size", "nm", "objdump", "readelf"))

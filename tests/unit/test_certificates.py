@@ -1,5 +1,5 @@
 """Certificates: they hold on the paper's vehicle and the Crazyflie, the continuous terminal
-weight fails the sampled decrease (errata 10), and bad tunings are reported as failing."""
+weight fails the sampled decrease (docs/method.md §7), and bad tunings are reported as failing."""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -44,8 +44,8 @@ def failing(certification):
 
 def invariance_lmi_eigenvalue(K_p, K_d):
     """Largest eigenvalue of A' S + S A for one axis, A = [[0, 1], [K_p, K_d]],
-    S = I + k' k with k = [K_p, K_d]: the per-axis form of errata 6, computed here apart
-    from design.py's 6x6 matrices."""
+    S = I + k' k with k = [K_p, K_d]: the per-axis form of docs/method.md §6 item 6, computed
+    here apart from design.py's 6x6 matrices."""
     A = np.array([[0.0, 1.0], [K_p, K_d]])
     k = np.array([[K_p, K_d]])
     S = np.eye(2) + k.T @ k
@@ -70,7 +70,7 @@ def test_every_certificate_holds_on_the_crazyflie(crazyflie):
 
 
 def test_sampled_decrease_continuous_fails_discrete_holds(paper):
-    """errata 10, over 20 000 samples: the continuous P violates the sampled decrease by
+    """docs/method.md §7, over 20 000 samples: the continuous P violates the sampled decrease by
     about 6e-5 ||x - x_e||^2, the discrete one holds with -8.5e-6 ||x - x_e||^2. The worst of
     a finite sample approaches the supremum from below, so these are orders of magnitude."""
     continuous = paper.sampled_decrease_by_weight["continuous"]
@@ -81,12 +81,13 @@ def test_sampled_decrease_continuous_fails_discrete_holds(paper):
 
 
 def test_sampled_invariance_is_tight(paper):
-    # errata 10: worst (x+ - x_e)' S (x+ - x_e) / eps^2 = 0.996, a margin of about 0.004.
+    # docs/method.md §7: worst (x+ - x_e)' S (x+ - x_e) / eps^2 = 0.996, a margin of about 0.004.
     assert 0 < paper["sampled_invariance"].margin < 0.01
 
 
 def test_analytic_margins(paper):
-    assert paper["C3_invariance_lmi"].margin == pytest.approx(0.3916, abs=1e-4)  # errata 6
+    # docs/method.md §6 item 6
+    assert paper["C3_invariance_lmi"].margin == pytest.approx(0.3916, abs=1e-4)
     assert paper["C3_invariance_lmi"].margin == pytest.approx(
         -invariance_lmi_eigenvalue(-0.5, -0.8), rel=1e-12)
     # (37)-(38) hold, so C4's margin is how positive definite P is: eigenvalues of

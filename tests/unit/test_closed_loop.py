@@ -93,7 +93,7 @@ def test_ctc_run_metrics(ctc_paper):
     assert m["status_counts"]["0"]["count"] == 0 and m["certified_steps"] == 0
     assert m["qp_solves_per_step"] == {"mean": 0.0, "max": 0}
     assert all(n == 0 for n in m["constraint_violations"].values())
-    # eps (33) of every step, from the set point: the angle term binds (errata 9).
+    # eps (33) of every step, from the set point: the angle term binds (docs/method.md §6 item 9).
     angle_room = CONFIG.constraints.angle_max - np.max(np.abs(tr.eta_d[:, :2]), axis=1)
     np.testing.assert_array_equal(tr.eps, np.minimum(angle_room, design(CONFIG).eps_max))
     # The slow gains keep the CTC torques far from saturation: on yaw, J_z (|K_psi| |e_psi| +

@@ -13,7 +13,7 @@ from attitude_nmpc.simulation.scenarios import paper, steps
 
 from helpers.paths import PAPER_TOML
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 CONFIG = load_config(PAPER_TOML)
 DELAYED = PlantOptions(input_delay=True)

@@ -1,4 +1,4 @@
-"""Procedure 1 on the paper's vehicle: Table 1 as corrected in errata.md, and eps (33)."""
+"""Procedure 1 on the paper's vehicle: Table 1 as corrected in docs/method.md §6, and eps (33)."""
 from __future__ import annotations
 
 import math
@@ -59,13 +59,14 @@ def test_C(paper):
 
 
 def test_M_is_half_the_printed_bracket(paper):
-    # errata 1: Table 1 prints 2 M = [30, 44.06, 44]e-6.
+    # docs/method.md §6 item 1: Table 1 prints 2 M = [30, 44.06, 44]e-6.
     assert_significant(paper.M, [15.0e-6, 22.030e-6, 22.0e-6])
 
 
 def test_eps_max(paper):
     assert_significant(paper.eps_max, 8.3047)
-    # errata 1-2: yaw binds, 22e-6 eps + 22e-6 eps^2 = 17e-4; the other axes have room.
+    # docs/method.md §6 items 1-2: yaw binds, 22e-6 eps + 22e-6 eps^2 = 17e-4; the other axes
+    # have room.
     usage = (paper.C * paper.eps_max + paper.M * paper.eps_max**2) / np.array([43e-4, 43e-4,
                                                                                 17e-4])
     assert usage[2] == pytest.approx(1.0, rel=1e-12)  # the root of (20), to round-off
@@ -73,7 +74,7 @@ def test_eps_max(paper):
 
 
 def test_L(paper):
-    assert_significant(paper.L, 9.991e-8)  # errata 3 (the table rounds to 1e-7)
+    assert_significant(paper.L, 9.991e-8)  # docs/method.md §6 item 3 (the table rounds to 1e-7)
 
 
 def test_K_Q_R(paper):
@@ -83,19 +84,20 @@ def test_K_Q_R(paper):
 
 
 def test_R_star(paper):
-    # errata 4: [[12.49, 4], [4, 16.39]]e-10 per axis. The off-diagonal, written "4" there,
-    # is max eig(R) L K_p K_d = 0.01 * 9.991e-8 * 0.4 = 3.996e-10 to 4 digits.
+    # docs/method.md §6 item 4: [[12.49, 4], [4, 16.39]]e-10 per axis. The off-diagonal,
+    # written "4" there, is max eig(R) L K_p K_d = 0.01 * 9.991e-8 * 0.4 = 3.996e-10 to 4 digits.
     assert_axis_blocks(paper.R_star, [[12.49e-10, 3.996e-10], [3.996e-10, 16.39e-10]])
     assert_significant(per_axis(paper.R_star, 0)[0, 1], 4e-10, digits=2)
 
 
 def test_P_continuous(paper):
-    # errata 5: [[1.45625, 1], [1, 1.3125]] per axis (R* is negligible).
+    # docs/method.md §6 item 5: [[1.45625, 1], [1, 1.3125]] per axis (R* is negligible).
     assert_axis_blocks(paper.P_continuous, [[1.456, 1.000], [1.000, 1.3125]])
 
 
 def test_invariance_lmi_largest_eigenvalue(paper):
-    assert_significant(paper.invariance_lmi_max_eig(), -0.392, digits=3)  # errata 6
+    # docs/method.md §6 item 6
+    assert_significant(paper.invariance_lmi_max_eig(), -0.392, digits=3)
 
 
 def test_lyapunov_equation_37(paper):
@@ -105,7 +107,7 @@ def test_lyapunov_equation_37(paper):
 
 
 def test_discrete_terminal_weight_solves_its_lyapunov_equation(paper):
-    # errata 10: A_d' P A_d - P + (1 + inflation) delta (Q + R*) = 0.
+    # docs/method.md §7: A_d' P A_d - P + (1 + inflation) delta (Q + R*) = 0.
     A_d = sampled_closed_loop_matrix(paper.K, 0.01)
     P = paper.P_discrete
     residual = A_d.T @ P @ A_d - P + (1 + DISCRETE_STAGE_INFLATION) * 0.01 * (paper.Q +
@@ -126,7 +128,8 @@ def test_terminal_weight_in_use(paper_config, paper):
 
 
 def test_eps_angle_term_binds(paper):
-    # errata 9: with Table 1, eps (33) is the angle room phi_max - max(|phi_d|, |theta_d|).
+    # docs/method.md §6 item 9: with Table 1, eps (33) is the angle room
+    # phi_max - max(|phi_d|, |theta_d|).
     five_deg = math.radians(5.0)
     assert paper.eps((0.0, 0.0, 0.0)) == pytest.approx(five_deg, rel=1e-15)
     assert paper.eps((0.5 * five_deg, 0.0, 0.0)) == pytest.approx(0.5 * five_deg, rel=1e-14)

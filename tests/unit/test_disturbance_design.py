@@ -18,7 +18,7 @@ from attitude_nmpc.problem.model import as_array, build_model
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 PAPER_TEXT = PAPER_TOML.read_text(encoding="utf-8")
 INERTIA = np.array([1.4e-5, 1.4e-5, 2.2e-5])  # examples/paper.toml
@@ -180,7 +180,7 @@ def test_R_star_and_P_with_the_reduced_box(quarter, nominal):
     A_K, A_d = quarter.A_K, sampled_closed_loop_matrix(quarter.K, DELTA)
     stage = quarter.Q + quarter.R_star
     P_c, P_d = quarter.P_continuous, quarter.P_discrete
-    # The Lyapunov equations (37) and errata 10 hold to the round-off of a 6x6 solve with
+    # The Lyapunov equations (37) and docs/method.md §7 hold to the round-off of a 6x6 solve with
     # O(1) entries, ~1e-15.
     assert np.max(np.abs(A_K.T @ P_c + P_c @ A_K + stage)) < 1e-12
     assert np.max(np.abs(A_d.T @ P_d @ A_d - P_d + 1.01 * DELTA * stage)) < 1e-12

@@ -13,7 +13,7 @@ from attitude_nmpc.simulation.scenarios import paper
 
 from helpers.paths import PAPER_TOML
 
-pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
+pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 CONFIG = load_config(PAPER_TOML)
 
@@ -31,7 +31,7 @@ def runs():
 def test_python_ipopt_tracks_closely_within_the_bounds(runs):
     tr, metrics = runs["python-ipopt"]
     assert tr.steps == 1500
-    # metrics count a violation beyond 1e-6 relative: Ipopt's tolerance (errata 9).
+    # metrics count a violation beyond 1e-6 relative: Ipopt's tolerance (docs/method.md §6).
     assert all(count == 0 for count in metrics["constraint_violations"].values())
     # Close tracking: the error is a small fraction of the +-4 deg reference (measured
     # 0.63 / 0.59 / 2.16 deg RMS, the yaw reference spanning +-30 deg).
