@@ -2,15 +2,13 @@
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from attitude_nmpc.commands.outcome import EXIT_OK, error
 from attitude_nmpc.simulation.metrics import MetricsFormatError, read_metrics
 from attitude_nmpc.simulation.trajectory_io import COLUMNS, TrajectoryFormatError, read_trajectory
-
-EXIT_BAD_INPUT = 2
 
 DESCRIPTION = """\
 Compare two closed-loop runs (directories written by `attitude-nmpc simulate --out`): the RMS
@@ -77,8 +75,7 @@ def run(args) -> int:
         traj_a, metrics_a = _load(args.run_a)
         traj_b, metrics_b = _load(args.run_b)
     except (ValueError, TrajectoryFormatError, MetricsFormatError) as exc:
-        print(f"attitude-nmpc compare: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return error("compare", str(exc))
 
     len_a, len_b = len(traj_a["t"]), len(traj_b["t"])
     n, rows = trajectory_differences(traj_a, traj_b)
@@ -104,4 +101,4 @@ def run(args) -> int:
         delta = (f"{vb - va:14.6g}" if _is_number(va) and _is_number(vb)
                  and math.isfinite(vb - va) else "")
         print(f"{key:{width}s}  {_shown(va):>18s}  {_shown(vb):>18s}  {delta}")
-    return 0
+    return EXIT_OK

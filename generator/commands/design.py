@@ -13,12 +13,11 @@ import numpy as np
 
 from attitude_nmpc import api
 from attitude_nmpc.design.certificates import Certification
+from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK
 from attitude_nmpc.config import load_config
-from attitude_nmpc.design.procedure import Design, design
+from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.problem.estimator import DisturbanceEstimator, Worst
 
-EXIT_CERTIFIED = 0
-EXIT_CERTIFICATE_FAILS = 1
 
 # Set points of the report's eps (33) table, as fractions of the angle limit.
 SET_POINT_FRACTIONS = (0.0, 0.5, 0.9)
@@ -44,7 +43,7 @@ def run(args) -> int:
         print(json.dumps(design_json(d, certification), indent=2))
     else:
         print(design_report(config.name, config.source, d, certification))
-    return EXIT_CERTIFIED if certification.all_hold else EXIT_CERTIFICATE_FAILS
+    return EXIT_OK if certification.all_hold else EXIT_FAILED
 
 
 def eps_terms(d: Design, eta_d) -> dict[str, float]:
