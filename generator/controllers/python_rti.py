@@ -17,6 +17,12 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    else the last subproblem's plan, uncertified (status 2); else the saturated CTC law
    (status 3). The torque is clipped to |u| <= u_max.
 
+With a [disturbance] table (offset-free MPC), each feedback first updates the estimate d_hat
+of the disturbance torque (observer.observe, from the measured state and the torque that acted
+over the last sample); the prediction sees u + d_hat with d_hat held over the horizon, the
+stage cost weighs u + d_hat, the terminal law and the fallback are u_CTC(x) - d_hat (saturated),
+and |u| <= u_max stays on the applied torque. Without the table none of this runs.
+
 A certified plan's cost (11) is also compared with that of the shifted previous certified
 plan, the candidate of the suboptimal-MPC stability argument; a higher cost is reported
 (details["cost_increase"]), not corrected.
@@ -32,10 +38,12 @@ from attitude_nmpc.problem import qp
 from attitude_nmpc import statuses
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design, design as run_design
+from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
+from attitude_nmpc.problem.observer import observe
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
 from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, Linearization,
-    QcqpData, SubproblemData, feedback_qp, linearize, soft_qcqp)
+    QcqpData, SubproblemData, feedback_qp, linearize, net_torque, soft_qcqp)
 from attitude_nmpc.controllers.base import StepResult
 
 
@@ -60,6 +68,8 @@ class RtiTrace:
     state_slack: float = 0.0  # the soft subproblem's slack s (units of the state bounds)
     terminal_slack: float = 0.0  # its terminal violation, ||Lq z + cq||^2 - 1 when > 0
     cost_increase: bool = False  # certified plan costlier than the shifted candidate
+    disturbance: np.ndarray | None = None  # the estimate d_hat used (None: no table)
+    disturbance_reset: bool = False  # the estimate was not finite and was reset to zero
 
 
 def shift_working_set(active: qp.WorkingSet, N: int) -> qp.WorkingSet:
@@ -84,7 +94,7 @@ class PythonRtiController:
     def __init__(self, config: Config, design: Design | None = None,
                  model: Model | None = None):
         self.config = config
-        self.design = design or run_design(config)
+        self.design = with_estimator(config, design or run_design(config))
         self.model = model or build_model(config, self.design)
         self.data = SubproblemData.from_design(config, self.design)
         self.u_max = np.array(config.constraints.torque_max, dtype=float)
@@ -101,16 +111,29 @@ class PythonRtiController:
         self.prev_u: np.ndarray | None = None
         self.prev_eta_d: np.ndarray | None = None
         self.linearization: Linearization | None = None
+        # The disturbance observer (a [disturbance] table only): the estimate, the state
+        # measured at the last sample and the torque that acted over it.
+        self.d_hat = None if self.design.estimator is None else np.zeros(NU)
+        self.observed_x: np.ndarray | None = None
+        self.acted_u: np.ndarray | None = None
 
     # -- pieces -------------------------------------------------------------------------
 
     def saturated_ctc(self, x, eta_d) -> np.ndarray:
-        return np.clip(as_array(self.model.ctc(x, eta_d)), -self.u_max, self.u_max)
+        """u_CTC(x) (- d_hat with the table), clipped to |u| <= u_max."""
+        u = as_array(self.model.ctc(x, eta_d))
+        if self.d_hat is not None:
+            u = u - self.d_hat
+        return np.clip(u, -self.u_max, self.u_max)
+
+    def predict(self, x, u) -> np.ndarray:
+        """RK4(x, u + d_hat): one sample of the prediction model."""
+        return as_array(self.model.rk4(x, net_torque(u, self.d_hat)))
 
     def shifted(self, plan: np.ndarray, x0, eta_d) -> np.ndarray:
         """plan[1:], then u_CTC at the end of their rollout from x0 (the paper's candidate)."""
         head = plan[1:]
-        x_end = rollout(self.model, x0, head)[-1]
+        x_end = rollout(self.model, x0, head, self.d_hat)[-1]
         return np.vstack([head, self.saturated_ctc(x_end, eta_d)])
 
     def initial_plan(self, x0, eta_d) -> np.ndarray:
@@ -119,7 +142,7 @@ class PythonRtiController:
         x = np.array(x0, dtype=float)
         for k in range(self.data.N):
             plan[k] = self.saturated_ctc(x, eta_d)
-            x = as_array(self.model.rk4(x, plan[k]))
+            x = self.predict(x, plan[k])
         return plan
 
     def certified_for(self, eta_d) -> bool:
@@ -143,33 +166,40 @@ class PythonRtiController:
         self.linearization = None
         if self.plan is None or self.prev_x is None:
             return
-        x_pred = as_array(self.model.rk4(self.prev_x, self.prev_u))
+        x_pred = self.predict(self.prev_x, self.prev_u)
         self.plan = self.shifted(self.plan, x_pred, self.prev_eta_d)
         self.active = shift_working_set(self.active, self.data.N)
-        self.linearization = linearize(self.model, self.data, x_pred, self.plan)
+        self.linearization = linearize(self.model, self.data, x_pred, self.plan, self.d_hat)
 
     def feedback(self, x, eta_d) -> tuple[np.ndarray, RtiTrace]:
         x = np.asarray(x, dtype=float)
         eta_d = np.asarray(eta_d, dtype=float)
+        reset = False
+        if self.d_hat is not None:
+            if self.observed_x is not None:
+                self.d_hat, reset = observe(self.model, self.design.estimator, self.d_hat,
+                                            self.observed_x, self.acted_u, x)
+            self.observed_x = x
+        in_flight = self.prev_u if self.prev_u is not None else np.zeros(NU)
         if self.config.controller.input_delay_steps:
             # The torque computed now takes effect one sample later: plan from the state
             # then, predicted with the torque in flight (zero before the first one).
-            in_flight = self.prev_u if self.prev_u is not None else np.zeros(NU)
-            x = as_array(self.model.rk4(x, in_flight))
+            x = self.predict(x, in_flight)
         eps = self.design.eps(eta_d)
-        trace = RtiTrace(eps=eps)
+        trace = RtiTrace(eps=eps, disturbance=None if self.d_hat is None else self.d_hat.copy(),
+                         disturbance_reset=reset)
         rti = self.config.rti
         if self.linearization is None:
             self.plan = self.initial_plan(x, eta_d)
             self.active, self.lam = qp.WorkingSet(), 0.0
-            self.linearization = linearize(self.model, self.data, x, self.plan)
+            self.linearization = linearize(self.model, self.data, x, self.plan, self.d_hat)
         lin, self.linearization = self.linearization, None  # used by this sample
         applied = None
         solved = False  # a subproblem's plan is in self.plan
         for j in range(rti.max_linearizations):
             if j > 0:
-                lin = linearize(self.model, self.data, x, self.plan)
-            sub = feedback_qp(self.data, lin, x, eta_d, eps)
+                lin = linearize(self.model, self.data, x, self.plan, self.d_hat)
+            sub = feedback_qp(self.data, lin, x, eta_d, eps, self.d_hat)
             result = self.solve(sub, self.active, self.lam, np.inf)
             failed_hard = None
             soft = result.status not in (qp.SOLVED, qp.INEXACT)
@@ -192,14 +222,14 @@ class PythonRtiController:
             self.plan = z.reshape(self.data.N, NU) * self.u_max
             solved = True
             record.check = check_plan(self.model, self.config, self.design, x, self.plan,
-                                      eta_d, eps)
+                                      eta_d, eps, self.d_hat)
             if record.check.certified:
                 applied = self.plan[0]
                 trace.status = statuses.CERTIFIED
                 if self.certified_for(eta_d):
                     candidate = self.shifted(self.certified_plan, x, eta_d)
                     cost = check_plan(self.model, self.config, self.design, x, candidate,
-                                      eta_d, eps).cost
+                                      eta_d, eps, self.d_hat).cost
                     trace.cost_increase = record.check.cost > cost
                 self.certified_plan = self.plan.copy()
                 self.certified_eta_d = eta_d.copy()
@@ -225,6 +255,8 @@ class PythonRtiController:
         u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
         trace.u = u
         self.prev_x, self.prev_u, self.prev_eta_d = x, u, eta_d
+        # The torque that acts over the coming sample: u, or with the delay the one in flight.
+        self.acted_u = in_flight if self.config.controller.input_delay_steps else u
         self.last_trace = trace
         return u, trace
 
@@ -248,6 +280,9 @@ class PythonRtiController:
                 "state_slack": trace.state_slack,
                 "terminal_slack": trace.terminal_slack,
                 "cost_increase": float(trace.cost_increase),
+                **({} if trace.disturbance is None else {
+                    "disturbance": trace.disturbance,
+                    "disturbance_reset": float(trace.disturbance_reset)}),
             })
 
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -154,3 +154,11 @@ def design_estimator(config: Config, design: Design) -> DisturbanceEstimator:
         contraction=_worst(np.linalg.norm(matrices, 2, axis=(1, 2)), x, v),
         grid_points=len(x),
     )
+
+
+def with_estimator(config: Config, design: Design) -> Design:
+    """design with its observer: with a [disturbance] table and Design.estimator not yet set
+    (procedure.design leaves it None), the one designed here; otherwise design unchanged."""
+    if config.disturbance is None or design.estimator is not None:
+        return design
+    return replace(design, estimator=design_estimator(config, design))

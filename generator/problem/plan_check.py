@@ -1,5 +1,7 @@
 """The run-time certificate of a plan: roll it through the nonlinear RK4 model from the
-measured state and test the OCP's constraints (12b)-(12c), with no tolerance."""
+measured state and test the OCP's constraints (12b)-(12c), with no tolerance. With a
+[disturbance] table the model sees u + d_hat (subproblem.net_torque) and the stage cost weighs
+u + d_hat; the input bound stays on the applied torque u."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -9,6 +11,7 @@ import numpy as np
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.problem.model import NX, Model, as_array
+from attitude_nmpc.problem.subproblem import net_torque
 
 
 @dataclass(frozen=True)
@@ -22,26 +25,30 @@ class PlanCheck:
     cost: float  # the cost (11) of the plan, discretized: delta sum l(x_k, u_k) + V(x_N)
 
 
-def rollout(model: Model, x0: np.ndarray, u_plan: np.ndarray) -> np.ndarray:
+def rollout(model: Model, x0: np.ndarray, u_plan: np.ndarray,
+            d_hat: np.ndarray | None = None) -> np.ndarray:
     xs = np.zeros((len(u_plan) + 1, NX))
     xs[0] = x0
     for k, u in enumerate(u_plan):
-        xs[k + 1] = as_array(model.rk4(xs[k], u))
+        xs[k + 1] = as_array(model.rk4(xs[k], net_torque(u, d_hat)))
     return xs
 
 
-def plan_cost(design: Design, xs: np.ndarray, u_plan: np.ndarray, eta_d: np.ndarray) -> float:
-    """delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k||_R^2) + ||x_N - x_e||_P^2, see (11)."""
+def plan_cost(design: Design, xs: np.ndarray, u_plan: np.ndarray, eta_d: np.ndarray,
+              d_hat: np.ndarray | None = None) -> float:
+    """delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k + d_hat||_R^2) + ||x_N - x_e||_P^2, see (11)."""
     x_e = np.concatenate([eta_d, np.zeros(3)])
     e = xs - x_e
+    v = net_torque(u_plan, d_hat)
     stage = np.einsum("ki,ij,kj->", e[:-1], design.Q, e[:-1])
-    stage += np.einsum("ki,ij,kj->", u_plan, design.R, u_plan)
+    stage += np.einsum("ki,ij,kj->", v, design.R, v)
     return float(design.sample_time * stage + e[-1] @ design.P @ e[-1])
 
 
 def check_plan(model: Model, config: Config, design: Design, x0: np.ndarray,
-               u_plan: np.ndarray, eta_d: np.ndarray, eps: float) -> PlanCheck:
-    xs = rollout(model, x0, u_plan)
+               u_plan: np.ndarray, eta_d: np.ndarray, eps: float,
+               d_hat: np.ndarray | None = None) -> PlanCheck:
+    xs = rollout(model, x0, u_plan, d_hat)
     cons = config.constraints
     rates = np.array([as_array(model.body_rates(xk))[:2] for xk in xs[1:]])
     angle_ratio = float(np.max(np.abs(xs[1:, :2]))) / cons.angle_max
@@ -52,4 +59,4 @@ def check_plan(model: Model, config: Config, design: Design, x0: np.ndarray,
     certified = (angle_ratio <= 1.0 and rate_ratio <= 1.0 and input_ratio <= 1.0
                  and terminal_ratio <= 1.0)
     return PlanCheck(certified, xs, angle_ratio, rate_ratio, input_ratio, terminal_ratio,
-                     plan_cost(design, xs, u_plan, eta_d))
+                     plan_cost(design, xs, u_plan, eta_d, d_hat))

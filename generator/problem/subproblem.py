@@ -23,6 +23,14 @@ with one slack s for all state rows (in units of their bounds) and the terminal 
 priced through the ellipsoid multiplier capped at rho_t (c_runtime/qcqp.h). A feasible
 problem never gets here: it is solved hard first.
 
+With a [disturbance] table (offset-free prediction), the model sees the net torque u + d_hat
+with the estimate d_hat held over the horizon, and the stage cost weighs u + d_hat (the torque
+relative to the equilibrium torque u_e = -d_hat): the gradient gains 2 U R d_hat per stage.
+The linearization keeps the d_hat it was made with (d_lin); the feedback's d_hat differs from
+it by dd, which enters x_k like a torque held over every stage: its first-order effect is the
+shift of z_bar by U^-1 dd in the affine parts c_k. Without the table d_hat is None and none of
+this is computed.
+
 This module is the specification of the generated C (templates/rti/*): same order of steps.
 """
 from __future__ import annotations
@@ -97,6 +105,7 @@ class Linearization:
     omega_bar: np.ndarray  # (N+1, 2) [omega_x, omega_y] along x_bar
     omega_jac: np.ndarray  # (N+1, 2, 6) their Jacobians
     H: np.ndarray  # (3N, 3N) QP Hessian
+    d_lin: np.ndarray | None = None  # the disturbance estimate of the rollout (None: no table)
 
 
 @dataclass
@@ -114,8 +123,13 @@ class QcqpData:
     cq: np.ndarray  # (6,)
 
 
+def net_torque(u: np.ndarray, d_hat: np.ndarray | None) -> np.ndarray:
+    """The torque the prediction model sees: u + d_hat, or u without a [disturbance] table."""
+    return u if d_hat is None else u + d_hat
+
+
 def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
-              u_plan: np.ndarray) -> Linearization:
+              u_plan: np.ndarray, d_hat: np.ndarray | None = None) -> Linearization:
     """Roll the plan (N x 3 torques) out from x_lin and condense (preparation phase)."""
     N, nz = data.N, data.nz
     U = np.diag(data.u_max)
@@ -127,7 +141,7 @@ def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
     x_bar[0] = x_lin
     E[0] = np.eye(NX)
     for k in range(N):
-        x_next, A_k, B_k = model.rk4_jacobians(x_bar[k], u_plan[k])
+        x_next, A_k, B_k = model.rk4_jacobians(x_bar[k], net_torque(u_plan[k], d_hat))
         A_k, B_k = as_array(A_k), as_array(B_k)
         x_bar[k + 1] = as_array(x_next)
         G[k + 1] = A_k @ G[k]
@@ -147,23 +161,29 @@ def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
     H = 2.0 * H
     z_bar = (u_plan / data.u_max).reshape(-1)
     return Linearization(x_lin=np.array(x_lin, dtype=float), z_bar=z_bar, x_bar=x_bar, G=G,
-                         E=E, omega_bar=omega_bar, omega_jac=omega_jac, H=H)
+                         E=E, omega_bar=omega_bar, omega_jac=omega_jac, H=H,
+                         d_lin=None if d_hat is None else np.array(d_hat, dtype=float))
 
 
 def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: np.ndarray,
-                eps: float) -> QcqpData:
+                eps: float, d_hat: np.ndarray | None = None) -> QcqpData:
     """The QP for the measured state x and set point eta_d (feedback phase)."""
     N, nz = data.N, data.nz
     x_e = np.concatenate([eta_d, np.zeros(3)])
     dx0 = np.asarray(x, dtype=float) - lin.x_lin
+    z_bar = lin.z_bar
+    if d_hat is not None:  # the estimate moved since the linearization: shift z_bar
+        z_bar = z_bar - np.tile((d_hat - lin.d_lin) / data.u_max, N)
     # Affine parts c_k of x_k(z) = c_k + G_k z.
-    c = np.array([lin.x_bar[k] - lin.G[k] @ lin.z_bar + lin.E[k] @ dx0 for k in range(N + 1)])
+    c = np.array([lin.x_bar[k] - lin.G[k] @ z_bar + lin.E[k] @ dx0 for k in range(N + 1)])
 
     g = np.zeros(nz)
     for k in range(1, N):
         g += lin.G[k].T @ (data.Q @ (c[k] - x_e))
     g += lin.G[N].T @ (data.P_over_delta @ (c[N] - x_e))
     g = 2.0 * g
+    if d_hat is not None:  # (U z_k + d_hat)' R (U z_k + d_hat): 2 U R d_hat per stage
+        g += np.tile(2.0 * data.u_max * (data.R @ d_hat), N)
 
     tight = 1.0 - data.backoff
     A = np.zeros((data.nrows, nz))
