@@ -6,7 +6,8 @@
  *             appended at the end of its rollout, shift the QP's working set, and linearize
  *             and condense the RK4 model along the shifted plan from the predicted state
  *             (the last state and torque through RK4): everything before x is measured;
- *   feedback: the checks, then the subproblems and the fallback ladder (ladder.c).
+ *   feedback: the checks, (with a [disturbance] table) the observer's update of d_hat
+ *             (observer.c), then the subproblems and the fallback ladder (ladder.c).
  */
 #include "rti.h"
 
@@ -121,6 +122,10 @@ static int refuse(int status, real u[NU], info_t *info)
         info->state_slack = LIT(0.0);
         info->terminal_slack = LIT(0.0);
         info->cost_increase = 0;
+#ifdef NMPC_RTI_DISTURBANCE
+        fill(NU, LIT(0.0), info->disturbance);
+        info->disturbance_reset = 0;
+#endif
     }
     return status;
 }
@@ -141,6 +146,12 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
     ws->trace_count = 0;
     fill(NZ, LIT(0.0), ws->plan);
     fill(NZ, LIT(0.0), ws->certified_plan);
+#ifdef NMPC_RTI_DISTURBANCE
+    ws->has_observation = 0; /* the estimate starts at zero */
+    ws->disturbance_reset = 0;
+    fill(NU, LIT(0.0), ws->disturbance);
+    fill(NU, LIT(0.0), ws->disturbance_lin);
+#endif
     /* The QP storage's constant entries: the rows' structural zeros (condense), the bounds,
        and the slack's row and column of the soft subproblem (soft_subproblem). */
     fill(SOFT_ROWS * SOFT_NZ, LIT(0.0), &ws->qp_A[0][0]);
@@ -175,7 +186,7 @@ int NMPC_API(prepare)(NMPC_API(workspace) *public_ws)
     if (!ws->has_plan || !ws->has_previous) {
         return 0;
     }
-    model_rk4(ws->previous_x, ws->previous_u, x_pred);
+    predict(ws, ws->previous_x, ws->previous_u, x_pred);
     for (k = 0; k + 1 < N; ++k) { /* plan <- plan[1:], u_CTC appended by linearize */
         copy(NU, ws->plan + NU * (k + 1), ws->plan + NU * k);
     }
@@ -193,11 +204,15 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
 {
     workspace *ws = layout_of(public_ws);
     const int status = check_inputs(ws, x, eta_d, u);
+    int result;
     if (status != 0) {
         return refuse(status, u, info);
     }
     copy(NX, x, ws->previous_x);
     copy(3, eta_d, ws->previous_eta_d);
+#ifdef NMPC_RTI_DISTURBANCE
+    NMPC_RT(rti_observe)(ws, ws->previous_x);
+#endif
 #if NMPC_CONFIG(INPUT_DELAY_STEPS)
     {
         /* The torque computed now takes effect one sample later: plan from the state then,
@@ -207,11 +222,18 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
         if (ws->has_previous) {
             copy(NU, ws->previous_u, in_flight);
         }
-        model_rk4(ws->previous_x, in_flight, x_then);
+        predict(ws, ws->previous_x, in_flight, x_then);
         copy(NX, x_then, ws->previous_x);
+#ifdef NMPC_RTI_DISTURBANCE
+        copy(NU, in_flight, ws->acted_u); /* what acts over the coming sample */
+#endif
     }
 #endif
-    return NMPC_RT(rti_feedback)(ws, ws->previous_x, ws->previous_eta_d, u, info);
+    result = NMPC_RT(rti_feedback)(ws, ws->previous_x, ws->previous_eta_d, u, info);
+#if defined(NMPC_RTI_DISTURBANCE) && !NMPC_CONFIG(INPUT_DELAY_STEPS)
+    copy(NU, ws->previous_u, ws->acted_u); /* the torque applied now acts over the sample */
+#endif
+    return result;
 }
 
 int NMPC_API(step)(NMPC_API(workspace) *ws, const real x[NX], const real eta_d[3], real u[NU],

@@ -12,13 +12,13 @@ static const real weight_P[NX * NX] = NMPC_CONFIG(P);
 static const real terminal_S[NX * NX] = NMPC_CONFIG(S);
 
 /* The cost (11) of a plan along its rollout ws->rollout:
-   delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k||_R^2) + ||x_N - x_e||_P^2. */
+   delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k + d_hat||_R^2) + ||x_N - x_e||_P^2. */
 static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[NX])
 {
-    real e[NX], stage_x = LIT(0.0), stage_u = LIT(0.0);
+    real e[NX], v[NU], stage_x = LIT(0.0), stage_u = LIT(0.0);
     int k, i, j;
     for (k = 0; k < N; ++k) {
-        const real *u = plan + NU * k;
+        const real *u = net_torque(ws, plan + NU * k, v); /* u + d_hat with the table */
         for (i = 0; i < NX; ++i) {
             e[i] = ws->rollout[k][i] - x_e[i];
         }
@@ -49,7 +49,7 @@ NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const r
     int k, i;
     copy(NX, x, ws->rollout[0]);
     for (k = 0; k < N; ++k) {
-        model_rk4(ws->rollout[k], plan + NU * k, ws->rollout[k + 1]);
+        predict(ws, ws->rollout[k], plan + NU * k, ws->rollout[k + 1]);
     }
     for (k = 1; k <= N; ++k) {
         for (i = 0; i < 2; ++i) {
@@ -92,9 +92,9 @@ NOINLINE real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const
         if (k + 1 < N) {
             copy(NU, ws->certified_plan + NU * (k + 1), ws->candidate + NU * k);
         } else {
-            saturated_ctc(ws->rollout[k], eta_d, ws->candidate + NU * k);
+            saturated_ctc(ws, ws->rollout[k], eta_d, ws->candidate + NU * k);
         }
-        model_rk4(ws->rollout[k], ws->candidate + NU * k, ws->rollout[k + 1]);
+        predict(ws, ws->rollout[k], ws->candidate + NU * k, ws->rollout[k + 1]);
     }
     return plan_cost(ws, ws->candidate, x_e);
 }

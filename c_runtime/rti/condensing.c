@@ -121,15 +121,19 @@ static void rk4_jacobians(const real x[NX], const real u[NU], real angles[], rea
 NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NX], int ctc_from,
                                      const real eta_d[3])
 {
+    real v[NU];
     int k, j;
     copy(NX, x_lin, ws->x_lin);
     copy(NX, x_lin, ws->x_bar[0]);
+#ifdef NMPC_RTI_DISTURBANCE
+    copy(NU, ws->disturbance, ws->disturbance_lin);
+#endif
     for (k = 0; k < N; ++k) {
         if (k >= ctc_from) {
-            saturated_ctc(ws->x_bar[k], eta_d, ws->plan + NU * k);
+            saturated_ctc(ws, ws->x_bar[k], eta_d, ws->plan + NU * k);
         }
-        rk4_jacobians(ws->x_bar[k], ws->plan + NU * k, ws->stage_angles, ws->x_bar[k + 1],
-                      ws->dynamics_A[k], ws->input_B[k]);
+        rk4_jacobians(ws->x_bar[k], net_torque(ws, ws->plan + NU * k, v), ws->stage_angles,
+                      ws->x_bar[k + 1], ws->dynamics_A[k], ws->input_B[k]);
     }
     fill(2, LIT(0.0), ws->omega_bar[0]);
     fill(2 * NX, LIT(0.0), ws->omega_jac[0]);

@@ -6,6 +6,8 @@
  * The gradient: rho_N = W_N (c_N - x_e), rho_k = W_k (c_k - x_e) + A_k' rho_{k+1},
  * g_i = 2 Bu_i' rho_{i+1}, with c_k = x_bar_k + d_k, d_0 = x - x_lin,
  * d_{k+1} = A_k d_k - Bu_k z_bar_k (that is, x_bar_k - G_k z_bar + E_k (x - x_lin)).
+ * With a [disturbance] table, z_bar is shifted by U^-1 (d_hat - d_lin) (the estimate moved
+ * since the linearization) and g_i gains 2 U R d_hat (the stage cost on u + d_hat).
  */
 #include "rti.h"
 
@@ -13,6 +15,9 @@ static const real u_max[NU] = NMPC_CONFIG(U_MAX);
 static const real weight_Q[NX * NX] = NMPC_CONFIG(Q);
 static const real weight_P_over_delta[NX * NX] = NMPC_CONFIG(P_OVER_DELTA);
 static const real terminal_factor_T[NX * NX] = NMPC_CONFIG(S_FACTOR_T);
+#ifdef NMPC_RTI_DISTURBANCE
+static const real weight_R[NU * NU] = NMPC_CONFIG(R);
+#endif
 
 /* y = M v (6x6 M), or y = M' v when transposed. */
 static void matrix_vector(const real *M, const real *v, int transposed, real *y)
@@ -33,8 +38,14 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
 {
     const real tight = NMPC_CONFIG(TIGHTENING);
     real d[NX], next[NX], e[NX], rho[NX], t[NX];
+    real z_shift[NU] = {0};
     real radius;
     int k, i, j;
+#ifdef NMPC_RTI_DISTURBANCE
+    for (j = 0; j < NU; ++j) {
+        z_shift[j] = (ws->disturbance[j] - ws->disturbance_lin[j]) / u_max[j];
+    }
+#endif
     /* The affine parts c_k of x_k(z) = c_k + G_k z. */
     for (i = 0; i < NX; ++i) {
         d[i] = x[i] - ws->x_lin[i];
@@ -50,7 +61,7 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
         for (i = 0; i < NX; ++i) {
             real s = LIT(0.0);
             for (j = 0; j < NU; ++j) {
-                s += ws->input_B[k][i * NU + j] * ws->z_bar[NU * k + j];
+                s += ws->input_B[k][i * NU + j] * (ws->z_bar[NU * k + j] - z_shift[j]);
             }
             d[i] = next[i] - s;
         }
@@ -81,6 +92,18 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
         }
     }
 
+#ifdef NMPC_RTI_DISTURBANCE
+    for (j = 0; j < NU; ++j) { /* + 2 U R d_hat on every stage */
+        real s = LIT(0.0);
+        for (i = 0; i < NU; ++i) {
+            s += weight_R[j * NU + i] * ws->disturbance[i];
+        }
+        s = LIT(2.0) * u_max[j] * s;
+        for (k = 0; k < N; ++k) {
+            ws->qp_g[NU * k + j] += s;
+        }
+    }
+#endif
     for (k = 1; k <= N; ++k) {
         const int r = ROWS_PER_STAGE * (k - 1);
         for (i = 0; i < 2; ++i) {

@@ -14,19 +14,20 @@
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
 
 /* plan <- plan[1:], then u_CTC at the end of their rollout from x0 (the paper's candidate). */
-NOINLINE static void shift_plan(real plan[NZ], const real x0[NX], const real eta_d[3])
+NOINLINE static void shift_plan(const workspace *ws, real plan[NZ], const real x0[NX],
+                                const real eta_d[3])
 {
     real x[NX], x_next[NX];
     int k;
     copy(NX, x0, x);
     for (k = 1; k < N; ++k) {
-        model_rk4(x, plan + NU * k, x_next);
+        predict(ws, x, plan + NU * k, x_next);
         copy(NX, x_next, x);
     }
     for (k = 0; k + 1 < N; ++k) {
         copy(NU, plan + NU * (k + 1), plan + NU * k);
     }
-    saturated_ctc(x, eta_d, plan + NU * (N - 1));
+    saturated_ctc(ws, x, eta_d, plan + NU * (N - 1));
 }
 
 /* eps of (33): min(eps_max, phi_max - max(|phi_d|, |theta_d|), omega_max / sqrt(1 + s^2)). */
@@ -130,7 +131,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     /* The rungs below a certified plan. */
     if (applied == 0) {
         if (NMPC_RT(rti_certified_for)(ws, eta_d)) {
-            shift_plan(ws->certified_plan, x, eta_d);
+            shift_plan(ws, ws->certified_plan, x, eta_d);
             applied = ws->certified_plan;
             status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
         } else {
@@ -139,7 +140,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
                 applied = ws->plan;
                 status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
             } else {
-                saturated_ctc(x, eta_d, fallback);
+                saturated_ctc(ws, x, eta_d, fallback);
                 applied = fallback;
                 status = NMPC_CONFIG(STATUS_FALLBACK_CTC);
             }
@@ -164,6 +165,10 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         info->state_slack = state_slack;
         info->terminal_slack = terminal_slack;
         info->cost_increase = cost_increase;
+#ifdef NMPC_RTI_DISTURBANCE
+        copy(NU, ws->disturbance, info->disturbance);
+        info->disturbance_reset = ws->disturbance_reset;
+#endif
     }
     return status;
 }

@@ -6,6 +6,8 @@
  *     certificate.c  the nonlinear rollout of a plan and the test of (12b)-(12c); costs (11)
  *     ladder.c       the feedback's subproblems and the fallback ladder's rungs
  *     api.c          <name>_init/prepare/feedback/step/..., the checks of the input, refusal
+ *     observer.c     (c_runtime/rti_disturbance/, with a [disturbance] table only) the
+ *                    disturbance observer's step (problem/observer.py)
  * The algorithm is python-rti's (generator/controllers/python_rti.py, rti_subproblem.py,
  * plan_check.py), operation for operation: the lockstep compares the two.
  *
@@ -21,6 +23,11 @@
  *                            these files, with the prefix of the QP runtime, nmpc_rt.h)
  * The public <name>_workspace is an opaque, aligned block; these files see it through its
  * layout (workspace below, checked at compile time to fit).
+ *
+ * With a [disturbance] table, nmpc_rti_config.h also defines NMPC_RTI_DISTURBANCE: the
+ * workspace then holds the estimate d_hat (ws->disturbance), the model sees u + d_hat
+ * (net_torque, predict) and the terminal law is u_CTC - d_hat (saturated_ctc). Without it
+ * these helpers reduce to the nominal model calls.
  */
 #ifndef NMPC_RTI_H
 #define NMPC_RTI_H
@@ -125,15 +132,46 @@ static inline real quadratic(const real *M, const real *x, const real *y)
     return s;
 }
 
-/* u_CTC of (7)-(8), each torque clipped to its bound. */
-static inline void saturated_ctc(const real x[NX], const real eta_d[3], real u[NU])
+/* The torque the prediction model sees: u + d_hat (into v) with a [disturbance] table, u
+   itself without. */
+static inline const real *net_torque(const workspace *ws, const real *u, real v[NU])
+{
+#ifdef NMPC_RTI_DISTURBANCE
+    int i;
+    for (i = 0; i < NU; ++i) {
+        v[i] = u[i] + ws->disturbance[i];
+    }
+    return v;
+#else
+    (void)ws;
+    (void)v;
+    return u;
+#endif
+}
+
+/* x_next = RK4(x, u + d_hat): one sample of the prediction model. */
+static inline void predict(const workspace *ws, const real x[NX], const real *u,
+                           real x_next[NX])
+{
+    real v[NU];
+    model_rk4(x, net_torque(ws, u, v), x_next);
+}
+
+/* u_CTC of (7)-(8) (less d_hat with a [disturbance] table), each torque clipped to its
+   bound. */
+static inline void saturated_ctc(const workspace *ws, const real x[NX], const real eta_d[3],
+                                 real u[NU])
 {
     static const real u_max[NU] = NMPC_CONFIG(U_MAX);
     int i;
     model_ctc(x, eta_d, u);
     for (i = 0; i < NU; ++i) {
+#ifdef NMPC_RTI_DISTURBANCE
+        u[i] -= ws->disturbance[i];
+#endif
         u[i] = clip(u[i], u_max[i]);
     }
+    (void)ws;
 }
 
 /* ---- the parts, across files --------------------------------------------------------- */
@@ -154,6 +192,13 @@ int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX]
 real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
                                  const real eta_d[3]);
 int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);
+
+#ifdef NMPC_RTI_DISTURBANCE
+/* observer.c: d_hat from the measured x, the state measured at the last sample and the
+   torque that acted over it (ws->observed_x, ws->acted_u); resets a non-finite estimate to
+   zero (ws->disturbance_reset). The first call only records x. */
+void NMPC_RT(rti_observe)(workspace *ws, const real x[NX]);
+#endif
 
 /* ladder.c: the feedback for the checked (and, with an input delay, predicted) state x and
    set point eta_d, which ws->previous_x and ws->previous_eta_d may hold (the next sample's

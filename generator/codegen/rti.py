@@ -40,6 +40,7 @@ from attitude_nmpc.codegen.model_calls import model_calls
 from attitude_nmpc.codegen.casadi_c import PRECISIONS, CFunction, GeneratedModule, generate_module
 from attitude_nmpc.config import NAME_PATTERN, Config
 from attitude_nmpc.design.procedure import Design, design as run_design
+from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.model import NU, NX, Model, build_model
 from attitude_nmpc.resources import c_runtime_dir, templates_dir
 from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, SLACK_HESSIAN,
@@ -48,6 +49,8 @@ from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, SL
 ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h)
 # The hand-written C copied into every controller: the QP runtime and the controller.
 RUNTIME_FOLDERS = ("qp", "rti")
+# ... and into a controller with a [disturbance] table: the disturbance observer.
+DISTURBANCE_FOLDER = "rti_disturbance"
 # ws->initialized holds this after <name>_init: a zero-initialized (static) workspace that
 # was never initialized is refused (status NOT_INITIALIZED).
 INITIALIZED_MARK = 0x4E4D5043  # "NMPC"
@@ -105,6 +108,7 @@ class Layout:
     soft_rows: int  # rows of the soft subproblem: each state row split into its two sides
     max_linearizations: int
     solver_storage: int  # reals reserved for the runtime's workspace (see _solver_storage)
+    disturbance: bool = False  # a [disturbance] table: the observer's state and d_hat in info
 
 
 def _solver_storage(nz: int, nrows: int, p: int) -> int:
@@ -130,7 +134,8 @@ def layout(config: Config, name: str, precision: str) -> Layout:
     return Layout(name=name, NAME=name.upper(), precision=precision, real=f"{name}_real",
                   N=N, nz=nz, nrows=nrows, soft_nz=soft_nz, soft_rows=soft_rows,
                   max_linearizations=config.rti.max_linearizations,
-                  solver_storage=_solver_storage(soft_nz, soft_rows, ELLIPSOID_ROWS))
+                  solver_storage=_solver_storage(soft_nz, soft_rows, ELLIPSOID_ROWS),
+                  disturbance=config.disturbance is not None)
 
 
 def status_members(lay: Layout) -> tuple[EnumMember, ...]:
@@ -221,9 +226,24 @@ def workspace_layout(lay: Layout) -> Struct:
         trace("int", "trace_soft", "1 for the soft (exact-penalty) subproblem"),
         trace(r, "trace_lam", "ellipsoid multiplier per subproblem"),
         trace(r, "trace_terminal_ratio", "terminal ratio of the check"),
+        *(_observer_fields(lay) if lay.disturbance else ()),
         Field(r, "solver_storage", (d("SOLVER_STORAGE", lay.solver_storage),),
               "the QP solver's workspace (internal)"),
     ))
+
+
+def _observer_fields(lay: Layout) -> tuple[Field, ...]:
+    """The disturbance observer's part of the workspace (a [disturbance] table only)."""
+    r, d = lay.real, _dims(lay)
+    NXd, NUd = d("NX", NX), d("NU", NU)
+    return (
+        Field("int", "has_observation", doc="observed_x/acted_u hold the last sample"),
+        Field("int", "disturbance_reset", doc="1: the last update was not finite, reset to 0"),
+        Field(r, "disturbance", (NUd,), "d_hat, N m: the estimate of the disturbance torque"),
+        Field(r, "disturbance_lin", (NUd,), "the d_hat the linearization was made with"),
+        Field(r, "observed_x", (NXd,), "the state measured at the last sample"),
+        Field(r, "acted_u", (NUd,), "the torque that acted over the last sample"),
+    )
 
 
 def workspace_bytes(lay: Layout) -> int:
@@ -254,6 +274,11 @@ def api(lay: Layout) -> Api:
               doc="its terminal violation ||Lq z + cq||^2 - 1 (> 0), 0 if hard or met"),
         Field("int", "cost_increase",
               doc="1: the certified plan costs more than the shifted previous one"),
+        *((Field(r, "disturbance", (NUd,),
+                 doc="d_hat, N m: the estimate of the disturbance torque used this step"),
+           Field("int", "disturbance_reset",
+                 doc="1: the estimate was not finite and was reset to zero this step"))
+          if lay.disturbance else ()),
     ))
     workspace = Struct(f"{n}_workspace", (
         f"The controller's memory, owned by the caller (e.g. static), opaque: set up by "
@@ -335,7 +360,8 @@ def model_functions(lay: Layout, model: Model, data: SubproblemData) -> list[CFu
 
 
 def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, str, str]]:
-    """(macro suffix, C value, comment) for <name>_config.h."""
+    """(macro suffix, C value, comment) for <name>_config.h (with a [disturbance] table,
+    design.estimator must be set: estimator.with_estimator)."""
     data = SubproblemData.from_design(config, design)
     p = lay.precision
     lit = lambda v: c_literal(v, p)
@@ -372,6 +398,17 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("TERMINAL_PENALTY", lit(data.terminal_penalty),
          "rho_t: cap of the ellipsoid multiplier in the soft subproblem"),
         ("SLACK_HESSIAN", lit(SLACK_HESSIAN), "quadratic weight of the slack"),
+        *(_observer_constants(design, p) if lay.disturbance else ()),
+    ]
+
+
+def _observer_constants(design: Design, precision: str) -> list[tuple[str, str, str]]:
+    estimator = design.estimator
+    return [
+        ("OBSERVER_GAIN", c_initializer(estimator.gain, precision),
+         "L, 3x3: d_hat += L (rate prediction error), N m per rad/s"),
+        ("DISTURBANCE_MAX", c_initializer(estimator.bound, precision, toward_zero=True),
+         "d_max, N m: the clamp of d_hat"),
     ]
 
 
@@ -385,13 +422,13 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
            model: Model | None = None) -> dict[str, str]:
     """The generated files (name -> text), the runtime copy excepted."""
     name, precision = check_name(name), _check_precision(precision)
-    design = design or run_design(config)
+    design = with_estimator(config, design or run_design(config))
     model = model or build_model(config, design)
     lay = layout(config, name, precision)
     declarations = api(lay)
     functions = model_functions(lay, model, SubproblemData.from_design(config, design))
     module: GeneratedModule = generate_module(f"{name}_model", functions, precision)
-    runtime_sources = [p.name for p in runtime_files() if p.suffix == ".c"]
+    runtime_sources = [p.name for p in runtime_files(lay.disturbance) if p.suffix == ".c"]
     layout_struct = workspace_layout(lay)
     workspace_size = workspace_bytes(lay)
     context = {
@@ -415,6 +452,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "sources": [f"{name}_model.c", *runtime_sources],
         "runtime_prefix": f"{name}_rt_",
         "workspace_kib": f"{workspace_size / 1024:.0f}",
+        "disturbance": lay.disturbance,
     }
     env = _environment()
     rendered = lambda template: env.get_template(f"rti/{template}").render(context)
@@ -430,7 +468,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         ("CMakeLists.txt", rendered("CMakeLists.txt.j2")),
         ("README.md", rendered("README.md.j2")),
     ]
-    runtime = {p.name for p in runtime_files()}
+    runtime = {p.name for p in runtime_files(lay.disturbance)}
     names = [file_name for file_name, _ in files]
     clash = sorted(runtime.intersection(names) | {n for n in names if names.count(n) > 1})
     if clash:
@@ -462,10 +500,12 @@ def write_files(out_dir: Path, files: dict[str, str], copies: list[Path]) -> lis
     return written
 
 
-def runtime_files() -> list[Path]:
+def runtime_files(disturbance: bool = False) -> list[Path]:
     """The hand-written C copied into every controller: the .c and .h files of the
-    RUNTIME_FOLDERS of c_runtime/ (the QP runtime and the controller)."""
-    return sorted((p for folder in RUNTIME_FOLDERS for p in (c_runtime_dir() / folder).iterdir()
+    RUNTIME_FOLDERS of c_runtime/ (the QP runtime and the controller), and of
+    DISTURBANCE_FOLDER with a [disturbance] table."""
+    folders = RUNTIME_FOLDERS + ((DISTURBANCE_FOLDER,) if disturbance else ())
+    return sorted((p for folder in folders for p in (c_runtime_dir() / folder).iterdir()
                    if p.is_file() and p.suffix in (".c", ".h")), key=lambda p: p.name)
 
 
@@ -473,4 +513,5 @@ def generate(config: Config, out_dir, name: str | None = None,
              precision: str = "double") -> list[Path]:
     """Generate the C controller into out_dir; returns the files written."""
     name = check_name(config.name if name is None else name)
-    return write_files(Path(out_dir), render(config, name, precision), runtime_files())
+    return write_files(Path(out_dir), render(config, name, precision),
+                       runtime_files(config.disturbance is not None))

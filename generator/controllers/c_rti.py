@@ -74,7 +74,15 @@ class CRtiController:
                      "qp_status": int(info.qp_status),
                      "state_slack": float(info.state_slack),
                      "terminal_slack": float(info.terminal_slack),
-                     "cost_increase": float(info.cost_increase)})
+                     "cost_increase": float(info.cost_increase),
+                     **self._disturbance_details(info)})
+
+    def _disturbance_details(self, info) -> dict:
+        """d_hat and its reset flag, with a [disturbance] table (as python-rti reports them)."""
+        if self.config.disturbance is None:
+            return {}
+        return {"disturbance": np.array(self.ffi.unpack(info.disturbance, 3), dtype=float),
+                "disturbance_reset": float(info.disturbance_reset)}
 
 
 def make(config: Config, precision: str = "double", build_root=None) -> CRtiController:

@@ -11,7 +11,9 @@ a wrong formula, a different active set or a different fallback.
 The QP iterates (the subproblems' statuses, iteration counts, ellipsoid multipliers and
 certificates, the last QP's multipliers, and the working set after the step) are compared
 too: the first step where they differ is reported, because it usually explains a later
-torque mismatch.
+torque mismatch. With a [disturbance] table the estimates d_hat must agree within
+DOUBLE_TOLERANCE * u_max too (they feed the next step's prediction); double_lockstep then
+takes the plant's disturbance torque (plant_options) so that the observer has work to do.
 
 float: the float C controller and the double C controller each run their own closed loop
 (floating-point differences change the trajectory, so a lockstep on one trajectory would
@@ -54,6 +56,7 @@ class StepComparison:
     python_status: int
     c_status: int
     iterate_difference: str | None  # the first QP iterate that differs, in words
+    dd_ratio: float = 0.0  # max_i |d_hat_python,i - d_hat_c,i| / u_max_i (0 without the table)
 
 
 @dataclass
@@ -68,6 +71,7 @@ class DoubleLockstepReport:
     certified_c: int
     qp_solves_python: int
     qp_solves_c: int
+    max_dd_ratio: float = 0.0  # the largest StepComparison.dd_ratio
     comparisons: list[StepComparison] = field(repr=False, default_factory=list)
 
     @property
@@ -79,6 +83,7 @@ class DoubleLockstepReport:
                  f"{'PASSED' if self.passed else 'FAILED'}",
                  f"  max |u_python - u_c| / u_max = {self.max_du_ratio:.3e} at step "
                  f"{self.max_du_step} (bound {DOUBLE_TOLERANCE:g})",
+                 f"  max |d_hat_python - d_hat_c| / u_max = {self.max_dd_ratio:.3e}",
                  f"  status mismatches: {self.status_mismatches}",
                  f"  certified steps: python-rti {self.certified_python}, c-rti "
                  f"{self.certified_c} of {self.steps}",
@@ -169,8 +174,10 @@ class LockstepPair:
             for i, value in enumerate(a.u):
                 self.c.internal.previous_u[i] = value
         du = float(np.max(np.abs(a.u - b.u) / self.u_max))
+        dd = (float(np.max(np.abs(a.details["disturbance"] - b.details["disturbance"])
+                           / self.u_max)) if "disturbance" in a.details else 0.0)
         self.comparisons.append(StepComparison(len(self.comparisons), du, a.status, b.status,
-                                               iterate_difference(self.python, self.c)))
+                                               iterate_difference(self.python, self.c), dd))
         self.qp_solves[0] += a.qp_solves
         self.qp_solves[1] += b.qp_solves
         return a
@@ -180,7 +187,8 @@ class LockstepPair:
         cs = self.comparisons
         worst = max(cs, key=lambda c: c.du_ratio)
         failing = [c for c in cs
-                   if c.du_ratio > DOUBLE_TOLERANCE or c.python_status != c.c_status]
+                   if c.du_ratio > DOUBLE_TOLERANCE or c.dd_ratio > DOUBLE_TOLERANCE
+                   or c.python_status != c.c_status]
         differing = [c for c in cs if c.iterate_difference is not None]
         return DoubleLockstepReport(
             steps=len(cs), max_du_ratio=worst.du_ratio, max_du_step=worst.step,
@@ -189,21 +197,26 @@ class LockstepPair:
             first_iterate_difference=differing[0] if differing else None,
             certified_python=sum(c.python_status == 0 for c in cs),
             certified_c=sum(c.c_status == 0 for c in cs),
-            qp_solves_python=self.qp_solves[0], qp_solves_c=self.qp_solves[1], comparisons=cs)
+            qp_solves_python=self.qp_solves[0], qp_solves_c=self.qp_solves[1],
+            max_dd_ratio=max(c.dd_ratio for c in cs), comparisons=cs)
 
 
-def modeled_plant(config: Config) -> PlantOptions:
-    """The plant the configuration's controller expects: with its input delay, if any."""
-    return PlantOptions(input_delay=bool(config.controller.input_delay_steps))
+def modeled_plant(config: Config, disturbance=(0.0, 0.0, 0.0)) -> PlantOptions:
+    """The plant the configuration's controller expects: with its input delay, if any, and
+    a constant disturbance torque (N m)."""
+    return PlantOptions(input_delay=bool(config.controller.input_delay_steps),
+                        disturbance=tuple(disturbance))
 
 
 def double_lockstep(config: Config, steps: int | None = None, build_root=None,
-                    scenario: Scenario | None = None, progress: bool | None = None
-                    ) -> DoubleLockstepReport:
-    """The double lockstep on a scenario (default: `paper`) from the level rest state."""
+                    scenario: Scenario | None = None, progress: bool | None = None,
+                    disturbance=(0.0, 0.0, 0.0)) -> DoubleLockstepReport:
+    """The double lockstep on a scenario (default: `paper`) from the level rest state, with
+    a constant disturbance torque on the plant (N m)."""
     scenario = scenario or paper(config, steps)
     pair = LockstepPair(config, build_root)
-    run_closed_loop(config, pair, scenario, steps, modeled_plant(config), progress=progress)
+    run_closed_loop(config, pair, scenario, steps, modeled_plant(config, disturbance),
+                    progress=progress)
     return pair.report()
 
 

@@ -1,0 +1,41 @@
+/*
+ * observer.c: the disturbance observer's step (problem/observer.py), copied into a
+ * controller with a [disturbance] table only; see rti.h. With x_prev = ws->observed_x (the
+ * state measured at the last sample) and u = ws->acted_u (the torque that acted over it):
+ *     x_pred = RK4(x_prev, u + d_hat),  d_hat <- clamp(d_hat + L (eta_dot - x_pred[3:6]), +-d_max)
+ * A non-finite estimate is reset to zero (ws->disturbance_reset, reported by <name>_info).
+ */
+#include "rti.h"
+
+static const real gain[NU * NU] = NMPC_CONFIG(OBSERVER_GAIN);
+static const real bound[NU] = NMPC_CONFIG(DISTURBANCE_MAX);
+
+NOINLINE void NMPC_RT(rti_observe)(workspace *ws, const real x[NX])
+{
+    real v[NU], x_pred[NX], error[NU], updated[NU];
+    int i, j, finite = 1;
+    ws->disturbance_reset = 0;
+    if (ws->has_observation) {
+        for (i = 0; i < NU; ++i) {
+            v[i] = ws->acted_u[i] + ws->disturbance[i];
+        }
+        model_rk4(ws->observed_x, v, x_pred);
+        for (i = 0; i < NU; ++i) {
+            error[i] = x[3 + i] - x_pred[3 + i];
+        }
+        for (i = 0; i < NU; ++i) {
+            real s = LIT(0.0);
+            for (j = 0; j < NU; ++j) {
+                s += gain[i * NU + j] * error[j];
+            }
+            updated[i] = ws->disturbance[i] + s;
+            finite = finite && isfinite(updated[i]);
+        }
+        for (i = 0; i < NU; ++i) {
+            ws->disturbance[i] = finite ? clip(updated[i], bound[i]) : LIT(0.0);
+        }
+        ws->disturbance_reset = !finite;
+    }
+    copy(NX, x, ws->observed_x);
+    ws->has_observation = 1;
+}
