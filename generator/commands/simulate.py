@@ -56,6 +56,32 @@ def _nonnegative_float(text: str) -> float:
     return _float(text, positive=False)
 
 
+def _three(text: str, *, positive: bool) -> tuple[float, float, float]:
+    """a,b,c: three finite numbers (each > 0 with positive)."""
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers a,b,c, got {text!r}")
+    values = []
+    for part in parts:
+        try:
+            value = float(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {part!r}") from None
+        if not math.isfinite(value) or (positive and value <= 0):
+            raise argparse.ArgumentTypeError(
+                f"expected a finite number{' > 0' if positive else ''}, got {part!r}")
+        values.append(value)
+    return tuple(values)
+
+
+def _torques(text: str) -> tuple[float, float, float]:
+    return _three(text, positive=False)
+
+
+def _scales(text: str) -> tuple[float, float, float]:
+    return _three(text, positive=True)
+
+
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "simulate", help="run a controller in closed loop with the simulated vehicle",
@@ -84,10 +110,19 @@ def add_parser(subparsers) -> None:
     p.add_argument("--precision", choices=("double", "float"),
                    help="arithmetic of the generated C controller (c-rti only; default double)")
     plant = p.add_argument_group("simulated vehicle")
-    plant.add_argument("--inertia-mismatch", type=_positive_float, nargs=3,
-                       metavar=("FX", "FY", "FZ"), default=(1.0, 1.0, 1.0),
-                       help="the true inertia is diag(FX Jx, FY Jy, FZ Jz) while the "
-                            "controller uses J of the configuration (default: 1 1 1)")
+    inertia = plant.add_mutually_exclusive_group()
+    inertia.add_argument("--inertia-mismatch", type=_positive_float, nargs=3,
+                         metavar=("FX", "FY", "FZ"), default=(1.0, 1.0, 1.0),
+                         help="the true inertia is diag(FX Jx, FY Jy, FZ Jz) while the "
+                              "controller uses J of the configuration (default: 1 1 1)")
+    inertia.add_argument("--plant-inertia-scale", type=_scales, metavar="FX,FY,FZ",
+                         dest="inertia_mismatch", help="the same as --inertia-mismatch, "
+                         "comma-separated")
+    plant.add_argument("--disturbance", type=_torques, metavar="DX,DY,DZ",
+                       default=(0.0, 0.0, 0.0),
+                       help="a constant body torque on the vehicle, N m, added to the "
+                            "controller's (default: 0,0,0); a controller with a "
+                            "[disturbance] table estimates it")
     plant.add_argument("--gyro-noise", type=_nonnegative_float, metavar="STD", default=0.0,
                        help="standard deviation of the gyro (body rate) noise, rad/s "
                             "(default: 0)")
@@ -111,7 +146,8 @@ def run(args) -> int:
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
     options = PlantOptions(inertia_mismatch=tuple(args.inertia_mismatch),
                            gyro_noise=args.gyro_noise, angle_noise=args.angle_noise,
-                           input_delay=args.input_delay, seed=args.seed)
+                           input_delay=args.input_delay, seed=args.seed,
+                           disturbance=args.disturbance)
     try:
         scenario = (from_csv(args.setpoints, config) if args.setpoints else
                     by_name(args.scenario or "paper", config, args.steps))

@@ -26,6 +26,7 @@ BOUNDED = ("phi", "theta", "omega_x", "omega_y", "u_phi", "u_theta", "u_psi")
 REQUIRED_KEYS = ("steps", "rms_angle_error_deg", "max_abs_angle_deg", "max_abs_rate",
                  "max_torque_ratio", "constraint_violations", "status_counts",
                  "certified_steps", "qp_solves_per_step", "solve_us")
+FINAL_WINDOW = 0.5  # s: the mean angle error over the run's last FINAL_WINDOW (the offset)
 PAPER_TABLE2_MS = {"mean": 54.0, "min": 30.9, "max": 93.7, "std": 10.0}  # Table 2, 1500 steps
 
 
@@ -72,6 +73,7 @@ def compute_metrics(trajectory: Trajectory, config: Config,
         "plant": tr.plant_options.as_dict(),
         "steps": tr.steps,
         "rms_angle_error_deg": np.degrees(np.sqrt(np.mean(error**2, axis=0))).tolist(),
+        "final_mean_error_deg": np.degrees(np.mean(error[-_final_steps(tr):], axis=0)).tolist(),
         "max_abs_angle_deg": np.degrees(np.max(np.abs(tr.eta[:, :2]), axis=0)).tolist(),
         "max_abs_rate": np.max(np.abs(tr.omega[:, :2]), axis=0).tolist(),
         "max_torque_ratio": [float(ratios[k].max()) for k in ("u_phi", "u_theta", "u_psi")],
@@ -89,11 +91,18 @@ def compute_metrics(trajectory: Trajectory, config: Config,
     }
 
 
+def _final_steps(tr: Trajectory) -> int:
+    """The steps of the last FINAL_WINDOW seconds (all of a shorter run)."""
+    return min(tr.steps, max(1, round(FINAL_WINDOW / tr.sample_time)))
+
+
 def _rti_guarantees(tr: Trajectory) -> dict:
     """What the RTI controllers report of their guarantees, where they report it: the steps
     whose certified plan cost more than the shifted candidate (the suboptimal-MPC decrease
     failed), and the largest slacks of the exact-penalty subproblem."""
     out = {}
+    if "disturbance" in tr.details:  # the estimate d_hat at the last step, N m
+        out["final_disturbance"] = [float(v) for v in tr.details["disturbance"][-1]]
     if "cost_increase" in tr.details:
         out["cost_decrease_failures"] = int(np.nansum(tr.details["cost_increase"]))
     for key in ("state_slack", "terminal_slack"):
@@ -163,6 +172,12 @@ def summary(metrics: dict) -> str:
         f"{m.get('controller', '?')} on {m.get('scenario', '?')} ({m.get('config', '?')}), "
         f"{m['steps']} steps",
         f"  RMS angle error phi/theta/psi: {_triple(m['rms_angle_error_deg'])} deg",
+        *([f"  mean angle error over the last {FINAL_WINDOW:g} s phi/theta/psi: "
+           + " / ".join(f"{v:.2e}" for v in m["final_mean_error_deg"]) + " deg"]
+          if "final_mean_error_deg" in m else []),
+        *([f"  disturbance estimate at the end: "
+           + " / ".join(f"{v:.4e}" for v in m["final_disturbance"]) + " N m"]
+          if "final_disturbance" in m else []),
         f"  max |phi| / |theta|: {_triple(m['max_abs_angle_deg'])} deg, "
         f"max |omega_x| / |omega_y|: {_triple(m['max_abs_rate'])} rad/s",
         f"  max |u_i| / u_max,i: {_triple(m['max_torque_ratio'], 6)}",

@@ -2,8 +2,9 @@
 
 Columns, in this order: the true state at t (angles and Euler-angle rates, rad and rad/s),
 the torque applied from t (N m), the set point at t (rad), eps (33) at t, the controller
-status and its solve time (microseconds). Floats are written with repr, which round-trips
-exactly; status is an integer.
+status and its solve time (microseconds); then, when the controller estimates a disturbance
+torque (a [disturbance] table), its estimate d_hat (N m): d_phi, d_theta, d_psi. Floats are
+written with repr, which round-trips exactly; status is an integer.
 """
 from __future__ import annotations
 
@@ -17,6 +18,12 @@ from attitude_nmpc.simulation.closed_loop import Trajectory
 TRAJECTORY_FILE = "trajectory.csv"
 COLUMNS = ("t", "phi", "theta", "psi", "dphi", "dtheta", "dpsi", "u_phi", "u_theta", "u_psi",
            "phi_d", "theta_d", "psi_d", "eps", "status", "solve_us")
+DISTURBANCE_COLUMNS = ("d_phi", "d_theta", "d_psi")  # the estimate d_hat, N m, if reported
+
+
+def columns_of(trajectory: Trajectory) -> tuple[str, ...]:
+    """The columns of this trajectory's CSV: COLUMNS, and the estimate if it has one."""
+    return COLUMNS + (DISTURBANCE_COLUMNS if "disturbance" in trajectory.details else ())
 
 
 class TrajectoryFormatError(ValueError):
@@ -30,9 +37,11 @@ class TrajectoryFormatError(ValueError):
 def trajectory_table(trajectory: Trajectory) -> dict[str, np.ndarray]:
     """The CSV columns of a trajectory, by name."""
     tr = trajectory
-    data = np.column_stack([tr.t, tr.eta, tr.eta_dot, tr.u, tr.eta_d, tr.eps, tr.status,
-                            tr.solve_us])
-    return {name: data[:, i] for i, name in enumerate(COLUMNS)}
+    parts = [tr.t, tr.eta, tr.eta_dot, tr.u, tr.eta_d, tr.eps, tr.status, tr.solve_us]
+    if "disturbance" in tr.details:
+        parts.append(tr.details["disturbance"])
+    data = np.column_stack(parts)
+    return {name: data[:, i] for i, name in enumerate(columns_of(tr))}
 
 
 def write_trajectory(trajectory: Trajectory, path) -> Path:
@@ -41,9 +50,10 @@ def write_trajectory(trajectory: Trajectory, path) -> Path:
     if path.is_dir():
         path = path / TRAJECTORY_FILE
     table = trajectory_table(trajectory)
-    columns = [table[name].tolist() for name in COLUMNS]
+    names = columns_of(trajectory)
+    columns = [table[name].tolist() for name in names]
     status_index = COLUMNS.index("status")
-    lines = [",".join(COLUMNS)]
+    lines = [",".join(names)]
     for row in zip(*columns):
         lines.append(",".join(str(int(v)) if i == status_index else repr(float(v))
                               for i, v in enumerate(row)))
@@ -62,13 +72,15 @@ def read_trajectory(path) -> dict[str, np.ndarray]:
         raise TrajectoryFormatError(path, None, f"cannot read the file: {exc.strerror}") from None
     except UnicodeDecodeError:
         raise TrajectoryFormatError(path, None, "not a UTF-8 text file") from None
-    if not lines or tuple(lines[0].split(",")) != COLUMNS:
-        raise TrajectoryFormatError(path, 1, f"expected the header {','.join(COLUMNS)}")
+    header = tuple(lines[0].split(",")) if lines else ()
+    if header not in (COLUMNS, COLUMNS + DISTURBANCE_COLUMNS):
+        raise TrajectoryFormatError(path, 1, f"expected the header {','.join(COLUMNS)} "
+                                    f"(with {','.join(DISTURBANCE_COLUMNS)} at its end or not)")
     rows = []
     for n, line in enumerate(lines[1:], start=2):
         fields = line.split(",")
-        if len(fields) != len(COLUMNS):
-            raise TrajectoryFormatError(path, n, f"expected {len(COLUMNS)} values, got "
+        if len(fields) != len(header):
+            raise TrajectoryFormatError(path, n, f"expected {len(header)} values, got "
                                         f"{len(fields)}")
         try:
             values = [float(f) for f in fields]
@@ -80,6 +92,6 @@ def read_trajectory(path) -> dict[str, np.ndarray]:
     if not rows:
         raise TrajectoryFormatError(path, 2, "no steps after the header")
     data = np.array(rows)
-    table = {name: data[:, i] for i, name in enumerate(COLUMNS)}
+    table = {name: data[:, i] for i, name in enumerate(header)}
     table["status"] = table["status"].astype(int)
     return table

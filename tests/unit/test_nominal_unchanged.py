@@ -1,0 +1,47 @@
+"""Without a [disturbance] table the controllers are exactly those before the disturbance
+observer (issue 12): python-rti's torques bit for bit, and the generated controller's
+rendered files (headers, model, README, CMake) byte for byte.
+
+The digests were taken at commit 655850b (main before the observer) on this code path;
+change them only with a deliberate change of the nominal controller, and say so.
+"""
+import hashlib
+
+import numpy as np
+import pytest
+
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc.config import load_config
+from attitude_nmpc.controllers.python_rti import PythonRtiController
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.scenarios import steps
+
+from helpers.paths import PAPER_TOML
+
+pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (~3 s)
+
+# sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
+TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
+# sha256 over the rendered files, sorted by name: name, then text (UTF-8).
+RENDERED_DIGEST = "7dac2255ebd8a17f9c2451b7a018f1ab3a9bb4d51e087dfc939cb98acbb4d4e4"
+
+
+def test_python_rti_torques_are_bit_identical():
+    config = load_config(PAPER_TOML)
+    trajectory = run_closed_loop(config, PythonRtiController(config), steps(config),
+                                 steps=300, progress=False)
+    digest = hashlib.sha256(np.ascontiguousarray(trajectory.u).tobytes()).hexdigest()
+    assert digest == TORQUES_DIGEST
+
+
+def test_generated_files_are_byte_identical():
+    config = load_config(PAPER_TOML)
+    files = codegen_rti.render(config, "paper_quad", "double")
+    h = hashlib.sha256()
+    for name in sorted(files):
+        h.update(name.encode())
+        h.update(files[name].encode())
+    assert h.hexdigest() == RENDERED_DIGEST
+    # and no observer is copied
+    assert "observer.c" not in {p.name for p in codegen_rti.runtime_files(False)}
+    assert "observer.c" in {p.name for p in codegen_rti.runtime_files(True)}
