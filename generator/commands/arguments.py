@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 
 def integer_at_least(minimum: int):
@@ -19,3 +20,31 @@ def integer_at_least(minimum: int):
 
 positive_int = integer_at_least(1)
 nonnegative_int = integer_at_least(0)
+
+
+def _triple(text: str, *, positive: bool) -> tuple[float, float, float]:
+    """a,b,c: three finite numbers (each > 0 with positive)."""
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers a,b,c, got {text!r}")
+    values = []
+    for part in parts:
+        try:
+            value = float(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {part!r}") from None
+        if not math.isfinite(value) or (positive and value <= 0):
+            raise argparse.ArgumentTypeError(
+                f"expected a finite number{' > 0' if positive else ''}, got {part!r}")
+        values.append(value)
+    return tuple(values)
+
+
+def number_triple(text: str) -> tuple[float, float, float]:
+    """a,b,c: three finite numbers, e.g. a torque per axis."""
+    return _triple(text, positive=False)
+
+
+def positive_triple(text: str) -> tuple[float, float, float]:
+    """a,b,c: three finite numbers > 0, e.g. a scale factor per axis."""
+    return _triple(text, positive=True)

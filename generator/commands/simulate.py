@@ -14,7 +14,7 @@ from attitude_nmpc.simulation.metrics import compute_metrics, summary, write_met
 from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
 from attitude_nmpc.simulation.trajectory_io import write_trajectory
-from attitude_nmpc.commands.arguments import positive_int
+from attitude_nmpc.commands.arguments import number_triple, positive_int, positive_triple
 
 EXIT_FAILED_RUN = 1  # the controller or the plant failed during the run
 EXIT_BAD_INPUT = 2  # bad configuration, set-point file, option or output directory
@@ -56,32 +56,6 @@ def _nonnegative_float(text: str) -> float:
     return _float(text, positive=False)
 
 
-def _three(text: str, *, positive: bool) -> tuple[float, float, float]:
-    """a,b,c: three finite numbers (each > 0 with positive)."""
-    parts = text.split(",")
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError(f"expected three numbers a,b,c, got {text!r}")
-    values = []
-    for part in parts:
-        try:
-            value = float(part)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {part!r}") from None
-        if not math.isfinite(value) or (positive and value <= 0):
-            raise argparse.ArgumentTypeError(
-                f"expected a finite number{' > 0' if positive else ''}, got {part!r}")
-        values.append(value)
-    return tuple(values)
-
-
-def _torques(text: str) -> tuple[float, float, float]:
-    return _three(text, positive=False)
-
-
-def _scales(text: str) -> tuple[float, float, float]:
-    return _three(text, positive=True)
-
-
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "simulate", help="run a controller in closed loop with the simulated vehicle",
@@ -115,10 +89,10 @@ def add_parser(subparsers) -> None:
                          metavar=("FX", "FY", "FZ"), default=(1.0, 1.0, 1.0),
                          help="the true inertia is diag(FX Jx, FY Jy, FZ Jz) while the "
                               "controller uses J of the configuration (default: 1 1 1)")
-    inertia.add_argument("--plant-inertia-scale", type=_scales, metavar="FX,FY,FZ",
+    inertia.add_argument("--plant-inertia-scale", type=positive_triple, metavar="FX,FY,FZ",
                          dest="inertia_mismatch", help="the same as --inertia-mismatch, "
                          "comma-separated")
-    plant.add_argument("--disturbance", type=_torques, metavar="DX,DY,DZ",
+    plant.add_argument("--disturbance", type=number_triple, metavar="DX,DY,DZ",
                        default=(0.0, 0.0, 0.0),
                        help="a constant body torque on the vehicle, N m, added to the "
                             "controller's (default: 0,0,0); a controller with a "

@@ -9,7 +9,7 @@ from attitude_nmpc.build.cbuild import BuildError
 from attitude_nmpc.simulation.closed_loop import ClosedLoopError
 from attitude_nmpc.config import load_config
 from attitude_nmpc.commands.generate import BackendUnavailable, backend_function
-from attitude_nmpc.commands.arguments import positive_int
+from attitude_nmpc.commands.arguments import number_triple, positive_int
 
 EXIT_FAILED = 1  # the C controller does not match its specification
 EXIT_BAD_INPUT = 2
@@ -35,6 +35,11 @@ def add_parser(subparsers) -> None:
                    help="which check to run (default: both)")
     p.add_argument("--steps", type=positive_int, metavar="N",
                    help="closed-loop steps (default: the paper scenario's 1500)")
+    p.add_argument("--disturbance", type=number_triple, metavar="DX,DY,DZ",
+                   default=(0.0, 0.0, 0.0),
+                   help="a constant body torque on the plant of the double lockstep, N m "
+                        "(default: 0,0,0): with a [disturbance] table, the estimates d_hat "
+                        "are compared too")
     p.add_argument("--backend", choices=tuple(BACKENDS), default="rti",
                    help="rti: the generated SQP-RTI controller (default); ipopt: the Ipopt "
                         "backend's own verification")
@@ -57,7 +62,8 @@ def run(args) -> int:
     passed = True
     try:
         if args.precision in ("double", "both"):
-            report = lockstep.double_lockstep(config, args.steps)
+            report = lockstep.double_lockstep(config, args.steps,
+                                              disturbance=args.disturbance)
             print(report.summary())
             passed &= report.passed
         if args.precision in ("float", "both"):

@@ -1,7 +1,7 @@
 """The figures of issue 12 for the generated C controller (double) with the [disturbance]
 table on examples/paper.toml (25 % of torque_max), on the true plant:
 
-- holding a set point 15 s under a constant torque of 20 % of torque_max (both sign
+- holding a set point 15 s under a constant torque of 20 % of torque_max (all eight sign
   patterns): the mean angle error over the last 0.5 s below 0.01 deg on every axis, and the
   angle and rate limits held at every sample (relative 1e-6, metrics.VIOLATION_TOLERANCE);
   the same with input_delay_steps = 1 and a one-sample delay on the plant;
@@ -11,6 +11,7 @@ table on examples/paper.toml (25 % of torque_max), on the true plant:
 Measured: offsets of about 1e-12 deg (the observer converges to the torque, and the plant
 integrator's error is below 1e-10 per sample), constraint ratios of at most 0.95.
 """
+import itertools
 import math
 
 import numpy as np
@@ -29,7 +30,7 @@ from helpers.paths import PAPER_TOML
 pytestmark = pytest.mark.slow  # generated C built, 1500-step closed loops
 
 OFFSET_DEG = 0.01  # issue 12
-SIGNS = [(1.0, -1.0, 1.0), (-1.0, 1.0, -1.0)]
+SIGNS = list(itertools.product((1.0, -1.0), repeat=3))  # any sign per axis
 MISMATCH = [(1.3, 0.7, 1.3), (0.7, 1.3, 0.7)]
 
 
