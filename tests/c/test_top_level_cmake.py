@@ -27,7 +27,8 @@ def test_top_level_build_runs_the_runtime_tests_and_builds_a_controller(tmp_path
     out = run("ctest", "--test-dir", str(build), "--output-on-failure")
     assert "100% tests passed" in out
     suites = ("qp_double", "qp_float", "rti_double_full", "rti_float_full",
-              "rti_double_no_qp_iterations", "rti_float_no_qp_iterations")
+              "rti_double_no_qp_iterations", "rti_float_no_qp_iterations",
+              "rti_double_disturbance", "rti_float_disturbance")
     assert all(suite in out for suite in suites), out
 
 

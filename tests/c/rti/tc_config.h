@@ -4,7 +4,8 @@
  * horizon on the test model of tc_model_calls.h (the Euler-angle double integrator), with
  * round numbers that the tests recompute by hand. The precision is TC_SINGLE_PRECISION (0 or
  * 1, set by the build); TC_QP_MAX_ITERATIONS may be set by the build too (0: no subproblem
- * can be solved, the ladder's last rung).
+ * can be solved, the ladder's last rung); TC_DISTURBANCE (defined by the build) adds the
+ * disturbance observer of a [disturbance] table.
  */
 #ifndef TC_CONFIG_H
 #define TC_CONFIG_H
@@ -38,9 +39,16 @@ typedef double tc_real;
    api.c checks at compile time that they suffice */
 #define TC_SOLVER_STORAGE 543
 #if TC_SINGLE_PRECISION
-#define TC_WORKSPACE_BYTES 5140
+#define TC_NOMINAL_WORKSPACE_BYTES 5140
+#define TC_OBSERVER_BYTES 68 /* 2 ints and 15 reals */
 #else
-#define TC_WORKSPACE_BYTES 10160
+#define TC_NOMINAL_WORKSPACE_BYTES 10160
+#define TC_OBSERVER_BYTES 128
+#endif
+#ifdef TC_DISTURBANCE
+#define TC_WORKSPACE_BYTES (TC_NOMINAL_WORKSPACE_BYTES + TC_OBSERVER_BYTES)
+#else
+#define TC_WORKSPACE_BYTES TC_NOMINAL_WORKSPACE_BYTES
 #endif
 #define TC_ROWS_PER_STAGE 4
 #define TC_INITIALIZED_MARK 0x4e4d5043
@@ -81,5 +89,10 @@ typedef double tc_real;
 #define TC_STATE_PENALTY TC_LIT(10000.0)
 #define TC_TERMINAL_PENALTY TC_LIT(0.1)
 #define TC_SLACK_HESSIAN TC_LIT(0.01)
+/* the observer: L = (1 - p) G_0^-1 with G_0 = delta J^-1 (the test model's rate response to a
+   torque) and p = exp(-10 delta); the bound d_max = u_max / 4 */
+#define TC_OBSERVER_GAIN {TC_LIT(0.0951625819640404), 0, 0, 0, TC_LIT(0.0951625819640404), 0, \
+                          0, 0, TC_LIT(0.190325163928081)}
+#define TC_DISTURBANCE_MAX {TC_LIT(0.005), TC_LIT(0.005), TC_LIT(0.0025)}
 
 #endif /* TC_CONFIG_H */

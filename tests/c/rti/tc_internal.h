@@ -63,6 +63,14 @@ typedef struct {
     int trace_soft[TC_MAX_LINEARIZATIONS]; /* 1 for the soft (exact-penalty) subproblem */
     tc_real trace_lam[TC_MAX_LINEARIZATIONS]; /* ellipsoid multiplier per subproblem */
     tc_real trace_terminal_ratio[TC_MAX_LINEARIZATIONS]; /* terminal ratio of the check */
+#ifdef TC_DISTURBANCE
+    int has_observation; /* observed_x/acted_u hold the last sample */
+    int disturbance_reset; /* 1: the last update was not finite, reset to 0 */
+    tc_real disturbance[TC_NU]; /* d_hat, N m: the estimate of the disturbance torque */
+    tc_real disturbance_lin[TC_NU]; /* the d_hat the linearization was made with */
+    tc_real observed_x[TC_NX]; /* the state measured at the last sample */
+    tc_real acted_u[TC_NU]; /* the torque that acted over the last sample */
+#endif
     tc_real solver_storage[TC_SOLVER_STORAGE]; /* the QP solver's workspace (internal) */
 } tc_workspace_layout;
 

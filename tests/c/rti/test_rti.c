@@ -14,7 +14,10 @@
  *   API          refusal of NULL, non-finite input, a workspace never initialized, a set
  *                point out of range and absurd rates (u zeroed, info set, the workspace's
  *                bytes untouched, the next valid call unaffected); prepare + feedback = step;
- *                the status messages.
+ *                the status messages;
+ *   observer     (TC_DISTURBANCE) d_hat starts at zero, one step moves it by (1 - p) of a
+ *                torque the model did not apply, the clamp, the reset of a non-finite value,
+ *                and the terminal law u_CTC - d_hat.
  * Prints one line per failure and a summary; exits 1 on any failure.
  */
 #include "rti.h"
@@ -502,12 +505,74 @@ static void test_api(void)
     }
 }
 
+#ifdef TC_DISTURBANCE
+static void test_observer(void)
+{
+    static const real gain[NU * NU] = TC_OBSERVER_GAIN;
+    static const real bound[NU] = TC_DISTURBANCE_MAX;
+    static const real inertia[NU] = TC_INERTIA;
+    const char *t = "observer";
+    workspace *ws = layout_of(&storage);
+    const real zero[3] = {0}, d_true[NU] = {LIT(0.002), LIT(-0.002), LIT(0.001)};
+    real x[NX] = {0}, x1[NX], u[NU], v[NU], ctc[NU];
+    tc_info info;
+    int i;
+    tc_init(&storage);
+    check(ws->has_observation == 0, t, "init: no observation", 0);
+    for (i = 0; i < NU; ++i) {
+        check(ws->disturbance[i] == LIT(0.0), t, "init: d_hat = 0", ws->disturbance[i]);
+    }
+    (void)tc_step(&storage, x, zero, u, &info);
+    for (i = 0; i < NU; ++i) {
+        check(info.disturbance[i] == LIT(0.0), t, "first step: d_hat = 0", info.disturbance[i]);
+        v[i] = u[i] + d_true[i]; /* the vehicle feels d_true besides u */
+    }
+    model_rk4(x, v, x1);
+    (void)tc_step(&storage, x1, zero, u, &info);
+    for (i = 0; i < NU; ++i) { /* rate error delta d / J, times L = (1 - p) J / delta */
+        const real expected = gain[i * NU + i] * (TC_SAMPLE_TIME * d_true[i] / inertia[i]);
+        check(close_to(info.disturbance[i], expected, ABS(expected)), t,
+              "one step: d_hat = (1 - p) d", info.disturbance[i]);
+        check(info.disturbance[i] == ws->disturbance[i], t, "info reports d_hat", 0);
+        check(ABS(u[i]) <= u_max[i], t, "|u| <= u_max", u[i]);
+    }
+    check(info.disturbance_reset == 0, t, "no reset", 0);
+    /* The terminal law cancels d_hat: u_CTC - d_hat, saturated. */
+    saturated_ctc(ws, x1, zero, u);
+    model_ctc(x1, zero, ctc);
+    for (i = 0; i < NU; ++i) {
+        check(close_to(u[i], clip(ctc[i] - ws->disturbance[i], u_max[i]), u_max[i]), t,
+              "saturated_ctc = clip(u_CTC - d_hat)", u[i]);
+    }
+    /* A rate error far beyond the bound's: d_hat is clamped. */
+    x1[3] = LIT(40.0);
+    x1[4] = LIT(-40.0);
+    x1[5] = LIT(40.0);
+    (void)tc_step(&storage, x1, zero, u, &info);
+    check(info.disturbance[0] == bound[0] && info.disturbance[1] == -bound[1] &&
+              info.disturbance[2] == bound[2], t, "clamped to +-d_max", info.disturbance[0]);
+    /* A torque record that is not finite: the estimate is reset and says so. */
+    fill(NU, (real)INFINITY, ws->acted_u);
+    (void)tc_step(&storage, x1, zero, u, &info);
+    check(info.disturbance_reset == 1, t, "reset reported", info.disturbance_reset);
+    for (i = 0; i < NU; ++i) {
+        check(info.disturbance[i] == LIT(0.0), t, "reset to zero", info.disturbance[i]);
+        check(isfinite(u[i]) && ABS(u[i]) <= u_max[i], t, "finite, bounded torque", u[i]);
+    }
+    (void)tc_step(&storage, x1, zero, u, &info);
+    check(info.disturbance_reset == 0, t, "the next step has no reset", 0);
+}
+#endif
+
 int main(void)
 {
     test_condensing();
     test_certificate();
     test_ladder();
     test_api();
+#ifdef TC_DISTURBANCE
+    test_observer();
+#endif
     printf("%d checks, %d failures (%s, QP iterations %d)\n", checks, failures,
            TC_SINGLE_PRECISION ? "float" : "double", TC_QP_MAX_ITERATIONS);
     return failures == 0 ? 0 : 1;
