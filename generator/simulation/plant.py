@@ -5,7 +5,8 @@ controllers' eta_dot-form model (model.py, (6)/(9)): its state is [eta, omega], 
 eta_dot = W^-1(eta) omega (1) and Euler's equations J omega_dot = -omega x (J omega) + u (2),
 and it writes W^-1 of (3) itself, so that a mistake in one formulation cannot hide in both.
 
-The torque is held over each sample (zero-order hold). Integration: fixed-step RK4 with
+The torque is held over each sample (zero-order hold); PlantOptions.disturbance, a constant
+body torque that no controller knows, is added to it. Integration: fixed-step RK4 with
 `substeps` steps per sample. With the torque held, the right-hand side is smooth over a
 sample, and the default 10 substeps (1 ms at delta = 10 ms) keep the error far below anything
 the controllers can see: against a DOP853 reference at rtol 1e-13 it is below 1e-10 rad or
