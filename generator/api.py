@@ -14,7 +14,7 @@ the command line (attitude-nmpc ...) is a thin layer over the same functions.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from attitude_nmpc import backends
@@ -26,7 +26,7 @@ from attitude_nmpc.design import procedure
 from attitude_nmpc.design.certificates import Certification, certify as _certify
 from attitude_nmpc.design.generation_checks import refusals as _refusals
 from attitude_nmpc.design.procedure import Design
-from attitude_nmpc.problem.estimator import design_estimator
+from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.simulation.campaign import run_campaign
 from attitude_nmpc.simulation.closed_loop import Trajectory, run_closed_loop
@@ -41,10 +41,7 @@ __all__ = ["load_config", "design", "certify", "refusals", "generate", "build", 
 def design(config: Config) -> Design:
     """Procedure 1 for config and, with a [disturbance] table, the disturbance observer
     designed and certified on the prediction model (Design.estimator)."""
-    d = procedure.design(config)
-    if config.disturbance is None:
-        return d
-    return replace(d, estimator=design_estimator(config, d))
+    return with_estimator(config, procedure.design(config))
 
 
 def certify(config: Config, d: Design | None = None, **sampling) -> Certification:

@@ -14,7 +14,7 @@ from attitude_nmpc.simulation.metrics import compute_metrics, summary, write_met
 from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
 from attitude_nmpc.simulation.trajectory_io import write_trajectory
-from attitude_nmpc.commands.arguments import positive_int
+from attitude_nmpc.commands.arguments import number_triple, positive_int, positive_triple
 
 EXIT_FAILED_RUN = 1  # the controller or the plant failed during the run
 EXIT_BAD_INPUT = 2  # bad configuration, set-point file, option or output directory
@@ -84,10 +84,19 @@ def add_parser(subparsers) -> None:
     p.add_argument("--precision", choices=("double", "float"),
                    help="arithmetic of the generated C controller (c-rti only; default double)")
     plant = p.add_argument_group("simulated vehicle")
-    plant.add_argument("--inertia-mismatch", type=_positive_float, nargs=3,
-                       metavar=("FX", "FY", "FZ"), default=(1.0, 1.0, 1.0),
-                       help="the true inertia is diag(FX Jx, FY Jy, FZ Jz) while the "
-                            "controller uses J of the configuration (default: 1 1 1)")
+    inertia = plant.add_mutually_exclusive_group()
+    inertia.add_argument("--inertia-mismatch", type=_positive_float, nargs=3,
+                         metavar=("FX", "FY", "FZ"), default=(1.0, 1.0, 1.0),
+                         help="the true inertia is diag(FX Jx, FY Jy, FZ Jz) while the "
+                              "controller uses J of the configuration (default: 1 1 1)")
+    inertia.add_argument("--plant-inertia-scale", type=positive_triple, metavar="FX,FY,FZ",
+                         dest="inertia_mismatch", help="the same as --inertia-mismatch, "
+                         "comma-separated")
+    plant.add_argument("--disturbance", type=number_triple, metavar="DX,DY,DZ",
+                       default=(0.0, 0.0, 0.0),
+                       help="a constant body torque on the vehicle, N m, added to the "
+                            "controller's (default: 0,0,0); a controller with a "
+                            "[disturbance] table estimates it")
     plant.add_argument("--gyro-noise", type=_nonnegative_float, metavar="STD", default=0.0,
                        help="standard deviation of the gyro (body rate) noise, rad/s "
                             "(default: 0)")
@@ -111,7 +120,8 @@ def run(args) -> int:
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
     options = PlantOptions(inertia_mismatch=tuple(args.inertia_mismatch),
                            gyro_noise=args.gyro_noise, angle_noise=args.angle_noise,
-                           input_delay=args.input_delay, seed=args.seed)
+                           input_delay=args.input_delay, seed=args.seed,
+                           disturbance=args.disturbance)
     try:
         scenario = (from_csv(args.setpoints, config) if args.setpoints else
                     by_name(args.scenario or "paper", config, args.steps))

@@ -6,7 +6,7 @@ import argparse
 from attitude_nmpc import backends, entry_points
 from attitude_nmpc.build.cbuild import BuildError
 from attitude_nmpc.codegen.rti import GenerateError
-from attitude_nmpc.commands.arguments import positive_int
+from attitude_nmpc.commands.arguments import number_triple, positive_int
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error, failed
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.base import InputRefused
@@ -34,6 +34,11 @@ def add_parser(subparsers) -> None:
                    help="which check to run (default: both; the ipopt backend is double only)")
     p.add_argument("--steps", type=positive_int, metavar="N",
                    help="closed-loop steps (default: the paper scenario's 1500)")
+    p.add_argument("--disturbance", type=number_triple, metavar="DX,DY,DZ",
+                   default=(0.0, 0.0, 0.0),
+                   help="a constant body torque on the plant of the double lockstep, N m "
+                        "(default: 0,0,0): with a [disturbance] table, the estimates d_hat "
+                        "are compared too")
     p.add_argument("--backend", choices=tuple(backends.BACKENDS), default=backends.DEFAULT,
                    help=backends.backend_help())
     p.set_defaults(run=run)
@@ -43,7 +48,7 @@ def run(args) -> int:
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
     try:
         verify = backends.BACKENDS[args.backend].function("verify")
-        reports = verify(config, args.precision, args.steps)
+        reports = verify(config, args.precision, args.steps, disturbance=args.disturbance)
     except (entry_points.Unavailable, GenerateError) as exc:
         return error("verify", str(exc))
     except (BuildError, ClosedLoopError, InputRefused) as exc:

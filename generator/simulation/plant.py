@@ -5,7 +5,8 @@ controllers' eta_dot-form model (model.py, (6)/(9)): its state is [eta, omega], 
 eta_dot = W^-1(eta) omega (1) and Euler's equations J omega_dot = -omega x (J omega) + u (2),
 and it writes W^-1 of (3) itself, so that a mistake in one formulation cannot hide in both.
 
-The torque is held over each sample (zero-order hold). Integration: fixed-step RK4 with
+The torque is held over each sample (zero-order hold); PlantOptions.disturbance, a constant
+body torque that no controller knows, is added to it. Integration: fixed-step RK4 with
 `substeps` steps per sample. With the torque held, the right-hand side is smooth over a
 sample, and the default 10 substeps (1 ms at delta = 10 ms) keep the error far below anything
 the controllers can see: against a DOP853 reference at rtol 1e-13 it is below 1e-10 rad or
@@ -39,6 +40,7 @@ class PlantOptions:
     gyro_noise: float = 0.0  # standard deviation of each measured body rate, rad/s
     angle_noise: float = 0.0  # standard deviation of each measured Euler angle, rad
     input_delay: bool = False  # apply the torque computed one sample earlier (zero at first)
+    disturbance: tuple[float, float, float] = (0.0, 0.0, 0.0)  # constant body torque, N m
     seed: int = 0  # seed of the numpy Generator that draws the measurement noise
     substeps: int = 10  # RK4 steps per sample
 
@@ -48,6 +50,11 @@ class PlantOptions:
             raise ValueError(f"inertia_mismatch must be 3 finite factors > 0, got "
                              f"{self.inertia_mismatch!r}")
         object.__setattr__(self, "inertia_mismatch", factors)
+        torque = tuple(float(v) for v in self.disturbance)
+        if len(torque) != 3 or not all(math.isfinite(v) for v in torque):
+            raise ValueError(f"disturbance must be 3 finite torques (N m), got "
+                             f"{self.disturbance!r}")
+        object.__setattr__(self, "disturbance", torque)
         for name in ("gyro_noise", "angle_noise"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -148,8 +155,9 @@ class Plant:
             applied, self._pending_torque = self._pending_torque, u_command
         else:
             applied = u_command
-        new_state = integrate_sample(self.state, applied, self.inertia, self.sample_time,
-                                     self.options.substeps)
+        # The vehicle feels the applied torque plus the constant disturbance torque.
+        new_state = integrate_sample(self.state, applied + np.asarray(self.options.disturbance),
+                                     self.inertia, self.sample_time, self.options.substeps)
         self.steps += 1
         if not np.all(np.isfinite(new_state)) or abs(new_state[1]) >= 0.5 * math.pi:
             raise PlantError(f"at t = {self.steps * self.sample_time:.6g} s the vehicle reached "

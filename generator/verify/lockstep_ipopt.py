@@ -33,7 +33,7 @@ from attitude_nmpc.controllers.c_ipopt import CIpoptController
 from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
 from attitude_nmpc.problem.ipopt_options import CONVERGED
 from attitude_nmpc.build.ipopt import IpoptInstallation, IpoptNotFound, casadi_ipopt, system_ipopt
-from attitude_nmpc.simulation.plant import Plant
+from attitude_nmpc.simulation.plant import Plant, PlantOptions
 from attitude_nmpc.simulation.scenarios import paper
 
 TOLERANCE = 1e-6  # torques agree within this fraction of u_max on steps where both converged
@@ -101,7 +101,7 @@ class LockstepReport:
 
 
 def lockstep(config: Config, steps: int | None = None, ipopt: IpoptInstallation | None = None,
-             build_root=None) -> LockstepReport:
+             build_root=None, disturbance=(0.0, 0.0, 0.0)) -> LockstepReport:
     scenario = paper(config, steps)
     steps = steps or scenario.length
     ipopt = ipopt or system_ipopt()
@@ -114,7 +114,7 @@ def lockstep(config: Config, steps: int | None = None, ipopt: IpoptInstallation 
     report = LockstepReport(steps=steps, c_ipopt_version=ipopt.version,
                             python_ipopt_version=python_version)
     u_max = np.array(config.constraints.torque_max)
-    plant = Plant(config)
+    plant = Plant(config, PlantOptions(disturbance=tuple(disturbance)))
     start = time.perf_counter()
     try:
         for k in range(steps):
@@ -150,9 +150,10 @@ def lockstep(config: Config, steps: int | None = None, ipopt: IpoptInstallation 
 
 
 def verify(config: Config, precision: str = "double", steps: int | None = None,
-           build_root=None) -> list[LockstepReport]:
+           build_root=None, disturbance=(0.0, 0.0, 0.0)) -> list[LockstepReport]:
     """The check of `attitude-nmpc verify --backend ipopt` (backends.py): the lockstep with
-    python-ipopt on the `paper` scenario ("both" is accepted and means double)."""
+    python-ipopt on the `paper` scenario ("both" is accepted and means double), with a
+    constant disturbance torque on the plant (N m)."""
     if precision not in ("double", "both"):
         raise GenerateError("the ipopt backend is double precision only")
-    return [lockstep(config, steps, build_root=build_root)]
+    return [lockstep(config, steps, build_root=build_root, disturbance=disturbance)]

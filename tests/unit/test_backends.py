@@ -15,7 +15,7 @@ PARAMETERS = {
     "generate": ("config", "out_dir", "name", "precision"),
     "cdef": ("config", "name", "precision"),
     "controller": ("config", "precision", "build_root"),
-    "verify": ("config", "precision", "steps"),
+    "verify": ("config", "precision", "steps", "build_root", "disturbance"),
     "bench": ("config", "horizons", "steps", "ipopt_steps"),
     "bench_report": ("results",),
 }
