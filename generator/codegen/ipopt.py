@@ -41,8 +41,9 @@ import numpy as np
 
 from attitude_nmpc import __version__
 from attitude_nmpc import statuses
-from attitude_nmpc.codegen.c_declarations import (Api, Dim, Enum, EnumMember, Field, Function,
+from attitude_nmpc.codegen.c_declarations import (Api, Dim, EnumMember, Field, Function,
                                                   Parameter, Struct)
+from attitude_nmpc.codegen import shared_api
 from attitude_nmpc.codegen.casadi_c import _quiet_unused_parameters as quiet_unused_parameters
 from attitude_nmpc.codegen.rti import (GenerateError, c_initializer, c_literal, check_name,
                                        write_files)
@@ -176,8 +177,7 @@ def layout(name: str, ocp: Ocp, functions: list[CasadiFunction]) -> Layout:
 
 
 def status_members(lay: Layout) -> tuple[EnumMember, ...]:
-    codes = statuses.STATUSES + statuses.INPUT_ERRORS + (SETUP_FAILED,)
-    return tuple(EnumMember(f"{lay.NAME}_STATUS_{s.c_name}", s.code, s.message) for s in codes)
+    return shared_api.status_enum(lay.name, lay.NAME, (SETUP_FAILED,)).members
 
 
 # Bytes and alignment of the layout's member types on an LP64 host, an upper bound for
@@ -253,8 +253,6 @@ def workspace_doubles(lay: Layout) -> int:
 def api(lay: Layout) -> Api:
     """The public declarations of <name>.h (and of the cdef)."""
     n, N, r = lay.name, lay.NAME, lay.real
-    NXd, NUd = Dim(f"{N}_NX", NX), Dim(f"{N}_NU", NU)
-    three = Dim("3", 3)
     info = Struct(f"{n}_info", "What one step did (filled by <name>_step).", (
         Field("int", "status", doc="the return value: a <NAME>_STATUS_* code"),
         Field("int", "nlp_iterations", doc="Ipopt iterations of this step's NLP solve"),
@@ -273,37 +271,27 @@ def api(lay: Layout) -> Api:
         "to the controller."), (
         Field("double", "storage", (Dim(f"{N}_WORKSPACE_DOUBLES", workspace_doubles(lay)),)),
     ))
-    status = Enum(f"{n}_status", f"Return values of the functions below (see "
-                  f"{n}_status_message).", status_members(lay))
+    status = shared_api.status_enum(n, N, (SETUP_FAILED,))
     ws_p = Parameter(f"{n}_workspace *", "ws")
-    cr = f"const {r}"
     functions = (
         Function("int", f"{n}_init", (ws_p,),
                  "Sets up Ipopt (once per workspace: its problem object is kept) and starts a\n"
                  "fresh closed loop. The workspace must be zeroed before its first init\n"
                  f"(static storage is). Returns 0, {N}_STATUS_NULL_POINTER or\n"
                  f"{N}_STATUS_IPOPT_SETUP_FAILED."),
-        Function("int", f"{n}_step", (ws_p, Parameter(cr, "x", (NXd,)),
-                                      Parameter(cr, "eta_d", (three,)),
-                                      Parameter(r, "u", (NUd,)),
-                                      Parameter(f"{n}_info *", "info")),
-                 "One sample for the measured x = [phi, theta, psi, dphi, dtheta, dpsi] (rad,\n"
-                 "rad/s) and the set point eta_d (rad): the OCP (11)-(12) solved by Ipopt,\n"
-                 "warm-started from the shifted previous solution, the nonlinear check of the\n"
-                 "plan, the fallback ladder. Writes the torque u (N m, |u_i| <= u_max_i) and,\n"
-                 "if info is not NULL, *info. Returns the status (0: certified plan, > 0: a\n"
-                 "fallback, < 0: bad input, u set to zero and the workspace unchanged; bad\n"
-                 f"input includes |phi_d| or |theta_d| not below {N}_ANGLE_MAX and an Euler\n"
-                 f"rate |x[3..5]| not below {N}_RATE_INPUT_MAX)."),
+        shared_api.sample_function(
+            "step", n, N, r,
+            "One sample for the measured x = [phi, theta, psi, dphi, dtheta, dpsi] (rad,\n"
+            "rad/s) and the set point eta_d (rad): the OCP (11)-(12) solved by Ipopt,\n"
+            "warm-started from the shifted previous solution, the nonlinear check of the\n"
+            "plan, the fallback ladder. Writes the torque u (N m, |u_i| <= u_max_i) and,\n"
+            "if info is not NULL, *info. Returns the status (0: certified plan, > 0: a\n"
+            "fallback, < 0: bad input, u set to zero and the workspace unchanged; bad\n"
+            f"input includes |phi_d| or |theta_d| not below {N}_ANGLE_MAX and an Euler\n"
+            f"rate |x[3..5]| not below {N}_RATE_INPUT_MAX)."),
         Function("void", f"{n}_free", (ws_p,),
                  "Releases Ipopt's problem object; init sets the workspace up again."),
-        Function("const char *", f"{n}_status_message", (Parameter("int", "status"),),
-                 "A static string describing a status code."),
-        Function("void", f"{n}_eta_dot_from_body_rates",
-                 (Parameter(cr, "eta", (three,)), Parameter(cr, "omega", (three,)),
-                  Parameter(r, "eta_dot", (three,))),
-                 "eta_dot = W(eta)^-1 omega, (1) and (3): the controller's state from the\n"
-                 "gyro's body rates omega (rad/s) and the Euler angles eta (rad)."),
+        *shared_api.utility_functions(n, r),
     )
     return Api(typedefs=(("double", r),), enums=(status,), structs=(info, workspace),
                functions=functions)

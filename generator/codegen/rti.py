@@ -34,8 +34,9 @@ import numpy as np
 from attitude_nmpc import __version__
 from attitude_nmpc.codegen import stage_functions
 from attitude_nmpc import statuses
-from attitude_nmpc.codegen.c_declarations import (Api, Dim, Enum, EnumMember, Field, Function,
+from attitude_nmpc.codegen.c_declarations import (Api, Dim, EnumMember, Field, Function,
                                                   Parameter, Struct)
+from attitude_nmpc.codegen import shared_api
 from attitude_nmpc.codegen.model_calls import model_calls
 from attitude_nmpc.codegen.casadi_c import PRECISIONS, CFunction, GeneratedModule, generate_module
 from attitude_nmpc.config import NAME_PATTERN, Config
@@ -139,8 +140,7 @@ def layout(config: Config, name: str, precision: str) -> Layout:
 
 
 def status_members(lay: Layout) -> tuple[EnumMember, ...]:
-    codes = statuses.STATUSES + statuses.INPUT_ERRORS
-    return tuple(EnumMember(f"{lay.NAME}_STATUS_{s.c_name}", s.code, s.message) for s in codes)
+    return shared_api.status_enum(lay.name, lay.NAME).members
 
 
 def _dims(lay: Layout):
@@ -256,7 +256,7 @@ def api(lay: Layout) -> Api:
     """The public declarations of <name>.h (and of the cdef)."""
     n, N, r = lay.name, lay.NAME, lay.real
     d = _dims(lay)
-    NXd, NUd, three = d("NX", NX), d("NU", NU), Dim("3", 3)
+    NUd = d("NU", NU)
     info = Struct(f"{n}_info", f"What one step did (filled by {n}_feedback and {n}_step).", (
         Field("int", "status", doc=f"the return value: a {N}_STATUS_* code"),
         Field("int", "qp_solves", doc="QP subproblems solved this step (linearizations)"),
@@ -287,10 +287,8 @@ def api(lay: Layout) -> Api:
         Field(r, "align_real", doc="aligns the block for the reals and ints inside"),
         Field("int", "align_int"),
     ), kind="union")
-    status = Enum(f"{n}_status", "Return values of the functions below (see "
-                  f"{n}_status_message).", status_members(lay))
+    status = shared_api.status_enum(n, N)
     ws_p = Parameter(f"{n}_workspace *", "ws")
-    cr = f"const {r}"
     functions = (
         Function("int", f"{n}_init", (ws_p,),
                  "Sets up the workspace (a fresh closed loop). Returns 0, or\n"
@@ -300,28 +298,18 @@ def api(lay: Layout) -> Api:
                  "u_CTC for the last set point appended at its end), predicts the state from\n"
                  "the last sample and linearizes and condenses along the shifted plan.\n"
                  "Returns 0 or a negative status (nothing done)."),
-        Function("int", f"{n}_feedback", (ws_p, Parameter(cr, "x", (NXd,)),
-                                          Parameter(cr, "eta_d", (three,)),
-                                          Parameter(r, "u", (NUd,)),
-                                          Parameter(f"{n}_info *", "info")),
-                 "RTI feedback for the measured x = [phi, theta, psi, dphi, dtheta, dpsi]\n"
-                 "(rad, rad/s) and the set point eta_d (rad): the QP with the exact terminal\n"
-                 "ellipsoid, the nonlinear check of the plan, relinearizations while it is not\n"
-                 "certified, the fallback ladder. Writes the torque u (N m, |u_i| <= u_max_i)\n"
-                 "and, if info is not NULL, *info. Returns the status (0: certified plan, > 0:\n"
-                 "a fallback, < 0: bad input, u set to zero and the workspace unchanged)."),
-        Function("int", f"{n}_step", (ws_p, Parameter(cr, "x", (NXd,)),
-                                      Parameter(cr, "eta_d", (three,)),
-                                      Parameter(r, "u", (NUd,)),
-                                      Parameter(f"{n}_info *", "info")),
-                 f"One sample: {n}_prepare(ws) then {n}_feedback(ws, x, eta_d, u, info)."),
-        Function("const char *", f"{n}_status_message", (Parameter("int", "status"),),
-                 "A static string describing a status code."),
-        Function("void", f"{n}_eta_dot_from_body_rates",
-                 (Parameter(cr, "eta", (three,)), Parameter(cr, "omega", (three,)),
-                  Parameter(r, "eta_dot", (three,))),
-                 "eta_dot = W(eta)^-1 omega, (1) and (3): the controller's state from the\n"
-                 "gyro's body rates omega (rad/s) and the Euler angles eta (rad)."),
+        shared_api.sample_function(
+            "feedback", n, N, r,
+            "RTI feedback for the measured x = [phi, theta, psi, dphi, dtheta, dpsi]\n"
+            "(rad, rad/s) and the set point eta_d (rad): the QP with the exact terminal\n"
+            "ellipsoid, the nonlinear check of the plan, relinearizations while it is not\n"
+            "certified, the fallback ladder. Writes the torque u (N m, |u_i| <= u_max_i)\n"
+            "and, if info is not NULL, *info. Returns the status (0: certified plan, > 0:\n"
+            "a fallback, < 0: bad input, u set to zero and the workspace unchanged)."),
+        shared_api.sample_function(
+            "step", n, N, r,
+            f"One sample: {n}_prepare(ws) then {n}_feedback(ws, x, eta_d, u, info)."),
+        *shared_api.utility_functions(n, r),
     )
     real_type = "float" if lay.precision == "float" else "double"
     return Api(typedefs=((real_type, r),), enums=(status,), structs=(info, workspace),

@@ -17,7 +17,7 @@ Equation numbers are the paper's; docs/method.md gives the method, §6 its corre
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg

@@ -175,7 +175,7 @@ def summary(metrics: dict) -> str:
         *([f"  mean angle error over the last {FINAL_WINDOW:g} s phi/theta/psi: "
            + " / ".join(f"{v:.2e}" for v in m["final_mean_error_deg"]) + " deg"]
           if "final_mean_error_deg" in m else []),
-        *([f"  disturbance estimate at the end: "
+        *(["  disturbance estimate at the end: "
            + " / ".join(f"{v:.4e}" for v in m["final_disturbance"]) + " N m"]
           if "final_disturbance" in m else []),
         f"  max |phi| / |theta|: {_triple(m['max_abs_angle_deg'])} deg, "

@@ -30,7 +30,6 @@ from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
 from attitude_nmpc.build.ipopt import IpoptInstallation, system_ipopt
 from attitude_nmpc.simulation.metrics import PAPER_TABLE2_MS
 from attitude_nmpc.verify.bench_rti import Statistics
-from attitude_nmpc.resources import templates_dir
 from attitude_nmpc.simulation.scenarios import paper
 
 TARGET_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)

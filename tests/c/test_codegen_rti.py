@@ -16,7 +16,6 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.simulation.plant import euler_rates
-from attitude_nmpc.resources import c_runtime_dir
 
 from helpers.paths import PAPER_TOML
 

@@ -19,7 +19,7 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_ipopt import CIpoptController
 from attitude_nmpc.controllers.base import InputRefused
 from attitude_nmpc.controllers.python_ipopt import PythonIpoptController, input_status
-from attitude_nmpc.problem.ipopt_options import CONVERGED, NOT_SOLVED
+from attitude_nmpc.problem.ipopt_options import CONVERGED
 from attitude_nmpc.design.procedure import design
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.problem.ocp import build_ocp

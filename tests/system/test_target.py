@@ -7,7 +7,6 @@ Skipped only where the Arm cross toolchain or qemu-system-arm is missing (CI ins
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import subprocess
 

@@ -3,7 +3,6 @@ weight fails the sampled decrease (docs/method.md §7), and bad tunings are repo
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -3,7 +3,6 @@ dynamics (9) against the Newton-Euler form (1)-(2), and the RK4 Jacobians."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
