@@ -10,7 +10,6 @@ the lockstep comparison with python-ipopt. Ipopt's problem object is released by
 from __future__ import annotations
 
 import tempfile
-import time
 import weakref
 from pathlib import Path
 
@@ -22,7 +21,8 @@ from attitude_nmpc.config import Config
 from attitude_nmpc.build.ipopt import IpoptInstallation, system_ipopt
 from attitude_nmpc.problem.model import NU, NX
 from attitude_nmpc.problem.ocp import Plan
-from attitude_nmpc.controllers.base import InputRefused, StepResult
+from attitude_nmpc.controllers.base import StepResult
+from attitude_nmpc.controllers.generated import GeneratedController
 
 
 def build_library(config: Config, c_name: str, ipopt: IpoptInstallation,
@@ -37,47 +37,28 @@ def build_library(config: Config, c_name: str, ipopt: IpoptInstallation,
                                      libraries=("ipopt", "m"))
 
 
-class CIpoptController:
+class CIpoptController(GeneratedController):
     name = "c-ipopt"
 
     def __init__(self, config: Config, build_root=None, c_name: str | None = None,
                  ipopt: IpoptInstallation | None = None):
         self.config = config
-        self.c_name = codegen_ipopt.check_name(c_name or config.name)
+        c_name = codegen_ipopt.check_name(c_name or config.name)
         self.ipopt = ipopt or system_ipopt()
-        self.library = build_library(config, self.c_name, self.ipopt, build_root)
-        self.ffi, self.lib = self.library.ffi, self.library.lib
-        n = self.c_name
-        self._step = getattr(self.lib, f"{n}_step")
-        self._init = getattr(self.lib, f"{n}_init")
-        self.workspace = self.ffi.new(f"{n}_workspace *")
-        self.layout = self.ffi.cast(f"{n}_workspace_layout *", self.workspace)
-        self.info = self.ffi.new(f"{n}_info *")
-        self._x = self.ffi.new(f"{n}_real[6]")
-        self._eta_d = self.ffi.new(f"{n}_real[3]")
-        self._u = self.ffi.new(f"{n}_real[3]")
+        super().__init__(build_library(config, c_name, self.ipopt, build_root), c_name)
         self.N = config.controller.horizon_steps
-        self._finalizer = weakref.finalize(self, getattr(self.lib, f"{n}_free"), self.workspace)
+        self._finalizer = weakref.finalize(self, getattr(self.lib, f"{c_name}_free"),
+                                           self.workspace)
         self.reset()
-
-    def reset(self) -> None:
-        status = self._init(self.workspace)
-        if status != 0:
-            raise RuntimeError(f"{self.c_name}_init returned {status}: "
-                               f"{self.status_message(status)}")
 
     def close(self) -> None:
         """Release Ipopt's memory (the controller cannot step afterwards)."""
         self._finalizer()
 
-    def status_message(self, status: int) -> str:
-        text = getattr(self.lib, f"{self.c_name}_status_message")(int(status))
-        return self.ffi.string(text).decode()
-
     @property
     def plan(self) -> Plan | None:
         """The plan applied at the last sample (None after init or a CTC fallback)."""
-        ws = self.layout
+        ws = self.internal
         if not ws.has_plan:
             return None
         u = np.frombuffer(self.ffi.buffer(ws.plan_u), dtype=float).reshape(self.N, NU)
@@ -85,20 +66,13 @@ class CIpoptController:
         return Plan(u.copy(), x.copy())
 
     def step(self, x, eta_d) -> StepResult:
-        self._x[0:6] = [float(v) for v in x]
-        self._eta_d[0:3] = [float(v) for v in eta_d]
-        start = time.perf_counter()
-        status = self._step(self.workspace, self._x, self._eta_d, self._u, self.info)
-        elapsed = (time.perf_counter() - start) * 1e6
+        status, elapsed, u = self.call_step(x, eta_d)
         info = self.info
-        if status < 0:
-            raise InputRefused(f"{self.c_name}_step refused its input: "
-                             f"{self.status_message(status)} (status {status})")
         ipopt_status = codegen_ipopt.IPOPT_RETURN_STATUS.get(
             int(info.ipopt_status), f"unknown Ipopt status {info.ipopt_status}")
         return StepResult(
-            u=np.array(self.ffi.unpack(self._u, 3), dtype=float), status=int(status),
-            eps=float(info.eps), solve_us=elapsed, qp_solves=int(info.nlp_solves),
+            u=u, status=status, eps=float(info.eps), solve_us=elapsed,
+            qp_solves=int(info.nlp_solves),
             details={"ipopt_iterations": int(info.nlp_iterations), "ipopt_status": ipopt_status,
                      "cost": float(info.cost), "max_margin": float(info.max_margin)})
 

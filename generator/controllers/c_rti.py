@@ -8,7 +8,6 @@ by the hash of its sources, cbuild.py) and loaded. step() calls <name>_step on `
 from __future__ import annotations
 
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,58 +15,33 @@ import numpy as np
 from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc.config import Config
-from attitude_nmpc.controllers.base import InputRefused, StepResult
+from attitude_nmpc.controllers.base import StepResult
+from attitude_nmpc.controllers.generated import GeneratedController
 
 
-class CRtiController:
+class CRtiController(GeneratedController):
     name = "c-rti"
 
     def __init__(self, config: Config, precision: str = "double", build_root=None,
                  c_name: str | None = None):
         self.config = config
         self.precision = precision
-        self.c_name = codegen_rti.check_name(c_name or config.name)
+        c_name = codegen_rti.check_name(c_name or config.name)
         with tempfile.TemporaryDirectory(prefix="attitude_nmpc_c_rti_") as tmp:
-            codegen_rti.generate(config, tmp, self.c_name, precision)
-            cdef = codegen_rti.cdef(config, self.c_name, precision)
+            codegen_rti.generate(config, tmp, c_name, precision)
+            cdef = codegen_rti.cdef(config, c_name, precision)
             suffix = "_float" if precision == "float" else ""
-            self.library = cbuild.build_and_load(Path(tmp), f"{self.c_name}{suffix}", cdef,
-                                                 build_root=build_root)
-        self.ffi, self.lib = self.library.ffi, self.library.lib
-        n = self.c_name
-        self._step = getattr(self.lib, f"{n}_step")
-        self._init = getattr(self.lib, f"{n}_init")
-        self.workspace = self.ffi.new(f"{n}_workspace *")
-        self.internal = self.ffi.cast(f"{n}_workspace_layout *", self.workspace)
-        self.info = self.ffi.new(f"{n}_info *")
-        self._x = self.ffi.new(f"{n}_real[6]")
-        self._eta_d = self.ffi.new(f"{n}_real[3]")
-        self._u = self.ffi.new(f"{n}_real[3]")
+            library = cbuild.build_and_load(Path(tmp), f"{c_name}{suffix}", cdef,
+                                            build_root=build_root)
+        super().__init__(library, c_name)
         self.reset()
 
-    def reset(self) -> None:
-        status = self._init(self.workspace)
-        if status != 0:
-            raise RuntimeError(f"{self.c_name}_init returned {status}")
-
-    def status_message(self, status: int) -> str:
-        text = getattr(self.lib, f"{self.c_name}_status_message")(int(status))
-        return self.ffi.string(text).decode()
-
     def step(self, x, eta_d) -> StepResult:
-        self._x[0:6] = [float(v) for v in x]
-        self._eta_d[0:3] = [float(v) for v in eta_d]
-        start = time.perf_counter()
-        status = self._step(self.workspace, self._x, self._eta_d, self._u, self.info)
-        elapsed = (time.perf_counter() - start) * 1e6
+        status, elapsed, u = self.call_step(x, eta_d)
         info = self.info
-        if status < 0:
-            raise InputRefused(f"{self.c_name}_step refused its input: "
-                             f"{self.status_message(status)} (status {status})")
         return StepResult(
-            u=np.array(self.ffi.unpack(self._u, 3), dtype=float), status=int(status),
-            eps=float(info.eps),
-            solve_us=elapsed, qp_solves=int(info.qp_solves),
+            u=u, status=status, eps=float(info.eps), solve_us=elapsed,
+            qp_solves=int(info.qp_solves),
             details={"qp_iterations": int(info.qp_iterations),
                      "multiplier_steps": int(info.multiplier_steps),
                      "cost": float(info.cost), "lam": float(info.lam),

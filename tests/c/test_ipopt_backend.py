@@ -263,9 +263,9 @@ def test_plan_and_reset(c_controller, python_controller):
     c_plan, py_plan = c_controller.plan, python_controller.plan
     np.testing.assert_allclose(c_plan.u, py_plan.u, rtol=0, atol=TOLERANCE * U_MAX.max())
     np.testing.assert_allclose(c_plan.x, py_plan.x, rtol=0, atol=1e-9)
-    problem = c_controller.layout.problem
+    problem = c_controller.internal.problem
     c_controller.reset()  # init again: a fresh closed loop with the same Ipopt problem
-    assert c_controller.plan is None and c_controller.layout.problem == problem
+    assert c_controller.plan is None and c_controller.internal.problem == problem
 
 
 ANGLE_MAX = CONFIG.constraints.angle_max
