@@ -36,29 +36,26 @@ class Backend:
         return entry_points.load(dict(self.entries)[role], f"the {self.name!r} backend")
 
 
-def _backend(name: str, summary: str, precisions: tuple[str, ...], **entries: str) -> Backend:
-    assert set(entries) == set(ROLES), f"backend {name}: roles {sorted(entries)}"
+def _backend(name: str, summary: str, precisions: tuple[str, ...]) -> Backend:
+    """A backend whose modules follow the naming of the package: codegen/<name>.py,
+    controllers/c_<name>.py, verify/lockstep_<name>.py and verify/bench_<name>.py."""
+    package = "attitude_nmpc"
+    entries = {
+        "generate": f"{package}.codegen.{name}:generate",
+        "cdef": f"{package}.codegen.{name}:cdef",
+        "controller": f"{package}.controllers.c_{name}:make",
+        "verify": f"{package}.verify.lockstep_{name}:verify",
+        "bench": f"{package}.verify.bench_{name}:bench",
+        "bench_report": f"{package}.verify.bench_{name}:report",
+    }
     return Backend(name, summary, precisions, tuple((r, entries[r]) for r in ROLES))
 
 
 BACKENDS = {
-    "rti": _backend(
-        "rti", "SQP real-time iteration with our dense QP (the default)", ("double", "float"),
-        generate="attitude_nmpc.codegen.rti:generate",
-        cdef="attitude_nmpc.codegen.rti:cdef",
-        controller="attitude_nmpc.controllers.c_rti:make",
-        verify="attitude_nmpc.verify.lockstep_rti:verify",
-        bench="attitude_nmpc.verify.bench_rti:bench",
-        bench_report="attitude_nmpc.verify.bench_rti:report"),
-    "ipopt": _backend(
-        "ipopt", "the full NLP solved by Ipopt every step (needs libipopt on the target)",
-        ("double",),
-        generate="attitude_nmpc.codegen.ipopt:generate",
-        cdef="attitude_nmpc.codegen.ipopt:cdef",
-        controller="attitude_nmpc.controllers.c_ipopt:make",
-        verify="attitude_nmpc.verify.lockstep_ipopt:verify",
-        bench="attitude_nmpc.verify.bench_ipopt:bench",
-        bench_report="attitude_nmpc.verify.bench_ipopt:report"),
+    "rti": _backend("rti", "SQP real-time iteration with our dense QP (the default)",
+                    ("double", "float")),
+    "ipopt": _backend("ipopt", "the full NLP solved by Ipopt every step (needs libipopt on "
+                               "the target)", ("double",)),
 }
 DEFAULT = "rti"
 

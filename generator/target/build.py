@@ -124,14 +124,20 @@ const firmware_scenario firmware_scenario_data = {{
 
 # ---- building --------------------------------------------------------------------------
 
-def _run(command: list[str], what: str, timeout: float) -> subprocess.CompletedProcess:
+def _completed(command: list[str], what: str, timeout: float) -> subprocess.CompletedProcess:
+    """The finished command (any exit status); TargetError if it cannot run or times out."""
     try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+        return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         raise TargetError(f"{what} did not finish within {timeout:g} s: "
                           f"{' '.join(command)}") from None
     except OSError as exc:
         raise TargetError(f"{what}: cannot run {command[0]}: {exc.strerror}") from None
+
+
+def _run(command: list[str], what: str, timeout: float) -> subprocess.CompletedProcess:
+    """The command, finished with exit status 0; TargetError otherwise."""
+    done = _completed(command, what, timeout)
     if done.returncode != 0:
         raise TargetError(f"{what} failed (exit status {done.returncode}): "
                           f"{' '.join(command)}\n{done.stdout}{done.stderr}")
@@ -299,13 +305,7 @@ def qemu_command(qemu: str, elf, console) -> list[str]:
 def _run_program(command: list[str], what: str, timeout: float,
                  console: Path | None = None) -> FirmwareRun:
     """Run, then parse the firmware's output: `console` if given, else its stdout."""
-    try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
-    except subprocess.TimeoutExpired:
-        raise TargetError(f"{what} did not finish within {timeout:g} s: "
-                          f"{' '.join(command)}") from None
-    except OSError as exc:
-        raise TargetError(f"cannot run {command[0]}: {exc.strerror}") from None
+    done = _completed(command, what, timeout)
     output = done.stdout
     if console is not None:
         output = console.read_text(encoding="utf-8") if console.is_file() else ""
