@@ -39,6 +39,7 @@ class PlantOptions:
     gyro_noise: float = 0.0  # standard deviation of each measured body rate, rad/s
     angle_noise: float = 0.0  # standard deviation of each measured Euler angle, rad
     input_delay: bool = False  # apply the torque computed one sample earlier (zero at first)
+    disturbance: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N m, constant, added to the torque
     seed: int = 0  # seed of the numpy Generator that draws the measurement noise
     substeps: int = 10  # RK4 steps per sample
 
@@ -48,6 +49,11 @@ class PlantOptions:
             raise ValueError(f"inertia_mismatch must be 3 finite factors > 0, got "
                              f"{self.inertia_mismatch!r}")
         object.__setattr__(self, "inertia_mismatch", factors)
+        disturbance = tuple(float(d) for d in self.disturbance)
+        if len(disturbance) != 3 or not all(math.isfinite(d) for d in disturbance):
+            raise ValueError(f"disturbance must be 3 finite torques (N m), got "
+                             f"{self.disturbance!r}")
+        object.__setattr__(self, "disturbance", disturbance)
         for name in ("gyro_noise", "angle_noise"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -148,8 +154,8 @@ class Plant:
             applied, self._pending_torque = self._pending_torque, u_command
         else:
             applied = u_command
-        new_state = integrate_sample(self.state, applied, self.inertia, self.sample_time,
-                                     self.options.substeps)
+        new_state = integrate_sample(self.state, applied + np.array(self.options.disturbance),
+                                     self.inertia, self.sample_time, self.options.substeps)
         self.steps += 1
         if not np.all(np.isfinite(new_state)) or abs(new_state[1]) >= 0.5 * math.pi:
             raise PlantError(f"at t = {self.steps * self.sample_time:.6g} s the vehicle reached "

@@ -220,6 +220,19 @@ def test_input_delay_shifts_the_torque_by_one_sample():
     np.testing.assert_array_equal(delayed.state, direct.state)
 
 
+def test_disturbance_adds_to_the_applied_torque():
+    """A constant body torque d: the vehicle moves as under u + d, and advance() still
+    returns the torque the actuators applied (u), not u + d."""
+    d = np.array([2e-4, -1e-4, 5e-5])
+    u = np.array([1e-4, 3e-4, -2e-4])
+    disturbed = Plant(CONFIG, PlantOptions(disturbance=tuple(d)))
+    reference = Plant(CONFIG)
+    for _ in range(4):
+        np.testing.assert_array_equal(disturbed.advance(u), u)
+        reference.advance(u + d)
+    np.testing.assert_array_equal(disturbed.state, reference.state)
+
+
 def test_gimbal_lock_is_reported():
     plant = Plant(CONFIG)
     with pytest.raises(PlantError, match="90 deg"):
@@ -230,6 +243,8 @@ def test_gimbal_lock_is_reported():
 @pytest.mark.parametrize("options", [dict(inertia_mismatch=(1, 0, 1)),
                                      dict(inertia_mismatch=(1, 1)),
                                      dict(gyro_noise=-0.1), dict(angle_noise=math.nan),
+                                     dict(disturbance=(0, 0)),
+                                     dict(disturbance=(0, math.inf, 0)),
                                      dict(substeps=0)])
 def test_bad_plant_options_are_refused(options):
     with pytest.raises(ValueError):
