@@ -14,6 +14,18 @@ rad/s per sample within the paper's limits (5 deg, 2 rad/s, any admissible torqu
 plain floats costs about 0.1 ms per sample, so a 1500-step run takes a fraction of a second
 of plant time; solve_ivp at that tolerance would take seconds.
 
+Actuator lag (PlantOptions.actuator_lag = tau > 0, not modelled by the controllers): the
+torque acting on the body, u_a, follows the commanded one through a first-order lag
+tau du_a/dt = u_c - u_a. With u_c held over the sample, the lag has the exact solution
+u_a(s) = u_c + (u_a(0) - u_c) exp(-s / tau) at time s into the sample; the RK4 stages evaluate
+(2) with this u_a(s) at their own times, so the lag itself carries no discretization error and
+the rigid body keeps RK4's fourth order (tests/unit/test_plant.py checks a lagged step against
+the closed-form response). The exponential enters omega through the stages as Simpson's rule,
+with a relative error of about (h / tau)^4 / 2880 per substep h: 2e-9 at tau = 20 ms, 6e-7 at
+5 ms, 4e-4 at 1 ms with the default h = 1 ms; for tau below h the error stays below the torque
+step held for h / 6 (raise `substeps` for such lags). u_a is part of the plant's state and starts at zero; tau = 0 is
+no lag, u_a = u_c.
+
 What the controller receives (errata 11) is x = [eta_meas, W^-1(eta_meas) omega_meas]: the
 angles and the gyro rates, each with optional Gaussian noise, converted to Euler-angle rates.
 """
@@ -40,6 +52,7 @@ class PlantOptions:
     angle_noise: float = 0.0  # standard deviation of each measured Euler angle, rad
     input_delay: bool = False  # apply the torque computed one sample earlier (zero at first)
     disturbance: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N m, constant, added to the torque
+    actuator_lag: float = 0.0  # s, time constant of the first-order actuator lag (0: none)
     seed: int = 0  # seed of the numpy Generator that draws the measurement noise
     substeps: int = 10  # RK4 steps per sample
 
@@ -58,6 +71,9 @@ class PlantOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite standard deviation >= 0, got {value!r}")
+        if not (math.isfinite(self.actuator_lag) and self.actuator_lag >= 0):
+            raise ValueError(f"actuator_lag must be a finite time constant >= 0 (s), got "
+                             f"{self.actuator_lag!r}")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
 
@@ -88,16 +104,31 @@ def rigid_body_derivative(state: np.ndarray, u, inertia) -> np.ndarray:
                      ((jx - jy) * wx * wy + uz) / jz])
 
 
-def integrate_sample(state: np.ndarray, u, inertia, duration: float, substeps: int) -> np.ndarray:
-    """[eta, omega] after `duration` seconds with the torque u held: `substeps` RK4 steps."""
+def integrate_sample(state: np.ndarray, u, inertia, duration: float, substeps: int,
+                     u_start=None, lag: float = 0.0) -> np.ndarray:
+    """[eta, omega] after `duration` seconds: `substeps` RK4 steps. The torque is u held, or
+    with lag > 0 the first-order lag's exact response u + (u_start - u) exp(-s / lag) to u
+    held, from u_start at s = 0."""
     h = duration / substeps
     s = np.asarray(state, dtype=float)
-    u = tuple(float(v) for v in u)
-    for _ in range(substeps):
-        k1 = rigid_body_derivative(s, u, inertia)
-        k2 = rigid_body_derivative(s + 0.5 * h * k1, u, inertia)
-        k3 = rigid_body_derivative(s + 0.5 * h * k2, u, inertia)
-        k4 = rigid_body_derivative(s + h * k3, u, inertia)
+    u = np.array(u, dtype=float)
+    if lag > 0:
+        gap = np.asarray(u_start, dtype=float) - u
+
+        def torque(t):
+            return tuple((u + gap * math.exp(-t / lag)).tolist())
+    else:
+        held = tuple(u.tolist())
+
+        def torque(t):
+            return held
+    for i in range(substeps):
+        t = i * h
+        mid = torque(t + 0.5 * h)
+        k1 = rigid_body_derivative(s, torque(t), inertia)
+        k2 = rigid_body_derivative(s + 0.5 * h * k1, mid, inertia)
+        k3 = rigid_body_derivative(s + 0.5 * h * k2, mid, inertia)
+        k4 = rigid_body_derivative(s + h * k3, torque(t + h), inertia)
         s = s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return s
 
@@ -119,6 +150,7 @@ class Plant:
             raise ValueError(f"plant state must have 6 entries, got shape {self.state.shape}")
         self.steps = 0  # samples advanced since reset; the time is steps * sample_time
         self._pending_torque = np.zeros(3)  # what the one-sample input delay applies next
+        self.actuator_torque = np.zeros(3)  # u_a, the lagged torque of the actuators (N m)
         self._rng = np.random.default_rng(self.options.seed)
 
     @property
@@ -146,7 +178,10 @@ class Plant:
 
     def advance(self, u_command) -> np.ndarray:
         """Hold a torque for one sample and integrate. Returns the torque actually applied:
-        u_command, or with input_delay the command of the previous call (zero at first)."""
+        u_command, or with input_delay the command of the previous call (zero at first).
+        With actuator_lag, that torque is the lag's input: the torque acting on the body
+        moves from self.actuator_torque towards it (a convex combination of the two, so
+        within the torque bounds whenever the applied torques are)."""
         u_command = np.array(u_command, dtype=float)
         if u_command.shape != (3,) or not np.all(np.isfinite(u_command)):
             raise ValueError(f"torque must be 3 finite numbers, got {u_command!r}")
@@ -154,12 +189,16 @@ class Plant:
             applied, self._pending_torque = self._pending_torque, u_command
         else:
             applied = u_command
-        new_state = integrate_sample(self.state, applied + np.array(self.options.disturbance),
-                                     self.inertia, self.sample_time, self.options.substeps)
+        d = np.array(self.options.disturbance)
+        lag = self.options.actuator_lag
+        new_state = integrate_sample(self.state, applied + d, self.inertia, self.sample_time,
+                                     self.options.substeps, self.actuator_torque + d, lag)
         self.steps += 1
         if not np.all(np.isfinite(new_state)) or abs(new_state[1]) >= 0.5 * math.pi:
             raise PlantError(f"at t = {self.steps * self.sample_time:.6g} s the vehicle reached "
                              f"theta = {math.degrees(new_state[1]):.6g} deg: the Euler angles "
                              "(3) are singular at |theta| = 90 deg")
         self.state = new_state
+        self.actuator_torque = (applied + (self.actuator_torque - applied)
+                                * math.exp(-self.sample_time / lag) if lag > 0 else applied)
         return applied.copy()

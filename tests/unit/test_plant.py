@@ -1,5 +1,5 @@
 """The simulated vehicle (plant.py): analytic cases, integrator accuracy, agreement with the
-controller's eta_dot-form model, measurement noise, input delay and inertia mismatch."""
+controller's eta_dot-form model, measurement noise, input delay, inertia mismatch, disturbance and actuator lag."""
 import math
 
 import numpy as np
@@ -233,6 +233,68 @@ def test_disturbance_adds_to_the_applied_torque():
     np.testing.assert_array_equal(disturbed.state, reference.state)
 
 
+def lagged_step_response(u, inertia, lag, t):
+    """omega and the angle about one principal axis, from rest, under a torque step u seen
+    through the lag tau du_a/dt = u - u_a (u_a(0) = 0): omega = u/J (t - tau (1 - e^(-t/tau))),
+    angle = u/J (t^2/2 - tau t + tau^2 (1 - e^(-t/tau)))."""
+    decay = 1.0 - math.exp(-t / lag)
+    return (u / inertia * (t - lag * decay),
+            u / inertia * (0.5 * t**2 - lag * t + lag**2 * decay))
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_actuator_lag_step_response_is_the_closed_form(axis):
+    """The lag's exact solution inside the RK4 stages: against the closed-form step response
+    of a 20 ms lag over 5 time constants. The lag enters omega as the integral of an
+    exponential, which RK4 integrates as Simpson's rule: a relative error of about
+    (h / tau)^4 / 2880 = 2e-9 per substep (h = 1 ms); 1e-8 is five times that."""
+    lag, steps = 0.02, 10
+    u = np.zeros(3)
+    u[axis] = 0.5 * U_MAX[axis]
+    plant = Plant(CONFIG, PlantOptions(actuator_lag=lag))
+    for _ in range(steps):
+        np.testing.assert_array_equal(plant.advance(u), u)  # the command, the lag's input
+    t = steps * DT
+    omega, angle = lagged_step_response(u[axis], J[axis], lag, t)
+    expected = np.zeros(6)
+    expected[3 + axis], expected[axis] = omega, angle
+    np.testing.assert_allclose(plant.state, expected, rtol=1e-8, atol=1e-15)
+    # The lag's own state is exact: u_a = u (1 - e^(-t/tau)).
+    np.testing.assert_allclose(plant.actuator_torque[axis], u[axis] * (1 - math.exp(-t / lag)),
+                               rtol=1e-14)
+    # The lag matters here: at t = 5 tau the angle is 68 % of the unlagged u t^2 / (2 J).
+    unlagged = u[axis] * t**2 / (2 * J[axis])
+    assert plant.state[axis] / unlagged == pytest.approx(0.6795, abs=1e-4)
+
+
+def test_actuator_lag_error_is_fourth_order_in_the_substep():
+    """Halving the substep divides the error against the closed form by about 2^4 = 16."""
+    lag, steps, u = 0.005, 5, np.array([0.5 * U_MAX[0], 0.0, 0.0])
+    exact, _ = lagged_step_response(u[0], J[0], lag, steps * DT)
+    errors = []
+    for substeps in (5, 10):
+        plant = Plant(CONFIG, PlantOptions(actuator_lag=lag, substeps=substeps))
+        for _ in range(steps):
+            plant.advance(u)
+        errors.append(abs(plant.state[3] - exact))
+    assert 13 < errors[0] / errors[1] < 17
+
+
+def test_actuator_lag_follows_a_changing_command_and_disturbance():
+    """Commands that change every sample, a disturbance and the delay: the lag's state after
+    each sample is the exact recursion u_a <- u + (u_a - u) e^(-delta/tau) of the applied
+    torques (the disturbance acts on the body directly, it is not lagged)."""
+    lag = 0.015
+    commands = [np.array([1e-4, -2e-4, 5e-5]) * (-1) ** k * (k + 1) for k in range(6)]
+    plant = Plant(CONFIG, PlantOptions(actuator_lag=lag, input_delay=True,
+                                       disturbance=(1e-5, 0.0, -1e-5)))
+    u_a, decay = np.zeros(3), math.exp(-DT / lag)
+    for u in commands:
+        applied = plant.advance(u)
+        u_a = applied + (u_a - applied) * decay
+        np.testing.assert_allclose(plant.actuator_torque, u_a, rtol=1e-14, atol=1e-20)
+
+
 def test_gimbal_lock_is_reported():
     plant = Plant(CONFIG)
     with pytest.raises(PlantError, match="90 deg"):
@@ -245,6 +307,7 @@ def test_gimbal_lock_is_reported():
                                      dict(gyro_noise=-0.1), dict(angle_noise=math.nan),
                                      dict(disturbance=(0, 0)),
                                      dict(disturbance=(0, math.inf, 0)),
+                                     dict(actuator_lag=-0.01), dict(actuator_lag=math.nan),
                                      dict(substeps=0)])
 def test_bad_plant_options_are_refused(options):
     with pytest.raises(ValueError):
