@@ -9,12 +9,13 @@ import time
 from pathlib import Path
 
 from attitude_nmpc.simulation import campaign
+from attitude_nmpc.simulation.campaign_workers import SchedulerError, default_workers
 from attitude_nmpc.simulation.campaign_report import summary_table, write_figure, write_report
 from attitude_nmpc.config import load_config
 from attitude_nmpc.commands.arguments import nonnegative_int, positive_int
 
 EXIT_DIVERGED = 1  # at least one run diverged
-EXIT_BAD_INPUT = 2  # bad configuration, option or output directory
+EXIT_BAD_INPUT = 2  # bad configuration, option, output directory or scheduler
 
 DESCRIPTION = textwrap.fill(
     "Monte Carlo closed loops of the generated C controller (c-rti) against the simulated "
@@ -22,18 +23,48 @@ DESCRIPTION = textwrap.fill(
     f"(uniform in {campaign.INERTIA_RANGE[0]:g}..{campaign.INERTIA_RANGE[1]:g}), gyro noise "
     f"(std up to {campaign.GYRO_NOISE_MAX:g} rad/s), angle noise (std up to "
     f"{campaign.ANGLE_NOISE_MAX:g} rad), a one-sample input delay (probability "
-    f"{campaign.DELAY_PROBABILITY:g}) and random set-point steps (roll and pitch within "
+    f"{campaign.DELAY_PROBABILITY:g}), a first-order actuator lag (time constant uniform in "
+    "--actuator-lag-ms, not modeled by the controller), a constant body torque (uniform within "
+    "the [disturbance] table's torque_max, zero without the table; a share --overload-share "
+    f"of the runs at {campaign.OVERLOAD_FACTOR:g}x the bound, reported apart) and random "
+    "set-point steps (roll and pitch within "
     f"{100 * campaign.TILT_FRACTION:g} % of the angle limit, yaw within "
     f"+-{math.degrees(campaign.YAW_RANGE):g} deg, each held {campaign.HOLD_RANGE[0]:g}-"
-    f"{campaign.HOLD_RANGE[1]:g} s). Runs in parallel; writes campaign.json and campaign.png "
+    f"{campaign.HOLD_RANGE[1]:g} s). Reports per run whether it diverged, the steady-state "
+    f"offset (mean error over the last {campaign.OFFSET_WINDOW:g} s of each hold), the worst "
+    "constraint ratio on the true plant and the status shares; over the campaign the 95th "
+    "percentile offset and the largest actuator lag with no divergence. Runs in parallel "
+    "(local processes, or a Dask cluster with --scheduler); writes campaign.json and campaign.png "
     "into --out and prints a summary. The same seed gives the same campaign.json, whatever "
-    "the number of workers.", width=92)
+    "the number of workers or a Dask cluster.", width=92)
 
 EPILOG = f"""\
 a run diverged: it stopped (the vehicle reached |theta| = 90 deg, or no usable torque), or the
 true |phi| or |theta| exceeded {math.degrees(campaign.DIVERGENCE_ANGLE):g} deg.
-exit status: 0 no run diverged, 1 at least one run diverged, 2 bad configuration, option or
-output directory."""
+exit status: 0 no run diverged, 1 at least one run within the disturbance bound diverged
+(the overload runs are reported apart and do not count), 2 bad configuration, option, output
+directory or an unreachable Dask scheduler."""
+
+
+def lag_range_ms(text: str) -> tuple[float, float]:
+    """MIN,MAX in milliseconds -> seconds."""
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MIN,MAX in ms, got {text!r}") from None
+    if not (math.isfinite(hi) and 0 <= lo <= hi):
+        raise argparse.ArgumentTypeError(f"expected 0 <= MIN <= MAX (ms), got {text!r}")
+    return lo * 1e-3, hi * 1e-3
+
+
+def share(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
+    return value
 
 
 def add_parser(subparsers) -> None:
@@ -46,6 +77,19 @@ def add_parser(subparsers) -> None:
                    help="number of closed-loop runs")
     p.add_argument("--workers", type=positive_int, metavar="K",
                    help="worker processes (default: all cores; 1 runs in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the runs on the Dask distributed cluster of this scheduler "
+                        "(e.g. tcp://host:8786) instead of local processes; the same "
+                        "campaign.json as the local pool for the same seed")
+    lo, hi = (1e3 * v for v in campaign.LAG_RANGE)
+    p.add_argument("--actuator-lag-ms", type=lag_range_ms, default=campaign.LAG_RANGE,
+                   metavar="MIN,MAX", help="range of the actuator lag's time constant, drawn "
+                                           f"uniformly (ms; default: {lo:g},{hi:g})")
+    p.add_argument("--overload-share", type=share, default=campaign.OVERLOAD_SHARE,
+                   metavar="P", help=f"share of the runs whose disturbance is "
+                                     f"{campaign.OVERLOAD_FACTOR:g}x the [disturbance] bound "
+                                     f"(default: {campaign.OVERLOAD_SHARE:g}; none without "
+                                     "the table)")
     p.add_argument("--seed", type=nonnegative_int, default=0, metavar="S",
                    help="seed of the campaign; run i draws from its i-th child (default: 0)")
     p.add_argument("--steps", type=positive_int, default=campaign.DEFAULT_STEPS,
@@ -57,8 +101,9 @@ def add_parser(subparsers) -> None:
                    help="arithmetic of the generated C controller (default: double)")
     p.add_argument("--delay-compensation", action="store_true",
                    help="the delay is known: the runs that draw it use a controller with "
-                        "[controller] input_delay_steps = 1 (default: the delay is not "
-                        "modeled, a stress test)")
+                        "[controller] input_delay_steps = 1, the others one with 0 (default: "
+                        "the configuration's controller for all, the delay is not modeled, "
+                        "a stress test)")
     p.set_defaults(run=run)
 
 
@@ -74,14 +119,21 @@ def run(args) -> int:
     except OSError as exc:
         _error(f"cannot create the output directory {out}: {exc.strerror}")
         return EXIT_BAD_INPUT
+    ranges = campaign.DrawRanges(lag_range=args.actuator_lag_ms,
+                                 overload_share=args.overload_share)
     start = time.perf_counter()
-    report = campaign.run_campaign(config, args.runs, seed=args.seed, steps=args.steps,
-                                   workers=args.workers, precision=args.precision,
-                                   delay_compensation=args.delay_compensation)
+    try:
+        report = campaign.run_campaign(config, args.runs, seed=args.seed, steps=args.steps,
+                                       workers=args.workers, precision=args.precision,
+                                       delay_compensation=args.delay_compensation,
+                                       ranges=ranges, scheduler=args.scheduler)
+    except SchedulerError as exc:
+        _error(str(exc))
+        return EXIT_BAD_INPUT
     wall = time.perf_counter() - start
     written = [write_report(report, out), write_figure(report, out)]
     print(summary_table(report))
-    workers = args.workers or campaign.default_workers()
-    print(f"wall time {wall:.1f} s with {workers} worker(s); wrote "
-          + ", ".join(str(p) for p in written))
+    where = (f"on the Dask cluster at {args.scheduler}" if args.scheduler else
+             f"with {args.workers or default_workers()} worker(s)")
+    print(f"wall time {wall:.1f} s {where}; wrote " + ", ".join(str(p) for p in written))
     return EXIT_DIVERGED if report["aggregate"]["runs_diverged"] else 0

@@ -1,10 +1,11 @@
 """Robustness campaign: Monte Carlo closed loops of the generated C controller (c-rti)
-against the simulated vehicle, each run with its own vehicle, sensors and set points.
+against the simulated vehicle, each run with its own vehicle, actuators, sensors, disturbance
+and set points.
 
 Every run draws from its own seeded generator: numpy's SeedSequence(seed, spawn_key=(i,)) is
 the i-th child of SeedSequence(seed), so run i is reproducible alone (`draw_run(config, seed,
-i, steps)`) and the results do not depend on how the runs are spread over workers. A run
-draws, in this order:
+i, steps)`) and the results do not depend on how the runs are spread over workers (a local
+process pool or a Dask cluster, campaign_workers.py). A run draws, in this order:
   * an inertia mismatch per axis, uniform in [0.7, 1.3] (the true J_i = factor_i J_i): the
     +-30 % of the issue, a rough inertia estimate from a CAD model or a payload change;
   * gyro noise, a standard deviation uniform in [0, 0.01] rad/s: a MEMS gyro's white noise
@@ -14,25 +15,35 @@ draws, in this order:
     roll and pitch, from a good EKF (1e-4 rad) to a plain complementary filter;
   * a one-sample input delay (torque applied a sample late) with probability 1/2;
   * the seed of the plant's measurement noise;
-  * a set-point sequence: piecewise constant, each set point held a uniform 10..100 samples
-    (0.1-1 s at 10 ms), roll and pitch uniform within +-90 % of the angle limit, yaw within
-    +-YAW_RANGE.
+  * the time constant of a first-order actuator lag, uniform in `lag_range` (default 0..30 ms:
+    a brushless motor and propeller's speed response, which the controllers do not model);
+  * whether the run is an overload run (probability `overload_share`);
+  * a constant body torque d (centre-of-gravity offset, a weaker motor): three uniforms
+    r_i in [-1, 1], d_i = r_i torque_max_i of the [disturbance] table, or in an overload run
+    d_i = 1.5 sign(r_i) torque_max_i, every axis at 1.5x the bound (where the design stops
+    holding). Without a [disturbance] table d = 0 and no run is an overload run;
+  * a set-point sequence: piecewise constant, each set point held a uniform 1..3 s (in whole
+    samples), roll and pitch uniform within +-90 % of the angle limit, yaw within
+    +-YAW_RANGE: long enough that the last OFFSET_WINDOW of a hold is a steady state.
 A run is diverged when it could not go on (the vehicle reached |theta| = 90 deg, or the
 controller gave no usable torque) or when the true |phi| or |theta| exceeded DIVERGENCE_ANGLE
 or the state became non-finite. Constraint violations are counted on the true plant state and
-the applied torque, as metrics.py does for one run (relative tolerance 1e-6).
+the applied torque, as metrics.py does for one run (relative tolerance 1e-6); with the lag,
+the torque acting on the body stays between applied torques (plant.py), so the applied torque
+bounds it. The steady-state offset of a hold is |mean of eta - eta_d| over its last
+OFFSET_WINDOW, per axis, for every hold that lasted at least 2 OFFSET_WINDOW.
 
 The campaign report (a dict, written as campaign.json by campaign_report.py) has no timing
-fields: the same seed, runs and steps give an identical report, for any number of workers.
+fields: the same seed, runs and steps give an identical report, for any number of workers and
+on a Dask cluster. `aggregate` sums the runs whose disturbance is within the configured bound,
+`aggregate_overload` the overload runs (None when there are none), each with its divergences,
+offsets, worst constraint ratio and the largest actuator lag below every divergence.
 """
 from __future__ import annotations
 
 import math
-import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 
 import numpy as np
 from tqdm import tqdm
@@ -48,12 +59,34 @@ INERTIA_RANGE = (0.7, 1.3)  # factor on each J_i
 GYRO_NOISE_MAX = 0.01  # rad/s, standard deviation
 ANGLE_NOISE_MAX = 1e-3  # rad, standard deviation
 DELAY_PROBABILITY = 0.5
+LAG_RANGE = (0.0, 0.03)  # s, actuator time constant
+OVERLOAD_SHARE = 0.1  # share of the runs with the disturbance at OVERLOAD_FACTOR x its bound
+OVERLOAD_FACTOR = 1.5
 TILT_FRACTION = 0.9  # roll and pitch set points within +-90 % of the angle limit
 YAW_RANGE = PAPER_YAW_AMPLITUDE  # rad: yaw set points within +-30 deg, as the paper scenario
-HOLD_RANGE = (0.1, 1.0)  # s, each set point is held between these (in whole samples)
+HOLD_RANGE = (1.0, 3.0)  # s, each set point is held between these (in whole samples)
+OFFSET_WINDOW = 0.5  # s: the steady-state offset is the mean error over a hold's last 0.5 s
 DIVERGENCE_ANGLE = math.radians(45.0)
 DEFAULT_STEPS = 1500  # 15 s per run, as the paper's scenario
 PERCENTILES = (5, 25, 50, 75, 95)
+
+
+@dataclass(frozen=True)
+class DrawRanges:
+    """The ranges a campaign draws from that the command line can change."""
+
+    lag_range: tuple[float, float] = LAG_RANGE  # s
+    overload_share: float = OVERLOAD_SHARE
+
+    def __post_init__(self):
+        lo, hi = (float(v) for v in self.lag_range)
+        if not (math.isfinite(hi) and 0 <= lo <= hi):
+            raise ValueError(f"the actuator lag range must be 0 <= min <= max (s), got "
+                             f"{self.lag_range!r}")
+        object.__setattr__(self, "lag_range", (lo, hi))
+        if not 0 <= self.overload_share <= 1:
+            raise ValueError(f"the overload share must be within [0, 1], got "
+                             f"{self.overload_share!r}")
 
 
 @dataclass(frozen=True)
@@ -62,6 +95,7 @@ class RunDraw:
 
     index: int
     plant: PlantOptions
+    overload: bool  # the disturbance is OVERLOAD_FACTOR x the configured bound
     times: tuple[float, ...]  # s, when each set point starts (times[0] = 0)
     setpoints: tuple[tuple[float, float, float], ...]  # rad, phi_d theta_d psi_d
 
@@ -73,11 +107,20 @@ class RunDraw:
         p = self.plant
         return {"inertia_mismatch": list(p.inertia_mismatch), "gyro_noise": p.gyro_noise,
                 "angle_noise": p.angle_noise, "input_delay": p.input_delay,
-                "noise_seed": p.seed,
+                "noise_seed": p.seed, "actuator_lag": p.actuator_lag,
+                "disturbance": list(p.disturbance), "disturbance_overload": self.overload,
                 "setpoints": [[t, *eta_d] for t, eta_d in zip(self.times, self.setpoints)]}
 
 
-def draw_run(config: Config, seed: int, index: int, steps: int) -> RunDraw:
+def disturbance_bound(config: Config) -> np.ndarray:
+    """N m per axis: the [disturbance] table's torque_max, zero without the table."""
+    if config.disturbance is None:
+        return np.zeros(3)
+    return np.array(config.disturbance.torque_max, dtype=float)
+
+
+def draw_run(config: Config, seed: int, index: int, steps: int,
+             ranges: DrawRanges = DrawRanges()) -> RunDraw:
     """The draws of run `index` (see the module docstring for what and in which order)."""
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
     inertia = tuple(float(f) for f in rng.uniform(*INERTIA_RANGE, size=3))
@@ -85,6 +128,11 @@ def draw_run(config: Config, seed: int, index: int, steps: int) -> RunDraw:
     angle_noise = float(rng.uniform(0.0, ANGLE_NOISE_MAX))
     input_delay = bool(rng.random() < DELAY_PROBABILITY)
     noise_seed = int(rng.integers(0, 2**31))
+    lag = float(rng.uniform(*ranges.lag_range))
+    bound = disturbance_bound(config)
+    overload = bool(rng.random() < ranges.overload_share) and bool(np.any(bound > 0))
+    r = rng.uniform(-1.0, 1.0, size=3)
+    d = OVERLOAD_FACTOR * np.sign(r) * bound if overload else r * bound
     dt = config.controller.sample_time
     shortest, longest = (max(1, round(h / dt)) for h in HOLD_RANGE)
     tilt = TILT_FRACTION * config.constraints.angle_max
@@ -95,8 +143,24 @@ def draw_run(config: Config, seed: int, index: int, steps: int) -> RunDraw:
                           float(rng.uniform(-YAW_RANGE, YAW_RANGE))))
         k += int(rng.integers(shortest, longest + 1))
     plant = PlantOptions(inertia_mismatch=inertia, gyro_noise=gyro_noise,
-                         angle_noise=angle_noise, input_delay=input_delay, seed=noise_seed)
-    return RunDraw(index, plant, tuple(times), tuple(setpoints))
+                         angle_noise=angle_noise, input_delay=input_delay, seed=noise_seed,
+                         disturbance=tuple(float(v) for v in d), actuator_lag=lag)
+    return RunDraw(index, plant, overload, tuple(times), tuple(setpoints))
+
+
+def steady_state_offsets(trajectory, times, sample_time: float) -> list[list[float]]:
+    """deg, per hold that lasted at least 2 OFFSET_WINDOW within the completed steps:
+    |mean of eta - eta_d| over its last OFFSET_WINDOW, per axis."""
+    window = round(OFFSET_WINDOW / sample_time)
+    starts = [round(t / sample_time) for t in times]
+    ends = starts[1:] + [trajectory.steps]
+    error = trajectory.eta - trajectory.eta_d
+    offsets = []
+    for start, end in zip(starts, ends):
+        end = min(end, trajectory.steps)
+        if end - start >= 2 * window:
+            offsets.append(np.degrees(np.abs(np.mean(error[end - window:end], axis=0))).tolist())
+    return offsets
 
 
 def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
@@ -108,19 +172,25 @@ def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
                                      progress=False)
     except ClosedLoopError as exc:
         trajectory, failure = exc.trajectory, str(exc)
-    result = {"index": draw.index, "parameters": draw.parameters(),
+    result = {"index": draw.index, "overload": draw.overload, "parameters": draw.parameters(),
               "steps_completed": trajectory.steps, "failure": failure}
     if trajectory.steps == 0:
         return {**result, "diverged": True, "max_abs_tilt_deg": None,
                 "constraint_violations": {b: 0 for b in BOUNDED},
-                "max_constraint_ratio": {b: None for b in BOUNDED}, "status_counts": {},
-                "rms_angle_error_deg": None, "rms_tilt_error_deg": None}
+                "max_constraint_ratio": {b: None for b in BOUNDED},
+                "worst_constraint": None, "status_counts": {}, "status_shares": {},
+                "rms_angle_error_deg": None, "rms_tilt_error_deg": None,
+                "steady_state_offset_deg": None, "max_steady_state_offset_deg": None}
     metrics = compute_metrics(trajectory, config)
     tilt = np.abs(trajectory.eta[:, :2])
     finite = bool(np.all(np.isfinite(trajectory.eta)) and np.all(np.isfinite(trajectory.omega))
                   and np.all(np.isfinite(trajectory.final_state)))
     error = trajectory.eta - trajectory.eta_d
     codes, counts = np.unique(trajectory.status, return_counts=True)
+    ratios = metrics["max_constraint_ratio"]
+    worst = max(BOUNDED, key=lambda b: ratios[b])
+    offsets = steady_state_offsets(trajectory, draw.times, config.controller.sample_time)
+    per_axis = np.max(offsets, axis=0).tolist() if offsets else None
     return {
         **result,
         "diverged": bool(failure is not None or not finite
@@ -128,87 +198,52 @@ def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
                          or np.max(np.abs(trajectory.final_state[:2])) > DIVERGENCE_ANGLE),
         "max_abs_tilt_deg": metrics["max_abs_angle_deg"],
         "constraint_violations": metrics["constraint_violations"],
-        "max_constraint_ratio": metrics["max_constraint_ratio"],
+        "max_constraint_ratio": ratios,
+        "worst_constraint": {"bound": worst, "ratio": ratios[worst]},
         "status_counts": {str(c): int(n) for c, n in zip(codes.tolist(), counts.tolist())},
+        "status_shares": {str(c): int(n) / trajectory.steps
+                          for c, n in zip(codes.tolist(), counts.tolist())},
         "rms_angle_error_deg": metrics["rms_angle_error_deg"],
         # roll and pitch together: sqrt(mean over steps of (e_phi^2 + e_theta^2) / 2)
         "rms_tilt_error_deg": math.degrees(math.sqrt(float(np.mean(error[:, :2] ** 2)))),
+        # deg: the largest offset of any held set point, per axis (phi, theta, psi)
+        "steady_state_offset_deg": per_axis,
+        "max_steady_state_offset_deg": max(per_axis) if per_axis else None,
     }
-
-
-# -- workers ------------------------------------------------------------------------------
-_worker: dict = {}
-
-
-def _make_controllers(config: Config, precision: str, build_root,
-                      delay_compensation: bool) -> dict:
-    """The controller of each kind of run (input_delay False/True): with
-    delay_compensation, the delayed runs get one configured with input_delay_steps = 1."""
-    # cffi and the build only when running
-    from attitude_nmpc.controllers.c_rti import CRtiController
-    plain = CRtiController(config, precision=precision, build_root=build_root)
-    if not delay_compensation:
-        return {False: plain, True: plain}
-    return {False: plain, True: CRtiController(config.with_changes(input_delay_steps=1),
-                                               precision=precision, build_root=build_root)}
-
-
-def _start_worker(config: Config, precision: str, build_root, steps: int,
-                  delay_compensation: bool) -> None:
-    """In each worker process: load the controllers once (the libraries are already built)."""
-    _worker.update(config=config, steps=steps, controllers=_make_controllers(
-        config, precision, build_root, delay_compensation))
-
-
-def _run_in_worker(draw: RunDraw) -> dict:
-    controller = _worker["controllers"][draw.plant.input_delay]
-    return run_one(_worker["config"], controller, draw, _worker["steps"])
-
-
-def default_workers() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_STEPS,
                  workers: int | None = None, precision: str = "double", build_root=None,
-                 progress: bool | None = None, delay_compensation: bool = False) -> dict:
-    """The campaign report. workers: processes (default: all cores); 1 runs in this process.
+                 progress: bool | None = None, delay_compensation: bool = False,
+                 ranges: DrawRanges = DrawRanges(), scheduler: str | None = None) -> dict:
+    """The campaign report. workers: processes of the local pool (default: all cores; 1 runs
+    in this process); scheduler: the address of a Dask scheduler that runs the runs instead.
     progress: a tqdm bar on stderr (None: only when stderr is a terminal).
-    delay_compensation: the delay is known, and the delayed runs' controller compensates it
-    (input_delay_steps = 1); by default it is not modeled."""
+    delay_compensation: the delay is known: every run's controller has input_delay_steps
+    matching the delay it drew (1 with the delay, 0 without); by default it is not modeled."""
+    # the execution stage (cffi, Dask) only when running
+    from attitude_nmpc.simulation import campaign_workers
     if runs < 1 or steps < 1:
         raise ValueError(f"runs and steps must be >= 1, got {runs} and {steps}")
-    workers = default_workers() if workers is None else workers
+    workers = campaign_workers.default_workers() if workers is None else workers
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    draws = [draw_run(config, seed, i, steps) for i in range(runs)]
-    # Built here, once (cached by the hash of its sources): the workers only load it.
-    controllers = _make_controllers(config, precision, build_root, delay_compensation)
+    draws = [draw_run(config, seed, i, steps, ranges) for i in range(runs)]
+    setup = campaign_workers.WorkerSetup(config, precision, build_root, steps,
+                                         delay_compensation)
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=runs, disable=not show, unit="run", file=sys.stderr,
                desc=f"campaign {config.name}")
     results: list[dict | None] = [None] * runs
     try:
-        if workers == 1:
-            for draw in draws:
-                results[draw.index] = run_one(config, controllers[draw.plant.input_delay],
-                                              draw, steps)
-                bar.update()
-        else:
-            # spawn: fresh interpreters, whatever threads this process runs (tqdm's monitor)
-            with ProcessPoolExecutor(max_workers=min(workers, runs), mp_context=get_context(
-                    "spawn"), initializer=_start_worker,
-                    initargs=(config, precision, build_root, steps,
-                              delay_compensation)) as pool:
-                futures = {pool.submit(_run_in_worker, draw): draw.index for draw in draws}
-                for future in as_completed(futures):
-                    results[futures[future]] = future.result()
-                    bar.update()
+        for result in campaign_workers.run_draws(setup, draws, workers, scheduler):
+            results[result["index"]] = result
+            bar.update()
     finally:
         bar.close()
+    bound = disturbance_bound(config)
+    within = [r for r in results if not r["overload"]]
+    overload = [r for r in results if r["overload"]]
     return {
         "config": config.name,
         "controller": "c-rti",
@@ -220,11 +255,16 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
         "sample_time": config.controller.sample_time,
         "draws": {"inertia_mismatch": list(INERTIA_RANGE), "gyro_noise_max": GYRO_NOISE_MAX,
                   "angle_noise_max": ANGLE_NOISE_MAX, "input_delay_probability":
-                  DELAY_PROBABILITY, "tilt_setpoint_max": TILT_FRACTION *
-                  config.constraints.angle_max, "yaw_setpoint_max": YAW_RANGE,
-                  "hold_s": list(HOLD_RANGE)},
+                  DELAY_PROBABILITY, "actuator_lag_s": list(ranges.lag_range),
+                  "disturbance_max": bound.tolist(),
+                  "overload_share": ranges.overload_share if np.any(bound > 0) else 0.0,
+                  "overload_factor": OVERLOAD_FACTOR,
+                  "tilt_setpoint_max": TILT_FRACTION * config.constraints.angle_max,
+                  "yaw_setpoint_max": YAW_RANGE, "hold_s": list(HOLD_RANGE),
+                  "offset_window_s": OFFSET_WINDOW},
         "divergence_angle_deg": math.degrees(DIVERGENCE_ANGLE),
-        "aggregate": aggregate(results),
+        "aggregate": aggregate(within),
+        "aggregate_overload": aggregate(overload) if overload else None,
         "runs_detail": results,
     }
 
@@ -238,8 +278,20 @@ def _percentiles(values) -> dict | None:
             "mean": float(values.mean())}
 
 
+def lag_margin(results: list[dict]) -> dict:
+    """s: the smallest actuator lag among the diverged runs (None if none diverged), and the
+    largest lag of the runs below it, the largest lag with no divergence up to it."""
+    diverged = [r["parameters"]["actuator_lag"] for r in results if r["diverged"]]
+    first = min(diverged) if diverged else None
+    below = [r["parameters"]["actuator_lag"] for r in results
+             if first is None or r["parameters"]["actuator_lag"] < first]
+    return {"largest_without_divergence_s": max(below) if below else None,
+            "smallest_diverged_s": first}
+
+
 def aggregate(results: list[dict]) -> dict:
-    """Totals over the runs: divergences, violations per bound, statuses, RMS errors."""
+    """Totals over the runs: divergences, violations per bound, statuses, RMS errors,
+    steady-state offsets, the worst constraint ratio and the actuator lag margin."""
     total_steps = sum(r["steps_completed"] for r in results)
     status_steps: dict[int, int] = {}
     for r in results:
@@ -254,11 +306,16 @@ def aggregate(results: list[dict]) -> dict:
             "runs": sum(1 for r in results if r["constraint_violations"][bound] > 0),
             "steps": sum(r["constraint_violations"][bound] for r in results),
             "max_ratio": max(ratios) if ratios else None}
+    rated = [r for r in results if r["worst_constraint"] is not None]
+    worst = max(rated, key=lambda r: r["worst_constraint"]["ratio"], default=None)
     return {
+        "runs": len(results),
         "runs_diverged": sum(1 for r in results if r["diverged"]),
         "diverged_runs": [r["index"] for r in results if r["diverged"]],
         "steps": total_steps,
         "constraint_violations": violations,
+        "worst_constraint": None if worst is None else {**worst["worst_constraint"],
+                                                        "run": worst["index"]},
         "status_distribution": {
             str(c): {"steps": status_steps.get(c, 0),
                      "fraction": status_steps.get(c, 0) / total_steps if total_steps else 0.0,
@@ -267,4 +324,7 @@ def aggregate(results: list[dict]) -> dict:
         "rms_tilt_error_deg": _percentiles(r["rms_tilt_error_deg"] for r in results),
         "rms_yaw_error_deg": _percentiles(r["rms_angle_error_deg"][2] for r in results
                                           if r["rms_angle_error_deg"] is not None),
+        "steady_state_offset_deg": _percentiles(r["max_steady_state_offset_deg"]
+                                                for r in results),
+        "actuator_lag": lag_margin(results),
     }

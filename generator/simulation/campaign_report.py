@@ -1,6 +1,6 @@
 """The forms of a campaign report (campaign.py): campaign.json, the summary table for the
-terminal, and the figure campaign.png (the RMS error distribution, and the status
-distribution). The figure is drawn with matplotlib's object API on the Agg canvas, as
+terminal, and the figure campaign.png (the steady-state offsets, the worst constraint ratio
+against the actuator lag, and the status distribution). The figure is drawn with matplotlib's object API on the Agg canvas, as
 plots.py does: no display needed."""
 from __future__ import annotations
 
@@ -28,14 +28,27 @@ def _spread(p: dict | None, unit: str) -> str:
             f"{unit}")
 
 
-def summary_table(report: dict) -> str:
-    a = report["aggregate"]
+def _lag_ms(seconds) -> str:
+    return "-" if seconds is None else f"{1e3 * seconds:.2f} ms"
+
+
+def _group_lines(report: dict, a: dict) -> list[str]:
+    """The summary of one group of runs (aggregate of campaign.py)."""
+    worst = a["worst_constraint"]
+    lag = a["actuator_lag"]
     lines = [
-        f"campaign: {report['runs']} runs x {report['steps']} steps, {report['config']} "
-        f"({report['controller']}, {report['precision']}), seed {report['seed']}",
         f"  runs diverged (|phi| or |theta| > {report['divergence_angle_deg']:g} deg, or "
-        f"stopped): {a['runs_diverged']} / {report['runs']}"
+        f"stopped): {a['runs_diverged']} / {a['runs']}"
         + (f" (runs {', '.join(map(str, a['diverged_runs']))})" if a["diverged_runs"] else ""),
+        f"  largest actuator lag with no divergence: {_lag_ms(lag['largest_without_divergence_s'])}"
+        + ("" if lag["smallest_diverged_s"] is None else
+           f" (smallest lag of a diverged run: {_lag_ms(lag['smallest_diverged_s'])})"),
+        "  steady-state offset per run (largest |mean error| over the last "
+        f"{report['draws']['offset_window_s']:g} s of a hold): "
+        + _spread(a["steady_state_offset_deg"], "deg"),
+        "  worst constraint ratio on the true plant: "
+        + ("-" if worst is None else
+           f"{worst['ratio']:.6f} ({worst['bound']}, run {worst['run']})"),
         f"  constraint violations on the true plant (relative tolerance "
         f"{VIOLATION_TOLERANCE:g}):",
         f"    {'bound':10s}{'runs':>8s}{'steps':>10s}{'max |value| / bound':>22s}",
@@ -51,37 +64,89 @@ def summary_table(report: dict) -> str:
                      f"{s['runs']:7d}  {s['message']}")
     lines.append("  RMS error per run, roll and pitch: " + _spread(a["rms_tilt_error_deg"], "deg"))
     lines.append("  RMS error per run, yaw:            " + _spread(a["rms_yaw_error_deg"], "deg"))
+    return lines
+
+
+def summary_table(report: dict) -> str:
+    draws = report["draws"]
+    bound = ", ".join(f"{d:g}" for d in draws["disturbance_max"])
+    factor = draws["overload_factor"]
+    lines = [
+        f"campaign: {report['runs']} runs x {report['steps']} steps, {report['config']} "
+        f"({report['controller']}, {report['precision']}), seed {report['seed']}",
+        f"  actuator lag {_lag_ms(draws['actuator_lag_s'][0])}..."
+        f"{_lag_ms(draws['actuator_lag_s'][1])}, disturbance within +-[{bound}] N m, "
+        f"delay {'compensated' if report['delay_compensation'] else 'not modeled'}",
+        "runs with the disturbance within its bound:",
+        *_group_lines(report, report["aggregate"]),
+    ]
+    if report["aggregate_overload"] is not None:
+        lines += [f"overload runs, the disturbance at {factor:g}x its bound on every axis "
+                  f"(share {draws['overload_share']:g}):",
+                  *_group_lines(report, report["aggregate_overload"])]
     return "\n".join(lines)
 
 
 def write_figure(report: dict, out_dir) -> Path:
+    """Three panels: the steady-state offset per run (the overload runs apart), the worst
+    constraint ratio per run against its actuator lag (diverged runs marked), the status
+    distribution of the runs within the bound."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     runs = report["runs_detail"]
     a = report["aggregate"]
-    fig = Figure(figsize=(10.0, 4.0), layout="constrained")
+    overload = report["aggregate_overload"]
+    fig = Figure(figsize=(14.0, 4.0), layout="constrained")
     FigureCanvasAgg(fig)
-    left, right = fig.subplots(1, 2, width_ratios=(3, 2))
-    fig.suptitle(f"{report['config']}: {report['runs']} runs x {report['steps']} steps, "
-                 f"seed {report['seed']} ({a['runs_diverged']} diverged)")
+    left, middle, right = fig.subplots(1, 3, width_ratios=(3, 3, 2))
+    title = (f"{report['config']}: {report['runs']} runs x {report['steps']} steps, "
+             f"seed {report['seed']} ({a['runs_diverged']} of {a['runs']} diverged")
+    if overload is not None:
+        title += (f"; at {report['draws']['overload_factor']:g}x the disturbance bound "
+                  f"{overload['runs_diverged']} of {overload['runs']}")
+    fig.suptitle(title + ")")
 
-    rms = np.array([r["rms_tilt_error_deg"] for r in runs if r["rms_tilt_error_deg"] is not None])
-    diverged = np.array([r["rms_tilt_error_deg"] for r in runs
-                         if r["diverged"] and r["rms_tilt_error_deg"] is not None])
-    # Log-spaced bins when the runs span decades (diverged runs next to sub-degree ones).
-    wide = rms.size and rms.min() > 0 and rms.max() / rms.min() > 20
-    bins = (np.geomspace(rms.min(), rms.max(), 30) if wide else
-            np.histogram_bin_edges(rms, bins="auto") if rms.size else 10)
-    left.hist(rms, bins=bins, color="tab:blue", edgecolor="white", label="runs")
-    if diverged.size:
-        left.hist(diverged, bins=bins, color="tab:red", edgecolor="white", label="diverged")
-        left.legend()
+    groups = [("within the bound", "tab:blue", [r for r in runs if not r["overload"]]),
+              ("overload", "tab:orange", [r for r in runs if r["overload"]])]
+    offsets = np.array([r["max_steady_state_offset_deg"] for r in runs
+                        if r["max_steady_state_offset_deg"] is not None
+                        and np.isfinite(r["max_steady_state_offset_deg"])])
+    # Log-spaced bins when the runs span decades (diverged runs next to tiny offsets).
+    positive = offsets[offsets > 0]
+    wide = positive.size > 1 and positive.max() / positive.min() > 20
+    bins = (np.geomspace(positive.min(), positive.max(), 30) if wide else
+            np.histogram_bin_edges(offsets, bins="auto") if offsets.size else 10)
+    for label, color, members in groups:
+        values = [r["max_steady_state_offset_deg"] for r in members
+                  if r["max_steady_state_offset_deg"] is not None
+                  and np.isfinite(r["max_steady_state_offset_deg"])]
+        if values:
+            left.hist(np.clip(values, bins[0], None) if wide else values, bins=bins,
+                      color=color, alpha=0.7, edgecolor="white", label=label)
     if wide:
         left.set_xscale("log")
-    left.set_xlabel("RMS roll/pitch error per run [deg]")
+    if offsets.size:
+        left.legend()
+    left.set_xlabel("steady-state offset per run, largest axis [deg]")
     left.set_ylabel("runs")
     left.grid(True, linewidth=0.3)
+
+    for label, color, members in groups:
+        rated = [r for r in members if r["worst_constraint"] is not None]
+        for diverged, marker in ((False, "o"), (True, "x")):
+            chosen = [r for r in rated if r["diverged"] == diverged]
+            if chosen:
+                middle.scatter([1e3 * r["parameters"]["actuator_lag"] for r in chosen],
+                               [r["worst_constraint"]["ratio"] for r in chosen], s=12,
+                               marker=marker, color="tab:red" if diverged else color,
+                               label=f"{label}, diverged" if diverged else label)
+    middle.axhline(1.0, color="black", linewidth=0.8)
+    middle.set_yscale("log")
+    middle.set_xlabel("actuator lag time constant [ms]")
+    middle.set_ylabel("worst |value| / bound on the true plant")
+    middle.legend(fontsize=8)
+    middle.grid(True, linewidth=0.3)
 
     codes = list(a["status_distribution"])
     shares = [100 * a["status_distribution"][c]["fraction"] for c in codes]

@@ -1,8 +1,12 @@
-"""The robustness campaign (campaign.py, campaign_report.py, `attitude-nmpc campaign`):
-its draws, its divergence test, consistent totals, and reproducibility: the same seed gives
-the same report with 1 and 2 workers, and run i alone gives what the campaign gave."""
+"""The robustness campaign (campaign.py, campaign_workers.py, campaign_report.py,
+`attitude-nmpc campaign`): its draws, its divergence test, its offsets and lag margin,
+consistent totals, the overload runs apart, and reproducibility: the same seed gives the same
+report with 1 and 2 workers and on a Dask cluster, and run i alone gives what the campaign
+gave."""
+import dataclasses
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -10,13 +14,16 @@ import pytest
 from attitude_nmpc.simulation import campaign
 from attitude_nmpc import cli
 from attitude_nmpc.simulation.campaign_report import (FIGURE_FILE, REPORT_FILE, summary_table,
-                                                      write_figure)
+                                                      write_figure, write_report)
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.base import StepResult
 from attitude_nmpc.controllers.c_rti import CRtiController
+from attitude_nmpc.simulation.campaign_workers import SchedulerError, connect
 from attitude_nmpc.simulation.metrics import BOUNDED
 
-from helpers.paths import PAPER_TOML
+from helpers.paths import EXAMPLES, PAPER_TOML
+
+DISTURBANCE_TOML = EXAMPLES / "paper_disturbance.toml"
 
 pytestmark = pytest.mark.slow  # seconds per test: generated C built and run, whole closed loops, envelope grids
 
@@ -26,6 +33,11 @@ RUNS, STEPS = 6, 200
 @pytest.fixture(scope="module")
 def config():
     return load_config(PAPER_TOML)
+
+
+@pytest.fixture(scope="module")
+def disturbed():
+    return load_config(DISTURBANCE_TOML)
 
 
 @pytest.fixture(scope="module")
@@ -58,12 +70,94 @@ def test_draws_stay_in_their_ranges(config):
         assert np.all(np.abs(setpoints[:, :2]) <= tilt)
         assert np.all(np.abs(setpoints[:, 2]) <= campaign.YAW_RANGE)
         holds = np.diff(np.round(np.array(d.times) / dt))
-        assert d.times[0] == 0 and np.all((holds >= 10) & (holds <= 100))
-        assert d.times[-1] < 1500 * dt <= d.times[-1] + 100 * dt  # covers the run
+        assert d.times[0] == 0 and np.all((holds >= 100) & (holds <= 300))
+        assert d.times[-1] < 1500 * dt <= d.times[-1] + 300 * dt  # covers the run
+        assert 0 <= d.plant.actuator_lag <= 0.03
+        # Without a [disturbance] table: no disturbance, no overload run.
+        assert d.plant.disturbance == (0.0, 0.0, 0.0) and not d.overload
     assert delays == {True, False}
+    assert max(d.plant.actuator_lag for d in draws) > 0.025
     # Independent children: the 40 runs drew 40 different vehicles and noise seeds.
     assert len({d.plant.inertia_mismatch for d in draws}) == 40
     assert len({d.plant.seed for d in draws}) == 40
+
+
+def test_disturbance_draws_within_the_bound_and_at_one_and_a_half_times_it(disturbed):
+    bound = np.array(disturbed.disturbance.torque_max)
+    ranges = campaign.DrawRanges(lag_range=(0.005, 0.01), overload_share=0.25)
+    draws = [campaign.draw_run(disturbed, 3, i, 300, ranges) for i in range(200)]
+    overload = [d for d in draws if d.overload]
+    within = [d for d in draws if not d.overload]
+    assert 30 <= len(overload) <= 70  # binomial(200, 0.25): mean 50, std 6.1
+    for d in overload:
+        np.testing.assert_allclose(np.abs(d.plant.disturbance), 1.5 * bound, rtol=1e-15)
+    d_within = np.array([d.plant.disturbance for d in within])
+    assert np.all(np.abs(d_within) <= bound)
+    # Uniform in [-bound, bound]: both signs, and near the bound on each axis.
+    assert np.all(d_within.max(axis=0) > 0.9 * bound) and np.all(d_within.min(axis=0) < -0.9 * bound)
+    assert all(0.005 <= d.plant.actuator_lag <= 0.01 for d in draws)
+    # The overload share changes which runs are overloaded, not the rest of the draws.
+    plain = campaign.draw_run(disturbed, 3, 0, 300)
+    assert plain.plant.inertia_mismatch == draws[0].plant.inertia_mismatch
+    assert plain.setpoints == draws[0].setpoints
+
+
+@pytest.mark.parametrize("ranges", [dict(lag_range=(0.02, 0.01)), dict(lag_range=(-0.01, 0.0)),
+                                    dict(overload_share=1.5)])
+def test_bad_draw_ranges_are_refused(ranges):
+    with pytest.raises(ValueError):
+        campaign.DrawRanges(**ranges)
+
+
+def test_steady_state_offset_is_the_mean_error_over_the_last_half_second_of_each_hold():
+    """Holds of 150, 40 (too short: < 2 windows) and 120 samples (the run stops there); the
+    error is +0.2 deg over the first 100 samples of the first hold, then a constant offset
+    per hold, with +-0.05 deg of alternating noise that averages out over 50 samples."""
+    dt, steps = 0.01, 310
+    eta_d = np.zeros((steps, 3))
+    error = np.zeros((steps, 3))
+    error[:100] = 0.2
+    error[100:150] = [0.01, -0.02, 0.0]
+    error[150:190] = 5.0  # a hold of 0.4 s: no steady state, not counted
+    error[190:] = [0.0, 0.03, -0.04]
+    error += 0.05 * (-1.0) ** np.arange(steps)[:, None]
+    trajectory = SimpleNamespace(eta=np.radians(error), eta_d=eta_d, steps=steps)
+    offsets = campaign.steady_state_offsets(trajectory, (0.0, 1.5, 1.9), dt)
+    np.testing.assert_allclose(offsets, [[0.01, 0.02, 0.0], [0.0, 0.03, 0.04]], atol=1e-12)
+
+
+def lag_result(index, lag, diverged):
+    return {"index": index, "diverged": diverged, "parameters": {"actuator_lag": lag}}
+
+
+def test_lag_margin_is_the_largest_lag_below_the_first_divergence():
+    runs = [lag_result(0, 0.004, False), lag_result(1, 0.012, True), lag_result(2, 0.009, False),
+            lag_result(3, 0.02, False), lag_result(4, 0.015, True)]
+    assert campaign.lag_margin(runs) == {"largest_without_divergence_s": 0.009,
+                                         "smallest_diverged_s": 0.012}
+    calm = [r for r in runs if not r["diverged"]]
+    assert campaign.lag_margin(calm) == {"largest_without_divergence_s": 0.02,
+                                         "smallest_diverged_s": None}
+
+
+def test_an_unmodelled_actuator_lag_of_30_ms_destabilizes_the_paper_tuning(config, build_root):
+    """Run 2 of seed 0 (J_y 25 % light) without lag, with a 15 ms and with a 30 ms lag: the
+    controller holds the vehicle at 15 ms, with the rate bound exceeded by 13 %, and loses it
+    at 30 ms (the lag margin of the campaign in the README)."""
+    controller = CRtiController(config, build_root=build_root)
+    draw = campaign.draw_run(config, 0, 2, 600)
+    results = {}
+    for lag in (0.0, 0.015, 0.03):
+        plant = dataclasses.replace(draw.plant, actuator_lag=lag, input_delay=False)
+        results[lag] = campaign.run_one(config, controller,
+                                        dataclasses.replace(draw, plant=plant), 600)
+    assert not results[0.0]["diverged"] and not results[0.015]["diverged"]
+    assert results[0.03]["diverged"]
+    assert results[0.0]["worst_constraint"]["ratio"] < 1.01
+    assert 1.05 < results[0.015]["worst_constraint"]["ratio"] < 1.2
+    assert results[0.03]["worst_constraint"]["ratio"] > 5
+    for lag in (0.0, 0.015):  # settled: hundredths of a degree
+        assert results[lag]["max_steady_state_offset_deg"] < 0.02
 
 
 def test_a_run_is_drawn_alone_as_in_its_campaign(config):
@@ -87,6 +181,13 @@ def test_the_report_adds_up(two_workers, config):
         phi, theta, _ = r["rms_angle_error_deg"]
         assert r["rms_tilt_error_deg"] == pytest.approx(math.sqrt((phi**2 + theta**2) / 2),
                                                         rel=1e-12)
+        worst = max(BOUNDED, key=lambda b: r["max_constraint_ratio"][b])
+        assert r["worst_constraint"] == {"bound": worst,
+                                         "ratio": r["max_constraint_ratio"][worst]}
+        assert r["status_shares"] == {c: n / r["steps_completed"]
+                                      for c, n in r["status_counts"].items()}
+        assert r["max_steady_state_offset_deg"] == max(r["steady_state_offset_deg"])
+        assert r["overload"] is False and r["parameters"]["disturbance"] == [0.0, 0.0, 0.0]
     completed = sum(r["steps_completed"] for r in runs)
     assert a["steps"] == completed
     assert sum(s["steps"] for s in a["status_distribution"].values()) == completed
@@ -100,6 +201,13 @@ def test_the_report_adds_up(two_workers, config):
         assert v["runs"] == sum(1 for r in runs if r["constraint_violations"][b])
         assert v["max_ratio"] == max(r["max_constraint_ratio"][b] for r in runs)
     assert a["runs_diverged"] == len(a["diverged_runs"]) == sum(r["diverged"] for r in runs)
+    assert a["runs"] == RUNS and report["aggregate_overload"] is None  # no [disturbance] table
+    top = max(runs, key=lambda r: r["worst_constraint"]["ratio"])
+    assert a["worst_constraint"] == {**top["worst_constraint"], "run": top["index"]}
+    offsets = [r["max_steady_state_offset_deg"] for r in runs]
+    assert a["steady_state_offset_deg"]["p95"] == pytest.approx(np.percentile(offsets, 95),
+                                                                rel=1e-12)
+    assert a["actuator_lag"] == campaign.lag_margin(runs)
     rms = sorted(r["rms_tilt_error_deg"] for r in runs)
     p = a["rms_tilt_error_deg"]
     assert p["min"] == rms[0] and p["max"] == rms[-1]
@@ -169,22 +277,23 @@ def test_the_figure_is_written_for_a_campaign_with_diverged_runs(config, tmp_pat
     draw = campaign.draw_run(config, 0, 0, 100)
     result = campaign.run_one(config, FullTorque(config), draw, 100)
     report = {"config": config.name, "runs": 1, "steps": 100, "seed": 0,
+              "draws": {"overload_factor": 1.5}, "aggregate_overload": None,
               "runs_detail": [result], "aggregate": campaign.aggregate([result])}
     assert write_figure(report, tmp_path).stat().st_size > 10_000
 
 
 def test_known_delay_is_compensated(config, build_root):
     """--delay-compensation: the runs that draw the delay get a controller with
-    input_delay_steps = 1. Seed 0's first runs include delayed ones that the plain
-    controller loses (the 200-run campaign: 96 of 107 delayed runs diverge) and none of
-    them diverges compensated."""
-    draws = [campaign.draw_run(config, 0, i, 400) for i in range(6)]
+    input_delay_steps = 1. Without actuator lag, seed 0's first runs include delayed ones
+    that the plain controller loses and none of them diverges compensated."""
+    no_lag = campaign.DrawRanges(lag_range=(0.0, 0.0))
+    draws = [campaign.draw_run(config, 0, i, 400, no_lag) for i in range(6)]
     assert any(d.plant.input_delay for d in draws)
     plain = campaign.run_campaign(config, 6, seed=0, steps=400, workers=1,
-                                  build_root=build_root, progress=False)
+                                  build_root=build_root, progress=False, ranges=no_lag)
     known = campaign.run_campaign(config, 6, seed=0, steps=400, workers=2,
                                   build_root=build_root, progress=False,
-                                  delay_compensation=True)
+                                  delay_compensation=True, ranges=no_lag)
     assert known["delay_compensation"] is True and plain["delay_compensation"] is False
     delayed = [d.index for d in draws if d.plant.input_delay]
     assert any(plain["runs_detail"][i]["diverged"] for i in delayed)
@@ -193,3 +302,77 @@ def test_known_delay_is_compensated(config, build_root):
     for d in draws:
         if not d.plant.input_delay:
             assert known["runs_detail"][d.index] == plain["runs_detail"][d.index]
+
+
+@pytest.fixture(scope="module")
+def overloaded(disturbed, build_root):
+    """Runs with the [disturbance] table, half of them at 1.5x its bound."""
+    ranges = campaign.DrawRanges(overload_share=0.5)
+    return campaign.run_campaign(disturbed, 6, seed=2, steps=150, workers=2,
+                                 build_root=build_root, progress=False, ranges=ranges)
+
+
+def test_the_overload_runs_are_reported_apart(overloaded, disturbed):
+    report = overloaded
+    runs = report["runs_detail"]
+    over = [r for r in runs if r["overload"]]
+    within = [r for r in runs if not r["overload"]]
+    assert over and within  # seed 2: both kinds among the 6 runs
+    bound = np.array(disturbed.disturbance.torque_max)
+    for r in over:
+        np.testing.assert_allclose(np.abs(r["parameters"]["disturbance"]), 1.5 * bound)
+    for r in within:
+        assert np.all(np.abs(r["parameters"]["disturbance"]) <= bound)
+    assert report["aggregate"] == campaign.aggregate(within)
+    assert report["aggregate_overload"] == campaign.aggregate(over)
+    assert report["aggregate"]["runs"] + report["aggregate_overload"]["runs"] == 6
+    assert report["draws"]["disturbance_max"] == list(bound)
+    assert report["draws"]["overload_share"] == 0.5
+    table = summary_table(report)
+    assert "overload runs, the disturbance at 1.5x its bound" in table
+    assert "largest actuator lag with no divergence" in table
+
+
+def test_the_figure_shows_the_overload_runs(overloaded, tmp_path):
+    assert write_figure(overloaded, tmp_path).stat().st_size > 10_000
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    from dask.distributed import LocalCluster  # a dependency of the package
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        yield cluster
+
+
+def test_a_dask_cluster_writes_the_same_campaign_json_as_the_local_pool(
+        overloaded, disturbed, build_root, dask_cluster, tmp_path):
+    ranges = campaign.DrawRanges(overload_share=0.5)
+    on_dask = campaign.run_campaign(disturbed, 6, seed=2, steps=150, build_root=build_root,
+                                    progress=False, ranges=ranges,
+                                    scheduler=dask_cluster.scheduler_address)
+    local, remote = tmp_path / "local", tmp_path / "dask"
+    local.mkdir()
+    remote.mkdir()
+    assert (write_report(on_dask, remote).read_bytes()
+            == write_report(overloaded, local).read_bytes())
+
+
+def test_the_cli_runs_on_a_dask_scheduler(dask_cluster, tmp_path, capsys):
+    out = tmp_path / "campaign"
+    code = cli.main(["campaign", str(PAPER_TOML), "--runs", "2", "--steps", "60", "--seed", "3",
+                     "--scheduler", dask_cluster.scheduler_address, "--out", str(out)])
+    printed = capsys.readouterr().out
+    report = json.loads((out / REPORT_FILE).read_text())
+    assert code == 0 and report["aggregate"]["runs_diverged"] == 0
+    assert f"on the Dask cluster at {dask_cluster.scheduler_address}" in printed
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
+    with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler at "
+                                             "'tcp://127.0.0.1:9' within 0.5 s"):
+        connect("tcp://127.0.0.1:9", timeout=0.5)
+    code = cli.main(["campaign", str(PAPER_TOML), "--runs", "2", "--scheduler", "host:::",
+                     "--out", str(tmp_path / "c")])
+    assert code == 2
+    assert "error: bad Dask scheduler address 'host:::'" in capsys.readouterr().err
