@@ -29,7 +29,7 @@ def _spread(p: dict | None, unit: str) -> str:
 
 
 def _lag_ms(seconds) -> str:
-    return "-" if seconds is None else f"{1e3 * seconds:.2f} ms"
+    return "-" if seconds is None else f"{1e3 * seconds:.3f} ms"
 
 
 def _group_lines(report: dict, a: dict) -> list[str]:
@@ -107,8 +107,10 @@ def write_figure(report: dict, out_dir) -> Path:
                   f"{overload['runs_diverged']} of {overload['runs']}")
     fig.suptitle(title + ")")
 
-    groups = [("within the bound", "tab:blue", [r for r in runs if not r["overload"]]),
-              ("overload", "tab:orange", [r for r in runs if r["overload"]])]
+    # (label, colour, colour of its diverged runs, runs)
+    groups = [("within the bound", "tab:blue", "tab:red",
+               [r for r in runs if not r["overload"]]),
+              ("overload", "tab:orange", "tab:purple", [r for r in runs if r["overload"]])]
     offsets = np.array([r["max_steady_state_offset_deg"] for r in runs
                         if r["max_steady_state_offset_deg"] is not None
                         and np.isfinite(r["max_steady_state_offset_deg"])])
@@ -117,7 +119,7 @@ def write_figure(report: dict, out_dir) -> Path:
     wide = positive.size > 1 and positive.max() / positive.min() > 20
     bins = (np.geomspace(positive.min(), positive.max(), 30) if wide else
             np.histogram_bin_edges(offsets, bins="auto") if offsets.size else 10)
-    for label, color, members in groups:
+    for label, color, _, members in groups:
         values = [r["max_steady_state_offset_deg"] for r in members
                   if r["max_steady_state_offset_deg"] is not None
                   and np.isfinite(r["max_steady_state_offset_deg"])]
@@ -132,14 +134,14 @@ def write_figure(report: dict, out_dir) -> Path:
     left.set_ylabel("runs")
     left.grid(True, linewidth=0.3)
 
-    for label, color, members in groups:
+    for label, color, diverged_color, members in groups:
         rated = [r for r in members if r["worst_constraint"] is not None]
         for diverged, marker in ((False, "o"), (True, "x")):
             chosen = [r for r in rated if r["diverged"] == diverged]
             if chosen:
                 middle.scatter([1e3 * r["parameters"]["actuator_lag"] for r in chosen],
                                [r["worst_constraint"]["ratio"] for r in chosen], s=12,
-                               marker=marker, color="tab:red" if diverged else color,
+                               marker=marker, color=diverged_color if diverged else color,
                                label=f"{label}, diverged" if diverged else label)
     middle.axhline(1.0, color="black", linewidth=0.8)
     middle.set_yscale("log")
