@@ -312,6 +312,12 @@ def aggregate(results: list[dict]) -> dict:
         "runs": len(results),
         "runs_diverged": sum(1 for r in results if r["diverged"]),
         "diverged_runs": [r["index"] for r in results if r["diverged"]],
+        # the same split by the input delay the runs drew
+        "diverged_by_delay": {
+            key: {"runs": sum(1 for r in results if r["parameters"]["input_delay"] == delayed),
+                  "diverged": sum(1 for r in results if r["diverged"]
+                                  and r["parameters"]["input_delay"] == delayed)}
+            for key, delayed in (("without_delay", False), ("with_delay", True))},
         "steps": total_steps,
         "constraint_violations": violations,
         "worst_constraint": None if worst is None else {**worst["worst_constraint"],

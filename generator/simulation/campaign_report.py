@@ -32,6 +32,14 @@ def _lag_ms(seconds) -> str:
     return "-" if seconds is None else f"{1e3 * seconds:.3f} ms"
 
 
+def _run_list(indices: list[int], shown: int = 20) -> str:
+    """ (runs 1, 5, ...): the first `shown` run indices (campaign.json has them all)."""
+    if not indices:
+        return ""
+    more = f", ... {len(indices) - shown} more" if len(indices) > shown else ""
+    return f" (runs {', '.join(map(str, indices[:shown]))}{more})"
+
+
 def _group_lines(report: dict, a: dict) -> list[str]:
     """The summary of one group of runs (aggregate of campaign.py)."""
     worst = a["worst_constraint"]
@@ -39,7 +47,10 @@ def _group_lines(report: dict, a: dict) -> list[str]:
     lines = [
         f"  runs diverged (|phi| or |theta| > {report['divergence_angle_deg']:g} deg, or "
         f"stopped): {a['runs_diverged']} / {a['runs']}"
-        + (f" (runs {', '.join(map(str, a['diverged_runs']))})" if a["diverged_runs"] else ""),
+        + _run_list(a["diverged_runs"]),
+        "    of which with the input delay {with_delay[diverged]} / {with_delay[runs]}, "
+        "without {without_delay[diverged]} / {without_delay[runs]}".format(
+            **a["diverged_by_delay"]),
         f"  largest actuator lag with no divergence: {_lag_ms(lag['largest_without_divergence_s'])}"
         + ("" if lag["smallest_diverged_s"] is None else
            f" (smallest lag of a diverged run: {_lag_ms(lag['smallest_diverged_s'])})"),
@@ -74,8 +85,8 @@ def summary_table(report: dict) -> str:
     lines = [
         f"campaign: {report['runs']} runs x {report['steps']} steps, {report['config']} "
         f"({report['controller']}, {report['precision']}), seed {report['seed']}",
-        f"  actuator lag {_lag_ms(draws['actuator_lag_s'][0])}..."
-        f"{_lag_ms(draws['actuator_lag_s'][1])}, disturbance within +-[{bound}] N m, "
+        f"  actuator lag {1e3 * draws['actuator_lag_s'][0]:g}.."
+        f"{1e3 * draws['actuator_lag_s'][1]:g} ms, disturbance within +-[{bound}] N m, "
         f"delay {'compensated' if report['delay_compensation'] else 'not modeled'}",
         "runs with the disturbance within its bound:",
         *_group_lines(report, report["aggregate"]),

@@ -202,6 +202,10 @@ def test_the_report_adds_up(two_workers, config):
         assert v["max_ratio"] == max(r["max_constraint_ratio"][b] for r in runs)
     assert a["runs_diverged"] == len(a["diverged_runs"]) == sum(r["diverged"] for r in runs)
     assert a["runs"] == RUNS and report["aggregate_overload"] is None  # no [disturbance] table
+    split = a["diverged_by_delay"]
+    assert split["with_delay"]["runs"] + split["without_delay"]["runs"] == RUNS
+    assert split["with_delay"]["diverged"] + split["without_delay"]["diverged"] == a["runs_diverged"]
+    assert split["with_delay"]["runs"] == sum(r["parameters"]["input_delay"] for r in runs)
     top = max(runs, key=lambda r: r["worst_constraint"]["ratio"])
     assert a["worst_constraint"] == {**top["worst_constraint"], "run": top["index"]}
     offsets = [r["max_steady_state_offset_deg"] for r in runs]
