@@ -380,3 +380,12 @@ def test_an_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
                      "--out", str(tmp_path / "c")])
     assert code == 2
     assert "error: bad Dask scheduler address 'host:::'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option", [["--actuator-lag-ms", "30,5"], ["--actuator-lag-ms", "5"],
+                                    ["--actuator-lag-ms", "-1,5"], ["--overload-share", "1.2"]])
+def test_bad_draw_options_are_refused(option, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["campaign", str(PAPER_TOML), "--runs", "1", "--out", str(tmp_path), *option])
+    assert exit_info.value.code == 2
+    assert option[0] in capsys.readouterr().err
