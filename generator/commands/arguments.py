@@ -22,6 +22,26 @@ positive_int = integer_at_least(1)
 nonnegative_int = integer_at_least(0)
 
 
+def number_within(accepts, requirement: str):
+    """The type of a finite number option for which accepts(value) holds ("must be ...")."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        if not accepts(value):
+            raise argparse.ArgumentTypeError(f"must be {requirement}, got {value!r}")
+        return value
+    return parse
+
+
+positive_number = number_within(lambda v: v > 0, "> 0")
+nonnegative_number = number_within(lambda v: v >= 0, ">= 0")
+fraction = number_within(lambda v: 0 <= v <= 1, "in [0, 1]")
+
+
 def _triple(text: str, *, positive: bool) -> tuple[float, float, float]:
     """a,b,c: three finite numbers (each > 0 with positive)."""
     parts = text.split(",")

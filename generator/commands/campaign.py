@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import textwrap
 import time
 from pathlib import Path
@@ -12,10 +11,9 @@ from attitude_nmpc.simulation import campaign
 from attitude_nmpc.simulation.campaign_workers import SchedulerError, default_workers
 from attitude_nmpc.simulation.campaign_report import summary_table, write_figure, write_report
 from attitude_nmpc.config import load_config
-from attitude_nmpc.commands.arguments import nonnegative_int, positive_int
+from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error
+from attitude_nmpc.commands.arguments import fraction, nonnegative_int, positive_int
 
-EXIT_DIVERGED = 1  # at least one run diverged
-EXIT_BAD_INPUT = 2  # bad configuration, option, output directory or scheduler
 
 DESCRIPTION = textwrap.fill(
     "Monte Carlo closed loops of the generated C controller (c-rti) against the simulated "
@@ -57,16 +55,6 @@ def lag_range_ms(text: str) -> tuple[float, float]:
     return lo * 1e-3, hi * 1e-3
 
 
-def share(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
-    if not 0 <= value <= 1:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
-    return value
-
-
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "campaign", help="Monte Carlo robustness runs of the C controller",
@@ -85,7 +73,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--actuator-lag-ms", type=lag_range_ms, default=campaign.LAG_RANGE,
                    metavar="MIN,MAX", help="range of the actuator lag's time constant, drawn "
                                            f"uniformly (ms; default: {lo:g},{hi:g})")
-    p.add_argument("--overload-share", type=share, default=campaign.OVERLOAD_SHARE,
+    p.add_argument("--overload-share", type=fraction, default=campaign.OVERLOAD_SHARE,
                    metavar="P", help=f"share of the runs whose disturbance is "
                                      f"{campaign.OVERLOAD_FACTOR:g}x the [disturbance] bound "
                                      f"(default: {campaign.OVERLOAD_SHARE:g}; none without "
@@ -107,18 +95,13 @@ def add_parser(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _error(message: str) -> None:
-    print(f"attitude-nmpc campaign: error: {message}", file=sys.stderr)
-
-
 def run(args) -> int:
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
     out = Path(args.out) if args.out else Path(f"campaign-{config.name}")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        _error(f"cannot create the output directory {out}: {exc.strerror}")
-        return EXIT_BAD_INPUT
+        return error("campaign", f"cannot create the output directory {out}: {exc.strerror}")
     ranges = campaign.DrawRanges(lag_range=args.actuator_lag_ms,
                                  overload_share=args.overload_share)
     start = time.perf_counter()
@@ -128,12 +111,11 @@ def run(args) -> int:
                                        delay_compensation=args.delay_compensation,
                                        ranges=ranges, scheduler=args.scheduler)
     except SchedulerError as exc:
-        _error(str(exc))
-        return EXIT_BAD_INPUT
+        return error("campaign", str(exc))
     wall = time.perf_counter() - start
     written = [write_report(report, out), write_figure(report, out)]
     print(summary_table(report))
     where = (f"on the Dask cluster at {args.scheduler}" if args.scheduler else
              f"with {args.workers or default_workers()} worker(s)")
     print(f"wall time {wall:.1f} s {where}; wrote " + ", ".join(str(p) for p in written))
-    return EXIT_DIVERGED if report["aggregate"]["runs_diverged"] else 0
+    return EXIT_FAILED if report["aggregate"]["runs_diverged"] else EXIT_OK

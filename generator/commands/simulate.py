@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -14,10 +13,10 @@ from attitude_nmpc.simulation.metrics import compute_metrics, summary, write_met
 from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
 from attitude_nmpc.simulation.trajectory_io import write_trajectory
-from attitude_nmpc.commands.arguments import number_triple, positive_int, positive_triple
+from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
+from attitude_nmpc.commands.arguments import (nonnegative_number, number_triple, positive_int,
+                                              positive_number, positive_triple)
 
-EXIT_FAILED_RUN = 1  # the controller or the plant failed during the run
-EXIT_BAD_INPUT = 2  # bad configuration, set-point file, option or output directory
 
 DESCRIPTION = """\
 Run a controller in closed loop with the simulated vehicle (the rigid body (1)-(2), integrated
@@ -32,28 +31,6 @@ each row holds from its t until the next row, the first t is 0, t strictly incre
 otherwise.
 exit status: 0 done, 1 the run failed (the steps before the failure are written to --out),
 2 bad configuration, set-point file, option or output directory."""
-
-
-def _float(text: str, *, positive: bool) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    if positive and value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {value!r}")
-    if not positive and value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value!r}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    return _float(text, positive=True)
-
-
-def _nonnegative_float(text: str) -> float:
-    return _float(text, positive=False)
 
 
 def add_parser(subparsers) -> None:
@@ -85,7 +62,7 @@ def add_parser(subparsers) -> None:
                    help="arithmetic of the generated C controller (c-rti only; default double)")
     plant = p.add_argument_group("simulated vehicle")
     inertia = plant.add_mutually_exclusive_group()
-    inertia.add_argument("--inertia-mismatch", type=_positive_float, nargs=3,
+    inertia.add_argument("--inertia-mismatch", type=positive_number, nargs=3,
                          metavar=("FX", "FY", "FZ"), default=(1.0, 1.0, 1.0),
                          help="the true inertia is diag(FX Jx, FY Jy, FZ Jz) while the "
                               "controller uses J of the configuration (default: 1 1 1)")
@@ -97,10 +74,10 @@ def add_parser(subparsers) -> None:
                        help="a constant body torque on the vehicle, N m, added to the "
                             "controller's (default: 0,0,0); a controller with a "
                             "[disturbance] table estimates it")
-    plant.add_argument("--gyro-noise", type=_nonnegative_float, metavar="STD", default=0.0,
+    plant.add_argument("--gyro-noise", type=nonnegative_number, metavar="STD", default=0.0,
                        help="standard deviation of the gyro (body rate) noise, rad/s "
                             "(default: 0)")
-    plant.add_argument("--angle-noise", type=_nonnegative_float, metavar="STD", default=0.0,
+    plant.add_argument("--angle-noise", type=nonnegative_number, metavar="STD", default=0.0,
                        help="standard deviation of the Euler angle noise, rad (default: 0)")
     plant.add_argument("--input-delay", action="store_true",
                        help="apply each torque one sample late (zero during the first sample)")
@@ -109,14 +86,9 @@ def add_parser(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _error(message: str) -> None:
-    print(f"attitude-nmpc simulate: error: {message}", file=sys.stderr)
-
-
 def run(args) -> int:
     if args.plot and not args.out:
-        _error("--plot needs --out DIR (the figures are written there)")
-        return EXIT_BAD_INPUT
+        return error("simulate", "--plot needs --out DIR (the figures are written there)")
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
     options = PlantOptions(inertia_mismatch=tuple(args.inertia_mismatch),
                            gyro_noise=args.gyro_noise, angle_noise=args.angle_noise,
@@ -126,31 +98,28 @@ def run(args) -> int:
         scenario = (from_csv(args.setpoints, config) if args.setpoints else
                     by_name(args.scenario or "paper", config, args.steps))
     except SetpointError as exc:
-        _error(f"bad set-point file: {exc}")
-        return EXIT_BAD_INPUT
+        return error("simulate", f"bad set-point file: {exc}")
     controller_options = {"precision": args.precision} if args.precision else {}
     try:
         controller = make_controller(args.controller, config, **controller_options)
     except ControllerUnavailable as exc:
-        _error(str(exc))
-        return EXIT_BAD_INPUT
+        return error("simulate", str(exc))
     out = Path(args.out) if args.out else None
     if out is not None:
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            _error(f"cannot create the output directory {out}: {exc.strerror}")
-            return EXIT_BAD_INPUT
+            return error("simulate",
+                         f"cannot create the output directory {out}: {exc.strerror}")
 
     try:
         trajectory = run_closed_loop(config, controller, scenario, args.steps, options)
     except ClosedLoopError as exc:
-        _error(f"the run stopped at {exc}")
         if out is not None and exc.trajectory.steps:
             path = write_trajectory(exc.trajectory, out)
             print(f"the {exc.trajectory.steps} steps before the failure are in {path}",
                   file=sys.stderr)
-        return EXIT_FAILED_RUN
+        return failed("simulate", f"the run stopped at {exc}")
 
     metrics = compute_metrics(trajectory, config)
     print(summary(metrics))
@@ -161,4 +130,4 @@ def run(args) -> int:
             from attitude_nmpc.simulation.plots import write_figures
             written += write_figures(trajectory, config, metrics, out)
         print("wrote " + ", ".join(str(p) for p in written))
-    return 0
+    return EXIT_OK
