@@ -70,12 +70,14 @@ def add_parser(subparsers) -> None:
     source.add_argument("--scenario", choices=SCENARIO_NAMES,
                         help="built-in set points (default: paper): paper = a smooth reference "
                              "within 80%% of the angle limit, held for 0.1 s, 15 s (Fig. 1); "
-                             "steps = set-point jumps up to nearly the full angle range, 15 s")
+                             "steps = set-point jumps up to nearly the full angle range, 15 s; "
+                             "jumps = every 0.5 s, roll/pitch to 95%% of the limit and yaw by "
+                             "3-6 rad together, 15 s")
     source.add_argument("--setpoints", metavar="FILE",
                         help="set points from a CSV file (format below) instead of a scenario")
     p.add_argument("--steps", type=positive_int, metavar="N",
                    help="number of samples to run (default: the scenario's length, 1500 for "
-                        "paper and steps)")
+                        "paper, steps and jumps)")
     p.add_argument("--out", metavar="DIR",
                    help="write trajectory.csv and metrics.json into DIR (created if needed)")
     p.add_argument("--plot", action="store_true",

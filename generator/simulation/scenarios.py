@@ -1,4 +1,4 @@
-"""Set-point sequences eta_d for closed-loop runs: `paper`, `steps`, or a user CSV file.
+"""Set-point sequences eta_d for closed-loop runs: `paper`, `steps`, `jumps`, or a user CSV file.
 
 Every scenario is piecewise constant: rows (t_i, eta_d,i), each holding from t_i until the
 next row (the last one forever). The set point of step k is that of the last row with
@@ -14,7 +14,7 @@ import numpy as np
 
 from attitude_nmpc.config import Config
 
-SCENARIO_NAMES = ("paper", "steps")
+SCENARIO_NAMES = ("paper", "steps", "jumps")
 PAPER_DURATION = 15.0  # s: 1500 steps of 10 ms, as in Section 5
 PAPER_HOLD = 0.1  # s: the zero-order hold of the reference (Fig. 1, errata 7)
 PAPER_FRACTION = 0.8  # the smooth reference stays within +-80 % of the angle limit
@@ -56,6 +56,19 @@ STEPS_FRACTIONS = (
     (0.95, -0.95, 0.0),
     (0.0, 0.0, 0.0),
 )
+
+# `jumps`: the worst case of issue 11, set points that jump every JUMPS_HOLD seconds across the
+# envelope, all axes together. Roll and pitch alternate in sign with magnitudes in
+# [JUMPS_ANGLE_LOW, JUMPS_FRACTION] of angle_max, roll at JUMPS_FRACTION on odd set points and
+# pitch on even ones (so every jump crosses nearly the whole range on one axis); yaw alternates
+# in sign with |psi_d| in [JUMPS_YAW_LOW, JUMPS_YAW_HIGH] rad, so each yaw jump is 3 to 6 rad.
+# Deterministic: drawn once from a fixed seed.
+JUMPS_HOLD = 0.5  # s
+JUMPS_DURATION = 15.0  # s: 30 set points, 1500 steps of 10 ms
+JUMPS_FRACTION = 0.95
+JUMPS_ANGLE_LOW = 0.5
+JUMPS_YAW_LOW, JUMPS_YAW_HIGH = 1.5, 3.0  # rad
+JUMPS_SEED = 11
 
 
 class SetpointError(ValueError):
@@ -119,12 +132,32 @@ def steps(config: Config) -> Scenario:
                     _steps_for(STEPS_HOLD * len(STEPS_FRACTIONS), dt))
 
 
+def jumps(config: Config) -> Scenario:
+    """Set points jumping every JUMPS_HOLD s: roll/pitch to +-95 % of the limit, yaw by 3-6 rad."""
+    dt = config.controller.sample_time
+    count = _steps_for(JUMPS_DURATION, JUMPS_HOLD)
+    rng = np.random.default_rng(JUMPS_SEED)
+    sign = np.where(np.arange(count) % 2 == 0, 1.0, -1.0)
+    roll = sign * rng.uniform(JUMPS_ANGLE_LOW, JUMPS_FRACTION, count)
+    pitch = -sign * rng.uniform(JUMPS_ANGLE_LOW, JUMPS_FRACTION, count)
+    yaw = sign * rng.uniform(JUMPS_YAW_LOW, JUMPS_YAW_HIGH, count)
+    roll[1::2] = sign[1::2] * JUMPS_FRACTION
+    pitch[0::2] = -sign[0::2] * JUMPS_FRACTION
+    angle = config.constraints.angle_max
+    setpoints = np.column_stack([roll * angle, pitch * angle, yaw])
+    setpoints[0] = 0.0  # from the level rest state, as the other scenarios
+    times = JUMPS_HOLD * np.arange(count)
+    return Scenario("jumps", dt, times, setpoints, _steps_for(JUMPS_DURATION, dt))
+
+
 def by_name(name: str, config: Config, steps_wanted: int | None = None) -> Scenario:
     """A built-in scenario; `steps_wanted` lets `paper` extend its smooth reference."""
     if name == "paper":
         return paper(config, steps_wanted)
     if name == "steps":
         return steps(config)
+    if name == "jumps":
+        return jumps(config)
     raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIO_NAMES)}")
 
 

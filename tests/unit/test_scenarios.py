@@ -1,4 +1,4 @@
-"""Set-point scenarios (scenarios.py): the built-in `paper` and `steps`, and user CSV files
+"""Set-point scenarios (scenarios.py): the built-in `paper`, `steps` and `jumps`, and user CSV files
 with every class of malformed input."""
 import math
 from dataclasses import replace
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.simulation.scenarios import SetpointError, by_name, from_csv, paper, steps
+from attitude_nmpc.simulation.scenarios import (SetpointError, by_name, from_csv, jumps, paper,
+    steps)
 
 from helpers.paths import PAPER_TOML
 
@@ -61,6 +62,21 @@ def test_steps_has_jumps_of_nearly_the_full_range_strictly_inside():
     assert np.max(jumps[:, 1]) >= 1.9 * ANGLE_MAX - 1e-12
     assert np.max(jumps[:, 2]) > 0  # yaw jumps too
     assert len(np.nonzero(np.any(jumps > 0, axis=1))[0]) >= 10
+
+
+def test_jumps_every_half_second_across_the_envelope_with_yaw_jumps_of_radians():
+    s = by_name("jumps", CONFIG)
+    assert s.length == 1500
+    eta_d = s.eta_d_sequence(s.length)
+    np.testing.assert_array_equal(eta_d[0], np.zeros(3))
+    assert np.max(np.abs(eta_d[:, :2])) == pytest.approx(0.95 * ANGLE_MAX, rel=1e-12)
+    hold = round(0.5 / CONFIG.controller.sample_time)
+    changes = np.nonzero(np.any(np.diff(eta_d, axis=0) != 0, axis=1))[0] + 1
+    np.testing.assert_array_equal(changes, np.arange(hold, 1500, hold))  # all axes, each jump
+    jumps_ = np.abs(np.diff(eta_d[::hold], axis=0))[1:]
+    assert np.all(np.max(jumps_[:, :2], axis=1) >= 1.45 * ANGLE_MAX)  # 0.95 + at least 0.5
+    assert np.all(jumps_[:, 2] >= 3.0) and np.max(jumps_[:, 2]) > 5.0  # rad
+    np.testing.assert_array_equal(jumps(CONFIG).setpoints, s.setpoints)  # deterministic
 
 
 def test_unknown_scenario_name():
