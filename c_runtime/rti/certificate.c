@@ -38,10 +38,11 @@ static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[N
 }
 
 /* Roll the plan through the nonlinear model from x (into ws->rollout) and test (12b)-(12c)
-   with no tolerance. Returns 1 when certified; sets the terminal ratio and the cost (11). */
+   with no tolerance. Returns 1 when certified; sets the terminal ratio, the cost (11) and
+   whether the rollout keeps the angle and rate limits. */
 NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX],
                                      const real x_e[NX], real eps, real *terminal_ratio,
-                                     real *cost)
+                                     real *cost, int *within_state_limits)
 {
     real angle = LIT(0.0), rate = LIT(0.0), input_ratio = LIT(0.0);
     real omega[3], e[NX];
@@ -76,6 +77,7 @@ NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const r
     *terminal_ratio = eps > LIT(0.0) ? quadratic(terminal_S, e, e) / (eps * eps)
                                      : (real)INFINITY;
     *cost = plan_cost(ws, plan, x_e);
+    *within_state_limits = angle_ratio <= LIT(1.0) && rate_ratio <= LIT(1.0);
     return angle_ratio <= LIT(1.0) && rate_ratio <= LIT(1.0) && input_ratio <= LIT(1.0) &&
            *terminal_ratio <= LIT(1.0);
 }

@@ -1,6 +1,6 @@
 /*
  * feedback_qp.c: the parts of the QP that depend on the measurement and the set point
- * (rti_subproblem.feedback_qp), the hard and the soft (exact-penalty) subproblem, and their
+ * (rti_subproblem.feedback_qp), the hard and the relaxed subproblems (rti.h), and their
  * solution by the QCQP of c_runtime/qp/ (qcqp.h); see rti.h and condensing.c.
  *
  * The gradient: rho_N = W_N (c_N - x_e), rho_k = W_k (c_k - x_e) + A_k' rho_{k+1},
@@ -130,9 +130,11 @@ static void soft_subproblem(workspace *ws)
     }
 }
 
-/* The QCQP of this subproblem: hard, warm-started from ws's working set and multiplier; or
-   soft, cold, with the ellipsoid multiplier capped at the terminal penalty. */
-NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int soft)
+/* The QCQP of this subproblem at a relaxation level (rti.h): HARD, warm-started from ws's
+   working set and multiplier; TERMINAL_SOFT, the same QP and warm start with the ellipsoid
+   multiplier capped at the terminal penalty; STATE_SOFT, the exact-penalty QP in [z; s],
+   cold, with the same cap. */
+NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level)
 {
     solver_state *s = solver(ws);
     NMPC_RT(qp_problem) qp;
@@ -149,7 +151,7 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int soft)
     ellipsoid.ldl = SOFT_NZ;
     ellipsoid.cq = ws->cq;
     ellipsoid.r2 = LIT(1.0);
-    if (soft) {
+    if (level == STATE_SOFT) {
         soft_subproblem(ws);
         qp.n = SOFT_NZ;
         qp.m = SOFT_ROWS;
@@ -174,18 +176,20 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int soft)
         s->warm_start.side[k] = ws->active_side[k];
     }
     return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, ws->lam,
-                               NMPC_RT_QP_INF, NMPC_CONFIG(QP_MAX_ITERATIONS),
+                               level == TERMINAL_SOFT ? NMPC_CONFIG(TERMINAL_PENALTY)
+                                                      : NMPC_RT_QP_INF,
+                               NMPC_CONFIG(QP_MAX_ITERATIONS),
                                NMPC_CONFIG(MULTIPLIER_ITERATIONS), NMPC_CONFIG(QCQP_TOLERANCE),
                                &s->result);
 }
 
-/* A solved subproblem becomes the plan and, if hard, the next warm start (the soft QP's
-   working set does not fit the hard QP: the next one starts cold). */
-void NMPC_RT(rti_accept_solution)(workspace *ws, int soft)
+/* A solved subproblem becomes the plan and, unless STATE_SOFT, the next warm start (the
+   exact-penalty QP's working set does not fit the hard QP: the next one starts cold). */
+void NMPC_RT(rti_accept_solution)(workspace *ws, int level)
 {
     const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
     int k;
-    if (soft) {
+    if (level == STATE_SOFT) {
         ws->active_size = 0;
         ws->lam = LIT(0.0);
     } else {

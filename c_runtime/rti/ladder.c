@@ -4,9 +4,12 @@
  * ellipsoid, warm-started; the plan rolled through the nonlinear model and tested; while it
  * is not certified, a relinearization along the new plan from the measured state and
  * another subproblem (at most MAX_LINEARIZATIONS); when a subproblem has no solution (the OCP
- * is infeasible), its exact-penalty version gives the least-violation plan and the
- * relinearization stops. Then the rungs: the certified plan, the last certified plan shifted
- * (same set point), the last subproblem's plan uncertified, the saturated CTC law. The
+ * is infeasible), the terminal set is relaxed with the state rows kept (TERMINAL_SOFT), and
+ * only when the state rows cannot be met either, they are relaxed too (STATE_SOFT, the
+ * least-violation plan). The relinearization stops after a relaxed plan unless its rollout
+ * leaves the state limits (TERMINAL_SOFT only). Then the rungs: the certified plan, the last
+ * certified plan shifted (same set point), the last subproblem's plan uncertified, the
+ * saturated CTC law. The
  * applied torque is clipped: |u_i| <= u_max_i always.
  */
 #include "rti.h"
@@ -52,6 +55,13 @@ static real saturate(real v, real bound)
     return v == v ? clip(v, bound) : LIT(0.0);
 }
 
+/* A QCQP status that gives a plan (a hard QCQP never returns PENALIZED). */
+static int has_solution(int qp_status)
+{
+    return qp_status == NMPC_RT_QP_SOLVED || qp_status == NMPC_RT_QCQP_INEXACT ||
+           qp_status == NMPC_RT_QCQP_PENALIZED;
+}
+
 int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
                            info_t *info)
 {
@@ -60,7 +70,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     real eps, terminal_ratio = (real)NAN, cost = (real)NAN;
     real state_slack = LIT(0.0), terminal_slack = LIT(0.0);
     int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, solved = 0;
-    int cost_increase = 0;
+    int cost_increase = 0, within_state_limits = 0;
     int j, i;
     for (i = 0; i < NX; ++i) {
         x_e[i] = i < 3 ? eta_d[i] : LIT(0.0);
@@ -77,17 +87,18 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     /* The subproblems: relinearized along the last plan while it is not certified. */
     for (j = 0; j < NMPC_CONFIG(MAX_LINEARIZATIONS); ++j) {
         const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
-        int soft;
+        int level = HARD;
         if (j > 0) {
             NMPC_RT(rti_linearize)(ws, x, N, eta_d);
         }
         NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps);
-        qp_status = NMPC_RT(rti_solve_subproblem)(ws, 0);
-        soft = qp_status != NMPC_RT_QP_SOLVED && qp_status != NMPC_RT_QCQP_INEXACT;
-        if (soft) {
+        qp_status = NMPC_RT(rti_solve_subproblem)(ws, HARD);
+        /* State limits first: relax the terminal set alone, then the state rows too. */
+        while (level < STATE_SOFT && !has_solution(qp_status)) {
             qp_iterations += result->iterations;
             multiplier_steps += result->multiplier_steps;
-            qp_status = NMPC_RT(rti_solve_subproblem)(ws, 1);
+            level += 1;
+            qp_status = NMPC_RT(rti_solve_subproblem)(ws, level);
         }
         qp_iterations += result->iterations;
         multiplier_steps += result->multiplier_steps;
@@ -96,21 +107,23 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         ws->trace_multiplier_steps[j] = result->multiplier_steps;
         ws->trace_lam[j] = result->lam;
         ws->trace_certified[j] = -1;
-        ws->trace_soft[j] = soft;
+        ws->trace_soft[j] = level;
         ws->trace_terminal_ratio[j] = (real)NAN;
         ws->trace_count = j + 1;
-        if (qp_status != NMPC_RT_QP_SOLVED && qp_status != NMPC_RT_QCQP_INEXACT &&
-            qp_status != NMPC_RT_QCQP_PENALIZED) {
+        if (!has_solution(qp_status)) {
             break;
         }
-        if (soft) {
+        if (level == STATE_SOFT) {
             state_slack = result->qp.z[NZ];
+        }
+        if (level != HARD) {
             terminal_slack = result->h > LIT(0.0) ? result->h : LIT(0.0);
         }
-        NMPC_RT(rti_accept_solution)(ws, soft);
+        NMPC_RT(rti_accept_solution)(ws, level);
         solved = 1;
         ws->trace_certified[j] = NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps,
-                                                         &terminal_ratio, &cost);
+                                                         &terminal_ratio, &cost,
+                                                         &within_state_limits);
         ws->trace_terminal_ratio[j] = terminal_ratio;
         if (ws->trace_certified[j]) {
             applied = ws->plan;
@@ -123,8 +136,10 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             ws->has_certified = 1;
             break;
         }
-        if (soft) {
-            break; /* relinearizing does not make an infeasible subproblem feasible */
+        if (level == STATE_SOFT || (level == TERMINAL_SOFT && within_state_limits)) {
+            /* Relinearizing does not make an infeasible subproblem feasible; it only corrects
+               a relaxed plan whose nonlinear rollout leaves the state limits. */
+            break;
         }
     }
     /* The rungs below a certified plan. */

@@ -143,14 +143,21 @@ static inline void saturated_ctc(const real x[NX], const real eta_d[3], real u[N
 void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NX], int ctc_from,
                             const real eta_d[3]);
 
-/* feedback_qp.c */
+/* feedback_qp.c. The relaxation levels of a subproblem (subproblem.py), in the order the
+   feedback tries them: the state limits have priority over the terminal set. */
+enum {
+    HARD = 0,          /* every constraint exact */
+    TERMINAL_SOFT = 1, /* the terminal set priced by the terminal penalty, state rows exact */
+    STATE_SOFT = 2     /* the state rows too: one slack priced by the state penalty */
+};
 void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX], real eps);
-int NMPC_RT(rti_solve_subproblem)(workspace *ws, int soft);
-void NMPC_RT(rti_accept_solution)(workspace *ws, int soft);
+int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level);
+void NMPC_RT(rti_accept_solution)(workspace *ws, int level);
 
 /* certificate.c */
 int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX],
-                            const real x_e[NX], real eps, real *terminal_ratio, real *cost);
+                            const real x_e[NX], real eps, real *terminal_ratio, real *cost,
+                            int *within_state_limits);
 real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
                                  const real eta_d[3]);
 int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);

@@ -218,7 +218,7 @@ def workspace_layout(lay: Layout) -> Struct:
         trace("int", "trace_iterations", "active-set iterations per subproblem"),
         trace("int", "trace_multiplier_steps", "multiplier steps per subproblem"),
         trace("int", "trace_certified", "1 if the plan passed the check, -1 if unchecked"),
-        trace("int", "trace_soft", "1 for the soft (exact-penalty) subproblem"),
+        trace("int", "trace_soft", "relaxation level: 0 hard, 1 terminal soft, 2 state soft"),
         trace(r, "trace_lam", "ellipsoid multiplier per subproblem"),
         trace(r, "trace_terminal_ratio", "terminal ratio of the check"),
         Field(r, "solver_storage", (d("SOLVER_STORAGE", lay.solver_storage),),

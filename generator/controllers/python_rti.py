@@ -9,9 +9,10 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    model and check (12b)-(12c) (plan_check.py); while it is not certified, relinearize along
    the new plan from the measured state and solve again, at most rti.max_linearizations
    subproblems in all;
-   When a subproblem has no solution (the OCP is infeasible, errata 9), its exact-penalty
-   version (rti_subproblem.soft_qcqp) gives the least-violation plan instead, and the
-   relinearization stops there;
+   When a subproblem has no solution (the OCP is infeasible, errata 9), the terminal set is
+   relaxed first, the state rows kept (TERMINAL_SOFT); only when the state rows cannot be met
+   either, their exact-penalty version (subproblem.soft_qcqp, STATE_SOFT) gives the
+   least-violation plan; the relinearization stops there;
 3. the fallback ladder (statuses.py): a certified plan (status 0); else the previous
    certified plan, shifted, with u_CTC appended, while the set point is unchanged (status 1);
    else the last subproblem's plan, uncertified (status 2); else the saturated CTC law
@@ -34,8 +35,8 @@ from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
-from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, Linearization,
-    QcqpData, SubproblemData, feedback_qp, linearize, soft_qcqp)
+from attitude_nmpc.problem.subproblem import (HARD, QCQP_TOLERANCE, ROWS_PER_STAGE, STATE_SOFT,
+    TERMINAL_SOFT, Linearization, QcqpData, SubproblemData, feedback_qp, linearize, soft_qcqp)
 from attitude_nmpc.controllers.base import StepResult
 
 
@@ -47,6 +48,12 @@ class Subproblem:
     result: qp.QCQPResult
     check: PlanCheck | None
     failed_hard: qp.QCQPResult | None  # the hard subproblem's failed solve, if result is soft
+    level: int = HARD  # HARD, TERMINAL_SOFT or STATE_SOFT: which constraints result relaxed
+    failed_terminal_soft: qp.QCQPResult | None = None  # its failed solve, if STATE_SOFT
+
+    def solves(self) -> list[qp.QCQPResult]:
+        """Every QCQP solved for this linearization, in order."""
+        return [r for r in (self.failed_hard, self.failed_terminal_soft, self.result) if r]
 
 
 @dataclass
@@ -171,23 +178,29 @@ class PythonRtiController:
                 lin = linearize(self.model, self.data, x, self.plan)
             sub = feedback_qp(self.data, lin, x, eta_d, eps)
             result = self.solve(sub, self.active, self.lam, np.inf)
-            failed_hard = None
-            soft = result.status not in (qp.SOLVED, qp.INEXACT)
-            if soft:
-                failed_hard = result
-                sub = soft_qcqp(self.data, sub)
-                result = self.solve(sub, qp.WorkingSet(), 0.0, self.data.terminal_penalty)
-            record = Subproblem(sub, result, None, failed_hard)
+            record = Subproblem(sub, result, None, None)
+            if result.status not in (qp.SOLVED, qp.INEXACT):
+                # State limits first: relax the terminal set alone (same rows, same warm start).
+                record.failed_hard, record.level = result, TERMINAL_SOFT
+                result = self.solve(sub, self.active, self.lam, self.data.terminal_penalty)
+                if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
+                    record.failed_terminal_soft, record.level = result, STATE_SOFT
+                    record.qcqp = soft_qcqp(self.data, sub)
+                    result = self.solve(record.qcqp, qp.WorkingSet(), 0.0,
+                                        self.data.terminal_penalty)
+                record.result = result
+            soft = record.level != HARD
             trace.subproblems.append(record)
             if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
                 break
-            if soft:
+            if record.level == STATE_SOFT:
                 # The soft QP's working set does not fit the hard QP: the next one starts cold.
                 self.active, self.lam = qp.WorkingSet(), 0.0
                 trace.state_slack = float(result.z[self.data.nz])
-                trace.terminal_slack = max(float(result.h), 0.0)
             else:
                 self.active, self.lam = result.qp.active, result.lam
+            if soft:
+                trace.terminal_slack = max(float(result.h), 0.0)
             z = np.clip(result.z[:self.data.nz], -1.0, 1.0)
             self.plan = z.reshape(self.data.N, NU) * self.u_max
             solved = True
@@ -204,8 +217,11 @@ class PythonRtiController:
                 self.certified_plan = self.plan.copy()
                 self.certified_eta_d = eta_d.copy()
                 break
-            if soft:
-                break  # relinearizing does not make an infeasible subproblem feasible
+            if record.level == STATE_SOFT or (soft and record.check.angle_ratio <= 1.0
+                                              and record.check.rate_ratio <= 1.0):
+                # Relinearizing does not make an infeasible subproblem feasible; it only
+                # corrects a relaxed plan whose nonlinear rollout leaves the state limits.
+                break
 
         if applied is None:
             if self.certified_for(eta_d):
@@ -238,12 +254,10 @@ class PythonRtiController:
             u=u, status=trace.status, eps=trace.eps, solve_us=elapsed,
             qp_solves=len(trace.subproblems),
             details={
-                "qp_iterations": sum(s.result.iterations + (s.failed_hard.iterations
-                                                            if s.failed_hard else 0)
-                                     for s in trace.subproblems),
-                "multiplier_steps": sum(s.result.multiplier_steps + (
-                    s.failed_hard.multiplier_steps if s.failed_hard else 0)
-                    for s in trace.subproblems),
+                "qp_iterations": sum(r.iterations for s in trace.subproblems
+                                     for r in s.solves()),
+                "multiplier_steps": sum(r.multiplier_steps for s in trace.subproblems
+                                        for r in s.solves()),
                 "cost": cost,
                 "state_slack": trace.state_slack,
                 "terminal_slack": trace.terminal_slack,

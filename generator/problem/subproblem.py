@@ -16,7 +16,10 @@ discretized as delta sum_k l(x_k, u_k) + V(x_N). The preparation (linearize, con
 only the plan; the feedback (g, the bounds, the ellipsoid offset) needs x and eta_d.
 
 When that QP has no solution (the OCP is infeasible after a large set-point jump, errata 9),
-the soft subproblem is the exact (L1) penalty of the state rows and the terminal set:
+the constraints are relaxed in the order of their priority (docs/method.md §8.10): first the
+terminal set alone (TERMINAL_SOFT: the same QP, the ellipsoid's multiplier capped at rho_t, the
+state rows kept hard), and only if the state rows themselves cannot be met, the state rows
+too (STATE_SOFT), by the exact (L1) penalty of the state rows and the terminal set:
     min 1/2 z'Hz + g'z + 1/2 sigma s^2 + rho_s s + rho_t max(0, ||Lq z + cq||^2 - 1)
     s.t. lbA - s <= A z <= ubA + s (each row split into its two sides), -1 <= z <= 1, s >= 0,
 with one slack s for all state rows (in units of their bounds) and the terminal violation
@@ -43,6 +46,11 @@ QCQP_TOLERANCE = {"double": 1e-6, "float": 1e-3}
 # Quadratic weight of the slack in the soft subproblem: it keeps the QP strictly convex
 # (c_runtime/qp.h needs H > 0) and is small against the linear price rho_s of the slack.
 SLACK_HESSIAN = 1e-2
+
+# The subproblem's relaxation level, in the order the feedback tries them.
+HARD = 0  # every constraint exact
+TERMINAL_SOFT = 1  # the terminal set priced by rho_t, the state rows exact
+STATE_SOFT = 2  # the state rows too, by one slack priced by rho_s (soft_qcqp)
 
 # Rows per stage k = 1..N, in this order.
 ROWS_PER_STAGE = 4  # phi, theta, omega_x, omega_y

@@ -36,6 +36,7 @@ from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.base import StepResult
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
+from attitude_nmpc.problem.subproblem import STATE_SOFT
 from attitude_nmpc.simulation.metrics import compute_metrics
 from attitude_nmpc.simulation.scenarios import Scenario, paper
 
@@ -114,14 +115,15 @@ def iterate_difference(python: PythonRtiController, c: CRtiController) -> str | 
                 return f"subproblem {j}: {what} {a} (python) vs {b} (C)"
         if not _close(r.lam, ws.trace_lam[j], LAM_TOLERANCE):
             return f"subproblem {j}: ellipsoid multiplier {r.lam!r} vs {ws.trace_lam[j]!r}"
-        if int(sub.failed_hard is not None) != ws.trace_soft[j]:
-            return f"subproblem {j}: soft {sub.failed_hard is not None} (python) vs C"
+        if sub.level != ws.trace_soft[j]:
+            return (f"subproblem {j}: relaxation level {sub.level} (python) vs "
+                    f"{ws.trace_soft[j]} (C)")
         certified = -1 if sub.check is None else int(sub.check.certified)
         if certified != ws.trace_certified[j]:
             return f"subproblem {j}: certified {certified} (python) vs {ws.trace_certified[j]} (C)"
     last = trace.subproblems[-1] if trace.subproblems else None
-    if last is not None and last.check is not None and last.failed_hard is None:
-        # a hard subproblem was accepted: C copied its multipliers
+    if last is not None and last.check is not None and last.level != STATE_SOFT:
+        # a hard or TERMINAL_SOFT subproblem was accepted: C copied its multipliers
         ffi = c.ffi
         y_python = np.concatenate([last.result.qp.y_rows, last.result.qp.y_bounds])
         y_c = np.array(ffi.unpack(ws.y_rows, len(last.result.qp.y_rows))

@@ -9,7 +9,7 @@ from attitude_nmpc.verify import lockstep_rti as lockstep
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.registry import make_controller
-from attitude_nmpc.simulation.scenarios import paper, steps
+from attitude_nmpc.simulation.scenarios import jumps, paper, steps
 
 from helpers.paths import PAPER_TOML
 
@@ -48,10 +48,24 @@ def test_double_lockstep_through_infeasible_jumps(config, build_root):
     assert report.first_iterate_difference is None  # same statuses, iterations, multipliers
     statuses_seen = {c.c_status for c in report.comparisons}
     assert {statuses.CERTIFIED, statuses.FALLBACK_UNCERTIFIED} <= statuses_seen
-    # The soft QP prices the state slack at rho_s = 1e4, against multipliers of O(1) in the
-    # hard QPs: rounding differences (4e-12 u_max on the paper scenario) grow by up to that
-    # ratio. Measured: 3.4e-9 u_max.
-    assert report.max_du_ratio <= 1e-7
+    # The relaxed subproblems are the hard QP with the ellipsoid multiplier capped (the state
+    # rows need no slack here): plans on the limits amplify the rounding differences of the
+    # paper scenario (2e-12) over the closed loop. Measured: 3.1e-11 u_max.
+    assert report.max_du_ratio <= lockstep.DOUBLE_TOLERANCE
+
+
+def test_double_lockstep_through_the_jump_profile(config, build_root):
+    """`jumps` (issue 11): nearly every OCP infeasible, the terminal set relaxed before the
+    state limits, relinearized plans; identical iterates, no fallback law."""
+    report = lockstep.double_lockstep(config, build_root=build_root, scenario=jumps(config),
+                                      progress=False)
+    assert report.steps == 1500
+    assert report.passed, report.summary()
+    assert report.first_iterate_difference is None
+    assert report.qp_solves_c == report.qp_solves_python > report.steps  # relinearizations
+    assert statuses.FALLBACK_CTC not in {c.c_status for c in report.comparisons}
+    # Measured: 2.3e-10 u_max (1500 steps riding the state limits).
+    assert report.max_du_ratio <= lockstep.DOUBLE_TOLERANCE
 
 
 def test_lockstep_reports_the_first_mismatching_step(config, build_root):

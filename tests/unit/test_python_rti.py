@@ -12,7 +12,9 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers import python_rti
 from attitude_nmpc.controllers.python_rti import PythonRtiController, shift_working_set
 from attitude_nmpc.simulation.plant import euler_rates, integrate_sample
-from attitude_nmpc.simulation.scenarios import paper, steps
+from attitude_nmpc.problem.subproblem import STATE_SOFT, TERMINAL_SOFT
+from attitude_nmpc.simulation.metrics import constraint_ratios
+from attitude_nmpc.simulation.scenarios import jumps, paper, steps
 
 from helpers.paths import PAPER_TOML
 
@@ -191,3 +193,49 @@ def test_soft_subproblem_is_exact_on_a_feasible_problem(config):
     assert soft.z[-1] == 0.0  # no slack: its lower bound is active
     # Both are solutions of the same strictly convex problem, to the band 1e-6 of the search.
     np.testing.assert_allclose(soft.z[:-1], hard.z, atol=1e-5)
+
+
+def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
+    """From rest to (0.95, -0.95) angle_max and 3 rad of yaw the OCP is infeasible, but the
+    state limits are not: the terminal set alone is relaxed (TERMINAL_SOFT, no state slack),
+    and the plan is relinearized until its nonlinear rollout keeps the limits."""
+    controller = PythonRtiController(config)
+    angle = config.constraints.angle_max
+    result = controller.step(np.zeros(6), np.array([0.95 * angle, -0.95 * angle, 3.0]))
+    trace = controller.last_trace
+    assert result.status == statuses.FALLBACK_UNCERTIFIED
+    assert [s.level for s in trace.subproblems] == [TERMINAL_SOFT] * len(trace.subproblems)
+    assert all(s.failed_hard.status == qp.INFEASIBLE for s in trace.subproblems)
+    assert trace.state_slack == 0.0 and trace.terminal_slack > 1.0
+    # The first linearization's plan leaves the rate limit by ~3 %; the relinearized one keeps it.
+    assert trace.subproblems[0].check.rate_ratio > 1.0
+    last = trace.subproblems[-1].check
+    assert len(trace.subproblems) >= 2
+    assert last.angle_ratio <= 1.0 and last.rate_ratio <= 1.0
+
+
+def test_state_rows_are_relaxed_only_when_they_cannot_be_met(config):
+    """Beyond the roll limit and moving outward, no torque keeps the limits: the state rows
+    are relaxed too (STATE_SOFT), with a positive slack."""
+    controller = PythonRtiController(config)
+    cons = config.constraints
+    x = np.array([1.05 * cons.angle_max, 0.0, 0.0, 1.2 * cons.rate_max, 0.0, 0.0])
+    result = controller.step(x, np.zeros(3))
+    trace = controller.last_trace
+    assert result.status == statuses.FALLBACK_UNCERTIFIED
+    assert [s.level for s in trace.subproblems] == [STATE_SOFT]
+    assert trace.subproblems[0].failed_terminal_soft.status == qp.INFEASIBLE
+    assert trace.state_slack > 0.01
+    assert np.all(np.abs(result.u) <= controller.u_max)
+
+
+@pytest.mark.slow
+def test_jumps_keep_the_state_limits_with_no_fallback_law(config):
+    """Issue 11: set points jumping across the envelope every 0.5 s, on the nominal plant."""
+    tr = run_closed_loop(config, PythonRtiController(config), jumps(config), progress=False)
+    assert np.all(np.isfinite(tr.u))
+    assert np.count_nonzero(tr.status == statuses.FALLBACK_CTC) == 0
+    ratios = constraint_ratios(tr, config)
+    for key in ("phi", "theta", "omega_x", "omega_y"):
+        assert ratios[key].max() <= 1.0 + 1e-6, key
+    assert np.all(np.abs(tr.u) <= np.asarray(config.constraints.torque_max))

@@ -60,7 +60,7 @@ typedef struct {
     int trace_iterations[TC_MAX_LINEARIZATIONS]; /* active-set iterations per subproblem */
     int trace_multiplier_steps[TC_MAX_LINEARIZATIONS]; /* multiplier steps per subproblem */
     int trace_certified[TC_MAX_LINEARIZATIONS]; /* 1 if the plan passed the check, -1 if unchecked */
-    int trace_soft[TC_MAX_LINEARIZATIONS]; /* 1 for the soft (exact-penalty) subproblem */
+    int trace_soft[TC_MAX_LINEARIZATIONS]; /* relaxation level: 0 hard, 1 terminal soft, 2 state soft */
     tc_real trace_lam[TC_MAX_LINEARIZATIONS]; /* ellipsoid multiplier per subproblem */
     tc_real trace_terminal_ratio[TC_MAX_LINEARIZATIONS]; /* terminal ratio of the check */
     tc_real solver_storage[TC_SOLVER_STORAGE]; /* the QP solver's workspace (internal) */

@@ -253,10 +253,10 @@ static void test_certificate(void)
                            LIT(0.001)};
     real x_e[NX], states[N + 1][NX], e[NX], ratio, cost, expected;
     workspace *ws = layout_of(&storage);
-    int i, k, verdict;
+    int i, k, verdict, within;
     check(tc_init(&storage) == 0, t, "init", 0);
     set_point(eta_d, x_e);
-    verdict = NMPC_RT(rti_check_plan)(ws, plan, x, x_e, LIT(0.9), &ratio, &cost);
+    verdict = NMPC_RT(rti_check_plan)(ws, plan, x, x_e, LIT(0.9), &ratio, &cost, &within);
     rollout(x, plan, states);
     for (i = 0; i < NX; ++i) {
         e[i] = states[N][i] - x_e[i];
@@ -274,28 +274,35 @@ static void test_certificate(void)
                   (double)(ws->rollout[k][i] - states[k][i]));
         }
     }
-    check(verdict == 1, t, "a plan within every bound is certified", verdict);
+    check(verdict == 1 && within == 1, t, "a plan within every bound is certified", verdict);
     /* one bound broken at a time */
     {
         real steep[NX], big[NZ];
         memcpy(steep, x, sizeof x);
         steep[0] = LIT(0.098);
         steep[3] = LIT(1.0); /* phi_1 ~ 0.108 > ANGLE_MAX */
-        check(NMPC_RT(rti_check_plan)(ws, plan, steep, x_e, LIT(0.9), &ratio, &cost) == 0, t,
+        check(NMPC_RT(rti_check_plan)(ws, plan, steep, x_e, LIT(0.9), &ratio, &cost,
+                                      &within) == 0, t,
               "an angle beyond the bound is not certified", (double)ws->rollout[1][0]);
+        check(within == 0, t, "an angle beyond the bound leaves the state limits", within);
         memcpy(steep, x, sizeof x);
         steep[4] = LIT(0.999); /* omega_y reaches 1.0 after a positive torque */
         memcpy(big, plan, sizeof plan);
         big[1] = LIT(0.02);
-        check(NMPC_RT(rti_check_plan)(ws, big, steep, x_e, LIT(0.9), &ratio, &cost) == 0, t,
+        check(NMPC_RT(rti_check_plan)(ws, big, steep, x_e, LIT(0.9), &ratio, &cost,
+                                      &within) == 0, t,
               "a rate beyond the bound is not certified", (double)ws->rollout[1][4]);
+        check(within == 0, t, "a rate beyond the bound leaves the state limits", within);
         memcpy(big, plan, sizeof plan);
         big[5] = LIT(1.01) * u_max[2];
-        check(NMPC_RT(rti_check_plan)(ws, big, x, x_e, LIT(0.9), &ratio, &cost) == 0, t,
+        check(NMPC_RT(rti_check_plan)(ws, big, x, x_e, LIT(0.9), &ratio, &cost,
+                                      &within) == 0, t,
               "a torque beyond its bound is not certified", (double)big[5]);
-        check(NMPC_RT(rti_check_plan)(ws, plan, x, x_e, LIT(1e-3), &ratio, &cost) == 0 &&
-                  ratio > LIT(1.0), t, "outside the terminal set is not certified",
-              (double)ratio);
+        check(within == 1, t, "a torque beyond its bound keeps the state limits", within);
+        check(NMPC_RT(rti_check_plan)(ws, plan, x, x_e, LIT(1e-3), &ratio, &cost,
+                                      &within) == 0 &&
+                  ratio > LIT(1.0) && within == 1,
+              t, "outside the terminal set is not certified", (double)ratio);
     }
     /* the candidate: certified_plan shifted, u_CTC (saturated) at the end of its rollout */
     {
