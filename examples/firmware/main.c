@@ -1,13 +1,16 @@
 /*
  * main.c: the closed loop on the target. A generated float controller drives the simulated
- * vehicle (plant.c) through the scenario (scenario.h); the time and the stack of every
- * <name>_step call are measured, and the run is reported line by line on the console:
+ * vehicle (plant.c) through the scenario (scenario.h); every step is <name>_prepare then
+ * <name>_feedback (what <name>_step does), the time of each half and the stack of the pair
+ * are measured, and the run is reported line by line on the console:
  *
  *   firmware <controller> <scenario> <steps> <instructions per tick>
  *   calibration <instructions> <ticks>        a loop of known length, timed like a step
- *   t <k> <status> <ticks> <qp_iterations> <u0 u1 u2> <x0 .. x5>   (FIRMWARE_TRACE only)
+ *   t <k> <status> <ticks> <qp_iterations> <u0 u1 u2> <x0 .. x5> <prepare ticks>
+ *                                             (FIRMWARE_TRACE only; ticks of both halves)
  *   status <code> <count>                     one line per status code that occurred
- *   ticks <total> <max> <argmax>              SysTick ticks inside <name>_step
+ *   ticks <total> <max> <argmax>              SysTick ticks inside the step (both halves)
+ *   phases <prepare max> <feedback max>       the slowest of each half, in ticks
  *   instructions <mean> <max>                 ticks times instructions per tick
  *   stack <max bytes>                         deepest stack used by <name>_step (painting)
  *   final <s0 .. s5>                          plant state [eta, omega] after the last step
@@ -92,6 +95,7 @@ int main(void)
     const firmware_scenario *scenario = &firmware_scenario_data;
     uint32_t status_counts[STATUS_MAX - STATUS_MIN + 1] = {0};
     uint32_t total_ticks = 0u, max_ticks = 0u, max_ticks_step = 0u, max_stack = 0u;
+    uint32_t max_prepare_ticks = 0u, max_feedback_ticks = 0u;
     uint32_t checksum = 2166136261u; /* FNV-1a offset basis */
     int exit_status = EXIT_OK;
     float s[6];
@@ -132,9 +136,14 @@ int main(void)
         }
 
         platform_stack_paint();
+        /* <name>_step is prepare + feedback: a firmware may run them in different ticks. */
         const uint32_t start = platform_ticks();
-        const int status = NMPC(step)(&workspace, x_c, eta_d_c, u_c, &info);
-        const uint32_t ticks = platform_ticks_elapsed(start, platform_ticks());
+        (void)NMPC(prepare)(&workspace);
+        const uint32_t middle = platform_ticks();
+        const int status = NMPC(feedback)(&workspace, x_c, eta_d_c, u_c, &info);
+        const uint32_t prepare_ticks = platform_ticks_elapsed(start, middle);
+        const uint32_t feedback_ticks = platform_ticks_elapsed(middle, platform_ticks());
+        const uint32_t ticks = prepare_ticks + feedback_ticks;
         const uint32_t stack = platform_stack_depth();
         for (int i = 0; i < 3; ++i) {
             u[i] = (float)u_c[i];
@@ -144,6 +153,12 @@ int main(void)
         if (ticks > max_ticks) {
             max_ticks = ticks;
             max_ticks_step = (uint32_t)step;
+        }
+        if (prepare_ticks > max_prepare_ticks) {
+            max_prepare_ticks = prepare_ticks;
+        }
+        if (feedback_ticks > max_feedback_ticks) {
+            max_feedback_ticks = feedback_ticks;
         }
         if (stack > max_stack) {
             max_stack = stack;
@@ -169,6 +184,7 @@ int main(void)
         for (int i = 0; i < 6; ++i) {
             text_float_bits(x[i]);
         }
+        text_uint(prepare_ticks);
         text_line_end();
 #endif
         /* A controller generated with input_delay_steps = 1 plans for a torque that acts one
@@ -204,6 +220,10 @@ int main(void)
     text_uint(total_ticks);
     text_uint(max_ticks);
     text_uint(max_ticks_step);
+    text_line_end();
+    text_word("phases");
+    text_uint(max_prepare_ticks);
+    text_uint(max_feedback_ticks);
     text_line_end();
 
     /* mean = total * per_tick / steps, in 32 bits: quotient and remainder apart. */

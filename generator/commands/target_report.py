@@ -9,6 +9,7 @@ from pathlib import Path
 from attitude_nmpc.target import report as target_report
 from attitude_nmpc.codegen.rti import GenerateError
 from attitude_nmpc.config import load_config
+from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES
 from attitude_nmpc.target.build import DEFAULT_OPTIMIZATION, TargetError
 from attitude_nmpc.target.stack import StackAnalysisError
 
@@ -22,8 +23,11 @@ closed loop in qemu-system-arm -M mps2-an386 -icount shift=0, and report: instru
 step (mean, max; QEMU counts instructions, not cycles), flash (text + rodata of the
 library), RAM (data + bss + the caller-owned workspace), the worst-case stack of
 <name>_step (-fstack-usage over its call tree), and that no double-precision soft-float
-routine (__aeabi_d*) and no malloc/free is linked. Targets (a benchmark, reported, not
-enforced): mean <= {target_report.TARGET_INSTRUCTIONS_MEAN:,} instructions per step, flash <=
+routine (__aeabi_d*) and no malloc/free is linked; then the worst case per scenario
+(--scenarios, default {", ".join(target_report.REPORT_SCENARIOS)}: mean, median and slowest step, and
+<name>_prepare and <name>_feedback timed apart). Targets (a benchmark, reported, not
+enforced): mean <= {target_report.TARGET_INSTRUCTIONS_MEAN:,} instructions per step, the slowest
+step of each scenario <= {target_report.TARGET_INSTRUCTIONS_MAX:,}, flash <=
 {target_report.TARGET_FLASH // 1024} KiB, RAM <= {target_report.TARGET_RAM // 1024} KiB, stack
 <= {target_report.TARGET_STACK // 1024} KiB. Needs arm-none-eabi-gcc with newlib, cmake and
 qemu-system-arm (Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)."""
@@ -45,6 +49,15 @@ def _positive(kind):
     return parse
 
 
+def _scenario_list(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    unknown = [n for n in names if n not in SCENARIO_NAMES]
+    if not names or unknown:
+        raise argparse.ArgumentTypeError(f"expected names among {', '.join(SCENARIO_NAMES)}, "
+                                         f"got {text!r}")
+    return names
+
+
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("target-report", help="footprint on a Cortex-M4F (QEMU)",
                               description=DESCRIPTION, epilog=EPILOG)
@@ -63,6 +76,11 @@ def add_parser(subparsers) -> None:
                    help="closed-loop steps run (default: the paper scenario's 1500)")
     p.add_argument("--timeout", type=_positive(float), default=300.0, metavar="SECONDS",
                    help="time limit of the QEMU run (default: 300)")
+    p.add_argument("--scenarios", type=_scenario_list, metavar="LIST",
+                   default=target_report.REPORT_SCENARIOS,
+                   help="comma-separated scenarios whose worst case is measured, the figures "
+                        "on the first (default: " + ",".join(target_report.REPORT_SCENARIOS) +
+                        ")")
     p.set_defaults(run=run)
 
 
@@ -79,7 +97,8 @@ def run(args) -> int:
     try:
         report = target_report.target_report(config, out, name=args.name,
                                              optimization=args.optimization,
-                                             steps=args.steps, timeout=args.timeout)
+                                             steps=args.steps, timeout=args.timeout,
+                                             scenarios=args.scenarios)
     except GenerateError as exc:
         return _error(str(exc), EXIT_BAD_INPUT)
     except (TargetError, StackAnalysisError) as exc:

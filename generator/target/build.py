@@ -206,6 +206,8 @@ class FirmwareRun:
     total_ticks: int
     max_ticks: int
     max_ticks_step: int
+    max_prepare_ticks: int  # the slowest <name>_prepare
+    max_feedback_ticks: int  # the slowest <name>_feedback
     instructions_mean: int  # rounded by the firmware; see mean_instructions for the exact mean
     instructions_max: int
     stack_bytes: int  # deepest stack of <name>_step measured by painting (0 on the host)
@@ -215,12 +217,14 @@ class FirmwareRun:
     checksum: int
     exit_status: int
     text: str
-    # The trace (FIRMWARE_TRACE), one row per step: status, ticks, qp_iterations, u, x.
+    # The trace (FIRMWARE_TRACE), one row per step: status, ticks (prepare + feedback),
+    # qp_iterations, u, x, the ticks of prepare.
     status: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     qp_iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     u: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.float32))
     x: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), dtype=np.float32))
+    prepare_ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def mean_instructions(self) -> float:
@@ -236,8 +240,8 @@ def fnv1a_checksum(u: np.ndarray) -> int:
     return h
 
 
-_SUMMARY_LINES = ("firmware", "calibration", "ticks", "instructions", "stack", "final",
-                  "checksum", "end")
+_SUMMARY_LINES = ("firmware", "calibration", "ticks", "phases", "instructions", "stack",
+                  "final", "checksum", "end")
 
 
 def parse_firmware_output(text: str) -> FirmwareRun:
@@ -267,6 +271,8 @@ def parse_firmware_output(text: str) -> FirmwareRun:
         instructions_per_tick=int(head[3]), status_counts=statuses,
         total_ticks=int(values["ticks"][0]), max_ticks=int(values["ticks"][1]),
         max_ticks_step=int(values["ticks"][2]),
+        max_prepare_ticks=int(values["phases"][0]),
+        max_feedback_ticks=int(values["phases"][1]),
         instructions_mean=int(values["instructions"][0]),
         instructions_max=int(values["instructions"][1]),
         stack_bytes=int(values["stack"][0]),
@@ -284,6 +290,7 @@ def parse_firmware_output(text: str) -> FirmwareRun:
                          dtype=np.float32)
         run.x = np.array([[_float_from_bits(w) for w in row[7:13]] for row in trace],
                          dtype=np.float32)
+        run.prepare_ticks = np.array([int(row[13]) for row in trace])
     return run
 
 

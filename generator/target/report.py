@@ -13,7 +13,11 @@ Generates the controller (--precision float), cross-builds it with its closed-lo
 - instructions per step: SysTick ticks around each `<name>_step` times 40 (QEMU counts
   instructions, not cycles: no pipeline, no flash wait states);
 - that neither a double-precision soft-float routine (`__aeabi_d*`) nor malloc & co. is
-  referenced by the library or linked into the firmware.
+  referenced by the library or linked into the firmware;
+- the worst case per scenario (REPORT_SCENARIOS: paper, steps, jumps; the same controller and
+  flags, one firmware per scenario): the mean, median and slowest step, and the instructions
+  of <name>_prepare and <name>_feedback apart (the firmware times each half), so that a
+  firmware that runs prepare in one tick and feedback in the next knows each half's budget.
 
 The targets are a benchmark, reported with the ratio figure / target, never enforced here.
 """
@@ -35,7 +39,10 @@ from attitude_nmpc.config import Config
 from attitude_nmpc.target.build import FirmwareBuild, FirmwareRun, TargetError, Tools
 
 KIB = 1024
-TARGET_INSTRUCTIONS_MEAN = 100_000  # per step: well under 1 ms at 168 MHz (10 ms sample)
+TARGET_INSTRUCTIONS_MEAN = 70_000  # per step, on paper (issue 11)
+TARGET_INSTRUCTIONS_MAX = 150_000  # the slowest step of every scenario (issue 11): < 1 ms at
+# 168 MHz with room for cycles per instruction and flash wait states (10 ms sample)
+REPORT_SCENARIOS = ("paper", "steps", "jumps")
 TARGET_FLASH = 64 * KIB
 TARGET_RAM = 16 * KIB
 TARGET_STACK = 1 * KIB  # the Crazyflie stabilizer task has about 1.8 KB in all
@@ -62,6 +69,38 @@ class Figure:
         return None if self.target is None else self.value / self.target
 
 
+@dataclass(frozen=True)
+class ScenarioRun:
+    """Instructions per step of one scenario's closed loop (from the firmware's trace)."""
+
+    scenario: str
+    steps: int
+    mean: float
+    median: float
+    max: int
+    max_step: int
+    prepare_mean: float
+    prepare_max: int
+    feedback_mean: float
+    feedback_max: int
+    status_counts: dict[str, int]
+
+    @staticmethod
+    def of(run: FirmwareRun) -> "ScenarioRun":
+        per_tick = run.instructions_per_tick
+        step = run.ticks * per_tick
+        prepare = run.prepare_ticks * per_tick
+        feedback = step - prepare
+        return ScenarioRun(
+            scenario=run.scenario, steps=run.steps, mean=run.mean_instructions,
+            median=float(np.median(step)), max=run.instructions_max,
+            max_step=run.max_ticks_step, prepare_mean=float(np.mean(prepare)),
+            prepare_max=run.max_prepare_ticks * per_tick,
+            feedback_mean=float(np.mean(feedback)),
+            feedback_max=run.max_feedback_ticks * per_tick,
+            status_counts={str(k): v for k, v in sorted(run.status_counts.items())})
+
+
 @dataclass
 class TargetReport:
     controller: str
@@ -78,6 +117,7 @@ class TargetReport:
     soft_double_symbols: list[str]
     dynamic_memory_symbols: list[str]
     notes: list[str] = field(default_factory=list)
+    scenarios: list[ScenarioRun] = field(default_factory=list)  # the first is `run`'s
 
     def figure(self, key: str) -> Figure:
         return next(f for f in self.figures if f.key == key)
@@ -97,6 +137,10 @@ class TargetReport:
                        "no_dynamic_memory": not self.dynamic_memory_symbols,
                        "dynamic_memory_symbols": self.dynamic_memory_symbols},
             "notes": self.notes,
+            "scenarios": {r.scenario: {**{k: v for k, v in r.__dict__.items()
+                                          if k != "scenario"},
+                                       "max_target": TARGET_INSTRUCTIONS_MAX}
+                          for r in self.scenarios},
         }
 
 
@@ -207,7 +251,8 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
                f"around {name}_step x {run.instructions_per_tick}, {run.steps} steps",
                TARGET_INSTRUCTIONS_MEAN),
         Figure("instructions_max", "instructions per step, max", run.instructions_max,
-               "instructions", f"the same run, step {run.max_ticks_step}", None),
+               "instructions", f"the same run, step {run.max_ticks_step}",
+               TARGET_INSTRUCTIONS_MAX),
         Figure("flash", "flash (text + rodata)", sections["text"] + sections["rodata"],
                "bytes", f"arm-none-eabi-size -A lib{name}.a", TARGET_FLASH),
         Figure("ram", "RAM (data + bss + workspace)",
@@ -251,10 +296,11 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
 
 def target_report(config: Config, out_dir=None, *, name: str | None = None,
                   optimization: str = target_build.DEFAULT_OPTIMIZATION,
-                  steps: int | None = None, timeout: float = 300.0) -> TargetReport:
-    """Generate, cross-build, run in QEMU and measure. out_dir keeps the generated
-    controller, the scenario, the build and the firmware's console output (else a
-    temporary folder, removed afterwards)."""
+                  steps: int | None = None, timeout: float = 300.0,
+                  scenarios: tuple[str, ...] = REPORT_SCENARIOS) -> TargetReport:
+    """Generate, cross-build, run in QEMU and measure, on each scenario (the figures: on the
+    first). out_dir keeps the generated controller, the scenarios, the builds and the
+    firmware's console output (else a temporary folder, removed afterwards)."""
     tools = target_build.find_tools(need_qemu=True)
     name = codegen_rti.check_name(name or config.name)
     with tempfile.TemporaryDirectory(prefix="attitude_nmpc_target_") as tmp:
@@ -262,13 +308,19 @@ def target_report(config: Config, out_dir=None, *, name: str | None = None,
         root.mkdir(parents=True, exist_ok=True)
         controller_dir = root / "controller"
         codegen_rti.generate(config, controller_dir, name, "float")
-        scenario = target_build.write_scenario_source(config, root / "scenario.c",
-                                                      steps=steps)
-        build = target_build.build_firmware(controller_dir, name, scenario, root / "build",
-                                            cross=True, optimization=optimization,
-                                            stack_usage=True)
-        run = target_build.run_qemu(tools, build.executable, timeout=timeout)
-        return measure(tools, config, name, build, run, optimization)
+        runs = []
+        for i, scenario_name in enumerate(scenarios):
+            suffix = "" if i == 0 else f"_{scenario_name}"
+            scenario = target_build.write_scenario_source(
+                config, root / f"scenario{suffix}.c", scenario_name, steps=steps)
+            build = target_build.build_firmware(controller_dir, name, scenario,
+                                                root / f"build{suffix}", cross=True,
+                                                optimization=optimization, stack_usage=True)
+            runs.append((build, target_build.run_qemu(tools, build.executable,
+                                                      timeout=timeout)))
+        report = measure(tools, config, name, runs[0][0], runs[0][1], optimization)
+        report.scenarios = [ScenarioRun.of(run) for _, run in runs]
+        return report
 
 
 # ---- the table --------------------------------------------------------------------------
@@ -299,6 +351,20 @@ def format_report(report: TargetReport) -> str:
     if "instructions_median" in report.run:
         lines += ["", f"instructions per step: median {report.run['instructions_median']:,.0f}, "
                       f"99th percentile {report.run['instructions_p99']:,.0f}"]
+    if report.scenarios:
+        lines += ["", "worst case per scenario (instructions per step; prepare and feedback "
+                      f"timed apart; target for the slowest: {TARGET_INSTRUCTIONS_MAX:,}):"]
+        table = [("scenario", "steps", "mean", "median", "max (step)", "prepare mean / max",
+                  "feedback mean / max", "statuses")]
+        for r in report.scenarios:
+            table.append((r.scenario, str(r.steps), f"{r.mean:,.0f}", f"{r.median:,.0f}",
+                          f"{r.max:,} ({r.max_step})",
+                          f"{r.prepare_mean:,.0f} / {r.prepare_max:,}",
+                          f"{r.feedback_mean:,.0f} / {r.feedback_max:,}",
+                          " ".join(f"{c}:{n}" for c, n in r.status_counts.items())))
+        widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
+        lines += ["  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip()
+                  for row in table]
     lines += ["",
               f"library sections: text {s['text']} B, rodata {s['rodata']} B, data "
               f"{s['data']} B, bss {s['bss']} B; caller-owned workspace {s['workspace']} B",

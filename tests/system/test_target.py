@@ -261,14 +261,15 @@ def test_target_trajectory_matches_the_host_float_build(paper, target_run, host_
 @needs_qemu
 def test_target_report_json(paper, work, target_run, capsys):
     out = work / "report"
-    assert cli.main(["target-report", str(PAPER_TOML), "--json", "--out", str(out)]) == 0
+    assert cli.main(["target-report", str(PAPER_TOML), "--json", "--out", str(out),
+                     "--scenarios", "paper,jumps"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert json.loads((out / "target_report.json").read_text()) == data
     assert data["controller"] == paper.name and data["precision"] == "float"
     figures = data["figures"]
     assert set(figures) == {"instructions_mean", "instructions_max", "flash", "ram", "stack"}
-    targets = {"instructions_mean": 100_000, "flash": 64 * 1024, "ram": 16 * 1024,
-               "stack": 1024}
+    targets = {"instructions_mean": 70_000, "instructions_max": 150_000, "flash": 64 * 1024,
+               "ram": 16 * 1024, "stack": 1024}
     for key, figure in figures.items():
         assert figure["value"] > 0 and figure["source"]
         assert figure["target"] == targets.get(key)
@@ -292,6 +293,17 @@ def test_target_report_json(paper, work, target_run, capsys):
                               "no_dynamic_memory": True, "dynamic_memory_symbols": []}
     assert sum(data["run"]["status_counts"].values()) == data["run"]["steps"] == 1500
     assert any("instructions, not cycles" in note for note in data["notes"])
+    # The worst case per scenario, prepare and feedback timed apart; paper is the figures' run.
+    assert list(data["scenarios"]) == ["paper", "jumps"]
+    paper_run = data["scenarios"]["paper"]
+    assert paper_run["max"] == figures["instructions_max"]["value"]
+    assert paper_run["mean"] == figures["instructions_mean"]["value"]
+    for run in data["scenarios"].values():
+        assert run["steps"] == 1500 and sum(run["status_counts"].values()) == 1500
+        assert 0 < run["prepare_max"] < run["max"] and 0 < run["feedback_max"] <= run["max"]
+        assert run["prepare_max"] + run["feedback_max"] >= run["max"]
+        assert run["prepare_mean"] + run["feedback_mean"] == pytest.approx(run["mean"])
+        assert run["median"] <= run["max"]
 
 
 def test_missing_toolchain_is_a_clear_error(monkeypatch, capsys):
