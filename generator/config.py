@@ -66,15 +66,17 @@ class ControllerSettings:
 class RtiSettings:
     """Options of the SQP-RTI controller (optional [rti] table)."""
 
+    # The budget of one step, fixed before flight (docs/method.md §8.11): linearizations, and
+    # active-set iterations and multiplier steps summed over all the step's QPs.
     max_linearizations: int = 5  # QP subproblems per step at most (1 + relinearizations)
-    qp_max_iterations: int = 60  # active-set iterations per subproblem (all its QPs) at most
+    qp_max_iterations: int = 60  # active-set iterations per step at most
     terminal_backoff: float = 1e-3  # the subproblem uses eps^2 (1 - backoff)
-    multiplier_iterations: int = 30  # 1-D search steps on the ellipsoid multiplier at most
-    # Exact-penalty (L1) weights of the soft subproblem, solved when the hard one is
-    # infeasible: per unit of state-bound violation (the slack, in units of the bounds) and
-    # per unit of terminal violation ((x_N - x_e)'S(x_N - x_e) / eps^2 - 1). The state bounds
-    # come first (safety), the terminal set after: on the `steps` scenario these defaults
-    # keep every bound within the 1e-3 backoff on the paper's vehicle and the Crazyflie.
+    multiplier_iterations: int = 4  # 1-D search steps on the ellipsoid multiplier per step
+    # Exact-penalty (L1) weights of the relaxed subproblems, solved when the hard one is
+    # infeasible (docs/method.md §8.10): per unit of state-bound violation (the slack, in
+    # units of the bounds; STATE_SOFT only) and per unit of terminal violation
+    # ((x_N - x_e)'S(x_N - x_e) / eps^2 - 1). The state bounds come first by construction:
+    # they are relaxed only when they cannot be met.
     state_penalty: float = 1e4
     terminal_penalty: float = 0.1
 

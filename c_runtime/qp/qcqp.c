@@ -540,10 +540,11 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps, iterations, n,
                       m, result);
     }
-    /* the last iterate (trial is still the QP at the last lam: h was > 0 there) */
+    /* the last iterate (trial is still the QP at the last lam: h was > 0 there); soft: a
+       plan of the penalty problem with the weight lam (qcqp.h) */
     {
         nmpc_rt_real rho2 = nmpc_rt_dot(p, ws->residual, ws->residual);
-        return finish(NMPC_RT_QP_MAX_ITERATIONS, &ws->trial, lam, rho2 - ellipsoid->r2, steps,
-                      iterations, n, m, result);
+        return finish(soft ? NMPC_RT_QCQP_INEXACT : NMPC_RT_QP_MAX_ITERATIONS, &ws->trial, lam,
+                      rho2 - ellipsoid->r2, steps, iterations, n, m, result);
     }
 }

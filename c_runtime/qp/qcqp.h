@@ -49,7 +49,10 @@
  *     minimize 1/2 z'Hz + g'z + lam_max max(0, ||Lq z + cq||^2 - r2)
  * over the linear constraints, whose multiplier is min(lam*, lam_max): lam is capped at
  * lam_max, and when h(lam_max) > 0 the QP at lam_max is the solution (status PENALIZED).
- * The infeasibility certificate is not used then. lam_max = NMPC_RT_QP_INF (or +INFINITY)
+ * The infeasibility certificate is not used then. Every QP solution at a lam in
+ * [0, lam_max] meets the linear constraints, so a search stopped by its multiplier limit
+ * with no feasible iterate returns the last one as INEXACT (a plan of the penalized problem
+ * with a smaller weight), never MAX_ITERATIONS. lam_max = NMPC_RT_QP_INF (or +INFINITY)
  * keeps the constraint hard.
  *
  * The returned z satisfies the KKT conditions of the QCQP up to the band:

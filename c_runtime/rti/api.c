@@ -135,6 +135,7 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
     ws->has_plan = 0;
     ws->active_size = 0;
     ws->lam = LIT(0.0);
+    ws->start_level = HARD;
     ws->has_certified = 0;
     ws->has_previous = 0;
     ws->has_linearization = 0;

@@ -133,8 +133,10 @@ static void soft_subproblem(workspace *ws)
 /* The QCQP of this subproblem at a relaxation level (rti.h): HARD, warm-started from ws's
    working set and multiplier; TERMINAL_SOFT, the same QP and warm start with the ellipsoid
    multiplier capped at the terminal penalty; STATE_SOFT, the exact-penalty QP in [z; s],
-   cold, with the same cap. */
-NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level)
+   cold, with the same cap. At most max_iterations active-set iterations and
+   max_multiplier_steps multiplier steps (what is left of the step's budget). */
+NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_iterations,
+                                           int max_multiplier_steps)
 {
     solver_state *s = solver(ws);
     NMPC_RT(qp_problem) qp;
@@ -160,10 +162,9 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level)
         qp.ubA = ws->soft_ubA;
         s->warm_start.size = 0;
         return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, LIT(0.0),
-                                   NMPC_CONFIG(TERMINAL_PENALTY),
-                                   NMPC_CONFIG(QP_MAX_ITERATIONS),
-                                   NMPC_CONFIG(MULTIPLIER_ITERATIONS),
-                                   NMPC_CONFIG(QCQP_TOLERANCE), &s->result);
+                                   NMPC_CONFIG(TERMINAL_PENALTY), max_iterations,
+                                   max_multiplier_steps, NMPC_CONFIG(QCQP_TOLERANCE),
+                                   &s->result);
     }
     qp.n = NZ;
     qp.m = NROWS;
@@ -178,9 +179,8 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level)
     return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, ws->lam,
                                level == TERMINAL_SOFT ? NMPC_CONFIG(TERMINAL_PENALTY)
                                                       : NMPC_RT_QP_INF,
-                               NMPC_CONFIG(QP_MAX_ITERATIONS),
-                               NMPC_CONFIG(MULTIPLIER_ITERATIONS), NMPC_CONFIG(QCQP_TOLERANCE),
-                               &s->result);
+                               max_iterations, max_multiplier_steps,
+                               NMPC_CONFIG(QCQP_TOLERANCE), &s->result);
 }
 
 /* A solved subproblem becomes the plan and, unless STATE_SOFT, the next warm start (the

@@ -87,21 +87,24 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     /* The subproblems: relinearized along the last plan while it is not certified. */
     for (j = 0; j < NMPC_CONFIG(MAX_LINEARIZATIONS); ++j) {
         const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
-        int level = HARD;
+        int level = ws->start_level;
         if (j > 0) {
             NMPC_RT(rti_linearize)(ws, x, N, eta_d);
         }
         NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps);
-        qp_status = NMPC_RT(rti_solve_subproblem)(ws, HARD);
-        /* State limits first: relax the terminal set alone, then the state rows too. */
-        while (level < STATE_SOFT && !has_solution(qp_status)) {
+        /* State limits first: the terminal set relaxed alone, then the state rows too; each
+           solve with what is left of the step's budget. */
+        for (;;) {
+            qp_status = NMPC_RT(rti_solve_subproblem)(
+                ws, level, NMPC_CONFIG(QP_MAX_ITERATIONS) - qp_iterations,
+                NMPC_CONFIG(MULTIPLIER_ITERATIONS) - multiplier_steps);
             qp_iterations += result->iterations;
             multiplier_steps += result->multiplier_steps;
+            if (level == STATE_SOFT || has_solution(qp_status)) {
+                break;
+            }
             level += 1;
-            qp_status = NMPC_RT(rti_solve_subproblem)(ws, level);
         }
-        qp_iterations += result->iterations;
-        multiplier_steps += result->multiplier_steps;
         ws->trace_qp_status[j] = qp_status;
         ws->trace_iterations[j] = result->iterations;
         ws->trace_multiplier_steps[j] = result->multiplier_steps;
@@ -119,6 +122,10 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         if (level != HARD) {
             terminal_slack = result->h > LIT(0.0) ? result->h : LIT(0.0);
         }
+        /* RTI continuation: while the terminal set stays out of reach, the next subproblem
+           starts relaxed (it still returns the hard solution when one exists with an
+           ellipsoid multiplier below the cap). */
+        ws->start_level = level != HARD && result->h > LIT(0.0) ? TERMINAL_SOFT : HARD;
         NMPC_RT(rti_accept_solution)(ws, level);
         solved = 1;
         ws->trace_certified[j] = NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps,
@@ -165,7 +172,9 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     }
     copy(NU, u, ws->previous_u);
     ws->has_previous = 1;
-    ws->has_plan = solved; /* none solved: the next sample starts again from the CTC plan */
+    /* RTI continuation: when none was solved, ws->plan and the working set stay those of this
+       sample's linearization, which the next sample shifts and solves again. */
+    ws->has_plan = 1;
     if (info != 0) {
         info->status = status;
         info->qp_solves = ws->trace_count;

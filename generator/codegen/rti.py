@@ -160,12 +160,13 @@ def workspace_layout(lay: Layout) -> Struct:
         f"The layout of {n}_workspace (internal: it changes without notice). Set up by "
         f"{n}_init; the tests read it."), (
         Field("int", "initialized", doc=f"{INITIALIZED_MARK:#x} once {n}_init has run"),
-        Field("int", "has_plan", doc="plan holds the last QP plan (the warm start)"),
+        Field("int", "has_plan", doc="plan holds the plan to continue from (warm start)"),
         Field(r, "plan", (NZd,), "torques u_0..u_{N-1}, N m, row by row"),
         Field("int", "active_size", doc="working set of the last QP (warm start)"),
         Field("int", "active_constraint", (NZd,), "constraint numbers, c_runtime/qp/qp.h"),
         Field("int", "active_side", (NZd,), "-1 lower, +1 upper"),
         Field(r, "lam", doc="the terminal ellipsoid's multiplier of the last subproblem"),
+        Field("int", "start_level", doc="relaxation level the next subproblem starts at"),
         Field("int", "has_certified", doc="certified_plan is valid for certified_eta_d"),
         Field(r, "certified_plan", (NZd,), "last certified plan, shifted every sample"),
         Field(r, "certified_eta_d", (three,), "set point it was certified for"),

@@ -44,16 +44,15 @@ from attitude_nmpc.controllers.base import StepResult
 class Subproblem:
     """One linearization and its QP solve, kept for comparison with the C code."""
 
-    qcqp: QcqpData
+    qcqp: QcqpData  # the problem of result
     result: qp.QCQPResult
     check: PlanCheck | None
-    failed_hard: qp.QCQPResult | None  # the hard subproblem's failed solve, if result is soft
-    level: int = HARD  # HARD, TERMINAL_SOFT or STATE_SOFT: which constraints result relaxed
-    failed_terminal_soft: qp.QCQPResult | None = None  # its failed solve, if STATE_SOFT
+    level: int  # HARD, TERMINAL_SOFT or STATE_SOFT: which constraints result relaxed
+    failed: list[qp.QCQPResult]  # the failed solves at the levels before, in order
 
     def solves(self) -> list[qp.QCQPResult]:
         """Every QCQP solved for this linearization, in order."""
-        return [r for r in (self.failed_hard, self.failed_terminal_soft, self.result) if r]
+        return self.failed + [self.result]
 
 
 @dataclass
@@ -67,6 +66,10 @@ class RtiTrace:
     state_slack: float = 0.0  # the soft subproblem's slack s (units of the state bounds)
     terminal_slack: float = 0.0  # its terminal violation, ||Lq z + cq||^2 - 1 when > 0
     cost_increase: bool = False  # certified plan costlier than the shifted candidate
+
+
+def _add(spent: tuple[int, int], result: qp.QCQPResult) -> tuple[int, int]:
+    return spent[0] + result.iterations, spent[1] + result.multiplier_steps
 
 
 def shift_working_set(active: qp.WorkingSet, N: int) -> qp.WorkingSet:
@@ -102,6 +105,7 @@ class PythonRtiController:
         self.plan: np.ndarray | None = None  # last QP plan (N x 3), warm start
         self.active = qp.WorkingSet()
         self.lam = 0.0  # the terminal ellipsoid's multiplier of the last subproblem
+        self.start_level = HARD  # the relaxation level the next subproblem starts at
         self.certified_plan: np.ndarray | None = None  # shifted each sample
         self.certified_eta_d: np.ndarray | None = None
         self.prev_x: np.ndarray | None = None
@@ -134,13 +138,15 @@ class PythonRtiController:
         return self.certified_plan is not None and np.array_equal(self.certified_eta_d, eta_d)
 
     def solve(self, sub: QcqpData, warm_start: qp.WorkingSet, lam_start: float,
-              lam_max: float) -> qp.QCQPResult:
+              lam_max: float, spent: tuple[int, int] = (0, 0)) -> qp.QCQPResult:
+        """The QCQP with what is left of the step's budget, after `spent` = (active-set
+        iterations, multiplier steps) of the step's earlier solves."""
         rti = self.config.rti
         return qp.solve_qcqp(
             qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub),
             sub.Lq, sub.cq, 1.0, warm_start=warm_start, lam_start=lam_start, lam_max=lam_max,
-            max_iterations=rti.qp_max_iterations,
-            max_multiplier_steps=rti.multiplier_iterations,
+            max_iterations=rti.qp_max_iterations - spent[0],
+            max_multiplier_steps=rti.multiplier_iterations - spent[1],
             tolerance=QCQP_TOLERANCE["double"])
 
     # -- the two RTI phases --------------------------------------------------------------
@@ -173,22 +179,28 @@ class PythonRtiController:
         lin, self.linearization = self.linearization, None  # used by this sample
         applied = None
         solved = False  # a subproblem's plan is in self.plan
+        spent = (0, 0)  # the step's budget used: active-set iterations, multiplier steps
         for j in range(rti.max_linearizations):
             if j > 0:
                 lin = linearize(self.model, self.data, x, self.plan)
             sub = feedback_qp(self.data, lin, x, eta_d, eps)
-            result = self.solve(sub, self.active, self.lam, np.inf)
-            record = Subproblem(sub, result, None, None)
-            if result.status not in (qp.SOLVED, qp.INEXACT):
-                # State limits first: relax the terminal set alone (same rows, same warm start).
-                record.failed_hard, record.level = result, TERMINAL_SOFT
-                result = self.solve(sub, self.active, self.lam, self.data.terminal_penalty)
-                if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
-                    record.failed_terminal_soft, record.level = result, STATE_SOFT
-                    record.qcqp = soft_qcqp(self.data, sub)
-                    result = self.solve(record.qcqp, qp.WorkingSet(), 0.0,
-                                        self.data.terminal_penalty)
-                record.result = result
+            record = None
+            # State limits first: the terminal set is relaxed alone (same rows, same warm
+            # start), the state rows only when they cannot be met either.
+            for level in range(self.start_level, STATE_SOFT + 1):
+                failed = record.failed + [record.result] if record else []
+                if level == STATE_SOFT:
+                    problem = soft_qcqp(self.data, sub)
+                    result = self.solve(problem, qp.WorkingSet(), 0.0,
+                                        self.data.terminal_penalty, spent)
+                else:
+                    problem = sub
+                    result = self.solve(sub, self.active, self.lam, np.inf if level == HARD
+                                        else self.data.terminal_penalty, spent)
+                spent = _add(spent, result)
+                record = Subproblem(problem, result, None, level, failed)
+                if result.status in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
+                    break
             soft = record.level != HARD
             trace.subproblems.append(record)
             if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
@@ -201,6 +213,10 @@ class PythonRtiController:
                 self.active, self.lam = result.qp.active, result.lam
             if soft:
                 trace.terminal_slack = max(float(result.h), 0.0)
+            # RTI continuation: while the terminal set stays out of reach, the next subproblem
+            # starts relaxed (it still returns the hard solution when one exists with an
+            # ellipsoid multiplier below the cap).
+            self.start_level = TERMINAL_SOFT if soft and result.h > 0.0 else HARD
             z = np.clip(result.z[:self.data.nz], -1.0, 1.0)
             self.plan = z.reshape(self.data.N, NU) * self.u_max
             solved = True
@@ -236,7 +252,8 @@ class PythonRtiController:
                 else:
                     applied = self.saturated_ctc(x, eta_d)
                     trace.status = statuses.FALLBACK_CTC
-                    self.plan = None  # the next sample starts again from the CTC plan
+                    # RTI continuation: self.plan and self.active stay those of this
+                    # sample's linearization, which the next sample shifts and solves again.
         # NaN only comes from a state far outside the model's domain (W singular): 0 then.
         u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
         trace.u = u

@@ -626,7 +626,9 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
     h = ||Lq z + cq||^2 - r2 is in [-tolerance r2, 0]. max_iterations bounds the active-set
     iterations summed over all QPs, max_multiplier_steps the lam values after lam_start.
     A finite lam_max makes the constraint soft, the exact L1 penalty lam_max max(0, h): lam is
-    capped there and, if h(lam_max) > 0, z(lam_max) is the solution (status PENALIZED).
+    capped there and, if h(lam_max) > 0, z(lam_max) is the solution (status PENALIZED); a
+    soft search stopped by its multiplier limit with no feasible iterate returns the last QP
+    solution (a plan of the penalty problem with the weight lam) as INEXACT.
     """
     problem = _check_problem(problem)
     n, m = problem.H.shape[0], problem.A.shape[0]
@@ -742,4 +744,4 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                     return finish(SOLVED, trial, lam, h)
     if best is not None:
         return finish(INEXACT, best, best_lam, best_h)
-    return finish(MAX_ITERATIONS, trial, lam, h)
+    return finish(INEXACT if soft else MAX_ITERATIONS, trial, lam, h)

@@ -12,7 +12,9 @@ the same work, back to back, and the statistics are those of each step's fastest
 step's own cost, without the preemptions and cache pollution a shared machine adds to some
 measurements. The slowest single measurement is reported too.
 In the same run, python-ipopt (the paper's method: the full NLP by IPOPT) is timed on the
-first steps of the same scenario, for the ratio.
+first steps of the same scenario, for the ratio. The double controller is also timed on the
+other WORST_CASE_SCENARIOS (steps, jumps) for the ratio of the slowest step to the median
+per scenario, the host's view of the worst case (target TARGET_MAX_OVER_MEDIAN).
 """
 from __future__ import annotations
 
@@ -31,12 +33,14 @@ from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.registry import ControllerUnavailable, make_controller
 from attitude_nmpc.resources import templates_dir
-from attitude_nmpc.simulation.scenarios import paper
+from attitude_nmpc.simulation.scenarios import by_name, paper
 
 PRECISIONS = ("double", "float")
 TARGET_MEDIAN_US = 10.0  # issue 4, on this 2-core host (reported, not asserted)
 TARGET_MAX_US = 50.0
 REPEATS = 5  # controllers side by side in the harness: measurements per step
+WORST_CASE_SCENARIOS = ("steps", "jumps")  # timed besides paper, double only
+TARGET_MAX_OVER_MEDIAN = 4.0  # issue 11: the slowest step of each scenario over its median
 
 
 @dataclass(frozen=True)
@@ -80,8 +84,9 @@ class IpoptRun:
 @dataclass(frozen=True)
 class HorizonRun:
     N: int
-    runs: dict[str, PrecisionRun]
+    runs: dict[str, PrecisionRun]  # the paper scenario, per precision
     ipopt: IpoptRun
+    worst_case: dict[str, PrecisionRun]  # double, per scenario of WORST_CASE_SCENARIOS
 
     @property
     def ratio(self) -> float | None:
@@ -101,7 +106,8 @@ def _rows(values: np.ndarray, precision: str) -> list[str]:
     return [codegen_rti.c_initializer(row, precision, per_line=len(row)) for row in values]
 
 
-def time_precision(config: Config, precision: str, steps: int, work: Path) -> PrecisionRun:
+def time_precision(config: Config, precision: str, steps: int, work: Path,
+                   scenario: str = "paper") -> PrecisionRun:
     name = config.name
     source = work / f"{name}_{precision}"
     start = time.perf_counter()
@@ -109,7 +115,7 @@ def time_precision(config: Config, precision: str, steps: int, work: Path) -> Pr
     generate_s = time.perf_counter() - start
 
     controller = CRtiController(config, precision, build_root=work / "cffi")
-    trajectory = run_closed_loop(config, controller, paper(config, steps), steps,
+    trajectory = run_closed_loop(config, controller, by_name(scenario, config, steps), steps,
                                  progress=False)
 
     objects = work / f"objects_{precision}"
@@ -122,7 +128,7 @@ def time_precision(config: Config, precision: str, steps: int, work: Path) -> Pr
               str(objects / (c_file.stem + ".o"))], "the controller build")
     build_s = time.perf_counter() - start
 
-    harness = work / f"harness_{precision}"
+    harness = work / f"harness_{precision}_{scenario}"
     harness.mkdir(exist_ok=True)
     env = _environment()
     context = {"name": name, "real": f"{name}_real", "steps": trajectory.steps,
@@ -174,7 +180,9 @@ def bench(config: Config, horizons: list[int] | None = None, steps: int | None =
             runs = {p: time_precision(cfg, p, steps, work) for p in PRECISIONS}
             ipopt = time_ipopt(cfg, min(ipopt_steps, steps)) if ipopt_steps > 0 else \
                 IpoptRun(steps=0, step_us=None, unavailable="not asked for (--ipopt-steps 0)")
-            results.append(HorizonRun(N=N, runs=runs, ipopt=ipopt))
+            worst_case = {s: time_precision(cfg, "double", steps, work, s)
+                          for s in WORST_CASE_SCENARIOS}
+            results.append(HorizonRun(N=N, runs=runs, ipopt=ipopt, worst_case=worst_case))
     return results
 
 
@@ -210,4 +218,13 @@ def report(results: list[HorizonRun]) -> str:
                          else "not met")
         lines.append(f"N = {h.N}: targets median <= {TARGET_MEDIAN_US:g} us and max <= "
                      f"{TARGET_MAX_US:g} us: double {met(d)}, float {met(f)}")
+    for h in results:
+        by_scenario = {"paper": h.runs["double"], **h.worst_case}
+        ratios = {s: r.step_us.max / r.step_us.median for s, r in by_scenario.items()}
+        lines.append(f"N = {h.N}: max / median per scenario (double; target <= "
+                     f"{TARGET_MAX_OVER_MEDIAN:g}): " + ", ".join(
+                         f"{s} {ratios[s]:.2f} (median {r.step_us.median:.2f} us, max "
+                         f"{r.step_us.max:.2f} us, certified {r.certified}/{r.steps}"
+                         + ("" if r.replay_matches else ", replay statuses differ!") + ")"
+                         for s, r in by_scenario.items()))
     return "\n".join(lines)

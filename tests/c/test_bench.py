@@ -38,6 +38,10 @@ def test_bench_cli_one_row_per_horizon_and_precision(capsys):
     assert "replay statuses differ" not in out
     assert out.count("ratio python-ipopt / C") == 2
     assert "targets median <= 10 us and max <= 50 us" in out
+    ratios = re.findall(r"N = ([35]): max / median per scenario \(double; target <= 4\): "
+                        r"paper ([\d.]+) .*, steps ([\d.]+) .*, jumps ([\d.]+) ", out)
+    assert [r[0] for r in ratios] == ["3", "5"]
+    assert all(float(v) >= 1.0 for r in ratios for v in r[1:])
 
 
 def test_bench_cli_rejects_a_bad_horizon(capsys):

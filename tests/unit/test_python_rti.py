@@ -205,7 +205,9 @@ def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
     trace = controller.last_trace
     assert result.status == statuses.FALLBACK_UNCERTIFIED
     assert [s.level for s in trace.subproblems] == [TERMINAL_SOFT] * len(trace.subproblems)
-    assert all(s.failed_hard.status == qp.INFEASIBLE for s in trace.subproblems)
+    assert [r.status for r in trace.subproblems[0].failed] == [qp.INFEASIBLE]
+    # The terminal set stayed out of reach: the relinearized subproblem starts relaxed.
+    assert all(s.failed == [] for s in trace.subproblems[1:])
     assert trace.state_slack == 0.0 and trace.terminal_slack > 1.0
     # The first linearization's plan leaves the rate limit by ~3 %; the relinearized one keeps it.
     assert trace.subproblems[0].check.rate_ratio > 1.0
@@ -224,7 +226,7 @@ def test_state_rows_are_relaxed_only_when_they_cannot_be_met(config):
     trace = controller.last_trace
     assert result.status == statuses.FALLBACK_UNCERTIFIED
     assert [s.level for s in trace.subproblems] == [STATE_SOFT]
-    assert trace.subproblems[0].failed_terminal_soft.status == qp.INFEASIBLE
+    assert [r.status for r in trace.subproblems[0].failed] == [qp.INFEASIBLE] * 2
     assert trace.state_slack > 0.01
     assert np.all(np.abs(result.u) <= controller.u_max)
 

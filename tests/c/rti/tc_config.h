@@ -38,7 +38,7 @@ typedef double tc_real;
    api.c checks at compile time that they suffice */
 #define TC_SOLVER_STORAGE 543
 #if TC_SINGLE_PRECISION
-#define TC_WORKSPACE_BYTES 5140
+#define TC_WORKSPACE_BYTES 5144
 #else
 #define TC_WORKSPACE_BYTES 10160
 #endif

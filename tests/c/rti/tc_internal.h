@@ -14,12 +14,13 @@
  */
 typedef struct {
     int initialized; /* 0x4e4d5043 once tc_init has run */
-    int has_plan; /* plan holds the last QP plan (the warm start) */
+    int has_plan; /* plan holds the plan to continue from (warm start) */
     tc_real plan[TC_NZ]; /* torques u_0..u_{N-1}, N m, row by row */
     int active_size; /* working set of the last QP (warm start) */
     int active_constraint[TC_NZ]; /* constraint numbers, c_runtime/qp/qp.h */
     int active_side[TC_NZ]; /* -1 lower, +1 upper */
     tc_real lam; /* the terminal ellipsoid's multiplier of the last subproblem */
+    int start_level; /* relaxation level the next subproblem starts at */
     int has_certified; /* certified_plan is valid for certified_eta_d */
     tc_real certified_plan[TC_NZ]; /* last certified plan, shifted every sample */
     tc_real certified_eta_d[3]; /* set point it was certified for */

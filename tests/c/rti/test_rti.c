@@ -397,7 +397,13 @@ static void test_ladder(void)
         check(u[i] == clip(u_ctc[i], u_max[i]), t, "the CTC torque, clipped", (double)u[i]);
     }
     check(ABS(u_ctc[0]) > u_max[0], t, "this CTC torque needs the clip", (double)u_ctc[0]);
-    check(!layout_of(&storage)->has_plan, t, "no plan kept", 0);
+    /* RTI continuation: the sample's plan (here the CTC plan it started from) is kept, for
+       the next sample to shift and solve again. */
+    check(layout_of(&storage)->has_plan, t, "the plan is kept", 0);
+    for (i = 0; i < NU; ++i) {
+        check(layout_of(&storage)->plan[i] == u[i], t, "the kept plan starts with the CTC torque",
+              (double)layout_of(&storage)->plan[i]);
+    }
 }
 #endif
 
