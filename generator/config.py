@@ -87,23 +87,25 @@ class ControllerSettings:
 class RtiSettings:
     """Options of the SQP-RTI controller (optional [rti] table)."""
 
+    # The budget of one step, fixed before flight (docs/method.md §8.11): linearizations, and
+    # active-set iterations and multiplier steps summed over all the step's QPs.
     # QP subproblems per step at most (1 + relinearizations)
     max_linearizations: int = field(default=5, metadata=_key(
         "integer", 0, *_within(1, 20, "must be in [1, 20]")))
-    # active-set iterations per subproblem (all its QPs) at most
+    # active-set iterations per step at most
     qp_max_iterations: int = field(default=60, metadata=_key(
         "integer", 0, *_within(1, 10000, "must be in [1, 10000]")))
     # the subproblem uses eps^2 (1 - backoff)
     terminal_backoff: float = field(default=1e-3, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
-    # 1-D search steps on the ellipsoid multiplier at most
-    multiplier_iterations: int = field(default=30, metadata=_key(
+    # 1-D search steps on the ellipsoid multiplier per step at most
+    multiplier_iterations: int = field(default=4, metadata=_key(
         "integer", 0, *_within(1, 200, "must be in [1, 200]")))
-    # Exact-penalty (L1) weights of the soft subproblem, solved when the hard one is
-    # infeasible: per unit of state-bound violation (the slack, in units of the bounds) and
-    # per unit of terminal violation ((x_N - x_e)'S(x_N - x_e) / eps^2 - 1). The state bounds
-    # come first (safety), the terminal set after: on the `steps` scenario these defaults
-    # keep every bound within the 1e-3 backoff on the paper's vehicle and the Crazyflie.
+    # Exact-penalty (L1) weights of the relaxed subproblems, solved when the hard one is
+    # infeasible (docs/method.md §8.10): per unit of state-bound violation (the slack, in
+    # units of the bounds; STATE_SOFT only) and per unit of terminal violation
+    # ((x_N - x_e)'S(x_N - x_e) / eps^2 - 1). The state bounds come first by construction:
+    # they are relaxed only when they cannot be met.
     state_penalty: float = field(default=1e4, metadata=_key(
         "number", 0, lambda v: 0 < v <= 1e6, "must be in (0, 1e6]"))
     terminal_penalty: float = field(default=0.1, metadata=_key(

@@ -4,9 +4,12 @@
  * ellipsoid, warm-started; the plan rolled through the nonlinear model and tested; while it
  * is not certified, a relinearization along the new plan from the measured state and
  * another subproblem (at most MAX_LINEARIZATIONS); when a subproblem has no solution (the OCP
- * is infeasible), its exact-penalty version gives the least-violation plan and the
- * relinearization stops. Then the rungs: the certified plan, the last certified plan shifted
- * (same set point), the last subproblem's plan uncertified, the saturated CTC law. The
+ * is infeasible), the terminal set is relaxed with the state rows kept (TERMINAL_SOFT), and
+ * only when the state rows cannot be met either, they are relaxed too (STATE_SOFT, the
+ * least-violation plan). The relinearization stops after a relaxed plan unless its rollout
+ * leaves the state limits (TERMINAL_SOFT only). Then the rungs: the certified plan, the last
+ * certified plan shifted (same set point), the last subproblem's plan uncertified, the
+ * saturated CTC law. The
  * applied torque is clipped: |u_i| <= u_max_i always.
  */
 #include "rti.h"
@@ -53,6 +56,13 @@ static real saturate(real v, real bound)
     return v == v ? clip(v, bound) : LIT(0.0);
 }
 
+/* A QCQP status that gives a plan (a hard QCQP never returns PENALIZED). */
+static int has_solution(int qp_status)
+{
+    return qp_status == NMPC_RT_QP_SOLVED || qp_status == NMPC_RT_QCQP_INEXACT ||
+           qp_status == NMPC_RT_QCQP_PENALIZED;
+}
+
 int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
                            info_t *info)
 {
@@ -61,7 +71,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     real eps, terminal_ratio = (real)NAN, cost = (real)NAN;
     real state_slack = LIT(0.0), terminal_slack = LIT(0.0);
     int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, solved = 0;
-    int cost_increase = 0;
+    int cost_increase = 0, within_state_limits = 0;
     int j, i;
     for (i = 0; i < NX; ++i) {
         x_e[i] = i < 3 ? eta_d[i] : LIT(0.0);
@@ -78,40 +88,50 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     /* The subproblems: relinearized along the last plan while it is not certified. */
     for (j = 0; j < NMPC_CONFIG(MAX_LINEARIZATIONS); ++j) {
         const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
-        int soft;
+        int level = ws->start_level;
         if (j > 0) {
             NMPC_RT(rti_linearize)(ws, x, N, eta_d);
         }
         NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps);
-        qp_status = NMPC_RT(rti_solve_subproblem)(ws, 0);
-        soft = qp_status != NMPC_RT_QP_SOLVED && qp_status != NMPC_RT_QCQP_INEXACT;
-        if (soft) {
+        /* State limits first: the terminal set relaxed alone, then the state rows too; each
+           solve with what is left of the step's budget. */
+        for (;;) {
+            qp_status = NMPC_RT(rti_solve_subproblem)(
+                ws, level, NMPC_CONFIG(QP_MAX_ITERATIONS) - qp_iterations,
+                NMPC_CONFIG(MULTIPLIER_ITERATIONS) - multiplier_steps);
             qp_iterations += result->iterations;
             multiplier_steps += result->multiplier_steps;
-            qp_status = NMPC_RT(rti_solve_subproblem)(ws, 1);
+            if (level == STATE_SOFT || has_solution(qp_status)) {
+                break;
+            }
+            level += 1;
         }
-        qp_iterations += result->iterations;
-        multiplier_steps += result->multiplier_steps;
         ws->trace_qp_status[j] = qp_status;
         ws->trace_iterations[j] = result->iterations;
         ws->trace_multiplier_steps[j] = result->multiplier_steps;
         ws->trace_lam[j] = result->lam;
         ws->trace_certified[j] = -1;
-        ws->trace_soft[j] = soft;
+        ws->trace_soft[j] = level;
         ws->trace_terminal_ratio[j] = (real)NAN;
         ws->trace_count = j + 1;
-        if (qp_status != NMPC_RT_QP_SOLVED && qp_status != NMPC_RT_QCQP_INEXACT &&
-            qp_status != NMPC_RT_QCQP_PENALIZED) {
+        if (!has_solution(qp_status)) {
             break;
         }
-        if (soft) {
+        if (level == STATE_SOFT) {
             state_slack = result->qp.z[NZ];
+        }
+        if (level != HARD) {
             terminal_slack = result->h > LIT(0.0) ? result->h : LIT(0.0);
         }
-        NMPC_RT(rti_accept_solution)(ws, soft);
+        /* RTI continuation: while the terminal set stays out of reach, the next subproblem
+           starts relaxed (it still returns the hard solution when one exists with an
+           ellipsoid multiplier below the cap). */
+        ws->start_level = level != HARD && result->h > LIT(0.0) ? TERMINAL_SOFT : HARD;
+        NMPC_RT(rti_accept_solution)(ws, level);
         solved = 1;
         ws->trace_certified[j] = NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps,
-                                                         &terminal_ratio, &cost);
+                                                         &terminal_ratio, &cost,
+                                                         &within_state_limits);
         ws->trace_terminal_ratio[j] = terminal_ratio;
         if (ws->trace_certified[j]) {
             applied = ws->plan;
@@ -124,8 +144,10 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             ws->has_certified = 1;
             break;
         }
-        if (soft) {
-            break; /* relinearizing does not make an infeasible subproblem feasible */
+        if (level == STATE_SOFT || (level == TERMINAL_SOFT && within_state_limits)) {
+            /* Relinearizing does not make an infeasible subproblem feasible; it only corrects
+               a relaxed plan whose nonlinear rollout leaves the state limits. */
+            break;
         }
     }
     /* The rungs below a certified plan. */
@@ -151,7 +173,9 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     }
     copy(NU, u, ws->previous_u);
     ws->has_previous = 1;
-    ws->has_plan = solved; /* none solved: the next sample starts again from the CTC plan */
+    /* RTI continuation: when none was solved, ws->plan and the working set stay those of this
+       sample's linearization, which the next sample shifts and solves again. */
+    ws->has_plan = 1;
     if (info != 0) {
         info->status = status;
         info->qp_solves = ws->trace_count;

@@ -165,12 +165,13 @@ def workspace_layout(lay: Layout) -> Struct:
         f"The layout of {n}_workspace (internal: it changes without notice). Set up by "
         f"{n}_init; the tests read it."), (
         Field("int", "initialized", doc=f"{INITIALIZED_MARK:#x} once {n}_init has run"),
-        Field("int", "has_plan", doc="plan holds the last QP plan (the warm start)"),
+        Field("int", "has_plan", doc="plan holds the plan to continue from (warm start)"),
         Field(r, "plan", (NZd,), "torques u_0..u_{N-1}, N m, row by row"),
         Field("int", "active_size", doc="working set of the last QP (warm start)"),
         Field("int", "active_constraint", (NZd,), "constraint numbers, c_runtime/qp/qp.h"),
         Field("int", "active_side", (NZd,), "-1 lower, +1 upper"),
         Field(r, "lam", doc="the terminal ellipsoid's multiplier of the last subproblem"),
+        Field("int", "start_level", doc="relaxation level the next subproblem starts at"),
         Field("int", "has_certified", doc="certified_plan is valid for certified_eta_d"),
         Field(r, "certified_plan", (NZd,), "last certified plan, shifted every sample"),
         Field(r, "certified_eta_d", (three,), "set point it was certified for"),
@@ -223,7 +224,7 @@ def workspace_layout(lay: Layout) -> Struct:
         trace("int", "trace_iterations", "active-set iterations per subproblem"),
         trace("int", "trace_multiplier_steps", "multiplier steps per subproblem"),
         trace("int", "trace_certified", "1 if the plan passed the check, -1 if unchecked"),
-        trace("int", "trace_soft", "1 for the soft (exact-penalty) subproblem"),
+        trace("int", "trace_soft", "relaxation level: 0 hard, 1 terminal soft, 2 state soft"),
         trace(r, "trace_lam", "ellipsoid multiplier per subproblem"),
         trace(r, "trace_terminal_ratio", "terminal ratio of the check"),
         *(_observer_fields(lay) if lay.disturbance else ()),

@@ -9,9 +9,10 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    model and check (12b)-(12c) (plan_check.py); while it is not certified, relinearize along
    the new plan from the measured state and solve again, at most rti.max_linearizations
    subproblems in all;
-   When a subproblem has no solution (the OCP is infeasible, errata 9), its exact-penalty
-   version (rti_subproblem.soft_qcqp) gives the least-violation plan instead, and the
-   relinearization stops there;
+   When a subproblem has no solution (the OCP is infeasible, errata 9), the terminal set is
+   relaxed first, the state rows kept (TERMINAL_SOFT); only when the state rows cannot be met
+   either, their exact-penalty version (subproblem.soft_qcqp, STATE_SOFT) gives the
+   least-violation plan; the relinearization stops there;
 3. the fallback ladder (statuses.py): a certified plan (status 0); else the previous
    certified plan, shifted, with u_CTC appended, while the set point is unchanged (status 1);
    else the last subproblem's plan, uncertified (status 2); else the saturated CTC law
@@ -42,8 +43,10 @@ from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
 from attitude_nmpc.problem.observer import observe
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
-from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, Linearization,
-    QcqpData, SubproblemData, feedback_qp, linearize, net_torque, soft_qcqp)
+from attitude_nmpc.problem.subproblem import (HARD, QCQP_TOLERANCE, ROWS_PER_STAGE, STATE_SOFT,
+                                              TERMINAL_SOFT, Linearization, QcqpData,
+                                              SubproblemData, feedback_qp, linearize, net_torque,
+                                              soft_qcqp)
 from attitude_nmpc.controllers.base import StepResult
 
 
@@ -51,10 +54,15 @@ from attitude_nmpc.controllers.base import StepResult
 class Subproblem:
     """One linearization and its QP solve, kept for comparison with the C code."""
 
-    qcqp: QcqpData
+    qcqp: QcqpData  # the problem of result
     result: qp.QCQPResult
     check: PlanCheck | None
-    failed_hard: qp.QCQPResult | None  # the hard subproblem's failed solve, if result is soft
+    level: int  # HARD, TERMINAL_SOFT or STATE_SOFT: which constraints result relaxed
+    failed: list[qp.QCQPResult]  # the failed solves at the levels before, in order
+
+    def solves(self) -> list[qp.QCQPResult]:
+        """Every QCQP solved for this linearization, in order."""
+        return self.failed + [self.result]
 
 
 @dataclass
@@ -70,6 +78,10 @@ class RtiTrace:
     cost_increase: bool = False  # certified plan costlier than the shifted candidate
     disturbance: np.ndarray | None = None  # the estimate d_hat used (None: no table)
     disturbance_reset: bool = False  # the estimate was not finite and was reset to zero
+
+
+def _add(spent: tuple[int, int], result: qp.QCQPResult) -> tuple[int, int]:
+    return spent[0] + result.iterations, spent[1] + result.multiplier_steps
 
 
 def shift_working_set(active: qp.WorkingSet, N: int) -> qp.WorkingSet:
@@ -105,6 +117,7 @@ class PythonRtiController:
         self.plan: np.ndarray | None = None  # last QP plan (N x 3), warm start
         self.active = qp.WorkingSet()
         self.lam = 0.0  # the terminal ellipsoid's multiplier of the last subproblem
+        self.start_level = HARD  # the relaxation level the next subproblem starts at
         self.certified_plan: np.ndarray | None = None  # shifted each sample
         self.certified_eta_d: np.ndarray | None = None
         self.prev_x: np.ndarray | None = None
@@ -150,13 +163,15 @@ class PythonRtiController:
         return self.certified_plan is not None and np.array_equal(self.certified_eta_d, eta_d)
 
     def solve(self, sub: QcqpData, warm_start: qp.WorkingSet, lam_start: float,
-              lam_max: float) -> qp.QCQPResult:
+              lam_max: float, spent: tuple[int, int] = (0, 0)) -> qp.QCQPResult:
+        """The QCQP with what is left of the step's budget, after `spent` = (active-set
+        iterations, multiplier steps) of the step's earlier solves."""
         rti = self.config.rti
         return qp.solve_qcqp(
             qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub),
             sub.Lq, sub.cq, 1.0, warm_start=warm_start, lam_start=lam_start, lam_max=lam_max,
-            max_iterations=rti.qp_max_iterations,
-            max_multiplier_steps=rti.multiplier_iterations,
+            max_iterations=rti.qp_max_iterations - spent[0],
+            max_multiplier_steps=rti.multiplier_iterations - spent[1],
             tolerance=QCQP_TOLERANCE["double"])
 
     # -- the two RTI phases --------------------------------------------------------------
@@ -196,28 +211,44 @@ class PythonRtiController:
         lin, self.linearization = self.linearization, None  # used by this sample
         applied = None
         solved = False  # a subproblem's plan is in self.plan
+        spent = (0, 0)  # the step's budget used: active-set iterations, multiplier steps
         for j in range(rti.max_linearizations):
             if j > 0:
                 lin = linearize(self.model, self.data, x, self.plan, self.d_hat)
             sub = feedback_qp(self.data, lin, x, eta_d, eps, self.d_hat)
-            result = self.solve(sub, self.active, self.lam, np.inf)
-            failed_hard = None
-            soft = result.status not in (qp.SOLVED, qp.INEXACT)
-            if soft:
-                failed_hard = result
-                sub = soft_qcqp(self.data, sub)
-                result = self.solve(sub, qp.WorkingSet(), 0.0, self.data.terminal_penalty)
-            record = Subproblem(sub, result, None, failed_hard)
+            record = None
+            # State limits first: the terminal set is relaxed alone (same rows, same warm
+            # start), the state rows only when they cannot be met either.
+            for level in range(self.start_level, STATE_SOFT + 1):
+                failed = record.failed + [record.result] if record else []
+                if level == STATE_SOFT:
+                    problem = soft_qcqp(self.data, sub)
+                    result = self.solve(problem, qp.WorkingSet(), 0.0,
+                                        self.data.terminal_penalty, spent)
+                else:
+                    problem = sub
+                    result = self.solve(sub, self.active, self.lam, np.inf if level == HARD
+                                        else self.data.terminal_penalty, spent)
+                spent = _add(spent, result)
+                record = Subproblem(problem, result, None, level, failed)
+                if result.status in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
+                    break
+            soft = record.level != HARD
             trace.subproblems.append(record)
             if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
                 break
-            if soft:
+            if record.level == STATE_SOFT:
                 # The soft QP's working set does not fit the hard QP: the next one starts cold.
                 self.active, self.lam = qp.WorkingSet(), 0.0
                 trace.state_slack = float(result.z[self.data.nz])
-                trace.terminal_slack = max(float(result.h), 0.0)
             else:
                 self.active, self.lam = result.qp.active, result.lam
+            if soft:
+                trace.terminal_slack = max(float(result.h), 0.0)
+            # RTI continuation: while the terminal set stays out of reach, the next subproblem
+            # starts relaxed (it still returns the hard solution when one exists with an
+            # ellipsoid multiplier below the cap).
+            self.start_level = TERMINAL_SOFT if soft and result.h > 0.0 else HARD
             z = np.clip(result.z[:self.data.nz], -1.0, 1.0)
             self.plan = z.reshape(self.data.N, NU) * self.u_max
             solved = True
@@ -234,8 +265,11 @@ class PythonRtiController:
                 self.certified_plan = self.plan.copy()
                 self.certified_eta_d = eta_d.copy()
                 break
-            if soft:
-                break  # relinearizing does not make an infeasible subproblem feasible
+            if record.level == STATE_SOFT or (soft and record.check.angle_ratio <= 1.0
+                                              and record.check.rate_ratio <= 1.0):
+                # Relinearizing does not make an infeasible subproblem feasible; it only
+                # corrects a relaxed plan whose nonlinear rollout leaves the state limits.
+                break
 
         if applied is None:
             if self.certified_for(eta_d):
@@ -250,7 +284,8 @@ class PythonRtiController:
                 else:
                     applied = self.saturated_ctc(x, eta_d)
                     trace.status = statuses.FALLBACK_CTC
-                    self.plan = None  # the next sample starts again from the CTC plan
+                    # RTI continuation: self.plan and self.active stay those of this
+                    # sample's linearization, which the next sample shifts and solves again.
         # NaN only comes from a state far outside the model's domain (W singular): 0 then.
         u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
         trace.u = u
@@ -270,12 +305,10 @@ class PythonRtiController:
             u=u, status=trace.status, eps=trace.eps, solve_us=elapsed,
             qp_solves=len(trace.subproblems),
             details={
-                "qp_iterations": sum(s.result.iterations + (s.failed_hard.iterations
-                                                            if s.failed_hard else 0)
-                                     for s in trace.subproblems),
-                "multiplier_steps": sum(s.result.multiplier_steps + (
-                    s.failed_hard.multiplier_steps if s.failed_hard else 0)
-                    for s in trace.subproblems),
+                "qp_iterations": sum(r.iterations for s in trace.subproblems
+                                     for r in s.solves()),
+                "multiplier_steps": sum(r.multiplier_steps for s in trace.subproblems
+                                        for r in s.solves()),
                 "cost": cost,
                 "state_slack": trace.state_slack,
                 "terminal_slack": trace.terminal_slack,

@@ -2,8 +2,9 @@
 observer (issue 12): python-rti's torques bit for bit, and the generated controller's
 rendered files (headers, model, README, CMake) byte for byte.
 
-The digests were taken at commit 655850b (main before the observer) on this code path;
-change them only with a deliberate change of the nominal controller, and say so.
+The torque digest was taken at commit 655850b (main before the observer); the rendered files'
+digest after the step budget of issue 11 (the workspace's start_level, the per-step budget
+constants). Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
 
@@ -23,7 +24,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "7dac2255ebd8a17f9c2451b7a018f1ab3a9bb4d51e087dfc939cb98acbb4d4e4"
+RENDERED_DIGEST = "11420f7bbdfb05130be7063fe264f4094d332954a23eccf77cef90e3daa819e3"
 
 
 def test_python_rti_torques_are_bit_identical():

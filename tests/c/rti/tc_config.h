@@ -39,7 +39,7 @@ typedef double tc_real;
    api.c checks at compile time that they suffice */
 #define TC_SOLVER_STORAGE 543
 #if TC_SINGLE_PRECISION
-#define TC_NOMINAL_WORKSPACE_BYTES 5140
+#define TC_NOMINAL_WORKSPACE_BYTES 5144
 #define TC_OBSERVER_BYTES 68 /* 2 ints and 15 reals */
 #else
 #define TC_NOMINAL_WORKSPACE_BYTES 10160
