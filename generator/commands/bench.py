@@ -1,4 +1,4 @@
-"""`attitude-nmpc bench`: host timing of the generated controller (benchmark.py)."""
+"""`attitude-nmpc bench`: host timing of the generated controller (verify/bench_<backend>.py)."""
 from __future__ import annotations
 
 import argparse

@@ -10,11 +10,13 @@ from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error
 from attitude_nmpc.config import load_config
 
 DESCRIPTION = """\
-Generate the C controller of a configuration into DIR: <name>.h (the API), <name>_config.h
-(dimensions, real type, constants), <name>.c, the CasADi stage functions <name>_model.c/.h,
-the QP runtime, a CMakeLists.txt with a static library target <name>, and a README. It needs
-nothing but a C99 compiler and libm. Existing files of the same names are replaced; nothing
-else in DIR is touched.
+Generate the C controller of a configuration into DIR: <name>.h (the API, with an opaque
+workspace), <name>_config.h (dimensions, real type, constants), <name>_internal.h (the
+workspace's layout), the CasADi model <name>_model.c/.h with its typed calls, the hand-written
+controller and QP runtime (c_runtime/), a CMakeLists.txt with a static library target <name>,
+and a README. The rti backend needs nothing but a C99 compiler and libm; the ipopt backend
+(double only) links Ipopt. Existing files of the same names are replaced; nothing else in DIR
+is touched.
 
 A design that `attitude-nmpc design` does not certify (a failing certificate, or limits that
 leave no terminal set, with a [disturbance] table those of the torque left for control) is
