@@ -186,7 +186,10 @@ def test_the_report_adds_up(two_workers, config):
                                          "ratio": r["max_constraint_ratio"][worst]}
         assert r["status_shares"] == {c: n / r["steps_completed"]
                                       for c, n in r["status_counts"].items()}
-        assert r["max_steady_state_offset_deg"] == max(r["steady_state_offset_deg"])
+        if r["steady_state_offset_deg"]:
+            assert r["max_steady_state_offset_deg"] == max(r["steady_state_offset_deg"])
+        else:  # stopped before the end of its first hold: no steady state to measure
+            assert r["diverged"] and r["max_steady_state_offset_deg"] is None
         assert r["overload"] is False and r["parameters"]["disturbance"] == [0.0, 0.0, 0.0]
     completed = sum(r["steps_completed"] for r in runs)
     assert a["steps"] == completed
@@ -208,7 +211,9 @@ def test_the_report_adds_up(two_workers, config):
     assert split["with_delay"]["runs"] == sum(r["parameters"]["input_delay"] for r in runs)
     top = max(runs, key=lambda r: r["worst_constraint"]["ratio"])
     assert a["worst_constraint"] == {**top["worst_constraint"], "run": top["index"]}
-    offsets = [r["max_steady_state_offset_deg"] for r in runs]
+    # a run that stopped before the end of its first hold has no offset: it counts as diverged
+    offsets = [r["max_steady_state_offset_deg"] for r in runs
+               if r["max_steady_state_offset_deg"] is not None]
     assert a["steady_state_offset_deg"]["p95"] == pytest.approx(np.percentile(offsets, 95),
                                                                 rel=1e-12)
     assert a["actuator_lag"] == campaign.lag_margin(runs)
