@@ -15,6 +15,8 @@ from typing import Any
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 TERMINAL_WEIGHTS = ("continuous", "discrete")
+# Keys of earlier versions: a file that still uses one is told the new name.
+RENAMED_KEYS = {"rti.multiplier_iterations": "rti.multiplier_steps"}
 
 
 class ConfigError(ValueError):
@@ -99,7 +101,7 @@ class RtiSettings:
     terminal_backoff: float = field(default=1e-3, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
     # 1-D search steps on the ellipsoid multiplier per step at most
-    multiplier_iterations: int = field(default=4, metadata=_key(
+    multiplier_steps: int = field(default=4, metadata=_key(
         "integer", 0, *_within(1, 200, "must be in [1, 200]")))
     # Exact-penalty (L1) weights of the relaxed subproblems, solved when the hard one is
     # infeasible (docs/method.md §8.10): per unit of state-bound violation (the slack, in
@@ -205,7 +207,10 @@ class _Table:
     def reject_unknown(self):
         for name in self.data:
             if name not in self.used:
-                raise ConfigError(self.key(name), self.data[name], "unknown key", self.source)
+                renamed = RENAMED_KEYS.get(self.key(name))
+                raise ConfigError(self.key(name), self.data[name],
+                                  f"renamed to {renamed}" if renamed else "unknown key",
+                                  self.source)
 
     def read(self, cls):
         """An instance of the dataclass cls, each field read as its metadata (_key) says,

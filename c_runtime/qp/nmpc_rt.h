@@ -58,13 +58,13 @@
 typedef float nmpc_rt_real;
 #define NMPC_RT_SQRT(x) sqrtf(x)
 #define NMPC_RT_FABS(x) fabsf(x)
-#define NMPC_RT_EPS FLT_EPSILON
+#define NMPC_RT_MACHINE_EPS FLT_EPSILON
 #define NMPC_RT_LITERAL(x) x##f
 #else
 typedef double nmpc_rt_real;
 #define NMPC_RT_SQRT(x) sqrt(x)
 #define NMPC_RT_FABS(x) fabs(x)
-#define NMPC_RT_EPS DBL_EPSILON
+#define NMPC_RT_MACHINE_EPS DBL_EPSILON
 #define NMPC_RT_LITERAL(x) x
 #endif
 
@@ -90,8 +90,8 @@ typedef double nmpc_rt_real;
  *         a dual step coefficient r_j counts as positive only above the same relative size.
  *   PD:   H is not positive definite when a Cholesky pivot is below PD times the diagonal.
  */
-#define NMPC_RT_QP_FEAS_TOL (NMPC_RT_LITERAL(256.0) * NMPC_RT_EPS)
-#define NMPC_RT_QP_DEP_TOL (NMPC_RT_LITERAL(1024.0) * NMPC_RT_EPS)
-#define NMPC_RT_QP_PD_TOL (NMPC_RT_LITERAL(16.0) * NMPC_RT_EPS)
+#define NMPC_RT_QP_FEAS_TOL (NMPC_RT_LITERAL(256.0) * NMPC_RT_MACHINE_EPS)
+#define NMPC_RT_QP_DEP_TOL (NMPC_RT_LITERAL(1024.0) * NMPC_RT_MACHINE_EPS)
+#define NMPC_RT_QP_PD_TOL (NMPC_RT_LITERAL(16.0) * NMPC_RT_MACHINE_EPS)
 
 #endif /* NMPC_RT_H */

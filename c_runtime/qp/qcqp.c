@@ -18,7 +18,7 @@
    errors of about n eps |M|^2 <= n eps trace(K), so below that s (and a Newton step from
    it) is rounding noise, e.g. when the active constraints pin Lq z and only K's rounding
    errors respond to mu. */
-#define NMPC_RT_QCQP_SLOPE_TOL (NMPC_RT_LITERAL(256.0) * NMPC_RT_EPS)
+#define NMPC_RT_QCQP_SLOPE_TOL (NMPC_RT_LITERAL(256.0) * NMPC_RT_MACHINE_EPS)
 
 static int finite_real(nmpc_rt_real x)
 {
@@ -484,7 +484,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         if (steps >= max_multiplier_steps) {
             break;
         }
-        if (lo_known && hi_known && hi - lo <= NMPC_RT_SQRT(NMPC_RT_EPS) * hi) {
+        if (lo_known && hi_known && hi - lo <= NMPC_RT_SQRT(NMPC_RT_MACHINE_EPS) * hi) {
             break; /* the bracket is at the rounding noise of h: no further progress */
         }
 

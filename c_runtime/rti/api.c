@@ -121,7 +121,7 @@ static int refuse(int status, real u[NU], info_t *info)
         info->terminal_ratio = (real)NAN;
         info->state_slack = LIT(0.0);
         info->terminal_slack = LIT(0.0);
-        info->cost_increase = 0;
+        info->cost_decrease_failed = 0;
 #ifdef NMPC_RTI_DISTURBANCE
         fill(NU, LIT(0.0), info->disturbance);
         info->disturbance_reset = 0;
@@ -167,7 +167,7 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
         ws->qp_A[2 * i][NZ] = LIT(-1.0);
         ws->qp_A[2 * i + 1][NZ] = LIT(1.0);
     }
-    for (i = 0; i < NP; ++i) {
+    for (i = 0; i < NELLIPSOID; ++i) {
         ws->Lq[i][NZ] = LIT(0.0);
     }
     ws->initialized = INITIALIZED;

@@ -53,9 +53,9 @@ static void advance(workspace *ws, int k, int j, const real V[NX * NU], real V_n
 
 static void terminal(workspace *ws, int j, const real V[NX * NU])
 {
-    real *TV[NP], *H_block[NU], *rows[ROWS_PER_STAGE];
+    real *TV[NELLIPSOID], *H_block[NU], *rows[ROWS_PER_STAGE];
     int a;
-    for (a = 0; a < NP; ++a) {
+    for (a = 0; a < NELLIPSOID; ++a) {
         TV[a] = &ws->Lq[a][NU * j];
     }
     for (a = 0; a < NU; ++a) {

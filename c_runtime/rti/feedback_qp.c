@@ -125,7 +125,7 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
 
     /* The terminal set (30), scaled by its tightened radius: ||Lq z + cq||^2 <= 1. */
     radius = eps * NMPC_CONFIG(SQRT_TIGHTENING);
-    for (i = 0; i < NP; ++i) {
+    for (i = 0; i < NELLIPSOID; ++i) {
         real s = LIT(0.0);
         for (j = 0; j < NZ; ++j) {
             ws->Lq[i][j] = ws->Lq[i][j] / radius;
@@ -171,7 +171,7 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     qp.A = &ws->qp_A[0][0];
     qp.lb = ws->lb;
     qp.ub = ws->ub;
-    ellipsoid.p = NP;
+    ellipsoid.p = NELLIPSOID;
     ellipsoid.Lq = &ws->Lq[0][0];
     ellipsoid.ldl = SOFT_NZ;
     ellipsoid.cq = ws->cq;

@@ -71,7 +71,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     real eps, terminal_ratio = (real)NAN, cost = (real)NAN;
     real state_slack = LIT(0.0), terminal_slack = LIT(0.0);
     int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, solved = 0;
-    int cost_increase = 0, within_state_limits = 0;
+    int cost_decrease_failed = 0, within_state_limits = 0;
     int j, i;
     for (i = 0; i < NX; ++i) {
         x_e[i] = i < 3 ? eta_d[i] : LIT(0.0);
@@ -98,7 +98,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         for (;;) {
             qp_status = NMPC_RT(rti_solve_subproblem)(
                 ws, level, NMPC_CONFIG(QP_MAX_ITERATIONS) - qp_iterations,
-                NMPC_CONFIG(MULTIPLIER_ITERATIONS) - multiplier_steps);
+                NMPC_CONFIG(MULTIPLIER_STEPS) - multiplier_steps);
             qp_iterations += result->iterations;
             multiplier_steps += result->multiplier_steps;
             if (level == STATE_SOFT || has_solution(qp_status)) {
@@ -137,7 +137,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             applied = ws->plan;
             status = NMPC_CONFIG(STATUS_CERTIFIED);
             if (NMPC_RT(rti_certified_for)(ws, eta_d)) {
-                cost_increase = cost > NMPC_RT(rti_candidate_cost)(ws, x, x_e, eta_d);
+                cost_decrease_failed = cost > NMPC_RT(rti_candidate_cost)(ws, x, x_e, eta_d);
             }
             copy(NZ, ws->plan, ws->certified_plan);
             copy(3, eta_d, ws->certified_eta_d);
@@ -188,7 +188,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         info->terminal_ratio = terminal_ratio;
         info->state_slack = state_slack;
         info->terminal_slack = terminal_slack;
-        info->cost_increase = cost_increase;
+        info->cost_decrease_failed = cost_decrease_failed;
 #ifdef NMPC_RTI_DISTURBANCE
         copy(NU, ws->disturbance, info->disturbance);
         info->disturbance_reset = ws->disturbance_reset;

@@ -36,11 +36,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
-import jinja2
 import numpy as np
 
 from attitude_nmpc import __version__
 from attitude_nmpc import statuses
+from attitude_nmpc.codegen import jinja
 from attitude_nmpc.codegen.c_declarations import (Api, Dim, EnumMember, Field, Function,
                                                   Parameter, Struct)
 from attitude_nmpc.codegen import shared_api
@@ -52,7 +52,7 @@ from attitude_nmpc.problem.ipopt_options import NOT_SOLVED, ipopt_options
 from attitude_nmpc.design.procedure import design as run_design
 from attitude_nmpc.problem.model import NU, NX, build_model
 from attitude_nmpc.problem.ocp import CERTIFY_TOL, NP, Ocp, build_ocp
-from attitude_nmpc.resources import c_runtime_dir, templates_dir
+from attitude_nmpc.resources import c_runtime_dir
 
 # ws->initialized holds this after <name>_init (as in the RTI controller).
 INITIALIZED_MARK = 0x49504F50  # "IPOP"
@@ -372,13 +372,6 @@ def calls(name: str, functions: list[CasadiFunction]) -> list[Call]:
     return made
 
 
-def environment() -> jinja2.Environment:
-    """The templates of templates/, rendered strictly (an unknown name is an error)."""
-    return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(templates_dir())), undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
-
-
 def runtime_files() -> list[Path]:
     """The Ipopt backend's hand-written C, copied into every such controller:
     c_runtime/ipopt/*.c and *.h."""
@@ -443,7 +436,7 @@ def build(config: Config, name: str) -> Generated:
         "statuses": status_members(lay), "sources": sources,
         "tol": config.ipopt.tol, "max_iter": config.ipopt.max_iter,
     }
-    env = environment()
+    env = jinja.environment()
     rendered = {
         f"{name}.h": "controller.h.j2", f"{name}_config.h": "config.h.j2",
         f"{name}_internal.h": "internal.h.j2", f"{name}_nlp_calls.h": "nlp_calls.h.j2",

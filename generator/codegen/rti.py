@@ -28,10 +28,10 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 from attitude_nmpc import __version__
+from attitude_nmpc.codegen import jinja
 from attitude_nmpc.codegen import stage_functions
 from attitude_nmpc import statuses
 from attitude_nmpc.codegen.c_declarations import (Api, Dim, EnumMember, Field, Function,
@@ -43,7 +43,7 @@ from attitude_nmpc.config import NAME_PATTERN, Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.model import NU, NX, Model, build_model
-from attitude_nmpc.resources import c_runtime_dir, templates_dir
+from attitude_nmpc.resources import c_runtime_dir
 from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, SLACK_HESSIAN,
                                               SubproblemData)
 
@@ -273,7 +273,7 @@ def api(lay: Layout) -> Api:
               doc="slack of the soft subproblem's state rows (units of the bounds); 0 if hard"),
         Field(r, "terminal_slack",
               doc="its terminal violation ||Lq z + cq||^2 - 1 (> 0), 0 if hard or met"),
-        Field("int", "cost_increase",
+        Field("int", "cost_decrease_failed",
               doc="1: the certified plan costs more than the shifted previous one"),
         *((Field(r, "disturbance", (NUd,),
                  doc="d_hat, N m: the estimate of the disturbance torque used this step"),
@@ -401,12 +401,6 @@ def _observer_constants(design: Design, precision: str) -> list[tuple[str, str, 
     ]
 
 
-def _environment() -> jinja2.Environment:
-    return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(templates_dir())), undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
-
-
 def render(config: Config, name: str, precision: str, design: Design | None = None,
            model: Model | None = None) -> dict[str, str]:
     """The generated files (name -> text), the runtime copy excepted."""
@@ -432,7 +426,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "max_linearizations": lay.max_linearizations,
         "input_delay_steps": config.controller.input_delay_steps,
         "qp_max_iterations": config.rti.qp_max_iterations,
-        "multiplier_iterations": config.rti.multiplier_iterations,
+        "multiplier_steps": config.rti.multiplier_steps,
         "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",
         "workspace_bytes": workspace_size,
         "constants": constants(config, design, lay),
@@ -443,7 +437,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "workspace_kib": f"{workspace_size / 1024:.0f}",
         "disturbance": lay.disturbance,
     }
-    env = _environment()
+    env = jinja.environment()
     rendered = lambda template: env.get_template(f"rti/{template}").render(context)
     files = [
         (f"{name}.h", rendered("controller.h.j2")),

@@ -48,7 +48,7 @@ class CRtiController(GeneratedController):
                      "qp_status": int(info.qp_status),
                      "state_slack": float(info.state_slack),
                      "terminal_slack": float(info.terminal_slack),
-                     "cost_increase": float(info.cost_increase),
+                     "cost_decrease_failed": float(info.cost_decrease_failed),
                      **self._disturbance_details(info)})
 
     def _disturbance_details(self, info) -> dict:

@@ -26,7 +26,7 @@ and |u| <= u_max stays on the applied torque. Without the table none of this run
 
 A certified plan's cost (11) is also compared with that of the shifted previous certified
 plan, the candidate of the suboptimal-MPC stability argument; a higher cost is reported
-(details["cost_increase"]), not corrected.
+(details["cost_decrease_failed"]), not corrected.
 """
 from __future__ import annotations
 
@@ -75,7 +75,7 @@ class RtiTrace:
     u: np.ndarray | None = None
     state_slack: float = 0.0  # the soft subproblem's slack s (units of the state bounds)
     terminal_slack: float = 0.0  # its terminal violation, ||Lq z + cq||^2 - 1 when > 0
-    cost_increase: bool = False  # certified plan costlier than the shifted candidate
+    cost_decrease_failed: bool = False  # certified plan costlier than the shifted candidate
     disturbance: np.ndarray | None = None  # the estimate d_hat used (None: no table)
     disturbance_reset: bool = False  # the estimate was not finite and was reset to zero
 
@@ -171,7 +171,7 @@ class PythonRtiController:
             qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub),
             sub.Lq, sub.cq, 1.0, warm_start=warm_start, lam_start=lam_start, lam_max=lam_max,
             max_iterations=rti.qp_max_iterations - spent[0],
-            max_multiplier_steps=rti.multiplier_iterations - spent[1],
+            max_multiplier_steps=rti.multiplier_steps - spent[1],
             tolerance=QCQP_TOLERANCE["double"])
 
     # -- the two RTI phases --------------------------------------------------------------
@@ -261,7 +261,7 @@ class PythonRtiController:
                     candidate = self.shifted(self.certified_plan, x, eta_d)
                     cost = check_plan(self.model, self.config, self.design, x, candidate,
                                       eta_d, eps, self.d_hat).cost
-                    trace.cost_increase = record.check.cost > cost
+                    trace.cost_decrease_failed = record.check.cost > cost
                 self.certified_plan = self.plan.copy()
                 self.certified_eta_d = eta_d.copy()
                 break
@@ -312,7 +312,7 @@ class PythonRtiController:
                 "cost": cost,
                 "state_slack": trace.state_slack,
                 "terminal_slack": trace.terminal_slack,
-                "cost_increase": float(trace.cost_increase),
+                "cost_decrease_failed": float(trace.cost_decrease_failed),
                 **({} if trace.disturbance is None else {
                     "disturbance": trace.disturbance,
                     "disturbance_reset": float(trace.disturbance_reset)}),

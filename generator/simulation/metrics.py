@@ -103,8 +103,8 @@ def _rti_guarantees(tr: Trajectory) -> dict:
     out = {}
     if "disturbance" in tr.details:  # the estimate d_hat at the last step, N m
         out["final_disturbance"] = [float(v) for v in tr.details["disturbance"][-1]]
-    if "cost_increase" in tr.details:
-        out["cost_decrease_failures"] = int(np.nansum(tr.details["cost_increase"]))
+    if "cost_decrease_failed" in tr.details:
+        out["cost_decrease_failures"] = int(np.nansum(tr.details["cost_decrease_failed"]))
     for key in ("state_slack", "terminal_slack"):
         if key in tr.details:
             out[f"max_{key}"] = float(np.nanmax(tr.details[key]))

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from attitude_nmpc import statuses
+from attitude_nmpc.codegen import jinja
 from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import ipopt as codegen_ipopt
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
@@ -85,7 +86,7 @@ def bench_horizon(config: Config, steps: int, ipopt_steps: int, ipopt: IpoptInst
     build_s = time.perf_counter() - start
 
     harness = work / "bench_main.c"
-    template = codegen_ipopt.environment().get_template("ipopt/bench_main.c.j2")
+    template = jinja.environment().get_template("ipopt/bench_main.c.j2")
     harness.write_text(template.render(
         name=name, real=f"{name}_real", steps=trajectory.steps,
         x=_rows(trajectory.x_measured), eta_d=_rows(trajectory.eta_d)), encoding="utf-8")

@@ -23,16 +23,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
+from attitude_nmpc.codegen import jinja
 from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.registry import ControllerUnavailable, make_controller
-from attitude_nmpc.resources import templates_dir
 from attitude_nmpc.simulation.scenarios import by_name, paper
 
 PRECISIONS = ("double", "float")
@@ -96,12 +95,6 @@ class HorizonRun:
         return self.ipopt.step_us.mean / self.runs["double"].step_us.mean
 
 
-def _environment() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(templates_dir())),
-                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                              trim_blocks=True, lstrip_blocks=True, autoescape=False)
-
-
 def _rows(values: np.ndarray, precision: str) -> list[str]:
     return [codegen_rti.c_initializer(row, precision, per_line=len(row)) for row in values]
 
@@ -130,7 +123,7 @@ def time_precision(config: Config, precision: str, steps: int, work: Path,
 
     harness = work / f"harness_{precision}_{scenario}"
     harness.mkdir(exist_ok=True)
-    env = _environment()
+    env = jinja.environment()
     context = {"name": name, "real": f"{name}_real", "steps": trajectory.steps,
                "repeats": REPEATS,
                "x": _rows(trajectory.x_measured, precision),

@@ -216,3 +216,12 @@ def test_cli_reports_bad_config_in_one_line(tmp_path, text, reason):
     assert lines[0].startswith("attitude-nmpc: error: ")
     assert reason in lines[0]
     assert "Traceback" not in result.stderr
+
+
+def test_a_renamed_key_names_its_new_name(tmp_path):
+    path = tmp_path / "config.toml"
+    path.write_text(PAPER_TEXT + "\n[rti]\nmultiplier_iterations = 4\n", encoding="utf-8")
+    with pytest.raises(ConfigError) as error:
+        load_config(path)
+    assert str(error.value) == (f"{path}: rti.multiplier_iterations = 4: renamed to "
+                                "rti.multiplier_steps")

@@ -39,7 +39,7 @@ typedef struct {
     tc_real terminal_ratio; /* (x_N-x_e)'S(x_N-x_e)/eps^2 of the last checked plan */
     tc_real state_slack; /* slack of the soft subproblem's state rows (units of the bounds); 0 if hard */
     tc_real terminal_slack; /* its terminal violation ||Lq z + cq||^2 - 1 (> 0), 0 if hard or met */
-    int cost_increase; /* 1: the certified plan costs more than the shifted previous one */
+    int cost_decrease_failed; /* 1: the certified plan costs more than the shifted previous one */
 #ifdef TC_DISTURBANCE
     tc_real disturbance[TC_NU]; /* d_hat, N m: the estimate of the disturbance torque used this step */
     int disturbance_reset; /* 1: the estimate was not finite and was reset to zero this step */

@@ -34,7 +34,7 @@ typedef double tc_real;
 #if !defined(TC_QP_MAX_ITERATIONS)
 #define TC_QP_MAX_ITERATIONS 60
 #endif
-#define TC_MULTIPLIER_ITERATIONS 30
+#define TC_MULTIPLIER_STEPS 30
 /* codegen_rti._solver_storage(7, 16, 6) and the layout's size (codegen_rti.workspace_bytes);
    api.c checks at compile time that they suffice */
 #define TC_SOLVER_STORAGE 543

@@ -27,7 +27,7 @@
 
 /* Relative tolerance of a quantity computed two ways (recursions vs direct sums of a few
    dozen products of O(1) scaled numbers): 1000 eps (double 2e-13, float 1.2e-4). */
-#define RTOL (LIT(1000.0) * NMPC_RT_EPS)
+#define RTOL (LIT(1000.0) * NMPC_RT_MACHINE_EPS)
 
 static int failures = 0;
 static int checks = 0;

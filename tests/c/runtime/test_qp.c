@@ -19,7 +19,7 @@
 /* Residual tolerance: the problems below have cond(H) <= ~20 and entries O(1); a backward
    stable solve leaves KKT residuals of a few n eps relative. 100 n eps leaves room for the
    active-set updates (double: 3e-13, float: 2e-4) and still catches a wrong step. */
-#define KKT_TOL (NMPC_RT_LITERAL(100.0) * (nmpc_rt_real)N * NMPC_RT_EPS)
+#define KKT_TOL (NMPC_RT_LITERAL(100.0) * (nmpc_rt_real)N * NMPC_RT_MACHINE_EPS)
 
 static int failures = 0;
 static int checks = 0;
