@@ -189,7 +189,7 @@ static void test_condensing(void)
         }
     }
     /* the terminal set before feedback_qp: S_factor_T G_N (here S = I) */
-    for (i = 0; i < NP; ++i) {
+    for (i = 0; i < NELLIPSOID; ++i) {
         for (j = 0; j < NZ; ++j) {
             check(close_to(ws->Lq[i][j], G[N][i * NZ + j], ABS(G[N][i * NZ + j])), t,
                   "S_factor_T G_N", (double)(ws->Lq[i][j] - G[N][i * NZ + j]));
@@ -234,7 +234,7 @@ static void test_condensing(void)
     for (i = 0; i < NX; ++i) {
         e[i] = c[N][i] - x_e[i];
     }
-    for (i = 0; i < NP; ++i) { /* ||Lq z + cq|| <= 1: S_factor_T (x_N - x_e) / radius */
+    for (i = 0; i < NELLIPSOID; ++i) { /* ||Lq z + cq|| <= 1: S_factor_T (x_N - x_e) / radius */
         check(close_to(ws->cq[i], e[i] / radius, ABS(e[i] / radius) + LIT(1e-6)), t, "cq",
               (double)(ws->cq[i] - e[i] / radius));
         for (j = 0; j < NZ; ++j) {
