@@ -39,7 +39,7 @@
 
 /* On the target the controller must be single precision (generate --precision float): a
  * double one would run on the soft-float library. The host build also takes a double
- * controller, the yardstick of the float controller's precision (tests/test_target.py). */
+ * controller, the yardstick of the float controller's precision (tests/system/test_target.py). */
 #if FIRMWARE_REQUIRE_FLOAT
 typedef char controller_real_is_float[(sizeof(NMPC(real)) == sizeof(float)) ? 1 : -1];
 #endif

@@ -15,11 +15,12 @@ where H = 2 [sum_{k=1}^{N-1} G_k'Q G_k + blkdiag(U R U) + G_N'P G_N / delta], th
 discretized as delta sum_k l(x_k, u_k) + V(x_N). The preparation (linearize, condense, H) needs
 only the plan; the feedback (g, the bounds, the ellipsoid offset) needs x and eta_d.
 
-When that QP has no solution (the OCP is infeasible after a large set-point jump, errata 9),
-the constraints are relaxed in the order of their priority (docs/method.md §8.10): first the
-terminal set alone (TERMINAL_SOFT: the same QP, the ellipsoid's multiplier capped at rho_t, the
-state rows kept hard), and only if the state rows themselves cannot be met, the state rows
-too (STATE_SOFT), by the exact (L1) penalty of the state rows and the terminal set:
+When that QP has no solution (the OCP is infeasible after a large set-point jump,
+docs/method.md §6 item 9), the constraints are relaxed in the order of their priority
+(docs/method.md §8.10): first the terminal set alone (TERMINAL_SOFT: the same QP, the
+ellipsoid's multiplier capped at rho_t, the state rows kept hard), and only if the state rows
+themselves cannot be met, the state rows too (STATE_SOFT), by the exact (L1) penalty of the
+state rows and the terminal set:
     min 1/2 z'Hz + g'z + 1/2 sigma s^2 + rho_s s + rho_t max(0, ||Lq z + cq||^2 - 1)
     s.t. lbA - s <= A z <= ubA + s (each row split into its two sides), -1 <= z <= 1, s >= 0,
 with one slack s for all state rows (in units of their bounds) and the terminal violation

@@ -1,9 +1,9 @@
 """The closed loop: a controller (Controller protocol) drives the simulated vehicle (plant.py)
 through a scenario's set points, one sample at a time.
 
-Step k, at t = k delta: the plant is measured (x = [eta, eta_dot], errata 11), the controller
-returns a torque for eta_d(k), the plant holds the applied torque until t + delta. The
-Trajectory keeps, per step, the true state at t, the torque applied from t, and what the
+Step k, at t = k delta: the plant is measured (x = [eta, eta_dot], docs/method.md §6 item 11),
+the controller returns a torque for eta_d(k), the plant holds the applied torque until t +
+delta. The Trajectory keeps, per step, the true state at t, the torque applied from t, and what the
 controller reported.
 """
 from __future__ import annotations

@@ -4,9 +4,9 @@ Constraint checks are made on the true plant state at the sample instants and on
 actually applied. A step counts as a violation of a bound b when |value| > b (1 + tolerance),
 with a relative tolerance of 1e-6 by default: far above double round-off and the plant
 integrator's error (below 1e-10 per sample, plant.py), far below anything physical (1e-6 of
-5 deg is 5e-6 deg). Solver-tolerance overshoots such as IPOPT's (errata 9: 4e-6 on phi, 6e-6
-on u_psi) are therefore counted; `max_constraint_ratio` (max |value| / bound, raw, without
-tolerance) shows how large every overshoot is.
+5 deg is 5e-6 deg). Solver-tolerance overshoots such as IPOPT's (docs/method.md §6 item 9:
+4e-6 on phi, 6e-6 on u_psi) are therefore counted; `max_constraint_ratio` (max |value| /
+bound, raw, without tolerance) shows how large every overshoot is.
 """
 from __future__ import annotations
 

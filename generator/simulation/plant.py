@@ -11,7 +11,7 @@ body torque that no controller knows, is added to it. Integration: fixed-step RK
 sample, and the default 10 substeps (1 ms at delta = 10 ms) keep the error far below anything
 the controllers can see: against a DOP853 reference at rtol 1e-13 it is below 1e-10 rad or
 rad/s per sample within the paper's limits (5 deg, 2 rad/s, any admissible torque), and below
-1e-9 at 40 deg and 6 rad/s (tests/test_plant.py checks both and the fourth order). RK4 in
+1e-9 at 40 deg and 6 rad/s (tests/unit/test_plant.py checks both and the fourth order). RK4 in
 plain floats costs about 0.1 ms per sample, so a 1500-step run takes a fraction of a second
 of plant time; solve_ivp at that tolerance would take seconds.
 
@@ -24,11 +24,12 @@ the rigid body keeps RK4's fourth order (tests/unit/test_plant.py checks a lagge
 the closed-form response). The exponential enters omega through the stages as Simpson's rule,
 with a relative error of about (h / tau)^4 / 2880 per substep h: 2e-9 at tau = 20 ms, 6e-7 at
 5 ms, 4e-4 at 1 ms with the default h = 1 ms; for tau below h the error stays below the torque
-step held for h / 6 (raise `substeps` for such lags). u_a is part of the plant's state and starts at zero; tau = 0 is
-no lag, u_a = u_c.
+step held for h / 6 (raise `substeps` for such lags). u_a is part of the plant's state and
+starts at zero; tau = 0 is no lag, u_a = u_c.
 
-What the controller receives (errata 11) is x = [eta_meas, W^-1(eta_meas) omega_meas]: the
-angles and the gyro rates, each with optional Gaussian noise, converted to Euler-angle rates.
+What the controller receives (docs/method.md §6 item 11) is
+x = [eta_meas, W^-1(eta_meas) omega_meas]: the angles and the gyro rates, each with optional
+Gaussian noise, converted to Euler-angle rates.
 """
 from __future__ import annotations
 
@@ -167,7 +168,8 @@ class Plant:
         return np.array(euler_rates(self.state[0], self.state[1], self.state[3:]))
 
     def measure(self) -> np.ndarray:
-        """The controller's input x = [eta_meas, W^-1(eta_meas) omega_meas] (errata 11).
+        """The controller's input x = [eta_meas, W^-1(eta_meas) omega_meas] (docs/method.md
+        §6 item 11).
 
         Six standard normals are drawn at every call, whatever the noise levels, so that the
         gyro noise sequence of a seed does not depend on the angle noise level and back.
