@@ -21,6 +21,7 @@
  * Prints one line per failure and a summary; exits 1 on any failure.
  */
 #include "rti.h"
+#include "check.h"
 
 #include <stdio.h>
 #include <string.h>
@@ -29,17 +30,6 @@
    dozen products of O(1) scaled numbers): 1000 eps (double 2e-13, float 1.2e-4). */
 #define RTOL (LIT(1000.0) * NMPC_RT_MACHINE_EPS)
 
-static int failures = 0;
-static int checks = 0;
-
-static void check(int ok, const char *test, const char *what, double value)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        printf("FAIL %s: %s (%g)\n", test, what, value);
-    }
-}
 
 static int close_to(real a, real b, real scale)
 {

@@ -18,7 +18,7 @@ enable_testing()
 foreach(precision double float)
   add_executable(test_qp_${precision} test_qp.c ${RUNTIME_SOURCES})
   target_include_directories(test_qp_${precision} PRIVATE
-    ${CMAKE_CURRENT_SOURCE_DIR}/config_${precision} ${RUNTIME_DIR})
+    ${CMAKE_CURRENT_SOURCE_DIR}/config_${precision} ${CMAKE_CURRENT_SOURCE_DIR}/.. ${RUNTIME_DIR})
   target_compile_options(test_qp_${precision} PRIVATE
     -Wall -Wextra -Wpedantic -Wdouble-promotion -Werror)
   target_link_libraries(test_qp_${precision} PRIVATE m)

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "linalg.h"
+#include "check.h"
 #include "qcqp.h"
 
 #define N 15
@@ -21,17 +22,6 @@
    active-set updates (double: 3e-13, float: 2e-4) and still catches a wrong step. */
 #define KKT_TOL (NMPC_RT_LITERAL(100.0) * (nmpc_rt_real)N * NMPC_RT_MACHINE_EPS)
 
-static int failures = 0;
-static int checks = 0;
-
-static void check(int ok, const char *test, const char *what, double value)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        printf("FAIL %s: %s (%g)\n", test, what, value);
-    }
-}
 
 /* xorshift64*: deterministic uniform numbers in [-1, 1). */
 static unsigned long long rng_state = 0x9E3779B97F4A7C15ULL;
