@@ -15,14 +15,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define STR_(a) #a
-#define STR(a) STR_(a)
-#define API(suffix) CAT(CONTROLLER, suffix)
-#define CONST(suffix) CAT(CONTROLLER_UPPER, suffix)
-
-#include STR(CONTROLLER.h)
+#include "../controller_api.h"
 
 typedef API(_real) real;
 
