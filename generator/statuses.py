@@ -7,7 +7,8 @@ The fallback ladder of the RTI controllers (docs/method.md §9), the codes in it
 certified plan (0); else the previous certified plan, shifted, while the set point is
 unchanged (1); else the subproblem's plan, uncertified: the least-violation plan of the
 exact-penalty subproblem when the OCP is infeasible (2); else, when no subproblem could be
-solved, the saturated CTC law (3).
+solved, the fallback law (3): in the RTI controllers the CTC law that keeps the angle and
+rate limits (problem/fallback_law.py), in the Ipopt backend the saturated CTC law.
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ STATUSES = (
     Status(1, "FALLBACK_SHIFTED", "fallback: previous certified plan, shifted, applied"),
     Status(2, "FALLBACK_UNCERTIFIED", "fallback: uncertified plan applied (least violation of "
                                       "the constraints when the OCP is infeasible)"),
-    Status(3, "FALLBACK_CTC", "fallback: saturated computed-torque law applied"),
+    Status(3, "FALLBACK_CTC", "fallback: computed-torque law applied"),
 )
 
 # Bad input, returned by the generated C API only (the controller state is left unchanged).

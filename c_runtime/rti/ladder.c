@@ -9,7 +9,7 @@
  * least-violation plan). The relinearization stops after a relaxed plan unless its rollout
  * leaves the state limits (TERMINAL_SOFT only). Then the rungs: the certified plan, the last
  * certified plan shifted (same set point), the last subproblem's plan uncertified, the
- * saturated CTC law. The
+ * fallback law (fallback_law.c). The
  * applied torque is clipped: |u_i| <= u_max_i always.
  */
 #include "rti.h"
@@ -162,7 +162,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
                 applied = ws->plan;
                 status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
             } else {
-                saturated_ctc(ws, x, eta_d, fallback);
+                NMPC_RT(rti_fallback_law)(ws, x, eta_d, fallback);
                 applied = fallback;
                 status = NMPC_CONFIG(STATUS_FALLBACK_CTC);
             }

@@ -5,6 +5,7 @@
  *                    soft (exact-penalty) subproblem solved by the QCQP of c_runtime/qp/
  *     certificate.c  the nonlinear rollout of a plan and the test of (12b)-(12c); costs (11)
  *     ladder.c       the feedback's subproblems and the fallback ladder's rungs
+ *     fallback_law.c the law of the last rung: CTC that keeps the angle and rate limits
  *     api.c          <name>_init/prepare/feedback/step/..., the checks of the input, refusal
  *     observer.c     (c_runtime/rti_disturbance/, with a [disturbance] table only) the
  *                    disturbance observer's step (problem/observer.py)
@@ -200,6 +201,11 @@ int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX]
 real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
                                  const real eta_d[3]);
 int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);
+
+/* fallback_law.c: the torque of rung 3 at x for eta_d (less d_hat with a [disturbance]
+   table): |u_i| <= u_max_i, finite (docs/method.md §9). */
+void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real eta_d[3],
+                               real u[NU]);
 
 #ifdef NMPC_RTI_DISTURBANCE
 /* observer.c: d_hat from the measured x, the state measured at the last sample and the

@@ -42,6 +42,7 @@ from attitude_nmpc.codegen.casadi_c import PRECISIONS, CFunction, GeneratedModul
 from attitude_nmpc.config import NAME_PATTERN, Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.estimator import with_estimator
+from attitude_nmpc.problem.fallback_law import FallbackLaw
 from attitude_nmpc.problem.model import NU, NX, Model, build_model
 from attitude_nmpc.resources import c_runtime_dir
 from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, SLACK_HESSIAN,
@@ -344,6 +345,7 @@ def model_functions(lay: Layout, model: Model, data: SubproblemData) -> list[CFu
             CFunction(p + "rk4", model.rk4),
             CFunction(p + "rate_constraint", model.rate_constraint),
             CFunction(p + "ctc", model.ctc),
+            CFunction(p + "ctc_terms", model.ctc_terms),
             CFunction(p + "body_rates", model.body_rates),
             CFunction(p + "eta_dot_from_rates", model.eta_dot_from_rates)]
 
@@ -387,7 +389,23 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("TERMINAL_PENALTY", lit(data.terminal_penalty),
          "rho_t: cap of the ellipsoid multiplier in the soft subproblem"),
         ("SLACK_HESSIAN", lit(SLACK_HESSIAN), "quadratic weight of the slack"),
+        *_fallback_constants(FallbackLaw.from_design(config, design), p),
         *(_observer_constants(design, p) if lay.disturbance else ()),
+    ]
+
+
+def _fallback_constants(law: FallbackLaw, precision: str) -> list[tuple[str, str, str]]:
+    bound = lambda v: c_literal(v, precision, toward_zero=True)
+    return [
+        ("FALLBACK_ACCELERATION", c_initializer(law.acceleration, precision, toward_zero=True),
+         "a_i, rad/s^2: the fallback law's braking acceleration, |mu_i| <= a_i"),
+        ("FALLBACK_EMERGENCY_ACCELERATION",
+         c_initializer(law.emergency, precision, toward_zero=True),
+         "rad/s^2, its roll and pitch braking outside its viable set"),
+        ("FALLBACK_ANGLE_MAX", bound(law.angle_max), "rad, the angle limit the fallback keeps"),
+        ("FALLBACK_RATE_MAX", bound(law.rate_max), "rad/s, the body-rate limit it keeps"),
+        ("FALLBACK_YAW_RATE_MAX", bound(law.yaw_rate_max),
+         "rad/s, the yaw rate it keeps (its coupling into omega_x, omega_y)"),
     ]
 
 

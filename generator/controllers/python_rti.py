@@ -15,14 +15,15 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    gives the least-violation plan; the relinearization stops there;
 3. the fallback ladder (statuses.py): a certified plan (status 0); else the previous
    certified plan, shifted, with u_CTC appended, while the set point is unchanged (status 1);
-   else the last subproblem's plan, uncertified (status 2); else the saturated CTC law
-   (status 3). The torque is clipped to |u| <= u_max.
+   else the last subproblem's plan, uncertified (status 2); else the fallback law that keeps
+   the angle and rate limits (problem/fallback_law.py, status 3). The torque is clipped to
+   |u| <= u_max.
 
 With a [disturbance] table (offset-free MPC), each feedback first updates the estimate d_hat
 of the disturbance torque (observer.observe, from the measured state and the torque that acted
 over the last sample); the prediction sees u + d_hat with d_hat held over the horizon, the
-stage cost weighs u + d_hat, the terminal law and the fallback are u_CTC(x) - d_hat (saturated),
-and |u| <= u_max stays on the applied torque. Without the table none of this runs.
+stage cost weighs u + d_hat, the terminal law is u_CTC(x) - d_hat (saturated), the fallback
+law's torque is less d_hat too, and |u| <= u_max stays on the applied torque. Without the table none of this runs.
 
 A certified plan's cost (11) is also compared with that of the shifted previous certified
 plan, the candidate of the suboptimal-MPC stability argument; a higher cost is reported
@@ -40,6 +41,7 @@ from attitude_nmpc import statuses
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.estimator import with_estimator
+from attitude_nmpc.problem.fallback_law import FallbackLaw
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
 from attitude_nmpc.problem.observer import observe
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
@@ -110,6 +112,7 @@ class PythonRtiController:
         self.model = model or build_model(config, self.design)
         self.data = SubproblemData.from_design(config, self.design)
         self.u_max = np.array(config.constraints.torque_max, dtype=float)
+        self.fallback_law = FallbackLaw.from_design(config, self.design)
         self.last_trace: RtiTrace | None = None
         self.reset()
 
@@ -282,7 +285,7 @@ class PythonRtiController:
                     applied = self.plan[0]
                     trace.status = statuses.FALLBACK_UNCERTIFIED
                 else:
-                    applied = self.saturated_ctc(x, eta_d)
+                    applied = self.fallback_law.torque(self.model, x, eta_d, self.d_hat)
                     trace.status = statuses.FALLBACK_CTC
                     # RTI continuation: self.plan and self.active stay those of this
                     # sample's linearization, which the next sample shifts and solves again.

@@ -59,6 +59,7 @@ class Model:
 
     dynamics: ca.Function  # (x, u) -> x_dot, (9)
     ctc: ca.Function  # (x, eta_d) -> u_CTC, (7)-(8) with mu = K (x - x_e)
+    ctc_terms: ca.Function  # x -> (W, b): u = J W mu + b imposes eta_ddot = mu, (6)
     rk4: ca.Function  # (x, u) -> x+, one sample with u held
     rk4_jacobians: ca.Function  # (x, u) -> (x+, dx+/dx, dx+/du)
     body_rates: ca.Function  # x -> omega = W eta_dot
@@ -87,6 +88,8 @@ def build_model(config: Config, design: Design) -> Model:
     mu = ca.mtimes(ca.DM(design.K), x - x_e)
     u_ctc = ca.mtimes(J, ca.mtimes(W_matrix(eta), mu)) + ctc_bias(J, eta, eta_dot)
     ctc = ca.Function("ctc", [x, eta_d], [u_ctc], ["x", "eta_d"], ["u"])
+    ctc_terms = ca.Function("ctc_terms", [x], [W_matrix(eta), ctc_bias(J, eta, eta_dot)],
+                            ["x"], ["W", "b"])
 
     k1 = dynamics(x, u)
     k2 = dynamics(x + 0.5 * delta * k1, u)
@@ -109,7 +112,7 @@ def build_model(config: Config, design: Design) -> Model:
     eta_dot_from_rates = ca.Function("eta_dot_from_rates", [eta_d, omega],
                                      [ca.mtimes(W_inverse(eta_d), omega)],
                                      ["eta", "omega"], ["eta_dot"])
-    return Model(dynamics, ctc, rk4, rk4_jacobians, body_rates, rate_constraint,
+    return Model(dynamics, ctc, ctc_terms, rk4, rk4_jacobians, body_rates, rate_constraint,
                  eta_dot_from_rates, delta)
 
 

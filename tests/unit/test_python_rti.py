@@ -127,14 +127,18 @@ def test_fallback_ladder(config, monkeypatch):
     assert third.status == statuses.FALLBACK_UNCERTIFIED
     np.testing.assert_array_equal(third.u, controller.plan[0])
 
-    # No subproblem solves: the saturated CTC law (rung 4).
+    # No subproblem solves: the fallback law (status 3), here inside its viable set and short of
+    # its limits, so the CTC law itself (up to rounding of mu -> next rate -> mu).
     failed = dataclasses.replace(controller.solve(*_any_subproblem(controller, x1, new_eta_d)),
                                  status=qp.MAX_ITERATIONS)
     monkeypatch.setattr(controller, "solve", lambda *args: failed)
     fourth = controller.step(x1, new_eta_d)
     assert fourth.status == statuses.FALLBACK_CTC
+    np.testing.assert_array_equal(fourth.u, controller.fallback_law.torque(controller.model, x1,
+                                                                           new_eta_d))
     ctc = controller.model.ctc(x1, new_eta_d).full().ravel()
-    np.testing.assert_allclose(fourth.u, np.clip(ctc, -controller.u_max, controller.u_max))
+    np.testing.assert_allclose(fourth.u, np.clip(ctc, -controller.u_max, controller.u_max),
+                               rtol=1e-12, atol=1e-12 * controller.u_max.max())
     assert np.all(np.abs(fourth.u) <= controller.u_max)
 
 

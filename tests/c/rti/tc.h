@@ -16,7 +16,7 @@ extern "C" {
 typedef enum {
     TC_STATUS_CERTIFIED = 0, /* certified plan applied */
     TC_STATUS_FALLBACK_SHIFTED = 1, /* fallback: previous certified plan, shifted, applied */
-    TC_STATUS_FALLBACK_CTC = 2, /* fallback: saturated computed-torque law applied */
+    TC_STATUS_FALLBACK_CTC = 2, /* fallback: computed-torque law applied */
     TC_STATUS_FALLBACK_UNCERTIFIED = 3, /* fallback: uncertified plan applied (least violation of the constraints when the OCP is infeasible) */
     TC_STATUS_NULL_POINTER = -1, /* bad input: a NULL pointer argument */
     TC_STATUS_NON_FINITE_STATE = -2, /* bad input: the state x is not finite */

@@ -59,6 +59,9 @@ typedef double tc_real;
 /* the test model's CTC law: u = J (K_ANGLE (eta - eta_d) + K_RATE eta_dot) */
 #define TC_K_ANGLE TC_LIT(-20.0)
 #define TC_K_RATE TC_LIT(-8.0)
+/* K of (29), 3x6 row-major: [K_ANGLE I, K_RATE I] */
+#define TC_K {TC_K_ANGLE, 0, 0, TC_K_RATE, 0, 0, 0, TC_K_ANGLE, 0, 0, TC_K_RATE, 0, \
+              0, 0, TC_K_ANGLE, 0, 0, TC_K_RATE}
 #define TC_DIAGONAL6(a, b, c, d, e, f)                                                    \
     {a, 0, 0, 0, 0, 0, 0, b, 0, 0, 0, 0, 0, 0, c, 0, 0, 0, 0, 0, 0, d, 0, 0, 0, 0, 0, 0, e, \
      0, 0, 0, 0, 0, 0, f}
@@ -89,6 +92,14 @@ typedef double tc_real;
 #define TC_STATE_PENALTY TC_LIT(10000.0)
 #define TC_TERMINAL_PENALTY TC_LIT(0.1)
 #define TC_SLACK_HESSIAN TC_LIT(0.01)
+/* the fallback law (fallback_law.FallbackLaw.from_design's formulas): a_i = 0.4 u_max_i / J_i,
+   the emergency braking 0.9 u_max_i / J_i, the limits tightened by 2 %, the yaw rate
+   0.25 (0.98 RATE_MAX) / sin(ANGLE_MAX) */
+#define TC_FALLBACK_ACCELERATION {TC_LIT(0.8), TC_LIT(0.8), TC_LIT(0.2)}
+#define TC_FALLBACK_EMERGENCY_ACCELERATION {TC_LIT(1.8), TC_LIT(1.8)}
+#define TC_FALLBACK_ANGLE_MAX TC_LIT(0.098)
+#define TC_FALLBACK_RATE_MAX TC_LIT(0.98)
+#define TC_FALLBACK_YAW_RATE_MAX TC_LIT(2.45408810225052)
 /* the observer: L = (1 - p) G_0^-1 with G_0 = delta J^-1 (the test model's rate response to a
    torque) and p = exp(-10 delta); the bound d_max = u_max / 4 */
 #define TC_OBSERVER_GAIN {TC_LIT(0.0951625819640404), 0, 0, 0, TC_LIT(0.0951625819640404), 0, \

@@ -4,7 +4,7 @@
  * the Euler-angle double integrator, linear and exact,
  *     x_next = A x + B u,  A = [I, dt I; 0, I],  B = [dt^2/2 J^-1; dt J^-1],
  * body rates = Euler rates (omega_xy = x[3..4]), and the CTC law
- * u = J (K_ANGLE (eta - eta_d) + K_RATE eta_dot). The condensing kernels are the products of
+ * u = J (K_ANGLE (eta - eta_d) + K_RATE eta_dot) (its terms: W = I, b = 0). The condensing kernels are the products of
  * stage_functions.condensing_kernels written out by hand (matrices row-major).
  */
 #ifndef TC_MODEL_CALLS_H
@@ -162,6 +162,18 @@ static inline void model_ctc(const tc_real *x, const tc_real *eta_d, tc_real *u)
     int i;
     for (i = 0; i < TC_NU; ++i) {
         u[i] = inertia[i] * (TC_K_ANGLE * (x[i] - eta_d[i]) + TC_K_RATE * x[3 + i]);
+    }
+}
+
+static inline void model_ctc_terms(const tc_real *x, tc_real *W, tc_real *b)
+{ /* the test model's u = J mu: W = I, b = 0 */
+    int i;
+    (void)x;
+    for (i = 0; i < TC_NU * TC_NU; ++i) {
+        W[i] = i % (TC_NU + 1) == 0 ? TC_LIT(1.0) : 0;
+    }
+    for (i = 0; i < TC_NU; ++i) {
+        b[i] = 0;
     }
 }
 

@@ -10,7 +10,9 @@
  *   certificate  the terminal ratio, the cost (11) and the verdict of check_plan, and the
  *                candidate's cost, against rollouts x_{k+1} = A x_k + B u_k by hand;
  *   ladder       each rung: certified plan, shifted certified plan, uncertified plan,
- *                saturated CTC law (with its torque);
+ *                fallback law (with its torque);
+ *   fallback law closed loop of the test model under rung 3's law alone from a grid of its
+ *                viable set: the angle and rate limits kept, torques finite and bounded;
  *   API          refusal of NULL, non-finite input, a workspace never initialized, a set
  *                point out of range and absurd rates (u zeroed, info set, the workspace's
  *                bytes untouched, the next valid call unaffected); prepare + feedback = step;
@@ -379,26 +381,95 @@ static void test_ladder(void)
     const char *t = "ladder (no QP iterations)";
     const real eta_d[3] = {LIT(0.01), LIT(0.0), LIT(0.0)};
     const real x[NX] = {LIT(0.09), LIT(-0.05), LIT(0.2), LIT(0.5), LIT(0.3), LIT(-0.4)};
-    real u[NU], u_ctc[NU];
+    real u[NU], u_law[NU], u_ctc[NU];
     tc_info info;
     int i, status;
     check(tc_init(&storage) == 0, t, "init", 0);
     status = run(x, eta_d, u, &info);
-    check(status == TC_STATUS_FALLBACK_CTC, t, "saturated CTC law", status);
-    model_ctc(x, eta_d, u_ctc);
+    check(status == TC_STATUS_FALLBACK_CTC, t, "fallback law", status);
+    NMPC_RT(rti_fallback_law)(layout_of(&storage), x, eta_d, u_law);
     for (i = 0; i < NU; ++i) {
-        check(u[i] == clip(u_ctc[i], u_max[i]), t, "the CTC torque, clipped", (double)u[i]);
+        check(u[i] == u_law[i], t, "the fallback law's torque", (double)(u[i] - u_law[i]));
     }
-    check(ABS(u_ctc[0]) > u_max[0], t, "this CTC torque needs the clip", (double)u_ctc[0]);
-    /* RTI continuation: the sample's plan (here the CTC plan it started from) is kept, for
-       the next sample to shift and solve again. */
+    /* phi = 0.09 moving out at 0.5 rad/s cannot be stopped within the limit: the law brakes
+       with its emergency acceleration, mu = -1.8 (u = J mu on the test model). */
+    check(close_to(u[0], -LIT(0.01) * LIT(1.8), LIT(0.018)), t, "emergency braking on phi",
+          (double)u[0]);
+    /* RTI continuation: the sample's plan (here the saturated CTC plan it started from) is
+       kept, for the next sample to shift and solve again. */
+    model_ctc(x, eta_d, u_ctc);
     check(layout_of(&storage)->has_plan, t, "the plan is kept", 0);
     for (i = 0; i < NU; ++i) {
-        check(layout_of(&storage)->plan[i] == u[i], t, "the kept plan starts with the CTC torque",
+        check(layout_of(&storage)->plan[i] == clip(u_ctc[i], u_max[i]), t,
+              "the kept plan starts with the saturated CTC torque",
               (double)layout_of(&storage)->plan[i]);
     }
 }
 #endif
+
+/* ---- the fallback law ------------------------------------------------------------------- */
+
+/* The largest |v| toward the limit on the side of sign from angle p that the law's viable
+   set holds: the stopping point p + v |v| / (2 a) within FALLBACK_ANGLE_MAX, |v| within
+   FALLBACK_RATE_MAX. */
+static real viable_rate(real p, real sign, real a)
+{
+    const real room = TC_FALLBACK_ANGLE_MAX - sign * p;
+    const real v = NMPC_RT_SQRT(LIT(2.0) * a * (room > LIT(0.0) ? room : LIT(0.0)));
+    return sign * (v < TC_FALLBACK_RATE_MAX ? v : TC_FALLBACK_RATE_MAX);
+}
+
+/* From a grid of the law's viable set (angles across the range, rates up to the braking
+   bound toward either limit, the yaw rate at its bound, set points at +-95 % of the limit),
+   200 samples of the test model under the law alone keep |phi|, |theta| <= ANGLE_MAX and
+   |omega_x|, |omega_y| <= RATE_MAX (relative 1e-6), the torques finite and within bounds. On
+   the test model (a double integrator, W = I, b = 0) this is the exact statement of
+   docs/method.md §9. */
+static void test_fallback_law(void)
+{
+    const char *t = "fallback law";
+    static const real braking[NU] = TC_FALLBACK_ACCELERATION;
+    const real fractions[5] = {LIT(-1.0), LIT(-0.5), LIT(0.0), LIT(0.5), LIT(1.0)};
+    const real angle_bound = TC_ANGLE_MAX * (LIT(1.0) + LIT(1e-6));
+    const real rate_bound = TC_RATE_MAX * (LIT(1.0) + LIT(1e-6));
+    real worst_angle = LIT(0.0), worst_rate = LIT(0.0);
+    int a, b, k, i, bad_torque = 0;
+    check(tc_init(&storage) == 0, t, "init", 0);
+    for (a = 0; a < 45; ++a) {
+        for (b = 0; b < 45; ++b) {
+            const real p0 = TC_FALLBACK_ANGLE_MAX * (LIT(-1.0) + LIT(0.25) * (real)(a / 5));
+            const real p1 = TC_FALLBACK_ANGLE_MAX * (LIT(-1.0) + LIT(0.25) * (real)(b / 5));
+            const real f0 = fractions[a % 5], f1 = fractions[b % 5];
+            const real side = (a + b) % 2 == 0 ? LIT(1.0) : LIT(-1.0);
+            const real eta_d[3] = {LIT(0.095) * side, -LIT(0.095) * side, LIT(3.0) * side};
+            real x[NX], x_next[NX], u[NU];
+            x[0] = p0;
+            x[1] = p1;
+            x[2] = LIT(0.0);
+            x[3] = ABS(f0) * viable_rate(p0, f0 < LIT(0.0) ? -LIT(1.0) : LIT(1.0), braking[0]);
+            x[4] = ABS(f1) * viable_rate(p1, f1 < LIT(0.0) ? -LIT(1.0) : LIT(1.0), braking[1]);
+            x[5] = -side * TC_FALLBACK_YAW_RATE_MAX;
+            for (k = 0; k < 200; ++k) {
+                NMPC_RT(rti_fallback_law)(layout_of(&storage), x, eta_d, u);
+                for (i = 0; i < NU; ++i) {
+                    bad_torque += !(isfinite(u[i]) && ABS(u[i]) <= u_max[i]);
+                }
+                model_rk4(x, u, x_next);
+                copy(NX, x_next, x);
+                for (i = 0; i < 2; ++i) {
+                    worst_angle = ABS(x[i]) > worst_angle ? ABS(x[i]) : worst_angle;
+                    worst_rate = ABS(x[3 + i]) > worst_rate ? ABS(x[3 + i]) : worst_rate;
+                }
+            }
+        }
+    }
+    check(bad_torque == 0, t, "finite torques within their bounds", bad_torque);
+    check(worst_angle <= angle_bound, t, "|phi|, |theta| <= ANGLE_MAX", (double)worst_angle);
+    check(worst_rate <= rate_bound, t, "|omega_x|, |omega_y| <= RATE_MAX", (double)worst_rate);
+    /* The grid does reach the limits it keeps: the test is not vacuous. */
+    check(worst_angle >= LIT(0.97) * TC_ANGLE_MAX, t, "the angles come near their limit",
+          (double)worst_angle);
+}
 
 /* ---- the API -------------------------------------------------------------------------------- */
 
@@ -572,6 +643,7 @@ int main(void)
     test_condensing();
     test_certificate();
     test_ladder();
+    test_fallback_law();
     test_api();
 #ifdef TC_DISTURBANCE
     test_observer();

@@ -1,0 +1,118 @@
+/*
+ * fallback_law.c: the fallback law of rung 3 (docs/method.md §9; problem/fallback_law.py,
+ * operation for operation), a computed-torque law that keeps the angle and rate limits; see
+ * rti.h. Per axis the Euler rate w of the next sample is the CTC law's (8), clipped: yaw into
+ * +-FALLBACK_YAW_RATE_MAX; roll and pitch into the rates from which the next sample is viable
+ * under the braking acceleration a (next angle and its stopping point within the tightened
+ * limit) and into the body-rate limit through W at the predicted angles, with the emergency
+ * braking when a does not suffice (outside the viable set); every axis into v +- a delta. mu = (w - v) / delta is imposed by the CTC inversion (6), u = J W mu + b.
+ */
+#include "rti.h"
+
+static const real u_max[NU] = NMPC_CONFIG(U_MAX);
+static const real inertia[NU] = NMPC_CONFIG(INERTIA);
+static const real gain_K[NU * NX] = NMPC_CONFIG(K);
+static const real braking[NU] = NMPC_CONFIG(FALLBACK_ACCELERATION);
+static const real emergency[2] = NMPC_CONFIG(FALLBACK_EMERGENCY_ACCELERATION);
+
+#define DELTA NMPC_CONFIG(SAMPLE_TIME)
+#define ANGLE_LIMIT NMPC_CONFIG(FALLBACK_ANGLE_MAX)
+#define RATE_LIMIT NMPC_CONFIG(FALLBACK_RATE_MAX)
+
+/* The largest next rate w that keeps the next angle p + delta (v + w) / 2 and its stopping
+   point under braking a, that angle + w |w| / (2 a), at or below ANGLE_LIMIT. */
+static real upper_next_rate(real p, real v, real a)
+{
+    const real c = ANGLE_LIMIT - p - LIT(0.5) * DELTA * v;
+    const real by_position = LIT(2.0) * (ANGLE_LIMIT - p) / DELTA - v;
+    real w;
+    if (c >= LIT(0.0)) {
+        w = -LIT(0.5) * a * DELTA +
+            NMPC_RT_SQRT(LIT(0.25) * a * a * DELTA * DELTA + LIT(2.0) * a * c);
+    } else {
+        w = LIT(0.5) * (a * DELTA - NMPC_RT_SQRT(a * a * DELTA * DELTA - LIT(8.0) * a * c));
+    }
+    return w < by_position ? w : by_position;
+}
+
+/* The next rates [*low, *high] that keep the next angle and its stopping point within
+   +-ANGLE_LIMIT and the next rate within [rate_low, rate_high]. */
+static void next_rate_bounds(real p, real v, real a, real rate_low, real rate_high, real *low,
+                             real *high)
+{
+    const real angle_low = -upper_next_rate(-p, -v, a);
+    const real angle_high = upper_next_rate(p, v, a);
+    *low = angle_low > rate_low ? angle_low : rate_low;
+    *high = angle_high < rate_high ? angle_high : rate_high;
+}
+
+static real clip_to(real value, real low, real high)
+{
+    return value > high ? high : (value < low ? low : value);
+}
+
+/* mu_i of (8): row i of K (x - x_e). */
+static real ctc_acceleration(int i, const real x[NX], const real eta_d[3])
+{
+    real s = LIT(0.0);
+    int j;
+    for (j = 0; j < NX; ++j) {
+        s += gain_K[i * NX + j] * (j < 3 ? x[j] - eta_d[j] : x[j]);
+    }
+    return s;
+}
+
+void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real eta_d[3],
+                               real u[NU])
+{
+    const real *v = x + 3;
+    real w[NU], mu[NU], predicted[NX], W[NU * NU], b[NU];
+    int i, j;
+    /* Yaw first: its next rate sets the coupling into the body rates. */
+    w[2] = clip_to(v[2] + DELTA * ctc_acceleration(2, x, eta_d),
+                   -NMPC_CONFIG(FALLBACK_YAW_RATE_MAX), NMPC_CONFIG(FALLBACK_YAW_RATE_MAX));
+    w[2] = clip_to(w[2], v[2] - braking[2] * DELTA, v[2] + braking[2] * DELTA);
+    /* W at the angles predicted for the next sample: omega_i = W_ii w_i + the other terms. */
+    for (i = 0; i < 3; ++i) {
+        predicted[i] = x[i] + DELTA * v[i];
+        predicted[3 + i] = v[i];
+    }
+    model_ctc_terms(predicted, W, b);
+    for (i = 0; i < 2; ++i) {
+        const int other = 1 - i;
+        const real coupling = W[i * NU + 2] * w[2] + W[i * NU + other] * v[other];
+        const real rate_low = (-RATE_LIMIT - coupling) / W[i * NU + i];
+        const real rate_high = (RATE_LIMIT - coupling) / W[i * NU + i];
+        real a = braking[i], low, high;
+        next_rate_bounds(x[i], v[i], a, rate_low, rate_high, &low, &high);
+        if ((low > v[i] - a * DELTA ? low : v[i] - a * DELTA) >
+            (high < v[i] + a * DELTA ? high : v[i] + a * DELTA)) {
+            /* Outside the viable set of a: the same with the emergency braking. */
+            a = emergency[i];
+            next_rate_bounds(x[i], v[i], a, rate_low, rate_high, &low, &high);
+        }
+        if (low > high) { /* no next rate keeps both: the middle of the two violated bounds */
+            w[i] = LIT(0.5) * (low + high);
+        } else {
+            w[i] = clip_to(v[i] + DELTA * ctc_acceleration(i, x, eta_d), low, high);
+        }
+        w[i] = clip_to(w[i], v[i] - a * DELTA, v[i] + a * DELTA);
+    }
+    for (i = 0; i < NU; ++i) {
+        mu[i] = (w[i] - v[i]) / DELTA;
+    }
+    model_ctc_terms(x, W, b);
+    for (i = 0; i < NU; ++i) {
+        real s = LIT(0.0);
+        for (j = 0; j < NU; ++j) {
+            s += W[i * NU + j] * mu[j];
+        }
+        s = inertia[i] * s + b[i];
+#ifdef NMPC_RTI_DISTURBANCE
+        s -= ws->disturbance[i];
+#endif
+        /* NaN only from a state far outside the model's domain (W singular): 0 then. */
+        u[i] = s == s ? clip(s, u_max[i]) : LIT(0.0);
+    }
+    (void)ws;
+}
