@@ -4,8 +4,10 @@
  * rti.h. Per axis the Euler rate w of the next sample is the CTC law's (8), clipped: yaw into
  * +-FALLBACK_YAW_RATE_MAX; roll and pitch into the rates from which the next sample is viable
  * under the braking acceleration a (next angle and its stopping point within the tightened
- * limit) and into the body-rate limit through W at the predicted angles, with the emergency
- * braking when a does not suffice (outside the viable set); every axis into v +- a delta. mu = (w - v) / delta is imposed by the CTC inversion (6), u = J W mu + b.
+ * limit), with the emergency braking when a does not suffice (outside the viable set), then
+ * into the body-rate limit through W at the predicted angles; every axis into v +- a delta
+ * (the priorities where not all can be met: torque, rate, angle). mu = (w - v) / delta is
+ * imposed by the CTC inversion (6), u = J W mu + b.
  */
 #include "rti.h"
 
@@ -35,20 +37,21 @@ static real upper_next_rate(real p, real v, real a)
     return w < by_position ? w : by_position;
 }
 
-/* The next rates [*low, *high] that keep the next angle and its stopping point within
-   +-ANGLE_LIMIT and the next rate within [rate_low, rate_high]. */
-static void next_rate_bounds(real p, real v, real a, real rate_low, real rate_high, real *low,
-                             real *high)
-{
-    const real angle_low = -upper_next_rate(-p, -v, a);
-    const real angle_high = upper_next_rate(p, v, a);
-    *low = angle_low > rate_low ? angle_low : rate_low;
-    *high = angle_high < rate_high ? angle_high : rate_high;
-}
-
 static real clip_to(real value, real low, real high)
 {
     return value > high ? high : (value < low ? low : value);
+}
+
+static real max3(real a, real b, real c)
+{
+    const real m = a > b ? a : b;
+    return m > c ? m : c;
+}
+
+static real min3(real a, real b, real c)
+{
+    const real m = a < b ? a : b;
+    return m < c ? m : c;
 }
 
 /* mu_i of (8): row i of K (x - x_e). */
@@ -83,19 +86,22 @@ void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real
         const real coupling = W[i * NU + 2] * w[2] + W[i * NU + other] * v[other];
         const real rate_low = (-RATE_LIMIT - coupling) / W[i * NU + i];
         const real rate_high = (RATE_LIMIT - coupling) / W[i * NU + i];
-        real a = braking[i], low, high;
-        next_rate_bounds(x[i], v[i], a, rate_low, rate_high, &low, &high);
-        if ((low > v[i] - a * DELTA ? low : v[i] - a * DELTA) >
-            (high < v[i] + a * DELTA ? high : v[i] + a * DELTA)) {
+        real a = braking[i];
+        real low = -upper_next_rate(-x[i], -v[i], a);
+        real high = upper_next_rate(x[i], v[i], a);
+        if (max3(low, rate_low, v[i] - a * DELTA) > min3(high, rate_high, v[i] + a * DELTA)) {
             /* Outside the viable set of a: the same with the emergency braking. */
             a = emergency[i];
-            next_rate_bounds(x[i], v[i], a, rate_low, rate_high, &low, &high);
+            low = -upper_next_rate(-x[i], -v[i], a);
+            high = upper_next_rate(x[i], v[i], a);
         }
-        if (low > high) { /* no next rate keeps both: the middle of the two violated bounds */
+        if (low > high) { /* the angle cannot be kept (beyond its limit): the middle */
             w[i] = LIT(0.5) * (low + high);
         } else {
             w[i] = clip_to(v[i] + DELTA * ctc_acceleration(i, x, eta_d), low, high);
         }
+        /* Priorities where not all can be met: the torque, then the rate, then the angle. */
+        w[i] = clip_to(w[i], rate_low, rate_high);
         w[i] = clip_to(w[i], v[i] - a * DELTA, v[i] + a * DELTA);
     }
     for (i = 0; i < NU; ++i) {

@@ -6,9 +6,11 @@ mu = (w - v) / delta held over the sample) and imposes it by the CTC inversion (
 u = J W(eta) mu + b(eta, eta_dot) (- d_hat). w is the CTC law's own (8), clipped:
 - roll and pitch: into the rates for which the next sample is viable with the braking
   acceleration a (next angle within the limit, and its stopping point
-  p + w |w| / (2 a) too), then into the body-rate limit through W at the predicted angles;
+  p + w |w| / (2 a) too), with the emergency braking where a does not suffice (outside the
+  viable set), then into the body-rate limit through W at the predicted angles;
 - yaw: into +-yaw_rate_max, which bounds its coupling into omega_x, omega_y;
 - every axis: into v +- a delta (|mu| <= a, within the torque).
+Where not all can be met, the priorities are: the torque, then the rate, then the angle.
 The limits are the configuration's tightened by MARGIN (what the sampled nonlinear model
 adds to the exact double integrator). The numbers: FallbackLaw (the generator writes them
 into <name>_config.h).
@@ -82,12 +84,10 @@ def _upper_next_rate(p: float, v: float, a: float, delta: float, limit: float) -
     return min(w, 2.0 * (limit - p) / delta - v)
 
 
-def _next_rate_bounds(p: float, v: float, a: float, delta: float, limit: float,
-                      rate_low: float, rate_high: float) -> tuple[float, float]:
-    """The next rates that keep the next angle and its stopping point within +-limit and the
-    next rate within [rate_low, rate_high]."""
-    return (max(-_upper_next_rate(-p, -v, a, delta, limit), rate_low),
-            min(_upper_next_rate(p, v, a, delta, limit), rate_high))
+def _next_angle_rates(p: float, v: float, a: float, delta: float,
+                      limit: float) -> tuple[float, float]:
+    """The next rates that keep the next angle and its stopping point within +-limit."""
+    return -_upper_next_rate(-p, -v, a, delta, limit), _upper_next_rate(p, v, a, delta, limit)
 
 
 def _clip(value: float, low: float, high: float) -> float:
@@ -111,17 +111,18 @@ def _torque(law: FallbackLaw, model: Model, x: np.ndarray, eta_d: np.ndarray,
         rate_low = (-law.rate_max - coupling) / W_next[i, i]
         rate_high = (law.rate_max - coupling) / W_next[i, i]
         braking = a[i]
-        low, high = _next_rate_bounds(x[i], v[i], braking, delta, law.angle_max, rate_low,
-                                      rate_high)
-        if max(low, v[i] - braking * delta) > min(high, v[i] + braking * delta):
+        low, high = _next_angle_rates(x[i], v[i], braking, delta, law.angle_max)
+        if (max(low, rate_low, v[i] - braking * delta)
+                > min(high, rate_high, v[i] + braking * delta)):
             # Outside the viable set of a: the same with the emergency braking.
             braking = law.emergency[i]
-            low, high = _next_rate_bounds(x[i], v[i], braking, delta, law.angle_max,
-                                          rate_low, rate_high)
-        if low > high:  # no next rate keeps both: the middle of the two violated bounds
+            low, high = _next_angle_rates(x[i], v[i], braking, delta, law.angle_max)
+        if low > high:  # the angle cannot be kept (beyond its limit): the middle
             w[i] = 0.5 * (low + high)
         else:
             w[i] = _clip(v[i] + delta * float(law.K[i] @ e), low, high)
+        # Priorities where not all can be met: the torque, then the rate, then the angle.
+        w[i] = _clip(w[i], rate_low, rate_high)
         w[i] = _clip(w[i], v[i] - braking * delta, v[i] + braking * delta)
     mu = (w - v) / delta
     W, b = (as_array(m) for m in model.ctc_terms(x))
@@ -130,3 +131,16 @@ def _torque(law: FallbackLaw, model: Model, x: np.ndarray, eta_d: np.ndarray,
         u = u - d_hat
     # NaN only from a state far outside the model's domain (W singular): 0 then.
     return np.clip(np.where(np.isnan(u), 0.0, u), -law.u_max, law.u_max)
+
+
+def in_viable_set(law: FallbackLaw, model: Model, x, emergency: bool = False) -> bool:
+    """Is x in the law's viable set (docs/method.md §9): the angles, their stopping points under
+    the braking a (the emergency braking with emergency=True) and the body rates within the
+    tightened limits, the yaw rate within yaw_rate_max?"""
+    x = np.asarray(x, dtype=float)
+    omega = as_array(model.body_rates(x))
+    braking = law.emergency if emergency else law.acceleration[:2]
+    stops = [x[i] + x[3 + i] * abs(x[3 + i]) / (2.0 * braking[i]) for i in range(2)]
+    return bool(max(abs(x[0]), abs(x[1]), abs(stops[0]), abs(stops[1])) <= law.angle_max
+                and max(abs(omega[0]), abs(omega[1])) <= law.rate_max
+                and abs(x[5]) <= law.yaw_rate_max)

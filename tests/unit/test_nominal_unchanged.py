@@ -4,7 +4,10 @@ rendered files (headers, model, README, CMake) byte for byte.
 
 The torque digest was taken at commit 655850b (main before the observer); the rendered files'
 digest after the step budget of issue 11 (the workspace's start_level, the per-step budget
-constants) and the renames of issue 10 (<NAME>_MULTIPLIER_STEPS, info.cost_decrease_failed).
+constants), the renames of issue 10 (<NAME>_MULTIPLIER_STEPS, info.cost_decrease_failed) and
+rung 3's fallback law of issue 11 (the model function ctc_terms, the FALLBACK_* constants, the
+status message of FALLBACK_CTC and the README's sentence on it; the torques on `steps` are
+unchanged: no rung-3 step there).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -25,7 +28,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "de64405815e200ab145fd7197175a06d81ba486701ccc1549f84aad7af270e9f"
+RENDERED_DIGEST = "d4888db435009f0f64d3d61816f700e72cbb1c233d762bc687eae52332c85490"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -1,0 +1,85 @@
+"""Rung 3's fallback law (docs/method.md §9) in closed loop: the C and python-rti in lockstep
+with a step budget small enough that the law runs on many steps, and the generated C on
+`jumps` with a 10 % inertia mismatch, where rung 3 used to diverge (the saturated CTC law took
+the tilt to 40 deg)."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from attitude_nmpc import statuses
+from attitude_nmpc.config import load_config
+from attitude_nmpc.controllers.c_rti import CRtiController
+from attitude_nmpc.design.procedure import design as run_design
+from attitude_nmpc.problem.fallback_law import FallbackLaw
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.plant import PlantOptions
+from attitude_nmpc.simulation.scenarios import jumps
+from attitude_nmpc.verify import lockstep_rti as lockstep
+
+from helpers.paths import PAPER_TOML
+
+pytestmark = pytest.mark.slow  # C builds and closed loops of hundreds of steps
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_config(PAPER_TOML)
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.9])
+def test_lockstep_covers_the_fallback_law(config, build_root, scale):
+    """25 active-set iterations per step leave many `jumps` steps without a solved
+    subproblem: the law runs in closed loop in both, from states the plans drove near the
+    limits (and, with the mismatch, beyond them), with identical statuses and torques."""
+    tight = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
+                                                                qp_max_iterations=25))
+    pair = lockstep.LockstepPair(tight, build_root)
+    run_closed_loop(tight, pair, jumps(tight), 400,
+                    PlantOptions(inertia_mismatch=(scale,) * 3), progress=False)
+    report = pair.report()
+    assert report.status_mismatches == 0
+    assert report.first_iterate_difference is None  # same iterations, multipliers, statuses
+    law_steps = [c for c in report.comparisons if c.c_status == statuses.FALLBACK_CTC]
+    assert len(law_steps) >= 100  # measured: 111 (scale 1), 124 (scale 0.9) of 400
+    # The law is a few dozen operations on the same state: rounding only (measured 6e-16).
+    assert max(c.du_ratio for c in law_steps) <= 1e-12
+    if scale == 1.0:
+        # The whole loop as the lockstep of `jumps` (measured 9.4e-11). With the mismatch the
+        # plans between the law's steps ride the limits from states beyond them, where the
+        # QPs amplify rounding further (measured 1.3e-9 on an uncertified plan's step): only
+        # the law's steps are bounded there.
+        assert report.max_du_ratio <= lockstep.DOUBLE_TOLERANCE, report.summary()
+
+
+def _ratios(config, trajectory):
+    """Per sample: max(|phi|, |theta|) / angle_max and max(|omega_x|, |omega_y|) / rate_max."""
+    angle = np.abs(trajectory.eta[:, :2]).max(axis=1) / config.constraints.angle_max
+    rate = np.abs(trajectory.omega[:, :2]).max(axis=1) / config.constraints.rate_max
+    return angle, rate
+
+
+@pytest.mark.parametrize("scale", [0.9, 1.1])
+def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, scale):
+    """Every rung-3 step starts here beyond the law's emergency viable set (the plans leave
+    states that no torque stops within the limits). Then the law brakes: the next angle is at
+    most the entry's stopping point under the emergency braking a_e (slowed by the heavier
+    plant, scale > 1), and the body rate grows beyond the limit by at most the mismatch's
+    share of the largest one-sample change, |1/scale - 1| a_e delta."""
+    law = FallbackLaw.from_design(config, run_design(config))
+    trajectory = run_closed_loop(config, CRtiController(config, build_root=build_root),
+                                 jumps(config), None,
+                                 PlantOptions(inertia_mismatch=(scale,) * 3), progress=False)
+    assert np.all(np.isfinite(trajectory.u))
+    assert np.all(np.abs(trajectory.u) <= law.u_max)
+    angle, rate = _ratios(config, trajectory)
+    steps = np.nonzero(trajectory.status[:-1] == statuses.FALLBACK_CTC)[0]
+    assert len(steps) >= 2  # measured: 20 (scale 0.9), 2 (scale 1.1)
+    braking = np.array(law.emergency) / max(scale, 1.0)
+    rate_slack = abs(1.0 / scale - 1.0) * max(law.emergency) * law.delta
+    for k in steps:
+        eta, eta_dot = trajectory.eta[k, :2], trajectory.eta_dot[k, :2]
+        stops = np.abs(eta + eta_dot * np.abs(eta_dot) / (2.0 * braking))
+        angle_bound = max(stops.max() / config.constraints.angle_max, angle[k])
+        assert angle[k + 1] <= angle_bound, k
+        assert rate[k + 1] <= max(rate[k], 1.0) + rate_slack / config.constraints.rate_max, k
