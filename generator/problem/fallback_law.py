@@ -1,4 +1,4 @@
-"""The fallback law of rung 3 (docs/method.md §9): a computed-torque law that keeps the angle
+"""The fallback law of rung 3 (docs/method.md §9.1): a computed-torque law that keeps the angle
 and rate limits, python-rti's copy of c_runtime/rti/fallback_law.c (operation for operation).
 
 Per axis it chooses the Euler rate w of the next sample (the angular acceleration
@@ -30,7 +30,7 @@ BRAKING_SHARE = 0.4  # a_i = BRAKING_SHARE u_max_i / J_i: the rest covers b and 
 EMERGENCY_SHARE = 0.9  # outside the viable set: braking up to this share of u_max_i / J_i
 YAW_COUPLING_SHARE = 0.25  # |sin(angle_max) yaw_rate_max| = this share of the rate limit
 MARGIN = 0.02  # the limits the law keeps: (1 - MARGIN) angle_max, (1 - MARGIN) rate_max
-VIABILITY_FACTOR = 1.5  # angle_max >= 1.5 a delta^2 (docs/method.md §9)
+VIABILITY_FACTOR = 1.5  # angle_max >= 1.5 a delta^2 (docs/method.md §9.1)
 
 
 @dataclass(frozen=True)

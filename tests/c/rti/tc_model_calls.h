@@ -4,8 +4,9 @@
  * the Euler-angle double integrator, linear and exact,
  *     x_next = A x + B u,  A = [I, dt I; 0, I],  B = [dt^2/2 J^-1; dt J^-1],
  * body rates = Euler rates (omega_xy = x[3..4]), and the CTC law
- * u = J (K_ANGLE (eta - eta_d) + K_RATE eta_dot) (its terms: W = I, b = 0). The condensing kernels are the products of
- * stage_functions.condensing_kernels written out by hand (matrices row-major).
+ * u = J (K_ANGLE (eta - eta_d) + K_RATE eta_dot) (its terms: W = I, b = 0). The condensing
+ * kernels are the products of stage_functions.condensing_kernels written out by hand
+ * (matrices row-major).
  */
 #ifndef TC_MODEL_CALLS_H
 #define TC_MODEL_CALLS_H
