@@ -4,11 +4,11 @@ paper's Table 2.
 
 For each horizon: generate the controller (timed), run its closed loop on the `paper`
 scenario through cffi to record the measured states and set points, compile the controller
-(timed) and a C harness (templates/ipopt/bench_main.c.j2) that replays them, and run it: one
-untimed pass, then every step timed alone with clock_gettime(CLOCK_MONOTONIC). The replay
-is the closed loop exactly (the controller is deterministic), which the harness's statuses
-confirm. In the same run, python-ipopt (CasADi's nlpsol) is timed on the first steps of the
-same scenario; the ratio compares the two on those steps.
+(timed) and the C harness of every backend (bench_harness.py) that replays them, and run
+it: one untimed pass, then every step timed alone with clock_gettime(CLOCK_MONOTONIC). The
+replay is the closed loop exactly (the controller is deterministic), which the harness's
+statuses confirm. In the same run, python-ipopt (CasADi's nlpsol) is timed on the first
+steps of the same scenario; the ratio compares the two on those steps.
 """
 from __future__ import annotations
 
@@ -20,11 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from attitude_nmpc import statuses
-from attitude_nmpc.codegen import jinja
-from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import ipopt as codegen_ipopt
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
-from attitude_nmpc.codegen.rti import c_initializer
 from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.c_ipopt import CIpoptController
 from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
@@ -32,8 +29,10 @@ from attitude_nmpc.build.ipopt import IpoptInstallation, system_ipopt
 from attitude_nmpc.simulation.metrics import PAPER_TABLE2_MS
 from attitude_nmpc.verify.bench_rti import Statistics
 from attitude_nmpc.simulation.scenarios import paper
+from attitude_nmpc.verify import bench_harness
 
 TARGET_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)
+REPEATS = 1  # one controller in the harness: an Ipopt step takes milliseconds
 
 
 @dataclass(frozen=True)
@@ -56,10 +55,6 @@ class HorizonBench:
         return float(np.mean(self.python_ms) / np.mean(self.c_ms[:n])) if n else None
 
 
-def _rows(values: np.ndarray) -> list[str]:
-    return [c_initializer(row, "double", per_line=len(row)) for row in values]
-
-
 def bench_horizon(config: Config, steps: int, ipopt_steps: int, ipopt: IpoptInstallation,
                   work: Path) -> HorizonBench:
     name = config.name
@@ -74,28 +69,11 @@ def bench_horizon(config: Config, steps: int, ipopt_steps: int, ipopt: IpoptInst
                                      progress=False)
     finally:
         controller.close()
-
-    cc = cbuild.compiler()
-    flags = [*cbuild.STRICT_FLAGS, *cbuild.OPTIMIZATION, *ipopt.flags]
-    objects = work / "objects"
-    objects.mkdir(exist_ok=True)
-    start = time.perf_counter()
-    for c_file in cbuild.sources(source):
-        cbuild.run_checked([*cc, *flags, f"-I{source}", "-c", str(c_file), "-o",
-              str(objects / (c_file.stem + ".o"))], "the controller build")
-    build_s = time.perf_counter() - start
-
-    harness = work / "bench_main.c"
-    template = jinja.environment().get_template("ipopt/bench_main.c.j2")
-    harness.write_text(template.render(
-        name=name, real=f"{name}_real", steps=trajectory.steps,
-        x=_rows(trajectory.x_measured), eta_d=_rows(trajectory.eta_d)), encoding="utf-8")
-    executable = work / "bench"
-    cbuild.run_checked([*cc, *flags, f"-I{source}", str(harness), *sorted(str(p) for p in
-          objects.glob("*.o")), "-o", str(executable), "-lipopt", "-lm"], "the harness build")
-    table = np.array(cbuild.run_checked([str(executable)], "the benchmark").split(),
-                     dtype=np.int64).reshape(-1, 5)
-    replayed, iterations, ns = table[:, 1], table[:, 2], table[:, 4]
+    binding = bench_harness.Binding(work_field="nlp_iterations", has_free=True,
+                                    flags=tuple(ipopt.flags), libraries=("-lipopt",))
+    replayed = bench_harness.replay(name, "double", source, trajectory, work / "harness",
+                                    binding, REPEATS)
+    ns = replayed.ns[:, 0]
 
     python_ms = np.zeros(0)
     if ipopt_steps > 0:
@@ -104,10 +82,11 @@ def bench_horizon(config: Config, steps: int, ipopt_steps: int, ipopt: IpoptInst
                                     progress=False)
         python_ms = reference.solve_us / 1000.0
     return HorizonBench(N=config.controller.horizon_steps, ipopt_version=ipopt.version,
-                        generate_s=generate_s, build_s=build_s, steps=len(ns),
-                        c_ms=ns / 1e6, certified=int(np.sum(replayed == statuses.CERTIFIED)),
-                        iterations_mean=float(np.mean(iterations)),
-                        replay_matches=bool(np.array_equal(replayed, trajectory.status)),
+                        generate_s=generate_s, build_s=replayed.build_s, steps=len(ns),
+                        c_ms=ns / 1e6,
+                        certified=int(np.sum(replayed.status == statuses.CERTIFIED)),
+                        iterations_mean=float(np.mean(replayed.work)),
+                        replay_matches=replayed.matches(trajectory),
                         python_ms=python_ms)
 
 

@@ -2,8 +2,8 @@
 
 For each precision: generate the controller (timed), run its closed loop on the `paper`
 scenario through cffi to record the measured states and set points, compile the controller
-(timed: the sources to objects with the project's flags, as a firmware build would) and a C
-harness that replays those inputs (templates/bench), and run it: one untimed warm-up pass,
+(timed: the sources to objects with the project's flags, as a firmware build would) and the C
+harness that replays those inputs (bench_harness.py), and run it: one untimed warm-up pass,
 then a timed pass through REPEATS identical controllers side by side: each step is taken by
 each of them on the same input, timed alone with clock_gettime(CLOCK_MONOTONIC). The replay
 reproduces the closed loop exactly and the controllers agree (the controller is
@@ -25,14 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from attitude_nmpc.codegen import jinja
-from attitude_nmpc.build import cbuild
+from attitude_nmpc import statuses
 from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.registry import ControllerUnavailable, make_controller
 from attitude_nmpc.simulation.scenarios import by_name, paper
+from attitude_nmpc.verify import bench_harness
 
 PRECISIONS = ("double", "float")
 TARGET_MEDIAN_US = 10.0  # issue 4, on this 2-core host (reported, not asserted)
@@ -40,6 +40,7 @@ TARGET_MAX_US = 50.0
 REPEATS = 5  # controllers side by side in the harness: measurements per step
 WORST_CASE_SCENARIOS = ("steps", "jumps")  # timed besides paper, double only
 TARGET_MAX_OVER_MEDIAN = 4.0  # issue 11: the slowest step of each scenario over its median
+HARNESS = bench_harness.Binding(work_field="qp_solves", has_free=False)
 
 
 @dataclass(frozen=True)
@@ -95,10 +96,6 @@ class HorizonRun:
         return self.ipopt.step_us.mean / self.runs["double"].step_us.mean
 
 
-def _rows(values: np.ndarray, precision: str) -> list[str]:
-    return [codegen_rti.c_initializer(row, precision, per_line=len(row)) for row in values]
-
-
 def time_precision(config: Config, precision: str, steps: int, work: Path,
                    scenario: str = "paper") -> PrecisionRun:
     name = config.name
@@ -110,42 +107,14 @@ def time_precision(config: Config, precision: str, steps: int, work: Path,
     controller = CRtiController(config, precision, build_root=work / "cffi")
     trajectory = run_closed_loop(config, controller, by_name(scenario, config, steps), steps,
                                  progress=False)
-
-    objects = work / f"objects_{precision}"
-    objects.mkdir(exist_ok=True)
-    cc = cbuild.compiler()
-    flags = [*cbuild.STRICT_FLAGS, *cbuild.OPTIMIZATION]
-    start = time.perf_counter()
-    for c_file in cbuild.sources(source):
-        cbuild.run_checked([*cc, *flags, f"-I{source}", "-c", str(c_file), "-o",
-              str(objects / (c_file.stem + ".o"))], "the controller build")
-    build_s = time.perf_counter() - start
-
-    harness = work / f"harness_{precision}_{scenario}"
-    harness.mkdir(exist_ok=True)
-    env = jinja.environment()
-    context = {"name": name, "real": f"{name}_real", "steps": trajectory.steps,
-               "repeats": REPEATS,
-               "x": _rows(trajectory.x_measured, precision),
-               "eta_d": _rows(trajectory.eta_d, precision)}
-    (harness / "bench_data.h").write_text(
-        env.get_template("bench/bench_data.h.j2").render(context), encoding="utf-8")
-    (harness / "bench_main.c").write_text(
-        env.get_template("bench/bench_main.c.j2").render(context), encoding="utf-8")
-    executable = harness / "bench"
-    cbuild.run_checked([*cc, *flags, f"-I{source}", f"-I{harness}", str(harness / "bench_main.c"),
-          *sorted(str(p) for p in objects.glob("*.o")), "-o", str(executable), "-lm"],
-         "the harness build")
-    lines = cbuild.run_checked([str(executable)], "the benchmark").split()
-    table = np.array(lines, dtype=np.int64).reshape(-1, 4 + REPEATS)
-    statuses, qp_solves, agree, ns = table[:, 1], table[:, 2], table[:, 3], table[:, 4:]
-    return PrecisionRun(precision=precision, generate_s=generate_s, build_s=build_s,
-                        step_us=Statistics.of(ns.min(axis=1) / 1000.0),
-                        worst_single_us=float(ns.max()) / 1000.0, steps=len(ns),
-                        certified=int(np.sum(statuses == 0)),
-                        qp_solves_mean=float(np.mean(qp_solves)),
-                        replay_matches=bool(np.array_equal(statuses, trajectory.status)
-                                            and np.all(agree == 1)))
+    r = bench_harness.replay(name, precision, source, trajectory,
+                             work / f"harness_{precision}_{scenario}", HARNESS, REPEATS)
+    return PrecisionRun(precision=precision, generate_s=generate_s, build_s=r.build_s,
+                        step_us=Statistics.of(r.ns.min(axis=1) / 1000.0),
+                        worst_single_us=float(r.ns.max()) / 1000.0, steps=len(r.ns),
+                        certified=int(np.sum(r.status == statuses.CERTIFIED)),
+                        qp_solves_mean=float(np.mean(r.work)),
+                        replay_matches=r.matches(trajectory))
 
 
 def time_ipopt(config: Config, steps: int) -> IpoptRun:
