@@ -11,6 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
+# The folder of c_runtime/ whose C both backends copy into their controllers.
+SHARED_FOLDER = "common"
 
 
 def _find(installed: str, source: str | None = None) -> Path:

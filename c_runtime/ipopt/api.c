@@ -4,31 +4,9 @@
  */
 #include "nmpc_ipopt.h"
 
-#include <stddef.h>
-
-/* The layout fits the public block and needs no stricter alignment than it has (the
-   offset of a member after a char is its alignment). */
-struct layout_alignment {
-    char c;
-    workspace layout;
-};
-struct storage_alignment {
-    char c;
-    NMPC_API(workspace) storage;
-};
-NMPC_CHECK(sizeof(workspace) <= sizeof(NMPC_API(workspace)), workspace_storage_fits);
-NMPC_CHECK(offsetof(struct layout_alignment, layout) <=
-               offsetof(struct storage_alignment, storage),
-           workspace_storage_is_aligned);
+/* (nmpc_controller.h checks that the layout fits the public block.) */
 NMPC_CHECK(sizeof(ip_number) == sizeof(real), ipopt_number_is_double);
 NMPC_CHECK(sizeof(ip_index) == sizeof(int), ipopt_index_is_int);
-
-/* The caller only declares and passes the block: the controller's C is its one reader, and
-   always through this view. */
-static workspace *layout_of(NMPC_API(workspace) *ws)
-{
-    return (workspace *)(void *)ws;
-}
 
 int NMPC_API(init)(NMPC_API(workspace) *storage)
 {
@@ -79,17 +57,7 @@ int NMPC_API(step)(NMPC_API(workspace) *storage, const real x[NX], const real et
 
 const char *NMPC_API(status_message)(int status)
 {
-    static const struct {
-        int status;
-        const char *message;
-    } messages[] = NMPC_CONFIG(STATUS_MESSAGES);
-    size_t i;
-    for (i = 0; i < sizeof messages / sizeof messages[0]; ++i) {
-        if (messages[i].status == status) {
-            return messages[i].message;
-        }
-    }
-    return "unknown status";
+    return status_message(status);
 }
 
 void NMPC_API(eta_dot_from_body_rates)(const real eta[3], const real omega[3],

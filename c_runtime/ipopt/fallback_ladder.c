@@ -56,14 +56,6 @@ int NMPC_API(sample)(workspace *ws, const real x[NX], const real eta_d[3], real 
     copy(u, applied, NU);
     clip(u, 1);
     NMPC_CALL(plan_cost)(&ws->casadi, x, eta_d, applied, &cost);
-    if (info != 0) {
-        info->status = status;
-        info->nlp_iterations = ws->iterations;
-        info->nlp_solves = solves;
-        info->ipopt_status = ipopt_status;
-        info->eps = eps;
-        info->cost = cost;
-        info->max_margin = max_margin;
-    }
+    report(info, status, ws->iterations, solves, ipopt_status, eps, cost, max_margin);
     return status;
 }

@@ -20,7 +20,7 @@ static real largest_margin(const real margins[NMARGINS])
     for (i = 1; i < NMARGINS; ++i) {
         largest = fmax(largest, margins[i]);
     }
-    return all_finite(margins, NMARGINS) ? largest : (real)NAN;
+    return all_finite(NMARGINS, margins) ? largest : (real)NAN;
 }
 
 int NMPC_API(nlp_solve)(workspace *ws, const real x[NX], real *max_margin, int *ipopt_status)

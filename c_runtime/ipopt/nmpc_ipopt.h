@@ -2,13 +2,13 @@
  * nmpc_ipopt.h: common internal header of the Ipopt backend's C (c_runtime/ipopt/), copied
  * verbatim into every controller generated with `--backend ipopt`.
  *
- * Contract of "nmpc_ipopt_config.h" (generated for each controller):
- *   NMPC_IPOPT_API_PREFIX     the controller's name and "_", e.g. paper_quad_: every external
- *                             symbol is NMPC_API(x) = <name>_x.
- *   NMPC_IPOPT_CONFIG_PREFIX  its upper-case form, e.g. PAPER_QUAD_: the constants of
- *                             <name>_config.h are NMPC_CONFIG(X) = <NAME>_X.
- *   and it includes <name>.h (the public API), <name>_internal.h (the workspace's layout),
- *   <name>_nlp.h (CasADi's functions) and <name>_nlp_calls.h (their typed call wrappers).
+ * Contract of "nmpc_ipopt_config.h" (generated for each controller): it defines the
+ * prefixes of c_runtime/common/nmpc_controller.h (NMPC_API_PREFIX: every external symbol is
+ * NMPC_API(x) = <name>_x; NMPC_CONFIG_PREFIX: the constants of <name>_config.h are
+ * NMPC_CONFIG(X) = <NAME>_X) and includes <name>.h (the public API), <name>_internal.h
+ * (the workspace's layout), <name>_nlp.h (CasADi's functions) and <name>_nlp_calls.h
+ * (their typed call wrappers). nmpc_controller.h, shared with the RTI backend, holds the
+ * names, the real type, the dimensions, the checks of the input and the status messages.
  *
  * The algorithm is python-ipopt's (controllers/python_ipopt.py, ocp.py), step for step.
  */
@@ -16,21 +16,13 @@
 #define NMPC_IPOPT_H
 
 #include "nmpc_ipopt_config.h"
+#include "nmpc_controller.h"
 
 #include <math.h>
 
 #include "IpoptConfig.h"
 #include "IpStdCInterface.h"
 
-#if !defined(NMPC_IPOPT_API_PREFIX) || !defined(NMPC_IPOPT_CONFIG_PREFIX)
-#error "nmpc_ipopt_config.h must define NMPC_IPOPT_API_PREFIX and NMPC_IPOPT_CONFIG_PREFIX"
-#endif
-
-/* Two levels, so that the prefix macro is expanded before it is pasted. */
-#define NMPC_PASTE2(a, b) a##b
-#define NMPC_PASTE(a, b) NMPC_PASTE2(a, b)
-#define NMPC_API(name) NMPC_PASTE(NMPC_IPOPT_API_PREFIX, name)
-#define NMPC_CONFIG(name) NMPC_PASTE(NMPC_IPOPT_CONFIG_PREFIX, name)
 /* The typed wrapper of the CasADi function f (<name>_nlp_calls.h). */
 #define NMPC_CALL(f) NMPC_API(call_##f)
 
@@ -46,24 +38,16 @@ typedef Index ip_index;
 typedef Bool ip_bool;
 #endif
 
-typedef NMPC_API(real) real;
-typedef NMPC_API(workspace_layout) workspace;
 typedef NMPC_API(info) step_info;
 
-/* Enumerators, not macros: NMPC_CONFIG(N) must not see an N macro. */
+/* Enumerators, not macros: NMPC_CONFIG(NW) must not see an NW macro. */
 enum {
-    N = NMPC_CONFIG(N),
-    NX = NMPC_CONFIG(NX),
-    NU = NMPC_CONFIG(NU),
     NW = NMPC_CONFIG(NW),
     NG = NMPC_CONFIG(NG),
     NMARGINS = NMPC_CONFIG(NMARGINS),
     STAGE_W = NMPC_CONFIG(STAGE_W), /* NLP variables per stage: u_k, x_k+1 */
     STAGE_G = NMPC_CONFIG(STAGE_G)  /* NLP constraints per stage: dynamics, omega_x, omega_y */
 };
-
-/* Compile-time checks (C99 has no static_assert): a negative array size fails the build. */
-#define NMPC_CHECK(condition, name) typedef char name[(condition) ? 1 : -1]
 
 static inline void copy(real *to, const real *from, int n)
 {
@@ -79,17 +63,6 @@ static inline void clear(real *to, int n)
     for (i = 0; i < n; ++i) {
         to[i] = 0.0;
     }
-}
-
-static inline int all_finite(const real *a, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(a[i])) {
-            return 0;
-        }
-    }
-    return 1;
 }
 
 /* |u_i| <= u_max_i for every stage; fmin and fmax return the other argument for a NaN, so
@@ -117,6 +90,23 @@ void NMPC_API(warm_start_multipliers)(workspace *ws);
 /* nlp_solve.c: solves the NLP from the warm start for ws->p = [x, eta_d, eps]; 1 if Ipopt
    converged and the rollout of its clipped torques (ws->solution_u) is certified. */
 int NMPC_API(nlp_solve)(workspace *ws, const real x[NX], real *max_margin, int *ipopt_status);
+
+/* *info (if not NULL) after a step: the status, the NLP solve's Ipopt iterations, 1 if the
+   NLP was solved, Ipopt's status, eps of (33), the applied plan's cost and the solution's
+   largest margin. */
+static inline void report(step_info *info, int status, int iterations, int solves,
+                          int ipopt_status, real eps, real cost, real max_margin)
+{
+    if (info != 0) {
+        info->status = status;
+        info->nlp_iterations = iterations;
+        info->nlp_solves = solves;
+        info->ipopt_status = ipopt_status;
+        info->eps = eps;
+        info->cost = cost;
+        info->max_margin = max_margin;
+    }
+}
 
 /* input_checks.c: 0, or the negative status that refuses these arguments of <name>_step. */
 int NMPC_API(check_inputs)(const workspace *ws, const real x[NX], const real eta_d[3],

@@ -11,36 +11,12 @@
  */
 #include "rti.h"
 
-#include <stddef.h>
-
-/* The layout must fit the public, opaque block, with no stricter alignment: the block is a
+/* The layout fits the public, opaque block (nmpc_controller.h checks that: the block is a
    union of unsigned char[<NAME>_WORKSPACE_BYTES] with a real and an int, and the layout's
-   members are reals and ints only. */
-typedef struct {
-    char c;
-    workspace w;
-} workspace_alignment;
-typedef struct {
-    char c;
-    NMPC_API(workspace) w;
-} public_alignment;
-NMPC_RTI_CHECK(sizeof(workspace) <= sizeof(NMPC_API(workspace)), workspace_fits);
-NMPC_RTI_CHECK(offsetof(workspace_alignment, w) <= offsetof(public_alignment, w),
-               workspace_alignment_fits);
-NMPC_RTI_CHECK(sizeof(solver_state) <= sizeof(((workspace *)0)->solver_storage),
-               solver_storage_is_large_enough);
-NMPC_RTI_CHECK(sizeof(real) == sizeof(nmpc_rt_real), one_real_type);
-
-static int all_finite(int n, const real *v)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
+   members are reals and ints only), and the QP runtime's workspace fits its storage. */
+NMPC_CHECK(sizeof(solver_state) <= sizeof(((workspace *)0)->solver_storage),
+           solver_storage_is_large_enough);
+NMPC_CHECK(sizeof(real) == sizeof(nmpc_rt_real), one_real_type);
 
 /* The last working set moved one stage earlier: the rows of stage 1 and the bounds of u_0
    leave the horizon, the appended stage has none active. */
@@ -78,54 +54,21 @@ static int check_inputs(const workspace *ws, const real x[NX], const real eta_d[
                         const real u[NU])
 {
     const int status = check_workspace(ws);
-    int i;
-    if (status != 0) {
-        return status;
-    }
-    if (x == 0 || eta_d == 0 || u == 0) {
-        return NMPC_CONFIG(STATUS_NULL_POINTER);
-    }
-    if (!all_finite(NX, x)) {
-        return NMPC_CONFIG(STATUS_NON_FINITE_STATE);
-    }
-    if (!all_finite(3, eta_d)) {
-        return NMPC_CONFIG(STATUS_NON_FINITE_SETPOINT);
-    }
-    /* (33) needs |phi_d|, |theta_d| < phi_max: on or beyond it, no terminal set exists. */
-    if (!(ABS(eta_d[0]) < NMPC_CONFIG(ANGLE_MAX)) || !(ABS(eta_d[1]) < NMPC_CONFIG(ANGLE_MAX))) {
-        return NMPC_CONFIG(STATUS_SETPOINT_OUT_OF_RANGE);
-    }
-    for (i = 3; i < NX; ++i) {
-        if (!(ABS(x[i]) < NMPC_CONFIG(RATE_INPUT_MAX))) {
-            return NMPC_CONFIG(STATUS_ABSURD_RATE);
-        }
-    }
-    return 0;
+    return status != 0 ? status : check_arguments(x, eta_d, u);
 }
 
 /* Bad input: u = 0 (when it can be written), *info says why, the workspace is unchanged. */
 static int refuse(int status, real u[NU], info_t *info)
 {
+    static const info_t nothing_done = {0}; /* no subproblem: every count, slack and d_hat 0 */
     if (u != 0) {
         fill(NU, LIT(0.0), u);
     }
     if (info != 0) {
+        *info = nothing_done;
         info->status = status;
-        info->qp_solves = 0;
-        info->qp_iterations = 0;
-        info->multiplier_steps = 0;
-        info->qp_status = 0;
-        info->eps = LIT(0.0);
         info->cost = (real)NAN;
-        info->lam = LIT(0.0);
         info->terminal_ratio = (real)NAN;
-        info->state_slack = LIT(0.0);
-        info->terminal_slack = LIT(0.0);
-        info->cost_decrease_failed = 0;
-#ifdef NMPC_RTI_DISTURBANCE
-        fill(NU, LIT(0.0), info->disturbance);
-        info->disturbance_reset = 0;
-#endif
     }
     return status;
 }
@@ -248,17 +191,9 @@ int NMPC_API(step)(NMPC_API(workspace) *ws, const real x[NX], const real eta_d[3
     return NMPC_API(feedback)(ws, x, eta_d, u, info);
 }
 
-#define NMPC_RTI_MESSAGE_CASE(code, message) \
-    case code:                               \
-        return message;
-
 const char *NMPC_API(status_message)(int status)
 {
-    switch (status) {
-        NMPC_CONFIG(STATUS_MESSAGES)(NMPC_RTI_MESSAGE_CASE)
-    default:
-        return "unknown status";
-    }
+    return status_message(status);
 }
 
 void NMPC_API(eta_dot_from_body_rates)(const real eta[3], const real omega[3], real eta_dot[3])

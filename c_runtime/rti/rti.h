@@ -12,17 +12,15 @@
  * plan_check.py), operation for operation: the lockstep compares the two.
  *
  * Configuration: one controller per build of these files. The generator writes, next to
- * them, the fixed-name header "nmpc_rti_config.h", which defines
- *     NMPC_API_PREFIX      the controller's name and an underscore, e.g. paper_quad_
- *     NMPC_CONFIG_PREFIX   its upper-case macro prefix, e.g. PAPER_QUAD_
- * and includes <name>_internal.h (the workspace's layout, with <name>.h and <name>_config.h)
- * and <name>_model_calls.h (typed wrappers of the CasADi model functions, model_*). Then
- *     NMPC_API(init)       -> paper_quad_init         (the exported API)
- *     NMPC_CONFIG(U_MAX)   -> PAPER_QUAD_U_MAX        (the constants of <name>_config.h)
- *     NMPC_RT(rti_linearize) -> paper_quad_rt_rti_linearize (internal symbols shared by
- *                            these files, with the prefix of the QP runtime, nmpc_rt.h)
+ * them, the fixed-name header "nmpc_rti_config.h", which defines the prefixes of
+ * c_runtime/common/nmpc_controller.h (NMPC_API, NMPC_CONFIG: the names, the real type, the
+ * dimensions, the checks of the input shared with the Ipopt backend) and includes
+ * <name>_internal.h (the workspace's layout, with <name>.h and <name>_config.h) and
+ * <name>_model_calls.h (typed wrappers of the CasADi model functions, model_*). Internal
+ * symbols shared by these files have the prefix of the QP runtime (nmpc_rt.h):
+ *     NMPC_RT(rti_linearize) -> paper_quad_rt_rti_linearize
  * The public <name>_workspace is an opaque, aligned block; these files see it through its
- * layout (workspace below, checked at compile time to fit).
+ * layout (layout_of, checked at compile time to fit).
  *
  * With a [disturbance] table, nmpc_rti_config.h also defines NMPC_RTI_DISTURBANCE: the
  * workspace then holds the estimate d_hat (ws->disturbance), the model sees u + d_hat
@@ -33,47 +31,32 @@
 #define NMPC_RTI_H
 
 #include "nmpc_rti_config.h"
+#include "nmpc_controller.h"
 #include "qcqp.h"
 
 #include <math.h>
-
-#if !defined(NMPC_API_PREFIX) || !defined(NMPC_CONFIG_PREFIX)
-#error "nmpc_rti_config.h must define NMPC_API_PREFIX and NMPC_CONFIG_PREFIX"
-#endif
-
-#define NMPC_API(name) NMPC_RT_CONCAT(NMPC_API_PREFIX, name)
-#define NMPC_CONFIG(name) NMPC_RT_CONCAT(NMPC_CONFIG_PREFIX, name)
 
 #if NMPC_RT_SINGLE_PRECISION != NMPC_CONFIG(SINGLE_PRECISION)
 #error "nmpc_rt_config.h and <name>_config.h disagree on the precision"
 #endif
 
-typedef NMPC_API(real) real;
-typedef NMPC_API(workspace_layout) workspace;
 typedef NMPC_API(info) info_t;
 
 #define LIT(x) NMPC_RT_LITERAL(x)
 #define ABS(x) NMPC_RT_FABS(x)
 
 enum {
-    N = NMPC_CONFIG(N),
-    NX = NMPC_CONFIG(NX),
-    NU = NMPC_CONFIG(NU),
     NZ = NMPC_CONFIG(NZ),
     NROWS = NMPC_CONFIG(NROWS),
     SOFT_NZ = NMPC_CONFIG(SOFT_NZ),
     SOFT_ROWS = NMPC_CONFIG(SOFT_ROWS),
     NELLIPSOID = NMPC_CONFIG(NELLIPSOID),
-    ROWS_PER_STAGE = NMPC_CONFIG(ROWS_PER_STAGE), /* phi, theta, omega_x, omega_y */
-    INITIALIZED = NMPC_CONFIG(INITIALIZED_MARK)
+    ROWS_PER_STAGE = NMPC_CONFIG(ROWS_PER_STAGE) /* phi, theta, omega_x, omega_y */
 };
 
 /* The worst-case stack (target-report) is the deepest chain of frames: the helpers with
    arrays or calls of their own stay out of their callers' frames. */
 #define NOINLINE NMPC_RT_NOINLINE
-
-/* Compile-time checks (C99 has no static_assert): a negative array size fails the build. */
-#define NMPC_RTI_CHECK(condition, name) typedef char name[(condition) ? 1 : -1]
 
 /* The QP runtime's workspace lives in ws->solver_storage. */
 typedef struct {
@@ -85,12 +68,6 @@ typedef struct {
 static inline solver_state *solver(workspace *ws)
 {
     return (solver_state *)(void *)ws->solver_storage;
-}
-
-/* The layout behind the opaque <name>_workspace. */
-static inline workspace *layout_of(NMPC_API(workspace) *ws)
-{
-    return (workspace *)(void *)ws;
 }
 
 /* ---- small helpers ------------------------------------------------------------------ */

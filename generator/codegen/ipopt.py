@@ -21,6 +21,8 @@ Writes into out_dir, and nothing else:
     nmpc_ipopt_config.h  binds the static C to this controller (prefixes, headers)
     nmpc_ipopt.h, *.c    c_runtime/ipopt/, copied verbatim: the controller's C (Ipopt's
                          callbacks, the warm start, the solve, the fallback ladder, the API)
+    nmpc_controller.h    c_runtime/common/, copied verbatim: what it shares with the RTI
+                         controller (names, input checks, status messages)
     CMakeLists.txt       a static library target <name>; finds Ipopt or stops with a message
     README.md            how to build and call it
 
@@ -52,7 +54,7 @@ from attitude_nmpc.problem.ipopt_options import NOT_SOLVED, ipopt_options
 from attitude_nmpc.design.procedure import design as run_design
 from attitude_nmpc.problem.model import NU, NX, build_model
 from attitude_nmpc.problem.ocp import CERTIFY_TOL, NP, Ocp, build_ocp
-from attitude_nmpc.resources import c_runtime_dir
+from attitude_nmpc.resources import SHARED_FOLDER, c_runtime_dir
 
 # ws->initialized holds this after <name>_init (as in the RTI controller).
 INITIALIZED_MARK = 0x49504F50  # "IPOP"
@@ -373,10 +375,11 @@ def calls(name: str, functions: list[CasadiFunction]) -> list[Call]:
 
 
 def runtime_files() -> list[Path]:
-    """The Ipopt backend's hand-written C, copied into every such controller:
-    c_runtime/ipopt/*.c and *.h."""
-    folder = c_runtime_dir() / "ipopt"
-    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix in (".c", ".h"))
+    """The Ipopt backend's hand-written C, copied into every such controller: the .c and .h
+    files of c_runtime/ipopt/ and of the part shared with the RTI backend."""
+    folders = (c_runtime_dir() / "ipopt", c_runtime_dir() / SHARED_FOLDER)
+    return sorted((p for folder in folders for p in folder.iterdir()
+                   if p.is_file() and p.suffix in (".c", ".h")), key=lambda p: p.name)
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,9 @@ Writes into out_dir, and nothing else:
     <name>_model_calls.h typed wrappers of those functions (model_calls.py)
     nmpc_rt_config.h     the configuration of the QP runtime (c_runtime/qp/nmpc_rt.h)
     nmpc_rti_config.h    the names of the controller for its C (c_runtime/rti/rti.h)
-    qp.c, ..., api.c, .. the hand-written C of c_runtime/qp/ (the QP solver) and
-                         c_runtime/rti/ (the controller), copied verbatim
+    qp.c, ..., api.c, .. the hand-written C of c_runtime/qp/ (the QP solver),
+                         c_runtime/rti/ (the controller) and c_runtime/common/ (what it
+                         shares with the Ipopt backend), copied verbatim
     CMakeLists.txt       a static library target <name> (C99, libm)
     README.md            how to call it
 
@@ -43,13 +44,14 @@ from attitude_nmpc.config import NAME_PATTERN, Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.model import NU, NX, Model, build_model
-from attitude_nmpc.resources import c_runtime_dir
+from attitude_nmpc.resources import SHARED_FOLDER, c_runtime_dir
 from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, SLACK_HESSIAN,
                                               SubproblemData)
 
 ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h)
-# The hand-written C copied into every controller: the QP runtime and the controller.
-RUNTIME_FOLDERS = ("qp", "rti")
+# The hand-written C copied into every controller: the QP runtime, the controller, and the
+# part of it that the Ipopt backend shares (c_runtime/common/).
+RUNTIME_FOLDERS = (SHARED_FOLDER, "qp", "rti")
 # ... and into a controller with a [disturbance] table: the disturbance observer.
 DISTURBANCE_FOLDER = "rti_disturbance"
 # ws->initialized holds this after <name>_init: a zero-initialized (static) workspace that
@@ -485,7 +487,7 @@ def write_files(out_dir: Path, files: dict[str, str], copies: list[Path]) -> lis
 
 def runtime_files(disturbance: bool = False) -> list[Path]:
     """The hand-written C copied into every controller: the .c and .h files of the
-    RUNTIME_FOLDERS of c_runtime/ (the QP runtime and the controller), and of
+    RUNTIME_FOLDERS of c_runtime/ (the shared part, the QP runtime and the controller), and of
     DISTURBANCE_FOLDER with a [disturbance] table."""
     folders = RUNTIME_FOLDERS + ((DISTURBANCE_FOLDER,) if disturbance else ())
     return sorted((p for folder in folders for p in (c_runtime_dir() / folder).iterdir()

@@ -16,6 +16,7 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.simulation.plant import euler_rates
+from attitude_nmpc.resources import SHARED_FOLDER
 
 from helpers.paths import PAPER_TOML
 
@@ -90,9 +91,11 @@ def test_generate_writes_its_files_replaces_them_and_touches_nothing_else(config
     (out / f"{NAME}.h").write_text("stale")
     written = codegen_rti.generate(config, out, NAME, "double")
     runtime = {p.name: p for p in codegen_rti.runtime_files()}
-    # the QP runtime and the controller's C, not the other folders of c_runtime/
-    assert {"qcqp.c", "nmpc_rt.h", "rti.h", "api.c", "ladder.c"} <= set(runtime)
-    assert {p.parent.name for p in runtime.values()} == {"qp", "rti"}
+    # the QP runtime, the controller's C and the part the Ipopt backend shares, not the
+    # other folders of c_runtime/
+    assert {"qcqp.c", "nmpc_rt.h", "rti.h", "api.c", "ladder.c",
+            "nmpc_controller.h"} <= set(runtime)
+    assert {p.parent.name for p in runtime.values()} == {"qp", "rti", SHARED_FOLDER}
     assert {p.name for p in written} == OWN_FILES | set(runtime)
     assert {p.name for p in out.iterdir()} == OWN_FILES | set(runtime) | {"firmware_notes.txt"}
     assert (out / "firmware_notes.txt").read_text() == "mine"

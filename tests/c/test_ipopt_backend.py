@@ -24,7 +24,7 @@ from attitude_nmpc.design.procedure import design
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.problem.ocp import build_ocp
 from attitude_nmpc.build.ipopt import IpoptNotFound, casadi_ipopt, system_ipopt
-from attitude_nmpc.resources import templates_dir
+from attitude_nmpc.resources import SHARED_FOLDER, templates_dir
 from attitude_nmpc.simulation.scenarios import paper
 from attitude_nmpc.verify.lockstep_ipopt import TOLERANCE, lockstep
 
@@ -96,18 +96,22 @@ def test_generate_writes_exactly_the_documented_files_deterministically(generate
 
 
 def test_each_backend_copies_only_its_own_runtime():
-    """The Ipopt backend's C is c_runtime/ipopt/ verbatim and nothing of the QP runtime; the
-    RTI backend gets none of it."""
+    """The Ipopt backend's C is c_runtime/ipopt/ and the shared c_runtime/common/ verbatim,
+    and nothing of the QP runtime; the RTI backend gets the shared part and none of the
+    rest."""
     ipopt = codegen_ipopt.runtime_files()
-    assert {p.suffix for p in ipopt} == {".c", ".h"} and len(ipopt) >= 5
-    assert {p.parent.name for p in ipopt} == {"ipopt"}
+    assert {p.suffix for p in ipopt} == {".c", ".h"} and len(ipopt) >= 6
+    assert {p.parent.name for p in ipopt} == {"ipopt", SHARED_FOLDER}
     files = codegen_ipopt.build(CONFIG, NAME).files
     for path in ipopt:
         assert files[path.name] == path.read_text(encoding="utf-8")
     rti = codegen_rti.runtime_files()
-    assert rti and not {p.resolve() for p in rti} & {p.resolve() for p in ipopt}
+    shared = {p.resolve() for p in rti} & {p.resolve() for p in ipopt}
+    assert shared and {p.parent.name for p in shared} == {SHARED_FOLDER}
+    assert shared == {p.resolve() for p in ipopt if p.parent.name == SHARED_FOLDER}
     # (both backends have an api.c: the names may meet, the contents may not)
-    assert not [p.name for p in rti if files.get(p.name) == p.read_text(encoding="utf-8")]
+    assert not [p.name for p in rti if p.resolve() not in shared
+                and files.get(p.name) == p.read_text(encoding="utf-8")]
 
 
 def test_templates_stay_short():

@@ -24,7 +24,8 @@ foreach(precision double float)
     add_executable(${target} test_rti.c ${CONTROLLER_SOURCES}
       $<$<STREQUAL:${variant},disturbance>:${OBSERVER_SOURCES}>)
     target_include_directories(${target} PRIVATE
-      ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/.. ${C_RUNTIME}/qp ${C_RUNTIME}/rti)
+      ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/.. ${C_RUNTIME}/common
+      ${C_RUNTIME}/qp ${C_RUNTIME}/rti)
     target_compile_definitions(${target} PRIVATE
       TC_SINGLE_PRECISION=$<IF:$<STREQUAL:${precision},float>,1,0>
       $<$<STREQUAL:${variant},no_qp_iterations>:TC_QP_MAX_ITERATIONS=0>
