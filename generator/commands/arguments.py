@@ -1,8 +1,21 @@
-"""argparse types shared by the sub-commands: each refuses a bad value with one clear line."""
+"""argparse pieces shared by the sub-commands: the parser of a command that reads a
+configuration, and the option types (each refuses a bad value with one clear line)."""
 from __future__ import annotations
 
 import argparse
 import math
+
+
+def config_command(subparsers, name: str, help: str, description: str, epilog: str | None = None,
+                   raw_description: bool = False) -> argparse.ArgumentParser:
+    """The parser of the sub-command `name CONFIG ...` (its texts kept as written with
+    raw_description)."""
+    p = subparsers.add_parser(
+        name, help=help, description=description, epilog=epilog,
+        formatter_class=(argparse.RawDescriptionHelpFormatter if raw_description
+                         else argparse.HelpFormatter))
+    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    return p
 
 
 def integer_at_least(minimum: int):

@@ -6,7 +6,7 @@ import argparse
 from attitude_nmpc import backends, entry_points
 from attitude_nmpc.build.cbuild import BuildError
 from attitude_nmpc.codegen.rti import GenerateError
-from attitude_nmpc.commands.arguments import nonnegative_int, positive_int
+from attitude_nmpc.commands.arguments import config_command, nonnegative_int, positive_int
 from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
 from attitude_nmpc.config import ConfigError, load_config
 from attitude_nmpc.simulation.closed_loop import ClosedLoopError
@@ -34,9 +34,7 @@ def _horizons(text: str) -> list[int]:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("bench", help="time the generated C controller",
-                              description=DESCRIPTION)
-    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p = config_command(subparsers, "bench", "time the generated C controller", DESCRIPTION)
     p.add_argument("--horizon", type=_horizons, metavar="N[,N...]",
                    help="horizons to time, one row each, e.g. 5,10,20,40 (default: the "
                         "configuration's)")

@@ -12,7 +12,8 @@ from attitude_nmpc.simulation.campaign_workers import SchedulerError, default_wo
 from attitude_nmpc.simulation.campaign_report import summary_table, write_figure, write_report
 from attitude_nmpc.config import load_config
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error
-from attitude_nmpc.commands.arguments import fraction, nonnegative_int, positive_int
+from attitude_nmpc.commands.arguments import (config_command, fraction, nonnegative_int,
+                                             positive_int)
 
 
 DESCRIPTION = textwrap.fill(
@@ -56,11 +57,8 @@ def lag_range_ms(text: str) -> tuple[float, float]:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "campaign", help="Monte Carlo robustness runs of the C controller",
-        description=DESCRIPTION, epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p = config_command(subparsers, "campaign", "Monte Carlo robustness runs of the C controller",
+                       DESCRIPTION, EPILOG, raw_description=True)
     p.add_argument("--runs", type=positive_int, required=True, metavar="N",
                    help="number of closed-loop runs")
     p.add_argument("--workers", type=positive_int, metavar="K",

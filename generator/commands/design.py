@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from attitude_nmpc import api
+from attitude_nmpc.commands.arguments import config_command
 from attitude_nmpc.design.certificates import Certification
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK
 from attitude_nmpc.config import load_config
@@ -24,12 +25,11 @@ SET_POINT_FRACTIONS = (0.0, 0.5, 0.9)
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "design", help="run Procedure 1 and check its certificates",
-        description="Compute the offline design of Procedure 1 (Table 1 quantities) and "
-                    "check the stability certificates, in continuous time and for the "
-                    "sampled controller. Exit 0 when all hold, 1 when one fails.")
-    parser.add_argument("config", help="controller configuration (TOML)")
+    parser = config_command(
+        subparsers, "design", "run Procedure 1 and check its certificates",
+        "Compute the offline design of Procedure 1 (Table 1 quantities) and check the "
+        "stability certificates, in continuous time and for the sampled controller. Exit 0 "
+        "when all hold, 1 when one fails.")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of the readable report")
     parser.set_defaults(run=run)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from attitude_nmpc import api, backends, entry_points
 from attitude_nmpc.codegen.rti import GenerateError, check_name
+from attitude_nmpc.commands.arguments import config_command
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error
 from attitude_nmpc.config import load_config
 
@@ -23,9 +24,7 @@ leave no terminal set, with a [disturbance] table those of the torque left for c
 refused (exit 1) unless --force is given."""
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("generate", help="generate the C controller",
-                              description=DESCRIPTION)
-    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p = config_command(subparsers, "generate", "generate the C controller", DESCRIPTION)
     p.add_argument("-o", "--out", metavar="DIR", required=True,
                    help="output directory (created if needed)")
     p.add_argument("--precision", choices=("double", "float"), default="double",

@@ -1,7 +1,6 @@
 """`attitude-nmpc simulate`: run a controller in closed loop with the simulated vehicle."""
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -14,8 +13,9 @@ from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
 from attitude_nmpc.simulation.trajectory_io import write_trajectory
 from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
-from attitude_nmpc.commands.arguments import (nonnegative_number, number_triple, positive_int,
-                                              positive_number, positive_triple)
+from attitude_nmpc.commands.arguments import (config_command, nonnegative_number,
+                                              number_triple, positive_int, positive_number,
+                                              positive_triple)
 
 
 DESCRIPTION = """\
@@ -34,11 +34,9 @@ exit status: 0 done, 1 the run failed (the steps before the failure are written 
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "simulate", help="run a controller in closed loop with the simulated vehicle",
-        description=DESCRIPTION, epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p = config_command(subparsers, "simulate",
+                       "run a controller in closed loop with the simulated vehicle",
+                       DESCRIPTION, EPILOG, raw_description=True)
     p.add_argument("--controller", required=True, choices=controller_names(),
                    help="python-ipopt: the paper's full NLP solved by IPOPT every step; "
                         "python-rti: the SQP-RTI reference in Python; c-rti: the generated C "

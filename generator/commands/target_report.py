@@ -3,18 +3,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from attitude_nmpc.target import report as target_report
 from attitude_nmpc.codegen.rti import GenerateError
+from attitude_nmpc.commands.arguments import config_command, positive_int, positive_number
+from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
 from attitude_nmpc.config import load_config
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES
 from attitude_nmpc.target.build import DEFAULT_OPTIMIZATION, TargetError
 from attitude_nmpc.target.stack import StackAnalysisError
-
-EXIT_FAILED = 1  # the build, the QEMU run or a measurement failed, or a tool is missing
-EXIT_BAD_INPUT = 2
 
 DESCRIPTION = f"""\
 Generate the float controller, cross-build it and the example firmware (examples/firmware/)
@@ -37,18 +35,6 @@ exit status: 0 report written (whether or not the targets are met), 1 the build,
 a measurement failed or a tool is missing, 2 bad configuration or option."""
 
 
-def _positive(kind):
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-        return value
-    return parse
-
-
 def _scenario_list(text: str) -> tuple[str, ...]:
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     unknown = [n for n in names if n not in SCENARIO_NAMES]
@@ -59,9 +45,8 @@ def _scenario_list(text: str) -> tuple[str, ...]:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("target-report", help="footprint on a Cortex-M4F (QEMU)",
-                              description=DESCRIPTION, epilog=EPILOG)
-    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p = config_command(subparsers, "target-report", "footprint on a Cortex-M4F (QEMU)",
+                       DESCRIPTION, EPILOG)
     p.add_argument("--out", metavar="DIR",
                    help="keep the generated controller, the build and the firmware's output "
                         "here, and write target_report.json (default: a temporary folder)")
@@ -72,9 +57,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--optimization", choices=("-O2", "-O3", "-Os"),
                    default=DEFAULT_OPTIMIZATION,
                    help=f"compiler optimization of the build (default: {DEFAULT_OPTIMIZATION})")
-    p.add_argument("--steps", type=_positive(int), metavar="N",
+    p.add_argument("--steps", type=positive_int, metavar="N",
                    help="closed-loop steps run (default: the paper scenario's 1500)")
-    p.add_argument("--timeout", type=_positive(float), default=300.0, metavar="SECONDS",
+    p.add_argument("--timeout", type=positive_number, default=300.0, metavar="SECONDS",
                    help="time limit of the QEMU run (default: 300)")
     p.add_argument("--scenarios", type=_scenario_list, metavar="LIST",
                    default=target_report.REPORT_SCENARIOS,
@@ -84,27 +69,22 @@ def add_parser(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _error(message: str, status: int) -> int:
-    print(f"attitude-nmpc target-report: error: {message}", file=sys.stderr)
-    return status
-
-
 def run(args) -> int:
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
-        return _error(f"{out} exists and is not a directory", EXIT_BAD_INPUT)
+        return error("target-report", f"{out} exists and is not a directory")
     try:
         report = target_report.target_report(config, out, name=args.name,
                                              optimization=args.optimization,
                                              steps=args.steps, timeout=args.timeout,
                                              scenarios=args.scenarios)
     except GenerateError as exc:
-        return _error(str(exc), EXIT_BAD_INPUT)
+        return error("target-report", str(exc))
     except (TargetError, StackAnalysisError) as exc:
-        return _error(str(exc), EXIT_FAILED)
+        return failed("target-report", str(exc))
     except OSError as exc:
-        return _error(f"{exc.filename or ''}: {exc.strerror or exc}", EXIT_FAILED)
+        return failed("target-report", f"{exc.filename or ''}: {exc.strerror or exc}")
     data = report.as_json()
     if out is not None:
         (out / "target_report.json").write_text(json.dumps(data, indent=2) + "\n",
@@ -113,4 +93,4 @@ def run(args) -> int:
         print(json.dumps(data, indent=2))
     else:
         print(target_report.format_report(report))
-    return 0
+    return EXIT_OK

@@ -1,12 +1,11 @@
 """`attitude-nmpc verify`: the generated C controller against its Python reference."""
 from __future__ import annotations
 
-import argparse
 
 from attitude_nmpc import backends, entry_points
 from attitude_nmpc.build.cbuild import BuildError
 from attitude_nmpc.codegen.rti import GenerateError
-from attitude_nmpc.commands.arguments import number_triple, positive_int
+from attitude_nmpc.commands.arguments import config_command, number_triple, positive_int
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error, failed
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.base import InputRefused
@@ -26,10 +25,8 @@ same constraint record. ipopt: in lockstep with python-ipopt, torques within
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("verify", help="check the C controller against its reference",
-                              description=DESCRIPTION,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
+    p = config_command(subparsers, "verify", "check the C controller against its reference",
+                       DESCRIPTION, raw_description=True)
     p.add_argument("--precision", choices=lockstep_rti.VERIFY_PRECISIONS, default="both",
                    help="which check to run (default: both; the ipopt backend is double only)")
     p.add_argument("--steps", type=positive_int, metavar="N",
