@@ -50,20 +50,30 @@ def _title(trajectory: Trajectory, what: str) -> str:
     return f"{what}: {trajectory.controller} on {trajectory.scenario} ({trajectory.config_name})"
 
 
+def _axes_figure(tr: Trajectory, what: str, names, unit: str, bounds, draw) -> Figure:
+    """One panel per axis: draw(ax, i, name) plots its curves, bounds[i] (None: no bound)
+    is drawn at +-bound, and the axis is labelled in unit."""
+    fig, axes = _figure(3, _title(tr, what))
+    for i, (ax, name) in enumerate(zip(axes, names)):
+        draw(ax, i, name)
+        if bounds[i] is not None:
+            _limits(ax, bounds[i], f"\u00b1{bounds[i]:g} {unit}")
+        ax.set_ylabel(f"{name} [{unit}]")
+        _legend(ax)
+    return fig
+
+
 def angles_figure(tr: Trajectory, config: Config) -> Figure:
-    """Fig. 1: the angles against their piecewise-constant references."""
-    fig, axes = _figure(3, _title(tr, "Angle tracking"))
-    limit = config.constraints.angle_max_deg
-    for i, (ax, name) in enumerate(zip(axes, ("phi", "theta", "psi"))):
+    """Fig. 1: the angles against their piecewise-constant references (phi and theta
+    bounded by (4))."""
+    def draw(ax, i, name):
         ax.plot(tr.t, np.degrees(tr.eta_d[:, i]), drawstyle="steps-post", linewidth=0.8,
                 color=AXIS_COLORS[i], alpha=0.6, label=f"{name}_d")
         ax.plot(tr.t, np.degrees(tr.eta[:, i]), linewidth=1.8, color=AXIS_COLORS[i],
                 label=name)
-        if i < 2:
-            _limits(ax, limit, f"\u00b1{limit:g} deg")
-        ax.set_ylabel(f"{name} [deg]")
-        _legend(ax)
-    return fig
+    limit = config.constraints.angle_max_deg
+    return _axes_figure(tr, "Angle tracking", ("phi", "theta", "psi"), "deg",
+                        (limit, limit, None), draw)
 
 
 def eps_figure(tr: Trajectory, config: Config) -> Figure:
@@ -77,29 +87,21 @@ def eps_figure(tr: Trajectory, config: Config) -> Figure:
 
 def rates_figure(tr: Trajectory, config: Config) -> Figure:
     """Fig. 3: the body rates; omega_x and omega_y are bounded by (4)."""
-    fig, axes = _figure(3, _title(tr, "Angular velocities"))
-    bound = config.constraints.rate_max
-    for i, (ax, name) in enumerate(zip(axes, ("omega_x", "omega_y", "omega_z"))):
+    def draw(ax, i, name):
         ax.plot(tr.t, tr.omega[:, i], color=AXIS_COLORS[i], linewidth=1.0, label=name)
-        if i < 2:
-            _limits(ax, bound, f"\u00b1{bound:g} rad/s")
-        ax.set_ylabel(f"{name} [rad/s]")
-        _legend(ax)
-    return fig
+    bound = config.constraints.rate_max
+    return _axes_figure(tr, "Angular velocities", ("omega_x", "omega_y", "omega_z"), "rad/s",
+                        (bound, bound, None), draw)
 
 
 def torques_figure(tr: Trajectory, config: Config) -> Figure:
     """Fig. 4: the applied torques (held over each sample) with the bounds (5)."""
-    fig, axes = _figure(3, _title(tr, "Torques"))
-    for i, (ax, name) in enumerate(zip(axes, ("u_phi", "u_theta", "u_psi"))):
-        bound = config.constraints.torque_max[i]
+    def draw(ax, i, name):
         ax.plot(tr.t, tr.u[:, i], drawstyle="steps-post", color=AXIS_COLORS[i],
                 linewidth=1.0, label=name)
-        _limits(ax, bound, f"\u00b1{bound:g} N m")
-        ax.set_ylabel(f"{name} [N m]")
         ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
-        _legend(ax)
-    return fig
+    return _axes_figure(tr, "Torques", ("u_phi", "u_theta", "u_psi"), "N m",
+                        tuple(config.constraints.torque_max), draw)
 
 
 def _log_tick(value: float, _position) -> str:
