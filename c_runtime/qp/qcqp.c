@@ -15,9 +15,9 @@
 /* Newton steps on the residual model per multiplier step. */
 #define NMPC_RT_QCQP_MODEL_STEPS 20
 /* The model has no slope where s <= SLOPE_TOL trace(K) rho2: K = M M' carries rounding
-   errors of about n eps |M|^2 <= n eps trace(K), so below that s (and a Newton step from
-   it) is rounding noise, e.g. when the active constraints pin Lq z and only K's rounding
-   errors respond to mu. */
+   errors of about n MACHINE_EPS |M|^2 <= n MACHINE_EPS trace(K), so below that s (and a
+   Newton step from it) is rounding noise, e.g. when the active constraints pin Lq z and
+   only K's rounding errors respond to mu. */
 #define NMPC_RT_QCQP_SLOPE_TOL (NMPC_RT_LITERAL(256.0) * NMPC_RT_MACHINE_EPS)
 
 static int finite_real(nmpc_rt_real x)

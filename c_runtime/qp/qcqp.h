@@ -27,7 +27,7 @@
  * Acceptance (status SOLVED): lam = 0 with h(0) <= 0, or h(lam) in [-tolerance r2, 0]
  * (feasible, and active within the relative tolerance: the Newton target is the middle of
  * that band). Recommended tolerance: 1e-6 in double, 1e-3 in float. The band must exceed
- * the rounding noise of h, about cond(H) eps relative (z(lam) carries that error).
+ * the rounding noise of h, about cond(H) MACHINE_EPS relative (z(lam) carries that error).
  *
  * Infeasibility (status INFEASIBLE): the lam = 0 QP is infeasible (the linear constraints
  * have no common point), or the dual certificate phi(lam) = f(z(lam)) + lam h(lam) > F_ub
@@ -38,8 +38,8 @@
  *
  * Limits: at most max_multiplier_steps lam values after the first, and max_iterations
  * active-set iterations in total over all QPs; the search also stops when the bracket is
- * below sqrt(eps) hi (h is then at its rounding noise). When it stops so: INEXACT with the
- * best feasible iterate (the smallest feasible lam tried, closest to active), else
+ * below sqrt(MACHINE_EPS) hi (h is then at its rounding noise). When it stops so: INEXACT
+ * with the best feasible iterate (the smallest feasible lam tried, closest to active), else
  * MAX_ITERATIONS with the last iterate. A failed QP at lam > 0 ends the search the same
  * way (INEXACT if a feasible iterate is known, else the QP's status; NOT_POSITIVE_DEFINITE
  * there means H + 2 lam Lq'Lq lost definiteness in rounding at a huge lam: the ellipsoid is

@@ -158,7 +158,7 @@ def workspace_layout(lay: Layout) -> Struct:
     n, N, r = lay.name, lay.NAME, lay.real
     d = _dims(lay)
     NXd, NUd, NZd, NRd = d("NX", NX), d("NU", NU), d("NZ", lay.nz), d("NROWS", lay.nrows)
-    NPd, LINd = d("NELLIPSOID", ELLIPSOID_ROWS), d("MAX_LINEARIZATIONS", lay.max_linearizations)
+    NEd, LINd = d("NELLIPSOID", ELLIPSOID_ROWS), d("MAX_LINEARIZATIONS", lay.max_linearizations)
     SZd, SRd = d("SOFT_NZ", lay.soft_nz), d("SOFT_ROWS", lay.soft_rows)
     STd = Dim(f"({N}_N + 1)", lay.N + 1)
     three = Dim("3", 3)
@@ -207,9 +207,9 @@ def workspace_layout(lay: Layout) -> Struct:
         Field(r, "soft_ubA", (SRd,), ""),
         Field(r, "lb", (SZd,), "-1 (the slack: 0)"),
         Field(r, "ub", (SZd,), "+1 (the slack: none)"),
-        Field(r, "Lq", (NPd, SZd), "terminal ellipsoid ||Lq z + cq||^2 <= 1 (the slack's "
+        Field(r, "Lq", (NEd, SZd), "terminal ellipsoid ||Lq z + cq||^2 <= 1 (the slack's "
               "column zero); S_factor_T G_N between prepare and feedback"),
-        Field(r, "cq", (NPd,), ""),
+        Field(r, "cq", (NEd,), ""),
         Field(r, "y_rows", (NRd,), "multipliers of the rows in the last QP"),
         Field(r, "y_bounds", (NZd,), "multipliers of the bounds in the last QP"),
         Field(r, "stage_angles", (Dim(str(stage_functions.RK4_ANGLES),

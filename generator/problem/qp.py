@@ -30,10 +30,10 @@ PENALIZED = 5  # QCQP only: lam reached lam_max with h > 0 (the exact-penalty so
 INVALID_INPUT = -1
 
 INF = 1e20  # a bound with |value| >= INF is absent (so are +-inf)
-EPS = float(np.finfo(float).eps)
-FEAS_TOL = 256.0 * EPS
-DEP_TOL = 1024.0 * EPS
-PD_TOL = 16.0 * EPS
+MACHINE_EPS = float(np.finfo(float).eps)  # NMPC_RT_MACHINE_EPS of nmpc_rt.h
+FEAS_TOL = 256.0 * MACHINE_EPS
+DEP_TOL = 1024.0 * MACHINE_EPS
+PD_TOL = 16.0 * MACHINE_EPS
 
 
 @dataclass(frozen=True)
@@ -480,8 +480,8 @@ def solve_qp(problem: QPProblem, warm_start: WorkingSet | None = None,
 GROWTH = 10.0  # before a feasible lam is known, one step grows lam at most this much
 MODEL_STEPS = 20  # Newton steps on the residual model per multiplier step
 # The model has no slope where s <= SLOPE_TOL trace(K) rho2: K's rounding errors, about
-# n eps trace(K), dominate s below that (qcqp.c).
-SLOPE_TOL = 256.0 * EPS
+# n MACHINE_EPS trace(K), dominate s below that (qcqp.c).
+SLOPE_TOL = 256.0 * MACHINE_EPS
 
 
 def _objective(problem: QPProblem, z: np.ndarray) -> float:
@@ -703,7 +703,7 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                     return finish(INFEASIBLE, trial, lam, h)
         if steps >= max_multiplier_steps:
             break
-        if lo_known and hi_known and hi - lo <= np.sqrt(EPS) * hi:
+        if lo_known and hi_known and hi - lo <= np.sqrt(MACHINE_EPS) * hi:
             break  # the bracket is at the rounding noise of h: no further progress
 
         # Next lam: the root of the residual model of this QP's active set (its first step

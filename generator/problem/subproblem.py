@@ -48,8 +48,9 @@ from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.problem.model import NU, NX, Model, as_array
 
 # Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qcqp.h):
-# h carries a rounding noise of about cond(H) eps: in float (cond(H) ~ 1e5 here) a band of 1e-4
-# left the search INEXACT on ~28 % of attitude-like problems, 1e-3 on ~1 %.
+# h carries a rounding noise of about cond(H) times the machine epsilon: in float (cond(H) ~
+# 1e5 here) a band of 1e-4 left the search INEXACT on ~28 % of attitude-like problems, 1e-3
+# on ~1 %.
 QCQP_TOLERANCE = {"double": 1e-6, "float": 1e-3}
 
 # Quadratic weight of the slack in the soft subproblem: it keeps the QP strictly convex

@@ -19,7 +19,7 @@ from helpers.qp_runtime import WARNINGS, build_runtime
 
 pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
-EPS_FLOAT = float(np.finfo(np.float32).eps)
+MACHINE_EPS_FLOAT = float(np.finfo(np.float32).eps)
 # Double lockstep: same operations in the same order, so the results agree to the last
 # bits; 1e-12 relative (the lead's lockstep requirement) leaves room for a compiler that
 # orders a sum differently.
@@ -146,7 +146,7 @@ def float_bound(H: np.ndarray, z: np.ndarray) -> float:
     has a backward error of a few n eps, so the forward error is below n cond(H) eps
     relative (the textbook bound, not fitted to these runs)."""
     n = H.shape[0]
-    return n * np.linalg.cond(H) * EPS_FLOAT * max(1.0, np.max(np.abs(z)))
+    return n * np.linalg.cond(H) * MACHINE_EPS_FLOAT * max(1.0, np.max(np.abs(z)))
 
 
 def test_float_qp_against_double(c_float):
