@@ -13,7 +13,7 @@ class StepResult:
     status: int  # see statuses.py
     eps: float  # terminal set radius used, (33)
     solve_us: float  # wall time of the controller call, microseconds
-    qp_solves: int = 0  # QP subproblems solved (RTI); NLP solves (Ipopt)
+    solves: int = 0  # problems the step's solver solved: QP subproblems (RTI), NLPs (Ipopt)
     details: dict = field(default_factory=dict)  # controller-specific intermediates
 
 

@@ -72,7 +72,7 @@ class CIpoptController(GeneratedController):
             int(info.ipopt_status), f"unknown Ipopt status {info.ipopt_status}")
         return StepResult(
             u=u, status=status, eps=float(info.eps), solve_us=elapsed,
-            qp_solves=int(info.nlp_solves),
+            solves=int(info.nlp_solves),
             details={"ipopt_iterations": int(info.nlp_iterations), "ipopt_status": ipopt_status,
                      "cost": float(info.cost), "max_margin": float(info.max_margin)})
 

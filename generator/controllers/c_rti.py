@@ -41,7 +41,7 @@ class CRtiController(GeneratedController):
         info = self.info
         return StepResult(
             u=u, status=status, eps=float(info.eps), solve_us=elapsed,
-            qp_solves=int(info.qp_solves),
+            solves=int(info.qp_solves),
             details={"qp_iterations": int(info.qp_iterations),
                      "multiplier_steps": int(info.multiplier_steps),
                      "cost": float(info.cost), "lam": float(info.lam),

@@ -35,7 +35,7 @@ class CtcController:
         eps = self.design.eps(eta_d)
         solve_us = 1e6 * (time.perf_counter() - start)
         return StepResult(u=u, status=statuses.FALLBACK_CTC, eps=eps, solve_us=solve_us,
-                          qp_solves=0, details={"u_ctc": u_ctc})
+                          solves=0, details={"u_ctc": u_ctc})
 
 
 def make(config: Config) -> CtcController:

@@ -129,7 +129,7 @@ class PythonIpoptController:
         u = np.clip(applied[0], -self.torque_max, self.torque_max)
         details["cost"] = ocp.cost(x, eta_d, applied)
         return StepResult(u=u, status=status, eps=eps,
-                          solve_us=1e6 * (time.perf_counter() - start), qp_solves=int(eps > 0),
+                          solve_us=1e6 * (time.perf_counter() - start), solves=int(eps > 0),
                           details=details)
 
 

@@ -303,7 +303,7 @@ class PythonRtiController:
         cost = next((s.check.cost for s in reversed(trace.subproblems) if s.check), np.nan)
         return StepResult(
             u=u, status=trace.status, eps=trace.eps, solve_us=elapsed,
-            qp_solves=len(trace.subproblems),
+            solves=len(trace.subproblems),
             details={
                 "qp_iterations": sum(r.iterations for s in trace.subproblems
                                      for r in s.solves()),

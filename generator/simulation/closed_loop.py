@@ -40,7 +40,7 @@ class Trajectory:
     eps: np.ndarray  # terminal radius (33) the controller used (N,)
     status: np.ndarray  # controller status code (N,), see statuses.py
     solve_us: np.ndarray  # controller-reported solve time, microseconds (N,)
-    qp_solves: np.ndarray  # QP (RTI) or NLP (Ipopt) solves of the step (N,)
+    solves: np.ndarray  # per step, StepResult.solves: QPs (RTI) or NLPs (Ipopt) (N,)
     final_state: np.ndarray  # true [eta, omega] at t = N delta, after the last step (6,)
     details: dict[str, np.ndarray] = field(default_factory=dict)
     # StepResult.details, one array per key with a row per step: float with NaN where a step
@@ -86,7 +86,7 @@ class _Recorder:
             "u_command": np.zeros((steps, 3)), "eta_d": np.zeros((steps, 3)),
             "x_measured": np.zeros((steps, 6)), "eps": np.zeros(steps),
             "status": np.zeros(steps, dtype=int), "solve_us": np.zeros(steps),
-            "qp_solves": np.zeros(steps, dtype=int)}
+            "solves": np.zeros(steps, dtype=int)}
         self.details: dict[str, list] = {}
         self.done = 0
 
@@ -102,7 +102,7 @@ class _Recorder:
         r["eps"][k] = result.eps
         r["status"][k] = result.status
         r["solve_us"][k] = result.solve_us
-        r["qp_solves"][k] = result.qp_solves
+        r["solves"][k] = result.solves
         for key, value in result.details.items():
             self.details.setdefault(key, [None] * self.steps)[k] = value
         self.done = k + 1

@@ -25,7 +25,7 @@ VIOLATION_TOLERANCE = 1e-6
 BOUNDED = ("phi", "theta", "omega_x", "omega_y", "u_phi", "u_theta", "u_psi")
 REQUIRED_KEYS = ("steps", "rms_angle_error_deg", "max_abs_angle_deg", "max_abs_rate",
                  "max_torque_ratio", "constraint_violations", "status_counts",
-                 "certified_steps", "qp_solves_per_step", "solve_us")
+                 "certified_steps", "solves_per_step", "solve_us")
 FINAL_WINDOW = 0.5  # s: the mean angle error over the run's last FINAL_WINDOW (the offset)
 PAPER_TABLE2_MS = {"mean": 54.0, "min": 30.9, "max": 93.7, "std": 10.0}  # Table 2, 1500 steps
 
@@ -84,8 +84,7 @@ def compute_metrics(trajectory: Trajectory, config: Config,
                                    "message": statuses.status_message(c)} for c in all_codes},
         "certified_steps": int(certified),
         "certified_fraction": certified / tr.steps,
-        "qp_solves_per_step": {"mean": float(np.mean(tr.qp_solves)),
-                               "max": int(np.max(tr.qp_solves))},
+        "solves_per_step": {"mean": float(np.mean(tr.solves)), "max": int(np.max(tr.solves))},
         "solve_us": _statistics(tr.solve_us),
         **_rti_guarantees(tr),
     }
@@ -186,8 +185,8 @@ def summary(metrics: dict) -> str:
                       for k, n in violations.items()) if violations else
             f"none (tolerance {m.get('constraint_tolerance', VIOLATION_TOLERANCE):g} relative)"),
         f"  status: {statuses_seen}",
-        f"  certified steps: {m['certified_steps']} / {m['steps']}, QP solves per step: mean "
-        f"{m['qp_solves_per_step']['mean']:.3f}, max {m['qp_solves_per_step']['max']}",
+        f"  certified steps: {m['certified_steps']} / {m['steps']}, solves per step (QPs or "
+        f"NLPs): mean {m['solves_per_step']['mean']:.3f}, max {m['solves_per_step']['max']}",
         timing_table(m),
     ]
     return "\n".join(lines)

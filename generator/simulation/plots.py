@@ -129,9 +129,9 @@ def solver_figure(tr: Trajectory, config: Config) -> Figure:
     axes[0].set_yticks(known)
     axes[0].set_ylim(min(known) - 0.5, max(known) + 0.5)
     _legend(axes[0])
-    axes[1].plot(tr.t, tr.qp_solves, drawstyle="steps-post", color="tab:gray", linewidth=0.8)
+    axes[1].plot(tr.t, tr.solves, drawstyle="steps-post", color="tab:gray", linewidth=0.8)
     axes[1].set_ylabel("solves per step")
-    axes[1].set_ylim(-0.2, max(1, int(np.max(tr.qp_solves))) + 0.5)
+    axes[1].set_ylim(-0.2, max(1, int(np.max(tr.solves))) + 0.5)
     axes[1].yaxis.set_major_locator(MaxNLocator(integer=True))
     axes[2].plot(tr.t, tr.solve_us / 1000.0, color="tab:brown", linewidth=0.8)
     axes[2].axhline(1000.0 * config.controller.sample_time, **LIMIT_STYLE,

@@ -182,8 +182,8 @@ class LockstepPair:
                            / self.u_max)) if "disturbance" in a.details else 0.0)
         self.comparisons.append(StepComparison(len(self.comparisons), du, a.status, b.status,
                                                iterate_difference(self.python, self.c), dd))
-        self.qp_solves[0] += a.qp_solves
-        self.qp_solves[1] += b.qp_solves
+        self.qp_solves[0] += a.solves
+        self.qp_solves[1] += b.solves
         return a
 
 

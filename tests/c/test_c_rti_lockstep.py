@@ -97,7 +97,7 @@ def test_float_closed_loop_within_two_percent_of_double(config, build_root):
 def test_c_rti_from_the_registry_in_float(config):
     controller = make_controller("c-rti", config, precision="float")
     result = controller.step(np.zeros(6), np.array([0.02, 0.0, 0.1]))
-    assert result.status == 0 and result.qp_solves >= 1
+    assert result.status == 0 and result.solves >= 1
     assert np.all(np.abs(result.u) <= np.array(config.constraints.torque_max))
     assert np.isfinite(result.details["cost"]) and result.details["qp_iterations"] >= 0
 

@@ -272,7 +272,7 @@ def test_first_steps_equal_python_rti(config, c_double):
         # The lockstep contract (lockstep.py explains the 1e-9 u_max): same operations in
         # double up to summation order.
         assert np.all(np.abs(a.u - b.u) <= 1e-9 * u_max)
-        assert (a.status, a.qp_solves) == (b.status, b.qp_solves)
+        assert (a.status, a.solves) == (b.status, b.solves)
         assert a.details["qp_iterations"] == b.details["qp_iterations"]
         assert b.details["cost"] == pytest.approx(a.details["cost"], rel=1e-9)
         x = np.asarray(python.model.rk4(x, a.u), dtype=float).ravel()

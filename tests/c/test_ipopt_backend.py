@@ -232,7 +232,7 @@ def run_both(c_controller, python_controller, states_and_setpoints):
 
 def assert_same_step(py, c):
     assert c.status == py.status
-    assert c.qp_solves == py.qp_solves
+    assert c.solves == py.solves
     assert c.details["ipopt_status"] == py.details["ipopt_status"]
     if py.details["ipopt_status"] in CONVERGED:
         # The same iterations to a solution; on an infeasible OCP the counts differ (the
@@ -256,7 +256,7 @@ def test_fallbacks_match_python_ipopt(c_controller, python_controller):
                                               statuses.FALLBACK_CTC]
     for py, c in results:
         assert_same_step(py, c)
-        assert c.qp_solves == 1 and c.details["ipopt_iterations"] > 0
+        assert c.solves == 1 and c.details["ipopt_iterations"] > 0
     assert results[0][1].details["ipopt_status"] in CONVERGED
     assert results[1][1].details["ipopt_status"] not in CONVERGED
 

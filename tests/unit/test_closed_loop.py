@@ -39,7 +39,7 @@ class Scripted:
     def step(self, x, eta_d):
         k, self.k = self.k, self.k + 1
         return StepResult(u=self.torque(k), status=statuses.CERTIFIED, eps=0.01,
-                          solve_us=float(k), qp_solves=k % 3, details=self.details(k))
+                          solve_us=float(k), solves=k % 3, details=self.details(k))
 
 
 def level_scenario(length=20):
@@ -91,7 +91,7 @@ def test_ctc_run_metrics(ctc_paper):
     ctc = statuses.FALLBACK_CTC
     assert m["status_counts"][str(ctc)] == {"count": 200, "message": statuses.status_message(ctc)}
     assert m["status_counts"]["0"]["count"] == 0 and m["certified_steps"] == 0
-    assert m["qp_solves_per_step"] == {"mean": 0.0, "max": 0}
+    assert m["solves_per_step"] == {"mean": 0.0, "max": 0}
     assert all(n == 0 for n in m["constraint_violations"].values())
     # eps (33) of every step, from the set point: the angle term binds (docs/method.md §6 item 9).
     angle_room = CONFIG.constraints.angle_max - np.max(np.abs(tr.eta_d[:, :2]), axis=1)
@@ -160,7 +160,7 @@ def test_details_are_kept_without_knowing_them():
                                   [0, np.nan, 1, np.nan, 2, np.nan, 3, np.nan])
     assert tr.details["message"].dtype == object
     assert list(tr.details["message"][:5]) == ["restart", "ok", "ok", "ok", "restart"]
-    np.testing.assert_array_equal(tr.qp_solves, np.arange(8) % 3)
+    np.testing.assert_array_equal(tr.solves, np.arange(8) % 3)
     np.testing.assert_array_equal(tr.solve_us, np.arange(8))
 
 

@@ -58,7 +58,7 @@ def test_details_report_ipopt_and_the_run_is_reproducible(paper_runs, controller
     iterations = ipopt.details["ipopt_iterations"]
     assert np.all(iterations >= 1) and np.all(iterations <= CONFIG.ipopt.max_iter)
     assert set(ipopt.details["ipopt_status"]) <= set(CONVERGED)
-    assert np.all(ipopt.qp_solves == 1)
+    assert np.all(ipopt.solves == 1)
     assert np.all(ipopt.details["ipopt_us"] <= ipopt.solve_us)
     # The reported cost is (11) on the rollout of the applied plan from the measured state.
     controller.reset()
@@ -105,7 +105,7 @@ def test_infeasible_set_point_jump_falls_back_to_the_saturated_ctc_law(controlle
     u_ctc = as_array(controller.model.ctc(x, eta_d))
     np.testing.assert_allclose(result.u, np.clip(u_ctc, -U_MAX, U_MAX), rtol=1e-15)
     assert np.all(np.isfinite(result.u)) and np.all(np.abs(result.u) <= U_MAX)
-    assert result.qp_solves == 1 and np.isfinite(result.details["cost"])
+    assert result.solves == 1 and np.isfinite(result.details["cost"])
 
 
 def test_failed_solve_with_an_unchanged_set_point_applies_the_shifted_plan(controller):

@@ -65,8 +65,8 @@ def test_paper_scenario_certifies_at_least_98_percent(paper_run, config):
     assert set(np.unique(tr.status)) <= {statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
                                          statuses.FALLBACK_CTC}
     # At most 1.3 QP subproblems per step on average, never more than the configured bound.
-    assert tr.qp_solves.mean() <= 1.3
-    assert tr.qp_solves.max() <= config.rti.max_linearizations
+    assert tr.solves.mean() <= 1.3
+    assert tr.solves.max() <= config.rti.max_linearizations
 
 
 def test_paper_scenario_respects_every_bound_on_the_plant(paper_run, config):
@@ -119,7 +119,7 @@ def test_fallback_ladder(config, monkeypatch):
     second = controller.step(x1, eta_d)
     assert second.status == statuses.FALLBACK_SHIFTED
     np.testing.assert_array_equal(second.u, plan[1])
-    assert second.qp_solves == config.rti.max_linearizations
+    assert second.solves == config.rti.max_linearizations
 
     # A new set point invalidates the shifted plan: the last subproblem's plan (rung 3).
     new_eta_d = np.array([-0.03, 0.01, 0.0])

@@ -45,7 +45,7 @@ def test_python_rti_within_ten_percent_of_python_ipopt(runs):
     assert np.all(np.abs(rms_rti - rms_ipopt) <= 0.10 * rms_ipopt)
     rti = runs["python-rti"][1]
     assert rti["certified_steps"] >= 0.98 * rti["steps"]
-    assert rti["qp_solves_per_step"]["mean"] <= 1.3
+    assert rti["solves_per_step"]["mean"] <= 1.3
     # Every applied plan passed the check, or its step is counted as a fallback.
     counts = {int(c): v["count"] for c, v in rti["status_counts"].items()}
     assert sum(counts.values()) == rti["steps"]

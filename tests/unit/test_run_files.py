@@ -22,7 +22,7 @@ HEADER = ("t,phi,theta,psi,dphi,dtheta,dpsi,u_phi,u_theta,u_psi,phi_d,theta_d,ps
           "status,solve_us")
 METRIC_KEYS = {"steps", "rms_angle_error_deg", "max_abs_angle_deg", "max_abs_rate",
                "max_torque_ratio", "constraint_violations", "status_counts", "certified_steps",
-               "qp_solves_per_step", "solve_us", "controller", "config"}
+               "solves_per_step", "solve_us", "controller", "config"}
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_metrics_json_keys_and_shapes(run, tmp_path):
                                                   "u_phi", "u_theta", "u_psi"}
     assert set(data["max_constraint_ratio"]) == set(data["constraint_violations"])
     assert set(data["solve_us"]) == {"mean", "median", "min", "max", "std"}
-    assert set(data["qp_solves_per_step"]) == {"mean", "max"}
+    assert set(data["solves_per_step"]) == {"mean", "max"}
     assert set(data["status_counts"]) == {"0", "1", "2", "3"}
     assert sum(s["count"] for s in data["status_counts"].values()) == 120
     assert data["plant"]["gyro_noise"] == 1e-3
