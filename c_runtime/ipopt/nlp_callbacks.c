@@ -67,6 +67,8 @@ static ip_bool eval_jac_g(ip_index n, ip_number *w, ip_bool new_w, ip_index m,
     return NMPC_CALL(nlp_jac_g)(&ws->casadi, w, ws->p, values);
 }
 
+/* The steps of eval_jac_g on the Hessian: both signatures are Ipopt's (hence the unused
+   parameters of each), their common part is structure(). */
 static ip_bool eval_h(ip_index n, ip_number *w, ip_bool new_w, ip_number obj_factor,
                       ip_index m, ip_number *lambda, ip_bool new_lambda, ip_index nele_hess,
                       ip_index *row, ip_index *col, ip_number *values, UserDataPtr user)
