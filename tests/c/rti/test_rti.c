@@ -408,6 +408,20 @@ static void expect_refused(const char *what, int status, int expected, const rea
     check(status == expected, what, "status", status);
     check(u[0] == 0 && u[1] == 0 && u[2] == 0, what, "u zeroed", (double)u[0]);
     check(info->status == expected && info->qp_solves == 0, what, "info", info->status);
+    /* the refusal's info: nothing solved, no plan checked (rti/api.c, refuse) */
+    check(info->qp_iterations == 0 && info->multiplier_steps == 0 && info->qp_status == 0 &&
+              info->cost_decrease_failed == 0,
+          what, "info counts zero", info->qp_iterations);
+    check(info->eps == 0 && info->lam == 0 && info->state_slack == 0 &&
+              info->terminal_slack == 0,
+          what, "info eps, lam and slacks zero", (double)info->eps);
+    check(info->cost != info->cost && info->terminal_ratio != info->terminal_ratio, what,
+          "info cost and terminal ratio NaN", (double)info->cost);
+#ifdef TC_DISTURBANCE
+    check(info->disturbance[0] == 0 && info->disturbance[1] == 0 && info->disturbance[2] == 0 &&
+              info->disturbance_reset == 0,
+          what, "info d_hat zero", (double)info->disturbance[0]);
+#endif
     check(memcmp(&storage, &spare, sizeof storage) == 0, what, "workspace untouched", 0);
 }
 
