@@ -311,6 +311,8 @@ def test_refuses_what_the_rti_controller_refuses_and_so_does_python_ipopt(
     assert step(c_controller.workspace, bad_x, bad_eta_d, u, info) == CODE[refusal]
     assert list(u) == [0.0, 0.0, 0.0]
     assert info.status == CODE[refusal] and info.nlp_solves == 0 and info.nlp_iterations == 0
+    assert info.ipopt_status == codegen_ipopt.IPOPT_NOT_SOLVED
+    assert np.isnan([info.eps, info.cost, info.max_margin]).all()
     assert bytes(ffi.buffer(c_controller.workspace)) == before
     assert input_status(CONFIG, np.array(x, float), np.array(eta_d, float)) == CODE[refusal]
     python_controller.reset()
