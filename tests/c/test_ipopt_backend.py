@@ -24,7 +24,7 @@ from attitude_nmpc.design.procedure import design
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.problem.ocp import build_ocp
 from attitude_nmpc.build.ipopt import IpoptNotFound, casadi_ipopt, system_ipopt
-from attitude_nmpc.resources import templates_dir
+from attitude_nmpc.resources import SHARED_FOLDER, templates_dir
 from attitude_nmpc.simulation.scenarios import paper
 from attitude_nmpc.verify.lockstep_ipopt import TOLERANCE, lockstep
 
@@ -96,18 +96,22 @@ def test_generate_writes_exactly_the_documented_files_deterministically(generate
 
 
 def test_each_backend_copies_only_its_own_runtime():
-    """The Ipopt backend's C is c_runtime/ipopt/ verbatim and nothing of the QP runtime; the
-    RTI backend gets none of it."""
+    """The Ipopt backend's C is c_runtime/ipopt/ and the shared c_runtime/common/ verbatim,
+    and nothing of the QP runtime; the RTI backend gets the shared part and none of the
+    rest."""
     ipopt = codegen_ipopt.runtime_files()
-    assert {p.suffix for p in ipopt} == {".c", ".h"} and len(ipopt) >= 5
-    assert {p.parent.name for p in ipopt} == {"ipopt"}
+    assert {p.suffix for p in ipopt} == {".c", ".h"} and len(ipopt) >= 6
+    assert {p.parent.name for p in ipopt} == {"ipopt", SHARED_FOLDER}
     files = codegen_ipopt.build(CONFIG, NAME).files
     for path in ipopt:
         assert files[path.name] == path.read_text(encoding="utf-8")
     rti = codegen_rti.runtime_files()
-    assert rti and not {p.resolve() for p in rti} & {p.resolve() for p in ipopt}
+    shared = {p.resolve() for p in rti} & {p.resolve() for p in ipopt}
+    assert shared and {p.parent.name for p in shared} == {SHARED_FOLDER}
+    assert shared == {p.resolve() for p in ipopt if p.parent.name == SHARED_FOLDER}
     # (both backends have an api.c: the names may meet, the contents may not)
-    assert not [p.name for p in rti if files.get(p.name) == p.read_text(encoding="utf-8")]
+    assert not [p.name for p in rti if p.resolve() not in shared
+                and files.get(p.name) == p.read_text(encoding="utf-8")]
 
 
 def test_templates_stay_short():
@@ -228,7 +232,7 @@ def run_both(c_controller, python_controller, states_and_setpoints):
 
 def assert_same_step(py, c):
     assert c.status == py.status
-    assert c.qp_solves == py.qp_solves
+    assert c.solves == py.solves
     assert c.details["ipopt_status"] == py.details["ipopt_status"]
     if py.details["ipopt_status"] in CONVERGED:
         # The same iterations to a solution; on an infeasible OCP the counts differ (the
@@ -252,7 +256,7 @@ def test_fallbacks_match_python_ipopt(c_controller, python_controller):
                                               statuses.FALLBACK_CTC]
     for py, c in results:
         assert_same_step(py, c)
-        assert c.qp_solves == 1 and c.details["ipopt_iterations"] > 0
+        assert c.solves == 1 and c.details["ipopt_iterations"] > 0
     assert results[0][1].details["ipopt_status"] in CONVERGED
     assert results[1][1].details["ipopt_status"] not in CONVERGED
 
@@ -307,6 +311,8 @@ def test_refuses_what_the_rti_controller_refuses_and_so_does_python_ipopt(
     assert step(c_controller.workspace, bad_x, bad_eta_d, u, info) == CODE[refusal]
     assert list(u) == [0.0, 0.0, 0.0]
     assert info.status == CODE[refusal] and info.nlp_solves == 0 and info.nlp_iterations == 0
+    assert info.ipopt_status == codegen_ipopt.IPOPT_NOT_SOLVED
+    assert np.isnan([info.eps, info.cost, info.max_margin]).all()
     assert bytes(ffi.buffer(c_controller.workspace)) == before
     assert input_status(CONFIG, np.array(x, float), np.array(eta_d, float)) == CODE[refusal]
     python_controller.reset()
