@@ -92,13 +92,13 @@ class RtiSettings:
     # The budget of one step, fixed before flight (docs/method.md §8.11): linearizations, and
     # active-set iterations and multiplier steps summed over all the step's QPs.
     # QP subproblems per step at most (1 + relinearizations)
-    max_linearizations: int = field(default=5, metadata=_key(
+    max_linearizations: int = field(default=1, metadata=_key(
         "integer", 0, *_within(1, 20, "must be in [1, 20]")))
     # active-set iterations per step at most
     qp_max_iterations: int = field(default=60, metadata=_key(
         "integer", 0, *_within(1, 10000, "must be in [1, 10000]")))
     # the subproblem uses eps^2 (1 - backoff)
-    terminal_backoff: float = field(default=1e-3, metadata=_key(
+    terminal_backoff: float = field(default=1e-2, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
     # 1-D search steps on the ellipsoid multiplier per step at most
     multiplier_steps: int = field(default=4, metadata=_key(

@@ -3,9 +3,10 @@
  * status_message, eta_dot_from_body_rates; the checks of the input and the refusal of bad
  * input (u = 0, the workspace untouched); see rti.h.
  *   prepare:  shift the last plan by one sample with u_CTC (for the last set point)
- *             appended at the end of its rollout, shift the QP's working set, and linearize
- *             and condense the RK4 model along the shifted plan from the predicted state
- *             (the last state and torque through RK4): everything before x is measured;
+ *             appended at the end of its rollout, and linearize and condense the RK4 model
+ *             along the shifted plan from the predicted state (the last state and torque
+ *             through RK4): everything before x is measured; the QP's working set is kept
+ *             as it is, unshifted (docs/method.md §8.1);
  *   feedback: the checks, (with a [disturbance] table) the observer's update of d_hat
  *             (observer.c), then the subproblems and the fallback ladder (ladder.c).
  */
@@ -40,30 +41,6 @@ static int all_finite(int n, const real *v)
         }
     }
     return 1;
-}
-
-/* The last working set moved one stage earlier: the rows of stage 1 and the bounds of u_0
-   leave the horizon, the appended stage has none active. */
-static void shift_working_set(workspace *ws)
-{
-    int k, kept = 0;
-    for (k = 0; k < ws->active_size; ++k) {
-        const int c = ws->active_constraint[k];
-        int shifted = -1;
-        if (c < NROWS) {
-            if (c >= ROWS_PER_STAGE) {
-                shifted = c - ROWS_PER_STAGE;
-            }
-        } else if (c - NROWS >= NU) {
-            shifted = c - NU;
-        }
-        if (shifted >= 0) {
-            ws->active_constraint[kept] = shifted;
-            ws->active_side[kept] = ws->active_side[k];
-            ++kept;
-        }
-    }
-    ws->active_size = kept;
 }
 
 static int check_workspace(const workspace *ws)
@@ -191,7 +168,6 @@ int NMPC_API(prepare)(NMPC_API(workspace) *public_ws)
     for (k = 0; k + 1 < N; ++k) { /* plan <- plan[1:], u_CTC appended by linearize */
         copy(NU, ws->plan + NU * (k + 1), ws->plan + NU * k);
     }
-    shift_working_set(ws);
     NMPC_RT(rti_linearize)(ws, x_pred, N - 1, ws->previous_eta_d);
     ws->has_linearization = 1;
     return 0;

@@ -43,7 +43,7 @@ from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
 from attitude_nmpc.problem.observer import observe
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
-from attitude_nmpc.problem.subproblem import (HARD, QCQP_TOLERANCE, ROWS_PER_STAGE, STATE_SOFT,
+from attitude_nmpc.problem.subproblem import (HARD, QCQP_TOLERANCE, STATE_SOFT,
                                               TERMINAL_SOFT, Linearization, QcqpData,
                                               SubproblemData, feedback_qp, linearize, net_torque,
                                               soft_qcqp)
@@ -82,22 +82,6 @@ class RtiTrace:
 
 def _add(spent: tuple[int, int], result: qp.QCQPResult) -> tuple[int, int]:
     return spent[0] + result.iterations, spent[1] + result.multiplier_steps
-
-
-def shift_working_set(active: qp.WorkingSet, N: int) -> qp.WorkingSet:
-    """The previous solution's active set moved one stage earlier (constraints of stage 0,
-    which leaves the horizon, are dropped; the appended stage has none)."""
-    nrows = ROWS_PER_STAGE * N
-    constraints, sides = [], []
-    for c, s in zip(active.constraints, active.sides):
-        if c < nrows:
-            if c >= ROWS_PER_STAGE:
-                constraints.append(c - ROWS_PER_STAGE)
-                sides.append(s)
-        elif c - nrows >= NU:
-            constraints.append(c - NU)
-            sides.append(s)
-    return qp.WorkingSet(tuple(constraints), tuple(sides))
 
 
 class PythonRtiController:
@@ -177,13 +161,15 @@ class PythonRtiController:
     # -- the two RTI phases --------------------------------------------------------------
 
     def prepare(self) -> None:
-        """Linearize the shifted plan along its rollout from the predicted state."""
+        """Linearize the shifted plan along its rollout from the predicted state. The QP's
+        working set is kept unshifted: on saturated or limit-riding arcs the active pattern
+        stays put in the horizon, and a shifted guess is dissolved constraint by constraint
+        by the dual active-set method (docs/method.md §8.1)."""
         self.linearization = None
         if self.plan is None or self.prev_x is None:
             return
         x_pred = self.predict(self.prev_x, self.prev_u)
         self.plan = self.shifted(self.plan, x_pred, self.prev_eta_d)
-        self.active = shift_working_set(self.active, self.data.N)
         self.linearization = linearize(self.model, self.data, x_pred, self.plan, self.d_hat)
 
     def feedback(self, x, eta_d) -> tuple[np.ndarray, RtiTrace]:

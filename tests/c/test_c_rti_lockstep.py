@@ -52,15 +52,16 @@ def test_double_lockstep_through_infeasible_jumps(config, build_root):
 
 def test_double_lockstep_through_the_jump_profile(config, build_root):
     """`jumps` (issue 11): nearly every OCP infeasible, the terminal set relaxed before the
-    state limits, relinearized plans; identical iterates, no fallback law."""
+    state limits; identical iterates, no fallback law."""
     report = lockstep.double_lockstep(config, build_root=build_root, scenario=jumps(config),
                                       progress=False)
     assert report.steps == 1500
     assert report.passed, report.summary()
     assert report.first_iterate_difference is None
-    assert report.qp_solves_c == report.qp_solves_python > report.steps  # relinearizations
+    # One subproblem per step (the default budget, docs/method.md §8.11).
+    assert report.qp_solves_c == report.qp_solves_python == report.steps
     assert statuses.FALLBACK_CTC not in {c.c_status for c in report.comparisons}
-    # Measured: 2.3e-10 u_max (1500 steps riding the state limits).
+    # Measured: 2.0e-10 u_max (1500 steps riding the state limits).
     assert report.max_du_ratio <= lockstep.DOUBLE_TOLERANCE
 
 

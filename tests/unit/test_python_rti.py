@@ -10,7 +10,7 @@ from attitude_nmpc import statuses
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers import python_rti
-from attitude_nmpc.controllers.python_rti import PythonRtiController, shift_working_set
+from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.simulation.plant import euler_rates, integrate_sample
 from attitude_nmpc.problem.subproblem import STATE_SOFT, TERMINAL_SOFT
 from attitude_nmpc.simulation.metrics import constraint_ratios
@@ -45,15 +45,17 @@ def paper_run(config):
     return controller, trajectory
 
 
-def test_shift_working_set_moves_constraints_one_stage_earlier():
-    N = 5
-    rows = 4 * N
-    active = qp.WorkingSet(constraints=(1, 6, rows + 0, rows + 4, rows + 14),
-                           sides=(1, -1, 1, -1, 1))
-    shifted = shift_working_set(active, N)
-    # Row 1 (stage 1) and the bound on z_0 leave the horizon; row 6 -> 2, z_4 -> z_1, z_14 -> z_11.
-    assert shifted.constraints == (2, rows + 1, rows + 11)
-    assert shifted.sides == (-1, -1, 1)
+def test_prepare_keeps_the_working_set_unshifted(config):
+    # docs/method.md §8.1: the next QP starts from the last working set as it is (the plan
+    # is shifted, the active pattern is not).
+    controller = PythonRtiController(config)
+    x = np.array([0.05, -0.05, 0.0, 0.0, 0.0, 0.0])
+    controller.step(x, np.array([-0.08, 0.08, 3.0]))  # far: rows and bounds become active
+    active = controller.active
+    assert len(active.constraints) > 0
+    controller.prev_x = x
+    controller.prepare()
+    assert controller.active == active
 
 
 @pytest.mark.slow
@@ -62,8 +64,10 @@ def test_paper_scenario_certifies_at_least_98_percent(paper_run, config):
     assert tr.steps == 1500
     certified = np.count_nonzero(tr.status == statuses.CERTIFIED)
     assert certified >= 0.98 * tr.steps
+    # One linearization per step (docs/method.md §8.8): a plan that misses the check is
+    # applied uncertified, and the next sample continues from it.
     assert set(np.unique(tr.status)) <= {statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
-                                         statuses.FALLBACK_CTC}
+                                         statuses.FALLBACK_UNCERTIFIED}
     # At most 1.3 QP subproblems per step on average, never more than the configured bound.
     assert tr.qp_solves.mean() <= 1.3
     assert tr.qp_solves.max() <= config.rti.max_linearizations
@@ -198,8 +202,12 @@ def test_soft_subproblem_is_exact_on_a_feasible_problem(config):
 def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
     """From rest to (0.95, -0.95) angle_max and 3 rad of yaw the OCP is infeasible, but the
     state limits are not: the terminal set alone is relaxed (TERMINAL_SOFT, no state slack),
-    and the plan is relinearized until its nonlinear rollout keeps the limits."""
-    controller = PythonRtiController(config)
+    and, with the former budget of 5 linearizations and back-off of 1e-3,
+    the plan is relinearized until its nonlinear rollout keeps the limits (with the default
+    budget of one linearization the next samples continue instead: the closed loop keeps the
+    limits, test_jumps_keep_the_state_limits_with_no_fallback_law)."""
+    rti = dataclasses.replace(config.rti, max_linearizations=5, terminal_backoff=1e-3)
+    controller = PythonRtiController(dataclasses.replace(config, rti=rti))
     angle = config.constraints.angle_max
     result = controller.step(np.zeros(6), np.array([0.95 * angle, -0.95 * angle, 3.0]))
     trace = controller.last_trace
