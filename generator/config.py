@@ -92,7 +92,7 @@ class RtiSettings:
     # The budget of one step, fixed before flight (docs/method.md §8.11): linearizations, and
     # active-set iterations and multiplier steps summed over all the step's QPs.
     # QP subproblems per step at most (1 + relinearizations)
-    max_linearizations: int = field(default=1, metadata=_key(
+    max_linearizations: int = field(default=2, metadata=_key(
         "integer", 0, *_within(1, 20, "must be in [1, 20]")))
     # active-set iterations per step at most
     qp_max_iterations: int = field(default=60, metadata=_key(

@@ -58,8 +58,9 @@ def test_double_lockstep_through_the_jump_profile(config, build_root):
     assert report.steps == 1500
     assert report.passed, report.summary()
     assert report.first_iterate_difference is None
-    # One subproblem per step (the default budget, docs/method.md §8.11).
-    assert report.qp_solves_c == report.qp_solves_python == report.steps
+    # One relinearization allowed per step (docs/method.md §8.11), rarely used here.
+    assert report.qp_solves_c == report.qp_solves_python
+    assert report.steps <= report.qp_solves_python < 1.01 * report.steps
     assert statuses.FALLBACK_CTC not in {c.c_status for c in report.comparisons}
     # Measured: 2.0e-10 u_max (1500 steps riding the state limits).
     assert report.max_du_ratio <= lockstep.DOUBLE_TOLERANCE

@@ -17,7 +17,5 @@ def test_the_readme_python_example_runs():
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
                             text=True, timeout=300, env=dict(os.environ))
     assert result.returncode == 0, result.stderr
-    # One linearization per step (docs/method.md §8.8): 3 of the first 200 plans miss the
-    # check and are applied uncertified.
     assert result.stdout == ("eps_max = 8.3047, certified: True\n"
-                             "certified steps: 197 of 200\n")
+                             "certified steps: 200 of 200\n")

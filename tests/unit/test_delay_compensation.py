@@ -47,5 +47,4 @@ def test_c_controller_compensates_like_python_rti():
     compensated = CONFIG.with_changes(input_delay_steps=1)
     report = double_lockstep(compensated, steps=500, progress=False)
     assert report.passed, report.summary()
-    # One linearization per step (docs/method.md §8.8): measured 494 of 500 certified.
-    assert report.certified_c == report.certified_python >= 0.98 * report.steps
+    assert report.certified_c == report.steps

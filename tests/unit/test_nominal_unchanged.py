@@ -5,7 +5,7 @@ rendered files (headers, model, README, CMake) byte for byte.
 The torque digest was taken at commit 655850b (main before the observer); the rendered files'
 digest after the step budget of issue 11 (the workspace's start_level, the per-step budget
 constants), the renames of issue 10 (<NAME>_MULTIPLIER_STEPS, info.cost_decrease_failed)
-and the default budget of one linearization per step with the back-off of 1e-2 (issue 11;
+and the default budget of two linearizations per step with the back-off of 1e-2 (issue 11;
 the torques of these 300 steps did not change with it).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
@@ -27,7 +27,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "c1a28baef60887bb00f1dcf900273fad07cf2fbe408a966c9b9484f8d35c3043"
+RENDERED_DIGEST = "ec0e46b978defb8a7c09db75072b8cb025817f27892aff35d1160d2c2140cd1f"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -64,10 +64,8 @@ def test_paper_scenario_certifies_at_least_98_percent(paper_run, config):
     assert tr.steps == 1500
     certified = np.count_nonzero(tr.status == statuses.CERTIFIED)
     assert certified >= 0.98 * tr.steps
-    # One linearization per step (docs/method.md §8.8): a plan that misses the check is
-    # applied uncertified, and the next sample continues from it.
     assert set(np.unique(tr.status)) <= {statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
-                                         statuses.FALLBACK_UNCERTIFIED}
+                                         statuses.FALLBACK_CTC}
     # At most 1.3 QP subproblems per step on average, never more than the configured bound.
     assert tr.qp_solves.mean() <= 1.3
     assert tr.qp_solves.max() <= config.rti.max_linearizations
@@ -202,12 +200,8 @@ def test_soft_subproblem_is_exact_on_a_feasible_problem(config):
 def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
     """From rest to (0.95, -0.95) angle_max and 3 rad of yaw the OCP is infeasible, but the
     state limits are not: the terminal set alone is relaxed (TERMINAL_SOFT, no state slack),
-    and, with the former budget of 5 linearizations and back-off of 1e-3,
-    the plan is relinearized until its nonlinear rollout keeps the limits (with the default
-    budget of one linearization the next samples continue instead: the closed loop keeps the
-    limits, test_jumps_keep_the_state_limits_with_no_fallback_law)."""
-    rti = dataclasses.replace(config.rti, max_linearizations=5, terminal_backoff=1e-3)
-    controller = PythonRtiController(dataclasses.replace(config, rti=rti))
+    and the plan is relinearized until its nonlinear rollout keeps the limits."""
+    controller = PythonRtiController(config)
     angle = config.constraints.angle_max
     result = controller.step(np.zeros(6), np.array([0.95 * angle, -0.95 * angle, 3.0]))
     trace = controller.last_trace
@@ -217,7 +211,7 @@ def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
     # The terminal set stayed out of reach: the relinearized subproblem starts relaxed.
     assert all(s.failed == [] for s in trace.subproblems[1:])
     assert trace.state_slack == 0.0 and trace.terminal_slack > 1.0
-    # The first linearization's plan leaves the rate limit by ~3 %; the relinearized one keeps it.
+    # The first linearization's plan leaves the rate limit by ~2 %; the relinearized one keeps it.
     assert trace.subproblems[0].check.rate_ratio > 1.0
     last = trace.subproblems[-1].check
     assert len(trace.subproblems) >= 2
