@@ -10,7 +10,7 @@ from attitude_nmpc import statuses
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers import python_rti
-from attitude_nmpc.controllers.python_rti import PythonRtiController, shift_working_set
+from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.simulation.plant import euler_rates, integrate_sample
 from attitude_nmpc.problem.subproblem import STATE_SOFT, TERMINAL_SOFT
 from attitude_nmpc.simulation.metrics import constraint_ratios
@@ -45,15 +45,17 @@ def paper_run(config):
     return controller, trajectory
 
 
-def test_shift_working_set_moves_constraints_one_stage_earlier():
-    N = 5
-    rows = 4 * N
-    active = qp.WorkingSet(constraints=(1, 6, rows + 0, rows + 4, rows + 14),
-                           sides=(1, -1, 1, -1, 1))
-    shifted = shift_working_set(active, N)
-    # Row 1 (stage 1) and the bound on z_0 leave the horizon; row 6 -> 2, z_4 -> z_1, z_14 -> z_11.
-    assert shifted.constraints == (2, rows + 1, rows + 11)
-    assert shifted.sides == (-1, -1, 1)
+def test_prepare_keeps_the_working_set_unshifted(config):
+    # docs/method.md §8.1: the next QP starts from the last working set as it is (the plan
+    # is shifted, the active pattern is not).
+    controller = PythonRtiController(config)
+    x = np.array([0.05, -0.05, 0.0, 0.0, 0.0, 0.0])
+    controller.step(x, np.array([-0.08, 0.08, 3.0]))  # far: rows and bounds become active
+    active = controller.active
+    assert len(active.constraints) > 0
+    controller.prev_x = x
+    controller.prepare()
+    assert controller.active == active
 
 
 @pytest.mark.slow
@@ -213,7 +215,7 @@ def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
     # The terminal set stayed out of reach: the relinearized subproblem starts relaxed.
     assert all(s.failed == [] for s in trace.subproblems[1:])
     assert trace.state_slack == 0.0 and trace.terminal_slack > 1.0
-    # The first linearization's plan leaves the rate limit by ~3 %; the relinearized one keeps it.
+    # The first linearization's plan leaves the rate limit by ~2 %; the relinearized one keeps it.
     assert trace.subproblems[0].check.rate_ratio > 1.0
     last = trace.subproblems[-1].check
     assert len(trace.subproblems) >= 2
