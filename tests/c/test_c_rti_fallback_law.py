@@ -11,7 +11,8 @@ from attitude_nmpc import statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.design.procedure import design as run_design
-from attitude_nmpc.problem.fallback_law import FallbackLaw
+from attitude_nmpc.problem.fallback_law import FallbackLaw, in_viable_set
+from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import jumps
@@ -27,13 +28,18 @@ def config():
     return load_config(PAPER_TOML)
 
 
+def _tight_budget(config):
+    """A step budget of 12 active-set iterations: on `jumps` most steps end on rung 3."""
+    return dataclasses.replace(config, rti=dataclasses.replace(config.rti,
+                                                               qp_max_iterations=12))
+
+
 @pytest.mark.parametrize("scale", [1.0, 0.9])
 def test_lockstep_covers_the_fallback_law(config, build_root, scale):
-    """25 active-set iterations per step leave many `jumps` steps without a solved
+    """12 active-set iterations per step leave many `jumps` steps without a solved
     subproblem: the law runs in closed loop in both, from states the plans drove near the
     limits (and, with the mismatch, beyond them), with identical statuses and torques."""
-    tight = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
-                                                                qp_max_iterations=25))
+    tight = _tight_budget(config)
     pair = lockstep.LockstepPair(tight, build_root)
     run_closed_loop(tight, pair, jumps(tight), 400,
                     PlantOptions(inertia_mismatch=(scale,) * 3), progress=False)
@@ -41,7 +47,7 @@ def test_lockstep_covers_the_fallback_law(config, build_root, scale):
     assert report.status_mismatches == 0
     assert report.first_iterate_difference is None  # same iterations, multipliers, statuses
     law_steps = [c for c in report.comparisons if c.c_status == statuses.FALLBACK_CTC]
-    assert len(law_steps) >= 100  # measured: 111 (scale 1), 124 (scale 0.9) of 400
+    assert len(law_steps) >= 200  # measured: 253 (scale 1), 254 (scale 0.9) of 400
     # The law is a few dozen operations on the same state: rounding only (measured 6e-16).
     assert max(c.du_ratio for c in law_steps) <= 1e-12
     if scale == 1.0:
@@ -59,14 +65,20 @@ def _ratios(config, trajectory):
     return angle, rate
 
 
+@pytest.mark.parametrize("budget", ["default", "tight"])
 @pytest.mark.parametrize("scale", [0.9, 1.1])
-def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, scale):
-    """Every rung-3 step starts here beyond the law's emergency viable set (the plans leave
-    states that no torque stops within the limits). Then the law brakes: the next angle is at
-    most the entry's stopping point under the emergency braking a_e (slowed by the heavier
+def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, scale, budget):
+    """With the default budget rung 3 is rare here (measured 4 steps at scale 0.9, none at
+    1.1); the tight budget makes it run on most steps (1112 and 1196). From a state inside
+    its viable set the law keeps the limits. From one beyond it (the plans leave states that
+    no torque stops within the limits) the law brakes: the next angle is within the limit or
+    at most the entry's stopping point under the emergency braking a_e (slowed by the heavier
     plant, scale > 1), and the body rate grows beyond the limit by at most the mismatch's
     share of the largest one-sample change, |1/scale - 1| a_e delta."""
-    law = FallbackLaw.from_design(config, run_design(config))
+    if budget == "tight":
+        config = _tight_budget(config)
+    design = run_design(config)
+    law, model = FallbackLaw.from_design(config, design), build_model(config, design)
     trajectory = run_closed_loop(config, CRtiController(config, build_root=build_root),
                                  jumps(config), None,
                                  PlantOptions(inertia_mismatch=(scale,) * 3), progress=False)
@@ -74,12 +86,18 @@ def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, 
     assert np.all(np.abs(trajectory.u) <= law.u_max)
     angle, rate = _ratios(config, trajectory)
     steps = np.nonzero(trajectory.status[:-1] == statuses.FALLBACK_CTC)[0]
-    assert len(steps) >= 2  # measured: 20 (scale 0.9), 2 (scale 1.1)
+    if budget == "tight":
+        assert len(steps) >= 200, len(steps)
     braking = np.array(law.emergency) / max(scale, 1.0)
     rate_slack = abs(1.0 / scale - 1.0) * max(law.emergency) * law.delta
     for k in steps:
         eta, eta_dot = trajectory.eta[k, :2], trajectory.eta_dot[k, :2]
+        if in_viable_set(law, model, np.r_[trajectory.eta[k], trajectory.eta_dot[k]]):
+            # Inside the viable set the next sample keeps the limits (tightened to 0.98 on
+            # the model; measured at most 0.983 with the mismatch).
+            assert angle[k + 1] <= 1.0 and rate[k + 1] <= 1.0, k
+            continue
         stops = np.abs(eta + eta_dot * np.abs(eta_dot) / (2.0 * braking))
-        angle_bound = max(stops.max() / config.constraints.angle_max, angle[k])
+        angle_bound = max(stops.max() / config.constraints.angle_max, angle[k], 1.0)
         assert angle[k + 1] <= angle_bound, k
         assert rate[k + 1] <= max(rate[k], 1.0) + rate_slack / config.constraints.rate_max, k
