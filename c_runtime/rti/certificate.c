@@ -101,6 +101,16 @@ NOINLINE real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const
     return plan_cost(ws, ws->candidate, x_e);
 }
 
+/* Is x within the angle and rate limits (4)? A certified plan's rollout keeps them; a state
+   beyond them shows that the vehicle has left the plan's prediction (docs/method.md §9). */
+int NMPC_RT(rti_within_state_limits)(const real x[NX])
+{
+    real omega[3];
+    model_body_rates(x, omega);
+    return ABS(x[0]) <= NMPC_CONFIG(ANGLE_MAX) && ABS(x[1]) <= NMPC_CONFIG(ANGLE_MAX) &&
+           ABS(omega[0]) <= NMPC_CONFIG(RATE_MAX) && ABS(omega[1]) <= NMPC_CONFIG(RATE_MAX);
+}
+
 /* Is there a certified plan (shifted every sample since) for this set point? */
 int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3])
 {

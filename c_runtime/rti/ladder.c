@@ -8,9 +8,9 @@
  * only when the state rows cannot be met either, they are relaxed too (STATE_SOFT, the
  * least-violation plan). The relinearization stops after a relaxed plan unless its rollout
  * leaves the state limits (TERMINAL_SOFT only). Then the rungs: the certified plan, the last
- * certified plan shifted (same set point), the last subproblem's plan uncertified, the
- * saturated CTC law. The
- * applied torque is clipped: |u_i| <= u_max_i always.
+ * certified plan shifted (same set point, x within the state limits), the last subproblem's
+ * plan uncertified, the saturated CTC law. The applied torque is clipped: |u_i| <= u_max_i
+ * always.
  */
 #include "rti.h"
 
@@ -150,9 +150,10 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             break;
         }
     }
-    /* The rungs below a certified plan. */
+    /* The rungs below a certified plan. The shifted plan only while x keeps the state limits
+       its rollout was certified with. */
     if (applied == 0) {
-        if (NMPC_RT(rti_certified_for)(ws, eta_d)) {
+        if (NMPC_RT(rti_certified_for)(ws, eta_d) && NMPC_RT(rti_within_state_limits)(x)) {
             shift_plan(ws, ws->certified_plan, x, eta_d);
             applied = ws->certified_plan;
             status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);

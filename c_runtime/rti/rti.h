@@ -200,6 +200,7 @@ int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX]
 real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
                                  const real eta_d[3]);
 int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);
+int NMPC_RT(rti_within_state_limits)(const real x[NX]);
 
 #ifdef NMPC_RTI_DISTURBANCE
 /* observer.c: d_hat from the measured x, the state measured at the last sample and the

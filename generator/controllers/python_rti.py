@@ -162,6 +162,13 @@ class PythonRtiController:
         """Is there a certified plan (shifted every sample since) for this set point?"""
         return self.certified_plan is not None and np.array_equal(self.certified_eta_d, eta_d)
 
+    def within_state_limits(self, x) -> bool:
+        """Is x within the angle and rate limits (4)? C: rti_within_state_limits."""
+        cons = self.config.constraints
+        omega = as_array(self.model.body_rates(x))
+        return bool(np.all(np.abs(x[:2]) <= cons.angle_max)
+                    and np.all(np.abs(omega[:2]) <= cons.rate_max))
+
     def solve(self, sub: QcqpData, warm_start: qp.WorkingSet, lam_start: float,
               lam_max: float, spent: tuple[int, int] = (0, 0)) -> qp.QCQPResult:
         """The QCQP with what is left of the step's budget, after `spent` = (active-set
@@ -272,7 +279,9 @@ class PythonRtiController:
                 break
 
         if applied is None:
-            if self.certified_for(eta_d):
+            # The shifted plan only while x keeps the state limits its rollout was certified
+            # with (docs/method.md §9).
+            if self.certified_for(eta_d) and self.within_state_limits(x):
                 self.certified_plan = self.shifted(self.certified_plan, x, eta_d)
                 applied = self.certified_plan[0]
                 trace.status = statuses.FALLBACK_SHIFTED

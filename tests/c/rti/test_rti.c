@@ -352,18 +352,26 @@ static void test_ladder(void)
         memcpy(x, x_next, sizeof x);
     }
     check(ABS(x[0]) < LIT(0.1) * start, t, "the loop brings phi towards 0", (double)x[0]);
-    /* beyond the angle bound (no feasible subproblem, the same set point): the certified
-       plan, shifted: its second torque */
+    /* within the limits but moving outward faster than the torque can stop (no feasible
+       subproblem, the same set point): the certified plan, shifted: its second torque */
     for (i = 0; i < NU; ++i) {
         expected[i] = ws->certified_plan[NU + i];
     }
-    x[0] = LIT(0.2);
+    x[0] = LIT(0.095);
+    x[3] = LIT(0.9);
     status = run(x, eta_d, u, &info);
     check(status == TC_STATUS_FALLBACK_SHIFTED, t, "shifted certified plan", status);
     check(info.state_slack > LIT(0.0), t, "the soft subproblem's slack", (double)info.state_slack);
     for (i = 0; i < NU; ++i) {
         check(u[i] == expected[i], t, "the shifted plan's torque", (double)(u[i] - expected[i]));
     }
+    /* beyond the angle bound: the vehicle has left the certified plan's prediction, which is
+       dropped; the soft subproblem's plan */
+    x[0] = LIT(0.2);
+    status = run(x, eta_d, u, &info);
+    check(status == TC_STATUS_FALLBACK_UNCERTIFIED, t, "no shifted plan beyond the limits",
+          status);
+    check(!ws->has_certified, t, "the certified plan is dropped", ws->has_certified);
     /* a new set point: no certified plan for it, the soft subproblem's plan */
     status = run(x, other_eta_d, u, &info);
     check(status == TC_STATUS_FALLBACK_UNCERTIFIED, t, "uncertified plan", status);
