@@ -8,6 +8,7 @@ from attitude_nmpc import api, backends, entry_points
 from attitude_nmpc.codegen.rti import GenerateError, check_name
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error
 from attitude_nmpc.config import load_config
+from attitude_nmpc.problem.ocp import DisturbanceUnsupported
 
 DESCRIPTION = """\
 Generate the C controller of a configuration into DIR: <name>.h (the API, with an opaque
@@ -64,7 +65,7 @@ def run(args) -> int:
     try:
         generate = backends.BACKENDS[args.backend].function("generate")
         written = generate(config, out, name, args.precision)
-    except (entry_points.Unavailable, GenerateError) as exc:
+    except (entry_points.Unavailable, GenerateError, DisturbanceUnsupported) as exc:
         return error("generate", str(exc))
     except OSError as exc:
         return error("generate", f"cannot write into {out}: {exc.strerror or exc}")

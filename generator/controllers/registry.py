@@ -51,4 +51,8 @@ def make_controller(name: str, config: Config, **options) -> Controller:
     if refused:
         raise ControllerUnavailable(f"controller {name!r} does not take the option(s) "
                                     f"{', '.join(refused)}")
-    return factory(config, **options)
+    from attitude_nmpc.problem.ocp import DisturbanceUnsupported  # CasADi: only when asked for
+    try:
+        return factory(config, **options)
+    except DisturbanceUnsupported as exc:
+        raise ControllerUnavailable(str(exc)) from None

@@ -183,7 +183,22 @@ def _omega_xy(model: Model, x):
     return model.body_rates(x)[:2]
 
 
+class DisturbanceUnsupported(ValueError):
+    """The Ipopt backend has no disturbance observer: it refuses a [disturbance] table."""
+
+
+def check_no_disturbance(config: Config) -> None:
+    """Refuse a [disturbance] table (DisturbanceUnsupported): this NLP predicts with u alone,
+    so an Ipopt controller of it would ignore d_hat and lose the offset-free property and the
+    certificates computed on torque_max - disturbance.torque_max (docs/method.md §11)."""
+    if config.disturbance is not None:
+        raise DisturbanceUnsupported(
+            f"{config.name}: the ipopt backend (python-ipopt, c-ipopt) carries no disturbance "
+            "observer; a [disturbance] table needs the rti backend (python-rti, c-rti)")
+
+
 def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
+    check_no_disturbance(config)
     N = config.controller.horizon_steps
     delta = config.controller.sample_time
     angle_max = config.constraints.angle_max
