@@ -24,14 +24,16 @@ process pool or a Dask cluster, campaign_workers.py). A run draws, in this order
     holding). Without a [disturbance] table d = 0 and no run is an overload run;
   * a set-point sequence: piecewise constant, each set point held a uniform 1..3 s (in whole
     samples), roll and pitch uniform within +-90 % of the angle limit, yaw within
-    +-YAW_RANGE: long enough that the last OFFSET_WINDOW of a hold is a steady state.
+    +-YAW_RANGE.
 A run is diverged when it could not go on (the vehicle reached |theta| = 90 deg, or the
 controller gave no usable torque) or when the true |phi| or |theta| exceeded DIVERGENCE_ANGLE
 or the state became non-finite. Constraint violations are counted on the true plant state and
 the applied torque, as metrics.py does for one run (relative tolerance 1e-6); with the lag,
 the torque acting on the body stays between applied torques (plant.py), so the applied torque
 bounds it. The steady-state offset of a hold is |mean of eta - eta_d| over its last
-OFFSET_WINDOW, per axis, for every hold that lasted at least 2 OFFSET_WINDOW.
+OFFSET_WINDOW, per axis, for every hold that lasted at least OFFSET_MIN_HOLD: a yaw step of up
+to 60 deg still settles during the first second (its error 0.5 s after the step is of the order
+of 0.1 deg, docs/method.md §11), so the last 0.5 s of a shorter hold is not a steady state.
 
 The campaign report (a dict, written as campaign.json by campaign_report.py) has no timing
 fields: the same seed, runs and steps give an identical report, for any number of workers and
@@ -66,6 +68,7 @@ TILT_FRACTION = 0.9  # roll and pitch set points within +-90 % of the angle limi
 YAW_RANGE = PAPER_YAW_AMPLITUDE  # rad: yaw set points within +-30 deg, as the paper scenario
 HOLD_RANGE = (1.0, 3.0)  # s, each set point is held between these (in whole samples)
 OFFSET_WINDOW = 0.5  # s: the steady-state offset is the mean error over a hold's last 0.5 s
+OFFSET_MIN_HOLD = 1.5  # s: holds shorter than this have no steady state (module docstring)
 DIVERGENCE_ANGLE = math.radians(45.0)
 DEFAULT_STEPS = 1500  # 15 s per run, as the paper's scenario
 PERCENTILES = (5, 25, 50, 75, 95)
@@ -149,16 +152,17 @@ def draw_run(config: Config, seed: int, index: int, steps: int,
 
 
 def steady_state_offsets(trajectory, times, sample_time: float) -> list[list[float]]:
-    """deg, per hold that lasted at least 2 OFFSET_WINDOW within the completed steps:
+    """deg, per hold that lasted at least OFFSET_MIN_HOLD within the completed steps:
     |mean of eta - eta_d| over its last OFFSET_WINDOW, per axis."""
     window = round(OFFSET_WINDOW / sample_time)
+    shortest = round(OFFSET_MIN_HOLD / sample_time)
     starts = [round(t / sample_time) for t in times]
     ends = starts[1:] + [trajectory.steps]
     error = trajectory.eta - trajectory.eta_d
     offsets = []
     for start, end in zip(starts, ends):
         end = min(end, trajectory.steps)
-        if end - start >= 2 * window:
+        if end - start >= shortest:
             offsets.append(np.degrees(np.abs(np.mean(error[end - window:end], axis=0))).tolist())
     return offsets
 
@@ -261,7 +265,7 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
                   "overload_factor": OVERLOAD_FACTOR,
                   "tilt_setpoint_max": TILT_FRACTION * config.constraints.angle_max,
                   "yaw_setpoint_max": YAW_RANGE, "hold_s": list(HOLD_RANGE),
-                  "offset_window_s": OFFSET_WINDOW},
+                  "offset_window_s": OFFSET_WINDOW, "offset_min_hold_s": OFFSET_MIN_HOLD},
         "divergence_angle_deg": math.degrees(DIVERGENCE_ANGLE),
         "aggregate": aggregate(within),
         "aggregate_overload": aggregate(overload) if overload else None,

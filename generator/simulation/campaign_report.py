@@ -55,7 +55,8 @@ def _group_lines(report: dict, a: dict) -> list[str]:
         + ("" if lag["smallest_diverged_s"] is None else
            f" (smallest lag of a diverged run: {_lag_ms(lag['smallest_diverged_s'])})"),
         "  steady-state offset per run (largest |mean error| over the last "
-        f"{report['draws']['offset_window_s']:g} s of a hold): "
+        f"{report['draws']['offset_window_s']:g} s of a hold of at least "
+        f"{report['draws']['offset_min_hold_s']:g} s): "
         + _spread(a["steady_state_offset_deg"], "deg"),
         "  worst constraint ratio on the true plant: "
         + ("-" if worst is None else

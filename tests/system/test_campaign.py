@@ -110,19 +110,21 @@ def test_bad_draw_ranges_are_refused(ranges):
 
 
 def test_steady_state_offset_is_the_mean_error_over_the_last_half_second_of_each_hold():
-    """Holds of 150, 40 (too short: < 2 windows) and 120 samples (the run stops there); the
-    error is +0.2 deg over the first 100 samples of the first hold, then a constant offset
-    per hold, with +-0.05 deg of alternating noise that averages out over 50 samples."""
-    dt, steps = 0.01, 310
+    """Holds of 150, 40 and 120 samples (both shorter than OFFSET_MIN_HOLD = 1.5 s: no steady
+    state, not counted) and 160 samples (the run stops there); the error is +0.2 deg over the
+    first 100 samples of the first hold, then a constant offset per hold, with +-0.05 deg of
+    alternating noise that averages out over 50 samples."""
+    dt, steps = 0.01, 470
     eta_d = np.zeros((steps, 3))
     error = np.zeros((steps, 3))
     error[:100] = 0.2
     error[100:150] = [0.01, -0.02, 0.0]
-    error[150:190] = 5.0  # a hold of 0.4 s: no steady state, not counted
-    error[190:] = [0.0, 0.03, -0.04]
+    error[150:190] = 5.0  # a hold of 0.4 s
+    error[190:310] = 1.0  # a hold of 1.2 s: its last 0.5 s are not counted either
+    error[310:] = [0.0, 0.03, -0.04]
     error += 0.05 * (-1.0) ** np.arange(steps)[:, None]
     trajectory = SimpleNamespace(eta=np.radians(error), eta_d=eta_d, steps=steps)
-    offsets = campaign.steady_state_offsets(trajectory, (0.0, 1.5, 1.9), dt)
+    offsets = campaign.steady_state_offsets(trajectory, (0.0, 1.5, 1.9, 3.1), dt)
     np.testing.assert_allclose(offsets, [[0.01, 0.02, 0.0], [0.0, 0.03, 0.04]], atol=1e-12)
 
 
