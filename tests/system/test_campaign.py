@@ -190,8 +190,13 @@ def test_the_report_adds_up(two_workers, config):
                                       for c, n in r["status_counts"].items()}
         if r["steady_state_offset_deg"]:
             assert r["max_steady_state_offset_deg"] == max(r["steady_state_offset_deg"])
-        else:  # stopped before the end of its first hold: no steady state to measure
-            assert r["diverged"] and r["max_steady_state_offset_deg"] is None
+        else:  # no hold of OFFSET_MIN_HOLD within the completed steps: no steady state
+            assert r["max_steady_state_offset_deg"] is None
+            starts = [round(t / report["sample_time"]) for t, *_ in
+                      r["parameters"]["setpoints"]]
+            ends = [min(e, r["steps_completed"]) for e in starts[1:] + [r["steps_completed"]]]
+            assert all(e - b < campaign.OFFSET_MIN_HOLD / report["sample_time"]
+                       for b, e in zip(starts, ends))
         assert r["overload"] is False and r["parameters"]["disturbance"] == [0.0, 0.0, 0.0]
     completed = sum(r["steps_completed"] for r in runs)
     assert a["steps"] == completed
@@ -295,8 +300,10 @@ def test_the_figure_is_written_for_a_campaign_with_diverged_runs(config, tmp_pat
 
 def test_known_delay_is_compensated(config, build_root):
     """--delay-compensation: the runs that draw the delay get a controller with
-    input_delay_steps = 1. Without actuator lag, seed 0's first runs include delayed ones
-    that the plain controller loses and none of them diverges compensated."""
+    input_delay_steps = 1. Without actuator lag, seed 0's first runs include delayed ones in
+    which the plain controller leaves the limits far behind (worst ratios 3.0 and 3.8; since
+    the ladder keeps the shifted plan only within the limits they no longer diverge) and
+    which the compensated one flies certified within the limits."""
     no_lag = campaign.DrawRanges(lag_range=(0.0, 0.0))
     draws = [campaign.draw_run(config, 0, i, 400, no_lag) for i in range(6)]
     assert any(d.plant.input_delay for d in draws)
@@ -307,8 +314,11 @@ def test_known_delay_is_compensated(config, build_root):
                                   delay_compensation=True, ranges=no_lag)
     assert known["delay_compensation"] is True and plain["delay_compensation"] is False
     delayed = [d.index for d in draws if d.plant.input_delay]
-    assert any(plain["runs_detail"][i]["diverged"] for i in delayed)
-    assert not any(known["runs_detail"][i]["diverged"] for i in delayed)
+    assert any(plain["runs_detail"][i]["worst_constraint"]["ratio"] > 2.0 for i in delayed)
+    for i in delayed:
+        run = known["runs_detail"][i]
+        assert not run["diverged"] and run["worst_constraint"]["ratio"] <= 1.0 + 1e-6
+        assert run["status_shares"]["0"] > 0.8
     # The runs without delay use the same controller either way.
     for d in draws:
         if not d.plant.input_delay:
