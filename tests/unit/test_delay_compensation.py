@@ -36,11 +36,12 @@ def test_compensation_keeps_the_delayed_loop_within_its_bounds():
     assert np.max(np.abs(tr.eta[:, :2])) <= cons.angle_max * (1 + 1e-3)
     assert np.max(np.abs(tr.omega[:, :2])) <= cons.rate_max * (1 + 1e-3)
     assert np.count_nonzero(tr.status == statuses.CERTIFIED) >= 0.85 * tr.steps
-    # Without compensation the same plant leaves the bounds by far (measured: |phi| 1.8
-    # angle_max and |omega| 3 rate_max on the paper scenario, a tumble on `steps`).
+    # Without compensation the same plant leaves the bounds (measured: |phi| 1.19 angle_max
+    # on the paper scenario; 1.8 before the ladder kept the shifted plan only within the
+    # limits, docs/method.md §9).
     blind = run_closed_loop(CONFIG, PythonRtiController(CONFIG), paper(CONFIG),
                             plant_options=DELAYED, progress=False)
-    assert np.max(np.abs(blind.eta[:, :2])) > 1.2 * cons.angle_max
+    assert np.max(np.abs(blind.eta[:, :2])) > 1.1 * cons.angle_max
 
 
 def test_c_controller_compensates_like_python_rti():
