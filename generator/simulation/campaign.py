@@ -32,8 +32,8 @@ the applied torque, as metrics.py does for one run (relative tolerance 1e-6); wi
 the torque acting on the body stays between applied torques (plant.py), so the applied torque
 bounds it. The steady-state offset of a hold is |mean of eta - eta_d| over its last
 OFFSET_WINDOW, per axis, for every hold that lasted at least OFFSET_MIN_HOLD: a yaw step of up
-to 60 deg still settles during the first second (a mean error of 0.6 deg over 0.5-1.0 s after
-it, 0.01 deg over 1.0-1.5 s, docs/method.md §11.1), so the last 0.5 s of a shorter hold is not
+to 60 deg still settles during the first second (a mean error of 0.9 deg over 0.5-1.0 s after
+it, 0.02 deg over 1.0-1.5 s, docs/method.md §11.1), so the last 0.5 s of a shorter hold is not
 a steady state.
 
 The campaign report (a dict, written as campaign.json by campaign_report.py) has no timing
