@@ -178,6 +178,7 @@ int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX]
 real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
                                  const real eta_d[3]);
 int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);
+int NMPC_RT(rti_within_state_limits)(const real x[NX]);
 
 /* fallback_law.c: the torque of rung 3 at x for eta_d (less d_hat with a [disturbance]
    table): |u_i| <= u_max_i, finite (docs/method.md §9). */

@@ -110,19 +110,21 @@ def test_bad_draw_ranges_are_refused(ranges):
 
 
 def test_steady_state_offset_is_the_mean_error_over_the_last_half_second_of_each_hold():
-    """Holds of 150, 40 (too short: < 2 windows) and 120 samples (the run stops there); the
-    error is +0.2 deg over the first 100 samples of the first hold, then a constant offset
-    per hold, with +-0.05 deg of alternating noise that averages out over 50 samples."""
-    dt, steps = 0.01, 310
+    """Holds of 150, 40 and 120 samples (both shorter than OFFSET_MIN_HOLD = 1.5 s: no steady
+    state, not counted) and 160 samples (the run stops there); the error is +0.2 deg over the
+    first 100 samples of the first hold, then a constant offset per hold, with +-0.05 deg of
+    alternating noise that averages out over 50 samples."""
+    dt, steps = 0.01, 470
     eta_d = np.zeros((steps, 3))
     error = np.zeros((steps, 3))
     error[:100] = 0.2
     error[100:150] = [0.01, -0.02, 0.0]
-    error[150:190] = 5.0  # a hold of 0.4 s: no steady state, not counted
-    error[190:] = [0.0, 0.03, -0.04]
+    error[150:190] = 5.0  # a hold of 0.4 s
+    error[190:310] = 1.0  # a hold of 1.2 s: its last 0.5 s are not counted either
+    error[310:] = [0.0, 0.03, -0.04]
     error += 0.05 * (-1.0) ** np.arange(steps)[:, None]
     trajectory = SimpleNamespace(eta=np.radians(error), eta_d=eta_d, steps=steps)
-    offsets = campaign.steady_state_offsets(trajectory, (0.0, 1.5, 1.9), dt)
+    offsets = campaign.steady_state_offsets(trajectory, (0.0, 1.5, 1.9, 3.1), dt)
     np.testing.assert_allclose(offsets, [[0.01, 0.02, 0.0], [0.0, 0.03, 0.04]], atol=1e-12)
 
 
@@ -188,8 +190,13 @@ def test_the_report_adds_up(two_workers, config):
                                       for c, n in r["status_counts"].items()}
         if r["steady_state_offset_deg"]:
             assert r["max_steady_state_offset_deg"] == max(r["steady_state_offset_deg"])
-        else:  # stopped before the end of its first hold: no steady state to measure
-            assert r["diverged"] and r["max_steady_state_offset_deg"] is None
+        else:  # no hold of OFFSET_MIN_HOLD within the completed steps: no steady state
+            assert r["max_steady_state_offset_deg"] is None
+            starts = [round(t / report["sample_time"]) for t, *_ in
+                      r["parameters"]["setpoints"]]
+            ends = [min(e, r["steps_completed"]) for e in starts[1:] + [r["steps_completed"]]]
+            assert all(e - b < campaign.OFFSET_MIN_HOLD / report["sample_time"]
+                       for b, e in zip(starts, ends))
         assert r["overload"] is False and r["parameters"]["disturbance"] == [0.0, 0.0, 0.0]
     completed = sum(r["steps_completed"] for r in runs)
     assert a["steps"] == completed
@@ -293,8 +300,10 @@ def test_the_figure_is_written_for_a_campaign_with_diverged_runs(config, tmp_pat
 
 def test_known_delay_is_compensated(config, build_root):
     """--delay-compensation: the runs that draw the delay get a controller with
-    input_delay_steps = 1. Without actuator lag, seed 0's first runs include delayed ones
-    that the plain controller loses and none of them diverges compensated."""
+    input_delay_steps = 1. Without actuator lag, seed 0's first runs include delayed ones in
+    which the plain controller leaves the limits far behind (worst ratios 3.0 and 3.8; since
+    the ladder keeps the shifted plan only within the limits they no longer diverge) and
+    which the compensated one flies certified within the limits."""
     no_lag = campaign.DrawRanges(lag_range=(0.0, 0.0))
     draws = [campaign.draw_run(config, 0, i, 400, no_lag) for i in range(6)]
     assert any(d.plant.input_delay for d in draws)
@@ -305,8 +314,11 @@ def test_known_delay_is_compensated(config, build_root):
                                   delay_compensation=True, ranges=no_lag)
     assert known["delay_compensation"] is True and plain["delay_compensation"] is False
     delayed = [d.index for d in draws if d.plant.input_delay]
-    assert any(plain["runs_detail"][i]["diverged"] for i in delayed)
-    assert not any(known["runs_detail"][i]["diverged"] for i in delayed)
+    assert any(plain["runs_detail"][i]["worst_constraint"]["ratio"] > 2.0 for i in delayed)
+    for i in delayed:
+        run = known["runs_detail"][i]
+        assert not run["diverged"] and run["worst_constraint"]["ratio"] <= 1.0 + 1e-6
+        assert run["status_shares"]["0"] > 0.8
     # The runs without delay use the same controller either way.
     for d in draws:
         if not d.plant.input_delay:
