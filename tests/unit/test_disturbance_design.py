@@ -18,7 +18,6 @@ from attitude_nmpc.problem.model import as_array, build_model
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
-pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
 PAPER_TEXT = PAPER_TOML.read_text(encoding="utf-8")
 INERTIA = np.array([1.4e-5, 1.4e-5, 2.2e-5])  # examples/paper.toml
@@ -128,6 +127,7 @@ def test_without_the_table_the_design_is_todays(nominal):
     assert nominal.L.hex() == "0x1.ad1dabb765012p-24"
 
 
+@pytest.mark.slow  # a design of its own, or a code generation: seconds
 def test_a_zero_bound_gives_the_nominal_procedure_1_bit_for_bit(tmp_path, nominal):
     zero = design(load_config(with_table(tmp_path, "torque_max = [0.0, 0.0, 0.0]")))
     for name in ("C", "M", "eps_max", "L", "K", "A_K", "S", "Q", "R", "R_star",
@@ -244,6 +244,7 @@ def test_the_set_point_certificate_by_hand(quarter):
     assert e.set_point_spectral_radius.value > e.pole  # the tilt couples the axes
 
 
+@pytest.mark.slow  # a design of its own, or a code generation: seconds
 def test_a_near_deadbeat_gain_fails_at_steep_tilts(tmp_path, capsys):
     # 300 rad/s (p = 0.05) inverts the hover prediction almost in one sample; at 60 deg the
     # tilt makes J W^-1 J^-1 far from I, and the error grows: rho = 1.175 at the set points.
@@ -264,6 +265,7 @@ def test_a_near_deadbeat_gain_fails_at_steep_tilts(tmp_path, capsys):
         pytest.approx(1 - e.spectral_radius.value, rel=1e-15)
 
 
+@pytest.mark.slow  # a design of its own, or a code generation: seconds
 def test_the_estimator_is_certified_on_the_crazyflie(tmp_path):
     # 25 % of the Crazyflie's torque_max; its 20 deg angle limit couples the axes more.
     quarter = [0.25 * u for u in load_config(CRAZYFLIE_TOML).constraints.torque_max]
@@ -358,6 +360,7 @@ def test_the_observer_contracts_on_the_nonlinear_model(quarter_config, quarter):
     assert np.linalg.norm(d - d_hat) <= 1e-12 * np.linalg.norm(d)
 
 
+@pytest.mark.slow  # a design of its own, or a code generation: seconds
 def test_a_slower_estimator_has_a_pole_nearer_one(tmp_path):
     slow = design(load_config(with_table(
         tmp_path, "torque_max = [1e-4, 1e-4, 1e-4]\nestimator_bandwidth = 2.0"))).estimator
@@ -369,6 +372,7 @@ def test_a_slower_estimator_has_a_pole_nearer_one(tmp_path):
 # The commands
 # ---------------------------------------------------------------------------------------
 
+@pytest.mark.slow  # a design of its own, or a code generation: seconds
 def test_design_prints_the_reduced_figures_and_the_estimator(tmp_path, capsys, quarter):
     path = with_table(tmp_path, "torque_max = [10.75e-4, 10.75e-4, 4.25e-4]")
     assert cli.main(["design", str(path)]) == 0
@@ -398,6 +402,7 @@ def test_design_prints_the_reduced_figures_and_the_estimator(tmp_path, capsys, q
         pytest.approx(1 - quarter.estimator.spectral_radius.value, rel=1e-15)
 
 
+@pytest.mark.slow  # a design of its own, or a code generation: seconds
 def test_a_bound_that_leaves_no_terminal_set_fails_design_and_generate(tmp_path, capsys):
     path = with_table(tmp_path, f"torque_max = {TOO_LARGE}")
     config = load_config(path)
@@ -421,10 +426,12 @@ def test_a_bound_that_leaves_no_terminal_set_fails_design_and_generate(tmp_path,
     assert not out.exists()
 
 
+@pytest.mark.slow  # a design of its own, or a code generation: seconds
 def test_the_quarter_bound_is_not_refused(quarter_config):
     assert refusals(quarter_config) == []
 
 
+@pytest.mark.slow  # a design of its own, or a code generation: seconds
 def test_a_refused_bound_is_generated_with_force(tmp_path, capsys):
     path = with_table(tmp_path, f"torque_max = {TOO_LARGE}")
     out = tmp_path / "out"
