@@ -190,43 +190,6 @@ NMPC_RT_NOINLINE static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int 
 }
 
 /*
- * The next lam of a hard search with no feasible lam yet when the residual model has no
- * root (phi = f(z) + lam h at this lam, F_ub from objective_bound): the lam where the dual
- * certificate would hold if the slope h of phi kept at least half its value,
- * target = lam + 2 (F_ub - phi) / h (phi is concave with phi' = h, so no lam below
- * lam + (F_ub - phi) / h can give it), taken when the model predicts h above h / 2 there, so
- * that an infeasible subproblem is proved by the next QP instead of by GROWTH steps along
- * the plateau of h. At most base GROWTH^remaining, the furthest the growth-limited steps
- * could reach, and lam_scale / sqrt(MACHINE_EPS), which bounds the growth of the condition
- * number of H + 2 lam Lq'Lq over H's to about 1 / sqrt(MACHINE_EPS). Returns next otherwise.
- */
-NMPC_RT_NOINLINE static nmpc_rt_real certificate_multiplier(NMPC_RT(qcqp_workspace) *ws,
-                                                            const NMPC_RT(qp_problem) *qp, int p,
-                                                            nmpc_rt_real lam, nmpc_rt_real h,
-                                                            nmpc_rt_real F_ub, nmpc_rt_real base,
-                                                            nmpc_rt_real lam_scale, int remaining,
-                                                            nmpc_rt_real r2, nmpc_rt_real next)
-{
-    const nmpc_rt_real phi = objective(qp, ws->trial.z) + lam * h;
-    nmpc_rt_real target = lam + NMPC_RT_QCQP_TWO * (F_ub - phi) / h, reach = base, rho2, s;
-    int k;
-    for (k = 0; k < remaining; ++k) {
-        reach *= NMPC_RT_QCQP_GROWTH;
-    }
-    if (reach > lam_scale / NMPC_RT_SQRT(NMPC_RT_MACHINE_EPS)) {
-        reach = lam_scale / NMPC_RT_SQRT(NMPC_RT_MACHINE_EPS);
-    }
-    if (target > reach) {
-        target = reach;
-    }
-    if (target > next && model_eval(ws, p, target - lam, &rho2, &s) &&
-        rho2 - r2 > NMPC_RT_QCQP_HALF * h) {
-        return target;
-    }
-    return next;
-}
-
-/*
  * The QP solution at lam_c + mu by the residual model (after a converged prediction), with
  * the active set W of the QP at lam_c held: z = z_c + J2 y, y = -2 mu M'w, and the active
  * multipliers u = u_c + 2 mu R^-1 J1' Lq'w (from the KKT system of W: J1'H_c J2 = 0,
@@ -551,16 +514,6 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 next = NMPC_RT_QCQP_TWO * base; /* no slope, or no progress (rounding) */
             } else if (next > NMPC_RT_QCQP_GROWTH * base) {
                 next = NMPC_RT_QCQP_GROWTH * base;
-            }
-            if (!soft && !(newton_ok && converged)) {
-                if (have_bound < 0) {
-                    have_bound = objective_bound(qp, &F_ub);
-                }
-                if (have_bound > 0) {
-                    next = certificate_multiplier(ws, qp, p, lam, h, F_ub, base, lam_scale,
-                                                  max_multiplier_steps - steps, ellipsoid->r2,
-                                                  next);
-                }
             }
             if (next > lam_max) {
                 next = lam_max;

@@ -22,10 +22,7 @@
  * A bracket [lo, hi] (h(lo) > 0 >= h(hi)) is kept; a prediction outside it is replaced by
  * its midpoint, and before any feasible point is known, a lam whose model has no slope is
  * doubled (at least to trace(H) / (2 ||Lq||_F^2)) and a prediction grows lam by at most a
- * factor 10; in a hard search whose model has no root and predicts h to stay above half its
- * value, lam jumps to where the infeasibility certificate below would then hold
- * (certificate_multiplier in qcqp.c). Every QP is warm-started from the active set of the
- * previous lam.
+ * factor 10. Every QP is warm-started from the active set of the previous lam.
  *
  * Acceptance (status SOLVED): lam = 0 with h(0) <= 0, or h(lam) in [-tolerance r2, 0]
  * (feasible, and active within the relative tolerance: the Newton target is the middle of

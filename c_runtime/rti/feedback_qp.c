@@ -156,11 +156,10 @@ static void soft_subproblem(workspace *ws)
 /* The QCQP of this subproblem at a relaxation level (rti.h): HARD, warm-started from ws's
    working set and multiplier; TERMINAL_SOFT, the same QP and warm start with the ellipsoid
    multiplier capped at the terminal penalty; STATE_SOFT, the exact-penalty QP in [z; s],
-   cold, with the same cap. HARD and TERMINAL_SOFT start their multiplier search at
-   lam_start (STATE_SOFT at 0). At most max_iterations active-set iterations and
+   cold, with the same cap. At most max_iterations active-set iterations and
    max_multiplier_steps multiplier steps (what is left of the step's budget). */
-NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, real lam_start,
-                                           int max_iterations, int max_multiplier_steps)
+NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_iterations,
+                                           int max_multiplier_steps)
 {
     solver_state *s = solver(ws);
     NMPC_RT(qp_problem) qp;
@@ -200,7 +199,7 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, real lam_st
         s->warm_start.constraint[k] = ws->active_constraint[k];
         s->warm_start.side[k] = ws->active_side[k];
     }
-    return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, lam_start,
+    return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, ws->lam,
                                level == TERMINAL_SOFT ? NMPC_CONFIG(TERMINAL_PENALTY)
                                                       : NMPC_RT_QP_INF,
                                max_iterations, max_multiplier_steps,

@@ -96,13 +96,8 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         /* State limits first: the terminal set relaxed alone, then the state rows too; each
            solve with what is left of the step's budget. */
         for (;;) {
-            /* After the hard subproblem failed, the terminal set is most likely out of
-               reach, h > 0 at the cap, and then the penalty's solution is the QP at the cap
-               itself: the relaxed search starts there (and goes down if h <= 0 there). */
-            const real lam_start = level != ws->start_level ? NMPC_CONFIG(TERMINAL_PENALTY)
-                                                            : ws->lam;
             qp_status = NMPC_RT(rti_solve_subproblem)(
-                ws, level, lam_start, NMPC_CONFIG(QP_MAX_ITERATIONS) - qp_iterations,
+                ws, level, NMPC_CONFIG(QP_MAX_ITERATIONS) - qp_iterations,
                 NMPC_CONFIG(MULTIPLIER_STEPS) - multiplier_steps);
             qp_iterations += result->iterations;
             multiplier_steps += result->multiplier_steps;

@@ -167,7 +167,7 @@ enum {
     STATE_SOFT = 2     /* the state rows too: one slack priced by the state penalty */
 };
 void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX], real eps);
-int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, real lam_start, int max_iterations,
+int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_iterations,
                                   int max_multiplier_steps);
 void NMPC_RT(rti_accept_solution)(workspace *ws, int level);
 

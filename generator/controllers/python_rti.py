@@ -222,14 +222,8 @@ class PythonRtiController:
                     result = self.solve(problem, qp.WorkingSet(), 0.0,
                                         self.data.terminal_penalty, spent)
                 else:
-                    # After the hard subproblem failed, the terminal set is most likely out
-                    # of reach, h > 0 at the cap, and then the penalty's solution is the QP at
-                    # the cap itself: the relaxed search starts there (and goes down if
-                    # h <= 0 there).
                     problem = sub
-                    result = self.solve(sub, self.active,
-                                        self.data.terminal_penalty if record else self.lam,
-                                        np.inf if level == HARD
+                    result = self.solve(sub, self.active, self.lam, np.inf if level == HARD
                                         else self.data.terminal_penalty, spent)
                 spent = _add(spent, result)
                 record = Subproblem(problem, result, None, level, failed)

@@ -616,29 +616,6 @@ class _ResidualModel:
                         y_bounds=y_bounds, iterations=0)
 
 
-def _certificate_multiplier(model: _ResidualModel, lam: float, h: float, phi: float,
-                            F_ub: float, base: float, lam_scale: float, remaining: int,
-                            r2: float, nxt: float) -> float:
-    """The next lam of a hard search with no feasible lam yet when the residual model has no
-    root (certificate_multiplier in qcqp.c): target = lam + 2 (F_ub - phi) / h, where the dual
-    certificate would hold if phi's slope h kept half its value (phi is concave, phi' = h),
-    at most base GROWTH^remaining and lam_scale / sqrt(MACHINE_EPS) (conditioning); taken
-    when the model predicts h above h / 2 there."""
-    target = lam + 2.0 * (F_ub - phi) / h
-    reach = base
-    for _ in range(remaining):
-        reach *= GROWTH
-    if reach > lam_scale / np.sqrt(MACHINE_EPS):
-        reach = lam_scale / np.sqrt(MACHINE_EPS)
-    if target > reach:
-        target = reach
-    if target > nxt:
-        value = model.eval(target - lam)
-        if value is not None and value[0] - r2 > 0.5 * h:
-            return target
-    return nxt
-
-
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                warm_start: WorkingSet | None = None, lam_start: float = 0.0,
                lam_max: float = np.inf, max_iterations: int = 1000,
@@ -751,10 +728,6 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 nxt = 2.0 * base  # no slope, or no progress (rounding)
             elif nxt > GROWTH * base:
                 nxt = GROWTH * base
-            if F_ub is not None and not (newton_ok and model.converged):
-                phi = _objective(problem, trial.z) + lam * h
-                nxt = _certificate_multiplier(model, lam, h, phi, F_ub, base, lam_scale,
-                                              max_multiplier_steps - steps, r2, nxt)
             if nxt > lam_max:
                 nxt = lam_max
         lam = float(nxt)
