@@ -63,6 +63,41 @@ static int has_solution(int qp_status)
            qp_status == NMPC_RT_QCQP_PENALIZED;
 }
 
+/* RTI continuation of a step that solved no subproblem: the next sample's relaxed solve
+   starts from the working set and multiplier where this one's TERMINAL_SOFT search stopped
+   (the active-set iteration goes on, with a fresh budget, instead of restarting), unless
+   a multiplier of that iterate is beyond KEPT_MULTIPLIER_MAX (rounding noise after a nearly
+   dependent constraint: the last sound working set stays). */
+static void keep_iterate(workspace *ws, const NMPC_RT(qcqp_result) *result)
+{
+    int k;
+    ws->start_level = TERMINAL_SOFT;
+    for (k = 0; k < NROWS + NZ; ++k) {
+        const real y = k < NROWS ? result->qp.y_rows[k] : result->qp.y_bounds[k - NROWS];
+        if (!(ABS(y) < NMPC_CONFIG(KEPT_MULTIPLIER_MAX))) {
+            return;
+        }
+    }
+    ws->active_size = result->qp.active.size;
+    for (k = 0; k < result->qp.active.size; ++k) {
+        ws->active_constraint[k] = result->qp.active.constraint[k];
+        ws->active_side[k] = result->qp.active.side[k];
+    }
+    ws->lam = result->lam;
+}
+
+/* Does the plan this sample was linearized along (the last plan, shifted) keep the angle and
+   rate limits when rolled out from x? Then it is applied when no subproblem was solved. */
+static int linearized_plan_keeps_limits(workspace *ws, const real x[NX], const real x_e[NX],
+                                        real eps)
+{
+    real terminal_ratio, cost;
+    int within_state_limits = 0;
+    (void)NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps, &terminal_ratio, &cost,
+                                  &within_state_limits);
+    return within_state_limits;
+}
+
 int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
                            info_t *info)
 {
@@ -103,6 +138,9 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             multiplier_steps += result->multiplier_steps;
             if (level == STATE_SOFT || has_solution(qp_status)) {
                 break;
+            }
+            if (level == TERMINAL_SOFT && !solved) {
+                keep_iterate(ws, result);
             }
             level += 1;
         }
@@ -162,6 +200,9 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             if (solved) {
                 applied = ws->plan;
                 status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
+            } else if (linearized_plan_keeps_limits(ws, x, x_e, eps)) {
+                applied = ws->plan;
+                status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
             } else {
                 NMPC_RT(rti_fallback_law)(ws, x, eta_d, fallback);
                 applied = fallback;
@@ -174,8 +215,8 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     }
     copy(NU, u, ws->previous_u);
     ws->has_previous = 1;
-    /* RTI continuation: when none was solved, ws->plan and the working set stay those of this
-       sample's linearization, which the next sample shifts and solves again. */
+    /* RTI continuation: when none was solved, ws->plan stays this sample's linearization
+       point, which the next sample shifts and solves again from the kept iterate. */
     ws->has_plan = 1;
     if (info != 0) {
         info->status = status;

@@ -46,8 +46,8 @@ from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.fallback_law import FallbackLaw
 from attitude_nmpc.problem.model import NU, NX, Model, build_model
 from attitude_nmpc.resources import SHARED_FOLDER, c_runtime_dir
-from attitude_nmpc.problem.subproblem import (QCQP_TOLERANCE, ROWS_PER_STAGE, SLACK_HESSIAN,
-                                              SubproblemData)
+from attitude_nmpc.problem.subproblem import (KEPT_MULTIPLIER_MAX, QCQP_TOLERANCE,
+                                              ROWS_PER_STAGE, SLACK_HESSIAN, SubproblemData)
 
 ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h)
 # The hand-written C copied into every controller: the QP runtime, the controller, and the
@@ -391,6 +391,8 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("TERMINAL_PENALTY", lit(data.terminal_penalty),
          "rho_t: cap of the ellipsoid multiplier in the soft subproblem"),
         ("SLACK_HESSIAN", lit(SLACK_HESSIAN), "quadratic weight of the slack"),
+        ("KEPT_MULTIPLIER_MAX", lit(KEPT_MULTIPLIER_MAX),
+         "a budget-stopped QP's working set is kept only with multipliers below this"),
         *_fallback_constants(FallbackLaw.from_design(config, design), p),
         *(_observer_constants(design, p) if lay.disturbance else ()),
     ]

@@ -15,15 +15,18 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    gives the least-violation plan; the relinearization stops there;
 3. the fallback ladder (statuses.py): a certified plan (status 0); else the previous
    certified plan, shifted, with u_CTC appended, while the set point is unchanged (status 1);
-   else the last subproblem's plan, uncertified (status 2); else the fallback law that keeps
-   the angle and rate limits (problem/fallback_law.py, status 3). The torque is clipped to
-   |u| <= u_max.
+   else the last subproblem's plan, uncertified (status 2). When no subproblem was solved
+   within the step's budget: the plan the step was linearized along (the last plan, shifted)
+   while its rollout keeps the angle and rate limits (status 2), else the fallback law that
+   keeps them (problem/fallback_law.py, status 3); the next sample continues the relaxed
+   QP from where it stopped (docs/method.md §8.11). The torque is clipped to |u| <= u_max.
 
 With a [disturbance] table (offset-free MPC), each feedback first updates the estimate d_hat
 of the disturbance torque (observer.observe, from the measured state and the torque that acted
 over the last sample); the prediction sees u + d_hat with d_hat held over the horizon, the
 stage cost weighs u + d_hat, the terminal law is u_CTC(x) - d_hat (saturated), the fallback
-law's torque is less d_hat too, and |u| <= u_max stays on the applied torque. Without the table none of this runs.
+law's torque is less d_hat too, and |u| <= u_max stays on the applied torque. Without the
+table none of this runs.
 
 A certified plan's cost (11) is also compared with that of the shifted previous certified
 plan, the candidate of the suboptimal-MPC stability argument; a higher cost is reported
@@ -45,8 +48,8 @@ from attitude_nmpc.problem.fallback_law import FallbackLaw
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
 from attitude_nmpc.problem.observer import observe
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
-from attitude_nmpc.problem.subproblem import (HARD, QCQP_TOLERANCE, STATE_SOFT,
-                                              TERMINAL_SOFT, Linearization, QcqpData,
+from attitude_nmpc.problem.subproblem import (HARD, KEPT_MULTIPLIER_MAX, QCQP_TOLERANCE,
+                                              STATE_SOFT, TERMINAL_SOFT, Linearization, QcqpData,
                                               SubproblemData, feedback_qp, linearize, net_torque,
                                               soft_qcqp)
 from attitude_nmpc.controllers.base import StepResult
@@ -280,10 +283,7 @@ class PythonRtiController:
                     applied = self.plan[0]
                     trace.status = statuses.FALLBACK_UNCERTIFIED
                 else:
-                    applied = self.fallback_law.torque(self.model, x, eta_d, self.d_hat)
-                    trace.status = statuses.FALLBACK_CTC
-                    # RTI continuation: self.plan and self.active stay those of this
-                    # sample's linearization, which the next sample shifts and solves again.
+                    applied, trace.status = self.continue_unsolved(trace, x, eta_d, eps)
         # NaN only comes from a state far outside the model's domain (W singular): 0 then.
         u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
         trace.u = u
@@ -292,6 +292,25 @@ class PythonRtiController:
         self.acted_u = in_flight if self.config.controller.input_delay_steps else u
         self.last_trace = trace
         return u, trace
+
+    def continue_unsolved(self, trace: RtiTrace, x, eta_d, eps):
+        """No subproblem solved within the step's budget: the next sample continues the
+        active-set iteration from where this one stopped, and this sample applies the plan
+        it was linearized along (the last plan, shifted) while its rollout from x keeps the
+        state limits, else the fallback law."""
+        # The failed subproblem tried every level up to STATE_SOFT: the one before it is
+        # TERMINAL_SOFT, whose working set fits the hard QP (C: keep_iterate).
+        stopped = trace.subproblems[-1].failed[-1]
+        multipliers = np.abs(np.concatenate([stopped.qp.y_rows, stopped.qp.y_bounds]))
+        if np.all(multipliers < KEPT_MULTIPLIER_MAX):
+            self.active, self.lam = stopped.qp.active, stopped.lam
+        self.start_level = TERMINAL_SOFT
+        check = check_plan(self.model, self.config, self.design, x, self.plan, eta_d, eps,
+                           self.d_hat)
+        if check.angle_ratio <= 1.0 and check.rate_ratio <= 1.0:
+            return self.plan[0], statuses.FALLBACK_UNCERTIFIED
+        return (self.fallback_law.torque(self.model, x, eta_d, self.d_hat),
+                statuses.FALLBACK_CTC)
 
     def step(self, x, eta_d) -> StepResult:
         start = time.perf_counter()

@@ -57,6 +57,13 @@ QCQP_TOLERANCE = {"double": 1e-6, "float": 1e-3}
 # (c_runtime/qp.h needs H > 0) and is small against the linear price rho_s of the slack.
 SLACK_HESSIAN = 1e-2
 
+# A relaxed QP stopped by the step's budget leaves its working set to the next sample (the
+# RTI continuation of docs/method.md §8.11), unless a multiplier exceeds this: the dual
+# active-set method has then stepped onto a nearly dependent constraint, its iterate is
+# rounding noise (measured on `jumps`: sound stops at most 8e6, such ones 1e19 to 1e31),
+# and the last sound working set is kept instead.
+KEPT_MULTIPLIER_MAX = 1e12
+
 # The subproblem's relaxation level, in the order the feedback tries them.
 HARD = 0  # every constraint exact
 TERMINAL_SOFT = 1  # the terminal set priced by rho_t, the state rows exact

@@ -1,5 +1,6 @@
-"""Rung 3's fallback law (docs/method.md §9) in closed loop: the C and python-rti in lockstep
-with a step budget small enough that the law runs on many steps, and the generated C on
+"""Rung 3's fallback law (docs/method.md §9) and the budget exits before it (§8.11) in closed
+loop: the C and python-rti in lockstep with step budgets small enough that steps end with no
+subproblem solved and the law runs on many of them, and the generated C on
 `jumps` with a 10 % inertia mismatch, where rung 3 used to diverge (the saturated CTC law took
 the tilt to 40 deg)."""
 import dataclasses
@@ -11,6 +12,7 @@ from attitude_nmpc import statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.design.procedure import design as run_design
+from attitude_nmpc.problem import qp
 from attitude_nmpc.problem.fallback_law import FallbackLaw, in_viable_set
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
@@ -28,34 +30,59 @@ def config():
     return load_config(PAPER_TOML)
 
 
-def _tight_budget(config):
-    """A step budget of 12 active-set iterations: on `jumps` most steps end on rung 3."""
+def _tight_budget(config, iterations=4):
+    """A step budget of few active-set iterations: on `jumps` many steps solve no subproblem
+    (the next sample continues), and with 4 the last plan, continued, often leaves the
+    limits on some of them: rung 3."""
     return dataclasses.replace(config, rti=dataclasses.replace(config.rti,
-                                                               qp_max_iterations=12))
+                                                               qp_max_iterations=iterations))
 
 
-@pytest.mark.parametrize("scale", [1.0, 0.9])
-def test_lockstep_covers_the_fallback_law(config, build_root, scale):
-    """12 active-set iterations per step leave many `jumps` steps without a solved
-    subproblem: the law runs in closed loop in both, from states the plans drove near the
-    limits (and, with the mismatch, beyond them), with identical statuses and torques."""
-    tight = _tight_budget(config)
+def _solved_nothing(python) -> bool:
+    """Did python-rti's last step end with no subproblem solved (the budget exit)?"""
+    last = python.last_trace.subproblems[-1].result
+    return last.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED)
+
+
+@pytest.mark.parametrize("scale, iterations", [(1.0, 12), (0.9, 4)])
+def test_lockstep_covers_the_budget_exits_and_the_fallback_law(config, build_root, scale,
+                                                               iterations):
+    """Few active-set iterations per step leave `jumps` steps without a solved subproblem:
+    the continuation (the last plan applied while it keeps the limits, the stopped working
+    set kept for the next sample) and, with the mismatch and 4 iterations, the law run in
+    closed loop in both, from states the plans drove near the limits (and beyond them), with
+    identical statuses, iterates and torques."""
+    tight = _tight_budget(config, iterations)
     pair = lockstep.LockstepPair(tight, build_root)
-    run_closed_loop(tight, pair, jumps(tight), 400,
+    exits = []
+
+    class Counting:
+        def __getattr__(self, name):
+            return getattr(pair, name)
+
+        def step(self, x, eta_d):
+            result = pair.step(x, eta_d)
+            exits.append(_solved_nothing(pair.python))
+            return result
+
+    run_closed_loop(tight, Counting(), jumps(tight), 400,
                     PlantOptions(inertia_mismatch=(scale,) * 3), progress=False)
     report = pair.report()
     assert report.status_mismatches == 0
     assert report.first_iterate_difference is None  # same iterations, multipliers, statuses
     law_steps = [c for c in report.comparisons if c.c_status == statuses.FALLBACK_CTC]
-    assert len(law_steps) >= 200  # measured: 253 (scale 1), 254 (scale 0.9) of 400
-    # The law is a few dozen operations on the same state: rounding only (measured 6e-16).
-    assert max(c.du_ratio for c in law_steps) <= 1e-12
     if scale == 1.0:
-        # The whole loop as the lockstep of `jumps` (measured 9.4e-11). With the mismatch the
-        # plans between the law's steps ride the limits from states beyond them, where the
-        # QPs amplify rounding further (measured 1.3e-9 on an uncertified plan's step): only
-        # the law's steps are bounded there.
+        # measured: 16 budget exits, none on the law; the whole loop as the lockstep of
+        # `jumps` (measured 6.2e-11). With the mismatch the plans between the law's steps
+        # ride the limits from states beyond them, where the QPs amplify rounding further
+        # (measured 2.0e-9 on an uncertified plan's step): only the law's steps are bounded
+        # there.
+        assert sum(exits) >= 10 and not law_steps
         assert report.max_du_ratio <= lockstep.DOUBLE_TOLERANCE, report.summary()
+    else:
+        assert len(law_steps) >= 100  # measured: 298 budget exits, 125 on the law, of 400
+    # The law is a few dozen operations on the same state: rounding only (measured 6e-16).
+    assert all(c.du_ratio <= 1e-12 for c in law_steps)
 
 
 def _ratios(config, trajectory):
@@ -68,8 +95,8 @@ def _ratios(config, trajectory):
 @pytest.mark.parametrize("budget", ["default", "tight"])
 @pytest.mark.parametrize("scale", [0.9, 1.1])
 def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, scale, budget):
-    """With the default budget rung 3 is rare here (measured 4 steps at scale 0.9, none at
-    1.1); the tight budget makes it run on most steps (1112 and 1196). From a state inside
+    """With the default budget rung 3 is rare here (measured 5 steps at scale 0.9, none at
+    1.1); the tight budget makes it run on many steps (471 and 429). From a state inside
     its viable set the law keeps the limits. From one beyond it (the plans leave states that
     no torque stops within the limits) the law brakes: the next angle is within the limit or
     at most the entry's stopping point under the emergency braking a_e (slowed by the heavier

@@ -129,19 +129,27 @@ def test_fallback_ladder(config, monkeypatch):
     assert third.status == statuses.FALLBACK_UNCERTIFIED
     np.testing.assert_array_equal(third.u, controller.plan[0])
 
-    # No subproblem solves: the fallback law (status 3), here inside its viable set and short of
-    # its limits, so the CTC law itself (up to rounding of mu -> next rate -> mu).
+    # No subproblem solves within the budget: the plan the step was linearized along (the
+    # last one, shifted), whose rollout keeps the limits here (status 2, §8.11).
     failed = dataclasses.replace(controller.solve(*_any_subproblem(controller, x1, new_eta_d)),
                                  status=qp.MAX_ITERATIONS)
     monkeypatch.setattr(controller, "solve", lambda *args: failed)
     fourth = controller.step(x1, new_eta_d)
-    assert fourth.status == statuses.FALLBACK_CTC
-    np.testing.assert_array_equal(fourth.u, controller.fallback_law.torque(controller.model, x1,
-                                                                           new_eta_d))
+    assert fourth.status == statuses.FALLBACK_UNCERTIFIED
+    np.testing.assert_array_equal(fourth.u, controller.plan[0])
+
+    # Nothing solves and the last plan's rollout leaves the limits: the fallback law (status
+    # 3), here inside its viable set and short of its limits, so the CTC law itself (up to
+    # rounding of mu -> next rate -> mu).
+    monkeypatch.setattr(python_rti, "check_plan", _leaving_the_limits(python_rti.check_plan))
+    fifth = controller.step(x1, new_eta_d)
+    assert fifth.status == statuses.FALLBACK_CTC
+    np.testing.assert_array_equal(fifth.u, controller.fallback_law.torque(controller.model, x1,
+                                                                          new_eta_d))
     ctc = controller.model.ctc(x1, new_eta_d).full().ravel()
-    np.testing.assert_allclose(fourth.u, np.clip(ctc, -controller.u_max, controller.u_max),
+    np.testing.assert_allclose(fifth.u, np.clip(ctc, -controller.u_max, controller.u_max),
                                rtol=1e-12, atol=1e-12 * controller.u_max.max())
-    assert np.all(np.abs(fourth.u) <= controller.u_max)
+    assert np.all(np.abs(fifth.u) <= controller.u_max)
 
 
 def _any_subproblem(controller, x, eta_d):
@@ -155,6 +163,13 @@ def _never_certified(check_plan):
     def check(*args, **kwargs):
         result = check_plan(*args, **kwargs)
         return type(result)(**{**result.__dict__, "certified": False})
+    return check
+
+
+def _leaving_the_limits(check_plan):
+    def check(*args, **kwargs):
+        result = check_plan(*args, **kwargs)
+        return type(result)(**{**result.__dict__, "certified": False, "angle_ratio": 1.5})
     return check
 
 

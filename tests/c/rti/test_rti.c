@@ -3,14 +3,15 @@
  * (tc.h, tc_config.h, tc_internal.h, hand-written) on the test model of tc_model_calls.h
  * (the linear Euler-angle double integrator, so that every quantity has a direct formula).
  * Built once per precision (TC_SINGLE_PRECISION) and once with TC_QP_MAX_ITERATIONS = 0
- * (no subproblem can be solved: the ladder's last rung). Checked:
+ * (no subproblem can be solved: the budget exit's rungs). Checked:
  *   condensing   H, the QP rows, S_factor_T G_N, g, the row bounds and the scaled terminal
  *                set against the sums over G_k formed directly (G_1 = [Bu 0],
  *                G_2 = [A Bu, Bu]);
  *   certificate  the terminal ratio, the cost (11) and the verdict of check_plan, and the
  *                candidate's cost, against rollouts x_{k+1} = A x_k + B u_k by hand;
  *   ladder       each rung: certified plan, shifted certified plan, uncertified plan,
- *                fallback law (with its torque);
+ *                fallback law (with its torque); with no QP iterations, the last plan
+ *                continued while it keeps the limits, else the law;
  *   fallback law closed loop of the test model under rung 3's law alone from a grid of its
  *                viable set: the angle and rate limits kept, torques finite and bounded;
  *   API          refusal of NULL, non-finite input, a workspace never initialized, a set
@@ -388,7 +389,8 @@ static void test_ladder(void)
 {
     const char *t = "ladder (no QP iterations)";
     const real eta_d[3] = {LIT(0.01), LIT(0.0), LIT(0.0)};
-    const real x[NX] = {LIT(0.09), LIT(-0.05), LIT(0.2), LIT(0.5), LIT(0.3), LIT(-0.4)};
+    const real x[NX] = {LIT(0.09), LIT(-0.05), LIT(0.2), LIT(0.9), LIT(0.3), LIT(-0.4)};
+    const real x_calm[NX] = {LIT(0.012), LIT(-0.004), LIT(0.0), LIT(0.01), LIT(0.0), LIT(0.0)};
     real u[NU], u_law[NU], u_ctc[NU];
     tc_info info;
     int i, status;
@@ -399,18 +401,32 @@ static void test_ladder(void)
     for (i = 0; i < NU; ++i) {
         check(u[i] == u_law[i], t, "the fallback law's torque", (double)(u[i] - u_law[i]));
     }
-    /* phi = 0.09 moving out at 0.5 rad/s cannot be stopped within the limit: the law brakes
-       with its emergency acceleration, mu = -1.8 (u = J mu on the test model). */
+    /* phi = 0.09 moving out at 0.9 rad/s: the saturated CTC plan the step started from
+       leaves the angle limit (0.108 after two samples), so the law applies; it cannot stop
+       phi within the limit either and brakes with its emergency acceleration, mu = -1.8
+       (u = J mu on the test model). */
     check(close_to(u[0], -LIT(0.01) * LIT(1.8), LIT(0.018)), t, "emergency braking on phi",
           (double)u[0]);
     /* RTI continuation: the sample's plan (here the saturated CTC plan it started from) is
-       kept, for the next sample to shift and solve again. */
+       kept, for the next sample to shift and solve again, from TERMINAL_SOFT. */
     model_ctc(x, eta_d, u_ctc);
     check(layout_of(&storage)->has_plan, t, "the plan is kept", 0);
+    check(layout_of(&storage)->start_level == TERMINAL_SOFT, t,
+          "the next subproblem starts relaxed", layout_of(&storage)->start_level);
     for (i = 0; i < NU; ++i) {
         check(layout_of(&storage)->plan[i] == clip(u_ctc[i], u_max[i]), t,
               "the kept plan starts with the saturated CTC torque",
               (double)layout_of(&storage)->plan[i]);
+    }
+    /* Near the set point the plan the step was linearized along (the saturated CTC plan from
+       x) keeps the limits: it is applied as the uncertified plan, not the law. */
+    check(tc_init(&storage) == 0, t, "init", 0);
+    status = run(x_calm, eta_d, u, &info);
+    check(status == TC_STATUS_FALLBACK_UNCERTIFIED, t, "the last plan, continued", status);
+    model_ctc(x_calm, eta_d, u_ctc);
+    for (i = 0; i < NU; ++i) {
+        check(u[i] == clip(u_ctc[i], u_max[i]), t, "the linearized plan's first torque",
+              (double)(u[i] - u_ctc[i]));
     }
 }
 #endif

@@ -1,0 +1,95 @@
+"""The RTI continuation of a step whose budget ran out before any subproblem was solved
+(docs/method.md §8.11): python-rti applies the plan the step was linearized along (the last
+plan, shifted) while its rollout keeps the state limits, and the next sample's relaxed solve
+starts from the working set and multiplier where this one stopped. The C does the same in
+lockstep (tests/c/test_c_rti_fallback_law.py)."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from attitude_nmpc import statuses
+from attitude_nmpc.config import load_config
+from attitude_nmpc.controllers.python_rti import PythonRtiController
+from attitude_nmpc.problem import qp
+from attitude_nmpc.problem.subproblem import KEPT_MULTIPLIER_MAX, TERMINAL_SOFT
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.scenarios import jumps
+
+from helpers.paths import PAPER_TOML
+
+pytestmark = pytest.mark.slow  # 500 closed-loop steps of python-rti: about 2 s
+
+STEPS = 500
+
+
+class Recording(PythonRtiController):
+    """python-rti that keeps, per step, its trace, the plan it was linearized along, the
+    applied torque and the warm start it leaves to the next step."""
+
+    def reset(self) -> None:
+        super().reset()
+        self.linearized_plan = None
+        self.records = []
+
+    def prepare(self) -> None:
+        super().prepare()
+        self.linearized_plan = None if self.linearization is None else self.plan.copy()
+
+    def feedback(self, x, eta_d):
+        u, trace = super().feedback(x, eta_d)
+        self.records.append((trace, self.linearized_plan, u, self.active, self.lam,
+                             self.start_level))
+        return u, trace
+
+
+@pytest.fixture(scope="module")
+def tight_run():
+    """`jumps` on the nominal plant with 12 active-set iterations per step."""
+    config = load_config(PAPER_TOML)
+    config = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
+                                                                 qp_max_iterations=12))
+    controller = Recording(config)
+    trajectory = run_closed_loop(config, controller, jumps(config), STEPS, progress=False)
+    return config, controller, trajectory
+
+
+def _solved_nothing(trace) -> bool:
+    return trace.subproblems[-1].result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED)
+
+
+def test_a_step_that_solves_nothing_applies_the_last_plan_and_keeps_its_iterate(tight_run):
+    config, controller, _ = tight_run
+    exits = [r for r in controller.records[1:] if _solved_nothing(r[0])]
+    assert len(exits) >= 10  # measured: 18 of 500
+    u_max = np.array(config.constraints.torque_max)
+    for trace, linearized_plan, u, active, lam, start_level in exits:
+        assert trace.status == statuses.FALLBACK_UNCERTIFIED  # the plan kept the limits
+        np.testing.assert_array_equal(u, np.clip(linearized_plan[0], -u_max, u_max))
+        stopped = trace.subproblems[-1].failed[-1]  # the TERMINAL_SOFT solve before STATE_SOFT
+        assert stopped.iterations > 0 and start_level == TERMINAL_SOFT
+        multipliers = np.abs(np.concatenate([stopped.qp.y_rows, stopped.qp.y_bounds]))
+        assert np.all(multipliers < KEPT_MULTIPLIER_MAX)  # sound here: kept
+        assert active == stopped.qp.active and lam == stopped.lam
+
+
+def test_the_next_sample_continues_from_the_kept_iterate(tight_run):
+    """The step after a budget exit warm-starts its first solve from the stopped working set
+    and, with a fresh budget, mostly ends the iteration there."""
+    _, controller, _ = tight_run
+    records = controller.records
+    continued = [(records[k][0], records[k + 1][0]) for k in range(1, len(records) - 1)
+                 if _solved_nothing(records[k][0])]
+    solved_next = [after for _, after in continued if not _solved_nothing(after)]
+    assert len(solved_next) >= len(continued) // 2  # measured: 16 of 18
+
+
+def test_a_tight_budget_keeps_the_limits_without_the_fallback_law(tight_run):
+    """Before the continuation, 12 iterations per step put `jumps` on rung 3 on most steps
+    (the same working set was solved again each sample) and took the vehicle beyond the
+    angle limit. Now: no rung 3 and both limits kept on the nominal plant."""
+    config, _, trajectory = tight_run
+    assert not np.any(trajectory.status == statuses.FALLBACK_CTC)
+    cons = config.constraints
+    assert np.abs(trajectory.eta[:, :2]).max() <= cons.angle_max * (1 + 1e-6)
+    assert np.abs(trajectory.omega[:, :2]).max() <= cons.rate_max * (1 + 1e-6)
