@@ -101,7 +101,7 @@ class RtiSettings:
     terminal_backoff: float = field(default=1e-2, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
     # 1-D search steps on the ellipsoid multiplier per step at most
-    multiplier_steps: int = field(default=4, metadata=_key(
+    multiplier_steps: int = field(default=3, metadata=_key(
         "integer", 0, *_within(1, 200, "must be in [1, 200]")))
     # Exact-penalty (L1) weights of the relaxed subproblems, solved when the hard one is
     # infeasible (docs/method.md §8.10): per unit of state-bound violation (the slack, in

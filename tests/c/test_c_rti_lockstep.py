@@ -52,18 +52,44 @@ def test_double_lockstep_through_infeasible_jumps(config, build_root):
 
 def test_double_lockstep_through_the_jump_profile(config, build_root):
     """`jumps` (issue 11): nearly every OCP infeasible, the terminal set relaxed before the
-    state limits; identical iterates, no fallback law."""
-    report = lockstep.double_lockstep(config, build_root=build_root, scenario=jumps(config),
-                                      progress=False)
+    state limits; identical iterates, no fallback law. The plans ride the limits with the
+    ellipsoid multiplier at its cap, where the QP's Hessian H + 2 lam Lq'Lq reaches a
+    condition number of 2.6e7: C and Python form it by different sums (recursions against
+    G_k products, §8.3), equal to rounding, and a backward-stable solve passes that on as a
+    relative error of about cond * eps. So each step's torques agree within
+    max(DOUBLE_TOLERANCE, cond * eps) of u_max, cond that of the step's last QP Hessian
+    (measured: at most 0.25 of cond * eps, max 1.4e-9 u_max)."""
+    pair = lockstep.LockstepPair(config, build_root)
+    conditions = []
+
+    class Conditioning:
+        def __getattr__(self, name):
+            return getattr(pair, name)
+
+        def step(self, x, eta_d):
+            result = pair.step(x, eta_d)
+            conditions.append(max(_hessian_condition(s) for s in
+                                  pair.python.last_trace.subproblems))
+            return result
+
+    run_closed_loop(config, Conditioning(), jumps(config), None, progress=False)
+    report = pair.report()
     assert report.steps == 1500
-    assert report.passed, report.summary()
+    assert report.status_mismatches == 0
     assert report.first_iterate_difference is None
     # One relinearization allowed per step (docs/method.md §8.11), rarely used here.
     assert report.qp_solves_c == report.qp_solves_python
     assert report.steps <= report.qp_solves_python < 1.01 * report.steps
     assert statuses.FALLBACK_CTC not in {c.c_status for c in report.comparisons}
-    # Measured: 2.0e-10 u_max (1500 steps riding the state limits).
-    assert report.max_du_ratio <= lockstep.DOUBLE_TOLERANCE
+    bounds = np.maximum(lockstep.DOUBLE_TOLERANCE, np.array(conditions) * np.finfo(float).eps)
+    du = np.array([c.du_ratio for c in report.comparisons])
+    assert np.all(du <= bounds), (int(np.argmax(du / bounds)), float(np.max(du / bounds)))
+
+
+def _hessian_condition(subproblem) -> float:
+    """cond of the Hessian H + 2 lam Lq'Lq of a subproblem's last QP."""
+    H, Lq = subproblem.qcqp.H, subproblem.qcqp.Lq
+    return float(np.linalg.cond(H + 2.0 * subproblem.result.lam * Lq.T @ Lq))
 
 
 def test_lockstep_reports_the_first_mismatching_step(config, build_root):

@@ -9,8 +9,8 @@ rung 3's fallback law of issue 11 (the model function ctc_terms, the FALLBACK_* 
 status message of FALLBACK_CTC and the README's sentence on it; the torques on `steps` are
 unchanged: no rung-3 step there) and the default budget of two linearizations per step with
 the back-off of 1e-2 (issue 11; the torques of these 300 steps did not change with it), and
-the continuation of a budget exit (issue 11: the constant KEPT_MULTIPLIER_MAX; these 300
-torques unchanged).
+the continuation of a budget exit with 3 multiplier steps per step (issue 11: the constant
+KEPT_MULTIPLIER_MAX, <NAME>_MULTIPLIER_STEPS = 3; these 300 torques unchanged).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -31,7 +31,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "25438c94a5f761baf5a5c0a260e70e0eb7279ec75580837842c4df5d58844fbe"
+RENDERED_DIGEST = "bc16b60b7d4a4a09f55b84d27dc909292116cbe7c56db56411a50cd08e602721"
 
 
 def test_python_rti_torques_are_bit_identical():

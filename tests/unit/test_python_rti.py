@@ -219,7 +219,11 @@ def test_soft_subproblem_is_exact_on_a_feasible_problem(config):
 def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
     """From rest to (0.95, -0.95) angle_max and 3 rad of yaw the OCP is infeasible, but the
     state limits are not: the terminal set alone is relaxed (TERMINAL_SOFT, no state slack),
-    and the plan is relinearized until its nonlinear rollout keeps the limits."""
+    and the plan is relinearized until its nonlinear rollout keeps the limits. With 4
+    multiplier steps the first plan leaves them (with the default 3 it happens to keep them
+    and no relinearization is needed)."""
+    config = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
+                                                                 multiplier_steps=4))
     controller = PythonRtiController(config)
     angle = config.constraints.angle_max
     result = controller.step(np.zeros(6), np.array([0.95 * angle, -0.95 * angle, 3.0]))
