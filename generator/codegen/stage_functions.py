@@ -22,13 +22,17 @@ cosines first, then the rest from them, which calls no libm function.
 `condensing_kernels(data)`: the fixed-size products of the condensing (rti_subproblem.py's
 H, rows and terminal factor), evaluated by the backward and forward recursions described in
 the controller template, with the weights and bounds of the design baked in:
-    cost_to_go(Lambda_next, A)      Lambda = Q + A' Lambda_next A   (lower triangle read)
+    cost_to_go(Lambda_next, A)      Lambda = Q + A' Lambda_next A   (lower triangle read,
+                                    the lower triangle computed and mirrored)
     input_gain(Lambda_next, Bu)     LB = Lambda_next Bu
     advance(A_k, V, LB, Omega_k)    A_k V, 2 LB'V, and the four rows of stage k: V's phi,
                                     theta rows over angle_max, Omega_k V over rate_max
     terminal(V, LB, Omega_N)        S_factor_T V, 2 LB'V, and the rows of stage N
 (the rows of 2 LB'V, of the stage's rows and of S_factor_T V each a separate output)
-with V = G_{k,j} (block j of d x_k / d z).
+with V = G_{k,j} (block j of d x_k / d z). The kernels know A's yaw column: the yaw psi
+appears nowhere in the dynamics, so d x+ / d psi = e_psi exactly (rk4_jacobians checks it),
+and the products skip its exact zeros and ones (the same sums, without the terms that are
+exactly zero).
 """
 from __future__ import annotations
 
@@ -37,6 +41,8 @@ import numpy as np
 
 from attitude_nmpc.problem.model import NU, NX, Model
 from attitude_nmpc.problem.subproblem import SubproblemData
+
+YAW = 2  # the index of psi in x
 
 
 def rk4_jacobians(model: Model, u_max) -> ca.Function:
@@ -62,6 +68,11 @@ def rk4_jacobians(model: Model, u_max) -> ca.Function:
     x_next = x + delta / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     AB = S_1 + delta / 6.0 * (dk1 + 2 * dk2 + 2 * dk3 + dk4)
     Bu = ca.mtimes(AB[:, NX:], ca.diag(ca.DM(list(np.asarray(u_max, dtype=float)))))
+    yaw_column = AB[:, YAW]
+    if not (yaw_column.is_constant() and np.array_equal(
+            np.array(ca.DM(yaw_column)).ravel(), np.eye(NX)[YAW])):
+        raise ValueError("the RK4 step's A has a yaw column other than e_psi: the condensing "
+                         "kernels assume that psi appears nowhere in the dynamics")
     return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], Bu],
                        ["x", "u"], ["x_next", "A", "Bu"])
 
@@ -140,15 +151,27 @@ def _symmetric_from_lower(name: str) -> tuple[ca.SX, ca.SX]:
     """A 6 x 6 input whose lower triangle defines the symmetric matrix used (the upper
     triangle of the argument is never read)."""
     M = ca.SX.sym(name, NX, NX)
-    lower = ca.tril(M)
-    return M, lower + ca.tril(M, False).T
+    return M, _lower_mirrored(M)
+
+
+def _with_yaw_column(name: str) -> tuple[ca.SX, ca.SX]:
+    """A 6 x 6 input A whose yaw column is e_psi (the argument's is never read)."""
+    A = ca.SX.sym(name, NX, NX)
+    columns = [A[:, j] for j in range(NX)]
+    columns[YAW] = ca.SX(ca.DM(np.eye(NX)[:, YAW]))
+    return A, ca.horzcat(*columns)
+
+
+def _lower_mirrored(M: ca.SX) -> ca.SX:
+    """A symmetric M from its lower triangle: the upper one is not evaluated."""
+    return ca.tril(M) + ca.tril(M, False).T
 
 
 def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
     """The condensing products (see the module docstring), by name."""
     Q = ca.DM(data.Q)
     T = ca.DM(data.S_factor_T)
-    A = ca.SX.sym("A", NX, NX)
+    A_arg, A = _with_yaw_column("A")
     Bu = ca.SX.sym("Bu", NX, NU)
     V = ca.SX.sym("V", NX, NU)
     LB = ca.SX.sym("LB", NX, NU)
@@ -167,12 +190,12 @@ def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
     H_names = [f"H_block_{a}" for a in range(NU)]
     row_names = [f"rows_{a}" for a in range(4)]
     return {
-        "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A],
-                                  [Q + ca.mtimes(A.T, ca.mtimes(Lambda, A))],
+        "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A_arg],
+                                  [_lower_mirrored(Q + ca.mtimes(A.T, ca.mtimes(Lambda, A)))],
                                   ["Lambda_next", "A"], ["Lambda"]),
         "input_gain": ca.Function("input_gain", [Lambda_arg, Bu], [ca.mtimes(Lambda, Bu)],
                                   ["Lambda_next", "Bu"], ["LB"]),
-        "advance": ca.Function("advance", [A, V, LB, Omega],
+        "advance": ca.Function("advance", [A_arg, V, LB, Omega],
                                [ca.mtimes(A, V), *H_rows, *stage_rows],
                                ["A", "V", "LB", "Omega"], ["V_next", *H_names, *row_names]),
         "terminal": ca.Function("terminal", [V, LB, Omega],

@@ -3,6 +3,8 @@ the model's RK4 step and Jacobians (with fewer operations), and the condensing p
 numpy; and their C layout (row-major inputs and outputs, casadi_c.dense_row_major)."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -42,6 +44,22 @@ def test_rk4_jacobians_equal_the_model_s(vehicle):
         np.testing.assert_allclose(Bu, Bu_ref, rtol=0, atol=1e-13 * np.abs(Bu_ref).max())
 
 
+def test_the_kernels_yaw_column_is_the_rk4_step_s(vehicle):
+    """The condensing kernels take A's yaw column as e_psi: rk4_jacobians gives exactly that
+    (psi appears nowhere in the dynamics), and refuses a model where it does not."""
+    _, model, data = vehicle
+    stage = stage_functions.rk4_jacobians(model, data.u_max)
+    x = ca.SX.sym("x", 6)
+    u = ca.SX.sym("u", 3)
+    yaw_column = stage(x, u)[1][:, stage_functions.YAW]
+    assert yaw_column.is_constant()
+    np.testing.assert_array_equal(np.array(ca.DM(yaw_column)).ravel(),
+                                  np.eye(6)[stage_functions.YAW])
+    yawing = ca.Function("dynamics", [x, u], [model.dynamics(x, u) + ca.sin(x[2]) * 1e-3])
+    with pytest.raises(ValueError, match="yaw column"):
+        stage_functions.rk4_jacobians(replace(model, dynamics=yawing), data.u_max)
+
+
 def test_rk4_jacobians_need_fewer_operations(vehicle):
     _, model, data = vehicle
     ours = dense_row_major("stage", stage_functions.rk4_jacobians(model, data.u_max))
@@ -60,15 +78,19 @@ def test_condensing_kernels_against_numpy(vehicle):
                                                     atol=1e-12 * max(1.0, np.abs(b).max()))
     for _ in range(20):
         A, V, LB = rng.normal(size=(6, 6)), rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
+        A_garbage_yaw = A.copy()  # the kernels take A's yaw column as e_psi, never read it
+        A[:, stage_functions.YAW] = np.eye(6)[stage_functions.YAW]
         Omega = rng.normal(size=(2, 6))
         M = rng.normal(size=(6, 6))
         Lam = M @ M.T
         garbage_upper = np.tril(Lam) + np.triu(rng.normal(size=(6, 6)), 1)
-        close(kernels["cost_to_go"](garbage_upper, A), data.Q + A.T @ Lam @ A)
+        Lambda = np.array(kernels["cost_to_go"](garbage_upper, A_garbage_yaw))
+        close(Lambda, data.Q + A.T @ Lam @ A)
+        np.testing.assert_array_equal(Lambda, Lambda.T)  # the lower triangle mirrored
         close(kernels["input_gain"](garbage_upper, V), Lam @ V)
         rows = np.vstack([V[:2] / data.angle_max, Omega @ V / data.rate_max])
         stack = lambda parts: np.vstack([np.array(p) for p in parts])
-        out = kernels["advance"](A, V, LB, Omega)  # V_next, 3 rows of H, 4 stage rows
+        out = kernels["advance"](A_garbage_yaw, V, LB, Omega)  # V_next, 3 H rows, 4 rows
         close(out[0], A @ V)
         close(stack(out[1:4]), 2 * LB.T @ V)
         close(stack(out[4:8]), rows)
@@ -86,6 +108,7 @@ def test_c_layout_is_row_major(vehicle):
     advance = dense_row_major("advance", stage_functions.condensing_kernels(data)["advance"])
     rng = np.random.default_rng(13)
     A, V, LB, Omega = (rng.normal(size=s) for s in ((6, 6), (6, 3), (6, 3), (2, 6)))
+    A[:, stage_functions.YAW] = np.eye(6)[stage_functions.YAW]
     assert (advance.size1_in(3), advance.size2_in(3)) == (6, 2)
     V_next = np.array(advance(A.T, V.T, LB.T, Omega.T)[0])
     np.testing.assert_allclose(V_next, (A @ V).T, rtol=1e-14, atol=1e-14)
