@@ -9,7 +9,12 @@ the outputs dense and row-major, and post-processes the text CasADi emits:
   (`2.5000000000000000e+00f`, `sinf`), so that the file compiles under -Wdouble-promotion
   -Werror and a Cortex-M4F build has no double-precision software calls;
 - unused parameters: CasADi's function bodies and its `<f>_release(int mem)` do not use all
-  of their parameters, which -Wextra reports; a `(void)` statement is inserted.
+  of their parameters, which -Wextra reports; a `(void)` statement is inserted;
+- every pointer given: CasADi tests each input and output pointer for null at each read
+  (`arg[0]? arg[0][3] : 0`) and write (`if (res[0]!=0) res[0][3]=a1;`), so that a caller may
+  skip an argument or a result; the controller's wrappers (model_calls.py) always pass them
+  all, so the tests are dropped (`arg[0][3]`, `res[0][3]=a1;`): the same values, without the
+  compare and branch per element.
 
 Every rewrite is checked against the pattern it expects, so that a change in CasADi's output
 fails loudly here instead of silently producing a file that is wrong or does not compile.
@@ -40,6 +45,10 @@ _BODY_SIGNATURE = re.compile(
     r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
     r"casadi_int\* iw, casadi_real\* w, int mem\) \{)$", re.MULTILINE)
 _RELEASE_SIGNATURE = re.compile(r"^(void \w+_release\(int mem\) \{)$", re.MULTILINE)
+# CasADi's null tests of its argument and result pointers: arg[i]? arg[i][j] : 0 and
+# if (res[i]!=0) res[i][j]=...
+_CHECKED_READ = re.compile(r"\barg\[(\d+)\]\? (arg\[\1\]\[\d+\]) : 0\b")
+_CHECKED_WRITE = re.compile(r"^(\s*)if \(res\[(\d+)\]!=0\) (res\[\2\]\[\d+\]=)", re.MULTILINE)
 
 
 @dataclass(frozen=True)
@@ -98,6 +107,17 @@ def _quiet_unused_parameters(text: str) -> str:
     return text
 
 
+def every_pointer_given(text: str) -> str:
+    """CasADi's text without its null tests of argument and result pointers (see the module
+    docstring)."""
+    text, reads = _CHECKED_READ.subn(r"\2", text)
+    text, writes = _CHECKED_WRITE.subn(r"\1\3", text)
+    if reads == 0 or writes == 0 or "]? " in text or "!=0)" in text:
+        raise RuntimeError("casadi_c: CasADi's generated code no longer tests its pointers "
+                           "as expected; update generator/casadi_c.py")
+    return text
+
+
 def generate_module(module: str, functions: list[CFunction], precision: str) -> GeneratedModule:
     """C for `functions` (already named with their prefix), internal symbols prefixed with
     `<module>_`. Deterministic: the same functions give the same text."""
@@ -117,7 +137,7 @@ def generate_module(module: str, functions: list[CFunction], precision: str) -> 
         generator.generate(tmp + "/")
         source = (Path(tmp) / f"{module}.c").read_text(encoding="utf-8")
         header = (Path(tmp) / f"{module}.h").read_text(encoding="utf-8")
-    source = _quiet_unused_parameters(source)
+    source = every_pointer_given(_quiet_unused_parameters(source))
     if precision == "float":
         source = single_precision(source)  # the header has no literal and no call
     return GeneratedModule(header=header, source=source, work=work)

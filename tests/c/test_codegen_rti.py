@@ -11,7 +11,7 @@ import pytest
 from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc import statuses
-from attitude_nmpc.codegen.casadi_c import single_precision
+from attitude_nmpc.codegen.casadi_c import every_pointer_given, single_precision
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
@@ -161,6 +161,18 @@ def test_single_precision_rewrite_of_casadi_output():
         "  casadi_fabs(z); int i=3; /* CasADi 3.8.2 */")
 
 
+def test_casadi_s_null_tests_are_dropped():
+    text = ("  a00=arg[0]? arg[0][3] : 0;\n  a01=arg[12]? arg[12][0] : 0;\n"
+            "  if (res[0]!=0) res[0][5]=a01;\n  if (res[10]!=0) res[10][0]=a00;\n")
+    assert every_pointer_given(text) == (
+        "  a00=arg[0][3];\n  a01=arg[12][0];\n  res[0][5]=a01;\n  res[10][0]=a00;\n")
+    # a test of another shape is left in place, and refused
+    with pytest.raises(RuntimeError, match="tests its pointers"):
+        every_pointer_given(text + "  a02=arg[1]? arg[2][0] : 0;\n")
+    with pytest.raises(RuntimeError, match="tests its pointers"):
+        every_pointer_given(text + "  if (res[1]!=0) casadi_copy(w, 3, res[1]);\n")
+
+
 # -- quality gates on the objects ----------------------------------------------------------
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -178,12 +190,14 @@ def test_every_exported_symbol_is_prefixed(objects, precision):
 
 def test_float_build_calls_no_double_math(objects):
     # -Wdouble-promotion -Werror proves no implicit float -> double; the libm calls show that
-    # every math function is the single-precision one (sinf, not sin).
+    # every math function is the single-precision one (sinf, not sin; the host's gcc merges a
+    # sinf and a cosf of the same angle into one sincosf call).
+    single_trigonometry = {"sinf", "cosf", "sincosf"}
     needed = set().union(*(symbols(obj, "U") for obj in objects["float"]))
     assert not (needed & DOUBLE_MATH)
-    assert {"sinf", "cosf"} <= needed
+    assert {"sinf", "cosf"} <= needed or "sincosf" in needed
     double_needed = set().union(*(symbols(obj, "U") for obj in objects["double"]))
-    assert "sinf" not in double_needed
+    assert not (double_needed & single_trigonometry)
 
 
 # -- the C API -----------------------------------------------------------------------------

@@ -9,8 +9,8 @@ rung 3's fallback law of issue 11 (the model function ctc_terms, the FALLBACK_* 
 status message of FALLBACK_CTC and the README's sentence on it; the torques on `steps` are
 unchanged: no rung-3 step there) and the default budget of two linearizations per step with
 the back-off of 1e-2 (issue 11; the torques of these 300 steps did not change with it), and
-the condensing kernels' cheaper products of issue 11 (the same sums; the double lockstep's
-figures unchanged).
+the condensing kernels' cheaper products and the model code without null tests of issue 11
+(the same sums; the double lockstep's figures unchanged).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -31,7 +31,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "be9adf6a98d9849a0778b5aec60c15d0e475aab13a7b6372aef2c8a5273a7b24"
+RENDERED_DIGEST = "28b300f2d7c18eb37dc37cbd6e1a521de2014a2c3c868d34589af146454fdfb6"
 
 
 def test_python_rti_torques_are_bit_identical():
