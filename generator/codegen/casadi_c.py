@@ -10,6 +10,9 @@ the outputs dense and row-major, and post-processes the text CasADi emits:
   -Werror and a Cortex-M4F build has no double-precision software calls;
 - unused parameters: CasADi's function bodies and its `<f>_release(int mem)` do not use all
   of their parameters, which -Wextra reports; a `(void)` statement is inserted;
+- small angles (float, on request): the sines and cosines call small_angle_sinf/cosf of the
+  runtime header small_angle_trig.h (fdlibm's kernel polynomials inline within pi/4, sinf and
+  cosf beyond), which the file then includes;
 - every pointer given: CasADi tests each input and output pointer for null at each read
   (`arg[0]? arg[0][3] : 0`) and write (`if (res[0]!=0) res[0][3]=a1;`), so that a caller may
   skip an argument or a result; the controller's wrappers (model_calls.py) always pass them
@@ -45,6 +48,9 @@ _BODY_SIGNATURE = re.compile(
     r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
     r"casadi_int\* iw, casadi_real\* w, int mem\) \{)$", re.MULTILINE)
 _RELEASE_SIGNATURE = re.compile(r"^(void \w+_release\(int mem\) \{)$", re.MULTILINE)
+SMALL_ANGLE_HEADER = "small_angle_trig.h"
+_SINGLE_TRIGONOMETRY = re.compile(r"\b(sinf|cosf)\(")
+_MATH_INCLUDE = "#include <math.h>\n"
 # CasADi's null tests of its argument and result pointers: arg[i]? arg[i][j] : 0 and
 # if (res[i]!=0) res[i][j]=...
 _CHECKED_READ = re.compile(r"\barg\[(\d+)\]\? (arg\[\1\]\[\d+\]) : 0\b")
@@ -107,6 +113,18 @@ def _quiet_unused_parameters(text: str) -> str:
     return text
 
 
+def small_angle_calls(text: str) -> str:
+    """Single-precision text whose sinf/cosf calls are small_angle_sinf/cosf, with the header
+    that defines them included after <math.h>."""
+    text, calls = _SINGLE_TRIGONOMETRY.subn(r"small_angle_\1(", text)
+    if calls and text.count(_MATH_INCLUDE) != 1:
+        raise RuntimeError("casadi_c: CasADi's generated code no longer includes <math.h> "
+                           "once; update generator/casadi_c.py")
+    if calls:
+        text = text.replace(_MATH_INCLUDE, f'{_MATH_INCLUDE}#include "{SMALL_ANGLE_HEADER}"\n')
+    return text
+
+
 def every_pointer_given(text: str) -> str:
     """CasADi's text without its null tests of argument and result pointers (see the module
     docstring)."""
@@ -118,9 +136,11 @@ def every_pointer_given(text: str) -> str:
     return text
 
 
-def generate_module(module: str, functions: list[CFunction], precision: str) -> GeneratedModule:
+def generate_module(module: str, functions: list[CFunction], precision: str,
+                    small_angles: bool = False) -> GeneratedModule:
     """C for `functions` (already named with their prefix), internal symbols prefixed with
-    `<module>_`. Deterministic: the same functions give the same text."""
+    `<module>_`; in float with small_angles, the trigonometry of small_angle_calls.
+    Deterministic: the same functions give the same text."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     real = "float" if precision == "float" else "double"
@@ -140,4 +160,6 @@ def generate_module(module: str, functions: list[CFunction], precision: str) -> 
     source = every_pointer_given(_quiet_unused_parameters(source))
     if precision == "float":
         source = single_precision(source)  # the header has no literal and no call
+        if small_angles:
+            source = small_angle_calls(source)
     return GeneratedModule(header=header, source=source, work=work)

@@ -430,7 +430,8 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
     lay = layout(config, name, precision)
     declarations = api(lay)
     functions = model_functions(lay, model, SubproblemData.from_design(config, design))
-    module: GeneratedModule = generate_module(f"{name}_model", functions, precision)
+    module: GeneratedModule = generate_module(f"{name}_model", functions, precision,
+                                              small_angles=True)
     runtime_sources = [p.name for p in runtime_files(lay.disturbance) if p.suffix == ".c"]
     layout_struct = workspace_layout(lay)
     workspace_size = workspace_bytes(lay)

@@ -11,7 +11,8 @@ import pytest
 from attitude_nmpc.build import cbuild
 from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc import statuses
-from attitude_nmpc.codegen.casadi_c import every_pointer_given, single_precision
+from attitude_nmpc.codegen.casadi_c import (every_pointer_given, single_precision,
+                                            small_angle_calls)
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
@@ -159,6 +160,17 @@ def test_single_precision_rewrite_of_casadi_output():
     assert single_precision(text) == (
         "a0=2.5000000000000000e+00f;\n  a1=sinf(a0)*1.e-3f+cosf(x)/sqrtf(1.5f) + fabsf(y);\n"
         "  casadi_fabs(z); int i=3; /* CasADi 3.8.2 */")
+
+
+def test_small_angle_calls_replace_the_float_trigonometry():
+    text = "#include <math.h>\n  a1=sinf(a0);\n  a2=cosf(a0)*fabsf(a3);\n"
+    assert small_angle_calls(text) == (
+        '#include <math.h>\n#include "small_angle_trig.h"\n  a1=small_angle_sinf(a0);\n'
+        "  a2=small_angle_cosf(a0)*fabsf(a3);\n")
+    assert small_angle_calls("#include <math.h>\n  a1=sqrtf(a0);\n") == (
+        "#include <math.h>\n  a1=sqrtf(a0);\n")  # no trigonometry, no header
+    with pytest.raises(RuntimeError, match="<math.h>"):
+        small_angle_calls("  a1=sinf(a0);\n")
 
 
 def test_casadi_s_null_tests_are_dropped():
