@@ -53,11 +53,36 @@ def ctc_bias(J, eta, eta_dot):
     return ca.mtimes(J, ca.mtimes(W_dot(eta, eta_dot), eta_dot)) + ca.cross(omega, ca.mtimes(J, omega))
 
 
+def eta_ddot_body_form(inertia, eta, eta_dot, u):
+    """(9) again, through the body rates omega = W eta_dot (J diagonal): with
+    rho = J^-1 (u - omega x J omega) - W_dot eta_dot (= W eta_ddot),
+        psi'' = (sin phi rho_y + cos phi rho_z) / cos theta,   theta'' = cos phi rho_y - sin phi rho_z,
+        phi'' = rho_x + sin theta psi''
+    (the rows of W^-1). The same function as the eta_dot form in fewer operations, and so are
+    its derivatives: the stage functions differentiate this one (stage_functions.py)."""
+    Jx, Jy, Jz = (float(j) for j in inertia)
+    phi, theta = eta[0], eta[1]
+    p, q, r = eta_dot[0], eta_dot[1], eta_dot[2]
+    s_phi, c_phi, s_theta, c_theta = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
+    omega_x = p - s_theta * r
+    omega_y = c_phi * q + s_phi * c_theta * r
+    omega_z = -s_phi * q + c_phi * c_theta * r
+    qr = q * r
+    w_dot_eta_dot = (-c_theta * qr, p * omega_z - s_phi * s_theta * qr,
+                     -p * omega_y - c_phi * s_theta * qr)
+    rho_x = u[0] / Jx - (Jz - Jy) / Jx * omega_y * omega_z - w_dot_eta_dot[0]
+    rho_y = u[1] / Jy - (Jx - Jz) / Jy * omega_z * omega_x - w_dot_eta_dot[1]
+    rho_z = u[2] / Jz - (Jy - Jx) / Jz * omega_x * omega_y - w_dot_eta_dot[2]
+    psi_ddot = (s_phi * rho_y + c_phi * rho_z) / c_theta
+    return ca.vertcat(rho_x + s_theta * psi_ddot, c_phi * rho_y - s_phi * rho_z, psi_ddot)
+
+
 @dataclass(frozen=True)
 class Model:
     """CasADi functions of one vehicle, with its numbers baked in."""
 
     dynamics: ca.Function  # (x, u) -> x_dot, (9)
+    dynamics_body_form: ca.Function  # the same through omega (eta_ddot_body_form)
     ctc: ca.Function  # (x, eta_d) -> u_CTC, (7)-(8) with mu = K (x - x_e)
     ctc_terms: ca.Function  # x -> (W, b): u = J W mu + b imposes eta_ddot = mu, (6)
     rk4: ca.Function  # (x, u) -> x+, one sample with u held
@@ -82,6 +107,10 @@ def build_model(config: Config, design: Design) -> Model:
     eta_ddot = ca.mtimes(W_inverse(eta), ca.mtimes(J_inv, u - ctc_bias(J, eta, eta_dot)))
     x_dot = ca.vertcat(eta_dot, eta_ddot)
     dynamics = ca.Function("dynamics", [x, u], [x_dot], ["x", "u"], ["x_dot"])
+    dynamics_body_form = ca.Function(
+        "dynamics_body_form", [x, u],
+        [ca.vertcat(eta_dot, eta_ddot_body_form(config.vehicle.inertia, eta, eta_dot, u))],
+        ["x", "u"], ["x_dot"])
 
     # (7)-(8) for a step reference: mu = K_eta e_eta + K_deta e_deta = K (x - x_e).
     x_e = ca.vertcat(eta_d, ca.DM.zeros(3))
@@ -112,7 +141,7 @@ def build_model(config: Config, design: Design) -> Model:
     eta_dot_from_rates = ca.Function("eta_dot_from_rates", [eta_d, omega],
                                      [ca.mtimes(W_inverse(eta_d), omega)],
                                      ["eta", "omega"], ["eta_dot"])
-    return Model(dynamics, ctc, ctc_terms, rk4, rk4_jacobians, body_rates, rate_constraint,
+    return Model(dynamics, dynamics_body_form, ctc, ctc_terms, rk4, rk4_jacobians, body_rates, rate_constraint,
                  eta_dot_from_rates, delta)
 
 

@@ -94,6 +94,20 @@ def test_eta_dot_form_agrees_with_newton_euler(vehicle):
                                    atol=1e-12)
 
 
+def test_the_body_form_is_the_same_dynamics(vehicle):
+    """dynamics_body_form: (9) through omega, the same function as dynamics (rounding)."""
+    config, d, model = vehicle
+    torque_max = np.array(config.constraints.torque_max)
+    rng = np.random.default_rng(5)
+    for x in random_states(rng, 200):
+        u = rng.uniform(-1, 1, 3) * torque_max
+        ours = np.array(model.dynamics_body_form(x, u)).ravel()
+        theirs = np.array(model.dynamics(x, u)).ravel()
+        np.testing.assert_array_equal(ours[:3], x[3:])
+        # some twenty rounded operations on terms up to |u| / J ~ 300 rad/s^2
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-14 * np.abs(theirs).max())
+
+
 def test_body_rates_and_back(vehicle):
     config, d, model = vehicle
     rng = np.random.default_rng(4)

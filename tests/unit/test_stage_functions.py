@@ -55,17 +55,19 @@ def test_the_kernels_yaw_column_is_the_rk4_step_s(vehicle):
     assert yaw_column.is_constant()
     np.testing.assert_array_equal(np.array(ca.DM(yaw_column)).ravel(),
                                   np.eye(6)[stage_functions.YAW])
-    yawing = ca.Function("dynamics", [x, u], [model.dynamics(x, u) + ca.sin(x[2]) * 1e-3])
+    yawing = lambda f: ca.Function(f.name(), [x, u], [f(x, u) + ca.sin(x[2]) * 1e-3])
     with pytest.raises(ValueError, match="yaw column"):
-        stage_functions.rk4_jacobians(replace(model, dynamics=yawing), data.u_max)
+        stage_functions.rk4_jacobians(
+            replace(model, dynamics=yawing(model.dynamics),
+                    dynamics_body_form=yawing(model.dynamics_body_form)), data.u_max)
 
 
 def test_rk4_jacobians_need_fewer_operations(vehicle):
     _, model, data = vehicle
     ours = dense_row_major("stage", stage_functions.rk4_jacobians(model, data.u_max))
     casadi = dense_row_major("model", model.rk4_jacobians)
-    # Measured on the paper's vehicle: 2360 against 3993 operations.
-    assert ours.n_instructions() < 0.65 * casadi.n_instructions()
+    # Measured: 2035 against 4013 operations (paper), 2117 against 4030 (crazyflie).
+    assert ours.n_instructions() < 0.55 * casadi.n_instructions()
 
 
 def test_condensing_kernels_against_numpy(vehicle):
