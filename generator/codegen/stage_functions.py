@@ -12,9 +12,9 @@ instead of CasADi's jacobian of the whole RK4 expression. With S = d(stage state
     [A B] = S_1 + delta/6 (dk_1 + 2 dk_2 + 2 dk_3 + dk_4),
 
 the chain rule through the RK4 formula term by term, so A and B equal model.rk4_jacobians'
-up to rounding, and x+ is the model's RK4 expression itself. F_x and F_u are the Jacobians
-of model.dynamics_body_form, the same function as model.dynamics in fewer operations (188
-instead of 319 for f, F_x and F_u on the paper's vehicle). F_x is sparse: its upper half
+up to rounding. f, F_x and F_u are those of model.dynamics_body_form, the same function as
+model.dynamics in fewer operations (188 instead of 319 for f, F_x and F_u on the paper's
+vehicle), so x+ is model.rk4's up to rounding too. F_x is sparse: its upper half
 is [0 I] (eta' = eta_dot) and the yaw psi appears nowhere, so only a 3 x 5 block and the
 3 x 3 F_u are computed; the SX graph keeps the structural zeros out of the products.
 
@@ -52,11 +52,10 @@ def rk4_jacobians(model: Model, u_max) -> ca.Function:
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
     delta = model.sample_time
-    x_dot = model.dynamics(x, u)
-    body_form = model.dynamics_body_form(x, u)
+    x_dot = model.dynamics_body_form(x, u)
     dynamics_and_jacobians = ca.Function(
         "dynamics_and_jacobians", [x, u],
-        [x_dot, ca.jacobian(body_form, x), ca.jacobian(body_form, u)])
+        [x_dot, ca.jacobian(x_dot, x), ca.jacobian(x_dot, u)])
     S_1 = ca.horzcat(ca.SX.eye(NX), ca.SX.zeros(NX, NU))
     E = ca.horzcat(ca.SX.zeros(NU, NX), ca.SX.eye(NU))
 

@@ -33,10 +33,13 @@ def test_rk4_jacobians_equal_the_model_s(vehicle):
     for x in random_states(rng, 200):
         u = rng.uniform(-1, 1, 3) * data.u_max
         x_next, A, Bu = (np.array(v) for v in stage(x, u))
-        x_ref, A_ref, B_ref = (np.array(v) for v in model.rk4_jacobians(x, u))
+        _, A_ref, B_ref = (np.array(v) for v in model.rk4_jacobians(x, u))
         Bu_ref = B_ref * data.u_max
-        # x_next is the model's RK4 expression itself: the same operations, bit for bit.
-        np.testing.assert_array_equal(x_next, np.array(model.rk4(x, u)))
+        # x_next: the RK4 step of the body form, the same function (test_model.py's
+        # test_the_body_form_is_the_same_dynamics): delta f differs by rounding of f, so
+        # x_next by rounding of x (measured: 2.3 eps of max |x| at most).
+        x_ref = np.array(model.rk4(x, u))
+        np.testing.assert_allclose(x_next, x_ref, rtol=0, atol=1e-15 * np.abs(x_ref).max())
         # The same chain rule in another order: each entry is a sum of some hundred rounded
         # products no larger than the largest entry, so the two agree to a few hundred eps
         # of it (measured: below 3 eps).
