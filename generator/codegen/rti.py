@@ -336,15 +336,15 @@ def _check_precision(precision: str) -> str:
 
 def model_functions(lay: Layout, model: Model, data: SubproblemData) -> list[CFunction]:
     """The stage functions, named <name>_model_<function>: the RK4 step with its Jacobians
-    by forward sensitivities, its sines and cosines apart, and the condensing products
-    (stage_functions.py), the others as the model defines them."""
+    by forward sensitivities, its sines and cosines apart, the RK4 step alone, and the
+    condensing products (stage_functions.py), the others as the model defines them."""
     p = f"{lay.name}_model_"
     kernels = stage_functions.condensing_kernels(data)
     angles, jacobians = stage_functions.rk4_with_angles(model, data.u_max)
     return [CFunction(p + "rk4_angles", angles), CFunction(p + "rk4_jacobians", jacobians),
             *(CFunction(p + name, kernels[name])
               for name in ("cost_to_go", "input_gain", "advance", "terminal")),
-            CFunction(p + "rk4", model.rk4),
+            CFunction(p + "rk4", stage_functions.rk4_step(model, data.u_max)),
             CFunction(p + "rate_constraint", model.rate_constraint),
             CFunction(p + "ctc", model.ctc),
             CFunction(p + "ctc_terms", model.ctc_terms),

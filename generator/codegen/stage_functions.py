@@ -79,6 +79,15 @@ def rk4_jacobians(model: Model, u_max) -> ca.Function:
                        ["x", "u"], ["x_next", "A", "Bu"])
 
 
+def rk4_step(model: Model, u_max) -> ca.Function:
+    """(x, u) -> x_next: rk4_jacobians' RK4 step alone, that of the body-rate form (model.rk4
+    up to rounding, in 243 instead of 352 operations on the paper's vehicle)."""
+    x = ca.SX.sym("x", NX)
+    u = ca.SX.sym("u", NU)
+    return ca.Function("rk4", [x, u], [rk4_jacobians(model, u_max)(x, u)[0]], ["x", "u"],
+                       ["x_next"])
+
+
 _TRIGONOMETRIC = (ca.OP_SIN, ca.OP_COS)
 
 

@@ -10,7 +10,7 @@ status message of FALLBACK_CTC and the README's sentence on it; the torques on `
 unchanged: no rung-3 step there) and the default budget of two linearizations per step with
 the back-off of 1e-2 (issue 11; the torques of these 300 steps did not change with it), and
 the cheaper model code of issue 11 (the condensing kernels' products, no null tests, the
-linearization's RK4 step and Jacobians from the body-rate form of the dynamics: the same
+RK4 step, alone and with its Jacobians, from the body-rate form of the dynamics: the same
 values to rounding, the double lockstep's statuses and QP iterates unchanged).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
@@ -32,7 +32,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "149629239fc2556597843d8b1b82d484d2a11de63e37212518d7a1d11d91bc7e"
+RENDERED_DIGEST = "5e342de4fda8d430f419cf9c715ed94a323f530e775eb7838a5174affa807c3c"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -47,6 +47,20 @@ def test_rk4_jacobians_equal_the_model_s(vehicle):
         np.testing.assert_allclose(Bu, Bu_ref, rtol=0, atol=1e-13 * np.abs(Bu_ref).max())
 
 
+def test_rk4_step_is_that_of_rk4_jacobians(vehicle):
+    """rk4_step (the C's model_rk4): rk4_jacobians' x_next bit for bit, in fewer operations
+    than the model's RK4 expression."""
+    _, model, data = vehicle
+    step = stage_functions.rk4_step(model, data.u_max)
+    stage = stage_functions.rk4_jacobians(model, data.u_max)
+    rng = np.random.default_rng(15)
+    for x in random_states(rng, 50):
+        u = rng.uniform(-1, 1, 3) * data.u_max
+        np.testing.assert_array_equal(np.array(step(x, u)), np.array(stage(x, u)[0]))
+    # measured: 265 against 494 instructions (paper), 279 against 496 (crazyflie)
+    assert step.n_instructions() < 0.6 * model.rk4.n_instructions()
+
+
 def test_the_kernels_yaw_column_is_the_rk4_step_s(vehicle):
     """The condensing kernels take A's yaw column as e_psi: rk4_jacobians gives exactly that
     (psi appears nowhere in the dynamics), and refuses a model where it does not."""
