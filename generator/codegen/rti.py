@@ -339,7 +339,7 @@ def model_functions(lay: Layout, model: Model, data: SubproblemData) -> list[CFu
     by forward sensitivities, its sines and cosines apart, the RK4 step alone, and the
     condensing products (stage_functions.py), the others as the model defines them."""
     p = f"{lay.name}_model_"
-    kernels = stage_functions.condensing_kernels(data)
+    kernels = stage_functions.condensing_kernels(model, data)
     angles, jacobians = stage_functions.rk4_with_angles(model, data.u_max)
     return [CFunction(p + "rk4_angles", angles), CFunction(p + "rk4_jacobians", jacobians),
             *(CFunction(p + name, kernels[name])

@@ -31,10 +31,10 @@ the controller template, with the weights and bounds of the design baked in:
                                     theta rows over angle_max, Omega_k V over rate_max
     terminal(V, LB, Omega_N)        S_factor_T V, 2 LB'V, and the rows of stage N
 (the rows of 2 LB'V, of the stage's rows and of S_factor_T V each a separate output)
-with V = G_{k,j} (block j of d x_k / d z). The kernels know A's yaw column: the yaw psi
-appears nowhere in the dynamics, so d x+ / d psi = e_psi exactly (rk4_jacobians checks it),
-and the products skip its exact zeros and ones (the same sums, without the terms that are
-exactly zero).
+with V = G_{k,j} (block j of d x_k / d z). The kernels know the entries of A, Bu and Omega
+that are the same constant for every state and torque (known_entries: e.g. A's yaw column
+e_psi, since psi appears nowhere in the dynamics, and Omega's zeros and its one), and skip
+the products with them (the same sums, without the terms that are exactly zero).
 """
 from __future__ import annotations
 
@@ -43,8 +43,6 @@ import numpy as np
 
 from attitude_nmpc.problem.model import NU, NX, Model
 from attitude_nmpc.problem.subproblem import SubproblemData
-
-YAW = 2  # the index of psi in x
 
 
 def rk4_jacobians(model: Model, u_max) -> ca.Function:
@@ -70,11 +68,6 @@ def rk4_jacobians(model: Model, u_max) -> ca.Function:
     x_next = x + delta / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     AB = S_1 + delta / 6.0 * (dk1 + 2 * dk2 + 2 * dk3 + dk4)
     Bu = ca.mtimes(AB[:, NX:], ca.diag(ca.DM(list(np.asarray(u_max, dtype=float)))))
-    yaw_column = AB[:, YAW]
-    if not (yaw_column.is_constant() and np.array_equal(
-            np.array(ca.DM(yaw_column)).ravel(), np.eye(NX)[YAW])):
-        raise ValueError("the RK4 step's A has a yaw column other than e_psi: the condensing "
-                         "kernels assume that psi appears nowhere in the dynamics")
     return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], Bu],
                        ["x", "u"], ["x_next", "A", "Bu"])
 
@@ -165,12 +158,17 @@ def _symmetric_from_lower(name: str) -> tuple[ca.SX, ca.SX]:
     return M, _lower_mirrored(M)
 
 
-def _with_yaw_column(name: str) -> tuple[ca.SX, ca.SX]:
-    """A 6 x 6 input A whose yaw column is e_psi (the argument's is never read)."""
-    A = ca.SX.sym(name, NX, NX)
-    columns = [A[:, j] for j in range(NX)]
-    columns[YAW] = ca.SX(ca.DM(np.eye(NX)[:, YAW]))
-    return A, ca.horzcat(*columns)
+def known_entries(name: str, template: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """An input of template's shape, and the matrix the kernel uses: the template's entries
+    that are constant (for every state and torque) in place of the argument's, which are
+    never read; the others are the argument's."""
+    M = ca.SX.sym(name, template.size1(), template.size2())
+    used = ca.SX(M)
+    for i in range(template.size1()):
+        for j in range(template.size2()):
+            if template[i, j].is_constant():
+                used[i, j] = template[i, j]
+    return M, used
 
 
 def _lower_mirrored(M: ca.SX) -> ca.SX:
@@ -178,15 +176,18 @@ def _lower_mirrored(M: ca.SX) -> ca.SX:
     return ca.tril(M) + ca.tril(M, False).T
 
 
-def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
-    """The condensing products (see the module docstring), by name."""
+def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Function]:
+    """The condensing products (see the module docstring), by name, for the A and Bu of
+    rk4_jacobians and the Omega of model.rate_constraint."""
     Q = ca.DM(data.Q)
     T = ca.DM(data.S_factor_T)
-    A_arg, A = _with_yaw_column("A")
-    Bu = ca.SX.sym("Bu", NX, NU)
+    x = ca.SX.sym("x", NX)
+    _, A_of_x, Bu_of_x = rk4_jacobians(model, data.u_max)(x, ca.SX.sym("u", NU))
+    A_arg, A = known_entries("A", A_of_x)
+    Bu_arg, Bu = known_entries("Bu", Bu_of_x)
     V = ca.SX.sym("V", NX, NU)
     LB = ca.SX.sym("LB", NX, NU)
-    Omega = ca.SX.sym("Omega", 2, NX)
+    Omega_arg, Omega = known_entries("Omega", model.rate_constraint(x)[1])
     Lambda_arg, Lambda = _symmetric_from_lower("Lambda_next")
 
     def rows(V_k):
@@ -204,12 +205,12 @@ def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
         "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A_arg],
                                   [_lower_mirrored(Q + ca.mtimes(A.T, ca.mtimes(Lambda, A)))],
                                   ["Lambda_next", "A"], ["Lambda"]),
-        "input_gain": ca.Function("input_gain", [Lambda_arg, Bu], [ca.mtimes(Lambda, Bu)],
+        "input_gain": ca.Function("input_gain", [Lambda_arg, Bu_arg], [ca.mtimes(Lambda, Bu)],
                                   ["Lambda_next", "Bu"], ["LB"]),
-        "advance": ca.Function("advance", [A_arg, V, LB, Omega],
+        "advance": ca.Function("advance", [A_arg, V, LB, Omega_arg],
                                [ca.mtimes(A, V), *H_rows, *stage_rows],
                                ["A", "V", "LB", "Omega"], ["V_next", *H_names, *row_names]),
-        "terminal": ca.Function("terminal", [V, LB, Omega],
+        "terminal": ca.Function("terminal", [V, LB, Omega_arg],
                                 [*(TV[a, :] for a in range(NX)), *H_rows, *stage_rows],
                                 ["V", "LB", "Omega"],
                                 [*(f"TV_{a}" for a in range(NX)), *H_names, *row_names]),

@@ -32,7 +32,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "5e342de4fda8d430f419cf9c715ed94a323f530e775eb7838a5174affa807c3c"
+RENDERED_DIGEST = "fd582cd8533e8e1cbd25439840a814009f1c875a8692b624ccd0d37868244e74"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -3,8 +3,6 @@ the model's RK4 step and Jacobians (with fewer operations), and the condensing p
 numpy; and their C layout (row-major inputs and outputs, casadi_c.dense_row_major)."""
 from __future__ import annotations
 
-from dataclasses import replace
-
 import casadi as ca
 import numpy as np
 import pytest
@@ -61,22 +59,34 @@ def test_rk4_step_is_that_of_rk4_jacobians(vehicle):
     assert step.n_instructions() < 0.6 * model.rk4.n_instructions()
 
 
-def test_the_kernels_yaw_column_is_the_rk4_step_s(vehicle):
-    """The condensing kernels take A's yaw column as e_psi: rk4_jacobians gives exactly that
-    (psi appears nowhere in the dynamics), and refuses a model where it does not."""
+def _known(template: ca.SX):
+    """(mask, values) of a template's entries that are constant."""
+    shape = (template.size1(), template.size2())
+    mask, values = np.zeros(shape, dtype=bool), np.zeros(shape)
+    for i in range(shape[0]):
+        for j in range(shape[1]):
+            if template[i, j].is_constant():
+                mask[i, j], values[i, j] = True, float(ca.DM(template[i, j]))
+    return mask, values
+
+
+def _templates(model, data):
+    """The kernels' templates: A and Bu of rk4_jacobians, Omega of rate_constraint."""
+    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 3)
+    _, A, Bu = stage_functions.rk4_jacobians(model, data.u_max)(x, u)
+    return _known(A), _known(Bu), _known(model.rate_constraint(x)[1])
+
+
+def test_the_kernels_know_the_constant_entries(vehicle):
+    """known_entries: A's yaw column is e_psi (psi appears nowhere in the dynamics) and
+    Omega has its zeros and the one of d omega_x / d phi_dot; Bu has none."""
     _, model, data = vehicle
-    stage = stage_functions.rk4_jacobians(model, data.u_max)
-    x = ca.SX.sym("x", 6)
-    u = ca.SX.sym("u", 3)
-    yaw_column = stage(x, u)[1][:, stage_functions.YAW]
-    assert yaw_column.is_constant()
-    np.testing.assert_array_equal(np.array(ca.DM(yaw_column)).ravel(),
-                                  np.eye(6)[stage_functions.YAW])
-    yawing = lambda f: ca.Function(f.name(), [x, u], [f(x, u) + ca.sin(x[2]) * 1e-3])
-    with pytest.raises(ValueError, match="yaw column"):
-        stage_functions.rk4_jacobians(
-            replace(model, dynamics=yawing(model.dynamics),
-                    dynamics_body_form=yawing(model.dynamics_body_form)), data.u_max)
+    (A_mask, A_values), (Bu_mask, _), (Omega_mask, Omega_values) = _templates(model, data)
+    assert A_mask.sum() == 6 and A_mask[:, 2].all()
+    np.testing.assert_array_equal(A_values[:, 2], np.eye(6)[2])
+    assert not Bu_mask.any()
+    np.testing.assert_array_equal(Omega_mask, [[1, 0, 1, 1, 1, 0], [0, 0, 1, 1, 0, 0]])
+    np.testing.assert_array_equal(Omega_values[0], [0, 0, 0, 1, 0, 0])
 
 
 def test_rk4_jacobians_need_fewer_operations(vehicle):
@@ -88,8 +98,9 @@ def test_rk4_jacobians_need_fewer_operations(vehicle):
 
 
 def test_condensing_kernels_against_numpy(vehicle):
-    _, _, data = vehicle
-    kernels = stage_functions.condensing_kernels(data)
+    _, model, data = vehicle
+    kernels = stage_functions.condensing_kernels(model, data)
+    (A_mask, A_values), _, (Omega_mask, Omega_values) = _templates(model, data)
     rng = np.random.default_rng(12)
     # Products of a few dozen terms of size up to |inputs|^2 <= 1e2 (x 2 Q, P entries up to
     # ~1e3 here): rounding below 1e-12 of the largest entry in double.
@@ -97,23 +108,24 @@ def test_condensing_kernels_against_numpy(vehicle):
                                                     atol=1e-12 * max(1.0, np.abs(b).max()))
     for _ in range(20):
         A, V, LB = rng.normal(size=(6, 6)), rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
-        A_garbage_yaw = A.copy()  # the kernels take A's yaw column as e_psi, never read it
-        A[:, stage_functions.YAW] = np.eye(6)[stage_functions.YAW]
-        Omega = rng.normal(size=(2, 6))
+        # the kernels take the known entries as constants, never read the argument's
+        A_garbage, Omega_garbage = A.copy(), rng.normal(size=(2, 6))
+        A = np.where(A_mask, A_values, A)
+        Omega = np.where(Omega_mask, Omega_values, Omega_garbage)
         M = rng.normal(size=(6, 6))
         Lam = M @ M.T
         garbage_upper = np.tril(Lam) + np.triu(rng.normal(size=(6, 6)), 1)
-        Lambda = np.array(kernels["cost_to_go"](garbage_upper, A_garbage_yaw))
+        Lambda = np.array(kernels["cost_to_go"](garbage_upper, A_garbage))
         close(Lambda, data.Q + A.T @ Lam @ A)
         np.testing.assert_array_equal(Lambda, Lambda.T)  # the lower triangle mirrored
         close(kernels["input_gain"](garbage_upper, V), Lam @ V)
         rows = np.vstack([V[:2] / data.angle_max, Omega @ V / data.rate_max])
         stack = lambda parts: np.vstack([np.array(p) for p in parts])
-        out = kernels["advance"](A_garbage_yaw, V, LB, Omega)  # V_next, 3 H rows, 4 rows
+        out = kernels["advance"](A_garbage, V, LB, Omega_garbage)  # V_next, 3 H, 4 rows
         close(out[0], A @ V)
         close(stack(out[1:4]), 2 * LB.T @ V)
         close(stack(out[4:8]), rows)
-        out = kernels["terminal"](V, LB, Omega)  # 6 rows of T V, 3 of H, 4 stage rows
+        out = kernels["terminal"](V, LB, Omega_garbage)  # 6 rows of T V, 3 of H, 4 rows
         close(stack(out[0:6]), data.S_factor_T @ V)
         close(stack(out[6:9]), 2 * LB.T @ V)
         close(stack(out[9:13]), rows)
@@ -123,11 +135,13 @@ def test_c_layout_is_row_major(vehicle):
     """dense_row_major: a matrix argument and result are read and written row by row. In
     CasADi's column-major storage that is the transpose: the generated function takes A' for
     A and returns (A V)' for A V."""
-    _, _, data = vehicle
-    advance = dense_row_major("advance", stage_functions.condensing_kernels(data)["advance"])
+    _, model, data = vehicle
+    advance = dense_row_major("advance",
+                              stage_functions.condensing_kernels(model, data)["advance"])
+    (A_mask, A_values), _, _ = _templates(model, data)
     rng = np.random.default_rng(13)
     A, V, LB, Omega = (rng.normal(size=s) for s in ((6, 6), (6, 3), (6, 3), (2, 6)))
-    A[:, stage_functions.YAW] = np.eye(6)[stage_functions.YAW]
+    A = np.where(A_mask, A_values, A)
     assert (advance.size1_in(3), advance.size2_in(3)) == (6, 2)
     V_next = np.array(advance(A.T, V.T, LB.T, Omega.T)[0])
     np.testing.assert_allclose(V_next, (A @ V).T, rtol=1e-14, atol=1e-14)
