@@ -8,36 +8,23 @@
  * d_{k+1} = A_k d_k - Bu_k z_bar_k (that is, x_bar_k - G_k z_bar + E_k (x - x_lin)).
  * With a [disturbance] table, z_bar is shifted by U^-1 (d_hat - d_lin) (the estimate moved
  * since the linearization) and g_i gains 2 U R d_hat (the stage cost on u + d_hat).
+ * The products are the model's kernels affine_step, terminal_gradient, gradient_step and
+ * input_gradient (stage_functions.condensing_kernels).
  */
 #include "rti.h"
 
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-static const real weight_Q[NX * NX] = NMPC_CONFIG(Q);
-static const real weight_P_over_delta[NX * NX] = NMPC_CONFIG(P_OVER_DELTA);
 static const real terminal_factor_T[NX * NX] = NMPC_CONFIG(S_FACTOR_T);
 #ifdef NMPC_RTI_DISTURBANCE
 static const real weight_R[NU * NU] = NMPC_CONFIG(R);
 #endif
-
-/* y = M v (6x6 M), or y = M' v when transposed. */
-static void matrix_vector(const real *M, const real *v, int transposed, real *y)
-{
-    int i, r;
-    for (i = 0; i < NX; ++i) {
-        real s = LIT(0.0);
-        for (r = 0; r < NX; ++r) {
-            s += (transposed ? M[r * NX + i] : M[i * NX + r]) * v[r];
-        }
-        y[i] = s;
-    }
-}
 
 /* Lq <- Lq / radius once per linearization: linearize leaves S_factor_T G_N there. */
 NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX],
                                        real eps)
 {
     const real tight = NMPC_CONFIG(TIGHTENING);
-    real d[NX], next[NX], e[NX], rho[NX], t[NX];
+    real d[NX], next[NX], e[NX], rho[NX], t[NX], w[NU];
     real z_shift[NU] = {0};
     real radius;
     int k, i, j;
@@ -57,39 +44,27 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
         if (k == N) {
             break;
         }
-        matrix_vector(ws->dynamics_A[k], d, 0, next);
-        for (i = 0; i < NX; ++i) {
-            real s = LIT(0.0);
-            for (j = 0; j < NU; ++j) {
-                s += ws->input_B[k][i * NU + j] * (ws->z_bar[NU * k + j] - z_shift[j]);
-            }
-            d[i] = next[i] - s;
+        for (j = 0; j < NU; ++j) {
+            w[j] = ws->z_bar[NU * k + j] - z_shift[j];
         }
+        model_affine_step(ws->dynamics_A[k], ws->input_B[k], d, w, next);
+        copy(NX, next, d);
     }
     /* g_i = 2 Bu_i' rho_{i+1}, rho backward from rho_N = (P/delta)(c_N - x_e). */
     for (i = 0; i < NX; ++i) {
         e[i] = ws->c[N][i] - x_e[i];
     }
-    matrix_vector(weight_P_over_delta, e, 0, rho);
+    model_terminal_gradient(e, rho);
     for (k = N - 1; k >= 0; --k) {
-        for (j = 0; j < NU; ++j) {
-            real s = LIT(0.0);
-            for (i = 0; i < NX; ++i) {
-                s += ws->input_B[k][i * NU + j] * rho[i];
-            }
-            ws->qp_g[NU * k + j] = LIT(2.0) * s;
-        }
+        model_input_gradient(ws->input_B[k], rho, ws->qp_g + NU * k);
         if (k == 0) {
             break;
         }
-        matrix_vector(ws->dynamics_A[k], rho, 1, next);
         for (i = 0; i < NX; ++i) {
             t[i] = ws->c[k][i] - x_e[i];
         }
-        matrix_vector(weight_Q, t, 0, rho);
-        for (i = 0; i < NX; ++i) {
-            rho[i] += next[i];
-        }
+        model_gradient_step(ws->dynamics_A[k], rho, t, next);
+        copy(NX, next, rho);
     }
 
 #ifdef NMPC_RTI_DISTURBANCE

@@ -31,7 +31,11 @@ the controller template, with the weights and bounds of the design baked in:
                                     theta rows over angle_max, Omega_k V over rate_max
     terminal(V, LB, Omega_N)        S_factor_T V, 2 LB'V, and the rows of stage N
 (the rows of 2 LB'V, of the stage's rows and of S_factor_T V each a separate output)
-with V = G_{k,j} (block j of d x_k / d z). The kernels know the entries of A, Bu and Omega
+with V = G_{k,j} (block j of d x_k / d z), and those of the gradient (feedback_qp.c):
+    affine_step(A_k, Bu_k, d, w)    A_k d - Bu_k w                  (d_{k+1})
+    gradient_step(A_k, rho_next, t) Q t + A_k' rho_next             (rho_k)
+    input_gradient(Bu_k, rho_next)  2 Bu_k' rho_next                (g_k)
+    terminal_gradient(e)            (P/delta) e                     (rho_N). The kernels know the entries of A, Bu and Omega
 that are the same constant for every state and torque (known_entries: e.g. A's yaw column
 e_psi, since psi appears nowhere in the dynamics, and Omega's zeros and its one), and skip
 the products with them (the same sums, without the terms that are exactly zero).
@@ -188,6 +192,8 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
     V = ca.SX.sym("V", NX, NU)
     LB = ca.SX.sym("LB", NX, NU)
     Omega_arg, Omega = known_entries("Omega", model.rate_constraint(x)[1])
+    d, t, e, rho_next = (ca.SX.sym(name, NX) for name in ("d", "t", "e", "rho_next"))
+    w = ca.SX.sym("w", NU)
     Lambda_arg, Lambda = _symmetric_from_lower("Lambda_next")
 
     def rows(V_k):
@@ -214,4 +220,16 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
                                 [*(TV[a, :] for a in range(NX)), *H_rows, *stage_rows],
                                 ["V", "LB", "Omega"],
                                 [*(f"TV_{a}" for a in range(NX)), *H_names, *row_names]),
+        "affine_step": ca.Function("affine_step", [A_arg, Bu_arg, d, w],
+                                   [ca.mtimes(A, d) - ca.mtimes(Bu, w)],
+                                   ["A", "Bu", "d", "w"], ["d_next"]),
+        "gradient_step": ca.Function("gradient_step", [A_arg, rho_next, t],
+                                     [ca.mtimes(Q, t) + ca.mtimes(A.T, rho_next)],
+                                     ["A", "rho_next", "t"], ["rho"]),
+        "input_gradient": ca.Function("input_gradient", [Bu_arg, rho_next],
+                                      [2.0 * ca.mtimes(Bu.T, rho_next)],
+                                      ["Bu", "rho_next"], ["g"]),
+        "terminal_gradient": ca.Function("terminal_gradient", [e],
+                                         [ca.mtimes(ca.DM(data.P_over_delta), e)],
+                                         ["e"], ["rho"]),
     }

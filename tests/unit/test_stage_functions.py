@@ -129,6 +129,13 @@ def test_condensing_kernels_against_numpy(vehicle):
         close(stack(out[0:6]), data.S_factor_T @ V)
         close(stack(out[6:9]), 2 * LB.T @ V)
         close(stack(out[9:13]), rows)
+        d, t, rho = rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
+        w, Bu = rng.normal(size=3), V
+        close(np.array(kernels["affine_step"](A_garbage, Bu, d, w)).ravel(), A @ d - Bu @ w)
+        close(np.array(kernels["gradient_step"](A_garbage, rho, t)).ravel(),
+              data.Q @ t + A.T @ rho)
+        close(np.array(kernels["input_gradient"](Bu, rho)).ravel(), 2 * Bu.T @ rho)
+        close(np.array(kernels["terminal_gradient"](t)).ravel(), data.P_over_delta @ t)
 
 
 def test_c_layout_is_row_major(vehicle):

@@ -144,6 +144,47 @@ static inline void model_terminal(const tc_real *V, const tc_real *LB, const tc_
     tc_model_blocks(V, LB, Omega, H_block, rows);
 }
 
+static inline void model_affine_step(const tc_real *A, const tc_real *Bu, const tc_real *d,
+                                     const tc_real *w, tc_real *d_next)
+{ /* d_next = A d - Bu w */
+    tc_real Bw[TC_NX];
+    int i;
+    tc_model_product(TC_NX, TC_NX, 1, A, 0, d, d_next);
+    tc_model_product(TC_NX, TC_NU, 1, Bu, 0, w, Bw);
+    for (i = 0; i < TC_NX; ++i) {
+        d_next[i] -= Bw[i];
+    }
+}
+
+static inline void model_gradient_step(const tc_real *A, const tc_real *rho_next,
+                                       const tc_real *t, tc_real *rho)
+{ /* rho = Q t + A' rho_next */
+    static const tc_real Q[TC_NX * TC_NX] = TC_Q;
+    tc_real Qt[TC_NX];
+    int i;
+    tc_model_product(TC_NX, TC_NX, 1, A, 1, rho_next, rho);
+    tc_model_product(TC_NX, TC_NX, 1, Q, 0, t, Qt);
+    for (i = 0; i < TC_NX; ++i) {
+        rho[i] += Qt[i];
+    }
+}
+
+static inline void model_input_gradient(const tc_real *Bu, const tc_real *rho_next,
+                                        tc_real *g)
+{ /* g = 2 Bu' rho_next */
+    int i;
+    tc_model_product(TC_NU, TC_NX, 1, Bu, 1, rho_next, g);
+    for (i = 0; i < TC_NU; ++i) {
+        g[i] *= TC_LIT(2.0);
+    }
+}
+
+static inline void model_terminal_gradient(const tc_real *e, tc_real *rho)
+{ /* rho = (P/delta) e */
+    static const tc_real P_over_delta[TC_NX * TC_NX] = TC_P_OVER_DELTA;
+    tc_model_product(TC_NX, TC_NX, 1, P_over_delta, 0, e, rho);
+}
+
 static inline void model_rate_constraint(const tc_real *x, tc_real *omega_xy,
                                          tc_real *jacobian)
 {
