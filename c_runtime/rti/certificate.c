@@ -6,35 +6,28 @@
 #include "rti.h"
 
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-static const real weight_Q[NX * NX] = NMPC_CONFIG(Q);
-static const real weight_R[NU * NU] = NMPC_CONFIG(R);
 static const real weight_P[NX * NX] = NMPC_CONFIG(P);
 static const real terminal_S[NX * NX] = NMPC_CONFIG(S);
 
 /* The cost (11) of a plan along its rollout ws->rollout:
-   delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k + d_hat||_R^2) + ||x_N - x_e||_P^2. */
+   delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k + d_hat||_R^2) + ||x_N - x_e||_P^2, the
+   stages' terms by the model's kernel stage_cost. */
 static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[NX])
 {
-    real e[NX], v[NU], stage_x = LIT(0.0), stage_u = LIT(0.0);
-    int k, i, j;
+    real e[NX], v[NU], stage, stages = LIT(0.0);
+    int k, i;
     for (k = 0; k < N; ++k) {
         const real *u = net_torque(ws, plan + NU * k, v); /* u + d_hat with the table */
         for (i = 0; i < NX; ++i) {
             e[i] = ws->rollout[k][i] - x_e[i];
         }
-        stage_x += quadratic(weight_Q, e, e);
-        for (i = 0; i < NU; ++i) {
-            real row = LIT(0.0);
-            for (j = 0; j < NU; ++j) {
-                row += weight_R[i * NU + j] * u[j];
-            }
-            stage_u += u[i] * row;
-        }
+        model_stage_cost(e, u, &stage);
+        stages += stage;
     }
     for (i = 0; i < NX; ++i) {
         e[i] = ws->rollout[N][i] - x_e[i];
     }
-    return NMPC_CONFIG(SAMPLE_TIME) * (stage_x + stage_u) + quadratic(weight_P, e, e);
+    return NMPC_CONFIG(SAMPLE_TIME) * stages + quadratic(weight_P, e, e);
 }
 
 /* Roll the plan through the nonlinear model from x (into ws->rollout) and test (12b)-(12c)

@@ -344,7 +344,8 @@ def model_functions(lay: Layout, model: Model, data: SubproblemData) -> list[CFu
     return [CFunction(p + "rk4_angles", angles), CFunction(p + "rk4_jacobians", jacobians),
             *(CFunction(p + name, kernels[name])
               for name in ("cost_to_go", "input_gain", "advance", "terminal", "affine_step",
-                           "gradient_step", "input_gradient", "terminal_gradient")),
+                           "gradient_step", "input_gradient", "terminal_gradient",
+                           "stage_cost")),
             CFunction(p + "rk4", stage_functions.rk4_step(model, data.u_max)),
             CFunction(p + "rate_constraint", model.rate_constraint),
             CFunction(p + "ctc", model.ctc),

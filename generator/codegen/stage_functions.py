@@ -35,7 +35,9 @@ with V = G_{k,j} (block j of d x_k / d z), and those of the gradient (feedback_q
     affine_step(A_k, Bu_k, d, w)    A_k d - Bu_k w                  (d_{k+1})
     gradient_step(A_k, rho_next, t) Q t + A_k' rho_next             (rho_k)
     input_gradient(Bu_k, rho_next)  2 Bu_k' rho_next                (g_k)
-    terminal_gradient(e)            (P/delta) e                     (rho_N). The kernels know the entries of A, Bu and Omega
+    terminal_gradient(e)            (P/delta) e                     (rho_N),
+and the stage cost of (11) (certificate.c's plan cost):
+    stage_cost(e, u)                e'Q e + u'R u. The kernels know the entries of A, Bu and Omega
 that are the same constant for every state and torque (known_entries: e.g. A's yaw column
 e_psi, since psi appears nowhere in the dynamics, and Omega's zeros and its one), and skip
 the products with them (the same sums, without the terms that are exactly zero).
@@ -232,4 +234,7 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
         "terminal_gradient": ca.Function("terminal_gradient", [e],
                                          [ca.mtimes(ca.DM(data.P_over_delta), e)],
                                          ["e"], ["rho"]),
+        "stage_cost": ca.Function("stage_cost", [e, w],
+                                  [ca.bilin(Q, e, e) + ca.bilin(ca.DM(data.R), w, w)],
+                                  ["e", "u"], ["cost"]),
     }

@@ -9,9 +9,9 @@ rung 3's fallback law of issue 11 (the model function ctc_terms, the FALLBACK_* 
 status message of FALLBACK_CTC and the README's sentence on it; the torques on `steps` are
 unchanged: no rung-3 step there) and the default budget of two linearizations per step with
 the back-off of 1e-2 (issue 11; the torques of these 300 steps did not change with it), and
-the cheaper model code of issue 11 (the condensing and gradient kernels, no null tests, the
-RK4 step, alone and with its Jacobians, from the body-rate form of the dynamics: the same
-values to rounding, the double lockstep's statuses and QP iterates unchanged).
+the cheaper model code of issue 11 (the condensing, gradient and cost kernels, no null
+tests, the RK4 step, alone and with its Jacobians, from the body-rate form of the dynamics:
+the same values to rounding, the double lockstep's statuses and QP iterates unchanged).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -32,7 +32,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "b34153e578a3e83eba536816032662dc0a4bb3f68a2576e801f57261b8775457"
+RENDERED_DIGEST = "95c1ac450783bc77a910dce2335bc22a397ca95f153e477b056250dde5a65b4d"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -136,6 +136,7 @@ def test_condensing_kernels_against_numpy(vehicle):
               data.Q @ t + A.T @ rho)
         close(np.array(kernels["input_gradient"](Bu, rho)).ravel(), 2 * Bu.T @ rho)
         close(np.array(kernels["terminal_gradient"](t)).ravel(), data.P_over_delta @ t)
+        close(float(kernels["stage_cost"](t, w)), t @ data.Q @ t + w @ data.R @ w)
 
 
 def test_c_layout_is_row_major(vehicle):

@@ -185,6 +185,23 @@ static inline void model_terminal_gradient(const tc_real *e, tc_real *rho)
     tc_model_product(TC_NX, TC_NX, 1, P_over_delta, 0, e, rho);
 }
 
+static inline void model_stage_cost(const tc_real *e, const tc_real *u, tc_real *cost)
+{ /* cost = e'Q e + u'R u */
+    static const tc_real Q[TC_NX * TC_NX] = TC_Q;
+    static const tc_real R[TC_NU * TC_NU] = TC_R;
+    tc_real Qe[TC_NX], Ru[TC_NU];
+    int i;
+    tc_model_product(TC_NX, TC_NX, 1, Q, 0, e, Qe);
+    tc_model_product(TC_NU, TC_NU, 1, R, 0, u, Ru);
+    *cost = 0;
+    for (i = 0; i < TC_NX; ++i) {
+        *cost += e[i] * Qe[i];
+    }
+    for (i = 0; i < TC_NU; ++i) {
+        *cost += u[i] * Ru[i];
+    }
+}
+
 static inline void model_rate_constraint(const tc_real *x, tc_real *omega_xy,
                                          tc_real *jacobian)
 {
