@@ -103,14 +103,16 @@ NOINLINE static void condense(workspace *ws)
     }
 }
 
-/* x_next = RK4(x, u), A = d x_next / d x, Bu = (d x_next / d u) diag(u_max), row-major;
-   the step's sines and cosines first (model_rk4_angles, into angles), so that the large
-   model_rk4_jacobians calls no libm function (a leaf: the stack bound). */
+/* x_next = RK4(x, u), A = d x_next / d x, Bu = (d x_next / d u) diag(u_max), row-major, and
+   the rate constraint's omega_xy and Omega at x; the step's sines and cosines first
+   (model_rk4_angles, into angles), so that the large model_rk4_jacobians calls no libm
+   function (a leaf: the stack bound). */
 static void rk4_jacobians(const real x[NX], const real u[NU], real angles[], real x_next[NX],
-                          real A[NX * NX], real Bu[NX * NU])
+                          real A[NX * NX], real Bu[NX * NU], real omega_xy[2],
+                          real Omega[2 * NX])
 {
     model_rk4_angles(x, u, angles);
-    model_rk4_jacobians(x, u, angles, x_next, A, Bu);
+    model_rk4_jacobians(x, u, angles, x_next, A, Bu, omega_xy, Omega);
 }
 
 /*
@@ -133,13 +135,10 @@ NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NX], int ct
             saturated_ctc(ws, ws->x_bar[k], eta_d, ws->plan + NU * k);
         }
         rk4_jacobians(ws->x_bar[k], net_torque(ws, ws->plan + NU * k, v), ws->stage_angles,
-                      ws->x_bar[k + 1], ws->dynamics_A[k], ws->input_B[k]);
+                      ws->x_bar[k + 1], ws->dynamics_A[k], ws->input_B[k], ws->omega_bar[k],
+                      ws->omega_jac[k]);
     }
-    fill(2, LIT(0.0), ws->omega_bar[0]);
-    fill(2 * NX, LIT(0.0), ws->omega_jac[0]);
-    for (k = 1; k <= N; ++k) {
-        model_rate_constraint(ws->x_bar[k], ws->omega_bar[k], ws->omega_jac[k]);
-    }
+    model_rate_constraint(ws->x_bar[N], ws->omega_bar[N], ws->omega_jac[N]);
     for (j = 0; j < NZ; ++j) {
         ws->z_bar[j] = ws->plan[j] / u_max[j % NU];
     }

@@ -3,7 +3,8 @@ controller (templates/rti/controller.c.j2), each a straight-line C function of f
 that the controller calls in its loops over the horizon (never unrolled over it).
 
 `rk4_jacobians(model, u_max)`: one RK4 step x+ = Phi(x, u) (u held for delta) with
-A = dx+/dx and Bu = (dx+/du) diag(u_max), by forward sensitivities through the four stages
+A = dx+/dx and Bu = (dx+/du) diag(u_max) (and, sharing the step's sines and cosines of x,
+model.rate_constraint at x), by forward sensitivities through the four stages
 instead of CasADi's jacobian of the whole RK4 expression. With S = d(stage state)/d(x, u)
 (6 x 9) and the dynamics' Jacobian [F_x F_u] at each stage,
 
@@ -52,7 +53,8 @@ from attitude_nmpc.problem.subproblem import SubproblemData
 
 
 def rk4_jacobians(model: Model, u_max) -> ca.Function:
-    """(x, u) -> (x_next, A, Bu): model.rk4_jacobians with B scaled by diag(u_max)."""
+    """(x, u) -> (x_next, A, Bu, omega_xy, Omega): model.rk4_jacobians with B scaled by
+    diag(u_max), and model.rate_constraint(x)."""
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
     delta = model.sample_time
@@ -74,8 +76,9 @@ def rk4_jacobians(model: Model, u_max) -> ca.Function:
     x_next = x + delta / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     AB = S_1 + delta / 6.0 * (dk1 + 2 * dk2 + 2 * dk3 + dk4)
     Bu = ca.mtimes(AB[:, NX:], ca.diag(ca.DM(list(np.asarray(u_max, dtype=float)))))
-    return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], Bu],
-                       ["x", "u"], ["x_next", "A", "Bu"])
+    omega_xy, Omega = model.rate_constraint(x)
+    return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], Bu, omega_xy, Omega],
+                       ["x", "u"], ["x_next", "A", "Bu", "omega_xy", "Omega"])
 
 
 def rk4_step(model: Model, u_max) -> ca.Function:
@@ -148,7 +151,7 @@ RK4_ANGLES = 4 * 2 * 2
 
 def rk4_with_angles(model: Model, u_max) -> tuple[ca.Function, ca.Function]:
     """rk4_jacobians split by hoist_trigonometry: rk4_angles(x, u) -> t (RK4_ANGLES values)
-    and rk4_jacobians(x, u, t) -> (x_next, A, Bu)."""
+    and rk4_jacobians(x, u, t) -> (x_next, A, Bu, omega_xy, Omega)."""
     angles, jacobians = hoist_trigonometry(rk4_jacobians(model, u_max))
     if angles.nnz_out(0) != RK4_ANGLES:
         raise ValueError(f"the RK4 step evaluates {angles.nnz_out(0)} sines and cosines, "
@@ -188,7 +191,7 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
     Q = ca.DM(data.Q)
     T = ca.DM(data.S_factor_T)
     x = ca.SX.sym("x", NX)
-    _, A_of_x, Bu_of_x = rk4_jacobians(model, data.u_max)(x, ca.SX.sym("u", NU))
+    _, A_of_x, Bu_of_x, _, _ = rk4_jacobians(model, data.u_max)(x, ca.SX.sym("u", NU))
     A_arg, A = known_entries("A", A_of_x)
     Bu_arg, Bu = known_entries("Bu", Bu_of_x)
     V = ca.SX.sym("V", NX, NU)

@@ -30,7 +30,9 @@ def test_rk4_jacobians_equal_the_model_s(vehicle):
     rng = np.random.default_rng(11)
     for x in random_states(rng, 200):
         u = rng.uniform(-1, 1, 3) * data.u_max
-        x_next, A, Bu = (np.array(v) for v in stage(x, u))
+        x_next, A, Bu, omega_xy, Omega = (np.array(v) for v in stage(x, u))
+        for ours, theirs in zip((omega_xy, Omega), model.rate_constraint(x)):
+            np.testing.assert_array_equal(ours, np.array(theirs))  # the same expression
         _, A_ref, B_ref = (np.array(v) for v in model.rk4_jacobians(x, u))
         Bu_ref = B_ref * data.u_max
         # x_next: the RK4 step of the body form, the same function (test_model.py's
@@ -73,7 +75,7 @@ def _known(template: ca.SX):
 def _templates(model, data):
     """The kernels' templates: A and Bu of rk4_jacobians, Omega of rate_constraint."""
     x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 3)
-    _, A, Bu = stage_functions.rk4_jacobians(model, data.u_max)(x, u)
+    _, A, Bu, _, _ = stage_functions.rk4_jacobians(model, data.u_max)(x, u)
     return _known(A), _known(Bu), _known(model.rate_constraint(x)[1])
 
 

@@ -71,12 +71,17 @@ static inline void model_rk4_angles(const tc_real *x, const tc_real *u, tc_real 
     t[0] = 0;
 }
 
+static inline void model_rate_constraint(const tc_real *x, tc_real *omega_xy,
+                                         tc_real *jacobian);
+
 static inline void model_rk4_jacobians(const tc_real *x, const tc_real *u, const tc_real *t,
-                                       tc_real *x_next, tc_real *A, tc_real *Bu)
+                                       tc_real *x_next, tc_real *A, tc_real *Bu,
+                                       tc_real *omega_xy, tc_real *Omega)
 {
     (void)t;
     model_rk4(x, u, x_next);
     tc_model_matrices(A, Bu);
+    model_rate_constraint(x, omega_xy, Omega);
 }
 
 static inline void model_cost_to_go(const tc_real *Lambda_next, const tc_real *A,
