@@ -6,15 +6,13 @@
 #include "rti.h"
 
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-static const real weight_P[NX * NX] = NMPC_CONFIG(P);
-static const real terminal_S[NX * NX] = NMPC_CONFIG(S);
 
 /* The cost (11) of a plan along its rollout ws->rollout:
-   delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k + d_hat||_R^2) + ||x_N - x_e||_P^2, the
-   stages' terms by the model's kernel stage_cost. */
+   delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k + d_hat||_R^2) + ||x_N - x_e||_P^2, by the
+   model's kernels stage_cost and terminal_cost. */
 static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[NX])
 {
-    real e[NX], v[NU], stage, stages = LIT(0.0);
+    real e[NX], v[NU], stage, stages = LIT(0.0), terminal;
     int k, i;
     for (k = 0; k < N; ++k) {
         const real *u = net_torque(ws, plan + NU * k, v); /* u + d_hat with the table */
@@ -27,7 +25,8 @@ static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[N
     for (i = 0; i < NX; ++i) {
         e[i] = ws->rollout[N][i] - x_e[i];
     }
-    return NMPC_CONFIG(SAMPLE_TIME) * stages + quadratic(weight_P, e, e);
+    model_terminal_cost(e, &terminal);
+    return NMPC_CONFIG(SAMPLE_TIME) * stages + terminal;
 }
 
 /* Roll the plan through the nonlinear model from x (into ws->rollout) and test (12b)-(12c)
@@ -39,7 +38,7 @@ NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const r
 {
     real angle = LIT(0.0), rate = LIT(0.0), input_ratio = LIT(0.0);
     real omega[3], e[NX];
-    real angle_ratio, rate_ratio;
+    real angle_ratio, rate_ratio, measure;
     int k, i;
     copy(NX, x, ws->rollout[0]);
     for (k = 0; k < N; ++k) {
@@ -67,8 +66,8 @@ NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const r
     for (i = 0; i < NX; ++i) {
         e[i] = ws->rollout[N][i] - x_e[i];
     }
-    *terminal_ratio = eps > LIT(0.0) ? quadratic(terminal_S, e, e) / (eps * eps)
-                                     : (real)INFINITY;
+    model_terminal_measure(e, &measure);
+    *terminal_ratio = eps > LIT(0.0) ? measure / (eps * eps) : (real)INFINITY;
     *cost = plan_cost(ws, plan, x_e);
     *within_state_limits = angle_ratio <= LIT(1.0) && rate_ratio <= LIT(1.0);
     return angle_ratio <= LIT(1.0) && rate_ratio <= LIT(1.0) && input_ratio <= LIT(1.0) &&

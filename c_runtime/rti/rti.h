@@ -95,20 +95,6 @@ static inline real clip(real v, real bound)
     return v > bound ? bound : (v < -bound ? -bound : v);
 }
 
-/* x'M y for a 6x6 row-major M. */
-static inline real quadratic(const real *M, const real *x, const real *y)
-{
-    real s = LIT(0.0);
-    int i, j;
-    for (i = 0; i < NX; ++i) {
-        real row = LIT(0.0);
-        for (j = 0; j < NX; ++j) {
-            row += M[i * NX + j] * y[j];
-        }
-        s += x[i] * row;
-    }
-    return s;
-}
 
 /* The torque the prediction model sees: u + d_hat (into v) with a [disturbance] table, u
    itself without. */

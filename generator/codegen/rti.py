@@ -334,18 +334,20 @@ def _check_precision(precision: str) -> str:
     return precision
 
 
-def model_functions(lay: Layout, model: Model, data: SubproblemData) -> list[CFunction]:
+def model_functions(lay: Layout, model: Model, data: SubproblemData,
+                    design: Design) -> list[CFunction]:
     """The stage functions, named <name>_model_<function>: the RK4 step with its Jacobians
     by forward sensitivities, its sines and cosines apart, the RK4 step alone, and the
     condensing products (stage_functions.py), the others as the model defines them."""
     p = f"{lay.name}_model_"
-    kernels = stage_functions.condensing_kernels(model, data)
+    kernels = {**stage_functions.condensing_kernels(model, data),
+               **stage_functions.terminal_kernels(design.P, design.S)}
     angles, jacobians = stage_functions.rk4_with_angles(model, data.u_max)
     return [CFunction(p + "rk4_angles", angles), CFunction(p + "rk4_jacobians", jacobians),
             *(CFunction(p + name, kernels[name])
               for name in ("cost_to_go", "input_gain", "advance", "terminal", "affine_step",
                            "gradient_step", "input_gradient", "terminal_gradient",
-                           "stage_cost")),
+                           "stage_cost", "terminal_cost", "terminal_measure")),
             CFunction(p + "rk4", stage_functions.rk4_step(model, data.u_max)),
             CFunction(p + "rate_constraint", model.rate_constraint),
             CFunction(p + "ctc", model.ctc),
@@ -431,7 +433,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
     model = model or build_model(config, design)
     lay = layout(config, name, precision)
     declarations = api(lay)
-    functions = model_functions(lay, model, SubproblemData.from_design(config, design))
+    functions = model_functions(lay, model, SubproblemData.from_design(config, design), design)
     module: GeneratedModule = generate_module(f"{name}_model", functions, precision,
                                               small_angles=True)
     runtime_sources = [p.name for p in runtime_files(lay.disturbance) if p.suffix == ".c"]

@@ -38,7 +38,9 @@ with V = G_{k,j} (block j of d x_k / d z), and those of the gradient (feedback_q
     input_gradient(Bu_k, rho_next)  2 Bu_k' rho_next                (g_k)
     terminal_gradient(e)            (P/delta) e                     (rho_N),
 and the stage cost of (11) (certificate.c's plan cost):
-    stage_cost(e, u)                e'Q e + u'R u. The kernels know the entries of A, Bu and Omega
+    stage_cost(e, u)                e'Q e + u'R u;
+`terminal_kernels(P, S)`: certificate.c's terminal cost e'P e and the terminal set's
+measure e'S e (30). The kernels know the entries of A, Bu and Omega
 that are the same constant for every state and torque (known_entries: e.g. A's yaw column
 e_psi, since psi appears nowhere in the dynamics, and Omega's zeros and its one), and skip
 the products with them (the same sums, without the terms that are exactly zero).
@@ -241,3 +243,12 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
                                   [ca.bilin(Q, e, e) + ca.bilin(ca.DM(data.R), w, w)],
                                   ["e", "u"], ["cost"]),
     }
+
+
+def terminal_kernels(P, S) -> dict[str, ca.Function]:
+    """terminal_cost(e) = e'P e and terminal_measure(e) = e'S e, with P and S baked in."""
+    e = ca.SX.sym("e", NX)
+    return {"terminal_cost": ca.Function("terminal_cost", [e], [ca.bilin(ca.DM(P), e, e)],
+                                         ["e"], ["cost"]),
+            "terminal_measure": ca.Function("terminal_measure", [e],
+                                            [ca.bilin(ca.DM(S), e, e)], ["e"], ["measure"])}

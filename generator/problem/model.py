@@ -56,8 +56,8 @@ def ctc_bias(J, eta, eta_dot):
 def eta_ddot_body_form(inertia, eta, eta_dot, u):
     """(9) again, through the body rates omega = W eta_dot (J diagonal): with
     rho = J^-1 (u - omega x J omega) - W_dot eta_dot (= W eta_ddot),
-        psi'' = (sin phi rho_y + cos phi rho_z) / cos theta,   theta'' = cos phi rho_y - sin phi rho_z,
-        phi'' = rho_x + sin theta psi''
+        psi'' = (sin phi rho_y + cos phi rho_z) / cos theta,
+        theta'' = cos phi rho_y - sin phi rho_z,   phi'' = rho_x + sin theta psi''
     (the rows of W^-1). The same function as the eta_dot form in fewer operations, and so are
     its derivatives: the stage functions differentiate this one (stage_functions.py)."""
     Jx, Jy, Jz = (float(j) for j in inertia)
@@ -141,8 +141,8 @@ def build_model(config: Config, design: Design) -> Model:
     eta_dot_from_rates = ca.Function("eta_dot_from_rates", [eta_d, omega],
                                      [ca.mtimes(W_inverse(eta_d), omega)],
                                      ["eta", "omega"], ["eta_dot"])
-    return Model(dynamics, dynamics_body_form, ctc, ctc_terms, rk4, rk4_jacobians, body_rates, rate_constraint,
-                 eta_dot_from_rates, delta)
+    return Model(dynamics, dynamics_body_form, ctc, ctc_terms, rk4, rk4_jacobians, body_rates,
+                 rate_constraint, eta_dot_from_rates, delta)
 
 
 def as_array(dm) -> np.ndarray:

@@ -32,7 +32,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "e5e0a93c471cd11b1fe866d312231a22fdd96f0ae8056f020752cbc9c3eca3e5"
+RENDERED_DIGEST = "a4bad8218d28079549cfa536fe110c7c1bebc9fb4c5a59d9fd8d07eaa2a3ff2d"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -102,6 +102,7 @@ def test_rk4_jacobians_need_fewer_operations(vehicle):
 def test_condensing_kernels_against_numpy(vehicle):
     _, model, data = vehicle
     kernels = stage_functions.condensing_kernels(model, data)
+    terminal = stage_functions.terminal_kernels(2 * data.Q, data.S_factor_T.T @ data.S_factor_T)
     (A_mask, A_values), _, (Omega_mask, Omega_values) = _templates(model, data)
     rng = np.random.default_rng(12)
     # Products of a few dozen terms of size up to |inputs|^2 <= 1e2 (x 2 Q, P entries up to
@@ -139,6 +140,8 @@ def test_condensing_kernels_against_numpy(vehicle):
         close(np.array(kernels["input_gradient"](Bu, rho)).ravel(), 2 * Bu.T @ rho)
         close(np.array(kernels["terminal_gradient"](t)).ravel(), data.P_over_delta @ t)
         close(float(kernels["stage_cost"](t, w)), t @ data.Q @ t + w @ data.R @ w)
+        close(float(terminal["terminal_cost"](t)), 2 * t @ data.Q @ t)
+        close(float(terminal["terminal_measure"](t)), np.sum((data.S_factor_T @ t) ** 2))
 
 
 def test_c_layout_is_row_major(vehicle):

@@ -207,6 +207,30 @@ static inline void model_stage_cost(const tc_real *e, const tc_real *u, tc_real 
     }
 }
 
+/* e'M e for a 6x6 row-major M. */
+static inline tc_real tc_model_quadratic(const tc_real *M, const tc_real *e)
+{
+    tc_real Me[TC_NX], s = 0;
+    int i;
+    tc_model_product(TC_NX, TC_NX, 1, M, 0, e, Me);
+    for (i = 0; i < TC_NX; ++i) {
+        s += e[i] * Me[i];
+    }
+    return s;
+}
+
+static inline void model_terminal_cost(const tc_real *e, tc_real *cost)
+{
+    static const tc_real P[TC_NX * TC_NX] = TC_P;
+    *cost = tc_model_quadratic(P, e);
+}
+
+static inline void model_terminal_measure(const tc_real *e, tc_real *measure)
+{
+    static const tc_real S[TC_NX * TC_NX] = TC_S;
+    *measure = tc_model_quadratic(S, e);
+}
+
 static inline void model_rate_constraint(const tc_real *x, tc_real *omega_xy,
                                          tc_real *jacobian)
 {
