@@ -3,7 +3,8 @@ controller (templates/rti/controller.c.j2), each a straight-line C function of f
 that the controller calls in its loops over the horizon (never unrolled over it).
 
 `rk4_jacobians(model, u_max)`: one RK4 step x+ = Phi(x, u) (u held for delta) with
-A = dx+/dx and Bu = (dx+/du) diag(u_max), by forward sensitivities through the four stages
+A = dx+/dx and Bu = (dx+/du) diag(u_max) (and, sharing the step's sines and cosines of x,
+model.rate_constraint at x), by forward sensitivities through the four stages
 instead of CasADi's jacobian of the whole RK4 expression. With S = d(stage state)/d(x, u)
 (6 x 9) and the dynamics' Jacobian [F_x F_u] at each stage,
 
@@ -12,7 +13,9 @@ instead of CasADi's jacobian of the whole RK4 expression. With S = d(stage state
     [A B] = S_1 + delta/6 (dk_1 + 2 dk_2 + 2 dk_3 + dk_4),
 
 the chain rule through the RK4 formula term by term, so A and B equal model.rk4_jacobians'
-up to rounding, and x+ is the model's RK4 expression itself. F_x is sparse: its upper half
+up to rounding. f, F_x and F_u are those of model.dynamics_body_form, the same function as
+model.dynamics in fewer operations (188 instead of 319 for f, F_x and F_u on the paper's
+vehicle), so x+ is model.rk4's up to rounding too. F_x is sparse: its upper half
 is [0 I] (eta' = eta_dot) and the yaw psi appears nowhere, so only a 3 x 5 block and the
 3 x 3 F_u are computed; the SX graph keeps the structural zeros out of the products.
 
@@ -22,13 +25,25 @@ cosines first, then the rest from them, which calls no libm function.
 `condensing_kernels(data)`: the fixed-size products of the condensing (rti_subproblem.py's
 H, rows and terminal factor), evaluated by the backward and forward recursions described in
 the controller template, with the weights and bounds of the design baked in:
-    cost_to_go(Lambda_next, A)      Lambda = Q + A' Lambda_next A   (lower triangle read)
+    cost_to_go(Lambda_next, A)      Lambda = Q + A' Lambda_next A   (lower triangle read,
+                                    the lower triangle computed and mirrored)
     input_gain(Lambda_next, Bu)     LB = Lambda_next Bu
     advance(A_k, V, LB, Omega_k)    A_k V, 2 LB'V, and the four rows of stage k: V's phi,
                                     theta rows over angle_max, Omega_k V over rate_max
     terminal(V, LB, Omega_N)        S_factor_T V, 2 LB'V, and the rows of stage N
 (the rows of 2 LB'V, of the stage's rows and of S_factor_T V each a separate output)
-with V = G_{k,j} (block j of d x_k / d z).
+with V = G_{k,j} (block j of d x_k / d z), and those of the gradient (feedback_qp.c):
+    affine_step(A_k, Bu_k, d, w)    A_k d - Bu_k w                  (d_{k+1})
+    gradient_step(A_k, rho_next, t) Q t + A_k' rho_next             (rho_k)
+    input_gradient(Bu_k, rho_next)  2 Bu_k' rho_next                (g_k)
+    terminal_gradient(e)            (P/delta) e                     (rho_N),
+and the stage cost of (11) (certificate.c's plan cost):
+    stage_cost(e, u)                e'Q e + u'R u;
+`terminal_kernels(P, S)`: certificate.c's terminal cost e'P e and the terminal set's
+measure e'S e (30). The kernels know the entries of A, Bu and Omega
+that are the same constant for every state and torque (known_entries: e.g. A's yaw column
+e_psi, since psi appears nowhere in the dynamics, and Omega's zeros and its one), and skip
+the products with them (the same sums, without the terms that are exactly zero).
 """
 from __future__ import annotations
 
@@ -40,11 +55,12 @@ from attitude_nmpc.problem.subproblem import SubproblemData
 
 
 def rk4_jacobians(model: Model, u_max) -> ca.Function:
-    """(x, u) -> (x_next, A, Bu): model.rk4_jacobians with B scaled by diag(u_max)."""
+    """(x, u) -> (x_next, A, Bu, omega_xy, Omega): model.rk4_jacobians with B scaled by
+    diag(u_max), and model.rate_constraint(x)."""
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
     delta = model.sample_time
-    x_dot = model.dynamics(x, u)
+    x_dot = model.dynamics_body_form(x, u)
     dynamics_and_jacobians = ca.Function(
         "dynamics_and_jacobians", [x, u],
         [x_dot, ca.jacobian(x_dot, x), ca.jacobian(x_dot, u)])
@@ -62,8 +78,18 @@ def rk4_jacobians(model: Model, u_max) -> ca.Function:
     x_next = x + delta / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     AB = S_1 + delta / 6.0 * (dk1 + 2 * dk2 + 2 * dk3 + dk4)
     Bu = ca.mtimes(AB[:, NX:], ca.diag(ca.DM(list(np.asarray(u_max, dtype=float)))))
-    return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], Bu],
-                       ["x", "u"], ["x_next", "A", "Bu"])
+    omega_xy, Omega = model.rate_constraint(x)
+    return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :NX], Bu, omega_xy, Omega],
+                       ["x", "u"], ["x_next", "A", "Bu", "omega_xy", "Omega"])
+
+
+def rk4_step(model: Model, u_max) -> ca.Function:
+    """(x, u) -> x_next: rk4_jacobians' RK4 step alone, that of the body-rate form (model.rk4
+    up to rounding, in 243 instead of 352 operations on the paper's vehicle)."""
+    x = ca.SX.sym("x", NX)
+    u = ca.SX.sym("u", NU)
+    return ca.Function("rk4", [x, u], [rk4_jacobians(model, u_max)(x, u)[0]], ["x", "u"],
+                       ["x_next"])
 
 
 _TRIGONOMETRIC = (ca.OP_SIN, ca.OP_COS)
@@ -127,7 +153,7 @@ RK4_ANGLES = 4 * 2 * 2
 
 def rk4_with_angles(model: Model, u_max) -> tuple[ca.Function, ca.Function]:
     """rk4_jacobians split by hoist_trigonometry: rk4_angles(x, u) -> t (RK4_ANGLES values)
-    and rk4_jacobians(x, u, t) -> (x_next, A, Bu)."""
+    and rk4_jacobians(x, u, t) -> (x_next, A, Bu, omega_xy, Omega)."""
     angles, jacobians = hoist_trigonometry(rk4_jacobians(model, u_max))
     if angles.nnz_out(0) != RK4_ANGLES:
         raise ValueError(f"the RK4 step evaluates {angles.nnz_out(0)} sines and cosines, "
@@ -140,19 +166,41 @@ def _symmetric_from_lower(name: str) -> tuple[ca.SX, ca.SX]:
     """A 6 x 6 input whose lower triangle defines the symmetric matrix used (the upper
     triangle of the argument is never read)."""
     M = ca.SX.sym(name, NX, NX)
-    lower = ca.tril(M)
-    return M, lower + ca.tril(M, False).T
+    return M, _lower_mirrored(M)
 
 
-def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
-    """The condensing products (see the module docstring), by name."""
+def known_entries(name: str, template: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """An input of template's shape, and the matrix the kernel uses: the template's entries
+    that are constant (for every state and torque) in place of the argument's, which are
+    never read; the others are the argument's."""
+    M = ca.SX.sym(name, template.size1(), template.size2())
+    used = ca.SX(M)
+    for i in range(template.size1()):
+        for j in range(template.size2()):
+            if template[i, j].is_constant():
+                used[i, j] = template[i, j]
+    return M, used
+
+
+def _lower_mirrored(M: ca.SX) -> ca.SX:
+    """A symmetric M from its lower triangle: the upper one is not evaluated."""
+    return ca.tril(M) + ca.tril(M, False).T
+
+
+def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Function]:
+    """The condensing products (see the module docstring), by name, for the A and Bu of
+    rk4_jacobians and the Omega of model.rate_constraint."""
     Q = ca.DM(data.Q)
     T = ca.DM(data.S_factor_T)
-    A = ca.SX.sym("A", NX, NX)
-    Bu = ca.SX.sym("Bu", NX, NU)
+    x = ca.SX.sym("x", NX)
+    _, A_of_x, Bu_of_x, _, _ = rk4_jacobians(model, data.u_max)(x, ca.SX.sym("u", NU))
+    A_arg, A = known_entries("A", A_of_x)
+    Bu_arg, Bu = known_entries("Bu", Bu_of_x)
     V = ca.SX.sym("V", NX, NU)
     LB = ca.SX.sym("LB", NX, NU)
-    Omega = ca.SX.sym("Omega", 2, NX)
+    Omega_arg, Omega = known_entries("Omega", model.rate_constraint(x)[1])
+    d, t, e, rho_next = (ca.SX.sym(name, NX) for name in ("d", "t", "e", "rho_next"))
+    w = ca.SX.sym("w", NU)
     Lambda_arg, Lambda = _symmetric_from_lower("Lambda_next")
 
     def rows(V_k):
@@ -167,16 +215,40 @@ def condensing_kernels(data: SubproblemData) -> dict[str, ca.Function]:
     H_names = [f"H_block_{a}" for a in range(NU)]
     row_names = [f"rows_{a}" for a in range(4)]
     return {
-        "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A],
-                                  [Q + ca.mtimes(A.T, ca.mtimes(Lambda, A))],
+        "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A_arg],
+                                  [_lower_mirrored(Q + ca.mtimes(A.T, ca.mtimes(Lambda, A)))],
                                   ["Lambda_next", "A"], ["Lambda"]),
-        "input_gain": ca.Function("input_gain", [Lambda_arg, Bu], [ca.mtimes(Lambda, Bu)],
+        "input_gain": ca.Function("input_gain", [Lambda_arg, Bu_arg], [ca.mtimes(Lambda, Bu)],
                                   ["Lambda_next", "Bu"], ["LB"]),
-        "advance": ca.Function("advance", [A, V, LB, Omega],
+        "advance": ca.Function("advance", [A_arg, V, LB, Omega_arg],
                                [ca.mtimes(A, V), *H_rows, *stage_rows],
                                ["A", "V", "LB", "Omega"], ["V_next", *H_names, *row_names]),
-        "terminal": ca.Function("terminal", [V, LB, Omega],
+        "terminal": ca.Function("terminal", [V, LB, Omega_arg],
                                 [*(TV[a, :] for a in range(NX)), *H_rows, *stage_rows],
                                 ["V", "LB", "Omega"],
                                 [*(f"TV_{a}" for a in range(NX)), *H_names, *row_names]),
+        "affine_step": ca.Function("affine_step", [A_arg, Bu_arg, d, w],
+                                   [ca.mtimes(A, d) - ca.mtimes(Bu, w)],
+                                   ["A", "Bu", "d", "w"], ["d_next"]),
+        "gradient_step": ca.Function("gradient_step", [A_arg, rho_next, t],
+                                     [ca.mtimes(Q, t) + ca.mtimes(A.T, rho_next)],
+                                     ["A", "rho_next", "t"], ["rho"]),
+        "input_gradient": ca.Function("input_gradient", [Bu_arg, rho_next],
+                                      [2.0 * ca.mtimes(Bu.T, rho_next)],
+                                      ["Bu", "rho_next"], ["g"]),
+        "terminal_gradient": ca.Function("terminal_gradient", [e],
+                                         [ca.mtimes(ca.DM(data.P_over_delta), e)],
+                                         ["e"], ["rho"]),
+        "stage_cost": ca.Function("stage_cost", [e, w],
+                                  [ca.bilin(Q, e, e) + ca.bilin(ca.DM(data.R), w, w)],
+                                  ["e", "u"], ["cost"]),
     }
+
+
+def terminal_kernels(P, S) -> dict[str, ca.Function]:
+    """terminal_cost(e) = e'P e and terminal_measure(e) = e'S e, with P and S baked in."""
+    e = ca.SX.sym("e", NX)
+    return {"terminal_cost": ca.Function("terminal_cost", [e], [ca.bilin(ca.DM(P), e, e)],
+                                         ["e"], ["cost"]),
+            "terminal_measure": ca.Function("terminal_measure", [e],
+                                            [ca.bilin(ca.DM(S), e, e)], ["e"], ["measure"])}

@@ -10,7 +10,10 @@ status message of FALLBACK_CTC and the README's sentence on it; the torques on `
 unchanged: no rung-3 step there) and the default budget of two linearizations per step with
 the back-off of 1e-2 (issue 11; the torques of these 300 steps did not change with it), and
 the continuation of a budget exit with 3 multiplier steps per step (issue 11: the constant
-KEPT_MULTIPLIER_MAX, <NAME>_MULTIPLIER_STEPS = 3; these 300 torques unchanged).
+KEPT_MULTIPLIER_MAX, <NAME>_MULTIPLIER_STEPS = 3; these 300 torques unchanged), and the
+cheaper model code of issue 11 (the condensing, gradient and cost kernels, no null tests,
+the RK4 step, alone and with its Jacobians, from the body-rate form of the dynamics: the
+same values to rounding, the double lockstep's statuses and QP iterates unchanged).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -31,7 +34,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "bc16b60b7d4a4a09f55b84d27dc909292116cbe7c56db56411a50cd08e602721"
+RENDERED_DIGEST = "c24e30a65a6d066ce3cee6d8775d29c11918014b1c7fc6d50ec7e7176574c8ee"
 
 
 def test_python_rti_torques_are_bit_identical():
