@@ -86,18 +86,6 @@ static void keep_iterate(workspace *ws, const NMPC_RT(qcqp_result) *result)
     ws->lam = result->lam;
 }
 
-/* Does the plan this sample was linearized along (the last plan, shifted) keep the angle and
-   rate limits when rolled out from x? Then it is applied when no subproblem was solved. */
-static int linearized_plan_keeps_limits(workspace *ws, const real x[NX], const real x_e[NX],
-                                        real eps)
-{
-    real terminal_ratio, cost;
-    int within_state_limits = 0;
-    (void)NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps, &terminal_ratio, &cost,
-                                  &within_state_limits);
-    return within_state_limits;
-}
-
 int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
                            info_t *info)
 {
@@ -197,10 +185,16 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
         } else {
             ws->has_certified = 0;
-            if (solved) {
-                applied = ws->plan;
-                status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
-            } else if (linearized_plan_keeps_limits(ws, x, x_e, eps)) {
+            if (!solved) {
+                /* None solved within the budget (§8.11): the plan this sample was linearized
+                   along (the last plan, shifted) while its rollout from x keeps the limits.
+                   Its check is not reported: info keeps NaN, as python-rti's. */
+                (void)NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps, &terminal_ratio,
+                                              &cost, &within_state_limits);
+                terminal_ratio = (real)NAN;
+                cost = (real)NAN;
+            }
+            if (solved || within_state_limits) {
                 applied = ws->plan;
                 status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
             } else {
