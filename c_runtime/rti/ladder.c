@@ -9,8 +9,10 @@
  * least-violation plan). The relinearization stops after a relaxed plan unless its rollout
  * leaves the state limits (TERMINAL_SOFT only). Then the rungs: the certified plan, the last
  * certified plan shifted (same set point, x within the state limits), the last subproblem's
- * plan uncertified, the fallback law (fallback_law.c). The applied torque is clipped:
- * |u_i| <= u_max_i always.
+ * plan uncertified; when no subproblem was solved within the step's budget, the plan this
+ * sample was linearized along while its rollout keeps the state limits, else the fallback
+ * law (fallback_law.c), and the next sample continues from where the relaxed QP stopped
+ * (keep_iterate). The applied torque is clipped: |u_i| <= u_max_i always.
  */
 #include "rti.h"
 
