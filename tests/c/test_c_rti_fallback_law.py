@@ -95,7 +95,7 @@ def _ratios(config, trajectory):
 @pytest.mark.parametrize("budget", ["default", "tight"])
 @pytest.mark.parametrize("scale", [0.9, 1.1])
 def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, scale, budget):
-    """With the default budget rung 3 is rare here (measured 5 steps at scale 0.9, none at
+    """With the default budget rung 3 is rare here (measured 3 steps at scale 0.9, none at
     1.1); the tight budget makes it run on many steps (471 and 429). From a state inside
     its viable set the law keeps the limits. From one beyond it (the plans leave states that
     no torque stops within the limits) the law brakes: the next angle is within the limit or
