@@ -73,9 +73,9 @@ def test_lockstep_covers_the_budget_exits_and_the_fallback_law(config, build_roo
     law_steps = [c for c in report.comparisons if c.c_status == statuses.FALLBACK_CTC]
     if scale == 1.0:
         # measured: 16 budget exits, none on the law; the whole loop as the lockstep of
-        # `jumps` (measured 6.2e-11). With the mismatch the plans between the law's steps
+        # `jumps` (measured 1.6e-10). With the mismatch the plans between the law's steps
         # ride the limits from states beyond them, where the QPs amplify rounding further
-        # (measured 2.0e-9 on an uncertified plan's step): only the law's steps are bounded
+        # (measured 1.9e-9 on an uncertified plan's step): only the law's steps are bounded
         # there.
         assert sum(exits) >= 10 and not law_steps
         assert report.max_du_ratio <= lockstep.DOUBLE_TOLERANCE, report.summary()
@@ -96,7 +96,7 @@ def _ratios(config, trajectory):
 @pytest.mark.parametrize("scale", [0.9, 1.1])
 def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, scale, budget):
     """With the default budget rung 3 is rare here (measured 3 steps at scale 0.9, none at
-    1.1); the tight budget makes it run on many steps (471 and 429). From a state inside
+    1.1); the tight budget makes it run on many steps (406 and 360). From a state inside
     its viable set the law keeps the limits. From one beyond it (the plans leave states that
     no torque stops within the limits) the law brakes: the next angle is within the limit or
     at most the entry's stopping point under the emergency braking a_e (slowed by the heavier
