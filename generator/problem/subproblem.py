@@ -60,8 +60,9 @@ SLACK_HESSIAN = 1e-2
 # A relaxed QP stopped by the step's budget leaves its working set to the next sample (the
 # RTI continuation of docs/method.md §8.11), unless a multiplier exceeds this: the dual
 # active-set method has then stepped onto a nearly dependent constraint, its iterate is
-# rounding noise (measured on `jumps`: sound stops at most 8e6, such ones 1e19 to 1e31),
-# and the last sound working set is kept instead.
+# rounding noise, and the last sound working set is kept instead. An empirical cut: on
+# `jumps` with 12 iterations per step the stops' largest multipliers were at most 8.4e3 on
+# the nominal plant and 3e31 where C and Python parted (inertia scaled by 0.9).
 KEPT_MULTIPLIER_MAX = 1e12
 
 # The subproblem's relaxation level, in the order the feedback tries them.
