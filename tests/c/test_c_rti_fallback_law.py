@@ -12,7 +12,6 @@ from attitude_nmpc import statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.design.procedure import design as run_design
-from attitude_nmpc.problem import qp
 from attitude_nmpc.problem.fallback_law import FallbackLaw, in_viable_set
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
@@ -21,6 +20,7 @@ from attitude_nmpc.simulation.scenarios import jumps
 from attitude_nmpc.verify import lockstep_rti as lockstep
 
 from helpers.paths import PAPER_TOML
+from helpers.rti_steps import ObservedPair, solved_nothing
 
 pytestmark = pytest.mark.slow  # C builds and closed loops of hundreds of steps
 
@@ -38,12 +38,6 @@ def _tight_budget(config, iterations=4):
                                                                qp_max_iterations=iterations))
 
 
-def _solved_nothing(python) -> bool:
-    """Did python-rti's last step end with no subproblem solved (the budget exit)?"""
-    last = python.last_trace.subproblems[-1].result
-    return last.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED)
-
-
 @pytest.mark.parametrize("scale, iterations", [(1.0, 12), (0.9, 4)])
 def test_lockstep_covers_the_budget_exits_and_the_fallback_law(config, build_root, scale,
                                                                iterations):
@@ -55,17 +49,8 @@ def test_lockstep_covers_the_budget_exits_and_the_fallback_law(config, build_roo
     tight = _tight_budget(config, iterations)
     pair = lockstep.LockstepPair(tight, build_root)
     exits = []
-
-    class Counting:
-        def __getattr__(self, name):
-            return getattr(pair, name)
-
-        def step(self, x, eta_d):
-            result = pair.step(x, eta_d)
-            exits.append(_solved_nothing(pair.python))
-            return result
-
-    run_closed_loop(tight, Counting(), jumps(tight), 400,
+    observed = ObservedPair(pair, lambda p: exits.append(solved_nothing(p.python.last_trace)))
+    run_closed_loop(tight, observed, jumps(tight), 400,
                     PlantOptions(inertia_mismatch=(scale,) * 3), progress=False)
     report = pair.report()
     assert report.status_mismatches == 0

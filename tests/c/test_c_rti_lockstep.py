@@ -13,6 +13,7 @@ from attitude_nmpc.simulation.scenarios import jumps, paper, steps
 
 from helpers.backends import unavailable
 from helpers.paths import PAPER_TOML
+from helpers.rti_steps import ObservedPair
 
 pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
@@ -61,18 +62,9 @@ def test_double_lockstep_through_the_jump_profile(config, build_root):
     (measured: at most 0.25 of cond * eps, max 1.4e-9 u_max)."""
     pair = lockstep.LockstepPair(config, build_root)
     conditions = []
-
-    class Conditioning:
-        def __getattr__(self, name):
-            return getattr(pair, name)
-
-        def step(self, x, eta_d):
-            result = pair.step(x, eta_d)
-            conditions.append(max(_hessian_condition(s) for s in
-                                  pair.python.last_trace.subproblems))
-            return result
-
-    run_closed_loop(config, Conditioning(), jumps(config), None, progress=False)
+    observed = ObservedPair(pair, lambda p: conditions.append(
+        max(_hessian_condition(s) for s in p.python.last_trace.subproblems)))
+    run_closed_loop(config, observed, jumps(config), None, progress=False)
     report = pair.report()
     assert report.steps == 1500
     assert report.status_mismatches == 0

@@ -11,12 +11,12 @@ import pytest
 from attitude_nmpc import statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.python_rti import PythonRtiController
-from attitude_nmpc.problem import qp
 from attitude_nmpc.problem.subproblem import KEPT_MULTIPLIER_MAX, TERMINAL_SOFT
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.simulation.scenarios import jumps
 
 from helpers.paths import PAPER_TOML
+from helpers.rti_steps import solved_nothing
 
 pytestmark = pytest.mark.slow  # 500 closed-loop steps of python-rti: about 2 s
 
@@ -54,13 +54,9 @@ def tight_run():
     return config, controller, trajectory
 
 
-def _solved_nothing(trace) -> bool:
-    return trace.subproblems[-1].result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED)
-
-
 def test_a_step_that_solves_nothing_applies_the_last_plan_and_keeps_its_iterate(tight_run):
     config, controller, _ = tight_run
-    exits = [r for r in controller.records[1:] if _solved_nothing(r[0])]
+    exits = [r for r in controller.records[1:] if solved_nothing(r[0])]
     assert len(exits) >= 10  # measured: 18 of 500
     u_max = np.array(config.constraints.torque_max)
     for trace, linearized_plan, u, active, lam, start_level in exits:
@@ -79,8 +75,8 @@ def test_the_next_sample_continues_from_the_kept_iterate(tight_run):
     _, controller, _ = tight_run
     records = controller.records
     continued = [(records[k][0], records[k + 1][0]) for k in range(1, len(records) - 1)
-                 if _solved_nothing(records[k][0])]
-    solved_next = [after for _, after in continued if not _solved_nothing(after)]
+                 if solved_nothing(records[k][0])]
+    solved_next = [after for _, after in continued if not solved_nothing(after)]
     assert len(solved_next) >= len(continued) // 2  # measured: 16 of 18
 
 
