@@ -97,7 +97,11 @@ class RtiSettings:
     # active-set iterations per step at most
     qp_max_iterations: int = field(default=60, metadata=_key(
         "integer", 0, *_within(1, 10000, "must be in [1, 10000]")))
-    # the subproblem uses eps^2 (1 - backoff)
+    # Back-offs of the subproblem (docs/method.md §8.6): the angle and rate rows are tightened
+    # to +-(1 - state_backoff) of their limits and the terminal set to eps^2 (1 -
+    # terminal_backoff); the nonlinear check keeps the untightened limits.
+    state_backoff: float = field(default=1e-2, metadata=_key(
+        "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
     terminal_backoff: float = field(default=1e-2, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
     # 1-D search steps on the ellipsoid multiplier per step at most

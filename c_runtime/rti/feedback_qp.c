@@ -23,7 +23,7 @@ static const real weight_R[NU * NU] = NMPC_CONFIG(R);
 NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX],
                                        real eps)
 {
-    const real tight = NMPC_CONFIG(TIGHTENING);
+    const real tight = NMPC_CONFIG(STATE_TIGHTENING);
     real d[NX], next[NX], e[NX], rho[NX], t[NX], w[NU];
     real z_shift[NU] = {0};
     real radius;
@@ -99,7 +99,7 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
     }
 
     /* The terminal set (30), scaled by its tightened radius: ||Lq z + cq||^2 <= 1. */
-    radius = eps * NMPC_CONFIG(SQRT_TIGHTENING);
+    radius = eps * NMPC_CONFIG(TERMINAL_RADIUS_FACTOR);
     for (i = 0; i < NELLIPSOID; ++i) {
         real s = LIT(0.0);
         for (j = 0; j < NZ; ++j) {

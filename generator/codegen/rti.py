@@ -366,7 +366,6 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
     # The bounds of (4), (5) and (33) are rounded toward zero in float: the torque clip and
     # the certificate then hold for the configuration's bounds, not for ones 1 ulp larger.
     bound = lambda v: c_literal(v, p, toward_zero=True)
-    tight = 1.0 - data.backoff
     return [
         ("SAMPLE_TIME", lit(config.controller.sample_time), "delta, s"),
         ("U_MAX", c_initializer(data.u_max, p, toward_zero=True), "torque bounds (5), N m"),
@@ -385,9 +384,10 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("EPS_MAX", bound(design.eps_max), "eps_max of (20)"),
         ("EPS_RATE_BOUND", bound(design.eps_rate_bound),
          "omega_max / sqrt(1 + sin^2 phi_max), (33)"),
-        ("TERMINAL_BACKOFF", lit(data.backoff), "the subproblem uses eps^2 (1 - backoff)"),
-        ("TIGHTENING", lit(tight), "1 - backoff: state rows and eps^2 in the subproblem"),
-        ("SQRT_TIGHTENING", lit(float(np.sqrt(tight))), "sqrt(1 - backoff): the radius factor"),
+        ("STATE_TIGHTENING", lit(1.0 - data.state_backoff),
+         "1 - state_backoff: the subproblem's state rows are +- this"),
+        ("TERMINAL_RADIUS_FACTOR", lit(float(np.sqrt(1.0 - data.terminal_backoff))),
+         "sqrt(1 - terminal_backoff): the subproblem's terminal radius is eps times this"),
         ("QCQP_TOLERANCE", lit(QCQP_TOLERANCE[p]), "relative band of the ellipsoid (qcqp.h)"),
         ("QP_INPUT_HESSIAN", init(2.0 * np.diag(data.u_max) @ data.R @ np.diag(data.u_max)),
          "2 U R U, U = diag(u_max): the torque weight's part of each diagonal block of H"),

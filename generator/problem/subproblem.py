@@ -86,7 +86,8 @@ class SubproblemData:
     S_factor_T: np.ndarray  # L^T with S = L L^T (lower Cholesky factor L)
     angle_max: float
     rate_max: float
-    backoff: float  # the subproblem tightens eps^2 and the state bounds by (1 - backoff)
+    state_backoff: float  # the subproblem's state rows are +-(1 - state_backoff)
+    terminal_backoff: float  # the subproblem's terminal set is eps^2 (1 - terminal_backoff)
     state_penalty: float  # rho_s of the soft subproblem
     terminal_penalty: float  # rho_t of the soft subproblem (the cap of the multiplier)
 
@@ -98,7 +99,8 @@ class SubproblemData:
             u_max=np.array(config.constraints.torque_max, dtype=float),
             Q=design.Q, R=design.R, P_over_delta=design.P / config.controller.sample_time,
             S_factor_T=L.T, angle_max=config.constraints.angle_max,
-            rate_max=config.constraints.rate_max, backoff=config.rti.terminal_backoff,
+            rate_max=config.constraints.rate_max, state_backoff=config.rti.state_backoff,
+            terminal_backoff=config.rti.terminal_backoff,
             state_penalty=config.rti.state_penalty,
             terminal_penalty=config.rti.terminal_penalty)
 
@@ -203,7 +205,7 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
     if d_hat is not None:  # (U z_k + d_hat)' R (U z_k + d_hat): 2 U R d_hat per stage
         g += np.tile(2.0 * data.u_max * (data.R @ d_hat), N)
 
-    tight = 1.0 - data.backoff
+    tight = 1.0 - data.state_backoff
     A = np.zeros((data.nrows, nz))
     lbA = np.zeros(data.nrows)
     ubA = np.zeros(data.nrows)
@@ -221,7 +223,7 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
             offset = (lin.omega_bar[k][i] + row @ (c[k] - lin.x_bar[k])) / data.rate_max
             lbA[r + 2 + i], ubA[r + 2 + i] = -tight - offset, tight - offset
 
-    radius = eps * np.sqrt(tight)
+    radius = eps * np.sqrt(1.0 - data.terminal_backoff)
     Lq = data.S_factor_T @ lin.G[N] / radius
     cq = data.S_factor_T @ (c[N] - x_e) / radius
     return QcqpData(H=lin.H, g=g, A=A, lbA=lbA, ubA=ubA, lb=-np.ones(nz), ub=np.ones(nz),

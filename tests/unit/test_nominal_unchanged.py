@@ -13,7 +13,10 @@ the continuation of a budget exit with 3 multiplier steps per step (issue 11: th
 KEPT_MULTIPLIER_MAX, <NAME>_MULTIPLIER_STEPS = 3; these 300 torques unchanged), and the
 cheaper model code of issue 11 (the condensing, gradient and cost kernels, no null tests,
 the RK4 step, alone and with its Jacobians, from the body-rate form of the dynamics: the
-same values to rounding, the double lockstep's statuses and QP iterates unchanged).
+same values to rounding, the double lockstep's statuses and QP iterates unchanged), and the
+back-offs of the state rows and of the terminal set apart, with examples/paper.toml's
+terminal_backoff = 5e-2 (issue 11: the constants STATE_TIGHTENING and TERMINAL_RADIUS_FACTOR;
+the torques of these steps change with it).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -32,9 +35,9 @@ from helpers.paths import PAPER_TOML
 pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (~3 s)
 
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
-TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
+TORQUES_DIGEST = "1488203cb916b5a1430e0353cdaec529ea7cbb92fbb970ef57fba21167bb6692"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "c24e30a65a6d066ce3cee6d8775d29c11918014b1c7fc6d50ec7e7176574c8ee"
+RENDERED_DIGEST = "20277f89899e957b1d0d6359bb96777e72af6d124b64534ab72f75adb705cea6"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -77,7 +77,7 @@ def test_rows_and_ellipsoid_are_the_scaled_linearized_constraints(setup):
     sub = feedback_qp(data, lin, x, eta_d, eps)
     z = rng.uniform(-1, 1, data.nz)
     xs = linear_states(lin, z, x - lin.x_lin)
-    tight = 1 - data.backoff
+    tight = 1 - data.state_backoff
     rows = sub.A @ z
     for k in range(1, data.N + 1):
         r = 4 * (k - 1)
@@ -94,4 +94,4 @@ def test_rows_and_ellipsoid_are_the_scaled_linearized_constraints(setup):
                 w_lin[i] / data.rate_max - tight, abs=1e-12)
     e_N = xs[-1] - np.concatenate([eta_d, np.zeros(3)])
     ellipsoid = np.sum((sub.Lq @ z + sub.cq) ** 2)
-    assert ellipsoid == pytest.approx(e_N @ design.S @ e_N / (eps**2 * tight), rel=1e-10)
+    assert ellipsoid == pytest.approx(e_N @ design.S @ e_N / (eps**2 * (1 - data.terminal_backoff)), rel=1e-10)

@@ -139,7 +139,7 @@ static void test_condensing(void)
     const real eta_d[3] = {LIT(0.01), LIT(0.0), LIT(0.25)};
     const real eps = LIT(0.04);
     real G[N + 1][NX * NZ], c[N + 1][NX], x_e[NX], e[NX], H_scale = 0, g_scale = 0;
-    real radius = eps * TC_SQRT_TIGHTENING;
+    real radius = eps * TC_TERMINAL_RADIUS_FACTOR;
     workspace *ws = layout_of(&storage);
     int i, j, k, a;
     check(tc_init(&storage) == 0, t, "init", 0);
@@ -218,10 +218,10 @@ static void test_condensing(void)
                                               c[k][3] / TC_RATE_MAX, c[k][4] / TC_RATE_MAX};
         for (a = 0; a < ROWS_PER_STAGE; ++a) {
             const int r = ROWS_PER_STAGE * (k - 1) + a;
-            check(close_to(ws->lbA[r], -TC_TIGHTENING - offsets[a], LIT(1.0)), t, "lbA",
-                  (double)(ws->lbA[r] + TC_TIGHTENING + offsets[a]));
-            check(close_to(ws->ubA[r], TC_TIGHTENING - offsets[a], LIT(1.0)), t, "ubA",
-                  (double)(ws->ubA[r] - TC_TIGHTENING + offsets[a]));
+            check(close_to(ws->lbA[r], -TC_STATE_TIGHTENING - offsets[a], LIT(1.0)), t, "lbA",
+                  (double)(ws->lbA[r] + TC_STATE_TIGHTENING + offsets[a]));
+            check(close_to(ws->ubA[r], TC_STATE_TIGHTENING - offsets[a], LIT(1.0)), t, "ubA",
+                  (double)(ws->ubA[r] - TC_STATE_TIGHTENING + offsets[a]));
         }
     }
     for (i = 0; i < NX; ++i) {
