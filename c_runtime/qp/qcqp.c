@@ -386,6 +386,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     p = ellipsoid->p;
     ldl = NMPC_RT_QP_STRIDE(ellipsoid->ldl, n);
     soft = lam_max < NMPC_RT_QP_INF;
+    ws->first_kept = 0;
     if (lam > lam_max) {
         lam = lam_max;
     }
@@ -481,6 +482,13 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 }
             }
         }
+        if (!soft && steps == 0) {
+            /* the search goes on: keep its first QP for qcqp_relaxed_after_hard */
+            copy_result(&ws->trial, n, m, &ws->first);
+            ws->first_lam = lam;
+            ws->first_h = h;
+            ws->first_kept = 1;
+        }
         if (steps >= max_multiplier_steps) {
             break;
         }
@@ -547,4 +555,37 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         return finish(soft ? NMPC_RT_QCQP_INEXACT : NMPC_RT_QP_MAX_ITERATIONS, &ws->trial, lam,
                       rho2 - ellipsoid->r2, steps, iterations, n, m, result);
     }
+}
+
+/*
+ * The relaxed search that follows a failed hard one on the same problem, from the same warm
+ * start and lam_start, when it may take no multiplier step: its only QP, at lam_start, is
+ * the hard search's first QP (kept by qcqp_solve), so its result follows from that QP by
+ * qcqp_solve's own tests, without solving it again. Returns 0 (nothing written) when the
+ * hard search kept no first QP, when lam_start > lam_max (the relaxed search's first QP is
+ * then at lam_max), when a multiplier step is allowed or when that QP took more than
+ * max_iterations iterations; the caller then calls qcqp_solve.
+ */
+int NMPC_RT(qcqp_relaxed_after_hard)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                                     const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
+                                     nmpc_rt_real lam_max, int max_iterations,
+                                     int max_multiplier_steps, nmpc_rt_real tolerance,
+                                     NMPC_RT(qcqp_result) *result)
+{
+    const nmpc_rt_real lam = ws->first_lam, h = ws->first_h;
+    int status = NMPC_RT_QCQP_INEXACT;
+    if (!ws->first_kept || max_multiplier_steps != 0 || lam > lam_max ||
+        ws->first.iterations > max_iterations) {
+        return 0;
+    }
+    if (h <= NMPC_RT_QCQP_ZERO) {
+        if (lam == NMPC_RT_QCQP_ZERO || h >= -tolerance * ellipsoid->r2) {
+            status = NMPC_RT_QP_SOLVED;
+        }
+    } else if (lam == lam_max) {
+        status = NMPC_RT_QCQP_PENALIZED;
+    }
+    ws->first_kept = 0;
+    (void)finish(status, &ws->first, lam, h, 0, ws->first.iterations, qp->n, qp->m, result);
+    return 1;
 }

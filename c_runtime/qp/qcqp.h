@@ -100,6 +100,9 @@ typedef struct {
     nmpc_rt_real model_v[NMPC_RT_QP_NMAX];                  /* Lq'w */
     NMPC_RT(qp_result) trial; /* the QP at the current lam (the smallest feasible lam's
                                  QP so far is kept in the caller's result->qp) */
+    NMPC_RT(qp_result) first; /* a hard search's QP at lam_start, kept once it goes on */
+    nmpc_rt_real first_lam, first_h;
+    int first_kept;
 } NMPC_RT(qcqp_workspace);
 
 /*
@@ -114,5 +117,19 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                         const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
                         nmpc_rt_real lam_max, int max_iterations, int max_multiplier_steps,
                         nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result);
+
+/*
+ * The soft search (lam_max < INF) with no multiplier step that follows a hard qcqp_solve of
+ * the same qp and ellipsoid, started from the same warm start and lam_start, which did not
+ * end at its first QP: its only QP is that first QP, so this writes the result qcqp_solve
+ * would (bit for bit) without solving it again, and returns 1. Returns 0 and writes nothing
+ * when that does not apply (lam_start > lam_max, max_multiplier_steps > 0, or the QP took
+ * more than max_iterations iterations): call qcqp_solve then.
+ */
+int NMPC_RT(qcqp_relaxed_after_hard)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                                     const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
+                                     nmpc_rt_real lam_max, int max_iterations,
+                                     int max_multiplier_steps, nmpc_rt_real tolerance,
+                                     NMPC_RT(qcqp_result) *result);
 
 #endif /* NMPC_RT_QCQP_H */

@@ -132,7 +132,10 @@ static void soft_subproblem(workspace *ws)
    working set and multiplier; TERMINAL_SOFT, the same QP and warm start with the ellipsoid
    multiplier capped at the terminal penalty; STATE_SOFT, the exact-penalty QP in [z; s],
    cold, with the same cap. At most max_iterations active-set iterations and
-   max_multiplier_steps multiplier steps (what is left of the step's budget). */
+   max_multiplier_steps multiplier steps (what is left of the step's budget). A TERMINAL_SOFT
+   level right after the HARD one (start_level HARD) that has no multiplier step left is the
+   hard search's first QP again: qcqp_relaxed_after_hard gives its result without the solve
+   (bit for bit the same; python-rti solves it). */
 NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_iterations,
                                            int max_multiplier_steps)
 {
@@ -169,6 +172,13 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     qp.lda = 2 * SOFT_NZ;
     qp.lbA = ws->lbA;
     qp.ubA = ws->ubA;
+    if (level == TERMINAL_SOFT && ws->start_level == HARD &&
+        NMPC_RT(qcqp_relaxed_after_hard)(&s->qcqp, &qp, &ellipsoid,
+                                         NMPC_CONFIG(TERMINAL_PENALTY), max_iterations,
+                                         max_multiplier_steps, NMPC_CONFIG(QCQP_TOLERANCE),
+                                         &s->result)) {
+        return s->result.status;
+    }
     s->warm_start.size = ws->active_size;
     for (k = 0; k < ws->active_size; ++k) {
         s->warm_start.constraint[k] = ws->active_constraint[k];

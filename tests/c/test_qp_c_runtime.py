@@ -243,6 +243,51 @@ def test_double_soft_qcqp_lockstep(c_double):
     assert statuses[qp.PENALIZED] >= 20  # every problem whose ellipsoid was active
 
 
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_relaxed_search_after_a_hard_one_reuses_its_first_qp(precision, c_double, c_float):
+    """qcqp_relaxed_after_hard writes, bit for bit, what qcqp_solve computes for the relaxed
+    search with no multiplier step left after a hard search of the same problem, from the
+    same warm start and lam_start (its only QP is the hard search's first one), and declines
+    exactly when that does not hold."""
+    c = c_double if precision == "double" else c_float
+    tolerance = 1e-6 if precision == "double" else 1e-3
+    reused = Counter()
+    for k, (problem, Lq, cq, r2) in enumerate(problems(307, 60)):
+        # far from the ellipsoid half of the time (cq scaled), so that hard searches fail
+        cq = cq * (1.0 if k % 4 < 2 else 30.0)
+        nearby = qp.solve_qcqp(problem, Lq, cq * 1.02, r2, tolerance=1e-6)
+        for hard_steps, budget in ((0, 60), (1, 60), (3, 60), (3, 4)):
+            warm, lam_start = nearby.qp.active, nearby.lam
+            hard = c.solve_qcqp(problem, Lq, cq, r2, warm_start=warm, lam_start=lam_start,
+                                max_iterations=budget, max_multiplier_steps=hard_steps,
+                                tolerance=tolerance)
+            # the cap below, at (PENALIZED when h > 0 there) and above lam_start
+            lam_max = (0.5 * lam_start + 0.1, lam_start if lam_start > 0.0 else 0.1,
+                       2.0 * lam_start + 0.1)[k % 3]
+            left = budget - hard.iterations
+            fast = c.relaxed_after_hard(problem, Lq, cq, r2, lam_max, left, 0, tolerance)
+            slow = c.solve_qcqp(problem, Lq, cq, r2, warm_start=warm, lam_start=lam_start,
+                                lam_max=lam_max, max_iterations=left, max_multiplier_steps=0,
+                                tolerance=tolerance)
+            if fast is None:
+                # declined for a documented reason only: the hard search may have ended at
+                # its first QP (no multiplier step), the relaxed one starts at lam_max, or
+                # the QP needs more iterations than are left
+                assert (hard.multiplier_steps == 0 or lam_start > lam_max
+                        or slow.qp.status == qp.MAX_ITERATIONS)
+                continue
+            reused[slow.status] += 1
+            assert (fast.status, fast.multiplier_steps, fast.iterations, fast.qp.active) == (
+                slow.status, slow.multiplier_steps, slow.iterations, slow.qp.active)
+            for a, b in ((fast.z, slow.z), (fast.qp.y_rows, slow.qp.y_rows),
+                         (fast.qp.y_bounds, slow.qp.y_bounds), ([fast.lam, fast.h],
+                                                                [slow.lam, slow.h])):
+                assert np.array_equal(np.asarray(a), np.asarray(b))
+        # a relaxed search with a multiplier step left is not answered from the hard one
+        assert c.relaxed_after_hard(problem, Lq, cq, r2, np.inf, 60, 1, tolerance) is None
+    assert reused[qp.PENALIZED] >= 5 and reused[qp.INEXACT] >= 20
+
+
 def test_strided_storage_gives_the_same_results(c_double):
     """H, A and Lq read with row strides (ldh, lda, ldl: a problem stored inside the arrays
     of a larger one, padded here with NaN) give bit for bit the results of contiguous

@@ -58,6 +58,10 @@ int {prefix}qcqp_solve(void *ws, const qp_problem *qp, const qcqp_ellipsoid *ell
                        const qp_working_set *warm, {real} lam_start, {real} lam_max,
                        int max_iterations, int max_multiplier_steps, {real} tolerance,
                        qcqp_result *result);
+int {prefix}qcqp_relaxed_after_hard(void *ws, const qp_problem *qp,
+                                    const qcqp_ellipsoid *ellipsoid, {real} lam_max,
+                                    int max_iterations, int max_multiplier_steps,
+                                    {real} tolerance, qcqp_result *result);
 const char *{prefix}qp_status_message(int status);
 size_t {prefix}sizeof_qp_problem(void);
 size_t {prefix}sizeof_qp_result(void);
@@ -106,7 +110,7 @@ class CRuntime:
                       + extra_cdef)
         self.lib = self.ffi.dlopen(str(library))
         self._fn = {name: getattr(self.lib, prefix + name) for name in (
-            "qp_solve", "qcqp_solve", "qp_status_message", "sizeof_qp_problem",
+            "qp_solve", "qcqp_solve", "qcqp_relaxed_after_hard", "qp_status_message", "sizeof_qp_problem",
             "sizeof_qp_result", "sizeof_qcqp_result", "sizeof_qcqp_ellipsoid",
             "sizeof_qcqp_workspace")}
         for struct in ("qp_problem", "qp_result", "qcqp_result", "qcqp_ellipsoid"):
@@ -181,16 +185,39 @@ class CRuntime:
         """padding > 0: H, A and Lq stored with that many extra entries per row."""
         keep: list = []
         qp = self._problem(problem, keep, padding)
-        ellipsoid = self.ffi.new("qcqp_ellipsoid *")
-        ellipsoid.p = np.asarray(cq).reshape(-1).shape[0]
-        ellipsoid.Lq, ellipsoid.ldl = self._matrix(Lq, qp.n, padding, keep)
-        ellipsoid.cq = self._array(cq, keep)
-        ellipsoid.r2 = r2
+        ellipsoid = self._ellipsoid(qp.n, Lq, cq, r2, padding, keep)
         result = self.ffi.new("qcqp_result *")
         self._fn["qcqp_solve"](self.workspace, qp, ellipsoid, self._working_set(warm_start),
                                lam_start, lam_max, max_iterations, max_multiplier_steps,
                                tolerance, result)
-        inner = self._qp_result(result.qp, qp.n, qp.m)
+        return self._qcqp_result(result, qp.n, qp.m)
+
+    def relaxed_after_hard(self, problem: pyqp.QPProblem, Lq, cq, r2: float, lam_max: float,
+                           max_iterations: int, max_multiplier_steps: int = 0,
+                           tolerance: float = 1e-6) -> pyqp.QCQPResult | None:
+        """qcqp_relaxed_after_hard after the last solve_qcqp (a hard one of the same
+        problem): its result, or None when it does not apply (the C returns 0)."""
+        keep: list = []
+        qp = self._problem(problem, keep)
+        ellipsoid = self._ellipsoid(qp.n, Lq, cq, r2, 0, keep)
+        result = self.ffi.new("qcqp_result *")
+        if not self._fn["qcqp_relaxed_after_hard"](self.workspace, qp, ellipsoid, lam_max,
+                                                   max_iterations, max_multiplier_steps,
+                                                   tolerance, result):
+            return None
+        return self._qcqp_result(result, qp.n, qp.m)
+
+    def _ellipsoid(self, n: int, Lq, cq, r2: float, padding: int, keep: list):
+        ellipsoid = self.ffi.new("qcqp_ellipsoid *")
+        ellipsoid.p = np.asarray(cq).reshape(-1).shape[0]
+        ellipsoid.Lq, ellipsoid.ldl = self._matrix(Lq, n, padding, keep)
+        ellipsoid.cq = self._array(cq, keep)
+        ellipsoid.r2 = r2
+        keep.append(ellipsoid)
+        return ellipsoid
+
+    def _qcqp_result(self, result, n: int, m: int) -> pyqp.QCQPResult:
+        inner = self._qp_result(result.qp, n, m)
         return pyqp.QCQPResult(z=inner.z.copy(), status=result.status, lam=float(result.lam),
                                h=float(result.h), multiplier_steps=result.multiplier_steps,
                                iterations=result.iterations, qp=inner)

@@ -16,7 +16,9 @@ the RK4 step, alone and with its Jacobians, from the body-rate form of the dynam
 same values to rounding, the double lockstep's statuses and QP iterates unchanged), and the
 back-offs of the state rows and of the terminal set apart, with examples/paper.toml's
 terminal_backoff = 5e-2 (issue 11: the constants STATE_TIGHTENING and TERMINAL_RADIUS_FACTOR;
-the torques of these steps change with it).
+the torques of these steps change with it), and the QCQP workspace's kept first QP (issue 11:
+<NAME>_SOLVER_STORAGE; the relaxed search after a failed hard one reuses it, the same
+numbers bit for bit).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -37,7 +39,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "1488203cb916b5a1430e0353cdaec529ea7cbb92fbb970ef57fba21167bb6692"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "20277f89899e957b1d0d6359bb96777e72af6d124b64534ab72f75adb705cea6"
+RENDERED_DIGEST = "4fd15d82761d8ff7ccb0ece12302cd3a44ae56a6e0e3edff6d7c74720a4019c4"
 
 
 def test_python_rti_torques_are_bit_identical():
