@@ -102,7 +102,7 @@ class RtiSettings:
     # terminal_backoff); the nonlinear check keeps the untightened limits.
     state_backoff: float = field(default=1e-2, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
-    terminal_backoff: float = field(default=1e-2, metadata=_key(
+    terminal_backoff: float = field(default=5e-2, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
     # 1-D search steps on the ellipsoid multiplier per step at most
     multiplier_steps: int = field(default=3, metadata=_key(

@@ -14,8 +14,8 @@ KEPT_MULTIPLIER_MAX, <NAME>_MULTIPLIER_STEPS = 3; these 300 torques unchanged), 
 cheaper model code of issue 11 (the condensing, gradient and cost kernels, no null tests,
 the RK4 step, alone and with its Jacobians, from the body-rate form of the dynamics: the
 same values to rounding, the double lockstep's statuses and QP iterates unchanged), and the
-back-offs of the state rows and of the terminal set apart, with examples/paper.toml's
-terminal_backoff = 5e-2 (issue 11: the constants STATE_TIGHTENING and TERMINAL_RADIUS_FACTOR;
+back-offs of the state rows and of the terminal set apart, with the terminal set's at 5e-2
+(issue 11: the constants STATE_TIGHTENING and TERMINAL_RADIUS_FACTOR;
 the torques of these steps change with it), and the QCQP workspace's kept first QP (issue 11:
 <NAME>_SOLVER_STORAGE; the relaxed search after a failed hard one reuses it, the same
 numbers bit for bit).
