@@ -43,11 +43,22 @@ static nmpc_rt_real side_bound(const NMPC_RT(qp_problem) *qp, int c, int side)
     return side == NMPC_RT_QP_LOWER ? qp->lb[c - qp->m] : qp->ub[c - qp->m];
 }
 
+/* Row c of A, and its length: the columns before its structural zeros (qp.h row_end). */
+static const nmpc_rt_real *row_of(const NMPC_RT(qp_problem) *qp, int c)
+{
+    return qp->A + c * NMPC_RT_QP_STRIDE(qp->lda, qp->n);
+}
+
+static int row_length(const NMPC_RT(qp_problem) *qp, int c)
+{
+    return qp->row_end != 0 ? qp->row_end[c] : qp->n;
+}
+
 /* a_c'z for a row (z_i for a bound). */
 static nmpc_rt_real constraint_value(const NMPC_RT(qp_problem) *qp, int c, const nmpc_rt_real *z)
 {
     if (c < qp->m) {
-        return nmpc_rt_dot(qp->n, qp->A + c * NMPC_RT_QP_STRIDE(qp->lda, qp->n), z);
+        return nmpc_rt_dot(row_length(qp, c), row_of(qp, c), z);
     }
     return z[c - qp->m];
 }
@@ -78,8 +89,7 @@ static void transformed_normal(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
     int k;
     form_J(ws, n);
     if (c < qp->m) {
-        NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX,
-                        qp->A + c * NMPC_RT_QP_STRIDE(qp->lda, n), d);
+        NMPC_RT(matvec)(n, row_length(qp, c), ws->Jt, NMPC_RT_QP_NMAX, row_of(qp, c), d);
     } else {
         for (k = 0; k < n; ++k) {
             d[k] = ws->Jt[k * NMPC_RT_QP_NMAX + (c - qp->m)];
@@ -239,6 +249,25 @@ static int warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
     return 0;
 }
 
+/* A z, two rows per pass over z where their lengths agree (as matvec sums them). */
+static void row_values(const NMPC_RT(qp_problem) *qp, const nmpc_rt_real *z,
+                       nmpc_rt_real *value)
+{
+    int c;
+    for (c = 0; c + 1 < qp->m; c += 2) {
+        const int length = row_length(qp, c);
+        if (row_length(qp, c + 1) == length) {
+            nmpc_rt_dot2(length, row_of(qp, c), row_of(qp, c + 1), z, value + c, value + c + 1);
+        } else {
+            value[c] = constraint_value(qp, c, z);
+            value[c + 1] = constraint_value(qp, c + 1, z);
+        }
+    }
+    if (c < qp->m) {
+        value[c] = constraint_value(qp, c, z);
+    }
+}
+
 /*
  * Goldfarb-Idnani step 1: the most violated inactive constraint (largest violation above
  * its tolerance; the first one on ties, rows before bounds, lower before upper side).
@@ -258,7 +287,7 @@ int NMPC_RT(qp_most_violated)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
             z_inf = a;
         }
     }
-    NMPC_RT(matvec)(qp->m, n, qp->A, NMPC_RT_QP_STRIDE(qp->lda, n), z, ws->row_value);
+    row_values(qp, z, ws->row_value);
     for (c = 0; c < qp->m + n; ++c) {
         nmpc_rt_real value, scale, lower, upper;
         if (ws->is_active[c] != 0) {
@@ -355,6 +384,11 @@ static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
         (qp->lda > 0 && qp->lda < qp->n)) {
         return 0;
     }
+    for (k = 0; k < qp->m && qp->row_end != 0; ++k) {
+        if (qp->row_end[k] < 0 || qp->row_end[k] > qp->n) {
+            return 0;
+        }
+    }
     if (warm != 0) {
         if (warm->size < 0 || warm->size > qp->n) {
             return 0;
@@ -435,7 +469,7 @@ static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
         ws->z0[k] = -ws->z0[k];
     }
     for (c = 0; c < qp->m; ++c) {
-        ws->row_norm1[c] = abs_sum(n, qp->A + c * NMPC_RT_QP_STRIDE(qp->lda, n));
+        ws->row_norm1[c] = abs_sum(row_length(qp, c), row_of(qp, c));
     }
 
     if (warm_start(ws, qp, max_iterations, &iterations, z) != 0) {

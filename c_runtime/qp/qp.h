@@ -13,6 +13,13 @@
  * magnitude is >= NMPC_RT_QP_INF (+-INFINITY included) is absent. lbA = ubA (lb = ub) makes
  * an equality. A two-sided constraint has at most one side active.
  *
+ * Row extents (row_end, may be NULL: every row is full): row c of A is zero from column
+ * row_end[c] on (0 <= row_end[c] <= n), and the solver never reads those entries; every
+ * product with a row (A z, J'a_c, ||a_c||_1) stops there. Dropping exact zeros at the end of
+ * a sum leaves every result bit-identical to the full rows' (the sums of linalg.h start at
+ * +0 and never become -0 in round-to-nearest, so adding a +-0 product changes nothing), as
+ * long as z and J are finite. The condensed RTI rows are zero on the later stages' torques.
+ *
  * Constraint numbering (working sets, multipliers): constraint c in [0, m) is row c of A,
  * constraint m + i is the bound on z_i. Sides: NMPC_RT_QP_LOWER (-1), NMPC_RT_QP_UPPER (+1).
  *
@@ -56,6 +63,7 @@ typedef struct {
     const nmpc_rt_real *ub;  /* n */
     int ldh;                 /* row stride of H: 0 (= n) or >= n */
     int lda;                 /* row stride of A: 0 (= n) or >= n */
+    const int *row_end;      /* m row extents, or NULL (full rows): see above */
 } NMPC_RT(qp_problem);
 
 /* The row stride ld of an n-column matrix (0: n). */

@@ -15,6 +15,9 @@
 
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
 static const real terminal_factor_T[NX * NX] = NMPC_CONFIG(S_FACTOR_T);
+/* The hard QP's rows of stage k are zero on the torques from stage k on (condensing.c):
+   the QP skips those columns (qp.h row_end), with bit-identical results. */
+static const int hard_row_end[NROWS] = NMPC_CONFIG(QP_ROW_END);
 #ifdef NMPC_RTI_DISTURBANCE
 static const real weight_R[NU * NU] = NMPC_CONFIG(R);
 #endif
@@ -156,6 +159,7 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
         qp.n = SOFT_NZ;
         qp.m = SOFT_ROWS;
         qp.lda = SOFT_NZ;
+        qp.row_end = 0; /* the slack is the last column of every row */
         qp.lbA = ws->soft_lbA;
         qp.ubA = ws->soft_ubA;
         s->warm_start.size = 0;
@@ -167,6 +171,7 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     qp.n = NZ;
     qp.m = NROWS;
     qp.lda = 2 * SOFT_NZ;
+    qp.row_end = hard_row_end;
     qp.lbA = ws->lbA;
     qp.ubA = ws->ubA;
     s->warm_start.size = ws->active_size;

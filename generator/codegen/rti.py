@@ -395,11 +395,20 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("TERMINAL_PENALTY", lit(data.terminal_penalty),
          "rho_t: cap of the ellipsoid multiplier in the soft subproblem"),
         ("SLACK_HESSIAN", lit(SLACK_HESSIAN), "quadratic weight of the slack"),
+        ("QP_ROW_END", _row_end_initializer(lay.N),
+         "the hard QP's row extents: the rows of stage k are zero from column NU k on"),
         ("KEPT_MULTIPLIER_MAX", lit(KEPT_MULTIPLIER_MAX),
          "a budget-stopped QP's working set is kept only with multipliers below this"),
         *_fallback_constants(FallbackLaw.from_design(config, design), p),
         *(_observer_constants(design, p) if lay.disturbance else ()),
     ]
+
+
+def _row_end_initializer(N: int) -> str:
+    """The hard QP's row extents (qp.h row_end), one stage per line: NU k for each of the
+    ROWS_PER_STAGE rows of stage k = 1..N (condensing.c writes no other columns)."""
+    stages = [", ".join([str(NU * k)] * ROWS_PER_STAGE) for k in range(1, N + 1)]
+    return "{" + ", \\\n    ".join(stages) + "}"
 
 
 def _fallback_constants(law: FallbackLaw, precision: str) -> list[tuple[str, str, str]]:

@@ -40,7 +40,7 @@ typedef struct {{
     int n; int m;
     const {real} *H; const {real} *g; const {real} *A;
     const {real} *lbA; const {real} *ubA; const {real} *lb; const {real} *ub;
-    int ldh; int lda;
+    int ldh; int lda; const int *row_end;
 }} qp_problem;
 typedef struct {{ int size; int constraint[{nmax}]; int side[{nmax}]; }} qp_working_set;
 typedef struct {{

@@ -92,6 +92,8 @@ typedef double tc_real;
 #define TC_STATE_PENALTY TC_LIT(10000.0)
 #define TC_TERMINAL_PENALTY TC_LIT(0.1)
 #define TC_SLACK_HESSIAN TC_LIT(0.01)
+/* the hard QP's row extents: the rows of stage k are zero from column NU k on */
+#define TC_QP_ROW_END {3, 3, 3, 3, 6, 6, 6, 6}
 /* a budget-stopped QP's working set is kept only with multipliers below this */
 #define TC_KEPT_MULTIPLIER_MAX TC_LIT(1e12)
 /* the fallback law (fallback_law.FallbackLaw.from_design's formulas): a_i = 0.4 u_max_i / J_i,

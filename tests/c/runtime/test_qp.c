@@ -55,12 +55,14 @@ static NMPC_RT(qp_problem) view(const problem_data *d)
     qp.ub = d->ub;
     qp.ldh = 0; /* contiguous */
     qp.lda = 0;
+    qp.row_end = 0; /* full rows */
     return qp;
 }
 
 /* H = B'B / n + I/2 (cond <= ~20), g large enough to leave the feasible set, rows with
-   bounds around A z_c for a z_c inside the box (feasible). */
-static void random_problem(problem_data *d, int n, int m)
+   bounds around A z_c for a z_c inside the box (feasible); row i zero from column
+   row_end[i] on (row_end NULL: full rows). */
+static void random_problem_with_extents(problem_data *d, int n, int m, const int *row_end)
 {
     nmpc_rt_real B[N * N], zc[N];
     int i, j, k;
@@ -86,11 +88,19 @@ static void random_problem(problem_data *d, int n, int m)
         nmpc_rt_real center = 0;
         for (j = 0; j < n; ++j) {
             d->A[i * n + j] = uniform();
+            if (row_end != 0 && j >= row_end[i]) {
+                d->A[i * n + j] = 0;
+            }
             center += d->A[i * n + j] * zc[j];
         }
         d->lbA[i] = center - NMPC_RT_LITERAL(0.3) - NMPC_RT_LITERAL(0.25) * uniform();
         d->ubA[i] = center + NMPC_RT_LITERAL(0.3) + NMPC_RT_LITERAL(0.25) * uniform();
     }
+}
+
+static void random_problem(problem_data *d, int n, int m)
+{
+    random_problem_with_extents(d, n, m, 0);
 }
 
 static nmpc_rt_real absolute(nmpc_rt_real x)
@@ -434,12 +444,110 @@ static void test_qcqp(void)
     }
 }
 
+/* The same bits: status, iterations, z, multipliers and active set. */
+static int same_result(const NMPC_RT(qp_result) *a, const NMPC_RT(qp_result) *b, int n, int m)
+{
+    return a->status == b->status && a->iterations == b->iterations &&
+           memcmp(a->z, b->z, sizeof(nmpc_rt_real) * (size_t)n) == 0 &&
+           memcmp(a->y_rows, b->y_rows, sizeof(nmpc_rt_real) * (size_t)m) == 0 &&
+           memcmp(a->y_bounds, b->y_bounds, sizeof(nmpc_rt_real) * (size_t)n) == 0 &&
+           a->active.size == b->active.size &&
+           memcmp(a->active.constraint, b->active.constraint,
+                  sizeof(int) * (size_t)a->active.size) == 0 &&
+           memcmp(a->active.side, b->active.side, sizeof(int) * (size_t)a->active.size) == 0;
+}
+
+/*
+ * Row extents (qp.h row_end): random rows zero from a random column on, solved with full
+ * rows and with their extents, whose entries beyond are NaN there (never read): the QP
+ * (cold and warm started) and the QCQP give bit-identical results.
+ */
+static void test_row_extents(void)
+{
+    static problem_data d, poisoned;
+    nmpc_rt_real Lq[P * N], cq[P], r2;
+    int row_end[M];
+    int k, i, j, active_rows = 0, active_ellipsoids = 0;
+    for (k = 0; k < 40; ++k) {
+        NMPC_RT(qp_problem) full, cut;
+        NMPC_RT(qcqp_ellipsoid) e;
+        for (i = 0; i < M; ++i) { /* 0 .. N, each about as often */
+            row_end[i] = (int)((uniform() + 1) * (nmpc_rt_real)(N + 1) / 2);
+            row_end[i] = row_end[i] > N ? N : row_end[i];
+        }
+        random_problem_with_extents(&d, N, M, row_end);
+        if (k % 2 == 1) {
+            make_ellipsoid(&d, Lq, cq, &r2, NMPC_RT_LITERAL(0.3), 0);
+        }
+        poisoned = d;
+        for (i = 0; i < M; ++i) {
+            for (j = row_end[i]; j < N; ++j) {
+                poisoned.A[i * N + j] = (nmpc_rt_real)NAN;
+            }
+        }
+        full = view(&d);
+        cut = view(&poisoned);
+        cut.row_end = row_end;
+        if (k % 2 == 0) {
+            NMPC_RT(qp_solve)(&ws.qp, &full, 0, 200, &result);
+            NMPC_RT(qp_solve)(&ws.qp, &cut, 0, 200, &second);
+            check(result.status == NMPC_RT_QP_SOLVED && same_result(&result, &second, N, M),
+                  "row extents", "QP bit-identical", k);
+            for (i = 0; i < result.active.size; ++i) {
+                active_rows += result.active.constraint[i] < M;
+            }
+            /* warm started from the active set minus its last constraint */
+            result.active.size = result.active.size > 0 ? result.active.size - 1 : 0;
+            second.active = result.active;
+            NMPC_RT(qp_solve)(&ws.qp, &full, &result.active, 200, &result);
+            NMPC_RT(qp_solve)(&ws.qp, &cut, &second.active, 200, &second);
+            check(same_result(&result, &second, N, M), "row extents",
+                  "warm-started QP bit-identical", k);
+        } else {
+            NMPC_RT(qcqp_result) cut_result;
+            e.p = P;
+            e.Lq = Lq;
+            e.cq = cq;
+            e.r2 = r2;
+            e.ldl = 0;
+            NMPC_RT(qcqp_solve)(&ws, &full, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
+                                NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3)
+                                                         : NMPC_RT_LITERAL(1e-8),
+                                &qcqp_result);
+            NMPC_RT(qcqp_solve)(&ws, &cut, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
+                                NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3)
+                                                         : NMPC_RT_LITERAL(1e-8),
+                                &cut_result);
+            active_ellipsoids += qcqp_result.lam > 0;
+            check(qcqp_result.status == NMPC_RT_QP_SOLVED &&
+                      qcqp_result.status == cut_result.status &&
+                      qcqp_result.multiplier_steps == cut_result.multiplier_steps &&
+                      memcmp(&qcqp_result.lam, &cut_result.lam, sizeof(nmpc_rt_real)) == 0 &&
+                      memcmp(&qcqp_result.h, &cut_result.h, sizeof(nmpc_rt_real)) == 0 &&
+                      same_result(&qcqp_result.qp, &cut_result.qp, N, M),
+                  "row extents", "QCQP bit-identical", k);
+        }
+    }
+    check(active_rows >= 40, "row extents", "active rows were exercised", active_rows);
+    check(active_ellipsoids >= 10, "row extents", "active ellipsoids were exercised",
+          active_ellipsoids);
+    /* an extent beyond n is invalid input */
+    row_end[0] = N + 1;
+    {
+        NMPC_RT(qp_problem) cut = view(&d);
+        cut.row_end = row_end;
+        check(NMPC_RT(qp_solve)(&ws.qp, &cut, 0, 200, &second) == NMPC_RT_QP_INVALID_INPUT,
+              "row extents", "row_end > n refused", second.status);
+    }
+}
+
 int main(void)
 {
     test_random_qps();
     test_degenerate();
     test_infeasible();
     test_qcqp();
+    test_row_extents();
     printf("%s precision: %d checks, %d failed\n",
            NMPC_RT_SINGLE_PRECISION ? "single" : "double", checks, failures);
     return failures == 0 ? 0 : 1;
