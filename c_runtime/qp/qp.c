@@ -249,9 +249,11 @@ static int warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
     return 0;
 }
 
-/* A z, two rows per pass over z where their lengths agree (as matvec sums them). */
-static void row_values(const NMPC_RT(qp_problem) *qp, const nmpc_rt_real *z,
-                       nmpc_rt_real *value)
+/* A z, two rows per pass over z where their lengths agree (summed as matvec sums them);
+   not inlined, so that its registers stay out of the frame of most_violated (the stack
+   bound of the QP's call chain). */
+NMPC_RT_NOINLINE static void row_values(const NMPC_RT(qp_problem) *qp, const nmpc_rt_real *z,
+                                        nmpc_rt_real *value)
 {
     int c;
     for (c = 0; c + 1 < qp->m; c += 2) {
@@ -287,7 +289,11 @@ int NMPC_RT(qp_most_violated)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
             z_inf = a;
         }
     }
-    row_values(qp, z, ws->row_value);
+    if (qp->row_end != 0) {
+        row_values(qp, z, ws->row_value);
+    } else {
+        NMPC_RT(matvec)(qp->m, n, qp->A, NMPC_RT_QP_STRIDE(qp->lda, n), z, ws->row_value);
+    }
     for (c = 0; c < qp->m + n; ++c) {
         nmpc_rt_real value, scale, lower, upper;
         if (ws->is_active[c] != 0) {
