@@ -181,6 +181,16 @@ static void test_condensing(void)
             }
         }
     }
+    /* the hard QP's row extents (QP_ROW_END, qp.h row_end): exact zeros from there on */
+    {
+        static const int row_end[NROWS] = TC_QP_ROW_END;
+        for (i = 0; i < NROWS; ++i) {
+            for (j = row_end[i]; j < NZ; ++j) {
+                check(ws->qp_A[2 * i][j] == LIT(0.0), t, "row zero beyond its extent",
+                      (double)ws->qp_A[2 * i][j]);
+            }
+        }
+    }
     /* the terminal set before feedback_qp: S_factor_T G_N (here S = I) */
     for (i = 0; i < NELLIPSOID; ++i) {
         for (j = 0; j < NZ; ++j) {
