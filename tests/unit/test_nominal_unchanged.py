@@ -13,7 +13,9 @@ the continuation of a budget exit with 3 multiplier steps per step (issue 11: th
 KEPT_MULTIPLIER_MAX, <NAME>_MULTIPLIER_STEPS = 3; these 300 torques unchanged), and the
 cheaper model code of issue 11 (the condensing, gradient and cost kernels, no null tests,
 the RK4 step, alone and with its Jacobians, from the body-rate form of the dynamics: the
-same values to rounding, the double lockstep's statuses and QP iterates unchanged).
+same values to rounding, the double lockstep's statuses and QP iterates unchanged), and the
+hard QP's row extents (the constant QP_ROW_END in <name>_config.h, the only rendered change:
+the QP skips the rows' structural zeros, the torques bit for bit unchanged).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -34,7 +36,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "a8bec0921df88a7f120bdfad16291549a8cc14d46c4937fe514a31abd65e568d"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "c24e30a65a6d066ce3cee6d8775d29c11918014b1c7fc6d50ec7e7176574c8ee"
+RENDERED_DIGEST = "bf26e25f9ee1b42581eac423bdb367231d993d156a4a428846eed8d4ce6033c8"
 
 
 def test_python_rti_torques_are_bit_identical():
