@@ -17,8 +17,9 @@
  * row_end[c] on (0 <= row_end[c] <= n), and the solver never reads those entries; every
  * product with a row (A z, J'a_c, ||a_c||_1) stops there. Dropping exact zeros at the end of
  * a sum leaves every result bit-identical to the full rows' (the sums of linalg.h start at
- * +0 and never become -0 in round-to-nearest, so adding a +-0 product changes nothing), as
- * long as z and J are finite. The condensed RTI rows are zero on the later stages' torques.
+ * +0 and, rounding to nearest without flush-to-zero, never become -0, so adding a +-0
+ * product changes nothing), as long as z and J are finite. The condensed RTI rows are zero
+ * on the later stages' torques.
  *
  * Constraint numbering (working sets, multipliers): constraint c in [0, m) is row c of A,
  * constraint m + i is the bound on z_i. Sides: NMPC_RT_QP_LOWER (-1), NMPC_RT_QP_UPPER (+1).
