@@ -132,10 +132,15 @@ def test_out_of_range(tmp_path, old, new, key, shown, reason):
     assert_names(config_error(tmp_path, edited(old, new)), key, shown, reason)
 
 
-def test_out_of_range_in_an_optional_table(tmp_path):
-    text = PAPER_TEXT + "\n[rti]\nterminal_backoff = 0.7\n"
-    assert_names(config_error(tmp_path, text), "rti.terminal_backoff", "0.7",
-                 "must be in [0, 0.5)")
+@pytest.mark.parametrize("key", ["terminal_backoff", "state_backoff"])
+def test_out_of_range_in_an_optional_table(tmp_path, key):
+    text = PAPER_TEXT + f"\n[rti]\n{key} = 0.7\n"
+    assert_names(config_error(tmp_path, text), f"rti.{key}", "0.7", "must be in [0, 0.5)")
+
+
+def test_the_two_back_offs_are_read_apart(tmp_path):
+    config = load_text(tmp_path, PAPER_TEXT + "\n[rti]\nstate_backoff = 0.02\n")
+    assert (config.rti.state_backoff, config.rti.terminal_backoff) == (0.02, 0.05)
 
 
 @pytest.mark.parametrize("name", ["Paper_Quad", "1quad", "paper-quad", "", "quad name"])
