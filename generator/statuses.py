@@ -25,8 +25,8 @@ class Status:
 STATUSES = (
     Status(0, "CERTIFIED", "certified plan applied"),
     Status(1, "FALLBACK_SHIFTED", "fallback: previous certified plan, shifted, applied"),
-    Status(2, "FALLBACK_UNCERTIFIED", "fallback: uncertified plan applied (least violation of "
-                                      "the constraints when the OCP is infeasible)"),
+    Status(2, "FALLBACK_UNCERTIFIED",
+           "fallback: uncertified plan applied (failed check, infeasible OCP or budget exit)"),
     Status(3, "FALLBACK_CTC", "fallback: computed-torque law applied"),
 )
 
