@@ -14,6 +14,8 @@
 #define NMPC_RT_QCQP_GROWTH NMPC_RT_LITERAL(10.0)
 /* Newton steps on the residual model per multiplier step. */
 #define NMPC_RT_QCQP_MODEL_STEPS 20
+/* Entering constraints held by the residual model per multiplier step (qp_hold). */
+#define NMPC_RT_QCQP_HOLDS 4
 /* The model has no slope where s <= SLOPE_TOL trace(K) rho2: K = M M' carries rounding
    errors of about n MACHINE_EPS |M|^2 <= n MACHINE_EPS trace(K), so below that s (and a
    Newton step from it) is rounding noise, e.g. when the active constraints pin Lq z and
@@ -191,21 +193,25 @@ NMPC_RT_NOINLINE static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int 
 
 /*
  * The QP solution at lam_c + mu by the residual model (after a converged prediction), with
- * the active set W of the QP at lam_c held: z = z_c + J2 y, y = -2 mu M'w, and the active
+ * the working set W of the factorization held: z = z_c + J2 y, y = -2 mu M'w, and the active
  * multipliers u = u_c + 2 mu R^-1 J1' Lq'w (from the KKT system of W: J1'H_c J2 = 0,
  * J1'N = R). If it is optimal (u >= 0 and no inactive constraint violated, the solver's own
- * tests), writes it into ws->trial (0 iterations) and returns 1. Without J (see
- * model_build), J2 y = L^-T y by back substitution.
+ * tests), writes it into ws->trial (0 iterations, W as its active set) and returns 1. Else
+ * *entering is the most violated inactive constraint (side in *entering_side) when every
+ * u >= 0, the one that enters W first, or -1. Without J (see model_build), J2 y = L^-T y
+ * by back substitution.
  */
 NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
-                          const nmpc_rt_real *Lq, int ldl, int p)
+                          const nmpc_rt_real *Lq, int ldl, int p, const nmpc_rt_real *z_c,
+                          int *entering, int *entering_side)
 {
     const int n = lam_qp->n, m = lam_qp->m, q = ws->qp.q;
     const nmpc_rt_real two_mu = NMPC_RT_QCQP_TWO * ws->model_mu;
     nmpc_rt_real violation;
-    int k, side;
+    int k, side = NMPC_RT_QP_LOWER;
+    *entering = -1;
     for (k = 0; k < n; ++k) {
-        ws->model_z[k] = ws->trial.z[k];
+        ws->model_z[k] = z_c[k];
     }
     for (k = 0; k < n - q; ++k) { /* y_k = -2 mu (M'w)_k; z += y_k J2_k */
         nmpc_rt_real mw = NMPC_RT_QCQP_ZERO;
@@ -234,7 +240,9 @@ NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NM
             return 0;
         }
     }
-    if (NMPC_RT(qp_most_violated)(&ws->qp, lam_qp, ws->model_z, &side, &violation) >= 0) {
+    *entering = NMPC_RT(qp_most_violated)(&ws->qp, lam_qp, ws->model_z, &side, &violation);
+    if (*entering >= 0) {
+        *entering_side = side;
         return 0;
     }
     for (k = 0; k < n; ++k) {
@@ -253,6 +261,11 @@ NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NM
         } else {
             ws->trial.y_bounds[c - m] = y;
         }
+    }
+    ws->trial.active.size = q;
+    for (k = 0; k < q; ++k) {
+        ws->trial.active.constraint[k] = ws->qp.active_constraint[k];
+        ws->trial.active.side[k] = ws->qp.active_side[k];
     }
     ws->trial.iterations = 0;
     return 1;
@@ -363,7 +376,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     const NMPC_RT(qp_working_set) *warm = warm_start;
     nmpc_rt_real F_ub = NMPC_RT_QCQP_ZERO, lam_scale, rho_t, trace_H = NMPC_RT_QCQP_ZERO,
                  trace_LtL = NMPC_RT_QCQP_ZERO;
-    nmpc_rt_real lam = lam_start, lo = NMPC_RT_QCQP_ZERO, hi = NMPC_RT_QCQP_ZERO;
+    nmpc_rt_real lam = lam_start, lam_c, lo = NMPC_RT_QCQP_ZERO, hi = NMPC_RT_QCQP_ZERO;
     nmpc_rt_real best_lam = NMPC_RT_QCQP_ZERO, best_h = NMPC_RT_QCQP_ZERO;
     int lo_known = 0, hi_known = 0, best_known = 0, have_terms = 0, have_bound = -1, soft;
     int n, m, p, ldl, i, k, steps = 0, iterations = 0;
@@ -527,20 +540,52 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 next = lam_max;
             }
         }
+        lam_c = lam;
         lam = next;
         ++steps;
         /* The model's solution at a converged prediction that the safeguards kept: if it
-           is optimal there and h is in the band, no further QP is needed. */
-        if (newton_ok && converged && next == model_next &&
-            model_solution(ws, &lam_qp, ellipsoid->Lq, ldl, p)) {
-            NMPC_RT(matvec)(p, n, ellipsoid->Lq, ldl, ws->trial.z, ws->residual);
-            for (k = 0; k < p; ++k) {
-                ws->residual[k] += ellipsoid->cq[k];
-            }
-            h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
-            if (h <= NMPC_RT_QCQP_ZERO && h >= -tolerance * ellipsoid->r2) {
-                return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations, n, m,
-                              result);
+           is optimal there and h is in the band, no further QP is needed. A constraint that
+           enters on the way joins the model's working set in the factorization at lam_c
+           (qp_hold, no QP) and the model predicts again, at most NMPC_RT_QCQP_HOLDS times
+           in this step. */
+        if (newton_ok && converged && next == model_next) {
+            const nmpc_rt_real *z_c = ws->trial.z;
+            int holds = 0;
+            for (;;) {
+                int entering, entering_side;
+                if (model_solution(ws, &lam_qp, ellipsoid->Lq, ldl, p, z_c, &entering,
+                                   &entering_side)) {
+                    NMPC_RT(matvec)(p, n, ellipsoid->Lq, ldl, ws->trial.z, ws->residual);
+                    for (k = 0; k < p; ++k) {
+                        ws->residual[k] += ellipsoid->cq[k];
+                    }
+                    h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
+                    if (h <= NMPC_RT_QCQP_ZERO && h >= -tolerance * ellipsoid->r2) {
+                        return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations,
+                                      n, m, result);
+                    }
+                    break;
+                }
+                if (entering < 0 || holds >= NMPC_RT_QCQP_HOLDS ||
+                    !NMPC_RT(qp_hold)(&ws->qp, &lam_qp, entering, entering_side, z_c,
+                                      ws->held_z)) {
+                    break;
+                }
+                ++holds;
+                z_c = ws->held_z;
+                NMPC_RT(matvec)(p, n, ellipsoid->Lq, ldl, z_c, ws->residual);
+                for (k = 0; k < p; ++k) {
+                    ws->residual[k] += ellipsoid->cq[k];
+                }
+                model_build(ws, ellipsoid->Lq, ldl, p, n);
+                if (!predict_multiplier(ws, p, lam_c, lo_known ? lo : NMPC_RT_QCQP_ZERO,
+                                        hi_known, hi, rho_t,
+                                        NMPC_RT_LITERAL(0.05) * tolerance * ellipsoid->r2, &next,
+                                        &converged) ||
+                    !converged || !finite_real(next) || (hi_known && !(next < hi))) {
+                    break;
+                }
+                lam = next;
             }
         }
     }

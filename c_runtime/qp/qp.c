@@ -271,6 +271,42 @@ NMPC_RT_NOINLINE static void row_values(const NMPC_RT(qp_problem) *qp, const nmp
 }
 
 /*
+ * Constraint c (side) joins the working set of the current factorization, without a solve
+ * (qp.h qp_hold): Goldfarb-Idnani's full step onto it from z, into z_held, with no drop.
+ */
+int NMPC_RT(qp_hold)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int c, int side,
+                     const nmpc_rt_real *z, nmpc_rt_real *z_held)
+{
+    const int n = qp->n, q = ws->q;
+    nmpc_rt_real dnorm2, d2norm2, t;
+    int k;
+    transformed_normal(ws, qp, c, side, ws->d);
+    dnorm2 = nmpc_rt_dot(n, ws->d, ws->d);
+    d2norm2 = nmpc_rt_dot(n - q, ws->d + q, ws->d + q);
+    if (d2norm2 <= NMPC_RT_QP_DEP_TOL * NMPC_RT_QP_DEP_TOL * dnorm2) {
+        return 0;
+    }
+    for (k = 0; k < q; ++k) {
+        ws->r[k] = ws->d[k];
+    }
+    NMPC_RT(upper_solve)(q, ws->R, NMPC_RT_QP_NMAX, ws->r);
+    t = side_violation(qp, c, side, z) / d2norm2;
+    for (k = 0; k < n; ++k) {
+        ws->step[k] = NMPC_RT_QP_ZERO;
+        z_held[k] = z[k];
+    }
+    for (k = q; k < n; ++k) {
+        nmpc_rt_axpy(n, ws->d[k], ws->Jt + k * NMPC_RT_QP_NMAX, ws->step);
+    }
+    nmpc_rt_axpy(n, t, ws->step, z_held);
+    for (k = 0; k < q; ++k) {
+        ws->u[k] -= t * ws->r[k];
+    }
+    add_constraint(ws, n, c, side, NMPC_RT_SQRT(dnorm2), t);
+    return 1;
+}
+
+/*
  * Goldfarb-Idnani step 1: the most violated inactive constraint (largest violation above
  * its tolerance; the first one on ties, rows before bounds, lower before upper side).
  * Returns its index or -1 if z is feasible; *side and *violation describe it.

@@ -138,6 +138,17 @@ int NMPC_RT(qp_solve_prepared)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
                                NMPC_RT(qp_result) *result);
 
 /*
+ * Internal, for qcqp.c: constraint c (side; inactive) joins the working set of the last
+ * solve in ws, at that solve's Hessian, without a new solve: the full Goldfarb-Idnani step
+ * from z (a point of the current working set) onto it, written to z_held (the
+ * equality-constrained minimizer of the enlarged set), the active multipliers updated and c's
+ * set to the step length; no constraint is dropped, so a multiplier may be negative. Returns
+ * 0 (nothing changed) if c depends on the active normals.
+ */
+int NMPC_RT(qp_hold)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int c, int side,
+                     const nmpc_rt_real *z, nmpc_rt_real *z_held);
+
+/*
  * Internal, for qcqp.c: the solver's step 1 at a point z for the active set of the last
  * solve in ws (same problem rows and bounds): the most violated inactive constraint, or -1.
  */

@@ -121,14 +121,14 @@ def _solver_storage(nz: int, nrows: int, p: int) -> int:
     and a working set (c_runtime/qcqp.h, qp.h) with NMAX = nz, MMAX = nrows, PMAX = p,
     member by member:
         qp_workspace    2 nz^2 + 12 nz + 3 m + 3
-        qcqp_workspace  its qp_workspace + 9 nz + p nz + 2 p^2 + 3 p + 1 + trial and first
+        qcqp_workspace  its qp_workspace + 10 nz + p nz + 2 p^2 + 3 p + 1 + trial and first
                         (qp_results) + first_lam, first_h, first_kept
         qp_result       4 nz + m + 3;  qcqp_result: 5 + a qp_result;  working set: 2 nz + 1
     The controller checks at compile time that they fit (a runtime that grows fails to
     build)."""
     qp_result = 4 * nz + nrows + 3
     qp_workspace = 2 * nz * nz + 12 * nz + 3 * nrows + 3
-    qcqp_workspace = qp_workspace + 9 * nz + p * nz + 2 * p * p + 3 * p + 1 + 2 * qp_result + 3
+    qcqp_workspace = qp_workspace + 10 * nz + p * nz + 2 * p * p + 3 * p + 1 + 2 * qp_result + 3
     return qcqp_workspace + (5 + qp_result) + (2 * nz + 1)
 
 

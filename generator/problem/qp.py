@@ -33,6 +33,8 @@ INF = 1e20  # a bound with |value| >= INF is absent (so are +-inf)
 MACHINE_EPS = float(np.finfo(float).eps)  # NMPC_RT_MACHINE_EPS of nmpc_rt.h
 FEAS_TOL = 256.0 * MACHINE_EPS
 DEP_TOL = 1024.0 * MACHINE_EPS
+# Entering constraints held by the residual model per multiplier step (solve_qcqp).
+HOLDS_PER_STEP = 4
 PD_TOL = 16.0 * MACHINE_EPS
 
 
@@ -582,14 +584,17 @@ class _ResidualModel:
         self.mu = mu
         return lam + mu
 
-    def solution(self, Lq: np.ndarray, factor: _Workspace, trial: QPResult) -> QPResult | None:
-        """The QP solution at lam_c + mu (after a converged prediction) with the active set W
-        of the QP at lam_c held: z = z_c + J2 y, y = -2 mu M'w, and the active multipliers
-        u = u_c + 2 mu R^-1 J1' Lq'w (the KKT system of W: J1'H_c J2 = 0, J1'N = R). None
-        unless it is optimal (u >= 0, no inactive constraint violated)."""
+    def solution(self, Lq: np.ndarray, factor: _Workspace, z_c: np.ndarray
+                 ) -> tuple[QPResult | None, tuple[int, int] | None]:
+        """The QP solution at lam_c + mu (after a converged prediction) with the working set W
+        of the factorization held: z = z_c + J2 y, y = -2 mu M'w, and the active multipliers
+        u = u_c + 2 mu R^-1 J1' Lq'w (the KKT system of W: J1'H_c J2 = 0, J1'N = R). Returns
+        (the solution, None) if it is optimal (u >= 0, no inactive constraint violated), else
+        (None, the most violated inactive constraint and its side, when every u >= 0: the
+        constraint that enters W first), or (None, None)."""
         q, n, m = factor.q, factor.n, factor.m
         two_mu = 2.0 * self.mu
-        z = trial.z.copy()
+        z = z_c.copy()
         y = np.array([-two_mu * _dot_in_order(self.M[:, k], self.w) for k in range(n - q)])
         if factor.inverted:
             for k in range(n - q):
@@ -601,9 +606,10 @@ class _ResidualModel:
         for k in range(q):
             u[k] = factor.u[k] + two_mu * u[k]
             if u[k] < 0.0:
-                return None
-        if factor.most_violated(z)[0] >= 0:
-            return None
+                return None, None
+        entering, side, _ = factor.most_violated(z)
+        if entering >= 0:
+            return None, (entering, side)
         y_rows, y_bounds = np.zeros(m), np.zeros(n)
         for k in range(q):
             c = factor.active_constraint[k]
@@ -612,8 +618,28 @@ class _ResidualModel:
                 y_rows[c] = y
             else:
                 y_bounds[c - m] = y
-        return QPResult(z=z, status=SOLVED, active=trial.active, y_rows=y_rows,
-                        y_bounds=y_bounds, iterations=0)
+        active = WorkingSet(tuple(factor.active_constraint[:q]), tuple(factor.active_side[:q]))
+        return QPResult(z=z, status=SOLVED, active=active, y_rows=y_rows, y_bounds=y_bounds,
+                        iterations=0), None
+
+
+def _hold(factor: _Workspace, z_c: np.ndarray, c: int, side: int) -> np.ndarray | None:
+    """Adds constraint c (side) to the factorization's working set at its own lam (no QP):
+    Goldfarb-Idnani's full step onto it from z_c, without drops (a multiplier may turn
+    negative: the model's solution tests them at the predicted lam). Returns the point of
+    the enlarged working set, or None if c depends on the active normals (qp_hold in C)."""
+    d = factor.transformed_normal(c, side)
+    q = factor.q
+    dnorm2 = _dot(d, d)
+    d2norm2 = _dot(d[q:], d[q:])
+    if d2norm2 <= DEP_TOL * DEP_TOL * dnorm2:
+        return None
+    r = factor.upper_solve(d[:q])
+    t = factor.side_violation(c, side, z_c) / d2norm2
+    z = z_c + t * _matvec_transposed(factor.Jt[q:], d[q:])
+    factor.u[:q] -= t * r
+    factor.add_constraint(d, c, side, np.sqrt(dnorm2), t)
+    return z
 
 
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
@@ -730,18 +756,38 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 nxt = GROWTH * base
             if nxt > lam_max:
                 nxt = lam_max
+        lam_c = lam
         lam = float(nxt)
         steps += 1
         # The model's solution at a converged prediction that the safeguards kept: if it is
-        # optimal there and h is in the band, no further QP is needed.
+        # optimal there and h is in the band, no further QP is needed. A constraint that
+        # enters on the way joins the model's working set in the factorization at lam_c (no
+        # QP) and the model predicts again, at most HOLDS_PER_STEP times in this step.
         if newton_ok and model.converged and nxt == model_next:
-            solution = model.solution(Lq, factor, trial)
-            if solution is not None:
-                residual = _matvec(Lq, solution.z) + cq
-                h = _dot(residual, residual) - r2
-                if 0.0 >= h >= -tolerance * r2:
-                    trial = solution
-                    return finish(SOLVED, trial, lam, h)
+            z_c = trial.z
+            holds = 0
+            while True:
+                solution, entering = model.solution(Lq, factor, z_c)
+                if solution is not None:
+                    residual = _matvec(Lq, solution.z) + cq
+                    h = _dot(residual, residual) - r2
+                    if 0.0 >= h >= -tolerance * r2:
+                        trial = solution
+                        return finish(SOLVED, trial, lam, h)
+                    break
+                if entering is None or holds >= HOLDS_PER_STEP:
+                    break
+                z_c = _hold(factor, z_c, *entering)
+                if z_c is None:
+                    break
+                holds += 1
+                model = _ResidualModel(Lq, factor, _matvec(Lq, z_c) + cq)
+                nxt = model.predict(lam_c, lo if lo_known else 0.0, hi_known, hi, rho_t,
+                                    0.05 * tolerance * r2)
+                if nxt is None or not model.converged or not np.isfinite(nxt) or (
+                        hi_known and not nxt < hi):
+                    break
+                lam = float(nxt)
     if best is not None:
         return finish(INEXACT, best, best_lam, best_h)
     return finish(INEXACT if soft else MAX_ITERATIONS, trial, lam, h)

@@ -19,8 +19,9 @@ back-offs of the state rows and of the terminal set apart, with the terminal set
 the torques of these steps change with it), the QCQP workspace's kept first QP (issue 11:
 <NAME>_SOLVER_STORAGE; the relaxed search after a failed hard one reuses it, the same
 numbers bit for bit) and the hard QP's row extents (issue 11: the constant QP_ROW_END; the QP
-skips the rows' structural zeros, the torques bit for bit unchanged), and status 2's message
-naming its three causes (issue 11).
+skips the rows' structural zeros, the torques bit for bit unchanged), status 2's message
+naming its three causes (issue 11), and the residual model's held entering constraints
+(issue 11: <NAME>_SOLVER_STORAGE; these torques unchanged).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -41,7 +42,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "1488203cb916b5a1430e0353cdaec529ea7cbb92fbb970ef57fba21167bb6692"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "0a9b8ea31444e0d95411d6a2e0fc47b9c39df12565dd4ef67c37b69e68dc6e1f"
+RENDERED_DIGEST = "c7fe4b879ffb2c775a7487a82b7dc253d3527bb0cb3ce3a7cbbff6cf4a36d0f4"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -62,7 +62,7 @@ def objective(problem, z):
     return 0.5 * z @ problem.H @ z + problem.g @ z
 
 
-def assert_qcqp_kkt(problem, Lq, cq, r2, result, tol=1e-9):
+def assert_qcqp_kkt(problem, Lq, cq, r2, result, tol=1e-9, band=TOLERANCE):
     residual = Lq @ result.z + cq
     extra = 2.0 * result.lam * (Lq.T @ residual)
     residuals = kkt_residuals(problem, result.z, result.qp.y_rows, result.qp.y_bounds, extra)
@@ -75,7 +75,7 @@ def assert_qcqp_kkt(problem, Lq, cq, r2, result, tol=1e-9):
     assert h <= 0.0  # feasible
     assert result.lam >= 0.0
     if result.lam > 0.0:
-        assert h >= -TOLERANCE * r2  # active within the band: complementarity
+        assert h >= -band * r2  # active within the band: complementarity
 
 
 @pytest.mark.parametrize("generator", [pytest.param("attitude", marks=pytest.mark.slow), "random"])
@@ -241,3 +241,49 @@ def test_soft_ellipsoid_out_of_reach_gives_the_penalty_solution():
     assert soft.status == qp.PENALIZED and soft.lam == 100.0
     np.testing.assert_allclose(soft.z, [1.0, 0.0], atol=1e-12)  # as close as the box allows
     assert soft.h == pytest.approx(3.0)  # ||(1, 0) - (3, 0)||^2 - 1
+
+
+def test_entering_constraints_held_by_the_model_save_qps(monkeypatch):
+    """Where the residual model's solution is cut by a constraint entering the working set,
+    the model holds it in the factorization it has (qp._hold) and predicts again instead of
+    solving a new QP: the result still satisfies the KKT conditions, has the multiplier of
+    the search without holds (to the band), and took no more QPs, fewer in most cases."""
+    counts = {"qps": 0, "holds": 0}
+    solve_qp, hold = qp._solve_qp, qp._hold
+
+    def counted_solve_qp(*args):
+        counts["qps"] += 1
+        return solve_qp(*args)
+
+    def counted_hold(*args):
+        counts["holds"] += 1
+        return hold(*args)
+
+    monkeypatch.setattr(qp, "_solve_qp", counted_solve_qp)
+    monkeypatch.setattr(qp, "_hold", counted_hold)
+
+    band = 1e-6  # the RTI's band in double (subproblem.QCQP_TOLERANCE)
+    holds_per_step = qp.HOLDS_PER_STEP
+
+    def solve(problem, Lq, cq, r2, holds_per_step):
+        monkeypatch.setattr(qp, "HOLDS_PER_STEP", holds_per_step)
+        counts["qps"] = counts["holds"] = 0
+        result = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=band)
+        return result, counts["qps"], counts["holds"]
+
+    rng = np.random.default_rng(103)
+    held = fewer = 0
+    for k in range(150):
+        problem, Lq, cq, r2 = attitude_qcqp(rng) if k % 2 == 0 else random_qcqp(rng, 15, 20)
+        result, qps, holds = solve(problem, Lq, cq, r2, holds_per_step)
+        if holds == 0 or result.status != qp.SOLVED:
+            continue
+        held += 1
+        assert_qcqp_kkt(problem, Lq, cq, r2, result, band=band)
+        plain, plain_qps, plain_holds = solve(problem, Lq, cq, r2, 0)
+        assert plain.status == qp.SOLVED and plain_holds == 0
+        assert qps <= plain_qps
+        fewer += qps < plain_qps
+        # both in the band h in [-band r2, 0]: the multipliers agree to about the band
+        assert result.lam == pytest.approx(plain.lam, rel=1e-4)
+    assert held >= 10 and fewer >= held // 2

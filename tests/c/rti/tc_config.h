@@ -37,12 +37,12 @@ typedef double tc_real;
 #define TC_MULTIPLIER_STEPS 30
 /* codegen_rti._solver_storage(7, 16, 6) and the layout's size (codegen_rti.workspace_bytes);
    api.c checks at compile time that they suffice */
-#define TC_SOLVER_STORAGE 593
+#define TC_SOLVER_STORAGE 600
 #if TC_SINGLE_PRECISION
-#define TC_NOMINAL_WORKSPACE_BYTES 5344
+#define TC_NOMINAL_WORKSPACE_BYTES 5372
 #define TC_OBSERVER_BYTES 68 /* 2 ints and 15 reals */
 #else
-#define TC_NOMINAL_WORKSPACE_BYTES 10560
+#define TC_NOMINAL_WORKSPACE_BYTES 10616
 #define TC_OBSERVER_BYTES 128
 #endif
 #ifdef TC_DISTURBANCE
