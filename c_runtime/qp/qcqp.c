@@ -582,7 +582,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                                         hi_known, hi, rho_t,
                                         NMPC_RT_LITERAL(0.05) * tolerance * ellipsoid->r2, &next,
                                         &converged) ||
-                    !converged || !finite_real(next) || (hi_known && !(next < hi))) {
+                    !converged || !finite_real(next) || (hi_known && !(next < hi)) ||
+                    next > lam_max) {
                     break;
                 }
                 lam = next;

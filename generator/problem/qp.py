@@ -785,7 +785,7 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 nxt = model.predict(lam_c, lo if lo_known else 0.0, hi_known, hi, rho_t,
                                     0.05 * tolerance * r2)
                 if nxt is None or not model.converged or not np.isfinite(nxt) or (
-                        hi_known and not nxt < hi):
+                        hi_known and not nxt < hi) or nxt > lam_max:
                     break
                 lam = float(nxt)
     if best is not None:
