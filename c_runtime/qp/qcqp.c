@@ -316,6 +316,17 @@ NMPC_RT_NOINLINE static void lam_hessian(NMPC_RT(qcqp_workspace) *ws, const NMPC
     }
 }
 
+/* ws->residual = Lq z + cq */
+static void residual_at(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
+                        int ldl, int n, const nmpc_rt_real *z)
+{
+    int k;
+    NMPC_RT(matvec)(ellipsoid->p, n, ellipsoid->Lq, ldl, z, ws->residual);
+    for (k = 0; k < ellipsoid->p; ++k) {
+        ws->residual[k] += ellipsoid->cq[k];
+    }
+}
+
 static void copy_result(const NMPC_RT(qp_result) *from, int n, int m, NMPC_RT(qp_result) *to)
 {
     int k;
@@ -456,10 +467,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         warm = &ws->trial.active;
 
         /* h(lam) = ||Lq z + cq||^2 - r2 */
-        NMPC_RT(matvec)(p, n, ellipsoid->Lq, ldl, ws->trial.z, ws->residual);
-        for (k = 0; k < p; ++k) {
-            ws->residual[k] += ellipsoid->cq[k];
-        }
+        residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
         rho2 = nmpc_rt_dot(p, ws->residual, ws->residual);
         h = rho2 - ellipsoid->r2;
         if (h <= NMPC_RT_QCQP_ZERO) {
@@ -555,10 +563,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 int entering, entering_side;
                 if (model_solution(ws, &lam_qp, ellipsoid->Lq, ldl, p, z_c, &entering,
                                    &entering_side)) {
-                    NMPC_RT(matvec)(p, n, ellipsoid->Lq, ldl, ws->trial.z, ws->residual);
-                    for (k = 0; k < p; ++k) {
-                        ws->residual[k] += ellipsoid->cq[k];
-                    }
+                    residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
                     h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
                     if (h <= NMPC_RT_QCQP_ZERO && h >= -tolerance * ellipsoid->r2) {
                         return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations,
@@ -573,10 +578,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 }
                 ++holds;
                 z_c = ws->held_z;
-                NMPC_RT(matvec)(p, n, ellipsoid->Lq, ldl, z_c, ws->residual);
-                for (k = 0; k < p; ++k) {
-                    ws->residual[k] += ellipsoid->cq[k];
-                }
+                residual_at(ws, ellipsoid, ldl, n, z_c);
                 model_build(ws, ellipsoid->Lq, ldl, p, n);
                 if (!predict_multiplier(ws, p, lam_c, lo_known ? lo : NMPC_RT_QCQP_ZERO,
                                         hi_known, hi, rho_t,

@@ -284,7 +284,11 @@ def test_relaxed_search_after_a_hard_one_reuses_its_first_qp(precision, c_double
                                                                 [slow.lam, slow.h])):
                 assert np.array_equal(np.asarray(a), np.asarray(b))
         # a relaxed search with a multiplier step left is not answered from the hard one
-        assert c.relaxed_after_hard(problem, Lq, cq, r2, np.inf, 60, 1, tolerance) is None
+        hard = c.solve_qcqp(problem, Lq, cq, r2, warm_start=nearby.qp.active,
+                            lam_start=nearby.lam, max_multiplier_steps=0, tolerance=tolerance)
+        assert c.relaxed_after_hard(problem, Lq, cq, r2, 1e3, 60, 1, tolerance) is None
+        if hard.status not in (qp.SOLVED, qp.INFEASIBLE):  # it kept its first QP
+            assert c.relaxed_after_hard(problem, Lq, cq, r2, 1e3, 60, 0, tolerance) is not None
     assert reused[qp.PENALIZED] >= 5 and reused[qp.INEXACT] >= 20
 
 
