@@ -14,8 +14,9 @@
 #define NMPC_RT_QCQP_GROWTH NMPC_RT_LITERAL(10.0)
 /* Newton steps on the residual model per multiplier step. */
 #define NMPC_RT_QCQP_MODEL_STEPS 20
-/* Entering constraints held by the residual model per multiplier step (qp_hold). */
-#define NMPC_RT_QCQP_HOLDS 4
+/* Working-set changes by the residual model per multiplier step: constraints held (qp_hold)
+   or released (qp_release) in the factorization instead of a new QP. */
+#define NMPC_RT_QCQP_MODEL_CHANGES 4
 /* The model has no slope where s <= SLOPE_TOL trace(K) rho2: K = M M' carries rounding
    errors of about n MACHINE_EPS |M|^2 <= n MACHINE_EPS trace(K), so below that s (and a
    Newton step from it) is rounding noise, e.g. when the active constraints pin Lq z and
@@ -197,19 +198,21 @@ NMPC_RT_NOINLINE static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int 
  * multipliers u = u_c + 2 mu R^-1 J1' Lq'w (from the KKT system of W: J1'H_c J2 = 0,
  * J1'N = R). If it is optimal (u >= 0 and no inactive constraint violated, the solver's own
  * tests), writes it into ws->trial (0 iterations, W as its active set) and returns 1. Else
- * *entering is the most violated inactive constraint (side in *entering_side) when every
- * u >= 0, the one that enters W first, or -1. Without J (see model_build), J2 y = L^-T y
- * by back substitution.
+ * the change of W it needs: *leaving, the active position of the most negative u (the
+ * constraint that leaves W), or when every u >= 0, *entering, the most violated inactive
+ * constraint (side in *entering_side; the one that enters W first); the other is -1.
+ * Without J (see model_build), J2 y = L^-T y by back substitution.
  */
 NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
                           const nmpc_rt_real *Lq, int ldl, int p, const nmpc_rt_real *z_c,
-                          int *entering, int *entering_side)
+                          int *entering, int *entering_side, int *leaving)
 {
     const int n = lam_qp->n, m = lam_qp->m, q = ws->qp.q;
     const nmpc_rt_real two_mu = NMPC_RT_QCQP_TWO * ws->model_mu;
-    nmpc_rt_real violation;
+    nmpc_rt_real violation, most_negative = NMPC_RT_QCQP_ZERO;
     int k, side = NMPC_RT_QP_LOWER;
     *entering = -1;
+    *leaving = -1;
     for (k = 0; k < n; ++k) {
         ws->model_z[k] = z_c[k];
     }
@@ -236,9 +239,13 @@ NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NM
     NMPC_RT(upper_solve)(q, ws->qp.R, NMPC_RT_QP_NMAX, ws->model_u);
     for (k = 0; k < q; ++k) {
         ws->model_u[k] = ws->qp.u[k] + two_mu * ws->model_u[k];
-        if (ws->model_u[k] < NMPC_RT_QCQP_ZERO) {
-            return 0;
+        if (ws->model_u[k] < most_negative) {
+            most_negative = ws->model_u[k];
+            *leaving = k;
         }
+    }
+    if (*leaving >= 0) {
+        return 0;
     }
     *entering = NMPC_RT(qp_most_violated)(&ws->qp, lam_qp, ws->model_z, &side, &violation);
     if (*entering >= 0) {
@@ -554,15 +561,15 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         /* The model's solution at a converged prediction that the safeguards kept: if it
            is optimal there and h is in the band, no further QP is needed. A constraint that
            enters on the way joins the model's working set in the factorization at lam_c
-           (qp_hold, no QP) and the model predicts again, at most NMPC_RT_QCQP_HOLDS times
-           in this step. */
+           (qp_hold), one whose multiplier turns negative leaves it (qp_release; no QP), and
+           the model predicts again, at most NMPC_RT_QCQP_MODEL_CHANGES times in this step. */
         if (newton_ok && converged && next == model_next) {
             const nmpc_rt_real *z_c = ws->trial.z;
-            int holds = 0;
+            int changes = 0;
             for (;;) {
-                int entering, entering_side;
+                int entering, entering_side, leaving;
                 if (model_solution(ws, &lam_qp, ellipsoid->Lq, ldl, p, z_c, &entering,
-                                   &entering_side)) {
+                                   &entering_side, &leaving)) {
                     residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
                     h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
                     if (h <= NMPC_RT_QCQP_ZERO && h >= -tolerance * ellipsoid->r2) {
@@ -571,12 +578,16 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                     }
                     break;
                 }
-                if (entering < 0 || holds >= NMPC_RT_QCQP_HOLDS ||
-                    !NMPC_RT(qp_hold)(&ws->qp, &lam_qp, entering, entering_side, z_c,
-                                      ws->held_z)) {
+                if ((entering < 0 && leaving < 0) || changes >= NMPC_RT_QCQP_MODEL_CHANGES) {
                     break;
                 }
-                ++holds;
+                if (leaving >= 0) {
+                    NMPC_RT(qp_release)(&ws->qp, &lam_qp, leaving, z_c, ws->held_z);
+                } else if (!NMPC_RT(qp_hold)(&ws->qp, &lam_qp, entering, entering_side, z_c,
+                                             ws->held_z)) {
+                    break;
+                }
+                ++changes;
                 z_c = ws->held_z;
                 residual_at(ws, ellipsoid, ldl, n, z_c);
                 model_build(ws, ellipsoid->Lq, ldl, p, n);

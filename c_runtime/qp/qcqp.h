@@ -20,9 +20,10 @@
  * >= 0, no inactive constraint violated: the solver's own tests) and h is in the band, the
  * search ends without another QP. When a constraint enters W on the way (the model's
  * solution violates it), it is held: added to W in the factorization at lam_c by the
- * Goldfarb-Idnani full step onto it (qp_hold, no new factorization), and the model of the
- * enlarged set predicts again, up to NMPC_RT_QCQP_HOLDS times per multiplier step. Most
- * problems need one QP, or two when W changes beyond that.
+ * Goldfarb-Idnani full step onto it (qp_hold, no new factorization); when an active
+ * multiplier turns negative there, its constraint is released (qp_release, the mirror); the
+ * model of the changed set predicts again, up to NMPC_RT_QCQP_MODEL_CHANGES times per
+ * multiplier step. Most problems need one QP, or two when W changes beyond that.
  * A bracket [lo, hi] (h(lo) > 0 >= h(hi)) is kept; a prediction outside it is replaced by
  * its midpoint, and before any feasible point is known, a lam whose model has no slope is
  * doubled (at least to trace(H) / (2 ||Lq||_F^2)) and a prediction grows lam by at most a
@@ -102,7 +103,7 @@ typedef struct {
     nmpc_rt_real model_z[NMPC_RT_QP_NMAX];                  /* z at lam_c + mu (model) */
     nmpc_rt_real model_u[NMPC_RT_QP_NMAX];                  /* active multipliers there */
     nmpc_rt_real model_v[NMPC_RT_QP_NMAX];                  /* Lq'w */
-    nmpc_rt_real held_z[NMPC_RT_QP_NMAX]; /* z_c of a working set enlarged by qp_hold */
+    nmpc_rt_real held_z[NMPC_RT_QP_NMAX]; /* z_c of a set changed by qp_hold, qp_release */
     NMPC_RT(qp_result) trial; /* the QP at the current lam (the smallest feasible lam's
                                  QP so far is kept in the caller's result->qp) */
     NMPC_RT(qp_result) first; /* a hard search's QP at lam_start, kept once it goes on */

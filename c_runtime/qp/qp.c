@@ -307,6 +307,38 @@ int NMPC_RT(qp_hold)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, i
 }
 
 /*
+ * The active constraint at position l leaves the working set of the current factorization,
+ * without a solve (qp.h qp_release): the mirror of qp_hold, from the point z of the current
+ * set to the equality-constrained minimizer of the reduced one, into z_released.
+ */
+void NMPC_RT(qp_release)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int l,
+                         const nmpc_rt_real *z, nmpc_rt_real *z_released)
+{
+    const int n = qp->n;
+    const int c = ws->active_constraint[l], side = ws->active_side[l];
+    const nmpc_rt_real u_l = ws->u[l];
+    int k, q;
+    drop_constraint(ws, n, l);
+    q = ws->q;
+    transformed_normal(ws, qp, c, side, ws->d);
+    for (k = 0; k < q; ++k) {
+        ws->r[k] = ws->d[k];
+    }
+    NMPC_RT(upper_solve)(q, ws->R, NMPC_RT_QP_NMAX, ws->r);
+    for (k = 0; k < q; ++k) {
+        ws->u[k] += u_l * ws->r[k];
+    }
+    for (k = 0; k < n; ++k) {
+        ws->step[k] = NMPC_RT_QP_ZERO;
+        z_released[k] = z[k];
+    }
+    for (k = q; k < n; ++k) {
+        nmpc_rt_axpy(n, ws->d[k], ws->Jt + k * NMPC_RT_QP_NMAX, ws->step);
+    }
+    nmpc_rt_axpy(n, -u_l, ws->step, z_released);
+}
+
+/*
  * Goldfarb-Idnani step 1: the most violated inactive constraint (largest violation above
  * its tolerance; the first one on ties, rows before bounds, lower before upper side).
  * Returns its index or -1 if z is feasible; *side and *violation describe it.

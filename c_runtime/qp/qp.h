@@ -149,6 +149,18 @@ int NMPC_RT(qp_hold)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, i
                      const nmpc_rt_real *z, nmpc_rt_real *z_held);
 
 /*
+ * Internal, for qcqp.c: the active constraint at position l leaves the working set of the
+ * last solve in ws, at that solve's Hessian, without a new solve (the mirror of qp_hold): its
+ * column leaves the factors (Goldfarb-Idnani's drop), z (the equality-constrained minimizer
+ * of the current set, multipliers u) moves to that of the reduced set,
+ * z - u_l J2 J2' n_l, written to z_released (which may be z), and the remaining multipliers
+ * to u + u_l R^-1 J1' n_l (J, R after the drop; n_l the constraint's normal on its side).
+ * They may be negative, and the point may violate the constraint that left.
+ */
+void NMPC_RT(qp_release)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int l,
+                         const nmpc_rt_real *z, nmpc_rt_real *z_released);
+
+/*
  * Internal, for qcqp.c: the solver's step 1 at a point z for the active set of the last
  * solve in ws (same problem rows and bounds): the most violated inactive constraint, or -1.
  */

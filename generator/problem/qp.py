@@ -33,8 +33,10 @@ INF = 1e20  # a bound with |value| >= INF is absent (so are +-inf)
 MACHINE_EPS = float(np.finfo(float).eps)  # NMPC_RT_MACHINE_EPS of nmpc_rt.h
 FEAS_TOL = 256.0 * MACHINE_EPS
 DEP_TOL = 1024.0 * MACHINE_EPS
-# Entering constraints held by the residual model per multiplier step (solve_qcqp).
-HOLDS_PER_STEP = 4
+# Working-set changes by the residual model per multiplier step (solve_qcqp): constraints
+# held (_hold) or released (_release) in the factorization instead of a new QP.
+MODEL_CHANGES_PER_STEP = 4
+ENTER, LEAVE = 0, 1  # the kinds of those changes (_ResidualModel.solution)
 PD_TOL = 16.0 * MACHINE_EPS
 
 
@@ -590,8 +592,9 @@ class _ResidualModel:
         of the factorization held: z = z_c + J2 y, y = -2 mu M'w, and the active multipliers
         u = u_c + 2 mu R^-1 J1' Lq'w (the KKT system of W: J1'H_c J2 = 0, J1'N = R). Returns
         (the solution, None) if it is optimal (u >= 0, no inactive constraint violated), else
-        (None, the most violated inactive constraint and its side, when every u >= 0: the
-        constraint that enters W first), or (None, None)."""
+        (None, the change of W it needs): (LEAVE, k, 0) for the active position k of the most
+        negative multiplier, or, when every u >= 0, (ENTER, c, side) for the most violated
+        inactive constraint; (None, None) if neither (not reached: one of them fails)."""
         q, n, m = factor.q, factor.n, factor.m
         two_mu = 2.0 * self.mu
         z = z_c.copy()
@@ -603,13 +606,16 @@ class _ResidualModel:
             z = z + _lower_transposed_solve(factor.L, y)
         v = _matvec_transposed(Lq, self.w)
         u = factor.upper_solve(_matvec(factor.Jt[:q], v))
+        most_negative, leaving = 0.0, -1
         for k in range(q):
             u[k] = factor.u[k] + two_mu * u[k]
-            if u[k] < 0.0:
-                return None, None
+            if u[k] < most_negative:
+                most_negative, leaving = u[k], k
+        if leaving >= 0:
+            return None, (LEAVE, leaving, 0)
         entering, side, _ = factor.most_violated(z)
         if entering >= 0:
-            return None, (entering, side)
+            return None, (ENTER, entering, side)
         y_rows, y_bounds = np.zeros(m), np.zeros(n)
         for k in range(q):
             c = factor.active_constraint[k]
@@ -640,6 +646,19 @@ def _hold(factor: _Workspace, z_c: np.ndarray, c: int, side: int) -> np.ndarray 
     factor.u[:q] -= t * r
     factor.add_constraint(d, c, side, np.sqrt(dnorm2), t)
     return z
+
+
+def _release(factor: _Workspace, z_c: np.ndarray, l: int) -> np.ndarray:
+    """Drops the active constraint at position l from the factorization's working set at its
+    own lam (no QP), the mirror of _hold: the equality-constrained minimizer of the reduced
+    set is z_c - u_l J2 J2' n_l and its multipliers u + u_l R^-1 J1' n_l (J, R after the
+    drop; n_l is c's normal on its side). Returns that point (qp_release in C)."""
+    c, side, u_l = factor.active_constraint[l], factor.active_side[l], float(factor.u[l])
+    factor.drop_constraint(l)
+    d = factor.transformed_normal(c, side)
+    q = factor.q
+    factor.u[:q] += u_l * factor.upper_solve(d[:q])
+    return z_c + (-u_l) * _matvec_transposed(factor.Jt[q:], d[q:])
 
 
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
@@ -761,13 +780,14 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
         steps += 1
         # The model's solution at a converged prediction that the safeguards kept: if it is
         # optimal there and h is in the band, no further QP is needed. A constraint that
-        # enters on the way joins the model's working set in the factorization at lam_c (no
-        # QP) and the model predicts again, at most HOLDS_PER_STEP times in this step.
+        # enters on the way joins the model's working set in the factorization at lam_c, one
+        # whose multiplier turns negative leaves it (no QP), and the model predicts again, at
+        # most MODEL_CHANGES_PER_STEP times in this step.
         if newton_ok and model.converged and nxt == model_next:
             z_c = trial.z
-            holds = 0
+            changes = 0
             while True:
-                solution, entering = model.solution(Lq, factor, z_c)
+                solution, change = model.solution(Lq, factor, z_c)
                 if solution is not None:
                     residual = _matvec(Lq, solution.z) + cq
                     h = _dot(residual, residual) - r2
@@ -775,12 +795,13 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                         trial = solution
                         return finish(SOLVED, trial, lam, h)
                     break
-                if entering is None or holds >= HOLDS_PER_STEP:
+                if change is None or changes >= MODEL_CHANGES_PER_STEP:
                     break
-                z_c = _hold(factor, z_c, *entering)
+                kind, c, side = change
+                z_c = _release(factor, z_c, c) if kind == LEAVE else _hold(factor, z_c, c, side)
                 if z_c is None:
                     break
-                holds += 1
+                changes += 1
                 model = _ResidualModel(Lq, factor, _matvec(Lq, z_c) + cq)
                 nxt = model.predict(lam_c, lo if lo_known else 0.0, hi_known, hi, rho_t,
                                     0.05 * tolerance * r2)

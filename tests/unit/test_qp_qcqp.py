@@ -243,47 +243,51 @@ def test_soft_ellipsoid_out_of_reach_gives_the_penalty_solution():
     assert soft.h == pytest.approx(3.0)  # ||(1, 0) - (3, 0)||^2 - 1
 
 
-def test_entering_constraints_held_by_the_model_save_qps(monkeypatch):
+def test_working_set_changes_by_the_model_save_qps(monkeypatch):
     """Where the residual model's solution is cut by a constraint entering the working set,
-    the model holds it in the factorization it has (qp._hold) and predicts again instead of
-    solving a new QP: the result still satisfies the KKT conditions, has the multiplier of
-    the search without holds (to the band), and took no more QPs, fewer in most cases."""
-    counts = {"qps": 0, "holds": 0}
-    solve_qp, hold = qp._solve_qp, qp._hold
+    or needs an active one to leave it (its multiplier turns negative), the model holds
+    (qp._hold) or releases (qp._release) it in the factorization it has and predicts again
+    instead of solving a new QP: the result still satisfies the KKT conditions, has the
+    multiplier of the search without changes (to the band), and took no more QPs, fewer in
+    most cases."""
+    counts = {"qps": 0, "holds": 0, "releases": 0}
+    solve_qp, hold, release = qp._solve_qp, qp._hold, qp._release
 
-    def counted_solve_qp(*args):
-        counts["qps"] += 1
-        return solve_qp(*args)
+    def counted(key, function):
+        def call(*args):
+            counts[key] += 1
+            return function(*args)
+        return call
 
-    def counted_hold(*args):
-        counts["holds"] += 1
-        return hold(*args)
-
-    monkeypatch.setattr(qp, "_solve_qp", counted_solve_qp)
-    monkeypatch.setattr(qp, "_hold", counted_hold)
+    monkeypatch.setattr(qp, "_solve_qp", counted("qps", solve_qp))
+    monkeypatch.setattr(qp, "_hold", counted("holds", hold))
+    monkeypatch.setattr(qp, "_release", counted("releases", release))
 
     band = 1e-6  # the RTI's band in double (subproblem.QCQP_TOLERANCE)
-    holds_per_step = qp.HOLDS_PER_STEP
+    changes_per_step = qp.MODEL_CHANGES_PER_STEP
 
-    def solve(problem, Lq, cq, r2, holds_per_step):
-        monkeypatch.setattr(qp, "HOLDS_PER_STEP", holds_per_step)
-        counts["qps"] = counts["holds"] = 0
+    def solve(problem, Lq, cq, r2, changes_per_step):
+        monkeypatch.setattr(qp, "MODEL_CHANGES_PER_STEP", changes_per_step)
+        for key in counts:
+            counts[key] = 0
         result = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=band)
-        return result, counts["qps"], counts["holds"]
+        return result, dict(counts)
 
     rng = np.random.default_rng(103)
-    held = fewer = 0
+    changed = held = released = fewer = 0
     for k in range(150):
         problem, Lq, cq, r2 = attitude_qcqp(rng) if k % 2 == 0 else random_qcqp(rng, 15, 20)
-        result, qps, holds = solve(problem, Lq, cq, r2, holds_per_step)
-        if holds == 0 or result.status != qp.SOLVED:
+        result, used = solve(problem, Lq, cq, r2, changes_per_step)
+        if used["holds"] + used["releases"] == 0 or result.status != qp.SOLVED:
             continue
-        held += 1
+        changed += 1
+        held += used["holds"] > 0
+        released += used["releases"] > 0
         assert_qcqp_kkt(problem, Lq, cq, r2, result, band=band)
-        plain, plain_qps, plain_holds = solve(problem, Lq, cq, r2, 0)
-        assert plain.status == qp.SOLVED and plain_holds == 0
-        assert qps <= plain_qps
-        fewer += qps < plain_qps
+        plain, plain_used = solve(problem, Lq, cq, r2, 0)
+        assert plain.status == qp.SOLVED and plain_used["holds"] + plain_used["releases"] == 0
+        assert used["qps"] <= plain_used["qps"]
+        fewer += used["qps"] < plain_used["qps"]
         # both in the band h in [-band r2, 0]: the multipliers agree to about the band
         assert result.lam == pytest.approx(plain.lam, rel=1e-4)
-    assert held >= 10 and fewer >= held // 2
+    assert held >= 10 and released >= 10 and fewer >= changed // 2
