@@ -83,12 +83,26 @@ NMPC_RT_NOINLINE static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_
  * When the QP never formed J (ws->qp.inverted = 0: no constraint entered, q = 0), J2 = J =
  * L^-T with L in ws->qp.Jt, and M' = L^-1 Lq' comes from p forward substitutions.
  */
+/* K = M M' from the r columns of M. */
+static void model_gram(NMPC_RT(qcqp_workspace) *ws, int p, int r)
+{
+    int a, b;
+    for (a = 0; a < p; ++a) {
+        for (b = 0; b <= a; ++b) {
+            const nmpc_rt_real k = nmpc_rt_dot(r, ws->M + a * NMPC_RT_QP_NMAX,
+                                               ws->M + b * NMPC_RT_QP_NMAX);
+            ws->K[a * NMPC_RT_QCQP_PMAX + b] = k;
+            ws->K[b * NMPC_RT_QCQP_PMAX + a] = k;
+        }
+    }
+}
+
 NMPC_RT_NOINLINE static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int ldl, int p,
                         int n)
 {
     const int q = ws->qp.q;
     const int r = n - q;
-    int a, b, k;
+    int a, k;
     for (a = 0; a < p; ++a) {
         nmpc_rt_real *row = ws->M + a * NMPC_RT_QP_NMAX;
         if (ws->qp.inverted) {
@@ -101,14 +115,41 @@ NMPC_RT_NOINLINE static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc
             NMPC_RT(lower_solve)(n, ws->qp.Jt, NMPC_RT_QP_NMAX, row);
         }
     }
+    model_gram(ws, p, r);
+}
+
+/*
+ * The model after a change of W in its factorization, without forming M = Lq J2 again: J2's
+ * columns change by one. qp_hold rotated M's columns with J2's (the companion), and its
+ * column 0 now belongs to the new J1: M loses it. qp_release moved row q of Jt (q after the
+ * drop) from J1 to J2: M gains Lq times it as its column 0.
+ */
+NMPC_RT_NOINLINE static void model_after_hold(NMPC_RT(qcqp_workspace) *ws, int p, int n)
+{
+    const int r = n - ws->qp.q;
+    int a, k;
     for (a = 0; a < p; ++a) {
-        for (b = 0; b <= a; ++b) {
-            const nmpc_rt_real k = nmpc_rt_dot(r, ws->M + a * NMPC_RT_QP_NMAX,
-                                               ws->M + b * NMPC_RT_QP_NMAX);
-            ws->K[a * NMPC_RT_QCQP_PMAX + b] = k;
-            ws->K[b * NMPC_RT_QCQP_PMAX + a] = k;
+        nmpc_rt_real *row = ws->M + a * NMPC_RT_QP_NMAX;
+        for (k = 0; k < r; ++k) {
+            row[k] = row[k + 1];
         }
     }
+    model_gram(ws, p, r);
+}
+
+NMPC_RT_NOINLINE static void model_after_release(NMPC_RT(qcqp_workspace) *ws,
+                                                 const nmpc_rt_real *Lq, int ldl, int p, int n)
+{
+    const int q = ws->qp.q, r = n - q;
+    int a, k;
+    for (a = 0; a < p; ++a) {
+        nmpc_rt_real *row = ws->M + a * NMPC_RT_QP_NMAX;
+        for (k = r - 1; k > 0; --k) {
+            row[k] = row[k - 1];
+        }
+        row[0] = nmpc_rt_dot(n, ws->qp.Jt + q * NMPC_RT_QP_NMAX, Lq + a * ldl);
+    }
+    model_gram(ws, p, r);
 }
 
 static int model_eval(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real mu, nmpc_rt_real *rho2,
@@ -116,6 +157,15 @@ static int model_eval(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real mu, nmpc_
 {
     const nmpc_rt_real two_mu = NMPC_RT_QCQP_TWO * mu;
     int a, b;
+    for (a = 0; a < p; ++a) {
+        ws->model_w[a] = ws->residual[a];
+    }
+    if (mu == NMPC_RT_QCQP_ZERO) { /* I + 2 mu K = I: w = e and t = K e, without a factor */
+        NMPC_RT(matvec)(p, p, ws->K, NMPC_RT_QCQP_PMAX, ws->model_w, ws->model_t);
+        *rho2 = nmpc_rt_dot(p, ws->model_w, ws->model_w);
+        *s = nmpc_rt_dot(p, ws->model_w, ws->model_t);
+        return 1;
+    }
     for (a = 0; a < p; ++a) {
         for (b = 0; b <= a; ++b) {
             ws->model_factor[a * NMPC_RT_QCQP_PMAX + b] =
@@ -125,9 +175,6 @@ static int model_eval(NMPC_RT(qcqp_workspace) *ws, int p, nmpc_rt_real mu, nmpc_
     }
     if (NMPC_RT(cholesky)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, NMPC_RT_QP_PD_TOL) != 0) {
         return 0;
-    }
-    for (a = 0; a < p; ++a) {
-        ws->model_w[a] = ws->residual[a];
     }
     NMPC_RT(lower_solve)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, ws->model_w);
     NMPC_RT(lower_transposed_solve)(p, ws->model_factor, NMPC_RT_QCQP_PMAX, ws->model_w);
@@ -583,14 +630,16 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 }
                 if (leaving >= 0) {
                     NMPC_RT(qp_release)(&ws->qp, &lam_qp, leaving, z_c, ws->held_z);
-                } else if (!NMPC_RT(qp_hold)(&ws->qp, &lam_qp, entering, entering_side, z_c,
-                                             ws->held_z)) {
+                    model_after_release(ws, ellipsoid->Lq, ldl, p, n);
+                } else if (NMPC_RT(qp_hold)(&ws->qp, &lam_qp, entering, entering_side, z_c,
+                                            ws->held_z, ws->M, NMPC_RT_QP_NMAX, p)) {
+                    model_after_hold(ws, p, n);
+                } else {
                     break;
                 }
                 ++changes;
                 z_c = ws->held_z;
                 residual_at(ws, ellipsoid, ldl, n, z_c);
-                model_build(ws, ellipsoid->Lq, ldl, p, n);
                 if (!predict_multiplier(ws, p, lam_c, lo_known ? lo : NMPC_RT_QCQP_ZERO,
                                         hi_known, hi, rho_t,
                                         NMPC_RT_LITERAL(0.05) * tolerance * ellipsoid->r2, &next,

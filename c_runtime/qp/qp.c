@@ -105,14 +105,17 @@ static void transformed_normal(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
 /*
  * Adds the constraint whose transformed normal is d = J'n_p (Goldfarb-Idnani's update of
  * J and R): Givens rotations from the bottom zero d[q+1..n-1] (applied to the rows of Jt),
- * then column q of R is d[0..q].
+ * then column q of R is d[0..q]. A companion (rows x n - q, leading dimension ldc; 0 for
+ * none) has a column per row q..n-1 of Jt, a linear function of it (column k - q for row
+ * k), and is rotated with them.
  */
 static void add_constraint(NMPC_RT(qp_workspace) *ws, int n, int c, int side,
-                           nmpc_rt_real normal_norm, nmpc_rt_real multiplier)
+                           nmpc_rt_real normal_norm, nmpc_rt_real multiplier,
+                           nmpc_rt_real *companion, int ldc, int rows)
 {
     nmpc_rt_real *d = ws->d;
     const int q = ws->q;
-    int k;
+    int k, a;
     for (k = n - 1; k > q; --k) {
         if (d[k] != NMPC_RT_QP_ZERO) {
             const nmpc_rt_real h = NMPC_RT_SQRT(d[k - 1] * d[k - 1] + d[k] * d[k]);
@@ -122,6 +125,13 @@ static void add_constraint(NMPC_RT(qp_workspace) *ws, int n, int c, int side,
             d[k] = NMPC_RT_QP_ZERO;
             nmpc_rt_rotate(n, cs, sn, ws->Jt + (k - 1) * NMPC_RT_QP_NMAX,
                            ws->Jt + k * NMPC_RT_QP_NMAX);
+            for (a = 0; a < rows; ++a) {
+                nmpc_rt_real *row = companion + a * ldc + (k - 1 - q);
+                const nmpc_rt_real x = row[0];
+                const nmpc_rt_real y = row[1];
+                row[0] = cs * x + sn * y;
+                row[1] = cs * y - sn * x;
+            }
         }
     }
     for (k = 0; k <= q; ++k) {
@@ -215,7 +225,7 @@ static int warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
         if (d2norm2 <= NMPC_RT_QP_DEP_TOL * NMPC_RT_QP_DEP_TOL * dnorm2) {
             continue;
         }
-        add_constraint(ws, n, c, side, NMPC_RT_SQRT(dnorm2), NMPC_RT_QP_ZERO);
+        add_constraint(ws, n, c, side, NMPC_RT_SQRT(dnorm2), NMPC_RT_QP_ZERO, 0, 0, 0);
     }
     for (;;) {
         int l = -1;
@@ -275,7 +285,8 @@ NMPC_RT_NOINLINE static void row_values(const NMPC_RT(qp_problem) *qp, const nmp
  * (qp.h qp_hold): Goldfarb-Idnani's full step onto it from z, into z_held, with no drop.
  */
 int NMPC_RT(qp_hold)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int c, int side,
-                     const nmpc_rt_real *z, nmpc_rt_real *z_held)
+                     const nmpc_rt_real *z, nmpc_rt_real *z_held, nmpc_rt_real *companion,
+                     int ldc, int rows)
 {
     const int n = qp->n, q = ws->q;
     nmpc_rt_real dnorm2, d2norm2, t;
@@ -302,7 +313,7 @@ int NMPC_RT(qp_hold)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, i
     for (k = 0; k < q; ++k) {
         ws->u[k] -= t * ws->r[k];
     }
-    add_constraint(ws, n, c, side, NMPC_RT_SQRT(dnorm2), t);
+    add_constraint(ws, n, c, side, NMPC_RT_SQRT(dnorm2), t, companion, ldc, rows);
     return 1;
 }
 
@@ -627,7 +638,7 @@ static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
             ++iterations;
             if (full) {
                 /* full step: p joins the active set, back to step 1. */
-                add_constraint(ws, n, p, side, dnorm, u_plus);
+                add_constraint(ws, n, p, side, dnorm, u_plus, 0, 0, 0);
                 break;
             }
             /* partial step: drop l, p stays violated by the rest. */

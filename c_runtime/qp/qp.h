@@ -143,10 +143,15 @@ int NMPC_RT(qp_solve_prepared)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
  * from z (a point of the current working set) onto it, written to z_held (the
  * equality-constrained minimizer of the enlarged set), the active multipliers updated and c's
  * set to the step length; no constraint is dropped, so a multiplier may be negative. Returns
- * 0 (nothing changed) if c depends on the active normals.
+ * 0 (nothing changed) if c depends on the active normals. companion (rows x n - q, leading
+ * dimension ldc; 0 with rows = 0 for none): a matrix whose column k - q is a linear function
+ * of row k of ws->Jt, for k = q..n-1 (q before the hold); its columns are rotated with those
+ * rows, so that after the hold column k - q belongs to row k again (column 0 to the new
+ * J1 row q).
  */
 int NMPC_RT(qp_hold)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int c, int side,
-                     const nmpc_rt_real *z, nmpc_rt_real *z_held);
+                     const nmpc_rt_real *z, nmpc_rt_real *z_held, nmpc_rt_real *companion,
+                     int ldc, int rows);
 
 /*
  * Internal, for qcqp.c: the active constraint at position l leaves the working set of the

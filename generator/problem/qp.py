@@ -223,9 +223,10 @@ class _Workspace:
 
     # -- Goldfarb-Idnani updates of J and R --------------------------------------------------
     def add_constraint(self, d: np.ndarray, c: int, side: int, normal_norm: float,
-                       multiplier: float) -> None:
+                       multiplier: float, companion: np.ndarray | None = None) -> None:
         """Givens rotations from the bottom zero d[q+1:], applied to the rows of Jt; then
-        column q of R is d[:q+1]."""
+        column q of R is d[:q+1]. A companion (rows x n - q: column k - q a linear function of
+        row k of Jt) is rotated with them."""
         q, Jt = self.q, self.Jt
         for k in range(self.n - 1, q, -1):
             if d[k] != 0.0:
@@ -235,6 +236,10 @@ class _Workspace:
                 x, y = Jt[k - 1].copy(), Jt[k].copy()
                 Jt[k - 1] = cs * x + sn * y
                 Jt[k] = cs * y - sn * x
+                if companion is not None:
+                    x, y = companion[:, k - 1 - q].copy(), companion[:, k - q].copy()
+                    companion[:, k - 1 - q] = cs * x + sn * y
+                    companion[:, k - q] = cs * y - sn * x
         self.R[:q + 1, q] = d[:q + 1]
         self.active_constraint[q] = c
         self.active_side[q] = side
@@ -528,16 +533,40 @@ class _ResidualModel:
         for a in range(p):
             M[a] = (_matvec(factor.Jt[q:], Lq[a]) if factor.inverted
                     else _lower_solve(factor.L, Lq[a]))
+        self.M = M
+        self._gram()
+
+    def _gram(self) -> None:
+        """K = M M'."""
+        p, M = self.p, self.M
         K = np.zeros((p, p))
         for a in range(p):
             for b in range(a + 1):
                 K[a, b] = K[b, a] = _dot(M[a], M[b])
         self.K = K
-        self.M = M
+
+    def held(self, residual: np.ndarray) -> None:
+        """The model after _hold, which rotated M's columns with J2's (its companion): column
+        0 now belongs to the new J1 and leaves M. residual: e at the held point."""
+        self.M = self.M[:, 1:].copy()
+        self.e = residual
+        self._gram()
+
+    def released(self, Lq: np.ndarray, factor: _Workspace, residual: np.ndarray) -> None:
+        """The model after _release, which moved row q of Jt (q after the drop) from J1 to J2:
+        M gains Lq times it as its column 0. residual: e at the released point."""
+        q = factor.q
+        column = np.array([_matvec(factor.Jt[q:q + 1], Lq[a])[0] for a in range(self.p)])
+        self.M = np.hstack((column[:, None], self.M))
+        self.e = residual
+        self._gram()
 
     def eval(self, mu: float) -> tuple[float, float] | None:
         """(rho2, s): rho2 = ||w||^2, w = (I + 2 mu K)^-1 e, s = w'(I + 2 mu K)^-1 K w
         (d rho2/d mu = -4 s); None if I + 2 mu K is not positive definite."""
+        if mu == 0.0:  # I + 2 mu K = I: w = e and t = K e, without a factor
+            self.w = self.e.copy()
+            return _dot(self.w, self.w), _dot(self.w, _matvec(self.K, self.w))
         L = _cholesky(np.eye(self.p) + (2.0 * mu) * self.K)
         if L is None:
             return None
@@ -629,11 +658,13 @@ class _ResidualModel:
                         iterations=0), None
 
 
-def _hold(factor: _Workspace, z_c: np.ndarray, c: int, side: int) -> np.ndarray | None:
+def _hold(factor: _Workspace, z_c: np.ndarray, c: int, side: int,
+          companion: np.ndarray | None = None) -> np.ndarray | None:
     """Adds constraint c (side) to the factorization's working set at its own lam (no QP):
     Goldfarb-Idnani's full step onto it from z_c, without drops (a multiplier may turn
     negative: the model's solution tests them at the predicted lam). Returns the point of
-    the enlarged working set, or None if c depends on the active normals (qp_hold in C)."""
+    the enlarged working set, or None if c depends on the active normals (qp_hold in C).
+    companion: rotated with J2's columns (add_constraint)."""
     d = factor.transformed_normal(c, side)
     q = factor.q
     dnorm2 = _dot(d, d)
@@ -644,7 +675,7 @@ def _hold(factor: _Workspace, z_c: np.ndarray, c: int, side: int) -> np.ndarray 
     t = factor.side_violation(c, side, z_c) / d2norm2
     z = z_c + t * _matvec_transposed(factor.Jt[q:], d[q:])
     factor.u[:q] -= t * r
-    factor.add_constraint(d, c, side, np.sqrt(dnorm2), t)
+    factor.add_constraint(d, c, side, np.sqrt(dnorm2), t, companion)
     return z
 
 
@@ -798,11 +829,15 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 if change is None or changes >= MODEL_CHANGES_PER_STEP:
                     break
                 kind, c, side = change
-                z_c = _release(factor, z_c, c) if kind == LEAVE else _hold(factor, z_c, c, side)
-                if z_c is None:
-                    break
+                if kind == LEAVE:
+                    z_c = _release(factor, z_c, c)
+                    model.released(Lq, factor, _matvec(Lq, z_c) + cq)
+                else:
+                    z_c = _hold(factor, z_c, c, side, model.M)
+                    if z_c is None:
+                        break
+                    model.held(_matvec(Lq, z_c) + cq)
                 changes += 1
-                model = _ResidualModel(Lq, factor, _matvec(Lq, z_c) + cq)
                 nxt = model.predict(lam_c, lo if lo_known else 0.0, hi_known, hi, rho_t,
                                     0.05 * tolerance * r2)
                 if nxt is None or not model.converged or not np.isfinite(nxt) or (
