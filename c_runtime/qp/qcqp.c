@@ -72,17 +72,6 @@ NMPC_RT_NOINLINE static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_
     return 1;
 }
 
-/*
- * The residual model of the current QP's active set: with the active constraints held and
- * lam = lam_c + mu, the QP solution is z(mu) = z_c + J2 y(mu) (J2: rows q..n-1 of Jt, with
- * J2' H_lam_c J2 = I), and its residual is Lq z(mu) + cq = (I + 2 mu K)^-1 e, where
- * e = Lq z_c + cq and K = M M', M = Lq J2 (p x p, so the model costs O(p^3) per mu).
- * model_build forms M and K; model_eval gives rho2 = ||w||^2, w = (I + 2 mu K)^-1 e, and
- * s = w'(I + 2 mu K)^-1 K w, so that d rho2 / d mu = -4 s. Returns 0 if I + 2 mu K is not
- * positive definite.
- * When the QP never formed J (ws->qp.inverted = 0: no constraint entered, q = 0), J2 = J =
- * L^-T with L in ws->qp.Jt, and M' = L^-1 Lq' comes from p forward substitutions.
- */
 /* K = M M' from the r columns of M. */
 static void model_gram(NMPC_RT(qcqp_workspace) *ws, int p, int r)
 {
@@ -97,6 +86,17 @@ static void model_gram(NMPC_RT(qcqp_workspace) *ws, int p, int r)
     }
 }
 
+/*
+ * The residual model of the current QP's active set: with the active constraints held and
+ * lam = lam_c + mu, the QP solution is z(mu) = z_c + J2 y(mu) (J2: rows q..n-1 of Jt, with
+ * J2' H_lam_c J2 = I), and its residual is Lq z(mu) + cq = (I + 2 mu K)^-1 e, where
+ * e = Lq z_c + cq and K = M M', M = Lq J2 (p x p, so the model costs O(p^3) per mu).
+ * model_build forms M and K; model_eval gives rho2 = ||w||^2, w = (I + 2 mu K)^-1 e, and
+ * s = w'(I + 2 mu K)^-1 K w, so that d rho2 / d mu = -4 s. Returns 0 if I + 2 mu K is not
+ * positive definite.
+ * When the QP never formed J (ws->qp.inverted = 0: no constraint entered, q = 0), J2 = J =
+ * L^-T with L in ws->qp.Jt, and M' = L^-1 Lq' comes from p forward substitutions.
+ */
 NMPC_RT_NOINLINE static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int ldl, int p,
                         int n)
 {
@@ -245,9 +245,10 @@ NMPC_RT_NOINLINE static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int 
  * multipliers u = u_c + 2 mu R^-1 J1' Lq'w (from the KKT system of W: J1'H_c J2 = 0,
  * J1'N = R). If it is optimal (u >= 0 and no inactive constraint violated, the solver's own
  * tests), writes it into ws->trial (0 iterations, W as its active set) and returns 1. Else
- * the change of W it needs: *leaving, the active position of the most negative u (the
- * constraint that leaves W), or when every u >= 0, *entering, the most violated inactive
- * constraint (side in *entering_side; the one that enters W first); the other is -1.
+ * returns 0 with the change of W it needs: *leaving, the active position of the most
+ * negative u (the constraint that leaves W), or when every u >= 0, *entering, the most
+ * violated inactive constraint (side in *entering_side; the one that enters W first); the
+ * other is -1.
  * Without J (see model_build), J2 y = L^-T y by back substitution.
  */
 NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
@@ -625,7 +626,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                     }
                     break;
                 }
-                if ((entering < 0 && leaving < 0) || changes >= NMPC_RT_QCQP_MODEL_CHANGES) {
+                if (changes >= NMPC_RT_QCQP_MODEL_CHANGES) {
                     break;
                 }
                 if (leaving >= 0) {

@@ -623,7 +623,7 @@ class _ResidualModel:
         (the solution, None) if it is optimal (u >= 0, no inactive constraint violated), else
         (None, the change of W it needs): (LEAVE, k, 0) for the active position k of the most
         negative multiplier, or, when every u >= 0, (ENTER, c, side) for the most violated
-        inactive constraint; (None, None) if neither (not reached: one of them fails)."""
+        inactive constraint."""
         q, n, m = factor.q, factor.n, factor.m
         two_mu = 2.0 * self.mu
         z = z_c.copy()
@@ -826,7 +826,7 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                         trial = solution
                         return finish(SOLVED, trial, lam, h)
                     break
-                if change is None or changes >= MODEL_CHANGES_PER_STEP:
+                if changes >= MODEL_CHANGES_PER_STEP:
                     break
                 kind, c, side = change
                 if kind == LEAVE:
