@@ -239,6 +239,30 @@ NMPC_RT_NOINLINE static int predict_multiplier(NMPC_RT(qcqp_workspace) *ws, int 
     return 1;
 }
 
+/* Whether the multipliers of the model's working set stay >= 0 at lam_c + mu (as in
+   model_solution). */
+NMPC_RT_NOINLINE static int model_dual_feasible(NMPC_RT(qcqp_workspace) *ws,
+                                                const nmpc_rt_real *Lq, int ldl, int p, int n,
+                                                nmpc_rt_real mu)
+{
+    const int q = ws->qp.q;
+    const nmpc_rt_real two_mu = NMPC_RT_QCQP_TWO * mu;
+    nmpc_rt_real rho2, s;
+    int k;
+    if (!model_eval(ws, p, mu, &rho2, &s)) {
+        return 0;
+    }
+    NMPC_RT(matvec_transposed)(p, n, Lq, ldl, ws->model_w, ws->model_v);
+    NMPC_RT(matvec)(q, n, ws->qp.Jt, NMPC_RT_QP_NMAX, ws->model_v, ws->model_u);
+    NMPC_RT(upper_solve)(q, ws->qp.R, NMPC_RT_QP_NMAX, ws->model_u);
+    for (k = 0; k < q; ++k) {
+        if (!(ws->qp.u[k] + two_mu * ws->model_u[k] >= NMPC_RT_QCQP_ZERO)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 /*
  * The QP solution at lam_c + mu by the residual model (after a converged prediction), with
  * the working set W of the factorization held: z = z_c + J2 y, y = -2 mu M'w, and the active
@@ -369,6 +393,16 @@ NMPC_RT_NOINLINE static void lam_hessian(NMPC_RT(qcqp_workspace) *ws, const NMPC
             out[j] = NMPC_RT_QCQP_ZERO;
         }
     }
+}
+
+/* The largest lam that `steps` growth-limited multiplier steps reach from base. */
+static nmpc_rt_real reach(nmpc_rt_real base, int steps)
+{
+    int k;
+    for (k = 0; k < steps; ++k) {
+        base *= NMPC_RT_QCQP_GROWTH;
+    }
+    return base;
 }
 
 /* ws->residual = Lq z + cq */
@@ -597,6 +631,11 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
             if (!newton_ok || next <= lam) {
                 next = NMPC_RT_QCQP_TWO * base; /* no slope, or no progress (rounding) */
             } else if (next > NMPC_RT_QCQP_GROWTH * base) {
+                const nmpc_rt_real reachable = reach(base, max_multiplier_steps - steps);
+                if (!soft && next > reachable &&
+                    model_dual_feasible(ws, ellipsoid->Lq, ldl, p, n, reachable - lam)) {
+                    break; /* the model's root is beyond what the multiplier budget reaches */
+                }
                 next = NMPC_RT_QCQP_GROWTH * base;
             }
             if (next > lam_max) {

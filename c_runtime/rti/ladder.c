@@ -121,9 +121,11 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         /* State limits first: the terminal set relaxed alone, then the state rows too; each
            solve with what is left of the step's budget. */
         for (;;) {
+            /* After a failed hard search, the relaxed one takes no multiplier step. */
+            const int relaxed_after_hard = level == TERMINAL_SOFT && ws->start_level == HARD;
             qp_status = NMPC_RT(rti_solve_subproblem)(
                 ws, level, NMPC_CONFIG(QP_MAX_ITERATIONS) - qp_iterations,
-                NMPC_CONFIG(MULTIPLIER_STEPS) - multiplier_steps);
+                relaxed_after_hard ? 0 : NMPC_CONFIG(MULTIPLIER_STEPS) - multiplier_steps);
             qp_iterations += result->iterations;
             multiplier_steps += result->multiplier_steps;
             if (level == STATE_SOFT || has_solution(qp_status)) {

@@ -226,8 +226,11 @@ class PythonRtiController:
                                         self.data.terminal_penalty, spent)
                 else:
                     problem = sub
+                    # After a failed hard search, the relaxed one takes no multiplier step.
+                    budget = ((spent[0], rti.multiplier_steps)
+                              if level == TERMINAL_SOFT and self.start_level == HARD else spent)
                     result = self.solve(sub, self.active, self.lam, np.inf if level == HARD
-                                        else self.data.terminal_penalty, spent)
+                                        else self.data.terminal_penalty, budget)
                 spent = _add(spent, result)
                 record = Subproblem(problem, result, None, level, failed)
                 if result.status in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):

@@ -615,6 +615,16 @@ class _ResidualModel:
         self.mu = mu
         return lam + mu
 
+    def dual_feasible(self, Lq: np.ndarray, factor: _Workspace, mu: float) -> bool:
+        """Whether the multipliers of the model's working set stay >= 0 at lam_c + mu (as in
+        solution)."""
+        if self.eval(mu) is None:
+            return False
+        q = factor.q
+        v = _matvec_transposed(Lq, self.w)
+        u = factor.upper_solve(_matvec(factor.Jt[:q], v))
+        return all(factor.u[k] + (2.0 * mu) * u[k] >= 0.0 for k in range(q))
+
     def solution(self, Lq: np.ndarray, factor: _Workspace, z_c: np.ndarray
                  ) -> tuple[QPResult | None, tuple[int, int] | None]:
         """The QP solution at lam_c + mu (after a converged prediction) with the working set W
@@ -690,6 +700,13 @@ def _release(factor: _Workspace, z_c: np.ndarray, l: int) -> np.ndarray:
     q = factor.q
     factor.u[:q] += u_l * factor.upper_solve(d[:q])
     return z_c + (-u_l) * _matvec_transposed(factor.Jt[q:], d[q:])
+
+
+def _reach(base: float, steps: int) -> float:
+    """The largest lam that `steps` growth-limited multiplier steps reach from base."""
+    for _ in range(steps):
+        base *= GROWTH
+    return base
 
 
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
@@ -803,6 +820,9 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
             if not newton_ok or nxt <= lam:
                 nxt = 2.0 * base  # no slope, or no progress (rounding)
             elif nxt > GROWTH * base:
+                reach = _reach(base, max_multiplier_steps - steps)
+                if not soft and nxt > reach and model.dual_feasible(Lq, factor, reach - lam):
+                    break  # the model's root is beyond what the multiplier budget can reach
                 nxt = GROWTH * base
             if nxt > lam_max:
                 nxt = lam_max

@@ -94,6 +94,23 @@ def test_double_qcqp_lockstep(c_double):
     assert 90 <= active <= 210  # the ellipsoid is active about half of the time
 
 
+def test_double_qcqp_lockstep_with_a_small_multiplier_budget(c_double):
+    """With 3 multiplier steps, hard searches toward a far terminal set stop where the budget
+    cannot reach the residual model's root and its working set stays dual feasible (qcqp.c
+    reach, model_dual_feasible): in C as in Python."""
+    stops = 0
+    for problem, Lq, cq, r2 in problems(107, 200):
+        py = qp.solve_qcqp(problem, Lq, 30.0 * cq, r2, tolerance=1e-6, max_multiplier_steps=3)
+        c = c_double.solve_qcqp(problem, Lq, 30.0 * cq, r2, tolerance=1e-6,
+                                max_multiplier_steps=3)
+        assert (c.status, c.multiplier_steps, c.iterations) == (
+            py.status, py.multiplier_steps, py.iterations)
+        assert_same_qp(py.qp, c.qp)
+        assert close(c.lam, py.lam, scale=0.0)
+        stops += py.status == qp.MAX_ITERATIONS and py.multiplier_steps < 3
+    assert stops >= 40  # measured: 65 of 200
+
+
 def test_double_special_cases_lockstep(c_double):
     rng = np.random.default_rng(5)
     base = random_qp(rng, 10, 8)

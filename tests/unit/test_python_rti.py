@@ -218,23 +218,41 @@ def test_soft_subproblem_is_exact_on_a_feasible_problem(config):
 
 def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
     """From rest to (0.95, -0.95) angle_max and 3 rad of yaw the OCP is infeasible, but the
-    state limits are not: the terminal set alone is relaxed (TERMINAL_SOFT, no state slack),
-    and the plan is relinearized until its nonlinear rollout keeps the limits. With 4
-    multiplier steps the first plan leaves them (with the default 3 it happens to keep them
-    and no relinearization is needed)."""
-    config = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
-                                                                 multiplier_steps=4))
+    state limits are not: the terminal set alone is relaxed (TERMINAL_SOFT, no state slack).
+    The hard search stops at its first QP (its residual model's root is beyond what 3
+    multiplier steps reach), and the relaxed search after it takes no multiplier step: its
+    plan is the QP at the starting multiplier, which keeps the limits."""
     controller = PythonRtiController(config)
     angle = config.constraints.angle_max
     result = controller.step(np.zeros(6), np.array([0.95 * angle, -0.95 * angle, 3.0]))
     trace = controller.last_trace
     assert result.status == statuses.FALLBACK_UNCERTIFIED
-    assert [s.level for s in trace.subproblems] == [TERMINAL_SOFT] * len(trace.subproblems)
-    assert [r.status for r in trace.subproblems[0].failed] == [qp.INFEASIBLE]
-    # The terminal set stayed out of reach: the relinearized subproblem starts relaxed.
-    assert all(s.failed == [] for s in trace.subproblems[1:])
+    assert [s.level for s in trace.subproblems] == [TERMINAL_SOFT]
+    hard, relaxed = trace.subproblems[0].solves()
+    assert (hard.status, hard.multiplier_steps) == (qp.MAX_ITERATIONS, 0)
+    assert relaxed.multiplier_steps == 0 and relaxed.lam == hard.lam == 0.0
     assert trace.state_slack == 0.0 and trace.terminal_slack > 1.0
-    # The first linearization's plan leaves the rate limit by ~2 %; the relinearized one keeps it.
+    check = trace.subproblems[0].check
+    assert check.angle_ratio <= 1.0 and check.rate_ratio <= 1.0
+    # The terminal set stayed out of reach: the next subproblem starts relaxed.
+    assert controller.start_level == TERMINAL_SOFT
+
+
+def test_a_relaxed_plan_that_leaves_the_state_limits_is_relinearized(config):
+    """A subproblem that starts relaxed (the terminal set out of reach on the step before)
+    searches the multiplier up to its cap; from rest toward the same set point, that plan's
+    nonlinear rollout leaves the rate limit by ~2 %, and the plan is relinearized until its
+    rollout keeps the limits."""
+    controller = PythonRtiController(config)
+    controller.start_level = TERMINAL_SOFT
+    angle = config.constraints.angle_max
+    result = controller.step(np.zeros(6), np.array([0.95 * angle, -0.95 * angle, 3.0]))
+    trace = controller.last_trace
+    assert result.status == statuses.FALLBACK_UNCERTIFIED
+    assert [s.level for s in trace.subproblems] == [TERMINAL_SOFT] * len(trace.subproblems)
+    assert all(s.failed == [] for s in trace.subproblems)
+    assert trace.subproblems[0].result.status == qp.PENALIZED
+    assert trace.state_slack == 0.0 and trace.terminal_slack > 1.0
     assert trace.subproblems[0].check.rate_ratio > 1.0
     last = trace.subproblems[-1].check
     assert len(trace.subproblems) >= 2

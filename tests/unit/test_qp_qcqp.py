@@ -192,6 +192,36 @@ def test_limits_return_the_best_feasible_iterate():
     assert none.iterations == 0
 
 
+def test_a_hard_search_stops_where_its_budget_cannot_reach_the_models_root(monkeypatch):
+    """Before a feasible lam is known each multiplier step grows lam at most GROWTH times,
+    so k steps reach at most GROWTH^k max(lam, lam_scale). A hard search whose residual model
+    puts the root beyond that, with the model's working set still dual feasible there,
+    stops after its QP (MAX_ITERATIONS, no step taken for it). Every such stop, on
+    ellipsoids within reach and far out of it (the set point jumped), is a search that
+    would not have found a feasible lam with its budget either."""
+    rng = np.random.default_rng(107)
+    stops = 0
+    for k in range(150):
+        problem, Lq, cq, r2 = attitude_qcqp(rng) if k % 2 == 0 else random_qcqp(rng, 15, 20)
+        for scale in (1.0, 30.0):
+            result = qp.solve_qcqp(problem, Lq, scale * cq, r2, tolerance=TOLERANCE,
+                                   max_multiplier_steps=3)
+            if not (result.status == qp.MAX_ITERATIONS and result.multiplier_steps < 3):
+                continue
+            stops += 1
+            with monkeypatch.context() as patch:  # the same search without the stop
+                patch.setattr(qp, "_reach", lambda base, steps: np.inf)
+                plain = qp.solve_qcqp(problem, Lq, scale * cq, r2, tolerance=TOLERANCE,
+                                      max_multiplier_steps=3)
+            assert plain.status not in (qp.SOLVED, qp.INEXACT)
+            assert plain.multiplier_steps > result.multiplier_steps
+    assert stops >= 25  # measured: 48 of 300
+    # A soft search is never stopped that way: it ends at its cap.
+    soft = qp.solve_qcqp(problem, Lq, 30.0 * cq, r2, tolerance=TOLERANCE, lam_max=1e3,
+                         max_multiplier_steps=3)
+    assert soft.status in (qp.PENALIZED, qp.INEXACT, qp.SOLVED)
+
+
 def test_bad_input_is_refused():
     problem, Lq, cq, r2 = random_qcqp(np.random.default_rng(2), 4, 2)
     with pytest.raises(qp.QPInputError):
