@@ -631,10 +631,12 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
             if (!newton_ok || next <= lam) {
                 next = NMPC_RT_QCQP_TWO * base; /* no slope, or no progress (rounding) */
             } else if (next > NMPC_RT_QCQP_GROWTH * base) {
-                const nmpc_rt_real reachable = reach(base, max_multiplier_steps - steps);
-                if (!soft && next > reachable &&
-                    model_dual_feasible(ws, ellipsoid->Lq, ldl, p, n, reachable - lam)) {
-                    break; /* the model's root is beyond what the multiplier budget reaches */
+                if (!soft) {
+                    const nmpc_rt_real reachable = reach(base, max_multiplier_steps - steps);
+                    if (next > reachable &&
+                        model_dual_feasible(ws, ellipsoid->Lq, ldl, p, n, reachable - lam)) {
+                        break; /* the model's root is beyond what the multiplier budget reaches */
+                    }
                 }
                 next = NMPC_RT_QCQP_GROWTH * base;
             }

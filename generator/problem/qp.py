@@ -820,9 +820,10 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
             if not newton_ok or nxt <= lam:
                 nxt = 2.0 * base  # no slope, or no progress (rounding)
             elif nxt > GROWTH * base:
-                reach = _reach(base, max_multiplier_steps - steps)
-                if not soft and nxt > reach and model.dual_feasible(Lq, factor, reach - lam):
-                    break  # the model's root is beyond what the multiplier budget can reach
+                if not soft:
+                    reach = _reach(base, max_multiplier_steps - steps)
+                    if nxt > reach and model.dual_feasible(Lq, factor, reach - lam):
+                        break  # the model's root is beyond what the multiplier budget reaches
                 nxt = GROWTH * base
             if nxt > lam_max:
                 nxt = lam_max
