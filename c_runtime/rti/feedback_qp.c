@@ -131,10 +131,32 @@ static void soft_subproblem(workspace *ws)
     }
 }
 
+/* The warm start of STATE_SOFT (rti_subproblem.soft_working_set): the working set where the
+   relaxed search stopped (s->result, in the hard QP's numbering) in the exact-penalty QP's,
+   row i on its upper side as row 2i, on its lower side as 2i + 1, the bounds on z as they
+   were, then the slack's bound s >= 0. With s = 0 these are the same constraints: the
+   exact-penalty QP starts where that search stopped instead of from its unconstrained
+   minimizer, where the slack's optimum violates every row (docs/method.md §8.10). */
+static void soft_warm_start(solver_state *s)
+{
+    const NMPC_RT(qp_working_set) *stopped = &s->result.qp.active;
+    int k;
+    for (k = 0; k < stopped->size; ++k) {
+        const int c = stopped->constraint[k];
+        s->warm_start.constraint[k] =
+            c < NROWS ? 2 * c + (stopped->side[k] == NMPC_RT_QP_LOWER) : SOFT_ROWS + c - NROWS;
+        s->warm_start.side[k] = stopped->side[k];
+    }
+    s->warm_start.constraint[k] = SOFT_ROWS + NZ;
+    s->warm_start.side[k] = NMPC_RT_QP_LOWER;
+    s->warm_start.size = k + 1;
+}
+
 /* The QCQP of this subproblem at a relaxation level (rti.h): HARD, warm-started from ws's
    working set and multiplier; TERMINAL_SOFT, the same QP and warm start with the ellipsoid
    multiplier capped at the terminal penalty; STATE_SOFT, the exact-penalty QP in [z; s],
-   cold, with the same cap. At most max_iterations active-set iterations and
+   warm-started where the relaxed search stopped (soft_warm_start), at lam = 0 with the
+   same cap. At most max_iterations active-set iterations and
    max_multiplier_steps multiplier steps (what is left of the step's budget). A TERMINAL_SOFT
    level right after the HARD one (start_level HARD) that has no multiplier step left is the
    hard search's first QP again: qcqp_relaxed_after_hard gives its result without the solve
@@ -165,7 +187,7 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
         qp.row_end = 0; /* the slack is the last column of every row */
         qp.lbA = ws->soft_lbA;
         qp.ubA = ws->soft_ubA;
-        s->warm_start.size = 0;
+        soft_warm_start(s);
         return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, LIT(0.0),
                                    NMPC_CONFIG(TERMINAL_PENALTY), max_iterations,
                                    max_multiplier_steps, NMPC_CONFIG(QCQP_TOLERANCE),

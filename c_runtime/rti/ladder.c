@@ -6,7 +6,9 @@
  * another subproblem (at most MAX_LINEARIZATIONS); when a subproblem has no solution (the OCP
  * is infeasible), the terminal set is relaxed with the state rows kept (TERMINAL_SOFT), and
  * only when the state rows cannot be met either, they are relaxed too (STATE_SOFT, the
- * least-violation plan). The relinearization stops after a relaxed plan unless its rollout
+ * least-violation plan, warm-started where the relaxed search stopped; when its rollout
+ * leaves the state limits and that of the plan the subproblem was linearized along keeps
+ * them, the latter stays). The relinearization stops after a relaxed plan unless its rollout
  * leaves the state limits (TERMINAL_SOFT only). Then the rungs: the certified plan, the last
  * certified plan shifted (same set point, x within the state limits), the last subproblem's
  * plan uncertified; when no subproblem was solved within the step's budget, the plan this
@@ -33,6 +35,25 @@ NOINLINE static void shift_plan(const workspace *ws, real plan[NZ], const real x
         copy(NU, plan + NU * (k + 1), plan + NU * k);
     }
     saturated_ctc(ws, x, eta_d, plan + NU * (N - 1));
+}
+
+/* State limits first (python_rti's feedback): the least-violation plan ws->plan is the
+   linearized model's; when its rollout from x leaves the state limits, the plan this
+   subproblem was linearized along (z_bar, scaled back) replaces it if its rollout keeps
+   them. The check of ws->plan stays the one reported. */
+NOINLINE static void keep_linearization_plan(workspace *ws, const real x[NX],
+                                             const real x_e[NX], real eps)
+{
+    real terminal_ratio, cost;
+    int within_state_limits, k;
+    for (k = 0; k < NZ; ++k) {
+        ws->candidate[k] = ws->z_bar[k] * u_max[k % NU];
+    }
+    (void)NMPC_RT(rti_check_plan)(ws, ws->candidate, x, x_e, eps, &terminal_ratio, &cost,
+                                  &within_state_limits);
+    if (within_state_limits) {
+        copy(NZ, ws->candidate, ws->plan);
+    }
 }
 
 /* eps of (33): min(eps_max, phi_max - max(|phi_d|, |theta_d|), omega_max / sqrt(1 + s^2)). */
@@ -173,6 +194,9 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             copy(3, eta_d, ws->certified_eta_d);
             ws->has_certified = 1;
             break;
+        }
+        if (level == STATE_SOFT && !within_state_limits) {
+            keep_linearization_plan(ws, x, x_e, eps);
         }
         if (level == STATE_SOFT || (level == TERMINAL_SOFT && within_state_limits)) {
             /* Relinearizing does not make an infeasible subproblem feasible; it only corrects

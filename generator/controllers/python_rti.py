@@ -51,7 +51,7 @@ from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
 from attitude_nmpc.problem.subproblem import (HARD, KEPT_MULTIPLIER_MAX, QCQP_TOLERANCE,
                                               STATE_SOFT, TERMINAL_SOFT, Linearization, QcqpData,
                                               SubproblemData, feedback_qp, linearize, net_torque,
-                                              soft_qcqp)
+                                              soft_qcqp, soft_working_set)
 from attitude_nmpc.controllers.base import StepResult
 
 
@@ -83,6 +83,11 @@ class RtiTrace:
     cost_decrease_failed: bool = False  # certified plan costlier than the shifted candidate
     disturbance: np.ndarray | None = None  # the estimate d_hat used (None: no table)
     disturbance_reset: bool = False  # the estimate was not finite and was reset to zero
+
+
+def _keeps_limits(check: PlanCheck) -> bool:
+    """Does the plan's rollout keep the angle and rate limits (4)?"""
+    return check.angle_ratio <= 1.0 and check.rate_ratio <= 1.0
 
 
 def _add(spent: tuple[int, int], result: qp.QCQPResult) -> tuple[int, int]:
@@ -222,8 +227,10 @@ class PythonRtiController:
                 failed = record.failed + [record.result] if record else []
                 if level == STATE_SOFT:
                     problem = soft_qcqp(self.data, sub)
-                    result = self.solve(problem, qp.WorkingSet(), 0.0,
-                                        self.data.terminal_penalty, spent)
+                    # Warm-started where the relaxed search stopped (with s = 0).
+                    result = self.solve(problem,
+                                        soft_working_set(self.data, record.result.qp.active),
+                                        0.0, self.data.terminal_penalty, spent)
                 else:
                     problem = sub
                     # After a failed hard search, the relaxed one takes no multiplier step.
@@ -267,8 +274,16 @@ class PythonRtiController:
                 self.certified_plan = self.plan.copy()
                 self.certified_eta_d = eta_d.copy()
                 break
-            if record.level == STATE_SOFT or (soft and record.check.angle_ratio <= 1.0
-                                              and record.check.rate_ratio <= 1.0):
+            if record.level == STATE_SOFT and not _keeps_limits(record.check):
+                # State limits first: the least-violation plan is the linearized model's;
+                # when its rollout leaves the limits and the rollout of the plan this
+                # subproblem was linearized along keeps them, that plan stays (C:
+                # keep_linearization_plan).
+                along = (lin.z_bar * np.tile(self.u_max, self.data.N)).reshape(self.data.N, NU)
+                if _keeps_limits(check_plan(self.model, self.config, self.design, x, along,
+                                            eta_d, eps, self.d_hat)):
+                    self.plan = along
+            if record.level == STATE_SOFT or (soft and _keeps_limits(record.check)):
                 # Relinearizing does not make an infeasible subproblem feasible; it only
                 # corrects a relaxed plan whose nonlinear rollout leaves the state limits.
                 break
@@ -308,9 +323,8 @@ class PythonRtiController:
         if np.all(multipliers < KEPT_MULTIPLIER_MAX):
             self.active, self.lam = stopped.qp.active, stopped.lam
         self.start_level = TERMINAL_SOFT
-        check = check_plan(self.model, self.config, self.design, x, self.plan, eta_d, eps,
-                           self.d_hat)
-        if check.angle_ratio <= 1.0 and check.rate_ratio <= 1.0:
+        if _keeps_limits(check_plan(self.model, self.config, self.design, x, self.plan,
+                                    eta_d, eps, self.d_hat)):
             return self.plan[0], statuses.FALLBACK_UNCERTIFIED
         return (self.fallback_law.torque(self.model, x, eta_d, self.d_hat),
                 statuses.FALLBACK_CTC)

@@ -45,6 +45,7 @@ import numpy as np
 
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design
+from attitude_nmpc.problem import qp
 from attitude_nmpc.problem.model import NU, NX, Model, as_array
 
 # Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qcqp.h):
@@ -228,6 +229,20 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
     cq = data.S_factor_T @ (c[N] - x_e) / radius
     return QcqpData(H=lin.H, g=g, A=A, lbA=lbA, ubA=ubA, lb=-np.ones(nz), ub=np.ones(nz),
                     Lq=Lq, cq=cq)
+
+
+def soft_working_set(data: SubproblemData, active: qp.WorkingSet) -> qp.WorkingSet:
+    """A working set of the hard QP in the numbering of soft_qcqp, then the slack's bound
+    s >= 0: row i on its upper side is soft row 2i, on its lower side 2i + 1, the bound on
+    z_j stays the bound on z_j. The warm start of STATE_SOFT from the relaxed search that
+    failed: with s = 0 those constraints are the hard ones, so the exact-penalty QP starts
+    where that search stopped instead of from its unconstrained minimizer, where the
+    slack's negative optimum violates every row (docs/method.md §8.10)."""
+    m = data.nrows
+    constraints = [2 * c + (c_side == qp.LOWER) if c < m else 2 * m + (c - m)
+                   for c, c_side in zip(active.constraints, active.sides)]
+    return qp.WorkingSet(tuple(constraints) + (2 * m + data.nz,),
+                         tuple(active.sides) + (qp.LOWER,))
 
 
 def soft_qcqp(data: SubproblemData, sub: QcqpData) -> QcqpData:

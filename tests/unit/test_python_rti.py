@@ -12,7 +12,8 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers import python_rti
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.simulation.plant import euler_rates, integrate_sample
-from attitude_nmpc.problem.subproblem import STATE_SOFT, TERMINAL_SOFT
+from attitude_nmpc.problem.subproblem import (STATE_SOFT, TERMINAL_SOFT, QcqpData, soft_qcqp,
+                                              soft_working_set)
 from attitude_nmpc.simulation.metrics import constraint_ratios
 from attitude_nmpc.simulation.scenarios import jumps, paper, steps
 
@@ -272,6 +273,65 @@ def test_state_rows_are_relaxed_only_when_they_cannot_be_met(config):
     assert [r.status for r in trace.subproblems[0].failed] == [qp.INFEASIBLE] * 2
     assert trace.state_slack > 0.01
     assert np.all(np.abs(result.u) <= controller.u_max)
+
+
+def test_the_soft_working_set_names_the_same_constraints(config):
+    """soft_working_set maps each constraint of the hard QP to the one of soft_qcqp that is
+    the same constraint at s = 0 (a row's side to the soft row of that side, a bound to the
+    bound on the same z_j), in order, and appends the slack's bound s >= 0."""
+    data = PythonRtiController(config).data
+    nz, m = data.nz, data.nrows
+    rng = np.random.default_rng(3)
+    lbA = -rng.uniform(0.5, 1.0, m)
+    hard = QcqpData(H=np.eye(nz), g=rng.normal(size=nz), A=rng.normal(size=(m, nz)), lbA=lbA,
+                    ubA=lbA + rng.uniform(0.5, 2.0, m), lb=-np.ones(nz), ub=np.ones(nz),
+                    Lq=rng.normal(size=(6, nz)), cq=rng.normal(size=6))
+    soft = soft_qcqp(data, hard)
+    picked = rng.permutation(m + nz)[:nz]
+    active = qp.WorkingSet(tuple(int(c) for c in picked),
+                           tuple(int(v) for v in rng.choice([qp.LOWER, qp.UPPER], nz)))
+    warm = soft_working_set(data, active)
+    assert len(warm.constraints) == nz + 1
+    assert (warm.constraints[-1], warm.sides[-1]) == (2 * m + nz, qp.LOWER)
+    assert soft.lb[nz] == 0.0
+    assert warm.sides[:-1] == active.sides
+    for c, side, c_soft in zip(active.constraints, active.sides, warm.constraints):
+        if c < m:
+            np.testing.assert_array_equal(soft.A[c_soft, :nz], hard.A[c])
+            bound = (soft.ubA, hard.ubA) if side == qp.UPPER else (soft.lbA, hard.lbA)
+            assert bound[0][c_soft] == bound[1][c]
+        else:
+            assert c_soft - 2 * m == c - m
+
+
+@pytest.mark.parametrize("x_of_limits, iterations", [
+    ((1.05, 0.0, 0.0, 1.2, 0.0, 0.0), (4, 2)),
+    ((1.02, -0.9, 0.3, 1.0, -0.9, 2.0), (12, 10)),
+])
+def test_the_least_violation_subproblem_starts_where_the_relaxed_search_stopped(
+        config, x_of_limits, iterations):
+    """STATE_SOFT is warm-started with the working set where the failed relaxed search
+    stopped (soft_working_set): the same solution as from a cold start, in fewer active-set
+    iterations (measured: 2 instead of 4, 10 instead of 12; on `crazyflie.toml`'s `jumps`
+    the step that took 54 iterations and ran out of the budget takes 10)."""
+    controller = PythonRtiController(config)
+    cons = config.constraints
+    scale = np.array([cons.angle_max, cons.angle_max, 1.0, cons.rate_max, cons.rate_max, 1.0])
+    controller.step(np.array(x_of_limits) * scale, np.zeros(3))
+    subproblem = controller.last_trace.subproblems[0]
+    assert subproblem.level == STATE_SOFT
+    stopped = subproblem.failed[-1]
+    warm = controller.solve(subproblem.qcqp, soft_working_set(controller.data,
+                                                              stopped.qp.active),
+                            0.0, controller.data.terminal_penalty)
+    cold = controller.solve(subproblem.qcqp, qp.WorkingSet(), 0.0,
+                            controller.data.terminal_penalty)
+    assert warm.iterations == subproblem.result.iterations  # the controller's solve
+    assert (cold.iterations, warm.iterations) == iterations
+    assert warm.status == cold.status == qp.PENALIZED
+    # One strictly convex QP at the same multiplier: rounding only (measured 1.4e-9).
+    np.testing.assert_allclose(warm.z, cold.z, atol=1e-8)
+    assert warm.z[-1] > 0.05  # a positive state slack
 
 
 @pytest.mark.slow
