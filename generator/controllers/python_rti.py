@@ -11,8 +11,10 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    subproblems in all;
    When a subproblem has no solution (the OCP is infeasible, docs/method.md §6 item 9), the
    terminal set is relaxed first, the state rows kept (TERMINAL_SOFT); only when the state
-   rows cannot be met either, their exact-penalty version (subproblem.soft_qcqp, STATE_SOFT)
-   gives the least-violation plan; the relinearization stops there;
+   rows cannot be met either, their exact-penalty version (subproblem.soft_qcqp, STATE_SOFT),
+   warm-started where the relaxed search stopped, gives the least-violation plan; when its
+   rollout leaves the state limits and that of the plan the subproblem was linearized along
+   keeps them, the latter stays; the relinearization stops there;
 3. the fallback ladder (statuses.py): a certified plan (status 0); else the previous
    certified plan, shifted, with u_CTC appended, while the set point is unchanged (status 1);
    else the last subproblem's plan, uncertified (status 2). When no subproblem was solved
