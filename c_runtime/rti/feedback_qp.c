@@ -155,12 +155,14 @@ static void soft_warm_start(solver_state *s)
 /* The QCQP of this subproblem at a relaxation level (rti.h): HARD, warm-started from ws's
    working set and multiplier; TERMINAL_SOFT, the same QP and warm start with the ellipsoid
    multiplier capped at the terminal penalty; STATE_SOFT, the exact-penalty QP in [z; s],
-   warm-started where the relaxed search stopped (soft_warm_start), at lam = 0 with the
-   same cap. At most max_iterations active-set iterations and
-   max_multiplier_steps multiplier steps (what is left of the step's budget). A TERMINAL_SOFT
-   level right after the HARD one (start_level HARD) that has no multiplier step left is the
-   hard search's first QP again: qcqp_relaxed_after_hard gives its result without the solve
-   (bit for bit the same; python-rti solves it). */
+   warm-started where the relaxed search stopped (soft_warm_start), its multiplier search
+   starting at the same cap (with the state rows infeasible, the terminal set is nearly
+   always out of reach too: the QP at the cap is then the solution, PENALIZED). At most
+   max_iterations active-set iterations and max_multiplier_steps multiplier steps (what is
+   left of the step's budget). A TERMINAL_SOFT level right after the HARD one (start_level
+   HARD) that has no multiplier step left is the hard search's first QP again:
+   qcqp_relaxed_after_hard gives its result without the solve (bit for bit the same;
+   python-rti solves it). */
 NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_iterations,
                                            int max_multiplier_steps)
 {
@@ -188,7 +190,8 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
         qp.lbA = ws->soft_lbA;
         qp.ubA = ws->soft_ubA;
         soft_warm_start(s);
-        return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, LIT(0.0),
+        return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start,
+                                   NMPC_CONFIG(TERMINAL_PENALTY),
                                    NMPC_CONFIG(TERMINAL_PENALTY), max_iterations,
                                    max_multiplier_steps, NMPC_CONFIG(QCQP_TOLERANCE),
                                    &s->result);

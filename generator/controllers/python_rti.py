@@ -12,9 +12,10 @@ One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
    When a subproblem has no solution (the OCP is infeasible, docs/method.md §6 item 9), the
    terminal set is relaxed first, the state rows kept (TERMINAL_SOFT); only when the state
    rows cannot be met either, their exact-penalty version (subproblem.soft_qcqp, STATE_SOFT),
-   warm-started where the relaxed search stopped, gives the least-violation plan; when its
-   rollout leaves the state limits and that of the plan the subproblem was linearized along
-   keeps them, the latter stays; the relinearization stops there;
+   warm-started where the relaxed search stopped and at the multiplier's cap, gives the
+   least-violation plan; when its rollout leaves the state limits and that of the plan the
+   subproblem was linearized along keeps them, the latter stays; the relinearization stops
+   there;
 3. the fallback ladder (statuses.py): a certified plan (status 0); else the previous
    certified plan, shifted, with u_CTC appended, while the set point is unchanged (status 1);
    else the last subproblem's plan, uncertified (status 2). When no subproblem was solved
@@ -229,10 +230,12 @@ class PythonRtiController:
                 failed = record.failed + [record.result] if record else []
                 if level == STATE_SOFT:
                     problem = soft_qcqp(self.data, sub)
-                    # Warm-started where the relaxed search stopped (with s = 0).
+                    # Warm-started where the relaxed search stopped (with s = 0), the
+                    # multiplier at its cap.
                     result = self.solve(problem,
                                         soft_working_set(self.data, record.result.qp.active),
-                                        0.0, self.data.terminal_penalty, spent)
+                                        self.data.terminal_penalty,
+                                        self.data.terminal_penalty, spent)
                 else:
                     problem = sub
                     # After a failed hard search, the relaxed one takes no multiplier step.

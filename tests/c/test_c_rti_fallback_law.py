@@ -80,8 +80,9 @@ def _ratios(config, trajectory):
 @pytest.mark.parametrize("budget", ["default", "tight"])
 @pytest.mark.parametrize("scale", [0.9, 1.1])
 def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, scale, budget):
-    """With the default budget rung 3 is rare here (measured 3 steps at scale 0.9, none at
-    1.1); the tight budget makes it run on many steps (406 and 360). From a state inside
+    """With the default budget rung 3 is rare here (measured none at scale 0.9, 6 before the
+    warm-started least-violation subproblem of docs/method.md §8.10, none at 1.1); the tight
+    budget makes it run on many steps (465 and 420). From a state inside
     its viable set the law keeps the limits. From one beyond it (the plans leave states that
     no torque stops within the limits) the law brakes: the next angle is within the limit or
     at most the entry's stopping point under the emergency braking a_e (slowed by the heavier

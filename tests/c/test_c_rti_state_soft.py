@@ -41,7 +41,7 @@ def _least_violation_steps(python: PythonRtiController):
 
 
 def test_lockstep_covers_the_least_violation_steps(config, build_root):
-    """The whole run holds five STATE_SOFT steps (measured: 378, warm-started, 10 iterations
+    """The whole run holds five STATE_SOFT steps (measured: 378, warm-started, 2 iterations
     where the cold start took 54 and ran out of the budget; 705, 805, 1159 and 1404, whose
     plans' rollouts leave the limits, so the plans they were linearized along are kept): C
     and python take the same statuses and iterates, and the same torques on those steps."""
@@ -55,11 +55,12 @@ def test_lockstep_covers_the_least_violation_steps(config, build_root):
     solved = [k for k, (soft, _) in enumerate(seen) if soft]
     kept = [k for k, (_, kept) in enumerate(seen) if kept]
     assert len(solved) >= 3 and len(kept) >= 2, (solved, kept)
-    # Measured at most 5.6e-10 on them.
+    # Measured at most 8.3e-12 on them.
     assert max(report.comparisons[k].du_ratio for k in solved) <= lockstep.DOUBLE_TOLERANCE
     # Elsewhere relaxed QPs at the multiplier's cap, riding the limits, amplify rounding
-    # (measured 9.3e-8 at step 622, an 18-iteration TERMINAL_SOFT solve; 2.8e-8 there with
-    # the code before this warm start): the same iterates, the torques within 1e-6.
+    # (measured 1.4e-8 at step 622, an 18-iteration TERMINAL_SOFT solve, 2 steps beyond
+    # 1e-9; 2.8e-8 there with the code before this warm start): the same iterates, the
+    # torques within 1e-6.
     assert report.max_du_ratio <= 1e-6, report.summary()
 
 

@@ -311,26 +311,29 @@ def test_the_soft_working_set_names_the_same_constraints(config):
 def test_the_least_violation_subproblem_starts_where_the_relaxed_search_stopped(
         config, x_of_limits, iterations):
     """STATE_SOFT is warm-started with the working set where the failed relaxed search
-    stopped (soft_working_set): the same solution as from a cold start, in fewer active-set
-    iterations (measured: 2 instead of 4, 10 instead of 12; on `crazyflie.toml`'s `jumps`
-    the step that took 54 iterations and ran out of the budget takes 10)."""
+    stopped (soft_working_set), at the multiplier's cap: the same solution as from a cold
+    start, in fewer active-set iterations (measured: 2 instead of 4, 10 instead of 12; on
+    `crazyflie.toml`'s `jumps` the step that took 54 iterations cold and ran out of the
+    budget takes 2), and in one QP where the terminal set is out of reach (PENALIZED), where
+    the search from lam = 0 takes a multiplier step to the same plan."""
     controller = PythonRtiController(config)
     cons = config.constraints
     scale = np.array([cons.angle_max, cons.angle_max, 1.0, cons.rate_max, cons.rate_max, 1.0])
     controller.step(np.array(x_of_limits) * scale, np.zeros(3))
     subproblem = controller.last_trace.subproblems[0]
     assert subproblem.level == STATE_SOFT
-    stopped = subproblem.failed[-1]
-    warm = controller.solve(subproblem.qcqp, soft_working_set(controller.data,
-                                                              stopped.qp.active),
-                            0.0, controller.data.terminal_penalty)
-    cold = controller.solve(subproblem.qcqp, qp.WorkingSet(), 0.0,
-                            controller.data.terminal_penalty)
+    warm_start = soft_working_set(controller.data, subproblem.failed[-1].qp.active)
+    cap = controller.data.terminal_penalty
+    warm = controller.solve(subproblem.qcqp, warm_start, cap, cap)
+    cold = controller.solve(subproblem.qcqp, qp.WorkingSet(), cap, cap)
+    from_zero = controller.solve(subproblem.qcqp, warm_start, 0.0, cap)
     assert warm.iterations == subproblem.result.iterations  # the controller's solve
     assert (cold.iterations, warm.iterations) == iterations
-    assert warm.status == cold.status == qp.PENALIZED
-    # One strictly convex QP at the same multiplier: rounding only (measured 1.4e-9).
+    assert warm.status == cold.status == from_zero.status == qp.PENALIZED
+    assert (warm.multiplier_steps, from_zero.multiplier_steps) == (0, 1)
+    # One strictly convex QP at the same multiplier: rounding only (measured 5.5e-10).
     np.testing.assert_allclose(warm.z, cold.z, atol=1e-8)
+    np.testing.assert_allclose(warm.z, from_zero.z, atol=1e-8)
     assert warm.z[-1] > 0.05  # a positive state slack
 
 
