@@ -31,14 +31,15 @@ static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[N
 
 /* Roll the plan through the nonlinear model from x (into ws->rollout) and test (12b)-(12c)
    with no tolerance. Returns 1 when certified; sets the terminal ratio, the cost (11) and
-   whether the rollout keeps the angle and rate limits. */
+   whether the rollout keeps the angle and rate limits (terminal_ratio and cost may be NULL:
+   not wanted, the cost is then not computed). */
 NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX],
                                      const real x_e[NX], real eps, real *terminal_ratio,
                                      real *cost, int *within_state_limits)
 {
     real angle = LIT(0.0), rate = LIT(0.0), input_ratio = LIT(0.0);
     real omega[3], e[NX];
-    real angle_ratio, rate_ratio, measure;
+    real angle_ratio, rate_ratio, measure, ratio;
     int k, i;
     copy(NX, x, ws->rollout[0]);
     for (k = 0; k < N; ++k) {
@@ -67,11 +68,16 @@ NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const r
         e[i] = ws->rollout[N][i] - x_e[i];
     }
     model_terminal_measure(e, &measure);
-    *terminal_ratio = eps > LIT(0.0) ? measure / (eps * eps) : (real)INFINITY;
-    *cost = plan_cost(ws, plan, x_e);
+    ratio = eps > LIT(0.0) ? measure / (eps * eps) : (real)INFINITY;
+    if (terminal_ratio != 0) {
+        *terminal_ratio = ratio;
+    }
+    if (cost != 0) {
+        *cost = plan_cost(ws, plan, x_e);
+    }
     *within_state_limits = angle_ratio <= LIT(1.0) && rate_ratio <= LIT(1.0);
     return angle_ratio <= LIT(1.0) && rate_ratio <= LIT(1.0) && input_ratio <= LIT(1.0) &&
-           *terminal_ratio <= LIT(1.0);
+           ratio <= LIT(1.0);
 }
 
 /* The cost (11) of the candidate: the last certified plan shifted, with u_CTC (for eta_d)

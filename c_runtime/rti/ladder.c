@@ -37,22 +37,12 @@ NOINLINE static void shift_plan(const workspace *ws, real plan[NZ], const real x
     saturated_ctc(ws, x, eta_d, plan + NU * (N - 1));
 }
 
-/* State limits first (python_rti's feedback): the least-violation plan ws->plan is the
-   linearized model's; when its rollout from x leaves the state limits, the plan this
-   subproblem was linearized along (z_bar, scaled back) replaces it if its rollout keeps
-   them. The check of ws->plan stays the one reported. */
-NOINLINE static void keep_linearization_plan(workspace *ws, const real x[NX],
-                                             const real x_e[NX], real eps)
+/* The plan this sample's subproblem was linearized along: z_bar scaled back to torques. */
+static void linearization_plan(const workspace *ws, real plan[NZ])
 {
-    real terminal_ratio, cost;
-    int within_state_limits, k;
+    int k;
     for (k = 0; k < NZ; ++k) {
-        ws->candidate[k] = ws->z_bar[k] * u_max[k % NU];
-    }
-    (void)NMPC_RT(rti_check_plan)(ws, ws->candidate, x, x_e, eps, &terminal_ratio, &cost,
-                                  &within_state_limits);
-    if (within_state_limits) {
-        copy(NZ, ws->candidate, ws->plan);
+        plan[k] = ws->z_bar[k] * u_max[k % NU];
     }
 }
 
@@ -196,7 +186,16 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             break;
         }
         if (level == STATE_SOFT && !within_state_limits) {
-            keep_linearization_plan(ws, x, x_e, eps);
+            /* State limits first: the least-violation plan is the linearized model's; when
+               its rollout leaves the limits and the rollout of the plan this subproblem was
+               linearized along keeps them, that plan stays. The check of ws->plan stays the
+               one reported (within_state_limits is not read after a STATE_SOFT level). */
+            linearization_plan(ws, ws->candidate);
+            (void)NMPC_RT(rti_check_plan)(ws, ws->candidate, x, x_e, eps, 0, 0,
+                                          &within_state_limits);
+            if (within_state_limits) {
+                copy(NZ, ws->candidate, ws->plan);
+            }
         }
         if (level == STATE_SOFT || (level == TERMINAL_SOFT && within_state_limits)) {
             /* Relinearizing does not make an infeasible subproblem feasible; it only corrects

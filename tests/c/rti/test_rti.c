@@ -309,6 +309,19 @@ static void test_certificate(void)
                                       &within) == 0 &&
                   ratio > LIT(1.0) && within == 1,
               t, "outside the terminal set is not certified", (double)ratio);
+        /* without the terminal ratio and the cost wanted (NULL): the same verdicts */
+        check(NMPC_RT(rti_check_plan)(ws, plan, x, x_e, LIT(1e-3), 0, 0, &within) == 0 &&
+                  within == 1,
+              t, "outside the terminal set, without the ratio and the cost", within);
+        within = 0;
+        check(NMPC_RT(rti_check_plan)(ws, plan, x, x_e, LIT(0.9), 0, 0, &within) == 1 &&
+                  within == 1,
+              t, "certified, without the ratio and the cost", within);
+        big[1] = LIT(0.02);
+        big[5] = plan[5];
+        check(NMPC_RT(rti_check_plan)(ws, big, steep, x_e, LIT(0.9), 0, 0, &within) == 0 &&
+                  within == 0,
+              t, "a rate beyond the bound, without the ratio and the cost", within);
     }
     /* the candidate: certified_plan shifted, u_CTC (saturated) at the end of its rollout */
     {
