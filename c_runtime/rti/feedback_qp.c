@@ -131,7 +131,7 @@ static void soft_subproblem(workspace *ws)
     }
 }
 
-/* The warm start of STATE_SOFT (rti_subproblem.soft_working_set): the working set where the
+/* The warm start of STATE_SOFT (subproblem.soft_working_set): the working set where the
    relaxed search stopped (s->result, in the hard QP's numbering) in the exact-penalty QP's,
    row i on its upper side as row 2i, on its lower side as 2i + 1, the bounds on z as they
    were, then the slack's bound s >= 0. With s = 0 these are the same constraints: the

@@ -283,7 +283,7 @@ class PythonRtiController:
                 # State limits first: the least-violation plan is the linearized model's;
                 # when its rollout leaves the limits and the rollout of the plan this
                 # subproblem was linearized along keeps them, that plan stays (C:
-                # keep_linearization_plan).
+                # rti_feedback, with linearization_plan).
                 along = (lin.z_bar * np.tile(self.u_max, self.data.N)).reshape(self.data.N, NU)
                 if _keeps_limits(check_plan(self.model, self.config, self.design, x, along,
                                             eta_d, eps, self.d_hat)):
