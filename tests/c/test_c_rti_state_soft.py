@@ -6,17 +6,16 @@ nonlinear rollout. C and python-rti in lockstep, and the generated C on the whol
 import numpy as np
 import pytest
 
-from attitude_nmpc import statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.problem.subproblem import STATE_SOFT
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
-from attitude_nmpc.simulation.metrics import constraint_ratios
 from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import jumps
 from attitude_nmpc.verify import lockstep_rti as lockstep
 
+from helpers.limits import assert_limits_kept_without_the_law
 from helpers.paths import CRAZYFLIE_TOML
 from helpers.rti_steps import ObservedPair
 
@@ -72,9 +71,4 @@ def test_crazyflie_jumps_keep_the_state_limits_with_the_delay(config, build_root
     of the law, after least-violation solves that ran out of the budget."""
     trajectory = run_closed_loop(config, CRtiController(config, build_root=build_root),
                                  jumps(config), None, DELAYED, progress=False)
-    assert np.all(np.isfinite(trajectory.u))
-    assert np.count_nonzero(trajectory.status == statuses.FALLBACK_CTC) == 0
-    ratios = constraint_ratios(trajectory, config)
-    for key in ("phi", "theta", "omega_x", "omega_y"):
-        assert ratios[key].max() <= 1.0 + 1e-6, key
-    assert np.all(np.abs(trajectory.u) <= np.asarray(config.constraints.torque_max))
+    assert_limits_kept_without_the_law(trajectory, config)

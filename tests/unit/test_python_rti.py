@@ -14,9 +14,9 @@ from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.simulation.plant import euler_rates, integrate_sample
 from attitude_nmpc.problem.subproblem import (STATE_SOFT, TERMINAL_SOFT, QcqpData, soft_qcqp,
                                               soft_working_set)
-from attitude_nmpc.simulation.metrics import constraint_ratios
 from attitude_nmpc.simulation.scenarios import jumps, paper, steps
 
+from helpers.limits import assert_limits_kept_without_the_law
 from helpers.paths import PAPER_TOML
 
 
@@ -341,9 +341,4 @@ def test_the_least_violation_subproblem_starts_where_the_relaxed_search_stopped(
 def test_jumps_keep_the_state_limits_with_no_fallback_law(config):
     """Issue 11: set points jumping across the envelope every 0.5 s, on the nominal plant."""
     tr = run_closed_loop(config, PythonRtiController(config), jumps(config), progress=False)
-    assert np.all(np.isfinite(tr.u))
-    assert np.count_nonzero(tr.status == statuses.FALLBACK_CTC) == 0
-    ratios = constraint_ratios(tr, config)
-    for key in ("phi", "theta", "omega_x", "omega_y"):
-        assert ratios[key].max() <= 1.0 + 1e-6, key
-    assert np.all(np.abs(tr.u) <= np.asarray(config.constraints.torque_max))
+    assert_limits_kept_without_the_law(tr, config)
