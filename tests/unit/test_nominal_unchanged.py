@@ -21,7 +21,9 @@ the torques of these steps change with it), the QCQP workspace's kept first QP (
 numbers bit for bit) and the hard QP's row extents (issue 11: the constant QP_ROW_END; the QP
 skips the rows' structural zeros, the torques bit for bit unchanged), status 2's message
 naming its three causes (issue 11), and the residual model's held entering constraints
-(issue 11: <NAME>_SOLVER_STORAGE; these torques unchanged).
+(issue 11: <NAME>_SOLVER_STORAGE; these torques unchanged), and the workspace's scratch plan
+`candidate` documented as also holding the linearization plan of the least-violation rule
+(issue 11; these torques unchanged: no STATE_SOFT step here).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -42,7 +44,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "1488203cb916b5a1430e0353cdaec529ea7cbb92fbb970ef57fba21167bb6692"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "c7fe4b879ffb2c775a7487a82b7dc253d3527bb0cb3ce3a7cbbff6cf4a36d0f4"
+RENDERED_DIGEST = "cbd457689351cf5f265a3f6e165a83032d6496f3afaddf831ac08195b6ca72be"
 
 
 def test_python_rti_torques_are_bit_identical():
