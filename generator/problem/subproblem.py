@@ -238,11 +238,14 @@ def soft_working_set(data: SubproblemData, active: qp.WorkingSet) -> qp.WorkingS
     failed: with s = 0 those constraints are the hard ones, so the exact-penalty QP starts
     where that search stopped instead of from its unconstrained minimizer, where the
     slack's negative optimum violates every row (docs/method.md §8.10)."""
-    m = data.nrows
-    constraints = [2 * c + (c_side == qp.LOWER) if c < m else 2 * m + (c - m)
-                   for c, c_side in zip(active.constraints, active.sides)]
-    return qp.WorkingSet(tuple(constraints) + (2 * m + data.nz,),
-                         tuple(active.sides) + (qp.LOWER,))
+    m, constraints = data.nrows, []
+    for c, side in zip(active.constraints, active.sides):
+        if c < m:
+            constraints.append(2 * c if side == qp.UPPER else 2 * c + 1)
+        else:  # the bound on z_j, j = c - m
+            constraints.append(2 * m + (c - m))
+    constraints.append(2 * m + data.nz)  # s >= 0
+    return qp.WorkingSet(tuple(constraints), tuple(active.sides) + (qp.LOWER,))
 
 
 def soft_qcqp(data: SubproblemData, sub: QcqpData) -> QcqpData:
