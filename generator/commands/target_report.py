@@ -23,7 +23,8 @@ library), RAM (data + bss + the caller-owned workspace), the worst-case stack of
 <name>_step (-fstack-usage over its call tree), and that no double-precision soft-float
 routine (__aeabi_d*) and no malloc/free is linked; then the worst case per scenario
 (--scenarios, default {", ".join(target_report.REPORT_SCENARIOS)}: mean, median and slowest step, and
-<name>_prepare and <name>_feedback timed apart). Targets (a benchmark, reported, not
+<name>_prepare and <name>_feedback timed apart; and the 3 slowest steps with the work each
+one did against the step's budget of the [rti] table). Targets (a benchmark, reported, not
 enforced): mean <= {target_report.TARGET_INSTRUCTIONS_MEAN:,} instructions per step, the slowest
 step of each scenario <= {target_report.TARGET_INSTRUCTIONS_MAX:,}, flash <=
 {target_report.TARGET_FLASH // 1024} KiB, RAM <= {target_report.TARGET_RAM // 1024} KiB, stack
@@ -33,6 +34,18 @@ qemu-system-arm (Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-a
 EPILOG = """\
 exit status: 0 report written (whether or not the targets are met), 1 the build, the run or
 a measurement failed or a tool is missing, 2 bad configuration or option."""
+
+
+OPTIMIZATIONS = ("-O2", "-O3", "-Os")
+
+
+def _optimization(text: str) -> str:
+    """-O2, -O3 or -Os, also written without the dash (`--optimization O3`: argparse takes a
+    separate `-O3` for an option of its own)."""
+    level = text if text.startswith("-") else f"-{text}"
+    if level not in OPTIMIZATIONS:
+        raise argparse.ArgumentTypeError(f"expected one of O2, O3, Os, got {text!r}")
+    return level
 
 
 def _scenario_list(text: str) -> tuple[str, ...]:
@@ -54,9 +67,10 @@ def add_parser(subparsers) -> None:
                    help="print the report as JSON instead of the table")
     p.add_argument("--name", metavar="NAME",
                    help="C prefix of the controller (default: the configuration's name)")
-    p.add_argument("--optimization", choices=("-O2", "-O3", "-Os"),
-                   default=DEFAULT_OPTIMIZATION,
-                   help=f"compiler optimization of the build (default: {DEFAULT_OPTIMIZATION})")
+    p.add_argument("--optimization", type=_optimization, default=DEFAULT_OPTIMIZATION,
+                   metavar="LEVEL",
+                   help="compiler optimization of the build: O2, O3 or Os (with its dash, "
+                        f"--optimization=-O3; default: {DEFAULT_OPTIMIZATION.lstrip('-')})")
     p.add_argument("--steps", type=positive_int, metavar="N",
                    help="closed-loop steps run (default: the paper scenario's 1500)")
     p.add_argument("--timeout", type=positive_number, default=300.0, metavar="SECONDS",
