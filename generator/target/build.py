@@ -224,13 +224,16 @@ class FirmwareRun:
     exit_status: int
     text: str
     # The trace (FIRMWARE_TRACE), one row per step: status, ticks (prepare + feedback),
-    # qp_iterations, u, x, the ticks of prepare.
+    # qp_iterations, u, x, the ticks of prepare, qp_solves and multiplier_steps (the step's
+    # work, from <name>_info).
     status: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     qp_iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     u: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.float32))
     x: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), dtype=np.float32))
     prepare_ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    qp_solves: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    multiplier_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def mean_instructions(self) -> float:
@@ -248,6 +251,10 @@ def fnv1a_checksum(u: np.ndarray) -> int:
 
 _SUMMARY_LINES = ("firmware", "calibration", "ticks", "phases", "instructions", "stack",
                   "final", "checksum", "end")
+
+
+TRACE_FIELDS = 16  # after `t`: k, status, ticks, qp_iterations, u (3), x (6), prepare ticks,
+# qp_solves, multiplier_steps
 
 
 def parse_firmware_output(text: str) -> FirmwareRun:
@@ -289,6 +296,10 @@ def parse_firmware_output(text: str) -> FirmwareRun:
     if trace:
         if [int(row[0]) for row in trace] != list(range(len(trace))):
             raise TargetError("the firmware's trace lines are not steps 0, 1, 2, ... in order")
+        if any(len(row) != TRACE_FIELDS for row in trace):
+            raise TargetError(f"the firmware's trace lines need {TRACE_FIELDS} fields after "
+                              "`t` (examples/firmware/main.c documents them): is the "
+                              "firmware older than this package?")
         run.status = np.array([int(row[1]) for row in trace])
         run.ticks = np.array([int(row[2]) for row in trace])
         run.qp_iterations = np.array([int(row[3]) for row in trace])
@@ -297,6 +308,8 @@ def parse_firmware_output(text: str) -> FirmwareRun:
         run.x = np.array([[_float_from_bits(w) for w in row[7:13]] for row in trace],
                          dtype=np.float32)
         run.prepare_ticks = np.array([int(row[13]) for row in trace])
+        run.qp_solves = np.array([int(row[14]) for row in trace])
+        run.multiplier_steps = np.array([int(row[15]) for row in trace])
     return run
 
 

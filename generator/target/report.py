@@ -17,7 +17,9 @@ Generates the controller (--precision float), cross-builds it with its closed-lo
 - the worst case per scenario (REPORT_SCENARIOS: paper, steps, jumps; the same controller and
   flags, one firmware per scenario): the mean, median and slowest step, and the instructions
   of <name>_prepare and <name>_feedback apart (the firmware times each half), so that a
-  firmware that runs prepare in one tick and feedback in the next knows each half's budget.
+  firmware that runs prepare in one tick and feedback in the next knows each half's budget;
+  and the slowest steps with the work each one did (subproblems, multiplier steps, active-set
+  iterations, from <name>_info), against the step's budget of the `[rti]` table.
 
 The targets are a benchmark, reported with the ratio figure / target, never enforced here.
 """
@@ -26,7 +28,7 @@ from __future__ import annotations
 import re
 import subprocess
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +45,7 @@ TARGET_INSTRUCTIONS_MEAN = 70_000  # per step, on paper (issue 11)
 TARGET_INSTRUCTIONS_MAX = 150_000  # the slowest step of every scenario (issue 11): < 1 ms at
 # 168 MHz with room for cycles per instruction and flash wait states (10 ms sample)
 REPORT_SCENARIOS = ("paper", "steps", "jumps")
+SLOWEST_STEPS = 3  # the slowest steps listed per scenario
 TARGET_FLASH = 64 * KIB
 TARGET_RAM = 16 * KIB
 TARGET_STACK = 1 * KIB  # the Crazyflie stabilizer task has about 1.8 KB in all
@@ -70,6 +73,33 @@ class Figure:
 
 
 @dataclass(frozen=True)
+class SlowStep:
+    """One of a scenario's slowest steps and the work it did (<name>_info)."""
+
+    step: int
+    instructions: int  # prepare + feedback
+    prepare: int
+    feedback: int
+    status: int
+    subproblems: int  # qp_solves: linearizations whose QCQP was solved
+    multiplier_steps: int
+    qp_iterations: int
+
+    @staticmethod
+    def slowest(run: FirmwareRun, count: int = SLOWEST_STEPS) -> list["SlowStep"]:
+        """The `count` slowest steps of the trace, slowest first (the earlier step first
+        on a tie)."""
+        per_tick = run.instructions_per_tick
+        order = np.argsort(-run.ticks, kind="stable")[:count]
+        return [SlowStep(step=int(k), instructions=int(run.ticks[k]) * per_tick,
+                         prepare=int(run.prepare_ticks[k]) * per_tick,
+                         feedback=int(run.ticks[k] - run.prepare_ticks[k]) * per_tick,
+                         status=int(run.status[k]), subproblems=int(run.qp_solves[k]),
+                         multiplier_steps=int(run.multiplier_steps[k]),
+                         qp_iterations=int(run.qp_iterations[k])) for k in order]
+
+
+@dataclass(frozen=True)
 class ScenarioRun:
     """Instructions per step of one scenario's closed loop (from the firmware's trace)."""
 
@@ -84,6 +114,7 @@ class ScenarioRun:
     feedback_mean: float
     feedback_max: int
     status_counts: dict[str, int]
+    slowest: list[SlowStep]
 
     @staticmethod
     def of(run: FirmwareRun) -> "ScenarioRun":
@@ -98,7 +129,8 @@ class ScenarioRun:
             prepare_max=run.max_prepare_ticks * per_tick,
             feedback_mean=float(np.mean(feedback)),
             feedback_max=run.max_feedback_ticks * per_tick,
-            status_counts={str(k): v for k, v in sorted(run.status_counts.items())})
+            status_counts={str(k): v for k, v in sorted(run.status_counts.items())},
+            slowest=SlowStep.slowest(run))
 
 
 @dataclass
@@ -118,6 +150,7 @@ class TargetReport:
     dynamic_memory_symbols: list[str]
     notes: list[str] = field(default_factory=list)
     scenarios: list[ScenarioRun] = field(default_factory=list)  # the first is `run`'s
+    budget: dict[str, int] = field(default_factory=dict)  # the step's budget ([rti] table)
 
     def figure(self, key: str) -> Figure:
         return next(f for f in self.figures if f.key == key)
@@ -138,9 +171,11 @@ class TargetReport:
                        "dynamic_memory_symbols": self.dynamic_memory_symbols},
             "notes": self.notes,
             "scenarios": {r.scenario: {**{k: v for k, v in r.__dict__.items()
-                                          if k != "scenario"},
+                                          if k not in ("scenario", "slowest")},
+                                       "slowest": [asdict(step) for step in r.slowest],
                                        "max_target": TARGET_INSTRUCTIONS_MAX}
                           for r in self.scenarios},
+            "budget": self.budget,
         }
 
 
@@ -291,7 +326,10 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
              "final_state": [float(v) for v in run.final_state],
              "checksum": f"{run.checksum:#010x}"},
         soft_double_symbols=sorted(set(soft_lib) | set(soft_elf)),
-        dynamic_memory_symbols=sorted(set(dyn_lib) | set(dyn_elf)), notes=notes)
+        dynamic_memory_symbols=sorted(set(dyn_lib) | set(dyn_elf)), notes=notes,
+        budget={"max_linearizations": config.rti.max_linearizations,
+                "qp_max_iterations": config.rti.qp_max_iterations,
+                "multiplier_steps": config.rti.multiplier_steps})
 
 
 def target_report(config: Config, out_dir=None, *, name: str | None = None,
@@ -331,6 +369,12 @@ def _amount(value: float, unit: str) -> str:
     return f"{value:,.0f}"
 
 
+def _indented_table(table: list[tuple[str, ...]]) -> list[str]:
+    widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
+    return ["  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip()
+            for row in table]
+
+
 def format_report(report: TargetReport) -> str:
     rows = [("figure", "value", "target", "ratio", "source")]
     for f in report.figures:
@@ -362,9 +406,17 @@ def format_report(report: TargetReport) -> str:
                           f"{r.prepare_mean:,.0f} / {r.prepare_max:,}",
                           f"{r.feedback_mean:,.0f} / {r.feedback_max:,}",
                           " ".join(f"{c}:{n}" for c, n in r.status_counts.items())))
-        widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
-        lines += ["  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip()
-                  for row in table]
+        lines += _indented_table(table)
+        lines += ["", f"the {SLOWEST_STEPS} slowest steps per scenario and their work (from "
+                      f"{report.controller}_info; the step's budget: " +
+                      ", ".join(f"{k} {v}" for k, v in report.budget.items()) + "):"]
+        table = [("scenario", "step", "instructions", "prepare", "feedback", "status",
+                  "subproblems", "multiplier steps", "QP iterations")]
+        for r in report.scenarios:
+            table += [(r.scenario, str(t.step), f"{t.instructions:,}", f"{t.prepare:,}",
+                       f"{t.feedback:,}", str(t.status), str(t.subproblems),
+                       str(t.multiplier_steps), str(t.qp_iterations)) for t in r.slowest]
+        lines += _indented_table(table)
     lines += ["",
               f"library sections: text {s['text']} B, rodata {s['rodata']} B, data "
               f"{s['data']} B, bss {s['bss']} B; caller-owned workspace {s['workspace']} B",

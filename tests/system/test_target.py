@@ -18,6 +18,7 @@ from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc.simulation import plant
 from attitude_nmpc.simulation import scenarios
 from attitude_nmpc.target import build as target_build
+from attitude_nmpc.target import report as target_report
 from attitude_nmpc.target import stack as target_stack
 from attitude_nmpc.config import load_config
 from attitude_nmpc.target.build import TargetError
@@ -147,6 +148,13 @@ def test_firmware_runs_the_paper_scenario_in_qemu(paper, target_run):
     assert np.all(np.isfinite(run.u)) and np.all(np.isfinite(run.final_state))
     assert np.all(np.abs(run.u) <= np.float32(paper.constraints.torque_max))
     assert 0 < run.stack_bytes < 8192  # painted window: 8 KiB
+    # Each step's work (<name>_info) within the step's budget of the [rti] table.
+    budget = paper.rti
+    assert len(run.qp_solves) == len(run.multiplier_steps) == len(run.qp_iterations) == 1500
+    assert np.all((run.qp_solves >= 0) & (run.qp_solves <= budget.max_linearizations))
+    assert np.all((run.multiplier_steps >= 0) &
+                  (run.multiplier_steps <= budget.multiplier_steps))
+    assert np.all((run.qp_iterations >= 0) & (run.qp_iterations <= budget.qp_max_iterations))
 
 
 def _body_rates(eta, eta_dot) -> np.ndarray:
@@ -211,6 +219,12 @@ def test_rest_steps_are_bit_identical_to_the_host_build(paper, target_run, host_
                           host_float_run.u[:rest].view(np.uint32))
     assert np.array_equal(target_run.x[:rest].view(np.uint32),
                           host_float_run.x[:rest].view(np.uint32))
+    # At rest one subproblem is solved, at lam = 0, from the empty working set, on both.
+    for counts in ("status", "qp_solves", "multiplier_steps", "qp_iterations"):
+        assert np.array_equal(getattr(target_run, counts)[:rest],
+                              getattr(host_float_run, counts)[:rest])
+    assert np.all(target_run.qp_solves[:rest] == 1)
+    assert np.all(target_run.multiplier_steps[:rest] == 0)
 
 
 def _deviation(a, b, u_max) -> np.ndarray:
@@ -303,6 +317,43 @@ def test_target_report_json(paper, work, target_run, capsys):
         assert run["prepare_max"] + run["feedback_max"] >= run["max"]
         assert run["prepare_mean"] + run["feedback_mean"] == pytest.approx(run["mean"])
         assert run["median"] <= run["max"]
+        # The slowest steps, slowest first, with their work within the step's budget.
+        slowest = run["slowest"]
+        assert len(slowest) == 3
+        assert (slowest[0]["instructions"], slowest[0]["step"]) == (run["max"], run["max_step"])
+        assert [t["instructions"] for t in slowest] == sorted(
+            (t["instructions"] for t in slowest), reverse=True)
+        assert len({t["step"] for t in slowest}) == 3
+        for t in slowest:
+            assert t["prepare"] + t["feedback"] == t["instructions"]
+            assert t["prepare"] <= run["prepare_max"] and t["feedback"] <= run["feedback_max"]
+            assert str(t["status"]) in run["status_counts"]
+            assert 1 <= t["subproblems"] <= paper.rti.max_linearizations
+            assert 0 <= t["multiplier_steps"] <= paper.rti.multiplier_steps
+            assert 0 <= t["qp_iterations"] <= paper.rti.qp_max_iterations
+    assert data["budget"] == {"max_linearizations": paper.rti.max_linearizations,
+                              "qp_max_iterations": paper.rti.qp_max_iterations,
+                              "multiplier_steps": paper.rti.multiplier_steps}
+    # The paper scenario's slowest step is a set-point change: the terminal set moves and the
+    # multiplier search takes at least one step (docs/method.md §8.11).
+    assert data["scenarios"]["paper"]["slowest"][0]["multiplier_steps"] >= 1
+
+
+@pytest.mark.parametrize("given, level", [("O3", "-O3"), ("-Os", "-Os"), ("O2", "-O2")])
+def test_the_optimization_is_taken_with_or_without_its_dash(given, level):
+    args = cli.build_parser().parse_args(["target-report", str(PAPER_TOML),
+                                          f"--optimization={given}"])
+    assert args.optimization == level
+    args = cli.build_parser().parse_args(["target-report", str(PAPER_TOML), "--optimization",
+                                          given.lstrip("-")])
+    assert args.optimization == level
+
+
+def test_an_unknown_optimization_is_refused(capsys):
+    with pytest.raises(SystemExit) as exited:
+        cli.main(["target-report", str(PAPER_TOML), "--optimization", "O1"])
+    assert exited.value.code == 2
+    assert "expected one of O2, O3, Os, got 'O1'" in capsys.readouterr().err
 
 
 def test_missing_toolchain_is_a_clear_error(monkeypatch, capsys):
@@ -331,6 +382,43 @@ def test_missing_qemu_is_a_clear_error(monkeypatch):
 def test_incomplete_firmware_output_is_refused():
     with pytest.raises(TargetError, match="incomplete"):
         target_build.parse_firmware_output("firmware paper_quad paper 1500 40\nt 0 0 1 0\n")
+
+
+def _firmware_text(trace_rows: list[str]) -> str:
+    """A firmware output of len(trace_rows) steps (examples/firmware/main.c's lines)."""
+    zero = "00000000"
+    return "\n".join([f"firmware paper_quad paper {len(trace_rows)} 40",
+                      "calibration 100000 2500", *trace_rows, "status 0 4",
+                      "ticks 100 40 2", "phases 7 33", "instructions 1000 1600", "stack 800",
+                      "final " + " ".join([zero] * 6), "final_decimal 0 0 0 0 0 0",
+                      "checksum 0x811c9dc5", "end 0", ""])
+
+
+def _trace_row(k: int, ticks: int, prepare: int, iterations: int, solves: int,
+               multiplier_steps: int, status: int = 0) -> str:
+    zero = "00000000"
+    return " ".join(["t", str(k), str(status), str(ticks), str(iterations), *[zero] * 9,
+                     str(prepare), str(solves), str(multiplier_steps)])
+
+
+def test_the_slowest_steps_are_listed_with_their_work():
+    rows = [_trace_row(0, 10, 6, 0, 1, 0), _trace_row(1, 40, 7, 9, 2, 3, status=2),
+            _trace_row(2, 25, 6, 3, 1, 1), _trace_row(3, 25, 6, 4, 1, 2)]
+    run = target_build.parse_firmware_output(_firmware_text(rows))
+    assert list(run.qp_solves) == [1, 2, 1, 1] and list(run.multiplier_steps) == [0, 3, 1, 2]
+    slowest = target_report.SlowStep.slowest(run)
+    # Slowest first; of the two steps of 25 ticks the earlier one first.
+    assert [t.step for t in slowest] == [1, 2, 3]
+    assert slowest[0] == target_report.SlowStep(
+        step=1, instructions=1600, prepare=280, feedback=1320, status=2, subproblems=2,
+        multiplier_steps=3, qp_iterations=9)
+    assert [t.step for t in target_report.SlowStep.slowest(run, count=10)] == [1, 2, 3, 0]
+
+
+def test_a_trace_line_without_the_step_counts_is_refused():
+    row = _trace_row(0, 10, 6, 0, 1, 0).rsplit(" ", 2)[0]  # the firmware of before
+    with pytest.raises(TargetError, match="16 fields"):
+        target_build.parse_firmware_output(_firmware_text([row]))
 
 
 # ---- the stack analysis ------------------------------------------------------------------
