@@ -63,8 +63,29 @@ static inline void nmpc_rt_axpy(int n, nmpc_rt_real a, const nmpc_rt_real *x, nm
 }
 
 /*
- * Givens rotation that maps (a, b) to (h, 0), h = sqrt(a^2 + b^2): c = a / h, s = b / h.
- * Applied to two rows x, y: x <- c x + s y, y <- -s x + c y.
+ * h = sqrt(a^2 + b^2) of the Givens rotation of (a, b), b != 0. The squares underflow where
+ * |a|, |b| are below sqrt(smallest normal) (1.1e-19 in float: the transformed normal of a
+ * nearly dependent constraint has such entries; h = 0 then made the rotation 0 / 0) and
+ * overflow above sqrt(largest) (1.8e19): there, h = m sqrt((a/m)^2 + (b/m)^2) with
+ * m = max(|a|, |b|). Elsewhere the plain formula, so that ordinary rotations round as they
+ * always did.
+ */
+static inline nmpc_rt_real nmpc_rt_givens_norm(nmpc_rt_real a, nmpc_rt_real b)
+{
+    const nmpc_rt_real h = NMPC_RT_SQRT(a * a + b * b);
+    nmpc_rt_real m, am, bm;
+    if (h >= NMPC_RT_SQRT(NMPC_RT_SMALLEST_NORMAL) && h <= NMPC_RT_LARGEST) {
+        return h;
+    }
+    m = NMPC_RT_FABS(a) > NMPC_RT_FABS(b) ? NMPC_RT_FABS(a) : NMPC_RT_FABS(b);
+    am = a / m;
+    bm = b / m;
+    return m * NMPC_RT_SQRT(am * am + bm * bm);
+}
+
+/*
+ * Givens rotation that maps (a, b) to (h, 0), h = nmpc_rt_givens_norm(a, b): c = a / h,
+ * s = b / h. Applied to two rows x, y: x <- c x + s y, y <- -s x + c y.
  */
 static inline void nmpc_rt_rotate(int n, nmpc_rt_real c, nmpc_rt_real s, nmpc_rt_real *x,
                                   nmpc_rt_real *y)

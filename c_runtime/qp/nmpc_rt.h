@@ -59,12 +59,16 @@ typedef float nmpc_rt_real;
 #define NMPC_RT_SQRT(x) sqrtf(x)
 #define NMPC_RT_FABS(x) fabsf(x)
 #define NMPC_RT_MACHINE_EPS FLT_EPSILON
+#define NMPC_RT_SMALLEST_NORMAL FLT_MIN
+#define NMPC_RT_LARGEST FLT_MAX
 #define NMPC_RT_LITERAL(x) x##f
 #else
 typedef double nmpc_rt_real;
 #define NMPC_RT_SQRT(x) sqrt(x)
 #define NMPC_RT_FABS(x) fabs(x)
 #define NMPC_RT_MACHINE_EPS DBL_EPSILON
+#define NMPC_RT_SMALLEST_NORMAL DBL_MIN
+#define NMPC_RT_LARGEST DBL_MAX
 #define NMPC_RT_LITERAL(x) x
 #endif
 

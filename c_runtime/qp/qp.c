@@ -118,7 +118,7 @@ static void add_constraint(NMPC_RT(qp_workspace) *ws, int n, int c, int side,
     int k, a;
     for (k = n - 1; k > q; --k) {
         if (d[k] != NMPC_RT_QP_ZERO) {
-            const nmpc_rt_real h = NMPC_RT_SQRT(d[k - 1] * d[k - 1] + d[k] * d[k]);
+            const nmpc_rt_real h = nmpc_rt_givens_norm(d[k - 1], d[k]);
             const nmpc_rt_real cs = d[k - 1] / h;
             const nmpc_rt_real sn = d[k] / h;
             d[k - 1] = h;
@@ -170,7 +170,7 @@ static void drop_constraint(NMPC_RT(qp_workspace) *ws, int n, int l)
         const nmpc_rt_real a = rowj[j];
         const nmpc_rt_real b = rowj1[j];
         if (b != NMPC_RT_QP_ZERO) {
-            const nmpc_rt_real h = NMPC_RT_SQRT(a * a + b * b);
+            const nmpc_rt_real h = nmpc_rt_givens_norm(a, b);
             const nmpc_rt_real cs = a / h;
             const nmpc_rt_real sn = b / h;
             rowj[j] = h;

@@ -33,6 +33,10 @@ INF = 1e20  # a bound with |value| >= INF is absent (so are +-inf)
 MACHINE_EPS = float(np.finfo(float).eps)  # NMPC_RT_MACHINE_EPS of nmpc_rt.h
 FEAS_TOL = 256.0 * MACHINE_EPS
 DEP_TOL = 1024.0 * MACHINE_EPS
+# _givens_norm: sqrt(a^2 + b^2) as written is exact to rounding from the square root of the
+# smallest normal number up to the largest finite one (NMPC_RT_SMALLEST_NORMAL, _LARGEST).
+GIVENS_SAFE_MIN = float(np.sqrt(np.finfo(float).tiny))
+GIVENS_SAFE_MAX = float(np.finfo(float).max)
 # Working-set changes by the residual model per multiplier step (solve_qcqp): constraints
 # held (_hold) or released (_release) in the factorization instead of a new QP.
 MODEL_CHANGES_PER_STEP = 4
@@ -172,6 +176,17 @@ def _lower_transposed_solve(L: np.ndarray, x: np.ndarray) -> np.ndarray:
     return x
 
 
+def _givens_norm(a: float, b: float) -> float:
+    """sqrt(a^2 + b^2) of a Givens rotation (b != 0), scaled by max(|a|, |b|) where the
+    squares would underflow or overflow (c_runtime/qp/linalg.h nmpc_rt_givens_norm)."""
+    h = np.sqrt(a * a + b * b)
+    if GIVENS_SAFE_MIN <= h <= GIVENS_SAFE_MAX:
+        return h
+    m = max(abs(a), abs(b))
+    am, bm = a / m, b / m
+    return m * np.sqrt(am * am + bm * bm)
+
+
 def _present(b: float) -> bool:
     return abs(b) < INF
 
@@ -230,7 +245,7 @@ class _Workspace:
         q, Jt = self.q, self.Jt
         for k in range(self.n - 1, q, -1):
             if d[k] != 0.0:
-                h = np.sqrt(d[k - 1] * d[k - 1] + d[k] * d[k])
+                h = _givens_norm(d[k - 1], d[k])
                 cs, sn = d[k - 1] / h, d[k] / h
                 d[k - 1], d[k] = h, 0.0
                 x, y = Jt[k - 1].copy(), Jt[k].copy()
@@ -262,7 +277,7 @@ class _Workspace:
         for j in range(l, q - 1):
             a, b = R[j, j], R[j + 1, j]
             if b != 0.0:
-                h = np.sqrt(a * a + b * b)
+                h = _givens_norm(a, b)
                 cs, sn = a / h, b / h
                 R[j, j], R[j + 1, j] = h, 0.0
                 x, y = R[j, j + 1:q - 1].copy(), R[j + 1, j + 1:q - 1].copy()

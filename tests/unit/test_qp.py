@@ -274,3 +274,16 @@ def test_bad_input_is_refused():
         qp.solve_qp(problem, warm_start=qp.WorkingSet((0,), (0,)))
     with pytest.raises(qp.QPInputError, match="max_iterations"):
         qp.solve_qp(problem, max_iterations=-1)
+
+
+def test_the_givens_norm_survives_underflowing_and_overflowing_squares():
+    """qp._givens_norm (C: nmpc_rt_givens_norm) is sqrt(a^2 + b^2) as written where that is
+    exact to rounding, and the same number scaled by max(|a|, |b|) where the squares
+    underflow or overflow (then the plain formula gives 0 or inf, and the rotation 0 / 0)."""
+    tiny = qp.GIVENS_SAFE_MIN * 1e-10
+    huge = float(np.sqrt(qp.GIVENS_SAFE_MAX))
+    assert tiny * tiny == 0.0 and (3 * huge) * (3 * huge) == np.inf
+    assert qp._givens_norm(3.0, 4.0) == 5.0
+    assert qp._givens_norm(0.0, tiny) == tiny
+    assert abs(qp._givens_norm(3 * tiny, -4 * tiny) / (5 * tiny) - 1) <= 2 * qp.MACHINE_EPS
+    assert abs(qp._givens_norm(-3 * huge, 4 * huge) / (5 * huge) - 1) <= 2 * qp.MACHINE_EPS

@@ -541,8 +541,30 @@ static void test_row_extents(void)
     }
 }
 
+/* The norm of a Givens rotation where the squares of its entries underflow or overflow
+   (float: below 1.1e-19, above 1.8e19), and where they do not. */
+static void test_givens_norm(void)
+{
+    const nmpc_rt_real tiny = NMPC_RT_SQRT(NMPC_RT_SMALLEST_NORMAL) * NMPC_RT_LITERAL(1e-10);
+    const nmpc_rt_real huge = NMPC_RT_SQRT(NMPC_RT_LARGEST);
+    const nmpc_rt_real eps = NMPC_RT_MACHINE_EPS;
+    const nmpc_rt_real alone = nmpc_rt_givens_norm(NMPC_RT_LITERAL(0.0), tiny);
+    const nmpc_rt_real small = nmpc_rt_givens_norm(3 * tiny, -4 * tiny);
+    const nmpc_rt_real large = nmpc_rt_givens_norm(-3 * huge, 4 * huge);
+    check(nmpc_rt_givens_norm(NMPC_RT_LITERAL(3.0), NMPC_RT_LITERAL(4.0)) ==
+              NMPC_RT_LITERAL(5.0), "givens norm", "plain (3, 4)", 0);
+    check(tiny * tiny == NMPC_RT_LITERAL(0.0), "givens norm", "the square underflows", 0);
+    check(alone == tiny, "givens norm", "(0, b) with b^2 underflowing is |b|",
+          (double)(alone / tiny));
+    check(NMPC_RT_FABS(small / (5 * tiny) - 1) <= 2 * eps, "givens norm",
+          "(3t, -4t) with underflowing squares is 5t", (double)(small / (5 * tiny) - 1));
+    check(NMPC_RT_FABS(large / (5 * huge) - 1) <= 2 * eps, "givens norm",
+          "(-3T, 4T) with overflowing squares is 5T", (double)(large / (5 * huge) - 1));
+}
+
 int main(void)
 {
+    test_givens_norm();
     test_random_qps();
     test_degenerate();
     test_infeasible();
