@@ -116,6 +116,12 @@ class RtiSettings:
         "number", 0, lambda v: 0 < v <= 1e6, "must be in (0, 1e6]"))
     terminal_penalty: float = field(default=0.1, metadata=_key(
         "number", 0, lambda v: 0 < v <= 1e6, "must be in (0, 1e6]"))
+    # The least-violation plan's recovery (STATE_SOFT, docs/method.md §8.10): the state rows
+    # of stage k = 1..N may exceed their bounds by at most decay^(k-1) times the slack, so
+    # that a violation the plan cannot avoid at once must shrink along the horizon (1: the
+    # same violation allowed at every stage).
+    state_slack_decay: float = field(default=0.3, metadata=_key(
+        "number", 0, lambda v: 0.01 <= v <= 1, "must be in [0.01, 1]"))
 
 
 @dataclass(frozen=True)

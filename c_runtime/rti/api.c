@@ -19,6 +19,10 @@ NMPC_CHECK(sizeof(solver_state) <= sizeof(((workspace *)0)->solver_storage),
            solver_storage_is_large_enough);
 NMPC_CHECK(sizeof(real) == sizeof(nmpc_rt_real), one_real_type);
 
+/* The slack's weight in the state rows of stage k = 1..N of the least-violation subproblem
+   (subproblem.soft_qcqp): the violation it allows shrinks along the horizon. */
+static const real state_slack_weight[N] = NMPC_CONFIG(STATE_SLACK_WEIGHTS);
+
 static int check_workspace(const workspace *ws)
 {
     if (ws == 0) {
@@ -84,8 +88,8 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
     ws->qp_H[NZ][NZ] = NMPC_CONFIG(SLACK_HESSIAN);
     ws->qp_g[NZ] = NMPC_CONFIG(STATE_PENALTY);
     for (i = 0; i < NROWS; ++i) {
-        ws->qp_A[2 * i][NZ] = LIT(-1.0);
-        ws->qp_A[2 * i + 1][NZ] = LIT(1.0);
+        ws->qp_A[2 * i][NZ] = -state_slack_weight[i / ROWS_PER_STAGE];
+        ws->qp_A[2 * i + 1][NZ] = state_slack_weight[i / ROWS_PER_STAGE];
     }
     for (i = 0; i < NELLIPSOID; ++i) {
         ws->Lq[i][NZ] = LIT(0.0);

@@ -397,6 +397,8 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("TERMINAL_PENALTY", lit(data.terminal_penalty),
          "rho_t: cap of the ellipsoid multiplier in the soft subproblem"),
         ("SLACK_HESSIAN", lit(SLACK_HESSIAN), "quadratic weight of the slack"),
+        ("STATE_SLACK_WEIGHTS", c_initializer(data.state_slack_weights, p),
+         "the slack's weight in the state rows of stage k = 1..N: state_slack_decay^(k-1)"),
         ("QP_ROW_END", _row_end_initializer(lay.N),
          "the hard QP's row extents: the rows of stage k are zero from column NU k on"),
         ("KEPT_MULTIPLIER_MAX", lit(KEPT_MULTIPLIER_MAX),

@@ -22,9 +22,12 @@ ellipsoid's multiplier capped at rho_t, the state rows kept hard), and only if t
 themselves cannot be met, the state rows too (STATE_SOFT), by the exact (L1) penalty of the
 state rows and the terminal set:
     min 1/2 z'Hz + g'z + 1/2 sigma s^2 + rho_s s + rho_t max(0, ||Lq z + cq||^2 - 1)
-    s.t. lbA - s <= A z <= ubA + s (each row split into its two sides), -1 <= z <= 1, s >= 0,
-with one slack s for all state rows (in units of their bounds) and the terminal violation
-priced through the ellipsoid multiplier capped at rho_t (c_runtime/qcqp.h). A feasible
+    s.t. lbA - w s <= A z <= ubA + w s (each row split into its two sides), -1 <= z <= 1,
+         s >= 0,
+with one slack s for all state rows (in units of their bounds), weighted in the rows of
+stage k by w_k = decay^(k-1) (rti.state_slack_decay: the violation allowed shrinks along the
+horizon), and the terminal violation priced through the ellipsoid multiplier capped at rho_t
+(c_runtime/qcqp.h). A feasible
 problem never gets here: it is solved hard first.
 
 With a [disturbance] table (offset-free prediction), the model sees the net torque u + d_hat
@@ -91,6 +94,7 @@ class SubproblemData:
     terminal_backoff: float  # the subproblem's terminal set is eps^2 (1 - terminal_backoff)
     state_penalty: float  # rho_s of the soft subproblem
     terminal_penalty: float  # rho_t of the soft subproblem (the cap of the multiplier)
+    state_slack_weights: np.ndarray  # (N,): the slack's weight in the rows of stage k = 1..N
 
     @staticmethod
     def from_design(config: Config, design: Design) -> "SubproblemData":
@@ -103,7 +107,9 @@ class SubproblemData:
             rate_max=config.constraints.rate_max, state_backoff=config.rti.state_backoff,
             terminal_backoff=config.rti.terminal_backoff,
             state_penalty=config.rti.state_penalty,
-            terminal_penalty=config.rti.terminal_penalty)
+            terminal_penalty=config.rti.terminal_penalty,
+            state_slack_weights=state_slack_weights(config.rti.state_slack_decay,
+                                                    config.controller.horizon_steps))
 
     @property
     def nz(self) -> int:
@@ -142,6 +148,12 @@ class QcqpData:
     ub: np.ndarray  # (3N,) = +1
     Lq: np.ndarray  # (6, 3N)
     cq: np.ndarray  # (6,)
+
+
+def state_slack_weights(decay: float, N: int) -> np.ndarray:
+    """The slack's weight in the state rows of stage k = 1..N: decay^(k-1) (the generated C
+    has these numbers as its STATE_SLACK_WEIGHTS)."""
+    return np.array([decay ** k for k in range(N)])
 
 
 def net_torque(u: np.ndarray, d_hat: np.ndarray | None) -> np.ndarray:
@@ -249,17 +261,21 @@ def soft_working_set(data: SubproblemData, active: qp.WorkingSet) -> qp.WorkingS
 
 
 def soft_qcqp(data: SubproblemData, sub: QcqpData) -> QcqpData:
-    """The exact-penalty subproblem in [z; s]: row i of sub becomes rows 2i (its upper side,
-    A_i z - s <= ubA_i) and 2i + 1 (its lower side, A_i z + s >= lbA_i)."""
+    """The exact-penalty subproblem in [z; s]: row i of sub, of stage k, becomes rows 2i (its
+    upper side, A_i z - w_k s <= ubA_i) and 2i + 1 (its lower side, A_i z + w_k s >= lbA_i),
+    with w_k = data.state_slack_weights[k - 1]: the violation allowed shrinks along the
+    horizon, so that the plan brings the state back within the limits instead of spending
+    the violation it cannot avoid at stage 1 on every later stage."""
     nz, m = data.nz, data.nrows
     H = np.zeros((nz + 1, nz + 1))
     H[:nz, :nz] = sub.H
     H[nz, nz] = SLACK_HESSIAN
+    weight = np.repeat(data.state_slack_weights, ROWS_PER_STAGE)
     A = np.zeros((2 * m, nz + 1))
     A[0::2, :nz] = sub.A
-    A[0::2, nz] = -1.0
+    A[0::2, nz] = -weight
     A[1::2, :nz] = sub.A
-    A[1::2, nz] = 1.0
+    A[1::2, nz] = weight
     lbA = np.full(2 * m, -np.inf)
     ubA = np.full(2 * m, np.inf)
     ubA[0::2] = sub.ubA

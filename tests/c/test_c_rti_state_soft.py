@@ -3,6 +3,8 @@
 out of reach: warm-started where the failed relaxed search stopped, and its plan replaced by
 the one the subproblem was linearized along when only that one keeps the state limits in the
 nonlinear rollout. C and python-rti in lockstep, and the generated C on the whole run."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -11,11 +13,12 @@ from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.problem.subproblem import STATE_SOFT
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.metrics import constraint_ratios
 from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import jumps
 from attitude_nmpc.verify import lockstep_rti as lockstep
 
-from helpers.limits import assert_limits_kept_without_the_law
+from helpers.limits import STATE_LIMIT_TOLERANCE, assert_limits_kept_without_the_law
 from helpers.paths import CRAZYFLIE_TOML
 from helpers.rti_steps import ObservedPair
 
@@ -39,11 +42,18 @@ def _least_violation_steps(python: PythonRtiController):
     return True, not np.array_equal(python.plan, z)
 
 
-def test_lockstep_covers_the_least_violation_steps(config, build_root):
+@pytest.mark.parametrize("decay, kept_at_least, kept_at_most", [(0.3, 0, 0), (1.0, 2, 5)])
+def test_lockstep_covers_the_least_violation_steps(config, build_root, decay, kept_at_least,
+                                                   kept_at_most):
     """The whole run holds five STATE_SOFT steps (measured: 378, warm-started, 2 iterations
-    where the cold start took 54 and ran out of the budget; 705, 805, 1159 and 1404, whose
-    plans' rollouts leave the limits, so the plans they were linearized along are kept): C
-    and python take the same statuses and iterates, and the same torques on those steps."""
+    where the cold start took 54 and ran out of the budget; 705, 805, 1159 and 1404): C and
+    python take the same statuses and iterates, and the same torques on those steps. With the
+    slack's weight shrinking from stage to stage (the default decay 0.3) every one of those
+    plans keeps the limits in its nonlinear rollout; with the same weight at every stage
+    (decay 1) four of them leave them, so the plans they were linearized along are kept
+    instead, in C as in python (measured: 705, 805, 1159, 1404)."""
+    config = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
+                                                                 state_slack_decay=decay))
     pair = lockstep.LockstepPair(config, build_root)
     seen = []
     observed = ObservedPair(pair, lambda p: seen.append(_least_violation_steps(p.python)))
@@ -53,9 +63,13 @@ def test_lockstep_covers_the_least_violation_steps(config, build_root):
     assert report.first_iterate_difference is None
     solved = [k for k, (soft, _) in enumerate(seen) if soft]
     kept = [k for k, (_, kept) in enumerate(seen) if kept]
-    assert len(solved) >= 3 and len(kept) >= 2, (solved, kept)
-    # Measured at most 8.3e-12 on them.
-    assert max(report.comparisons[k].du_ratio for k in solved) <= lockstep.DOUBLE_TOLERANCE
+    assert len(solved) >= 3 and kept_at_least <= len(kept) <= kept_at_most, (solved, kept)
+    # Measured at most 8.3e-12 on them with decay 1, 1.4e-9 (step 1404) with 0.3: a row of
+    # stage k carries the slack with weight decay^(k-1), so its multiplier, and the rounding
+    # the QP amplifies with it, is up to 1 / decay^(N-1) (123 at 0.3) times larger.
+    weights = config.rti.state_slack_decay ** np.arange(config.controller.horizon_steps)
+    assert (max(report.comparisons[k].du_ratio for k in solved) <=
+            lockstep.DOUBLE_TOLERANCE / weights.min())
     # Elsewhere relaxed QPs at the multiplier's cap, riding the limits, amplify rounding
     # (measured 1.4e-8 at step 622, an 18-iteration TERMINAL_SOFT solve, 2 steps beyond
     # 1e-9; 2.8e-8 there with the code before this warm start): the same iterates, the
@@ -72,3 +86,37 @@ def test_crazyflie_jumps_keep_the_state_limits_with_the_delay(config, build_root
     trajectory = run_closed_loop(config, CRtiController(config, build_root=build_root),
                                  jumps(config), None, DELAYED, progress=False)
     assert_limits_kept_without_the_law(trajectory, config)
+
+
+NOT_POSITIVE_DEFINITE = 3  # qp_status (c_runtime/qp/qp.h): the Hessian of a plan with a NaN
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("inertia_scale", [0.9, 1.1])
+def test_crazyflie_jumps_with_a_wrong_inertia_recover_the_limits(config, build_root, precision,
+                                                                 inertia_scale):
+    """The jump scenario on the Crazyflie with its delay and the inertia 10 % off: the plans
+    ride the limits, the plant leaves them and the state rows become infeasible. Measured
+    (samples beyond a limit, of 6000; worst ratio; steps of the law), double / float:
+    x0.9 169, 1.06, 38 / 191, 1.29, 42; x1.1 30, 1.01, 57 / 81, 1.24, 78. With the same
+    slack weight at every stage (state_slack_decay = 1) the least-violation plans spend the
+    violation they cannot avoid at stage 1 on every later one, for yaw: x0.9 1342, 3.07 /
+    1207, 3.03; x1.1 1362, 2.89 / 1686, 3.37. And in float, before the Givens norm of
+    c_runtime/qp/linalg.h, a rotation of two underflowed entries divided 0 by 0: the plan
+    became NaN at step 123 (x0.9) or 449 (x1.1), every later QP failed on its Hessian, and
+    the torque was 0 to the end of the run."""
+    controller = CRtiController(config, precision=precision, build_root=build_root)
+    plant = PlantOptions(input_delay=True, inertia_mismatch=(inertia_scale,) * 3)
+    trajectory = run_closed_loop(config, controller, jumps(config), None, plant,
+                                 progress=False)
+    assert np.all(np.isfinite(trajectory.u))
+    assert np.all(np.abs(trajectory.u) <= np.asarray(config.constraints.torque_max))
+    assert np.all(np.isfinite(trajectory.details["state_slack"]))
+    assert not np.any(trajectory.details["qp_status"] == NOT_POSITIVE_DEFINITE)
+    first_jump = int(np.argmax(np.any(trajectory.eta_d != 0.0, axis=1)))
+    assert not np.any(np.all(trajectory.u_command[first_jump:] == 0.0, axis=1))
+    ratios = constraint_ratios(trajectory, config)
+    beyond = sum(int(np.count_nonzero(ratios[k] > 1.0 + STATE_LIMIT_TOLERANCE))
+                 for k in ("phi", "theta", "omega_x", "omega_y"))
+    worst = max(float(ratios[k].max()) for k in ("phi", "theta", "omega_x", "omega_y"))
+    assert beyond <= 300 and worst <= 1.5, (beyond, worst)

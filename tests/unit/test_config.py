@@ -138,6 +138,19 @@ def test_out_of_range_in_an_optional_table(tmp_path, key):
     assert_names(config_error(tmp_path, text), f"rti.{key}", "0.7", "must be in [0, 0.5)")
 
 
+@pytest.mark.parametrize("value", ["0.0", "1.5"])
+def test_the_slack_decay_is_refused_outside_its_range(tmp_path, value):
+    text = PAPER_TEXT + f"\n[rti]\nstate_slack_decay = {value}\n"
+    assert_names(config_error(tmp_path, text), "rti.state_slack_decay", value,
+                 "must be in [0.01, 1]")
+
+
+def test_the_slack_decay_is_read(tmp_path):
+    assert load_text(tmp_path, PAPER_TEXT).rti.state_slack_decay == 0.3
+    config = load_text(tmp_path, PAPER_TEXT + "\n[rti]\nstate_slack_decay = 1\n")
+    assert config.rti.state_slack_decay == 1.0
+
+
 def test_the_two_back_offs_are_read_apart(tmp_path):
     config = load_text(tmp_path, PAPER_TEXT + "\n[rti]\nstate_backoff = 0.02\n")
     assert (config.rti.state_backoff, config.rti.terminal_backoff) == (0.02, 0.05)

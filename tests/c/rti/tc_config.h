@@ -92,6 +92,8 @@ typedef double tc_real;
 #define TC_STATE_PENALTY TC_LIT(10000.0)
 #define TC_TERMINAL_PENALTY TC_LIT(0.1)
 #define TC_SLACK_HESSIAN TC_LIT(0.01)
+/* the slack's weight in the state rows of stage k = 1..N: state_slack_decay^(k-1), 0.3 */
+#define TC_STATE_SLACK_WEIGHTS {TC_LIT(1.0), TC_LIT(0.3)}
 /* the hard QP's row extents: the rows of stage k are zero from column NU k on */
 #define TC_QP_ROW_END {3, 3, 3, 3, 6, 6, 6, 6}
 /* a budget-stopped QP's working set is kept only with multipliers below this */
