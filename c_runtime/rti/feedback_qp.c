@@ -116,9 +116,10 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
 }
 
 /* The exact-penalty subproblem (rti_subproblem.soft_qcqp) from the hard one, in the same
-   storage: [z; s] with one slack s for the state rows; row i becomes rows 2i
-   (A_i z - s <= ubA_i, the hard row itself) and 2i + 1 (A_i z + s >= lbA_i). The slack's
-   entries of qp_H, qp_g, qp_A, Lq, lb and ub are constant (set by init). */
+   storage: [z; s] with one slack s for the state rows; row i, of stage k, becomes rows 2i
+   (A_i z - w_k s <= ubA_i, the hard row itself) and 2i + 1 (A_i z + w_k s >= lbA_i), with
+   w_k = STATE_SLACK_WEIGHTS[k - 1]. The slack's entries of qp_H, qp_g, qp_A, Lq, lb and ub
+   are constant (set by init). */
 static void soft_subproblem(workspace *ws)
 {
     int i;
