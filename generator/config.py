@@ -117,10 +117,11 @@ class RtiSettings:
     terminal_penalty: float = field(default=0.1, metadata=_key(
         "number", 0, lambda v: 0 < v <= 1e6, "must be in (0, 1e6]"))
     # The least-violation plan's recovery (STATE_SOFT, docs/method.md §8.10): the state rows
-    # of stage k = 1..N may exceed their bounds by at most decay^(k-1) times the slack, so
-    # that a violation the plan cannot avoid at once must shrink along the horizon (1: the
-    # same violation allowed at every stage).
-    state_slack_decay: float = field(default=0.3, metadata=_key(
+    # of stage k = 1..N may exceed their bounds by at most decay^(k-1) times the slack. 1 (the
+    # default): the same violation allowed at every stage; below 1, a violation the plan
+    # cannot avoid at once must shrink along the horizon: faster back within the limits under
+    # model error, harsher on an actuator lag the model does not have.
+    state_slack_decay: float = field(default=1.0, metadata=_key(
         "number", 0, lambda v: 0.01 <= v <= 1, "must be in [0.01, 1]"))
 
 

@@ -438,10 +438,24 @@ static void copy_result(const NMPC_RT(qp_result) *from, int n, int m, NMPC_RT(qp
     }
 }
 
+/* The result. One that rounding broke (a non-finite z, lam or h: the factors' numerical
+   breakdown) is no solution, NOT_POSITIVE_DEFINITE, so that it never becomes a plan: the
+   plan is the next linearization point, and one NaN in it stops every later QP. */
 static int finish(int status, const NMPC_RT(qp_result) *qp_result, nmpc_rt_real lam,
                   nmpc_rt_real h, int steps, int iterations, int n, int m,
                   NMPC_RT(qcqp_result) *result)
 {
+    int k;
+    if (status == NMPC_RT_QP_SOLVED || status == NMPC_RT_QCQP_INEXACT ||
+        status == NMPC_RT_QCQP_PENALIZED) {
+        int finite = finite_real(lam) && finite_real(h);
+        for (k = 0; k < n; ++k) {
+            finite = finite && finite_real(qp_result->z[k]);
+        }
+        if (!finite) {
+            status = NMPC_RT_QP_NOT_POSITIVE_DEFINITE;
+        }
+    }
     copy_result(qp_result, n, m, &result->qp);
     result->status = status;
     result->lam = lam;

@@ -20,7 +20,7 @@ NMPC_CHECK(sizeof(solver_state) <= sizeof(((workspace *)0)->solver_storage),
 NMPC_CHECK(sizeof(real) == sizeof(nmpc_rt_real), one_real_type);
 
 /* The slack's weight in the state rows of stage k = 1..N of the least-violation subproblem
-   (subproblem.soft_qcqp): the violation it allows shrinks along the horizon. */
+   (subproblem.soft_qcqp): state_slack_decay^(k-1), all 1 by default. */
 static const real state_slack_weight[N] = NMPC_CONFIG(STATE_SLACK_WEIGHTS);
 
 static int check_workspace(const workspace *ws)

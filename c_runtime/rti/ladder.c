@@ -69,23 +69,11 @@ static real saturate(real v, real bound)
     return v == v ? clip(v, bound) : LIT(0.0);
 }
 
-/* A QCQP result that gives a plan: a status with a solution (a hard QCQP never returns
-   PENALIZED), and finite numbers. A result broken by rounding must not become the plan: it
-   is the next sample's linearization point, and a plan with a NaN keeps every later QP
-   from being solved (a Givens rotation of underflowed entries did that once, in float). */
-static int gives_plan(int qp_status, const NMPC_RT(qcqp_result) *result, int n)
+/* A QCQP status that gives a plan (a hard QCQP never returns PENALIZED). */
+static int has_solution(int qp_status)
 {
-    int k;
-    if (qp_status != NMPC_RT_QP_SOLVED && qp_status != NMPC_RT_QCQP_INEXACT &&
-        qp_status != NMPC_RT_QCQP_PENALIZED) {
-        return 0;
-    }
-    for (k = 0; k < n; ++k) {
-        if (!(ABS(result->qp.z[k]) <= NMPC_RT_QP_INF)) {
-            return 0;
-        }
-    }
-    return result->lam == result->lam && result->h == result->h;
+    return qp_status == NMPC_RT_QP_SOLVED || qp_status == NMPC_RT_QCQP_INEXACT ||
+           qp_status == NMPC_RT_QCQP_PENALIZED;
 }
 
 /* RTI continuation of a step that solved no subproblem: the next sample's relaxed solve
@@ -118,7 +106,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     const real *applied = 0;
     real eps, terminal_ratio = (real)NAN, cost = (real)NAN;
     real state_slack = LIT(0.0), terminal_slack = LIT(0.0);
-    int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, solved = 0, usable = 0;
+    int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, solved = 0;
     int cost_decrease_failed = 0, within_state_limits = 0;
     int j, i;
     for (i = 0; i < NX; ++i) {
@@ -151,8 +139,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
                 relaxed_after_hard ? 0 : NMPC_CONFIG(MULTIPLIER_STEPS) - multiplier_steps);
             qp_iterations += result->iterations;
             multiplier_steps += result->multiplier_steps;
-            usable = gives_plan(qp_status, result, level == STATE_SOFT ? SOFT_NZ : NZ);
-            if (level == STATE_SOFT || usable) {
+            if (level == STATE_SOFT || has_solution(qp_status)) {
                 break;
             }
             if (level == TERMINAL_SOFT && !solved) {
@@ -168,7 +155,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         ws->trace_soft[j] = level;
         ws->trace_terminal_ratio[j] = (real)NAN;
         ws->trace_count = j + 1;
-        if (!usable) {
+        if (!has_solution(qp_status)) {
             break;
         }
         if (level == STATE_SOFT) {

@@ -93,14 +93,6 @@ def _keeps_limits(check: PlanCheck) -> bool:
     return check.angle_ratio <= 1.0 and check.rate_ratio <= 1.0
 
 
-def _gives_plan(result: qp.QCQPResult) -> bool:
-    """A status with a solution and finite numbers (C: gives_plan in ladder.c): a result
-    broken by rounding must not become the plan, the next linearization point."""
-    return (result.status in (qp.SOLVED, qp.INEXACT, qp.PENALIZED) and
-            bool(np.all(np.abs(result.z) <= qp.INF)) and not np.isnan(result.lam) and
-            not np.isnan(result.h))
-
-
 def _add(spent: tuple[int, int], result: qp.QCQPResult) -> tuple[int, int]:
     return spent[0] + result.iterations, spent[1] + result.multiplier_steps
 
@@ -253,11 +245,11 @@ class PythonRtiController:
                                         else self.data.terminal_penalty, budget)
                 spent = _add(spent, result)
                 record = Subproblem(problem, result, None, level, failed)
-                if _gives_plan(result):
+                if result.status in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
                     break
             soft = record.level != HARD
             trace.subproblems.append(record)
-            if not _gives_plan(result):
+            if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
                 break
             if record.level == STATE_SOFT:
                 # The soft QP's working set does not fit the hard QP: the next one starts cold.

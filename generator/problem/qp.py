@@ -772,6 +772,11 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
     steps = iterations = 0
 
     def finish(status: int, qp: QPResult, lam: float, h: float) -> QCQPResult:
+        # A result that rounding broke (a non-finite z, lam or h: beyond INF or NaN) is no
+        # solution (qcqp.c finish).
+        if status in (SOLVED, INEXACT, PENALIZED) and not (
+                np.all(np.abs(qp.z) < INF) and abs(lam) < INF and abs(h) < INF):
+            status = NOT_POSITIVE_DEFINITE
         return QCQPResult(z=qp.z.copy(), status=status, lam=float(lam), h=float(h),
                           multiplier_steps=steps, iterations=iterations, qp=qp)
 

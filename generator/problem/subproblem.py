@@ -25,9 +25,9 @@ state rows and the terminal set:
     s.t. lbA - w s <= A z <= ubA + w s (each row split into its two sides), -1 <= z <= 1,
          s >= 0,
 with one slack s for all state rows (in units of their bounds), weighted in the rows of
-stage k by w_k = decay^(k-1) (rti.state_slack_decay: the violation allowed shrinks along the
-horizon), and the terminal violation priced through the ellipsoid multiplier capped at rho_t
-(c_runtime/qcqp.h). A feasible
+stage k by w_k = decay^(k-1) (rti.state_slack_decay, 1 by default: below 1 the violation
+allowed shrinks along the horizon), and the terminal violation priced through the ellipsoid
+multiplier capped at rho_t (c_runtime/qcqp.h). A feasible
 problem never gets here: it is solved hard first.
 
 With a [disturbance] table (offset-free prediction), the model sees the net torque u + d_hat
@@ -263,9 +263,9 @@ def soft_working_set(data: SubproblemData, active: qp.WorkingSet) -> qp.WorkingS
 def soft_qcqp(data: SubproblemData, sub: QcqpData) -> QcqpData:
     """The exact-penalty subproblem in [z; s]: row i of sub, of stage k, becomes rows 2i (its
     upper side, A_i z - w_k s <= ubA_i) and 2i + 1 (its lower side, A_i z + w_k s >= lbA_i),
-    with w_k = data.state_slack_weights[k - 1]: the violation allowed shrinks along the
-    horizon, so that the plan brings the state back within the limits instead of spending
-    the violation it cannot avoid at stage 1 on every later stage."""
+    with w_k = data.state_slack_weights[k - 1]. With weights below 1 the violation allowed
+    shrinks along the horizon: the plan brings the state back within the limits instead of
+    spending the violation it cannot avoid at stage 1 on every later stage."""
     nz, m = data.nz, data.nrows
     H = np.zeros((nz + 1, nz + 1))
     H[:nz, :nz] = sub.H

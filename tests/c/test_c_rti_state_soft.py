@@ -91,32 +91,47 @@ def test_crazyflie_jumps_keep_the_state_limits_with_the_delay(config, build_root
 NOT_POSITIVE_DEFINITE = 3  # qp_status (c_runtime/qp/qp.h): the Hessian of a plan with a NaN
 
 
+def _beyond_the_limits(trajectory, config) -> tuple[int, float]:
+    """Samples beyond the angle or rate limits (relative 1e-6), and the worst ratio."""
+    ratios = constraint_ratios(trajectory, config)
+    keys = ("phi", "theta", "omega_x", "omega_y")
+    return (sum(int(np.count_nonzero(ratios[k] > 1.0 + STATE_LIMIT_TOLERANCE)) for k in keys),
+            max(float(ratios[k].max()) for k in keys))
+
+
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("inertia_scale", [0.9, 1.1])
-def test_crazyflie_jumps_with_a_wrong_inertia_recover_the_limits(config, build_root, precision,
-                                                                 inertia_scale):
+def test_crazyflie_jumps_with_a_wrong_inertia(config, build_root, precision, inertia_scale):
     """The jump scenario on the Crazyflie with its delay and the inertia 10 % off: the plans
-    ride the limits, the plant leaves them and the state rows become infeasible. Measured
-    (samples beyond a limit, of 6000; worst ratio; steps of the law), double / float:
-    x0.9 169, 1.06, 38 / 191, 1.29, 42; x1.1 30, 1.01, 57 / 81, 1.24, 78. With the same
-    slack weight at every stage (state_slack_decay = 1) the least-violation plans spend the
-    violation they cannot avoid at stage 1 on every later one, for yaw: x0.9 1342, 3.07 /
-    1207, 3.03; x1.1 1362, 2.89 / 1686, 3.37. And in float, before the Givens norm of
-    c_runtime/qp/linalg.h, a rotation of two underflowed entries divided 0 by 0: the plan
-    became NaN at step 123 (x0.9) or 449 (x1.1), every later QP failed on its Hessian, and
-    the torque was 0 to the end of the run."""
-    controller = CRtiController(config, precision=precision, build_root=build_root)
+    ride the limits, the plant leaves them and the state rows become infeasible.
+
+    With the default state_slack_decay = 1 the least-violation plans spend the violation they
+    cannot avoid at stage 1 on every later stage (for the yaw error); measured (samples
+    beyond a limit, of 6000; worst ratio), double / float: x0.9 1342, 3.07 / 1207, 3.03;
+    x1.1 1362, 2.89 / 1686, 3.37. The torques stay finite and within bounds (issue 11's
+    figure for a 10 % mismatch). In float, before the Givens norm of c_runtime/qp/linalg.h, a
+    rotation of two underflowed entries divided 0 by 0 there: the plan became NaN at step 123
+    (x0.9) or 449 (x1.1), every later QP failed on its Hessian, and the torque was 0 to the
+    end of the run.
+
+    With state_slack_decay = 0.3 the violation must shrink along the horizon: x0.9 169, 1.06
+    / 191, 1.29; x1.1 30, 1.01 / 81, 1.24 (docs/method.md §8.10, which also measures what it
+    costs under an unmodelled actuator lag)."""
     plant = PlantOptions(input_delay=True, inertia_mismatch=(inertia_scale,) * 3)
-    trajectory = run_closed_loop(config, controller, jumps(config), None, plant,
-                                 progress=False)
-    assert np.all(np.isfinite(trajectory.u))
-    assert np.all(np.abs(trajectory.u) <= np.asarray(config.constraints.torque_max))
-    assert np.all(np.isfinite(trajectory.details["state_slack"]))
-    assert not np.any(trajectory.details["qp_status"] == NOT_POSITIVE_DEFINITE)
-    first_jump = int(np.argmax(np.any(trajectory.eta_d != 0.0, axis=1)))
-    assert not np.any(np.all(trajectory.u_command[first_jump:] == 0.0, axis=1))
-    ratios = constraint_ratios(trajectory, config)
-    beyond = sum(int(np.count_nonzero(ratios[k] > 1.0 + STATE_LIMIT_TOLERANCE))
-                 for k in ("phi", "theta", "omega_x", "omega_y"))
-    worst = max(float(ratios[k].max()) for k in ("phi", "theta", "omega_x", "omega_y"))
-    assert beyond <= 300 and worst <= 1.5, (beyond, worst)
+    decayed = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
+                                                                  state_slack_decay=0.3))
+    worst = {}
+    for run_config in (config, decayed):
+        controller = CRtiController(run_config, precision=precision, build_root=build_root)
+        trajectory = run_closed_loop(run_config, controller, jumps(run_config), None, plant,
+                                     progress=False)
+        assert np.all(np.isfinite(trajectory.u))
+        assert np.all(np.abs(trajectory.u) <= np.asarray(config.constraints.torque_max))
+        assert np.all(np.isfinite(trajectory.details["state_slack"]))
+        assert not np.any(trajectory.details["qp_status"] == NOT_POSITIVE_DEFINITE)
+        first_jump = int(np.argmax(np.any(trajectory.eta_d != 0.0, axis=1)))
+        assert not np.any(np.all(trajectory.u_command[first_jump:] == 0.0, axis=1))
+        beyond, worst[run_config.rti.state_slack_decay] = _beyond_the_limits(trajectory,
+                                                                            run_config)
+    assert worst[1.0] > 2.5  # the plant did leave the limits far
+    assert beyond <= 300 and worst[0.3] <= 1.5, (beyond, worst)

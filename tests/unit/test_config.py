@@ -146,9 +146,9 @@ def test_the_slack_decay_is_refused_outside_its_range(tmp_path, value):
 
 
 def test_the_slack_decay_is_read(tmp_path):
-    assert load_text(tmp_path, PAPER_TEXT).rti.state_slack_decay == 0.3
-    config = load_text(tmp_path, PAPER_TEXT + "\n[rti]\nstate_slack_decay = 1\n")
-    assert config.rti.state_slack_decay == 1.0
+    assert load_text(tmp_path, PAPER_TEXT).rti.state_slack_decay == 1.0
+    config = load_text(tmp_path, PAPER_TEXT + "\n[rti]\nstate_slack_decay = 0.3\n")
+    assert config.rti.state_slack_decay == 0.3
 
 
 def test_the_two_back_offs_are_read_apart(tmp_path):

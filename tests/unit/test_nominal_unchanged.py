@@ -24,8 +24,8 @@ naming its three causes (issue 11), and the residual model's held entering const
 (issue 11: <NAME>_SOLVER_STORAGE; these torques unchanged), and the workspace's scratch plan
 `candidate` documented as also holding the linearization plan of the least-violation rule
 (issue 11; these torques unchanged: no STATE_SOFT step here), and the least-violation
-subproblem's slack weighted per stage (issue 11: the constant STATE_SLACK_WEIGHTS; these
-torques unchanged: no STATE_SOFT step here).
+subproblem's slack weighted per stage (issue 11: the constant STATE_SLACK_WEIGHTS, all 1 by
+default; these torques unchanged).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -46,7 +46,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "1488203cb916b5a1430e0353cdaec529ea7cbb92fbb970ef57fba21167bb6692"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "52a923e340a0b493c3865a95c2113c01dcc5e3763819dd23d97f7c4a85ced996"
+RENDERED_DIGEST = "146c67a14be9409139b925482b91504600dd4b794e996898910841cc4842c47e"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -305,35 +305,37 @@ def test_the_soft_working_set_names_the_same_constraints(config):
 
 
 def test_the_least_violation_subproblem_allows_less_violation_at_each_later_stage(config):
-    """soft_qcqp weighs the slack in the rows of stage k by state_slack_decay^(k-1): with the
-    default 0.3, a plan that must exceed a limit by v at stage 1 may exceed it by at most
-    0.3 v at stage 2, 0.09 v at stage 3, ... (the C's STATE_SLACK_WEIGHTS are these
-    numbers)."""
-    data = PythonRtiController(config).data
+    """soft_qcqp weighs the slack in the rows of stage k by state_slack_decay^(k-1): with
+    0.3, a plan that must exceed a limit by v at stage 1 may exceed it by at most 0.3 v at
+    stage 2, 0.09 v at stage 3, ... (the C's STATE_SLACK_WEIGHTS are these numbers); with
+    the default 1, by v at every stage."""
+    decayed = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
+                                                                  state_slack_decay=0.3))
+    data = PythonRtiController(decayed).data
     nz, m = data.nz, data.nrows
     rng = np.random.default_rng(5)
     hard = QcqpData(H=np.eye(nz), g=np.zeros(nz), A=rng.normal(size=(m, nz)),
                     lbA=-np.ones(m), ubA=np.ones(m), lb=-np.ones(nz), ub=np.ones(nz),
                     Lq=rng.normal(size=(6, nz)), cq=rng.normal(size=6))
     soft = soft_qcqp(data, hard)
-    assert config.rti.state_slack_decay == 0.3
     expected = np.array([0.3 ** (i // 4) for i in range(m)])  # 4 rows per stage
     np.testing.assert_array_equal(data.state_slack_weights, [0.3 ** k for k in range(data.N)])
     np.testing.assert_array_equal(soft.A[0::2, nz], -expected)
     np.testing.assert_array_equal(soft.A[1::2, nz], expected)
-    undecayed = dataclasses.replace(data, state_slack_weights=np.ones(data.N))
-    np.testing.assert_array_equal(soft_qcqp(undecayed, hard).A[0::2, nz], -np.ones(m))
+    default = PythonRtiController(config).data
+    np.testing.assert_array_equal(default.state_slack_weights, np.ones(data.N))
+    np.testing.assert_array_equal(soft_qcqp(default, hard).A[0::2, nz], -np.ones(m))
 
 
 @pytest.mark.parametrize("x_of_limits, iterations", [
-    ((1.05, 0.0, 0.0, 1.2, 0.0, 0.0), (5, 3)),
-    ((1.02, -0.9, 0.3, 1.0, -0.9, 2.0), (15, 13)),
+    ((1.05, 0.0, 0.0, 1.2, 0.0, 0.0), (4, 2)),
+    ((1.02, -0.9, 0.3, 1.0, -0.9, 2.0), (12, 10)),
 ])
 def test_the_least_violation_subproblem_starts_where_the_relaxed_search_stopped(
         config, x_of_limits, iterations):
     """STATE_SOFT is warm-started with the working set where the failed relaxed search
     stopped (soft_working_set), at the multiplier's cap: the same solution as from a cold
-    start, in fewer active-set iterations (measured: 3 instead of 5, 13 instead of 15; on
+    start, in fewer active-set iterations (measured: 2 instead of 4, 10 instead of 12; on
     `crazyflie.toml`'s `jumps` the step that took 54 iterations cold and ran out of the
     budget takes 2), and in one QP where the terminal set is out of reach (PENALIZED), where
     the search from lam = 0 takes a multiplier step to the same plan."""
@@ -352,7 +354,7 @@ def test_the_least_violation_subproblem_starts_where_the_relaxed_search_stopped(
     assert (cold.iterations, warm.iterations) == iterations
     assert warm.status == cold.status == from_zero.status == qp.PENALIZED
     assert (warm.multiplier_steps, from_zero.multiplier_steps) == (0, 1)
-    # One strictly convex QP at the same multiplier: rounding only (measured 6.4e-10).
+    # One strictly convex QP at the same multiplier: rounding only (measured 5.5e-10).
     np.testing.assert_allclose(warm.z, cold.z, atol=1e-8)
     np.testing.assert_allclose(warm.z, from_zero.z, atol=1e-8)
     assert warm.z[-1] > 0.05  # a positive state slack

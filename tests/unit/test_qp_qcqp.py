@@ -321,3 +321,16 @@ def test_working_set_changes_by_the_model_save_qps(monkeypatch):
         # both in the band h in [-band r2, 0]: the multipliers agree to about the band
         assert result.lam == pytest.approx(plain.lam, rel=1e-4)
     assert held >= 10 and released >= 10 and fewer >= changed // 2
+
+
+def test_a_non_finite_solution_is_no_solution():
+    """A QCQP whose QP solution is not finite (a NaN in g, as a rounding breakdown leaves it)
+    reports NOT_POSITIVE_DEFINITE, never a status with a plan (C: qcqp.c finish): without
+    this the soft search called it PENALIZED."""
+    n = 4
+    problem = qp.QPProblem(H=np.eye(n), g=np.array([np.nan, 0.0, 0.0, 0.0]),
+                           A=np.zeros((0, n)), lbA=np.zeros(0), ubA=np.zeros(0),
+                           lb=-np.ones(n), ub=np.ones(n))
+    result = qp.solve_qcqp(problem, np.eye(n), np.zeros(n), 1.0, lam_start=0.1, lam_max=0.1)
+    assert result.status == qp.NOT_POSITIVE_DEFINITE
+    assert not np.all(np.isfinite(result.z))

@@ -562,9 +562,34 @@ static void test_givens_norm(void)
           "(-3T, 4T) with overflowing squares is 5T", (double)(large / (5 * huge) - 1));
 }
 
+/* A QCQP whose QP solution is not finite (here a NaN in g, as a rounding breakdown leaves
+   it) is no solution: NOT_POSITIVE_DEFINITE, never SOLVED, INEXACT or PENALIZED. */
+static void test_non_finite_result(void)
+{
+    static problem_data d;
+    NMPC_RT(qp_problem) qp;
+    NMPC_RT(qcqp_ellipsoid) e;
+    nmpc_rt_real Lq[P * N], cq[P], r2;
+    int status;
+    random_problem(&d, N, 0);
+    make_ellipsoid(&d, Lq, cq, &r2, NMPC_RT_LITERAL(0.3), 0);
+    d.g[0] = (nmpc_rt_real)NAN;
+    qp = view(&d);
+    e.p = P;
+    e.Lq = Lq;
+    e.cq = cq;
+    e.r2 = r2;
+    e.ldl = 0;
+    status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, NMPC_RT_LITERAL(0.1), NMPC_RT_LITERAL(0.1),
+                                 100, 3, NMPC_RT_LITERAL(1e-3), &qcqp_result);
+    check(status == NMPC_RT_QP_NOT_POSITIVE_DEFINITE && qcqp_result.status == status,
+          "non-finite result", "a NaN solution of a soft QCQP is no solution", status);
+}
+
 int main(void)
 {
     test_givens_norm();
+    test_non_finite_result();
     test_random_qps();
     test_degenerate();
     test_infeasible();
