@@ -340,6 +340,19 @@ static void test_infeasible(void)
           "not positive definite", "status", (double)result.status);
 }
 
+/* The ellipsoid ||Lq z + cq||^2 <= r2 of P contiguous rows. */
+static NMPC_RT(qcqp_ellipsoid) ellipsoid(const nmpc_rt_real *Lq, const nmpc_rt_real *cq,
+                                         nmpc_rt_real r2)
+{
+    NMPC_RT(qcqp_ellipsoid) e;
+    e.p = P;
+    e.Lq = Lq;
+    e.cq = cq;
+    e.r2 = r2;
+    e.ldl = 0;
+    return e;
+}
+
 /* An ellipsoid ||Lq z + cq||^2 <= r2 centered at a point z_c of the box (rows relaxed to
    contain it); r2 is `factor` times the value at the QP solution. */
 static void make_ellipsoid(problem_data *d, nmpc_rt_real *Lq, nmpc_rt_real *cq,
@@ -389,11 +402,7 @@ static void test_qcqp(void)
         make_ellipsoid(&d, Lq, cq, &r2, k % 2 == 0 ? NMPC_RT_LITERAL(0.3) : NMPC_RT_LITERAL(3.0),
                        0);
         qp = view(&d);
-        e.p = P;
-        e.Lq = Lq;
-        e.cq = cq;
-        e.r2 = r2;
-        e.ldl = 0;
+        e = ellipsoid(Lq, cq, r2);
         status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 30, tolerance,
                                       &qcqp_result);
         check(status == NMPC_RT_QP_SOLVED, "qcqp", "status", (double)status);
@@ -432,11 +441,7 @@ static void test_qcqp(void)
         random_problem(&d, N, M);
         make_ellipsoid(&d, Lq, cq, &r2, NMPC_RT_LITERAL(0.3), 10);
         qp = view(&d);
-        e.p = P;
-        e.Lq = Lq;
-        e.cq = cq;
-        e.r2 = 1;
-        e.ldl = 0;
+        e = ellipsoid(Lq, cq, 1);
         status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 50, tolerance,
                                       &qcqp_result);
         check(status == NMPC_RT_QP_INFEASIBLE && qcqp_result.multiplier_steps < 30,
@@ -505,11 +510,7 @@ static void test_row_extents(void)
                   "warm-started QP bit-identical", k);
         } else {
             NMPC_RT(qcqp_result) cut_result;
-            e.p = P;
-            e.Lq = Lq;
-            e.cq = cq;
-            e.r2 = r2;
-            e.ldl = 0;
+            e = ellipsoid(Lq, cq, r2);
             NMPC_RT(qcqp_solve)(&ws, &full, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
                                 NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3)
                                                          : NMPC_RT_LITERAL(1e-8),
@@ -575,11 +576,7 @@ static void test_non_finite_result(void)
     make_ellipsoid(&d, Lq, cq, &r2, NMPC_RT_LITERAL(0.3), 0);
     d.g[0] = (nmpc_rt_real)NAN;
     qp = view(&d);
-    e.p = P;
-    e.Lq = Lq;
-    e.cq = cq;
-    e.r2 = r2;
-    e.ldl = 0;
+    e = ellipsoid(Lq, cq, r2);
     status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, NMPC_RT_LITERAL(0.1), NMPC_RT_LITERAL(0.1),
                                  100, 3, NMPC_RT_LITERAL(1e-3), &qcqp_result);
     check(status == NMPC_RT_QP_NOT_POSITIVE_DEFINITE && qcqp_result.status == status,
