@@ -79,6 +79,10 @@ class ControllerSettings:
         metadata=_key("vector", 3))
     # "continuous" (37) or "discrete" (docs/method.md §7)
     terminal_weight: str = field(default="discrete", metadata=_key("string"))
+    # The controller's terminal weight is this multiple of P (docs/method.md §7): >= 1 keeps
+    # the terminal decrease condition, and pulls the plan into the terminal set, so that the
+    # set's constraint is active, and its multiplier searched, on fewer steps.
+    terminal_weight_scale: float = field(default=1.0, metadata=_key("number"))
     # Samples between the measurement and the torque computed from it taking effect (0 or 1):
     # with 1, the controller plans from the state predicted one sample ahead under the torque
     # still in flight (the previous one).
@@ -262,6 +266,9 @@ def _validate_controller(c: ControllerSettings, source):
                    source)
     _check(c.terminal_weight in TERMINAL_WEIGHTS, k + "terminal_weight", c.terminal_weight,
            f"must be one of {', '.join(repr(w) for w in TERMINAL_WEIGHTS)}", source)
+    _check(1 <= c.terminal_weight_scale <= 1e6, k + "terminal_weight_scale",
+           c.terminal_weight_scale,
+           "must be in [1, 1e6] (below 1 the terminal decrease condition can fail)", source)
     _check(c.input_delay_steps in (0, 1), k + "input_delay_steps", c.input_delay_steps,
            "must be 0 or 1", source)
 

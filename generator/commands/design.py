@@ -111,6 +111,7 @@ def design_json(d: Design, certification: Certification) -> dict:
                          for c in certification.certificates},
         "all_hold": certification.all_hold,
         "terminal_weight": d.terminal_weight,
+        "terminal_weight_scale": _number(d.terminal_weight_scale),
         "P_continuous": _matrix(d.P_continuous),
         "P_discrete": _matrix(d.P_discrete),
         "S": _matrix(d.S),
@@ -180,7 +181,9 @@ def design_report(name: str, source: str | None, d: Design, cert: Certification)
              "  R* (38)", _format_matrix(d.R_star, indent),
              "  P continuous (37)", _format_matrix(d.P_continuous, indent),
              "  P discrete (docs/method.md §7)", _format_matrix(d.P_discrete, indent),
-             f"  terminal weight in use: {d.terminal_weight}", ""]
+             f"  terminal weight in use: {d.terminal_weight} P"
+             + (f" x {d.terminal_weight_scale:g} (terminal_weight_scale)"
+                if d.terminal_weight_scale != 1 else ""), ""]
 
     lines.append("Terminal set radius eps (33) = min(eps_max, angle room, rate term), with "
                  f"eps_max = {d.eps_max:.5g}, rate term = {d.eps_rate_bound:.5g}")

@@ -360,17 +360,18 @@ def sampled_invariance(d: Design, sample: TerminalSetSample, ev: _Evaluation) ->
 def sampled_decrease(d: Design, sample: TerminalSetSample, ev: _Evaluation,
                      weight: str) -> Certificate:
     """V(x+) - V(x) + delta l(x, u) <= 0 with V = ||x - x_e||_P^2 (P of the terminal weight
-    "continuous" (37) or "discrete" (docs/method.md §7)) and l = ||x - x_e||_Q^2 + ||u||_R^2,
-    u = u_CTC(x) held. Margin: -max of it / ||x - x_e||^2, worst point; negative
-    lambda_min(P) / lambda_max(P) if P is not positive definite."""
-    P = d.P_continuous if weight == "continuous" else d.P_discrete
+    "continuous" (37) or "discrete" (docs/method.md §7), times terminal_weight_scale) and
+    l = ||x - x_e||_Q^2 + ||u||_R^2, u = u_CTC(x) held. Margin: -max of it / ||x - x_e||^2,
+    worst point; negative lambda_min(P) / lambda_max(P) if P is not positive definite."""
+    P = d.terminal_weight_scale * d.unscaled_P(weight)
     e = sample.error
     e_next = ev.x_next - sample.x_e
     stage = _quadratic(e, d.Q) + _quadratic(ev.u, d.R)
     lhs = _quadratic(e_next, P) - _quadratic(e, P) + d.sample_time * stage
     return _certificate("sampled_decrease", _decrease_margin(P, lhs, e),
                         "V(x+) - V(x) + delta l(x,u) <= 0 over one held sample, "
-                        f"{weight} P")
+                        f"{weight} P" + (f" x {d.terminal_weight_scale:g}"
+                                         if d.terminal_weight_scale != 1 else ""))
 
 
 # ---------------------------------------------------------------------------------------

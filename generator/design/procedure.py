@@ -50,6 +50,7 @@ class Design:
     # docs/method.md §7: A_d^T P A_d - P + (1 + inflation) delta (Q + R*) = 0
     P_discrete: np.ndarray
     terminal_weight: str  # which P the controller uses
+    terminal_weight_scale: float  # the controller's weight is this multiple of it (>= 1)
     eps_rate_bound: float  # omega_max / sqrt(1 + sin^2 phi_max), third term of (33)
     angle_max: float  # rad
     sample_time: float
@@ -61,7 +62,11 @@ class Design:
     @property
     def P(self) -> np.ndarray:
         """The terminal weight of the controller (11)."""
-        return self.P_continuous if self.terminal_weight == "continuous" else self.P_discrete
+        return self.terminal_weight_scale * self.unscaled_P(self.terminal_weight)
+
+    def unscaled_P(self, weight: str) -> np.ndarray:
+        """P of the terminal weight "continuous" (37) or "discrete" (docs/method.md §7)."""
+        return self.P_continuous if weight == "continuous" else self.P_discrete
 
     def eps(self, eta_d) -> float:
         """Terminal set radius for the set point eta_d, per (33). Negative: no terminal set."""
@@ -156,6 +161,7 @@ def design(config: Config) -> Design:
     rate_bound = cons.rate_max / math.sqrt(1 + math.sin(phi_max) ** 2)
     d = Design(C=C, M=M, eps_max=eps_max, L=L, K=K, A_K=A_K, S=S, Q=Q, R=R, R_star=R_star,
                P_continuous=P_cont, P_discrete=P_disc, terminal_weight=ctl.terminal_weight,
+               terminal_weight_scale=ctl.terminal_weight_scale,
                eps_rate_bound=rate_bound, angle_max=phi_max, sample_time=ctl.sample_time,
                control_torque_max=u_control)
     return d

@@ -62,10 +62,25 @@ def test_every_certificate_holds_on_the_paper_vehicle(paper):
 def test_every_certificate_holds_on_the_crazyflie(crazyflie):
     assert failing(crazyflie) == []
     assert crazyflie.all_hold
-    # Its continuous P fails the sampled decrease too: the default (discrete) is needed.
-    assert not crazyflie.sampled_decrease_by_weight["continuous"].holds
     assert crazyflie["sampled_decrease"].margin == \
         crazyflie.sampled_decrease_by_weight["discrete"].margin
+
+
+def test_a_terminal_weight_scale_keeps_the_sampled_decrease(paper_config, paper):
+    """docs/method.md §7: with V = s ||x - x_e||_P^2, s >= 1, the left side of the decrease
+    condition is s (dV + delta l) - (s - 1) delta l, at most that of s = 1 wherever that one
+    holds: the discrete weight keeps holding, with a margin no smaller (the same points); the
+    continuous one, which fails by 6e-5 ||x - x_e||^2 at s = 1, holds at s = 10."""
+    scaled = api.certify(paper_config.with_changes(terminal_weight_scale=10.0))
+    assert failing(scaled) == []
+    for weight in ("discrete", "continuous"):
+        assert scaled.sampled_decrease_by_weight[weight].holds
+    assert scaled.sampled_decrease_by_weight["discrete"].margin >= \
+        paper.sampled_decrease_by_weight["discrete"].margin
+    assert not paper.sampled_decrease_by_weight["continuous"].holds
+    # the other certificates do not see the terminal weight
+    for name in NAMES[:-1]:
+        assert scaled[name].margin == paper[name].margin
 
 
 def test_sampled_decrease_continuous_fails_discrete_holds(paper):

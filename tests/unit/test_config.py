@@ -186,6 +186,25 @@ def test_terminal_weight_accepted(tmp_path, weight):
     assert config.controller.terminal_weight == weight
 
 
+@pytest.mark.parametrize("value", ["0.5", "0.0", "-3.0", "2000000.0"])
+def test_bad_terminal_weight_scale(tmp_path, value):
+    text = PAPER_TEXT + f"terminal_weight_scale = {value}\n"
+    assert_names(config_error(tmp_path, text), "controller.terminal_weight_scale", value,
+                 "must be in [1, 1e6] (below 1 the terminal decrease condition can fail)")
+
+
+def test_terminal_weight_scale_of_wrong_type(tmp_path):
+    text = PAPER_TEXT + 'terminal_weight_scale = "ten"\n'
+    assert_names(config_error(tmp_path, text), "controller.terminal_weight_scale", "'ten'",
+                 "expected a number")
+
+
+def test_terminal_weight_scale_default_and_value(tmp_path):
+    assert load_text(tmp_path, PAPER_TEXT).controller.terminal_weight_scale == 1.0
+    config = load_text(tmp_path, PAPER_TEXT + "terminal_weight_scale = 10\n")
+    assert config.controller.terminal_weight_scale == 10.0
+
+
 def test_unreadable_file(tmp_path):
     path = tmp_path / "absent.toml"
     with pytest.raises(ConfigError) as info:

@@ -126,6 +126,16 @@ def test_terminal_weight_in_use(paper_config, paper):
     np.testing.assert_array_equal(continuous.P, paper.P_continuous)
 
 
+def test_terminal_weight_scale_multiplies_the_weight_in_use(paper_config, paper):
+    scaled = design(paper_config.with_changes(terminal_weight_scale=10.0))
+    assert scaled.terminal_weight_scale == 10.0
+    np.testing.assert_array_equal(scaled.P, 10.0 * paper.P_discrete)
+    # the design's own matrices are the unscaled ones: Table 1 and §7 stay reproduced
+    np.testing.assert_array_equal(scaled.P_discrete, paper.P_discrete)
+    np.testing.assert_array_equal(scaled.P_continuous, paper.P_continuous)
+    np.testing.assert_array_equal(scaled.S, paper.S)
+
+
 def test_eps_angle_term_binds(paper):
     # docs/method.md §6 item 9: with Table 1, eps (33) is the angle room
     # phi_max - max(|phi_d|, |theta_d|).
