@@ -13,7 +13,7 @@ from attitude_nmpc.simulation.scenarios import jumps, paper, steps
 
 from helpers.backends import unavailable
 from helpers.paths import PAPER_TOML
-from helpers.rti_steps import ObservedPair
+from helpers.rti_steps import ObservedPair, hessian_condition
 
 pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
@@ -63,7 +63,7 @@ def test_double_lockstep_through_the_jump_profile(config, build_root):
     pair = lockstep.LockstepPair(config, build_root)
     conditions = []
     observed = ObservedPair(pair, lambda p: conditions.append(
-        max(_hessian_condition(s) for s in p.python.last_trace.subproblems)))
+        max(hessian_condition(s) for s in p.python.last_trace.subproblems)))
     run_closed_loop(config, observed, jumps(config), None, progress=False)
     report = pair.report()
     assert report.steps == 1500
@@ -77,11 +77,6 @@ def test_double_lockstep_through_the_jump_profile(config, build_root):
     du = np.array([c.du_ratio for c in report.comparisons])
     assert np.all(du <= bounds), (int(np.argmax(du / bounds)), float(np.max(du / bounds)))
 
-
-def _hessian_condition(subproblem) -> float:
-    """cond of the Hessian H + 2 lam Lq'Lq of a subproblem's last QP."""
-    H, Lq = subproblem.qcqp.H, subproblem.qcqp.Lq
-    return float(np.linalg.cond(H + 2.0 * subproblem.result.lam * Lq.T @ Lq))
 
 
 def test_lockstep_reports_the_first_mismatching_step(config, build_root):

@@ -20,7 +20,7 @@ from attitude_nmpc.verify import lockstep_rti as lockstep
 
 from helpers.limits import STATE_LIMIT_TOLERANCE, assert_limits_kept_without_the_law
 from helpers.paths import CRAZYFLIE_TOML
-from helpers.rti_steps import ObservedPair
+from helpers.rti_steps import ObservedPair, hessian_condition
 
 pytestmark = pytest.mark.slow  # C builds and closed loops of hundreds of steps
 
@@ -45,18 +45,25 @@ def _least_violation_steps(python: PythonRtiController):
 @pytest.mark.parametrize("decay, kept_at_least, kept_at_most", [(0.3, 0, 0), (1.0, 2, 5)])
 def test_lockstep_covers_the_least_violation_steps(config, build_root, decay, kept_at_least,
                                                    kept_at_most):
-    """The whole run holds five STATE_SOFT steps (measured: 378, warm-started, 2 iterations
-    where the cold start took 54 and ran out of the budget; 705, 805, 1159 and 1404): C and
-    python take the same statuses and iterates, and the same torques on those steps. With the
-    slack's weight shrinking from stage to stage (the default decay 0.3) every one of those
-    plans keeps the limits in its nonlinear rollout; with the same weight at every stage
-    (decay 1) four of them leave them, so the plans they were linearized along are kept
-    instead, in C as in python (measured: 705, 805, 1159, 1404)."""
+    """The whole run holds several STATE_SOFT steps (measured with the default decay 1: 64,
+    177, 705, 805, 1159, 1160 and 1404; before the terminal weight scale of crazyflie.toml
+    there was 378, warm-started, 2 iterations where the cold start took 54 and ran out of the
+    budget): C and python take the same statuses and iterates, and the same torques on those
+    steps. With the slack's weight shrinking from stage to stage (decay 0.3) every one of
+    those plans keeps the limits in its nonlinear rollout; with the same weight at every stage
+    (decay 1) some of them leave them, so the plans they were linearized along are kept
+    instead, in C as in python."""
     config = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
                                                                  state_slack_decay=decay))
     pair = lockstep.LockstepPair(config, build_root)
-    seen = []
-    observed = ObservedPair(pair, lambda p: seen.append(_least_violation_steps(p.python)))
+    seen, conditions = [], []
+
+    def observe(p):
+        seen.append(_least_violation_steps(p.python))
+        conditions.append(max(hessian_condition(s) for s in p.python.last_trace.subproblems
+                              if s.result is not None))
+
+    observed = ObservedPair(pair, observe)
     run_closed_loop(config, observed, jumps(config), None, DELAYED, progress=False)
     report = pair.report()
     assert report.status_mismatches == 0
@@ -64,17 +71,23 @@ def test_lockstep_covers_the_least_violation_steps(config, build_root, decay, ke
     solved = [k for k, (soft, _) in enumerate(seen) if soft]
     kept = [k for k, (_, kept) in enumerate(seen) if kept]
     assert len(solved) >= 3 and kept_at_least <= len(kept) <= kept_at_most, (solved, kept)
-    # Measured at most 8.3e-12 on them with decay 1, 1.4e-9 (step 1404) with 0.3: a row of
-    # stage k carries the slack with weight decay^(k-1), so its multiplier, and the rounding
-    # the QP amplifies with it, is up to 1 / decay^(N-1) (123 at 0.3) times larger.
+    # A row of stage k carries the slack with weight decay^(k-1), so its multiplier, and the
+    # rounding the QP amplifies with it, is up to 1 / decay^(N-1) (123 at 0.3) times larger.
+    # And as on the jump profile of test_c_rti_lockstep.py, a backward-stable solve passes the
+    # rounding of the two condensings on as about cond * eps of the step's QP Hessian, which
+    # reaches 1.1e8 on these steps (10 x P): measured with decay 1 at most 0.70 of cond * eps
+    # (1.7e-8 u_max, step 64), and below 1e-12 u_max on five of the seven.
     weights = config.rti.state_slack_decay ** np.arange(config.controller.horizon_steps)
-    assert (max(report.comparisons[k].du_ratio for k in solved) <=
-            lockstep.DOUBLE_TOLERANCE / weights.min())
+    for k in solved:
+        bound = max(lockstep.DOUBLE_TOLERANCE / weights.min(),
+                    conditions[k] * np.finfo(float).eps)
+        assert report.comparisons[k].du_ratio <= bound, (k, report.comparisons[k].du_ratio)
     # Elsewhere relaxed QPs at the multiplier's cap, riding the limits, amplify rounding
     # (measured 1.4e-8 at step 622, an 18-iteration TERMINAL_SOFT solve, 2 steps beyond
     # 1e-9; 2.8e-8 there with the code before this warm start): the same iterates, the
     # torques within 1e-6.
     assert report.max_du_ratio <= 1e-6, report.summary()
+
 
 
 def test_crazyflie_jumps_keep_the_state_limits_with_the_delay(config, build_root):
