@@ -25,7 +25,9 @@ naming its three causes (issue 11), and the residual model's held entering const
 `candidate` documented as also holding the linearization plan of the least-violation rule
 (issue 11; these torques unchanged: no STATE_SOFT step here), and the least-violation
 subproblem's slack weighted per stage (issue 11: the constant STATE_SLACK_WEIGHTS, all 1 by
-default; these torques unchanged).
+default; these torques unchanged), and the CMake file's fused multiply-adds outside the model
+code (issue 11: -ffp-contract=fast; it changes no python-rti torque, and no C result on
+x86-64, whose baseline has no FMA instruction).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -46,7 +48,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "1488203cb916b5a1430e0353cdaec529ea7cbb92fbb970ef57fba21167bb6692"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "146c67a14be9409139b925482b91504600dd4b794e996898910841cc4842c47e"
+RENDERED_DIGEST = "57cbc0d7d24aa003766bf109ed46167d633c0112d961f961807f9875f1ac720b"
 
 
 def test_python_rti_torques_are_bit_identical():
