@@ -15,6 +15,8 @@ In the same run, python-ipopt (the paper's method: the full NLP by IPOPT) is tim
 first steps of the same scenario, for the ratio. The double controller is also timed on the
 other WORST_CASE_SCENARIOS (steps, jumps) for the ratio of the slowest step to the median
 per scenario, the host's view of the worst case (target TARGET_MAX_OVER_MEDIAN).
+A configuration with `input_delay_steps = 1` is benched on the plant it is for: each torque
+acts one sample late (plant_for), as in target-report's firmware loop.
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ import numpy as np
 from attitude_nmpc import statuses
 from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.registry import ControllerUnavailable, make_controller
@@ -87,6 +90,7 @@ class HorizonRun:
     runs: dict[str, PrecisionRun]  # the paper scenario, per precision
     ipopt: IpoptRun
     worst_case: dict[str, PrecisionRun]  # double, per scenario of WORST_CASE_SCENARIOS
+    plant_delay: bool  # every closed loop on the plant with the one-sample input delay
 
     @property
     def ratio(self) -> float | None:
@@ -94,6 +98,12 @@ class HorizonRun:
         if self.ipopt.step_us is None:
             return None
         return self.ipopt.step_us.mean / self.runs["double"].step_us.mean
+
+
+def plant_for(config: Config) -> PlantOptions:
+    """The plant of the benched closed loops: with the one-sample delay the controller
+    models (input_delay_steps = 1), else the nominal one."""
+    return PlantOptions(input_delay=config.controller.input_delay_steps == 1)
 
 
 def time_precision(config: Config, precision: str, steps: int, work: Path,
@@ -106,7 +116,7 @@ def time_precision(config: Config, precision: str, steps: int, work: Path,
 
     controller = CRtiController(config, precision, build_root=work / "cffi")
     trajectory = run_closed_loop(config, controller, by_name(scenario, config, steps), steps,
-                                 progress=False)
+                                 plant_for(config), progress=False)
     r = bench_harness.replay(name, precision, source, trajectory,
                              work / f"harness_{precision}_{scenario}", HARNESS, REPEATS)
     return PrecisionRun(precision=precision, generate_s=generate_s, build_s=r.build_s,
@@ -123,7 +133,7 @@ def time_ipopt(config: Config, steps: int) -> IpoptRun:
     except ControllerUnavailable as exc:
         return IpoptRun(steps=0, step_us=None, unavailable=str(exc))
     trajectory = run_closed_loop(config, controller, paper(config, steps), steps,
-                                 progress=False)
+                                 plant_for(config), progress=False)
     return IpoptRun(steps=trajectory.steps, step_us=Statistics.of(trajectory.solve_us))
 
 
@@ -144,7 +154,8 @@ def bench(config: Config, horizons: list[int] | None = None, steps: int | None =
                 IpoptRun(steps=0, step_us=None, unavailable="not asked for (--ipopt-steps 0)")
             worst_case = {s: time_precision(cfg, "double", steps, work, s)
                           for s in WORST_CASE_SCENARIOS}
-            results.append(HorizonRun(N=N, runs=runs, ipopt=ipopt, worst_case=worst_case))
+            results.append(HorizonRun(N=N, runs=runs, ipopt=ipopt, worst_case=worst_case,
+                                      plant_delay=plant_for(cfg).input_delay))
     return results
 
 
@@ -152,9 +163,11 @@ def report(results: list[HorizonRun]) -> str:
     header = (f"{'N':>3} {'precision':<9} {'gen s':>6} {'build s':>7} {'mean':>8} "
               f"{'median':>8} {'min':>8} {'max':>8} {'std':>7} {'certified':>11} "
               f"{'QPs/step':>8} {'worst 1x':>9}")
-    lines = [f"step time of the generated controller, us: C harness, paper scenario replayed, "
-             f"each step's fastest of {REPEATS} measurements (worst 1x: the slowest single "
-             f"one)", header]
+    delay = (" (the plant with the one-sample delay of input_delay_steps = 1)"
+             if any(h.plant_delay for h in results) else "")
+    lines = [f"step time of the generated controller, us: C harness, paper scenario{delay} "
+             f"replayed, each step's fastest of {REPEATS} measurements (worst 1x: the slowest "
+             f"single one)", header]
     for h in results:
         for p in PRECISIONS:
             r = h.runs[p]

@@ -5,10 +5,12 @@ import re
 import numpy as np
 import pytest
 
+from attitude_nmpc import api, cli
+from attitude_nmpc.config import load_config
+from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.verify import bench_rti as benchmark
-from attitude_nmpc import cli
 
-from helpers.paths import PAPER_TOML
+from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
 pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
@@ -47,3 +49,22 @@ def test_bench_cli_one_row_per_horizon_and_precision(capsys):
 def test_bench_cli_rejects_a_bad_horizon(capsys):
     assert cli.main(["bench", str(PAPER_TOML), "--horizon", "5,500"]) == 2
     assert "--horizon 500" in capsys.readouterr().err
+
+
+def test_a_delayed_configuration_is_benched_on_the_delayed_plant(capsys):
+    """crazyflie.toml models a one-sample delay (input_delay_steps = 1): the closed loops the
+    harness replays have it on the plant, as target-report's firmware loop does. Without
+    it the controller predicts a delay that is not there: of its first 150 paper steps 150
+    are certified on the delayed plant and 134 on the plain one (measured)."""
+    config = load_config(CRAZYFLIE_TOML)
+    assert benchmark.plant_for(config).input_delay
+    assert not benchmark.plant_for(load_config(PAPER_TOML)).input_delay
+    code = cli.main(["bench", str(CRAZYFLIE_TOML), "--steps", "150", "--ipopt-steps", "2"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "paper scenario (the plant with the one-sample delay of input_delay_steps = 1)" in out
+    assert "replay statuses differ" not in out
+    simulated = api.simulate(config, "c-rti", "paper", steps=150,
+                             plant=PlantOptions(input_delay=True)).metrics["certified_steps"]
+    row = next(line.split() for line in out.splitlines() if re.match(r"\s*5 double ", line))
+    assert row[9] == f"{simulated}/150"
