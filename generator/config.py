@@ -111,6 +111,15 @@ class RtiSettings:
     # 1-D search steps on the ellipsoid multiplier per step at most
     multiplier_steps: int = field(default=3, metadata=_key(
         "integer", 0, *_within(1, 200, "must be in [1, 200]")))
+    # work units per step at most (about 1,000 Cortex-M4F instructions each at the paper's
+    # horizon, docs/method.md §8.11): every QP, iteration, multiplier step and
+    # relinearization is charged before it runs, and runs only if the budget left covers it.
+    # The default, 100000, is no work budget in practice (the count limits above bind first);
+    # examples/paper.toml and crazyflie.toml take 90 (their slowest Cortex-M4F step below
+    # 150,000 instructions), which costs robustness under an unmodelled actuator lag
+    max_work: int = field(default=100000, metadata=_key(
+        "integer", 0, *_within(30, 1000000, "must be in [30, 1000000] (below 30 a QP with its "
+                               "multiplier and a few warm-start constraints does not fit)")))
     # Exact-penalty (L1) weights of the relaxed subproblems, solved when the hard one is
     # infeasible (docs/method.md §8.10): per unit of state-bound violation (the slack, in
     # units of the bounds; STATE_SOFT only) and per unit of terminal violation

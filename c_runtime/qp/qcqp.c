@@ -442,7 +442,7 @@ static void copy_result(const NMPC_RT(qp_result) *from, int n, int m, NMPC_RT(qp
    breakdown) is no solution, NOT_POSITIVE_DEFINITE, so that it never becomes a plan: the
    plan is the next linearization point, and one NaN in it stops every later QP. */
 static int finish(int status, const NMPC_RT(qp_result) *qp_result, nmpc_rt_real lam,
-                  nmpc_rt_real h, int steps, int iterations, int n, int m,
+                  nmpc_rt_real h, int steps, int iterations, int work, int n, int m,
                   NMPC_RT(qcqp_result) *result)
 {
     int k;
@@ -462,7 +462,42 @@ static int finish(int status, const NMPC_RT(qp_result) *qp_result, nmpc_rt_real 
     result->h = h;
     result->multiplier_steps = steps;
     result->iterations = iterations;
+    result->work = work;
+    result->resumable = 0;
     return status;
+}
+
+/* The work charged for a QP at lam from a warm start of the given size, before its
+   iterations (qcqp.h). */
+static int setup_work(nmpc_rt_real lam, int warm_start_size)
+{
+    return NMPC_RT_QCQP_WORK_QP + (lam > NMPC_RT_QCQP_ZERO ? NMPC_RT_QCQP_WORK_HESSIAN : 0) +
+           NMPC_RT_QCQP_WORK_WARM_START * warm_start_size;
+}
+
+/* A search whose budget does not cover its first QP: MAX_ITERATIONS where it started (z = 0,
+   no multipliers, the warm start as the active set; warm may point into result->qp). */
+static int unstarted(const NMPC_RT(qp_working_set) *warm, nmpc_rt_real lam, int n, int m,
+                     NMPC_RT(qcqp_result) *result)
+{
+    int k;
+    const int size = warm != 0 ? warm->size : 0;
+    for (k = 0; k < size; ++k) {
+        result->qp.active.constraint[k] = warm->constraint[k];
+        result->qp.active.side[k] = warm->side[k];
+    }
+    result->qp.active.size = size;
+    for (k = 0; k < n; ++k) {
+        result->qp.z[k] = NMPC_RT_QCQP_ZERO;
+        result->qp.y_bounds[k] = NMPC_RT_QCQP_ZERO;
+    }
+    for (k = 0; k < m; ++k) {
+        result->qp.y_rows[k] = NMPC_RT_QCQP_ZERO;
+    }
+    result->qp.status = NMPC_RT_QP_MAX_ITERATIONS;
+    result->qp.iterations = 0;
+    return finish(NMPC_RT_QP_MAX_ITERATIONS, &result->qp, lam, NMPC_RT_QCQP_ZERO, 0, 0, 0, n, m,
+                  result);
 }
 
 static int invalid(NMPC_RT(qcqp_result) *result)
@@ -473,6 +508,8 @@ static int invalid(NMPC_RT(qcqp_result) *result)
         result->h = NMPC_RT_QCQP_ZERO;
         result->multiplier_steps = 0;
         result->iterations = 0;
+        result->work = 0;
+        result->resumable = 0;
         result->qp.status = NMPC_RT_QP_INVALID_INPUT;
         result->qp.iterations = 0;
         result->qp.active.size = 0;
@@ -484,7 +521,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                         const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
                         nmpc_rt_real lam_max, int max_iterations, int max_multiplier_steps,
-                        nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result)
+                        int max_work, nmpc_rt_real tolerance, int resume,
+                        NMPC_RT(qcqp_result) *result)
 {
     NMPC_RT(qp_problem) lam_qp;
     const NMPC_RT(qp_working_set) *warm = warm_start;
@@ -492,8 +530,9 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                  trace_LtL = NMPC_RT_QCQP_ZERO;
     nmpc_rt_real lam = lam_start, lam_c, lo = NMPC_RT_QCQP_ZERO, hi = NMPC_RT_QCQP_ZERO;
     nmpc_rt_real best_lam = NMPC_RT_QCQP_ZERO, best_h = NMPC_RT_QCQP_ZERO;
+    nmpc_rt_real trial_lam = NMPC_RT_QCQP_ZERO, trial_h = NMPC_RT_QCQP_ZERO; /* of ws->trial */
     int lo_known = 0, hi_known = 0, best_known = 0, have_terms = 0, have_bound = -1, soft;
-    int n, m, p, ldl, i, k, steps = 0, iterations = 0;
+    int n, m, p, ldl, i, k, steps = 0, iterations = 0, work = 0, have_trial = 0;
 
     if (ws == 0 || qp == 0 || ellipsoid == 0 || result == 0 || qp->n < 1 ||
         qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX || qp->H == 0 ||
@@ -503,7 +542,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         !(lam_start >= NMPC_RT_QCQP_ZERO) || !finite_real(lam_start) ||
         !(lam_max > NMPC_RT_QCQP_ZERO) ||
         !(tolerance > NMPC_RT_QCQP_ZERO && tolerance < NMPC_RT_LITERAL(1.0)) ||
-        max_iterations < 0 || max_multiplier_steps < 0 || ellipsoid->ldl < 0 ||
+        max_iterations < 0 || max_multiplier_steps < 0 || max_work < 0 || ellipsoid->ldl < 0 ||
         (ellipsoid->ldl > 0 && ellipsoid->ldl < qp->n) || qp->ldh < 0 ||
         (qp->ldh > 0 && qp->ldh < qp->n)) {
         return invalid(result);
@@ -535,13 +574,24 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     lam_qp = *qp;
     for (;;) {
         nmpc_rt_real rho2, h, two_lam = NMPC_RT_QCQP_TWO * lam, next, model_next;
-        int status, newton_ok, converged;
+        int status, newton_ok, converged, qp_iterations;
         /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq (at lam = 0, the
-           QP itself). */
+           QP itself), if the work budget covers its setup; its iterations get what is left. */
+        const int resumed = resume && !have_trial;
+        const int setup = resumed ? NMPC_RT_QCQP_WORK_RESUME
+                                  : setup_work(lam, warm != 0 ? warm->size : 0);
+        if (work + setup > max_work) {
+            if (!have_trial) {
+                return unstarted(warm, lam, n, m, result);
+            }
+            break;
+        }
+        qp_iterations = (max_work - work - setup) / NMPC_RT_QCQP_WORK_ITERATION;
+        if (max_iterations - iterations < qp_iterations) {
+            qp_iterations = max_iterations - iterations;
+        }
         if (lam == NMPC_RT_QCQP_ZERO) {
             lam_qp.g = qp->g;
-            status = NMPC_RT(qp_solve)(&ws->qp, &lam_qp, warm, max_iterations - iterations,
-                                       &ws->trial);
         } else {
             if (!have_terms) {
                 NMPC_RT(matvec_transposed)(p, n, ellipsoid->Lq, ldl, ellipsoid->cq, ws->Ltc);
@@ -551,28 +601,42 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 ws->g_lam[i] = qp->g[i] + two_lam * ws->Ltc[i];
             }
             lam_qp.g = ws->g_lam;
-            lam_hessian(ws, qp, ellipsoid, two_lam);
-            status = NMPC_RT(qp_solve_prepared)(&ws->qp, &lam_qp, warm,
-                                                max_iterations - iterations, &ws->trial);
+            if (!resumed) {
+                lam_hessian(ws, qp, ellipsoid, two_lam);
+            }
+        }
+        if (resumed) {
+            status = NMPC_RT(qp_resume)(&ws->qp, &lam_qp, qp_iterations, &ws->trial);
+        } else if (lam == NMPC_RT_QCQP_ZERO) {
+            status = NMPC_RT(qp_solve)(&ws->qp, &lam_qp, warm, qp_iterations, &ws->trial);
+        } else {
+            status = NMPC_RT(qp_solve_prepared)(&ws->qp, &lam_qp, warm, qp_iterations,
+                                                &ws->trial);
         }
         if (status == NMPC_RT_QP_INVALID_INPUT) {
             return invalid(result);
         }
         iterations += ws->trial.iterations;
+        work += setup + NMPC_RT_QCQP_WORK_ITERATION * ws->trial.iterations;
         if (status != NMPC_RT_QP_SOLVED) {
             if (best_known) {
                 return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps,
-                              iterations, n, m, result);
+                              iterations, work, n, m, result);
             }
-            return finish(status, &ws->trial, lam, NMPC_RT_QCQP_ZERO, steps, iterations, n, m,
-                          result);
+            (void)finish(status, &ws->trial, lam, NMPC_RT_QCQP_ZERO, steps, iterations, work, n,
+                         m, result);
+            result->resumable = status == NMPC_RT_QP_MAX_ITERATIONS;
+            return status;
         }
         warm = &ws->trial.active;
+        have_trial = 1;
 
         /* h(lam) = ||Lq z + cq||^2 - r2 */
         residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
         rho2 = nmpc_rt_dot(p, ws->residual, ws->residual);
         h = rho2 - ellipsoid->r2;
+        trial_lam = lam;
+        trial_h = h;
         if (h <= NMPC_RT_QCQP_ZERO) {
             /* feasible: the smallest feasible lam is the closest to active (h nonincreasing) */
             if (!best_known || lam < best_lam) {
@@ -584,14 +648,14 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
             hi = lam;
             hi_known = 1;
             if (lam == NMPC_RT_QCQP_ZERO || h >= -tolerance * ellipsoid->r2) {
-                return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations, n, m,
+                return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations, work, n, m,
                               result);
             }
         } else {
             lo = lam;
             lo_known = 1;
             if (soft && lam == lam_max) {
-                return finish(NMPC_RT_QCQP_PENALIZED, &ws->trial, lam, h, steps, iterations, n,
+                return finish(NMPC_RT_QCQP_PENALIZED, &ws->trial, lam, h, steps, iterations, work, n,
                               m, result);
             }
             if (!soft && have_bound < 0 && lam > NMPC_RT_QCQP_ZERO) {
@@ -601,7 +665,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 /* dual certificate: phi(lam) = f(z) + lam h > max of f over the box */
                 const nmpc_rt_real phi = objective(qp, ws->trial.z) + lam * h;
                 if (phi - F_ub > NMPC_RT_QP_FEAS_TOL * (F_ub + NMPC_RT_FABS(phi))) {
-                    return finish(NMPC_RT_QP_INFEASIBLE, &ws->trial, lam, h, steps, iterations,
+                    return finish(NMPC_RT_QP_INFEASIBLE, &ws->trial, lam, h, steps, iterations, work,
                                   n, m, result);
                 }
             }
@@ -611,6 +675,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
             copy_result(&ws->trial, n, m, &ws->first);
             ws->first_lam = lam;
             ws->first_h = h;
+            ws->first_work = work;
             ws->first_kept = 1;
         }
         if (steps >= max_multiplier_steps) {
@@ -619,6 +684,10 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         if (lo_known && hi_known && hi - lo <= NMPC_RT_SQRT(NMPC_RT_MACHINE_EPS) * hi) {
             break; /* the bracket is at the rounding noise of h: no further progress */
         }
+        if (work + NMPC_RT_QCQP_WORK_MODEL > max_work) {
+            break;
+        }
+        work += NMPC_RT_QCQP_WORK_MODEL;
 
         /* Next lam: the root of the residual model of this QP's active set (its first
            step is Newton on psi = 1/rho - 1/rho_t). */
@@ -676,14 +745,16 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                     residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
                     h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
                     if (h <= NMPC_RT_QCQP_ZERO && h >= -tolerance * ellipsoid->r2) {
-                        return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations,
+                        return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations, work,
                                       n, m, result);
                     }
                     break;
                 }
-                if (changes >= NMPC_RT_QCQP_MODEL_CHANGES) {
+                if (changes >= NMPC_RT_QCQP_MODEL_CHANGES ||
+                    work + NMPC_RT_QCQP_WORK_CHANGE > max_work) {
                     break;
                 }
+                work += NMPC_RT_QCQP_WORK_CHANGE;
                 if (leaving >= 0) {
                     NMPC_RT(qp_release)(&ws->qp, &lam_qp, leaving, z_c, ws->held_z);
                     model_after_release(ws, ellipsoid->Lq, ldl, p, n);
@@ -709,16 +780,13 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         }
     }
     if (best_known) {
-        return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps, iterations, n,
+        return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps, iterations, work, n,
                       m, result);
     }
-    /* the last iterate (trial is still the QP at the last lam: h was > 0 there); soft: a
-       plan of the penalty problem with the weight lam (qcqp.h) */
-    {
-        nmpc_rt_real rho2 = nmpc_rt_dot(p, ws->residual, ws->residual);
-        return finish(soft ? NMPC_RT_QCQP_INEXACT : NMPC_RT_QP_MAX_ITERATIONS, &ws->trial, lam,
-                      rho2 - ellipsoid->r2, steps, iterations, n, m, result);
-    }
+    /* the last QP (h was > 0 there); soft: a plan of the penalty problem with the weight
+       lam (qcqp.h) */
+    return finish(soft ? NMPC_RT_QCQP_INEXACT : NMPC_RT_QP_MAX_ITERATIONS, &ws->trial, trial_lam,
+                  trial_h, steps, iterations, work, n, m, result);
 }
 
 /*
@@ -733,13 +801,13 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
 int NMPC_RT(qcqp_relaxed_after_hard)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                                      const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                                      nmpc_rt_real lam_max, int max_iterations,
-                                     int max_multiplier_steps, nmpc_rt_real tolerance,
-                                     NMPC_RT(qcqp_result) *result)
+                                     int max_multiplier_steps, int max_work,
+                                     nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result)
 {
     const nmpc_rt_real lam = ws->first_lam, h = ws->first_h;
     int status = NMPC_RT_QCQP_INEXACT;
     if (!ws->first_kept || max_multiplier_steps != 0 || lam > lam_max ||
-        ws->first.iterations > max_iterations) {
+        ws->first.iterations > max_iterations || ws->first_work > max_work) {
         return 0;
     }
     if (h <= NMPC_RT_QCQP_ZERO) {
@@ -750,6 +818,7 @@ int NMPC_RT(qcqp_relaxed_after_hard)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(
         status = NMPC_RT_QCQP_PENALIZED;
     }
     ws->first_kept = 0;
-    (void)finish(status, &ws->first, lam, h, 0, ws->first.iterations, qp->n, qp->m, result);
+    (void)finish(status, &ws->first, lam, h, 0, ws->first.iterations, ws->first_work, qp->n,
+                 qp->m, result);
     return 1;
 }

@@ -41,11 +41,15 @@
  * feasible z, so no z satisfies the linear constraints and the ellipsoid. The certificate
  * needs every bound finite; without it an infeasible problem ends with MAX_ITERATIONS.
  *
- * Limits: at most max_multiplier_steps lam values after the first, and max_iterations
- * active-set iterations in total over all QPs; the search also stops when the bracket is
+ * Limits: at most max_multiplier_steps lam values after the first, max_iterations
+ * active-set iterations in total over all QPs and max_work work units (above: a QP, a
+ * residual model or a model change that the budget left does not cover is not started, and
+ * a QP gets the iterations the budget covers); the search also stops when the bracket is
  * below sqrt(MACHINE_EPS) hi (h is then at its rounding noise). When it stops so: INEXACT
  * with the best feasible iterate (the smallest feasible lam tried, closest to active), else
- * MAX_ITERATIONS with the last iterate. A failed QP at lam > 0 ends the search the same
+ * MAX_ITERATIONS with the last iterate. When the budget does not cover even the first QP:
+ * MAX_ITERATIONS with z = 0, zero multipliers, lam = lam_start and the warm start as the
+ * active set (the search has not moved). A failed QP at lam > 0 ends the search the same
  * way (INEXACT if a feasible iterate is known, else the QP's status; NOT_POSITIVE_DEFINITE
  * there means H + 2 lam Lq'Lq lost definiteness in rounding at a huge lam: the ellipsoid is
  * out of reach of the linear constraints in this precision).
@@ -68,6 +72,25 @@
 
 #include "qp.h"
 
+/*
+ * The work of a search (qcqp_solve's max_work), in units of about 1,000 Cortex-M4F
+ * instructions at n = 15, 16 (float, -O2; docs/method.md §8.11): each part is charged before
+ * it runs and runs only if the budget still covers it. A QP costs its setup, QP + HESSIAN (at
+ * lam > 0) + WARM_START per constraint of its warm start (a resumed one: RESUME), and
+ * ITERATION per active-set
+ * iteration, which it gets at most (budget left after the setup) / ITERATION of; a multiplier
+ * step's residual model costs MODEL, each constraint it holds or releases CHANGE. The mirror:
+ * generator/problem/qp.py WORK_*.
+ */
+#define NMPC_RT_QCQP_WORK_QP 16         /* H = L L', z0 = -H^-1 g, J = L^-T */
+#define NMPC_RT_QCQP_WORK_RESUME 3      /* a resumed QP's z0 = -J J' g (qcqp_resume) */
+#define NMPC_RT_QCQP_WORK_HESSIAN 6     /* H + 2 lam Lq'Lq */
+#define NMPC_RT_QCQP_WORK_WARM_START 2  /* per warm-start constraint */
+#define NMPC_RT_QCQP_WORK_ITERATION 6   /* an active-set iteration */
+#define NMPC_RT_QCQP_WORK_MODEL 20      /* M, K, the prediction and the model's solution */
+#define NMPC_RT_QCQP_WORK_CHANGE 20     /* a held or released constraint, its new prediction */
+#define NMPC_RT_QCQP_UNLIMITED_WORK (1 << 30) /* max_work of a search without a work budget */
+
 typedef struct {
     int p;                  /* rows of Lq, 1 <= p <= NMPC_RT_QCQP_PMAX */
     const nmpc_rt_real *Lq; /* p x n, row-major */
@@ -83,6 +106,9 @@ typedef struct {
     int multiplier_steps; /* lam values tried after the first (the last one possibly by
                              the residual model alone, without a QP) */
     int iterations;       /* active-set iterations summed over all QPs */
+    int work;             /* work units charged (NMPC_RT_QCQP_WORK_*) */
+    int resumable;        /* 1: stopped by a QP's iteration limit, its factors kept in the
+                             workspace: qcqp_solve with resume = 1 can continue it */
     NMPC_RT(qp_result) qp; /* the QP at the returned lam: z, multipliers, active set (its
                               iterations: those of that QP, 0 if the model gave it) */
 } NMPC_RT(qcqp_result);
@@ -108,6 +134,7 @@ typedef struct {
                                  QP so far is kept in the caller's result->qp) */
     NMPC_RT(qp_result) first; /* a hard search's QP at lam_start, kept once it goes on */
     nmpc_rt_real first_lam, first_h;
+    int first_work; /* the work charged for it */
     int first_kept;
 } NMPC_RT(qcqp_workspace);
 
@@ -117,12 +144,20 @@ typedef struct {
  * step's lam to save steps); warm_start (may be NULL) is the working set of its QP. The
  * tolerance is the relative band above, in (0, 1). Returns result->status. result->qp is
  * written during the search (warm_start is read before that, so it may point into it).
+ *
+ * resume = 1 continues a search whose result was resumable (MAX_ITERATIONS in a QP), with
+ * the workspace untouched since, on the same H, A, Lq and lam_max but a new g, new bounds and
+ * a new cq (the next sample's subproblem on the same linearization, docs/method.md §8.11):
+ * lam_start must be that result's lam; the first QP resumes the stopped one (qp_resume: no
+ * new factorization, no warm start; warm_start is not read), charged
+ * NMPC_RT_QCQP_WORK_RESUME, and the search goes on as from a fresh start.
  */
 int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                         const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
                         nmpc_rt_real lam_max, int max_iterations, int max_multiplier_steps,
-                        nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result);
+                        int max_work, nmpc_rt_real tolerance, int resume,
+                        NMPC_RT(qcqp_result) *result);
 
 /*
  * The soft search (lam_max < INF) with no multiplier step that follows a hard qcqp_solve of
@@ -130,12 +165,13 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
  * end at its first QP: its only QP is that first QP, so this writes the result qcqp_solve
  * would (bit for bit) without solving it again, and returns 1. Returns 0 and writes nothing
  * when that does not apply (lam_start > lam_max, max_multiplier_steps > 0, or the QP took
- * more than max_iterations iterations): call qcqp_solve then.
+ * more than max_iterations iterations or its work more than max_work): call qcqp_solve
+ * then. The result reports the work qcqp_solve would have charged.
  */
 int NMPC_RT(qcqp_relaxed_after_hard)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                                      const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                                      nmpc_rt_real lam_max, int max_iterations,
-                                     int max_multiplier_steps, nmpc_rt_real tolerance,
-                                     NMPC_RT(qcqp_result) *result);
+                                     int max_multiplier_steps, int max_work,
+                                     nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result);
 
 #endif /* NMPC_RT_QCQP_H */

@@ -201,32 +201,16 @@ static void equality_point(const NMPC_RT(qp_workspace) *ws, int n, nmpc_rt_real 
 }
 
 /*
- * Warm start: factor the given working set in order (skipping absent bounds, repeated and
- * linearly dependent constraints), then drop the most negative multiplier of the
- * equality-constrained problem until all are >= 0. Leaves z and the multipliers u of a dual
- * feasible point (the starting point of the Goldfarb-Idnani iterations). Returns 0, or 1 if
- * the iteration limit stopped the drops.
+ * Drops the most negative multiplier of the equality-constrained problem on the working set
+ * until all are >= 0. Leaves z and the multipliers u of a dual feasible point (the starting
+ * point of the Goldfarb-Idnani iterations). Returns 0, or 1 if the iteration limit stopped
+ * the drops.
  */
-static int warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
-                      int max_iterations, int *iterations, nmpc_rt_real *z)
+static int dual_feasible_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                               int max_iterations, int *iterations, nmpc_rt_real *z)
 {
     const int n = qp->n;
     int k;
-    for (k = 0; k < ws->warm.size; ++k) {
-        const int c = ws->warm.constraint[k];
-        const int side = ws->warm.side[k];
-        nmpc_rt_real dnorm2, d2norm2;
-        if (ws->is_active[c] != 0 || !bound_present(side_bound(qp, c, side))) {
-            continue;
-        }
-        transformed_normal(ws, qp, c, side, ws->d);
-        dnorm2 = nmpc_rt_dot(n, ws->d, ws->d);
-        d2norm2 = nmpc_rt_dot(n - ws->q, ws->d + ws->q, ws->d + ws->q);
-        if (d2norm2 <= NMPC_RT_QP_DEP_TOL * NMPC_RT_QP_DEP_TOL * dnorm2) {
-            continue;
-        }
-        add_constraint(ws, n, c, side, NMPC_RT_SQRT(dnorm2), NMPC_RT_QP_ZERO, 0, 0, 0);
-    }
     for (;;) {
         int l = -1;
         nmpc_rt_real most_negative = NMPC_RT_QP_ZERO;
@@ -257,6 +241,31 @@ static int warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
     }
     equality_point(ws, n, z);
     return 0;
+}
+
+/*
+ * Warm start: factor the given working set in order (skipping absent bounds, repeated and
+ * linearly dependent constraints); dual_feasible_start follows.
+ */
+static void add_warm_start(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp)
+{
+    const int n = qp->n;
+    int k;
+    for (k = 0; k < ws->warm.size; ++k) {
+        const int c = ws->warm.constraint[k];
+        const int side = ws->warm.side[k];
+        nmpc_rt_real dnorm2, d2norm2;
+        if (ws->is_active[c] != 0 || !bound_present(side_bound(qp, c, side))) {
+            continue;
+        }
+        transformed_normal(ws, qp, c, side, ws->d);
+        dnorm2 = nmpc_rt_dot(n, ws->d, ws->d);
+        d2norm2 = nmpc_rt_dot(n - ws->q, ws->d + ws->q, ws->d + ws->q);
+        if (d2norm2 <= NMPC_RT_QP_DEP_TOL * NMPC_RT_QP_DEP_TOL * dnorm2) {
+            continue;
+        }
+        add_constraint(ws, n, c, side, NMPC_RT_SQRT(dnorm2), NMPC_RT_QP_ZERO, 0, 0, 0);
+    }
 }
 
 /* A z, two rows per pass over z where their lengths agree (summed as matvec sums them);
@@ -488,10 +497,13 @@ static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
     return 1;
 }
 
-/* qp_solve; prepared: the Hessian is already in ws->Jt (qp_solve_prepared). */
+/* How solve starts: from H (qp_solve), from the Hessian already in ws->Jt
+   (qp_solve_prepared), or from the factors and working set of the last solve (qp_resume). */
+enum { FROM_H, PREPARED, RESUMED };
+
 static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                  const NMPC_RT(qp_working_set) *warm_start_set, int max_iterations,
-                 NMPC_RT(qp_result) *result, int prepared)
+                 NMPC_RT(qp_result) *result, int start)
 {
     int n, c, k, iterations = 0;
     nmpc_rt_real *z;
@@ -509,15 +521,17 @@ static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
     }
     n = qp->n;
     z = result->z;
-    /* The warm start may alias result->active: copy it before anything is written. */
-    ws->warm.size = warm_start_set != 0 ? warm_start_set->size : 0;
-    for (k = 0; k < ws->warm.size; ++k) {
-        ws->warm.constraint[k] = warm_start_set->constraint[k];
-        ws->warm.side[k] = warm_start_set->side[k];
-    }
-    ws->q = 0;
-    for (c = 0; c < qp->m + n; ++c) {
-        ws->is_active[c] = 0;
+    if (start != RESUMED) {
+        /* The warm start may alias result->active: copy it before anything is written. */
+        ws->warm.size = warm_start_set != 0 ? warm_start_set->size : 0;
+        for (k = 0; k < ws->warm.size; ++k) {
+            ws->warm.constraint[k] = warm_start_set->constraint[k];
+            ws->warm.side[k] = warm_start_set->side[k];
+        }
+        ws->q = 0;
+        for (c = 0; c < qp->m + n; ++c) {
+            ws->is_active[c] = 0;
+        }
     }
 
     /* Crossed bounds: no common point. */
@@ -529,35 +543,45 @@ static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
         }
     }
 
-    /* Step 0: H = L L' (J = L^-T, formed when a constraint needs it), and the unconstrained
-       minimizer z0 = -H^-1 g = -L^-T L^-1 g: the dual feasible starting point with no active
-       constraint. */
-    for (k = 0; k < n && !prepared; ++k) {
-        const nmpc_rt_real *row = qp->H + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
-        for (c = 0; c <= k; ++c) {
-            ws->Jt[k * NMPC_RT_QP_NMAX + c] = row[c];
+    if (start == RESUMED) {
+        /* The factors stay: z0 = -H^-1 g = -J J' g, then the working set's multipliers. */
+        form_J(ws, n);
+        NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->g, ws->step);
+        NMPC_RT(matvec_transposed)(n, n, ws->Jt, NMPC_RT_QP_NMAX, ws->step, ws->z0);
+        for (k = 0; k < n; ++k) {
+            ws->z0[k] = -ws->z0[k];
         }
-        for (c = k + 1; c < n; ++c) {
-            ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
+    } else {
+        /* Step 0: H = L L' (J = L^-T, formed when a constraint needs it), and the unconstrained
+           minimizer z0 = -H^-1 g = -L^-T L^-1 g: the dual feasible starting point with no active
+           constraint. */
+        for (k = 0; k < n && start == FROM_H; ++k) {
+            const nmpc_rt_real *row = qp->H + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
+            for (c = 0; c <= k; ++c) {
+                ws->Jt[k * NMPC_RT_QP_NMAX + c] = row[c];
+            }
+            for (c = k + 1; c < n; ++c) {
+                ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
+            }
         }
+        if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
+            return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
+        }
+        ws->inverted = 0;
+        for (k = 0; k < n; ++k) {
+            ws->z0[k] = qp->g[k];
+        }
+        NMPC_RT(lower_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
+        NMPC_RT(lower_transposed_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
+        for (k = 0; k < n; ++k) {
+            ws->z0[k] = -ws->z0[k];
+        }
+        for (c = 0; c < qp->m; ++c) {
+            ws->row_norm1[c] = abs_sum(row_length(qp, c), row_of(qp, c));
+        }
+        add_warm_start(ws, qp);
     }
-    if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
-        return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
-    }
-    ws->inverted = 0;
-    for (k = 0; k < n; ++k) {
-        ws->z0[k] = qp->g[k];
-    }
-    NMPC_RT(lower_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
-    NMPC_RT(lower_transposed_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
-    for (k = 0; k < n; ++k) {
-        ws->z0[k] = -ws->z0[k];
-    }
-    for (c = 0; c < qp->m; ++c) {
-        ws->row_norm1[c] = abs_sum(row_length(qp, c), row_of(qp, c));
-    }
-
-    if (warm_start(ws, qp, max_iterations, &iterations, z) != 0) {
+    if (dual_feasible_start(ws, qp, max_iterations, &iterations, z) != 0) {
         write_result(ws, qp, NMPC_RT_QP_MAX_ITERATIONS, iterations, result);
         return NMPC_RT_QP_MAX_ITERATIONS;
     }
@@ -652,14 +676,20 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                       const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
                       NMPC_RT(qp_result) *result)
 {
-    return solve(ws, qp, warm_start, max_iterations, result, 0);
+    return solve(ws, qp, warm_start, max_iterations, result, FROM_H);
 }
 
 int NMPC_RT(qp_solve_prepared)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                                const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
                                NMPC_RT(qp_result) *result)
 {
-    return solve(ws, qp, warm_start, max_iterations, result, 1);
+    return solve(ws, qp, warm_start, max_iterations, result, PREPARED);
+}
+
+int NMPC_RT(qp_resume)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                       int max_iterations, NMPC_RT(qp_result) *result)
+{
+    return solve(ws, qp, 0, max_iterations, result, RESUMED);
 }
 
 const char *NMPC_RT(qp_status_message)(int status)

@@ -138,6 +138,16 @@ int NMPC_RT(qp_solve_prepared)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
                                NMPC_RT(qp_result) *result);
 
 /*
+ * Continues the last solve in ws (its status MAX_ITERATIONS) on a problem with the same n,
+ * m, H and A but a new g and new bounds (the next sample's QP on the same linearization):
+ * the factors and the working set of that solve stay, z0 = -H^-1 g is formed from them, the
+ * working set's multipliers for the new bounds follow, constraints with negative ones are
+ * dropped (iterations) and the usual iterations go on. H is not read.
+ */
+int NMPC_RT(qp_resume)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                       int max_iterations, NMPC_RT(qp_result) *result);
+
+/*
  * Internal, for qcqp.c: constraint c (side; inactive) joins the working set of the last
  * solve in ws, at that solve's Hessian, without a new solve: the full Goldfarb-Idnani step
  * from z (a point of the current working set) onto it, written to z_held (the

@@ -65,6 +65,7 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
     ws->active_size = 0;
     ws->lam = LIT(0.0);
     ws->start_level = HARD;
+    ws->resume = 0;
     ws->has_certified = 0;
     ws->has_previous = 0;
     ws->has_linearization = 0;
@@ -112,11 +113,15 @@ int NMPC_API(prepare)(NMPC_API(workspace) *public_ws)
         return 0;
     }
     predict(ws, ws->previous_x, ws->previous_u, x_pred);
+    ws->has_linearization = 1;
+    if (ws->resume) { /* the linearization stays for the resumed QP (ladder.c) */
+        NMPC_RT(rti_shift_plan)(ws, ws->plan, x_pred, ws->previous_eta_d);
+        return 0;
+    }
     for (k = 0; k + 1 < N; ++k) { /* plan <- plan[1:], u_CTC appended by linearize */
         copy(NU, ws->plan + NU * (k + 1), ws->plan + NU * k);
     }
     NMPC_RT(rti_linearize)(ws, x_pred, N - 1, ws->previous_eta_d);
-    ws->has_linearization = 1;
     return 0;
 }
 

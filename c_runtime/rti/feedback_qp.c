@@ -22,9 +22,10 @@ static const int hard_row_end[NROWS] = NMPC_CONFIG(QP_ROW_END);
 static const real weight_R[NU * NU] = NMPC_CONFIG(R);
 #endif
 
-/* Lq <- Lq / radius once per linearization: linearize leaves S_factor_T G_N there. */
+/* Lq <- Lq / radius once per linearization: linearize leaves S_factor_T G_N there (resumed:
+   the sample before divided it, for the same set point). */
 NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX],
-                                       real eps)
+                                       real eps, int resumed)
 {
     const real tight = NMPC_CONFIG(STATE_TIGHTENING);
     real d[NX], next[NX], e[NX], rho[NX], t[NX], w[NU];
@@ -105,7 +106,7 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
     radius = eps * NMPC_CONFIG(TERMINAL_RADIUS_FACTOR);
     for (i = 0; i < NELLIPSOID; ++i) {
         real s = LIT(0.0);
-        for (j = 0; j < NZ; ++j) {
+        for (j = 0; j < NZ && !resumed; ++j) {
             ws->Lq[i][j] = ws->Lq[i][j] / radius;
         }
         for (k = 0; k < NX; ++k) {
@@ -159,13 +160,14 @@ static void soft_warm_start(solver_state *s)
    warm-started where the relaxed search stopped (soft_warm_start), its multiplier search
    starting at the same cap (with the state rows infeasible, the terminal set is nearly
    always out of reach too: the QP at the cap is then the solution, PENALIZED). At most
-   max_iterations active-set iterations and max_multiplier_steps multiplier steps (what is
-   left of the step's budget). A TERMINAL_SOFT level right after the HARD one (start_level
-   HARD) that has no multiplier step left is the hard search's first QP again:
-   qcqp_relaxed_after_hard gives its result without the solve (bit for bit the same;
-   python-rti solves it). */
+   max_iterations active-set iterations, max_multiplier_steps multiplier steps and max_work
+   work units (what is left of the step's budget). A TERMINAL_SOFT level right after the
+   HARD one (start_level HARD) that has no multiplier step left is the hard search's first QP
+   again: qcqp_relaxed_after_hard gives its result without the solve (bit for bit the same;
+   python-rti solves it). resume (not for STATE_SOFT, which ignores it): the QCQP resumes the
+   last sample's stopped one on the same linearization (qcqp.h). */
 NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_iterations,
-                                           int max_multiplier_steps)
+                                           int max_multiplier_steps, int max_work, int resume)
 {
     solver_state *s = solver(ws);
     NMPC_RT(qp_problem) qp;
@@ -194,8 +196,8 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
         return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start,
                                    NMPC_CONFIG(TERMINAL_PENALTY),
                                    NMPC_CONFIG(TERMINAL_PENALTY), max_iterations,
-                                   max_multiplier_steps, NMPC_CONFIG(QCQP_TOLERANCE),
-                                   &s->result);
+                                   max_multiplier_steps, max_work, NMPC_CONFIG(QCQP_TOLERANCE),
+                                   0, &s->result);
     }
     qp.n = NZ;
     qp.m = NROWS;
@@ -206,8 +208,8 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     if (level == TERMINAL_SOFT && ws->start_level == HARD &&
         NMPC_RT(qcqp_relaxed_after_hard)(&s->qcqp, &qp, &ellipsoid,
                                          NMPC_CONFIG(TERMINAL_PENALTY), max_iterations,
-                                         max_multiplier_steps, NMPC_CONFIG(QCQP_TOLERANCE),
-                                         &s->result)) {
+                                         max_multiplier_steps, max_work,
+                                         NMPC_CONFIG(QCQP_TOLERANCE), &s->result)) {
         return s->result.status;
     }
     s->warm_start.size = ws->active_size;
@@ -218,8 +220,8 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, ws->lam,
                                level == TERMINAL_SOFT ? NMPC_CONFIG(TERMINAL_PENALTY)
                                                       : NMPC_RT_QP_INF,
-                               max_iterations, max_multiplier_steps,
-                               NMPC_CONFIG(QCQP_TOLERANCE), &s->result);
+                               max_iterations, max_multiplier_steps, max_work,
+                               NMPC_CONFIG(QCQP_TOLERANCE), resume, &s->result);
 }
 
 /* A solved subproblem becomes the plan and, unless STATE_SOFT, the next warm start (the

@@ -20,9 +20,8 @@
 
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
 
-/* plan <- plan[1:], then u_CTC at the end of their rollout from x0 (the paper's candidate). */
-NOINLINE static void shift_plan(const workspace *ws, real plan[NZ], const real x0[NX],
-                                const real eta_d[3])
+NOINLINE void NMPC_RT(rti_shift_plan)(const workspace *ws, real plan[NZ], const real x0[NX],
+                                      const real eta_d[3])
 {
     real x[NX], x_next[NX];
     int k;
@@ -69,6 +68,11 @@ static real saturate(real v, real bound)
     return v == v ? clip(v, bound) : LIT(0.0);
 }
 
+static int same_set_point(const real a[3], const real b[3])
+{
+    return a[0] == b[0] && a[1] == b[1] && a[2] == b[2];
+}
+
 /* A QCQP status that gives a plan (a hard QCQP never returns PENALIZED). */
 static int has_solution(int qp_status)
 {
@@ -80,8 +84,10 @@ static int has_solution(int qp_status)
    starts from the working set and multiplier where this one's TERMINAL_SOFT search stopped
    (the active-set iteration goes on, with a fresh budget, instead of restarting), unless
    a multiplier of that iterate is beyond KEPT_MULTIPLIER_MAX (rounding noise after a nearly
-   dependent constraint: the last sound working set stays). */
-static void keep_iterate(workspace *ws, const NMPC_RT(qcqp_result) *result)
+   dependent constraint: the last sound working set stays). When its QP stopped on its
+   iteration limit, the next sample resumes that QP itself on this linearization
+   (ws->resume), unless a later solve of this step overwrites the solver's factors. */
+static void keep_iterate(workspace *ws, const NMPC_RT(qcqp_result) *result, const real eta_d[3])
 {
     int k;
     ws->start_level = TERMINAL_SOFT;
@@ -97,16 +103,18 @@ static void keep_iterate(workspace *ws, const NMPC_RT(qcqp_result) *result)
         ws->active_side[k] = result->qp.active.side[k];
     }
     ws->lam = result->lam;
+    ws->resume = result->resumable;
+    copy(3, eta_d, ws->resume_eta_d);
 }
 
 int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
                            info_t *info)
 {
-    real x_e[NX], fallback[NU];
+    real x_e[NX];
     const real *applied = 0;
     real eps, terminal_ratio = (real)NAN, cost = (real)NAN;
     real state_slack = LIT(0.0), terminal_slack = LIT(0.0);
-    int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, solved = 0;
+    int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, work = 0, solved = 0;
     int cost_decrease_failed = 0, within_state_limits = 0;
     int j, i;
     for (i = 0; i < NX; ++i) {
@@ -116,7 +124,14 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     if (!ws->has_linearization) {
         ws->active_size = 0;
         ws->lam = LIT(0.0);
+        ws->resume = 0;
         NMPC_RT(rti_linearize)(ws, x, 0, eta_d); /* the saturated CTC law rolled out from x */
+    } else if (ws->resume && !same_set_point(eta_d, ws->resume_eta_d)) {
+        /* The set point changed: the stopped QP is not this sample's; linearize along the
+           plan (shifted by prepare) from x. */
+        ws->resume = 0;
+        work = NMPC_RTI_WORK_LINEARIZATION;
+        NMPC_RT(rti_linearize)(ws, x, N, eta_d);
     }
     ws->has_linearization = 0; /* used by this sample */
     ws->trace_count = 0;
@@ -126,9 +141,13 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
         int level = ws->start_level;
         if (j > 0) {
+            if (work + NMPC_RTI_WORK_LINEARIZATION > NMPC_CONFIG(MAX_WORK)) {
+                break; /* the work budget does not cover another subproblem */
+            }
+            work += NMPC_RTI_WORK_LINEARIZATION;
             NMPC_RT(rti_linearize)(ws, x, N, eta_d);
         }
-        NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps);
+        NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps, ws->resume);
         /* State limits first: the terminal set relaxed alone, then the state rows too; each
            solve with what is left of the step's budget. */
         for (;;) {
@@ -136,14 +155,21 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
             const int relaxed_after_hard = level == TERMINAL_SOFT && ws->start_level == HARD;
             qp_status = NMPC_RT(rti_solve_subproblem)(
                 ws, level, NMPC_CONFIG(QP_MAX_ITERATIONS) - qp_iterations,
-                relaxed_after_hard ? 0 : NMPC_CONFIG(MULTIPLIER_STEPS) - multiplier_steps);
+                relaxed_after_hard ? 0 : NMPC_CONFIG(MULTIPLIER_STEPS) - multiplier_steps,
+                NMPC_CONFIG(MAX_WORK) - work, ws->resume);
+            /* Only the step's first solve resumes (STATE_SOFT never does), and a solve that
+               worked leaves its own factors in the solver (keep_iterate may set it again). */
+            if (level != STATE_SOFT || result->work > 0) {
+                ws->resume = 0;
+            }
             qp_iterations += result->iterations;
             multiplier_steps += result->multiplier_steps;
+            work += result->work;
             if (level == STATE_SOFT || has_solution(qp_status)) {
                 break;
             }
             if (level == TERMINAL_SOFT && !solved) {
-                keep_iterate(ws, result);
+                keep_iterate(ws, result, eta_d);
             }
             level += 1;
         }
@@ -207,7 +233,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
        its rollout was certified with. */
     if (applied == 0) {
         if (NMPC_RT(rti_certified_for)(ws, eta_d) && NMPC_RT(rti_within_state_limits)(x)) {
-            shift_plan(ws, ws->certified_plan, x, eta_d);
+            NMPC_RT(rti_shift_plan)(ws, ws->certified_plan, x, eta_d);
             applied = ws->certified_plan;
             status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
         } else {
@@ -225,8 +251,10 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
                 applied = ws->plan;
                 status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
             } else {
-                NMPC_RT(rti_fallback_law)(ws, x, eta_d, fallback);
-                applied = fallback;
+                /* (into the scratch plan: the frame of this function is on the stack bound's
+                   deepest chain) */
+                NMPC_RT(rti_fallback_law)(ws, x, eta_d, ws->candidate);
+                applied = ws->candidate;
                 status = NMPC_CONFIG(STATUS_FALLBACK_CTC);
             }
         }
@@ -244,6 +272,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         info->qp_solves = ws->trace_count;
         info->qp_iterations = qp_iterations;
         info->multiplier_steps = multiplier_steps;
+        info->work = work;
         info->qp_status = qp_status;
         info->eps = eps;
         info->cost = cost;

@@ -55,6 +55,11 @@ enum {
     ROWS_PER_STAGE = NMPC_CONFIG(ROWS_PER_STAGE) /* phi, theta, omega_x, omega_y */
 };
 
+/* The work charged for a relinearization on the step's budget (MAX_WORK, in the units of
+   qcqp.h): the linearization and condensing, the gradient and row bounds, the plan's check
+   (python_rti.WORK_LINEARIZATION). */
+#define NMPC_RTI_WORK_LINEARIZATION 40
+
 /* The worst-case stack (target-report) is the deepest chain of frames: the helpers with
    arrays or calls of their own stay out of their callers' frames. */
 #define NOINLINE NMPC_RT_NOINLINE
@@ -152,9 +157,10 @@ enum {
     TERMINAL_SOFT = 1, /* the terminal set priced by the terminal penalty, state rows exact */
     STATE_SOFT = 2     /* the state rows too: one slack priced by the state penalty */
 };
-void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX], real eps);
+void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX], real eps,
+                              int resumed);
 int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_iterations,
-                                  int max_multiplier_steps);
+                                  int max_multiplier_steps, int max_work, int resume);
 void NMPC_RT(rti_accept_solution)(workspace *ws, int level);
 
 /* certificate.c */
@@ -177,6 +183,11 @@ void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real
    zero (ws->disturbance_reset). The first call only records x. */
 void NMPC_RT(rti_observe)(workspace *ws, const real x[NX]);
 #endif
+
+/* ladder.c: plan <- plan[1:], then u_CTC at the end of their rollout from x0 (the paper's
+   candidate). */
+void NMPC_RT(rti_shift_plan)(const workspace *ws, real plan[NZ], const real x0[NX],
+                             const real eta_d[3]);
 
 /* ladder.c: the feedback for the checked (and, with an input delay, predicted) state x and
    set point eta_d, which ws->previous_x and ws->previous_eta_d may hold (the next sample's

@@ -7,7 +7,7 @@
  *   firmware <controller> <scenario> <steps> <instructions per tick>
  *   calibration <instructions> <ticks>        a loop of known length, timed like a step
  *   t <k> <status> <ticks> <qp_iterations> <u0 u1 u2> <x0 .. x5> <prepare ticks>
- *     <qp_solves> <multiplier_steps>          (FIRMWARE_TRACE only; ticks of both halves;
+ *     <qp_solves> <multiplier_steps> <work>   (FIRMWARE_TRACE only; ticks of both halves;
  *                                             the counts are those of <name>_info)
  *   status <code> <count>                     one line per status code that occurred
  *   ticks <total> <max> <argmax>              SysTick ticks inside the step (both halves)
@@ -188,6 +188,7 @@ int main(void)
         text_uint(prepare_ticks);
         text_int(info.qp_solves);
         text_int(info.multiplier_steps);
+        text_int(info.work);
         text_line_end();
 #endif
         /* A controller generated with input_delay_steps = 1 plans for a torque that acts one

@@ -122,14 +122,14 @@ def _solver_storage(nz: int, nrows: int, p: int) -> int:
     member by member:
         qp_workspace    2 nz^2 + 12 nz + 3 m + 3
         qcqp_workspace  its qp_workspace + 10 nz + p nz + 2 p^2 + 3 p + 1 + trial and first
-                        (qp_results) + first_lam, first_h, first_kept
-        qp_result       4 nz + m + 3;  qcqp_result: 5 + a qp_result;  working set: 2 nz + 1
+                        (qp_results) + first_lam, first_h, first_work, first_kept
+        qp_result       4 nz + m + 3;  qcqp_result: 7 + a qp_result;  working set: 2 nz + 1
     The controller checks at compile time that they fit (a runtime that grows fails to
     build)."""
     qp_result = 4 * nz + nrows + 3
     qp_workspace = 2 * nz * nz + 12 * nz + 3 * nrows + 3
-    qcqp_workspace = qp_workspace + 10 * nz + p * nz + 2 * p * p + 3 * p + 1 + 2 * qp_result + 3
-    return qcqp_workspace + (5 + qp_result) + (2 * nz + 1)
+    qcqp_workspace = qp_workspace + 10 * nz + p * nz + 2 * p * p + 3 * p + 1 + 2 * qp_result + 4
+    return qcqp_workspace + (7 + qp_result) + (2 * nz + 1)
 
 
 def layout(config: Config, name: str, precision: str) -> Layout:
@@ -176,6 +176,9 @@ def workspace_layout(lay: Layout) -> Struct:
         Field("int", "active_side", (NZd,), "-1 lower, +1 upper"),
         Field(r, "lam", doc="the terminal ellipsoid's multiplier of the last subproblem"),
         Field("int", "start_level", doc="relaxation level the next subproblem starts at"),
+        Field("int", "resume", doc="1: the next feedback resumes the stopped relaxed QP on "
+              "this linearization (the solver's factors kept)"),
+        Field(r, "resume_eta_d", (Dim("3", 3),), "the set point of that QP"),
         Field("int", "has_certified", doc="certified_plan is valid for certified_eta_d"),
         Field(r, "certified_plan", (NZd,), "last certified plan, shifted every sample"),
         Field(r, "certified_eta_d", (three,), "set point it was certified for"),
@@ -269,6 +272,7 @@ def api(lay: Layout) -> Api:
         Field("int", "qp_iterations", doc="active-set iterations, summed over the subproblems"),
         Field("int", "multiplier_steps",
               doc="ellipsoid multiplier values tried after the first, summed"),
+        Field("int", "work", doc="work units charged on the step's budget ([rti] max_work)"),
         Field("int", "qp_status", doc="status of the last subproblem's QCQP (c_runtime/qp/qp.h)"),
         Field(r, "eps", doc="terminal set radius of (33) for eta_d"),
         Field(r, "cost", doc="cost (11) of the last checked plan's rollout; NaN if none"),
@@ -467,6 +471,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "input_delay_steps": config.controller.input_delay_steps,
         "qp_max_iterations": config.rti.qp_max_iterations,
         "multiplier_steps": config.rti.multiplier_steps,
+        "max_work": config.rti.max_work,
         "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",
         "workspace_bytes": workspace_size,
         "constants": constants(config, design, lay),

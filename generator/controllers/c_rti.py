@@ -44,6 +44,7 @@ class CRtiController(GeneratedController):
             solves=int(info.qp_solves),
             details={"qp_iterations": int(info.qp_iterations),
                      "multiplier_steps": int(info.multiplier_steps),
+                     "work": int(info.work),
                      "cost": float(info.cost), "lam": float(info.lam),
                      "qp_status": int(info.qp_status),
                      "state_slack": float(info.state_slack),

@@ -38,7 +38,7 @@ plan, the candidate of the suboptimal-MPC stability argument; a higher cost is r
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -84,6 +84,8 @@ class RtiTrace:
     state_slack: float = 0.0  # the soft subproblem's slack s (units of the state bounds)
     terminal_slack: float = 0.0  # its terminal violation, ||Lq z + cq||^2 - 1 when > 0
     cost_decrease_failed: bool = False  # certified plan costlier than the shifted candidate
+    work: int = 0  # the work units charged on the step's budget ([rti] max_work)
+    resumed: bool = False  # the first solve resumed the last sample's stopped QP
     disturbance: np.ndarray | None = None  # the estimate d_hat used (None: no table)
     disturbance_reset: bool = False  # the estimate was not finite and was reset to zero
 
@@ -93,8 +95,23 @@ def _keeps_limits(check: PlanCheck) -> bool:
     return check.angle_ratio <= 1.0 and check.rate_ratio <= 1.0
 
 
-def _add(spent: tuple[int, int], result: qp.QCQPResult) -> tuple[int, int]:
-    return spent[0] + result.iterations, spent[1] + result.multiplier_steps
+# The work charged for a relinearization on the step's budget ([rti] max_work, in the units
+# of qp.WORK_*): the linearization and condensing, the gradient and row bounds, the plan's
+# check (C: NMPC_RTI_WORK_LINEARIZATION).
+WORK_LINEARIZATION = 40
+
+
+@dataclass(frozen=True)
+class Spent:
+    """The step's budget used so far: active-set iterations, multiplier steps, work units."""
+
+    iterations: int = 0
+    multiplier_steps: int = 0
+    work: int = 0
+
+    def after(self, result: qp.QCQPResult) -> Spent:
+        return Spent(self.iterations + result.iterations,
+                     self.multiplier_steps + result.multiplier_steps, self.work + result.work)
 
 
 class PythonRtiController:
@@ -122,6 +139,10 @@ class PythonRtiController:
         self.prev_u: np.ndarray | None = None
         self.prev_eta_d: np.ndarray | None = None
         self.linearization: Linearization | None = None
+        # A budget exit's stopped relaxed QP, which the next sample resumes on the same
+        # linearization (C: ws->resume): (that linearization, its set point, the stopped
+        # search's result), or None.
+        self.resume: tuple[Linearization, np.ndarray, qp.QCQPResult] | None = None
         # The disturbance observer (a [disturbance] table only): the estimate, the state
         # measured at the last sample and the torque that acted over it.
         self.d_hat = None if self.design.estimator is None else np.zeros(NU)
@@ -168,16 +189,18 @@ class PythonRtiController:
                     and np.all(np.abs(omega[:2]) <= cons.rate_max))
 
     def solve(self, sub: QcqpData, warm_start: qp.WorkingSet, lam_start: float,
-              lam_max: float, spent: tuple[int, int] = (0, 0)) -> qp.QCQPResult:
-        """The QCQP with what is left of the step's budget, after `spent` = (active-set
-        iterations, multiplier steps) of the step's earlier solves."""
+              lam_max: float, spent: Spent = Spent(),
+              resume: qp.QCQPResult | None = None) -> qp.QCQPResult:
+        """The QCQP with what is left of the step's budget after the step's earlier solves
+        (resume: the stopped search it continues, at self.lam)."""
         rti = self.config.rti
         return qp.solve_qcqp(
             qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub),
             sub.Lq, sub.cq, 1.0, warm_start=warm_start, lam_start=lam_start, lam_max=lam_max,
-            max_iterations=rti.qp_max_iterations - spent[0],
-            max_multiplier_steps=rti.multiplier_steps - spent[1],
-            tolerance=QCQP_TOLERANCE["double"])
+            max_iterations=rti.qp_max_iterations - spent.iterations,
+            max_multiplier_steps=rti.multiplier_steps - spent.multiplier_steps,
+            max_work=rti.max_work - spent.work, tolerance=QCQP_TOLERANCE["double"],
+            resume=resume)
 
     # -- the two RTI phases --------------------------------------------------------------
 
@@ -191,6 +214,9 @@ class PythonRtiController:
             return
         x_pred = self.predict(self.prev_x, self.prev_u)
         self.plan = self.shifted(self.plan, x_pred, self.prev_eta_d)
+        if self.resume is not None:
+            self.linearization = self.resume[0]  # kept for the resumed QP
+            return
         self.linearization = linearize(self.model, self.data, x_pred, self.plan, self.d_hat)
 
     def feedback(self, x, eta_d) -> tuple[np.ndarray, RtiTrace]:
@@ -214,13 +240,26 @@ class PythonRtiController:
         if self.linearization is None:
             self.plan = self.initial_plan(x, eta_d)
             self.active, self.lam = qp.WorkingSet(), 0.0
+            self.resume = None
             self.linearization = linearize(self.model, self.data, x, self.plan, self.d_hat)
         lin, self.linearization = self.linearization, None  # used by this sample
         applied = None
         solved = False  # a subproblem's plan is in self.plan
-        spent = (0, 0)  # the step's budget used: active-set iterations, multiplier steps
+        spent = Spent()
+        # The first solve resumes the last sample's stopped QP, for the same set point; for
+        # another one, the plan (shifted by prepare) is linearized from x instead.
+        resumed = self.resume[2] if self.resume is not None else None
+        if self.resume is not None and not np.array_equal(self.resume[1], eta_d):
+            resumed = None
+            spent = Spent(work=WORK_LINEARIZATION)
+            lin = linearize(self.model, self.data, x, self.plan, self.d_hat)
+        self.resume = None
+        trace.resumed = resumed is not None
         for j in range(rti.max_linearizations):
             if j > 0:
+                if spent.work + WORK_LINEARIZATION > rti.max_work:
+                    break  # the work budget does not cover another subproblem
+                spent = replace(spent, work=spent.work + WORK_LINEARIZATION)
                 lin = linearize(self.model, self.data, x, self.plan, self.d_hat)
             sub = feedback_qp(self.data, lin, x, eta_d, eps, self.d_hat)
             record = None
@@ -239,11 +278,12 @@ class PythonRtiController:
                 else:
                     problem = sub
                     # After a failed hard search, the relaxed one takes no multiplier step.
-                    budget = ((spent[0], rti.multiplier_steps)
+                    budget = (replace(spent, multiplier_steps=rti.multiplier_steps)
                               if level == TERMINAL_SOFT and self.start_level == HARD else spent)
                     result = self.solve(sub, self.active, self.lam, np.inf if level == HARD
-                                        else self.data.terminal_penalty, budget)
-                spent = _add(spent, result)
+                                        else self.data.terminal_penalty, budget, resumed)
+                    resumed = None
+                spent = spent.after(result)
                 record = Subproblem(problem, result, None, level, failed)
                 if result.status in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
                     break
@@ -292,6 +332,7 @@ class PythonRtiController:
                 # Relinearizing does not make an infeasible subproblem feasible; it only
                 # corrects a relaxed plan whose nonlinear rollout leaves the state limits.
                 break
+        trace.work = spent.work
 
         if applied is None:
             # The shifted plan only while x keeps the state limits its rollout was certified
@@ -306,7 +347,7 @@ class PythonRtiController:
                     applied = self.plan[0]
                     trace.status = statuses.FALLBACK_UNCERTIFIED
                 else:
-                    applied, trace.status = self.continue_unsolved(trace, x, eta_d, eps)
+                    applied, trace.status = self.continue_unsolved(trace, x, eta_d, eps, lin)
         # NaN only comes from a state far outside the model's domain (W singular): 0 then.
         u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
         trace.u = u
@@ -316,17 +357,21 @@ class PythonRtiController:
         self.last_trace = trace
         return u, trace
 
-    def continue_unsolved(self, trace: RtiTrace, x, eta_d, eps):
+    def continue_unsolved(self, trace: RtiTrace, x, eta_d, eps, lin: Linearization):
         """No subproblem solved within the step's budget: the next sample continues the
         active-set iteration from where this one stopped, and this sample applies the plan
         it was linearized along (the last plan, shifted) while its rollout from x keeps the
-        state limits, else the fallback law."""
+        state limits, else the fallback law. When the stopped QP ran out of iterations and
+        the least-violation solve after it did no work (the solver's factors are still that
+        QP's), the next sample resumes it on this linearization (C: keep_iterate)."""
         # The failed subproblem tried every level up to STATE_SOFT: the one before it is
         # TERMINAL_SOFT, whose working set fits the hard QP (C: keep_iterate).
         stopped = trace.subproblems[-1].failed[-1]
         multipliers = np.abs(np.concatenate([stopped.qp.y_rows, stopped.qp.y_bounds]))
         if np.all(multipliers < KEPT_MULTIPLIER_MAX):
             self.active, self.lam = stopped.qp.active, stopped.lam
+            if stopped.resumable and trace.subproblems[-1].result.work == 0:
+                self.resume = (lin, eta_d.copy(), stopped)
         self.start_level = TERMINAL_SOFT
         if _keeps_limits(check_plan(self.model, self.config, self.design, x, self.plan,
                                     eta_d, eps, self.d_hat)):
@@ -348,6 +393,7 @@ class PythonRtiController:
                                      for r in s.solves()),
                 "multiplier_steps": sum(r.multiplier_steps for s in trace.subproblems
                                         for r in s.solves()),
+                "work": trace.work,
                 "cost": cost,
                 "state_slack": trace.state_slack,
                 "terminal_slack": trace.terminal_slack,

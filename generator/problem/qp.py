@@ -14,6 +14,7 @@ y < 0 upper side active).
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,6 +42,17 @@ GIVENS_SAFE_MAX = float(np.finfo(float).max)
 # held (_hold) or released (_release) in the factorization instead of a new QP.
 MODEL_CHANGES_PER_STEP = 4
 ENTER, LEAVE = 0, 1  # the kinds of those changes (_ResidualModel.solution)
+# The work of a QCQP search (solve_qcqp's max_work; c_runtime/qp/qcqp.h NMPC_RT_QCQP_WORK_*),
+# in units of about 1,000 Cortex-M4F instructions at n = 15, 16: each part is charged before
+# it runs, and runs only if the budget covers it.
+WORK_QP = 16  # a QP's factorization: H = L L', z0 = -H^-1 g, J = L^-T
+WORK_RESUME = 3  # a resumed QP's z0 = -J J' g (solve_qcqp's resume)
+WORK_HESSIAN = 6  # H + 2 lam Lq'Lq, for a QP at lam > 0
+WORK_WARM_START = 2  # per constraint of a QP's warm start
+WORK_ITERATION = 6  # an active-set iteration (a warm start's drops included)
+WORK_MODEL = 20  # a multiplier step's residual model: M, K, the prediction, its solution
+WORK_CHANGE = 20  # a constraint held or released by the model, and its new prediction
+UNLIMITED_WORK = 1 << 30  # max_work of a search without a work budget
 PD_TOL = 16.0 * MACHINE_EPS
 
 
@@ -82,6 +94,11 @@ class QCQPResult:
     multiplier_steps: int
     iterations: int  # summed over all QPs
     qp: QPResult = field(repr=False)
+    work: int = 0  # the work units charged (WORK_*)
+    # Stopped by a QP's iteration limit: solve_qcqp(resume=this) continues that QP (C: the
+    # factors stay in the workspace, qcqp_resume); factor is that QP's factorization.
+    resumable: bool = False
+    factor: object = field(default=None, repr=False, compare=False)
 
 
 
@@ -371,10 +388,16 @@ def _check_working_set(ws: WorkingSet | None, n: int, m: int) -> WorkingSet:
     return ws
 
 
-def _solve_qp(problem: QPProblem, warm_start: WorkingSet,
-              max_iterations: int) -> tuple[QPResult, _Workspace]:
-    """qp_solve of c_runtime/qp.c on a checked problem; also returns the factorization."""
-    ws = _Workspace(problem)
+def _solve_qp(problem: QPProblem, warm_start: WorkingSet, max_iterations: int,
+              resume_from: _Workspace | None = None) -> tuple[QPResult, _Workspace]:
+    """qp_solve of c_runtime/qp.c on a checked problem; also returns the factorization.
+    resume_from: the factorization of a solve that stopped on its iteration limit, on a
+    problem with the same H and A: qp_resume (warm_start is not read)."""
+    if resume_from is not None:
+        ws = copy.deepcopy(resume_from)
+        ws.p = problem
+    else:
+        ws = _Workspace(problem)
     p, n, m = problem, ws.n, ws.m
     zeros = np.zeros(n)
 
@@ -382,7 +405,14 @@ def _solve_qp(problem: QPProblem, warm_start: WorkingSet,
     lowers, uppers = np.concatenate((p.lbA, p.lb)), np.concatenate((p.ubA, p.ub))
     for c in range(m + n):
         if _present(lowers[c]) and _present(uppers[c]) and lowers[c] > uppers[c]:
+            ws.q = 0
             return ws.result(zeros, INFEASIBLE, 0), ws
+
+    if resume_from is not None:
+        # The factors stay: z0 = -H^-1 g = -J J' g, then the working set's multipliers.
+        ws.inverted = True
+        z0 = -_matvec_transposed(ws.Jt, _matvec(ws.Jt, p.g))
+        return _iterate(ws, z0, max_iterations)
 
     # Step 0: H = L L', Jt = L^-1 (J = L^-T; the C code forms it when first needed, with the
     # same values), unconstrained minimizer z0 = -L^-T L^-1 g: the dual feasible starting
@@ -393,7 +423,6 @@ def _solve_qp(problem: QPProblem, warm_start: WorkingSet,
     ws.L = L
     ws.Jt = _lower_inverse(L)
     z0 = -_lower_transposed_solve(L, _lower_solve(L, p.g))
-    iterations = 0
 
     # Warm start: factor the working set in order (skip absent bounds, repeated and dependent
     # constraints), then drop the most negative multiplier of the equality-constrained
@@ -407,6 +436,14 @@ def _solve_qp(problem: QPProblem, warm_start: WorkingSet,
         if d2norm2 <= DEP_TOL * DEP_TOL * dnorm2:
             continue
         ws.add_constraint(d, c, side, np.sqrt(dnorm2), 0.0)
+    return _iterate(ws, z0, max_iterations)
+
+
+def _iterate(ws: _Workspace, z0: np.ndarray,
+             max_iterations: int) -> tuple[QPResult, _Workspace]:
+    """From the factored working set: its dual feasible start (the drops), then the
+    Goldfarb-Idnani iterations (qp.c dual_feasible_start, iterate)."""
+    iterations = 0
     hit_limit = False
     while True:
         q = ws.q
@@ -724,15 +761,28 @@ def _reach(base: float, steps: int) -> float:
     return base
 
 
+def qp_setup_work(lam: float, warm_start_size: int) -> int:
+    """The work charged for one QP of a search at lam, before its iterations."""
+    return WORK_QP + (WORK_HESSIAN if lam > 0.0 else 0) + WORK_WARM_START * warm_start_size
+
+
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                warm_start: WorkingSet | None = None, lam_start: float = 0.0,
                lam_max: float = np.inf, max_iterations: int = 1000,
-               max_multiplier_steps: int = 20, tolerance: float = 1e-6) -> QCQPResult:
+               max_multiplier_steps: int = 20, tolerance: float = 1e-6,
+               max_work: int = UNLIMITED_WORK,
+               resume: QCQPResult | None = None) -> QCQPResult:
     """The QP plus ||Lq z + cq||^2 <= r2, by a safeguarded Newton search on its multiplier lam
     (c_runtime/qcqp.h): each lam is the QP with H + 2 lam Lq'Lq, g + 2 lam Lq'cq, warm-started
     from the previous lam's active set; SOLVED when lam = 0 is feasible or
     h = ||Lq z + cq||^2 - r2 is in [-tolerance r2, 0]. max_iterations bounds the active-set
-    iterations summed over all QPs, max_multiplier_steps the lam values after lam_start.
+    iterations summed over all QPs, max_multiplier_steps the lam values after lam_start,
+    max_work the work units (WORK_*) of the whole search: each QP, iteration, residual model
+    and model change is charged before it runs and runs only within the budget (qcqp.h). A
+    search whose first QP the budget does not cover returns MAX_ITERATIONS with the warm start
+    as its active set and z = 0. resume: a resumable result of a search on the same H, A, Lq
+    and lam_max (the same linearization), whose first QP, at lam_start (that result's lam),
+    continues the stopped one (qcqp_resume; warm_start is not read).
     A finite lam_max makes the constraint soft, the exact L1 penalty lam_max max(0, h): lam is
     capped there and, if h(lam_max) > 0, z(lam_max) is the solution (status PENALIZED); a
     soft search stopped by its multiplier limit with no feasible iterate returns the last QP
@@ -749,9 +799,11 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
     if not lam_max > 0.0:
         raise QPInputError("need lam_max > 0 (inf for a hard constraint)")
     soft = lam_max < INF
-    if max_iterations < 0 or max_multiplier_steps < 0:
-        raise QPInputError("max_iterations and max_multiplier_steps must be >= 0")
+    if max_iterations < 0 or max_multiplier_steps < 0 or max_work < 0:
+        raise QPInputError("max_iterations, max_multiplier_steps and max_work must be >= 0")
     warm = _check_working_set(warm_start, n, m)
+    if resume is not None and not resume.resumable:
+        raise QPInputError("resume needs a resumable result (a search stopped in a QP)")
 
     # Lq'Lq (lower triangle), Lq'cq, and the scales of the search.
     LtL = np.tril(np.add.accumulate(Lq[:, :, None] * Lq[:, None, :], axis=0)[-1])
@@ -769,7 +821,9 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
     lo_known = hi_known = False
     best: QPResult | None = None
     best_lam = best_h = 0.0
-    steps = iterations = 0
+    steps = iterations = work = 0
+    trial: QPResult | None = None
+    trial_lam = trial_h = 0.0  # the multiplier and h of the last QP (trial)
 
     def finish(status: int, qp: QPResult, lam: float, h: float) -> QCQPResult:
         # A result that rounding broke (a non-finite z, lam or h: beyond INF or NaN) is no
@@ -778,26 +832,42 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 np.all(np.abs(qp.z) < INF) and abs(lam) < INF and abs(h) < INF):
             status = NOT_POSITIVE_DEFINITE
         return QCQPResult(z=qp.z.copy(), status=status, lam=float(lam), h=float(h),
-                          multiplier_steps=steps, iterations=iterations, qp=qp)
+                          multiplier_steps=steps, iterations=iterations, qp=qp, work=work)
 
     while True:
-        # The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq.
+        # The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq, if the work
+        # budget covers its factorization and warm start; its iterations get what is left.
+        resumed = resume is not None and trial is None
+        setup = WORK_RESUME if resumed else qp_setup_work(lam, len(warm.constraints))
+        if work + setup > max_work:
+            if trial is None:
+                return finish(MAX_ITERATIONS, QPResult(
+                    z=np.zeros(n), status=MAX_ITERATIONS, active=warm, y_rows=np.zeros(m),
+                    y_bounds=np.zeros(n), iterations=0), lam, 0.0)
+            break
         two_lam = 2.0 * lam
         lam_problem = QPProblem(H=H_low + two_lam * LtL, g=problem.g + two_lam * Ltc,
                                 A=problem.A, lbA=problem.lbA, ubA=problem.ubA,
                                 lb=problem.lb, ub=problem.ub)
-        trial, factor = _solve_qp(lam_problem, warm, max_iterations - iterations)
+        trial, factor = _solve_qp(lam_problem, warm, min(
+            max_iterations - iterations, (max_work - work - setup) // WORK_ITERATION),
+            resume.factor if resumed else None)
         iterations += trial.iterations
+        work += setup + WORK_ITERATION * trial.iterations
         if trial.status != SOLVED:
             if best is not None:
                 return finish(INEXACT, best, best_lam, best_h)
-            return finish(trial.status, trial, lam, 0.0)
+            stopped = finish(trial.status, trial, lam, 0.0)
+            if trial.status == MAX_ITERATIONS:
+                stopped.resumable, stopped.factor = True, factor
+            return stopped
         warm = trial.active
 
         # h(lam) = ||Lq z + cq||^2 - r2
         residual = _matvec(Lq, trial.z) + cq
         rho2 = _dot(residual, residual)
         h = rho2 - r2
+        trial_lam, trial_h = lam, h
         if h <= 0.0:
             # feasible: the smallest feasible lam is the closest to active (h nonincreasing)
             if best is None or lam < best_lam:
@@ -818,9 +888,12 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
             break
         if lo_known and hi_known and hi - lo <= np.sqrt(MACHINE_EPS) * hi:
             break  # the bracket is at the rounding noise of h: no further progress
+        if work + WORK_MODEL > max_work:
+            break
 
         # Next lam: the root of the residual model of this QP's active set (its first step
         # is Newton on psi = 1/rho - 1/rho_t).
+        work += WORK_MODEL
         model = _ResidualModel(Lq, factor, residual)
         nxt = model.predict(lam, lo if lo_known else 0.0, hi_known, hi, rho_t,
                             0.05 * tolerance * r2)
@@ -867,8 +940,9 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                         trial = solution
                         return finish(SOLVED, trial, lam, h)
                     break
-                if changes >= MODEL_CHANGES_PER_STEP:
+                if changes >= MODEL_CHANGES_PER_STEP or work + WORK_CHANGE > max_work:
                     break
+                work += WORK_CHANGE
                 kind, c, side = change
                 if kind == LEAVE:
                     z_c = _release(factor, z_c, c)
@@ -887,4 +961,5 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                 lam = float(nxt)
     if best is not None:
         return finish(INEXACT, best, best_lam, best_h)
-    return finish(INEXACT if soft else MAX_ITERATIONS, trial, lam, h)
+    # the last QP (h > 0 there); soft: a plan of the penalty problem with the weight lam
+    return finish(INEXACT if soft else MAX_ITERATIONS, trial, trial_lam, trial_h)

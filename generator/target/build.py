@@ -224,8 +224,8 @@ class FirmwareRun:
     exit_status: int
     text: str
     # The trace (FIRMWARE_TRACE), one row per step: status, ticks (prepare + feedback),
-    # qp_iterations, u, x, the ticks of prepare, qp_solves and multiplier_steps (the step's
-    # work, from <name>_info).
+    # qp_iterations, u, x, the ticks of prepare, qp_solves, multiplier_steps and work (the
+    # step's work, from <name>_info).
     status: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     qp_iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
@@ -234,6 +234,7 @@ class FirmwareRun:
     prepare_ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     qp_solves: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     multiplier_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    work: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def mean_instructions(self) -> float:
@@ -253,8 +254,8 @@ _SUMMARY_LINES = ("firmware", "calibration", "ticks", "phases", "instructions", 
                   "final", "checksum", "end")
 
 
-TRACE_FIELDS = 16  # after `t`: k, status, ticks, qp_iterations, u (3), x (6), prepare ticks,
-# qp_solves, multiplier_steps
+TRACE_FIELDS = 17  # after `t`: k, status, ticks, qp_iterations, u (3), x (6), prepare ticks,
+# qp_solves, multiplier_steps, work
 
 
 def parse_firmware_output(text: str) -> FirmwareRun:
@@ -310,6 +311,7 @@ def parse_firmware_output(text: str) -> FirmwareRun:
         run.prepare_ticks = np.array([int(row[13]) for row in trace])
         run.qp_solves = np.array([int(row[14]) for row in trace])
         run.multiplier_steps = np.array([int(row[15]) for row in trace])
+        run.work = np.array([int(row[16]) for row in trace])
     return run
 
 

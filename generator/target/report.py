@@ -84,6 +84,7 @@ class SlowStep:
     subproblems: int  # qp_solves: linearizations whose QCQP was solved
     multiplier_steps: int
     qp_iterations: int
+    work: int  # work units charged on the step's budget ([rti] max_work)
 
     @staticmethod
     def slowest(run: FirmwareRun, count: int = SLOWEST_STEPS) -> list["SlowStep"]:
@@ -96,7 +97,8 @@ class SlowStep:
                          feedback=int(run.ticks[k] - run.prepare_ticks[k]) * per_tick,
                          status=int(run.status[k]), subproblems=int(run.qp_solves[k]),
                          multiplier_steps=int(run.multiplier_steps[k]),
-                         qp_iterations=int(run.qp_iterations[k])) for k in order]
+                         qp_iterations=int(run.qp_iterations[k]),
+                         work=int(run.work[k])) for k in order]
 
 
 @dataclass(frozen=True)
@@ -329,7 +331,8 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
         dynamic_memory_symbols=sorted(set(dyn_lib) | set(dyn_elf)), notes=notes,
         budget={"max_linearizations": config.rti.max_linearizations,
                 "qp_max_iterations": config.rti.qp_max_iterations,
-                "multiplier_steps": config.rti.multiplier_steps})
+                "multiplier_steps": config.rti.multiplier_steps,
+                "max_work": config.rti.max_work})
 
 
 def target_report(config: Config, out_dir=None, *, name: str | None = None,
@@ -411,11 +414,12 @@ def format_report(report: TargetReport) -> str:
                       f"{report.controller}_info; the step's budget: " +
                       ", ".join(f"{k} {v}" for k, v in report.budget.items()) + "):"]
         table = [("scenario", "step", "instructions", "prepare", "feedback", "status",
-                  "subproblems", "multiplier steps", "QP iterations")]
+                  "subproblems", "multiplier steps", "QP iterations", "work")]
         for r in report.scenarios:
             table += [(r.scenario, str(t.step), f"{t.instructions:,}", f"{t.prepare:,}",
                        f"{t.feedback:,}", str(t.status), str(t.subproblems),
-                       str(t.multiplier_steps), str(t.qp_iterations)) for t in r.slowest]
+                       str(t.multiplier_steps), str(t.qp_iterations), str(t.work))
+                      for t in r.slowest]
         lines += _indented_table(table)
     lines += ["",
               f"library sections: text {s['text']} B, rodata {s['rodata']} B, data "

@@ -20,7 +20,7 @@ from attitude_nmpc.verify import lockstep_rti as lockstep
 
 from helpers.limits import STATE_LIMIT_TOLERANCE, assert_limits_kept_without_the_law
 from helpers.paths import CRAZYFLIE_TOML
-from helpers.rti_steps import ObservedPair, hessian_condition
+from helpers.rti_steps import ObservedPair, hessian_condition, riding_the_limits
 
 pytestmark = pytest.mark.slow  # C builds and closed loops of hundreds of steps
 
@@ -53,8 +53,8 @@ def test_lockstep_covers_the_least_violation_steps(config, build_root, decay, ke
     those plans keeps the limits in its nonlinear rollout; with the same weight at every stage
     (decay 1) some of them leave them, so the plans they were linearized along are kept
     instead, in C as in python."""
-    config = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
-                                                                 state_slack_decay=decay))
+    config = dataclasses.replace(riding_the_limits(config), rti=dataclasses.replace(
+        riding_the_limits(config).rti, state_slack_decay=decay))
     pair = lockstep.LockstepPair(config, build_root)
     seen, conditions = [], []
 
@@ -115,8 +115,9 @@ def _beyond_the_limits(trajectory, config) -> tuple[int, float]:
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("inertia_scale", [0.9, 1.1])
 def test_crazyflie_jumps_with_a_wrong_inertia(config, build_root, precision, inertia_scale):
-    """The jump scenario on the Crazyflie with its delay and the inertia 10 % off: the plans
-    ride the limits, the plant leaves them and the state rows become infeasible.
+    """The jump scenario on the Crazyflie with its delay and the inertia 10 % off, with the
+    plans riding the limits (riding_the_limits): the plant leaves them and the state rows
+    become infeasible.
 
     With the default state_slack_decay = 1 the least-violation plans spend the violation they
     cannot avoid at stage 1 on every later stage (for the yaw error); measured (samples
@@ -131,6 +132,7 @@ def test_crazyflie_jumps_with_a_wrong_inertia(config, build_root, precision, ine
     / 191, 1.29; x1.1 30, 1.01 / 81, 1.24 (docs/method.md §8.10, which also measures what it
     costs under an unmodelled actuator lag)."""
     plant = PlantOptions(input_delay=True, inertia_mismatch=(inertia_scale,) * 3)
+    config = riding_the_limits(config)
     decayed = dataclasses.replace(config, rti=dataclasses.replace(config.rti,
                                                                   state_slack_decay=0.3))
     worst = {}
@@ -148,3 +150,28 @@ def test_crazyflie_jumps_with_a_wrong_inertia(config, build_root, precision, ine
                                                                             run_config)
     assert worst[1.0] > 2.5  # the plant did leave the limits far
     assert beyond <= 300 and worst[0.3] <= 1.5, (beyond, worst)
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("inertia_scale", [0.9, 1.1])
+def test_crazyflie_jumps_with_a_wrong_inertia_at_the_defaults(config, build_root, precision,
+                                                               inertia_scale):
+    """The same run with the configuration as it is (state_backoff 4 %, max_work 90): the
+    rows' margin absorbs most of the model error. Measured (samples beyond a limit of 6000,
+    worst ratio), double / float: x0.9 79, 1.065 / 86, 1.065; x1.1 3, 1.003 / 7, 1.007
+    (with the former 1 % and no work budget: 839, 2.95 / 825, 2.90 and 771, 2.93 / 827,
+    2.94). Torques finite and within bounds; the only steps of zero torque are the first two
+    after the first jump, whose QP from rest ran out of the step's work (the plan applied is
+    the rest plan; the next sample resumes the QP)."""
+    plant = PlantOptions(input_delay=True, inertia_mismatch=(inertia_scale,) * 3)
+    controller = CRtiController(config, precision=precision, build_root=build_root)
+    trajectory = run_closed_loop(config, controller, jumps(config), None, plant, progress=False)
+    assert np.all(np.isfinite(trajectory.u))
+    assert np.all(np.abs(trajectory.u) <= np.asarray(config.constraints.torque_max))
+    assert not np.any(trajectory.details["qp_status"] == NOT_POSITIVE_DEFINITE)
+    assert np.all(trajectory.details["work"] <= config.rti.max_work)
+    first_jump = int(np.argmax(np.any(trajectory.eta_d != 0.0, axis=1)))
+    zero = np.all(trajectory.u_command[first_jump:] == 0.0, axis=1)
+    assert not np.any(zero[2:])
+    beyond, worst = _beyond_the_limits(trajectory, config)
+    assert beyond <= 120 and worst <= 1.1, (beyond, worst)

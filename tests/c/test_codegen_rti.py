@@ -300,7 +300,9 @@ def test_first_steps_equal_python_rti(config, c_double):
         assert np.all(np.abs(a.u - b.u) <= 1e-9 * u_max)
         assert (a.status, a.solves) == (b.status, b.solves)
         assert a.details["qp_iterations"] == b.details["qp_iterations"]
-        assert b.details["cost"] == pytest.approx(a.details["cost"], rel=1e-9)
+        # NaN on both sides for a budget exit (the first step here: no plan checked)
+        assert b.details["cost"] == pytest.approx(a.details["cost"], rel=1e-9, nan_ok=True)
+        assert a.details["work"] == b.details["work"]
         x = np.asarray(python.model.rk4(x, a.u), dtype=float).ravel()
 
 

@@ -309,6 +309,46 @@ def test_relaxed_search_after_a_hard_one_reuses_its_first_qp(precision, c_double
     assert reused[qp.PENALIZED] >= 5 and reused[qp.INEXACT] >= 20
 
 
+def test_double_work_budget_and_resume_lockstep(c_double):
+    """The work budget (qcqp.h NMPC_RT_QCQP_WORK_*) and the resumed QP in C equal the numpy
+    mirror: the same statuses, iterations, work and resumability, the same numbers; a QP
+    stopped on its iteration limit and resumed on the next problem (new g, bounds and cq on
+    the same H, A and Lq: qcqp_solve with resume = 1) ends where the mirror's does."""
+    stopped_by_work = resumed = 0
+    for k, (problem, Lq, cq, r2) in enumerate(problems(313, 120)):
+        lam_max = (np.inf, 1e3)[k % 2]
+        for max_work in (20, 45, 70, 100):
+            py = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6,
+                               max_multiplier_steps=3, max_work=max_work)
+            c = c_double.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6,
+                                    max_multiplier_steps=3, max_work=max_work)
+            assert (c.status, c.multiplier_steps, c.iterations, c.work, c.resumable) == (
+                py.status, py.multiplier_steps, py.iterations, py.work, py.resumable)
+            assert c.work <= max_work
+            assert_same_qp(py.qp, c.qp)
+            stopped_by_work += py.status == qp.MAX_ITERATIONS
+        py = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6,
+                           max_iterations=2, max_multiplier_steps=3)
+        c = c_double.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6,
+                                max_iterations=2, max_multiplier_steps=3)
+        assert (c.status, c.resumable) == (py.status, py.resumable)
+        if not py.resumable:
+            continue
+        shift = 0.05 * np.abs(problem.ubA - problem.lbA)
+        moved = qp.QPProblem(**{**problem.__dict__, "g": 1.02 * problem.g,
+                                "lbA": problem.lbA + shift, "ubA": problem.ubA + shift})
+        py_next = qp.solve_qcqp(moved, Lq, 0.98 * cq, r2, lam_start=py.lam, lam_max=lam_max,
+                                tolerance=1e-6, max_multiplier_steps=3, resume=py)
+        c_next = c_double.resume_qcqp(moved, Lq, 0.98 * cq, r2, lam=c.lam, lam_max=lam_max,
+                                      tolerance=1e-6, max_multiplier_steps=3)
+        assert (c_next.status, c_next.multiplier_steps, c_next.iterations, c_next.work) == (
+            py_next.status, py_next.multiplier_steps, py_next.iterations, py_next.work)
+        assert_same_qp(py_next.qp, c_next.qp)
+        resumed += 1
+    # measured: 306 of the 480 budgeted searches stopped, 62 of the 120 stopped QPs resumed
+    assert stopped_by_work >= 200 and resumed >= 40
+
+
 def test_strided_storage_gives_the_same_results(c_double):
     """H, A and Lq read with row strides (ldh, lda, ldl: a problem stored inside the arrays
     of a larger one, padded here with NaN) give bit for bit the results of contiguous

@@ -50,18 +50,19 @@ typedef struct {{
 }} qp_result;
 typedef struct {{ int p; const {real} *Lq; const {real} *cq; {real} r2; int ldl; }} qcqp_ellipsoid;
 typedef struct {{
-    int status; {real} lam; {real} h; int multiplier_steps; int iterations; qp_result qp;
+    int status; {real} lam; {real} h; int multiplier_steps; int iterations; int work;
+    int resumable; qp_result qp;
 }} qcqp_result;
 int {prefix}qp_solve(void *ws, const qp_problem *qp, const qp_working_set *warm,
                      int max_iterations, qp_result *result);
 int {prefix}qcqp_solve(void *ws, const qp_problem *qp, const qcqp_ellipsoid *ellipsoid,
                        const qp_working_set *warm, {real} lam_start, {real} lam_max,
-                       int max_iterations, int max_multiplier_steps, {real} tolerance,
-                       qcqp_result *result);
+                       int max_iterations, int max_multiplier_steps, int max_work,
+                       {real} tolerance, int resume, qcqp_result *result);
 int {prefix}qcqp_relaxed_after_hard(void *ws, const qp_problem *qp,
                                     const qcqp_ellipsoid *ellipsoid, {real} lam_max,
                                     int max_iterations, int max_multiplier_steps,
-                                    {real} tolerance, qcqp_result *result);
+                                    int max_work, {real} tolerance, qcqp_result *result);
 const char *{prefix}qp_status_message(int status);
 size_t {prefix}sizeof_qp_problem(void);
 size_t {prefix}sizeof_qp_result(void);
@@ -110,8 +111,8 @@ class CRuntime:
                       + extra_cdef)
         self.lib = self.ffi.dlopen(str(library))
         self._fn = {name: getattr(self.lib, prefix + name) for name in (
-            "qp_solve", "qcqp_solve", "qcqp_relaxed_after_hard", "qp_status_message", "sizeof_qp_problem",
-            "sizeof_qp_result", "sizeof_qcqp_result", "sizeof_qcqp_ellipsoid",
+            "qp_solve", "qcqp_solve", "qcqp_relaxed_after_hard",
+            "qp_status_message", "sizeof_qp_problem", "sizeof_qp_result", "sizeof_qcqp_result", "sizeof_qcqp_ellipsoid",
             "sizeof_qcqp_workspace")}
         for struct in ("qp_problem", "qp_result", "qcqp_result", "qcqp_ellipsoid"):
             c_size = self._fn["sizeof_" + struct]()
@@ -181,7 +182,7 @@ class CRuntime:
                    warm_start: pyqp.WorkingSet | None = None, lam_start: float = 0.0,
                    lam_max: float = np.inf, max_iterations: int = 1000,
                    max_multiplier_steps: int = 20, tolerance: float = 1e-6,
-                   padding: int = 0) -> pyqp.QCQPResult:
+                   max_work: int = pyqp.UNLIMITED_WORK, padding: int = 0) -> pyqp.QCQPResult:
         """padding > 0: H, A and Lq stored with that many extra entries per row."""
         keep: list = []
         qp = self._problem(problem, keep, padding)
@@ -189,12 +190,28 @@ class CRuntime:
         result = self.ffi.new("qcqp_result *")
         self._fn["qcqp_solve"](self.workspace, qp, ellipsoid, self._working_set(warm_start),
                                lam_start, lam_max, max_iterations, max_multiplier_steps,
-                               tolerance, result)
+                               max_work, tolerance, 0, result)
+        return self._qcqp_result(result, qp.n, qp.m)
+
+    def resume_qcqp(self, problem: pyqp.QPProblem, Lq, cq, r2: float, lam: float,
+                    lam_max: float = np.inf, max_iterations: int = 1000,
+                    max_multiplier_steps: int = 20, tolerance: float = 1e-6,
+                    max_work: int = pyqp.UNLIMITED_WORK) -> pyqp.QCQPResult:
+        """qcqp_solve with resume = 1: continues the last solve_qcqp, whose result was
+        resumable (the workspace untouched since), on this problem (the same H, A and Lq)."""
+        keep: list = []
+        qp = self._problem(problem, keep)
+        ellipsoid = self._ellipsoid(qp.n, Lq, cq, r2, 0, keep)
+        result = self.ffi.new("qcqp_result *")
+        self._fn["qcqp_solve"](self.workspace, qp, ellipsoid, self.ffi.NULL, lam, lam_max,
+                               max_iterations, max_multiplier_steps, max_work, tolerance, 1,
+                               result)
         return self._qcqp_result(result, qp.n, qp.m)
 
     def relaxed_after_hard(self, problem: pyqp.QPProblem, Lq, cq, r2: float, lam_max: float,
                            max_iterations: int, max_multiplier_steps: int = 0,
-                           tolerance: float = 1e-6) -> pyqp.QCQPResult | None:
+                           tolerance: float = 1e-6,
+                           max_work: int = pyqp.UNLIMITED_WORK) -> pyqp.QCQPResult | None:
         """qcqp_relaxed_after_hard after the last solve_qcqp (a hard one of the same
         problem): its result, or None when it does not apply (the C returns 0)."""
         keep: list = []
@@ -203,7 +220,7 @@ class CRuntime:
         result = self.ffi.new("qcqp_result *")
         if not self._fn["qcqp_relaxed_after_hard"](self.workspace, qp, ellipsoid, lam_max,
                                                    max_iterations, max_multiplier_steps,
-                                                   tolerance, result):
+                                                   max_work, tolerance, result):
             return None
         return self._qcqp_result(result, qp.n, qp.m)
 
@@ -220,4 +237,5 @@ class CRuntime:
         inner = self._qp_result(result.qp, n, m)
         return pyqp.QCQPResult(z=inner.z.copy(), status=result.status, lam=float(result.lam),
                                h=float(result.h), multiplier_steps=result.multiplier_steps,
-                               iterations=result.iterations, qp=inner)
+                               iterations=result.iterations, qp=inner, work=result.work,
+                               resumable=bool(result.resumable))

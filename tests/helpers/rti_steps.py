@@ -1,6 +1,8 @@
 """Helpers for tests that look into python-rti's steps: whether a step solved no subproblem
-(the budget exit of docs/method.md §8.11), the conditioning of a subproblem's QP, and a
-lockstep pair that reports each step."""
+(the budget exit of docs/method.md §8.11), the conditioning of a subproblem's QP, a
+lockstep pair that reports each step, and the configuration of before the rows' margin."""
+import dataclasses
+
 import numpy as np
 
 from attitude_nmpc.problem import qp
@@ -31,3 +33,12 @@ class ObservedPair:
         result = self._pair.step(x, eta_d)
         self._after_step(self._pair)
         return result
+
+
+def riding_the_limits(config):
+    """The configuration with the rows' former back-off (1 %) and no work budget: the plans
+    ride the limits and the state rows are often out of reach, as before the defaults of
+    docs/method.md §8.11 (4 %, 90 work units), with which `jumps` of crazyflie.toml has one
+    least-violation step. For the tests of the relaxed levels' logic."""
+    return dataclasses.replace(config, rti=dataclasses.replace(
+        config.rti, state_backoff=0.01, max_work=100000))

@@ -144,8 +144,11 @@ def test_lag_margin_is_the_largest_lag_below_the_first_divergence():
 
 def test_an_unmodelled_actuator_lag_of_30_ms_destabilizes_the_paper_tuning(config, build_root):
     """Run 2 of seed 0 (J_y 25 % light) without lag, with a 15 ms and with a 30 ms lag: the
-    controller holds the vehicle at 15 ms, with the rate bound exceeded by 13 %, and loses it
-    at 30 ms (the lag margin of the campaign in the README)."""
+    controller holds the vehicle at 15 ms, with the rate bound exceeded by 15 %, and loses it
+    at 30 ms. Without a work budget it diverged there (|phi| beyond 45 deg); with
+    paper.toml's (docs/method.md §8.11) the steps that run out of work fall to the fallback
+    law, which keeps the vehicle within 45 deg, but it leaves the rate bound 2.9 times and
+    holds 7.4 deg off (the campaign in the README)."""
     controller = CRtiController(config, build_root=build_root)
     draw = campaign.draw_run(config, 0, 2, 600)
     results = {}
@@ -153,11 +156,12 @@ def test_an_unmodelled_actuator_lag_of_30_ms_destabilizes_the_paper_tuning(confi
         plant = dataclasses.replace(draw.plant, actuator_lag=lag, input_delay=False)
         results[lag] = campaign.run_one(config, controller,
                                         dataclasses.replace(draw, plant=plant), 600)
-    assert not results[0.0]["diverged"] and not results[0.015]["diverged"]
-    assert results[0.03]["diverged"]
+    assert not any(results[lag]["diverged"] for lag in results)
     assert results[0.0]["worst_constraint"]["ratio"] < 1.01
     assert 1.05 < results[0.015]["worst_constraint"]["ratio"] < 1.2
-    assert results[0.03]["worst_constraint"]["ratio"] > 5
+    assert results[0.03]["worst_constraint"]["ratio"] > 2.5
+    assert results[0.03]["max_steady_state_offset_deg"] > 5.0
+    assert results[0.03]["status_counts"].get("3", 0) > 200  # of 600 steps: measured 322
     for lag in (0.0, 0.015):  # settled: hundredths of a degree
         assert results[lag]["max_steady_state_offset_deg"] < 0.02
 

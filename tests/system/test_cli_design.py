@@ -77,7 +77,8 @@ def test_readable_report(capsys):
 
 
 def test_exit_1_when_a_certificate_fails(tmp_path, capsys):
-    path = write(tmp_path, PAPER_TEXT + 'terminal_weight = "continuous"\n')
+    path = write(tmp_path, PAPER_TEXT.replace("[controller]\n",
+                                              '[controller]\nterminal_weight = "continuous"\n'))
     code, report = run_json(capsys, path)
     assert code == 1
     assert report["terminal_weight"] == "continuous"

@@ -331,9 +331,11 @@ def test_target_report_json(paper, work, target_run, capsys):
             assert 1 <= t["subproblems"] <= paper.rti.max_linearizations
             assert 0 <= t["multiplier_steps"] <= paper.rti.multiplier_steps
             assert 0 <= t["qp_iterations"] <= paper.rti.qp_max_iterations
+            assert 0 < t["work"] <= paper.rti.max_work
     assert data["budget"] == {"max_linearizations": paper.rti.max_linearizations,
                               "qp_max_iterations": paper.rti.qp_max_iterations,
-                              "multiplier_steps": paper.rti.multiplier_steps}
+                              "multiplier_steps": paper.rti.multiplier_steps,
+                              "max_work": paper.rti.max_work}
     # The paper scenario's slowest step is a set-point change: the terminal set moves and the
     # multiplier search takes at least one step (docs/method.md §8.11).
     assert data["scenarios"]["paper"]["slowest"][0]["multiplier_steps"] >= 1
@@ -395,29 +397,30 @@ def _firmware_text(trace_rows: list[str]) -> str:
 
 
 def _trace_row(k: int, ticks: int, prepare: int, iterations: int, solves: int,
-               multiplier_steps: int, status: int = 0) -> str:
+               multiplier_steps: int, status: int = 0, work: int = 0) -> str:
     zero = "00000000"
     return " ".join(["t", str(k), str(status), str(ticks), str(iterations), *[zero] * 9,
-                     str(prepare), str(solves), str(multiplier_steps)])
+                     str(prepare), str(solves), str(multiplier_steps), str(work)])
 
 
 def test_the_slowest_steps_are_listed_with_their_work():
-    rows = [_trace_row(0, 10, 6, 0, 1, 0), _trace_row(1, 40, 7, 9, 2, 3, status=2),
-            _trace_row(2, 25, 6, 3, 1, 1), _trace_row(3, 25, 6, 4, 1, 2)]
+    rows = [_trace_row(0, 10, 6, 0, 1, 0, work=16), _trace_row(1, 40, 7, 9, 2, 3, 2, 88),
+            _trace_row(2, 25, 6, 3, 1, 1, work=54), _trace_row(3, 25, 6, 4, 1, 2, work=80)]
     run = target_build.parse_firmware_output(_firmware_text(rows))
     assert list(run.qp_solves) == [1, 2, 1, 1] and list(run.multiplier_steps) == [0, 3, 1, 2]
+    assert list(run.work) == [16, 88, 54, 80]
     slowest = target_report.SlowStep.slowest(run)
     # Slowest first; of the two steps of 25 ticks the earlier one first.
     assert [t.step for t in slowest] == [1, 2, 3]
     assert slowest[0] == target_report.SlowStep(
         step=1, instructions=1600, prepare=280, feedback=1320, status=2, subproblems=2,
-        multiplier_steps=3, qp_iterations=9)
+        multiplier_steps=3, qp_iterations=9, work=88)
     assert [t.step for t in target_report.SlowStep.slowest(run, count=10)] == [1, 2, 3, 0]
 
 
 def test_a_trace_line_without_the_step_counts_is_refused():
-    row = _trace_row(0, 10, 6, 0, 1, 0).rsplit(" ", 2)[0]  # the firmware of before
-    with pytest.raises(TargetError, match="16 fields"):
+    row = _trace_row(0, 10, 6, 0, 1, 0).rsplit(" ", 1)[0]  # the firmware of before: no work
+    with pytest.raises(TargetError, match="17 fields"):
         target_build.parse_firmware_output(_firmware_text([row]))
 
 

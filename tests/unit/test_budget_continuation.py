@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from attitude_nmpc import statuses
+from attitude_nmpc.problem import qp
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.problem.subproblem import KEPT_MULTIPLIER_MAX, TERMINAL_SOFT
@@ -57,7 +58,7 @@ def tight_run():
 def test_a_step_that_solves_nothing_applies_the_last_plan_and_keeps_its_iterate(tight_run):
     config, controller, _ = tight_run
     exits = [r for r in controller.records[1:] if solved_nothing(r[0])]
-    assert len(exits) >= 10  # measured: 18 of 500
+    assert len(exits) >= 30  # measured: 58 of 500 (18 before the work budget)
     u_max = np.array(config.constraints.torque_max)
     for trace, linearized_plan, u, active, lam, start_level in exits:
         assert trace.status == statuses.FALLBACK_UNCERTIFIED  # the plan kept the limits
@@ -77,7 +78,7 @@ def test_the_next_sample_continues_from_the_kept_iterate(tight_run):
     continued = [(records[k][0], records[k + 1][0]) for k in range(1, len(records) - 1)
                  if solved_nothing(records[k][0])]
     solved_next = [after for _, after in continued if not solved_nothing(after)]
-    assert len(solved_next) >= len(continued) // 2  # measured: 16 of 18
+    assert len(solved_next) >= len(continued) // 2  # measured: 41 of 58
 
 
 def test_a_tight_budget_keeps_the_limits_without_the_fallback_law(tight_run):
@@ -85,6 +86,46 @@ def test_a_tight_budget_keeps_the_limits_without_the_fallback_law(tight_run):
     (the same working set was solved again each sample) and took the vehicle beyond the
     angle limit. Now: no rung 3 and both limits kept on the nominal plant."""
     config, _, trajectory = tight_run
+    assert not np.any(trajectory.status == statuses.FALLBACK_CTC)
+    cons = config.constraints
+    assert np.abs(trajectory.eta[:, :2]).max() <= cons.angle_max * (1 + 1e-6)
+    assert np.abs(trajectory.omega[:, :2]).max() <= cons.rate_max * (1 + 1e-6)
+
+
+@pytest.fixture(scope="module")
+def default_run():
+    """`jumps` on the nominal plant with the default budget ([rti] max_work = 90)."""
+    config = load_config(PAPER_TOML)
+    controller = Recording(config)
+    trajectory = run_closed_loop(config, controller, jumps(config), STEPS, progress=False)
+    return config, controller, trajectory
+
+
+def test_every_step_stays_within_its_work_budget(default_run):
+    config, controller, _ = default_run
+    work = np.array([r[0].work for r in controller.records])
+    assert work.max() <= config.rti.max_work
+    # the budget binds: steps end within an iteration's work of it (measured: 64 of 500)
+    assert np.count_nonzero(work > config.rti.max_work - qp.WORK_ITERATION) >= 40
+
+
+def test_a_budget_exit_is_resumed_by_the_next_sample(default_run):
+    """A step whose relaxed QP ran out of work hands that QP to the next sample: the same
+    linearization, no new factorization (WORK_RESUME), its iterations going on."""
+    config, controller, trajectory = default_run
+    records = controller.records
+    resumed = [k for k in range(1, len(records)) if records[k][0].resumed]
+    assert len(resumed) >= 30  # measured: 43 of 500
+    for k in resumed:
+        before, after = records[k - 1][0], records[k][0]
+        assert solved_nothing(before)
+        stopped = before.subproblems[-1].failed[-1]
+        assert stopped.resumable and before.subproblems[-1].result.work == 0
+        first = after.subproblems[0].solves()[0]
+        assert first.work >= qp.WORK_RESUME
+        if first.multiplier_steps == 0:
+            assert first.work == qp.WORK_RESUME + qp.WORK_ITERATION * first.iterations
+    # Nominal plant: no step of the fallback law and both limits kept (issue 11).
     assert not np.any(trajectory.status == statuses.FALLBACK_CTC)
     cons = config.constraints
     assert np.abs(trajectory.eta[:, :2]).max() <= cons.angle_max * (1 + 1e-6)

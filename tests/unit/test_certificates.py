@@ -165,7 +165,9 @@ def test_terminal_set_sample(paper_config):
 
 def test_continuous_terminal_weight_fails_only_the_sampled_decrease(tmp_path):
     path = tmp_path / "continuous.toml"
-    path.write_text(PAPER_TEXT + 'terminal_weight = "continuous"\n', encoding="utf-8")
+    path.write_text(PAPER_TEXT.replace("[controller]\n",
+                                       '[controller]\nterminal_weight = "continuous"\n'),
+                    encoding="utf-8")
     certification = api.certify(load_config(path))
     assert failing(certification) == ["sampled_decrease"]
     assert not certification.all_hold

@@ -11,7 +11,13 @@ from attitude_nmpc.config import ConfigError, load_config
 
 from helpers.paths import PAPER_TOML
 
-PAPER_TEXT = PAPER_TOML.read_text(encoding="utf-8")
+# paper.toml without its [rti] table (the last one): [controller] last, the [rti] defaults
+PAPER_TEXT = PAPER_TOML.read_text(encoding="utf-8").split("\n[rti]\n")[0] + "\n"
+
+
+def with_rti(lines: str) -> str:
+    """That text with an [rti] table of these lines."""
+    return PAPER_TEXT + "\n[rti]\n" + lines
 
 
 def edited(old: str, new: str) -> str:
@@ -134,26 +140,45 @@ def test_out_of_range(tmp_path, old, new, key, shown, reason):
 
 @pytest.mark.parametrize("key", ["terminal_backoff", "state_backoff"])
 def test_out_of_range_in_an_optional_table(tmp_path, key):
-    text = PAPER_TEXT + f"\n[rti]\n{key} = 0.7\n"
+    text = with_rti(f"{key} = 0.7\n")
     assert_names(config_error(tmp_path, text), f"rti.{key}", "0.7", "must be in [0, 0.5)")
 
 
 @pytest.mark.parametrize("value", ["0.0", "1.5"])
 def test_the_slack_decay_is_refused_outside_its_range(tmp_path, value):
-    text = PAPER_TEXT + f"\n[rti]\nstate_slack_decay = {value}\n"
+    text = with_rti(f"state_slack_decay = {value}\n")
     assert_names(config_error(tmp_path, text), "rti.state_slack_decay", value,
                  "must be in [0.01, 1]")
 
 
 def test_the_slack_decay_is_read(tmp_path):
     assert load_text(tmp_path, PAPER_TEXT).rti.state_slack_decay == 1.0
-    config = load_text(tmp_path, PAPER_TEXT + "\n[rti]\nstate_slack_decay = 0.3\n")
+    config = load_text(tmp_path, with_rti("state_slack_decay = 0.3\n"))
     assert config.rti.state_slack_decay == 0.3
 
 
+@pytest.mark.parametrize("value", ["29", "0", "-5", "1000001"])
+def test_the_work_budget_is_refused_outside_its_range(tmp_path, value):
+    text = with_rti(f"max_work = {value}\n")
+    assert_names(config_error(tmp_path, text), "rti.max_work", value,
+                 "must be in [30, 1000000]")
+
+
+def test_the_work_budget_is_an_integer(tmp_path):
+    text = with_rti("max_work = 90.5\n")
+    assert_names(config_error(tmp_path, text), "rti.max_work", "90.5", "expected an integer")
+
+
+def test_the_work_budget_default_and_value(tmp_path):
+    assert load_text(tmp_path, PAPER_TEXT).rti.max_work == 100000
+    assert load_config(PAPER_TOML).rti.max_work == 90  # examples/paper.toml's budget
+    assert load_text(tmp_path, with_rti("max_work = 200\n")).rti.max_work == 200
+
+
 def test_the_two_back_offs_are_read_apart(tmp_path):
-    config = load_text(tmp_path, PAPER_TEXT + "\n[rti]\nstate_backoff = 0.02\n")
+    config = load_text(tmp_path, with_rti("state_backoff = 0.02\n"))
     assert (config.rti.state_backoff, config.rti.terminal_backoff) == (0.02, 0.05)
+    assert load_text(tmp_path, PAPER_TEXT).rti.state_backoff == 0.01
 
 
 @pytest.mark.parametrize("name", ["Paper_Quad", "1quad", "paper-quad", "", "quad name"])
@@ -257,7 +282,7 @@ def test_cli_reports_bad_config_in_one_line(tmp_path, text, reason):
 
 def test_a_renamed_key_names_its_new_name(tmp_path):
     path = tmp_path / "config.toml"
-    path.write_text(PAPER_TEXT + "\n[rti]\nmultiplier_iterations = 4\n", encoding="utf-8")
+    path.write_text(with_rti("multiplier_iterations = 4\n"), encoding="utf-8")
     with pytest.raises(ConfigError) as error:
         load_config(path)
     assert str(error.value) == (f"{path}: rti.multiplier_iterations = 4: renamed to "

@@ -27,7 +27,10 @@ naming its three causes (issue 11), and the residual model's held entering const
 subproblem's slack weighted per stage (issue 11: the constant STATE_SLACK_WEIGHTS, all 1 by
 default; these torques unchanged), and the CMake file's fused multiply-adds outside the model
 code (issue 11: -ffp-contract=fast; it changes no python-rti torque, and no C result on
-x86-64, whose baseline has no FMA instruction).
+x86-64, whose baseline has no FMA instruction), and the work budget of issue 11 (the constant
+MAX_WORK, 90 in paper.toml, info.work, the workspace's resume and resume_eta_d, the larger
+SOLVER_STORAGE) with paper.toml's state-row back-off of 4e-2 (STATE_TIGHTENING; these 300
+torques unchanged: neither binds on them).
 Change them only with a deliberate change of the nominal controller, and say so.
 """
 import hashlib
@@ -48,7 +51,7 @@ pytestmark = pytest.mark.slow  # 300 steps of python-rti and a code generation (
 # sha256 of the 300 x 3 applied torques (float64, C order) on the `steps` scenario.
 TORQUES_DIGEST = "1488203cb916b5a1430e0353cdaec529ea7cbb92fbb970ef57fba21167bb6692"
 # sha256 over the rendered files, sorted by name: name, then text (UTF-8).
-RENDERED_DIGEST = "57cbc0d7d24aa003766bf109ed46167d633c0112d961f961807f9875f1ac720b"
+RENDERED_DIGEST = "8d54f875513e27106c482e4cab50937e916f22973d24d154ab73d8f2abcb59a5"
 
 
 def test_python_rti_torques_are_bit_identical():

@@ -18,11 +18,20 @@ from attitude_nmpc.simulation.scenarios import jumps, paper, steps
 
 from helpers.limits import assert_limits_kept_without_the_law
 from helpers.paths import PAPER_TOML
+from helpers.rti_steps import riding_the_limits
 
 
 @pytest.fixture(scope="module")
 def config():
     return load_config(PAPER_TOML)
+
+
+@pytest.fixture(scope="module")
+def riding(config):
+    """The rows' former margin and no work budget (helpers.rti_steps.riding_the_limits): the
+    one-step tests of the relaxed levels below need a plan on the limits and a search that
+    runs to its end within the step."""
+    return riding_the_limits(config)
 
 
 class Recording(PythonRtiController):
@@ -217,14 +226,14 @@ def test_soft_subproblem_is_exact_on_a_feasible_problem(config):
     np.testing.assert_allclose(soft.z[:-1], hard.z, atol=1e-5)
 
 
-def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
+def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(riding):
     """From rest to (0.95, -0.95) angle_max and 3 rad of yaw the OCP is infeasible, but the
     state limits are not: the terminal set alone is relaxed (TERMINAL_SOFT, no state slack).
     The hard search stops at its first QP (its residual model's root is beyond what 3
     multiplier steps reach), and the relaxed search after it takes no multiplier step: its
     plan is the QP at the starting multiplier, which keeps the limits."""
-    controller = PythonRtiController(config)
-    angle = config.constraints.angle_max
+    controller = PythonRtiController(riding)
+    angle = riding.constraints.angle_max
     result = controller.step(np.zeros(6), np.array([0.95 * angle, -0.95 * angle, 3.0]))
     trace = controller.last_trace
     assert result.status == statuses.FALLBACK_UNCERTIFIED
@@ -239,14 +248,14 @@ def test_an_unreachable_terminal_set_is_relaxed_before_the_state_limits(config):
     assert controller.start_level == TERMINAL_SOFT
 
 
-def test_a_relaxed_plan_that_leaves_the_state_limits_is_relinearized(config):
+def test_a_relaxed_plan_that_leaves_the_state_limits_is_relinearized(riding):
     """A subproblem that starts relaxed (the terminal set out of reach on the step before)
     searches the multiplier up to its cap; from rest toward the same set point, that plan's
     nonlinear rollout leaves the rate limit by ~2 %, and the plan is relinearized until its
     rollout keeps the limits."""
-    controller = PythonRtiController(config)
+    controller = PythonRtiController(riding)
     controller.start_level = TERMINAL_SOFT
-    angle = config.constraints.angle_max
+    angle = riding.constraints.angle_max
     result = controller.step(np.zeros(6), np.array([0.95 * angle, -0.95 * angle, 3.0]))
     trace = controller.last_trace
     assert result.status == statuses.FALLBACK_UNCERTIFIED
@@ -332,15 +341,15 @@ def test_the_least_violation_subproblem_allows_less_violation_at_each_later_stag
     ((1.02, -0.9, 0.3, 1.0, -0.9, 2.0), (12, 10)),
 ])
 def test_the_least_violation_subproblem_starts_where_the_relaxed_search_stopped(
-        config, x_of_limits, iterations):
+        riding, x_of_limits, iterations):
     """STATE_SOFT is warm-started with the working set where the failed relaxed search
     stopped (soft_working_set), at the multiplier's cap: the same solution as from a cold
     start, in fewer active-set iterations (measured: 2 instead of 4, 10 instead of 12; on
     `crazyflie.toml`'s `jumps` the step that took 54 iterations cold and ran out of the
     budget takes 2), and in one QP where the terminal set is out of reach (PENALIZED), where
     the search from lam = 0 takes a multiplier step to the same plan."""
-    controller = PythonRtiController(config)
-    cons = config.constraints
+    controller = PythonRtiController(riding)
+    cons = riding.constraints
     scale = np.array([cons.angle_max, cons.angle_max, 1.0, cons.rate_max, cons.rate_max, 1.0])
     controller.step(np.array(x_of_limits) * scale, np.zeros(3))
     subproblem = controller.last_trace.subproblems[0]

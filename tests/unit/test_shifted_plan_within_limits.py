@@ -11,6 +11,7 @@ from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 
 from helpers.paths import PAPER_TOML
+from helpers.rti_steps import riding_the_limits
 
 ETA_D = np.array([0.02, 0.0, 0.05])
 START = np.array([0.01, -0.01, 0.0, 0.1, 0.0, 0.0])
@@ -26,7 +27,8 @@ def ladder(controller, config):
 
 
 def test_python_rti_drops_the_shifted_plan_beyond_the_limits():
-    config = load_config(PAPER_TOML)
+    # without the work budget: the subproblem from beyond phi_max runs to its end
+    config = riding_the_limits(load_config(PAPER_TOML))
     controller = PythonRtiController(config)
     steps = ladder(controller, config)
     assert [s.status for s in steps] == [statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
@@ -36,7 +38,7 @@ def test_python_rti_drops_the_shifted_plan_beyond_the_limits():
 
 @pytest.mark.slow  # builds the C controller
 def test_the_c_controller_takes_the_same_rungs(tmp_path):
-    config = load_config(PAPER_TOML)
+    config = riding_the_limits(load_config(PAPER_TOML))
     python = ladder(PythonRtiController(config), config)
     c = ladder(CRtiController(config, build_root=tmp_path), config)
     assert [s.status for s in c] == [s.status for s in python]

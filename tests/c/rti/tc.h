@@ -32,6 +32,7 @@ typedef struct {
     int qp_solves; /* QP subproblems solved this step (linearizations) */
     int qp_iterations; /* active-set iterations, summed over the subproblems */
     int multiplier_steps; /* ellipsoid multiplier values tried after the first, summed */
+    int work; /* work units charged on the step's budget ([rti] max_work) */
     int qp_status; /* status of the last subproblem's QCQP (c_runtime/qp/qp.h) */
     tc_real eps; /* terminal set radius of (33) for eta_d */
     tc_real cost; /* cost (11) of the last checked plan's rollout; NaN if none */

@@ -4,7 +4,7 @@
  * horizon on the test model of tc_model_calls.h (the Euler-angle double integrator), with
  * round numbers that the tests recompute by hand. The precision is TC_SINGLE_PRECISION (0 or
  * 1, set by the build); TC_QP_MAX_ITERATIONS may be set by the build too (0: no subproblem
- * can be solved, the ladder's last rung); TC_DISTURBANCE (defined by the build) adds the
+ * can be solved, the ladder's last rung), and so may TC_MAX_WORK; TC_DISTURBANCE (defined by the build) adds the
  * disturbance observer of a [disturbance] table.
  */
 #ifndef TC_CONFIG_H
@@ -35,14 +35,17 @@ typedef double tc_real;
 #define TC_QP_MAX_ITERATIONS 60
 #endif
 #define TC_MULTIPLIER_STEPS 30
+#if !defined(TC_MAX_WORK)
+#define TC_MAX_WORK 100000
+#endif
 /* codegen_rti._solver_storage(7, 16, 6) and the layout's size (codegen_rti.workspace_bytes);
    api.c checks at compile time that they suffice */
-#define TC_SOLVER_STORAGE 600
+#define TC_SOLVER_STORAGE 603
 #if TC_SINGLE_PRECISION
-#define TC_NOMINAL_WORKSPACE_BYTES 5372
+#define TC_NOMINAL_WORKSPACE_BYTES 5400
 #define TC_OBSERVER_BYTES 68 /* 2 ints and 15 reals */
 #else
-#define TC_NOMINAL_WORKSPACE_BYTES 10616
+#define TC_NOMINAL_WORKSPACE_BYTES 10672
 #define TC_OBSERVER_BYTES 128
 #endif
 #ifdef TC_DISTURBANCE

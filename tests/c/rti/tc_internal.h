@@ -21,6 +21,8 @@ typedef struct {
     int active_side[TC_NZ]; /* -1 lower, +1 upper */
     tc_real lam; /* the terminal ellipsoid's multiplier of the last subproblem */
     int start_level; /* relaxation level the next subproblem starts at */
+    int resume; /* 1: the next feedback resumes the stopped relaxed QP on this linearization (the solver's factors kept) */
+    tc_real resume_eta_d[3]; /* the set point of that QP */
     int has_certified; /* certified_plan is valid for certified_eta_d */
     tc_real certified_plan[TC_NZ]; /* last certified plan, shifted every sample */
     tc_real certified_eta_d[3]; /* set point it was certified for */

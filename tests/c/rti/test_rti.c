@@ -204,7 +204,7 @@ static void test_condensing(void)
         const real zero[NZ] = {0};
         rollout(x, zero, c);
     }
-    NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps);
+    NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps, 0);
     for (j = 0; j < NZ; ++j) { /* g = 2 [G_1'Q (c_1 - x_e) + G_2'(P/delta)(c_2 - x_e)] */
         real g = 0, e1[NX], e2[NX];
         for (a = 0; a < NX; ++a) {
