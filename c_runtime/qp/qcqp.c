@@ -655,8 +655,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
             lo = lam;
             lo_known = 1;
             if (soft && lam == lam_max) {
-                return finish(NMPC_RT_QCQP_PENALIZED, &ws->trial, lam, h, steps, iterations, work, n,
-                              m, result);
+                return finish(NMPC_RT_QCQP_PENALIZED, &ws->trial, lam, h, steps, iterations,
+                              work, n, m, result);
             }
             if (!soft && have_bound < 0 && lam > NMPC_RT_QCQP_ZERO) {
                 have_bound = objective_bound(qp, &F_ub); /* at lam = 0, phi <= F_ub */
@@ -665,8 +665,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                 /* dual certificate: phi(lam) = f(z) + lam h > max of f over the box */
                 const nmpc_rt_real phi = objective(qp, ws->trial.z) + lam * h;
                 if (phi - F_ub > NMPC_RT_QP_FEAS_TOL * (F_ub + NMPC_RT_FABS(phi))) {
-                    return finish(NMPC_RT_QP_INFEASIBLE, &ws->trial, lam, h, steps, iterations, work,
-                                  n, m, result);
+                    return finish(NMPC_RT_QP_INFEASIBLE, &ws->trial, lam, h, steps,
+                                  iterations, work, n, m, result);
                 }
             }
         }
@@ -745,8 +745,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                     residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
                     h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
                     if (h <= NMPC_RT_QCQP_ZERO && h >= -tolerance * ellipsoid->r2) {
-                        return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations, work,
-                                      n, m, result);
+                        return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps,
+                                      iterations, work, n, m, result);
                     }
                     break;
                 }
@@ -780,8 +780,8 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         }
     }
     if (best_known) {
-        return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps, iterations, work, n,
-                      m, result);
+        return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps, iterations,
+                      work, n, m, result);
     }
     /* the last QP (h was > 0 there); soft: a plan of the penalty problem with the weight
        lam (qcqp.h) */

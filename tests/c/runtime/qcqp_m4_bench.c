@@ -73,11 +73,11 @@ int main(void)
         e_prev = e;
         e_prev.cq = data_cq_prev + 6 * k;
         t0 = platform_ticks();
-        NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0.0f, NMPC_RT_QP_INF, 200, 30, NMPC_RT_QCQP_UNLIMITED_WORK, 1e-3f, 0,
-                            &result);
+        NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0.0f, NMPC_RT_QP_INF, 200, 30,
+                            NMPC_RT_QCQP_UNLIMITED_WORK, 1e-3f, 0, &result);
         counts[0][k] = instructions(t0, platform_ticks());
-        NMPC_RT(qcqp_solve)(&ws, &qp_prev, &e_prev, 0, 0.0f, NMPC_RT_QP_INF, 200, 30, NMPC_RT_QCQP_UNLIMITED_WORK,
-                            1e-3f, 0, &previous);
+        NMPC_RT(qcqp_solve)(&ws, &qp_prev, &e_prev, 0, 0.0f, NMPC_RT_QP_INF, 200, 30,
+                            NMPC_RT_QCQP_UNLIMITED_WORK, 1e-3f, 0, &previous);
         t0 = platform_ticks();
         NMPC_RT(qcqp_solve)(&ws, &qp, &e, &previous.qp.active, previous.lam, NMPC_RT_QP_INF,
                             200, 30, NMPC_RT_QCQP_UNLIMITED_WORK, 1e-3f, 0, &result);

@@ -25,8 +25,8 @@ int NMPC_RT(time_qcqp)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *q
     for (k = 0; k < repeats; ++k) {
         const double start = seconds();
         status = NMPC_RT(qcqp_solve)(ws, qp, ellipsoid, warm_start, lam_start, NMPC_RT_QP_INF,
-                                     max_iterations, max_multiplier_steps, NMPC_RT_QCQP_UNLIMITED_WORK,
-                                     tolerance, 0, result);
+                                     max_iterations, max_multiplier_steps,
+                                     NMPC_RT_QCQP_UNLIMITED_WORK, tolerance, 0, result);
         durations[k] = seconds() - start;
     }
     return status;

@@ -403,8 +403,8 @@ static void test_qcqp(void)
                        0);
         qp = view(&d);
         e = ellipsoid(Lq, cq, r2);
-        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 30, NMPC_RT_QCQP_UNLIMITED_WORK,
-                                      tolerance, 0, &qcqp_result);
+        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
+                                      NMPC_RT_QCQP_UNLIMITED_WORK, tolerance, 0, &qcqp_result);
         check(status == NMPC_RT_QP_SOLVED, "qcqp", "status", (double)status);
         for (i = 0; i < P; ++i) {
             residual[i] = cq[i];
@@ -442,8 +442,8 @@ static void test_qcqp(void)
         make_ellipsoid(&d, Lq, cq, &r2, NMPC_RT_LITERAL(0.3), 10);
         qp = view(&d);
         e = ellipsoid(Lq, cq, 1);
-        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 50, NMPC_RT_QCQP_UNLIMITED_WORK,
-                                      tolerance, 0, &qcqp_result);
+        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 50,
+                                      NMPC_RT_QCQP_UNLIMITED_WORK, tolerance, 0, &qcqp_result);
         check(status == NMPC_RT_QP_INFEASIBLE && qcqp_result.multiplier_steps < 30,
               "qcqp infeasible", "status", (double)status);
     }
@@ -511,11 +511,13 @@ static void test_row_extents(void)
         } else {
             NMPC_RT(qcqp_result) cut_result;
             e = ellipsoid(Lq, cq, r2);
-            NMPC_RT(qcqp_solve)(&ws, &full, &e, 0, 0, NMPC_RT_QP_INF, 500, 30, NMPC_RT_QCQP_UNLIMITED_WORK,
+            NMPC_RT(qcqp_solve)(&ws, &full, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
+                                NMPC_RT_QCQP_UNLIMITED_WORK,
                                 NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3)
                                                          : NMPC_RT_LITERAL(1e-8),
                                 0, &qcqp_result);
-            NMPC_RT(qcqp_solve)(&ws, &cut, &e, 0, 0, NMPC_RT_QP_INF, 500, 30, NMPC_RT_QCQP_UNLIMITED_WORK,
+            NMPC_RT(qcqp_solve)(&ws, &cut, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
+                                NMPC_RT_QCQP_UNLIMITED_WORK,
                                 NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3)
                                                          : NMPC_RT_LITERAL(1e-8),
                                 0, &cut_result);
