@@ -80,17 +80,23 @@ static int has_solution(int qp_status)
            qp_status == NMPC_RT_QCQP_PENALIZED;
 }
 
-/* RTI continuation of a step that solved no subproblem: the next sample's relaxed solve
-   starts from the working set and multiplier where this one's TERMINAL_SOFT search stopped
-   (the active-set iteration goes on, with a fresh budget, instead of restarting), unless
-   a multiplier of that iterate is beyond KEPT_MULTIPLIER_MAX (rounding noise after a nearly
-   dependent constraint: the last sound working set stays). When its QP stopped on its
-   iteration limit, the next sample resumes that QP itself on this linearization
-   (ws->resume), unless a later solve of this step overwrites the solver's factors. */
+/* RTI continuation of a step that solved no subproblem: when this one's TERMINAL_SOFT
+   search was cut short by its budget (MAX_ITERATIONS), the next sample's relaxed solve starts
+   from the working set and multiplier where it stopped (the active-set iteration goes on,
+   with a fresh budget, instead of restarting). A search that ended INFEASIBLE is not
+   continued: on an infeasible QP the dual method's multipliers grow without bound along the
+   dual's ray (by 1e17 within 9 iterations on `jumps`), so its iterate is no warm start. Nor
+   is one with a multiplier beyond KEPT_MULTIPLIER_MAX, a stop on the way along such a ray.
+   When its QP stopped on its iteration limit, the next sample resumes that QP itself on this
+   linearization (ws->resume), unless a later solve of this step overwrites the solver's
+   factors. */
 static void keep_iterate(workspace *ws, const NMPC_RT(qcqp_result) *result, const real eta_d[3])
 {
     int k;
     ws->start_level = TERMINAL_SOFT;
+    if (result->status != NMPC_RT_QP_MAX_ITERATIONS) {
+        return;
+    }
     for (k = 0; k < NROWS + NZ; ++k) {
         const real y = k < NROWS ? result->qp.y_rows[k] : result->qp.y_bounds[k - NROWS];
         if (!(ABS(y) < NMPC_CONFIG(KEPT_MULTIPLIER_MAX))) {

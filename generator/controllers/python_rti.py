@@ -366,9 +366,11 @@ class PythonRtiController:
         QP's), the next sample resumes it on this linearization (C: keep_iterate)."""
         # The failed subproblem tried every level up to STATE_SOFT: the one before it is
         # TERMINAL_SOFT, whose working set fits the hard QP (C: keep_iterate).
+        # Only a search cut short by its budget goes on: an INFEASIBLE one's multipliers run
+        # off along the dual's ray (C: keep_iterate).
         stopped = trace.subproblems[-1].failed[-1]
         multipliers = np.abs(np.concatenate([stopped.qp.y_rows, stopped.qp.y_bounds]))
-        if np.all(multipliers < KEPT_MULTIPLIER_MAX):
+        if stopped.status == qp.MAX_ITERATIONS and np.all(multipliers < KEPT_MULTIPLIER_MAX):
             self.active, self.lam = stopped.qp.active, stopped.lam
             if stopped.resumable and trace.subproblems[-1].result.work == 0:
                 self.resume = (lin, eta_d.copy(), stopped)

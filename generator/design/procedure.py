@@ -20,9 +20,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from attitude_nmpc.config import Config
+from attitude_nmpc.design.lyapunov import axis_lyapunov
 
 
 # Stage weight inflation in the discrete Lyapunov equation (docs/method.md §7): the torque,
@@ -122,10 +122,6 @@ def sampled_closed_loop_matrix(K, delta) -> np.ndarray:
     return Phi + Gamma @ K
 
 
-def _symmetric(a):
-    return 0.5 * (a + a.T)
-
-
 def control_torque_max(config: Config) -> np.ndarray:
     """The torque left for control: torque_max, less the disturbance bound with the table."""
     torque_max = np.asarray(config.constraints.torque_max, dtype=float)
@@ -152,12 +148,12 @@ def design(config: Config) -> Design:
     S = np.eye(6) + K.T @ K
     Q = np.diag(ctl.Q)
     R = np.diag(ctl.R)
-    R_star = float(np.max(np.linalg.eigvalsh(R))) * L * S  # (38), with equality
-    # (37): A_K^T P + P A_K + Q + R* = 0.
-    P_cont = _symmetric(scipy.linalg.solve_continuous_lyapunov(A_K.T, -(Q + R_star)))
+    R_star = max(ctl.R) * L * S  # (38), with equality (R is diagonal)
+    # (37): A_K^T P + P A_K + Q + R* = 0, axis by axis (the same bits on every CPU).
+    P_cont = axis_lyapunov(A_K, Q + R_star, axes=3, discrete=False)
     A_d = sampled_closed_loop_matrix(K, ctl.sample_time)
     stage = (1 + DISCRETE_STAGE_INFLATION) * ctl.sample_time * (Q + R_star)
-    P_disc = _symmetric(scipy.linalg.solve_discrete_lyapunov(A_d.T, stage))
+    P_disc = axis_lyapunov(A_d, stage, axes=3, discrete=True)
     rate_bound = cons.rate_max / math.sqrt(1 + math.sin(phi_max) ** 2)
     d = Design(C=C, M=M, eps_max=eps_max, L=L, K=K, A_K=A_K, S=S, Q=Q, R=R, R_star=R_star,
                P_continuous=P_cont, P_discrete=P_disc, terminal_weight=ctl.terminal_weight,

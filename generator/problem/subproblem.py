@@ -63,10 +63,10 @@ SLACK_HESSIAN = 1e-2
 
 # A relaxed QP stopped by the step's budget leaves its working set to the next sample (the
 # RTI continuation of docs/method.md §8.11), unless a multiplier exceeds this: the dual
-# active-set method has then stepped onto a nearly dependent constraint, its iterate is
-# rounding noise, and the last sound working set is kept instead. An empirical cut: on
-# `jumps` with 12 iterations per step the stops' largest multipliers were at most 8.4e3 on
-# the nominal plant and 3e31 where C and Python parted (inertia scaled by 0.9).
+# active-set method was then on its way along the unbounded dual ray of an infeasible QP, and
+# the last sound working set is kept instead. (A search that ended INFEASIBLE is never
+# continued.) On `jumps` with 12 iterations per step the budget stops' largest multipliers
+# are at most 4.4e6; the infeasible ends' reach 3e17.
 KEPT_MULTIPLIER_MAX = 1e12
 
 # The subproblem's relaxation level, in the order the feedback tries them.

@@ -38,9 +38,10 @@ class Recording(PythonRtiController):
         self.linearized_plan = None if self.linearization is None else self.plan.copy()
 
     def feedback(self, x, eta_d):
+        active_before = self.active
         u, trace = super().feedback(x, eta_d)
         self.records.append((trace, self.linearized_plan, u, self.active, self.lam,
-                             self.start_level))
+                             self.start_level, active_before))
         return u, trace
 
 
@@ -56,18 +57,28 @@ def tight_run():
 
 
 def test_a_step_that_solves_nothing_applies_the_last_plan_and_keeps_its_iterate(tight_run):
+    """A search cut short by the budget is continued; one that ended INFEASIBLE is not (its
+    multipliers run off along the dual's ray)."""
     config, controller, _ = tight_run
     exits = [r for r in controller.records[1:] if solved_nothing(r[0])]
-    assert len(exits) >= 30  # measured: 58 of 500 (18 before the work budget)
+    assert len(exits) >= 30  # measured: 55 of 500
     u_max = np.array(config.constraints.torque_max)
-    for trace, linearized_plan, u, active, lam, start_level in exits:
+    cut_short = 0
+    for trace, linearized_plan, u, active, lam, start_level, active_before in exits:
         assert trace.status == statuses.FALLBACK_UNCERTIFIED  # the plan kept the limits
         np.testing.assert_array_equal(u, np.clip(linearized_plan[0], -u_max, u_max))
         stopped = trace.subproblems[-1].failed[-1]  # the TERMINAL_SOFT solve before STATE_SOFT
         assert stopped.iterations > 0 and start_level == TERMINAL_SOFT
-        multipliers = np.abs(np.concatenate([stopped.qp.y_rows, stopped.qp.y_bounds]))
-        assert np.all(multipliers < KEPT_MULTIPLIER_MAX)  # sound here: kept
-        assert active == stopped.qp.active and lam == stopped.lam
+        if stopped.status == qp.MAX_ITERATIONS:
+            cut_short += 1
+            multipliers = np.abs(np.concatenate([stopped.qp.y_rows, stopped.qp.y_bounds]))
+            # Far below the cut (measured: at most 4.4e6), so no rounding decides it.
+            assert multipliers.max() < 1e-3 * KEPT_MULTIPLIER_MAX
+            assert active == stopped.qp.active and lam == stopped.lam
+        else:
+            assert stopped.status == qp.INFEASIBLE
+            assert active == active_before  # not continued
+    assert cut_short >= len(exits) - 3  # measured: 54 of 55
 
 
 def test_the_next_sample_continues_from_the_kept_iterate(tight_run):
