@@ -148,7 +148,9 @@ def test_an_unmodelled_actuator_lag_of_30_ms_destabilizes_the_paper_tuning(confi
     at 30 ms. Without a work budget it diverged there (|phi| beyond 45 deg); with
     paper.toml's (docs/method.md §8.11) the steps that run out of work fall to the fallback
     law, which keeps the vehicle within 45 deg, but it leaves the rate bound 2.9 times and
-    holds 7.4 deg off (the campaign in the README)."""
+    loses the set point (measured 3.6 deg off; the loop is chaotic there, so its offset moves
+    with any change of the solver's path: 7.4 deg before an INFEASIBLE search stopped being
+    continued)."""
     controller = CRtiController(config, build_root=build_root)
     draw = campaign.draw_run(config, 0, 2, 600)
     results = {}
@@ -160,7 +162,7 @@ def test_an_unmodelled_actuator_lag_of_30_ms_destabilizes_the_paper_tuning(confi
     assert results[0.0]["worst_constraint"]["ratio"] < 1.01
     assert 1.05 < results[0.015]["worst_constraint"]["ratio"] < 1.2
     assert results[0.03]["worst_constraint"]["ratio"] > 2.5
-    assert results[0.03]["max_steady_state_offset_deg"] > 5.0
+    assert results[0.03]["max_steady_state_offset_deg"] > 1.0  # lost: settled is 0.03 deg
     assert results[0.03]["status_counts"].get("3", 0) > 200  # of 600 steps: measured 322
     for lag in (0.0, 0.015):  # settled: hundredths of a degree
         assert results[lag]["max_steady_state_offset_deg"] < 0.02
