@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what attitude-nmpc needs on a fresh Debian machine (run as root, or with sudo):
 # the Debian packages for the Ipopt backend, the Cortex-M4F cross build and QEMU, then the
-# Python package itself (editable) with its test extras.
+# Python package itself (editable) with its test extras, at the versions of constraints.txt
+# (those CI was green with; scripts/refresh_constraints.py says how to move them).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,5 +20,5 @@ if [ "${#missing[@]}" -gt 0 ]; then
   $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-echo "setup: installing attitude-nmpc (editable, with test extras)"
-python3 -m pip install --quiet --disable-pip-version-check -e '.[test]'
+echo "setup: installing attitude-nmpc (editable, with test extras, pinned by constraints.txt)"
+python3 -m pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[test]'

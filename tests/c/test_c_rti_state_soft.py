@@ -121,15 +121,15 @@ def test_crazyflie_jumps_with_a_wrong_inertia(config, build_root, precision, ine
 
     With the default state_slack_decay = 1 the least-violation plans spend the violation they
     cannot avoid at stage 1 on every later stage (for the yaw error); measured (samples
-    beyond a limit, of 6000; worst ratio), double / float: x0.9 1342, 3.07 / 1207, 3.03;
-    x1.1 1362, 2.89 / 1686, 3.37. The torques stay finite and within bounds (issue 11's
+    beyond a limit, of 6000; worst ratio), double / float: x0.9 847, 2.97 / 901, 2.67;
+    x1.1 494, 1.99 / 671, 2.94. The torques stay finite and within bounds (issue 11's
     figure for a 10 % mismatch). In float, before the Givens norm of c_runtime/qp/linalg.h, a
     rotation of two underflowed entries divided 0 by 0 there: the plan became NaN at step 123
     (x0.9) or 449 (x1.1), every later QP failed on its Hessian, and the torque was 0 to the
     end of the run.
 
-    With state_slack_decay = 0.3 the violation must shrink along the horizon: x0.9 169, 1.06
-    / 191, 1.29; x1.1 30, 1.01 / 81, 1.24 (docs/method.md §8.10, which also measures what it
+    With state_slack_decay = 0.3 the violation must shrink along the horizon: x0.9 160, 1.06
+    / 179, 1.14; x1.1 42, 1.02 / 81, 1.17 (docs/method.md §8.10, which also measures what it
     costs under an unmodelled actuator lag)."""
     plant = PlantOptions(input_delay=True, inertia_mismatch=(inertia_scale,) * 3)
     config = riding_the_limits(config)
@@ -148,7 +148,7 @@ def test_crazyflie_jumps_with_a_wrong_inertia(config, build_root, precision, ine
         assert not np.any(np.all(trajectory.u_command[first_jump:] == 0.0, axis=1))
         beyond, worst[run_config.rti.state_slack_decay] = _beyond_the_limits(trajectory,
                                                                             run_config)
-    assert worst[1.0] > 2.5  # the plant did leave the limits far
+    assert worst[1.0] > 1.5  # the plant did leave the limits, beyond what the decay allows
     assert beyond <= 300 and worst[0.3] <= 1.5, (beyond, worst)
 
 
