@@ -29,7 +29,9 @@ DESCRIPTION = textwrap.fill(
     "set-point steps (roll and pitch within "
     f"{100 * campaign.TILT_FRACTION:g} % of the angle limit, yaw within "
     f"+-{math.degrees(campaign.YAW_RANGE):g} deg, each held {campaign.HOLD_RANGE[0]:g}-"
-    f"{campaign.HOLD_RANGE[1]:g} s). Reports per run whether it diverged, the steady-state "
+    f"{campaign.HOLD_RANGE[1]:g} s). Reports per run whether it failed (diverged, beyond "
+    f"{campaign.FAILURE_LIMIT_RATIO:g}x a limit, or a hold ended more than "
+    f"{campaign.FAILURE_OFFSET:g} deg off), whether it diverged, the steady-state "
     f"offset (mean error over the last {campaign.OFFSET_WINDOW:g} s of each hold of at least "
     f"{campaign.OFFSET_MIN_HOLD:g} s), the worst "
     "constraint ratio on the true plant and the status shares; over the campaign the 95th "
@@ -41,8 +43,13 @@ DESCRIPTION = textwrap.fill(
 EPILOG = f"""\
 a run diverged: it stopped (the vehicle reached |theta| = 90 deg, or no usable torque), or the
 true |phi| or |theta| exceeded {math.degrees(campaign.DIVERGENCE_ANGLE):g} deg.
-exit status: 0 no run diverged, 1 at least one run within the disturbance bound diverged
-(the overload runs are reported apart and do not count), 2 bad configuration, option, output
+a run failed: it diverged, or left an angle, rate or torque limit by more than \
+{campaign.FAILURE_LIMIT_RATIO:g}x on the
+true plant, or ended a hold of at least {campaign.OFFSET_MIN_HOLD:g} s more than \
+{campaign.FAILURE_OFFSET:g} deg off its set point. The summary
+prints the failed runs first.
+exit status: 0 no run failed, 1 at least one run within the disturbance bound failed (the
+overload runs are reported apart and do not count), 2 bad configuration, option, output
 directory or an unreachable Dask scheduler."""
 
 
@@ -117,4 +124,4 @@ def run(args) -> int:
     where = (f"on the Dask cluster at {args.scheduler}" if args.scheduler else
              f"with {args.workers or default_workers()} worker(s)")
     print(f"wall time {wall:.1f} s {where}; wrote " + ", ".join(str(p) for p in written))
-    return EXIT_FAILED if report["aggregate"]["runs_diverged"] else EXIT_OK
+    return EXIT_FAILED if report["aggregate"]["runs_failed"] else EXIT_OK

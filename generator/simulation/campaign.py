@@ -27,7 +27,10 @@ process pool or a Dask cluster, campaign_workers.py). A run draws, in this order
     +-YAW_RANGE.
 A run is diverged when it could not go on (the vehicle reached |theta| = 90 deg, or the
 controller gave no usable torque) or when the true |phi| or |theta| exceeded DIVERGENCE_ANGLE
-or the state became non-finite. Constraint violations are counted on the true plant state and
+or the state became non-finite. A run has failed when it diverged, or left a limit by more
+than FAILURE_LIMIT_RATIO times (on the true plant), or ended a hold of at least
+OFFSET_MIN_HOLD more than FAILURE_OFFSET off its set point: a vehicle that spins in yaw or
+rides far beyond its rate limit within 45 deg is lost as well, and the verdict counts it. Constraint violations are counted on the true plant state and
 the applied torque, as metrics.py does for one run (relative tolerance 1e-6); with the lag,
 the torque acting on the body stays between applied torques (plant.py), so the applied torque
 bounds it. The steady-state offset of a hold is |mean of eta - eta_d| over its last
@@ -71,6 +74,9 @@ HOLD_RANGE = (1.0, 3.0)  # s, each set point is held between these (in whole sam
 OFFSET_WINDOW = 0.5  # s: the steady-state offset is the mean error over a hold's last 0.5 s
 OFFSET_MIN_HOLD = 1.5  # s: holds shorter than this have no steady state (module docstring)
 DIVERGENCE_ANGLE = math.radians(45.0)
+FAILURE_LIMIT_RATIO = 1.5  # a run beyond 1.5x an angle, rate or torque limit has failed
+FAILURE_OFFSET = 1.0  # deg: so has one that ends a hold more than this off its set point
+FAILURE_REASONS = ("diverged", "limit", "offset")
 DEFAULT_STEPS = 1500  # 15 s per run, as the paper's scenario
 PERCENTILES = (5, 25, 50, 75, 95)
 
@@ -168,6 +174,25 @@ def steady_state_offsets(trajectory, times, sample_time: float) -> list[list[flo
     return offsets
 
 
+def failure_reasons(result: dict) -> list[str]:
+    """Why a run has failed (FAILURE_REASONS; empty: it has not)."""
+    reasons = []
+    if result["diverged"]:
+        reasons.append("diverged")
+    worst = result["worst_constraint"]
+    if worst is not None and worst["ratio"] > FAILURE_LIMIT_RATIO:
+        reasons.append("limit")
+    offset = result["max_steady_state_offset_deg"]
+    if offset is not None and offset > FAILURE_OFFSET:
+        reasons.append("offset")
+    return reasons
+
+
+def with_verdict(result: dict) -> dict:
+    reasons = failure_reasons(result)
+    return {**result, "failed": bool(reasons), "failure_reasons": reasons}
+
+
 def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
     """One closed loop of the draw; its results (no timing)."""
     failure = None
@@ -180,12 +205,12 @@ def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
     result = {"index": draw.index, "overload": draw.overload, "parameters": draw.parameters(),
               "steps_completed": trajectory.steps, "failure": failure}
     if trajectory.steps == 0:
-        return {**result, "diverged": True, "max_abs_tilt_deg": None,
+        return with_verdict({**result, "diverged": True, "max_abs_tilt_deg": None,
                 "constraint_violations": {b: 0 for b in BOUNDED},
                 "max_constraint_ratio": {b: None for b in BOUNDED},
                 "worst_constraint": None, "status_counts": {}, "status_shares": {},
                 "rms_angle_error_deg": None, "rms_tilt_error_deg": None,
-                "steady_state_offset_deg": None, "max_steady_state_offset_deg": None}
+                "steady_state_offset_deg": None, "max_steady_state_offset_deg": None})
     metrics = compute_metrics(trajectory, config)
     tilt = np.abs(trajectory.eta[:, :2])
     finite = bool(np.all(np.isfinite(trajectory.eta)) and np.all(np.isfinite(trajectory.omega))
@@ -196,7 +221,7 @@ def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
     worst = max(BOUNDED, key=lambda b: ratios[b])
     offsets = steady_state_offsets(trajectory, draw.times, config.controller.sample_time)
     per_axis = np.max(offsets, axis=0).tolist() if offsets else None
-    return {
+    return with_verdict({
         **result,
         "diverged": bool(failure is not None or not finite
                          or np.max(tilt) > DIVERGENCE_ANGLE
@@ -214,7 +239,7 @@ def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
         # deg: the largest offset of any held set point, per axis (phi, theta, psi)
         "steady_state_offset_deg": per_axis,
         "max_steady_state_offset_deg": max(per_axis) if per_axis else None,
-    }
+    })
 
 
 def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_STEPS,
@@ -268,6 +293,7 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
                   "yaw_setpoint_max": YAW_RANGE, "hold_s": list(HOLD_RANGE),
                   "offset_window_s": OFFSET_WINDOW, "offset_min_hold_s": OFFSET_MIN_HOLD},
         "divergence_angle_deg": math.degrees(DIVERGENCE_ANGLE),
+        "failure": {"limit_ratio": FAILURE_LIMIT_RATIO, "offset_deg": FAILURE_OFFSET},
         "aggregate": aggregate(within),
         "aggregate_overload": aggregate(overload) if overload else None,
         "runs_detail": results,
@@ -315,6 +341,10 @@ def aggregate(results: list[dict]) -> dict:
     worst = max(rated, key=lambda r: r["worst_constraint"]["ratio"], default=None)
     return {
         "runs": len(results),
+        "runs_failed": sum(1 for r in results if r["failed"]),
+        "failed_runs": [r["index"] for r in results if r["failed"]],
+        "failed_by_reason": {reason: sum(1 for r in results if reason in r["failure_reasons"])
+                             for reason in FAILURE_REASONS},
         "runs_diverged": sum(1 for r in results if r["diverged"]),
         "diverged_runs": [r["index"] for r in results if r["diverged"]],
         # the same split by the input delay the runs drew

@@ -44,7 +44,13 @@ def _group_lines(report: dict, a: dict) -> list[str]:
     """The summary of one group of runs (aggregate of campaign.py)."""
     worst = a["worst_constraint"]
     lag = a["actuator_lag"]
+    failure = report["failure"]
+    reasons = a["failed_by_reason"]
     lines = [
+        f"  RUNS FAILED: {a['runs_failed']} / {a['runs']}" + _run_list(a["failed_runs"]),
+        f"    diverged {reasons['diverged']}, beyond {failure['limit_ratio']:g}x a limit "
+        f"{reasons['limit']}, a hold ended more than {failure['offset_deg']:g} deg off "
+        f"{reasons['offset']} (a run may have several)",
         f"  runs diverged (|phi| or |theta| > {report['divergence_angle_deg']:g} deg, or "
         f"stopped): {a['runs_diverged']} / {a['runs']}"
         + _run_list(a["diverged_runs"]),

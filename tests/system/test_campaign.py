@@ -288,11 +288,53 @@ def test_the_cli_writes_the_report_the_figure_and_a_table(tmp_path, capsys):
                      "--workers", "1", "--seed", "3", "--out", str(out)])
     printed = capsys.readouterr().out
     report = json.loads((out / REPORT_FILE).read_text())
-    assert code == (1 if report["aggregate"]["runs_diverged"] else 0)
+    assert code == (1 if report["aggregate"]["runs_failed"] else 0)
     assert report["runs"] == 2 and report["steps"] == 60 and report["seed"] == 3
     assert (out / FIGURE_FILE).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert summary_table(report) in printed
     assert "runs diverged" in printed and "status distribution over 120 steps" in printed
+    # The verdict comes first.
+    group = printed.split("runs with the disturbance within its bound:\n", 1)[1]
+    assert group.startswith(f"  RUNS FAILED: {report['aggregate']['runs_failed']} / 2")
+
+
+def _result(diverged=False, ratio=1.0, offset=0.01):
+    return {"diverged": diverged, "worst_constraint": {"bound": "phi", "ratio": ratio},
+            "max_steady_state_offset_deg": offset}
+
+
+@pytest.mark.parametrize("result, reasons", [
+    (_result(), []),
+    (_result(ratio=1.5), []),  # at the factor: still within
+    (_result(ratio=1.5000001), ["limit"]),
+    (_result(offset=1.0), []),
+    (_result(offset=1.0001), ["offset"]),
+    (_result(diverged=True, ratio=5.0, offset=30.0), ["diverged", "limit", "offset"]),
+    ({"diverged": True, "worst_constraint": None, "max_steady_state_offset_deg": None},
+     ["diverged"]),  # stopped before its first step
+    ({**_result(), "max_steady_state_offset_deg": None}, []),  # no hold long enough
+])
+def test_a_run_fails_beyond_a_limit_off_its_set_point_or_diverged(result, reasons):
+    assert campaign.failure_reasons(result) == reasons
+    assert campaign.with_verdict(result)["failed"] == bool(reasons)
+
+
+def test_a_lost_vehicle_within_45_deg_fails_the_campaign(config, build_root):
+    """paper.toml under up to 30 ms of unmodelled lag: no run goes beyond 45 deg, but
+    the runs that leave their limits several times over, or spin in yaw, are failed runs
+    (measured on seed 0's 8 runs: 7 failed, 0 diverged; 7 beyond 1.5x a limit, 5 more than
+    1 deg off)."""
+    report = campaign.run_campaign(config, 8, seed=0, workers=2, build_root=build_root,
+                                   progress=False)
+    a = report["aggregate"]
+    assert a["runs_diverged"] == 0
+    assert a["runs_failed"] >= 4
+    for r in report["runs_detail"]:
+        assert r["failed"] == (r["worst_constraint"]["ratio"] > 1.5
+                               or r["max_steady_state_offset_deg"] > 1.0)
+    assert a["failed_runs"] == [r["index"] for r in report["runs_detail"] if r["failed"]]
+    assert a["failed_by_reason"]["limit"] == sum(
+        1 for r in report["runs_detail"] if r["worst_constraint"]["ratio"] > 1.5)
 
 
 def test_the_figure_is_written_for_a_campaign_with_diverged_runs(config, tmp_path):
@@ -391,7 +433,8 @@ def test_the_cli_runs_on_a_dask_scheduler(dask_cluster, tmp_path, capsys):
                      "--scheduler", dask_cluster.scheduler_address, "--out", str(out)])
     printed = capsys.readouterr().out
     report = json.loads((out / REPORT_FILE).read_text())
-    assert code == 0 and report["aggregate"]["runs_diverged"] == 0
+    assert code == (1 if report["aggregate"]["runs_failed"] else 0)
+    assert report["aggregate"]["runs_diverged"] == 0 and report["runs"] == 2
     assert f"on the Dask cluster at {dask_cluster.scheduler_address}" in printed
 
 
