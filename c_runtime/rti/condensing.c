@@ -5,7 +5,7 @@
  * Along the plan (x_bar, z_bar) rolled out from x_lin, with A_k = d x_{k+1} / d x_k and
  * Bu_k = (d x_{k+1} / d u_k) diag(u_max), the linearized states are
  *     x_k(z) = c_k + G_k z,   G_{k+1} = A_k G_k + [0 .. Bu_k .. 0],   G_0 = 0.
- * rti_subproblem.py forms the QP from these sums:
+ * problem/subproblem.py forms the QP from these sums:
  *     H = 2 [sum_{k=1}^{N-1} G_k'Q G_k + G_N'(P/delta) G_N + blkdiag(U R U)],
  *     g = 2 [sum_{k=1}^{N-1} G_k'Q (c_k - x_e) + G_N'(P/delta)(c_N - x_e)].
  * Here they are evaluated by recursions, the same quantities in O(N^2) instead of O(N^3)

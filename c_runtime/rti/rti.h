@@ -9,7 +9,7 @@
  *     api.c          <name>_init/prepare/feedback/step/..., the checks of the input, refusal
  *     observer.c     (c_runtime/rti_disturbance/, with a [disturbance] table only) the
  *                    disturbance observer's step (problem/observer.py)
- * The algorithm is python-rti's (generator/controllers/python_rti.py, rti_subproblem.py,
+ * The algorithm is python-rti's (generator/controllers/python_rti.py, problem/subproblem.py,
  * plan_check.py), operation for operation: the lockstep compares the two.
  *
  * Configuration: one controller per build of these files. The generator writes, next to

@@ -2,8 +2,9 @@
  * plant.h: the simulated vehicle of the firmware's closed loop, in single precision: the
  * rigid body (1)-(2) with state s = [phi, theta, psi, omega_x, omega_y, omega_z] (rad,
  * rad/s), the torque held over each sample, fixed-step RK4 substeps. It mirrors
- * generator/plant.py (the host's reference plant, in double) and, like it, is written apart
- * from the controller's eta_dot-form model, so that a mistake cannot hide in both.
+ * generator/simulation/plant.py (the host's reference plant, in double) and, like it, is
+ * written apart from the controller's eta_dot-form model, so that a mistake cannot hide in
+ * both.
  */
 #ifndef FIRMWARE_PLANT_H
 #define FIRMWARE_PLANT_H

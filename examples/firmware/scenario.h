@@ -1,7 +1,7 @@
 /*
  * scenario.h: the closed-loop run the firmware performs. The definition is a C file that
  * attitude_nmpc.target.build.write_scenario_source() generates on the host from the
- * configuration and generator/scenarios.py, so that the target, the host build of this
+ * configuration and generator/simulation/scenarios.py, so that the target, the host build of this
  * program and the Python closed loop get the same set points (the double values of the
  * scenario rounded to float) and the same vehicle.
  */

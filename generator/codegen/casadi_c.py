@@ -109,7 +109,7 @@ def _quiet_unused_parameters(text: str) -> str:
     text, releases = _RELEASE_SIGNATURE.subn(r"\1\n  (void)mem;", text)
     if bodies == 0 or releases == 0:
         raise RuntimeError("casadi_c: CasADi's generated code no longer has the expected "
-                           "function signatures; update generator/casadi_c.py")
+                           "function signatures; update generator/codegen/casadi_c.py")
     return text
 
 
@@ -119,7 +119,7 @@ def small_angle_calls(text: str) -> str:
     text, calls = _SINGLE_TRIGONOMETRY.subn(r"small_angle_\1(", text)
     if calls and text.count(_MATH_INCLUDE) != 1:
         raise RuntimeError("casadi_c: CasADi's generated code no longer includes <math.h> "
-                           "once; update generator/casadi_c.py")
+                           "once; update generator/codegen/casadi_c.py")
     if calls:
         text = text.replace(_MATH_INCLUDE, f'{_MATH_INCLUDE}#include "{SMALL_ANGLE_HEADER}"\n')
     return text
@@ -132,7 +132,7 @@ def every_pointer_given(text: str) -> str:
     text, writes = _CHECKED_WRITE.subn(r"\1\3", text)
     if reads == 0 or writes == 0 or "]? " in text or "!=0)" in text:
         raise RuntimeError("casadi_c: CasADi's generated code no longer tests its pointers "
-                           "as expected; update generator/casadi_c.py")
+                           "as expected; update generator/codegen/casadi_c.py")
     return text
 
 

@@ -118,7 +118,7 @@ class Layout:
 def _solver_storage(nz: int, nrows: int, p: int) -> int:
     """Reals (an int counted as a real, which is never smaller and so covers the padding
     after it) reserved in the public workspace for the runtime's qcqp workspace, its result
-    and a working set (c_runtime/qcqp.h, qp.h) with NMAX = nz, MMAX = nrows, PMAX = p,
+    and a working set (c_runtime/qp/qcqp.h, qp.h) with NMAX = nz, MMAX = nrows, PMAX = p,
     member by member:
         qp_workspace    2 nz^2 + 12 nz + 3 m + 3
         qcqp_workspace  its qp_workspace + 10 nz + p nz + 2 p^2 + 3 p + 1 + trial and first

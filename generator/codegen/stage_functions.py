@@ -1,6 +1,7 @@
 """CasADi functions shaped for code generation: the stage computations of the generated
-controller (templates/rti/controller.c.j2), each a straight-line C function of fixed size
-that the controller calls in its loops over the horizon (never unrolled over it).
+controller (c_runtime/rti/, through the calls of templates/rti/model_calls.h.j2), each a
+straight-line C function of fixed size that the controller calls in its loops over the
+horizon (never unrolled over it).
 
 `rk4_jacobians(model, u_max)`: one RK4 step x+ = Phi(x, u) (u held for delta) with
 A = dx+/dx and Bu = (dx+/du) diag(u_max) (and, sharing the step's sines and cosines of x,
@@ -22,7 +23,7 @@ is [0 I] (eta' = eta_dot) and the yaw psi appears nowhere, so only a 3 x 5 block
 `rk4_with_angles(model, u_max)`: the same split in two (hoist_trigonometry): the sines and
 cosines first, then the rest from them, which calls no libm function.
 
-`condensing_kernels(data)`: the fixed-size products of the condensing (rti_subproblem.py's
+`condensing_kernels(data)`: the fixed-size products of the condensing (problem/subproblem.py's
 H, rows and terminal factor), evaluated by the backward and forward recursions described in
 the controller template, with the weights and bounds of the design baked in:
     cost_to_go(Lambda_next, A)      Lambda = Q + A' Lambda_next A   (lower triangle read,

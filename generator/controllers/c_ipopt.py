@@ -1,7 +1,7 @@
-"""c-ipopt: the generated Ipopt backend (codegen_ipopt.py), built and called through cffi.
+"""c-ipopt: the generated Ipopt backend (codegen/ipopt.py), built and called through cffi.
 
 The controller is generated into a temporary directory, built into a shared library against
-an Ipopt installation (ipopt_build.py; cached by the hash of its sources and flags,
+an Ipopt installation (build/ipopt.py; cached by the hash of its sources and flags,
 cbuild.py) and loaded. step() calls <name>_step. The workspace is opaque to C callers; the
 cdef also declares its layout (<name>_internal.h), which `layout` reads through a cast for
 the lockstep comparison with python-ipopt. Ipopt's problem object is released by close()

@@ -1,4 +1,4 @@
-"""c-rti: the generated C SQP-RTI controller (codegen_rti.py), built and called through cffi.
+"""c-rti: the generated C SQP-RTI controller (codegen/rti.py), built and called through cffi.
 
 The controller is generated into a temporary directory, built into a shared library (cached
 by the hash of its sources, cbuild.py) and loaded. step() calls <name>_step on `workspace`

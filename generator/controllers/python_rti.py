@@ -1,6 +1,6 @@
 """python-rti: SQP real-time iteration in numpy, the algorithm the generated C implements.
 
-One sample (prepare + feedback, see rti_subproblem.py for the subproblem):
+One sample (prepare + feedback, see problem/subproblem.py for the subproblem):
 1. prepare (before the measurement arrives): shift the previous plan by one sample, append
    u_CTC (for the previous set point) at its end, and linearize it along its rollout from the
    predicted state (the previous state and input through RK4);

@@ -1,5 +1,5 @@
 """One step of the disturbance observer of estimator.py, as the controllers run it (python-rti
-and the generated C, c_runtime/rti/observer.c, operation for operation).
+and the generated C, c_runtime/rti_disturbance/observer.c, operation for operation).
 
 At sample k, with the measured x_k, the state x_{k-1} measured at the last sample, the torque
 u_{k-1} that acted on the vehicle over the last sample (with input_delay_steps = 1 the torque

@@ -1,7 +1,7 @@
 """Dense QP (Goldfarb-Idnani dual active set) and QCQP (one exact ellipsoid), numpy mirror
-of the C runtime (c_runtime/qp.c, c_runtime/qcqp.c): same operations in the same order, same
+of the C runtime (c_runtime/qp/qp.c, c_runtime/qp/qcqp.c): same operations in the same order, same
 tie-breaking, tolerances and limits, so that in double both give the same active sets,
-iteration counts and statuses. See c_runtime/qp.h and c_runtime/qcqp.h for the maths.
+iteration counts and statuses. See c_runtime/qp/qp.h and c_runtime/qp/qcqp.h for the maths.
 The sums run in the C loops' order (the _dot, _matvec, ... kernels below), so that in double
 the two agree to the last bits on most problems, far below the 1e-12 the lockstep needs.
 
@@ -107,7 +107,7 @@ class QPInputError(ValueError):
     """Bad dimensions or a bad warm start (the C code returns INVALID_INPUT)."""
 
 
-# -- kernels that sum in the order of c_runtime/linalg.c (products are exact elementwise) ----
+# -- kernels that sum in the order of c_runtime/qp/linalg.c (products are exact elementwise) ----
 def _dot(x: np.ndarray, y: np.ndarray) -> float:
     """x'y as nmpc_rt_dot: the even and the odd indices summed separately (each in index
     order), then added."""
@@ -390,7 +390,7 @@ def _check_working_set(ws: WorkingSet | None, n: int, m: int) -> WorkingSet:
 
 def _solve_qp(problem: QPProblem, warm_start: WorkingSet, max_iterations: int,
               resume_from: _Workspace | None = None) -> tuple[QPResult, _Workspace]:
-    """qp_solve of c_runtime/qp.c on a checked problem; also returns the factorization.
+    """qp_solve of c_runtime/qp/qp.c on a checked problem; also returns the factorization.
     resume_from: the factorization of a solve that stopped on its iteration limit, on a
     problem with the same H and A: qp_resume (warm_start is not read)."""
     if resume_from is not None:
@@ -524,7 +524,7 @@ def _iterate(ws: _Workspace, z0: np.ndarray,
 
 def solve_qp(problem: QPProblem, warm_start: WorkingSet | None = None,
              max_iterations: int = 1000) -> QPResult:
-    """Solve the QP by the Goldfarb-Idnani dual active-set method (c_runtime/qp.h).
+    """Solve the QP by the Goldfarb-Idnani dual active-set method (c_runtime/qp/qp.h).
 
     warm_start: an ordered working set (e.g. the previous result's `active`). Raises
     QPInputError for bad dimensions or a bad warm start (the C code's INVALID_INPUT).
@@ -773,7 +773,7 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                max_work: int = UNLIMITED_WORK,
                resume: QCQPResult | None = None) -> QCQPResult:
     """The QP plus ||Lq z + cq||^2 <= r2, by a safeguarded Newton search on its multiplier lam
-    (c_runtime/qcqp.h): each lam is the QP with H + 2 lam Lq'Lq, g + 2 lam Lq'cq, warm-started
+    (c_runtime/qp/qcqp.h): each lam is the QP with H + 2 lam Lq'Lq, g + 2 lam Lq'cq, warm-started
     from the previous lam's active set; SOLVED when lam = 0 is feasible or
     h = ||Lq z + cq||^2 - r2 is in [-tolerance r2, 0]. max_iterations bounds the active-set
     iterations summed over all QPs, max_multiplier_steps the lam values after lam_start,

@@ -27,7 +27,7 @@ state rows and the terminal set:
 with one slack s for all state rows (in units of their bounds), weighted in the rows of
 stage k by w_k = decay^(k-1) (rti.state_slack_decay, 1 by default: below 1 the violation
 allowed shrinks along the horizon), and the terminal violation priced through the ellipsoid
-multiplier capped at rho_t (c_runtime/qcqp.h). A feasible
+multiplier capped at rho_t (c_runtime/qp/qcqp.h). A feasible
 problem never gets here: it is solved hard first.
 
 With a [disturbance] table (offset-free prediction), the model sees the net torque u + d_hat
@@ -51,14 +51,14 @@ from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.problem import qp
 from attitude_nmpc.problem.model import NU, NX, Model, as_array
 
-# Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qcqp.h):
+# Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qp/qcqp.h):
 # h carries a rounding noise of about cond(H) times the machine epsilon: in float (cond(H) ~
 # 1e5 here) a band of 1e-4 left the search INEXACT on ~28 % of attitude-like problems, 1e-3
 # on ~1 %.
 QCQP_TOLERANCE = {"double": 1e-6, "float": 1e-3}
 
 # Quadratic weight of the slack in the soft subproblem: it keeps the QP strictly convex
-# (c_runtime/qp.h needs H > 0) and is small against the linear price rho_s of the slack.
+# (c_runtime/qp/qp.h needs H > 0) and is small against the linear price rho_s of the slack.
 SLACK_HESSIAN = 1e-2
 
 # A relaxed QP stopped by the step's budget leaves its working set to the next sample (the

@@ -1,7 +1,7 @@
 """The Cortex-M4F target: cross-build a generated float controller and its closed-loop
 firmware (examples/firmware/), run the firmware in QEMU, and read what it prints.
 
-- `write_scenario_source`: the firmware's scenario (set points of generator/scenarios.py,
+- `write_scenario_source`: the firmware's scenario (set points of generator/simulation/scenarios.py,
   the vehicle of the configuration) as a C table, so that the target, the host build of the
   same firmware and the Python closed loop see the same inputs;
 - `build_firmware`: CMake with cmake/arm-none-eabi-cortex-m4f.cmake (target) or without it

@@ -8,7 +8,7 @@ Generates the controller (--precision float), cross-builds it with its closed-lo
   the linker drops anything; the libm/libgcc functions it calls are listed apart;
 - RAM: data + bss of the same objects, plus the workspace the caller must own (the size of
   the firmware's static `<name>_workspace`, `arm-none-eabi-nm -S`);
-- stack: the worst case of `<name>_step` over its call tree (target_stack.py), with the
+- stack: the worst case of `<name>_step` over its call tree (target/stack.py), with the
   deepest stack the firmware measured by painting as a check;
 - instructions per step: SysTick ticks around each `<name>_step` times 40 (QEMU counts
   instructions, not cycles: no pipeline, no flash wait states);

@@ -295,7 +295,7 @@ def test_first_steps_equal_python_rti(config, c_double):
     u_max = np.array(config.constraints.torque_max)
     for _ in range(5):
         a, b = python.step(x, eta_d), c_double.step(x, eta_d)
-        # The lockstep contract (lockstep.py explains the 1e-9 u_max): same operations in
+        # The lockstep contract (verify/lockstep_rti.py explains the 1e-9 u_max): same operations in
         # double up to summation order.
         assert np.all(np.abs(a.u - b.u) <= 1e-9 * u_max)
         assert (a.status, a.solves) == (b.status, b.solves)

@@ -1,4 +1,4 @@
-"""The generated Ipopt backend (codegen_ipopt.py, c_runtime/ipopt/): the files, the quality
+"""The generated Ipopt backend (codegen/ipopt.py, c_runtime/ipopt/): the files, the quality
 gates (strict builds against Ipopt 3.11 and 3.14, symbols, determinism, prefixing, CMake, a
 program that includes only <name>.h), the C API's answers to bad input (the RTI controller's
 refusals, shared with python-ipopt), lockstep with python-ipopt on the start of `paper` and

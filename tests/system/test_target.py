@@ -184,7 +184,7 @@ def _plant_deviation(run, config, u_acting) -> np.ndarray:
 
 @needs_qemu
 def test_firmware_plant_matches_the_python_plant(paper, target_run):
-    """Every sample of the target's float plant (plant.c) against generator/plant.py in
+    """Every sample of the target's float plant (plant.c) against generator/simulation/plant.py in
     double, from the same state and torque."""
     assert _plant_deviation(target_run, paper, target_run.u.astype(float)).max() <= 1.0
     assert np.abs(target_run.x).max(axis=0).min() > 0.01  # the run moves every component

@@ -1,7 +1,7 @@
 /*
  * Hardening harness of a generated controller (test code, not part of the product). Built
- * with AddressSanitizer + UndefinedBehaviorSanitizer (tests/test_sanitizers.py) and without
- * sanitizers under valgrind memcheck (tests/test_valgrind.py). No Python in the process.
+ * with AddressSanitizer + UndefinedBehaviorSanitizer (tests/c/test_sanitizers.py) and without
+ * sanitizers under valgrind memcheck (tests/c/test_valgrind.py). No Python in the process.
  *
  * Compile with the generated directory on the include path and
  *     -DCONTROLLER=<name> -DCONTROLLER_UPPER=<NAME>
@@ -14,8 +14,8 @@
  * A set-point file holds the number of steps, then one line "phi_d theta_d psi_d" (rad) per
  * step. Its closed loop starts level at rest; the plant is the rigid body (1)-(2) in body
  * rates with the controller's nominal inertia, integrated by RK4 (10 substeps per sample, as
- * generator/plant.py), and the controller receives x = [eta, W^-1(eta) omega] computed by
- * <name>_eta_dot_from_body_rates. Every buffer the controller gets is a heap block of its
+ * generator/simulation/plant.py), and the controller receives x = [eta, W^-1(eta) omega]
+ * computed by <name>_eta_dot_from_body_rates. Every buffer the controller gets is a heap block of its
  * exact size, so that a write or read past it is a sanitizer (or memcheck) error.
  *
  * Checked on every call (a failed check prints a line "FAIL <check> ..." and the exit status

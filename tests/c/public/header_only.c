@@ -1,7 +1,7 @@
 /*
  * A firmware's view of a generated controller: this program includes <name>.h and nothing
  * else of the controller (the workspace is the opaque block declared there), and runs a short
- * closed loop. Test code (tests/test_codegen_rti.py builds and runs it).
+ * closed loop. Test code (tests/c/test_codegen_rti.py builds and runs it).
  *
  * Compile with the generated directory on the include path and
  *     -DCONTROLLER=<name> -DCONTROLLER_UPPER=<NAME>

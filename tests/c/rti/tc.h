@@ -1,7 +1,7 @@
 /*
  * tc.h: the public header of the test controller "tc" (hand-written, for the CTest suite of
  * c_runtime/rti/: the declarations the generator writes into <name>.h, generator/
- * codegen_rti.py's api, for a controller named tc with a 2-step horizon).
+ * codegen/rti.py's api, for a controller named tc with a 2-step horizon).
  */
 #ifndef TC_H
 #define TC_H

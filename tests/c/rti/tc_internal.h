@@ -1,7 +1,7 @@
 /*
  * tc_internal.h: the workspace layout of the test controller "tc" (hand-written, for the
  * CTest suite of c_runtime/rti/; the generator writes the same declarations for a real
- * controller from generator/codegen_rti.py's workspace_layout: keep the two in step).
+ * controller from generator/codegen/rti.py's workspace_layout: keep the two in step).
  */
 #ifndef TC_INTERNAL_H
 #define TC_INTERNAL_H

@@ -109,7 +109,7 @@ static nmpc_rt_real absolute(nmpc_rt_real x)
 }
 
 /*
- * KKT residuals (relative, as in tests/qp_problems.py): stationarity of
+ * KKT residuals (relative, as in tests/helpers/qp_problems.py): stationarity of
  * H z + g + extra = A'y_rows + y_bounds, primal violation, and complementarity (a nonzero
  * multiplier on a side that is not active).
  */

@@ -1,4 +1,4 @@
-/* Test configuration of the C runtime: double precision (see c_runtime/nmpc_rt.h). */
+/* Test configuration of the C runtime: double precision (see c_runtime/qp/nmpc_rt.h). */
 #ifndef NMPC_RT_CONFIG_H
 #define NMPC_RT_CONFIG_H
 #define NMPC_RT_PREFIX test_rt_
