@@ -15,8 +15,9 @@
  * step. Its closed loop starts level at rest; the plant is the rigid body (1)-(2) in body
  * rates with the controller's nominal inertia, integrated by RK4 (10 substeps per sample, as
  * generator/simulation/plant.py), and the controller receives x = [eta, W^-1(eta) omega]
- * computed by <name>_eta_dot_from_body_rates. Every buffer the controller gets is a heap block of its
- * exact size, so that a write or read past it is a sanitizer (or memcheck) error.
+ * computed by <name>_eta_dot_from_body_rates. Every buffer the controller gets is a heap
+ * block of its exact size, so that a write or read past it is a sanitizer (or memcheck)
+ * error.
  *
  * Checked on every call (a failed check prints a line "FAIL <check> ..." and the exit status
  * is 3): the status equals info.status and has a known message; u is finite and |u_i| <=
