@@ -1,2 +1,2 @@
 """attitude-nmpc: a stabilizing NMPC attitude controller, designed in Python, generated as C."""
-__version__ = "0.1.0"
+__version__ = "0.3.0.dev0"

@@ -27,8 +27,11 @@ STATUSES = (
     Status(1, "FALLBACK_SHIFTED", "fallback: previous certified plan, shifted, applied"),
     Status(2, "FALLBACK_UNCERTIFIED",
            "fallback: uncertified plan applied (failed check, infeasible OCP or budget exit)"),
-    Status(3, "FALLBACK_CTC", "fallback: computed-torque law applied"),
+    Status(3, "FALLBACK_LAW", "fallback: fallback law applied (no usable plan)"),
 )
+
+# Former C names, kept as aliases of the new ones until the release named here.
+DEPRECATED_C_NAMES = (("FALLBACK_CTC", "FALLBACK_LAW", "0.4.0"),)
 
 # Bad input, returned by the generated C API only (the controller state is left unchanged).
 INPUT_ERRORS = (
@@ -49,7 +52,8 @@ ABSURD_RATE_FACTOR = 50.0
 CERTIFIED = 0
 FALLBACK_SHIFTED = 1
 FALLBACK_UNCERTIFIED = 2
-FALLBACK_CTC = 3
+FALLBACK_LAW = 3
+FALLBACK_CTC = FALLBACK_LAW  # deprecated (DEPRECATED_C_NAMES): removed in 0.4.0
 
 _BY_CODE = {s.code: s for s in STATUSES + INPUT_ERRORS}
 

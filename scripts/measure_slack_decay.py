@@ -38,7 +38,7 @@ def cell(trajectory, config) -> str:
     keys = ("phi", "theta", "omega_x", "omega_y")
     beyond = sum(int(np.count_nonzero(ratios[k] > 1.0 + STATE_LIMIT_TOLERANCE)) for k in keys)
     worst = max(float(ratios[k].max()) for k in keys)
-    law = int(np.count_nonzero(trajectory.status == statuses.FALLBACK_CTC))
+    law = int(np.count_nonzero(trajectory.status == statuses.FALLBACK_LAW))
     return f"{beyond}, {worst:.2f}, {law}"
 
 

@@ -2,7 +2,7 @@
  * fallback_ladder.c: one sample on checked inputs (python_ipopt.py, steps 1-3). eps of
  * (33), the warm start, the solve; then the ladder: the certified plan (status CERTIFIED);
  * else the last plan shifted while the set point is unchanged (FALLBACK_SHIFTED); else the
- * saturated CTC law (FALLBACK_CTC). |u_i| <= u_max_i always, and u is never NaN.
+ * saturated CTC law (FALLBACK_LAW). |u_i| <= u_max_i always, and u is never NaN.
  */
 #include "nmpc_ipopt.h"
 
@@ -28,7 +28,7 @@ static int ladder(workspace *ws, const real x[NX], const real eta_d[3], int cert
     }
     NMPC_CALL(plan_ctc)(&ws->casadi, x, eta_d, ws->guess_u, ws->guess_x);
     ws->has_plan = 0;
-    return NMPC_CONFIG(STATUS_FALLBACK_CTC);
+    return NMPC_CONFIG(STATUS_FALLBACK_LAW);
 }
 
 int NMPC_API(sample)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],

@@ -141,7 +141,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
     }
     ws->has_linearization = 0; /* used by this sample */
     ws->trace_count = 0;
-    status = NMPC_CONFIG(STATUS_FALLBACK_CTC);
+    status = NMPC_CONFIG(STATUS_FALLBACK_LAW);
     /* The subproblems: relinearized along the last plan while it is not certified. */
     for (j = 0; j < NMPC_CONFIG(MAX_LINEARIZATIONS); ++j) {
         const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
@@ -261,7 +261,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
                    deepest chain) */
                 NMPC_RT(rti_fallback_law)(ws, x, eta_d, ws->candidate);
                 applied = ws->candidate;
-                status = NMPC_CONFIG(STATUS_FALLBACK_CTC);
+                status = NMPC_CONFIG(STATUS_FALLBACK_LAW);
             }
         }
     }

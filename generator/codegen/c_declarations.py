@@ -87,17 +87,19 @@ class Enum:
     name: str
     doc: str
     members: tuple[EnumMember, ...]
+    aliases: tuple[EnumMember, ...] = ()  # former names of members, after them
 
     def header(self) -> str:
         lines = [_comment(self.doc), "typedef enum {"]
-        for i, m in enumerate(self.members):
-            comma = "," if i + 1 < len(self.members) else ""
+        every = self.members + self.aliases
+        for i, m in enumerate(every):
+            comma = "," if i + 1 < len(every) else ""
             lines.append(f"    {m.name} = {m.value}{comma} /* {m.doc} */")
         lines.append(f"}} {self.name};")
         return "\n".join(lines)
 
     def cdef(self) -> str:
-        members = ", ".join(f"{m.name} = {m.value}" for m in self.members)
+        members = ", ".join(f"{m.name} = {m.value}" for m in self.members + self.aliases)
         return f"typedef enum {{ {members} }} {self.name};"
 
 

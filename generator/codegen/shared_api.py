@@ -11,8 +11,12 @@ def status_enum(name: str, NAME: str, codes=()) -> Enum:
     """The return codes: the ladder's, the bad-input ones, then the backend's own."""
     members = tuple(EnumMember(f"{NAME}_STATUS_{s.c_name}", s.code, s.message)
                     for s in statuses.STATUSES + statuses.INPUT_ERRORS + tuple(codes))
+    codes_by_name = {s.c_name: s.code for s in statuses.STATUSES}
+    aliases = tuple(EnumMember(f"{NAME}_STATUS_{old}", codes_by_name[new],
+                               f"deprecated: {NAME}_STATUS_{new}, removed in {removed}")
+                    for old, new, removed in statuses.DEPRECATED_C_NAMES)
     return Enum(f"{name}_status", f"Return values of the functions below (see "
-                f"{name}_status_message).", members)
+                f"{name}_status_message).", members, aliases)
 
 
 def sample_function(function: str, name: str, NAME: str, real: str, doc: str) -> Function:

@@ -1,7 +1,7 @@
 """The "ctc" baseline: the computed-torque law (7)-(8) with mu = K (x - x_e), saturated.
 
 It is the local controller of the terminal set and the last rung of the fallback ladder
-(status FALLBACK_CTC): each axis is clipped to |u_i| <= torque_max_i. Users can run it as a
+(status FALLBACK_LAW): each axis is clipped to |u_i| <= torque_max_i. Users can run it as a
 baseline, and the closed-loop tests use it because it needs no solver.
 """
 from __future__ import annotations
@@ -34,7 +34,7 @@ class CtcController:
         u = np.clip(u_ctc, -self.torque_max, self.torque_max)
         eps = self.design.eps(eta_d)
         solve_us = 1e6 * (time.perf_counter() - start)
-        return StepResult(u=u, status=statuses.FALLBACK_CTC, eps=eps, solve_us=solve_us,
+        return StepResult(u=u, status=statuses.FALLBACK_LAW, eps=eps, solve_us=solve_us,
                           solves=0, details={"u_ctc": u_ctc})
 
 

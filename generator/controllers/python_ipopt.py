@@ -15,7 +15,7 @@ One sample:
    (docs/method.md §6 item 9); see ocp.py for why 1e-6.
 3. Otherwise (infeasible OCP after a set-point jump, iteration limit, ...): the previous plan
    shifted (FALLBACK_SHIFTED) while the set point is the one it was planned for, else the
-   saturated CTC law (FALLBACK_CTC). Were eps <= 0 (no terminal set; a set point on or
+   saturated CTC law (FALLBACK_LAW). Were eps <= 0 (no terminal set; a set point on or
    beyond the angle limit is refused before), the OCP would not be solved and the same
    ladder would apply.
 The inputs the generated C controllers refuse are refused here too (InputRefused, with the
@@ -122,7 +122,7 @@ class PythonIpoptController:
             self._plan = guess
             applied = guess.u
         else:
-            status = statuses.FALLBACK_CTC
+            status = statuses.FALLBACK_LAW
             self._plan = None
             applied = ocp.ctc_rollout(x, eta_d).u
         self._plan_eta_d = eta_d if self._plan is not None else None

@@ -79,7 +79,7 @@ class RtiTrace:
 
     eps: float
     subproblems: list[Subproblem] = field(default_factory=list)
-    status: int = statuses.FALLBACK_CTC
+    status: int = statuses.FALLBACK_LAW
     u: np.ndarray | None = None
     state_slack: float = 0.0  # the soft subproblem's slack s (units of the state bounds)
     terminal_slack: float = 0.0  # its terminal violation, ||Lq z + cq||^2 - 1 when > 0
@@ -379,7 +379,7 @@ class PythonRtiController:
                                     eta_d, eps, self.d_hat)):
             return self.plan[0], statuses.FALLBACK_UNCERTIFIED
         return (self.fallback_law.torque(self.model, x, eta_d, self.d_hat),
-                statuses.FALLBACK_CTC)
+                statuses.FALLBACK_LAW)
 
     def step(self, x, eta_d) -> StepResult:
         start = time.perf_counter()

@@ -22,7 +22,7 @@ TIMING_FILE = "timing.txt"
 AXIS_COLORS = ("tab:red", "tab:green", "tab:blue")  # phi, theta, psi as in Fig. 1
 LIMIT_STYLE = dict(color="black", linestyle="--", linewidth=0.8)
 STATUS_COLORS = {statuses.CERTIFIED: "tab:green", statuses.FALLBACK_SHIFTED: "tab:orange",
-                 statuses.FALLBACK_CTC: "tab:red", statuses.FALLBACK_UNCERTIFIED: "tab:purple"}
+                 statuses.FALLBACK_LAW: "tab:red", statuses.FALLBACK_UNCERTIFIED: "tab:purple"}
 
 
 def _figure(rows: int, title: str) -> tuple[Figure, list]:

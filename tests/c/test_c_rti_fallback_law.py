@@ -55,7 +55,7 @@ def test_lockstep_covers_the_budget_exits_and_the_fallback_law(config, build_roo
     report = pair.report()
     assert report.status_mismatches == 0
     assert report.first_iterate_difference is None  # same iterations, multipliers, statuses
-    law_steps = [c for c in report.comparisons if c.c_status == statuses.FALLBACK_CTC]
+    law_steps = [c for c in report.comparisons if c.c_status == statuses.FALLBACK_LAW]
     if scale == 1.0:
         # measured: 16 budget exits, none on the law; the whole loop as the lockstep of
         # `jumps` (measured 1.6e-10). With the mismatch the plans between the law's steps
@@ -98,7 +98,7 @@ def test_the_fallback_law_on_jumps_with_an_inertia_mismatch(config, build_root, 
     assert np.all(np.isfinite(trajectory.u))
     assert np.all(np.abs(trajectory.u) <= law.u_max)
     angle, rate = _ratios(config, trajectory)
-    steps = np.nonzero(trajectory.status[:-1] == statuses.FALLBACK_CTC)[0]
+    steps = np.nonzero(trajectory.status[:-1] == statuses.FALLBACK_LAW)[0]
     if budget == "tight":
         assert len(steps) >= 200, len(steps)
     braking = np.array(law.emergency) / max(scale, 1.0)

@@ -72,7 +72,7 @@ def test_double_lockstep_through_the_jump_profile(config, build_root):
     # One relinearization allowed per step (docs/method.md §8.11), rarely used here.
     assert report.qp_solves_c == report.qp_solves_python
     assert report.steps <= report.qp_solves_python < 1.01 * report.steps
-    assert statuses.FALLBACK_CTC not in {c.c_status for c in report.comparisons}
+    assert statuses.FALLBACK_LAW not in {c.c_status for c in report.comparisons}
     bounds = np.maximum(lockstep.DOUBLE_TOLERANCE, np.array(conditions) * np.finfo(float).eps)
     du = np.array([c.du_ratio for c in report.comparisons])
     assert np.all(du <= bounds), (int(np.argmax(du / bounds)), float(np.max(du / bounds)))

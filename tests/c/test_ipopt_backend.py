@@ -253,7 +253,7 @@ def test_fallbacks_match_python_ipopt(c_controller, python_controller):
     steps = [(np.zeros(6), eta_d), (disturbed, eta_d), (disturbed, eta_d + [0, 0, 0.01])]
     results = run_both(c_controller, python_controller, steps)
     assert [c.status for _, c in results] == [statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
-                                              statuses.FALLBACK_CTC]
+                                              statuses.FALLBACK_LAW]
     for py, c in results:
         assert_same_step(py, c)
         assert c.solves == 1 and c.details["ipopt_iterations"] > 0

@@ -29,7 +29,7 @@ def test_simulate_writes_the_run_and_prints_a_summary(tmp_path, capsys):
     assert lines[0] == HEADER and len(lines) == 61
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["steps"] == 60 and metrics["controller"] == "ctc"
-    assert metrics["status_counts"][str(statuses.FALLBACK_CTC)]["count"] == 60
+    assert metrics["status_counts"][str(statuses.FALLBACK_LAW)]["count"] == 60
     assert not (out / "fig1_angles.png").exists()  # figures only with --plot
 
 

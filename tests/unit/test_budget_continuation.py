@@ -97,7 +97,7 @@ def test_a_tight_budget_keeps_the_limits_without_the_fallback_law(tight_run):
     (the same working set was solved again each sample) and took the vehicle beyond the
     angle limit. Now: no rung 3 and both limits kept on the nominal plant."""
     config, _, trajectory = tight_run
-    assert not np.any(trajectory.status == statuses.FALLBACK_CTC)
+    assert not np.any(trajectory.status == statuses.FALLBACK_LAW)
     cons = config.constraints
     assert np.abs(trajectory.eta[:, :2]).max() <= cons.angle_max * (1 + 1e-6)
     assert np.abs(trajectory.omega[:, :2]).max() <= cons.rate_max * (1 + 1e-6)
@@ -137,7 +137,7 @@ def test_a_budget_exit_is_resumed_by_the_next_sample(default_run):
         if first.multiplier_steps == 0:
             assert first.work == qp.WORK_RESUME + qp.WORK_ITERATION * first.iterations
     # Nominal plant: no step of the fallback law and both limits kept (issue 11).
-    assert not np.any(trajectory.status == statuses.FALLBACK_CTC)
+    assert not np.any(trajectory.status == statuses.FALLBACK_LAW)
     cons = config.constraints
     assert np.abs(trajectory.eta[:, :2]).max() <= cons.angle_max * (1 + 1e-6)
     assert np.abs(trajectory.omega[:, :2]).max() <= cons.rate_max * (1 + 1e-6)

@@ -26,6 +26,7 @@ NOT_OURS = {
     "examples/app_out_of_tree_controller": "the Crazyflie firmware's example app",
     "examples/crazyflie_app/src/nmpc": "the controller the app's Makefile generates",
 }
+THIS = "tests/unit/test_cited_paths.py"
 BINARY_SUFFIXES = (".npy", ".png", ".pdf", ".elf", ".bin", ".a", ".so")
 # A path with a folder, or a bare file name of ours; not inside a longer word, a pattern or
 # a call.
@@ -57,8 +58,8 @@ def missing_citations() -> dict[str, list[str]]:
                   and d.split("/")[0] in ("generator", "c_runtime", "templates", "tests")}
     missing = collections.defaultdict(list)
     for name in files:
-        if name.startswith("tests/data/") or name.endswith(BINARY_SUFFIXES):
-            continue
+        if name.startswith("tests/data/") or name.endswith(BINARY_SUFFIXES) or name == THIS:
+            continue  # data, binaries, and this file's examples of stale paths
         text = (REPO / name).read_text(encoding="utf-8", errors="replace")
         for number, line in enumerate(text.splitlines(), 1):
             for match in CITED.finditer(line):

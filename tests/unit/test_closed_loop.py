@@ -88,7 +88,7 @@ def test_ctc_run_metrics(ctc_paper):
     m = compute_metrics(tr, CONFIG)
     assert m["steps"] == 200 and m["controller"] == "ctc" and m["config"] == "paper_quad"
     assert m["scenario"] == "paper"
-    ctc = statuses.FALLBACK_CTC
+    ctc = statuses.FALLBACK_LAW
     assert m["status_counts"][str(ctc)] == {"count": 200, "message": statuses.status_message(ctc)}
     assert m["status_counts"]["0"]["count"] == 0 and m["certified_steps"] == 0
     assert m["solves_per_step"] == {"mean": 0.0, "max": 0}

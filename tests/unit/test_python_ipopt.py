@@ -100,7 +100,7 @@ def test_infeasible_set_point_jump_falls_back_to_the_saturated_ctc_law(controlle
     x = np.zeros(6)
     eta_d = np.array([0.0, 0.0, 0.42])
     result = controller.step(x, eta_d)
-    assert result.status == statuses.FALLBACK_CTC
+    assert result.status == statuses.FALLBACK_LAW
     assert result.details["ipopt_status"] not in CONVERGED
     u_ctc = as_array(controller.model.ctc(x, eta_d))
     np.testing.assert_allclose(result.u, np.clip(u_ctc, -U_MAX, U_MAX), rtol=1e-15)
@@ -127,10 +127,10 @@ def test_failed_solve_with_an_unchanged_set_point_applies_the_shifted_plan(contr
         controller.ocp.cost(x, eta_d, shifted.u), rel=1e-12)
     # Changing the set point makes the shifted plan invalid: the CTC law is next.
     third = controller.step(x, eta_d + np.array([0.0, 0.0, 0.01]))
-    assert third.status == statuses.FALLBACK_CTC
+    assert third.status == statuses.FALLBACK_LAW
     # reset() forgets the plan, so a failure right after it cannot shift anything.
     controller.reset()
-    assert controller.step(x, eta_d).status == statuses.FALLBACK_CTC
+    assert controller.step(x, eta_d).status == statuses.FALLBACK_LAW
 
 
 def test_set_point_on_the_angle_limit_is_refused_like_the_c_controllers_do(controller):

@@ -75,7 +75,7 @@ def test_paper_scenario_certifies_at_least_98_percent(paper_run, config):
     certified = np.count_nonzero(tr.status == statuses.CERTIFIED)
     assert certified >= 0.98 * tr.steps
     assert set(np.unique(tr.status)) <= {statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
-                                         statuses.FALLBACK_CTC}
+                                         statuses.FALLBACK_LAW}
     # At most 1.3 QP subproblems per step on average, never more than the configured bound.
     assert tr.solves.mean() <= 1.3
     assert tr.solves.max() <= config.rti.max_linearizations
@@ -153,7 +153,7 @@ def test_fallback_ladder(config, monkeypatch):
     # rounding of mu -> next rate -> mu).
     monkeypatch.setattr(python_rti, "check_plan", _leaving_the_limits(python_rti.check_plan))
     fifth = controller.step(x1, new_eta_d)
-    assert fifth.status == statuses.FALLBACK_CTC
+    assert fifth.status == statuses.FALLBACK_LAW
     np.testing.assert_array_equal(fifth.u, controller.fallback_law.torque(controller.model, x1,
                                                                           new_eta_d))
     ctc = controller.model.ctc(x1, new_eta_d).full().ravel()

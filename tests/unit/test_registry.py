@@ -34,7 +34,7 @@ def test_ctc_is_the_saturated_law_of_model_py():
     eta_d = np.array([0.05, 0.01, -0.2])
     result = controller.step(x, eta_d)
     np.testing.assert_array_equal(result.u, as_array(model.ctc(x, eta_d)))  # unsaturated here
-    assert result.status == statuses.FALLBACK_CTC and result.solves == 0
+    assert result.status == statuses.FALLBACK_LAW and result.solves == 0
     assert result.eps == design(CONFIG).eps(eta_d)
     assert result.solve_us > 0
     # Far from the set point the law asks for more than u_max: each axis is clipped.

@@ -39,7 +39,7 @@ def test_trajectory_csv_header_and_exact_round_trip(run, tmp_path):
     lines = path.read_text().splitlines()
     assert lines[0] == HEADER
     assert len(lines) == 1 + tr.steps
-    assert lines[1].split(",")[14] == str(statuses.FALLBACK_CTC)  # status as an integer
+    assert lines[1].split(",")[14] == str(statuses.FALLBACK_LAW)  # status as an integer
     back = read_trajectory(tmp_path)
     for name, values in (("t", tr.t), ("eps", tr.eps), ("solve_us", tr.solve_us)):
         np.testing.assert_array_equal(back[name], values)  # repr round-trips exactly

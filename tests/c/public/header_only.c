@@ -38,6 +38,9 @@ int main(void)
     if (sizeof ws != CONST(_WORKSPACE_BYTES)) {
         return fail("sizeof workspace", 0, 0);
     }
+    if (CONST(_STATUS_FALLBACK_CTC) != CONST(_STATUS_FALLBACK_LAW)) { /* the former name */
+        return fail("the deprecated status name", 0, CONST(_STATUS_FALLBACK_CTC));
+    }
     status = API(_step)(&ws, x, eta_d, u, &info);
     if (status != CONST(_STATUS_NOT_INITIALIZED) || u[0] != 0 || u[1] != 0 || u[2] != 0) {
         return fail("a workspace never initialized is refused", 0, status);

@@ -17,7 +17,7 @@ typedef enum {
     TC_STATUS_CERTIFIED = 0, /* certified plan applied */
     TC_STATUS_FALLBACK_SHIFTED = 1, /* fallback: previous certified plan, shifted, applied */
     TC_STATUS_FALLBACK_UNCERTIFIED = 2, /* fallback: uncertified plan applied (failed check, infeasible OCP or budget exit) */
-    TC_STATUS_FALLBACK_CTC = 3, /* fallback: computed-torque law applied */
+    TC_STATUS_FALLBACK_LAW = 3, /* fallback: fallback law applied (no usable plan) */
     TC_STATUS_NULL_POINTER = -1, /* bad input: a NULL pointer argument */
     TC_STATUS_NON_FINITE_STATE = -2, /* bad input: the state x is not finite */
     TC_STATUS_NON_FINITE_SETPOINT = -3, /* bad input: the set point eta_d is not finite */

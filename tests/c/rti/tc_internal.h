@@ -82,7 +82,7 @@ typedef struct {
     X(TC_STATUS_CERTIFIED, "certified plan applied") \
     X(TC_STATUS_FALLBACK_SHIFTED, "fallback: previous certified plan, shifted, applied") \
     X(TC_STATUS_FALLBACK_UNCERTIFIED, "fallback: uncertified plan applied (failed check, infeasible OCP or budget exit)") \
-    X(TC_STATUS_FALLBACK_CTC, "fallback: computed-torque law applied") \
+    X(TC_STATUS_FALLBACK_LAW, "fallback: fallback law applied (no usable plan)") \
     X(TC_STATUS_NULL_POINTER, "bad input: a NULL pointer argument") \
     X(TC_STATUS_NON_FINITE_STATE, "bad input: the state x is not finite") \
     X(TC_STATUS_NON_FINITE_SETPOINT, "bad input: the set point eta_d is not finite") \

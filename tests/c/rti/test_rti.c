@@ -419,7 +419,7 @@ static void test_ladder(void)
     int i, status;
     check(tc_init(&storage) == 0, t, "init", 0);
     status = run(x, eta_d, u, &info);
-    check(status == TC_STATUS_FALLBACK_CTC, t, "fallback law", status);
+    check(status == TC_STATUS_FALLBACK_LAW, t, "fallback law", status);
     NMPC_RT(rti_fallback_law)(layout_of(&storage), x, eta_d, u_law);
     for (i = 0; i < NU; ++i) {
         check(u[i] == u_law[i], t, "the fallback law's torque", (double)(u[i] - u_law[i]));
@@ -618,7 +618,7 @@ static void test_api(void)
     /* the messages */
     {
         const int codes[] = {TC_STATUS_CERTIFIED, TC_STATUS_FALLBACK_SHIFTED,
-                             TC_STATUS_FALLBACK_UNCERTIFIED, TC_STATUS_FALLBACK_CTC,
+                             TC_STATUS_FALLBACK_UNCERTIFIED, TC_STATUS_FALLBACK_LAW,
                              TC_STATUS_NULL_POINTER, TC_STATUS_NON_FINITE_STATE,
                              TC_STATUS_NON_FINITE_SETPOINT, TC_STATUS_NOT_INITIALIZED,
                              TC_STATUS_SETPOINT_OUT_OF_RANGE, TC_STATUS_ABSURD_RATE};
