@@ -23,7 +23,8 @@ typedef enum {
     TC_STATUS_NON_FINITE_SETPOINT = -3, /* bad input: the set point eta_d is not finite */
     TC_STATUS_NOT_INITIALIZED = -4, /* bad input: the workspace was not set up by init */
     TC_STATUS_SETPOINT_OUT_OF_RANGE = -5, /* bad input: |phi_d| or |theta_d| is not below the angle limit */
-    TC_STATUS_ABSURD_RATE = -6 /* bad input: an Euler rate is beyond the plausible bound */
+    TC_STATUS_ABSURD_RATE = -6, /* bad input: an Euler rate is beyond the plausible bound */
+    TC_STATUS_FALLBACK_CTC = 3 /* deprecated: TC_STATUS_FALLBACK_LAW, removed in 0.4.0 */
 } tc_status;
 
 /* What one step did (filled by tc_feedback and tc_step). */

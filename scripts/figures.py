@@ -1,0 +1,287 @@
+#!/usr/bin/env python3
+"""Measures the README's figures and writes them: docs/figures.json (the figures, each with
+its command, date and commit), docs/figures.md (each figure with its details) and the
+README's table (between the markers `<!-- figures:begin -->` and `<!-- figures:end -->`).
+
+    python3 scripts/figures.py                  # every figure (about 15 min on 2 cores)
+    python3 scripts/figures.py --only bench-paper,target-paper
+    python3 scripts/figures.py --list           # the figures and their commands
+    python3 scripts/figures.py --render         # rewrite the two tables from figures.json
+
+Each figure is measured by the same library calls as its command (the `command` column),
+which a reader can run to see the full output. Figures left out by --only keep their stored
+value, date and commit. Timings depend on the machine: the script records where it ran.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+REPO = Path(__file__).resolve().parents[1]
+STORE = REPO / "docs" / "figures.json"
+DETAILS = REPO / "docs" / "figures.md"
+README = REPO / "README.md"
+BEGIN, END = "<!-- figures:begin -->", "<!-- figures:end -->"
+EXAMPLES = REPO / "examples"
+
+
+@dataclass(frozen=True)
+class Measured:
+    cell: str  # the README's one-line figure
+    details: str  # markdown for docs/figures.md
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    key: str
+    what: str
+    command: str  # the CLI command that shows the same figures, from the repository root
+    measure: Callable[[], Measured]
+
+
+def _load(name: str):
+    from attitude_nmpc.config import load_config
+    return load_config(EXAMPLES / name)
+
+
+def _k(value: float) -> str:
+    return f"{value / 1000:.1f} k"
+
+
+# -- the measurements ---------------------------------------------------------------------
+
+def _bench(name: str) -> Measured:
+    from attitude_nmpc.verify import bench_rti
+    config = _load(name)
+    (run,) = bench_rti.bench(config)
+    d, f = run.runs["double"].step_us, run.runs["float"].step_us
+    scenarios = {"paper": run.runs["double"], **run.worst_case}
+    ratios = ", ".join(f"{s} {r.step_us.max / r.step_us.median:.2f}"
+                       for s, r in scenarios.items())
+    cell = (f"median {d.median:.1f} / {f.median:.1f} us, max {d.max:.1f} / {f.max:.1f} us "
+            f"(double / float); max / median (double): {ratios}")
+    if run.ipopt.step_us is not None:
+        cell += (f"; python-ipopt {run.ipopt.step_us.mean / 1000:.1f} ms per step "
+                 f"({run.ratio:.0f}x the C mean)")
+    return Measured(cell, "```\n" + bench_rti.report([run]) + "\n```")
+
+
+def _verify(name: str) -> Measured:
+    from attitude_nmpc.verify import lockstep_rti
+    report = lockstep_rti.double_lockstep(_load(name), progress=False)
+    iterates = ("QP iterates identical" if report.first_iterate_difference is None
+                else f"first QP iterate difference at step {report.first_iterate_difference.step}")
+    cell = (f"max {report.max_du_ratio:.1e} u_max over {report.steps} steps, "
+            f"{report.status_mismatches} status mismatches, {iterates}")
+    return Measured(cell, "```\n" + report.summary() + "\n```")
+
+
+def _target(name: str) -> Measured:
+    from attitude_nmpc.target.report import format_report, target_report
+    report = target_report(_load(name))
+    mean = report.figure("instructions_mean").value
+    slowest = " / ".join(_k(r.max) for r in report.scenarios)
+    names = " / ".join(r.scenario for r in report.scenarios)
+    cell = (f"mean {_k(mean)} instructions per step (median {_k(report.scenarios[0].median)}), "
+            f"slowest {names} {slowest}; flash {report.figure('flash').value / 1024:.1f} KiB, "
+            f"RAM {report.figure('ram').value / 1024:.1f} KiB, stack "
+            f"{report.figure('stack').value:.0f} B")
+    return Measured(cell, "```\n" + format_report(report) + "\n```")
+
+
+def _jumps(name: str, delay: bool) -> Measured:
+    from attitude_nmpc import api, statuses
+    from attitude_nmpc.simulation.plant import PlantOptions
+    config = _load(name)
+    parts, details = [], []
+    for precision in ("double", "float"):
+        run = api.simulate(config, "c-rti", scenario="jumps", precision=precision,
+                           plant=PlantOptions(input_delay=delay))
+        m = run.metrics
+        beyond = sum(m["constraint_violations"][k] for k in ("phi", "theta", "omega_x",
+                                                             "omega_y"))
+        worst = max(m["max_constraint_ratio"][k] for k in ("phi", "theta", "omega_x",
+                                                           "omega_y"))
+        law = m["status_counts"][str(statuses.FALLBACK_LAW)]["count"]
+        parts.append(f"{precision}: {beyond} samples beyond a limit (worst ratio "
+                     f"{worst:.3f}), {law} steps of the fallback law, "
+                     f"{m['certified_steps']} / {m['steps']} certified")
+        details.append(f"- {precision}: `metrics.json` " + json.dumps(
+            {k: m[k] for k in ("max_constraint_ratio", "certified_steps", "steps")}))
+    return Measured("; ".join(parts), "\n".join(details))
+
+
+def _paper(name: str) -> Measured:
+    from attitude_nmpc import api
+    m = api.simulate(_load(name), "c-rti").metrics
+    rms = " / ".join(f"{v:.3f}" for v in m["rms_angle_error_deg"])
+    cell = (f"{m['certified_steps']} / {m['steps']} certified, RMS {rms} deg, "
+            f"{m['solves_per_step']['mean']:.3f} QPs per step")
+    return Measured(cell, "`metrics.json` " + json.dumps(
+        {k: m[k] for k in ("rms_angle_error_deg", "certified_steps", "max_constraint_ratio")}))
+
+
+def _hold(name: str, disturbance: tuple[float, float, float], delay: bool) -> Measured:
+    from attitude_nmpc import api
+    from attitude_nmpc.simulation.plant import PlantOptions
+    from attitude_nmpc.simulation.scenarios import from_csv
+    config = _load(name)
+    scenario = from_csv(EXAMPLES / "hold.csv", config)
+    m = api.simulate(config, "c-rti", scenario=scenario, steps=1500,
+                     plant=PlantOptions(disturbance=disturbance, input_delay=delay)).metrics
+    error = max(abs(v) for v in m["final_mean_error_deg"])
+    angle = max(m["max_constraint_ratio"][k] for k in ("phi", "theta"))
+    rate = max(m["max_constraint_ratio"][k] for k in ("omega_x", "omega_y"))
+    violations = sum(m["constraint_violations"].values())
+    cell = (f"mean error over the last 0.5 s at most {error:.1e} deg, {violations} samples "
+            f"beyond a limit, max ratio angle {angle:.2f}, rate {rate:.2f}")
+    return Measured(cell, "`metrics.json` " + json.dumps(
+        {k: m[k] for k in ("final_mean_error_deg", "max_constraint_ratio")}))
+
+
+HOLD_DISTURBANCE = (8.6e-4, -8.6e-4, 3.4e-4)  # 20 % of paper.toml's torque_max, signs + - +
+
+FIGURES = (
+    FigureSpec("bench-paper", "C step, `paper.toml`, N = 5 (host)",
+               "attitude-nmpc bench examples/paper.toml", lambda: _bench("paper.toml")),
+    FigureSpec("bench-crazyflie", "C step, `crazyflie.toml` (its one-sample delay on the "
+               "plant)", "attitude-nmpc bench examples/crazyflie.toml",
+               lambda: _bench("crazyflie.toml")),
+    FigureSpec("verify-paper", "C against python-rti, double, `paper`",
+               "attitude-nmpc verify examples/paper.toml --precision double",
+               lambda: _verify("paper.toml")),
+    FigureSpec("target-paper", "Cortex-M4F (float, -O2, QEMU), `paper.toml`",
+               "attitude-nmpc target-report examples/paper.toml",
+               lambda: _target("paper.toml")),
+    FigureSpec("target-crazyflie", "Cortex-M4F (float, -O2, QEMU), `crazyflie.toml`",
+               "attitude-nmpc target-report examples/crazyflie.toml",
+               lambda: _target("crazyflie.toml")),
+    FigureSpec("paper-c-rti", "`paper` scenario, c-rti, nominal plant",
+               "attitude-nmpc simulate examples/paper.toml --controller c-rti",
+               lambda: _paper("paper.toml")),
+    FigureSpec("jumps-paper", "`jumps` (set points every 0.5 s, yaw by 3-6 rad), nominal plant",
+               "attitude-nmpc simulate examples/paper.toml --controller c-rti --scenario jumps",
+               lambda: _jumps("paper.toml", delay=False)),
+    FigureSpec("jumps-crazyflie", "`jumps` on `crazyflie.toml`, its one-sample delay on the "
+               "plant", "attitude-nmpc simulate examples/crazyflie.toml --controller c-rti "
+               "--scenario jumps --input-delay", lambda: _jumps("crazyflie.toml", delay=True)),
+    FigureSpec("hold-observer", "hold 15 s under 20 % of `torque_max`, with the observer",
+               "attitude-nmpc simulate examples/paper_disturbance.toml --controller c-rti "
+               "--setpoints examples/hold.csv --steps 1500 --disturbance 8.6e-4,-8.6e-4,3.4e-4",
+               lambda: _hold("paper_disturbance.toml", HOLD_DISTURBANCE, delay=False)),
+    FigureSpec("hold-observer-delay", "the same, one-sample delay on the plant and "
+               "`input_delay_steps = 1`",
+               "attitude-nmpc simulate examples/paper_disturbance_delay.toml --controller c-rti "
+               "--setpoints examples/hold.csv --steps 1500 --input-delay "
+               "--disturbance 8.6e-4,-8.6e-4,3.4e-4",
+               lambda: _hold("paper_disturbance_delay.toml", HOLD_DISTURBANCE, delay=True)),
+)
+
+
+# -- the store and the tables ----------------------------------------------------------
+
+def _commit() -> str:
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO,
+                          capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
+                           capture_output=True, text=True).stdout.strip()
+    return head + ("+changes" if dirty else "")
+
+
+def _machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores"
+
+
+def load_store() -> dict:
+    return json.loads(STORE.read_text()) if STORE.exists() else {}
+
+
+def readme_table(store: dict) -> str:
+    lines = ["| what | figure | command | measured |", "|---|---|---|---|"]
+    for spec in FIGURES:
+        entry = store.get(spec.key)
+        if entry is None:
+            continue
+        lines.append(f"| {spec.what} | {entry['cell']} | `{spec.command}` | "
+                     f"{entry['date']}, {entry['commit']} |")
+    return "\n".join(lines)
+
+
+def details_page(store: dict) -> str:
+    lines = ["# Figures", "",
+             "Written by `python3 scripts/figures.py` (do not edit by hand): each figure of the",
+             "README's table with the output it was read from. Timings are of the machine named",
+             "with them; QEMU counts instructions, not cycles.", ""]
+    for spec in FIGURES:
+        entry = store.get(spec.key)
+        if entry is None:
+            continue
+        lines += [f"## {spec.what}", "", f"`{spec.command}` ({entry['date']}, commit "
+                  f"{entry['commit']}, {entry['machine']})", "", entry["cell"], "",
+                  entry["details"], ""]
+    return "\n".join(lines)
+
+
+def write_tables(store: dict) -> None:
+    DETAILS.write_text(details_page(store))
+    text = README.read_text()
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"README.md has no {BEGIN} ... {END} block")
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    README.write_text(f"{head}{BEGIN}\n{readme_table(store)}\n{END}{tail}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--only", help="comma-separated figure keys (see --list)")
+    parser.add_argument("--list", action="store_true", help="list the figures and exit")
+    parser.add_argument("--render", action="store_true",
+                        help="only rewrite the tables from docs/figures.json")
+    args = parser.parse_args(argv)
+    if args.list:
+        for spec in FIGURES:
+            print(f"{spec.key:22s} {spec.command}")
+        return 0
+    store = load_store()
+    if not args.render:
+        keys = [s.key for s in FIGURES]
+        chosen = keys if not args.only else [k.strip() for k in args.only.split(",")]
+        unknown = sorted(set(chosen) - set(keys))
+        if unknown:
+            parser.error(f"unknown figure(s) {', '.join(unknown)}; --list shows them")
+        commit, machine = _commit(), _machine()
+        for spec in FIGURES:
+            if spec.key not in chosen:
+                continue
+            print(f"figures: {spec.key}: {spec.command}", file=sys.stderr, flush=True)
+            measured = spec.measure()
+            store[spec.key] = {"cell": measured.cell, "details": measured.details,
+                               "command": spec.command, "date": datetime.date.today().isoformat(),
+                               "commit": commit, "machine": machine}
+            STORE.write_text(json.dumps(store, indent=1) + "\n")  # nothing lost on a failure
+            print(f"  {measured.cell}", file=sys.stderr, flush=True)
+    write_tables(store)
+    print(f"wrote {STORE.relative_to(REPO)}, {DETAILS.relative_to(REPO)} and the README's table")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
