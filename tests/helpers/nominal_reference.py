@@ -59,10 +59,13 @@ def rendered_files() -> dict[str, str]:
 
 
 def rendered_summary(files: dict[str, str]) -> dict[str, dict]:
-    """Per file: the sha256 of its text outside the literals, and the literals."""
+    """Per file: the sha256 of its text outside the literals, and the literals. The package's
+    version, which the files name, is left out: a release changes no controller."""
+    from attitude_nmpc import __version__
+
     summary = {}
     for name in sorted(files):
-        skeleton, values = split_literals(files[name])
+        skeleton, values = split_literals(files[name].replace(__version__, "<version>"))
         summary[name] = {"text_sha256": hashlib.sha256(skeleton.encode()).hexdigest(),
                          "literals": values}
     return summary
