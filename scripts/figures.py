@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Measures the README's figures and writes them: docs/figures.json (the figures, each with
 its command, date and commit), docs/figures.md (each figure with its details) and the
-README's table (between the markers `<!-- figures:begin -->` and `<!-- figures:end -->`).
+README's two tables (between the markers `<!-- figures:begin -->` ... `<!-- figures:end -->`
+and `<!-- campaign:begin -->` ... `<!-- campaign:end -->`).
 
-    python3 scripts/figures.py                  # every figure (about 15 min on 2 cores)
+    python3 scripts/figures.py                  # every figure (the campaigns: minutes each)
     python3 scripts/figures.py --only bench-paper,target-paper
     python3 scripts/figures.py --list           # the figures and their commands
     python3 scripts/figures.py --render         # rewrite the two tables from figures.json
@@ -29,7 +30,6 @@ REPO = Path(__file__).resolve().parents[1]
 STORE = REPO / "docs" / "figures.json"
 DETAILS = REPO / "docs" / "figures.md"
 README = REPO / "README.md"
-BEGIN, END = "<!-- figures:begin -->", "<!-- figures:end -->"
 EXAMPLES = REPO / "examples"
 
 
@@ -45,6 +45,7 @@ class FigureSpec:
     what: str
     command: str  # the CLI command that shows the same figures, from the repository root
     measure: Callable[[], Measured]
+    table: str = "figures"  # the README's block: figures, or campaign (minutes each)
 
 
 def _load(name: str):
@@ -147,6 +148,29 @@ def _hold(name: str, disturbance: tuple[float, float, float], delay: bool) -> Me
         {k: m[k] for k in ("final_mean_error_deg", "max_constraint_ratio")}))
 
 
+def _campaign(name: str, runs: int, lag_ms: tuple[float, float] | None = None) -> Measured:
+    from attitude_nmpc.simulation import campaign
+    from attitude_nmpc.simulation.campaign_report import summary_table
+    ranges = campaign.DrawRanges() if lag_ms is None else campaign.DrawRanges(
+        lag_range=(lag_ms[0] * 1e-3, lag_ms[1] * 1e-3))
+    report = campaign.run_campaign(_load(name), runs, workers=2, delay_compensation=True,
+                                   ranges=ranges, progress=False)
+    a = report["aggregate"]
+    reasons = a["failed_by_reason"]
+    offset = a["steady_state_offset_deg"]
+    worst = a["worst_constraint"]
+    lag = a["actuator_lag"]["largest_without_divergence_s"]
+    cell = (f"**{a['runs_failed']} / {a['runs']} failed** (diverged {reasons['diverged']}, "
+            f"beyond 1.5x a limit {reasons['limit']}, more than 1 deg off {reasons['offset']}); "
+            f"p95 offset {offset['p95']:.3g} deg (p50 {offset['p50']:.3g}); worst ratio "
+            f"{worst['ratio']:.3g} ({worst['bound']}); largest lag without divergence "
+            + ("-" if lag is None else f"{1e3 * lag:.1f} ms"))
+    if report["aggregate_overload"] is not None:
+        over = report["aggregate_overload"]
+        cell += f"; at 1.5x the disturbance bound {over['runs_failed']} / {over['runs']} failed"
+    return Measured(cell, "```\n" + summary_table(report) + "\n```")
+
+
 HOLD_DISTURBANCE = (8.6e-4, -8.6e-4, 3.4e-4)  # 20 % of paper.toml's torque_max, signs + - +
 
 FIGURES = (
@@ -183,7 +207,23 @@ FIGURES = (
                "--setpoints examples/hold.csv --steps 1500 --input-delay "
                "--disturbance 8.6e-4,-8.6e-4,3.4e-4",
                lambda: _hold("paper_disturbance_delay.toml", HOLD_DISTURBANCE, delay=True)),
+    FigureSpec("campaign-paper", "`paper.toml`, lag 0-30 ms unmodelled",
+               "attitude-nmpc campaign examples/paper.toml --runs 1000 --delay-compensation",
+               lambda: _campaign("paper.toml", 1000), "campaign"),
+    FigureSpec("campaign-paper-5ms", "`paper.toml`, lag 0-5 ms unmodelled",
+               "attitude-nmpc campaign examples/paper.toml --runs 1000 --delay-compensation "
+               "--actuator-lag-ms 0,5", lambda: _campaign("paper.toml", 1000, (0, 5)),
+               "campaign"),
+    FigureSpec("campaign-disturbance", "`paper_disturbance.toml` (the observer), no lag",
+               "attitude-nmpc campaign examples/paper_disturbance.toml --runs 1000 "
+               "--delay-compensation --actuator-lag-ms 0,0",
+               lambda: _campaign("paper_disturbance.toml", 1000, (0, 0)), "campaign"),
+    FigureSpec("campaign-flight", "`flight.toml` (a tuning for flight, §11.1), lag 0-30 ms "
+               "unmodelled", "attitude-nmpc campaign examples/flight.toml --runs 1000 "
+               "--delay-compensation", lambda: _campaign("flight.toml", 1000), "campaign"),
 )
+BLOCKS = {"figures": ("<!-- figures:begin -->", "<!-- figures:end -->"),
+          "campaign": ("<!-- campaign:begin -->", "<!-- campaign:end -->")}
 
 
 # -- the store and the tables ----------------------------------------------------------
@@ -212,11 +252,11 @@ def load_store() -> dict:
     return json.loads(STORE.read_text()) if STORE.exists() else {}
 
 
-def readme_table(store: dict) -> str:
+def readme_table(store: dict, table: str) -> str:
     lines = ["| what | figure | command | measured |", "|---|---|---|---|"]
     for spec in FIGURES:
         entry = store.get(spec.key)
-        if entry is None:
+        if entry is None or spec.table != table:
             continue
         lines.append(f"| {spec.what} | {entry['cell']} | `{spec.command}` | "
                      f"{entry['date']}, {entry['commit']} |")
@@ -241,11 +281,13 @@ def details_page(store: dict) -> str:
 def write_tables(store: dict) -> None:
     DETAILS.write_text(details_page(store))
     text = README.read_text()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"README.md has no {BEGIN} ... {END} block")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    README.write_text(f"{head}{BEGIN}\n{readme_table(store)}\n{END}{tail}")
+    for table, (begin, end) in BLOCKS.items():
+        if begin not in text or end not in text:
+            raise SystemExit(f"README.md has no {begin} ... {end} block")
+        head, rest = text.split(begin, 1)
+        _, tail = rest.split(end, 1)
+        text = f"{head}{begin}\n{readme_table(store, table)}\n{end}{tail}"
+    README.write_text(text)
 
 
 def main(argv=None) -> int:
@@ -253,6 +295,8 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--only", help="comma-separated figure keys (see --list)")
     parser.add_argument("--list", action="store_true", help="list the figures and exit")
+    parser.add_argument("--skip-campaigns", action="store_true",
+                        help="leave the 1000-run campaigns out (they keep their stored figures)")
     parser.add_argument("--render", action="store_true",
                         help="only rewrite the tables from docs/figures.json")
     args = parser.parse_args(argv)
@@ -267,6 +311,8 @@ def main(argv=None) -> int:
         unknown = sorted(set(chosen) - set(keys))
         if unknown:
             parser.error(f"unknown figure(s) {', '.join(unknown)}; --list shows them")
+        if args.skip_campaigns:
+            chosen = [s.key for s in FIGURES if s.key in chosen and s.table != "campaign"]
         commit, machine = _commit(), _machine()
         for spec in FIGURES:
             if spec.key not in chosen:
