@@ -383,6 +383,13 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("S_FACTOR_T", init(data.S_factor_T), "L' with S = L L' (lower Cholesky factor L)"),
         ("K", init(design.K), "K of (29), 3x6 (in the CTC law of the model)"),
         ("INERTIA", init(config.vehicle.inertia), "diagonal of J, kg m^2 (in the model)"),
+        # The same numbers one by one, for compile-time checks against a vehicle's own
+        # constants (examples/crazyflie_app/src/vehicle_checks.h): an initializer has no
+        # element a constant expression can read.
+        *((f"U_MAX_{axis}", c_literal(value, p, toward_zero=True), f"U_MAX[{i}], N m")
+          for i, (axis, value) in enumerate(zip("XYZ", data.u_max))),
+        *((f"INERTIA_{axis}", lit(value), f"INERTIA[{i}], kg m^2")
+          for i, (axis, value) in enumerate(zip("XYZ", config.vehicle.inertia))),
         ("ANGLE_MAX", bound(data.angle_max), "phi_max of (4), rad"),
         ("RATE_MAX", bound(data.rate_max), "omega_max of (4), rad/s"),
         ("RATE_INPUT_MAX", lit(statuses.ABSURD_RATE_FACTOR * data.rate_max),
