@@ -71,12 +71,32 @@ void controllerOutOfTree(control_t *control, const setpoint_t *setpoint,
 bool controllerNmpcWorkerRun(void);
 void environmentSetArmed(bool armed);
 void environmentSetMaxThrust(float newtons);
-void environmentSetMicros(uint64_t micros);
+void environmentSetCycles(uint32_t cycles);
 void environmentSetPositionOutput(float thrust, float roll, float pitch);
+void environmentSetTiltLimits(float roll, float pitch);
+float environmentTiltLimit(int axis);
 uint32_t environmentPositionResets(void);
 uint32_t environmentPidCalls(void);
+uint32_t environmentPidResets(void);
+float environmentPidYawTarget(void);
+void *environmentLogVariable(const char *name);
+void *environmentParamVariable(const char *name);
 size_t environmentStructSize(int which);
 """
+
+
+def adapter_flags(config_name: str, generated) -> list[str]:
+    """The adapter's compile flags against the stubs (C11, the project's strict warnings)."""
+    c11 = [flag if flag != "-std=c99" else "-std=c11" for flag in cbuild.STRICT_FLAGS]
+    return [*c11, "-DNMPC_CF_STUBS", f"-DNMPC_CONTROLLER={config_name}",
+            f"-DNMPC_CONTROLLER_UPPER={config_name.upper()}",
+            f'-DNMPC_CONTROLLER_HEADER="{config_name}.h"', f"-I{generated}",
+            f"-I{APP / 'stubs'}", f"-I{EXAMPLES / 'firmware'}"]
+
+
+def generate(config_path, out, name) -> None:
+    assert cli.main(["generate", str(config_path), "-o", str(out), "--precision", "float",
+                     "--name", name]) == 0
 
 
 @pytest.fixture(scope="module")
@@ -88,21 +108,15 @@ def adapter(tmp_path_factory):
     work = tmp_path_factory.mktemp("crazyflie_adapter")
     config = load_config(CRAZYFLIE_TOML)
     generated = work / "nmpc"
-    assert cli.main(["generate", str(CRAZYFLIE_TOML), "-o", str(generated), "--precision",
-                     "float", "--name", config.name]) == 0
+    generate(CRAZYFLIE_TOML, generated, config.name)
     cc = cbuild.compiler()
     objects = []
     for source in sorted(generated.glob("*.c")):  # the controller itself: C99
         objects.append(work / f"{source.stem}.o")
         subprocess.run([*cc, *cbuild.STRICT_FLAGS, "-O2", "-fPIC", "-c", str(source), "-o",
                         str(objects[-1])], check=True)
-    c11 = [flag if flag != "-std=c99" else "-std=c11" for flag in cbuild.STRICT_FLAGS]
     library = work / "libcrazyflie_app.so"
-    subprocess.run([*cc, *c11, "-O2", *cbuild.SHARED, "-DNMPC_CF_STUBS",
-                    f"-DNMPC_CONTROLLER={config.name}",
-                    f"-DNMPC_CONTROLLER_UPPER={config.name.upper()}",
-                    f'-DNMPC_CONTROLLER_HEADER="{config.name}.h"', f"-I{generated}",
-                    f"-I{APP / 'stubs'}", f"-I{EXAMPLES / 'firmware'}",
+    subprocess.run([*cc, *adapter_flags(config.name, generated), "-O2", *cbuild.SHARED,
                     str(APP / "src" / "controller_nmpc.c"),
                     str(APP / "stubs" / "firmware_environment.c"), *map(str, objects),
                     "-o", str(library), "-lm"], check=True)
@@ -115,21 +129,29 @@ def adapter(tmp_path_factory):
     return config, ffi, lib
 
 
-def motor_forces(control) -> np.ndarray:
-    """The firmware's power distribution of controlModeForceTorque, from its documentation:
-    per motor thrust/4 -+ roll -+ pitch -+ yaw parts (M1 front right, M2 back right, M3 back
-    left, M4 front left), the roll and pitch parts tau / (4 a) with the lever
-    a = ARM_LENGTH / sqrt(2), the yaw part tau_z / (4 THRUST2TORQUE); each motor clipped at 0,
-    converted to PWM (force / THRUST_MAX * 65535), then all lowered by the excess of the
-    highest over 65535 (powerDistributionCap), idle thrust 0. Returns the forces, N."""
-    arm = 0.707106781 * ARM_LENGTH
-    roll = 0.25 / arm * control.torqueX
-    pitch = 0.25 / arm * control.torqueY
-    yaw = 0.25 * control.torqueZ / THRUST2TORQUE
-    thrust = 0.25 * control.thrustSi
-    forces = np.array([thrust - roll - pitch - yaw, thrust - roll + pitch + yaw,
-                       thrust + roll + pitch - yaw, thrust + roll - pitch + yaw])
-    pwm = np.trunc(np.maximum(forces, 0.0) / THRUST_MAX * THRUST_FULL_SCALE)
+def motor_forces(control, legacy=False) -> np.ndarray:
+    """The firmware's power distribution (power_distribution_quadrotor.c, M1 front right, M2
+    back right, M3 back left, M4 front left), to PWM, capped, back to forces, N.
+    controlModeForceTorque: per motor thrust/4 -+ roll -+ pitch -+ yaw parts, the roll and
+    pitch parts tau / (4 a) with the lever a = ARM_LENGTH / sqrt(2), the yaw part
+    tau_z / (4 THRUST2TORQUE), each motor clipped at 0, converted to PWM (force / THRUST_MAX *
+    65535). controlModeLegacy (the PID): PWM thrust -+ roll/2 -+ pitch/2 -+ yaw (int16).
+    Then all lowered by the excess of the highest over 65535 (powerDistributionCap), idle
+    thrust 0; PWM to force as the force-torque mode's conversion."""
+    if legacy:
+        r, p = int(control.roll / 2), int(control.pitch / 2)
+        t, y = control.thrust, control.yaw
+        pwm = np.trunc(np.maximum(np.array([t - r + p + y, t - r - p - y, t + r - p + y,
+                                            t + r + p - y]), 0.0))
+    else:
+        arm = 0.707106781 * ARM_LENGTH
+        roll = 0.25 / arm * control.torqueX
+        pitch = 0.25 / arm * control.torqueY
+        yaw = 0.25 * control.torqueZ / THRUST2TORQUE
+        thrust = 0.25 * control.thrustSi
+        forces = np.array([thrust - roll - pitch - yaw, thrust - roll + pitch + yaw,
+                           thrust + roll + pitch - yaw, thrust + roll - pitch + yaw])
+        pwm = np.trunc(np.maximum(forces, 0.0) / THRUST_MAX * THRUST_FULL_SCALE)
     pwm = np.maximum(pwm - max(pwm.max() - THRUST_FULL_SCALE, 0.0), 0.0)
     return pwm / THRUST_FULL_SCALE * THRUST_MAX
 
@@ -142,12 +164,34 @@ def body_torque(forces: np.ndarray) -> np.ndarray:
                      THRUST2TORQUE * (-f1 + f2 - f3 + f4)])
 
 
+class GyroLowPass:
+    """The firmware's gyro filter (the sensors task: a second-order Butterworth low-pass at
+    80 Hz on the 1 kHz samples, GYRO_LPF_CUTOFF_FREQ), by the bilinear transform, per axis."""
+
+    def __init__(self, cutoff=80.0, rate=1000.0):
+        w = math.tan(math.pi * cutoff / rate)
+        c = 1.0 + math.sqrt(2.0) * w + w * w
+        self.b = np.array([w * w, 2 * w * w, w * w]) / c
+        self.a = np.array([2.0 * (w * w - 1.0), 1.0 - math.sqrt(2.0) * w + w * w]) / c
+        self.delay = None  # per axis: the last two internal values
+
+    def __call__(self, sample: np.ndarray) -> np.ndarray:
+        if self.delay is None:  # started at rest at the first sample (its DC gain is 1)
+            self.delay = np.stack([sample, sample]) / self.b.sum() * (1 + self.a.sum())
+        d0 = sample - self.a[0] * self.delay[0] - self.a[1] * self.delay[1]
+        out = self.b[0] * d0 + self.b[1] * self.delay[0] + self.b[2] * self.delay[1]
+        self.delay = np.stack([d0, self.delay[0]])
+        return out
+
+
 class FirmwareLoop:
     """The stabilizer's view of the plant: state_t, sensorData_t and setpoint_t filled as the
-    firmware fills them (degrees, the legacy pitch sign, the gyro in deg/s), one call of the
-    out-of-tree controller per 1 kHz tick, the NMPC task's body after it."""
+    firmware fills them (degrees, the legacy pitch sign, the gyro in deg/s through the sensors
+    task's 80 Hz low-pass), one call of the out-of-tree controller per 1 kHz tick into the
+    stabilizer's one control_t (which keeps what a controller leaves alone), the NMPC task's
+    body after it."""
 
-    def __init__(self, adapter):
+    def __init__(self, adapter, gyro_filter=True):
         self.config, self.ffi, self.lib = adapter
         ffi = self.ffi
         self.control = ffi.new("control_t *")
@@ -155,9 +199,20 @@ class FirmwareLoop:
         self.sensors = ffi.new("sensorData_t *")
         self.state = ffi.new("state_t *")
         self.s = np.zeros(6)  # [eta, omega], rad, rad/s, right-handed
+        self.gyro_vibration = lambda tick: (0.0, 0.0, 0.0)  # deg/s added to the gyro
+        self.gyro_filter = GyroLowPass() if gyro_filter else (lambda gyro: gyro)
         self.tick = 1  # the stabilizer starts counting at 1
         self.setpoint.mode.roll = self.setpoint.mode.pitch = self.setpoint.mode.yaw = \
             self.lib.modeAbs
+
+    def boot(self, ticks=None):
+        """ticks (default: one sample's worth) disarmed at the plant's state, then armed: the
+        adapter's measurement window is full when it starts, as after any stay on the
+        ground."""
+        self.lib.environmentSetArmed(False)
+        for _ in range(ticks or round(self.config.controller.sample_time / TICK)):
+            self.run_tick(move=False)
+        self.lib.environmentSetArmed(True)
 
     def command(self, eta_d, thrust=HOVER_THRUST):
         """A manual attitude set point (deg, legacy pitch), as the commander writes it."""
@@ -173,19 +228,19 @@ class FirmwareLoop:
         self.state.attitude.roll = math.degrees(phi)
         self.state.attitude.pitch = -math.degrees(theta)
         self.state.attitude.yaw = math.degrees(math.remainder(psi, 2 * math.pi))
-        self.sensors.gyro.x, self.sensors.gyro.y, self.sensors.gyro.z = (
-            math.degrees(wx), math.degrees(wy), math.degrees(wz))
+        gyro = np.degrees([wx, wy, wz]) + np.array(self.gyro_vibration(self.tick))
+        self.sensors.gyro.x, self.sensors.gyro.y, self.sensors.gyro.z = self.gyro_filter(gyro)
 
     def run_tick(self, move=True, fill=True):
         """One stabilizer tick, then the NMPC task; move: the plant advances one tick under
         the motors' torque (returned); fill: the firmware's structs are refilled first."""
         if fill:
             self.fill()
-        self.lib.environmentSetMicros(self.tick * 1000)
         self.lib.controllerOutOfTree(self.control, self.setpoint, self.sensors, self.state,
                                      self.tick)
-        assert self.control.controlMode == self.lib.controlModeForceTorque
-        u = body_torque(motor_forces(self.control))
+        legacy = self.control.controlMode == self.lib.controlModeLegacy
+        assert legacy or self.control.controlMode == self.lib.controlModeForceTorque
+        u = body_torque(motor_forces(self.control, legacy))
         if move:
             self.s = plant.integrate_sample(self.s, u, self.config.vehicle.inertia, TICK, 1)
         self.lib.controllerNmpcWorkerRun()
@@ -195,40 +250,68 @@ class FirmwareLoop:
     def torque(self):
         return (self.control.torqueX, self.control.torqueY, self.control.torqueZ)
 
+    def log(self, name, ctype="float"):
+        """The value of the LOG variable nmpc.<name>."""
+        address = self.lib.environmentLogVariable(name.encode())
+        assert address != self.ffi.NULL, name
+        return self.ffi.cast(f"{ctype} *", address)[0]
+
+    def set_param(self, name, value):
+        address = self.lib.environmentParamVariable(name.encode())
+        assert address != self.ffi.NULL, name
+        self.ffi.cast("uint8_t *", address)[0] = value
+
+
+def fresh_firmware(adapter):
+    """The firmware as after boot, armed: the adapter's parameters at their defaults, the
+    position controller's tilt limits the firmware's (20 deg), the controller initialized."""
+    _, ffi, lib = adapter
+    for name, value in (("usePid", 0), ("pidFallback", 1)):
+        ffi.cast("uint8_t *", lib.environmentParamVariable(name.encode()))[0] = value
+    lib.environmentSetTiltLimits(20.0, 20.0)
+    lib.environmentSetArmed(True)
+    lib.controllerOutOfTreeInit()
+
 
 def test_tracking_matches_simulate(adapter, tmp_path):
     """The paper scenario through the firmware's units and power distribution tracks as
     `attitude-nmpc simulate` does (c-rti, float, the same config, the torque one sample late
-    as in the app's pipeline)."""
+    as in the app's pipeline): with the ideal gyro of simulate, within 10 % (measured: 1 %;
+    the decimated state, the mean of the sample's ticks moved forward by its lag, costs that);
+    with the firmware's 80 Hz gyro low-pass, within 15 % (measured: 10 %, the same with one
+    tick's gyro instead of the mean: the filter's own cost)."""
     config, _, lib = adapter
     out = tmp_path / "simulate"
     assert cli.main(["simulate", str(CRAZYFLIE_TOML), "--controller", "c-rti", "--precision",
                      "float", "--input-delay", "--out", str(out)]) == 0
-    reference = json.loads((out / "metrics.json").read_text())
-
+    reference = np.array(json.loads((out / "metrics.json").read_text())["rms_angle_error_deg"])
     scenario = scenarios.paper(config)
     period = round(config.controller.sample_time / TICK)
-    lib.environmentSetArmed(True)
-    lib.controllerOutOfTreeInit()
-    assert lib.controllerOutOfTreeTest()
-    loop = FirmwareLoop(adapter)
-    error = np.zeros((scenario.length, 3))
-    worst_motor_ratio = 0.0
-    for k in range(scenario.length):
-        eta_d = scenario.eta_d(k)
-        error[k] = loop.s[:3] - eta_d
-        loop.command(eta_d)
-        for _ in range(period):
-            loop.run_tick()
-            worst_motor_ratio = max(worst_motor_ratio,
-                                    motor_forces(loop.control).max() / THRUST_MAX)
-    rms = np.degrees(np.sqrt(np.mean(error**2, axis=0)))
-    ratio = rms / np.array(reference["rms_angle_error_deg"])
-    print(f"RMS angle error {rms} deg, simulate {reference['rms_angle_error_deg']}, "
-          f"ratio {ratio}, highest motor {worst_motor_ratio:.3f} of THRUST_MAX")
-    assert np.all(np.abs(ratio - 1.0) <= 0.10), ratio
-    # The torque boxes of crazyflie.toml fit the motors: no motor saturates at hover thrust.
-    assert worst_motor_ratio < 1.0
+
+    def rms_error(gyro_filter):
+        fresh_firmware(adapter)
+        assert lib.controllerOutOfTreeTest()
+        loop = FirmwareLoop(adapter, gyro_filter=gyro_filter)
+        loop.boot()
+        error = np.zeros((scenario.length, 3))
+        worst_motor_ratio = 0.0
+        for k in range(scenario.length):
+            eta_d = scenario.eta_d(k)
+            error[k] = loop.s[:3] - eta_d
+            loop.command(eta_d)
+            for _ in range(period):
+                loop.run_tick()
+                worst_motor_ratio = max(worst_motor_ratio,
+                                        motor_forces(loop.control).max() / THRUST_MAX)
+        # The torque boxes of crazyflie.toml fit the motors: none saturates at hover thrust.
+        assert worst_motor_ratio < 1.0
+        return np.degrees(np.sqrt(np.mean(error**2, axis=0)))
+
+    ideal, filtered = rms_error(False), rms_error(True)
+    print(f"RMS angle error {ideal} deg (ideal gyro), {filtered} deg (80 Hz low-pass), "
+          f"simulate {reference}, ratios {ideal / reference}, {filtered / reference}")
+    assert np.all(np.abs(ideal / reference - 1.0) <= 0.10)
+    assert np.all(np.abs(filtered / reference - 1.0) <= 0.15)
 
 
 def test_zero_output_while_disarmed_and_fresh_start_on_rearm(adapter):
@@ -244,11 +327,11 @@ def test_zero_output_while_disarmed_and_fresh_start_on_rearm(adapter):
         return torques
 
     # A clean start: init, armed, from the tilted state.
-    lib.environmentSetArmed(True)
-    lib.controllerOutOfTreeInit()
+    fresh_firmware(adapter)
     clean = FirmwareLoop(adapter)
     clean.s = tilt.copy()
     clean.command([0.0, 0.0, 0.0])
+    clean.boot()
     clean_torques = run(clean, 5)
     # The first sample's torque is zero (the first step is in the task), then it acts.
     assert clean_torques[:period] == [(0.0, 0.0, 0.0)] * period
@@ -273,18 +356,19 @@ def test_zero_output_while_disarmed_and_fresh_start_on_rearm(adapter):
 
     # Re-armed: the NMPC starts afresh, exactly as after init (its set points and memory
     # included), whatever it did before and whatever tick the stabilizer is at.
-    lib.environmentSetArmed(True)
     loop.s = tilt.copy()
+    loop.gyro_filter = GyroLowPass()  # the same sensor history as the clean start's
     loop.command([0.0, 0.0, 0.0])
+    loop.boot()
     assert run(loop, 5) == clean_torques
 
 
 def test_conventions_and_modes(adapter):
-    """The legacy pitch sign, the gyro, the yaw wrap, a refused (NaN) estimate, and the
-    position mode's thrust and attitude from positionController."""
+    """The legacy pitch sign, the gyro, the yaw wrap, and the position mode's thrust and
+    attitude from positionController."""
     config, _, lib = adapter
     period = round(config.controller.sample_time / TICK)
-    lib.environmentSetArmed(True)
+    fresh_firmware(adapter)
 
     def first_torque(s=(0.0,) * 6, eta_d=(0.0, 0.0, 0.0)):
         """The loop after the torque of a fresh start's first step (at s) is applied."""
@@ -292,6 +376,7 @@ def test_conventions_and_modes(adapter):
         loop = FirmwareLoop(adapter)
         loop.s = np.array(s, dtype=float)
         loop.command(eta_d)
+        loop.boot()
         for _ in range(period + 1):
             loop.run_tick(move=False)
         return loop
@@ -308,17 +393,6 @@ def test_conventions_and_modes(adapter):
                         eta_d=(0.0, 0.0, math.radians(-179.0)))
     assert loop.control.torqueZ > 0
 
-    # A NaN estimate from the next sample on: that sample still applies the step of the last
-    # valid one; the steps of the NaN ones refuse their input and that torque stays.
-    loop.state.attitude.roll = float("nan")
-    for _ in range(period):  # up to the next sample (ticks_active 20)
-        loop.run_tick(move=False, fill=False)
-    torque = loop.torque()
-    assert all(math.isfinite(t) for t in torque) and torque[2] > 0
-    for _ in range(2 * period):
-        loop.run_tick(move=False, fill=False)
-    assert loop.torque() == torque
-
     # Position mode (thrust 0 in the set point, as the high-level commander sends it): the
     # thrust and the attitude come from positionController; yaw in modeDisable holds the
     # heading at arming (30 deg), not 0.
@@ -330,6 +404,8 @@ def test_conventions_and_modes(adapter):
     sp = loop.setpoint
     sp.mode.x = sp.mode.y = sp.mode.z = lib.modeAbs
     sp.mode.roll = sp.mode.pitch = sp.mode.yaw = lib.modeDisable
+    loop.boot()
+    loop.tick = 1  # positionController runs at ticks 10, 20, ...
     for _ in range(2 * period + 1):  # positionController runs at ticks 10, 20, ...
         loop.run_tick(move=False)
     assert loop.control.thrustSi == pytest.approx(40000.0 / THRUST_FULL_SCALE * 4 * THRUST_MAX,
@@ -338,17 +414,313 @@ def test_conventions_and_modes(adapter):
     assert abs(loop.control.torqueZ) < 0.05 * config.constraints.torque_max[2]
 
 
+def fly(loop, ticks, record=None):
+    """ticks stabilizer ticks; record(loop) after each, its values returned as an array."""
+    values = []
+    for _ in range(ticks):
+        loop.run_tick()
+        if record is not None:
+            values.append(record(loop))
+    return np.array(values)
+
+
+def test_hand_back_to_the_pid_and_back_in_flight(adapter):
+    """nmpc.usePid in flight, NMPC -> PID -> NMPC, in yaw-rate mode at a heading of 60 deg,
+    with a roll set point of 5 deg: the PID takes over at the next position tick, started as
+    from the ground (its integrators reset once, its yaw target the current heading), then flies
+    alone: its output left as it wrote it on the ticks its 500 Hz loop skips, no resets of its
+    integrators or of the position controller's. Back to the NMPC, it starts from the current
+    attitude and heading. Through both switches the attitude stays continuous."""
+    config, _, lib = adapter
+    period = round(config.controller.sample_time / TICK)
+    fresh_firmware(adapter)
+    loop = FirmwareLoop(adapter)
+    heading = math.radians(60.0)
+    loop.s = np.array([0.0, 0.0, heading, 0.0, 0.0, 0.0])
+    loop.command([math.radians(5.0), 0.0, 0.0])
+    loop.setpoint.mode.yaw = lib.modeVelocity  # attitudeRate.yaw = 0: hold the heading
+    attitude = lambda lp: np.degrees(lp.s.copy())
+    nmpc_before = fly(loop, 1000, attitude)  # 1 s: settled at 5 deg of roll
+
+    loop.set_param("usePid", 1)
+    switch_tick = loop.tick
+    resets, position_resets = lib.environmentPidResets(), lib.environmentPositionResets()
+    calls = lib.environmentPidCalls()
+    pid_flight, outputs = [], []
+    for _ in range(1500):
+        loop.run_tick()
+        pid_flight.append(attitude(loop))
+        c = loop.control
+        outputs.append((loop.tick - 1, c.controlMode, c.roll, c.pitch, c.yaw, c.thrust))
+    pid_flight = np.array(pid_flight)
+    legacy = [o for o in outputs if o[1] == lib.controlModeLegacy]
+    first_pid_tick = legacy[0][0]
+    # The PID flies from the first position tick (every 10th) after the switch, every tick.
+    assert first_pid_tick % 10 == 0 and first_pid_tick - switch_tick < 10
+    assert len(legacy) == len(outputs) - (first_pid_tick - switch_tick)
+    assert lib.environmentPidCalls() - calls == len(legacy) + 1  # + the zero-thrust start
+    # Its start: its integrators reset at that tick only, none later (at most the two calls of
+    # its start, the zero-thrust one and the first real one); the position controller's too.
+    assert lib.environmentPidResets() - resets <= 3
+    assert lib.environmentPositionResets() - position_resets <= 3
+    # On the ticks its attitude loop skips (odd ticks) roll, pitch and yaw are what it wrote at
+    # the tick before: nobody touches them; and it does command them.
+    by_tick = {o[0]: o for o in legacy}
+    skipped = [o for o in legacy if o[0] % 2 == 1 and o[0] - 1 in by_tick]
+    assert skipped and all(o[2:5] == by_tick[o[0] - 1][2:5] for o in skipped)
+    assert any(o[2] != 0 for o in legacy) and all(o[5] == np.float32(HOVER_THRUST) for o in legacy)
+    # Its yaw target is the heading at the switch (the stale one of the PID's boot was 0).
+    assert lib.environmentPidYawTarget() == pytest.approx(math.degrees(heading), abs=0.5)
+
+    loop.set_param("usePid", 0)
+    nmpc_after = fly(loop, 1000, attitude)
+    assert loop.control.controlMode == lib.controlModeForceTorque and loop.log("active", "uint8_t")
+
+    flight = np.vstack([nmpc_before, pid_flight, nmpc_after])
+    switches = [len(nmpc_before), len(nmpc_before) + len(pid_flight)]
+    settled = slice(500, len(nmpc_before))  # the NMPC's own hold, before any switch
+    # Continuity: the heading held within 1 deg (not turned to 0), roll within 1.5 deg of its
+    # 5 deg set point through both switches (the NMPC's own hold: within 0.1 deg), no jump of
+    # the attitude between ticks larger than the NMPC's own steps while it settled from level.
+    print("roll range NMPC/PID/NMPC:", [(round(f[:, 0].min(), 3), round(f[:, 0].max(), 3))
+                                       for f in (nmpc_before[settled], pid_flight, nmpc_after)],
+          "heading range", flight[:, 2].min(), flight[:, 2].max())
+    assert np.all(np.abs(flight[:, 2] - 60.0) < 1.0)
+    assert np.all(np.abs(flight[switches[0]:, 0] - 5.0) < 1.5)
+    assert np.all(np.abs(flight[switches[0]:, 1]) < 1.5)
+    own_step = np.abs(np.diff(nmpc_before[:, :3], axis=0)).max()
+    for k in switches:
+        window = flight[k - 1:k + 200, :3]
+        assert np.abs(np.diff(window, axis=0)).max() <= own_step
+
+
+def test_refusals_zero_torque_then_hand_back_or_cut(adapter):
+    """NaN and out-of-range set points. An out-of-range roll (90 deg) is held at the limit
+    (18 deg), a huge yaw (1e30 deg) wrapped: neither is refused. A NaN roll for one sample:
+    that step is refused, its zero torque applied, then the NMPC flies on. NaN for K = 3
+    samples (the default build option): the PID takes over (nmpc.usePid set, handBack); with
+    nmpc.pidFallback = 0 the motors are cut instead until the thrust is idle."""
+    config, _, lib = adapter
+    period = round(config.controller.sample_time / TICK)
+    limit = math.degrees(0.9 * config.constraints.angle_max)
+
+    def flying():
+        fresh_firmware(adapter)
+        loop = FirmwareLoop(adapter)
+        loop.command([0.0, 0.0, 0.0])
+        fly(loop, 50 * period)
+        return loop
+
+    loop = flying()
+    loop.setpoint.attitude.roll = 90.0
+    fly(loop, 3 * period)
+    assert math.degrees(loop.log("phiD")) == pytest.approx(limit, rel=1e-5)
+    assert loop.log("refused", "uint32_t") == 0 and loop.log("status", "int8_t") >= 0
+    loop.setpoint.attitude.roll = 0.0
+    loop.setpoint.attitude.yaw = 1e30
+    fly(loop, 3 * period)
+    assert abs(loop.log("psiD")) <= math.pi and loop.log("status", "int8_t") >= 0
+    loop.setpoint.attitude.yaw = 0.0
+    fly(loop, 30 * period)
+
+    # One NaN sample: the next result is the refusal, whose zero torque is applied.
+    refused = loop.log("refused", "uint32_t")
+    loop.setpoint.attitude.roll = float("nan")
+    fly(loop, period)  # the last tick is the sample that sends it
+    loop.setpoint.attitude.roll = 0.0
+    fly(loop, period)  # the next sample takes the refused step's result
+    assert loop.log("status", "int8_t") == -3  # NON_FINITE_SETPOINT
+    assert loop.torque() == (0.0, 0.0, 0.0) and loop.log("refusals", "uint8_t") == 1
+    assert loop.control.thrustSi > 0
+    fly(loop, period)
+    assert loop.log("status", "int8_t") >= 0 and loop.log("refusals", "uint8_t") == 0
+    assert loop.log("refused", "uint32_t") == refused + 1
+    assert np.all(np.abs(np.degrees(loop.s[:3])) < 1.0)
+
+    # K = 3 NaN samples in a row: their results at the 2nd, 3rd and 4th sample; hand-back.
+    loop.setpoint.attitude.roll = float("nan")
+    fly(loop, 4 * period)
+    assert loop.log("refusals", "uint8_t") == 3 and loop.log("handBack", "uint8_t") == 1
+    fly(loop, period)
+    assert loop.control.controlMode == lib.controlModeLegacy
+    assert lib.environmentParamVariable(b"usePid") and \
+        loop.ffi.cast("uint8_t *", lib.environmentParamVariable(b"usePid"))[0] == 1
+
+    # Without the PID fallback: the motors cut after K, and stay cut until the thrust is idle.
+    loop = flying()
+    loop.set_param("pidFallback", 0)
+    loop.setpoint.attitude.roll = float("nan")
+    fly(loop, 4 * period)
+    assert loop.log("cut", "uint8_t") == 1
+    loop.setpoint.attitude.roll = 0.0
+    for _ in range(5 * period):
+        loop.run_tick(move=False)
+        assert loop.control.thrustSi == 0.0 and loop.torque() == (0.0, 0.0, 0.0)
+    loop.setpoint.thrust = 0.0
+    fly(loop, 1)
+    loop.setpoint.thrust = HOVER_THRUST
+    fly(loop, 3 * period)
+    assert loop.log("cut", "uint8_t") == 0 and loop.control.thrustSi > 0
+    assert loop.log("status", "int8_t") >= 0
+
+
+def test_idle_threshold(adapter):
+    """Below the firmware's idle thrust (1000 of 65535, controller_lee.c) the output is zero,
+    torques included; from it on the NMPC flies."""
+    config, _, lib = adapter
+    period = round(config.controller.sample_time / TICK)
+    fresh_firmware(adapter)
+    loop = FirmwareLoop(adapter)
+    loop.s = np.array([0.1, -0.05, 0.2, 0.3, 0.2, -0.1])
+    loop.command([0.0, 0.0, 0.0], thrust=999.0)
+    loop.boot()
+    for _ in range(3 * period):
+        u = loop.run_tick(move=False)
+        assert loop.torque() == (0.0, 0.0, 0.0) and loop.control.thrustSi == 0.0
+        assert np.all(u == 0.0)
+    loop.setpoint.thrust = 1000.0
+    for _ in range(period + 1):
+        loop.run_tick(move=False)
+    assert loop.control.thrustSi > 0 and loop.control.torqueX < 0
+
+
+def test_mode_change_resets_and_start_in_flight(adapter):
+    """Selected in flight (controllerOutOfTreeInit) at a heading of 120 deg in yaw-rate mode:
+    the heading is held, not turned to 0. A change of the set point's modes resets the position
+    controller once (not every tick) and restarts a rate-mode set point from the current
+    angle. In position mode the position controller's tilt limit is the NMPC's (18 deg) while
+    it flies, the firmware's (20 deg) again when the PID takes over."""
+    config, _, lib = adapter
+    period = round(config.controller.sample_time / TICK)
+    fresh_firmware(adapter)
+    loop = FirmwareLoop(adapter)
+    loop.s = np.array([0.05, 0.0, math.radians(120.0), 0.2, 0.0, 0.1])
+    loop.command([0.0, 0.0, 0.0])
+    loop.setpoint.mode.yaw = lib.modeVelocity
+    heading = fly(loop, 1000, lambda lp: math.degrees(lp.s[2]))
+    print("heading after a start in flight at 120 deg:", heading.min(), heading.max())
+    assert np.all(np.abs(heading - 120.0) < 2.0) and abs(heading[-1] - 120.0) < 1.0
+
+    # Roll to rate mode (rate 0) while at 5 deg: the set point starts from the current roll.
+    loop.command([math.radians(5.0), 0.0, 0.0])
+    loop.setpoint.mode.yaw = lib.modeVelocity
+    fly(loop, 500)
+    resets = lib.environmentPositionResets()
+    loop.setpoint.mode.roll = lib.modeVelocity
+    loop.setpoint.attitudeRate.roll = 0.0
+    roll_at_change = loop.state.attitude.roll  # what the next tick's reset reads
+    loop.run_tick(fill=False)
+    fly(loop, 300)
+    assert lib.environmentPositionResets() == resets + 1
+    assert math.degrees(loop.log("phiD")) == pytest.approx(roll_at_change, abs=1e-4)
+    assert abs(math.degrees(loop.s[0]) - roll_at_change) < 0.1
+
+    # Position mode: the position controller asks for 30 deg of roll.
+    lib.environmentSetPositionOutput(HOVER_THRUST, 30.0, 0.0)
+    sp = loop.setpoint
+    sp.mode.x = sp.mode.y = sp.mode.z = lib.modeAbs
+    sp.mode.roll = sp.mode.pitch = lib.modeDisable
+    fly(loop, 3 * period)
+    limit = math.degrees(0.9 * config.constraints.angle_max)
+    assert lib.environmentTiltLimit(0) == pytest.approx(limit, rel=1e-6)
+    assert lib.environmentTiltLimit(1) == pytest.approx(limit, rel=1e-6)
+    assert math.degrees(loop.log("phiD")) == pytest.approx(limit, rel=1e-5)
+    loop.set_param("usePid", 1)
+    fly(loop, period)
+    assert lib.environmentTiltLimit(0) == lib.environmentTiltLimit(1) == 20.0
+    lib.environmentSetPositionOutput(0.0, 0.0, 0.0)
+
+
+def test_gyro_vibration_is_averaged_out(adapter):
+    """Gyro vibration of 100 deg/s amplitude at 100 and 300 Hz (the sample rate's multiples,
+    which one tick in ten would alias to a constant rate error: 54 and 7 deg/s after the 80 Hz
+    low-pass) and 50 deg/s at 95 Hz (aliased to 5 Hz; the mean passes 5 % of it: 1.5 deg/s,
+    0.05 deg of angle at 5 Hz; one tick's gyro would pass 29 deg/s), from a tilt: the closed
+    loop stays within 0.15 deg of the one without vibration (measured 0.09 deg, all of it the
+    95 Hz part: the multiples alone cancel to 2e-4 deg)."""
+    config, _, lib = adapter
+    rng = np.random.default_rng(7)
+
+    def hold(vibration):
+        fresh_firmware(adapter)
+        loop = FirmwareLoop(adapter)
+        loop.s = np.array([0.05, -0.05, 0.1, 0.0, 0.0, 0.0])
+        loop.command([0.0, 0.0, 0.0])
+        loop.gyro_vibration = vibration
+        loop.boot(100)  # the sensors' filter in its steady state, as on the vehicle
+        return fly(loop, 2000, lambda lp: np.degrees(lp.s[:3]))
+
+    phases = rng.uniform(0, 2 * math.pi, size=(3, 3))
+
+    def vibration(tick):
+        t = tick * TICK
+        return tuple(100 * math.sin(2 * math.pi * 100 * t + phases[i, 0])
+                     + 100 * math.sin(2 * math.pi * 300 * t + phases[i, 1])
+                     + 50 * math.sin(2 * math.pi * 95 * t + phases[i, 2]) for i in range(3))
+
+    clean, shaken = hold(lambda tick: (0.0, 0.0, 0.0)), hold(vibration)
+    difference = np.abs(shaken - clean).max(axis=0)
+    print("largest attitude difference with the vibration, deg:", difference)
+    assert np.all(difference < 0.15)
+
+
+def test_telemetry(adapter):
+    """The LOG group nmpc: the torque applied, the set point sent, thrustSi, the step's status,
+    work and cycles (the stub's counter advances between the step's two reads)."""
+    config, _, lib = adapter
+    period = round(config.controller.sample_time / TICK)
+    fresh_firmware(adapter)
+    loop = FirmwareLoop(adapter)
+    loop.s = np.array([0.1, -0.05, 0.2, 0.3, 0.2, -0.1])
+    loop.command([0.1, -0.1, 0.3])
+    fly(loop, 5 * period)
+    assert (loop.log("tauX"), loop.log("tauY"), loop.log("tauZ")) == loop.torque()
+    assert loop.log("thrust") == loop.control.thrustSi > 0
+    sent = [loop.log(n) for n in ("phiD", "thetaD", "psiD")]
+    assert sent == pytest.approx([0.1, -0.1, 0.3], abs=1e-6)
+    assert loop.log("status", "int8_t") >= 0 and loop.log("work", "uint16_t") > 0
+    assert 0 < loop.log("qpIter", "uint16_t") and loop.log("eps") > 0
+    assert loop.log("stepTicks", "uint16_t") == 0 and loop.log("overruns", "uint32_t") == 0
+
+
+def test_vehicle_checks_fail_for_the_wrong_firmware(adapter, tmp_path):
+    """vehicle_checks.h: the crazyflie controller compiles against the Crazyflie 2.1+
+    constants (the fixture) but not against the thrust upgrade kit's (THRUST_MAX 0.18 N, CF_MASS
+    32.5 g, its THRUST2TORQUE), and the thrust-upgrade controller the other way round."""
+    config, _, _ = adapter
+    upgrade = {"-DTHRUST_MAX=0.18f", "-DCF_MASS=0.0325f", "-DTHRUST2TORQUE=0.0051648627905205285f"}
+
+    def compiles(name, generated, vehicle):
+        done = subprocess.run([*cbuild.compiler(), *adapter_flags(name, generated), *vehicle,
+                               "-fsyntax-only", str(APP / "src" / "controller_nmpc.c")],
+                              capture_output=True, text=True)
+        return done.returncode == 0, done.stderr
+
+    generated = tmp_path / "cf"
+    generate(CRAZYFLIE_TOML, generated, config.name)
+    assert compiles(config.name, generated, [])[0]
+    ok, errors = compiles(config.name, generated, sorted(upgrade))
+    assert not ok and "uses under 90 %" in errors
+    upgraded = tmp_path / "upgrade"
+    generate(EXAMPLES / "crazyflie_thrust_upgrade.toml", upgraded, "upgrade")
+    assert compiles("upgrade", upgraded, sorted(upgrade))[0]
+    ok, errors = compiles("upgrade", upgraded, [])
+    assert not ok and "does not fit this" in errors
+
+
 @pytest.mark.skipif(not (shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm")),
                     reason="the Arm cross toolchain or qemu-system-arm is not installed")
 def test_cost_per_stabilizer_tick_on_the_target(tmp_path):
-    """examples/crazyflie_app/qemu on the Cortex-M4F (QEMU counts instructions): the 1 kHz
-    loop's share stays a small part of a tick, the task's step fits one sample."""
+    """examples/crazyflie_app/qemu on the Cortex-M4F at the firmware's -Os (QEMU counts
+    instructions): the 1 kHz loop's share stays a small part of a tick, the task's step fits
+    one sample."""
     config = load_config(CRAZYFLIE_TOML)
     generated = tmp_path / "nmpc"
     assert cli.main(["generate", str(CRAZYFLIE_TOML), "-o", str(generated), "--precision",
                      "float", "--name", config.name]) == 0
     scenario = target_build.write_scenario_source(config, tmp_path / "scenario.c")
-    build = target_build.cmake_build(APP / "qemu", tmp_path / "build", cross=True, defines={
+    build = target_build.cmake_build(APP / "qemu", tmp_path / "build", cross=True,
+                                     optimization="-Os", defines={
         "CONTROLLER_DIR": str(generated), "CONTROLLER_NAME": config.name,
         "FIRMWARE_SCENARIO": str(scenario)})
     tools = target_build.find_tools(need_qemu=True)

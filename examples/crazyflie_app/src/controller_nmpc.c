@@ -3,18 +3,45 @@
  * controller (CONFIG_CONTROLLER_OOT).
  *
  * Pipeline. The stabilizer calls controllerOutOfTree at 1 kHz. Every controller sample
- * (NMPC_MACRO(SAMPLE_TIME), counted from arming) it hands the state x_k and set point to the
- * NMPC task and applies the torque the task computed from x_{k-1}; the step (~0.1 M
- * instructions mean, ~0.5 M worst) thus never runs inside the 1 kHz loop. Each torque takes
- * effect one sample after its measurement, which the controller models: it must be generated
- * with input_delay_steps = 1 (checked below). A step that is not done by the next sample
- * (an overrun, logged) leaves the previous torque applied.
+ * (NMPC_MACRO(SAMPLE_TIME): period_ticks ticks, counted from the start) it hands the state x_k and set point to
+ * the NMPC task and applies the torque the task computed from x_{k-1}; the step thus never
+ * runs inside the 1 kHz loop. Each torque takes effect one sample after its measurement, which
+ * the controller models: it must be generated with input_delay_steps = 1 (checked below). A
+ * step that is not done by the next sample (an overrun, logged) leaves the previous torque.
  *
- * Safe arming. While the supervisor has not armed, or the collective thrust is 0, the output
- * is exactly zero (thrust and torques), and the controller, its set points and the position
- * controller are reset; the first sample after that starts the NMPC afresh (<name>_init) and
- * applies zero torque until its first step is done. nmpc.usePid = 1 hands the craft to the
- * firmware's PID controller (and resets the NMPC the same way).
+ * State, decimated. x_k is made of the mean of the 1 kHz attitude and gyro over the sample's
+ * ticks, not of one tick's: the mean (a 10-tap boxcar) has nulls at 100, 200, ... Hz, so
+ * vibration near those frequencies, which one sample in ten would alias down to near 0 Hz
+ * (the firmware's 80 Hz gyro low-pass is above the 50 Hz Nyquist limit), averages out. The
+ * mean lags the last tick by (n - 1) / 2 ticks (4.5 ms); the angles are moved forward by that
+ * lag with their mean rate (first order, the kinematics only), the rates by the torque
+ * applied over the window (J^-1 u, its gyroscopic part neglected). The window is kept every
+ * tick, idle or not, so a start's first sample has a full one too; only after
+ * controllerOutOfTreeInit does the first sample wait (at most period_ticks - 1 ticks) for it.
+ *
+ * Start and resets. While the supervisor has not armed, or the collective thrust is below
+ * the firmware's idle threshold (NMPC_CF_IDLE_THRUST, controller_lee.c's 1000), the output is
+ * exactly zero (thrust and torques) and the controller, its set points and the position
+ * controller are reset. When the controller is selected (controllerOutOfTreeInit, also in
+ * flight) or takes back from the PID, its first tick starts it from the current attitude and
+ * heading: the NMPC afresh (<name>_init), rate set points from the current angles, the yaw set
+ * point the current heading, zero torque until its first step is done. A change of the set
+ * point's modes resets as controller_pid.c does: the position controller, the rate-integrated
+ * angle set points (to the current angles) and the NMPC's plan; the held yaw set point stays.
+ *
+ * Hand-back (PARAM nmpc.usePid = 1). The firmware's PID controller flies exactly as it does
+ * alone: from the next position tick (every 10 ms; it writes its whole output there) the
+ * adapter calls controllerPid every tick and touches nothing else, so the PID's output on the
+ * ticks its 500 Hz attitude loop skips is its own, and its integrators are its own. At that
+ * first tick the PID is started as from the ground: one call at zero thrust (controller_pid.c
+ * then resets its attitude and position integrators and sets its yaw target to the current
+ * heading), then the real call. usePid = 0 starts the NMPC from the current state (above).
+ *
+ * Refusals. A step that refuses its input (a negative status: a NaN estimate or set point,
+ * an absurd rate) applies its zero torque. NMPC_CF_REFUSALS_TO_HAND_BACK (default 3) refusals
+ * in a row hand the craft to the PID (sets nmpc.usePid) while nmpc.pidFallback = 1 (default),
+ * and cut the motors (zero output until the thrust is idle or the craft disarmed) otherwise.
+ * LOG nmpc.refusals counts them, nmpc.handBack and nmpc.cut report the outcome.
  *
  * Set points (as the firmware's PID controller reads them):
  *   thrust     setpoint->thrust (0 .. 65535) when mode.z is modeDisable, else the thrust of
@@ -22,12 +49,16 @@
  *              powerDistributionGetMaxThrust(), the same motor command as the legacy mode.
  *   roll/pitch the attitude of positionController when mode.x and mode.y are both enabled
  *              (position, velocity, high-level commander); else setpoint->attitude, or, for an
- *              axis in modeVelocity (rate mode), its attitudeRate integrated over the samples
- *              from the attitude at arming. Held within NMPC_CF_SETPOINT_FRACTION of the
- *              controller's angle limit (the problem needs |phi_d|, |theta_d| < angle_max).
+ *              axis in modeVelocity (rate mode), its attitudeRate integrated over the samples.
+ *              Held within NMPC_CF_SETPOINT_FRACTION of the controller's angle limit (the
+ *              problem needs |phi_d|, |theta_d| < angle_max). In position mode that limit is
+ *              also the position controller's own (posCtlPid.rLimit, pLimit, lowered to it
+ *              while the NMPC flies, put back for the PID): one tilt limit, inside the
+ *              position controller, whose integrators then see the tilt they get.
  *   yaw        modeAbs: setpoint->attitude.yaw; modeVelocity: its rate integrated; modeDisable:
- *              the yaw of attitudeQuaternion if mode.quat is modeAbs, else the heading held
- *              (the one at arming, or the last one commanded). Reached the short way.
+ *              the yaw of attitudeQuaternion if mode.quat is modeAbs, else the heading held.
+ *              Reached the short way.
+ *   A non-finite set point is passed on (the step refuses it) but never integrated.
  *
  * Conventions (the firmware -> the controller's ZYX Euler angles of right-handed body axes,
  * x forward, y left, z up):
@@ -39,11 +70,13 @@
  * Build: CRAZYFLIE_FW (defined by the firmware's build) selects the firmware's headers,
  * NMPC_CF_STUBS the stand-ins of ../stubs/crazyflie_stubs.h; NMPC_CONTROLLER,
  * NMPC_CONTROLLER_UPPER and NMPC_CONTROLLER_HEADER name the generated controller
- * (controller_binding.h). C11 (the firmware builds gnu11).
+ * (controller_binding.h); NMPC_CF_DISTURBANCE = 1 for a controller with a [disturbance]
+ * table (src/Kbuild sets it from the generated header). C11 (the firmware builds gnu11).
  */
 #include <math.h>
 #include <stdbool.h>
 #include <stdint.h>
+#include <string.h>
 
 #if defined(CRAZYFLIE_FW)
 #include "FreeRTOS.h"
@@ -55,11 +88,12 @@
 #include "controller_pid.h"
 #include "log.h"
 #include "param.h"
+#include "param_logic.h"
+#include "platform_defaults.h"
 #include "position_controller.h"
 #include "power_distribution.h"
 #include "stabilizer_types.h"
 #include "supervisor.h"
-#include "usec_time.h"
 bool controllerNmpcWorkerRun(void);
 #elif defined(NMPC_CF_STUBS)
 #include "crazyflie_stubs.h"
@@ -68,15 +102,27 @@ bool controllerNmpcWorkerRun(void);
 #endif
 
 #include "controller_binding.h"
+#include "vehicle_checks.h"
 
 /* Roll and pitch set points are held within this fraction of the angle limit, which leaves
  * the terminal set (33) a radius of at least (1 - fraction) * angle_max. */
 #ifndef NMPC_CF_SETPOINT_FRACTION
 #define NMPC_CF_SETPOINT_FRACTION 0.9f
 #endif
+/* Refused steps in a row that hand the craft to the PID (or cut the motors). */
+#ifndef NMPC_CF_REFUSALS_TO_HAND_BACK
+#define NMPC_CF_REFUSALS_TO_HAND_BACK 3
+#endif
+/* Below this collective thrust (0 .. 65535) the output is zero: controller_lee.c's idle. */
+#ifndef NMPC_CF_IDLE_THRUST
+#define NMPC_CF_IDLE_THRUST 1000.0f
+#endif
+static const float inertia[3] = NMPC_MACRO(INERTIA); /* kg m^2 */
+#ifndef NMPC_CF_DISTURBANCE
+#define NMPC_CF_DISTURBANCE 0
+#endif
 
 #define DEG_TO_RAD 0.017453292519943295f
-#define RAD_TO_DEG 57.29577951308232f
 #define PI_F 3.14159265358979f
 #define THRUST_FULL_SCALE 65535.0f /* setpoint_t's thrust at full power */
 
@@ -86,6 +132,26 @@ _Static_assert(sizeof(real) == sizeof(float), "generate the controller with --pr
 /* The torque computed at sample k is applied from sample k + 1 (see the pipeline above). */
 _Static_assert(NMPC_MACRO(INPUT_DELAY_STEPS) == 1,
                "the controller must be generated with input_delay_steps = 1");
+_Static_assert(NMPC_CF_REFUSALS_TO_HAND_BACK >= 1, "NMPC_CF_REFUSALS_TO_HAND_BACK >= 1");
+
+/* ---- the step's cycle counter ------------------------------------------------------------ */
+
+#if defined(CRAZYFLIE_FW)
+/* The Cortex-M4's DWT cycle counter (ARMv7-M: DEMCR.TRCENA enables the DWT, DWT_CTRL bit 0
+ * CYCCNTENA starts CYCCNT). */
+#define DEMCR_REGISTER (*(volatile uint32_t *)0xE000EDFCu)
+#define DWT_CTRL_REGISTER (*(volatile uint32_t *)0xE0001000u)
+#define DWT_CYCCNT_REGISTER (*(volatile uint32_t *)0xE0001004u)
+static void cycle_counter_start(void)
+{
+    DEMCR_REGISTER |= 1u << 24;
+    DWT_CTRL_REGISTER |= 1u;
+}
+static uint32_t cycle_counter(void) { return DWT_CYCCNT_REGISTER; }
+#else
+static void cycle_counter_start(void) {}
+static uint32_t cycle_counter(void) { return cycleCounterRead(); }
+#endif
 
 /* ---- the NMPC task and what it shares with the stabilizer -------------------------------- */
 
@@ -100,7 +166,8 @@ typedef struct {
     real u[3];
     int status;
     NMPC(info) info;
-    uint32_t step_us; /* the step's duration */
+    uint32_t cycles; /* the step's duration, CPU cycles */
+    uint32_t ticks; /* stabilizer ticks that fell within it */
     uint32_t sequence;
 } nmpc_result;
 
@@ -108,10 +175,15 @@ static NMPC(workspace) workspace; /* used by the task only */
 static nmpc_request request;
 static bool request_pending;
 static nmpc_result result;
+static volatile uint32_t stabilizer_ticks; /* calls of controllerOutOfTree */
 
 #if defined(CRAZYFLIE_FW)
+/* Priority 1: below everything that has a rate to keep (config.h: the Kalman estimator and
+ * the CRTP tasks 2, syslink (the radio) 3, sensors 4, stabilizer 5), level with log, param
+ * and mem, which it shares the CPU with round-robin. Its step (README.md, "Timing") takes a
+ * small part of the 10 ms left to it. */
 #ifndef NMPC_TASK_PRI
-#define NMPC_TASK_PRI 3 /* below the sensors (4) and the stabilizer (5), above the Kalman task */
+#define NMPC_TASK_PRI 1
 #endif
 #ifndef NMPC_TASK_STACKSIZE
 #define NMPC_TASK_STACKSIZE (4 * configMINIMAL_STACK_SIZE) /* words; the step needs ~1 kB */
@@ -168,9 +240,11 @@ bool controllerNmpcWorkerRun(void)
     if (job.fresh_start) {
         (void)NMPC(init)(&workspace);
     }
-    const uint64_t start = usecTimestamp();
+    const uint32_t ticks = stabilizer_ticks;
+    const uint32_t start = cycle_counter();
     done.status = NMPC(step)(&workspace, job.x, job.eta_d, done.u, &done.info);
-    done.step_us = (uint32_t)(usecTimestamp() - start);
+    done.cycles = cycle_counter() - start;
+    done.ticks = stabilizer_ticks - ticks;
     done.sequence = job.sequence;
     SHARED_LOCK();
     result = done;
@@ -181,10 +255,15 @@ bool controllerNmpcWorkerRun(void)
 /* ---- the stabilizer's side ---------------------------------------------------------------- */
 
 static uint32_t period_ticks; /* stabilizer ticks per controller sample */
-static uint32_t ticks_active; /* ticks since the output was last reset */
+static uint32_t ticks_active; /* ticks since the NMPC last started */
 static uint32_t sequence_sent; /* number of the last request */
-static bool awaiting_result; /* a request of this arming has been sent */
+static bool awaiting_result; /* a request of this start has been sent */
 static bool fresh_start; /* the next request starts the controller afresh */
+static bool start_pending; /* the next tick starts the NMPC from its state */
+static bool pid_flying; /* the PID has the craft (nmpc.usePid) */
+static bool motors_cut; /* refusals without the PID: zero output until idle or disarmed */
+static uint32_t refusals_in_a_row;
+static setpoint_mode_t mode_previous; /* the set point's modes at the last tick */
 static real torque[3]; /* the torque applied, N m */
 static float actuator_thrust; /* positionController's thrust, 0 .. 65535 */
 static attitude_t attitude_position; /* positionController's attitude, deg (legacy pitch) */
@@ -192,25 +271,55 @@ static float angle_integrated[2]; /* roll, pitch set points in modeVelocity, rad
 static float yaw_setpoint; /* rad, in (-pi, pi] */
 static float yaw_previous; /* last measured yaw, rad, in (-pi, pi] */
 static float yaw_turns; /* 2 pi times the number of wraps of the measured yaw */
+/* The last period_ticks ticks' measurements, every tick (also idle or while the PID flies):
+ * phi, theta, psi in (-pi, pi] (rad), omega (rad/s). */
+#ifndef NMPC_CF_WINDOW_MAX
+#define NMPC_CF_WINDOW_MAX 20 /* ticks: sample times up to 20 ms */
+#endif
+static float window[NMPC_CF_WINDOW_MAX][6];
+static uint32_t window_next; /* where the next tick goes */
+static uint32_t window_filled; /* ticks in it: period_ticks once that many have passed */
 
-/* Telemetry (LOG_GROUP nmpc) and the hand-back to the PID (PARAM_GROUP nmpc). */
+/* The position controller's tilt limits (posCtlPid.rLimit, pLimit, deg). */
+static paramVarId_t tilt_limit_id[2];
+static float tilt_limit_firmware[2]; /* their values before the NMPC lowered them */
+static bool tilt_limit_lowered;
+
+/* Telemetry (LOG_GROUP nmpc) and the hand-back (PARAM_GROUP nmpc). */
 static int8_t log_status;
 static uint16_t log_qp_iterations;
-static uint32_t log_step_us;
+static uint16_t log_work;
+static uint32_t log_step_cycles;
+static uint16_t log_step_ticks;
 static float log_eps;
 static uint32_t log_overruns;
+static uint32_t log_refused;
+static uint8_t log_refusals;
+static uint8_t log_hand_back;
+static uint8_t log_cut;
 static uint8_t log_active;
+static float log_torque[3];
+static float log_setpoint[3];
+static float log_thrust;
+#if NMPC_CF_DISTURBANCE
+static float log_disturbance[3];
+#endif
 static uint8_t use_pid;
+static uint8_t pid_fallback = 1u;
 
+static bool finite(float value)
+{
+    return value - value == 0.0f; /* false for NaN and +-inf */
+}
+
+/* angle wrapped into (-pi, pi]; NaN if it is not finite. */
 static float wrap_pi(float angle)
 {
-    while (angle > PI_F) {
-        angle -= 2.0f * PI_F;
+    if (angle > -PI_F && angle <= PI_F) {
+        return angle; /* the usual case, without the division */
     }
-    while (angle <= -PI_F) {
-        angle += 2.0f * PI_F;
-    }
-    return angle;
+    const float wrapped = remainderf(angle, 2.0f * PI_F);
+    return wrapped <= -PI_F ? wrapped + 2.0f * PI_F : wrapped;
 }
 
 static float clamp(float value, float limit)
@@ -221,6 +330,9 @@ static float clamp(float value, float limit)
 /* psi: the measured yaw made continuous across the +-180 deg wrap. */
 static float unwrapped_yaw(float yaw)
 {
+    if (!finite(yaw)) {
+        return yaw;
+    }
     const float jump = yaw - yaw_previous;
     if (jump > PI_F) {
         yaw_turns -= 2.0f * PI_F;
@@ -237,28 +349,88 @@ static float quaternion_yaw(const quaternion_t *q)
     return atan2f(2.0f * (q->w * q->z + q->x * q->y), 1.0f - 2.0f * (q->y * q->y + q->z * q->z));
 }
 
-/* Zero output; the controller, its set points and the position controller start afresh. */
-static void reset_output(control_t *control, const state_t *state)
+static void tilt_limit_find(void)
+{
+    tilt_limit_id[0] = paramGetVarId("posCtlPid", "rLimit");
+    tilt_limit_id[1] = paramGetVarId("posCtlPid", "pLimit");
+}
+
+/* The position controller's tilt limit lowered to the NMPC's set-point limit (if above). */
+static void tilt_limit_lower(void)
+{
+    const float limit = NMPC_CF_SETPOINT_FRACTION * NMPC_MACRO(ANGLE_MAX) / DEG_TO_RAD;
+    for (int i = 0; i < 2; ++i) {
+        if (!PARAM_VARID_IS_VALID(tilt_limit_id[i])) {
+            continue;
+        }
+        const float value = paramGetFloat(tilt_limit_id[i]);
+        if (value > limit) {
+            if (!tilt_limit_lowered) {
+                tilt_limit_firmware[i] = value;
+            }
+            paramSetFloat(tilt_limit_id[i], limit);
+        } else if (!tilt_limit_lowered) {
+            tilt_limit_firmware[i] = value;
+        }
+    }
+    tilt_limit_lowered = true;
+}
+
+static void tilt_limit_restore(void)
+{
+    for (int i = 0; i < 2 && tilt_limit_lowered; ++i) {
+        if (PARAM_VARID_IS_VALID(tilt_limit_id[i])) {
+            paramSetFloat(tilt_limit_id[i], tilt_limit_firmware[i]);
+        }
+    }
+    tilt_limit_lowered = false;
+}
+
+/* The set points that integrate from the current attitude, the position controller afresh. */
+static void reset_integrated_setpoints(const state_t *state)
+{
+    angle_integrated[0] = state->attitude.roll * DEG_TO_RAD;
+    angle_integrated[1] = -state->attitude.pitch * DEG_TO_RAD;
+    positionControllerResetAllPID(state->position.x, state->position.y, state->position.z);
+    positionControllerResetAllfilters();
+}
+
+/* The NMPC starts afresh from the current state: zero torque until its first step is done. */
+static void restart(const state_t *state)
 {
     ticks_active = 0u;
     awaiting_result = false;
     fresh_start = true;
+    refusals_in_a_row = 0u;
     for (int i = 0; i < 3; ++i) {
         torque[i] = 0.0f;
     }
-    angle_integrated[0] = state->attitude.roll * DEG_TO_RAD;
-    angle_integrated[1] = -state->attitude.pitch * DEG_TO_RAD;
-    yaw_previous = wrap_pi(state->attitude.yaw * DEG_TO_RAD);
+    reset_integrated_setpoints(state);
+    const float yaw = wrap_pi(state->attitude.yaw * DEG_TO_RAD);
+    yaw_previous = finite(yaw) ? yaw : 0.0f;
     yaw_setpoint = yaw_previous;
     yaw_turns = 0.0f;
-    positionControllerResetAllPID(state->position.x, state->position.y, state->position.z);
-    positionControllerResetAllfilters();
-    log_active = 0u;
+}
+
+static void write_output(control_t *control, float thrust_si)
+{
     control->controlMode = controlModeForceTorque;
-    control->thrustSi = 0.0f;
-    control->torqueX = 0.0f;
-    control->torqueY = 0.0f;
-    control->torqueZ = 0.0f;
+    control->thrustSi = thrust_si;
+    control->torqueX = torque[0];
+    control->torqueY = torque[1];
+    control->torqueZ = torque[2];
+    log_thrust = thrust_si;
+    for (int i = 0; i < 3; ++i) {
+        log_torque[i] = torque[i];
+    }
+}
+
+/* Zero output; the controller, its set points and the position controller start afresh. */
+static void reset_output(control_t *control, const state_t *state)
+{
+    restart(state);
+    log_active = 0u;
+    write_output(control, 0.0f);
 }
 
 /* A roll (axis 0) or pitch (axis 1) set point, rad, right-handed (sign: -1 for the pitch). */
@@ -267,49 +439,110 @@ static float angle_setpoint(int axis, const setpoint_t *setpoint, bool position_
 {
     const stab_mode_t mode = axis == 0 ? setpoint->mode.roll : setpoint->mode.pitch;
     const real limit = NMPC_CF_SETPOINT_FRACTION * NMPC_MACRO(ANGLE_MAX);
+    float value;
     if (position_mode) {
-        angle_integrated[axis] = sign * position_deg * DEG_TO_RAD;
+        value = sign * position_deg * DEG_TO_RAD;
     } else if (mode == modeVelocity) {
-        angle_integrated[axis] += sign * rate_deg * DEG_TO_RAD * (float)NMPC_MACRO(SAMPLE_TIME);
+        value = angle_integrated[axis] + sign * rate_deg * DEG_TO_RAD *
+                                             (float)NMPC_MACRO(SAMPLE_TIME);
     } else {
-        angle_integrated[axis] = sign * angle_deg * DEG_TO_RAD;
+        value = sign * angle_deg * DEG_TO_RAD;
     }
-    angle_integrated[axis] = clamp(angle_integrated[axis], limit); /* a rate stops there */
-    return angle_integrated[axis];
+    value = clamp(value, limit); /* a rate stops there */
+    if (finite(value)) {
+        angle_integrated[axis] = value;
+    }
+    return value;
 }
 
-static void update_yaw_setpoint(const setpoint_t *setpoint)
+/* The yaw set point, rad; a non-finite command is passed on once, never integrated. */
+static float yaw_setpoint_update(const setpoint_t *setpoint)
 {
+    float value = yaw_setpoint;
     if (setpoint->mode.yaw == modeAbs) {
-        yaw_setpoint = setpoint->attitude.yaw * DEG_TO_RAD;
+        value = setpoint->attitude.yaw * DEG_TO_RAD;
     } else if (setpoint->mode.yaw == modeVelocity) {
-        yaw_setpoint += setpoint->attitudeRate.yaw * DEG_TO_RAD * (float)NMPC_MACRO(SAMPLE_TIME);
+        value += setpoint->attitudeRate.yaw * DEG_TO_RAD * (float)NMPC_MACRO(SAMPLE_TIME);
     } else if (setpoint->mode.quat == modeAbs) {
-        yaw_setpoint = quaternion_yaw(&setpoint->attitudeQuaternion);
+        value = quaternion_yaw(&setpoint->attitudeQuaternion);
     } /* else modeDisable: the heading is held */
-    yaw_setpoint = wrap_pi(yaw_setpoint);
+    value = wrap_pi(value);
+    if (finite(value)) {
+        yaw_setpoint = value;
+    }
+    return value;
+}
+
+/* One tick's attitude and gyro into the window. */
+static void measure(const state_t *state, const sensorData_t *sensors)
+{
+    float *m = window[window_next];
+    m[0] = state->attitude.roll * DEG_TO_RAD;
+    m[1] = -state->attitude.pitch * DEG_TO_RAD;
+    m[2] = wrap_pi(state->attitude.yaw * DEG_TO_RAD);
+    m[3] = sensors->gyro.x * DEG_TO_RAD;
+    m[4] = sensors->gyro.y * DEG_TO_RAD;
+    m[5] = sensors->gyro.z * DEG_TO_RAD;
+    window_next = (window_next + 1u) % period_ticks;
+    window_filled += window_filled < period_ticks ? 1u : 0u;
+}
+
+/* x_k from the window's mean (see "State, decimated"); psi as the latest tick's, unwrapped,
+ * plus the mean of the window's yaws relative to it. */
+static void decimated_state(real x[6])
+{
+    const uint32_t latest = (window_next + period_ticks - 1u) % period_ticks;
+    const float n = (float)window_filled;
+    const float lag = 0.5f * (n - 1.0f) / (float)RATE_MAIN_LOOP; /* s */
+    real eta[3] = {0.0f, 0.0f, 0.0f}, omega[3] = {0.0f, 0.0f, 0.0f};
+    for (uint32_t j = 0u; j < window_filled; ++j) {
+        eta[0] += window[j][0];
+        eta[1] += window[j][1];
+        eta[2] += wrap_pi(window[j][2] - window[latest][2]);
+        for (int i = 0; i < 3; ++i) {
+            omega[i] += window[j][3 + i];
+        }
+    }
+    const float psi_latest = unwrapped_yaw(window[latest][2]);
+    for (int i = 0; i < 3; ++i) {
+        eta[i] /= n;
+        omega[i] /= n;
+    }
+    eta[2] += psi_latest;
+    NMPC(eta_dot_from_body_rates)(eta, omega, x + 3); /* the mean rate: mid-window */
+    for (int i = 0; i < 3; ++i) {
+        x[i] = eta[i] + lag * x[3 + i];
+        omega[i] += lag * torque[i] / inertia[i];
+    }
+    NMPC(eta_dot_from_body_rates)(x, omega, x + 3);
+}
+
+static void refusal_limit_reached(void)
+{
+    if (pid_fallback) {
+        use_pid = 1u; /* the PID takes over at the next position tick */
+        log_hand_back = 1u;
+    } else {
+        motors_cut = true;
+        log_cut = 1u;
+    }
 }
 
 /* At a sample: take the task's result for the previous request, send this sample's. */
-static void run_sample(const setpoint_t *setpoint, const sensorData_t *sensors,
-                       const state_t *state, bool position_mode)
+static void run_sample(const setpoint_t *setpoint, bool position_mode)
 {
     nmpc_request next;
-    const real eta[3] = {state->attitude.roll * DEG_TO_RAD, -state->attitude.pitch * DEG_TO_RAD,
-                         unwrapped_yaw(wrap_pi(state->attitude.yaw * DEG_TO_RAD))};
-    const real omega[3] = {sensors->gyro.x * DEG_TO_RAD, sensors->gyro.y * DEG_TO_RAD,
-                           sensors->gyro.z * DEG_TO_RAD};
-    for (int i = 0; i < 3; ++i) {
-        next.x[i] = eta[i];
-    }
-    NMPC(eta_dot_from_body_rates)(eta, omega, next.x + 3);
+    decimated_state(next.x);
     next.eta_d[0] = angle_setpoint(0, setpoint, position_mode, setpoint->attitude.roll,
                                    attitude_position.roll, setpoint->attitudeRate.roll, 1.0f);
     next.eta_d[1] = angle_setpoint(1, setpoint, position_mode, setpoint->attitude.pitch,
                                    attitude_position.pitch, setpoint->attitudeRate.pitch, -1.0f);
-    update_yaw_setpoint(setpoint);
-    next.eta_d[2] = eta[2] + wrap_pi(yaw_setpoint - eta[2]);
+    const float yaw_d = yaw_setpoint_update(setpoint);
+    next.eta_d[2] = next.x[2] + wrap_pi(yaw_d - next.x[2]);
     next.fresh_start = fresh_start;
+    for (int i = 0; i < 3; ++i) {
+        log_setpoint[i] = next.eta_d[i];
+    }
 
     SHARED_LOCK();
     const nmpc_result done = result;
@@ -321,78 +554,176 @@ static void run_sample(const setpoint_t *setpoint, const sensorData_t *sensors,
     fresh_start = false;
 
     if (awaiting_result && done.sequence == next.sequence - 1u) {
-        if (done.status >= 0) { /* negative: the step refused its input (e.g. a NaN) */
-            for (int i = 0; i < 3; ++i) {
-                torque[i] = done.u[i];
-            }
+        for (int i = 0; i < 3; ++i) {
+            torque[i] = done.u[i]; /* zero for a refused step */
         }
+        if (done.status < 0) {
+            ++log_refused;
+            if (++refusals_in_a_row >= NMPC_CF_REFUSALS_TO_HAND_BACK) {
+                refusal_limit_reached();
+            }
+        } else {
+            refusals_in_a_row = 0u;
+        }
+        log_refusals = (uint8_t)(refusals_in_a_row < 255u ? refusals_in_a_row : 255u);
         log_status = (int8_t)done.status;
         log_qp_iterations = (uint16_t)done.info.qp_iterations;
+        log_work = (uint16_t)done.info.work;
         log_eps = (float)done.info.eps;
-        log_step_us = done.step_us;
+        log_step_cycles = done.cycles;
+        log_step_ticks = (uint16_t)(done.ticks < 65535u ? done.ticks : 65535u);
+#if NMPC_CF_DISTURBANCE
+        for (int i = 0; i < 3; ++i) {
+            log_disturbance[i] = (float)done.info.disturbance[i];
+        }
+#endif
     } else if (awaiting_result) {
         ++log_overruns;
     }
     awaiting_result = true;
 }
 
-void controllerOutOfTreeInit(void)
+/* The PID takes the craft at a position tick, started as from the ground (see "Hand-back"). */
+static void pid_take_over(control_t *control, const setpoint_t *setpoint,
+                          const sensorData_t *sensors, const state_t *state,
+                          const stabilizerStep_t stabilizerStep)
 {
-    const state_t level = {0};
-    control_t output;
-    controllerPidInit();
-    period_ticks = (uint32_t)((float)RATE_MAIN_LOOP * (float)NMPC_MACRO(SAMPLE_TIME) + 0.5f);
-    worker_start();
-    reset_output(&output, &level);
+    setpoint_t idle = *setpoint;
+    idle.mode.z = modeDisable;
+    idle.thrust = 0.0f;
+    tilt_limit_restore();
+    controllerPid(control, &idle, sensors, state, stabilizerStep);
+    pid_flying = true;
+    start_pending = true; /* for the NMPC's return */
+    log_active = 0u;
 }
 
-/* The controller's sample time must be a whole number of stabilizer ticks. */
+static void nmpc_fly(control_t *control, const setpoint_t *setpoint, const state_t *state,
+                     const stabilizerStep_t stabilizerStep)
+{
+    const bool position_mode = setpoint->mode.x != modeDisable && setpoint->mode.y != modeDisable;
+    const bool mode_changed = memcmp(&setpoint->mode, &mode_previous, sizeof mode_previous) != 0;
+    const bool starting = start_pending;
+    mode_previous = setpoint->mode;
+    if (starting) {
+        start_pending = false;
+        restart(state);
+    } else if (mode_changed) {
+        reset_integrated_setpoints(state); /* as controller_pid.c: no bump */
+        fresh_start = true;
+    }
+    /* Also at a start or a mode change, so that a position-mode thrust is never stale. */
+    if (RATE_DO_EXECUTE(POSITION_RATE, stabilizerStep) || starting || mode_changed) {
+        tilt_limit_lower();
+        positionController(&actuator_thrust, &attitude_position, setpoint, state);
+    }
+    const float thrust = setpoint->mode.z == modeDisable ? setpoint->thrust : actuator_thrust;
+    const bool idle = !supervisorIsArmed() || !(thrust >= NMPC_CF_IDLE_THRUST);
+    if (idle) {
+        motors_cut = false;
+        log_cut = 0u;
+    }
+    /* period_ticks is 0 only for a sample time the window cannot hold (the self-test fails). */
+    if (idle || motors_cut || period_ticks == 0u) {
+        reset_output(control, state);
+        return;
+    }
+    if (window_filled == period_ticks) { /* (after init, the first window fills first) */
+        if (ticks_active % period_ticks == 0u) {
+            run_sample(setpoint, position_mode);
+        }
+        ++ticks_active;
+    }
+    if (motors_cut) {
+        reset_output(control, state);
+        return;
+    }
+    log_active = 1u;
+    write_output(control, thrust / THRUST_FULL_SCALE * powerDistributionGetMaxThrust());
+}
+
+void controllerOutOfTreeInit(void)
+{
+    controllerPidInit();
+    period_ticks = (uint32_t)((float)RATE_MAIN_LOOP * (float)NMPC_MACRO(SAMPLE_TIME) + 0.5f);
+    if (period_ticks > NMPC_CF_WINDOW_MAX) {
+        period_ticks = 0u; /* the self-test fails; the output stays zero */
+    }
+    window_next = window_filled = 0u;
+    cycle_counter_start();
+    tilt_limit_find();
+    worker_start();
+    start_pending = true;
+    pid_flying = false;
+    motors_cut = false;
+    awaiting_result = false;
+    for (int i = 0; i < 3; ++i) {
+        torque[i] = 0.0f;
+    }
+    log_active = log_hand_back = log_cut = log_refusals = 0u;
+}
+
+/* The controller's sample time must be a whole number of stabilizer ticks, at most
+ * NMPC_CF_WINDOW_MAX. */
 bool controllerOutOfTreeTest(void)
 {
     const float period = (float)RATE_MAIN_LOOP * (float)NMPC_MACRO(SAMPLE_TIME);
-    return period_ticks >= 1u && fabsf(period - (float)period_ticks) < 1e-3f;
+    return period_ticks >= 1u && period_ticks <= NMPC_CF_WINDOW_MAX &&
+           fabsf(period - (float)period_ticks) < 1e-3f;
 }
 
 void controllerOutOfTree(control_t *control, const setpoint_t *setpoint,
                          const sensorData_t *sensors, const state_t *state,
                          const stabilizerStep_t stabilizerStep)
 {
-    if (use_pid) {
-        reset_output(control, state);
+    ++stabilizer_ticks;
+    if (period_ticks != 0u) {
+        measure(state, sensors);
+    }
+    if (use_pid && (pid_flying || RATE_DO_EXECUTE(POSITION_RATE, stabilizerStep))) {
+        if (!pid_flying) {
+            pid_take_over(control, setpoint, sensors, state, stabilizerStep);
+        }
         controllerPid(control, setpoint, sensors, state, stabilizerStep);
         return;
     }
-    const bool position_mode = setpoint->mode.x != modeDisable && setpoint->mode.y != modeDisable;
-    if (RATE_DO_EXECUTE(POSITION_RATE, stabilizerStep)) {
-        positionController(&actuator_thrust, &attitude_position, setpoint, state);
+    if (!use_pid && pid_flying) {
+        pid_flying = false; /* start_pending: the NMPC starts from the current state */
+        log_hand_back = 0u;
     }
-    const float thrust = setpoint->mode.z == modeDisable ? setpoint->thrust : actuator_thrust;
-    /* period_ticks is 0 only for a sample time below half a tick (the self-test fails). */
-    if (!supervisorIsArmed() || !(thrust > 0.0f) || period_ticks == 0u) {
-        reset_output(control, state);
-        return;
-    }
-    if (ticks_active % period_ticks == 0u) {
-        run_sample(setpoint, sensors, state, position_mode);
-    }
-    ++ticks_active;
-    log_active = 1u;
-    control->controlMode = controlModeForceTorque;
-    control->thrustSi = thrust / THRUST_FULL_SCALE * powerDistributionGetMaxThrust();
-    control->torqueX = torque[0];
-    control->torqueY = torque[1];
-    control->torqueZ = torque[2];
+    nmpc_fly(control, setpoint, state, stabilizerStep);
 }
 
+/* An applied-torque estimate, once the generated model carries one, goes here beside d_hat:
+ * from the step's info into the result, and logged as tauApp{X,Y,Z}. */
 LOG_GROUP_START(nmpc)
 LOG_ADD(LOG_INT8, status, &log_status)          /* <NAME>_STATUS_* of the last step */
 LOG_ADD(LOG_UINT16, qpIter, &log_qp_iterations) /* its active-set iterations */
-LOG_ADD(LOG_UINT32, stepUs, &log_step_us)       /* its duration, us */
+LOG_ADD(LOG_UINT16, work, &log_work)            /* its work units ([rti] max_work) */
+LOG_ADD(LOG_UINT32, stepCycles, &log_step_cycles) /* its duration, CPU cycles (DWT) */
+LOG_ADD(LOG_UINT16, stepTicks, &log_step_ticks) /* stabilizer ticks within it (pre-emptions) */
 LOG_ADD(LOG_FLOAT, eps, &log_eps)               /* its terminal set radius (33) */
 LOG_ADD(LOG_UINT32, overruns, &log_overruns)    /* steps not done by the next sample */
+LOG_ADD(LOG_UINT8, refusals, &log_refusals)     /* refused steps in a row */
+LOG_ADD(LOG_UINT32, refused, &log_refused)      /* refused steps in all */
+LOG_ADD(LOG_UINT8, handBack, &log_hand_back)    /* 1: refusals handed the craft to the PID */
+LOG_ADD(LOG_UINT8, cut, &log_cut)               /* 1: refusals cut the motors */
 LOG_ADD(LOG_UINT8, active, &log_active)         /* 1 while the NMPC drives the motors */
+LOG_ADD(LOG_FLOAT, tauX, &log_torque[0])        /* the torque applied, N m */
+LOG_ADD(LOG_FLOAT, tauY, &log_torque[1])
+LOG_ADD(LOG_FLOAT, tauZ, &log_torque[2])
+LOG_ADD(LOG_FLOAT, phiD, &log_setpoint[0])      /* the set point sent, rad (right-handed) */
+LOG_ADD(LOG_FLOAT, thetaD, &log_setpoint[1])
+LOG_ADD(LOG_FLOAT, psiD, &log_setpoint[2])
+LOG_ADD(LOG_FLOAT, thrust, &log_thrust)         /* thrustSi, N */
+#if NMPC_CF_DISTURBANCE
+LOG_ADD(LOG_FLOAT, dHatX, &log_disturbance[0])  /* the disturbance estimate d_hat, N m */
+LOG_ADD(LOG_FLOAT, dHatY, &log_disturbance[1])
+LOG_ADD(LOG_FLOAT, dHatZ, &log_disturbance[2])
+#endif
 LOG_GROUP_STOP(nmpc)
 
 PARAM_GROUP_START(nmpc)
-PARAM_ADD(PARAM_UINT8, usePid, &use_pid) /* 1: the firmware's PID controller flies instead */
+PARAM_ADD(PARAM_UINT8, usePid, &use_pid)           /* 1: the firmware's PID flies instead */
+PARAM_ADD(PARAM_UINT8, pidFallback, &pid_fallback) /* refusals: 1 hand to the PID, 0 cut */
 PARAM_GROUP_STOP(nmpc)

@@ -3,7 +3,8 @@
  * uses, for building the adapter without the firmware (NMPC_CF_STUBS: the CI test and the
  * QEMU measurement). Written from the firmware's headers (bitcraze/crazyflie-firmware at
  * 2a18fc2: stabilizer_types.h, imu_types.h, controller.h, controller_pid.h,
- * position_controller.h, power_distribution.h, supervisor.h, usec_time.h, log.h, param.h).
+ * position_controller.h, power_distribution.h, supervisor.h, log.h, param.h, param_logic.h,
+ * platform_defaults_cf2.h).
  *
  * The structs keep every field up to the last one the adapter touches, in the firmware's
  * order, so that a test fills them as the firmware does; the static asserts below pin the
@@ -21,8 +22,10 @@
 /* ---- stabilizer_types.h ------------------------------------------------------------------ */
 
 #define RATE_1000_HZ 1000
+#define RATE_500_HZ 500
 #define RATE_100_HZ 100
 #define RATE_MAIN_LOOP RATE_1000_HZ
+#define ATTITUDE_RATE RATE_500_HZ
 #define POSITION_RATE RATE_100_HZ
 #define RATE_DO_EXECUTE(RATE_HZ, TICK) ((TICK % (RATE_MAIN_LOOP / RATE_HZ)) == 0)
 
@@ -193,6 +196,21 @@ _Static_assert(offsetof(control_t, torqueZ) == 12, "control_t layout");
 _Static_assert(offsetof(control_t, controlMode) == 16, "control_t layout");
 _Static_assert(sizeof(control_t) == 20, "control_t layout");
 
+/* ---- platform_defaults_cf2.h: the vehicle (CONFIG_CRAZYFLIE_21_PLUS, the default; a build
+ * may define others, as the thrust upgrade kit's: 0.0325 kg, 0.18 N, 0.0051648627905205285 m) */
+#ifndef ARM_LENGTH
+#define ARM_LENGTH 0.046f /* m */
+#endif
+#ifndef CF_MASS
+#define CF_MASS 0.029f /* kg */
+#endif
+#ifndef THRUST_MAX
+#define THRUST_MAX 0.12f /* N per motor */
+#endif
+#ifndef THRUST2TORQUE
+#define THRUST2TORQUE 0.0069928948992470565f /* m */
+#endif
+
 /* ---- controller.h: the out-of-tree controller (CONFIG_CONTROLLER_OOT) --------------------- */
 void controllerOutOfTreeInit(void);
 bool controllerOutOfTreeTest(void);
@@ -210,21 +228,39 @@ void positionController(float *thrust, attitude_t *attitude, const setpoint_t *s
                         const state_t *state);
 float powerDistributionGetMaxThrust(void); /* power_distribution.h: N, all motors */
 bool supervisorIsArmed(void); /* supervisor.h */
-uint64_t usecTimestamp(void); /* usec_time.h */
 
-/* ---- log.h, param.h: no telemetry without the firmware ------------------------------------ */
+/* param_logic.h: a parameter by its group and name (here only posCtlPid.rLimit, pLimit). */
+typedef struct paramVarId_s {
+    uint16_t id;
+    uint16_t index;
+} paramVarId_t;
+#define PARAM_VARID_IS_VALID(varId) (varId.id != 0xffffu)
+paramVarId_t paramGetVarId(const char *group, const char *name);
+float paramGetFloat(paramVarId_t varid);
+void paramSetFloat(paramVarId_t varid, float valuef);
+
+/* The cycle counter of a stub build (the firmware's is the DWT's, read in the adapter). */
+uint32_t cycleCounterRead(void);
+
+/* ---- log.h, param.h: each group a table that a test reads ---------------------------------- */
 #define LOG_UINT8 1
 #define LOG_UINT16 2
 #define LOG_UINT32 3
 #define LOG_INT8 4
 #define LOG_FLOAT 7
-#define PARAM_UINT8 0
-#define LOG_GROUP_START(NAME)
-#define LOG_ADD(TYPE, NAME, ADDRESS)
-#define LOG_GROUP_STOP(NAME)
-#define PARAM_GROUP_START(NAME)
-#define PARAM_ADD(TYPE, NAME, ADDRESS)
-#define PARAM_GROUP_STOP(NAME)
+#define PARAM_UINT8 0x08
+typedef struct {
+    const char *name; /* NULL ends a table */
+    int type; /* LOG_* or PARAM_* */
+    void *address;
+} cf_stub_variable;
+#define LOG_GROUP_START(NAME) cf_stub_variable cf_stub_log_##NAME[] = {
+#define LOG_ADD(TYPE, NAME, ADDRESS) {#NAME, TYPE, (void *)(ADDRESS)},
+#define LOG_GROUP_STOP(NAME) {NULL, 0, NULL}};
+#define PARAM_GROUP_START(NAME) cf_stub_variable cf_stub_param_##NAME[] = {
+#define PARAM_ADD(TYPE, NAME, ADDRESS) {#NAME, TYPE, (void *)(ADDRESS)},
+#define PARAM_GROUP_STOP(NAME) {NULL, 0, NULL}};
+extern cf_stub_variable cf_stub_log_nmpc[], cf_stub_param_nmpc[]; /* the adapter's groups */
 
 /* The NMPC task's body: in a stub build nothing runs it but the caller, who calls it where the
  * firmware's task would run (after a stabilizer tick). Returns true if it ran a step. */
