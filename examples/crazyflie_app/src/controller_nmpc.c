@@ -307,7 +307,7 @@ static float log_disturbance[3];
 static uint8_t use_pid;
 static uint8_t pid_fallback = 1u;
 
-static bool finite(float value)
+static bool is_finite(float value)
 {
     return value - value == 0.0f; /* false for NaN and +-inf */
 }
@@ -330,7 +330,7 @@ static float clamp(float value, float limit)
 /* psi: the measured yaw made continuous across the +-180 deg wrap. */
 static float unwrapped_yaw(float yaw)
 {
-    if (!finite(yaw)) {
+    if (!is_finite(yaw)) {
         return yaw;
     }
     const float jump = yaw - yaw_previous;
@@ -407,7 +407,7 @@ static void restart(const state_t *state)
     }
     reset_integrated_setpoints(state);
     const float yaw = wrap_pi(state->attitude.yaw * DEG_TO_RAD);
-    yaw_previous = finite(yaw) ? yaw : 0.0f;
+    yaw_previous = is_finite(yaw) ? yaw : 0.0f;
     yaw_setpoint = yaw_previous;
     yaw_turns = 0.0f;
 }
@@ -449,7 +449,7 @@ static float angle_setpoint(int axis, const setpoint_t *setpoint, bool position_
         value = sign * angle_deg * DEG_TO_RAD;
     }
     value = clamp(value, limit); /* a rate stops there */
-    if (finite(value)) {
+    if (is_finite(value)) {
         angle_integrated[axis] = value;
     }
     return value;
@@ -467,7 +467,7 @@ static float yaw_setpoint_update(const setpoint_t *setpoint)
         value = quaternion_yaw(&setpoint->attitudeQuaternion);
     } /* else modeDisable: the heading is held */
     value = wrap_pi(value);
-    if (finite(value)) {
+    if (is_finite(value)) {
         yaw_setpoint = value;
     }
     return value;
