@@ -503,7 +503,8 @@ def test_hand_back_to_the_pid_and_back_in_flight(adapter):
 def test_refusals_zero_torque_then_hand_back_or_cut(adapter):
     """NaN and out-of-range set points. An out-of-range roll (90 deg) is held at the limit
     (18 deg), a huge yaw (1e30 deg) wrapped: neither is refused. A NaN roll for one sample:
-    that step is refused, its zero torque applied, then the NMPC flies on. NaN for K = 3
+    that step is refused, its zero torque applied, then the NMPC flies on (an infinite roll,
+    a NaN roll rate alike; the rate is not integrated). NaN for K = 3
     samples (the default build option): the PID takes over (nmpc.usePid set, handBack); with
     nmpc.pidFallback = 0 the motors are cut instead until the thrust is idle."""
     config, _, lib = adapter
@@ -542,6 +543,24 @@ def test_refusals_zero_torque_then_hand_back_or_cut(adapter):
     assert loop.log("status", "int8_t") >= 0 and loop.log("refusals", "uint8_t") == 0
     assert loop.log("refused", "uint32_t") == refused + 1
     assert np.all(np.abs(np.degrees(loop.s[:3])) < 1.0)
+
+    # An infinite roll is refused too (not held at the limit); a NaN rate in rate mode is
+    # refused and not integrated: the set point goes on from where it was.
+    for mode, field, value in ((lib.modeAbs, "attitude", float("inf")),
+                               (lib.modeVelocity, "attitudeRate", float("nan"))):
+        loop.setpoint.mode.roll = mode
+        loop.setpoint.attitudeRate.roll = 0.0
+        fly(loop, 3 * period)
+        before = loop.log("phiD")
+        setattr(getattr(loop.setpoint, field), "roll", value)
+        fly(loop, period)
+        setattr(getattr(loop.setpoint, field), "roll", 0.0)
+        fly(loop, period)
+        assert loop.log("status", "int8_t") == -3 and loop.torque() == (0.0, 0.0, 0.0)
+        fly(loop, period)
+        assert loop.log("status", "int8_t") >= 0 and loop.log("phiD") == before
+    loop.setpoint.mode.roll = lib.modeAbs
+    fly(loop, 10 * period)
 
     # K = 3 NaN samples in a row: their results at the 2nd, 3rd and 4th sample; hand-back.
     loop.setpoint.attitude.roll = float("nan")

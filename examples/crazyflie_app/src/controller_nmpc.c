@@ -307,11 +307,6 @@ static float log_disturbance[3];
 static uint8_t use_pid;
 static uint8_t pid_fallback = 1u;
 
-static bool is_finite(float value)
-{
-    return value - value == 0.0f; /* false for NaN and +-inf */
-}
-
 /* angle wrapped into (-pi, pi]; NaN if it is not finite. */
 static float wrap_pi(float angle)
 {
@@ -330,7 +325,7 @@ static float clamp(float value, float limit)
 /* psi: the measured yaw made continuous across the +-180 deg wrap. */
 static float unwrapped_yaw(float yaw)
 {
-    if (!is_finite(yaw)) {
+    if (!isfinite(yaw)) {
         return yaw;
     }
     const float jump = yaw - yaw_previous;
@@ -407,7 +402,7 @@ static void restart(const state_t *state)
     }
     reset_integrated_setpoints(state);
     const float yaw = wrap_pi(state->attitude.yaw * DEG_TO_RAD);
-    yaw_previous = is_finite(yaw) ? yaw : 0.0f;
+    yaw_previous = isfinite(yaw) ? yaw : 0.0f;
     yaw_setpoint = yaw_previous;
     yaw_turns = 0.0f;
 }
@@ -448,8 +443,8 @@ static float angle_setpoint(int axis, const setpoint_t *setpoint, bool position_
     } else {
         value = sign * angle_deg * DEG_TO_RAD;
     }
-    value = clamp(value, limit); /* a rate stops there */
-    if (is_finite(value)) {
+    if (isfinite(value)) { /* else refused by the step, and not integrated */
+        value = clamp(value, limit); /* a rate stops there */
         angle_integrated[axis] = value;
     }
     return value;
@@ -467,7 +462,7 @@ static float yaw_setpoint_update(const setpoint_t *setpoint)
         value = quaternion_yaw(&setpoint->attitudeQuaternion);
     } /* else modeDisable: the heading is held */
     value = wrap_pi(value);
-    if (is_finite(value)) {
+    if (isfinite(value)) {
         yaw_setpoint = value;
     }
     return value;
