@@ -3,11 +3,12 @@
  * controller (CONFIG_CONTROLLER_OOT).
  *
  * Pipeline. The stabilizer calls controllerOutOfTree at 1 kHz. Every controller sample
- * (NMPC_MACRO(SAMPLE_TIME): period_ticks ticks, counted from the start) it hands the state x_k and set point to
- * the NMPC task and applies the torque the task computed from x_{k-1}; the step thus never
- * runs inside the 1 kHz loop. Each torque takes effect one sample after its measurement, which
- * the controller models: it must be generated with input_delay_steps = 1 (checked below). A
- * step that is not done by the next sample (an overrun, logged) leaves the previous torque.
+ * (NMPC_MACRO(SAMPLE_TIME): period_ticks ticks, counted from the start) it hands the state
+ * x_k and set point to the NMPC task and applies the torque the task computed from x_{k-1};
+ * the step thus never runs inside the 1 kHz loop. Each torque takes effect one sample after
+ * its measurement, which the controller models: it must be generated with
+ * input_delay_steps = 1 (checked below). A step that is not done by the next sample (an
+ * overrun, logged) leaves the previous torque. The task's cycles: the DWT cycle counter.
  *
  * State, decimated. x_k is made of the mean of the 1 kHz attitude and gyro over the sample's
  * ticks, not of one tick's: the mean (a 10-tap boxcar) has nulls at 100, 200, ... Hz, so
@@ -53,8 +54,8 @@
  *              Held within NMPC_CF_SETPOINT_FRACTION of the controller's angle limit (the
  *              problem needs |phi_d|, |theta_d| < angle_max). In position mode that limit is
  *              also the position controller's own (posCtlPid.rLimit, pLimit, lowered to it
- *              while the NMPC flies, put back for the PID): one tilt limit, inside the
- *              position controller, whose integrators then see the tilt they get.
+ *              while the NMPC is the controller, put back for the PID): one tilt limit,
+ *              inside the position controller, whose integrators then see the tilt they get.
  *   yaw        modeAbs: setpoint->attitude.yaw; modeVelocity: its rate integrated; modeDisable:
  *              the yaw of attitudeQuaternion if mode.quat is modeAbs, else the heading held.
  *              Reached the short way.
