@@ -516,7 +516,14 @@ static void decimated_state(real x[6])
 static void refusal_limit_reached(void)
 {
     if (pid_fallback) {
-        use_pid = 1u; /* the PID takes over at the next position tick */
+        /* nmpc.usePid = 1 through the parameter system, which tells the client; the PID
+         * takes over at the next position tick. */
+        const paramVarId_t id = paramGetVarId("nmpc", "usePid");
+        if (PARAM_VARID_IS_VALID(id)) {
+            paramSetInt(id, 1);
+        } else {
+            use_pid = 1u;
+        }
         log_hand_back = 1u;
     } else {
         motors_cut = true;

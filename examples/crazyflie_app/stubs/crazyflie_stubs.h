@@ -229,7 +229,8 @@ void positionController(float *thrust, attitude_t *attitude, const setpoint_t *s
 float powerDistributionGetMaxThrust(void); /* power_distribution.h: N, all motors */
 bool supervisorIsArmed(void); /* supervisor.h */
 
-/* param_logic.h: a parameter by its group and name (here only posCtlPid.rLimit, pLimit). */
+/* param_logic.h: a parameter by its group and name (here posCtlPid.rLimit, pLimit and the
+ * adapter's own group nmpc). */
 typedef struct paramVarId_s {
     uint16_t id;
     uint16_t index;
@@ -238,6 +239,7 @@ typedef struct paramVarId_s {
 paramVarId_t paramGetVarId(const char *group, const char *name);
 float paramGetFloat(paramVarId_t varid);
 void paramSetFloat(paramVarId_t varid, float valuef);
+void paramSetInt(paramVarId_t varid, int valuei);
 
 /* The cycle counter of a stub build (the firmware's is the DWT's, read in the adapter). */
 uint32_t cycleCounterRead(void);

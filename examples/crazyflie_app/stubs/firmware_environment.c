@@ -29,8 +29,10 @@ bool supervisorIsArmed(void) { return armed; }
 float powerDistributionGetMaxThrust(void) { return max_thrust; }
 uint32_t cycleCounterRead(void) { return cycles; }
 
-/* ---- parameters: the position controller's tilt limits ------------------------------------ */
+/* ---- parameters: the position controller's tilt limits (ids 0, 1), the adapter's group nmpc
+ * (ids from NMPC_PARAM_FIRST, in its table's order) ------------------------------------------ */
 
+#define NMPC_PARAM_FIRST 16u
 static float tilt_limits[2] = {20.0f, 20.0f}; /* posCtlPid.rLimit, pLimit: PID_VEL_*_MAX */
 
 paramVarId_t paramGetVarId(const char *group, const char *name)
@@ -40,6 +42,12 @@ paramVarId_t paramGetVarId(const char *group, const char *name)
         id.id = 0u;
     } else if (strcmp(group, "posCtlPid") == 0 && strcmp(name, "pLimit") == 0) {
         id.id = 1u;
+    } else if (strcmp(group, "nmpc") == 0) {
+        for (uint16_t i = 0u; cf_stub_param_nmpc[i].name != NULL; ++i) {
+            if (strcmp(cf_stub_param_nmpc[i].name, name) == 0) {
+                id.id = (uint16_t)(NMPC_PARAM_FIRST + i);
+            }
+        }
     }
     return id;
 }
@@ -48,6 +56,12 @@ void paramSetFloat(paramVarId_t varid, float valuef)
 {
     if (varid.id < 2u) {
         tilt_limits[varid.id] = valuef;
+    }
+}
+void paramSetInt(paramVarId_t varid, int valuei) /* the nmpc group's uint8 parameters */
+{
+    if (varid.id >= NMPC_PARAM_FIRST && varid.id != 0xffffu) {
+        *(uint8_t *)cf_stub_param_nmpc[varid.id - NMPC_PARAM_FIRST].address = (uint8_t)valuei;
     }
 }
 void environmentSetTiltLimits(float roll, float pitch)
