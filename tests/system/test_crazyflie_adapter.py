@@ -589,6 +589,23 @@ def test_refusals_zero_torque_then_hand_back_or_cut(adapter):
     assert loop.log("status", "int8_t") >= 0
 
 
+def test_refusals_to_hand_back_is_a_build_option(tmp_path):
+    """NMPC_CF_REFUSALS_TO_HAND_BACK = 1: the first refused step hands the craft to the PID."""
+    built = build_adapter(CRAZYFLIE_TOML, tmp_path, ["-DNMPC_CF_REFUSALS_TO_HAND_BACK=1"])
+    config, _, lib = built
+    period = round(config.controller.sample_time / TICK)
+    fresh_firmware(built)
+    loop = FirmwareLoop(built)
+    loop.command([0.0, 0.0, 0.0])
+    loop.boot()
+    fly(loop, 20 * period)
+    loop.setpoint.attitude.roll = float("nan")
+    fly(loop, 2 * period)  # sent at the first sample, its result at the second
+    assert loop.log("refusals", "uint8_t") == 1 and loop.log("handBack", "uint8_t") == 1
+    fly(loop, period)
+    assert loop.control.controlMode == lib.controlModeLegacy
+
+
 def test_idle_threshold(adapter):
     """Below the firmware's idle thrust (1000 of 65535, controller_lee.c) the output is zero,
     torques included; from it on the NMPC flies."""
