@@ -4,6 +4,7 @@ here (the figures change with the machine; scripts/figures.py measures them)."""
 import importlib.util
 import re
 import shlex
+import sys
 
 import pytest
 
@@ -13,6 +14,7 @@ from helpers.paths import REPO
 
 SPEC = importlib.util.spec_from_file_location("figures", REPO / "scripts" / "figures.py")
 FIGURES = importlib.util.module_from_spec(SPEC)
+sys.modules[SPEC.name] = FIGURES  # its dataclasses look their module up
 SPEC.loader.exec_module(FIGURES)
 
 
