@@ -162,6 +162,37 @@ class Disturbance:
 
 
 @dataclass(frozen=True)
+class Actuator:
+    """Optional [actuator] table: the first-order lag from the commanded to the applied body
+    torque, tau_dot = (u - tau) / T, per axis (problem/model.py puts tau in the prediction
+    state)."""
+
+    time_constant: tuple[float, float, float]  # s, T per axis (roll, pitch, yaw), > 0
+
+
+# A motor slower than this is not an attitude actuator: a clear error instead of a design
+# whose terminal set the certificates would reject with less telling numbers.
+ACTUATOR_TIME_CONSTANT_MAX = 10.0  # s
+
+
+def _read_actuator(table: "_Table") -> Actuator:
+    key = table.key("time_constant")
+    raw = table.get("time_constant")
+    if isinstance(raw, list):
+        values = _vector(key, raw, 3, table.source)
+        keys = [f"{key}[{i}]" for i in range(3)]
+    else:
+        values = (_number(key, raw, table.source),) * 3
+        keys = [key] * 3
+    for element_key, v in zip(keys, values):
+        _check(v > 0, element_key, v, "must be > 0 (s)", table.source)
+        _check(v <= ACTUATOR_TIME_CONSTANT_MAX, element_key, v,
+               f"must be <= {ACTUATOR_TIME_CONSTANT_MAX:g} s", table.source)
+    table.reject_unknown()
+    return Actuator(tuple(values))
+
+
+@dataclass(frozen=True)
 class Config:
     name: str
     vehicle: Vehicle
@@ -171,6 +202,7 @@ class Config:
     ipopt: IpoptSettings = field(default_factory=IpoptSettings)
     source: str | None = None
     disturbance: Disturbance | None = None  # None: no [disturbance] table, the nominal design
+    actuator: Actuator | None = None  # None: no [actuator] table, the torque acts at once
 
     def with_changes(self, **controller_changes: Any) -> "Config":
         """A copy with some [controller] values changed (validated like a file)."""
@@ -312,8 +344,10 @@ def parse_config(data: dict, source: str | None = None) -> Config:
     if "disturbance" in data:
         disturbance = top.table("disturbance").read(Disturbance)
         _validate_disturbance(disturbance, constraints, controller, source)
+    actuator = _read_actuator(top.table("actuator")) if "actuator" in data else None
     top.reject_unknown()
-    return Config(name, vehicle, constraints, controller, rti, ipopt, source, disturbance)
+    return Config(name, vehicle, constraints, controller, rti, ipopt, source, disturbance,
+                  actuator)
 
 
 def load_config(path: str | Path) -> Config:
