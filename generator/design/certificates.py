@@ -68,14 +68,21 @@ class TerminalSetSample:
     x: np.ndarray  # n x 6 states
     error: np.ndarray  # n x 6, x - x_e
     on_boundary: np.ndarray  # n, bool
+    # with the lag: n x 9 x 9, D(eta_d) of each point (Design.terminal_map); None: D = I
+    maps: np.ndarray | None = None
+
+    def terminal(self, vectors: np.ndarray) -> np.ndarray:
+        """D(eta_d) v for each row v of an n x nx array: the coordinates in which X_f and V
+        are the ellipsoid S and the weight P (v itself without the lag)."""
+        return vectors if self.maps is None else np.einsum("nij,nj->ni", self.maps, vectors)
 
     def __len__(self) -> int:
         return len(self.eps)
 
     @property
     def x_e(self) -> np.ndarray:
-        """n x 6 equilibria [eta_d, 0] (10)."""
-        return np.column_stack([self.eta_d, np.zeros((len(self), 3))])
+        """n x 6 equilibria [eta_d, 0] (10) (n x 9, [eta_d, 0, 0], with the lag)."""
+        return np.column_stack([self.eta_d, np.zeros((len(self), self.x.shape[1] - 3))])
 
 
 @dataclass(frozen=True)
@@ -187,7 +194,7 @@ def c1_bound(d: Design, rate_max: float) -> Certificate:
     angle_extent = math.sqrt(max(S_inv[0, 0], S_inv[1, 1]))
     # eps <= room for every set point, with equality as the set point nears the limit.
     angle_margin = 1.0 - angle_extent
-    rate_extent = math.sqrt(_largest_eigenvalue(S_inv[3:, 3:]))
+    rate_extent = math.sqrt(_largest_eigenvalue(S_inv[3:6, 3:6]))
     rate_gain = math.sqrt(1.0 + math.sin(d.angle_max) ** 2)
     rate_margin = 1.0 - rate_gain * _largest_terminal_radius(d) * rate_extent / rate_max
     return _certificate("C1_bound", min(angle_margin, rate_margin),
@@ -226,6 +233,49 @@ def c4_lyapunov(d: Design) -> Certificate:
     margin = _definiteness(P) if residual <= ROUNDOFF else -residual
     return _certificate("C4_lyapunov", margin,
                         "C4: (16) with the continuous P, Lyapunov identity (37)-(41)")
+
+
+def lag_invariance_lmi(d: Design) -> Certificate:
+    """C3 with the lag (lag_terminal.py): A_c' S + S A_c <= 0 for the closed loop of the
+    backstepping law linearized at the level set point. Margin: -(largest eigenvalue of
+    S^-1/2 (A_c' S + S A_c) S^-1/2), the slowest decay rate of (x - x_e)' S (x - x_e)
+    relative to itself (1/s), in which the huge torque scale of S does not hide a zero."""
+    root = np.linalg.cholesky(np.linalg.inv(d.S))
+    lmi = root.T @ (d.A_K.T @ d.S + d.S @ d.A_K) @ root
+    return _certificate("C3_invariance_lmi", -_largest_eigenvalue(lmi),
+                        "C3: A_c' S + S A_c <= 0, X_f invariant under the backstepping law "
+                        "(linearization, docs/method.md §12.2)", strict=True)
+
+
+def lag_c2_bound(d: Design, torque_max) -> Certificate:
+    """C2 with the lag, on the linearization: the law's command K_u (x - x_e) and the applied
+    torque tau within the torque box on X_f at the largest eps of any set point. Margin:
+    min_i 1 - eps sqrt(max(K_u,i S^-1 K_u,i', (S^-1)_tau_i)) / u_max,i (by construction at
+    least 1 - LAG_TORQUE_SHARE; the nonlinear command: C2_sampled)."""
+    S_inv = np.linalg.inv(d.S)
+    K_u = d.lag.K_u
+    command = np.sqrt(np.einsum("ij,jk,ik->i", K_u, S_inv, K_u))
+    applied = np.sqrt(np.diag(S_inv)[6:])
+    usage = _largest_terminal_radius(d) * np.maximum(command, applied) / np.asarray(
+        torque_max, dtype=float)
+    return _certificate("C2_bound", 1.0 - np.max(usage),
+                        "C2: the backstepping law's command and the applied torque within "
+                        "the torque limits on X_f (linearization)")
+
+
+def lag_c4_lyapunov(d: Design) -> Certificate:
+    """C4 with the lag, on the linearization: A_c' P + P A_c + Q + R* = -LAG_COST_INFLATION
+    (Q + R*) <= 0 with the continuous P of lag_terminal.py, P > 0. Margin: lambda_min(P) /
+    lambda_max(P) when the residual is within ROUNDOFF of (or below) zero, else minus the
+    relative residual."""
+    P = d.P_continuous
+    weight = d.Q + d.R_star
+    residual = (_largest_eigenvalue(d.A_K.T @ P + P @ d.A_K + weight)
+                / _largest_eigenvalue(weight))
+    margin = _definiteness(P) if residual <= ROUNDOFF else -residual
+    return _certificate("C4_lyapunov", margin,
+                        "C4: (16) with the continuous P on the linearized lag loop "
+                        "(docs/method.md §12.2)")
 
 
 def reduced_terminal_set(d: Design) -> Certificate:
@@ -269,14 +319,20 @@ def sample_terminal_set(d: Design, count: int = SAMPLES, seed: int = SEED) -> Te
                              rng.uniform(-math.pi, math.pi, count)])
     eps = np.array([d.eps(e) for e in eta_d])
     # Uniform directions z on the unit sphere; e = L^-T z with S = L L' has e' S e = 1.
-    z = rng.standard_normal((count, 6))
+    n = d.S.shape[0]  # 6, or 9 with the lag
+    z = rng.standard_normal((count, n))
     z /= np.linalg.norm(z, axis=1, keepdims=True)
     on_boundary = np.arange(count) < count // 2
-    radius = np.where(on_boundary, 1.0, rng.uniform(0.0, 1.0, count) ** (1.0 / 6.0))
+    radius = np.where(on_boundary, 1.0, rng.uniform(0.0, 1.0, count) ** (1.0 / n))
     chol = np.linalg.cholesky(d.S)
     error = np.linalg.solve(chol.T, z.T).T * (eps * radius)[:, None]
-    x_e = np.column_stack([eta_d, np.zeros((count, 3))])
-    return TerminalSetSample(eta_d, eps, x_e + error, error, on_boundary)
+    x_e = np.column_stack([eta_d, np.zeros((count, n - 3))])
+    if d.lag is None:
+        return TerminalSetSample(eta_d, eps, x_e + error, error, on_boundary)
+    # With the lag the ellipsoid is in y = D (x - x_e): x - x_e = D^-1 y.
+    maps = np.array([d.terminal_map(e) for e in eta_d])
+    error = np.linalg.solve(maps, error[:, :, None])[:, :, 0]
+    return TerminalSetSample(eta_d, eps, x_e + error, error, on_boundary, maps)
 
 
 @dataclass(frozen=True)
@@ -325,10 +381,20 @@ def c2_sampled(ev: _Evaluation, torque_max) -> Certificate:
                         "C2: u_CTC(x) within the torque limits (5) at sampled X_f points")
 
 
+def applied_torque_sampled(sample: TerminalSetSample, torque_max) -> Certificate:
+    """With the lag: the applied torque tau (the state's last three) within the torque limits
+    at the sampled X_f points. Margin: 1 - max_i |tau_i| / u_max,i, worst point."""
+    usage = np.abs(sample.x[:, 6:]) / np.asarray(torque_max, dtype=float)
+    return _certificate("C2_applied_sampled", 1.0 - np.max(usage),
+                        "C2: the applied torque tau within the torque limits at sampled X_f "
+                        "points")
+
+
 def c3_sampled(d: Design, sample: TerminalSetSample, ev: _Evaluation) -> Certificate:
     """C3 on the nonlinear model (9) under u_CTC: d/dt (e' S e) = 2 e' S f(x, u) <= 0.
     Margin: -max of it / ||e||^2 (1/s), worst point."""
-    rate = 2.0 * np.einsum("ij,jk,ik->i", sample.error, d.S, ev.x_dot)
+    rate = 2.0 * np.einsum("ij,jk,ik->i", sample.terminal(sample.error), d.S,
+                           sample.terminal(ev.x_dot))
     margin = -np.max(rate / np.sum(sample.error**2, axis=1))
     return _certificate("C3_sampled", margin,
                         "C3: d/dt (x-x_e)'S(x-x_e) <= 0 at sampled X_f points, model (9)")
@@ -339,7 +405,8 @@ def c4_sampled(d: Design, sample: TerminalSetSample, ev: _Evaluation) -> Certifi
     d/dt ||e||_P^2 + ||e||_Q^2 + ||u||_R^2 <= 0. Margin: -max of it / ||e||^2 (1/s), worst
     point; negative lambda_min(P) / lambda_max(P) if P is not positive definite."""
     e = sample.error
-    lhs = (2.0 * np.einsum("ij,jk,ik->i", e, d.P_continuous, ev.x_dot)
+    lhs = (2.0 * np.einsum("ij,jk,ik->i", sample.terminal(e), d.P_continuous,
+                           sample.terminal(ev.x_dot))
            + _quadratic(e, d.Q) + _quadratic(ev.u, d.R))
     return _certificate("C4_sampled", _decrease_margin(d.P_continuous, lhs, e),
                         "C4: (16) with the continuous P at sampled X_f points, model (9)")
@@ -351,7 +418,7 @@ def c4_sampled(d: Design, sample: TerminalSetSample, ev: _Evaluation) -> Certifi
 
 def sampled_invariance(d: Design, sample: TerminalSetSample, ev: _Evaluation) -> Certificate:
     """One held sample keeps x+ in X_f. Margin: 1 - max (x+ - x_e)' S (x+ - x_e) / eps^2."""
-    e_next = ev.x_next - sample.x_e
+    e_next = sample.terminal(ev.x_next - sample.x_e)
     ratio = _quadratic(e_next, d.S) / sample.eps**2
     return _certificate("sampled_invariance", 1.0 - np.max(ratio),
                         "x+ = RK4(x, u_CTC(x)) stays in X_f over one held sample")
@@ -365,9 +432,9 @@ def sampled_decrease(d: Design, sample: TerminalSetSample, ev: _Evaluation,
     worst point; negative lambda_min(P) / lambda_max(P) if P is not positive definite."""
     P = d.terminal_weight_scale * d.unscaled_P(weight)
     e = sample.error
-    e_next = ev.x_next - sample.x_e
+    e_next = sample.terminal(ev.x_next - sample.x_e)
     stage = _quadratic(e, d.Q) + _quadratic(ev.u, d.R)
-    lhs = _quadratic(e_next, P) - _quadratic(e, P) + d.sample_time * stage
+    lhs = _quadratic(e_next, P) - _quadratic(sample.terminal(e), P) + d.sample_time * stage
     return _certificate("sampled_decrease", _decrease_margin(P, lhs, e),
                         "V(x+) - V(x) + delta l(x,u) <= 0 over one held sample, "
                         f"{weight} P" + (f" x {d.terminal_weight_scale:g}"
@@ -387,6 +454,9 @@ def certify(config: Config, d: Design, model, samples: int = SAMPLES,
     ev = _evaluate(m, sample)
 
     by_weight = {w: sampled_decrease(d, sample, ev, w) for w in ("continuous", "discrete")}
+    if d.lag is not None:
+        return Certification(_lag_certificates(d, cons, sample, ev, by_weight), by_weight,
+                             samples, seed)
     certificates = (
         gains_negative(d),
         eps_max_positive(d),
@@ -405,3 +475,28 @@ def certify(config: Config, d: Design, model, samples: int = SAMPLES,
         certificates += (reduced_terminal_set(d), estimator_spectral_radius(d.estimator),
                          estimator_contraction(d.estimator))
     return Certification(certificates, by_weight, samples, seed)
+
+
+def _lag_certificates(d: Design, cons, sample, ev, by_weight) -> tuple[Certificate, ...]:
+    """The same kinds with the lag in the state: the analytic ones on the linearization at
+    the level set point (C1's extents are exact: the rigid-body block of S^-1 is that of
+    (30)), the sampled ones on the nonlinear model with the exact lag."""
+    certificates = (
+        gains_negative(d),
+        eps_max_positive(d),
+        c1_bound(d, cons.rate_max),
+        c1_sampled(sample, ev, cons.angle_max, cons.rate_max),
+        lag_c2_bound(d, d.control_torque_max),
+        c2_sampled(ev, d.control_torque_max),
+        applied_torque_sampled(sample, d.control_torque_max),
+        lag_invariance_lmi(d),
+        c3_sampled(d, sample, ev),
+        lag_c4_lyapunov(d),
+        c4_sampled(d, sample, ev),
+        sampled_invariance(d, sample, ev),
+        by_weight[d.terminal_weight],
+    )
+    if d.estimator is not None:
+        certificates += (reduced_terminal_set(d), estimator_spectral_radius(d.estimator),
+                         estimator_contraction(d.estimator))
+    return certificates

@@ -17,11 +17,12 @@ Equation numbers are the paper's; docs/method.md gives the method, §6 its corre
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from attitude_nmpc.config import Config
+from attitude_nmpc.design.lag_terminal import lag_terminal, terminal_map
 from attitude_nmpc.design.lyapunov import axis_lyapunov
 
 
@@ -58,6 +59,9 @@ class Design:
     control_torque_max: np.ndarray
     # with a [disturbance] table: the observer of problem/estimator.py (api.design sets it)
     estimator: object | None = None
+    # with an [actuator] table: the lag's terminal ingredients (lag_terminal.py); then A_K,
+    # S, Q, R_star and both P are its 9 x 9 ones and eps_max its torque term
+    lag: object | None = None
 
     @property
     def P(self) -> np.ndarray:
@@ -73,6 +77,13 @@ class Design:
         phi_d, theta_d = float(eta_d[0]), float(eta_d[1])
         angle_room = self.angle_max - max(abs(phi_d), abs(theta_d))
         return min(self.eps_max, angle_room, self.eps_rate_bound)
+
+    def terminal_map(self, eta_d) -> np.ndarray | None:
+        """With the lag: D(eta_d), the terminal set and weight are S and P in y = D (x - x_e)
+        (lag_terminal.py); None without it (D = I)."""
+        if self.lag is None:
+            return None
+        return terminal_map(self.lag.inertia, eta_d)
 
     def invariance_lmi_max_eig(self) -> float:
         """Largest eigenvalue of A_K^T S + S A_K: <= 0 makes (30) invariant (docs/method.md §6
@@ -160,4 +171,9 @@ def design(config: Config) -> Design:
                terminal_weight_scale=ctl.terminal_weight_scale,
                eps_rate_bound=rate_bound, angle_max=phi_max, sample_time=ctl.sample_time,
                control_torque_max=u_control)
+    if config.actuator is not None:
+        lag = lag_terminal(config, K, Q, R, u_control)
+        d = replace(d, A_K=lag.A_c, S=lag.S, Q=lag.Q, R_star=lag.R_star,
+                    P_continuous=lag.P_continuous, P_discrete=lag.P_discrete,
+                    eps_max=lag.eps_torque, lag=lag)
     return d
