@@ -81,6 +81,11 @@ def add_parser(subparsers) -> None:
                        help="standard deviation of the Euler angle noise, rad (default: 0)")
     plant.add_argument("--input-delay", action="store_true",
                        help="apply each torque one sample late (zero during the first sample)")
+    plant.add_argument("--actuator-lag", type=nonnegative_number, metavar="SECONDS",
+                       default=0.0,
+                       help="time constant of a first-order lag from the commanded to the "
+                            "applied torque on the simulated vehicle, s (default: 0, none; "
+                            "the controller models it only with an [actuator] table)")
     plant.add_argument("--seed", type=int, metavar="N", default=0,
                        help="seed of the measurement noise (default: 0)")
     p.set_defaults(run=run)
@@ -93,7 +98,7 @@ def run(args) -> int:
     options = PlantOptions(inertia_mismatch=tuple(args.inertia_mismatch),
                            gyro_noise=args.gyro_noise, angle_noise=args.angle_noise,
                            input_delay=args.input_delay, seed=args.seed,
-                           disturbance=args.disturbance)
+                           disturbance=args.disturbance, actuator_lag=args.actuator_lag)
     try:
         scenario = (from_csv(args.setpoints, config) if args.setpoints else
                     by_name(args.scenario or "paper", config, args.steps))

@@ -31,6 +31,15 @@ stage cost weighs u + d_hat, the terminal law is u_CTC(x) - d_hat (saturated), t
 law's torque is less d_hat too, and |u| <= u_max stays on the applied torque. Without the
 table none of this runs.
 
+With an [actuator] table the prediction state is [eta, eta_dot, tau] (model.py): the applied
+torque tau is not measured, and the controller carries its estimate forward from its own
+commands through the exact lag, tau_hat <- a tau_hat + (1 - a) u_acted, a = exp(-delta / T)
+(u_acted: the torque that acted over the sample, the one in flight with the input delay);
+it starts at zero (the motors at rest) and is reported as details["applied_torque"]. The
+terminal law is the lag's (model.lag_terminal_law), the QP's terminal set and weight those of
+the set point linearized for (subproblem.linearize), and the fallback law acts on the rigid
+body's state.
+
 A certified plan's cost (11) is also compared with that of the shifted previous certified
 plan, the candidate of the suboptimal-MPC stability argument; a higher cost is reported
 (details["cost_decrease_failed"]), not corrected.
@@ -88,6 +97,7 @@ class RtiTrace:
     resumed: bool = False  # the first solve resumed the last sample's stopped QP
     disturbance: np.ndarray | None = None  # the estimate d_hat used (None: no table)
     disturbance_reset: bool = False  # the estimate was not finite and was reset to zero
+    applied_torque: np.ndarray | None = None  # the lag's estimate of tau used (None: no lag)
 
 
 def _keeps_limits(check: PlanCheck) -> bool:
@@ -125,6 +135,8 @@ class PythonRtiController:
         self.data = SubproblemData.from_design(config, self.design)
         self.u_max = np.array(config.constraints.torque_max, dtype=float)
         self.fallback_law = FallbackLaw.from_design(config, self.design)
+        self.lag_factor = (None if config.actuator is None else np.exp(
+            -config.controller.sample_time / np.asarray(config.actuator.time_constant)))
         self.last_trace: RtiTrace | None = None
         self.reset()
 
@@ -148,6 +160,8 @@ class PythonRtiController:
         self.d_hat = None if self.design.estimator is None else np.zeros(NU)
         self.observed_x: np.ndarray | None = None
         self.acted_u: np.ndarray | None = None
+        # The applied torque's estimate (an [actuator] table only) at the next measurement.
+        self.applied_torque = None if self.config.actuator is None else np.zeros(NU)
 
     # -- pieces -------------------------------------------------------------------------
 
@@ -217,7 +231,15 @@ class PythonRtiController:
         if self.resume is not None:
             self.linearization = self.resume[0]  # kept for the resumed QP
             return
-        self.linearization = linearize(self.model, self.data, x_pred, self.plan, self.d_hat)
+        self.linearization = linearize(self.model, self.data, x_pred, self.plan, self.d_hat,
+                                       self.prev_eta_d)
+
+    def prediction_state(self, x) -> np.ndarray:
+        """The measured x (6), with the lag [x, tau_hat]: the estimate of the applied torque
+        (plus d_hat with a [disturbance] table: the state's torque is the net one)."""
+        if self.applied_torque is None:
+            return x
+        return np.concatenate([x, net_torque(self.applied_torque, self.d_hat)])
 
     def feedback(self, x, eta_d) -> tuple[np.ndarray, RtiTrace]:
         x = np.asarray(x, dtype=float)
@@ -228,6 +250,8 @@ class PythonRtiController:
                 self.d_hat, reset = observe(self.model, self.design.estimator, self.d_hat,
                                             self.observed_x, self.acted_u, x)
             self.observed_x = x
+        measured_applied = None if self.applied_torque is None else self.applied_torque.copy()
+        x = self.prediction_state(x)
         in_flight = self.prev_u if self.prev_u is not None else np.zeros(NU)
         if self.config.controller.input_delay_steps:
             # The torque computed now takes effect one sample later: plan from the state
@@ -241,7 +265,8 @@ class PythonRtiController:
             self.plan = self.initial_plan(x, eta_d)
             self.active, self.lam = qp.WorkingSet(), 0.0
             self.resume = None
-            self.linearization = linearize(self.model, self.data, x, self.plan, self.d_hat)
+            self.linearization = linearize(self.model, self.data, x, self.plan, self.d_hat,
+                                           eta_d)
         lin, self.linearization = self.linearization, None  # used by this sample
         applied = None
         solved = False  # a subproblem's plan is in self.plan
@@ -252,7 +277,7 @@ class PythonRtiController:
         if self.resume is not None and not np.array_equal(self.resume[1], eta_d):
             resumed = None
             spent = Spent(work=WORK_LINEARIZATION)
-            lin = linearize(self.model, self.data, x, self.plan, self.d_hat)
+            lin = linearize(self.model, self.data, x, self.plan, self.d_hat, eta_d)
         self.resume = None
         trace.resumed = resumed is not None
         for j in range(rti.max_linearizations):
@@ -260,7 +285,7 @@ class PythonRtiController:
                 if spent.work + WORK_LINEARIZATION > rti.max_work:
                     break  # the work budget does not cover another subproblem
                 spent = replace(spent, work=spent.work + WORK_LINEARIZATION)
-                lin = linearize(self.model, self.data, x, self.plan, self.d_hat)
+                lin = linearize(self.model, self.data, x, self.plan, self.d_hat, eta_d)
             sub = feedback_qp(self.data, lin, x, eta_d, eps, self.d_hat)
             record = None
             # State limits first: the terminal set is relaxed alone (same rows, same warm
@@ -354,6 +379,10 @@ class PythonRtiController:
         self.prev_x, self.prev_u, self.prev_eta_d = x, u, eta_d
         # The torque that acts over the coming sample: u, or with the delay the one in flight.
         self.acted_u = in_flight if self.config.controller.input_delay_steps else u
+        if self.applied_torque is not None:
+            trace.applied_torque = measured_applied
+            self.applied_torque = (self.lag_factor * self.applied_torque
+                                   + (1.0 - self.lag_factor) * self.acted_u)
         self.last_trace = trace
         return u, trace
 
@@ -378,7 +407,7 @@ class PythonRtiController:
         if _keeps_limits(check_plan(self.model, self.config, self.design, x, self.plan,
                                     eta_d, eps, self.d_hat)):
             return self.plan[0], statuses.FALLBACK_UNCERTIFIED
-        return (self.fallback_law.torque(self.model, x, eta_d, self.d_hat),
+        return (self.fallback_law.torque(self.model, x[:6], eta_d, self.d_hat),
                 statuses.FALLBACK_CTC)
 
     def step(self, x, eta_d) -> StepResult:
@@ -403,6 +432,8 @@ class PythonRtiController:
                 **({} if trace.disturbance is None else {
                     "disturbance": trace.disturbance,
                     "disturbance_reset": float(trace.disturbance_reset)}),
+                **({} if trace.applied_torque is None else {
+                    "applied_torque": trace.applied_torque}),
             })
 
 

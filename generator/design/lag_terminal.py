@@ -30,7 +30,8 @@ checks).
 The weight: P_continuous solves A_c' P + P A_c + (1 + LAG_COST_INFLATION) (Q + R*) = 0, and
 P_discrete A_d' P A_d - P + (1 + LAG_COST_INFLATION) delta (Q + R*) = 0, with A_c and A_d the
 continuous and sampled closed loops of the prediction model linearized at the level set point
-(CasADi, exact derivatives), Q = blkdiag(Q, 0) and R* = K_u' R K_u, K_u the law's gain there.
+(the model's RK4 step with the exact lag, linear there: _axis_loop), Q = blkdiag(Q, 0) and
+R* = K_u' R K_u, K_u the law's gain there.
 Both are axis by axis (lyapunov.axis_lyapunov: the same bits on every CPU). What is proven
 holds on the linearization; the nonlinear model (W(eta) != I, the gyroscopic terms) is covered
 by the sampled certificates only (certificates.py).
@@ -39,7 +40,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from attitude_nmpc.config import Config
@@ -110,6 +110,55 @@ class LagTerminal:
     coordinates: np.ndarray  # Tm: (e, zeta) = Tm (x - x_e)
 
 
+def torque_map_inverse(inertia, phi: float, theta: float) -> np.ndarray:
+    """J W(eta_d) J^-1: the applied torque tau = this times the hover-frame torque of y."""
+    s, c = np.sin, np.cos
+    W = np.array([[1.0, 0.0, -s(theta)],
+                  [0.0, c(phi), s(phi) * c(theta)],
+                  [0.0, -s(phi), c(phi) * c(theta)]])
+    J = np.asarray(inertia, dtype=float)
+    return (J[:, None] * W) / J[None, :]
+
+
+def terminal_map(inertia, eta_d) -> np.ndarray:
+    """D(eta_d) = blkdiag(I, J W(eta_d)^-1 J^-1) (9 x 9): y = D (x - x_e)."""
+    D = np.eye(3 * AXES)
+    D[2 * AXES:, 2 * AXES:] = np.linalg.inv(torque_map_inverse(inertia, float(eta_d[0]),
+                                                               float(eta_d[1])))
+    return D
+
+
+def _torque_radius(S, K_u, inertia, torque_max, phi, theta) -> float:
+    """The largest eps at which the linearized command and the applied torque use at most
+    LAG_TORQUE_SHARE of the box on X_f of the set point (phi, theta): both are N K y with N
+    = J W J^-1, y' S y <= eps^2."""
+    N = torque_map_inverse(inertia, phi, theta)
+    S_inv = np.linalg.inv(S)
+    selector = np.zeros((AXES, 3 * AXES))
+    selector[:, 2 * AXES:] = np.eye(AXES)
+    extents = [np.sqrt(np.einsum("ij,jk,ik->i", N @ M, S_inv, N @ M)) for M in (K_u, selector)]
+    return float(np.min(LAG_TORQUE_SHARE * torque_max / np.maximum(*extents)))
+
+
+@dataclass(frozen=True)
+class LagTerminal:
+    """The lag's terminal ingredients (9 x 9 matrices in x - x_e)."""
+
+    time_constant: np.ndarray  # (3,) s
+    inertia: np.ndarray  # (3,) the diagonal of J (of terminal_map)
+    A_c: np.ndarray  # the continuous closed loop, linearized at the level set point
+    A_d: np.ndarray  # the sampled closed loop (RK4 with the exact lag, u held), linearized
+    K_u: np.ndarray  # (3, 9) the terminal law's gain there
+    S: np.ndarray
+    Q: np.ndarray
+    R_star: np.ndarray
+    P_continuous: np.ndarray
+    P_discrete: np.ndarray
+    eps_torque: float  # the torque term of the radius (replaces (20))
+    S_xi: np.ndarray  # the set in the coordinates (e, zeta), 9 x 9
+    coordinates: np.ndarray  # Tm: (e, zeta) = Tm (x - x_e)
+
+
 def _axis_pattern(matrix: np.ndarray) -> np.ndarray:
     """The matrix with the entries that couple two axes set to zero. At the level set point
     they are exact zeros of the derivatives (W = I, the gyroscopic terms quadratic); this
@@ -119,46 +168,58 @@ def _axis_pattern(matrix: np.ndarray) -> np.ndarray:
     return np.where(axis[:, None] == axis[None, :], matrix, 0.0)
 
 
+def _axis_loop(J: float, ka: float, kr: float, T: float, delta: float):
+    """One axis of the closed loop linearized at the level set point, state (angle error,
+    rate error, tau): the law's gain k_u (u = k_u x: tau_c = J (ka p + kr v) and T tau_c_dot
+    = T J (ka v + kr tau / J)), the continuous A (p' = v, v' = tau / J, tau' = (u - tau) / T)
+    and the sampled A_d: the prediction model's RK4 step with the lag's exact tau(s) (model.py),
+    which is linear here, applied to the basis vectors (so it is the model's Jacobian)."""
+    k_u = np.array([J * ka, J * (kr + T * ka), T * kr])
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0 / J], [0.0, 0.0, -1.0 / T]])
+    A[2] += k_u / T
+    columns = []
+    for x in np.eye(3):
+        p, v, t = x
+        u = float(k_u @ x)
+
+        def tau(s):
+            return u + (t - u) * np.exp(-s / T)
+        t0, tm, te = tau(0.0), tau(0.5 * delta), tau(delta)
+        k1v, k2v, k3v = t0 / J, tm / J, tm / J
+        k1p, k2p, k3p, k4p = v, v + 0.5 * delta * k1v, v + 0.5 * delta * k2v, v + delta * k3v
+        columns.append([p + delta / 6.0 * (k1p + 2 * k2p + 2 * k3p + k4p),
+                        v + delta / 6.0 * (t0 + 4 * tm + te) / J, te])
+    return k_u, A, np.array(columns).T
+
+
 def lag_terminal(config: Config, K: np.ndarray, Q6: np.ndarray, R: np.ndarray,
                  torque_max: np.ndarray) -> LagTerminal:
-    from attitude_nmpc.problem.model import NX_LAG, build_model  # model.py imports Design
-
-    class _Gains:  # build_model reads the CTC gains only
-        pass
-    gains = _Gains()
-    gains.K = K
-    model = build_model(config, gains)
-    x = ca.SX.sym("x", NX_LAG)
-    eta_d = ca.DM.zeros(3)
-    u = model.ctc(x, eta_d)
-    at_rest = ca.DM.zeros(NX_LAG)
-    linear = ca.Function("lag_linearization", [x], [
-        ca.jacobian(model.dynamics(x, u), x), ca.jacobian(model.rk4(x, u), x),
-        ca.jacobian(u, x)])
-    A_c, A_d, K_u = (np.array(m, dtype=float) for m in linear(at_rest))
-    A_c, A_d = _axis_pattern(A_c), _axis_pattern(A_d)
-    K_u = np.where((np.arange(NX_LAG) % AXES)[None, :] == np.arange(AXES)[:, None], K_u, 0.0)
-
+    n = 3 * AXES
+    delta = config.controller.sample_time
+    A_c, A_d, K_u = np.zeros((n, n)), np.zeros((n, n)), np.zeros((AXES, n))
     T = np.asarray(config.actuator.time_constant, dtype=float)
     inertia = np.asarray(config.vehicle.inertia, dtype=float)
-    S_xi = np.zeros((NX_LAG, NX_LAG))
-    Tm = np.zeros((NX_LAG, NX_LAG))
+    S_xi = np.zeros((n, n))
+    Tm = np.zeros((n, n))
     for i in range(AXES):
         ka, kr = K[i, i], K[i, AXES + i]
+        index = [i, AXES + i, 2 * AXES + i]
+        k_u, A, A_sampled = _axis_loop(float(inertia[i]), ka, kr, float(T[i]), delta)
+        A_c[np.ix_(index, index)], A_d[np.ix_(index, index)] = A, A_sampled
+        K_u[i, index] = k_u
         S_e = np.array([[1 + ka * ka, ka * kr], [ka * kr, 1 + kr * kr]])
         A_e = np.array([[0.0, 1.0], [ka, kr]])
         M_e = A_e.T @ S_e + S_e @ A_e
         Sb = S_e @ np.array([0.0, 1.0])
         c = float(Sb @ np.linalg.solve(-M_e, Sb))
-        index = [i, AXES + i, 2 * AXES + i]
         S_xi[np.ix_(index, index)] = np.block([[S_e, np.zeros((2, 1))],
-                                               [np.zeros((1, 2)), max(1.0, c * T[i])]])
+                                               [np.zeros((1, 2)), c * T[i]]])
         Tm[i, i] = Tm[AXES + i, AXES + i] = 1.0
         Tm[2 * AXES + i, [i, AXES + i, 2 * AXES + i]] = [-ka, -kr, 1.0 / inertia[i]]
     S = Tm.T @ S_xi @ Tm
     S = 0.5 * (S + S.T)
 
-    Q = np.zeros((NX_LAG, NX_LAG))
+    Q = np.zeros((n, n))
     Q[:6, :6] = Q6
     R_star = K_u.T @ R @ K_u
     # The margin in the torque's direction: the stage cost weighs zeta not at all (it is a

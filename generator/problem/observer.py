@@ -25,7 +25,7 @@ def observe(model: Model, estimator: DisturbanceEstimator, d_hat: np.ndarray,
             x: np.ndarray) -> tuple[np.ndarray, bool]:
     """(d_hat_k, reset): the new estimate, and whether it was reset to zero."""
     x_pred = as_array(model.rk4(x_previous, u_acted + d_hat))
-    error = np.asarray(x, dtype=float)[3:] - x_pred[3:]
+    error = np.asarray(x, dtype=float)[3:6] - x_pred[3:6]
     updated = d_hat + np.array([sum(estimator.gain[i, j] * error[j] for j in range(NU))
                                 for i in range(NU)])
     if not np.all(np.isfinite(updated)):

@@ -49,7 +49,7 @@ import numpy as np
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.problem import qp
-from attitude_nmpc.problem.model import NU, NX, Model, as_array
+from attitude_nmpc.problem.model import NU, Model, as_array, equilibrium
 
 # Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qcqp.h):
 # h carries a rounding noise of about cond(H) times the machine epsilon: in float (cond(H) ~
@@ -95,6 +95,10 @@ class SubproblemData:
     state_penalty: float  # rho_s of the soft subproblem
     terminal_penalty: float  # rho_t of the soft subproblem (the cap of the multiplier)
     state_slack_weights: np.ndarray  # (N,): the slack's weight in the rows of stage k = 1..N
+    nx: int = 6  # the prediction state's size (9 with the lag)
+    # with the lag: eta_d -> D(eta_d), the terminal set and weight are in D (x_N - x_e)
+    # (Design.terminal_map); None without it
+    terminal_map: object = None
 
     @staticmethod
     def from_design(config: Config, design: Design) -> "SubproblemData":
@@ -109,7 +113,9 @@ class SubproblemData:
             state_penalty=config.rti.state_penalty,
             terminal_penalty=config.rti.terminal_penalty,
             state_slack_weights=state_slack_weights(config.rti.state_slack_decay,
-                                                    config.controller.horizon_steps))
+                                                    config.controller.horizon_steps),
+            nx=design.S.shape[0],
+            terminal_map=None if design.lag is None else design.terminal_map)
 
     @property
     def nz(self) -> int:
@@ -133,6 +139,9 @@ class Linearization:
     omega_jac: np.ndarray  # (N+1, 2, 6) their Jacobians
     H: np.ndarray  # (3N, 3N) QP Hessian
     d_lin: np.ndarray | None = None  # the disturbance estimate of the rollout (None: no table)
+    # with the lag: D(eta_d) of the set point linearized for; the QP's terminal rows, weight
+    # and gradient use it (None: D = I)
+    D: np.ndarray | None = None
 
 
 @dataclass
@@ -162,9 +171,11 @@ def net_torque(u: np.ndarray, d_hat: np.ndarray | None) -> np.ndarray:
 
 
 def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
-              u_plan: np.ndarray, d_hat: np.ndarray | None = None) -> Linearization:
-    """Roll the plan (N x 3 torques) out from x_lin and condense (preparation phase)."""
-    N, nz = data.N, data.nz
+              u_plan: np.ndarray, d_hat: np.ndarray | None = None,
+              eta_d: np.ndarray | None = None) -> Linearization:
+    """Roll the plan (N x 3 torques) out from x_lin and condense (preparation phase). With
+    the lag, the terminal weight is that of the set point eta_d (D(eta_d)' P D(eta_d))."""
+    N, nz, NX = data.N, data.nz, data.nx
     U = np.diag(data.u_max)
     x_bar = np.zeros((N + 1, NX))
     G = np.zeros((N + 1, NX, nz))
@@ -187,7 +198,9 @@ def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
     H = np.zeros((nz, nz))
     for k in range(1, N):
         H += G[k].T @ data.Q @ G[k]
-    H += G[N].T @ data.P_over_delta @ G[N]
+    D = None if data.terminal_map is None else data.terminal_map(eta_d)
+    G_N = G[N] if D is None else D @ G[N]
+    H += G_N.T @ data.P_over_delta @ G_N
     URU = U @ data.R @ U
     for k in range(N):
         H[NU * k:NU * (k + 1), NU * k:NU * (k + 1)] += URU
@@ -195,14 +208,14 @@ def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
     z_bar = (u_plan / data.u_max).reshape(-1)
     return Linearization(x_lin=np.array(x_lin, dtype=float), z_bar=z_bar, x_bar=x_bar, G=G,
                          E=E, omega_bar=omega_bar, omega_jac=omega_jac, H=H,
-                         d_lin=None if d_hat is None else np.array(d_hat, dtype=float))
+                         d_lin=None if d_hat is None else np.array(d_hat, dtype=float), D=D)
 
 
 def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: np.ndarray,
                 eps: float, d_hat: np.ndarray | None = None) -> QcqpData:
     """The QP for the measured state x and set point eta_d (feedback phase)."""
     N, nz = data.N, data.nz
-    x_e = np.concatenate([eta_d, np.zeros(3)])
+    x_e = equilibrium(eta_d, data.nx)
     dx0 = np.asarray(x, dtype=float) - lin.x_lin
     z_bar = lin.z_bar
     if d_hat is not None:  # the estimate moved since the linearization: shift z_bar
@@ -213,7 +226,10 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
     g = np.zeros(nz)
     for k in range(1, N):
         g += lin.G[k].T @ (data.Q @ (c[k] - x_e))
-    g += lin.G[N].T @ (data.P_over_delta @ (c[N] - x_e))
+    # The terminal state in the coordinates of the terminal set (D (x_N - x_e) with the lag).
+    G_N, e_N = (lin.G[N], c[N] - x_e) if lin.D is None else (lin.D @ lin.G[N],
+                                                              lin.D @ (c[N] - x_e))
+    g += G_N.T @ (data.P_over_delta @ e_N)
     g = 2.0 * g
     if d_hat is not None:  # (U z_k + d_hat)' R (U z_k + d_hat): 2 U R d_hat per stage
         g += np.tile(2.0 * data.u_max * (data.R @ d_hat), N)
@@ -237,8 +253,8 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
             lbA[r + 2 + i], ubA[r + 2 + i] = -tight - offset, tight - offset
 
     radius = eps * np.sqrt(1.0 - data.terminal_backoff)
-    Lq = data.S_factor_T @ lin.G[N] / radius
-    cq = data.S_factor_T @ (c[N] - x_e) / radius
+    Lq = data.S_factor_T @ G_N / radius
+    cq = data.S_factor_T @ e_N / radius
     return QcqpData(H=lin.H, g=g, A=A, lbA=lbA, ubA=ubA, lb=-np.ones(nz), ub=np.ones(nz),
                     Lq=Lq, cq=cq)
 

@@ -46,3 +46,10 @@ def test_missing_and_unknown_keys(tmp_path):
                  "(missing)", "required key is missing")
     error = config_error(tmp_path, with_actuator("time_constant = 0.05\ndelay = 1"))
     assert_names(error, "actuator.delay", "1", "unknown key")
+
+
+def test_with_a_disturbance_table_is_refused_clearly(tmp_path):
+    text = with_actuator("time_constant = 0.05") + "\n[disturbance]\ntorque_max = [1e-4, 1e-4, 1e-4]\n"
+    error = config_error(tmp_path, text)
+    assert error.key == "actuator"
+    assert "not supported yet" in str(error)

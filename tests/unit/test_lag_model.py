@@ -1,0 +1,138 @@
+"""The prediction model with the actuator lag ([actuator] table): the exact lag over the held
+sample, RK4 for the rigid body like the plant, the terminal ingredients' linearization, the
+certificates, and python-rti's estimate of the applied torque."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from attitude_nmpc.config import load_config
+from attitude_nmpc.controllers.python_rti import PythonRtiController
+from attitude_nmpc.design.certificates import certify
+from attitude_nmpc.design.procedure import design
+from attitude_nmpc.problem.model import NX_LAG, as_array, build_model
+from attitude_nmpc.simulation.plant import Plant, PlantOptions, integrate_sample
+from attitude_nmpc.simulation.scenarios import by_name
+
+from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
+
+LAG = 0.072
+
+
+def lagged(tmp_path, source, time_constant=LAG, name="lagged.toml"):
+    path = tmp_path / name
+    path.write_text(source.read_text(encoding="utf-8")
+                    + f"\n[actuator]\ntime_constant = {time_constant!r}\n", encoding="utf-8")
+    return load_config(path)
+
+
+@pytest.fixture(scope="module")
+def crazyflie_lag(tmp_path_factory):
+    return lagged(tmp_path_factory.mktemp("lag"), CRAZYFLIE_TOML)
+
+
+def test_the_lag_is_exact_over_the_held_sample(crazyflie_lag):
+    model = build_model(crazyflie_lag, design(crazyflie_lag))
+    assert model.nx == NX_LAG
+    x = np.array([0.1, -0.05, 0.3, 0.4, -0.2, 0.1, 1e-3, -5e-4, 1e-4])
+    u = np.array([-1.5e-3, 1.2e-3, -2e-4])
+    a = math.exp(-crazyflie_lag.controller.sample_time / LAG)
+    tau_next = as_array(model.rk4(x, u))[6:]
+    # a tau + (1 - a) u: a few roundings of numbers of 1e-3
+    np.testing.assert_allclose(tau_next, a * x[6:] + (1 - a) * u, rtol=0, atol=1e-18)
+
+
+def _one_sample_error(config, delta):
+    """The model's error over one sample of delta against the plant's integration of the
+    same lagged torque (400 substeps: a reference)."""
+    config = config.with_changes(sample_time=delta)
+    model = build_model(config, design(config))
+    eta, omega = np.array([0.1, -0.05, 0.3]), np.array([0.5, -0.3, 0.2])
+    tau0, u = np.array([1e-3, -5e-4, 1e-4]), np.array([-1.5e-3, 1.2e-3, -2e-4])
+    reference = integrate_sample(np.concatenate([eta, omega]), u, config.vehicle.inertia,
+                                 delta, 400, tau0, LAG)
+    rate = as_array(model.eta_dot_from_rates(eta, omega))
+    predicted = as_array(model.rk4(np.concatenate([eta, rate, tau0]), u))
+    true_rate = as_array(model.eta_dot_from_rates(reference[:3], reference[3:]))
+    return max(np.max(np.abs(predicted[:3] - reference[:3])),
+               np.max(np.abs(predicted[3:6] - true_rate)))
+
+
+def test_the_rigid_body_sees_the_plants_torque(crazyflie_lag):
+    """The model integrates the plant's lagged torque to RK4's order: its one-sample error
+    falls as delta^5 (by 32 when delta halves; 16 accepted). A torque evaluated at the wrong
+    stage times (held, or the lag's Euler step) would leave an O(delta^2) or O(delta^3) error:
+    a ratio of 4 to 8."""
+    ratio = (_one_sample_error(crazyflie_lag, 0.01)
+             / _one_sample_error(crazyflie_lag, 0.005))
+    assert ratio > 16
+
+
+@pytest.mark.parametrize("source, time_constant", [(CRAZYFLIE_TOML, LAG),
+                                                   (PAPER_TOML, 0.03)])
+def test_the_terminal_linearization_is_the_models(tmp_path, source, time_constant):
+    """design/lag_terminal.py writes the closed loop at the level set point per axis; it is
+    the CasADi model's Jacobian there (both exact: agreement to rounding)."""
+    config = lagged(tmp_path, source, time_constant)
+    d = design(config)
+    model = build_model(config, d)
+    x = ca.SX.sym("x", NX_LAG)
+    u = model.ctc(x, ca.DM.zeros(3))
+    jacobians = ca.Function("j", [x], [ca.jacobian(model.dynamics(x, u), x),
+                                       ca.jacobian(model.rk4(x, u), x), ca.jacobian(u, x)])
+    A_c, A_d, K_u = (np.array(m) for m in jacobians(ca.DM.zeros(NX_LAG)))
+    for mine, casadi in ((d.lag.A_c, A_c), (d.lag.A_d, A_d), (d.lag.K_u, K_u)):
+        np.testing.assert_allclose(mine, casadi, rtol=1e-12, atol=1e-12 * np.max(np.abs(casadi)))
+
+
+@pytest.mark.parametrize("source, time_constant", [(CRAZYFLIE_TOML, LAG),
+                                                   (CRAZYFLIE_TOML, 2 * LAG),
+                                                   (PAPER_TOML, 0.03)])
+def test_every_certificate_holds_with_the_lag(tmp_path, source, time_constant):
+    config = lagged(tmp_path, source, time_constant)
+    d = design(config)
+    certification = certify(config, d, build_model(config, d))
+    failed = [(c.name, c.margin) for c in certification.certificates if not c.holds]
+    assert failed == []
+    names = {c.name for c in certification.certificates}
+    assert {"C1_bound", "C2_bound", "C2_sampled", "C2_applied_sampled", "C3_invariance_lmi",
+            "C3_sampled", "C4_lyapunov", "C4_sampled", "sampled_invariance",
+            "sampled_decrease"} <= names
+
+
+def test_without_the_terminal_map_the_decrease_fails(tmp_path):
+    """The set point's coordinates D(eta_d) are needed: with D = I the sampled decrease fails
+    (docs/method.md §12.2), so the certificate sees the difference."""
+    config = lagged(tmp_path, PAPER_TOML, 0.03)
+    d = design(config)
+    model = build_model(config, d)
+    without = replace(d)  # a copy whose terminal map is the identity
+    object.__setattr__(without, "terminal_map", lambda eta_d: np.eye(NX_LAG))
+    assert certify(config, without, model)["sampled_decrease"].margin < 0
+    assert certify(config, d, model)["sampled_decrease"].margin > 0
+
+
+@pytest.mark.parametrize("delay", [False, True])
+def test_python_rti_carries_the_applied_torque(crazyflie_lag, delay):
+    """On a plant with the same lag the estimate is the plant's applied torque (the same
+    recursion; rounding only), with and without the one-sample delay, and the closed loop
+    keeps the limits without the fallback law (paper scenario, 300 steps)."""
+    config = crazyflie_lag.with_changes(input_delay_steps=int(delay))
+    controller = PythonRtiController(config)
+    plant = Plant(config, PlantOptions(actuator_lag=LAG, input_delay=delay))
+    scenario = by_name("paper", config, 300)
+    statuses = []
+    for k in range(300):
+        result = controller.step(plant.measure(), scenario.eta_d(k))
+        np.testing.assert_allclose(result.details["applied_torque"], plant.actuator_torque,
+                                   rtol=0, atol=1e-18)
+        statuses.append(result.status)
+        plant.advance(result.u)
+        assert np.max(np.abs(plant.eta[:2])) <= config.constraints.angle_max
+        assert np.max(np.abs(plant.omega[:2])) <= config.constraints.rate_max
+    assert 3 not in statuses
+    assert statuses.count(0) > 150
