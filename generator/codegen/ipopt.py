@@ -48,6 +48,7 @@ from attitude_nmpc.codegen.c_declarations import (Api, Dim, EnumMember, Field, F
 from attitude_nmpc.codegen import shared_api
 from attitude_nmpc.codegen.casadi_c import _quiet_unused_parameters as quiet_unused_parameters
 from attitude_nmpc.codegen.rti import (GenerateError, c_initializer, c_literal, check_name,
+                                       check_no_actuator,
                                        write_files)
 from attitude_nmpc.config import Config
 from attitude_nmpc.problem.ipopt_options import NOT_SOLVED, ipopt_options
@@ -471,4 +472,5 @@ def generate(config: Config, out_dir, name: str | None = None,
     """Generate the Ipopt C controller into out_dir; returns the files written."""
     check_precision(precision)
     name = check_name(config.name if name is None else name)
+    check_no_actuator(config)
     return write_files(Path(out_dir), build(config, name).files, [])

@@ -505,6 +505,16 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
     return dict(files)
 
 
+def check_no_actuator(config: Config) -> None:
+    """The generated C does not carry the actuator lag yet (docs/method.md §12.5): refuse an
+    [actuator] table rather than emit a controller that predicts without it."""
+    if config.actuator is not None:
+        raise GenerateError(
+            f"{config.name}: an [actuator] table is not supported by the generated C "
+            "controllers yet (the prediction state [eta, eta_dot, tau] runs in python-rti and "
+            "python-ipopt only; docs/method.md §12.5)")
+
+
 def write_files(out_dir: Path, files: dict[str, str], copies: list[Path]) -> list[Path]:
     """Write (replace) exactly these files into out_dir, created if needed."""
     out_dir = Path(out_dir)
@@ -541,5 +551,6 @@ def generate(config: Config, out_dir, name: str | None = None,
              precision: str = "double") -> list[Path]:
     """Generate the C controller into out_dir; returns the files written."""
     name = check_name(config.name if name is None else name)
+    check_no_actuator(config)
     return write_files(Path(out_dir), render(config, name, precision),
                        runtime_files(config.disturbance is not None))

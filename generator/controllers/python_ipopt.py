@@ -63,12 +63,17 @@ class PythonIpoptController:
         options.update({"print_time": False, "expand": True})
         self.solver = ca.nlpsol("python_ipopt", "ipopt", self.ocp.nlp, options)
         self.torque_max = np.array(config.constraints.torque_max, dtype=float)
+        self.lag_factor = (None if config.actuator is None else np.exp(
+            -config.controller.sample_time / np.asarray(config.actuator.time_constant)))
         self.reset()
 
     def reset(self) -> None:
         self._plan: Plan | None = None  # the plan applied last sample
         self._plan_eta_d: np.ndarray | None = None  # the set point it was made for
         self._multipliers = None  # (lam_g, lam_x) of the previous sample's converged solve
+        # With an [actuator] table: the applied torque's estimate, carried forward from the
+        # commands through the exact lag like python-rti's (the OCP's x0 is [x, tau_hat]).
+        self.applied_torque = None if self.config.actuator is None else np.zeros(3)
 
     @property
     def plan(self) -> Plan | None:
@@ -82,6 +87,10 @@ class PythonIpoptController:
         if refused:
             raise InputRefused(f"python-ipopt refused its input: "
                                f"{statuses.status_message(refused)} (status {refused})")
+        estimate = None
+        if self.applied_torque is not None:
+            estimate = self.applied_torque.copy()
+            x = np.concatenate([x, estimate])
         ocp = self.ocp
         eps = self.design.eps(eta_d)
         if self._plan is not None:
@@ -128,6 +137,9 @@ class PythonIpoptController:
         self._plan_eta_d = eta_d if self._plan is not None else None
         u = np.clip(applied[0], -self.torque_max, self.torque_max)
         details["cost"] = ocp.cost(x, eta_d, applied)
+        if estimate is not None:
+            details["applied_torque"] = estimate
+            self.applied_torque = self.lag_factor * estimate + (1.0 - self.lag_factor) * u
         return StepResult(u=u, status=status, eps=eps,
                           solve_us=1e6 * (time.perf_counter() - start), solves=int(eps > 0),
                           details=details)

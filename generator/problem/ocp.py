@@ -35,7 +35,7 @@ import numpy as np
 
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design
-from attitude_nmpc.problem.model import NX, NU, Model
+from attitude_nmpc.problem.model import NX, NU, Model, W_inverse
 
 NP = NX + 3 + 1  # parameters: x0, eta_d, eps
 
@@ -92,21 +92,27 @@ class Ocp:
     shift: ca.Function
     ctc_plan: ca.Function
     terminal_radius: ca.Function
+    nx: int = NX  # the state's size: 9 with the lag ([eta, eta_dot, tau])
+
+    @property
+    def stage_size(self) -> int:
+        """Entries of w per stage: v_k (3) and z_{k+1} (nx)."""
+        return NU + self.nx
 
     # --- decision vector layout -------------------------------------------------------
     def u_index(self, k: int) -> slice:
         """Slice of w holding v_k = u_k / torque_max."""
-        return slice(9 * k, 9 * k + NU)
+        return slice(self.stage_size * k, self.stage_size * k + NU)
 
     def x_index(self, k: int) -> slice:
         """Slice of w holding z_k = x_k / state_scale, k = 1..N."""
         if not 1 <= k <= self.N:
             raise IndexError(f"state x_{k} is not a decision variable (k = 1..{self.N})")
-        return slice(9 * (k - 1) + NU, 9 * k)
+        return slice(self.stage_size * (k - 1) + NU, self.stage_size * k)
 
     def pack(self, plan: Plan) -> np.ndarray:
         """The scaled decision vector w of a plan (its x[0] is not part of w)."""
-        u, x = _plan_arrays(plan, self.N)
+        u, x = _plan_arrays(plan, self.N, self.nx)
         return np.array(self.pack_plan(u.ravel(), x.ravel())).ravel()
 
     def unpack(self, w, x0) -> Plan:
@@ -114,25 +120,25 @@ class Ocp:
         w = np.asarray(w, dtype=float).ravel()
         if w.shape != (self.n_w,):
             raise ValueError(f"decision vector has {w.size} entries, expected {self.n_w}")
-        u, x = self.unpack_plan(w, _vector(x0, NX, "x0"))
-        return Plan(np.array(u).reshape(self.N, NU), np.array(x).reshape(self.N + 1, NX))
+        u, x = self.unpack_plan(w, _vector(x0, self.nx, "x0"))
+        return Plan(np.array(u).reshape(self.N, NU), np.array(x).reshape(self.N + 1, self.nx))
 
     def parameters(self, x0, eta_d, eps) -> np.ndarray:
         """p = [x0, eta_d, eps]."""
-        return np.concatenate([_vector(x0, NX, "x0"), _vector(eta_d, 3, "eta_d"),
+        return np.concatenate([_vector(x0, self.nx, "x0"), _vector(eta_d, 3, "eta_d"),
                                [float(eps)]])
 
     # --- plan helpers (numpy wrappers of the CasADi Functions) ------------------------
     def rollout_plan(self, x0, u) -> Plan:
         """The plan made of inputs u (N, 3) and their nonlinear rollout from x0."""
         u = np.asarray(u, dtype=float).reshape(self.N, NU)
-        x = np.array(self.rollout(_vector(x0, NX, "x0"), u.ravel())).reshape(self.N + 1, NX)
+        x = np.array(self.rollout(_vector(x0, self.nx, "x0"), u.ravel())).reshape(self.N + 1, self.nx)
         return Plan(u, x)
 
     def cost(self, x0, eta_d, u) -> float:
         """Cost (11) of inputs u (N, 3) on their nonlinear rollout from x0."""
         u = np.asarray(u, dtype=float).reshape(self.N, NU)
-        return float(self.plan_cost(_vector(x0, NX, "x0"), _vector(eta_d, 3, "eta_d"),
+        return float(self.plan_cost(_vector(x0, self.nx, "x0"), _vector(eta_d, 3, "eta_d"),
                                     u.ravel()))
 
     def margins(self, x0, eta_d, eps, u) -> np.ndarray:
@@ -143,7 +149,7 @@ class Ocp:
         |u_k,i|/torque_max_i - 1 (k = 0..N-1, i = 0..2), then sqrt(e' S e)/eps - 1.
         """
         u = np.asarray(u, dtype=float).reshape(self.N, NU)
-        return np.array(self.plan_margins(_vector(x0, NX, "x0"), _vector(eta_d, 3, "eta_d"),
+        return np.array(self.plan_margins(_vector(x0, self.nx, "x0"), _vector(eta_d, 3, "eta_d"),
                                           float(eps), u.ravel())).ravel()
 
     def is_certified(self, x0, eta_d, eps, u, tol: float = CERTIFY_TOL) -> bool:
@@ -153,14 +159,14 @@ class Ocp:
     def shifted(self, plan: Plan, eta_d) -> Plan:
         """The plan one sample later: drop u_0 and x_0, append the saturated u_CTC(x_N) and
         its RK4 step. Feasible by the paper's construction when x_N is in the terminal set."""
-        u, x = _plan_arrays(plan, self.N)
+        u, x = _plan_arrays(plan, self.N, self.nx)
         u1, x1 = self.shift(u.ravel(), x.ravel(), _vector(eta_d, 3, "eta_d"))
-        return Plan(np.array(u1).reshape(self.N, NU), np.array(x1).reshape(self.N + 1, NX))
+        return Plan(np.array(u1).reshape(self.N, NU), np.array(x1).reshape(self.N + 1, self.nx))
 
     def ctc_rollout(self, x0, eta_d) -> Plan:
         """The plan of the saturated CTC law applied at every sample from x0 (a cold start)."""
-        u, x = self.ctc_plan(_vector(x0, NX, "x0"), _vector(eta_d, 3, "eta_d"))
-        return Plan(np.array(u).reshape(self.N, NU), np.array(x).reshape(self.N + 1, NX))
+        u, x = self.ctc_plan(_vector(x0, self.nx, "x0"), _vector(eta_d, 3, "eta_d"))
+        return Plan(np.array(u).reshape(self.N, NU), np.array(x).reshape(self.N + 1, self.nx))
 
 
 def _vector(a, n, name) -> np.ndarray:
@@ -170,12 +176,12 @@ def _vector(a, n, name) -> np.ndarray:
     return a
 
 
-def _plan_arrays(plan: Plan, N: int):
+def _plan_arrays(plan: Plan, N: int, nx: int = NX):
     u = np.asarray(plan.u, dtype=float)
     x = np.asarray(plan.x, dtype=float)
-    if u.shape != (N, NU) or x.shape != (N + 1, NX):
+    if u.shape != (N, NU) or x.shape != (N + 1, nx):
         raise ValueError(f"plan has u {u.shape} and x {x.shape}, expected ({N}, {NU}) and "
-                         f"({N + 1}, {NX})")
+                         f"({N + 1}, {nx})")
     return u, x
 
 
@@ -204,7 +210,8 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
     angle_max = config.constraints.angle_max
     rate_max = config.constraints.rate_max
     u_max = np.array(config.constraints.torque_max, dtype=float)
-    x_scale = np.array([angle_max] * 3 + [rate_max] * 3)
+    NX = model.nx  # 9 with the lag: the torque in the state, scaled by torque_max
+    x_scale = np.array([angle_max] * 3 + [rate_max] * 3 + ([] if NX == 6 else list(u_max)))
     Q, R, P, S = (ca.DM(m) for m in (design.Q, design.R, design.P, design.S))
     e1 = np.zeros(NX)
     e1[0] = angle_max
@@ -214,12 +221,22 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
         e = x - x_e
         return delta * (ca.bilin(Q, e, e) + ca.bilin(R, u, u))
 
-    def terminal_cost(x, x_e):
+    def terminal_error(x, x_e):
+        """x - x_e in the terminal set's coordinates: D(eta_d) (x - x_e) with the lag
+        (Design.terminal_map; eta_d = x_e[:3])."""
         e = x - x_e
+        if design.lag is None:
+            return e
+        J = ca.DM(list(config.vehicle.inertia))
+        torque = J * ca.mtimes(W_inverse(x_e[:3]), e[6:] / J)
+        return ca.vertcat(e[:6], torque)
+
+    def terminal_cost(x, x_e):
+        e = terminal_error(x, x_e)
         return ca.bilin(P, e, e)
 
     def terminal_form(x, x_e):
-        e = x - x_e
+        e = terminal_error(x, x_e)
         return ca.bilin(S, e, e)
 
     # --- the NLP ----------------------------------------------------------------------
@@ -235,11 +252,12 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
          ca.vertcat((model.rk4(xk, uk) - xk1) / ca.DM(x_scale), _omega_xy(model, xk1) / rate_max)],
         ["x_k", "u_k", "x_next", "x_e"], ["cost", "g"])
 
-    w = ca.MX.sym("w", 9 * N)
-    p = ca.MX.sym("p", NP)
+    n_stage = NU + NX
+    w = ca.MX.sym("w", n_stage * N)
+    p = ca.MX.sym("p", NX + 4)
     x0, eta_d, eps = p[:NX], p[NX:NX + 3], p[NX + 3]
-    x_e = ca.vertcat(eta_d, ca.DM.zeros(3))
-    stages = ca.reshape(w, 9, N)  # column k: [v_k; z_{k+1}]
+    x_e = ca.vertcat(eta_d, ca.DM.zeros(NX - 3))
+    stages = ca.reshape(w, n_stage, N)  # column k: [v_k; z_{k+1}]
     U = stages[:NU, :] * ca.repmat(ca.DM(u_max), 1, N)
     X = stages[NU:, :] * ca.repmat(ca.DM(x_scale), 1, N)  # x_1 .. x_N
     X_prev = ca.horzcat(x0, X[:, :N - 1])  # x_0 .. x_{N-1}
@@ -248,8 +266,10 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
     cost = ca.sum2(costs) + terminal_cost(x_N, x_e)
     g = ca.vertcat(ca.vec(G), terminal_form(x_N, x_e) / eps**2)
     nlp = {"x": w, "p": p, "f": cost / cost_scale, "g": g}
-    stage_lbw = [-1.0] * NU + [-1.0, -1.0] + [-np.inf] * 4
-    stage_ubw = [1.0] * NU + [1.0, 1.0] + [np.inf] * 4
+    # The applied torque (with the lag) is bounded like the command: a convex combination of
+    # commands within the box stays in it.
+    stage_lbw = [-1.0] * NU + [-1.0, -1.0] + [-np.inf] * 4 + [-1.0] * (NX - 6)
+    stage_ubw = [1.0] * NU + [1.0, 1.0] + [np.inf] * 4 + [1.0] * (NX - 6)
     lbw, ubw = stage_lbw * N, stage_ubw * N
     lbg = ([0.0] * NX + [-1.0, -1.0]) * N + [-np.inf]
     ubg = ([0.0] * NX + [1.0, 1.0]) * N + [1.0]
@@ -260,7 +280,7 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
     eps_s = ca.MX.sym("eps")
     us = ca.MX.sym("u", NU * N)
     xs = ca.MX.sym("x", NX * (N + 1))
-    x_es = ca.vertcat(eta_ds, ca.DM.zeros(3))
+    x_es = ca.vertcat(eta_ds, ca.DM.zeros(NX - 3))
     u_maxs = ca.DM(u_max)
 
     def saturate(u):
@@ -274,8 +294,8 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
         [ca.vec(ca.vertcat(u_columns / ca.repmat(u_maxs, 1, N),
                            x_columns[:, 1:] / ca.repmat(ca.DM(x_scale), 1, N)))],
         ["u", "x"], ["w"])
-    ws = ca.MX.sym("w", 9 * N)
-    w_columns = ca.reshape(ws, 9, N)
+    ws = ca.MX.sym("w", n_stage * N)
+    w_columns = ca.reshape(ws, n_stage, N)
     unpack_plan = ca.Function(
         "unpack_plan", [ws, x0s],
         [ca.vec(w_columns[:NU, :] * ca.repmat(u_maxs, 1, N)),
@@ -323,8 +343,8 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
                       design.eps_rate_bound)
     terminal_radius = ca.Function("terminal_radius", [eta_ds], [eps_eta], ["eta_d"], ["eps"])
 
-    return Ocp(N=N, n_w=9 * N, n_g=8 * N + 1, nlp=nlp,
+    return Ocp(N=N, n_w=n_stage * N, n_g=(NX + 2) * N + 1, nlp=nlp,
                lbw=np.array(lbw), ubw=np.array(ubw), lbg=np.array(lbg), ubg=np.array(ubg),
                u_scale=u_max, x_scale=x_scale, cost_scale=cost_scale,
                pack_plan=pack_plan, unpack_plan=unpack_plan, rollout=rollout, plan_cost=plan_cost, plan_margins=plan_margins, shift=shift,
-               ctc_plan=ctc_plan, terminal_radius=terminal_radius)
+               ctc_plan=ctc_plan, terminal_radius=terminal_radius, nx=NX)

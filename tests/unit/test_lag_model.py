@@ -136,3 +136,30 @@ def test_python_rti_carries_the_applied_torque(crazyflie_lag, delay):
         assert np.max(np.abs(plant.omega[:2])) <= config.constraints.rate_max
     assert 3 not in statuses
     assert statuses.count(0) > 150
+
+
+def test_python_ipopt_solves_the_augmented_ocp(crazyflie_lag):
+    """python-ipopt on the same augmented OCP: its x0 carries the same estimate, and its
+    certified plans' rollouts are 9-state and keep the limits (60 steps of paper)."""
+    from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
+    config = crazyflie_lag.with_changes(input_delay_steps=0)
+    controller = PythonIpoptController(config)
+    assert controller.ocp.nx == NX_LAG
+    plant = Plant(config, PlantOptions(actuator_lag=LAG))
+    scenario = by_name("paper", config, 60)
+    certified = 0
+    for k in range(60):
+        result = controller.step(plant.measure(), scenario.eta_d(k))
+        np.testing.assert_allclose(result.details["applied_torque"], plant.actuator_torque,
+                                   rtol=0, atol=1e-18)
+        certified += result.status == 0
+        plant.advance(result.u)
+    assert certified > 30
+    assert np.max(np.abs(plant.eta[:2])) <= config.constraints.angle_max
+
+
+def test_generate_refuses_the_lag_clearly(crazyflie_lag, tmp_path):
+    from attitude_nmpc.codegen.rti import GenerateError, generate
+    with pytest.raises(GenerateError, match="not supported by the generated C"):
+        generate(crazyflie_lag, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
