@@ -78,6 +78,10 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
     fill(NU, LIT(0.0), ws->disturbance);
     fill(NU, LIT(0.0), ws->disturbance_lin);
 #endif
+#ifdef NMPC_RTI_LAG
+    fill(NU, LIT(0.0), ws->applied_torque); /* the motors at rest */
+    fill(NU * NU, LIT(0.0), ws->terminal_map);
+#endif
     /* The QP storage's constant entries: the rows' structural zeros (condense), the bounds,
        and the slack's row and column of the soft subproblem (soft_subproblem). */
     fill(SOFT_ROWS * SOFT_NZ, LIT(0.0), &ws->qp_A[0][0]);
@@ -102,7 +106,7 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
 int NMPC_API(prepare)(NMPC_API(workspace) *public_ws)
 {
     workspace *ws = layout_of(public_ws);
-    real x_pred[NX];
+    real x_pred[NXP];
     int k;
     const int status = check_workspace(ws);
     if (status != 0) {
@@ -134,25 +138,42 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
     workspace *ws = layout_of(public_ws);
     const int status = check_inputs(ws, x, eta_d, u);
     int result;
+#if NMPC_CONFIG(INPUT_DELAY_STEPS) || defined(NMPC_RTI_LAG)
+    real in_flight[NU] = {0}; /* the torque in flight (zero before the first one) */
+#endif
+#ifdef NMPC_RTI_LAG
+    real applied[NU]; /* the applied torque's estimate at this measurement */
+    int i;
+#endif
     if (status != 0) {
         return refuse(status, u, info);
     }
+#if NMPC_CONFIG(INPUT_DELAY_STEPS) || defined(NMPC_RTI_LAG)
+    if (ws->has_previous) {
+        copy(NU, ws->previous_u, in_flight);
+    }
+#endif
     copy(NX, x, ws->previous_x);
     copy(3, eta_d, ws->previous_eta_d);
 #ifdef NMPC_RTI_DISTURBANCE
     NMPC_RT(rti_observe)(ws, ws->previous_x);
 #endif
+#ifdef NMPC_RTI_LAG
+    {
+        /* The prediction state [x, tau_hat] (tau_hat + d_hat with a [disturbance] table:
+           the state's torque is the net one). */
+        real v[NU];
+        copy(NU, ws->applied_torque, applied);
+        copy(NU, net_torque(ws, applied, v), ws->previous_x + NX);
+    }
+#endif
 #if NMPC_CONFIG(INPUT_DELAY_STEPS)
     {
         /* The torque computed now takes effect one sample later: plan from the state then,
-           predicted with the torque in flight (zero before the first one). */
-        real in_flight[NU] = {0};
-        real x_then[NX];
-        if (ws->has_previous) {
-            copy(NU, ws->previous_u, in_flight);
-        }
+           predicted with the torque in flight. */
+        real x_then[NXP];
         predict(ws, ws->previous_x, in_flight, x_then);
-        copy(NX, x_then, ws->previous_x);
+        copy(NXP, x_then, ws->previous_x);
 #ifdef NMPC_RTI_DISTURBANCE
         copy(NU, in_flight, ws->acted_u); /* what acts over the coming sample */
 #endif
@@ -161,6 +182,21 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
     result = NMPC_RT(rti_feedback)(ws, ws->previous_x, ws->previous_eta_d, u, info);
 #if defined(NMPC_RTI_DISTURBANCE) && !NMPC_CONFIG(INPUT_DELAY_STEPS)
     copy(NU, ws->previous_u, ws->acted_u); /* the torque applied now acts over the sample */
+#endif
+#ifdef NMPC_RTI_LAG
+    {
+        /* tau_hat <- a tau_hat + (1 - a) u_acted: the exact lag over the coming sample, with
+           the torque that acts over it (the one in flight with the input delay). */
+        static const real lag_factor[NU] = NMPC_CONFIG(LAG_FACTOR);
+        const real *acted = NMPC_CONFIG(INPUT_DELAY_STEPS) ? in_flight : ws->previous_u;
+        for (i = 0; i < NU; ++i) {
+            ws->applied_torque[i] = lag_factor[i] * applied[i] +
+                                    (LIT(1.0) - lag_factor[i]) * acted[i];
+        }
+        if (info != 0) {
+            copy(NU, applied, info->applied_torque);
+        }
+    }
 #endif
     return result;
 }

@@ -10,22 +10,30 @@ static const real u_max[NU] = NMPC_CONFIG(U_MAX);
 /* The cost (11) of a plan along its rollout ws->rollout:
    delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k + d_hat||_R^2) + ||x_N - x_e||_P^2, by the
    model's kernels stage_cost and terminal_cost. */
-static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[NX])
+static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[NXP])
 {
-    real e[NX], v[NU], stage, stages = LIT(0.0), terminal;
+    real e[NXP], v[NU], stage, stages = LIT(0.0), terminal;
     int k, i;
     for (k = 0; k < N; ++k) {
         const real *u = net_torque(ws, plan + NU * k, v); /* u + d_hat with the table */
-        for (i = 0; i < NX; ++i) {
+        for (i = 0; i < NXP; ++i) {
             e[i] = ws->rollout[k][i] - x_e[i];
         }
         model_stage_cost(e, u, &stage);
         stages += stage;
     }
-    for (i = 0; i < NX; ++i) {
+    for (i = 0; i < NXP; ++i) {
         e[i] = ws->rollout[N][i] - x_e[i];
     }
+#ifdef NMPC_RTI_LAG /* of D(eta_d) e */
+    {
+        real M[NU * NU];
+        model_terminal_map(x_e, M);
+        model_terminal_cost(e, M, &terminal);
+    }
+#else
     model_terminal_cost(e, &terminal);
+#endif
     return NMPC_CONFIG(SAMPLE_TIME) * stages + terminal;
 }
 
@@ -33,15 +41,15 @@ static real plan_cost(const workspace *ws, const real plan[NZ], const real x_e[N
    with no tolerance. Returns 1 when certified; sets the terminal ratio, the cost (11) and
    whether the rollout keeps the angle and rate limits (terminal_ratio and cost may be NULL:
    not wanted, the cost is then not computed). */
-NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX],
-                                     const real x_e[NX], real eps, real *terminal_ratio,
+NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NXP],
+                                     const real x_e[NXP], real eps, real *terminal_ratio,
                                      real *cost, int *within_state_limits)
 {
     real angle = LIT(0.0), rate = LIT(0.0), input_ratio = LIT(0.0);
-    real omega[3], e[NX];
+    real omega[3], e[NXP];
     real angle_ratio, rate_ratio, measure, ratio;
     int k, i;
-    copy(NX, x, ws->rollout[0]);
+    copy(NXP, x, ws->rollout[0]);
     for (k = 0; k < N; ++k) {
         predict(ws, ws->rollout[k], plan + NU * k, ws->rollout[k + 1]);
     }
@@ -64,10 +72,18 @@ NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const r
     }
     angle_ratio = angle / NMPC_CONFIG(ANGLE_MAX);
     rate_ratio = rate / NMPC_CONFIG(RATE_MAX);
-    for (i = 0; i < NX; ++i) {
+    for (i = 0; i < NXP; ++i) {
         e[i] = ws->rollout[N][i] - x_e[i];
     }
+#ifdef NMPC_RTI_LAG /* of D(eta_d) e */
+    {
+        real M[NU * NU];
+        model_terminal_map(x_e, M);
+        model_terminal_measure(e, M, &measure);
+    }
+#else
     model_terminal_measure(e, &measure);
+#endif
     ratio = eps > LIT(0.0) ? measure / (eps * eps) : (real)INFINITY;
     if (terminal_ratio != 0) {
         *terminal_ratio = ratio;
@@ -83,11 +99,11 @@ NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const r
 /* The cost (11) of the candidate: the last certified plan shifted, with u_CTC (for eta_d)
    appended at the end of its rollout from x; shift and rollout in one pass (ws->candidate,
    ws->rollout). */
-NOINLINE real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
+NOINLINE real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NXP], const real x_e[NXP],
                                           const real eta_d[3])
 {
     int k;
-    copy(NX, x, ws->rollout[0]);
+    copy(NXP, x, ws->rollout[0]);
     for (k = 0; k < N; ++k) {
         if (k + 1 < N) {
             copy(NU, ws->certified_plan + NU * (k + 1), ws->candidate + NU * k);
@@ -101,7 +117,7 @@ NOINLINE real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const
 
 /* Is x within the angle and rate limits (4)? A certified plan's rollout keeps them; a state
    beyond them shows that the vehicle has left the plan's prediction (docs/method.md §9). */
-int NMPC_RT(rti_within_state_limits)(const real x[NX])
+int NMPC_RT(rti_within_state_limits)(const real x[NXP])
 {
     real omega[3];
     model_body_rates(x, omega);

@@ -24,7 +24,9 @@
 #include "rti.h"
 
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-static const real weight_P_over_delta[NX * NX] = NMPC_CONFIG(P_OVER_DELTA);
+#ifndef NMPC_RTI_LAG
+static const real weight_P_over_delta[NXP * NXP] = NMPC_CONFIG(P_OVER_DELTA);
+#endif
 static const real input_hessian[NU * NU] = NMPC_CONFIG(QP_INPUT_HESSIAN);
 
 /* The hard QP's row i is qp_A[2 i] (the soft QP's rows 2i, 2i + 1 share its storage). */
@@ -37,7 +39,7 @@ static real *hard_row(workspace *ws, int i)
    NU (k - 1) .. of qp_H and the stage's four rows into the hard QP's rows (advance), or
    S_factor_T V into Lq instead of A_k V (terminal, k = N): the kernels write into the
    workspace through these pointers. */
-static void advance(workspace *ws, int k, int j, const real V[NX * NU], real V_next[NX * NU])
+static void advance(workspace *ws, int k, int j, const real V[NXP * NU], real V_next[NXP * NU])
 {
     real *H_block[NU], *rows[ROWS_PER_STAGE];
     int a;
@@ -51,7 +53,7 @@ static void advance(workspace *ws, int k, int j, const real V[NX * NU], real V_n
                   H_block, rows);
 }
 
-static void terminal(workspace *ws, int j, const real V[NX * NU])
+static void terminal(workspace *ws, int j, const real V[NXP * NU])
 {
     real *TV[NELLIPSOID], *H_block[NU], *rows[ROWS_PER_STAGE];
     int a;
@@ -64,7 +66,12 @@ static void terminal(workspace *ws, int j, const real V[NX * NU])
     for (a = 0; a < ROWS_PER_STAGE; ++a) {
         rows[a] = hard_row(ws, ROWS_PER_STAGE * (N - 1) + a) + NU * j;
     }
+#ifdef NMPC_RTI_LAG /* TV = S_factor_T D V, D of the linearization's set point */
+    model_terminal(V, ws->input_gain[N - 1], ws->omega_jac[N], ws->terminal_map, TV, H_block,
+                   rows);
+#else
     model_terminal(V, ws->input_gain[N - 1], ws->omega_jac[N], TV, H_block, rows);
+#endif
 }
 
 /* H (lower triangle), the QP rows and S_factor_T G_N (into Lq, scaled in feedback_qp). The
@@ -73,7 +80,11 @@ NOINLINE static void condense(workspace *ws)
 {
     real *Lambda = ws->cost_to_go[0], *Lambda_prev = ws->cost_to_go[1];
     int i, j, k, a, b;
-    copy(NX * NX, weight_P_over_delta, Lambda);
+#ifdef NMPC_RTI_LAG /* Lambda_N = D'(P/delta) D */
+    model_terminal_weight(ws->terminal_map, Lambda);
+#else
+    copy(NXP * NXP, weight_P_over_delta, Lambda);
+#endif
     for (i = N - 1; i >= 0; --i) {
         model_input_gain(Lambda, ws->input_B[i], ws->input_gain[i]);
         if (i > 0) {
@@ -107,9 +118,9 @@ NOINLINE static void condense(workspace *ws)
    the rate constraint's omega_xy and Omega at x; the step's sines and cosines first
    (model_rk4_angles, into angles), so that the large model_rk4_jacobians calls no libm
    function (a leaf: the stack bound). */
-static void rk4_jacobians(const real x[NX], const real u[NU], real angles[], real x_next[NX],
-                          real A[NX * NX], real Bu[NX * NU], real omega_xy[2],
-                          real Omega[2 * NX])
+static void rk4_jacobians(const real x[NXP], const real u[NU], real angles[], real x_next[NXP],
+                          real A[NXP * NXP], real Bu[NXP * NU], real omega_xy[2],
+                          real Omega[2 * NXP])
 {
     model_rk4_angles(x, u, angles);
     model_rk4_jacobians(x, u, angles, x_next, A, Bu, omega_xy, Omega);
@@ -120,15 +131,18 @@ static void rk4_jacobians(const real x[NX], const real u[NU], real angles[], rea
  * their state on the way: ctc_from = N - 1 appends u_CTC to a shifted plan (the paper's
  * candidate), 0 makes the initial CTC plan, N keeps the plan.
  */
-NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NX], int ctc_from,
+NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NXP], int ctc_from,
                                      const real eta_d[3])
 {
     real v[NU];
     int k, j;
-    copy(NX, x_lin, ws->x_lin);
-    copy(NX, x_lin, ws->x_bar[0]);
+    copy(NXP, x_lin, ws->x_lin);
+    copy(NXP, x_lin, ws->x_bar[0]);
 #ifdef NMPC_RTI_DISTURBANCE
     copy(NU, ws->disturbance, ws->disturbance_lin);
+#endif
+#ifdef NMPC_RTI_LAG
+    model_terminal_map(eta_d, ws->terminal_map);
 #endif
     for (k = 0; k < N; ++k) {
         if (k >= ctc_from) {

@@ -14,7 +14,7 @@
 #include "rti.h"
 
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-static const real terminal_factor_T[NX * NX] = NMPC_CONFIG(S_FACTOR_T);
+static const real terminal_factor_T[NXP * NXP] = NMPC_CONFIG(S_FACTOR_T);
 /* The hard QP's rows of stage k are zero on the torques from stage k on (condensing.c):
    the QP skips those columns (qp.h row_end), with bit-identical results. */
 static const int hard_row_end[NROWS] = NMPC_CONFIG(QP_ROW_END);
@@ -24,11 +24,11 @@ static const real weight_R[NU * NU] = NMPC_CONFIG(R);
 
 /* Lq <- Lq / radius once per linearization: linearize leaves S_factor_T G_N there (resumed:
    the sample before divided it, for the same set point). */
-NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX],
+NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const real x_e[NXP],
                                        real eps, int resumed)
 {
     const real tight = NMPC_CONFIG(STATE_TIGHTENING);
-    real d[NX], next[NX], e[NX], rho[NX], t[NX], w[NU];
+    real d[NXP], next[NXP], e[NXP], rho[NXP], t[NXP], w[NU];
     real z_shift[NU] = {0};
     real radius;
     int k, i, j;
@@ -38,11 +38,11 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
     }
 #endif
     /* The affine parts c_k of x_k(z) = c_k + G_k z. */
-    for (i = 0; i < NX; ++i) {
+    for (i = 0; i < NXP; ++i) {
         d[i] = x[i] - ws->x_lin[i];
     }
     for (k = 0; k <= N; ++k) {
-        for (i = 0; i < NX; ++i) {
+        for (i = 0; i < NXP; ++i) {
             ws->c[k][i] = ws->x_bar[k][i] + d[i];
         }
         if (k == N) {
@@ -52,23 +52,28 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
             w[j] = ws->z_bar[NU * k + j] - z_shift[j];
         }
         model_affine_step(ws->dynamics_A[k], ws->input_B[k], d, w, next);
-        copy(NX, next, d);
+        copy(NXP, next, d);
     }
     /* g_i = 2 Bu_i' rho_{i+1}, rho backward from rho_N = (P/delta)(c_N - x_e). */
-    for (i = 0; i < NX; ++i) {
+    for (i = 0; i < NXP; ++i) {
         e[i] = ws->c[N][i] - x_e[i];
     }
+#ifdef NMPC_RTI_LAG /* rho_N = D'(P/delta) D e, and e <- D e for cq below */
+    model_terminal_gradient(e, ws->terminal_map, rho);
+    terminal_coordinates(ws->terminal_map, e);
+#else
     model_terminal_gradient(e, rho);
+#endif
     for (k = N - 1; k >= 0; --k) {
         model_input_gradient(ws->input_B[k], rho, ws->qp_g + NU * k);
         if (k == 0) {
             break;
         }
-        for (i = 0; i < NX; ++i) {
+        for (i = 0; i < NXP; ++i) {
             t[i] = ws->c[k][i] - x_e[i];
         }
         model_gradient_step(ws->dynamics_A[k], rho, t, next);
-        copy(NX, next, rho);
+        copy(NXP, next, rho);
     }
 
 #ifdef NMPC_RTI_DISTURBANCE
@@ -93,8 +98,8 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
         for (i = 0; i < 2; ++i) {
             real v = LIT(0.0);
             real offset;
-            for (j = 0; j < NX; ++j) {
-                v += ws->omega_jac[k][i * NX + j] * (ws->c[k][j] - ws->x_bar[k][j]);
+            for (j = 0; j < NXP; ++j) {
+                v += ws->omega_jac[k][i * NXP + j] * (ws->c[k][j] - ws->x_bar[k][j]);
             }
             offset = (ws->omega_bar[k][i] + v) / NMPC_CONFIG(RATE_MAX);
             ws->lbA[r + 2 + i] = -tight - offset;
@@ -109,8 +114,8 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const re
         for (j = 0; j < NZ && !resumed; ++j) {
             ws->Lq[i][j] = ws->Lq[i][j] / radius;
         }
-        for (k = 0; k < NX; ++k) {
-            s += terminal_factor_T[i * NX + k] * e[k];
+        for (k = 0; k < NXP; ++k) {
+            s += terminal_factor_T[i * NXP + k] * e[k];
         }
         ws->cq[i] = s / radius;
     }

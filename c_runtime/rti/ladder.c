@@ -20,15 +20,15 @@
 
 static const real u_max[NU] = NMPC_CONFIG(U_MAX);
 
-NOINLINE void NMPC_RT(rti_shift_plan)(const workspace *ws, real plan[NZ], const real x0[NX],
+NOINLINE void NMPC_RT(rti_shift_plan)(const workspace *ws, real plan[NZ], const real x0[NXP],
                                       const real eta_d[3])
 {
-    real x[NX], x_next[NX];
+    real x[NXP], x_next[NXP];
     int k;
-    copy(NX, x0, x);
+    copy(NXP, x0, x);
     for (k = 1; k < N; ++k) {
         predict(ws, x, plan + NU * k, x_next);
-        copy(NX, x_next, x);
+        copy(NXP, x_next, x);
     }
     for (k = 0; k + 1 < N; ++k) {
         copy(NU, plan + NU * (k + 1), plan + NU * k);
@@ -113,17 +113,17 @@ static void keep_iterate(workspace *ws, const NMPC_RT(qcqp_result) *result, cons
     copy(3, eta_d, ws->resume_eta_d);
 }
 
-int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
+int NMPC_RT(rti_feedback)(workspace *ws, const real x[NXP], const real eta_d[3], real u[NU],
                            info_t *info)
 {
-    real x_e[NX];
+    real x_e[NXP];
     const real *applied = 0;
     real eps, terminal_ratio = (real)NAN, cost = (real)NAN;
     real state_slack = LIT(0.0), terminal_slack = LIT(0.0);
     int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, work = 0, solved = 0;
     int cost_decrease_failed = 0, within_state_limits = 0;
     int j, i;
-    for (i = 0; i < NX; ++i) {
+    for (i = 0; i < NXP; ++i) {
         x_e[i] = i < 3 ? eta_d[i] : LIT(0.0);
     }
     eps = terminal_radius(eta_d);

@@ -43,6 +43,15 @@
 
 typedef NMPC_API(info) info_t;
 
+/* The prediction state: the measured x (NX = 6) or, with an [actuator] table
+   (NMPC_RTI_LAG), [x, tau] with the applied torque tau, which the controller estimates from
+   its own commands (ws->applied_torque; problem/model.py). */
+#ifdef NMPC_RTI_LAG
+enum { NXP = NMPC_CONFIG(NX_PREDICTION) };
+#else
+enum { NXP = NX };
+#endif
+
 #define LIT(x) NMPC_RT_LITERAL(x)
 #define ABS(x) NMPC_RT_FABS(x)
 
@@ -119,8 +128,8 @@ static inline const real *net_torque(const workspace *ws, const real *u, real v[
 }
 
 /* x_next = RK4(x, u + d_hat): one sample of the prediction model. */
-static inline void predict(const workspace *ws, const real x[NX], const real *u,
-                           real x_next[NX])
+static inline void predict(const workspace *ws, const real x[NXP], const real *u,
+                           real x_next[NXP])
 {
     real v[NU];
     model_rk4(x, net_torque(ws, u, v), x_next);
@@ -128,7 +137,7 @@ static inline void predict(const workspace *ws, const real x[NX], const real *u,
 
 /* u_CTC of (7)-(8) (less d_hat with a [disturbance] table), each torque clipped to its
    bound. */
-static inline void saturated_ctc(const workspace *ws, const real x[NX], const real eta_d[3],
+static inline void saturated_ctc(const workspace *ws, const real x[NXP], const real eta_d[3],
                                  real u[NU])
 {
     static const real u_max[NU] = NMPC_CONFIG(U_MAX);
@@ -147,7 +156,7 @@ static inline void saturated_ctc(const workspace *ws, const real x[NX], const re
 
 /* condensing.c: roll ws->plan out from x_lin (its stages from ctc_from on replaced by the
    saturated CTC law for eta_d on the way), linearize along it and condense. */
-void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NX], int ctc_from,
+void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NXP], int ctc_from,
                             const real eta_d[3]);
 
 /* feedback_qp.c. The relaxation levels of a subproblem (subproblem.py), in the order the
@@ -157,20 +166,20 @@ enum {
     TERMINAL_SOFT = 1, /* the terminal set priced by the terminal penalty, state rows exact */
     STATE_SOFT = 2     /* the state rows too: one slack priced by the state penalty */
 };
-void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NX], const real x_e[NX], real eps,
+void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const real x_e[NXP], real eps,
                               int resumed);
 int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_iterations,
                                   int max_multiplier_steps, int max_work, int resume);
 void NMPC_RT(rti_accept_solution)(workspace *ws, int level);
 
 /* certificate.c */
-int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NX],
-                            const real x_e[NX], real eps, real *terminal_ratio, real *cost,
+int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const real x[NXP],
+                            const real x_e[NXP], real eps, real *terminal_ratio, real *cost,
                             int *within_state_limits);
-real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NX], const real x_e[NX],
+real NMPC_RT(rti_candidate_cost)(workspace *ws, const real x[NXP], const real x_e[NXP],
                                  const real eta_d[3]);
 int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);
-int NMPC_RT(rti_within_state_limits)(const real x[NX]);
+int NMPC_RT(rti_within_state_limits)(const real x[NXP]);
 
 /* fallback_law.c: the torque of rung 3 at x for eta_d (less d_hat with a [disturbance]
    table): |u_i| <= u_max_i, finite (docs/method.md §9). */
@@ -186,13 +195,30 @@ void NMPC_RT(rti_observe)(workspace *ws, const real x[NX]);
 
 /* ladder.c: plan <- plan[1:], then u_CTC at the end of their rollout from x0 (the paper's
    candidate). */
-void NMPC_RT(rti_shift_plan)(const workspace *ws, real plan[NZ], const real x0[NX],
+void NMPC_RT(rti_shift_plan)(const workspace *ws, real plan[NZ], const real x0[NXP],
                              const real eta_d[3]);
 
 /* ladder.c: the feedback for the checked (and, with an input delay, predicted) state x and
    set point eta_d, which ws->previous_x and ws->previous_eta_d may hold (the next sample's
    prepare reads them there): the torque u, *info if not NULL, the status. */
-int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], real u[NU],
+int NMPC_RT(rti_feedback)(workspace *ws, const real x[NXP], const real eta_d[3], real u[NU],
                           info_t *info);
+
+#ifdef NMPC_RTI_LAG
+/* The terminal set's coordinates D (x - x_e), D = blkdiag(I, M(eta_d)) (lag_terminal.py):
+   the torque block of e mixed by M (row-major 3 x 3), in place. */
+static inline void terminal_coordinates(const real M[NU * NU], real e[NXP])
+{
+    real t[NU];
+    int i, j;
+    for (i = 0; i < NU; ++i) {
+        t[i] = LIT(0.0);
+        for (j = 0; j < NU; ++j) {
+            t[i] += M[i * NU + j] * e[NX + j];
+        }
+    }
+    copy(NU, t, e + NX);
+}
+#endif
 
 #endif /* NMPC_RTI_H */

@@ -44,12 +44,12 @@ from attitude_nmpc.config import NAME_PATTERN, Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.fallback_law import FallbackLaw
-from attitude_nmpc.problem.model import NU, NX, Model, build_model
+from attitude_nmpc.problem.model import NU, NX, Model, build_model, state_size
 from attitude_nmpc.resources import SHARED_FOLDER, c_runtime_dir
 from attitude_nmpc.problem.subproblem import (KEPT_MULTIPLIER_MAX, QCQP_TOLERANCE,
                                               ROWS_PER_STAGE, SLACK_HESSIAN, SubproblemData)
 
-ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h)
+ELLIPSOID_ROWS = NX  # rows of the factor Lq of the terminal ellipsoid (p of qcqp.h; 9 with lag)
 # The hand-written C copied into every controller: the QP runtime, the controller, and the
 # part of it that the Ipopt backend shares (c_runtime/common/).
 RUNTIME_FOLDERS = (SHARED_FOLDER, "qp", "rti")
@@ -113,6 +113,8 @@ class Layout:
     max_linearizations: int
     solver_storage: int  # reals reserved for the runtime's workspace (see _solver_storage)
     disturbance: bool = False  # a [disturbance] table: the observer's state and d_hat in info
+    nx: int = NX  # the prediction state's size: 9 with an [actuator] table
+    lag: bool = False  # an [actuator] table: the applied torque's estimate, info.applied_torque
 
 
 def _solver_storage(nz: int, nrows: int, p: int) -> int:
@@ -136,11 +138,13 @@ def layout(config: Config, name: str, precision: str) -> Layout:
     N = config.controller.horizon_steps
     nz, nrows = NU * N, ROWS_PER_STAGE * N
     soft_nz, soft_rows = nz + 1, 2 * nrows
+    nx = state_size(config)
     return Layout(name=name, NAME=name.upper(), precision=precision, real=f"{name}_real",
                   N=N, nz=nz, nrows=nrows, soft_nz=soft_nz, soft_rows=soft_rows,
                   max_linearizations=config.rti.max_linearizations,
-                  solver_storage=_solver_storage(soft_nz, soft_rows, ELLIPSOID_ROWS),
-                  disturbance=config.disturbance is not None)
+                  solver_storage=_solver_storage(soft_nz, soft_rows, nx),
+                  disturbance=config.disturbance is not None, nx=nx,
+                  lag=config.actuator is not None)
 
 
 def status_members(lay: Layout) -> tuple[EnumMember, ...]:
@@ -159,8 +163,12 @@ def workspace_layout(lay: Layout) -> Struct:
     """The layout behind <name>_workspace (<name>_internal.h)."""
     n, N, r = lay.name, lay.NAME, lay.real
     d = _dims(lay)
-    NXd, NUd, NZd, NRd = d("NX", NX), d("NU", NU), d("NZ", lay.nz), d("NROWS", lay.nrows)
-    NEd, LINd = d("NELLIPSOID", ELLIPSOID_ROWS), d("MAX_LINEARIZATIONS", lay.max_linearizations)
+    # The prediction state: x (6), or with the lag [x, tau] (<NAME>_NX_PREDICTION, 9).
+    NXd = d("NX_PREDICTION", lay.nx) if lay.lag else d("NX", NX)
+    NXm = NXd.expr
+    nx = lay.nx
+    NUd, NZd, NRd = d("NU", NU), d("NZ", lay.nz), d("NROWS", lay.nrows)
+    NEd, LINd = d("NELLIPSOID", nx), d("MAX_LINEARIZATIONS", lay.max_linearizations)
     SZd, SRd = d("SOFT_NZ", lay.soft_nz), d("SOFT_ROWS", lay.soft_rows)
     STd = Dim(f"({N}_N + 1)", lay.N + 1)
     three = Dim("3", 3)
@@ -183,22 +191,23 @@ def workspace_layout(lay: Layout) -> Struct:
         Field(r, "certified_plan", (NZd,), "last certified plan, shifted every sample"),
         Field(r, "certified_eta_d", (three,), "set point it was certified for"),
         Field("int", "has_previous", doc="previous_x/u hold the last sample"),
-        Field(r, "previous_x", (NXd,), "state measured at the last sample"),
+        Field(r, "previous_x", (NXd,), "state measured at the last sample" + (
+            " with the applied torque's estimate" if lay.lag else "")),
         Field(r, "previous_u", (NUd,), "torque applied at the last sample"),
         Field(r, "previous_eta_d", (three,), "set point of the last sample"),
         Field("int", "has_linearization", doc="prepared for this sample"),
         Field(r, "x_lin", (NXd,), "initial state of the linearization's rollout"),
         Field(r, "z_bar", (NZd,), "scaled plan u / u_max"),
         Field(r, "x_bar", (STd, NXd), "rollout of the plan from x_lin"),
-        Field(r, "dynamics_A", (d("N", lay.N), Dim(f"{N}_NX * {N}_NX", NX * NX)),
+        Field(r, "dynamics_A", (d("N", lay.N), Dim(f"{NXm} * {NXm}", nx * nx)),
               "A_k = d x_{k+1} / d x_k, row-major"),
-        Field(r, "input_B", (d("N", lay.N), Dim(f"{N}_NX * {N}_NU", NX * NU)),
+        Field(r, "input_B", (d("N", lay.N), Dim(f"{NXm} * {N}_NU", nx * NU)),
               "Bu_k = d x_{k+1} / d u_k diag(u_max), row-major"),
-        Field(r, "input_gain", (d("N", lay.N), Dim(f"{N}_NX * {N}_NU", NX * NU)),
+        Field(r, "input_gain", (d("N", lay.N), Dim(f"{NXm} * {N}_NU", nx * NU)),
               "LB_k = Lambda_{k+1} Bu_k of the condensing, row-major"),
         Field(r, "omega_bar", (STd, Dim("2", 2)), "omega_x, omega_y along x_bar"),
-        Field(r, "omega_jac", (STd, Dim(f"2 * {N}_NX", 2 * NX)),
-              "their Jacobians (2 x 6, row-major)"),
+        Field(r, "omega_jac", (STd, Dim(f"2 * {NXm}", 2 * nx)),
+              f"their Jacobians (2 x {nx}, row-major)"),
         Field(r, "c", (STd, NXd), "affine parts of the linearized states"),
         Field(r, "qp_H", (SZd, SZd), "QP Hessian, lower triangle: the hard QP's in the leading "
               "NZ x NZ block, the soft QP's slack last"),
@@ -220,9 +229,9 @@ def workspace_layout(lay: Layout) -> Struct:
         Field(r, "stage_angles", (Dim(str(stage_functions.RK4_ANGLES),
                                           stage_functions.RK4_ANGLES),),
               "linearization scratch: the sines and cosines of one RK4 step"),
-        Field(r, "cost_to_go", (Dim("2", 2), Dim(f"{N}_NX * {N}_NX", NX * NX)),
+        Field(r, "cost_to_go", (Dim("2", 2), Dim(f"{NXm} * {NXm}", nx * nx)),
               "condensing scratch: Lambda_{k+1}, Lambda_k"),
-        Field(r, "column", (Dim("2", 2), Dim(f"{N}_NX * {N}_NU", NX * NU)),
+        Field(r, "column", (Dim("2", 2), Dim(f"{NXm} * {N}_NU", nx * NU)),
               "condensing scratch: G_{k,j}, G_{k+1,j}"),
         Field(r, "candidate", (NZd,),
               "scratch plan: the shifted certified plan (cost check), the linearization plan"),
@@ -236,6 +245,7 @@ def workspace_layout(lay: Layout) -> Struct:
         trace(r, "trace_lam", "ellipsoid multiplier per subproblem"),
         trace(r, "trace_terminal_ratio", "terminal ratio of the check"),
         *(_observer_fields(lay) if lay.disturbance else ()),
+        *(_lag_fields(lay) if lay.lag else ()),
         Field(r, "solver_storage", (d("SOLVER_STORAGE", lay.solver_storage),),
               "the QP solver's workspace (internal)"),
     ))
@@ -252,6 +262,17 @@ def _observer_fields(lay: Layout) -> tuple[Field, ...]:
         Field(r, "disturbance_lin", (NUd,), "the d_hat the linearization was made with"),
         Field(r, "observed_x", (NXd,), "the state measured at the last sample"),
         Field(r, "acted_u", (NUd,), "the torque that acted over the last sample"),
+    )
+
+
+def _lag_fields(lay: Layout) -> tuple[Field, ...]:
+    """The actuator lag's part of the workspace (an [actuator] table only)."""
+    r, d = lay.real, _dims(lay)
+    return (
+        Field(r, "applied_torque", (d("NU", NU),),
+              "tau_hat, N m: the applied torque's estimate at the next measurement"),
+        Field(r, "terminal_map", (Dim(f"{lay.NAME}_NU * {lay.NAME}_NU", NU * NU),),
+              "M of D = blkdiag(I, M) for the linearization's set point, row-major"),
     )
 
 
@@ -289,6 +310,9 @@ def api(lay: Layout) -> Api:
            Field("int", "disturbance_reset",
                  doc="1: the estimate was not finite and was reset to zero this step"))
           if lay.disturbance else ()),
+        *((Field(r, "applied_torque", (NUd,),
+                 doc="tau_hat, N m: the applied torque's estimate used this step (the lag)"),)
+          if lay.lag else ()),
     ))
     workspace = Struct(f"{n}_workspace", (
         f"The controller's memory, owned by the caller (e.g. static), opaque: set up by "
@@ -347,13 +371,18 @@ def model_functions(lay: Layout, model: Model, data: SubproblemData,
     condensing products (stage_functions.py), the others as the model defines them."""
     p = f"{lay.name}_model_"
     kernels = {**stage_functions.condensing_kernels(model, data),
-               **stage_functions.terminal_kernels(design.P, design.S)}
+               **stage_functions.terminal_kernels(design.P, design.S, lay.lag)}
     angles, jacobians = stage_functions.rk4_with_angles(model, data.u_max)
+    lag = ([CFunction(p + "terminal_weight", kernels["terminal_weight"]),
+            CFunction(p + "terminal_map",
+                      stage_functions.terminal_map_function(design.lag.inertia))]
+           if lay.lag else [])
     return [CFunction(p + "rk4_angles", angles), CFunction(p + "rk4_jacobians", jacobians),
             *(CFunction(p + name, kernels[name])
               for name in ("cost_to_go", "input_gain", "advance", "terminal", "affine_step",
                            "gradient_step", "input_gradient", "terminal_gradient",
                            "stage_cost", "terminal_cost", "terminal_measure")),
+            *lag,
             CFunction(p + "rk4", stage_functions.rk4_step(model, data.u_max)),
             CFunction(p + "rate_constraint", model.rate_constraint),
             CFunction(p + "ctc", model.ctc),
@@ -409,7 +438,15 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
          "a budget-stopped QP's working set is kept only with multipliers below this"),
         *_fallback_constants(FallbackLaw.from_design(config, design), p),
         *(_observer_constants(design, p) if lay.disturbance else ()),
+        *(_lag_constants(config, p) if lay.lag else ()),
     ]
+
+
+def _lag_constants(config: Config, precision: str) -> list[tuple[str, str, str]]:
+    factor = np.exp(-config.controller.sample_time
+                    / np.asarray(config.actuator.time_constant, dtype=float))
+    return [("LAG_FACTOR", c_initializer(factor, precision),
+             "a = exp(-delta / T) per axis: tau_hat <- a tau_hat + (1 - a) u_acted")]
 
 
 def _row_end_initializer(N: int) -> str:
@@ -466,7 +503,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "real_type": "float" if precision == "float" else "double",
         "N": lay.N, "NX": NX, "NU": NU, "nz": lay.nz, "nrows": lay.nrows,
         "soft_nz": lay.soft_nz, "soft_rows": lay.soft_rows,
-        "rows_per_stage": ROWS_PER_STAGE, "ellipsoid_rows": ELLIPSOID_ROWS,
+        "rows_per_stage": ROWS_PER_STAGE, "ellipsoid_rows": lay.nx,
         "max_linearizations": lay.max_linearizations,
         "input_delay_steps": config.controller.input_delay_steps,
         "qp_max_iterations": config.rti.qp_max_iterations,
@@ -481,6 +518,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "runtime_prefix": f"{name}_rt_",
         "workspace_kib": f"{workspace_size / 1024:.0f}",
         "disturbance": lay.disturbance,
+        "lag": lay.lag, "nx_prediction": lay.nx,
     }
     env = jinja.environment()
     rendered = lambda template: env.get_template(f"rti/{template}").render(context)
@@ -506,13 +544,13 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
 
 
 def check_no_actuator(config: Config) -> None:
-    """The generated C does not carry the actuator lag yet (docs/method.md §12.5): refuse an
+    """The Ipopt backend's C does not carry the actuator lag (docs/method.md §12.5): refuse an
     [actuator] table rather than emit a controller that predicts without it."""
     if config.actuator is not None:
         raise GenerateError(
-            f"{config.name}: an [actuator] table is not supported by the generated C "
-            "controllers yet (the prediction state [eta, eta_dot, tau] runs in python-rti and "
-            "python-ipopt only; docs/method.md §12.5)")
+            f"{config.name}: an [actuator] table is not supported by the ipopt backend's C "
+            "controller (the prediction state [eta, eta_dot, tau] runs in c-rti, python-rti "
+            "and python-ipopt; docs/method.md §12.5)")
 
 
 def write_files(out_dir: Path, files: dict[str, str], copies: list[Path]) -> list[Path]:
@@ -551,6 +589,5 @@ def generate(config: Config, out_dir, name: str | None = None,
              precision: str = "double") -> list[Path]:
     """Generate the C controller into out_dir; returns the files written."""
     name = check_name(config.name if name is None else name)
-    check_no_actuator(config)
     return write_files(Path(out_dir), render(config, name, precision),
                        runtime_files(config.disturbance is not None))

@@ -57,6 +57,8 @@ from attitude_nmpc.problem.subproblem import SubproblemData
 def rk4_jacobians(model: Model, u_max) -> ca.Function:
     """(x, u) -> (x_next, A, Bu, omega_xy, Omega): model.rk4_jacobians with B scaled by
     diag(u_max), and model.rate_constraint(x)."""
+    if model.nx != NX:
+        return _lag_rk4_jacobians(model, u_max)
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
     delta = model.sample_time
@@ -83,10 +85,58 @@ def rk4_jacobians(model: Model, u_max) -> ca.Function:
                        ["x", "u"], ["x_next", "A", "Bu", "omega_xy", "Omega"])
 
 
+def _lag_rk4_jacobians(model: Model, u_max) -> ca.Function:
+    """rk4_jacobians with the lag in the state (model.py): the same forward sensitivities for
+    the rigid body s = x[:6], whose stages see the lag's exact torque tau(c delta) = a_c tau +
+    (1 - a_c) u, a_c = exp(-c delta / T) (c = 0, 1/2, 1), with d tau(c delta) / d(x, u) =
+    [0, diag(a_c), diag(1 - a_c)]; the torque's own rows are that at c = 1."""
+    nx = model.nx
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", NU)
+    delta = model.sample_time
+    T = _lag_time_constants(model)
+    rigid, tau = x[:NX], x[NX:]
+    stage_state = ca.SX.sym("s", nx)
+    x_dot = model.dynamics_body_form(stage_state, u)[:NX]
+    dynamics_and_jacobians = ca.Function(
+        "dynamics_and_jacobians", [stage_state, u],
+        [x_dot, ca.jacobian(x_dot, stage_state[:NX]), ca.jacobian(x_dot, stage_state[NX:])])
+    S_1 = ca.horzcat(ca.SX.eye(NX), ca.SX.zeros(NX, NU + NU))
+
+    def applied(c):
+        a = ca.DM([float(np.exp(-c * delta / t)) for t in T])
+        value = a * tau + (1 - a) * u
+        sensitivity = ca.horzcat(ca.SX.zeros(NU, NX), ca.diag(a), ca.diag(1 - a))
+        return value, sensitivity
+
+    def stage(state, S, c):
+        torque, E = applied(c)
+        k, F_x, F_tau = dynamics_and_jacobians(ca.vertcat(state, torque), u)
+        return k, ca.mtimes(F_x, S) + ca.mtimes(F_tau, E)
+
+    k1, dk1 = stage(rigid, S_1, 0.0)
+    k2, dk2 = stage(rigid + delta / 2 * k1, S_1 + delta / 2 * dk1, 0.5)
+    k3, dk3 = stage(rigid + delta / 2 * k2, S_1 + delta / 2 * dk2, 0.5)
+    k4, dk4 = stage(rigid + delta * k3, S_1 + delta * dk3, 1.0)
+    tau_next, tau_sensitivity = applied(1.0)
+    x_next = ca.vertcat(rigid + delta / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), tau_next)
+    AB = ca.vertcat(S_1 + delta / 6.0 * (dk1 + 2 * dk2 + 2 * dk3 + dk4), tau_sensitivity)
+    Bu = ca.mtimes(AB[:, nx:], ca.diag(ca.DM(list(np.asarray(u_max, dtype=float)))))
+    omega_xy, Omega = model.rate_constraint(x)
+    return ca.Function("rk4_jacobians", [x, u], [x_next, AB[:, :nx], Bu, omega_xy, Omega],
+                       ["x", "u"], ["x_next", "A", "Bu", "omega_xy", "Omega"])
+
+
+def _lag_time_constants(model: Model) -> list[float]:
+    """T per axis, read back from the model's torque rows (u - tau) / T at tau = 0, u = 1."""
+    rates = model.dynamics(ca.DM.zeros(model.nx), ca.DM.ones(NU))
+    return [1.0 / float(rates[NX + i]) for i in range(NU)]
+
+
 def rk4_step(model: Model, u_max) -> ca.Function:
     """(x, u) -> x_next: rk4_jacobians' RK4 step alone, that of the body-rate form (model.rk4
     up to rounding, in 243 instead of 352 operations on the paper's vehicle)."""
-    x = ca.SX.sym("x", NX)
+    x = ca.SX.sym("x", model.nx)
     u = ca.SX.sym("u", NU)
     return ca.Function("rk4", [x, u], [rk4_jacobians(model, u_max)(x, u)[0]], ["x", "u"],
                        ["x_next"])
@@ -162,10 +212,10 @@ def rk4_with_angles(model: Model, u_max) -> tuple[ca.Function, ca.Function]:
                        [angles.name_in(i) for i in range(angles.n_in())], ["t"]), jacobians
 
 
-def _symmetric_from_lower(name: str) -> tuple[ca.SX, ca.SX]:
-    """A 6 x 6 input whose lower triangle defines the symmetric matrix used (the upper
+def _symmetric_from_lower(name: str, n: int = NX) -> tuple[ca.SX, ca.SX]:
+    """A 6 x 6 (n x n) input whose lower triangle defines the symmetric matrix used (the upper
     triangle of the argument is never read)."""
-    M = ca.SX.sym(name, NX, NX)
+    M = ca.SX.sym(name, n, n)
     return M, _lower_mirrored(M)
 
 
@@ -190,6 +240,7 @@ def _lower_mirrored(M: ca.SX) -> ca.SX:
 def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Function]:
     """The condensing products (see the module docstring), by name, for the A and Bu of
     rk4_jacobians and the Omega of model.rate_constraint."""
+    NX = data.nx  # the prediction state's size (9 with the lag)
     Q = ca.DM(data.Q)
     T = ca.DM(data.S_factor_T)
     x = ca.SX.sym("x", NX)
@@ -201,7 +252,7 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
     Omega_arg, Omega = known_entries("Omega", model.rate_constraint(x)[1])
     d, t, e, rho_next = (ca.SX.sym(name, NX) for name in ("d", "t", "e", "rho_next"))
     w = ca.SX.sym("w", NU)
-    Lambda_arg, Lambda = _symmetric_from_lower("Lambda_next")
+    Lambda_arg, Lambda = _symmetric_from_lower("Lambda_next", NX)
 
     def rows(V_k):
         return ca.vertcat(V_k[0:2, :] / data.angle_max, ca.mtimes(Omega, V_k) / data.rate_max)
@@ -211,10 +262,20 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
     coupling = 2.0 * ca.mtimes(LB.T, V)
     H_rows = [coupling[a, :] for a in range(NU)]
     stage_rows = [rows(V)[a, :] for a in range(4)]
-    TV = ca.mtimes(T, V)
+    # With the lag the terminal set is in D (x_N - x_e), D = blkdiag(I, M) with M = M(eta_d)
+    # an input (lag_terminal_map): TV = S_factor_T D V, and the terminal weight D'(P/delta) D.
+    M = ca.SX.sym("M", NU, NU) if data.terminal_map is not None else None
+    TV = ca.mtimes(T, V if M is None else _terminal_map(M, V))
+    terminal_in, terminal_names = ([V, LB, Omega_arg], ["V", "LB", "Omega"])
+    if M is not None:
+        terminal_in, terminal_names = terminal_in + [M], terminal_names + ["M"]
     H_names = [f"H_block_{a}" for a in range(NU)]
     row_names = [f"rows_{a}" for a in range(4)]
-    return {
+    kernels = {} if M is None else {
+        "terminal_weight": ca.Function(
+            "terminal_weight", [M], [_lower_mirrored(_terminal_weight(M, data.P_over_delta))],
+            ["M"], ["Lambda"])}
+    return kernels | {
         "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A_arg],
                                   [_lower_mirrored(Q + ca.mtimes(A.T, ca.mtimes(Lambda, A)))],
                                   ["Lambda_next", "A"], ["Lambda"]),
@@ -223,9 +284,9 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
         "advance": ca.Function("advance", [A_arg, V, LB, Omega_arg],
                                [ca.mtimes(A, V), *H_rows, *stage_rows],
                                ["A", "V", "LB", "Omega"], ["V_next", *H_names, *row_names]),
-        "terminal": ca.Function("terminal", [V, LB, Omega_arg],
+        "terminal": ca.Function("terminal", terminal_in,
                                 [*(TV[a, :] for a in range(NX)), *H_rows, *stage_rows],
-                                ["V", "LB", "Omega"],
+                                terminal_names,
                                 [*(f"TV_{a}" for a in range(NX)), *H_names, *row_names]),
         "affine_step": ca.Function("affine_step", [A_arg, Bu_arg, d, w],
                                    [ca.mtimes(A, d) - ca.mtimes(Bu, w)],
@@ -236,17 +297,52 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
         "input_gradient": ca.Function("input_gradient", [Bu_arg, rho_next],
                                       [2.0 * ca.mtimes(Bu.T, rho_next)],
                                       ["Bu", "rho_next"], ["g"]),
-        "terminal_gradient": ca.Function("terminal_gradient", [e],
-                                         [ca.mtimes(ca.DM(data.P_over_delta), e)],
-                                         ["e"], ["rho"]),
+        "terminal_gradient": (
+            ca.Function("terminal_gradient", [e], [ca.mtimes(ca.DM(data.P_over_delta), e)],
+                        ["e"], ["rho"]) if M is None else
+            ca.Function("terminal_gradient", [e, M],
+                        [_terminal_map(M, ca.mtimes(ca.DM(data.P_over_delta),
+                                                    _terminal_map(M, e)), transpose=True)],
+                        ["e", "M"], ["rho"])),
         "stage_cost": ca.Function("stage_cost", [e, w],
                                   [ca.bilin(Q, e, e) + ca.bilin(ca.DM(data.R), w, w)],
                                   ["e", "u"], ["cost"]),
     }
 
 
-def terminal_kernels(P, S) -> dict[str, ca.Function]:
-    """terminal_cost(e) = e'P e and terminal_measure(e) = e'S e, with P and S baked in."""
+def _terminal_map(M: ca.SX, V, transpose: bool = False):
+    """D V with D = blkdiag(I, M) (D' V with transpose): V's torque rows mixed by M."""
+    return ca.vertcat(V[:NX, :], ca.mtimes(M.T if transpose else M, V[NX:, :]))
+
+
+def _terminal_weight(M: ca.SX, P_over_delta) -> ca.SX:
+    """D' (P/delta) D, D = blkdiag(I, M)."""
+    D = ca.diagcat(ca.SX.eye(NX), M)
+    return ca.mtimes(D.T, ca.mtimes(ca.DM(P_over_delta), D))
+
+
+def terminal_map_function(inertia) -> ca.Function:
+    """eta_d -> M = J W(eta_d)^-1 J^-1 (3 x 3), the torque block of D(eta_d)
+    (lag_terminal.terminal_map)."""
+    from attitude_nmpc.problem.model import W_inverse
+    eta_d = ca.SX.sym("eta_d", 3)
+    J = ca.DM(list(inertia))
+    M = ca.mtimes(ca.mtimes(ca.diag(J), W_inverse(eta_d)), ca.diag(1.0 / J))
+    return ca.Function("terminal_map", [eta_d], [M], ["eta_d"], ["M"])
+
+
+def terminal_kernels(P, S, lag: bool = False) -> dict[str, ca.Function]:
+    """terminal_cost(e) = e'P e and terminal_measure(e) = e'S e, with P and S baked in
+    (with the lag, of D e: their second input is M, D = blkdiag(I, M))."""
+    if lag:
+        n = np.asarray(P).shape[0]
+        e, M = ca.SX.sym("e", n), ca.SX.sym("M", NU, NU)
+        y = _terminal_map(M, e)
+        return {"terminal_cost": ca.Function("terminal_cost", [e, M],
+                                             [ca.bilin(ca.DM(P), y, y)], ["e", "M"], ["cost"]),
+                "terminal_measure": ca.Function("terminal_measure", [e, M],
+                                                [ca.bilin(ca.DM(S), y, y)], ["e", "M"],
+                                                ["measure"])}
     e = ca.SX.sym("e", NX)
     return {"terminal_cost": ca.Function("terminal_cost", [e], [ca.bilin(ca.DM(P), e, e)],
                                          ["e"], ["cost"]),

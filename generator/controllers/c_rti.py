@@ -50,7 +50,10 @@ class CRtiController(GeneratedController):
                      "state_slack": float(info.state_slack),
                      "terminal_slack": float(info.terminal_slack),
                      "cost_decrease_failed": float(info.cost_decrease_failed),
-                     **self._disturbance_details(info)})
+                     **self._disturbance_details(info),
+                     **({} if self.config.actuator is None else {
+                         "applied_torque": np.array(self.ffi.unpack(info.applied_torque, 3),
+                                                    dtype=float)})})
 
     def _disturbance_details(self, info) -> dict:
         """d_hat and its reset flag, with a [disturbance] table (as python-rti reports them)."""

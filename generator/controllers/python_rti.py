@@ -358,6 +358,8 @@ class PythonRtiController:
                 # corrects a relaxed plan whose nonlinear rollout leaves the state limits.
                 break
         trace.work = spent.work
+        if not solved and trace.subproblems:
+            self.keep_iterate(trace, eta_d, lin)
 
         if applied is None:
             # The shifted plan only while x keeps the state limits its rollout was certified
@@ -372,7 +374,7 @@ class PythonRtiController:
                     applied = self.plan[0]
                     trace.status = statuses.FALLBACK_UNCERTIFIED
                 else:
-                    applied, trace.status = self.continue_unsolved(trace, x, eta_d, eps, lin)
+                    applied, trace.status = self.continue_unsolved(x, eta_d, eps)
         # NaN only comes from a state far outside the model's domain (W singular): 0 then.
         u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
         trace.u = u
@@ -386,13 +388,12 @@ class PythonRtiController:
         self.last_trace = trace
         return u, trace
 
-    def continue_unsolved(self, trace: RtiTrace, x, eta_d, eps, lin: Linearization):
+    def keep_iterate(self, trace: RtiTrace, eta_d, lin: Linearization) -> None:
         """No subproblem solved within the step's budget: the next sample continues the
-        active-set iteration from where this one stopped, and this sample applies the plan
-        it was linearized along (the last plan, shifted) while its rollout from x keeps the
-        state limits, else the fallback law. When the stopped QP ran out of iterations and
-        the least-violation solve after it did no work (the solver's factors are still that
-        QP's), the next sample resumes it on this linearization (C: keep_iterate)."""
+        active-set iteration from where this one stopped, whatever this sample applies (C:
+        keep_iterate, called as the relaxed search fails). When the stopped QP ran out of
+        iterations and the least-violation solve after it did no work (the solver's factors
+        are still that QP's), the next sample resumes it on this linearization."""
         # The failed subproblem tried every level up to STATE_SOFT: the one before it is
         # TERMINAL_SOFT, whose working set fits the hard QP (C: keep_iterate).
         # Only a search cut short by its budget goes on: an INFEASIBLE one's multipliers run
@@ -404,6 +405,11 @@ class PythonRtiController:
             if stopped.resumable and trace.subproblems[-1].result.work == 0:
                 self.resume = (lin, eta_d.copy(), stopped)
         self.start_level = TERMINAL_SOFT
+
+    def continue_unsolved(self, x, eta_d, eps):
+        """No subproblem solved and no certified plan to shift: the plan the sample was
+        linearized along (the last plan, shifted) while its rollout from x keeps the state
+        limits, else the fallback law."""
         if _keeps_limits(check_plan(self.model, self.config, self.design, x, self.plan,
                                     eta_d, eps, self.d_hat)):
             return self.plan[0], statuses.FALLBACK_UNCERTIFIED

@@ -59,7 +59,9 @@ class StepComparison:
     python_status: int
     c_status: int
     iterate_difference: str | None  # the first QP iterate that differs, in words
-    dd_ratio: float = 0.0  # max_i |d_hat_python,i - d_hat_c,i| / u_max_i (0 without the table)
+    # max_i |d_hat_python,i - d_hat_c,i| / u_max_i, and the same of the applied torque's
+    # estimate with the lag (0 without the tables)
+    dd_ratio: float = 0.0
 
 
 @dataclass
@@ -177,9 +179,15 @@ class LockstepPair:
             # prediction, and they grow by the controller's gain every sample.
             for i, value in enumerate(a.u):
                 self.c.internal.previous_u[i] = value
+        if self.python.applied_torque is not None:
+            # The applied torque's estimate (the lag) is carried from the controllers' own
+            # torques: the same feedback of rounding differences, the same cure.
+            for i, value in enumerate(self.python.applied_torque):
+                self.c.internal.applied_torque[i] = value
         du = float(np.max(np.abs(a.u - b.u) / self.u_max))
-        dd = (float(np.max(np.abs(a.details["disturbance"] - b.details["disturbance"])
-                           / self.u_max)) if "disturbance" in a.details else 0.0)
+        dd = max((float(np.max(np.abs(a.details[key] - b.details[key]) / self.u_max))
+                  for key in ("disturbance", "applied_torque") if key in a.details),
+                 default=0.0)
         self.comparisons.append(StepComparison(len(self.comparisons), du, a.status, b.status,
                                                iterate_difference(self.python, self.c), dd))
         self.qp_solves[0] += a.solves
@@ -207,9 +215,11 @@ class LockstepPair:
 
 def modeled_plant(config: Config, disturbance=(0.0, 0.0, 0.0)) -> PlantOptions:
     """The plant the configuration's controller expects: with its input delay, if any, and
-    a constant disturbance torque (N m)."""
+    a constant disturbance torque (N m), and with an [actuator] table its lag (the plant's
+    lag is one time constant: the mean of the table's)."""
+    lag = 0.0 if config.actuator is None else float(np.mean(config.actuator.time_constant))
     return PlantOptions(input_delay=bool(config.controller.input_delay_steps),
-                        disturbance=tuple(disturbance))
+                        disturbance=tuple(disturbance), actuator_lag=lag)
 
 
 def double_lockstep(config: Config, steps: int | None = None, build_root=None,

@@ -1,0 +1,92 @@
+"""The generated C controller with an [actuator] table (issue 25): warning-free in double and
+float, the prediction state [x, tau] behind the public x[6], and in lockstep with python-rti
+on a plant with the same lag (the paper and jumps scenarios)."""
+import subprocess
+
+import numpy as np
+import pytest
+
+from attitude_nmpc.build import cbuild
+from attitude_nmpc.codegen import rti as codegen_rti
+from attitude_nmpc.controllers.registry import make_controller
+from attitude_nmpc.simulation.plant import Plant, PlantOptions
+from attitude_nmpc.config import load_config
+from attitude_nmpc.simulation.closed_loop import run_closed_loop
+from attitude_nmpc.simulation.scenarios import jumps, paper
+from attitude_nmpc.verify import lockstep_rti as lockstep
+
+from helpers.paths import CRAZYFLIE_TOML
+from helpers.rti_steps import ObservedPair, hessian_condition
+
+pytestmark = pytest.mark.slow  # C builds and whole closed loops
+
+LAG = 0.072
+
+
+@pytest.fixture(scope="module")
+def config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("lag") / "crazyflie_lag.toml"
+    path.write_text(CRAZYFLIE_TOML.read_text(encoding="utf-8")
+                    + f"\n[actuator]\ntime_constant = {LAG}\n", encoding="utf-8")
+    return load_config(path)
+
+
+def test_the_header_keeps_the_measured_state(config):
+    files = codegen_rti.render(config, "crazyflie", "double")
+    assert "#define CRAZYFLIE_NX 6 " in files["crazyflie_config.h"]
+    assert "#define CRAZYFLIE_NX_PREDICTION 9 " in files["crazyflie_config.h"]
+    assert "applied_torque[CRAZYFLIE_NU]" in files["crazyflie.h"]
+    assert "#define NMPC_RTI_LAG 1" in files["nmpc_rti_config.h"]
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_warning_free_with_the_lag(config, tmp_path, precision):
+    """Every .c file compiles alone under the strict flags (any warning an error)."""
+    codegen_rti.generate(config, tmp_path, "crazyflie", precision)
+    for c_file in cbuild.sources(tmp_path):
+        done = subprocess.run([*cbuild.compiler(), *cbuild.STRICT_FLAGS, "-O2",
+                               f"-I{tmp_path}", "-c", str(c_file), "-o",
+                               str(tmp_path / (c_file.stem + ".o"))],
+                              capture_output=True, text=True)
+        assert done.returncode == 0 and done.stderr == "", done.stderr
+
+
+def test_c_rti_carries_the_applied_torque(config):
+    """Through the public API (x[6]), info.applied_torque is the plant's applied torque on a
+    plant with the same lag (the one-sample delay of crazyflie.toml on both)."""
+    controller = make_controller("c-rti", config)
+    plant = Plant(config, PlantOptions(actuator_lag=LAG, input_delay=True))
+    scenario = paper(config)
+    for k in range(100):
+        result = controller.step(plant.measure(), scenario.eta_d(k))
+        np.testing.assert_allclose(result.details["applied_torque"], plant.actuator_torque,
+                                   rtol=0, atol=1e-15)
+        plant.advance(result.u)
+
+
+@pytest.mark.parametrize("scenario", [paper, jumps])
+def test_double_lockstep_with_the_lag(config, build_root, scenario):
+    """Identical statuses and QP iterates on every step, the torques within
+    max(DOUBLE_TOLERANCE, cond * eps) of u_max, cond that of the step's QP Hessian (as on the
+    nominal jump profile, test_c_rti_lockstep.py): the lag's terminal set is stiff in the
+    torque's direction (cond 4e6 median, up to 3e7 on paper, against 9e5 without the lag).
+    Measured: paper 8.7e-10 u_max at most (3.8e-10 on certified steps), jumps 2.6e-9 (0.07
+    of its bound). The applied torque's estimates agree to rounding (the C estimate is reset
+    to python-rti's every step, like the torque in flight: lockstep_rti.LockstepPair). The
+    `steps` scenario is left out: its least-violation plans diverge between C and Python
+    after step ~650 with or without the lag (examples/crazyflie.toml alone: 0.95 u_max at
+    step 657), a chaotic closed loop on QPs of cond 1e8 and more."""
+    pair = lockstep.LockstepPair(config, build_root)
+    conditions = []
+    observed = ObservedPair(pair, lambda p: conditions.append(
+        max(hessian_condition(s) for s in p.python.last_trace.subproblems)))
+    run_closed_loop(config, observed, scenario(config), None, lockstep.modeled_plant(config),
+                    progress=False)
+    report = pair.report()
+    assert report.steps == 1500
+    assert report.status_mismatches == 0
+    assert report.first_iterate_difference is None
+    bounds = np.maximum(lockstep.DOUBLE_TOLERANCE, np.array(conditions) * np.finfo(float).eps)
+    du = np.array([c.du_ratio for c in report.comparisons])
+    assert np.all(du <= bounds), (int(np.argmax(du / bounds)), float(np.max(du / bounds)))
+    assert report.max_dd_ratio <= 1e-12
