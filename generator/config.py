@@ -345,9 +345,6 @@ def parse_config(data: dict, source: str | None = None) -> Config:
         disturbance = top.table("disturbance").read(Disturbance)
         _validate_disturbance(disturbance, constraints, controller, source)
     actuator = _read_actuator(top.table("actuator")) if "actuator" in data else None
-    _check(actuator is None or disturbance is None, "actuator", "(table)",
-           "an [actuator] table with a [disturbance] table is not supported yet (the "
-           "disturbance observer is designed on the model without the lag)", source)
     top.reject_unknown()
     return Config(name, vehicle, constraints, controller, rti, ipopt, source, disturbance,
                   actuator)

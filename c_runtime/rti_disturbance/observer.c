@@ -4,6 +4,8 @@
  * state measured at the last sample) and u = ws->acted_u (the torque that acted over it):
  *     x_pred = RK4(x_prev, u + d_hat),  d_hat <- clamp(d_hat + L (eta_dot - x_pred[3:6]), +-d_max)
  * A non-finite estimate is reset to zero (ws->disturbance_reset, reported by <name>_info).
+ * With the lag (NMPC_RTI_LAG) x_prev is [x, tau_hat + d_hat]: ws->observed_x keeps the
+ * applied torque's estimate of that sample after the state, and d acts with it.
  */
 #include "rti.h"
 
@@ -12,14 +14,18 @@ static const real bound[NU] = NMPC_CONFIG(DISTURBANCE_MAX);
 
 NOINLINE void NMPC_RT(rti_observe)(workspace *ws, const real x[NX])
 {
-    real v[NU], x_pred[NX], error[NU], updated[NU];
+    real v[NU], x_prev[NXP], x_pred[NXP], error[NU], updated[NU];
     int i, j, finite = 1;
     ws->disturbance_reset = 0;
     if (ws->has_observation) {
+        copy(NXP, ws->observed_x, x_prev);
         for (i = 0; i < NU; ++i) {
             v[i] = ws->acted_u[i] + ws->disturbance[i];
+#ifdef NMPC_RTI_LAG
+            x_prev[NX + i] += ws->disturbance[i];
+#endif
         }
-        model_rk4(ws->observed_x, v, x_pred);
+        model_rk4(x_prev, v, x_pred);
         for (i = 0; i < NU; ++i) {
             error[i] = x[3 + i] - x_pred[3 + i];
         }
@@ -37,5 +43,8 @@ NOINLINE void NMPC_RT(rti_observe)(workspace *ws, const real x[NX])
         ws->disturbance_reset = !finite;
     }
     copy(NX, x, ws->observed_x);
+#ifdef NMPC_RTI_LAG
+    copy(NU, ws->applied_torque, ws->observed_x + NX);
+#endif
     ws->has_observation = 1;
 }

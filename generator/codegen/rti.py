@@ -254,13 +254,15 @@ def workspace_layout(lay: Layout) -> Struct:
 def _observer_fields(lay: Layout) -> tuple[Field, ...]:
     """The disturbance observer's part of the workspace (a [disturbance] table only)."""
     r, d = lay.real, _dims(lay)
-    NXd, NUd = d("NX", NX), d("NU", NU)
+    NXd = d("NX_PREDICTION", lay.nx) if lay.lag else d("NX", NX)
+    NUd = d("NU", NU)
     return (
         Field("int", "has_observation", doc="observed_x/acted_u hold the last sample"),
         Field("int", "disturbance_reset", doc="1: the last update was not finite, reset to 0"),
         Field(r, "disturbance", (NUd,), "d_hat, N m: the estimate of the disturbance torque"),
         Field(r, "disturbance_lin", (NUd,), "the d_hat the linearization was made with"),
-        Field(r, "observed_x", (NXd,), "the state measured at the last sample"),
+        Field(r, "observed_x", (NXd,), "the state measured at the last sample" + (
+            " and the applied torque's estimate then" if lay.lag else "")),
         Field(r, "acted_u", (NUd,), "the torque that acted over the last sample"),
     )
 

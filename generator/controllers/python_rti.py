@@ -159,6 +159,7 @@ class PythonRtiController:
         # measured at the last sample and the torque that acted over it.
         self.d_hat = None if self.design.estimator is None else np.zeros(NU)
         self.observed_x: np.ndarray | None = None
+        self.observed_applied: np.ndarray | None = None  # the lag's estimate at that sample
         self.acted_u: np.ndarray | None = None
         # The applied torque's estimate (an [actuator] table only) at the next measurement.
         self.applied_torque = None if self.config.actuator is None else np.zeros(NU)
@@ -234,6 +235,14 @@ class PythonRtiController:
         self.linearization = linearize(self.model, self.data, x_pred, self.plan, self.d_hat,
                                        self.prev_eta_d)
 
+    def observed_state(self) -> np.ndarray:
+        """The observer's x_{k-1}: the state measured at the last sample, with the lag [x,
+        tau_hat + d_hat] (the applied torque's estimate then, and d acting with it; C:
+        observer.c)."""
+        if self.applied_torque is None:
+            return self.observed_x
+        return np.concatenate([self.observed_x, self.observed_applied + self.d_hat])
+
     def prediction_state(self, x) -> np.ndarray:
         """The measured x (6), with the lag [x, tau_hat]: the estimate of the applied torque
         (plus d_hat with a [disturbance] table: the state's torque is the net one)."""
@@ -248,8 +257,10 @@ class PythonRtiController:
         if self.d_hat is not None:
             if self.observed_x is not None:
                 self.d_hat, reset = observe(self.model, self.design.estimator, self.d_hat,
-                                            self.observed_x, self.acted_u, x)
+                                            self.observed_state(), self.acted_u, x)
             self.observed_x = x
+            self.observed_applied = (None if self.applied_torque is None
+                                     else self.applied_torque.copy())
         measured_applied = None if self.applied_torque is None else self.applied_torque.copy()
         x = self.prediction_state(x)
         in_flight = self.prev_u if self.prev_u is not None else np.zeros(NU)

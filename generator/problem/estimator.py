@@ -84,9 +84,19 @@ class DisturbanceEstimator:
 
 
 def rate_input_jacobian(model: Model) -> ca.Function:
-    """G(x, v) = d RK4(x, v)[3:6] / dv: how a torque held for one sample moves the rates."""
+    """G(x, v) = d RK4(x, v)[3:6] / dv: how a torque held for one sample moves the rates.
+
+    With the lag ([actuator] table) d acts on the body directly, so it shifts both the
+    state's net torque tau and the command: G(x, v) = d RK4([x, v + d], v + d)[3:6] / dd at
+    d = 0, with the applied torque at the command (tau = v, its steady state: the grid's
+    points are those of the hover and of held torques)."""
     x = ca.SX.sym("x", 6)
     v = ca.SX.sym("v", 3)
+    if model.nx != 6:
+        d = ca.SX.sym("d", 3)
+        shifted = model.rk4(ca.vertcat(x, v + d), v + d)[3:6]
+        G = ca.substitute(ca.jacobian(shifted, d), d, ca.DM.zeros(3))
+        return ca.Function("rate_input_jacobian", [x, v], [G], ["x", "v"], ["G"])
     return ca.Function("rate_input_jacobian", [x, v], [ca.jacobian(model.rk4(x, v)[3:], v)],
                        ["x", "v"], ["G"])
 

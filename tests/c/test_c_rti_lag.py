@@ -64,6 +64,36 @@ def test_c_rti_carries_the_applied_torque(config):
         plant.advance(result.u)
 
 
+@pytest.fixture(scope="module")
+def config_with_disturbance(tmp_path_factory):
+    path = tmp_path_factory.mktemp("lag_d") / "crazyflie_lag_d.toml"
+    path.write_text(CRAZYFLIE_TOML.read_text(encoding="utf-8")
+                    + f"\n[actuator]\ntime_constant = {LAG}\n"
+                    + "\n[disturbance]\ntorque_max = [6e-4, 6e-4, 1e-4]\n", encoding="utf-8")
+    return load_config(path)
+
+
+def test_double_lockstep_with_the_lag_and_the_observer(config_with_disturbance, build_root):
+    """The observer on the augmented prediction: d_hat within 1e-12 u_max of python-rti's
+    (measured 1.5e-16), the statuses and iterates identical, the torques within the
+    conditioning's bound (measured 1.4e-9 u_max), with a 2 mm / 1 mm centre-of-mass offset's
+    torque on the plant."""
+    config = config_with_disturbance
+    pair = lockstep.LockstepPair(config, build_root)
+    conditions = []
+    observed = ObservedPair(pair, lambda p: conditions.append(
+        max(hessian_condition(s) for s in p.python.last_trace.subproblems)))
+    run_closed_loop(config, observed, paper(config), None,
+                    lockstep.modeled_plant(config, (5.7e-4, -2.9e-4, 0.0)), progress=False)
+    report = pair.report()
+    assert report.status_mismatches == 0
+    assert report.first_iterate_difference is None
+    bounds = np.maximum(lockstep.DOUBLE_TOLERANCE, np.array(conditions) * np.finfo(float).eps)
+    du = np.array([c.du_ratio for c in report.comparisons])
+    assert np.all(du <= bounds), (int(np.argmax(du / bounds)), float(np.max(du / bounds)))
+    assert report.max_dd_ratio <= 1e-12
+
+
 @pytest.mark.parametrize("scenario", [paper, jumps])
 def test_double_lockstep_with_the_lag(config, build_root, scenario):
     """Identical statuses and QP iterates on every step, the torques within

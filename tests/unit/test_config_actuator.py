@@ -48,8 +48,9 @@ def test_missing_and_unknown_keys(tmp_path):
     assert_names(error, "actuator.delay", "1", "unknown key")
 
 
-def test_with_a_disturbance_table_is_refused_clearly(tmp_path):
-    text = with_actuator("time_constant = 0.05") + "\n[disturbance]\ntorque_max = [1e-4, 1e-4, 1e-4]\n"
-    error = config_error(tmp_path, text)
-    assert error.key == "actuator"
-    assert "not supported yet" in str(error)
+def test_with_a_disturbance_table(tmp_path):
+    text = (with_actuator("time_constant = 0.05")
+            + "\n[disturbance]\ntorque_max = [1e-4, 1e-4, 1e-4]\n")
+    config = load_text(tmp_path, text)
+    assert config.actuator.time_constant == (0.05, 0.05, 0.05)
+    assert config.disturbance.torque_max == (1e-4, 1e-4, 1e-4)

@@ -163,3 +163,28 @@ def test_generate_refuses_the_lag_clearly(crazyflie_lag, tmp_path):
     with pytest.raises(GenerateError, match="not supported by the generated C"):
         generate(crazyflie_lag, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_the_observer_runs_on_the_augmented_prediction(tmp_path):
+    """With [disturbance] too: holding level under a 2 mm / 1 mm centre-of-mass offset's
+    torque (m g 2 mm = 5.7e-4 N m) on a plant with the lag and the one-sample delay, the mean
+    angle error over the last 0.5 s of 8 s is below 1e-6 deg (measured 1e-11) and d_hat
+    converges to d; the estimator's certificates hold."""
+    path = tmp_path / "crazyflie_lag_d.toml"
+    path.write_text(CRAZYFLIE_TOML.read_text(encoding="utf-8")
+                    + f"\n[actuator]\ntime_constant = {LAG}\n"
+                    + "\n[disturbance]\ntorque_max = [6e-4, 6e-4, 1e-4]\n", encoding="utf-8")
+    config = load_config(path)
+    controller = PythonRtiController(config)
+    d = np.array([5.7e-4, -2.85e-4, 0.0])
+    plant = Plant(config, PlantOptions(actuator_lag=LAG, input_delay=True, disturbance=d))
+    angles = []
+    for k in range(800):
+        result = controller.step(plant.measure(), np.zeros(3))
+        plant.advance(result.u)
+        angles.append(plant.eta.copy())
+        assert np.max(np.abs(plant.eta[:2])) <= config.constraints.angle_max
+    assert np.max(np.abs(np.degrees(np.mean(angles[-50:], axis=0)))) < 1e-6
+    np.testing.assert_allclose(result.details["disturbance"], d, rtol=0, atol=1e-9)
+    certification = certify(config, controller.design, controller.model)
+    assert certification.all_hold
