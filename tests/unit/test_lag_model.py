@@ -158,9 +158,11 @@ def test_python_ipopt_solves_the_augmented_ocp(crazyflie_lag):
     assert np.max(np.abs(plant.eta[:2])) <= config.constraints.angle_max
 
 
-def test_generate_refuses_the_lag_clearly(crazyflie_lag, tmp_path):
-    from attitude_nmpc.codegen.rti import GenerateError, generate
-    with pytest.raises(GenerateError, match="not supported by the generated C"):
+def test_the_ipopt_backend_refuses_the_lag_clearly(crazyflie_lag, tmp_path):
+    """Its C predicts without the lag: refused before anything is written."""
+    from attitude_nmpc.codegen.ipopt import generate
+    from attitude_nmpc.codegen.rti import GenerateError
+    with pytest.raises(GenerateError, match="not supported by the ipopt backend"):
         generate(crazyflie_lag, tmp_path / "out")
     assert not (tmp_path / "out").exists()
 
