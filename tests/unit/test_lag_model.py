@@ -190,3 +190,17 @@ def test_the_observer_runs_on_the_augmented_prediction(tmp_path):
     np.testing.assert_allclose(result.details["disturbance"], d, rtol=0, atol=1e-9)
     certification = certify(config, controller.design, controller.model)
     assert certification.all_hold
+
+
+def test_the_crazyflie_lag_example_is_certified():
+    """examples/crazyflie_lag.toml: the 72 ms lag and the 2 mm offset's bound, every
+    certificate holding (the observer's included)."""
+    from helpers.paths import EXAMPLES
+    config = load_config(EXAMPLES / "crazyflie_lag.toml")
+    assert config.actuator.time_constant == (0.072, 0.072, 0.072)
+    assert config.disturbance.torque_max[0] >= 0.029 * 9.81 * 0.002  # m g 2 mm
+    d = design(config)
+    from attitude_nmpc.problem.estimator import with_estimator
+    d = with_estimator(config, d)
+    certification = certify(config, d, build_model(config, d))
+    assert certification.all_hold, [c.name for c in certification.certificates if not c.holds]
