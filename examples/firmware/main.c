@@ -101,6 +101,7 @@ int main(void)
     int exit_status = EXIT_OK;
     float s[6];
     float u_in_flight[3] = {0.0f, 0.0f, 0.0f}; /* the torque acting, with a delay */
+    float u_applied[3] = {0.0f, 0.0f, 0.0f}; /* the actuators' torque, with a lag */
 
     platform_init();
     for (int i = 0; i < 6; ++i) {
@@ -195,12 +196,12 @@ int main(void)
          * sample after its measurement (zero during the first): so does its plant. Without
          * the delay, u acts from step k on. */
         if (NMPC_MACRO(INPUT_DELAY_STEPS) == 1) {
-            plant_advance(&scenario->plant, s, u_in_flight);
+            plant_advance_lagged(&scenario->plant, s, u_applied, u_in_flight);
             for (int i = 0; i < 3; ++i) {
                 u_in_flight[i] = u[i];
             }
         } else {
-            plant_advance(&scenario->plant, s, u);
+            plant_advance_lagged(&scenario->plant, s, u_applied, u);
         }
         if (!all_finite(s, 6)) {
             text_word("error state_not_finite");

@@ -24,27 +24,64 @@ static void derivative(const float j[3], const float s[6], const float u[3], flo
     ds[5] = ((j[0] - j[1]) * wx * wy + u[2]) / j[2];
 }
 
+/* One RK4 substep of h from s, with the torque t0 at its start, tm at its middle and te at
+   its end (all three u for a held torque). */
+static void rk4_substep(const float j[3], float s[6], float h, const float t0[3],
+                        const float tm[3], const float te[3])
+{
+    float k1[6], k2[6], k3[6], k4[6], stage[6];
+    derivative(j, s, t0, k1);
+    for (int i = 0; i < 6; ++i) {
+        stage[i] = s[i] + 0.5f * h * k1[i];
+    }
+    derivative(j, stage, tm, k2);
+    for (int i = 0; i < 6; ++i) {
+        stage[i] = s[i] + 0.5f * h * k2[i];
+    }
+    derivative(j, stage, tm, k3);
+    for (int i = 0; i < 6; ++i) {
+        stage[i] = s[i] + h * k3[i];
+    }
+    derivative(j, stage, te, k4);
+    for (int i = 0; i < 6; ++i) {
+        s[i] += (h / 6.0f) * (k1[i] + 2.0f * k2[i] + 2.0f * k3[i] + k4[i]);
+    }
+}
+
 void plant_advance(const plant_params *params, float s[6], const float u[3])
 {
     const float h = params->sample_time / (float)params->substeps;
-    float k1[6], k2[6], k3[6], k4[6], stage[6];
     for (int step = 0; step < params->substeps; ++step) {
-        derivative(params->inertia, s, u, k1);
-        for (int i = 0; i < 6; ++i) {
-            stage[i] = s[i] + 0.5f * h * k1[i];
+        rk4_substep(params->inertia, s, h, u, u, u);
+    }
+}
+
+void plant_advance_lagged(const plant_params *params, float s[6], float applied[3],
+                          const float u[3])
+{
+    const float h = params->sample_time / (float)params->substeps;
+    float gap[3], t0[3], tm[3], te[3];
+    if (!(params->lag > 0.0f)) {
+        plant_advance(params, s, u);
+        for (int i = 0; i < 3; ++i) {
+            applied[i] = u[i];
         }
-        derivative(params->inertia, stage, u, k2);
-        for (int i = 0; i < 6; ++i) {
-            stage[i] = s[i] + 0.5f * h * k2[i];
+        return;
+    }
+    for (int i = 0; i < 3; ++i) {
+        gap[i] = applied[i] - u[i];
+    }
+    for (int step = 0; step < params->substeps; ++step) {
+        const float t = (float)step * h;
+        for (int i = 0; i < 3; ++i) {
+            t0[i] = u[i] + gap[i] * expf(-t / params->lag);
+            tm[i] = u[i] + gap[i] * expf(-(t + 0.5f * h) / params->lag);
+            te[i] = u[i] + gap[i] * expf(-(t + h) / params->lag);
         }
-        derivative(params->inertia, stage, u, k3);
-        for (int i = 0; i < 6; ++i) {
-            stage[i] = s[i] + h * k3[i];
-        }
-        derivative(params->inertia, stage, u, k4);
-        for (int i = 0; i < 6; ++i) {
-            s[i] += (h / 6.0f) * (k1[i] + 2.0f * k2[i] + 2.0f * k3[i] + k4[i]);
-        }
+        rk4_substep(params->inertia, s, h, t0, tm, te);
+    }
+    for (int i = 0; i < 3; ++i) {
+        applied[i] = u[i] + gap[i] * expf(-params->sample_time / params->lag);
     }
 }
 

@@ -237,4 +237,5 @@ def lag_terminal(config: Config, K: np.ndarray, Q6: np.ndarray, R: np.ndarray,
                                             config.constraints.angle_max, TORQUE_GRID)
                      for theta in np.linspace(-config.constraints.angle_max,
                                               config.constraints.angle_max, TORQUE_GRID))
-    return LagTerminal(T, inertia, A_c, A_d, K_u, S, Q, R_star, P_cont, P_disc, eps_torque, S_xi, Tm)
+    return LagTerminal(T, inertia, A_c, A_d, K_u, S, Q, R_star, P_cont, P_disc, eps_torque,
+                       S_xi, Tm)

@@ -89,7 +89,8 @@ def write_scenario_source(config: Config, path, scenario: str = "paper",
     The set points are the scenario's (double) values as float literals, i.e. rounded to
     the nearest float, exactly what a float controller receives from the Python closed loop
     too. The plant is the configuration's vehicle with the default PlantOptions (no
-    mismatch, no noise, 10 RK4 substeps), from the level rest state."""
+    mismatch, no noise, 10 RK4 substeps; with an [actuator] table its lag), from the level
+    rest state."""
     sc = by_name(scenario, config, steps)
     n = sc.length if steps is None else int(steps)
     if n < 1:
@@ -99,7 +100,11 @@ def write_scenario_source(config: Config, path, scenario: str = "paper",
     lit = lambda v: c_literal(v, "float")
     rows = ",\n".join(f"    {{{', '.join(lit(v) for v in row)}}}" for row in eta_d)
     inertia = ", ".join(lit(j) for j in config.vehicle.inertia)
-    plant = f"{{{{{inertia}}}, {lit(config.controller.sample_time)}, {options.substeps}}}"
+    # With an [actuator] table the plant has the configured lag (one time constant: the mean
+    # of the table's); without it none (0).
+    lag = 0.0 if config.actuator is None else float(np.mean(config.actuator.time_constant))
+    plant = (f"{{{{{inertia}}}, {lit(config.controller.sample_time)}, {options.substeps}, "
+             f"{lit(lag)}}}")
     text = f"""\
 /* The `{sc.name}` scenario of configuration "{config.name}" for examples/firmware, written by
  * attitude_nmpc.target.build.write_scenario_source; do not edit. */

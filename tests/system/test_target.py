@@ -23,7 +23,7 @@ from attitude_nmpc.target import stack as target_stack
 from attitude_nmpc.config import load_config
 from attitude_nmpc.target.build import TargetError
 
-from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
+from helpers.paths import CRAZYFLIE_TOML, EXAMPLES, PAPER_TOML
 
 pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
@@ -166,7 +166,7 @@ def _body_rates(eta, eta_dot) -> np.ndarray:
                      -np.sin(phi) * dtheta + np.cos(phi) * np.cos(theta) * dpsi])
 
 
-def _plant_deviation(run, config, u_acting) -> np.ndarray:
+def _plant_deviation(run, config, u_acting, u_start=None, lag=0.0) -> np.ndarray:
     """Per step and component, |x_{k+1} - the Python plant's sample from x_k under
     u_acting[k]| over the bound of a float sample: 64 float ulps (eps = 2^-23) of each
     component's largest magnitude. One sample is 10 RK4 substeps of a handful of float
@@ -177,7 +177,8 @@ def _plant_deviation(run, config, u_acting) -> np.ndarray:
     for k in range(len(x) - 1):
         s = np.concatenate([x[k, :3], _body_rates(x[k, :3], x[k, 3:])])
         s = plant.integrate_sample(s, u_acting[k], config.vehicle.inertia,
-                                   config.controller.sample_time, plant.PlantOptions().substeps)
+                                   config.controller.sample_time, plant.PlantOptions().substeps,
+                                   None if u_start is None else u_start[k], lag)
         predicted[k] = [*s[:3], *plant.euler_rates(s[0], s[1], s[3:])]
     return np.abs(predicted - x[1:]) / (64 * np.finfo(np.float32).eps * np.abs(x).max(axis=0))
 
@@ -205,6 +206,28 @@ def test_firmware_plant_applies_the_torque_a_sample_late_for_a_delay_config(work
     late = np.vstack([np.zeros((1, 3)), u[:-1]])
     assert _plant_deviation(run, config, late).max() <= 1.0
     assert _plant_deviation(run, config, u).max() > 1e3  # the two are told apart
+    assert np.all(run.status >= 0)
+
+
+def test_firmware_plant_lags_the_torque_for_an_actuator_config(work):
+    """crazyflie_lag.toml has [actuator] (72 ms) and the one-sample delay: the firmware's
+    plant (its host build) lags each torque it gets like generator/plant.py."""
+    config = load_config(EXAMPLES / "crazyflie_lag.toml")
+    lag = config.actuator.time_constant[0]
+    controller = work / "controller_crazyflie_lag"
+    codegen_rti.generate(config, controller, config.name, "float")
+    source = target_build.write_scenario_source(config, work / "scenario_crazyflie_lag.c",
+                                                steps=300)
+    build = target_build.build_firmware(controller, config.name, source,
+                                        work / "build_host_crazyflie_lag", cross=False)
+    run = target_build.run_host(build.executable)
+    late = np.vstack([np.zeros((1, 3)), run.u.astype(float)[:-1]])
+    a = np.exp(-config.controller.sample_time / lag)
+    applied = np.zeros_like(late)
+    for k in range(1, len(late)):
+        applied[k] = a * applied[k - 1] + (1 - a) * late[k - 1]
+    assert _plant_deviation(run, config, late, applied, lag).max() <= 1.0
+    assert _plant_deviation(run, config, late).max() > 1e3  # the lag is told apart
     assert np.all(run.status >= 0)
 
 
