@@ -15,8 +15,9 @@ from attitude_nmpc.verify import lockstep_ipopt, lockstep_rti
 DESCRIPTION = f"""\
 Generate and build the C controller and run it on the `paper` scenario's closed loop.
 rti, double: in lockstep with python-rti (the same measured state to both every step): the
-torques must agree within {lockstep_rti.DOUBLE_TOLERANCE:g} u_max on every step and the
-statuses must be identical; the QP iterates are compared too, and the first differing step
+torques must agree within max({lockstep_rti.DOUBLE_TOLERANCE:g}, cond x eps) u_max on every
+step (cond: the condition number of the step's QP Hessians) and the statuses must be
+identical; the QP iterates are compared too, and the first differing step
 reported. rti, float: the float C closed loop against the double C closed loop: every axis'
 RMS tracking error within {100 * lockstep_rti.FLOAT_RMS_TOLERANCE:g} % of double's, and the
 same constraint record. ipopt: in lockstep with python-ipopt, torques within

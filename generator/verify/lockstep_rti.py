@@ -2,12 +2,16 @@
 
 double: both controllers receive the same measured state every step of the closed loop
 (python-rti's torque drives the plant). The contract: the torques agree within
-DOUBLE_TOLERANCE * u_max on every step and the statuses are identical. Both run the same
+max(DOUBLE_TOLERANCE, cond eps) * u_max on every step, cond the condition number of the step's
+QP Hessians (step_bound), and the statuses are identical. Both run the same
 operations in double, in the same order except the summation order of the condensing and
 of the QP's dot products (numpy's BLAS against plain loops): rounding differences of a few
 1e-16, amplified by the QP's conditioning. Measured on the paper scenario: at most 4e-12
 u_max (1e-11 on the Crazyflie's). 1e-9 u_max leaves a wide margin for rounding and none for
-a wrong formula, a different active set or a different fallback.
+a wrong formula, a different active set or a different fallback. Where the QP is worse
+conditioned (the relaxed subproblems on the jump profile, or the actuator lag's stiff
+terminal set, docs/method.md §12.4: cond up to 3e7) a backward-stable solve passes the
+rounding differences on as about cond * eps, and the bound follows it.
 The QP iterates (the subproblems' statuses, iteration counts, ellipsoid multipliers and
 certificates, the last QP's multipliers, and the working set after the step) are compared
 too: the first step where they differ is reported, because it usually explains a later
@@ -62,6 +66,7 @@ class StepComparison:
     # max_i |d_hat_python,i - d_hat_c,i| / u_max_i, and the same of the applied torque's
     # estimate with the lag (0 without the tables)
     dd_ratio: float = 0.0
+    bound: float = 0.0  # this step's bound on du_ratio (step_bound)
 
 
 @dataclass
@@ -83,11 +88,16 @@ class DoubleLockstepReport:
     def passed(self) -> bool:
         return self.first_failure is None
 
+    def _bound_at(self, step: int) -> float:
+        bound = self.comparisons[step].bound if step < len(self.comparisons) else 0.0
+        return max(bound, DOUBLE_TOLERANCE)
+
     def summary(self) -> str:
         lines = [f"double lockstep on {self.steps} steps: "
                  f"{'PASSED' if self.passed else 'FAILED'}",
                  f"  max |u_python - u_c| / u_max = {self.max_du_ratio:.3e} at step "
-                 f"{self.max_du_step} (bound {DOUBLE_TOLERANCE:g})",
+                 f"{self.max_du_step} (bound there {self._bound_at(self.max_du_step):.3g}: "
+                 f"max({DOUBLE_TOLERANCE:g}, cond x eps))",
                  f"  max |d_hat_python - d_hat_c| / u_max = {self.max_dd_ratio:.3e}",
                  f"  status mismatches: {self.status_mismatches}",
                  f"  certified steps: python-rti {self.certified_python}, c-rti "
@@ -103,6 +113,14 @@ class DoubleLockstepReport:
                          f"python {f.python_status} / c {f.c_status}"
                          + (f"; iterates: {f.iterate_difference}" if f.iterate_difference else ""))
         return "\n".join(lines)
+
+
+def step_bound(python: PythonRtiController) -> float:
+    """max(DOUBLE_TOLERANCE, cond * eps), cond the largest condition number of the last
+    step's QP Hessians H + 2 lam Lq'Lq (python-rti's)."""
+    conditions = [float(np.linalg.cond(s.qcqp.H + 2.0 * s.result.lam * s.qcqp.Lq.T @ s.qcqp.Lq))
+                  for s in python.last_trace.subproblems]
+    return max([DOUBLE_TOLERANCE] + [c * float(np.finfo(float).eps) for c in conditions])
 
 
 def _close(a: float, b: float, rel: float) -> bool:
@@ -189,7 +207,8 @@ class LockstepPair:
                   for key in ("disturbance", "applied_torque") if key in a.details),
                  default=0.0)
         self.comparisons.append(StepComparison(len(self.comparisons), du, a.status, b.status,
-                                               iterate_difference(self.python, self.c), dd))
+                                               iterate_difference(self.python, self.c), dd,
+                                               step_bound(self.python)))
         self.qp_solves[0] += a.solves
         self.qp_solves[1] += b.solves
         return a
@@ -199,7 +218,8 @@ class LockstepPair:
         cs = self.comparisons
         worst = max(cs, key=lambda c: c.du_ratio)
         failing = [c for c in cs
-                   if c.du_ratio > DOUBLE_TOLERANCE or c.dd_ratio > DOUBLE_TOLERANCE
+                   if c.du_ratio > max(c.bound, DOUBLE_TOLERANCE)
+                   or c.dd_ratio > DOUBLE_TOLERANCE
                    or c.python_status != c.c_status]
         differing = [c for c in cs if c.iterate_difference is not None]
         return DoubleLockstepReport(
