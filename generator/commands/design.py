@@ -170,10 +170,17 @@ def design_report(name: str, source: str | None, d: Design, cert: Certification)
                   "Procedure 1 runs on the torque left for control,",
                   f"  torque_max - d_max = [{_format_vector(d.control_torque_max)}] N m "
                   "(u_e = -d_hat at the set point; the CTC terminal law cancels d_hat)", ""]
+    if d.lag is not None:
+        lines += [f"Actuator lag T = [{_format_vector(d.lag.time_constant)}] s in the state "
+                  "[eta, eta_dot, tau] (docs/method.md §12): the terminal law is the CTC law",
+                  "  extended through the lag, S, R* and P are 9 x 9 (the set and weight in "
+                  "D(eta_d) (x - x_e)), and eps_max is",
+                  "  the lag's torque term (§12.2) instead of (20); C, M and L are the "
+                  "paper's, unused", ""]
     lines += ["Procedure 1 (SI units; Table 1 as corrected in docs/method.md §6)",
              f"  C (18)        {_format_vector(d.C)}",
              f"  M (19)        {_format_vector(d.M)}",
-             f"  eps_max (20)  {d.eps_max:.5g}",
+             f"  eps_max {'(lag)' if d.lag is not None else '(20) '} {d.eps_max:.5g}",
              f"  L (23)        {d.L:.5g}",
              "  K (29)", _format_matrix(d.K, indent),
              f"  Q (11)        diag {' '.join(f'{v:g}' for v in np.diag(d.Q))}",
