@@ -138,19 +138,17 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
     workspace *ws = layout_of(public_ws);
     const int status = check_inputs(ws, x, eta_d, u);
     int result;
-#if NMPC_CONFIG(INPUT_DELAY_STEPS) || defined(NMPC_RTI_LAG)
-    real in_flight[NU] = {0}; /* the torque in flight (zero before the first one) */
-#endif
 #ifdef NMPC_RTI_LAG
     real applied[NU]; /* the applied torque's estimate at this measurement */
+    real acted[NU] = {0}; /* the torque that acts over the coming sample */
     int i;
 #endif
     if (status != 0) {
         return refuse(status, u, info);
     }
-#if NMPC_CONFIG(INPUT_DELAY_STEPS) || defined(NMPC_RTI_LAG)
-    if (ws->has_previous) {
-        copy(NU, ws->previous_u, in_flight);
+#ifdef NMPC_RTI_LAG
+    if (NMPC_CONFIG(INPUT_DELAY_STEPS) && ws->has_previous) {
+        copy(NU, ws->previous_u, acted); /* the torque in flight */
     }
 #endif
     copy(NX, x, ws->previous_x);
@@ -170,8 +168,12 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
 #if NMPC_CONFIG(INPUT_DELAY_STEPS)
     {
         /* The torque computed now takes effect one sample later: plan from the state then,
-           predicted with the torque in flight. */
+           predicted with the torque in flight (zero before the first one). */
+        real in_flight[NU] = {0};
         real x_then[NXP];
+        if (ws->has_previous) {
+            copy(NU, ws->previous_u, in_flight);
+        }
         predict(ws, ws->previous_x, in_flight, x_then);
         copy(NXP, x_then, ws->previous_x);
 #ifdef NMPC_RTI_DISTURBANCE
@@ -188,7 +190,9 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
         /* tau_hat <- a tau_hat + (1 - a) u_acted: the exact lag over the coming sample, with
            the torque that acts over it (the one in flight with the input delay). */
         static const real lag_factor[NU] = NMPC_CONFIG(LAG_FACTOR);
-        const real *acted = NMPC_CONFIG(INPUT_DELAY_STEPS) ? in_flight : ws->previous_u;
+        if (!NMPC_CONFIG(INPUT_DELAY_STEPS)) {
+            copy(NU, ws->previous_u, acted);
+        }
         for (i = 0; i < NU; ++i) {
             ws->applied_torque[i] = lag_factor[i] * applied[i] +
                                     (LIT(1.0) - lag_factor[i]) * acted[i];

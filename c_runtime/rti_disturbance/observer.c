@@ -14,18 +14,25 @@ static const real bound[NU] = NMPC_CONFIG(DISTURBANCE_MAX);
 
 NOINLINE void NMPC_RT(rti_observe)(workspace *ws, const real x[NX])
 {
-    real v[NU], x_prev[NXP], x_pred[NXP], error[NU], updated[NU];
+    real v[NU], x_pred[NXP], error[NU], updated[NU];
     int i, j, finite = 1;
     ws->disturbance_reset = 0;
     if (ws->has_observation) {
-        copy(NXP, ws->observed_x, x_prev);
         for (i = 0; i < NU; ++i) {
             v[i] = ws->acted_u[i] + ws->disturbance[i];
-#ifdef NMPC_RTI_LAG
-            x_prev[NX + i] += ws->disturbance[i];
-#endif
         }
-        model_rk4(x_prev, v, x_pred);
+#ifdef NMPC_RTI_LAG
+        {
+            real x_prev[NXP]; /* [x, tau_hat + d_hat] of the last sample */
+            copy(NXP, ws->observed_x, x_prev);
+            for (i = 0; i < NU; ++i) {
+                x_prev[NX + i] += ws->disturbance[i];
+            }
+            model_rk4(x_prev, v, x_pred);
+        }
+#else
+        model_rk4(ws->observed_x, v, x_pred);
+#endif
         for (i = 0; i < NU; ++i) {
             error[i] = x[3 + i] - x_pred[3 + i];
         }
