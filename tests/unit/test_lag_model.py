@@ -204,3 +204,22 @@ def test_the_crazyflie_lag_example_is_certified():
     d = with_estimator(config, d)
     certification = certify(config, d, build_model(config, d))
     assert certification.all_hold, [c.name for c in certification.certificates if not c.holds]
+
+
+def test_the_lockstep_bound_follows_the_conditioning(crazyflie_lag):
+    """verify's per-step bound (lockstep_rti.step_bound) is max(1e-9, cond eps) of the
+    step's QP Hessians H + 2 lam Lq'Lq: above 1e-9 on the lag's stiff QPs."""
+    from attitude_nmpc.verify.lockstep_rti import DOUBLE_TOLERANCE, step_bound
+    controller = PythonRtiController(crazyflie_lag)
+    plant = Plant(crazyflie_lag, PlantOptions(actuator_lag=LAG, input_delay=True))
+    scenario = by_name("paper", crazyflie_lag, 40)
+    bounds = []
+    for k in range(40):
+        result = controller.step(plant.measure(), scenario.eta_d(k))
+        plant.advance(result.u)
+        conditions = [np.linalg.cond(s.qcqp.H + 2 * s.result.lam * s.qcqp.Lq.T @ s.qcqp.Lq)
+                      for s in controller.last_trace.subproblems]
+        expected = max(DOUBLE_TOLERANCE, max(conditions) * np.finfo(float).eps)
+        assert step_bound(controller) == pytest.approx(expected, rel=1e-6)
+        bounds.append(step_bound(controller))
+    assert min(bounds) >= DOUBLE_TOLERANCE and max(bounds) > DOUBLE_TOLERANCE
