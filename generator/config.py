@@ -15,6 +15,7 @@ from typing import Any
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 TERMINAL_WEIGHTS = ("continuous", "discrete")
+MOTOR_LAYOUTS = ("x",)
 # Keys of earlier versions: a file that still uses one is told the new name.
 RENAMED_KEYS = {"rti.multiplier_iterations": "rti.multiplier_steps"}
 
@@ -162,6 +163,23 @@ class Disturbance:
 
 
 @dataclass(frozen=True)
+class Motors:
+    """Optional [motors] table: the vehicle's four motors, from which the torque boxes (5)
+    are derived (design/torque_boxes.py) and the motor-level plant is built
+    (simulation/motor_plant.py)."""
+
+    layout: str = field(metadata=_key("string"))  # "x": MOTOR_LAYOUTS
+    arm_length: float = field(metadata=_key("number", 0, *_positive()))  # m, motor to centre
+    thrust_max: float = field(metadata=_key("number", 0, *_positive()))  # N per motor
+    # m: the yaw (drag) torque per newton of a motor's thrust
+    thrust_to_torque: float = field(metadata=_key("number", 0, *_positive()))
+    mass: float = field(metadata=_key("number", 0, *_positive()))  # kg, the whole vehicle
+    # the share of the hover headroom kept for the collective (altitude) thrust
+    collective_reserve: float = field(metadata=_key(
+        "number", 0, lambda v: 0 <= v < 1, "must be in [0, 1)"))
+
+
+@dataclass(frozen=True)
 class Config:
     name: str
     vehicle: Vehicle
@@ -171,6 +189,7 @@ class Config:
     ipopt: IpoptSettings = field(default_factory=IpoptSettings)
     source: str | None = None
     disturbance: Disturbance | None = None  # None: no [disturbance] table, the nominal design
+    motors: Motors | None = None  # None: no [motors] table, torque_max given
 
     def with_changes(self, **controller_changes: Any) -> "Config":
         """A copy with some [controller] values changed (validated like a file)."""
@@ -296,6 +315,29 @@ def _validate_disturbance(d: Disturbance, constraints: Constraints,
            f"must be in (0, pi / controller.sample_time] = (0, {nyquist:.6g}] rad/s", source)
 
 
+def _with_motor_torque_max(constraints: dict, motors: Motors, source) -> dict:
+    """The [constraints] table with torque_max: the motors' derived boxes when it is not
+    given; when it is, each element must be within what the motors can always deliver."""
+    from attitude_nmpc.design import torque_boxes  # pure arithmetic, no import cycle
+    _check(motors.layout in MOTOR_LAYOUTS, "motors.layout", motors.layout,
+           f"must be one of {', '.join(repr(v) for v in MOTOR_LAYOUTS)} (the X quadrotor of "
+           "the Crazyflie firmware's power distribution)", source)
+    hover = motors.mass * torque_boxes.GRAVITY / 4
+    _check(hover < motors.thrust_max, "motors.mass", motors.mass,
+           f"the hover thrust per motor, mass g / 4 = {hover:.6g} N, must be below "
+           f"motors.thrust_max = {motors.thrust_max!r} N", source)
+    derived = torque_boxes.derive(motors)
+    if "torque_max" not in constraints:
+        return {**constraints, "torque_max": list(derived.boxes)}
+    given = _vector("constraints.torque_max", constraints["torque_max"], 3, source)
+    for i, (value, limit) in enumerate(zip(given, derived.exact)):
+        _check(value <= limit, f"constraints.torque_max[{i}]", value,
+               f"beyond what the motors can always deliver about the {torque_boxes.AXES[i]} "
+               f"axis: {value:.6g} N m > {limit:.6g} N m ([motors], attitude-nmpc design "
+               "shows the derivation)", source)
+    return constraints
+
+
 def parse_config(data: dict, source: str | None = None) -> Config:
     """Validate a TOML document (already parsed) into a Config."""
     top = _Table(data, "", source)
@@ -303,7 +345,11 @@ def parse_config(data: dict, source: str | None = None) -> Config:
     _check(isinstance(name, str) and NAME_PATTERN.match(name), "name", name,
            "must match [a-z][a-z0-9_]* (it is the C prefix)", source)
     vehicle = top.table("vehicle").read(Vehicle)
-    constraints = top.table("constraints").read(Constraints)
+    motors = top.table("motors").read(Motors) if "motors" in data else None
+    constraints_table = top.table("constraints")
+    if motors is not None:  # torque_max becomes optional: the motors' boxes by default
+        constraints_table.data = _with_motor_torque_max(constraints_table.data, motors, source)
+    constraints = constraints_table.read(Constraints)
     controller = top.table("controller").read(ControllerSettings)
     _validate_controller(controller, source)
     rti = top.table("rti", required=False).read(RtiSettings)
@@ -313,7 +359,8 @@ def parse_config(data: dict, source: str | None = None) -> Config:
         disturbance = top.table("disturbance").read(Disturbance)
         _validate_disturbance(disturbance, constraints, controller, source)
     top.reject_unknown()
-    return Config(name, vehicle, constraints, controller, rti, ipopt, source, disturbance)
+    return Config(name, vehicle, constraints, controller, rti, ipopt, source, disturbance,
+                  motors)
 
 
 def load_config(path: str | Path) -> Config:
