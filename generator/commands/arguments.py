@@ -81,3 +81,36 @@ def number_triple(text: str) -> tuple[float, float, float]:
 def positive_triple(text: str) -> tuple[float, float, float]:
     """a,b,c: three finite numbers > 0, e.g. a scale factor per axis."""
     return _triple(text, positive=True)
+
+
+def add_motor_arguments(group) -> None:
+    """--plant and --motor-time-constant (simulate and campaign)."""
+    from attitude_nmpc.simulation.motor_plant import DEFAULT_TIME_CONSTANT, PLANTS
+    group.add_argument("--plant", choices=PLANTS, default="torque",
+                       help="torque: the rigid body driven by the body torques (default); "
+                            "motors: four motors with first-order speed dynamics, thrust "
+                            "proportional to speed squared and clipped to [0, thrust_max], "
+                            "mixed by the Crazyflie firmware's power distribution in its 1 kHz "
+                            "loop, with the collective thrust that holds the altitude (needs a "
+                            "[motors] table)")
+    group.add_argument("--motor-time-constant", type=nonnegative_number, metavar="SECONDS",
+                       help="time constant of the motors' speed (s; --plant motors; default: "
+                            "the [actuator] table's time_constant, else "
+                            f"{DEFAULT_TIME_CONSTANT:g})")
+
+
+def motor_options(args, config):
+    """The MotorOptions of --plant motors (None for the body-torque plant), or ValueError."""
+    from attitude_nmpc.simulation.motor_plant import MotorOptions, configured_time_constant
+    if args.plant != "motors":
+        if args.motor_time_constant is not None:
+            raise ValueError("--motor-time-constant needs --plant motors")
+        if args.controller == "pid":
+            raise ValueError("the pid controller flies the motors in the firmware's loop: it "
+                             "needs --plant motors")
+        return None
+    if config.motors is None:
+        raise ValueError(f"--plant motors needs a [motors] table in {args.config}")
+    tau = (configured_time_constant(config) if args.motor_time_constant is None
+           else args.motor_time_constant)
+    return MotorOptions(time_constant=tau)

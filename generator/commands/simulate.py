@@ -13,7 +13,8 @@ from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
 from attitude_nmpc.simulation.trajectory_io import write_trajectory
 from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
-from attitude_nmpc.commands.arguments import (config_command, nonnegative_number,
+from attitude_nmpc.commands.arguments import (add_motor_arguments, config_command,
+                                              motor_options, nonnegative_number,
                                               number_triple, positive_int, positive_number,
                                               positive_triple)
 
@@ -40,7 +41,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--controller", required=True, choices=controller_names(),
                    help="python-ipopt: the paper's full NLP solved by IPOPT every step; "
                         "python-rti: the SQP-RTI reference in Python; c-rti: the generated C "
-                        "controller through cffi; ctc: the saturated computed-torque law (7)-(8)")
+                        "controller through cffi; ctc: the saturated computed-torque law (7)-(8); "
+                        "pid: the Crazyflie firmware's cascaded attitude and rate PID in its "
+                        "1 kHz loop (--plant motors)")
     source = p.add_mutually_exclusive_group()
     source.add_argument("--scenario", choices=SCENARIO_NAMES,
                         help="built-in set points (default: paper): paper = a smooth reference "
@@ -61,6 +64,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--precision", choices=("double", "float"),
                    help="arithmetic of the generated C controller (c-rti only; default double)")
     plant = p.add_argument_group("simulated vehicle")
+    add_motor_arguments(plant)
     inertia = plant.add_mutually_exclusive_group()
     inertia.add_argument("--inertia-mismatch", type=positive_number, nargs=3,
                          metavar=("FX", "FY", "FZ"), default=(1.0, 1.0, 1.0),
@@ -90,6 +94,13 @@ def run(args) -> int:
     if args.plot and not args.out:
         return error("simulate", "--plot needs --out DIR (the figures are written there)")
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
+    try:
+        motors = motor_options(args, config)
+    except ValueError as exc:
+        return error("simulate", str(exc))
+    if args.controller == "pid" and args.input_delay:
+        return error("simulate", "--input-delay is the NMPC task's one-sample delay; the pid "
+                                 "controller runs in the firmware's loop without it")
     options = PlantOptions(inertia_mismatch=tuple(args.inertia_mismatch),
                            gyro_noise=args.gyro_noise, angle_noise=args.angle_noise,
                            input_delay=args.input_delay, seed=args.seed,
@@ -113,7 +124,8 @@ def run(args) -> int:
                          f"cannot create the output directory {out}: {exc.strerror}")
 
     try:
-        trajectory = run_closed_loop(config, controller, scenario, args.steps, options)
+        trajectory = run_closed_loop(config, controller, scenario, args.steps, options,
+                                     motors=motors)
     except ClosedLoopError as exc:
         if out is not None and exc.trajectory.steps:
             path = write_trajectory(exc.trajectory, out)

@@ -15,6 +15,10 @@ class StepResult:
     solve_us: float  # wall time of the controller call, microseconds
     solves: int = 0  # problems the step's solver solved: QP subproblems (RTI), NLPs (Ipopt)
     details: dict = field(default_factory=dict)  # controller-specific intermediates
+    # A controller that runs inside the firmware's 1 kHz loop (pid) returns the motor_plant.Drive
+    # that sets the motors over the sample; u is then replaced by the drive's
+    # commanded_torque(), the mean torque it commanded over the sample. None: u is held.
+    drive: object | None = None
 
 
 class InputRefused(ValueError):

@@ -19,6 +19,8 @@ CONTROLLERS = {
     # the generated C of each backend: c-rti, c-ipopt
     **{f"c-{name}": dict(b.entries)["controller"] for name, b in backends.BACKENDS.items()},
     "ctc": "attitude_nmpc.controllers.ctc:make",
+    # the Crazyflie firmware's PID, in its 1 kHz loop (the motor-level plant only)
+    "pid": "attitude_nmpc.controllers.pid:make",
 }
 
 

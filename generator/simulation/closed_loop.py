@@ -5,6 +5,13 @@ Step k, at t = k delta: the plant is measured (x = [eta, eta_dot], docs/method.m
 the controller returns a torque for eta_d(k), the plant holds the applied torque until t +
 delta. The Trajectory keeps, per step, the true state at t, the torque applied from t, and what the
 controller reported.
+
+With MotorOptions (`--plant motors`) the vehicle is the motor-level plant (motor_plant.py): a
+sample is the firmware's ticks (1 ms each), the torque a controller returns is mixed at every
+tick, and a controller that runs inside that loop (the firmware's PID) returns a Drive instead
+(StepResult.drive), which the plant calls at each tick. The applied torque is then what the
+motors delivered, averaged over the sample, and Trajectory.motors keeps each motor's thrust
+and its saturated ticks.
 """
 from __future__ import annotations
 
@@ -16,6 +23,7 @@ from tqdm import tqdm
 
 from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.base import Controller, InputRefused, StepResult
+from attitude_nmpc.simulation.motor_plant import MotorOptions, MotorPlant
 from attitude_nmpc.simulation.plant import Plant, PlantError, PlantOptions, euler_rates
 from attitude_nmpc.simulation.scenarios import Scenario
 
@@ -45,6 +53,11 @@ class Trajectory:
     details: dict[str, np.ndarray] = field(default_factory=dict)
     # StepResult.details, one array per key with a row per step: float with NaN where a step
     # did not report the key, or an object array (None where missing) for non-numbers.
+    motor_options: MotorOptions | None = None  # None: the body-torque plant
+    # the motor-level plant's rows: "thrust" (N, 4) each motor's thrust at t (N);
+    # "saturated_low", "saturated_high" (N, 4) the ticks of the sample from t at which its
+    # command was at 0 / at full thrust; "ticks" the ticks per sample
+    motors: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def steps(self) -> int:
@@ -88,7 +101,17 @@ class _Recorder:
             "status": np.zeros(steps, dtype=int), "solve_us": np.zeros(steps),
             "solves": np.zeros(steps, dtype=int)}
         self.details: dict[str, list] = {}
+        self.motors: dict[str, np.ndarray] = {}
         self.done = 0
+
+    def record_motors(self, k, thrusts, sample: dict, ticks: int):
+        if not self.motors:
+            self.motors = {key: np.zeros((self.steps, 4), dtype=dtype) for key, dtype in (
+                ("thrust", float), ("saturated_low", int), ("saturated_high", int))}
+            self.motors["ticks"] = np.array(ticks)
+        self.motors["thrust"][k] = thrusts
+        self.motors["saturated_low"][k] = sample["saturated_low"]
+        self.motors["saturated_high"][k] = sample["saturated_high"]
 
     def record(self, k, plant_state, x_measured, eta_d, result: StepResult, u_applied):
         r = self.rows
@@ -107,7 +130,8 @@ class _Recorder:
             self.details.setdefault(key, [None] * self.steps)[k] = value
         self.done = k + 1
 
-    def trajectory(self, config, controller, scenario, options, final_state) -> Trajectory:
+    def trajectory(self, config, controller, scenario, options, final_state,
+                   motor_options=None) -> Trajectory:
         n = self.done
         dt = config.controller.sample_time
         return Trajectory(
@@ -115,6 +139,9 @@ class _Recorder:
             sample_time=dt, plant_options=options, t=dt * np.arange(n),
             final_state=np.array(final_state, dtype=float),
             details={key: _stack_details(values[:n]) for key, values in self.details.items()},
+            motor_options=motor_options,
+            motors={key: (value if key == "ticks" else value[:n].copy())
+                    for key, value in self.motors.items()},
             **{key: array[:n].copy() for key, array in self.rows.items()})
 
 
@@ -139,8 +166,11 @@ def _checked(result: StepResult, controller: Controller) -> StepResult:
 
 def run_closed_loop(config: Config, controller: Controller, scenario: Scenario,
                     steps: int | None = None, plant_options: PlantOptions = PlantOptions(),
-                    progress: bool | None = None) -> Trajectory:
+                    progress: bool | None = None,
+                    motors: MotorOptions | None = None) -> Trajectory:
     """Run `steps` samples (default: the scenario's length) from the level rest state.
+
+    motors: run the motor-level plant with these motors (None: the body-torque plant).
 
     progress: show a tqdm bar on stderr; None shows it only when stderr is a terminal.
     Raises ClosedLoopError (with the completed steps) if the controller or the plant fails.
@@ -152,7 +182,11 @@ def run_closed_loop(config: Config, controller: Controller, scenario: Scenario,
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     show = sys.stderr.isatty() if progress is None else progress
-    plant = Plant(config, plant_options)
+    if motors is None and getattr(controller, "drives_motors", False):
+        raise ValueError(f"controller {controller.name!r} drives the motors in the firmware's "
+                         "loop: it needs the motor-level plant (--plant motors)")
+    plant = Plant(config, plant_options) if motors is None else MotorPlant(
+        config, plant_options, motors)
     controller.reset()
     recorder = _Recorder(steps)
     bar = tqdm(total=steps, disable=not show, unit="step", file=sys.stderr,
@@ -162,16 +196,22 @@ def run_closed_loop(config: Config, controller: Controller, scenario: Scenario,
             state = plant.state.copy()
             x_measured = plant.measure()
             eta_d = scenario.eta_d(k)
+            thrusts = plant.thrusts if motors is not None else None
             try:
                 result = _checked(controller.step(x_measured, eta_d), controller)
-                u_applied = plant.advance(result.u)
+                u_applied = plant.advance(result.u if result.drive is None else result.drive)
             except (BadStepResult, InputRefused, PlantError) as exc:
                 partial = recorder.trajectory(config, controller, scenario, plant_options,
-                                              plant.state)
+                                              plant.state, motors)
                 raise ClosedLoopError(f"step {k} (t = {k * plant.sample_time:.6g} s): {exc}",
                                       partial) from exc
+            if result.drive is not None:
+                result.u = np.asarray(result.drive.commanded_torque(), dtype=float)
             recorder.record(k, state, x_measured, eta_d, result, u_applied)
+            if motors is not None:
+                recorder.record_motors(k, thrusts, plant.last_sample, plant.ticks_per_sample)
             bar.update()
     finally:
         bar.close()
-    return recorder.trajectory(config, controller, scenario, plant_options, plant.state)
+    return recorder.trajectory(config, controller, scenario, plant_options, plant.state,
+                               motors)

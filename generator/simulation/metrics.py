@@ -7,6 +7,13 @@ integrator's error (below 1e-10 per sample, plant.py), far below anything physic
 5 deg is 5e-6 deg). Solver-tolerance overshoots such as IPOPT's (docs/method.md §6 item 9:
 4e-6 on phi, 6e-6 on u_psi) are therefore counted; `max_constraint_ratio` (max |value| /
 bound, raw, without tolerance) shows how large every overshoot is.
+
+The settled RMS error (`settled_rms_angle_error_deg`) leaves out the transients: per axis, the
+RMS of the angle error over the second half of every hold (a run of steps with the same set
+point), yaw wrapped to +-180 deg (a controller that turns the short way, as the firmware's PID
+does, is not charged a full turn). On the motor-level plant, `motor_saturated_share` is each
+motor's share of the firmware's ticks at which its command was at 0 or at full thrust
+(`motors` has the two apart).
 """
 from __future__ import annotations
 
@@ -86,7 +93,37 @@ def compute_metrics(trajectory: Trajectory, config: Config,
         "certified_fraction": certified / tr.steps,
         "solves_per_step": {"mean": float(np.mean(tr.solves)), "max": int(np.max(tr.solves))},
         "solve_us": _statistics(tr.solve_us),
+        "settled_rms_angle_error_deg": settled_rms_error_deg(tr),
         **_rti_guarantees(tr),
+        **_motor_metrics(tr),
+    }
+
+
+def settled_rms_error_deg(tr: Trajectory) -> list[float]:
+    """deg per axis: the RMS error over the second half of each hold (module docstring)."""
+    changes = np.flatnonzero(np.any(np.diff(tr.eta_d, axis=0) != 0, axis=1)) + 1
+    starts = [0, *changes.tolist()]
+    ends = [*changes.tolist(), tr.steps]
+    rows = np.concatenate([np.arange((a + b) // 2, b) for a, b in zip(starts, ends)])
+    error = tr.eta[rows] - tr.eta_d[rows]
+    error[:, 2] = (error[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    return np.degrees(np.sqrt(np.mean(error**2, axis=0))).tolist()
+
+
+def _motor_metrics(tr: Trajectory) -> dict:
+    """The motor-level plant's figures (none on the body-torque plant)."""
+    if not tr.motors:
+        return {}
+    ticks = tr.steps * int(tr.motors["ticks"])
+    low = np.sum(tr.motors["saturated_low"], axis=0) / ticks
+    high = np.sum(tr.motors["saturated_high"], axis=0) / ticks
+    return {
+        "motor_saturated_share": (low + high).tolist(),
+        "motors": {"time_constant": tr.motor_options.time_constant,
+                   "ticks_per_sample": int(tr.motors["ticks"]),
+                   "saturated_low_share": low.tolist(), "saturated_high_share": high.tolist(),
+                   "max_thrust": np.max(tr.motors["thrust"], axis=0).tolist(),
+                   "min_thrust": np.min(tr.motors["thrust"], axis=0).tolist()},
     }
 
 
@@ -171,6 +208,13 @@ def summary(metrics: dict) -> str:
         f"{m.get('controller', '?')} on {m.get('scenario', '?')} ({m.get('config', '?')}), "
         f"{m['steps']} steps",
         f"  RMS angle error phi/theta/psi: {_triple(m['rms_angle_error_deg'])} deg",
+        *([f"  settled RMS (second half of each hold, yaw wrapped) phi/theta/psi: "
+           f"{_triple(m['settled_rms_angle_error_deg'])} deg"]
+          if "settled_rms_angle_error_deg" in m else []),
+        *([f"  motors M1-M4 saturated (command at 0 or full thrust): "
+           + " / ".join(f"{100 * v:.2f}" for v in m["motor_saturated_share"])
+           + f" % of the ticks (time constant {1e3 * m['motors']['time_constant']:g} ms)"]
+          if "motor_saturated_share" in m else []),
         *([f"  mean angle error over the last {FINAL_WINDOW:g} s phi/theta/psi: "
            + " / ".join(f"{v:.2e}" for v in m["final_mean_error_deg"]) + " deg"]
           if "final_mean_error_deg" in m else []),
