@@ -23,6 +23,7 @@ def test_the_table_names_the_agreed_modules():
         "c-rti": "attitude_nmpc.controllers.c_rti:make",
         "c-ipopt": "attitude_nmpc.controllers.c_ipopt:make",
         "ctc": "attitude_nmpc.controllers.ctc:make",
+        "pid": "attitude_nmpc.controllers.pid:make",
     }
 
 
