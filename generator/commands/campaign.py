@@ -12,8 +12,8 @@ from attitude_nmpc.simulation.campaign_workers import SchedulerError, default_wo
 from attitude_nmpc.simulation.campaign_report import summary_table, write_figure, write_report
 from attitude_nmpc.config import load_config
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error
-from attitude_nmpc.commands.arguments import (config_command, fraction, nonnegative_int,
-                                             positive_int)
+from attitude_nmpc.commands.arguments import (add_motor_arguments, config_command, fraction,
+                                             motor_options, nonnegative_int, positive_int)
 
 
 DESCRIPTION = textwrap.fill(
@@ -36,7 +36,11 @@ DESCRIPTION = textwrap.fill(
     "percentile offset and the largest actuator lag with no divergence. Runs in parallel "
     "(local processes, or a Dask cluster with --scheduler); writes campaign.json and campaign.png "
     "into --out and prints a summary. The same seed gives the same campaign.json, whatever "
-    "the number of workers or a Dask cluster.", width=92)
+    "the number of workers or a Dask cluster. --controller pid runs the Crazyflie firmware's "
+    "PID instead (no delay: it runs in the firmware's loop), and --plant motors the "
+    "motor-level plant (four motors through the firmware's power distribution; the torque "
+    "lag is then that of the motors, --motor-time-constant, and --actuator-lag-ms defaults "
+    "to 0,0).", width=92)
 
 EPILOG = f"""\
 a run diverged: it stopped (the vehicle reached |theta| = 90 deg, or no usable torque), or the
@@ -69,9 +73,10 @@ def add_parser(subparsers) -> None:
                         "(e.g. tcp://host:8786) instead of local processes; the same "
                         "campaign.json as the local pool for the same seed")
     lo, hi = (1e3 * v for v in campaign.LAG_RANGE)
-    p.add_argument("--actuator-lag-ms", type=lag_range_ms, default=campaign.LAG_RANGE,
-                   metavar="MIN,MAX", help="range of the actuator lag's time constant, drawn "
-                                           f"uniformly (ms; default: {lo:g},{hi:g})")
+    p.add_argument("--actuator-lag-ms", type=lag_range_ms, metavar="MIN,MAX",
+                   help="range of the actuator lag's time constant, drawn uniformly (ms; "
+                        f"default: {lo:g},{hi:g}; with --plant motors 0,0, the only range it "
+                        "takes)")
     p.add_argument("--overload-share", type=fraction, default=campaign.OVERLOAD_SHARE,
                    metavar="P", help=f"share of the runs whose disturbance is "
                                      f"{campaign.OVERLOAD_FACTOR:g}x the [disturbance] bound "
@@ -86,6 +91,10 @@ def add_parser(subparsers) -> None:
                         "default: campaign-<name> in the current directory)")
     p.add_argument("--precision", choices=("double", "float"), default="double",
                    help="arithmetic of the generated C controller (default: double)")
+    p.add_argument("--controller", choices=("c-rti", "pid"), default="c-rti",
+                   help="c-rti: the generated C controller (default); pid: the Crazyflie "
+                        "firmware's cascaded PID in its 1 kHz loop (--plant motors)")
+    add_motor_arguments(p)
     p.add_argument("--delay-compensation", action="store_true",
                    help="the delay is known: the runs that draw it use a controller with "
                         "[controller] input_delay_steps = 1, the others one with 0 (default: "
@@ -96,19 +105,30 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
+    try:
+        motors = motor_options(args, config)
+    except ValueError as exc:
+        return error("campaign", str(exc))
+    lag_range = args.actuator_lag_ms
+    if lag_range is None:
+        lag_range = campaign.LAG_RANGE if motors is None else (0.0, 0.0)
+    elif motors is not None and lag_range[1] > 0:
+        return error("campaign", "--plant motors has no body-torque lag to draw: the motors' "
+                                 "time constant is --motor-time-constant")
     out = Path(args.out) if args.out else Path(f"campaign-{config.name}")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         return error("campaign", f"cannot create the output directory {out}: {exc.strerror}")
-    ranges = campaign.DrawRanges(lag_range=args.actuator_lag_ms,
+    ranges = campaign.DrawRanges(lag_range=lag_range,
                                  overload_share=args.overload_share)
     start = time.perf_counter()
     try:
         report = campaign.run_campaign(config, args.runs, seed=args.seed, steps=args.steps,
                                        workers=args.workers, precision=args.precision,
                                        delay_compensation=args.delay_compensation,
-                                       ranges=ranges, scheduler=args.scheduler)
+                                       ranges=ranges, scheduler=args.scheduler,
+                                       controller=args.controller, motors=motors)
     except SchedulerError as exc:
         return error("campaign", str(exc))
     wall = time.perf_counter() - start

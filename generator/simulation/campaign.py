@@ -168,13 +168,14 @@ def steady_state_offsets(trajectory, times, sample_time: float) -> list[list[flo
     return offsets
 
 
-def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
-    """One closed loop of the draw; its results (no timing)."""
+def run_one(config: Config, controller, draw: RunDraw, steps: int, motors=None) -> dict:
+    """One closed loop of the draw; its results (no timing). motors: the MotorOptions of the
+    motor-level plant (None: the body-torque plant)."""
     failure = None
     try:
         trajectory = run_closed_loop(config, controller,
                                      draw.scenario(config, steps), steps, draw.plant,
-                                     progress=False)
+                                     progress=False, motors=motors)
     except ClosedLoopError as exc:
         trajectory, failure = exc.trajectory, str(exc)
     result = {"index": draw.index, "overload": draw.overload, "parameters": draw.parameters(),
@@ -185,7 +186,8 @@ def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
                 "max_constraint_ratio": {b: None for b in BOUNDED},
                 "worst_constraint": None, "status_counts": {}, "status_shares": {},
                 "rms_angle_error_deg": None, "rms_tilt_error_deg": None,
-                "steady_state_offset_deg": None, "max_steady_state_offset_deg": None}
+                "steady_state_offset_deg": None, "max_steady_state_offset_deg": None,
+                **settled_and_motors(None)}
     metrics = compute_metrics(trajectory, config)
     tilt = np.abs(trajectory.eta[:, :2])
     finite = bool(np.all(np.isfinite(trajectory.eta)) and np.all(np.isfinite(trajectory.omega))
@@ -214,18 +216,23 @@ def run_one(config: Config, controller, draw: RunDraw, steps: int) -> dict:
         # deg: the largest offset of any held set point, per axis (phi, theta, psi)
         "steady_state_offset_deg": per_axis,
         "max_steady_state_offset_deg": max(per_axis) if per_axis else None,
+        **settled_and_motors(metrics),
     }
 
 
 def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_STEPS,
                  workers: int | None = None, precision: str = "double", build_root=None,
                  progress: bool | None = None, delay_compensation: bool = False,
-                 ranges: DrawRanges = DrawRanges(), scheduler: str | None = None) -> dict:
+                 ranges: DrawRanges = DrawRanges(), scheduler: str | None = None,
+                 controller: str = "c-rti", motors=None) -> dict:
     """The campaign report. workers: processes of the local pool (default: all cores; 1 runs
     in this process); scheduler: the address of a Dask scheduler that runs the runs instead.
     progress: a tqdm bar on stderr (None: only when stderr is a terminal).
     delay_compensation: the delay is known: every run's controller has input_delay_steps
-    matching the delay it drew (1 with the delay, 0 without); by default it is not modeled."""
+    matching the delay it drew (1 with the delay, 0 without); by default it is not modeled.
+    controller: "c-rti" or "pid" (the firmware's PID, which runs in the firmware's loop: the
+    runs' drawn delay does not apply to it); motors: the MotorOptions of the motor-level
+    plant (None: the body-torque plant; pid needs it)."""
     # the execution stage (cffi, Dask) only when running
     from attitude_nmpc.simulation import campaign_workers
     if runs < 1 or steps < 1:
@@ -235,7 +242,7 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
         raise ValueError(f"workers must be >= 1, got {workers}")
     draws = [draw_run(config, seed, i, steps, ranges) for i in range(runs)]
     setup = campaign_workers.WorkerSetup(config, precision, build_root, steps,
-                                         delay_compensation)
+                                         delay_compensation, controller, motors)
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=runs, disable=not show, unit="run", file=sys.stderr,
                desc=f"campaign {config.name}")
@@ -251,7 +258,9 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
     overload = [r for r in results if r["overload"]]
     return {
         "config": config.name,
-        "controller": "c-rti",
+        "controller": controller,
+        "plant": "torque" if motors is None else {"motors": {"time_constant":
+                                                             motors.time_constant}},
         "precision": precision,
         "delay_compensation": delay_compensation,
         "seed": seed,
@@ -338,4 +347,30 @@ def aggregate(results: list[dict]) -> dict:
         "steady_state_offset_deg": _percentiles(r["max_steady_state_offset_deg"]
                                                 for r in results),
         "actuator_lag": lag_margin(results),
+        **aggregate_settled_and_motors(results),
+    }
+
+
+def settled_and_motors(metrics: dict | None) -> dict:
+    """A run's settled RMS error per axis and, on the motor-level plant, each motor's
+    saturated share (metrics.py); None for a run with no steps."""
+    if metrics is None:
+        return {"settled_rms_angle_error_deg": None, "motor_saturated_share": None}
+    return {"settled_rms_angle_error_deg": metrics["settled_rms_angle_error_deg"],
+            "motor_saturated_share": metrics.get("motor_saturated_share")}
+
+
+def aggregate_settled_and_motors(results: list[dict]) -> dict:
+    """Over the runs: the settled RMS error per axis and the motors' saturated shares
+    (percentiles over the runs; of the runs' largest motor share)."""
+    rms = [r["settled_rms_angle_error_deg"] for r in results
+           if r["settled_rms_angle_error_deg"] is not None]
+    shares = [r["motor_saturated_share"] for r in results
+              if r["motor_saturated_share"] is not None]
+    return {
+        "settled_rms_deg": {axis: _percentiles(v[i] for v in rms)
+                            for i, axis in enumerate(("phi", "theta", "psi"))},
+        "motor_saturated_share": None if not shares else {
+            "mean": np.mean(shares, axis=0).tolist(),
+            "largest_motor": _percentiles(max(v) for v in shares)},
     }

@@ -76,6 +76,14 @@ def _group_lines(report: dict, a: dict) -> list[str]:
                      f"{s['runs']:7d}  {s['message']}")
     lines.append("  RMS error per run, roll and pitch: " + _spread(a["rms_tilt_error_deg"], "deg"))
     lines.append("  RMS error per run, yaw:            " + _spread(a["rms_yaw_error_deg"], "deg"))
+    for axis, spread in a.get("settled_rms_deg", {}).items():
+        lines.append(f"  settled RMS per run (second half of each hold), {axis:5s} "
+                     + _spread(spread, "deg"))
+    motors = a.get("motor_saturated_share")
+    if motors is not None:
+        lines.append("  motors M1-M4 saturated, mean share of the ticks: "
+                     + " / ".join(f"{100 * v:.2f}" for v in motors["mean"]) + " %; largest "
+                     "motor per run: " + _spread(motors["largest_motor"], ""))
     return lines
 
 
@@ -88,7 +96,10 @@ def summary_table(report: dict) -> str:
         f"({report['controller']}, {report['precision']}), seed {report['seed']}",
         f"  actuator lag {1e3 * draws['actuator_lag_s'][0]:g}.."
         f"{1e3 * draws['actuator_lag_s'][1]:g} ms, disturbance within +-[{bound}] N m, "
-        f"delay {'compensated' if report['delay_compensation'] else 'not modeled'}",
+        f"delay {'compensated' if report['delay_compensation'] else 'not modeled'}"
+        + ("" if report.get("plant", "torque") == "torque" else
+           f", motor-level plant (time constant "
+           f"{1e3 * report['plant']['motors']['time_constant']:g} ms)"),
         "runs with the disturbance within its bound:",
         *_group_lines(report, report["aggregate"]),
     ]

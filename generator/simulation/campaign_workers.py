@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from typing import Iterator
 
@@ -37,11 +37,18 @@ class WorkerSetup:
     build_root: object  # a path or None (cbuild's default cache)
     steps: int
     delay_compensation: bool
+    controller: str = "c-rti"  # or "pid", the firmware's PID (the motor-level plant)
+    motors: object = None  # the motor-level plant's MotorOptions; None: the body-torque plant
 
     def make_controllers(self) -> dict:
         """The controller of each kind of run (input_delay False/True): with
         delay_compensation, each kind gets one with input_delay_steps matching its delay;
-        without, the configuration's own controller runs both."""
+        without, the configuration's own controller runs both. The pid controller has no
+        delay to compensate: one runs both."""
+        if self.controller == "pid":
+            from attitude_nmpc.controllers.pid import PidController
+            pid = PidController(self.config)
+            return {False: pid, True: pid}
         from attitude_nmpc.controllers.c_rti import CRtiController  # cffi and the build
 
         def build(config):
@@ -53,7 +60,10 @@ class WorkerSetup:
                 for delayed in (False, True)}
 
     def run(self, controllers: dict, draw: RunDraw) -> dict:
-        return run_one(self.config, controllers[draw.plant.input_delay], draw, self.steps)
+        if self.controller == "pid":  # in the firmware's loop: no sample of delay
+            draw = replace(draw, plant=replace(draw.plant, input_delay=False))
+        return run_one(self.config, controllers[draw.plant.input_delay], draw, self.steps,
+                       self.motors)
 
 
 def default_workers() -> int:
