@@ -89,14 +89,16 @@ class Simulation:
 
 def simulate(config: Config, controller: str = "python-rti",
              scenario: str | Scenario = "paper", steps: int | None = None,
-             plant: PlantOptions = PlantOptions(), **controller_options) -> Simulation:
-    """Run a controller (registry names: python-rti, python-ipopt, c-rti, c-ipopt, ctc;
+             plant: PlantOptions = PlantOptions(), motors=None,
+             **controller_options) -> Simulation:
+    """Run a controller (registry names: python-rti, python-ipopt, c-rti, c-ipopt, ctc, pid;
     controller_options such as precision="float" for c-rti) on a scenario (a name of
-    `simulate --scenario`, or a Scenario) against the plant simulator."""
+    `simulate --scenario`, or a Scenario) against the plant simulator; motors: a
+    simulation.motor_plant.MotorOptions for the motor-level plant (`--plant motors`)."""
     scenario = by_name(scenario, config, steps) if isinstance(scenario, str) else scenario
     trajectory = run_closed_loop(config, make_controller(controller, config,
                                                          **controller_options),
-                                 scenario, steps, plant)
+                                 scenario, steps, plant, motors=motors)
     return Simulation(trajectory, compute_metrics(trajectory, config))
 
 
