@@ -139,3 +139,24 @@ def test_the_time_constant_comes_from_an_actuator_table_when_there_is_one():
 
     assert configured_time_constant(WithActuator()) == 0.033
     assert configured_time_constant(WithoutActuator()) == 0.07  # the documented default
+
+
+def test_without_lag_the_closed_loop_is_that_of_the_body_torque_plant():
+    """The ctc law on paper for 3 s, both plants: the only difference is the truncation of
+    each motor command to a whole unit (at most UNIT_TORQUE = 2.4e-7 N m per axis), measured
+    at most 3e-5 rad on the angles and 1.1e-4 rad/s on the rates; bounds 3 times that. A motor
+    lag of 20 ms moves them by more than 1e-3 rad."""
+    from attitude_nmpc.controllers.registry import make_controller
+    from attitude_nmpc.simulation.closed_loop import run_closed_loop
+    from attitude_nmpc.simulation.scenarios import by_name
+    controller = make_controller("ctc", CONFIG)
+    scenario = by_name("paper", CONFIG, None)
+    body = run_closed_loop(CONFIG, controller, scenario, 300, progress=False)
+    motors = run_closed_loop(CONFIG, controller, scenario, 300, progress=False,
+                             motors=MotorOptions(0.0))
+    assert np.max(np.abs(motors.eta - body.eta)) < 1e-4
+    assert np.max(np.abs(motors.omega - body.omega)) < 3.3e-4
+    assert motors.motors["thrust"].shape == (300, 4)
+    lagged = run_closed_loop(CONFIG, controller, scenario, 300, progress=False,
+                             motors=MotorOptions(0.02))
+    assert np.max(np.abs(lagged.eta - body.eta)) > 1e-3
