@@ -165,7 +165,7 @@ class Disturbance:
 @dataclass(frozen=True)
 class Motors:
     """Optional [motors] table: the vehicle's four motors, from which the torque boxes (5)
-    are derived (design/torque_boxes.py) and the motor-level plant is built
+    are derived (derive_torque_boxes, below) and the motor-level plant is built
     (simulation/motor_plant.py)."""
 
     layout: str = field(metadata=_key("string"))  # "x": MOTOR_LAYOUTS
@@ -177,6 +177,75 @@ class Motors:
     # the share of the hover headroom kept for the collective (altitude) thrust
     collective_reserve: float = field(metadata=_key(
         "number", 0, lambda v: 0 <= v < 1, "must be in [0, 1)"))
+
+
+# -- the torque boxes of a [motors] table ------------------------------------------------
+# The per-axis torque boxes (5) that four motors in the X layout can always deliver, from the
+# [motors] table (Motors): the derivation that examples/crazyflie.toml used to do by
+# hand in a comment.
+#
+# The Crazyflie firmware's power distribution in force-torque mode
+# (src/modules/src/power_distribution_quadrotor.c, bitcraze/crazyflie-firmware at 2a18fc2)
+# gives motor i the thrust T/4 + s_x,i dT_x + s_y,i dT_y + s_z,i dT_z (signs +-1), with
+# dT_x = tau_x / (4 a), dT_y = tau_y / (4 a), dT_z = tau_z / (4 k): a = arm_length / sqrt(2) is
+# each motor's lever about the roll and pitch axes, k = thrust_to_torque the yaw (drag) torque
+# per newton of thrust. Each motor is then clipped to [0, thrust_max].
+#
+# At the hover thrust T_h = mass g / 4 per motor, the thrust a motor can gain or lose without
+# clipping is the headroom min(T_h, thrust_max - T_h). A share `collective_reserve` of it is
+# kept for the collective (altitude) thrust; the rest, the usable headroom, is split between the
+# three axes (AXIS_SHARES) so that all three can be at their bound at once with no motor
+# clipped. The boxes are rounded down to two significant digits (ROUNDED_DIGITS): still within
+# what the motors deliver, and the same figures whatever the last bits of the constants.
+# m/s^2, the firmware's GRAVITY_MAGNITUDE (src/utils/interface/physicalConstants.h)
+GRAVITY = 9.81
+X_LEVER = 1.0 / math.sqrt(2.0)  # a / arm_length in the X layout (the firmware: 0.707106781)
+# Shares of the usable headroom: roll, pitch, yaw. Roll and pitch alike; yaw, whose torque per
+# newton is about 5 times smaller and whose inertia is about twice as large, takes a little
+# less than each. 0.3775 / 0.3775 / 0.245 is the split of the hand derivation that
+# examples/crazyflie.toml and crazyflie_thrust_upgrade.toml flew with (0.0146 / 0.0146 /
+# 0.0093 N of 0.0391 N, and 0.0238 / 0.0238 / 0.0155 N of 0.0638 N, rounded): it gives their
+# boxes [1.9e-3, 1.9e-3, 2.6e-4] and [3.1e-3, 3.1e-3, 3.2e-4] N m again.
+AXIS_SHARES = (0.3775, 0.3775, 0.245)
+ROUNDED_DIGITS = 2
+AXES = ("roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class TorqueBoxes:
+    """Every intermediate figure of the derivation (SI units), for the report and the checks."""
+
+    lever: float  # m, a: each motor's lever about the roll and pitch axes
+    hover_thrust: float  # N per motor, T_h = mass g / 4
+    headroom: float  # N per motor, min(T_h, thrust_max - T_h)
+    usable: float  # N per motor, (1 - collective_reserve) headroom
+    thrust_per_axis: tuple[float, float, float]  # N per motor, dT of each axis at its bound
+    torque_per_newton: tuple[float, float, float]  # m: 4 a, 4 a, 4 k (torque per dT)
+    exact: tuple[float, float, float]  # N m, what the split delivers, unrounded
+    boxes: tuple[float, float, float]  # N m, exact rounded down: the default torque_max
+
+
+def round_down(value: float, digits: int = ROUNDED_DIGITS) -> float:
+    """value > 0 rounded toward zero to `digits` significant digits, as the decimal literal
+    (1.9205e-3 -> 1.9e-3, the float that the TOML text "1.9e-3" reads as)."""
+    exponent = math.floor(math.log10(value)) - (digits - 1)
+    # 1e-9: a value whose decimal form is exactly at a step (2.6e-4 computed as
+    # 2.5999999999e-4) is not taken a step lower.
+    mantissa = math.floor(value / 10.0**exponent * (1 + 1e-9))
+    return float(f"{mantissa}e{exponent}")
+
+
+def derive_torque_boxes(motors: "Motors") -> TorqueBoxes:
+    """The torque boxes of a [motors] table (layout "x"); see the comment above TorqueBoxes."""
+    lever = X_LEVER * motors.arm_length
+    hover = motors.mass * GRAVITY / 4.0
+    headroom = min(hover, motors.thrust_max - hover)
+    usable = (1.0 - motors.collective_reserve) * headroom
+    per_axis = tuple(share * usable for share in AXIS_SHARES)
+    per_newton = (4.0 * lever, 4.0 * lever, 4.0 * motors.thrust_to_torque)
+    exact = tuple(dt * m for dt, m in zip(per_axis, per_newton))
+    return TorqueBoxes(lever, hover, headroom, usable, per_axis, per_newton, exact,
+                       tuple(round_down(t) for t in exact))
 
 
 @dataclass(frozen=True)
@@ -318,21 +387,20 @@ def _validate_disturbance(d: Disturbance, constraints: Constraints,
 def _with_motor_torque_max(constraints: dict, motors: Motors, source) -> dict:
     """The [constraints] table with torque_max: the motors' derived boxes when it is not
     given; when it is, each element must be within what the motors can always deliver."""
-    from attitude_nmpc.design import torque_boxes  # pure arithmetic, no import cycle
     _check(motors.layout in MOTOR_LAYOUTS, "motors.layout", motors.layout,
            f"must be one of {', '.join(repr(v) for v in MOTOR_LAYOUTS)} (the X quadrotor of "
            "the Crazyflie firmware's power distribution)", source)
-    hover = motors.mass * torque_boxes.GRAVITY / 4
+    hover = motors.mass * GRAVITY / 4
     _check(hover < motors.thrust_max, "motors.mass", motors.mass,
            f"the hover thrust per motor, mass g / 4 = {hover:.6g} N, must be below "
            f"motors.thrust_max = {motors.thrust_max!r} N", source)
-    derived = torque_boxes.derive(motors)
+    derived = derive_torque_boxes(motors)
     if "torque_max" not in constraints:
         return {**constraints, "torque_max": list(derived.boxes)}
     given = _vector("constraints.torque_max", constraints["torque_max"], 3, source)
     for i, (value, limit) in enumerate(zip(given, derived.exact)):
         _check(value <= limit, f"constraints.torque_max[{i}]", value,
-               f"beyond what the motors can always deliver about the {torque_boxes.AXES[i]} "
+               f"beyond what the motors can always deliver about the {AXES[i]} "
                f"axis: {value:.6g} N m > {limit:.6g} N m ([motors], attitude-nmpc design "
                "shows the derivation)", source)
     return constraints

@@ -15,7 +15,7 @@ from attitude_nmpc import api
 from attitude_nmpc.commands.arguments import config_command
 from attitude_nmpc.design.certificates import Certification
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK
-from attitude_nmpc.config import load_config
+from attitude_nmpc.config import AXIS_SHARES, derive_torque_boxes, load_config
 from attitude_nmpc.design import torque_boxes
 from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.problem.estimator import DisturbanceEstimator, Worst
@@ -50,7 +50,7 @@ def run(args) -> int:
         if config.motors is not None:  # the derivation of the torque boxes, after the title
             title, rest = report.split("\n", 1)
             report = "\n".join([title, "", *torque_boxes.report_lines(
-                config.motors, torque_boxes.derive(config.motors),
+                config.motors, derive_torque_boxes(config.motors),
                 config.constraints.torque_max), rest])
         print(report)
     return EXIT_OK if certification.all_hold else EXIT_FAILED
@@ -58,9 +58,9 @@ def run(args) -> int:
 
 def motors_json(config) -> dict:
     """The "motors" entry of --json (with a [motors] table): the torque boxes' derivation."""
-    b = torque_boxes.derive(config.motors)
+    b = derive_torque_boxes(config.motors)
     return {"lever": b.lever, "hover_thrust": b.hover_thrust, "headroom": b.headroom,
-            "usable": b.usable, "axis_shares": list(torque_boxes.AXIS_SHARES),
+            "usable": b.usable, "axis_shares": list(AXIS_SHARES),
             "thrust_per_axis": list(b.thrust_per_axis), "deliverable": list(b.exact),
             "boxes": list(b.boxes), "torque_max": list(config.constraints.torque_max)}
 

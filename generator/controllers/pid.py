@@ -2,7 +2,7 @@
 from bitcraze/crazyflie-firmware at 2a18fc2 (src/utils/src/pid.c,
 src/modules/src/controller/attitude_pid_controller.c and controller_pid.c, with the defaults of
 src/platform/interface/platform_defaults_cf2.h and platform_defaults.h), in the firmware's
-own units, for the motor-level plant (simulation/motor_plant.py).
+own units, for the motor-level plant (simulation/motor_plant.py), which calls PidDrive at each tick.
 
 What it does at each tick of the firmware's 1 kHz loop (stabilizerStep = tick):
   * on even ticks (ATTITUDE_RATE = 500 Hz, RATE_DO_EXECUTE), the attitude PIDs turn the
@@ -11,7 +11,7 @@ What it does at each tick of the firmware's 1 kHz loop (stabilizerStep = tick):
     ticks the outputs are held;
   * every tick, the legacy power distribution (power_distribution.legacy) of those outputs
     and of the collective thrust, thrust / 4 / thrust_max * UINT16_MAX per motor (the thrust
-    that holds the altitude, motor_plant.collective_thrust: the firmware's manual mode, in
+    that holds the altitude, power_distribution.collective_thrust: the firmware's manual mode, in
     which controller_pid.c takes setpoint->thrust as it is).
 Conventions: state_t's legacy pitch is -theta (deg), the attitude set points likewise
 (roll = phi_d, pitch = -theta_d, yaw = psi_d wrapped to +-180 deg, as modeAbs caps it), and
@@ -36,8 +36,8 @@ import numpy as np
 from attitude_nmpc import statuses
 from attitude_nmpc.config import Config
 from attitude_nmpc.controllers.base import StepResult
-from attitude_nmpc.simulation import power_distribution as pd
-from attitude_nmpc.simulation.motor_plant import collective_thrust
+from attitude_nmpc.controllers import power_distribution as pd
+from attitude_nmpc.controllers.power_distribution import collective_thrust
 
 FIRMWARE_COMMIT = "2a18fc29"  # bitcraze/crazyflie-firmware
 ATTITUDE_PERIOD_TICKS = 2  # RATE_MAIN_LOOP / ATTITUDE_RATE = 1000 / 500

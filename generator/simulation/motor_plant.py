@@ -2,7 +2,7 @@
 through the Crazyflie firmware's power distribution, in the firmware's 1 kHz loop.
 
 Per tick of TICK = 1 ms (the firmware's RATE_MAIN_LOOP), as the firmware's stabilizer does:
-  1. a Drive gives the four uncapped motor commands (power_distribution.py): a torque
+  1. a Drive gives the four uncapped motor commands (controllers/power_distribution.py): a torque
      controller's torque, held over its sample, through force-torque mode (TorqueDrive), or a
      controller that runs in the loop itself, such as the firmware's PID (controllers/pid.py),
      through legacy mode;
@@ -18,9 +18,9 @@ Per tick of TICK = 1 ms (the firmware's RATE_MAIN_LOOP), as the firmware's stabi
      torque (power_distribution.body_torque) plus PlantOptions.disturbance at each stage's
      own time, as plant.py does for its actuator lag.
 The collective thrust holds the altitude: mass g / (cos phi cos theta) of the true attitude
-at each tick (collective_thrust), the same for every controller; the motors start at the
-hover thrust mass g / 4 each. The rotors' own inertia (the reaction torque of a speed change)
-is not modelled.
+at each tick (power_distribution.collective_thrust), the same for every controller; the
+motors start at the hover thrust mass g / 4 each. The rotors' own inertia (the reaction
+torque of a speed change) is not modelled.
 
 A controller sample spans ticks_per_sample ticks (10 at 10 ms). advance() returns the torque
 the motors delivered, averaged over the sample (RK4's weights), and keeps in last_sample the
@@ -36,9 +36,9 @@ from typing import Protocol
 
 import numpy as np
 
-from attitude_nmpc.config import Config
-from attitude_nmpc.design.torque_boxes import GRAVITY, X_LEVER
-from attitude_nmpc.simulation import power_distribution as pd
+from attitude_nmpc.config import GRAVITY, X_LEVER, Config
+from attitude_nmpc.controllers import power_distribution as pd
+from attitude_nmpc.controllers.power_distribution import collective_thrust
 from attitude_nmpc.simulation.plant import Plant, PlantError, PlantOptions, rigid_body_derivative
 
 TICK = 1e-3  # s, the firmware's stabilizer loop (RATE_MAIN_LOOP = 1000 Hz)
@@ -66,11 +66,6 @@ def configured_time_constant(config: Config) -> float:
     actuator = getattr(config, "actuator", None)  # a table of a later version
     value = getattr(actuator, "time_constant", None)
     return DEFAULT_TIME_CONSTANT if value is None else float(value)
-
-
-def collective_thrust(phi: float, theta: float, mass: float) -> float:
-    """N, all four motors together: the thrust whose vertical part carries the weight."""
-    return mass * GRAVITY / (math.cos(phi) * math.cos(theta))
 
 
 class Drive(Protocol):

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.simulation import power_distribution as pd
+from attitude_nmpc.controllers import power_distribution as pd
+from attitude_nmpc.controllers.power_distribution import collective_thrust
 from attitude_nmpc.simulation.motor_plant import (MotorOptions, MotorPlant, TorqueDrive,
-                                                  collective_thrust, configured_time_constant)
+                                                  configured_time_constant)
 from attitude_nmpc.simulation.plant import Plant, PlantOptions
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML

@@ -1,5 +1,5 @@
-"""The [motors] table: the torque boxes derived from the motors (design/torque_boxes.py), and
-the errors of the table and of a torque_max beyond the motors."""
+"""The [motors] table: the torque boxes derived from the motors (config.derive_torque_boxes),
+and the errors of the table and of a torque_max beyond the motors."""
 from __future__ import annotations
 
 import math
@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from attitude_nmpc.config import ConfigError, load_config
-from attitude_nmpc.design import torque_boxes
+from attitude_nmpc.config import ConfigError, derive_torque_boxes, load_config, round_down
 
 from helpers.paths import CRAZYFLIE_TOML, EXAMPLES
 
@@ -48,7 +47,7 @@ def test_the_thrust_upgrade_boxes_come_from_its_motors():
 def test_the_derivation_by_hand():
     """Each figure of the derivation, computed here from the firmware's constants."""
     m = load_config(CRAZYFLIE_TOML).motors
-    d = torque_boxes.derive(m)
+    d = derive_torque_boxes(m)
     a = 0.046 / math.sqrt(2)
     hover = 0.029 * 9.81 / 4  # 0.0711225 N
     usable = 0.8 * (0.12 - hover)  # the thrust to full power is the smaller headroom
@@ -65,7 +64,7 @@ def test_the_derivation_by_hand():
                                              (2.6e-4, 2.6e-4), (3.1319e-3, 3.1e-3),
                                              (0.5, 0.5), (12.99, 12.0)])
 def test_rounding_down_to_two_digits(value, expected):
-    assert torque_boxes.round_down(value) == expected
+    assert round_down(value) == expected
 
 
 def test_a_given_torque_max_within_the_motors_is_kept(tmp_path):

@@ -1,4 +1,4 @@
-"""The firmware's power distribution (simulation/power_distribution.py): the figures of the
+"""The firmware's power distribution (controllers/power_distribution.py): the figures of the
 firmware's own tests (test_python/test_power_distribution.py at 2a18fc2), and the mixer and
 the capping against motor thrusts computed here by hand."""
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import pytest
 
 from attitude_nmpc.config import load_config
-from attitude_nmpc.simulation import power_distribution as pd
+from attitude_nmpc.controllers import power_distribution as pd
 
 from helpers.paths import CRAZYFLIE_TOML
 

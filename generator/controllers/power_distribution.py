@@ -2,6 +2,9 @@
 output to the four motor commands (bitcraze/crazyflie-firmware at 2a18fc2,
 src/modules/src/power_distribution_quadrotor.c; the firmware's own tests of it,
 test_python/test_power_distribution.py, are checked in tests/unit/test_power_distribution.py).
+It is the firmware's, shared by its controllers (pid.py) and by the motor-level plant
+(simulation/motor_plant.py), which also takes the collective thrust that holds the altitude
+(collective_thrust) from here.
 
 Motors M1..M4 (indices 0..3) sit front right, back right, back left, front left in the body
 axes x forward, y left, z up, at +-a on both axes (a = arm_length / sqrt(2), the X layout);
@@ -26,6 +29,8 @@ thrust units instead of on the PWM after the compensation.
 from __future__ import annotations
 
 import math
+
+from attitude_nmpc.config import GRAVITY
 
 UINT16_MAX = 65535
 INT16_MAX = 32767
@@ -76,6 +81,12 @@ def body_torque(forces, lever: float, thrust_to_torque: float) -> tuple[float, f
     f1, f2, f3, f4 = forces
     return (lever * (-f1 - f2 + f3 + f4), lever * (-f1 + f2 + f3 - f4),
             thrust_to_torque * (-f1 + f2 - f3 + f4))
+
+
+def collective_thrust(phi: float, theta: float, mass: float) -> float:
+    """N, all four motors together: the thrust whose vertical part carries the weight mass g
+    at the attitude phi, theta (the altitude held)."""
+    return mass * GRAVITY / (math.cos(phi) * math.cos(theta))
 
 
 def legacy_torque_per_unit(lever: float, thrust_to_torque: float, thrust_max: float):
