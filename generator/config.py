@@ -17,6 +17,8 @@ NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 TERMINAL_WEIGHTS = ("continuous", "discrete")
 # Keys of earlier versions: a file that still uses one is told the new name.
 RENAMED_KEYS = {"rti.multiplier_iterations": "rti.multiplier_steps"}
+# The words [rti] max_work takes besides a number (problem/work_budget.py resolves them).
+WORK_AUTO, WORK_NONE = "auto", "none"
 
 
 class ConfigError(ValueError):
@@ -32,10 +34,11 @@ class ConfigError(ValueError):
 _MISSING = object()
 
 
-def _key(kind: str, length: int = 0, rule=None, reason: str = ""):
+def _key(kind: str, length: int = 0, rule=None, reason: str = "", words=()):
     """How a field is read from its TOML key: kind "number", "integer", "vector" (of `length`
-    numbers) or "string"; `rule(value)` (each element of a vector) must hold, else `reason`."""
-    return {"kind": kind, "length": length, "rule": rule, "reason": reason}
+    numbers) or "string"; `rule(value)` (each element of a vector) must hold, else `reason`.
+    A number may also be given as one of `words` (strings that stand for a value)."""
+    return {"kind": kind, "length": length, "rule": rule, "reason": reason, "words": words}
 
 
 def _positive(reason="must be > 0"):
@@ -103,23 +106,26 @@ class RtiSettings:
         "integer", 0, *_within(1, 10000, "must be in [1, 10000]")))
     # Back-offs of the subproblem (docs/method.md §8.6): the angle and rate rows are tightened
     # to +-(1 - state_backoff) of their limits and the terminal set to eps^2 (1 -
-    # terminal_backoff); the nonlinear check keeps the untightened limits.
-    state_backoff: float = field(default=1e-2, metadata=_key(
+    # terminal_backoff); the nonlinear check keeps the untightened limits. The default 4 %
+    # keeps the plans a step flies when it runs out of work inside the limits (§8.11).
+    state_backoff: float = field(default=4e-2, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
     terminal_backoff: float = field(default=5e-2, metadata=_key(
         "number", 0, lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"))
     # 1-D search steps on the ellipsoid multiplier per step at most
     multiplier_steps: int = field(default=3, metadata=_key(
         "integer", 0, *_within(1, 200, "must be in [1, 200]")))
-    # work units per step at most (about 1,000 Cortex-M4F instructions each at the paper's
-    # horizon, docs/method.md §8.11): every QP, iteration, multiplier step and
-    # relinearization is charged before it runs, and runs only if the budget left covers it.
-    # The default, 100000, is no work budget in practice (the count limits above bind first);
-    # examples/paper.toml and crazyflie.toml take 90 (their slowest Cortex-M4F step below
-    # 150,000 instructions), which costs robustness under an unmodelled actuator lag
-    max_work: int = field(default=100000, metadata=_key(
+    # work units per step at most (about 1,000 Cortex-M4F instructions each, docs/method.md
+    # §8.11): every QP, iteration, multiplier step and relinearization is charged before it
+    # runs, and runs only if the budget left covers it. "auto" (the default): the budget that
+    # follows the horizon (problem/work_budget.py; 90 at N = 5, a slowest Cortex-M4F step of
+    # at most about 147,000 instructions), which `attitude-nmpc design` prints with its
+    # envelope; a number overrides it; "none": no work budget (with a warning), the count
+    # limits above alone, which a lagged plant may need (examples/flight.toml)
+    max_work: int | str = field(default=WORK_AUTO, metadata=_key(
         "integer", 0, *_within(30, 1000000, "must be in [30, 1000000] (below 30 a QP with its "
-                               "multiplier and a few warm-start constraints does not fit)")))
+                               "multiplier and a few warm-start constraints does not fit)"),
+        words=(WORK_AUTO, WORK_NONE)))
     # Exact-penalty (L1) weights of the relaxed subproblems, solved when the hard one is
     # infeasible (docs/method.md §8.10): per unit of state-bound violation (the slack, in
     # units of the bounds; STATE_SOFT only) and per unit of terminal violation
@@ -244,6 +250,12 @@ class _Table:
             spec, key = f.metadata, self.key(f.name)
             default = f.default if f.default is not MISSING else _MISSING
             raw = self.get(f.name, default)
+            if isinstance(raw, str) and spec["words"] and spec["kind"] != "string":
+                words = ", ".join(repr(w) for w in spec["words"])
+                _check(raw in spec["words"], key, raw, f"expected a number or one of {words}",
+                       self.source)
+                values[f.name] = raw
+                continue
             if spec["kind"] == "vector":
                 value = _vector(key, raw, spec["length"], self.source)
                 elements = [(f"{key}[{i}]", v) for i, v in enumerate(value)]

@@ -74,13 +74,15 @@
 
 /*
  * The work of a search (qcqp_solve's max_work), in units of about 1,000 Cortex-M4F
- * instructions at n = 15, 16 (float, -O2; docs/method.md §8.11): each part is charged before
- * it runs and runs only if the budget still covers it. A QP costs its setup, QP + HESSIAN (at
- * lam > 0) + WARM_START per constraint of its warm start (a resumed one: RESUME), and
- * ITERATION per active-set
- * iteration, which it gets at most (budget left after the setup) / ITERATION of; a multiplier
- * step's residual model costs MODEL, each constraint it holds or releases CHANGE. The mirror:
- * generator/problem/qp.py WORK_*.
+ * instructions (float, -O2; docs/method.md §8.11): each part is charged before it runs and
+ * runs only if the budget still covers it. A QP costs its setup, QP + HESSIAN (at lam > 0) +
+ * WARM_START per constraint of its warm start (a resumed one: RESUME), and ITERATION per
+ * active-set iteration, which it gets at most (budget left after the setup) / ITERATION of;
+ * a multiplier step's residual model costs MODEL, each constraint it holds or releases
+ * CHANGE. The charges follow the QP's size (qcqp_work_charges): the constants below, fitted
+ * at n = 15, 16 and p = 6, up to that size, and above it each constant scaled by its part's
+ * operation count (the SCALE_* polynomials of n and p, measured on the Cortex-M4F at n = 15,
+ * 30 and 60), rounded up. The mirror: generator/problem/qp.py work_charges.
  */
 #define NMPC_RT_QCQP_WORK_QP 16         /* H = L L', z0 = -H^-1 g, J = L^-T */
 #define NMPC_RT_QCQP_WORK_RESUME 3      /* a resumed QP's z0 = -J J' g (qcqp_resume) */
@@ -89,6 +91,16 @@
 #define NMPC_RT_QCQP_WORK_ITERATION 6   /* an active-set iteration */
 #define NMPC_RT_QCQP_WORK_MODEL 20      /* M, K, the prediction and the model's solution */
 #define NMPC_RT_QCQP_WORK_CHANGE 20     /* a held or released constraint, its new prediction */
+#define NMPC_RT_QCQP_WORK_REFERENCE_N 16 /* the size the constants above were fitted at */
+#define NMPC_RT_QCQP_WORK_REFERENCE_P 6
+
+/* The charges of a search on a QP of n variables with a p-row ellipsoid. */
+typedef struct {
+    int qp, resume, hessian, warm_start, iteration, model, change;
+} NMPC_RT(qcqp_work);
+
+void NMPC_RT(qcqp_work_charges)(int n, int p, NMPC_RT(qcqp_work) *charges);
+
 #define NMPC_RT_QCQP_UNLIMITED_WORK (1 << 30) /* max_work of a search without a work budget */
 
 typedef struct {

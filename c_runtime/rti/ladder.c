@@ -136,7 +136,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         /* The set point changed: the stopped QP is not this sample's; linearize along the
            plan (shifted by prepare) from x. */
         ws->resume = 0;
-        work = NMPC_RTI_WORK_LINEARIZATION;
+        work = NMPC_CONFIG(WORK_LINEARIZATION);
         NMPC_RT(rti_linearize)(ws, x, N, eta_d);
     }
     ws->has_linearization = 0; /* used by this sample */
@@ -147,10 +147,10 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NX], const real eta_d[3], 
         const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
         int level = ws->start_level;
         if (j > 0) {
-            if (work + NMPC_RTI_WORK_LINEARIZATION > NMPC_CONFIG(MAX_WORK)) {
+            if (work + NMPC_CONFIG(WORK_LINEARIZATION) > NMPC_CONFIG(MAX_WORK)) {
                 break; /* the work budget does not cover another subproblem */
             }
-            work += NMPC_RTI_WORK_LINEARIZATION;
+            work += NMPC_CONFIG(WORK_LINEARIZATION);
             NMPC_RT(rti_linearize)(ws, x, N, eta_d);
         }
         NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps, ws->resume);

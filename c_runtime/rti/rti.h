@@ -55,11 +55,6 @@ enum {
     ROWS_PER_STAGE = NMPC_CONFIG(ROWS_PER_STAGE) /* phi, theta, omega_x, omega_y */
 };
 
-/* The work charged for a relinearization on the step's budget (MAX_WORK, in the units of
-   qcqp.h): the linearization and condensing, the gradient and row bounds, the plan's check
-   (python_rti.WORK_LINEARIZATION). */
-#define NMPC_RTI_WORK_LINEARIZATION 40
-
 /* The worst-case stack (target-report) is the deepest chain of frames: the helpers with
    arrays or calls of their own stay out of their callers' frames. */
 #define NOINLINE NMPC_RT_NOINLINE

@@ -45,6 +45,7 @@ from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.fallback_law import FallbackLaw
 from attitude_nmpc.problem.model import NU, NX, Model, build_model
+from attitude_nmpc.problem import work_budget
 from attitude_nmpc.resources import SHARED_FOLDER, c_runtime_dir
 from attitude_nmpc.problem.subproblem import (KEPT_MULTIPLIER_MAX, QCQP_TOLERANCE,
                                               ROWS_PER_STAGE, SLACK_HESSIAN, SubproblemData)
@@ -471,7 +472,8 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "input_delay_steps": config.controller.input_delay_steps,
         "qp_max_iterations": config.rti.qp_max_iterations,
         "multiplier_steps": config.rti.multiplier_steps,
-        "max_work": config.rti.max_work,
+        "max_work": work_budget.max_work(config),
+        "work_linearization": work_budget.linearization_work(config.controller.horizon_steps),
         "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",
         "workspace_bytes": workspace_size,
         "constants": constants(config, design, lay),

@@ -1,5 +1,6 @@
-"""`attitude-nmpc design CONFIG [--json]`: Procedure 1 and its certificates, and with a
-[disturbance] table the torque left for control and the disturbance estimator.
+"""`attitude-nmpc design CONFIG [--json]`: Procedure 1 and its certificates, with a
+[disturbance] table the torque left for control and the disturbance estimator, and the
+step's work budget with the instruction envelope it implies.
 
 Exit status: 0 when every certificate holds, 1 when one fails, 2 for a bad configuration
 (a ConfigError, reported by cli.main).
@@ -8,6 +9,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+from dataclasses import asdict
 
 import numpy as np
 
@@ -17,6 +20,7 @@ from attitude_nmpc.design.certificates import Certification
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK
 from attitude_nmpc.config import load_config
 from attitude_nmpc.design.procedure import Design
+from attitude_nmpc.problem import work_budget
 from attitude_nmpc.problem.estimator import DisturbanceEstimator, Worst
 
 
@@ -39,10 +43,16 @@ def run(args) -> int:
     config = load_config(args.config)
     d = api.design(config)
     certification = api.certify(config, d)
+    envelope = work_budget.envelope(config)
     if args.json:
-        print(json.dumps(design_json(d, certification), indent=2))
+        print(json.dumps({**design_json(d, certification),
+                          "work_budget": work_budget_json(envelope)}, indent=2))
     else:
         print(design_report(config.name, config.source, d, certification))
+        print(work_budget_report(envelope))
+    warning = work_budget.warning(config)
+    if warning:
+        print(f"attitude-nmpc design: warning: {warning}", file=sys.stderr)
     return EXIT_OK if certification.all_hold else EXIT_FAILED
 
 
@@ -158,6 +168,28 @@ def estimator_report(e: DisturbanceEstimator, indent: str) -> list[str]:
         f"    at the set points    {_format_worst(e.set_point_spectral_radius)}",
         f"    over the envelope    {_format_worst(e.spectral_radius)}",
         f"  worst ||I - L G||_2    {_format_worst(e.contraction)}", ""]
+
+
+def work_budget_json(e: work_budget.Envelope) -> dict:
+    """The step's work budget and its instruction envelope (docs/method.md §8.11)."""
+    return {"setting": e.setting, "max_work": e.max_work if e.instructions is not None else None,
+            "work_linearization": e.work_linearization, "charges": asdict(e.charges),
+            "prepare_instructions": e.prepare, "feedback_fixed_instructions": e.feedback_fixed,
+            "instructions_per_unit": e.instructions_per_unit,
+            "envelope_instructions": e.instructions}
+
+
+def work_budget_report(e: work_budget.Envelope) -> str:
+    """The lines on the step's work budget: the budget chosen, its envelope, the charges."""
+    c = e.charges
+    return "\n".join([
+        "",
+        "Work budget of a step ([rti] max_work, docs/method.md §8.11)",
+        f"  {e.summary()}",
+        f"  charges (units): QP {c.qp}, at a multiplier +{c.hessian}, per warm-start "
+        f"constraint {c.warm_start}, iteration {c.iteration}, resumed QP {c.resume}, "
+        f"multiplier step {c.model}, held or released constraint {c.change}, "
+        f"relinearization {e.work_linearization}"])
 
 
 def design_report(name: str, source: str | None, d: Design, cert: Certification) -> str:

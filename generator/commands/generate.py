@@ -9,6 +9,7 @@ from attitude_nmpc.codegen.rti import GenerateError, check_name
 from attitude_nmpc.commands.arguments import config_command
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error
 from attitude_nmpc.config import load_config
+from attitude_nmpc.problem import work_budget
 from attitude_nmpc.problem.ocp import DisturbanceUnsupported
 
 DESCRIPTION = """\
@@ -51,6 +52,9 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         return error("generate", f"{out} exists and is not a directory")
+    warning = work_budget.warning(config)
+    if warning and args.backend == "rti":
+        print(f"attitude-nmpc generate: warning: {warning}", file=sys.stderr)
     reasons = api.refusals(config)
     if reasons:
         lines = "\n".join(f"  - {r}" for r in reasons)

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from attitude_nmpc.problem import qp
+from attitude_nmpc.problem import qp, work_budget
 from attitude_nmpc import statuses
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design, design as run_design
@@ -95,12 +95,6 @@ def _keeps_limits(check: PlanCheck) -> bool:
     return check.angle_ratio <= 1.0 and check.rate_ratio <= 1.0
 
 
-# The work charged for a relinearization on the step's budget ([rti] max_work, in the units
-# of qp.WORK_*): the linearization and condensing, the gradient and row bounds, the plan's
-# check (C: NMPC_RTI_WORK_LINEARIZATION).
-WORK_LINEARIZATION = 40
-
-
 @dataclass(frozen=True)
 class Spent:
     """The step's budget used so far: active-set iterations, multiplier steps, work units."""
@@ -123,6 +117,11 @@ class PythonRtiController:
         self.design = with_estimator(config, design or run_design(config))
         self.model = model or build_model(config, self.design)
         self.data = SubproblemData.from_design(config, self.design)
+        # The step's work budget and the charge of a relinearization (C: MAX_WORK,
+        # WORK_LINEARIZATION of <name>_config.h; docs/method.md §8.11).
+        self.max_work = work_budget.max_work(config)
+        self.work_linearization = work_budget.linearization_work(
+            config.controller.horizon_steps)
         self.u_max = np.array(config.constraints.torque_max, dtype=float)
         self.fallback_law = FallbackLaw.from_design(config, self.design)
         self.last_trace: RtiTrace | None = None
@@ -199,7 +198,7 @@ class PythonRtiController:
             sub.Lq, sub.cq, 1.0, warm_start=warm_start, lam_start=lam_start, lam_max=lam_max,
             max_iterations=rti.qp_max_iterations - spent.iterations,
             max_multiplier_steps=rti.multiplier_steps - spent.multiplier_steps,
-            max_work=rti.max_work - spent.work, tolerance=QCQP_TOLERANCE["double"],
+            max_work=self.max_work - spent.work, tolerance=QCQP_TOLERANCE["double"],
             resume=resume)
 
     # -- the two RTI phases --------------------------------------------------------------
@@ -251,15 +250,15 @@ class PythonRtiController:
         resumed = self.resume[2] if self.resume is not None else None
         if self.resume is not None and not np.array_equal(self.resume[1], eta_d):
             resumed = None
-            spent = Spent(work=WORK_LINEARIZATION)
+            spent = Spent(work=self.work_linearization)
             lin = linearize(self.model, self.data, x, self.plan, self.d_hat)
         self.resume = None
         trace.resumed = resumed is not None
         for j in range(rti.max_linearizations):
             if j > 0:
-                if spent.work + WORK_LINEARIZATION > rti.max_work:
+                if spent.work + self.work_linearization > self.max_work:
                     break  # the work budget does not cover another subproblem
-                spent = replace(spent, work=spent.work + WORK_LINEARIZATION)
+                spent = replace(spent, work=spent.work + self.work_linearization)
                 lin = linearize(self.model, self.data, x, self.plan, self.d_hat)
             sub = feedback_qp(self.data, lin, x, eta_d, eps, self.d_hat)
             record = None

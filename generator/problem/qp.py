@@ -43,8 +43,9 @@ GIVENS_SAFE_MAX = float(np.finfo(float).max)
 MODEL_CHANGES_PER_STEP = 4
 ENTER, LEAVE = 0, 1  # the kinds of those changes (_ResidualModel.solution)
 # The work of a QCQP search (solve_qcqp's max_work; c_runtime/qp/qcqp.h NMPC_RT_QCQP_WORK_*),
-# in units of about 1,000 Cortex-M4F instructions at n = 15, 16: each part is charged before
-# it runs, and runs only if the budget covers it.
+# in units of about 1,000 Cortex-M4F instructions: each part is charged before it runs, and
+# runs only if the budget covers it. These constants are the charges fitted at n = 15, 16 and
+# p = 6 (WORK_REFERENCE); work_charges scales them to other sizes.
 WORK_QP = 16  # a QP's factorization: H = L L', z0 = -H^-1 g, J = L^-T
 WORK_RESUME = 3  # a resumed QP's z0 = -J J' g (solve_qcqp's resume)
 WORK_HESSIAN = 6  # H + 2 lam Lq'Lq, for a QP at lam > 0
@@ -52,6 +53,47 @@ WORK_WARM_START = 2  # per constraint of a QP's warm start
 WORK_ITERATION = 6  # an active-set iteration (a warm start's drops included)
 WORK_MODEL = 20  # a multiplier step's residual model: M, K, the prediction, its solution
 WORK_CHANGE = 20  # a constraint held or released by the model, and its new prediction
+WORK_REFERENCE = (16, 6)  # (n, p) the constants were fitted at
+
+
+@dataclass(frozen=True)
+class WorkCharges:
+    """The charges of a search on a QP of n variables with a p-row ellipsoid (WORK_*)."""
+
+    qp: int
+    resume: int
+    hessian: int
+    warm_start: int
+    iteration: int
+    model: int
+    change: int
+
+
+# The operation counts of the parts, shapes in n and p measured on the Cortex-M4F at n = 15,
+# 30 and 60 (docs/method.md §8.11); only their ratios to the reference's are used (qcqp.c
+# COUNT_*).
+_WORK_COUNTS = {
+    "qp": (WORK_QP, lambda n, p: 30 * n * n + n ** 3),
+    "resume": (WORK_RESUME, lambda n, p: n * n),
+    "hessian": (WORK_HESSIAN, lambda n, p: 6 * p * n * n + n ** 3),
+    "warm_start": (WORK_WARM_START, lambda n, p: 50 * n + 3 * n * n),
+    "iteration": (WORK_ITERATION, lambda n, p: 25 * n + 3 * n * n),
+    "model": (WORK_MODEL, lambda n, p: p * (8 + n)),
+    "change": (WORK_CHANGE, lambda n, p: n * n + p * n),
+}
+
+
+def work_charges(n: int, p: int) -> WorkCharges:
+    """Each part's charge at n variables and p ellipsoid rows (qcqp_work_charges): the fitted
+    constant scaled by the ratio of the part's operation count to the reference's, rounded
+    up, never below the constant."""
+    n0, p0 = WORK_REFERENCE
+    if n <= n0 and p <= p0:
+        return WorkCharges(*(charge for charge, _ in _WORK_COUNTS.values()))
+    return WorkCharges(**{part: max(charge, -(-charge * count(n, p) // count(n0, p0)))
+                          for part, (charge, count) in _WORK_COUNTS.items()})
+
+
 UNLIMITED_WORK = 1 << 30  # max_work of a search without a work budget
 PD_TOL = 16.0 * MACHINE_EPS
 
@@ -761,9 +803,10 @@ def _reach(base: float, steps: int) -> float:
     return base
 
 
-def qp_setup_work(lam: float, warm_start_size: int) -> int:
+def qp_setup_work(charges: WorkCharges, lam: float, warm_start_size: int) -> int:
     """The work charged for one QP of a search at lam, before its iterations."""
-    return WORK_QP + (WORK_HESSIAN if lam > 0.0 else 0) + WORK_WARM_START * warm_start_size
+    return (charges.qp + (charges.hessian if lam > 0.0 else 0)
+            + charges.warm_start * warm_start_size)
 
 
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
@@ -804,6 +847,7 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
     warm = _check_working_set(warm_start, n, m)
     if resume is not None and not resume.resumable:
         raise QPInputError("resume needs a resumable result (a search stopped in a QP)")
+    charges = work_charges(n, Lq.shape[0])
 
     # Lq'Lq (lower triangle), Lq'cq, and the scales of the search.
     LtL = np.tril(np.add.accumulate(Lq[:, :, None] * Lq[:, None, :], axis=0)[-1])
@@ -838,7 +882,8 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
         # The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq, if the work
         # budget covers its factorization and warm start; its iterations get what is left.
         resumed = resume is not None and trial is None
-        setup = WORK_RESUME if resumed else qp_setup_work(lam, len(warm.constraints))
+        setup = charges.resume if resumed else qp_setup_work(charges, lam,
+                                                               len(warm.constraints))
         if work + setup > max_work:
             if trial is None:
                 return finish(MAX_ITERATIONS, QPResult(
@@ -850,10 +895,10 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                                 A=problem.A, lbA=problem.lbA, ubA=problem.ubA,
                                 lb=problem.lb, ub=problem.ub)
         trial, factor = _solve_qp(lam_problem, warm, min(
-            max_iterations - iterations, (max_work - work - setup) // WORK_ITERATION),
+            max_iterations - iterations, (max_work - work - setup) // charges.iteration),
             resume.factor if resumed else None)
         iterations += trial.iterations
-        work += setup + WORK_ITERATION * trial.iterations
+        work += setup + charges.iteration * trial.iterations
         if trial.status != SOLVED:
             if best is not None:
                 return finish(INEXACT, best, best_lam, best_h)
@@ -888,12 +933,12 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
             break
         if lo_known and hi_known and hi - lo <= np.sqrt(MACHINE_EPS) * hi:
             break  # the bracket is at the rounding noise of h: no further progress
-        if work + WORK_MODEL > max_work:
+        if work + charges.model > max_work:
             break
 
         # Next lam: the root of the residual model of this QP's active set (its first step
         # is Newton on psi = 1/rho - 1/rho_t).
-        work += WORK_MODEL
+        work += charges.model
         model = _ResidualModel(Lq, factor, residual)
         nxt = model.predict(lam, lo if lo_known else 0.0, hi_known, hi, rho_t,
                             0.05 * tolerance * r2)
@@ -940,9 +985,9 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                         trial = solution
                         return finish(SOLVED, trial, lam, h)
                     break
-                if changes >= MODEL_CHANGES_PER_STEP or work + WORK_CHANGE > max_work:
+                if changes >= MODEL_CHANGES_PER_STEP or work + charges.change > max_work:
                     break
-                work += WORK_CHANGE
+                work += charges.change
                 kind, c, side = change
                 if kind == LEAVE:
                     z_c = _release(factor, z_c, c)

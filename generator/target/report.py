@@ -38,6 +38,7 @@ from attitude_nmpc import statuses
 from attitude_nmpc.target import build as target_build
 from attitude_nmpc.target import stack as target_stack
 from attitude_nmpc.config import Config
+from attitude_nmpc.problem import work_budget
 from attitude_nmpc.target.build import FirmwareBuild, FirmwareRun, TargetError, Tools
 
 KIB = 1024
@@ -309,6 +310,7 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
                          zip(bound.path, bound.keys)) +
              f"; the firmware measured {run.stack_bytes} bytes by painting the stack around "
              "each step (the paths it took in this run)."]
+    envelope = work_budget.envelope(config)  # what design prints (docs/method.md §8.11)
     return TargetReport(
         controller=name, configuration=config.name, optimization=optimization,
         compiler=_version([tools.gcc, "--version"]),
@@ -332,7 +334,9 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
         budget={"max_linearizations": config.rti.max_linearizations,
                 "qp_max_iterations": config.rti.qp_max_iterations,
                 "multiplier_steps": config.rti.multiplier_steps,
-                "max_work": config.rti.max_work})
+                "max_work": work_budget.max_work(config),
+                **({"envelope_instructions": envelope.instructions}
+                   if envelope.instructions is not None else {})})
 
 
 def target_report(config: Config, out_dir=None, *, name: str | None = None,
@@ -421,6 +425,12 @@ def format_report(report: TargetReport) -> str:
                        str(t.multiplier_steps), str(t.qp_iterations), str(t.work))
                       for t in r.slowest]
         lines += _indented_table(table)
+        bound = report.budget.get("envelope_instructions")
+        if bound is not None:
+            slowest = max(r.max for r in report.scenarios)
+            lines += [f"the envelope of the work budget (attitude-nmpc design): {bound:,} "
+                      f"instructions; the slowest step measured: {slowest:,} ("
+                      + ("within" if slowest <= bound else "OVER THE ENVELOPE") + ")"]
     lines += ["",
               f"library sections: text {s['text']} B, rodata {s['rodata']} B, data "
               f"{s['data']} B, bss {s['bss']} B; caller-owned workspace {s['workspace']} B",

@@ -309,6 +309,45 @@ def test_relaxed_search_after_a_hard_one_reuses_its_first_qp(precision, c_double
     assert reused[qp.PENALIZED] >= 5 and reused[qp.INEXACT] >= 20
 
 
+def test_the_work_charges_equal_the_mirror(c_double, c_float):
+    """qcqp_work_charges in 32-bit integer arithmetic gives the mirror's charges at every size
+    up to n = 1000 (the horizon's limit of 200 gives 601) and up to 12 ellipsoid rows."""
+    sizes = [(n, p) for n in (*range(1, 80), 99, 150, 301, 450, 601, 800, 1000)
+             for p in (1, 3, 6, 9, 12)]
+    for n, p in sizes:
+        expected = qp.work_charges(n, p)
+        assert c_double.work_charges(n, p) == expected, (n, p)
+        assert c_float.work_charges(n, p) == expected, (n, p)
+
+
+@pytest.fixture(scope="module")
+def c_double_30(tmp_path_factory):
+    return build_runtime(tmp_path_factory.mktemp("qp_double_30"), "double", nmax=30, mmax=40)
+
+
+def test_double_work_budget_at_a_larger_size_lockstep(c_double_30):
+    """At n = 30 (the QP of N = 10) the C search charges the scaled charges as the mirror
+    does: the same statuses, iterations and work under budgets that stop it."""
+    rng = np.random.default_rng(331)
+    charges = qp.work_charges(30, 6)
+    assert charges.qp > qp.WORK_QP and charges.iteration > qp.WORK_ITERATION
+    stopped = 0
+    for k in range(40):
+        problem, Lq, cq, r2 = random_qcqp(rng, 30, 40)
+        lam_max = (np.inf, 1e3)[k % 2]
+        for max_work in (charges.qp - 1, charges.qp + 2 * charges.iteration, 200, 400):
+            py = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6,
+                               max_multiplier_steps=3, max_work=max_work)
+            c = c_double_30.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max,
+                                       tolerance=1e-6, max_multiplier_steps=3,
+                                       max_work=max_work)
+            assert (c.status, c.multiplier_steps, c.iterations, c.work, c.resumable) == (
+                py.status, py.multiplier_steps, py.iterations, py.work, py.resumable)
+            assert c.work <= max_work
+            stopped += py.status == qp.MAX_ITERATIONS
+    assert stopped >= 40  # at least the budgets below one QP's setup
+
+
 def test_double_work_budget_and_resume_lockstep(c_double):
     """The work budget (qcqp.h NMPC_RT_QCQP_WORK_*) and the resumed QP in C equal the numpy
     mirror: the same statuses, iterations, work and resumability, the same numbers; a QP

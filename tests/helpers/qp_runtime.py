@@ -63,6 +63,10 @@ int {prefix}qcqp_relaxed_after_hard(void *ws, const qp_problem *qp,
                                     const qcqp_ellipsoid *ellipsoid, {real} lam_max,
                                     int max_iterations, int max_multiplier_steps,
                                     int max_work, {real} tolerance, qcqp_result *result);
+typedef struct {{
+    int qp; int resume; int hessian; int warm_start; int iteration; int model; int change;
+}} qcqp_work;
+void {prefix}qcqp_work_charges(int n, int p, qcqp_work *charges);
 const char *{prefix}qp_status_message(int status);
 size_t {prefix}sizeof_qp_problem(void);
 size_t {prefix}sizeof_qp_result(void);
@@ -111,7 +115,7 @@ class CRuntime:
                       + extra_cdef)
         self.lib = self.ffi.dlopen(str(library))
         self._fn = {name: getattr(self.lib, prefix + name) for name in (
-            "qp_solve", "qcqp_solve", "qcqp_relaxed_after_hard",
+            "qp_solve", "qcqp_solve", "qcqp_relaxed_after_hard", "qcqp_work_charges",
             "qp_status_message", "sizeof_qp_problem", "sizeof_qp_result", "sizeof_qcqp_result", "sizeof_qcqp_ellipsoid",
             "sizeof_qcqp_workspace")}
         for struct in ("qp_problem", "qp_result", "qcqp_result", "qcqp_ellipsoid"):
@@ -177,6 +181,14 @@ class CRuntime:
         self._fn["qp_solve"](self.workspace, qp, self._working_set(warm_start),
                              max_iterations, result)
         return self._qp_result(result, qp.n, qp.m)
+
+    def work_charges(self, n: int, p: int) -> pyqp.WorkCharges:
+        """qcqp_work_charges: the charges of a search at n variables and p ellipsoid rows."""
+        charges = self.ffi.new("qcqp_work *")
+        self._fn["qcqp_work_charges"](n, p, charges)
+        return pyqp.WorkCharges(charges.qp, charges.resume, charges.hessian,
+                                charges.warm_start, charges.iteration, charges.model,
+                                charges.change)
 
     def solve_qcqp(self, problem: pyqp.QPProblem, Lq, cq, r2: float,
                    warm_start: pyqp.WorkingSet | None = None, lam_start: float = 0.0,

@@ -21,6 +21,7 @@ from attitude_nmpc.target import build as target_build
 from attitude_nmpc.target import report as target_report
 from attitude_nmpc.target import stack as target_stack
 from attitude_nmpc.config import load_config
+from attitude_nmpc.problem import work_budget
 from attitude_nmpc.target.build import TargetError
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
@@ -335,7 +336,11 @@ def test_target_report_json(paper, work, target_run, capsys):
     assert data["budget"] == {"max_linearizations": paper.rti.max_linearizations,
                               "qp_max_iterations": paper.rti.qp_max_iterations,
                               "multiplier_steps": paper.rti.multiplier_steps,
-                              "max_work": paper.rti.max_work}
+                              "max_work": paper.rti.max_work,
+                              "envelope_instructions": work_budget.envelope(paper).instructions}
+    # every step of every scenario within the envelope `design` prints (docs/method.md §8.11)
+    assert max(r["max"] for r in data["scenarios"].values()) <= data["budget"][
+        "envelope_instructions"]
     # The paper scenario's slowest step is a set-point change: the terminal set moves and the
     # multiplier search takes at least one step (docs/method.md §8.11).
     assert data["scenarios"]["paper"]["slowest"][0]["multiplier_steps"] >= 1
@@ -502,3 +507,26 @@ def test_stack_bound_refuses_indirect_calls_and_dynamic_frames(tmp_path):
     _, refusals = target_stack.parse_disassembly(
         _DISASSEMBLY.replace("bl\t1100 <__rem>", "blx\tr3"))
     assert "indirect call" in refusals["sinf"]
+
+
+@needs_qemu
+@pytest.mark.parametrize("horizon", [5, 10])
+def test_a_configuration_without_an_rti_table_stays_within_its_envelope(tmp_path, horizon):
+    """The paper's Table 1 values without an [rti] table (the auto work budget and the 4 %
+    margin) at N = 5 and 10: on paper, steps and jumps in the firmware, every step within the
+    envelope `design` prints (docs/method.md §8.11), and at N = 5 within 150,000 instructions
+    with a mean on paper within 70,000."""
+    text = PAPER_TOML.read_text(encoding="utf-8").split("\n[rti]\n")[0] + "\n"
+    path = tmp_path / "table1.toml"
+    path.write_text(text.replace("horizon_steps = 5", f"horizon_steps = {horizon}"))
+    config = load_config(path)
+    envelope = work_budget.envelope(config)
+    report = target_report.target_report(config, tmp_path / "out", timeout=QEMU_TIMEOUT)
+    assert [s.scenario for s in report.scenarios] == list(target_report.REPORT_SCENARIOS)
+    for scenario in report.scenarios:
+        assert scenario.max <= envelope.instructions, scenario.scenario
+        assert scenario.prepare_max <= envelope.prepare, scenario.scenario
+        assert all(s.work <= envelope.max_work for s in scenario.slowest)
+    if horizon == 5:
+        assert envelope.instructions <= target_report.TARGET_INSTRUCTIONS_MAX
+        assert report.scenarios[0].mean <= target_report.TARGET_INSTRUCTIONS_MEAN

@@ -170,15 +170,24 @@ def test_the_work_budget_is_an_integer(tmp_path):
 
 
 def test_the_work_budget_default_and_value(tmp_path):
-    assert load_text(tmp_path, PAPER_TEXT).rti.max_work == 100000
+    assert load_text(tmp_path, PAPER_TEXT).rti.max_work == "auto"
     assert load_config(PAPER_TOML).rti.max_work == 90  # examples/paper.toml's budget
     assert load_text(tmp_path, with_rti("max_work = 200\n")).rti.max_work == 200
+    assert load_text(tmp_path, with_rti('max_work = "none"\n')).rti.max_work == "none"
+    assert load_text(tmp_path, with_rti('max_work = "auto"\n')).rti.max_work == "auto"
+
+
+@pytest.mark.parametrize("value", ['"fast"', '"AUTO"', '""'])
+def test_the_work_budget_takes_only_its_words(tmp_path, value):
+    text = with_rti(f"max_work = {value}\n")
+    assert_names(config_error(tmp_path, text), "rti.max_work", repr(value.strip('"')),
+                 "expected a number or one of 'auto', 'none'")
 
 
 def test_the_two_back_offs_are_read_apart(tmp_path):
     config = load_text(tmp_path, with_rti("state_backoff = 0.02\n"))
     assert (config.rti.state_backoff, config.rti.terminal_backoff) == (0.02, 0.05)
-    assert load_text(tmp_path, PAPER_TEXT).rti.state_backoff == 0.01
+    assert load_text(tmp_path, PAPER_TEXT).rti.state_backoff == 0.04  # paper.toml's margin
 
 
 @pytest.mark.parametrize("name", ["Paper_Quad", "1quad", "paper-quad", "", "quad name"])

@@ -133,3 +133,37 @@ def test_only_a_resumable_result_can_be_resumed():
         qp.solve_qcqp(problem, Lq, cq, r2, tolerance=TOLERANCE, resume=solved)
     with pytest.raises(qp.QPInputError, match="max_work"):
         qp.solve_qcqp(problem, Lq, cq, r2, tolerance=TOLERANCE, max_work=-1)
+
+
+def test_the_charges_follow_the_qp_size():
+    """Up to the size they were fitted at (n = 16, p = 6) the charges are the constants;
+    beyond it each grows with its part's operation count (the QP's factorization as n^3,
+    an iteration as n^2), rounded up, and never falls with n or p."""
+    constants = qp.WorkCharges(qp.WORK_QP, qp.WORK_RESUME, qp.WORK_HESSIAN,
+                               qp.WORK_WARM_START, qp.WORK_ITERATION, qp.WORK_MODEL,
+                               qp.WORK_CHANGE)
+    for n in range(1, 17):
+        assert qp.work_charges(n, 6) == constants
+    assert qp.work_charges(30, 6) == qp.WorkCharges(74, 11, 27, 6, 18, 32, 62)
+    assert qp.work_charges(60, 6) == qp.WorkCharges(441, 43, 156, 18, 64, 57, 225)
+    for p in (6, 9):
+        previous = qp.work_charges(1, p)
+        for n in range(2, 200):
+            charges = qp.work_charges(n, p)
+            assert all(a >= b for a, b in zip(charges.__dict__.values(),
+                                               previous.__dict__.values()))
+            previous = charges
+    wider = qp.work_charges(15, 9)  # a 9-row ellipsoid: the Hessian and the model cost more
+    assert wider.hessian > qp.WORK_HESSIAN and wider.model > qp.WORK_MODEL
+    assert wider.qp == qp.WORK_QP
+
+
+def test_a_larger_qp_is_charged_at_its_size():
+    """At n = 30 a QP at lam = 0 costs the scaled setup and iterations."""
+    charges = qp.work_charges(30, 6)
+    rng = np.random.default_rng(207)
+    for _ in range(20):
+        problem, Lq, cq, r2 = random_qcqp(rng, 30, 40)
+        result = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=TOLERANCE,
+                               max_multiplier_steps=0)
+        assert result.work == charges.qp + charges.iteration * result.iterations

@@ -38,6 +38,7 @@ typedef double tc_real;
 #if !defined(TC_MAX_WORK)
 #define TC_MAX_WORK 100000
 #endif
+#define TC_WORK_LINEARIZATION 40 /* work_budget.linearization_work at N <= 5 */
 /* codegen_rti._solver_storage(7, 16, 6) and the layout's size (codegen_rti.workspace_bytes);
    api.c checks at compile time that they suffice */
 #define TC_SOLVER_STORAGE 603

@@ -1,0 +1,144 @@
+"""The step's work budget ([rti] max_work, docs/method.md §8.11): the charge of a
+relinearization, the budget that `max_work = "auto"` chooses, and the instruction envelope a
+budget implies on the Cortex-M4F.
+
+The QP's own charges follow its size in qp.work_charges (c_runtime/qp/qcqp.c). The rest of a
+step is not charged, because it is the same on every step: the prepare and the fixed part of
+the feedback (the gradient and row bounds, the plan's check, the candidate's cost). Their
+instruction counts, and the instructions per charged unit, are the measured models below
+(Cortex-M4F, float, -O2, `attitude-nmpc target-report` on the paper's vehicle at N = 5, 10
+and 20 with a state of NX = 6); for another state dimension they are scaled by (nx / 6)^2,
+the order of the Jacobian products, until measured.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from attitude_nmpc.config import WORK_AUTO, WORK_NONE, Config
+from attitude_nmpc.problem import qp
+from attitude_nmpc.problem.model import NU, NX
+
+ROWS_PER_STAGE = 4  # phi, theta, omega_x, omega_y (the QP's rows per stage)
+REFERENCE_NX = 6  # the state dimension the instruction models were measured at
+
+# The charge of a relinearization at the paper's horizon (N = 5), scaled with the prepare's
+# instructions: the linearization and condensing, the gradient and row bounds, the check.
+WORK_LINEARIZATION = 40
+REFERENCE_HORIZON = 5
+
+# The auto budget covers one QP at a multiplier lam > 0 warm-started with half the rows
+# (2N constraints) and AUTO_ITERATIONS active-set iterations, in the charges of the QP's size:
+# 16 + 6 + 10 x 2 + 8 x 6 = 90 at N = 5, the budget examples/paper.toml takes.
+AUTO_ITERATIONS = 8
+
+# Instruction models (Cortex-M4F, float, -O2; measured with target-report): fits through the
+# measured values plus a margin, 3 % on the prepare and 10 % on the feedback, that covers
+# another vehicle's (issue 28's 1 kg quad at N = 10: prepare 62.6k, feedback 135.1k).
+# prepare: its slowest step, 26.2k / 61.8k / 165.5k at N = 5 / 10 / 20.
+PREPARE_INSTRUCTIONS = (1_650, 3_980, 225)  # c0 + c1 N + c2 N^2
+# The feedback's part not charged on the budget: the smallest F(N) with every measured
+# step's feedback <= F + INSTRUCTIONS_PER_UNIT x its work (37.2k / 123.6k / 808.9k at N = 5 /
+# 10 / 20 on the 4,500 steps of paper, steps and jumps each). Beyond the gradient, the rows
+# and the checks, it takes up what the charges miss at the larger sizes: the relaxed QPs have
+# twice the rows of the hard one, which the charges (of n alone) do not see.
+FEEDBACK_FIXED_INSTRUCTIONS = (27_000, 0, 24, 107)  # c0 + c2 N^2 + c3 N^3
+INSTRUCTIONS_PER_UNIT = 900
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The work budget of a configuration and the instructions of its slowest step."""
+
+    setting: str  # "auto", "none" or "explicit"
+    max_work: int  # work units per step (qp.UNLIMITED_WORK for "none")
+    work_linearization: int  # the charge of a relinearization
+    charges: qp.WorkCharges  # the QP's charges at the subproblem's size
+    prepare: int  # instructions of <name>_prepare at most
+    feedback_fixed: int  # instructions of the feedback's uncharged part at most
+    instructions_per_unit: int
+    instructions: int | None  # the slowest step at most; None without a budget
+
+    def summary(self) -> str:
+        if self.instructions is None:
+            return ("work budget: none (max_work = \"none\"): the slowest step is bounded only "
+                    "by the count limits")
+        return (f"work budget: {self.max_work} units ({self.setting}), the slowest step at "
+                f"most {self.instructions:,} Cortex-M4F instructions (float, -O2): prepare "
+                f"{self.prepare:,} + feedback {self.feedback_fixed:,} + "
+                f"{self.instructions_per_unit} x {self.max_work} (docs/method.md §8.11)")
+
+
+def _state_scale(nx: int) -> float:
+    return (nx / REFERENCE_NX) ** 2
+
+
+def _polynomial(coefficients, horizon: int) -> float:
+    return sum(c * horizon ** k for k, c in enumerate(coefficients))
+
+
+def prepare_instructions(horizon: int, nx: int = NX) -> int:
+    """The slowest <name>_prepare at this horizon (the model of the measured counts)."""
+    return math.ceil(_polynomial(PREPARE_INSTRUCTIONS, horizon) * _state_scale(nx))
+
+
+def feedback_fixed_instructions(horizon: int, nx: int = NX) -> int:
+    """The feedback's uncharged part at this horizon (the measured envelope's intercept)."""
+    return math.ceil(_polynomial(FEEDBACK_FIXED_INSTRUCTIONS, horizon) * _state_scale(nx))
+
+
+def linearization_work(horizon: int, nx: int = NX) -> int:
+    """The charge of a relinearization (C: <NAME>_WORK_LINEARIZATION): WORK_LINEARIZATION at
+    N = 5 and NX = 6, scaled as the prepare's instructions, rounded up."""
+    ratio = prepare_instructions(horizon, nx) / prepare_instructions(REFERENCE_HORIZON,
+                                                                     REFERENCE_NX)
+    return max(WORK_LINEARIZATION, math.ceil(WORK_LINEARIZATION * ratio - 1e-9))
+
+
+def subproblem_charges(horizon: int, nx: int = NX) -> qp.WorkCharges:
+    """The QP's charges at the hard subproblem's size: n = NU N torques, p = nx rows."""
+    return qp.work_charges(NU * horizon, nx)
+
+
+def auto_work(horizon: int, nx: int = NX) -> int:
+    """The budget of max_work = "auto": one QP at lam > 0 warm-started with half the rows and
+    AUTO_ITERATIONS iterations, in the charges of the subproblem's size."""
+    c = subproblem_charges(horizon, nx)
+    half_rows = ROWS_PER_STAGE * horizon // 2
+    return c.qp + c.hessian + half_rows * c.warm_start + AUTO_ITERATIONS * c.iteration
+
+
+def max_work(config: Config) -> int:
+    """The step's work budget in units: the explicit number, the auto budget, or
+    qp.UNLIMITED_WORK for "none"."""
+    setting = config.rti.max_work
+    if setting == WORK_AUTO:
+        return auto_work(config.controller.horizon_steps)
+    if setting == WORK_NONE:
+        return qp.UNLIMITED_WORK
+    return int(setting)
+
+
+def envelope(config: Config) -> Envelope:
+    """The budget `max_work` resolves to and the instructions of the slowest step it implies
+    (a measured envelope, not a proof: docs/method.md §8.11)."""
+    horizon = config.controller.horizon_steps
+    setting = config.rti.max_work
+    budget = max_work(config)
+    prepare = prepare_instructions(horizon)
+    fixed = feedback_fixed_instructions(horizon)
+    bounded = setting != WORK_NONE
+    return Envelope(
+        setting=setting if isinstance(setting, str) else "explicit", max_work=budget,
+        work_linearization=linearization_work(horizon), charges=subproblem_charges(horizon),
+        prepare=prepare, feedback_fixed=fixed, instructions_per_unit=INSTRUCTIONS_PER_UNIT,
+        instructions=prepare + fixed + INSTRUCTIONS_PER_UNIT * budget if bounded else None)
+
+
+def warning(config: Config) -> str | None:
+    """The warning for a configuration without a work budget (max_work = "none")."""
+    if config.rti.max_work != WORK_NONE:
+        return None
+    return ("[rti] max_work = \"none\": no work budget, the slowest step is bounded only by "
+            "the count limits (max_linearizations, qp_max_iterations, multiplier_steps) and "
+            "may not fit the sample time (docs/method.md §8.11)")
