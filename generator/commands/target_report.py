@@ -10,7 +10,7 @@ from attitude_nmpc.codegen.rti import GenerateError
 from attitude_nmpc.commands.arguments import config_command, positive_int, positive_number
 from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
 from attitude_nmpc.config import load_config
-from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES
+from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, from_csv
 from attitude_nmpc.target.build import DEFAULT_OPTIMIZATION, TargetError
 from attitude_nmpc.target.stack import StackAnalysisError
 
@@ -80,6 +80,10 @@ def add_parser(subparsers) -> None:
                    help="comma-separated scenarios whose worst case is measured, the figures "
                         "on the first (default: " + ",".join(target_report.REPORT_SCENARIOS) +
                         ")")
+    p.add_argument("--setpoints", metavar="FILE",
+                   help="also measure the closed loop on a set-point file (the format of "
+                        "`simulate --setpoints`: t,phi_d,theta_d,psi_d in s and rad), after "
+                        "the scenarios of --scenarios")
     p.set_defaults(run=run)
 
 
@@ -88,11 +92,17 @@ def run(args) -> int:
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         return error("target-report", f"{out} exists and is not a directory")
+    scenarios = tuple(args.scenarios)
+    if args.setpoints:
+        try:
+            scenarios += (from_csv(args.setpoints, config),)
+        except SetpointError as exc:
+            return error("target-report", str(exc))
     try:
         report = target_report.target_report(config, out, name=args.name,
                                              optimization=args.optimization,
                                              steps=args.steps, timeout=args.timeout,
-                                             scenarios=args.scenarios)
+                                             scenarios=scenarios)
     except GenerateError as exc:
         return error("target-report", str(exc))
     except (TargetError, StackAnalysisError) as exc:

@@ -14,6 +14,7 @@ instructions, not cycles.
 """
 from __future__ import annotations
 
+import re
 import shutil
 import struct
 import subprocess
@@ -26,7 +27,7 @@ from attitude_nmpc.codegen.rti import c_literal
 from attitude_nmpc import resources
 from attitude_nmpc.config import Config
 from attitude_nmpc.simulation.plant import PlantOptions
-from attitude_nmpc.simulation.scenarios import by_name
+from attitude_nmpc.simulation.scenarios import Scenario, by_name
 
 QEMU_MACHINE = "mps2-an386"
 CROSS_PREFIX = "arm-none-eabi-"
@@ -82,15 +83,22 @@ def firmware_dir() -> Path:
 
 # ---- the scenario table ----------------------------------------------------------------
 
-def write_scenario_source(config: Config, path, scenario: str = "paper",
+def scenario_label(scenario: Scenario) -> str:
+    """The scenario's name as the firmware prints it: one word of letters, digits and _.:-
+    (a set-point file's name may hold anything else)."""
+    return re.sub(r"[^A-Za-z0-9_.:-]", "_", scenario.name)
+
+
+def write_scenario_source(config: Config, path, scenario: str | Scenario = "paper",
                           steps: int | None = None) -> Path:
-    """Write the C definition of firmware_scenario_data (examples/firmware/scenario.h).
+    """Write the C definition of firmware_scenario_data (examples/firmware/scenario.h) for a
+    built-in scenario (its name) or any Scenario (a set-point file's, scenarios.from_csv).
 
     The set points are the scenario's (double) values as float literals, i.e. rounded to
     the nearest float, exactly what a float controller receives from the Python closed loop
     too. The plant is the configuration's vehicle with the default PlantOptions (no
     mismatch, no noise, 10 RK4 substeps), from the level rest state."""
-    sc = by_name(scenario, config, steps)
+    sc = by_name(scenario, config, steps) if isinstance(scenario, str) else scenario
     n = sc.length if steps is None else int(steps)
     if n < 1:
         raise ValueError(f"steps must be >= 1, got {n}")
@@ -100,8 +108,9 @@ def write_scenario_source(config: Config, path, scenario: str = "paper",
     rows = ",\n".join(f"    {{{', '.join(lit(v) for v in row)}}}" for row in eta_d)
     inertia = ", ".join(lit(j) for j in config.vehicle.inertia)
     plant = f"{{{{{inertia}}}, {lit(config.controller.sample_time)}, {options.substeps}}}"
+    label = scenario_label(sc)
     text = f"""\
-/* The `{sc.name}` scenario of configuration "{config.name}" for examples/firmware, written by
+/* The `{label}` scenario of configuration "{config.name}" for examples/firmware, written by
  * attitude_nmpc.target.build.write_scenario_source; do not edit. */
 #include "scenario.h"
 
@@ -110,7 +119,7 @@ static const float eta_d[{n}][3] = {{
 }};
 
 const firmware_scenario firmware_scenario_data = {{
-    "{sc.name}",
+    "{label}",
     {n},
     {plant},
     {{0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}},

@@ -38,6 +38,7 @@ from attitude_nmpc import statuses
 from attitude_nmpc.target import build as target_build
 from attitude_nmpc.target import stack as target_stack
 from attitude_nmpc.config import Config
+from attitude_nmpc.simulation.scenarios import Scenario
 from attitude_nmpc.problem import work_budget
 from attitude_nmpc.target.build import FirmwareBuild, FirmwareRun, TargetError, Tools
 
@@ -342,9 +343,9 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
 def target_report(config: Config, out_dir=None, *, name: str | None = None,
                   optimization: str = target_build.DEFAULT_OPTIMIZATION,
                   steps: int | None = None, timeout: float = 300.0,
-                  scenarios: tuple[str, ...] = REPORT_SCENARIOS) -> TargetReport:
-    """Generate, cross-build, run in QEMU and measure, on each scenario (the figures: on the
-    first). out_dir keeps the generated controller, the scenarios, the builds and the
+                  scenarios: tuple[str | Scenario, ...] = REPORT_SCENARIOS) -> TargetReport:
+    """Generate, cross-build, run in QEMU and measure, on each scenario (a built-in one's name
+    or a Scenario, such as a set-point file's; the figures: on the first). out_dir keeps the generated controller, the scenarios, the builds and the
     firmware's console output (else a temporary folder, removed afterwards)."""
     tools = target_build.find_tools(need_qemu=True)
     name = codegen_rti.check_name(name or config.name)
@@ -354,10 +355,12 @@ def target_report(config: Config, out_dir=None, *, name: str | None = None,
         controller_dir = root / "controller"
         codegen_rti.generate(config, controller_dir, name, "float")
         runs = []
-        for i, scenario_name in enumerate(scenarios):
-            suffix = "" if i == 0 else f"_{scenario_name}"
+        for i, scenario in enumerate(scenarios):
+            label = scenario if isinstance(scenario, str) else target_build.scenario_label(
+                scenario)
+            suffix = "" if i == 0 else "_" + re.sub(r"[^A-Za-z0-9_]", "_", label)
             scenario = target_build.write_scenario_source(
-                config, root / f"scenario{suffix}.c", scenario_name, steps=steps)
+                config, root / f"scenario{suffix}.c", scenario, steps=steps)
             build = target_build.build_firmware(controller_dir, name, scenario,
                                                 root / f"build{suffix}", cross=True,
                                                 optimization=optimization, stack_usage=True)

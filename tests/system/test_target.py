@@ -24,7 +24,7 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.problem import work_budget
 from attitude_nmpc.target.build import TargetError
 
-from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
+from helpers.paths import CRAZYFLIE_TOML, EXAMPLES, PAPER_TOML
 
 pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
@@ -530,3 +530,21 @@ def test_a_configuration_without_an_rti_table_stays_within_its_envelope(tmp_path
     if horizon == 5:
         assert envelope.instructions <= target_report.TARGET_INSTRUCTIONS_MAX
         assert report.scenarios[0].mean <= target_report.TARGET_INSTRUCTIONS_MEAN
+
+
+@needs_qemu
+def test_target_report_measures_a_set_point_file(tmp_path, capsys):
+    """--setpoints adds a file's closed loop (examples/near_limits.csv: the paper's sines at
+    95 % of the angle limit) after the named scenarios, with its own figures; a bad file is a
+    usage error (exit 2)."""
+    assert cli.main(["target-report", str(PAPER_TOML), "--json", "--scenarios", "paper",
+                     "--setpoints", str(EXAMPLES / "near_limits.csv"), "--steps", "200"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert list(data["scenarios"]) == ["paper", "setpoints:near_limits.csv"]
+    run = data["scenarios"]["setpoints:near_limits.csv"]
+    assert run["steps"] == 200 and 0 < run["mean"] <= run["max"]
+    assert run["max"] <= data["budget"]["envelope_instructions"]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,phi_d,theta_d,psi_d\n0,1.0,0,0\n")  # beyond the 5 deg limit
+    assert cli.main(["target-report", str(PAPER_TOML), "--setpoints", str(bad)]) == 2
+    assert "not below the angle limit" in capsys.readouterr().err
