@@ -473,7 +473,8 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "qp_max_iterations": config.rti.qp_max_iterations,
         "multiplier_steps": config.rti.multiplier_steps,
         "max_work": work_budget.max_work(config),
-        "work_linearization": work_budget.linearization_work(config.controller.horizon_steps),
+        "work_linearization": work_budget.linearization_work(
+            config.controller.horizon_steps, work_budget.state_dimension(config)),
         "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",
         "workspace_bytes": workspace_size,
         "constants": constants(config, design, lay),

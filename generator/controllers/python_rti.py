@@ -121,7 +121,7 @@ class PythonRtiController:
         # WORK_LINEARIZATION of <name>_config.h; docs/method.md §8.11).
         self.max_work = work_budget.max_work(config)
         self.work_linearization = work_budget.linearization_work(
-            config.controller.horizon_steps)
+            config.controller.horizon_steps, work_budget.state_dimension(config))
         self.u_max = np.array(config.constraints.torque_max, dtype=float)
         self.fallback_law = FallbackLaw.from_design(config, self.design)
         self.last_trace: RtiTrace | None = None

@@ -108,12 +108,19 @@ def auto_work(horizon: int, nx: int = NX) -> int:
     return c.qp + c.hessian + half_rows * c.warm_start + AUTO_ITERATIONS * c.iteration
 
 
+def state_dimension(config: Config) -> int:
+    """The controller's state dimension, also the rows of the terminal ellipsoid's factor
+    (codegen ELLIPSOID_ROWS): the model's NX."""
+    del config  # every configuration has the model of problem/model.py
+    return NX
+
+
 def max_work(config: Config) -> int:
     """The step's work budget in units: the explicit number, the auto budget, or
     qp.UNLIMITED_WORK for "none"."""
     setting = config.rti.max_work
     if setting == WORK_AUTO:
-        return auto_work(config.controller.horizon_steps)
+        return auto_work(config.controller.horizon_steps, state_dimension(config))
     if setting == WORK_NONE:
         return qp.UNLIMITED_WORK
     return int(setting)
@@ -122,15 +129,16 @@ def max_work(config: Config) -> int:
 def envelope(config: Config) -> Envelope:
     """The budget `max_work` resolves to and the instructions of the slowest step it implies
     (a measured envelope, not a proof: docs/method.md §8.11)."""
-    horizon = config.controller.horizon_steps
+    horizon, nx = config.controller.horizon_steps, state_dimension(config)
     setting = config.rti.max_work
     budget = max_work(config)
-    prepare = prepare_instructions(horizon)
-    fixed = feedback_fixed_instructions(horizon)
+    prepare = prepare_instructions(horizon, nx)
+    fixed = feedback_fixed_instructions(horizon, nx)
     bounded = setting != WORK_NONE
     return Envelope(
         setting=setting if isinstance(setting, str) else "explicit", max_work=budget,
-        work_linearization=linearization_work(horizon), charges=subproblem_charges(horizon),
+        work_linearization=linearization_work(horizon, nx),
+        charges=subproblem_charges(horizon, nx),
         prepare=prepare, feedback_fixed=fixed, instructions_per_unit=INSTRUCTIONS_PER_UNIT,
         instructions=prepare + fixed + INSTRUCTIONS_PER_UNIT * budget if bounded else None)
 

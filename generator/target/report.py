@@ -19,7 +19,9 @@ Generates the controller (--precision float), cross-builds it with its closed-lo
   of <name>_prepare and <name>_feedback apart (the firmware times each half), so that a
   firmware that runs prepare in one tick and feedback in the next knows each half's budget;
   and the slowest steps with the work each one did (subproblems, multiplier steps, active-set
-  iterations, from <name>_info), against the step's budget of the `[rti]` table.
+  iterations, from <name>_info), against the step's budget of the `[rti]` table, and the
+  slowest step against the instruction envelope of its work budget (problem/work_budget.py,
+  what `attitude-nmpc design` prints).
 
 The targets are a benchmark, reported with the ratio figure / target, never enforced here.
 """
@@ -154,7 +156,9 @@ class TargetReport:
     dynamic_memory_symbols: list[str]
     notes: list[str] = field(default_factory=list)
     scenarios: list[ScenarioRun] = field(default_factory=list)  # the first is `run`'s
-    budget: dict[str, int] = field(default_factory=dict)  # the step's budget ([rti] table)
+    # the step's budget ([rti] table; max_work "none" without a work budget) and the envelope
+    # of its work budget (the slowest step's instructions that `design` prints)
+    budget: dict[str, int | str] = field(default_factory=dict)
 
     def figure(self, key: str) -> Figure:
         return next(f for f in self.figures if f.key == key)
@@ -335,9 +339,9 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
         budget={"max_linearizations": config.rti.max_linearizations,
                 "qp_max_iterations": config.rti.qp_max_iterations,
                 "multiplier_steps": config.rti.multiplier_steps,
-                "max_work": work_budget.max_work(config),
-                **({"envelope_instructions": envelope.instructions}
-                   if envelope.instructions is not None else {})})
+                **({"max_work": envelope.max_work,
+                    "envelope_instructions": envelope.instructions}
+                   if envelope.instructions is not None else {"max_work": "none"})})
 
 
 def target_report(config: Config, out_dir=None, *, name: str | None = None,
@@ -345,8 +349,9 @@ def target_report(config: Config, out_dir=None, *, name: str | None = None,
                   steps: int | None = None, timeout: float = 300.0,
                   scenarios: tuple[str | Scenario, ...] = REPORT_SCENARIOS) -> TargetReport:
     """Generate, cross-build, run in QEMU and measure, on each scenario (a built-in one's name
-    or a Scenario, such as a set-point file's; the figures: on the first). out_dir keeps the generated controller, the scenarios, the builds and the
-    firmware's console output (else a temporary folder, removed afterwards)."""
+    or a Scenario, such as a set-point file's; the figures: on the first). out_dir keeps the
+    generated controller, the scenarios, the builds and the firmware's console output (else a
+    temporary folder, removed afterwards)."""
     tools = target_build.find_tools(need_qemu=True)
     name = codegen_rti.check_name(name or config.name)
     with tempfile.TemporaryDirectory(prefix="attitude_nmpc_target_") as tmp:
@@ -359,9 +364,9 @@ def target_report(config: Config, out_dir=None, *, name: str | None = None,
             label = scenario if isinstance(scenario, str) else target_build.scenario_label(
                 scenario)
             suffix = "" if i == 0 else "_" + re.sub(r"[^A-Za-z0-9_]", "_", label)
-            scenario = target_build.write_scenario_source(
+            source = target_build.write_scenario_source(
                 config, root / f"scenario{suffix}.c", scenario, steps=steps)
-            build = target_build.build_firmware(controller_dir, name, scenario,
+            build = target_build.build_firmware(controller_dir, name, source,
                                                 root / f"build{suffix}", cross=True,
                                                 optimization=optimization, stack_usage=True)
             runs.append((build, target_build.run_qemu(tools, build.executable,
