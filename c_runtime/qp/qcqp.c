@@ -478,49 +478,67 @@ static int scaled_charge(int charge, long count, long reference)
     return scaled > charge ? (int)scaled : charge;
 }
 
-/* The operation counts of the parts, shapes in n and p (measured on the Cortex-M4F at
-   n = 15, 30, 60; docs/method.md §8.11): only their ratios to the reference's are used. */
-#define COUNT_QP(n, p) (30 * (n) * (n) + (n) * (n) * (n))
-#define COUNT_RESUME(n, p) ((n) * (n))
-#define COUNT_HESSIAN(n, p) (6 * (p) * (n) * (n) + (n) * (n) * (n))
-#define COUNT_WARM_START(n, p) (50 * (n) + 3 * (n) * (n))
-#define COUNT_ITERATION(n, p) (25 * (n) + 3 * (n) * (n))
-#define COUNT_MODEL(n, p) ((p) * (8 + (n)))
-#define COUNT_CHANGE(n, p) ((n) * (n) + (p) * (n))
-#define SCALED(part, n, p)                                                                     \
-    scaled_charge(NMPC_RT_QCQP_WORK_##part, COUNT_##part(n, p),                                \
-                  COUNT_##part((long)NMPC_RT_QCQP_WORK_REFERENCE_N,                            \
-                               (long)NMPC_RT_QCQP_WORK_REFERENCE_P))
+/* The parts of a search charged on its budget (qcqp.h NMPC_RT_QCQP_WORK_*). */
+enum { PART_QP, PART_RESUME, PART_HESSIAN, PART_WARM_START, PART_ITERATION, PART_MODEL,
+       PART_CHANGE };
+
+/* The operation count of a part, a shape in n and p (measured on the Cortex-M4F at n = 15,
+   30, 60; docs/method.md §8.11): only its ratio to the reference's is used. */
+static long operation_count(int part, long n, long p)
+{
+    switch (part) {
+    case PART_QP:
+        return 30 * n * n + n * n * n; /* the products and the optimality pass; the factors */
+    case PART_RESUME:
+        return n * n;
+    case PART_HESSIAN:
+        return 6 * p * n * n + n * n * n; /* Lq'Lq; the factorization of the prepared QP */
+    case PART_WARM_START:
+        return 50 * n + 3 * n * n;
+    case PART_ITERATION:
+        return 25 * n + 3 * n * n;
+    case PART_MODEL:
+        return p * (8 + n);
+    default: /* PART_CHANGE */
+        return n * n + p * n;
+    }
+}
+
+/* The charge of a part at n variables and p ellipsoid rows: the fitted constant up to the
+   reference size, scaled above it. NOINLINE: called where a charge is needed, it keeps the
+   charges out of qcqp_solve's frame, which is on the deepest stack chain. */
+NMPC_RT_NOINLINE static int work_charge(int part, int n, int p)
+{
+    static const int fitted[] = {NMPC_RT_QCQP_WORK_QP, NMPC_RT_QCQP_WORK_RESUME,
+                                 NMPC_RT_QCQP_WORK_HESSIAN, NMPC_RT_QCQP_WORK_WARM_START,
+                                 NMPC_RT_QCQP_WORK_ITERATION, NMPC_RT_QCQP_WORK_MODEL,
+                                 NMPC_RT_QCQP_WORK_CHANGE};
+    if (n <= NMPC_RT_QCQP_WORK_REFERENCE_N && p <= NMPC_RT_QCQP_WORK_REFERENCE_P) {
+        return fitted[part]; /* every count is at most the reference's */
+    }
+    return scaled_charge(fitted[part], operation_count(part, n, p),
+                         operation_count(part, NMPC_RT_QCQP_WORK_REFERENCE_N,
+                                         NMPC_RT_QCQP_WORK_REFERENCE_P));
+}
 
 void NMPC_RT(qcqp_work_charges)(int n, int p, NMPC_RT(qcqp_work) *charges)
 {
-    const long nn = n, pp = p;
-    if (n <= NMPC_RT_QCQP_WORK_REFERENCE_N && p <= NMPC_RT_QCQP_WORK_REFERENCE_P) {
-        /* every count is at most the reference's: the fitted constants */
-        charges->qp = NMPC_RT_QCQP_WORK_QP;
-        charges->resume = NMPC_RT_QCQP_WORK_RESUME;
-        charges->hessian = NMPC_RT_QCQP_WORK_HESSIAN;
-        charges->warm_start = NMPC_RT_QCQP_WORK_WARM_START;
-        charges->iteration = NMPC_RT_QCQP_WORK_ITERATION;
-        charges->model = NMPC_RT_QCQP_WORK_MODEL;
-        charges->change = NMPC_RT_QCQP_WORK_CHANGE;
-        return;
-    }
-    charges->qp = SCALED(QP, nn, pp);
-    charges->resume = SCALED(RESUME, nn, pp);
-    charges->hessian = SCALED(HESSIAN, nn, pp);
-    charges->warm_start = SCALED(WARM_START, nn, pp);
-    charges->iteration = SCALED(ITERATION, nn, pp);
-    charges->model = SCALED(MODEL, nn, pp);
-    charges->change = SCALED(CHANGE, nn, pp);
+    charges->qp = work_charge(PART_QP, n, p);
+    charges->resume = work_charge(PART_RESUME, n, p);
+    charges->hessian = work_charge(PART_HESSIAN, n, p);
+    charges->warm_start = work_charge(PART_WARM_START, n, p);
+    charges->iteration = work_charge(PART_ITERATION, n, p);
+    charges->model = work_charge(PART_MODEL, n, p);
+    charges->change = work_charge(PART_CHANGE, n, p);
 }
 
 /* The work charged for a QP at lam from a warm start of the given size, before its
    iterations (qcqp.h). */
-static int setup_work(const NMPC_RT(qcqp_work) *charges, nmpc_rt_real lam, int warm_start_size)
+static int setup_work(int n, int p, nmpc_rt_real lam, int warm_start_size)
 {
-    return charges->qp + (lam > NMPC_RT_QCQP_ZERO ? charges->hessian : 0) +
-           charges->warm_start * warm_start_size;
+    return work_charge(PART_QP, n, p) +
+           (lam > NMPC_RT_QCQP_ZERO ? work_charge(PART_HESSIAN, n, p) : 0) +
+           work_charge(PART_WARM_START, n, p) * warm_start_size;
 }
 
 /* A search whose budget does not cover its first QP: MAX_ITERATIONS where it started (z = 0,
@@ -573,7 +591,6 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                         NMPC_RT(qcqp_result) *result)
 {
     NMPC_RT(qp_problem) lam_qp;
-    NMPC_RT(qcqp_work) charges;
     const NMPC_RT(qp_working_set) *warm = warm_start;
     nmpc_rt_real F_ub = NMPC_RT_QCQP_ZERO, lam_scale, rho_t, trace_H = NMPC_RT_QCQP_ZERO,
                  trace_LtL = NMPC_RT_QCQP_ZERO;
@@ -599,7 +616,6 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
     n = qp->n;
     m = qp->m;
     p = ellipsoid->p;
-    NMPC_RT(qcqp_work_charges)(n, p, &charges);
     ldl = NMPC_RT_QP_STRIDE(ellipsoid->ldl, n);
     soft = lam_max < NMPC_RT_QP_INF;
     ws->first_kept = 0;
@@ -628,15 +644,15 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq (at lam = 0, the
            QP itself), if the work budget covers its setup; its iterations get what is left. */
         const int resumed = resume && !have_trial;
-        const int setup = resumed ? charges.resume
-                                  : setup_work(&charges, lam, warm != 0 ? warm->size : 0);
+        const int setup = resumed ? work_charge(PART_RESUME, n, p)
+                                  : setup_work(n, p, lam, warm != 0 ? warm->size : 0);
         if (work + setup > max_work) {
             if (!have_trial) {
                 return unstarted(warm, lam, n, m, result);
             }
             break;
         }
-        qp_iterations = (max_work - work - setup) / charges.iteration;
+        qp_iterations = (max_work - work - setup) / work_charge(PART_ITERATION, n, p);
         if (max_iterations - iterations < qp_iterations) {
             qp_iterations = max_iterations - iterations;
         }
@@ -667,7 +683,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
             return invalid(result);
         }
         iterations += ws->trial.iterations;
-        work += setup + charges.iteration * ws->trial.iterations;
+        work += setup + work_charge(PART_ITERATION, n, p) * ws->trial.iterations;
         if (status != NMPC_RT_QP_SOLVED) {
             if (best_known) {
                 return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps,
@@ -734,10 +750,10 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         if (lo_known && hi_known && hi - lo <= NMPC_RT_SQRT(NMPC_RT_MACHINE_EPS) * hi) {
             break; /* the bracket is at the rounding noise of h: no further progress */
         }
-        if (work + charges.model > max_work) {
+        if (work + work_charge(PART_MODEL, n, p) > max_work) {
             break;
         }
-        work += charges.model;
+        work += work_charge(PART_MODEL, n, p);
 
         /* Next lam: the root of the residual model of this QP's active set (its first
            step is Newton on psi = 1/rho - 1/rho_t). */
@@ -801,10 +817,10 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                     break;
                 }
                 if (changes >= NMPC_RT_QCQP_MODEL_CHANGES ||
-                    work + charges.change > max_work) {
+                    work + work_charge(PART_CHANGE, n, p) > max_work) {
                     break;
                 }
-                work += charges.change;
+                work += work_charge(PART_CHANGE, n, p);
                 if (leaving >= 0) {
                     NMPC_RT(qp_release)(&ws->qp, &lam_qp, leaving, z_c, ws->held_z);
                     model_after_release(ws, ellipsoid->Lq, ldl, p, n);

@@ -81,8 +81,9 @@
  * a multiplier step's residual model costs MODEL, each constraint it holds or releases
  * CHANGE. The charges follow the QP's size (qcqp_work_charges): the constants below, fitted
  * at n = 15, 16 and p = 6, up to that size, and above it each constant scaled by its part's
- * operation count (the SCALE_* polynomials of n and p, measured on the Cortex-M4F at n = 15,
- * 30 and 60), rounded up. The mirror: generator/problem/qp.py work_charges.
+ * operation count (qcqp.c operation_count, polynomials of n and p measured on the
+ * Cortex-M4F at n = 15, 30 and 60), rounded up. The mirror: generator/problem/qp.py
+ * work_charges.
  */
 #define NMPC_RT_QCQP_WORK_QP 16         /* H = L L', z0 = -H^-1 g, J = L^-T */
 #define NMPC_RT_QCQP_WORK_RESUME 3      /* a resumed QP's z0 = -J J' g (qcqp_resume) */

@@ -71,7 +71,7 @@ class WorkCharges:
 
 # The operation counts of the parts, shapes in n and p measured on the Cortex-M4F at n = 15,
 # 30 and 60 (docs/method.md §8.11); only their ratios to the reference's are used (qcqp.c
-# COUNT_*).
+# operation_count).
 _WORK_COUNTS = {
     "qp": (WORK_QP, lambda n, p: 30 * n * n + n ** 3),
     "resume": (WORK_RESUME, lambda n, p: n * n),
