@@ -119,7 +119,7 @@ class RtiSettings:
     # §8.11): every QP, iteration, multiplier step and relinearization is charged before it
     # runs, and runs only if the budget left covers it. "auto" (the default): the budget that
     # follows the horizon (problem/work_budget.py; 90 at N = 5, a slowest Cortex-M4F step of
-    # at most about 147,000 instructions), which `attitude-nmpc design` prints with its
+    # at most about 149,000 instructions), which `attitude-nmpc design` prints with its
     # envelope; a number overrides it; "none": no work budget (with a warning), the count
     # limits above alone, which a lagged plant may need (examples/flight.toml)
     max_work: int | str = field(default=WORK_AUTO, metadata=_key(

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from attitude_nmpc.config import WORK_AUTO, WORK_NONE, Config
 from attitude_nmpc.problem import qp
 from attitude_nmpc.problem.model import NU, NX
+from attitude_nmpc.problem.subproblem import ROWS_PER_STAGE
 
-ROWS_PER_STAGE = 4  # phi, theta, omega_x, omega_y (the QP's rows per stage)
 REFERENCE_NX = 6  # the state dimension the instruction models were measured at
 
 # The charge of a relinearization at the paper's horizon (N = 5), scaled with the prepare's
