@@ -467,12 +467,78 @@ static int finish(int status, const NMPC_RT(qp_result) *qp_result, nmpc_rt_real 
     return status;
 }
 
+/* A charge fitted at the reference size, at a size whose operation count is `count` (that of
+   the reference: `reference`): charge count / reference rounded up, never below the fit.
+   Exact in 32-bit arithmetic (the quotient and the remainder are scaled apart) while the
+   counts stay below 2^31: n up to 1,000. */
+static int scaled_charge(int charge, long count, long reference)
+{
+    const long whole = count / reference, rest = count % reference;
+    const long scaled = charge * whole + (charge * rest + reference - 1) / reference;
+    return scaled > charge ? (int)scaled : charge;
+}
+
+/* The parts of a search charged on its budget (qcqp.h NMPC_RT_QCQP_WORK_*). */
+enum { PART_QP, PART_RESUME, PART_HESSIAN, PART_WARM_START, PART_ITERATION, PART_MODEL,
+       PART_CHANGE };
+
+/* The operation count of a part, a shape in n and p (measured on the Cortex-M4F at n = 15,
+   30, 60; docs/method.md §8.11): only its ratio to the reference's is used. */
+static long operation_count(int part, long n, long p)
+{
+    switch (part) {
+    case PART_QP:
+        return 30 * n * n + n * n * n; /* the products and the optimality pass; the factors */
+    case PART_RESUME:
+        return n * n;
+    case PART_HESSIAN:
+        return 6 * p * n * n + n * n * n; /* Lq'Lq; the factorization of the prepared QP */
+    case PART_WARM_START:
+        return 50 * n + 3 * n * n;
+    case PART_ITERATION:
+        return 25 * n + 3 * n * n;
+    case PART_MODEL:
+        return p * (8 + n);
+    default: /* PART_CHANGE */
+        return n * n + p * n;
+    }
+}
+
+/* The charge of a part at n variables and p ellipsoid rows: the fitted constant up to the
+   reference size, scaled above it. NOINLINE: called where a charge is needed, it keeps the
+   charges out of qcqp_solve's frame, which is on the deepest stack chain. */
+NMPC_RT_NOINLINE static int work_charge(int part, int n, int p)
+{
+    static const int fitted[] = {NMPC_RT_QCQP_WORK_QP, NMPC_RT_QCQP_WORK_RESUME,
+                                 NMPC_RT_QCQP_WORK_HESSIAN, NMPC_RT_QCQP_WORK_WARM_START,
+                                 NMPC_RT_QCQP_WORK_ITERATION, NMPC_RT_QCQP_WORK_MODEL,
+                                 NMPC_RT_QCQP_WORK_CHANGE};
+    if (n <= NMPC_RT_QCQP_WORK_REFERENCE_N && p <= NMPC_RT_QCQP_WORK_REFERENCE_P) {
+        return fitted[part]; /* every count is at most the reference's */
+    }
+    return scaled_charge(fitted[part], operation_count(part, n, p),
+                         operation_count(part, NMPC_RT_QCQP_WORK_REFERENCE_N,
+                                         NMPC_RT_QCQP_WORK_REFERENCE_P));
+}
+
+void NMPC_RT(qcqp_work_charges)(int n, int p, NMPC_RT(qcqp_work) *charges)
+{
+    charges->qp = work_charge(PART_QP, n, p);
+    charges->resume = work_charge(PART_RESUME, n, p);
+    charges->hessian = work_charge(PART_HESSIAN, n, p);
+    charges->warm_start = work_charge(PART_WARM_START, n, p);
+    charges->iteration = work_charge(PART_ITERATION, n, p);
+    charges->model = work_charge(PART_MODEL, n, p);
+    charges->change = work_charge(PART_CHANGE, n, p);
+}
+
 /* The work charged for a QP at lam from a warm start of the given size, before its
    iterations (qcqp.h). */
-static int setup_work(nmpc_rt_real lam, int warm_start_size)
+static int setup_work(int n, int p, nmpc_rt_real lam, int warm_start_size)
 {
-    return NMPC_RT_QCQP_WORK_QP + (lam > NMPC_RT_QCQP_ZERO ? NMPC_RT_QCQP_WORK_HESSIAN : 0) +
-           NMPC_RT_QCQP_WORK_WARM_START * warm_start_size;
+    return work_charge(PART_QP, n, p) +
+           (lam > NMPC_RT_QCQP_ZERO ? work_charge(PART_HESSIAN, n, p) : 0) +
+           work_charge(PART_WARM_START, n, p) * warm_start_size;
 }
 
 /* A search whose budget does not cover its first QP: MAX_ITERATIONS where it started (z = 0,
@@ -578,15 +644,15 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq (at lam = 0, the
            QP itself), if the work budget covers its setup; its iterations get what is left. */
         const int resumed = resume && !have_trial;
-        const int setup = resumed ? NMPC_RT_QCQP_WORK_RESUME
-                                  : setup_work(lam, warm != 0 ? warm->size : 0);
+        const int setup = resumed ? work_charge(PART_RESUME, n, p)
+                                  : setup_work(n, p, lam, warm != 0 ? warm->size : 0);
         if (work + setup > max_work) {
             if (!have_trial) {
                 return unstarted(warm, lam, n, m, result);
             }
             break;
         }
-        qp_iterations = (max_work - work - setup) / NMPC_RT_QCQP_WORK_ITERATION;
+        qp_iterations = (max_work - work - setup) / work_charge(PART_ITERATION, n, p);
         if (max_iterations - iterations < qp_iterations) {
             qp_iterations = max_iterations - iterations;
         }
@@ -617,7 +683,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
             return invalid(result);
         }
         iterations += ws->trial.iterations;
-        work += setup + NMPC_RT_QCQP_WORK_ITERATION * ws->trial.iterations;
+        work += setup + work_charge(PART_ITERATION, n, p) * ws->trial.iterations;
         if (status != NMPC_RT_QP_SOLVED) {
             if (best_known) {
                 return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps,
@@ -684,10 +750,10 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
         if (lo_known && hi_known && hi - lo <= NMPC_RT_SQRT(NMPC_RT_MACHINE_EPS) * hi) {
             break; /* the bracket is at the rounding noise of h: no further progress */
         }
-        if (work + NMPC_RT_QCQP_WORK_MODEL > max_work) {
+        if (work + work_charge(PART_MODEL, n, p) > max_work) {
             break;
         }
-        work += NMPC_RT_QCQP_WORK_MODEL;
+        work += work_charge(PART_MODEL, n, p);
 
         /* Next lam: the root of the residual model of this QP's active set (its first
            step is Newton on psi = 1/rho - 1/rho_t). */
@@ -751,10 +817,10 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
                     break;
                 }
                 if (changes >= NMPC_RT_QCQP_MODEL_CHANGES ||
-                    work + NMPC_RT_QCQP_WORK_CHANGE > max_work) {
+                    work + work_charge(PART_CHANGE, n, p) > max_work) {
                     break;
                 }
-                work += NMPC_RT_QCQP_WORK_CHANGE;
+                work += work_charge(PART_CHANGE, n, p);
                 if (leaving >= 0) {
                     NMPC_RT(qp_release)(&ws->qp, &lam_qp, leaving, z_c, ws->held_z);
                     model_after_release(ws, ellipsoid->Lq, ldl, p, n);

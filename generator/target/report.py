@@ -19,7 +19,9 @@ Generates the controller (--precision float), cross-builds it with its closed-lo
   of <name>_prepare and <name>_feedback apart (the firmware times each half), so that a
   firmware that runs prepare in one tick and feedback in the next knows each half's budget;
   and the slowest steps with the work each one did (subproblems, multiplier steps, active-set
-  iterations, from <name>_info), against the step's budget of the `[rti]` table.
+  iterations, from <name>_info), against the step's budget of the `[rti]` table, and the
+  slowest step against the instruction envelope of its work budget (problem/work_budget.py,
+  what `attitude-nmpc design` prints).
 
 The targets are a benchmark, reported with the ratio figure / target, never enforced here.
 """
@@ -38,6 +40,8 @@ from attitude_nmpc import statuses
 from attitude_nmpc.target import build as target_build
 from attitude_nmpc.target import stack as target_stack
 from attitude_nmpc.config import Config
+from attitude_nmpc.simulation.scenarios import Scenario
+from attitude_nmpc.problem import work_budget
 from attitude_nmpc.target.build import FirmwareBuild, FirmwareRun, TargetError, Tools
 
 KIB = 1024
@@ -152,7 +156,9 @@ class TargetReport:
     dynamic_memory_symbols: list[str]
     notes: list[str] = field(default_factory=list)
     scenarios: list[ScenarioRun] = field(default_factory=list)  # the first is `run`'s
-    budget: dict[str, int] = field(default_factory=dict)  # the step's budget ([rti] table)
+    # the step's budget ([rti] table; max_work "none" without a work budget) and the envelope
+    # of its work budget (the slowest step's instructions that `design` prints)
+    budget: dict[str, int | str] = field(default_factory=dict)
 
     def figure(self, key: str) -> Figure:
         return next(f for f in self.figures if f.key == key)
@@ -309,6 +315,7 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
                          zip(bound.path, bound.keys)) +
              f"; the firmware measured {run.stack_bytes} bytes by painting the stack around "
              "each step (the paths it took in this run)."]
+    envelope = work_budget.envelope(config)  # what design prints (docs/method.md §8.11)
     return TargetReport(
         controller=name, configuration=config.name, optimization=optimization,
         compiler=_version([tools.gcc, "--version"]),
@@ -332,16 +339,19 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
         budget={"max_linearizations": config.rti.max_linearizations,
                 "qp_max_iterations": config.rti.qp_max_iterations,
                 "multiplier_steps": config.rti.multiplier_steps,
-                "max_work": config.rti.max_work})
+                **({"max_work": envelope.max_work,
+                    "envelope_instructions": envelope.instructions}
+                   if envelope.instructions is not None else {"max_work": "none"})})
 
 
 def target_report(config: Config, out_dir=None, *, name: str | None = None,
                   optimization: str = target_build.DEFAULT_OPTIMIZATION,
                   steps: int | None = None, timeout: float = 300.0,
-                  scenarios: tuple[str, ...] = REPORT_SCENARIOS) -> TargetReport:
-    """Generate, cross-build, run in QEMU and measure, on each scenario (the figures: on the
-    first). out_dir keeps the generated controller, the scenarios, the builds and the
-    firmware's console output (else a temporary folder, removed afterwards)."""
+                  scenarios: tuple[str | Scenario, ...] = REPORT_SCENARIOS) -> TargetReport:
+    """Generate, cross-build, run in QEMU and measure, on each scenario (a built-in one's name
+    or a Scenario, such as a set-point file's; the figures: on the first). out_dir keeps the
+    generated controller, the scenarios, the builds and the firmware's console output (else a
+    temporary folder, removed afterwards)."""
     tools = target_build.find_tools(need_qemu=True)
     name = codegen_rti.check_name(name or config.name)
     with tempfile.TemporaryDirectory(prefix="attitude_nmpc_target_") as tmp:
@@ -350,11 +360,13 @@ def target_report(config: Config, out_dir=None, *, name: str | None = None,
         controller_dir = root / "controller"
         codegen_rti.generate(config, controller_dir, name, "float")
         runs = []
-        for i, scenario_name in enumerate(scenarios):
-            suffix = "" if i == 0 else f"_{scenario_name}"
-            scenario = target_build.write_scenario_source(
-                config, root / f"scenario{suffix}.c", scenario_name, steps=steps)
-            build = target_build.build_firmware(controller_dir, name, scenario,
+        for i, scenario in enumerate(scenarios):
+            label = scenario if isinstance(scenario, str) else target_build.scenario_label(
+                scenario)
+            suffix = "" if i == 0 else "_" + re.sub(r"[^A-Za-z0-9_]", "_", label)
+            source = target_build.write_scenario_source(
+                config, root / f"scenario{suffix}.c", scenario, steps=steps)
+            build = target_build.build_firmware(controller_dir, name, source,
                                                 root / f"build{suffix}", cross=True,
                                                 optimization=optimization, stack_usage=True)
             runs.append((build, target_build.run_qemu(tools, build.executable,
@@ -421,6 +433,12 @@ def format_report(report: TargetReport) -> str:
                        str(t.multiplier_steps), str(t.qp_iterations), str(t.work))
                       for t in r.slowest]
         lines += _indented_table(table)
+        bound = report.budget.get("envelope_instructions")
+        if bound is not None:
+            slowest = max(r.max for r in report.scenarios)
+            lines += [f"the envelope of the work budget (attitude-nmpc design): {bound:,} "
+                      f"instructions; the slowest step measured: {slowest:,} ("
+                      + ("within" if slowest <= bound else "OVER THE ENVELOPE") + ")"]
     lines += ["",
               f"library sections: text {s['text']} B, rodata {s['rodata']} B, data "
               f"{s['data']} B, bss {s['bss']} B; caller-owned workspace {s['workspace']} B",
