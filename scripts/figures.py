@@ -120,6 +120,30 @@ def _jumps(name: str, delay: bool) -> Measured:
     return Measured("; ".join(parts), "\n".join(details))
 
 
+def _lagged_scenarios(name: str, lag: float) -> Measured:
+    """c-rti on paper, steps and jumps, the plant with a first-order lag and the delay."""
+    from attitude_nmpc import api, statuses
+    from attitude_nmpc.simulation.plant import PlantOptions
+    config = _load(name)
+    plant = PlantOptions(actuator_lag=lag, input_delay=True)
+    parts, details = [], []
+    for scenario in ("paper", "steps", "jumps"):
+        m = api.simulate(config, "c-rti", scenario=scenario, plant=plant).metrics
+        angle = max(m["max_constraint_ratio"][k] for k in ("phi", "theta"))
+        rate = max(m["max_constraint_ratio"][k] for k in ("omega_x", "omega_y"))
+        beyond = sum(m["constraint_violations"][k] for k in ("phi", "theta", "omega_x",
+                                                             "omega_y"))
+        law = m["status_counts"][str(statuses.FALLBACK_LAW)]["count"]
+        rms = " / ".join(f"{v:.2f}" for v in m["rms_angle_error_deg"])
+        parts.append(f"{scenario}: {beyond} samples beyond a limit (angle {angle:.2f}x, rate "
+                     f"{rate:.2f}x), {law} steps of the fallback law, {m['certified_steps']} / "
+                     f"{m['steps']} certified, RMS {rms} deg")
+        details.append(f"- {scenario}: `metrics.json` " + json.dumps(
+            {k: m[k] for k in ("max_constraint_ratio", "constraint_violations",
+                               "status_counts", "rms_angle_error_deg")}))
+    return Measured("; ".join(parts), "\n".join(details))
+
+
 def _paper(name: str) -> Measured:
     from attitude_nmpc import api
     m = api.simulate(_load(name), "c-rti").metrics
@@ -207,6 +231,17 @@ FIGURES = (
                "--setpoints examples/hold.csv --steps 1500 --input-delay "
                "--disturbance 8.6e-4,-8.6e-4,3.4e-4",
                lambda: _hold("paper_disturbance_delay.toml", HOLD_DISTURBANCE, delay=True)),
+    FigureSpec("lag-crazyflie", "`crazyflie_lag.toml` (72 ms in the model) on the plant with "
+               "a 70 ms lag and the one-sample delay, `--scenario` paper, steps, jumps",
+               "attitude-nmpc simulate examples/crazyflie_lag.toml --controller c-rti "
+               "--scenario paper --actuator-lag 0.07 --input-delay",
+               lambda: _lagged_scenarios("crazyflie_lag.toml", 0.07)),
+    FigureSpec("verify-lag", "C against python-rti, double, `crazyflie_lag.toml`",
+               "attitude-nmpc verify examples/crazyflie_lag.toml --precision double",
+               lambda: _verify("crazyflie_lag.toml")),
+    FigureSpec("target-lag", "Cortex-M4F (float, -O2, QEMU), `crazyflie_lag.toml` (the "
+               "firmware's plant with the lag)", "attitude-nmpc target-report "
+               "examples/crazyflie_lag.toml", lambda: _target("crazyflie_lag.toml")),
     FigureSpec("campaign-paper", "`paper.toml`, lag 0-30 ms unmodelled",
                "attitude-nmpc campaign examples/paper.toml --runs 1000 --delay-compensation",
                lambda: _campaign("paper.toml", 1000), "campaign"),
