@@ -7,15 +7,16 @@ step is not charged, because it is the same on every step: the prepare and the f
 the feedback (the gradient and row bounds, the plan's check, the candidate's cost). Their
 instruction counts, and the instructions per charged unit, are the measured models below
 (Cortex-M4F, float, -O2, `attitude-nmpc target-report` on the paper's vehicle at N = 5, 10
-and 20 with a state of NX = 6); for another state dimension they are scaled by (nx / 6)^2,
-the order of the Jacobian products, until measured.
+and 20 with a state of NX = 6); for another state dimension they are scaled linearly through
+the one other measured state: the lag's 9 states (examples/crazyflie_lag.toml at N = 5), whose
+slowest prepare is 38.0k instructions against 26.2k.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-from attitude_nmpc.config import WORK_AUTO, WORK_NONE, Config
+from attitude_nmpc.config import WORK_AUTO, WORK_NONE, Config, ConfigError
 from attitude_nmpc.problem import qp
 from attitude_nmpc.problem.model import NU, NX, state_size
 from attitude_nmpc.problem.subproblem import ROWS_PER_STAGE
@@ -69,8 +70,13 @@ class Envelope:
                 f"{self.instructions_per_unit} x {self.max_work} (docs/method.md §8.11)")
 
 
+# The prepare's instructions at 9 states over those at 6 (target-report at N = 5).
+LAG_PREPARE_RATIO = 38.0 / 26.2
+LAG_NX = 9
+
+
 def _state_scale(nx: int) -> float:
-    return (nx / REFERENCE_NX) ** 2
+    return 1.0 + (nx - REFERENCE_NX) * (LAG_PREPARE_RATIO - 1.0) / (LAG_NX - REFERENCE_NX)
 
 
 def _polynomial(coefficients, horizon: int) -> float:
@@ -116,12 +122,21 @@ def state_dimension(config: Config) -> int:
 
 def max_work(config: Config) -> int:
     """The step's work budget in units: the explicit number, the auto budget, or
-    qp.UNLIMITED_WORK for "none"."""
+    qp.UNLIMITED_WORK for "none". An explicit number must cover a relinearization: a step
+    whose set point changed while its QP was stopped linearizes from the new state before
+    anything else (ConfigError otherwise)."""
     setting = config.rti.max_work
+    horizon, nx = config.controller.horizon_steps, state_dimension(config)
     if setting == WORK_AUTO:
-        return auto_work(config.controller.horizon_steps, state_dimension(config))
+        return auto_work(horizon, nx)
     if setting == WORK_NONE:
         return qp.UNLIMITED_WORK
+    needed = linearization_work(horizon, nx)
+    if int(setting) < needed:
+        raise ConfigError("rti.max_work", setting,
+                          f"does not cover a relinearization ({needed} units at N = {horizon} "
+                          f"with {nx} states): give at least {needed}, or \"auto\"",
+                          config.source)
     return int(setting)
 
 

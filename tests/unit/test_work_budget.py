@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from attitude_nmpc.config import load_config
+from attitude_nmpc.config import ConfigError, load_config
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.problem import qp, work_budget
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
@@ -65,6 +65,24 @@ def test_an_explicit_budget_overrides_and_none_is_warned_about(tmp_path):
     assert work_budget.max_work(none) == qp.UNLIMITED_WORK
     assert work_budget.envelope(none).instructions is None
     assert "no work budget" in work_budget.warning(none)
+
+
+def test_a_budget_below_a_relinearization_is_refused(tmp_path):
+    """A step whose set point changed while its QP was stopped relinearizes first: an explicit
+    budget that cannot cover it is a configuration error naming the charge."""
+    needed = work_budget.linearization_work(10)
+    with pytest.raises(ConfigError, match=f"at least {needed}"):
+        work_budget.max_work(table_1(tmp_path, 10, f"max_work = {needed - 1}\n"))
+    assert work_budget.max_work(table_1(tmp_path, 10, f"max_work = {needed}\n")) == needed
+
+
+def test_the_lag_s_nine_states_scale_the_charges_as_measured():
+    """The prepare of the lag's 9 states measured 38.0k instructions against 26.2k at 6 (N =
+    5): the model and the relinearization's charge follow that ratio."""
+    assert work_budget.prepare_instructions(5, 9) == pytest.approx(
+        work_budget.prepare_instructions(5, 6) * 38.0 / 26.2, rel=1e-3)
+    assert work_budget.linearization_work(5, 9) == 59  # ceil(40 x 1.4504)
+    assert work_budget.auto_work(5, 9) > work_budget.linearization_work(5, 9)
 
 
 def test_design_prints_the_budget_and_its_envelope(tmp_path):
