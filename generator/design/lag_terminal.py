@@ -110,55 +110,6 @@ class LagTerminal:
     coordinates: np.ndarray  # Tm: (e, zeta) = Tm (x - x_e)
 
 
-def torque_map_inverse(inertia, phi: float, theta: float) -> np.ndarray:
-    """J W(eta_d) J^-1: the applied torque tau = this times the hover-frame torque of y."""
-    s, c = np.sin, np.cos
-    W = np.array([[1.0, 0.0, -s(theta)],
-                  [0.0, c(phi), s(phi) * c(theta)],
-                  [0.0, -s(phi), c(phi) * c(theta)]])
-    J = np.asarray(inertia, dtype=float)
-    return (J[:, None] * W) / J[None, :]
-
-
-def terminal_map(inertia, eta_d) -> np.ndarray:
-    """D(eta_d) = blkdiag(I, J W(eta_d)^-1 J^-1) (9 x 9): y = D (x - x_e)."""
-    D = np.eye(3 * AXES)
-    D[2 * AXES:, 2 * AXES:] = np.linalg.inv(torque_map_inverse(inertia, float(eta_d[0]),
-                                                               float(eta_d[1])))
-    return D
-
-
-def _torque_radius(S, K_u, inertia, torque_max, phi, theta) -> float:
-    """The largest eps at which the linearized command and the applied torque use at most
-    LAG_TORQUE_SHARE of the box on X_f of the set point (phi, theta): both are N K y with N
-    = J W J^-1, y' S y <= eps^2."""
-    N = torque_map_inverse(inertia, phi, theta)
-    S_inv = np.linalg.inv(S)
-    selector = np.zeros((AXES, 3 * AXES))
-    selector[:, 2 * AXES:] = np.eye(AXES)
-    extents = [np.sqrt(np.einsum("ij,jk,ik->i", N @ M, S_inv, N @ M)) for M in (K_u, selector)]
-    return float(np.min(LAG_TORQUE_SHARE * torque_max / np.maximum(*extents)))
-
-
-@dataclass(frozen=True)
-class LagTerminal:
-    """The lag's terminal ingredients (9 x 9 matrices in x - x_e)."""
-
-    time_constant: np.ndarray  # (3,) s
-    inertia: np.ndarray  # (3,) the diagonal of J (of terminal_map)
-    A_c: np.ndarray  # the continuous closed loop, linearized at the level set point
-    A_d: np.ndarray  # the sampled closed loop (RK4 with the exact lag, u held), linearized
-    K_u: np.ndarray  # (3, 9) the terminal law's gain there
-    S: np.ndarray
-    Q: np.ndarray
-    R_star: np.ndarray
-    P_continuous: np.ndarray
-    P_discrete: np.ndarray
-    eps_torque: float  # the torque term of the radius (replaces (20))
-    S_xi: np.ndarray  # the set in the coordinates (e, zeta), 9 x 9
-    coordinates: np.ndarray  # Tm: (e, zeta) = Tm (x - x_e)
-
-
 def _axis_pattern(matrix: np.ndarray) -> np.ndarray:
     """The matrix with the entries that couple two axes set to zero. At the level set point
     they are exact zeros of the derivatives (W = I, the gyroscopic terms quadratic); this
