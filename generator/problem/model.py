@@ -114,6 +114,22 @@ class Model:
     nx: int = NX  # the prediction state's size: NX, or NX_LAG with an [actuator] table
 
 
+def _rate_functions(x, eta, eta_dot, eta_d):
+    """The body rates omega = W(eta) eta_dot of a state x, the constrained ones (omega_x,
+    omega_y) with their Jacobian, and eta_dot from measured body rates (1), (3)."""
+    omega_of_x = ca.mtimes(W_matrix(eta), eta_dot)
+    body_rates = ca.Function("body_rates", [x], [omega_of_x], ["x"], ["omega"])
+    omega_xy = omega_of_x[:2]
+    rate_constraint = ca.Function("rate_constraint", [x],
+                                  [omega_xy, ca.jacobian(omega_xy, x)],
+                                  ["x"], ["omega_xy", "jacobian"])
+    omega = ca.SX.sym("omega", 3)
+    eta_dot_from_rates = ca.Function("eta_dot_from_rates", [eta_d, omega],
+                                     [ca.mtimes(W_inverse(eta_d), omega)],
+                                     ["eta", "omega"], ["eta_dot"])
+    return body_rates, rate_constraint, eta_dot_from_rates
+
+
 def build_model(config: Config, design: Design) -> Model:
     if config.actuator is not None:
         return _build_lag_model(config, design)
@@ -154,16 +170,7 @@ def build_model(config: Config, design: Design) -> Model:
         [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, u)],
         ["x", "u"], ["x_next", "A", "B"])
 
-    omega_of_x = ca.mtimes(W_matrix(eta), eta_dot)
-    body_rates = ca.Function("body_rates", [x], [omega_of_x], ["x"], ["omega"])
-    omega_xy = omega_of_x[:2]
-    rate_constraint = ca.Function("rate_constraint", [x],
-                                  [omega_xy, ca.jacobian(omega_xy, x)],
-                                  ["x"], ["omega_xy", "jacobian"])
-    omega = ca.SX.sym("omega", 3)
-    eta_dot_from_rates = ca.Function("eta_dot_from_rates", [eta_d, omega],
-                                     [ca.mtimes(W_inverse(eta_d), omega)],
-                                     ["eta", "omega"], ["eta_dot"])
+    body_rates, rate_constraint, eta_dot_from_rates = _rate_functions(x, eta, eta_dot, eta_d)
     return Model(dynamics, dynamics_body_form, ctc, ctc_terms, rk4, rk4_jacobians, body_rates,
                  rate_constraint, eta_dot_from_rates, delta)
 
@@ -237,16 +244,7 @@ def _build_lag_model(config: Config, design: Design) -> Model:
     ctc_terms = ca.Function("ctc_terms", [rigid],
                             [W_matrix(rigid[:3]), ctc_bias(J, rigid[:3], rigid[3:])],
                             ["x"], ["W", "b"])
-    omega_of_x = ca.mtimes(W_matrix(eta), eta_dot)
-    body_rates = ca.Function("body_rates", [x], [omega_of_x], ["x"], ["omega"])
-    omega_xy = omega_of_x[:2]
-    rate_constraint = ca.Function("rate_constraint", [x],
-                                  [omega_xy, ca.jacobian(omega_xy, x)],
-                                  ["x"], ["omega_xy", "jacobian"])
-    omega = ca.SX.sym("omega", 3)
-    eta_dot_from_rates = ca.Function("eta_dot_from_rates", [eta_d, omega],
-                                     [ca.mtimes(W_inverse(eta_d), omega)],
-                                     ["eta", "omega"], ["eta_dot"])
+    body_rates, rate_constraint, eta_dot_from_rates = _rate_functions(x, eta, eta_dot, eta_d)
     return Model(dynamics, dynamics_body_form, ctc, ctc_terms, rk4, rk4_jacobians, body_rates,
                  rate_constraint, eta_dot_from_rates, delta, NX_LAG)
 
