@@ -454,19 +454,22 @@ def certify(config: Config, d: Design, model, samples: int = SAMPLES,
     ev = _evaluate(m, sample)
 
     by_weight = {w: sampled_decrease(d, sample, ev, w) for w in ("continuous", "discrete")}
-    if d.lag is not None:
-        return Certification(_lag_certificates(d, cons, sample, ev, by_weight), by_weight,
-                             samples, seed)
+    # With the lag in the state, the analytic C2, C3 and C4 are those of the linearization at
+    # the level set point (C1's extents are exact: the rigid-body block of S^-1 is that of
+    # (30)), and the applied torque is sampled too; the sampled ones use the nonlinear model
+    # with the exact lag.
+    lag = d.lag is not None
     certificates = (
         gains_negative(d),
         eps_max_positive(d),
         c1_bound(d, cons.rate_max),
         c1_sampled(sample, ev, cons.angle_max, cons.rate_max),
-        c2_bound(d, d.control_torque_max),
+        (lag_c2_bound if lag else c2_bound)(d, d.control_torque_max),
         c2_sampled(ev, d.control_torque_max),
-        invariance_lmi(d),
+        *((applied_torque_sampled(sample, d.control_torque_max),) if lag else ()),
+        (lag_invariance_lmi if lag else invariance_lmi)(d),
         c3_sampled(d, sample, ev),
-        c4_lyapunov(d),
+        (lag_c4_lyapunov if lag else c4_lyapunov)(d),
         c4_sampled(d, sample, ev),
         sampled_invariance(d, sample, ev),
         by_weight[d.terminal_weight],
@@ -475,28 +478,3 @@ def certify(config: Config, d: Design, model, samples: int = SAMPLES,
         certificates += (reduced_terminal_set(d), estimator_spectral_radius(d.estimator),
                          estimator_contraction(d.estimator))
     return Certification(certificates, by_weight, samples, seed)
-
-
-def _lag_certificates(d: Design, cons, sample, ev, by_weight) -> tuple[Certificate, ...]:
-    """The same kinds with the lag in the state: the analytic ones on the linearization at
-    the level set point (C1's extents are exact: the rigid-body block of S^-1 is that of
-    (30)), the sampled ones on the nonlinear model with the exact lag."""
-    certificates = (
-        gains_negative(d),
-        eps_max_positive(d),
-        c1_bound(d, cons.rate_max),
-        c1_sampled(sample, ev, cons.angle_max, cons.rate_max),
-        lag_c2_bound(d, d.control_torque_max),
-        c2_sampled(ev, d.control_torque_max),
-        applied_torque_sampled(sample, d.control_torque_max),
-        lag_invariance_lmi(d),
-        c3_sampled(d, sample, ev),
-        lag_c4_lyapunov(d),
-        c4_sampled(d, sample, ev),
-        sampled_invariance(d, sample, ev),
-        by_weight[d.terminal_weight],
-    )
-    if d.estimator is not None:
-        certificates += (reduced_terminal_set(d), estimator_spectral_radius(d.estimator),
-                         estimator_contraction(d.estimator))
-    return certificates
