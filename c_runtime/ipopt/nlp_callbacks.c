@@ -84,7 +84,7 @@ static ip_bool eval_h(ip_index n, ip_number *w, ip_bool new_w, ip_number obj_fac
         structure(hessian_row, hessian_col, nele_hess, row, col);
         return 1;
     }
-    return NMPC_CALL(nlp_hess_l)(&ws->casadi, w, ws->p, &obj_factor, lambda, values);
+    return NMPC_CALL(nlp_hess_lagrangian)(&ws->casadi, w, ws->p, &obj_factor, lambda, values);
 }
 
 /* Called once per Ipopt iteration: counts them. */

@@ -2,14 +2,14 @@
  * observer.c: the disturbance observer's step (problem/observer.py), copied into a
  * controller with a [disturbance] table only; see rti.h. With x_prev = ws->observed_x (the
  * state measured at the last sample) and u = ws->acted_u (the torque that acted over it):
- *     x_pred = RK4(x_prev, u + d_hat),  d_hat <- clamp(d_hat + L (eta_dot - x_pred[3:6]), +-d_max)
+ *     x_pred = RK4(x_prev, u + d_hat),  d_hat <- clamp(d_hat + K_o (eta_dot - x_pred[3:6]), +-d_max)
  * A non-finite estimate is reset to zero (ws->disturbance_reset, reported by <name>_info).
  * With the lag (NMPC_RTI_LAG) x_prev is [x, tau_hat + d_hat]: ws->observed_x keeps the
  * applied torque's estimate of that sample after the state, and d acts with it.
  */
 #include "rti.h"
 
-static const real gain[NU * NU] = NMPC_CONFIG(OBSERVER_GAIN);
+static const real observer_gain[NU * NU] = NMPC_CONFIG(OBSERVER_GAIN);
 static const real bound[NU] = NMPC_CONFIG(DISTURBANCE_MAX);
 
 NOINLINE void NMPC_RT(rti_observe)(workspace *ws, const real x[NX])
@@ -39,7 +39,7 @@ NOINLINE void NMPC_RT(rti_observe)(workspace *ws, const real x[NX])
         for (i = 0; i < NU; ++i) {
             real s = LIT(0.0);
             for (j = 0; j < NU; ++j) {
-                s += gain[i * NU + j] * error[j];
+                s += observer_gain[i * NU + j] * error[j];
             }
             updated[i] = ws->disturbance[i] + s;
             finite = finite && isfinite(updated[i]);

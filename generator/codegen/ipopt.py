@@ -136,13 +136,14 @@ def nlp_callbacks(ocp: Ocp, prefix: str) -> list[CasadiFunction]:
                       options)
     lagrangian = ca.Function("lagrangian", [w, p, sigma, lam],
                              [sigma * ocp.nlp["f"] + ca.dot(lam, ocp.nlp["g"])],
-                             ["w", "p", "sigma", "lam"], ["L"], options)
+                             ["w", "p", "sigma", "lam"], ["lagrangian"], options)
     made = [
         nlp.factory(prefix + "f", ["w", "p"], ["f"]),
         nlp.factory(prefix + "grad_f", ["w", "p"], ["densify:grad:f:w"]),
         nlp.factory(prefix + "g", ["w", "p"], ["densify:g"]),
         nlp.factory(prefix + "jac_g", ["w", "p"], ["jac:g:w"]),
-        lagrangian.factory(prefix + "hess_l", ["w", "p", "sigma", "lam"], ["tril:hess:L:w:w"]),
+        lagrangian.factory(prefix + "hess_lagrangian", ["w", "p", "sigma", "lam"],
+                           ["tril:hess:lagrangian:w:w"]),
     ]
     return [CasadiFunction(f.name(), f) for f in made]
 
@@ -164,7 +165,7 @@ def _triplets(sparsity: ca.Sparsity) -> tuple[tuple[int, ...], tuple[int, ...]]:
 def layout(name: str, ocp: Ocp, functions: list[CasadiFunction]) -> Layout:
     by_name = {f.name: f.function for f in functions}
     jac = by_name[f"{name}_nlp_jac_g"].sparsity_out(0)
-    hess = by_name[f"{name}_nlp_hess_l"].sparsity_out(0)
+    hess = by_name[f"{name}_nlp_hess_lagrangian"].sparsity_out(0)
     jac_rows, jac_cols = _triplets(jac)
     hess_rows, hess_cols = _triplets(hess)
     if any(r < c for r, c in zip(hess_rows, hess_cols)):

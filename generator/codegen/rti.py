@@ -412,7 +412,7 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("P", init(design.P), f"terminal weight ({design.terminal_weight}), 6x6"),
         ("P_OVER_DELTA", init(data.P_over_delta), "P / delta, the QP's terminal weight"),
         ("S", init(design.S), "S = I + K'K, the shape of the terminal set (30)"),
-        ("S_FACTOR_T", init(data.S_factor_T), "L' with S = L L' (lower Cholesky factor L)"),
+        ("S_FACTOR_T", init(data.S_factor_T), "F' with S = F F' (lower Cholesky factor F)"),
         ("K", init(design.K), "K of (29), 3x6 (in the CTC law of the model)"),
         ("INERTIA", init(config.vehicle.inertia), "diagonal of J, kg m^2 (in the model)"),
         # The same numbers one by one, for compile-time checks against a vehicle's own
@@ -485,7 +485,7 @@ def _observer_constants(design: Design, precision: str) -> list[tuple[str, str, 
     estimator = design.estimator
     return [
         ("OBSERVER_GAIN", c_initializer(estimator.gain, precision),
-         "L, 3x3: d_hat += L (rate prediction error), N m per rad/s"),
+         "K_o, 3x3: d_hat += K_o (rate prediction error), N m per rad/s"),
         ("DISTURBANCE_MAX", c_initializer(estimator.bound, precision, toward_zero=True),
          "d_max, N m: the clamp of d_hat"),
     ]

@@ -176,16 +176,16 @@ def _format_worst(worst: Worst) -> str:
 def estimator_report(e: DisturbanceEstimator, indent: str) -> list[str]:
     """The lines on the disturbance estimator: its law, gain and certificate."""
     return [
-        "Disturbance estimator (estimator.py): d_hat = clamp(d_hat- + L (eta_dot - "
+        "Disturbance estimator (estimator.py): d_hat = clamp(d_hat- + K_o (eta_dot - "
         "RK4(x-, u- + d_hat-)[3:6]), -d_max, d_max)",
         f"  bandwidth {e.bandwidth:g} rad/s: error eigenvalue at the level hover "
         f"exp(-bandwidth delta) = {e.pole:.5f}",
-        "  L (N m per rad/s)", _format_matrix(e.gain, indent),
-        f"  worst spectral radius of I - L G ({e.grid_points} grid points of the envelope: "
+        "  K_o (N m per rad/s)", _format_matrix(e.gain, indent),
+        f"  worst spectral radius of I - K_o G ({e.grid_points} grid points of the envelope: "
         "|phi|, |theta| <= angle_max, |omega_i| <= rate_max, |u + d| <= torque_max + d_max)",
         f"    at the set points    {_format_worst(e.set_point_spectral_radius)}",
         f"    over the envelope    {_format_worst(e.spectral_radius)}",
-        f"  worst ||I - L G||_2    {_format_worst(e.contraction)}", ""]
+        f"  worst ||I - K_o G||_2  {_format_worst(e.contraction)}", ""]
 
 
 def work_budget_json(e: work_budget.Envelope) -> dict:

@@ -291,7 +291,7 @@ def reduced_terminal_set(d: Design) -> Certificate:
 
 def estimator_spectral_radius(estimator) -> Certificate:
     """The estimation error of d_hat is stable on the linearization of the augmented model:
-    spectral radius of I - L G < 1 over the envelope grid (estimator.py). Margin:
+    spectral radius of I - K_o G < 1 over the envelope grid (estimator.py). Margin:
     1 - the largest spectral radius."""
     return _certificate("estimator_spectral_radius", 1.0 - estimator.spectral_radius.value,
                         "disturbance estimator: spectral radius of the error dynamics < 1 "
@@ -301,9 +301,9 @@ def estimator_spectral_radius(estimator) -> Certificate:
 def estimator_contraction(estimator) -> Certificate:
     """The estimation error contracts in the 2-norm at every grid point of the envelope,
     which covers the nonlinear error and the clamp (estimator.py). Margin: 1 - the largest
-    ||I - L G||_2."""
+    ||I - K_o G||_2."""
     return _certificate("estimator_contraction", 1.0 - estimator.contraction.value,
-                        "disturbance estimator: ||I - L G||_2 < 1 at every grid point of "
+                        "disturbance estimator: ||I - K_o G||_2 < 1 at every grid point of "
                         "the envelope (nonlinear error, clamped)", strict=True)
 
 
@@ -318,7 +318,7 @@ def sample_terminal_set(d: Design, count: int = SAMPLES, seed: int = SEED) -> Te
     eta_d = np.column_stack([rng.uniform(-a, a, (count, 2)),
                              rng.uniform(-math.pi, math.pi, count)])
     eps = np.array([d.eps(e) for e in eta_d])
-    # Uniform directions z on the unit sphere; e = L^-T z with S = L L' has e' S e = 1.
+    # Uniform directions z on the unit sphere; e = F^-T z with S = F F' has e' S e = 1.
     n = d.S.shape[0]  # 6, or 9 with the lag
     z = rng.standard_normal((count, n))
     z /= np.linalg.norm(z, axis=1, keepdims=True)

@@ -8,23 +8,24 @@ sample k, with the measured x_k and x_{k-1}, the torque u_{k-1} that acted over 
 and the previous estimate d_hat_{k-1}:
 
     x_pred = RK4(x_{k-1}, u_{k-1} + d_hat_{k-1})
-    d_hat_k = clamp(d_hat_{k-1} + L (eta_dot_k - eta_dot_pred), -d_max, d_max)
+    d_hat_k = clamp(d_hat_{k-1} + K_o (eta_dot_k - eta_dot_pred), -d_max, d_max)
 
 eta_dot = x[3:6]. All six states are measured, so the state needs no estimate; d does.
 
 Error dynamics, e = d - d_hat. The rate prediction error is G_bar e_{k-1}, where G_bar is the
 mean of G(x, v) = d RK4(x, v)[3:6] / dv over v between u + d_hat and u + d (mean-value
-theorem), so e_k = (I - L G_bar) e_{k-1} before the clamp. On the linearization of the
+theorem), so e_k = (I - K_o G_bar) e_{k-1} before the clamp. On the linearization of the
 augmented model z = (x, d), z+ = [[A, B], [0, I]] z, y = x, this is the filtered observer
-with gain M = [I; L Pi] (Pi takes the rates): its error matrix A_aug (I - M C) = [B; I] [-L Pi, I]
-has rank 3 and the same non-zero eigenvalues as I - L Pi B = I - L G. Hence:
+with gain M_o = [I; K_o Pi] (Pi takes the rates): its error matrix
+A_aug (I - M_o C) = [B; I] [-K_o Pi, I] has rank 3 and the same non-zero eigenvalues as
+I - K_o Pi B = I - K_o G. Hence:
 
-- gain: L = (1 - p) G_0^-1 with G_0 = G at the level hover (x = 0, net torque 0) and
+- gain: K_o = (1 - p) G_0^-1 with G_0 = G at the level hover (x = 0, net torque 0) and
   p = exp(-bandwidth delta): at the hover the error decays as exp(-bandwidth t) on each axis;
-- certificate of the linearization: the spectral radius of I - L G(x, v) is < 1 at every
+- certificate of the linearization: the spectral radius of I - K_o G(x, v) is < 1 at every
   point of a grid of the envelope (the set points with x = x_e, v = 0 among them);
-- contraction certificate, for the nonlinear error and the clamp: ||I - L G(x, v)||_2 < 1 on
-  the grid. I - L G_bar is an average of such matrices, so the same bound holds for it, and
+- contraction certificate, for the nonlinear error and the clamp: ||I - K_o G(x, v)||_2 < 1 on
+  the grid. I - K_o G_bar is an average of such matrices, so the same bound holds for it, and
   the clamp (a projection onto a box that contains d) cannot increase ||e||_2: then
   ||e_k||_2 <= c ||e_{k-1}||_2 along any trajectory in the envelope.
 
@@ -76,10 +77,10 @@ class DisturbanceEstimator:
     bound: np.ndarray  # d_max (3), N m: the clamp of d_hat
     bandwidth: float  # rad/s
     pole: float  # p = exp(-bandwidth delta), the error eigenvalue at the level hover
-    gain: np.ndarray  # L, 3x3, N m per rad/s of rate prediction error
+    gain: np.ndarray  # K_o, 3x3, N m per rad/s of rate prediction error
     set_point_spectral_radius: Worst  # at the equilibria x = [eta_d, 0], v = 0
     spectral_radius: Worst  # over the envelope (the set points included)
-    contraction: Worst  # largest ||I - L G||_2 over the envelope
+    contraction: Worst  # largest ||I - K_o G||_2 over the envelope
     grid_points: int
 
 
@@ -125,7 +126,7 @@ def envelope_grid(model: Model, config: Config) -> tuple[np.ndarray, np.ndarray]
 
 def error_matrices(G_function: ca.Function, gain: np.ndarray, x: np.ndarray,
                    v: np.ndarray) -> np.ndarray:
-    """I - L G(x_j, v_j) for each row j: n x 3 x 3."""
+    """I - K_o G(x_j, v_j) for each row j: n x 3 x 3."""
     n = len(x)
     G = np.array(G_function.map(n)(x.T, v.T)).reshape(3, n, 3).transpose(1, 0, 2)
     return np.eye(3) - np.einsum("ij,njk->nik", gain, G)

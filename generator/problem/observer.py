@@ -6,7 +6,7 @@ u_{k-1} that acted on the vehicle over the last sample (with input_delay_steps =
 that was in flight) and the last estimate d_hat_{k-1}:
 
     x_pred = RK4(x_{k-1}, u_{k-1} + d_hat_{k-1})
-    d_hat_k = clamp(d_hat_{k-1} + L (eta_dot_k - x_pred[3:6]), -d_max, d_max)
+    d_hat_k = clamp(d_hat_{k-1} + K_o (eta_dot_k - x_pred[3:6]), -d_max, d_max)
 
 A non-finite estimate (a prediction far outside the model's domain) is reset to zero, and the
 step says so (details["disturbance_reset"], <name>_info.disturbance_reset): it never reaches

@@ -87,7 +87,7 @@ class SubproblemData:
     Q: np.ndarray
     R: np.ndarray
     P_over_delta: np.ndarray
-    S_factor_T: np.ndarray  # L^T with S = L L^T (lower Cholesky factor L)
+    S_factor_T: np.ndarray  # F^T with S = F F^T (lower Cholesky factor F)
     angle_max: float
     rate_max: float
     state_backoff: float  # the subproblem's state rows are +-(1 - state_backoff)
@@ -102,12 +102,12 @@ class SubproblemData:
 
     @staticmethod
     def from_design(config: Config, design: Design) -> "SubproblemData":
-        L = np.linalg.cholesky(design.S)
+        S_factor = np.linalg.cholesky(design.S)
         return SubproblemData(
             N=config.controller.horizon_steps,
             u_max=np.array(config.constraints.torque_max, dtype=float),
             Q=design.Q, R=design.R, P_over_delta=design.P / config.controller.sample_time,
-            S_factor_T=L.T, angle_max=config.constraints.angle_max,
+            S_factor_T=S_factor.T, angle_max=config.constraints.angle_max,
             rate_max=config.constraints.rate_max, state_backoff=config.rti.state_backoff,
             terminal_backoff=config.rti.terminal_backoff,
             state_penalty=config.rti.state_penalty,

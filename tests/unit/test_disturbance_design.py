@@ -310,8 +310,8 @@ def test_psi_does_not_enter_the_error_dynamics(quarter_config, quarter):
 
 
 def test_the_augmented_observer_has_the_same_spectrum(quarter_config, quarter):
-    # The filtered observer of z = (x, d) with gain M = [I; L Pi]: its 9x9 error matrix
-    # A_aug (I - M C) has the eigenvalues of I - L G and six zeros (estimator.py).
+    # The filtered observer of z = (x, d) with gain M_o = [I; K_o Pi]: its 9x9 error
+    # matrix A_aug (I - M_o C) has the eigenvalues of I - K_o G and six zeros (estimator.py).
     model = build_model(quarter_config, quarter)
     e = quarter.estimator
     G = rate_input_jacobian(model)
@@ -337,7 +337,7 @@ def test_the_observer_contracts_on_the_nonlinear_model(quarter_config, quarter):
     # The law of estimator.py on the RK4 model with a constant torque of 20 % of torque_max,
     # under a stiff PD loop (2500 / s^2, 100 / s, with -d_hat) that keeps the state in the
     # envelope of the certificate: each step shrinks ||d - d_hat|| by at most the certified
-    # worst ||I - L G||_2.
+    # worst ||I - K_o G||_2.
     model = build_model(quarter_config, quarter)
     e = quarter.estimator
     d = 0.2 * TORQUE_MAX * np.array([1.0, -1.0, 1.0])

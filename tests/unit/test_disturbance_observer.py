@@ -24,8 +24,8 @@ def setup(tmp_path_factory):
 
 
 def test_one_step_contracts_the_error_by_the_pole_at_the_hover(setup):
-    """From rest, with the model as the plant: e_1 = (I - L G_bar) e_0, and at the hover
-    I - L G_0 = p I. G_bar differs from G_0 by the rotation during one sample (angles of
+    """From rest, with the model as the plant: e_1 = (I - K_o G_bar) e_0, and at the hover
+    I - K_o G_0 = p I. G_bar differs from G_0 by the rotation during one sample (angles of
     ~1e-5 rad): the ratio is p to 1e-3 (measured: within 1e-3 on each axis)."""
     config, design, model = setup
     estimator = design.estimator
