@@ -223,12 +223,12 @@ FIGURES = (
                "--scenario jumps --input-delay", lambda: _jumps("crazyflie.toml", delay=True)),
     FigureSpec("hold-observer", "hold 15 s under 20 % of `torque_max`, with the observer",
                "attitude-nmpc simulate examples/paper_disturbance.toml --controller c-rti "
-               "--setpoints examples/hold.csv --steps 1500 --disturbance 8.6e-4,-8.6e-4,3.4e-4",
+               "--setpoints examples/hold.csv --samples 1500 --disturbance 8.6e-4,-8.6e-4,3.4e-4",
                lambda: _hold("paper_disturbance.toml", HOLD_DISTURBANCE, delay=False)),
     FigureSpec("hold-observer-delay", "the same, one-sample delay on the plant and "
                "`input_delay_steps = 1`",
                "attitude-nmpc simulate examples/paper_disturbance_delay.toml --controller c-rti "
-               "--setpoints examples/hold.csv --steps 1500 --input-delay "
+               "--setpoints examples/hold.csv --samples 1500 --input-delay "
                "--disturbance 8.6e-4,-8.6e-4,3.4e-4",
                lambda: _hold("paper_disturbance_delay.toml", HOLD_DISTURBANCE, delay=True)),
     FigureSpec("lag-crazyflie", "`crazyflie_lag.toml` (72 ms in the model) on the plant with "

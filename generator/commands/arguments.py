@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 
 def config_command(subparsers, name: str, help: str, description: str, epilog: str | None = None,
@@ -16,6 +17,37 @@ def config_command(subparsers, name: str, help: str, description: str, epilog: s
                          else argparse.HelpFormatter))
     p.add_argument("config", metavar="CONFIG", help="controller configuration file (TOML)")
     return p
+
+
+class _DeprecatedAlias(argparse.Action):
+    """An old option name kept for one release: stores into the new option's dest and warns
+    on stderr."""
+
+    def __init__(self, option_strings, dest, new_name: str, **kwargs):
+        self.new_name = new_name
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog}: warning: {option_string} is deprecated and will be removed in "
+              f"the next release; use {self.new_name}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def add_renamed_option(parser, new: str, old: str, **kwargs) -> None:
+    """The option `new`, and `old` as its deprecated alias (same dest, type and default; a
+    warning on stderr when used). Giving both is refused, as giving either twice would not."""
+    group = parser.add_mutually_exclusive_group()
+    action = group.add_argument(new, **kwargs)
+    group.add_argument(old, action=_DeprecatedAlias, new_name=new, dest=action.dest,
+                       type=kwargs.get("type"), metavar=kwargs.get("metavar"),
+                       default=argparse.SUPPRESS, help=f"deprecated alias of {new}")
+
+
+def add_samples_option(parser, help: str, default=None) -> None:
+    """--samples N, the number of samples (controller steps) to run; --steps is its deprecated
+    alias (docs/method.md §0.1: `steps` is a scenario's name)."""
+    add_renamed_option(parser, "--samples", "--steps", type=positive_int, metavar="N",
+                       default=default, help=help)
 
 
 def integer_at_least(minimum: int):

@@ -6,7 +6,8 @@ import argparse
 from attitude_nmpc import backends, entry_points
 from attitude_nmpc.build.cbuild import BuildError
 from attitude_nmpc.codegen.rti import GenerateError
-from attitude_nmpc.commands.arguments import config_command, nonnegative_int, positive_int
+from attitude_nmpc.commands.arguments import (add_renamed_option, add_samples_option,
+                                              config_command, nonnegative_int)
 from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
 from attitude_nmpc.config import ConfigError, load_config
 from attitude_nmpc.simulation.closed_loop import ClosedLoopError
@@ -38,10 +39,11 @@ def add_parser(subparsers) -> None:
     p.add_argument("--horizon", type=_horizons, metavar="N[,N...]",
                    help="horizons to time, one row each, e.g. 5,10,20,40 (default: the "
                         "configuration's)")
-    p.add_argument("--steps", type=positive_int, metavar="N",
-                   help="closed-loop steps timed (default: the paper scenario's 1500)")
-    p.add_argument("--ipopt-steps", type=nonnegative_int, default=100, metavar="N",
-                   help="steps of python-ipopt timed for the ratio (default: 100; 0: skip)")
+    add_samples_option(p, help="closed-loop samples timed (default: the paper scenario's "
+                                "1500)")
+    add_renamed_option(p, "--ipopt-samples", "--ipopt-steps", type=nonnegative_int, default=100,
+                       metavar="N", help="samples of python-ipopt timed for the ratio (default: "
+                                         "100; 0: skip)")
     p.add_argument("--backend", choices=tuple(backends.BACKENDS), default=backends.DEFAULT,
                    help=backends.backend_help() + " (ipopt: double only)")
     p.set_defaults(run=run)
@@ -56,7 +58,8 @@ def run(args) -> int:
             return error("bench", f"--horizon {N}: {exc.reason}")
     backend = backends.BACKENDS[args.backend]
     try:
-        results = backend.function("bench")(config, args.horizon, args.steps, args.ipopt_steps)
+        results = backend.function("bench")(config, args.horizon, args.samples,
+                                                   args.ipopt_samples)
         print(backend.function("bench_report")(results))
     except (entry_points.Unavailable, GenerateError) as exc:
         return error("bench", str(exc))

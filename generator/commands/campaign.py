@@ -12,8 +12,9 @@ from attitude_nmpc.simulation.campaign_workers import SchedulerError, default_wo
 from attitude_nmpc.simulation.campaign_report import summary_table, write_figure, write_report
 from attitude_nmpc.config import load_config
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error
-from attitude_nmpc.commands.arguments import (add_motor_arguments, config_command, fraction,
-                                             motor_options, nonnegative_int, positive_int)
+from attitude_nmpc.commands.arguments import (add_motor_arguments, add_samples_option,
+                                             config_command, fraction, motor_options,
+                                             nonnegative_int, positive_int)
 
 
 DESCRIPTION = textwrap.fill(
@@ -91,8 +92,8 @@ def add_parser(subparsers) -> None:
                                      "the table)")
     p.add_argument("--seed", type=nonnegative_int, default=0, metavar="S",
                    help="seed of the campaign; run i draws from its i-th child (default: 0)")
-    p.add_argument("--steps", type=positive_int, default=campaign.DEFAULT_STEPS,
-                   metavar="STEPS", help=f"samples per run (default: {campaign.DEFAULT_STEPS})")
+    add_samples_option(p, default=campaign.DEFAULT_STEPS,
+                       help=f"samples per run (default: {campaign.DEFAULT_STEPS})")
     p.add_argument("--out", metavar="DIR",
                    help="write campaign.json and campaign.png into DIR (created if needed; "
                         "default: campaign-<name> in the current directory)")
@@ -131,7 +132,7 @@ def run(args) -> int:
                                  overload_share=args.overload_share)
     start = time.perf_counter()
     try:
-        report = campaign.run_campaign(config, args.runs, seed=args.seed, steps=args.steps,
+        report = campaign.run_campaign(config, args.runs, seed=args.seed, steps=args.samples,
                                        workers=args.workers, precision=args.precision,
                                        delay_compensation=args.delay_compensation,
                                        ranges=ranges, scheduler=args.scheduler,

@@ -13,9 +13,9 @@ from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, by_name, from_csv
 from attitude_nmpc.simulation.trajectory_io import write_trajectory
 from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
-from attitude_nmpc.commands.arguments import (add_motor_arguments, config_command,
-                                              motor_options, nonnegative_number,
-                                              number_triple, positive_int, positive_number,
+from attitude_nmpc.commands.arguments import (add_motor_arguments, add_samples_option,
+                                              config_command, motor_options, nonnegative_number,
+                                              number_triple, positive_number,
                                               positive_triple)
 
 
@@ -28,7 +28,7 @@ figures of the paper's Figs. 1-4 and a Table-2-style timing summary with --plot)
 EPILOG = """\
 set-point file (--setpoints): a CSV with the header t,phi_d,theta_d,psi_d (seconds, radians);
 each row holds from its t until the next row, the first t is 0, t strictly increases, and
-|phi_d|, |theta_d| stay below the angle limit. The last row holds for 1 s unless --steps says
+|phi_d|, |theta_d| stay below the angle limit. The last row holds for 1 s unless --samples says
 otherwise.
 exit status: 0 done, 1 the run failed (the steps before the failure are written to --out),
 2 bad configuration, set-point file, option or output directory."""
@@ -53,9 +53,8 @@ def add_parser(subparsers) -> None:
                              "3-6 rad together, 15 s")
     source.add_argument("--setpoints", metavar="FILE",
                         help="set points from a CSV file (format below) instead of a scenario")
-    p.add_argument("--steps", type=positive_int, metavar="N",
-                   help="number of samples to run (default: the scenario's length, 1500 for "
-                        "paper, steps and jumps)")
+    add_samples_option(p, help="number of samples to run (default: the scenario's length, "
+                                "1500 for paper, steps and jumps)")
     p.add_argument("--out", metavar="DIR",
                    help="write trajectory.csv and metrics.json into DIR (created if needed)")
     p.add_argument("--plot", action="store_true",
@@ -112,7 +111,7 @@ def run(args) -> int:
                            disturbance=args.disturbance, actuator_lag=args.actuator_lag)
     try:
         scenario = (from_csv(args.setpoints, config) if args.setpoints else
-                    by_name(args.scenario or "paper", config, args.steps))
+                    by_name(args.scenario or "paper", config, args.samples))
     except SetpointError as exc:
         return error("simulate", f"bad set-point file: {exc}")
     controller_options = {"precision": args.precision} if args.precision else {}
@@ -129,7 +128,7 @@ def run(args) -> int:
                          f"cannot create the output directory {out}: {exc.strerror}")
 
     try:
-        trajectory = run_closed_loop(config, controller, scenario, args.steps, options,
+        trajectory = run_closed_loop(config, controller, scenario, args.samples, options,
                                      motors=motors)
     except ClosedLoopError as exc:
         if out is not None and exc.trajectory.steps:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from attitude_nmpc.target import report as target_report
 from attitude_nmpc.codegen.rti import GenerateError
-from attitude_nmpc.commands.arguments import config_command, positive_int, positive_number
+from attitude_nmpc.commands.arguments import add_samples_option, config_command, positive_number
 from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
 from attitude_nmpc.config import load_config
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, from_csv
@@ -73,8 +73,7 @@ def add_parser(subparsers) -> None:
                    metavar="LEVEL",
                    help="compiler optimization of the build: O2, O3 or Os (with its dash, "
                         f"--optimization=-O3; default: {DEFAULT_OPTIMIZATION.lstrip('-')})")
-    p.add_argument("--steps", type=positive_int, metavar="N",
-                   help="closed-loop steps run (default: the paper scenario's 1500)")
+    add_samples_option(p, help="closed-loop samples run (default: the paper scenario's 1500)")
     p.add_argument("--timeout", type=positive_number, default=300.0, metavar="SECONDS",
                    help="time limit of the QEMU run (default: 300)")
     p.add_argument("--scenarios", type=_scenario_list, metavar="LIST",
@@ -103,7 +102,7 @@ def run(args) -> int:
     try:
         report = target_report.target_report(config, out, name=args.name,
                                              optimization=args.optimization,
-                                             steps=args.steps, timeout=args.timeout,
+                                             steps=args.samples, timeout=args.timeout,
                                              scenarios=scenarios)
     except GenerateError as exc:
         return error("target-report", str(exc))

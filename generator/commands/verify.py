@@ -5,7 +5,7 @@ from __future__ import annotations
 from attitude_nmpc import backends, entry_points
 from attitude_nmpc.build.cbuild import BuildError
 from attitude_nmpc.codegen.rti import GenerateError
-from attitude_nmpc.commands.arguments import config_command, number_triple, positive_int
+from attitude_nmpc.commands.arguments import add_samples_option, config_command, number_triple
 from attitude_nmpc.commands.outcome import EXIT_FAILED, EXIT_OK, error, failed
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.base import InputRefused
@@ -30,8 +30,7 @@ def add_parser(subparsers) -> None:
                        DESCRIPTION, raw_description=True)
     p.add_argument("--precision", choices=lockstep_rti.VERIFY_PRECISIONS, default="both",
                    help="which check to run (default: both; the ipopt backend is double only)")
-    p.add_argument("--steps", type=positive_int, metavar="N",
-                   help="closed-loop steps (default: the paper scenario's 1500)")
+    add_samples_option(p, help="closed-loop samples (default: the paper scenario's 1500)")
     p.add_argument("--disturbance", type=number_triple, metavar="DX,DY,DZ",
                    default=(0.0, 0.0, 0.0),
                    help="a constant body torque on the plant of the double lockstep, N m "
@@ -46,7 +45,7 @@ def run(args) -> int:
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
     try:
         verify = backends.BACKENDS[args.backend].function("verify")
-        reports = verify(config, args.precision, args.steps, disturbance=args.disturbance)
+        reports = verify(config, args.precision, args.samples, disturbance=args.disturbance)
     except (entry_points.Unavailable, GenerateError) as exc:
         return error("verify", str(exc))
     except (BuildError, ClosedLoopError, InputRefused) as exc:

@@ -151,7 +151,7 @@ def bench(config: Config, horizons: list[int] | None = None, steps: int | None =
             work.mkdir(parents=True, exist_ok=True)
             runs = {p: time_precision(cfg, p, steps, work) for p in PRECISIONS}
             ipopt = time_ipopt(cfg, min(ipopt_steps, steps)) if ipopt_steps > 0 else \
-                IpoptRun(steps=0, step_us=None, unavailable="not asked for (--ipopt-steps 0)")
+                IpoptRun(steps=0, step_us=None, unavailable="not asked for (--ipopt-samples 0)")
             worst_case = {s: time_precision(cfg, "double", steps, work, s)
                           for s in WORST_CASE_SCENARIOS}
             results.append(HorizonRun(N=N, runs=runs, ipopt=ipopt, worst_case=worst_case,

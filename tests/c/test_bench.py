@@ -22,8 +22,8 @@ def test_statistics():
 
 
 def test_bench_cli_one_row_per_horizon_and_precision(capsys):
-    code = cli.main(["bench", str(PAPER_TOML), "--horizon", "3,5", "--steps", "30",
-                     "--ipopt-steps", "2"])
+    code = cli.main(["bench", str(PAPER_TOML), "--horizon", "3,5", "--samples", "30",
+                     "--ipopt-samples", "2"])
     out = capsys.readouterr().out
     assert code == 0, out
     rows = [line.split() for line in out.splitlines()
@@ -59,7 +59,7 @@ def test_a_delayed_configuration_is_benched_on_the_delayed_plant(capsys):
     config = load_config(CRAZYFLIE_TOML)
     assert benchmark.plant_for(config).input_delay
     assert not benchmark.plant_for(load_config(PAPER_TOML)).input_delay
-    code = cli.main(["bench", str(CRAZYFLIE_TOML), "--steps", "150", "--ipopt-steps", "2"])
+    code = cli.main(["bench", str(CRAZYFLIE_TOML), "--samples", "150", "--ipopt-samples", "2"])
     out = capsys.readouterr().out
     assert code == 0, out
     assert "paper scenario (the plant with the one-sample delay of input_delay_steps = 1)" in out

@@ -118,7 +118,7 @@ def test_c_rti_from_the_registry_in_float(config):
 
 
 def test_verify_cli_passes_on_a_short_run(capsys):
-    assert cli.main(["verify", str(PAPER_TOML), "--steps", "150"]) == 0
+    assert cli.main(["verify", str(PAPER_TOML), "--samples", "150"]) == 0
     out = capsys.readouterr().out
     assert "double lockstep on 150 steps: PASSED" in out
     assert "float closed loop against double on 150 steps: PASSED" in out
@@ -133,6 +133,6 @@ def test_verify_cli_ipopt_backend_unavailable_is_a_clear_error(monkeypatch, caps
 
 def test_simulate_cli_with_the_c_controller(tmp_path, capsys):
     code = cli.main(["simulate", str(PAPER_TOML), "--controller", "c-rti", "--precision",
-                     "float", "--steps", "100", "--out", str(tmp_path)])
+                     "float", "--samples", "100", "--out", str(tmp_path)])
     assert code == 0
     assert (tmp_path / "trajectory.csv").is_file() and (tmp_path / "metrics.json").is_file()

@@ -474,7 +474,7 @@ def test_cmake_builds_the_library_or_stops_with_a_clear_message(generated, tmp_p
 def test_cli_generate_and_verify(tmp_path, capsys):
     assert main(["generate", str(PAPER_TOML), "-o", str(tmp_path), "--backend", "ipopt"]) == 0
     assert {p.name for p in tmp_path.iterdir()} == FILES
-    assert main(["verify", str(PAPER_TOML), "--backend", "ipopt", "--steps", "20",
+    assert main(["verify", str(PAPER_TOML), "--backend", "ipopt", "--samples", "20",
                  "--precision", "double"]) == 0
     out = capsys.readouterr().out
     assert "both 20" in out and "PASS" in out

@@ -284,7 +284,7 @@ def test_a_tumbling_vehicle_counts_as_diverged(config):
 
 def test_the_cli_writes_the_report_the_figure_and_a_table(tmp_path, capsys):
     out = tmp_path / "campaign"
-    code = cli.main(["campaign", str(PAPER_TOML), "--runs", "2", "--steps", "60",
+    code = cli.main(["campaign", str(PAPER_TOML), "--runs", "2", "--samples", "60",
                      "--workers", "1", "--seed", "3", "--out", str(out)])
     printed = capsys.readouterr().out
     report = json.loads((out / REPORT_FILE).read_text())
@@ -429,7 +429,7 @@ def test_a_dask_cluster_writes_the_same_campaign_json_as_the_local_pool(
 
 def test_the_cli_runs_on_a_dask_scheduler(dask_cluster, tmp_path, capsys):
     out = tmp_path / "campaign"
-    code = cli.main(["campaign", str(PAPER_TOML), "--runs", "2", "--steps", "60", "--seed", "3",
+    code = cli.main(["campaign", str(PAPER_TOML), "--runs", "2", "--samples", "60", "--seed", "3",
                      "--scheduler", dask_cluster.scheduler_address, "--out", str(out)])
     printed = capsys.readouterr().out
     report = json.loads((out / REPORT_FILE).read_text())

@@ -11,7 +11,7 @@ from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
 def test_the_pid_on_the_motors_writes_their_saturation(tmp_path, capsys):
     assert cli.main(["simulate", str(CRAZYFLIE_TOML), "--controller", "pid", "--plant",
-                     "motors", "--scenario", "steps", "--steps", "300",
+                     "motors", "--scenario", "steps", "--samples", "300",
                      "--motor-time-constant", "0.05", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     assert "motors M1-M4 saturated" in printed and "time constant 50 ms" in printed
@@ -26,7 +26,7 @@ def test_the_pid_on_the_motors_writes_their_saturation(tmp_path, capsys):
 
 
 def test_the_body_torque_plant_is_the_default(tmp_path):
-    assert cli.main(["simulate", str(CRAZYFLIE_TOML), "--controller", "ctc", "--steps", "20",
+    assert cli.main(["simulate", str(CRAZYFLIE_TOML), "--controller", "ctc", "--samples", "20",
                      "--out", str(tmp_path)]) == 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert "motor_saturated_share" not in metrics and "motors" not in metrics
@@ -41,7 +41,7 @@ def test_the_body_torque_plant_is_the_default(tmp_path):
      "runs in the firmware's loop without it"),
 ])
 def test_simulate_refuses(capsys, config, args, message):
-    assert cli.main(["simulate", str(config), *args, "--steps", "5"]) == 2
+    assert cli.main(["simulate", str(config), *args, "--samples", "5"]) == 2
     assert message in capsys.readouterr().err
 
 
@@ -58,7 +58,7 @@ def test_campaign_refuses(tmp_path, capsys, args, message):
 def test_a_pid_campaign_on_the_motors(tmp_path, capsys):
     """Three short runs (no C build): the report has the plant, the settled RMS per axis and
     the motors' shares, per run and over the runs; the PID drew no delay."""
-    assert cli.main(["campaign", str(CRAZYFLIE_TOML), "--runs", "3", "--steps", "200",
+    assert cli.main(["campaign", str(CRAZYFLIE_TOML), "--runs", "3", "--samples", "200",
                      "--controller", "pid", "--plant", "motors", "--workers", "1",
                      "--out", str(tmp_path)]) in (0, 1)
     report = json.loads((tmp_path / "campaign.json").read_text())

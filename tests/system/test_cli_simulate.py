@@ -21,7 +21,7 @@ def simulate(*args):
 
 def test_simulate_writes_the_run_and_prints_a_summary(tmp_path, capsys):
     out = tmp_path / "run"
-    assert simulate("--steps", 60, "--out", out) == 0
+    assert simulate("--samples", 60, "--out", out) == 0
     printed = capsys.readouterr().out
     assert "ctc on paper (paper_quad), 60 steps" in printed
     assert "RMS angle error phi/theta/psi" in printed and "Table 2" in printed
@@ -40,7 +40,7 @@ def test_default_is_the_whole_paper_scenario(tmp_path):
 
 
 def test_plot_writes_the_figures_and_the_timing_table(tmp_path, capsys):
-    assert simulate("--scenario", "steps", "--steps", 400, "--out", tmp_path, "--plot") == 0
+    assert simulate("--scenario", "steps", "--samples", 400, "--out", tmp_path, "--plot") == 0
     printed = capsys.readouterr().out
     for name, _ in FIGURES:
         path = tmp_path / name
@@ -55,7 +55,7 @@ def test_plot_writes_the_figures_and_the_timing_table(tmp_path, capsys):
 
 
 def test_plant_options_reach_the_run(tmp_path):
-    assert simulate("--steps", 20, "--out", tmp_path, "--inertia-mismatch", 2, 1, 0.5,
+    assert simulate("--samples", 20, "--out", tmp_path, "--inertia-mismatch", 2, 1, 0.5,
                     "--gyro-noise", 0.01, "--angle-noise", 0.001, "--input-delay",
                     "--seed", 5) == 0
     plant = json.loads((tmp_path / "metrics.json").read_text())["plant"]
@@ -133,7 +133,7 @@ def test_a_failing_controller_leaves_the_completed_steps(monkeypatch, tmp_path, 
     assert not (tmp_path / "run" / "metrics.json").exists()
 
 
-@pytest.mark.parametrize("args", [["--steps", "0"], ["--steps", "1.5"], ["--gyro-noise", "-1"],
+@pytest.mark.parametrize("args", [["--samples", "0"], ["--samples", "1.5"], ["--gyro-noise", "-1"],
                                   ["--angle-noise", "nan"], ["--inertia-mismatch", "1", "0", "1"],
                                   ["--scenario", "steps", "--setpoints", "x.csv"],
                                   ["--scenario", "fig1"], ["--precision", "half"]])
@@ -149,6 +149,38 @@ def test_every_option_has_help():
     sub = next(a for a in parser._actions if a.dest == "command").choices["simulate"]
     options = [a for a in sub._actions if a.dest != "help"]
     assert {a.dest for a in options} >= {
-        "config", "controller", "scenario", "setpoints", "steps", "out", "plot", "precision",
+        "config", "controller", "scenario", "setpoints", "samples", "out", "plot", "precision",
         "inertia_mismatch", "gyro_noise", "angle_noise", "input_delay", "seed"}
     assert all(a.help and len(a.help) > 15 for a in options)
+
+
+def test_steps_is_a_deprecated_alias_of_samples(tmp_path, capsys):
+    # --steps N was the flag's name before 0.3.0 (`steps` is also a scenario); it stays one
+    # release, with a warning on stderr, and means exactly --samples N.
+    assert simulate("--samples", 7, "--out", tmp_path / "new") == 0
+    assert "deprecated" not in capsys.readouterr().err
+    assert simulate("--steps", 7, "--out", tmp_path / "old") == 0
+    err = capsys.readouterr().err
+    assert "--steps is deprecated" in err and "use --samples" in err
+    for run in ("new", "old"):
+        assert len((tmp_path / run / "trajectory.csv").read_text().splitlines()) == 1 + 7
+        assert json.loads((tmp_path / run / "metrics.json").read_text())["steps"] == 7
+
+
+def test_samples_and_its_alias_together_are_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as info:
+        simulate("--samples", 5, "--steps", 5)
+    assert info.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["campaign", "bench", "verify", "target-report"])
+def test_every_command_that_runs_samples_takes_samples_and_the_old_alias(command):
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices[command]
+    by_option = {o: a for a in sub._actions for o in a.option_strings}
+    assert by_option["--samples"].dest == by_option["--steps"].dest == "samples"
+    required = ["--runs", "1"] if command == "campaign" else []
+    assert sub.parse_args(["x.toml", *required, "--samples", "12"]).samples == 12
+    if command == "bench":
+        assert by_option["--ipopt-steps"].dest == by_option["--ipopt-samples"].dest

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.slow  # the observer's design (about 3 s) and closed lo
 def test_simulate_with_a_disturbance_writes_the_estimate(tmp_path, capsys):
     config = paper_with_disturbance(tmp_path)
     out = tmp_path / "run"
-    code = cli.main(["simulate", str(config), "--controller", "python-rti", "--steps", "40",
+    code = cli.main(["simulate", str(config), "--controller", "python-rti", "--samples", "40",
                      "--disturbance", "8.6e-4,-8.6e-4,3.4e-4",
                      "--plant-inertia-scale", "1.3,0.7,1.3", "--out", str(out)])
     assert code == 0
@@ -38,7 +38,7 @@ def test_simulate_with_a_disturbance_writes_the_estimate(tmp_path, capsys):
 def test_without_the_table_the_columns_are_unchanged(tmp_path):
     runs = {}
     for name, torque in (("pushed", "1e-4,0,0"), ("calm", "0,0,0")):
-        code = cli.main(["simulate", str(PAPER_TOML), "--controller", "ctc", "--steps", "5",
+        code = cli.main(["simulate", str(PAPER_TOML), "--controller", "ctc", "--samples", "5",
                          "--disturbance", torque, "--out", str(tmp_path / name)])
         assert code == 0
         header = (tmp_path / name / "trajectory.csv").read_text().splitlines()[0].split(",")

@@ -561,7 +561,7 @@ def test_target_report_measures_a_set_point_file(tmp_path, capsys):
     95 % of the angle limit) after the named scenarios, with its own figures; a bad file is a
     usage error (exit 2)."""
     assert cli.main(["target-report", str(PAPER_TOML), "--json", "--scenarios", "paper",
-                     "--setpoints", str(EXAMPLES / "near_limits.csv"), "--steps", "200"]) == 0
+                     "--setpoints", str(EXAMPLES / "near_limits.csv"), "--samples", "200"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert list(data["scenarios"]) == ["paper", "setpoints:near_limits.csv"]
     run = data["scenarios"]["setpoints:near_limits.csv"]

@@ -12,7 +12,7 @@ from helpers.paths import PAPER_TOML
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
-    base = ["simulate", str(PAPER_TOML), "--controller", "ctc", "--steps"]
+    base = ["simulate", str(PAPER_TOML), "--controller", "ctc", "--samples"]
     assert cli.main(base + ["200", "--out", str(root / "a")]) == 0
     assert cli.main(base + ["200", "--out", str(root / "b"), "--inertia-mismatch",
                             "1.3", "1.3", "1.3"]) == 0
