@@ -19,9 +19,9 @@ the `paper` scenario's closed loop (its measured states and set points replayed,
 in the timed loop), in double and in float: mean, median, min, max and std in microseconds,
 and the certified steps. In the same run, python-ipopt is timed on the first steps of the
 scenario for the ratio; the double controller is also timed on the steps and jumps
-scenarios for the slowest step over the median of each scenario. Targets (reported, not
-enforced): median <= {benchmark.TARGET_MEDIAN_US:g} us and max <= {benchmark.TARGET_MAX_US:g} us per step,
-max / median <= {benchmark.TARGET_MAX_OVER_MEDIAN:g} per scenario."""
+scenarios for the slowest step over the median of each scenario. Goals (reported, not
+enforced): median <= {benchmark.GOAL_MEDIAN_US:g} us and max <= {benchmark.GOAL_MAX_US:g} us per step,
+max / median <= {benchmark.GOAL_MAX_OVER_MEDIAN:g} per scenario."""
 
 def _horizons(text: str) -> list[int]:
     try:

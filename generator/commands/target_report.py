@@ -26,15 +26,15 @@ routine (__aeabi_d*) and no malloc/free is linked; then the worst case per scena
 <name>_prepare and <name>_feedback timed apart; and the 3 slowest steps with the work each
 one did against the step's budget of the [rti] table, and the slowest step against the
 instruction envelope of the work budget that `attitude-nmpc design` prints; --setpoints
-adds a set-point file's closed loop). Targets (a benchmark, reported, not enforced): mean <=
-{target_report.TARGET_INSTRUCTIONS_MEAN:,} instructions per step, the slowest step of each
-scenario <= {target_report.TARGET_INSTRUCTIONS_MAX:,}, flash <=
-{target_report.TARGET_FLASH // 1024} KiB, RAM <= {target_report.TARGET_RAM // 1024} KiB, stack
-<= {target_report.TARGET_STACK // 1024} KiB. Needs arm-none-eabi-gcc with newlib, cmake and
+adds a set-point file's closed loop). Goals (a benchmark, reported, not enforced): mean <=
+{target_report.GOAL_INSTRUCTIONS_MEAN:,} instructions per step, the slowest step of each
+scenario <= {target_report.GOAL_INSTRUCTIONS_MAX:,}, flash <=
+{target_report.GOAL_FLASH // 1024} KiB, RAM <= {target_report.GOAL_RAM // 1024} KiB, stack
+<= {target_report.GOAL_STACK // 1024} KiB. Needs arm-none-eabi-gcc with newlib, cmake and
 qemu-system-arm (Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)."""
 
 EPILOG = """\
-exit status: 0 report written (whether or not the targets are met), 1 the build, the run or
+exit status: 0 report written (whether or not the goals are met), 1 the build, the run or
 a measurement failed or a tool is missing, 2 bad configuration or option."""
 
 

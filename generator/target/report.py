@@ -23,7 +23,7 @@ Generates the controller (--precision float), cross-builds it with its closed-lo
   slowest step against the instruction envelope of its work budget (problem/work_budget.py,
   what `attitude-nmpc design` prints).
 
-The targets are a benchmark, reported with the ratio figure / target, never enforced here.
+The goals are a benchmark, reported with the ratio figure / goal, never enforced here.
 """
 from __future__ import annotations
 
@@ -45,14 +45,14 @@ from attitude_nmpc.problem import work_budget
 from attitude_nmpc.target.build import FirmwareBuild, FirmwareRun, TargetError, Tools
 
 KIB = 1024
-TARGET_INSTRUCTIONS_MEAN = 70_000  # per step, on paper (issue 11)
-TARGET_INSTRUCTIONS_MAX = 150_000  # the slowest step of every scenario (issue 11): < 1 ms at
+GOAL_INSTRUCTIONS_MEAN = 70_000  # per step, on paper (issue 11)
+GOAL_INSTRUCTIONS_MAX = 150_000  # the slowest step of every scenario (issue 11): < 1 ms at
 # 168 MHz with room for cycles per instruction and flash wait states (10 ms sample)
 REPORT_SCENARIOS = ("paper", "steps", "jumps")
 SLOWEST_STEPS = 3  # the slowest steps listed per scenario
-TARGET_FLASH = 64 * KIB
-TARGET_RAM = 16 * KIB
-TARGET_STACK = 1 * KIB  # the Crazyflie stabilizer task has about 1.8 KB in all
+GOAL_FLASH = 64 * KIB
+GOAL_RAM = 16 * KIB
+GOAL_STACK = 1 * KIB  # the Crazyflie stabilizer task has about 1.8 KB in all
 SOFT_DOUBLE = re.compile(r"^__aeabi_d")  # __aeabi_dadd, __aeabi_dmul, __aeabi_d2f, ...
 DYNAMIC_MEMORY = ("malloc", "calloc", "realloc", "free", "_malloc_r", "_calloc_r",
                   "_realloc_r", "_free_r", "_sbrk", "_sbrk_r")
@@ -69,11 +69,11 @@ class Figure:
     value: float
     unit: str
     source: str
-    target: float | None  # None: reported without a target
+    goal: float | None  # None: reported without a goal
 
     @property
     def ratio(self) -> float | None:
-        return None if self.target is None else self.value / self.target
+        return None if self.goal is None else self.value / self.goal
 
 
 @dataclass(frozen=True)
@@ -168,7 +168,7 @@ class TargetReport:
             "controller": self.controller, "configuration": self.configuration,
             "precision": "float", "optimization": self.optimization,
             "compiler": self.compiler, "qemu": self.qemu,
-            "figures": {f.key: {"value": f.value, "unit": f.unit, "target": f.target,
+            "figures": {f.key: {"value": f.value, "unit": f.unit, "goal": f.goal,
                                 "ratio": f.ratio, "source": f.source} for f in self.figures},
             "sections": self.sections, "dependencies": self.dependencies,
             "stack": {"worst_case_path": self.stack_path, "measured_bytes": self.stack_measured},
@@ -181,7 +181,7 @@ class TargetReport:
             "scenarios": {r.scenario: {**{k: v for k, v in r.__dict__.items()
                                           if k not in ("scenario", "slowest")},
                                        "slowest": [asdict(step) for step in r.slowest],
-                                       "max_target": TARGET_INSTRUCTIONS_MAX}
+                                       "max_goal": GOAL_INSTRUCTIONS_MAX}
                           for r in self.scenarios},
             "budget": self.budget,
         }
@@ -292,19 +292,19 @@ def measure(tools: Tools, config: Config, name: str, build: FirmwareBuild, run: 
         Figure("instructions_mean", "instructions per step, mean", run.mean_instructions,
                "instructions", f"QEMU {target_build.QEMU_MACHINE} -icount shift=0: SysTick "
                f"around {name}_step x {run.instructions_per_tick}, {run.steps} steps",
-               TARGET_INSTRUCTIONS_MEAN),
+               GOAL_INSTRUCTIONS_MEAN),
         Figure("instructions_max", "instructions per step, max", run.instructions_max,
                "instructions", f"the same run, step {run.max_ticks_step}",
-               TARGET_INSTRUCTIONS_MAX),
+               GOAL_INSTRUCTIONS_MAX),
         Figure("flash", "flash (text + rodata)", sections["text"] + sections["rodata"],
-               "bytes", f"arm-none-eabi-size -A lib{name}.a", TARGET_FLASH),
+               "bytes", f"arm-none-eabi-size -A lib{name}.a", GOAL_FLASH),
         Figure("ram", "RAM (data + bss + workspace)",
                sections["data"] + sections["bss"] + workspace, "bytes",
                f"arm-none-eabi-size -A lib{name}.a + nm -S of the static {name}_workspace",
-               TARGET_RAM),
+               GOAL_RAM),
         Figure("stack", f"stack of {name}_step, worst case", bound.bytes, "bytes",
                "-fstack-usage over the -fcallgraph-info call tree (+ objdump for libm)",
-               TARGET_STACK),
+               GOAL_STACK),
     ]
     notes = [QEMU_NOTE,
              f"flash excludes the {sum(dependencies.values())} "
@@ -391,12 +391,12 @@ def _indented_table(table: list[tuple[str, ...]]) -> list[str]:
 
 
 def format_report(report: TargetReport) -> str:
-    rows = [("figure", "value", "target", "ratio", "source")]
+    rows = [("figure", "value", "goal", "ratio", "source")]
     for f in report.figures:
-        target = "" if f.target is None else (_amount(f.target, f.unit) if f.unit != "bytes"
-                                              else f"{f.target / KIB:g} KiB")
+        goal = "" if f.goal is None else (_amount(f.goal, f.unit) if f.unit != "bytes"
+                                          else f"{f.goal / KIB:g} KiB")
         ratio = "" if f.ratio is None else f"{f.ratio:.2f}"
-        rows.append((f.label, _amount(f.value, f.unit), target, ratio, f.source))
+        rows.append((f.label, _amount(f.value, f.unit), goal, ratio, f.source))
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
     lines = [f"Cortex-M4F footprint of {report.controller} (configuration "
              f"{report.configuration!r}, float, {report.optimization}; {report.compiler}; "
@@ -412,7 +412,7 @@ def format_report(report: TargetReport) -> str:
                       f"99th percentile {report.run['instructions_p99']:,.0f}"]
     if report.scenarios:
         lines += ["", "worst case per scenario (instructions per step; prepare and feedback "
-                      f"timed apart; target for the slowest: {TARGET_INSTRUCTIONS_MAX:,}):"]
+                      f"timed apart; goal for the slowest: {GOAL_INSTRUCTIONS_MAX:,}):"]
         table = [("scenario", "steps", "mean", "median", "max (step)", "prepare mean / max",
                   "feedback mean / max", "statuses")]
         for r in report.scenarios:

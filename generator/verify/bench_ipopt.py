@@ -31,7 +31,7 @@ from attitude_nmpc.verify.bench_rti import Statistics
 from attitude_nmpc.simulation.scenarios import paper
 from attitude_nmpc.verify import bench_harness
 
-TARGET_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)
+GOAL_MEAN_MS = 3.0  # issue 6, on this 2-core host (reported, not asserted)
 REPEATS = 1  # one controller in the harness: an Ipopt step takes milliseconds
 
 
@@ -134,7 +134,7 @@ def report(results: list[HorizonBench]) -> str:
                         "closed loop!"))
         if r.ratio is not None:
             lines.append(f"  ratio python-ipopt / C (mean, same steps) = {r.ratio:.1f}")
-        lines.append(f"  target mean <= {TARGET_MEAN_MS:g} ms per step: "
-                     f"{'met' if c.mean <= TARGET_MEAN_MS else 'not met'} "
+        lines.append(f"  goal mean <= {GOAL_MEAN_MS:g} ms per step: "
+                     f"{'met' if c.mean <= GOAL_MEAN_MS else 'not met'} "
                      f"(mean {c.mean:.3f} ms)")
     return "\n".join(lines)

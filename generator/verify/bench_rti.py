@@ -14,7 +14,7 @@ measurements. The slowest single measurement is reported too.
 In the same run, python-ipopt (the paper's method: the full NLP by IPOPT) is timed on the
 first steps of the same scenario, for the ratio. The double controller is also timed on the
 other WORST_CASE_SCENARIOS (steps, jumps) for the ratio of the slowest step to the median
-per scenario, the host's view of the worst case (target TARGET_MAX_OVER_MEDIAN).
+per scenario, the host's view of the worst case (goal GOAL_MAX_OVER_MEDIAN).
 A configuration with `input_delay_steps = 1` is benched on the plant it is for: each torque
 acts one sample late (plant_for), as in target-report's firmware loop.
 """
@@ -38,11 +38,11 @@ from attitude_nmpc.simulation.scenarios import by_name, paper
 from attitude_nmpc.verify import bench_harness
 
 PRECISIONS = ("double", "float")
-TARGET_MEDIAN_US = 10.0  # issue 4, on this 2-core host (reported, not asserted)
-TARGET_MAX_US = 50.0
+GOAL_MEDIAN_US = 10.0  # issue 4, on this 2-core host (reported, not asserted)
+GOAL_MAX_US = 50.0
 REPEATS = 5  # controllers side by side in the harness: measurements per step
 WORST_CASE_SCENARIOS = ("steps", "jumps")  # timed besides paper, double only
-TARGET_MAX_OVER_MEDIAN = 4.0  # issue 11: the slowest step of each scenario over its median
+GOAL_MAX_OVER_MEDIAN = 4.0  # issue 11: the slowest step of each scenario over its median
 HARNESS = bench_harness.Binding(work_field="qp_solves", has_free=False)
 
 
@@ -189,15 +189,15 @@ def report(results: list[HorizonRun]) -> str:
     for h in results:
         d = h.runs["double"].step_us
         f = h.runs["float"].step_us
-        met = lambda s: ("met" if s.median <= TARGET_MEDIAN_US and s.max <= TARGET_MAX_US
+        met = lambda s: ("met" if s.median <= GOAL_MEDIAN_US and s.max <= GOAL_MAX_US
                          else "not met")
-        lines.append(f"N = {h.N}: targets median <= {TARGET_MEDIAN_US:g} us and max <= "
-                     f"{TARGET_MAX_US:g} us: double {met(d)}, float {met(f)}")
+        lines.append(f"N = {h.N}: goals median <= {GOAL_MEDIAN_US:g} us and max <= "
+                     f"{GOAL_MAX_US:g} us: double {met(d)}, float {met(f)}")
     for h in results:
         by_scenario = {"paper": h.runs["double"], **h.worst_case}
         ratios = {s: r.step_us.max / r.step_us.median for s, r in by_scenario.items()}
-        lines.append(f"N = {h.N}: max / median per scenario (double; target <= "
-                     f"{TARGET_MAX_OVER_MEDIAN:g}): " + ", ".join(
+        lines.append(f"N = {h.N}: max / median per scenario (double; goal <= "
+                     f"{GOAL_MAX_OVER_MEDIAN:g}): " + ", ".join(
                          f"{s} {ratios[s]:.2f} (median {r.step_us.median:.2f} us, max "
                          f"{r.step_us.max:.2f} us, certified {r.certified}/{r.steps}"
                          + ("" if r.replay_matches else ", replay statuses differ!") + ")"

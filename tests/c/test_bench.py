@@ -1,5 +1,5 @@
 """`attitude-nmpc bench`: a short run of the C harness (no timing assertions: the speed
-targets are reported by the benchmark, not tested)."""
+goals are reported by the benchmark, not tested)."""
 import re
 
 import numpy as np
@@ -39,8 +39,8 @@ def test_bench_cli_one_row_per_horizon_and_precision(capsys):
     # The replay in C reproduced the cffi closed loop's statuses on every step.
     assert "replay statuses differ" not in out
     assert out.count("ratio python-ipopt / C") == 2
-    assert "targets median <= 10 us and max <= 50 us" in out
-    ratios = re.findall(r"N = ([35]): max / median per scenario \(double; target <= 4\): "
+    assert "goals median <= 10 us and max <= 50 us" in out
+    ratios = re.findall(r"N = ([35]): max / median per scenario \(double; goal <= 4\): "
                         r"paper ([\d.]+) .*, steps ([\d.]+) .*, jumps ([\d.]+) ", out)
     assert [r[0] for r in ratios] == ["3", "5"]
     assert all(float(v) >= 1.0 for r in ratios for v in r[1:])

@@ -305,13 +305,13 @@ def test_target_report_json(paper, work, target_run, capsys):
     assert data["controller"] == paper.name and data["precision"] == "float"
     figures = data["figures"]
     assert set(figures) == {"instructions_mean", "instructions_max", "flash", "ram", "stack"}
-    targets = {"instructions_mean": 70_000, "instructions_max": 150_000, "flash": 64 * 1024,
+    goals = {"instructions_mean": 70_000, "instructions_max": 150_000, "flash": 64 * 1024,
                "ram": 16 * 1024, "stack": 1024}
     for key, figure in figures.items():
         assert figure["value"] > 0 and figure["source"]
-        assert figure["target"] == targets.get(key)
-        if figure["target"] is not None:
-            assert figure["ratio"] == pytest.approx(figure["value"] / figure["target"])
+        assert figure["goal"] == goals.get(key)
+        if figure["goal"] is not None:
+            assert figure["ratio"] == pytest.approx(figure["value"] / figure["goal"])
     # The same generator, flags and QEMU as the target_run fixture: the same instructions,
     # up to the timer's resolution of one tick (40 instructions) per step.
     assert abs(figures["instructions_mean"]["value"] - target_run.mean_instructions) <= 40
@@ -551,8 +551,8 @@ def test_a_configuration_without_an_rti_table_stays_within_its_envelope(tmp_path
         assert scenario.prepare_max <= envelope.prepare, scenario.scenario
         assert all(s.work <= envelope.max_work for s in scenario.slowest)
     if horizon == 5:
-        assert envelope.instructions <= target_report.TARGET_INSTRUCTIONS_MAX
-        assert report.scenarios[0].mean <= target_report.TARGET_INSTRUCTIONS_MEAN
+        assert envelope.instructions <= target_report.GOAL_INSTRUCTIONS_MAX
+        assert report.scenarios[0].mean <= target_report.GOAL_INSTRUCTIONS_MEAN
 
 
 @needs_qemu
