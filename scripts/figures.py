@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Measures the README's figures and writes them: docs/figures.json (the figures, each with
-its command, date and commit), docs/figures.md (each figure with its details) and the
+its command, date and commit), docs/figures.md (each figure with its details, between the
+markers of DETAILS_BLOCK; the page's hand-written sections after them are kept) and the
 README's two tables (between the markers `<!-- figures:begin -->` ... `<!-- figures:end -->`
 and `<!-- campaign:begin -->` ... `<!-- campaign:end -->`).
 
@@ -259,6 +260,8 @@ FIGURES = (
 )
 BLOCKS = {"figures": ("<!-- figures:begin -->", "<!-- figures:end -->"),
           "campaign": ("<!-- campaign:begin -->", "<!-- campaign:end -->")}
+DETAILS_BLOCK = ("<!-- details:begin (scripts/figures.py writes this part) -->",
+                 "<!-- details:end -->")
 
 
 # -- the store and the tables ----------------------------------------------------------
@@ -300,9 +303,10 @@ def readme_table(store: dict, table: str) -> str:
 
 def details_page(store: dict) -> str:
     lines = ["# Figures", "",
-             "Written by `python3 scripts/figures.py` (do not edit by hand): each figure of the",
-             "README's table with the output it was read from. Timings are of the machine named",
-             "with them; QEMU counts instructions, not cycles.", ""]
+             "Written by `python3 scripts/figures.py` (do not edit this part by hand): each",
+             "figure of the README's table with the output it was read from. Timings are of the",
+             "machine named with them; QEMU counts instructions, not cycles. The measurements",
+             "behind the defaults of docs/method.md follow, after this part.", ""]
     for spec in FIGURES:
         entry = store.get(spec.key)
         if entry is None:
@@ -313,15 +317,24 @@ def details_page(store: dict) -> str:
     return "\n".join(lines)
 
 
+def with_block(text: str, begin: str, end: str, content: str, where: str) -> str:
+    """text with what lies between its markers begin and end replaced by content."""
+    if text.count(begin) != 1 or text.count(end) != 1:
+        raise SystemExit(f"{where} needs exactly one {begin} ... {end} block")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{content}\n{end}{tail}"
+
+
 def write_tables(store: dict) -> None:
-    DETAILS.write_text(details_page(store))
+    # docs/figures.md: the generated page between its markers; the hand-written sections after
+    # them (the measurements behind the defaults, docs/method.md) are kept as they are.
+    begin, end = DETAILS_BLOCK
+    old = DETAILS.read_text() if DETAILS.exists() else f"{begin}\n{end}\n"
+    DETAILS.write_text(with_block(old, begin, end, details_page(store), "docs/figures.md"))
     text = README.read_text()
     for table, (begin, end) in BLOCKS.items():
-        if begin not in text or end not in text:
-            raise SystemExit(f"README.md has no {begin} ... {end} block")
-        head, rest = text.split(begin, 1)
-        _, tail = rest.split(end, 1)
-        text = f"{head}{begin}\n{readme_table(store, table)}\n{end}{tail}"
+        text = with_block(text, begin, end, readme_table(store, table), "README.md")
     README.write_text(text)
 
 

@@ -44,3 +44,29 @@ def test_the_readme_tables_are_the_script_s_and_their_commands_parse():
             _parses(command)
         keys = {s.command for s in FIGURES.FIGURES if s.table == table}
         assert set(commands) <= keys  # nothing in the table that the script does not measure
+
+
+def test_the_details_page_keeps_its_hand_written_sections():
+    # scripts/figures.py rewrites docs/figures.md between its markers only: the measurements
+    # behind the defaults (docs/method.md cites them) follow the markers and must survive.
+    page = (REPO / "docs" / "figures.md").read_text(encoding="utf-8")
+    begin, end = FIGURES.DETAILS_BLOCK
+    assert page.count(begin) == 1 and page.count(end) == 1
+    hand = page.split(end, 1)[1]
+    assert "## Measurements behind the defaults" in hand
+    rendered = FIGURES.with_block(page, begin, end, "# Figures\n\nnew", "docs/figures.md")
+    assert rendered.split(end, 1)[1] == hand
+    assert rendered.split(begin, 1)[1].split(end, 1)[0] == "\n# Figures\n\nnew\n"
+    with pytest.raises(SystemExit):
+        FIGURES.with_block(page.replace(end, ""), begin, end, "x", "docs/figures.md")
+
+
+def test_every_section_of_the_measurements_that_method_cites_exists():
+    method = (REPO / "docs" / "method.md").read_text(encoding="utf-8")
+    page = (REPO / "docs" / "figures.md").read_text(encoding="utf-8")
+    citation = re.escape("docs/figures.md") + r',? \(?"([^"]+)"'
+    cited = set(re.findall(citation, method.replace("\n", " ")))
+    assert cited, "method.md cites no section of docs/figures.md"
+    section = r"^#{2,3} (.+?)(?: \(" + re.escape("docs/method.md") + r"[^)]*\))?$"
+    headings = set(re.findall(section, page, re.M))
+    assert cited <= headings, sorted(cited - headings)
