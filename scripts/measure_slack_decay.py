@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
-"""The table of docs/method.md §8.10: c-rti on `jumps` with the plant's inertia 10 % off, for
-each state_slack_decay, in the configuration of tests/c/test_c_rti_state_soft.py (the plans on
-the limits: rows' back-off 1 %, no work budget). Prints per cell the samples beyond a limit,
-the worst ratio to a limit and the steps of the fallback law.
+"""The table of docs/figures.md, "The slack's decay" (docs/method.md §8.10): c-rti on `jumps`
+with the plant's inertia 10 % off, for each state_slack_decay, in the configuration of
+tests/c/test_c_rti_state_soft.py (the plans on the limits: rows' back-off 1 %, no work budget).
+Prints per cell the samples beyond a limit, the worst ratio to a limit and the steps of the
+fallback law.
 
     python3 scripts/measure_slack_decay.py
 """
