@@ -209,7 +209,7 @@ def test_the_certificates_use_the_reduced_box(quarter_config, quarter):
 
 def test_the_gain_inverts_the_hover_prediction(quarter):
     # At the level hover the held torque moves the rates by delta J^-1 v (the Coriolis terms
-    # are quadratic in the rates), so L = (1 - p) J / delta with p = exp(-10 * 0.01).
+    # are quadratic in the rates), so K_o = (1 - p) J / delta with p = exp(-10 * 0.01).
     e = quarter.estimator
     pole = math.exp(-0.1)
     assert e.pole == pytest.approx(pole, rel=1e-15)
@@ -324,7 +324,7 @@ def test_the_augmented_observer_has_the_same_spectrum(quarter_config, quarter):
         augmented = np.sort(np.abs(np.linalg.eigvals(A_aug @ (np.eye(9) - M @ C))))
         reduced = np.sort(np.abs(np.linalg.eigvals(error_matrices(G, e.gain, x[None],
                                                                   v[None])[0])))
-        # Eigenvalues of 9x9 and 3x3 matrices of norm ~1 (B ~ 700 times L ~ 1e-4):
+        # Eigenvalues of 9x9 and 3x3 matrices of norm ~1 (B ~ 700 times K_o ~ 1e-4):
         # round-off ~1e-16, measured 2e-16 for the zeros.
         np.testing.assert_allclose(augmented[6:], reduced, atol=1e-12)
         np.testing.assert_allclose(augmented[:6], 0.0, atol=1e-12)

@@ -110,7 +110,7 @@ typedef double tc_real;
 #define TC_FALLBACK_ANGLE_MAX TC_LIT(0.098)
 #define TC_FALLBACK_RATE_MAX TC_LIT(0.98)
 #define TC_FALLBACK_YAW_RATE_MAX TC_LIT(2.45408810225052)
-/* the observer: L = (1 - p) G_0^-1 with G_0 = delta J^-1 (the test model's rate response to a
+/* the observer: K_o = (1 - p) G_0^-1 with G_0 = delta J^-1 (the test model's rate response to a
    torque) and p = exp(-10 delta); the bound d_max = u_max / 4 */
 #define TC_OBSERVER_GAIN {TC_LIT(0.0951625819640404), 0, 0, 0, TC_LIT(0.0951625819640404), 0, \
                           0, 0, TC_LIT(0.190325163928081)}

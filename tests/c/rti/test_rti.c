@@ -664,7 +664,7 @@ static void test_observer(void)
     }
     model_rk4(x, v, x1);
     (void)tc_step(&storage, x1, zero, u, &info);
-    for (i = 0; i < NU; ++i) { /* rate error delta d / J, times L = (1 - p) J / delta */
+    for (i = 0; i < NU; ++i) { /* rate error delta d / J, times K_o = (1 - p) J / delta */
         const real expected = gain[i * NU + i] * (TC_SAMPLE_TIME * d_true[i] / inertia[i]);
         check(close_to(info.disturbance[i], expected, ABS(expected)), t,
               "one step: d_hat = (1 - p) d", info.disturbance[i]);
