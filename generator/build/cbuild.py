@@ -85,9 +85,9 @@ def build(source_dir, library_name: str, *, build_root=None, extra_flags=(),
     flags = [*STRICT_FLAGS, *OPTIMIZATION, *extra_flags]
     digest = _digest(source_dir, flags, cc)
     folder = Path(build_root or DEFAULT_BUILD_ROOT) / f"{library_name}-{digest}"
-    target = folder / f"lib{library_name}.so"
-    if target.is_file():
-        return target
+    library = folder / f"lib{library_name}.so"
+    if library.is_file():
+        return library
     folder.mkdir(parents=True, exist_ok=True)
     files = [str(p) for p in sources(source_dir)]
     if not files:
@@ -100,8 +100,8 @@ def build(source_dir, library_name: str, *, build_root=None, extra_flags=(),
         partial.unlink(missing_ok=True)
         raise BuildError(f"the C build failed ({shlex.join(command)}):\n"
                          f"{done.stdout}{done.stderr}")
-    partial.replace(target)  # atomic: a concurrent build sees a complete file or none
-    return target
+    partial.replace(library)  # atomic: a concurrent build sees a complete file or none
+    return library
 
 
 def load(path, cdef: str) -> Library:

@@ -174,15 +174,15 @@ class MotorPlant(Plant):
         """Hold the commands for one tick; returns the tick's mean delivered torque."""
         m = self.motors
         tau = self.motor_options.time_constant
-        targets = [math.sqrt(c / pd.UINT16_MAX) for c in commands]
+        commanded = [math.sqrt(c / pd.UINT16_MAX) for c in commands]  # normalized speeds
         start = list(self.speeds)
         d = self.options.disturbance
 
         def speeds_at(s):
             if tau == 0:
-                return targets
+                return commanded
             decay = math.exp(-s / tau)
-            return [wc + (w0 - wc) * decay for wc, w0 in zip(targets, start)]
+            return [wc + (w0 - wc) * decay for wc, w0 in zip(commanded, start)]
 
         def torque_at(s):
             forces = [self._thrust(w) for w in speeds_at(s)]
