@@ -7,7 +7,7 @@ from pathlib import Path
 
 from attitude_nmpc.target import report as target_report
 from attitude_nmpc.codegen.rti import GenerateError
-from attitude_nmpc.commands.arguments import config_command, positive_int, positive_number
+from attitude_nmpc.commands.arguments import add_samples_option, config_command, positive_number
 from attitude_nmpc.commands.outcome import EXIT_OK, error, failed
 from attitude_nmpc.config import load_config
 from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, SetpointError, from_csv
@@ -26,15 +26,15 @@ routine (__aeabi_d*) and no malloc/free is linked; then the worst case per scena
 <name>_prepare and <name>_feedback timed apart; and the 3 slowest steps with the work each
 one did against the step's budget of the [rti] table, and the slowest step against the
 instruction envelope of the work budget that `attitude-nmpc design` prints; --setpoints
-adds a set-point file's closed loop). Targets (a benchmark, reported, not enforced): mean <=
-{target_report.TARGET_INSTRUCTIONS_MEAN:,} instructions per step, the slowest step of each
-scenario <= {target_report.TARGET_INSTRUCTIONS_MAX:,}, flash <=
-{target_report.TARGET_FLASH // 1024} KiB, RAM <= {target_report.TARGET_RAM // 1024} KiB, stack
-<= {target_report.TARGET_STACK // 1024} KiB. Needs arm-none-eabi-gcc with newlib, cmake and
+adds a set-point file's closed loop). Goals (a benchmark, reported, not enforced): mean <=
+{target_report.GOAL_INSTRUCTIONS_MEAN:,} instructions per step, the slowest step of each
+scenario <= {target_report.GOAL_INSTRUCTIONS_MAX:,}, flash <=
+{target_report.GOAL_FLASH // 1024} KiB, RAM <= {target_report.GOAL_RAM // 1024} KiB, stack
+<= {target_report.GOAL_STACK // 1024} KiB. Needs arm-none-eabi-gcc with newlib, cmake and
 qemu-system-arm (Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)."""
 
 EPILOG = """\
-exit status: 0 report written (whether or not the targets are met), 1 the build, the run or
+exit status: 0 report written (whether or not the goals are met), 1 the build, the run or
 a measurement failed or a tool is missing, 2 bad configuration or option."""
 
 
@@ -73,8 +73,7 @@ def add_parser(subparsers) -> None:
                    metavar="LEVEL",
                    help="compiler optimization of the build: O2, O3 or Os (with its dash, "
                         f"--optimization=-O3; default: {DEFAULT_OPTIMIZATION.lstrip('-')})")
-    p.add_argument("--steps", type=positive_int, metavar="N",
-                   help="closed-loop steps run (default: the paper scenario's 1500)")
+    add_samples_option(p, help="closed-loop samples run (default: the paper scenario's 1500)")
     p.add_argument("--timeout", type=positive_number, default=300.0, metavar="SECONDS",
                    help="time limit of the QEMU run (default: 300)")
     p.add_argument("--scenarios", type=_scenario_list, metavar="LIST",
@@ -103,7 +102,7 @@ def run(args) -> int:
     try:
         report = target_report.target_report(config, out, name=args.name,
                                              optimization=args.optimization,
-                                             steps=args.steps, timeout=args.timeout,
+                                             steps=args.samples, timeout=args.timeout,
                                              scenarios=scenarios)
     except GenerateError as exc:
         return error("target-report", str(exc))

@@ -1,5 +1,5 @@
 """`attitude-nmpc bench`: a short run of the C harness (no timing assertions: the speed
-targets are reported by the benchmark, not tested)."""
+goals are reported by the benchmark, not tested)."""
 import re
 
 import numpy as np
@@ -22,8 +22,8 @@ def test_statistics():
 
 
 def test_bench_cli_one_row_per_horizon_and_precision(capsys):
-    code = cli.main(["bench", str(PAPER_TOML), "--horizon", "3,5", "--steps", "30",
-                     "--ipopt-steps", "2"])
+    code = cli.main(["bench", str(PAPER_TOML), "--horizon", "3,5", "--samples", "30",
+                     "--ipopt-samples", "2"])
     out = capsys.readouterr().out
     assert code == 0, out
     rows = [line.split() for line in out.splitlines()
@@ -39,8 +39,8 @@ def test_bench_cli_one_row_per_horizon_and_precision(capsys):
     # The replay in C reproduced the cffi closed loop's statuses on every step.
     assert "replay statuses differ" not in out
     assert out.count("ratio python-ipopt / C") == 2
-    assert "targets median <= 10 us and max <= 50 us" in out
-    ratios = re.findall(r"N = ([35]): max / median per scenario \(double; target <= 4\): "
+    assert "goals median <= 10 us and max <= 50 us" in out
+    ratios = re.findall(r"N = ([35]): max / median per scenario \(double; goal <= 4\): "
                         r"paper ([\d.]+) .*, steps ([\d.]+) .*, jumps ([\d.]+) ", out)
     assert [r[0] for r in ratios] == ["3", "5"]
     assert all(float(v) >= 1.0 for r in ratios for v in r[1:])
@@ -59,7 +59,7 @@ def test_a_delayed_configuration_is_benched_on_the_delayed_plant(capsys):
     config = load_config(CRAZYFLIE_TOML)
     assert benchmark.plant_for(config).input_delay
     assert not benchmark.plant_for(load_config(PAPER_TOML)).input_delay
-    code = cli.main(["bench", str(CRAZYFLIE_TOML), "--steps", "150", "--ipopt-steps", "2"])
+    code = cli.main(["bench", str(CRAZYFLIE_TOML), "--samples", "150", "--ipopt-samples", "2"])
     out = capsys.readouterr().out
     assert code == 0, out
     assert "paper scenario (the plant with the one-sample delay of input_delay_steps = 1)" in out

@@ -209,7 +209,7 @@ def test_the_certificates_use_the_reduced_box(quarter_config, quarter):
 
 def test_the_gain_inverts_the_hover_prediction(quarter):
     # At the level hover the held torque moves the rates by delta J^-1 v (the Coriolis terms
-    # are quadratic in the rates), so L = (1 - p) J / delta with p = exp(-10 * 0.01).
+    # are quadratic in the rates), so K_o = (1 - p) J / delta with p = exp(-10 * 0.01).
     e = quarter.estimator
     pole = math.exp(-0.1)
     assert e.pole == pytest.approx(pole, rel=1e-15)
@@ -310,8 +310,8 @@ def test_psi_does_not_enter_the_error_dynamics(quarter_config, quarter):
 
 
 def test_the_augmented_observer_has_the_same_spectrum(quarter_config, quarter):
-    # The filtered observer of z = (x, d) with gain M = [I; L Pi]: its 9x9 error matrix
-    # A_aug (I - M C) has the eigenvalues of I - L G and six zeros (estimator.py).
+    # The filtered observer of z = (x, d) with gain M_o = [I; K_o Pi]: its 9x9 error
+    # matrix A_aug (I - M_o C) has the eigenvalues of I - K_o G and six zeros (estimator.py).
     model = build_model(quarter_config, quarter)
     e = quarter.estimator
     G = rate_input_jacobian(model)
@@ -324,7 +324,7 @@ def test_the_augmented_observer_has_the_same_spectrum(quarter_config, quarter):
         augmented = np.sort(np.abs(np.linalg.eigvals(A_aug @ (np.eye(9) - M @ C))))
         reduced = np.sort(np.abs(np.linalg.eigvals(error_matrices(G, e.gain, x[None],
                                                                   v[None])[0])))
-        # Eigenvalues of 9x9 and 3x3 matrices of norm ~1 (B ~ 700 times L ~ 1e-4):
+        # Eigenvalues of 9x9 and 3x3 matrices of norm ~1 (B ~ 700 times K_o ~ 1e-4):
         # round-off ~1e-16, measured 2e-16 for the zeros.
         np.testing.assert_allclose(augmented[6:], reduced, atol=1e-12)
         np.testing.assert_allclose(augmented[:6], 0.0, atol=1e-12)
@@ -337,7 +337,7 @@ def test_the_observer_contracts_on_the_nonlinear_model(quarter_config, quarter):
     # The law of estimator.py on the RK4 model with a constant torque of 20 % of torque_max,
     # under a stiff PD loop (2500 / s^2, 100 / s, with -d_hat) that keeps the state in the
     # envelope of the certificate: each step shrinks ||d - d_hat|| by at most the certified
-    # worst ||I - L G||_2.
+    # worst ||I - K_o G||_2.
     model = build_model(quarter_config, quarter)
     e = quarter.estimator
     d = 0.2 * TORQUE_MAX * np.array([1.0, -1.0, 1.0])
