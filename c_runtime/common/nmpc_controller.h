@@ -9,10 +9,13 @@
  * defines
  *     NMPC_API_PREFIX      the controller's name and an underscore, e.g. paper_quad_
  *     NMPC_CONFIG_PREFIX   its upper-case macro prefix, e.g. PAPER_QUAD_
- * and includes <name>_internal.h (the workspace's layout, <name>_workspace_layout, with
- * <name>.h and <name>_config.h, and the status messages <NAME>_STATUS_MESSAGES(X)). Then
+ * and includes <name>_internal.h (the internal dimensions and constants, the workspace's
+ * layout <name>_workspace_layout, the declaration of the configuration's arrays
+ * <name>_data, and the status messages <NAME>_STATUS_MESSAGES(X), with <name>.h and
+ * <name>_config.h). Then
  *     NMPC_API(init)       -> paper_quad_init         (the exported API)
- *     NMPC_CONFIG(U_MAX)   -> PAPER_QUAD_U_MAX        (the constants of <name>_config.h)
+ *     NMPC_CONFIG(N)       -> PAPER_QUAD_N            (the macros of the two headers)
+ *     DATA.u_max           -> paper_quad_data.u_max   (the arrays, in <name>_data.c)
  * Everything here is a macro, a type or a static inline function: no symbol of its own.
  */
 #ifndef NMPC_CONTROLLER_H
@@ -36,6 +39,9 @@
 
 typedef NMPC_API(real) real;
 typedef NMPC_API(workspace_layout) workspace;
+
+/* The configuration's arrays (u_max, the weights, ...), defined once in <name>_data.c. */
+#define DATA NMPC_API(data)
 
 /* Enumerators, not macros: NMPC_CONFIG(N) must not see an N macro. */
 enum {

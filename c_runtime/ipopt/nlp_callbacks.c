@@ -53,15 +53,13 @@ static ip_bool eval_jac_g(ip_index n, ip_number *w, ip_bool new_w, ip_index m,
                           ip_index nele_jac, ip_index *row, ip_index *col, ip_number *values,
                           UserDataPtr user)
 {
-    /* In the order of CasADi's (column-major) nonzeros, C indexing. */
-    static const int jacobian_row[NMPC_CONFIG(JAC_NNZ)] = NMPC_CONFIG(JACOBIAN_ROW);
-    static const int jacobian_col[NMPC_CONFIG(JAC_NNZ)] = NMPC_CONFIG(JACOBIAN_COL);
     workspace *ws = of(user);
     (void)n;
     (void)new_w;
     (void)m;
     if (values == 0) {
-        structure(jacobian_row, jacobian_col, nele_jac, row, col);
+        /* In the order of CasADi's (column-major) nonzeros, C indexing. */
+        structure(DATA.jacobian_row, DATA.jacobian_col, nele_jac, row, col);
         return 1;
     }
     return NMPC_CALL(nlp_jac_g)(&ws->casadi, w, ws->p, values);
@@ -73,15 +71,13 @@ static ip_bool eval_h(ip_index n, ip_number *w, ip_bool new_w, ip_number obj_fac
                       ip_index m, ip_number *lambda, ip_bool new_lambda, ip_index nele_hess,
                       ip_index *row, ip_index *col, ip_number *values, UserDataPtr user)
 {
-    static const int hessian_row[NMPC_CONFIG(HESS_NNZ)] = NMPC_CONFIG(HESSIAN_ROW);
-    static const int hessian_col[NMPC_CONFIG(HESS_NNZ)] = NMPC_CONFIG(HESSIAN_COL);
     workspace *ws = of(user);
     (void)n;
     (void)new_w;
     (void)m;
     (void)new_lambda;
     if (values == 0) {
-        structure(hessian_row, hessian_col, nele_hess, row, col);
+        structure(DATA.hessian_row, DATA.hessian_col, nele_hess, row, col);
         return 1;
     }
     return NMPC_CALL(nlp_hess_l)(&ws->casadi, w, ws->p, &obj_factor, lambda, values);
@@ -109,19 +105,15 @@ static ip_bool intermediate(ip_index alg_mod, ip_index iter_count, ip_number obj
 
 IpoptProblem NMPC_API(nlp_create)(void)
 {
-    /* Ipopt reads +-NMPC_CONFIG(IPOPT_INFINITY) as no bound. Copied: 3.11 takes them
-       non-const. */
-    static const real lower_w[NW] = NMPC_CONFIG(LOWER_W);
-    static const real upper_w[NW] = NMPC_CONFIG(UPPER_W);
-    static const real lower_g[NG] = NMPC_CONFIG(LOWER_G);
-    static const real upper_g[NG] = NMPC_CONFIG(UPPER_G);
     real x_l[NW], x_u[NW], g_l[NG], g_u[NG];
     IpoptProblem problem;
     int ok = 1;
-    copy(x_l, lower_w, NW);
-    copy(x_u, upper_w, NW);
-    copy(g_l, lower_g, NG);
-    copy(g_u, upper_g, NG);
+    /* Ipopt reads bounds at or beyond +-1e19 as none (the data holds +-1e20). Copied: 3.11
+       takes them non-const. */
+    copy(x_l, DATA.lower_w, NW);
+    copy(x_u, DATA.upper_w, NW);
+    copy(g_l, DATA.lower_g, NG);
+    copy(g_u, DATA.upper_g, NG);
     problem = CreateIpoptProblem(NW, x_l, x_u, NG, g_l, g_u, NMPC_CONFIG(JAC_NNZ),
                                  NMPC_CONFIG(HESS_NNZ), 0, eval_f, eval_g, eval_grad_f,
                                  eval_jac_g, eval_h);

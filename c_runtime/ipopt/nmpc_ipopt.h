@@ -6,7 +6,8 @@
  * prefixes of c_runtime/common/nmpc_controller.h (NMPC_API_PREFIX: every external symbol is
  * NMPC_API(x) = <name>_x; NMPC_CONFIG_PREFIX: the constants of <name>_config.h are
  * NMPC_CONFIG(X) = <NAME>_X) and includes <name>.h (the public API), <name>_internal.h
- * (the workspace's layout), <name>_nlp.h (CasADi's functions) and <name>_nlp_calls.h
+ * (the internal dimensions, the workspace's layout and the declaration of the arrays of
+ * <name>_data.c, DATA), <name>_nlp.h (CasADi's functions) and <name>_nlp_calls.h
  * (their typed call wrappers). nmpc_controller.h, shared with the RTI backend, holds the
  * names, the real type, the dimensions, the checks of the input and the status messages.
  *
@@ -69,11 +70,10 @@ static inline void clear(real *to, int n)
    the result is always a number. */
 static inline void clip(real *u, int stages)
 {
-    static const real u_max[NU] = NMPC_CONFIG(U_MAX);
     int k, i;
     for (k = 0; k < stages; ++k) {
         for (i = 0; i < NU; ++i) {
-            u[k * NU + i] = fmin(fmax(u[k * NU + i], -u_max[i]), u_max[i]);
+            u[k * NU + i] = fmin(fmax(u[k * NU + i], -DATA.u_max[i]), DATA.u_max[i]);
         }
     }
 }

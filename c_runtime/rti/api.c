@@ -19,10 +19,6 @@ NMPC_CHECK(sizeof(solver_state) <= sizeof(((workspace *)0)->solver_storage),
            solver_storage_is_large_enough);
 NMPC_CHECK(sizeof(real) == sizeof(nmpc_rt_real), one_real_type);
 
-/* The slack's weight in the state rows of stage k = 1..N of the least-violation subproblem
-   (subproblem.soft_qcqp): state_slack_decay^(k-1), all 1 by default. */
-static const real state_slack_weight[N] = NMPC_CONFIG(STATE_SLACK_WEIGHTS);
-
 static int check_workspace(const workspace *ws)
 {
     if (ws == 0) {
@@ -92,9 +88,11 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
     fill(SOFT_NZ, LIT(0.0), ws->qp_H[NZ]);
     ws->qp_H[NZ][NZ] = NMPC_CONFIG(SLACK_HESSIAN);
     ws->qp_g[NZ] = NMPC_CONFIG(STATE_PENALTY);
+    /* The slack's weight in the state rows of stage k = 1..N of the least-violation
+       subproblem (subproblem.soft_qcqp): state_slack_decay^(k-1), all 1 by default. */
     for (i = 0; i < NROWS; ++i) {
-        ws->qp_A[2 * i][NZ] = -state_slack_weight[i / ROWS_PER_STAGE];
-        ws->qp_A[2 * i + 1][NZ] = state_slack_weight[i / ROWS_PER_STAGE];
+        ws->qp_A[2 * i][NZ] = -DATA.state_slack_weights[i / ROWS_PER_STAGE];
+        ws->qp_A[2 * i + 1][NZ] = DATA.state_slack_weights[i / ROWS_PER_STAGE];
     }
     for (i = 0; i < NELLIPSOID; ++i) {
         ws->Lq[i][NZ] = LIT(0.0);
@@ -189,13 +187,12 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
     {
         /* tau_hat <- a tau_hat + (1 - a) u_acted: the exact lag over the coming sample, with
            the torque that acts over it (the one in flight with the input delay). */
-        static const real lag_factor[NU] = NMPC_CONFIG(LAG_FACTOR);
         if (!NMPC_CONFIG(INPUT_DELAY_STEPS)) {
             copy(NU, ws->previous_u, acted);
         }
         for (i = 0; i < NU; ++i) {
-            ws->applied_torque[i] = lag_factor[i] * applied[i] +
-                                    (LIT(1.0) - lag_factor[i]) * acted[i];
+            ws->applied_torque[i] = DATA.lag_factor[i] * applied[i] +
+                                    (LIT(1.0) - DATA.lag_factor[i]) * acted[i];
         }
         if (info != 0) {
             copy(NU, applied, info->applied_torque);

@@ -5,7 +5,6 @@
  */
 #include "rti.h"
 
-static const real u_max[NU] = NMPC_CONFIG(U_MAX);
 
 /* The cost (11) of a plan along its rollout ws->rollout:
    delta sum_{k<N} (||x_k - x_e||_Q^2 + ||u_k + d_hat||_R^2) + ||x_N - x_e||_P^2, by the
@@ -66,7 +65,7 @@ NOINLINE int NMPC_RT(rti_check_plan)(workspace *ws, const real plan[NZ], const r
     }
     for (k = 0; k < N; ++k) {
         for (i = 0; i < NU; ++i) {
-            const real v = ABS(plan[NU * k + i]) / u_max[i];
+            const real v = ABS(plan[NU * k + i]) / DATA.u_max[i];
             input_ratio = v > input_ratio ? v : input_ratio;
         }
     }

@@ -23,12 +23,6 @@
  */
 #include "rti.h"
 
-static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-#ifndef NMPC_RTI_LAG
-static const real weight_P_over_delta[NXP * NXP] = NMPC_CONFIG(P_OVER_DELTA);
-#endif
-static const real input_hessian[NU * NU] = NMPC_CONFIG(QP_INPUT_HESSIAN);
-
 /* The hard QP's row i is qp_A[2 i] (the soft QP's rows 2i, 2i + 1 share its storage). */
 static real *hard_row(workspace *ws, int i)
 {
@@ -83,7 +77,7 @@ NOINLINE static void condense(workspace *ws)
 #ifdef NMPC_RTI_LAG /* Lambda_N = D'(P/delta) D */
     model_terminal_weight(ws->terminal_map, Lambda);
 #else
-    copy(NXP * NXP, weight_P_over_delta, Lambda);
+    copy(NXP * NXP, DATA.terminal_weight, Lambda);
 #endif
     for (i = N - 1; i >= 0; --i) {
         model_input_gain(Lambda, ws->input_B[i], ws->input_gain[i]);
@@ -108,7 +102,7 @@ NOINLINE static void condense(workspace *ws)
     for (k = 0; k < N; ++k) { /* + 2 U R U on the diagonal blocks */
         for (a = 0; a < NU; ++a) {
             for (b = 0; b < NU; ++b) {
-                ws->qp_H[NU * k + a][NU * k + b] += input_hessian[a * NU + b];
+                ws->qp_H[NU * k + a][NU * k + b] += DATA.input_hessian[a * NU + b];
             }
         }
     }
@@ -154,7 +148,7 @@ NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NXP], int c
     }
     model_rate_constraint(ws->x_bar[N], ws->omega_bar[N], ws->omega_jac[N]);
     for (j = 0; j < NZ; ++j) {
-        ws->z_bar[j] = ws->plan[j] / u_max[j % NU];
+        ws->z_bar[j] = ws->plan[j] / DATA.u_max[j % NU];
     }
     condense(ws);
 }

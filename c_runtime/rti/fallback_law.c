@@ -11,12 +11,6 @@
  */
 #include "rti.h"
 
-static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-static const real inertia[NU] = NMPC_CONFIG(INERTIA);
-static const real gain_K[NU * NX] = NMPC_CONFIG(K);
-static const real braking[NU] = NMPC_CONFIG(FALLBACK_ACCELERATION);
-static const real emergency[2] = NMPC_CONFIG(FALLBACK_EMERGENCY_ACCELERATION);
-
 #define DELTA NMPC_CONFIG(SAMPLE_TIME)
 #define ANGLE_LIMIT NMPC_CONFIG(FALLBACK_ANGLE_MAX)
 #define RATE_LIMIT NMPC_CONFIG(FALLBACK_RATE_MAX)
@@ -60,7 +54,7 @@ static real ctc_acceleration(int i, const real x[NX], const real eta_d[3])
     real s = LIT(0.0);
     int j;
     for (j = 0; j < NX; ++j) {
-        s += gain_K[i * NX + j] * (j < 3 ? x[j] - eta_d[j] : x[j]);
+        s += DATA.gain_K[i * NX + j] * (j < 3 ? x[j] - eta_d[j] : x[j]);
     }
     return s;
 }
@@ -74,7 +68,8 @@ void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real
     /* Yaw first: its next rate sets the coupling into the body rates. */
     w[2] = clip_to(v[2] + DELTA * ctc_acceleration(2, x, eta_d),
                    -NMPC_CONFIG(FALLBACK_YAW_RATE_MAX), NMPC_CONFIG(FALLBACK_YAW_RATE_MAX));
-    w[2] = clip_to(w[2], v[2] - braking[2] * DELTA, v[2] + braking[2] * DELTA);
+    w[2] = clip_to(w[2], v[2] - DATA.fallback_acceleration[2] * DELTA,
+                   v[2] + DATA.fallback_acceleration[2] * DELTA);
     /* W at the angles predicted for the next sample: omega_i = W_ii w_i + the other terms. */
     for (i = 0; i < 3; ++i) {
         predicted[i] = x[i] + DELTA * v[i];
@@ -86,12 +81,12 @@ void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real
         const real coupling = W[i * NU + 2] * w[2] + W[i * NU + other] * v[other];
         const real rate_low = (-RATE_LIMIT - coupling) / W[i * NU + i];
         const real rate_high = (RATE_LIMIT - coupling) / W[i * NU + i];
-        real a = braking[i];
+        real a = DATA.fallback_acceleration[i];
         real low = -upper_next_rate(-x[i], -v[i], a);
         real high = upper_next_rate(x[i], v[i], a);
         if (max3(low, rate_low, v[i] - a * DELTA) > min3(high, rate_high, v[i] + a * DELTA)) {
             /* Outside the viable set of a: the same with the emergency braking. */
-            a = emergency[i];
+            a = DATA.fallback_emergency_acceleration[i];
             low = -upper_next_rate(-x[i], -v[i], a);
             high = upper_next_rate(x[i], v[i], a);
         }
@@ -113,12 +108,12 @@ void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real
         for (j = 0; j < NU; ++j) {
             s += W[i * NU + j] * mu[j];
         }
-        s = inertia[i] * s + b[i];
+        s = DATA.inertia[i] * s + b[i];
 #ifdef NMPC_RTI_DISTURBANCE
         s -= ws->disturbance[i];
 #endif
         /* NaN only from a state far outside the model's domain (W singular): 0 then. */
-        u[i] = s == s ? clip(s, u_max[i]) : LIT(0.0);
+        u[i] = s == s ? clip(s, DATA.u_max[i]) : LIT(0.0);
     }
     (void)ws;
 }

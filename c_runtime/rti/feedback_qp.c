@@ -13,15 +13,6 @@
  */
 #include "rti.h"
 
-static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-static const real terminal_factor_T[NXP * NXP] = NMPC_CONFIG(S_FACTOR_T);
-/* The hard QP's rows of stage k are zero on the torques from stage k on (condensing.c):
-   the QP skips those columns (qp.h row_end), with bit-identical results. */
-static const int hard_row_end[NROWS] = NMPC_CONFIG(QP_ROW_END);
-#ifdef NMPC_RTI_DISTURBANCE
-static const real weight_R[NU * NU] = NMPC_CONFIG(R);
-#endif
-
 /* Lq <- Lq / radius once per linearization: linearize leaves S_factor_T G_N there (resumed:
    the sample before divided it, for the same set point). */
 NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const real x_e[NXP],
@@ -34,7 +25,7 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const r
     int k, i, j;
 #ifdef NMPC_RTI_DISTURBANCE
     for (j = 0; j < NU; ++j) {
-        z_shift[j] = (ws->disturbance[j] - ws->disturbance_lin[j]) / u_max[j];
+        z_shift[j] = (ws->disturbance[j] - ws->disturbance_lin[j]) / DATA.u_max[j];
     }
 #endif
     /* The affine parts c_k of x_k(z) = c_k + G_k z. */
@@ -80,9 +71,9 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const r
     for (j = 0; j < NU; ++j) { /* + 2 U R d_hat on every stage */
         real s = LIT(0.0);
         for (i = 0; i < NU; ++i) {
-            s += weight_R[j * NU + i] * ws->disturbance[i];
+            s += DATA.weight_R[j * NU + i] * ws->disturbance[i];
         }
-        s = LIT(2.0) * u_max[j] * s;
+        s = LIT(2.0) * DATA.u_max[j] * s;
         for (k = 0; k < N; ++k) {
             ws->qp_g[NU * k + j] += s;
         }
@@ -115,7 +106,7 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const r
             ws->Lq[i][j] = ws->Lq[i][j] / radius;
         }
         for (k = 0; k < NXP; ++k) {
-            s += terminal_factor_T[i * NXP + k] * e[k];
+            s += DATA.terminal_factor_T[i * NXP + k] * e[k];
         }
         ws->cq[i] = s / radius;
     }
@@ -207,7 +198,9 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     qp.n = NZ;
     qp.m = NROWS;
     qp.lda = 2 * SOFT_NZ;
-    qp.row_end = hard_row_end;
+    /* The hard QP's rows of stage k are zero on the torques from stage k on (condensing.c):
+       the QP skips those columns (qp.h row_end), with bit-identical results. */
+    qp.row_end = DATA.qp_row_end;
     qp.lbA = ws->lbA;
     qp.ubA = ws->ubA;
     if (level == TERMINAL_SOFT && ws->start_level == HARD &&
@@ -249,6 +242,6 @@ void NMPC_RT(rti_accept_solution)(workspace *ws, int level)
         copy(NZ, result->qp.y_bounds, ws->y_bounds);
     }
     for (k = 0; k < NZ; ++k) {
-        ws->plan[k] = clip(result->qp.z[k], LIT(1.0)) * u_max[k % NU];
+        ws->plan[k] = clip(result->qp.z[k], LIT(1.0)) * DATA.u_max[k % NU];
     }
 }

@@ -18,8 +18,6 @@
  */
 #include "rti.h"
 
-static const real u_max[NU] = NMPC_CONFIG(U_MAX);
-
 NOINLINE void NMPC_RT(rti_shift_plan)(const workspace *ws, real plan[NZ], const real x0[NXP],
                                       const real eta_d[3])
 {
@@ -41,7 +39,7 @@ static void linearization_plan(const workspace *ws, real plan[NZ])
 {
     int k;
     for (k = 0; k < NZ; ++k) {
-        plan[k] = ws->z_bar[k] * u_max[k % NU];
+        plan[k] = ws->z_bar[k] * DATA.u_max[k % NU];
     }
 }
 
@@ -266,7 +264,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NXP], const real eta_d[3],
         }
     }
     for (i = 0; i < NU; ++i) {
-        u[i] = saturate(applied[i], u_max[i]);
+        u[i] = saturate(applied[i], DATA.u_max[i]);
     }
     copy(NU, u, ws->previous_u);
     ws->has_previous = 1;

@@ -135,14 +135,13 @@ static inline void predict(const workspace *ws, const real x[NXP], const real *u
 static inline void saturated_ctc(const workspace *ws, const real x[NXP], const real eta_d[3],
                                  real u[NU])
 {
-    static const real u_max[NU] = NMPC_CONFIG(U_MAX);
     int i;
     model_ctc(x, eta_d, u);
     for (i = 0; i < NU; ++i) {
 #ifdef NMPC_RTI_DISTURBANCE
         u[i] -= ws->disturbance[i];
 #endif
-        u[i] = clip(u[i], u_max[i]);
+        u[i] = clip(u[i], DATA.u_max[i]);
     }
     (void)ws;
 }

@@ -9,9 +9,6 @@
  */
 #include "rti.h"
 
-static const real gain[NU * NU] = NMPC_CONFIG(OBSERVER_GAIN);
-static const real bound[NU] = NMPC_CONFIG(DISTURBANCE_MAX);
-
 NOINLINE void NMPC_RT(rti_observe)(workspace *ws, const real x[NX])
 {
     real v[NU], x_pred[NXP], error[NU], updated[NU];
@@ -39,13 +36,13 @@ NOINLINE void NMPC_RT(rti_observe)(workspace *ws, const real x[NX])
         for (i = 0; i < NU; ++i) {
             real s = LIT(0.0);
             for (j = 0; j < NU; ++j) {
-                s += gain[i * NU + j] * error[j];
+                s += DATA.observer_gain[i * NU + j] * error[j];
             }
             updated[i] = ws->disturbance[i] + s;
             finite = finite && isfinite(updated[i]);
         }
         for (i = 0; i < NU; ++i) {
-            ws->disturbance[i] = finite ? clip(updated[i], bound[i]) : LIT(0.0);
+            ws->disturbance[i] = finite ? clip(updated[i], DATA.disturbance_max[i]) : LIT(0.0);
         }
         ws->disturbance_reset = !finite;
     }

@@ -76,6 +76,39 @@ class Struct:
 
 
 @dataclass(frozen=True)
+class Constant:
+    """One member of a controller's constant data: its declaration and its C initializer."""
+
+    field: Field
+    initializer: str  # a C initializer of the field's type, e.g. "{0.1, 0.2, 0.3}"
+
+
+@dataclass(frozen=True)
+class ConstantData:
+    """The configuration's data as one const object, described once: declared in
+    <name>_internal.h (the struct and the extern object) and defined in <name>_data.c (its
+    designated initializers, member by member, from the same Constants)."""
+
+    type_name: str
+    object_name: str
+    doc: str
+    members: tuple[Constant, ...]
+
+    @property
+    def struct(self) -> Struct:
+        return Struct(self.type_name, self.doc, tuple(m.field for m in self.members))
+
+    def header(self) -> str:
+        return (f"{self.struct.header()}\n\n"
+                f"/* The one definition, in {self.object_name}.c. */\n"
+                f"extern const {self.type_name} {self.object_name};")
+
+    def definition(self) -> str:
+        members = ",\n".join(f"    .{m.field.name} = {m.initializer}" for m in self.members)
+        return f"const {self.type_name} {self.object_name} = {{\n{members}\n}};"
+
+
+@dataclass(frozen=True)
 class EnumMember:
     name: str
     value: int

@@ -10,9 +10,13 @@ fallback ladder. Double precision only (Ipopt's Number is double).
 Writes into out_dir, and nothing else:
     <name>.h             public API: status codes, the info struct, the opaque workspace
                          (a sized storage block), the functions
-    <name>_config.h      dimensions, the <name>_real typedef (double), the constants, the
-                         NLP's bounds and sparsity, Ipopt's options, the status messages
-    <name>_internal.h    the workspace's layout (for the controller's C and the tests)
+    <name>_config.h      what a user reads: the <name>_real typedef (double), the dimensions
+                         of the API, the size of the workspace, the limits and the figures
+                         of info (CERTIFY_TOL, IPOPT_NOT_SOLVED)
+    <name>_internal.h    for the controller's C and the tests only: the NLP's dimensions,
+                         CasADi's work sizes, Ipopt's options, the workspace's layout, the
+                         status messages and the declaration of the configuration's arrays
+    <name>_data.c        those arrays (the NLP's bounds and sparsity, u_max), defined once
     <name>_nlp.c/.h      CasADi-generated: the NLP callbacks (objective, gradient,
                          constraints, their Jacobian, the Hessian of the Lagrangian) and the
                          plan helpers of ocp.py (pack, unpack, rollout, cost, margins, shift,
@@ -43,8 +47,8 @@ import numpy as np
 from attitude_nmpc import __version__
 from attitude_nmpc import statuses
 from attitude_nmpc.codegen import jinja
-from attitude_nmpc.codegen.c_declarations import (Api, Dim, EnumMember, Field, Function,
-                                                  Parameter, Struct)
+from attitude_nmpc.codegen.c_declarations import (Api, Constant, ConstantData, Dim, EnumMember,
+                                                  Field, Function, Parameter, Struct)
 from attitude_nmpc.codegen import shared_api
 from attitude_nmpc.codegen.casadi_c import _quiet_unused_parameters as quiet_unused_parameters
 from attitude_nmpc.codegen.rti import (GenerateError, c_initializer, c_literal, check_name,
@@ -318,14 +322,43 @@ def _ipopt_options(config: Config) -> list[tuple[str, str, str]]:
 
 def _bounds(values) -> str:
     finite = np.clip(np.asarray(values, dtype=float), -IPOPT_INFINITY, IPOPT_INFINITY)
-    return c_initializer(finite, "double")
+    return c_initializer(finite, "double", continued=False)
 
 
 def _int_initializer(values, per_line: int = 16) -> str:
-    """A brace initializer for a macro (continued lines)."""
+    """A brace initializer of ints for a member of a C initializer."""
     flat = [str(int(v)) for v in values]
     rows = [", ".join(flat[i:i + per_line]) for i in range(0, len(flat), per_line)]
-    return "{" + ", \\\n    ".join(rows) + "}"
+    return "{" + ",\n        ".join(rows) + "}"
+
+
+def constant_data(lay: Layout, ocp: Ocp) -> ConstantData:
+    """The NLP's bounds and sparsity and the torque bounds, defined once in <name>_data.c as
+    the members of <name>_data (declared in <name>_internal.h)."""
+    N, r = lay.NAME, lay.real
+    NWd, NGd = Dim(f"{N}_NW", lay.n_w), Dim(f"{N}_NG", lay.n_g)
+    jac, hess = Dim(f"{N}_JAC_NNZ", len(lay.jac_rows)), Dim(f"{N}_HESS_NNZ", len(lay.hess_rows))
+    bound = f"(ocp.py; +-{c_literal(IPOPT_INFINITY, 'double')} is Ipopt's infinity)"
+    triplets = "of CasADi's nonzeros (C indexing)"
+    return ConstantData(f"{lay.name}_constant_data", f"{lay.name}_data", (
+        f"The configuration's arrays, written once ({lay.name}_data.c) and read by the "
+        "controller's C (internal: it changes without notice)."), (
+        Constant(Field(r, "u_max", (Dim(f"{N}_NU", NU),), "torque bounds (5), N m"),
+                 f"{N}_U_MAX"),
+        Constant(Field(r, "lower_w", (NWd,), f"lower bounds of the NLP's variables {bound}"),
+                 _bounds(ocp.lbw)),
+        Constant(Field(r, "upper_w", (NWd,), "their upper bounds"), _bounds(ocp.ubw)),
+        Constant(Field(r, "lower_g", (NGd,), "lower bounds of its constraints"),
+                 _bounds(ocp.lbg)),
+        Constant(Field(r, "upper_g", (NGd,), "their upper bounds"), _bounds(ocp.ubg)),
+        Constant(Field("int", "jacobian_row", (jac,), "Ipopt's triplets of the constraint "
+                       f"Jacobian, in the order {triplets}"), _int_initializer(lay.jac_rows)),
+        Constant(Field("int", "jacobian_col", (jac,), ""), _int_initializer(lay.jac_cols)),
+        Constant(Field("int", "hessian_row", (hess,), "of the lower triangle of the Hessian "
+                       f"of the Lagrangian, in the order {triplets}"),
+                 _int_initializer(lay.hess_rows)),
+        Constant(Field("int", "hessian_col", (hess,), ""), _int_initializer(lay.hess_cols)),
+    ))
 
 
 def _casadi_module(module: str, functions: list[CasadiFunction]) -> tuple[str, str]:
@@ -411,7 +444,8 @@ def build(config: Config, name: str) -> Generated:
     source, header = _casadi_module(f"{name}_nlp", functions)
     cons = config.constraints
     runtime = runtime_files()
-    sources = sorted([f"{name}_nlp.c", *(p.name for p in runtime if p.suffix == ".c")])
+    sources = sorted([f"{name}_data.c", f"{name}_nlp.c",
+                      *(p.name for p in runtime if p.suffix == ".c")])
     eta_dot = f"{name}_eta_dot_from_rates"  # called by api.c directly, without a workspace
     context = {
         "name": name, "NAME": lay.NAME, "real": lay.real, "version": __version__,
@@ -419,11 +453,7 @@ def build(config: Config, name: str) -> Generated:
         "n_w": lay.n_w, "n_g": lay.n_g, "n_margins": lay.n_margins,
         "stage_w": ocp.n_w // ocp.N, "stage_g": (ocp.n_g - 1) // ocp.N,
         "jac_nnz": len(lay.jac_rows), "hess_nnz": len(lay.hess_rows),
-        "jac_rows": _int_initializer(lay.jac_rows), "jac_cols": _int_initializer(lay.jac_cols),
-        "hess_rows": _int_initializer(lay.hess_rows),
-        "hess_cols": _int_initializer(lay.hess_cols),
-        "lbw": _bounds(ocp.lbw), "ubw": _bounds(ocp.ubw),
-        "lbg": _bounds(ocp.lbg), "ubg": _bounds(ocp.ubg),
+        "data": constant_data(lay, ocp),
         "sz_arg": lay.sz_arg, "sz_res": lay.sz_res, "sz_iw": lay.sz_iw, "sz_w": lay.sz_w,
         "workspace_doubles": workspace_doubles(lay),
         "u_max": c_initializer(cons.torque_max, "double"),
@@ -432,7 +462,6 @@ def build(config: Config, name: str) -> Generated:
         "certify_tol": c_literal(CERTIFY_TOL, "double"),
         "sample_time": c_literal(config.controller.sample_time, "double"),
         "sample_time_ms": f"{1000 * config.controller.sample_time:g}",
-        "ipopt_infinity": c_literal(IPOPT_INFINITY, "double"),
         "not_solved": IPOPT_NOT_SOLVED, "initialized_mark": f"{INITIALIZED_MARK:#x}",
         "options": _ipopt_options(config), "api": declarations, "internal": internal,
         "casadi_work": internal[0].name,
@@ -443,7 +472,8 @@ def build(config: Config, name: str) -> Generated:
     env = jinja.environment()
     rendered = {
         f"{name}.h": "controller.h.j2", f"{name}_config.h": "config.h.j2",
-        f"{name}_internal.h": "internal.h.j2", f"{name}_nlp_calls.h": "nlp_calls.h.j2",
+        f"{name}_internal.h": "internal.h.j2", f"{name}_data.c": "data.c.j2",
+        f"{name}_nlp_calls.h": "nlp_calls.h.j2",
         "nmpc_ipopt_config.h": "nmpc_ipopt_config.h.j2", "CMakeLists.txt": "CMakeLists.txt.j2",
         "README.md": "README.md.j2",
     }

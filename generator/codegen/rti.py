@@ -3,8 +3,13 @@
 Writes into out_dir, and nothing else:
     <name>.h             public API: status codes, the info struct, the workspace as an opaque
                          aligned block of <NAME>_WORKSPACE_BYTES, the functions
-    <name>_config.h      dimensions, the <name>_real typedef, the constants of the design
-    <name>_internal.h    the workspace's layout (for the controller's C and the tests)
+    <name>_config.h      what a user reads: the <name>_real typedef, the dimensions of the
+                         API, the size of the workspace and the limits (sample time, torque
+                         bounds, inertia, angle and rate limits)
+    <name>_internal.h    for the controller's C and the tests only: the other dimensions and
+                         scalar constants, the workspace's layout, and the declaration of
+                         the configuration's arrays
+    <name>_data.c        those arrays, defined once (<name>_data, constant_data)
     <name>_model.c/.h    the CasADi stage functions (one RK4 step with its Jacobians, ...)
     <name>_model_calls.h typed wrappers of those functions (model_calls.py)
     nmpc_rt_config.h     the configuration of the QP runtime (c_runtime/qp/nmpc_rt.h)
@@ -35,8 +40,8 @@ from attitude_nmpc import __version__
 from attitude_nmpc.codegen import jinja
 from attitude_nmpc.codegen import stage_functions
 from attitude_nmpc import statuses
-from attitude_nmpc.codegen.c_declarations import (Api, Dim, EnumMember, Field, Function,
-                                                  Parameter, Struct)
+from attitude_nmpc.codegen.c_declarations import (Api, Constant, ConstantData, Dim, EnumMember,
+                                                  Field, Function, Parameter, Struct)
 from attitude_nmpc.codegen import shared_api
 from attitude_nmpc.codegen.model_calls import model_calls
 from attitude_nmpc.codegen.casadi_c import PRECISIONS, CFunction, GeneratedModule, generate_module
@@ -90,12 +95,14 @@ def c_literal(value: float, precision: str, toward_zero: bool = False) -> str:
     return text if ("." in text or "e" in text) else text + ".0"
 
 
-def c_initializer(values, precision: str, per_line: int = 6, toward_zero: bool = False) -> str:
-    """A brace initializer of the flattened (row-major) values."""
+def c_initializer(values, precision: str, per_line: int = 6, toward_zero: bool = False,
+                  continued: bool = True) -> str:
+    """A brace initializer of the flattened (row-major) values: for a macro, its lines
+    continued by backslashes; else (continued=False) for a member of a C initializer."""
     flat = [c_literal(v, precision, toward_zero)
             for v in np.asarray(values, dtype=float).ravel()]
     rows = [", ".join(flat[i:i + per_line]) for i in range(0, len(flat), per_line)]
-    return "{" + (", \\\n    ".join(rows)) + "}"
+    return "{" + ((", \\\n    " if continued else ",\n        ").join(rows)) + "}"
 
 
 @dataclass(frozen=True)
@@ -394,38 +401,49 @@ def model_functions(lay: Layout, model: Model, data: SubproblemData,
             CFunction(p + "eta_dot_from_rates", model.eta_dot_from_rates)]
 
 
-def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, str, str]]:
-    """(macro suffix, C value, comment) for <name>_config.h (with a [disturbance] table,
-    design.estimator must be set: estimator.with_estimator)."""
+def public_constants(config: Config, design: Design,
+                     lay: Layout) -> list[tuple[str, str, str]]:
+    """(macro suffix, C value, comment) for <name>_config.h: the limits and figures a user
+    of the controller reads (a firmware's checks and its plant: sample time, bounds,
+    inertia). Everything else is the controller's own (internal_constants, constant_data)."""
     data = SubproblemData.from_design(config, design)
     p = lay.precision
     lit = lambda v: c_literal(v, p)
-    init = lambda v: c_initializer(v, p)
     # The bounds of (4), (5) and (33) are rounded toward zero in float: the torque clip and
     # the certificate then hold for the configuration's bounds, not for ones 1 ulp larger.
     bound = lambda v: c_literal(v, p, toward_zero=True)
+    N = lay.NAME
     return [
         ("SAMPLE_TIME", lit(config.controller.sample_time), "delta, s"),
-        ("U_MAX", c_initializer(data.u_max, p, toward_zero=True), "torque bounds (5), N m"),
-        ("Q", init(data.Q), "stage weight of (11), 6x6 row-major"),
-        ("R", init(data.R), "input weight of (11), 3x3"),
-        ("P", init(design.P), f"terminal weight ({design.terminal_weight}), 6x6"),
-        ("P_OVER_DELTA", init(data.P_over_delta), "P / delta, the QP's terminal weight"),
-        ("S", init(design.S), "S = I + K'K, the shape of the terminal set (30)"),
-        ("S_FACTOR_T", init(data.S_factor_T), "L' with S = L L' (lower Cholesky factor L)"),
-        ("K", init(design.K), "K of (29), 3x6 (in the CTC law of the model)"),
-        ("INERTIA", init(config.vehicle.inertia), "diagonal of J, kg m^2 (in the model)"),
-        # The same numbers one by one, for compile-time checks against a vehicle's own
-        # constants (examples/crazyflie_app/src/vehicle_checks.h): an initializer has no
-        # element a constant expression can read.
-        *((f"U_MAX_{axis}", c_literal(value, p, toward_zero=True), f"U_MAX[{i}], N m")
-          for i, (axis, value) in enumerate(zip("XYZ", data.u_max))),
-        *((f"INERTIA_{axis}", lit(value), f"INERTIA[{i}], kg m^2")
-          for i, (axis, value) in enumerate(zip("XYZ", config.vehicle.inertia))),
+        # One by one, for compile-time checks against a vehicle's own constants
+        # (examples/crazyflie_app/src/vehicle_checks.h), and as initializers.
+        *((f"U_MAX_{axis}", bound(value), f"torque bound (5) about the body's {axis} axis, N m")
+          for axis, value in zip("XYZ", data.u_max)),
+        ("U_MAX", f"{{{N}_U_MAX_X, {N}_U_MAX_Y, {N}_U_MAX_Z}}", "torque bounds (5), N m"),
+        *((f"INERTIA_{axis}", lit(value), f"J_{axis.lower()}{axis.lower()}, kg m^2")
+          for axis, value in zip("XYZ", config.vehicle.inertia)),
+        ("INERTIA", f"{{{N}_INERTIA_X, {N}_INERTIA_Y, {N}_INERTIA_Z}}",
+         "diagonal of J, kg m^2 (in the model)"),
         ("ANGLE_MAX", bound(data.angle_max), "phi_max of (4), rad"),
         ("RATE_MAX", bound(data.rate_max), "omega_max of (4), rad/s"),
         ("RATE_INPUT_MAX", lit(statuses.ABSURD_RATE_FACTOR * data.rate_max),
          "|x[3..5]| from here on are refused as absurd Euler rates (status ABSURD_RATE)"),
+        *((("DISTURBANCE_MAX", c_initializer(design.estimator.bound, p, toward_zero=True),
+            "d_max, N m: the clamp of the disturbance estimate (info.disturbance)"),)
+          if lay.disturbance else ()),
+    ]
+
+
+def internal_constants(config: Config, design: Design,
+                       lay: Layout) -> list[tuple[str, str, str]]:
+    """(macro suffix, C value, comment) for <name>_internal.h: the scalars of the design and
+    of the subproblem, which the controller's C uses as literals."""
+    data = SubproblemData.from_design(config, design)
+    p = lay.precision
+    lit = lambda v: c_literal(v, p)
+    bound = lambda v: c_literal(v, p, toward_zero=True)
+    law = FallbackLaw.from_design(config, design)
+    return [
         ("EPS_MAX", bound(design.eps_max), "eps_max of (20)"),
         ("EPS_RATE_BOUND", bound(design.eps_rate_bound),
          "omega_max / sqrt(1 + sin^2 phi_max), (33)"),
@@ -434,46 +452,12 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
         ("TERMINAL_RADIUS_FACTOR", lit(float(np.sqrt(1.0 - data.terminal_backoff))),
          "sqrt(1 - terminal_backoff): the subproblem's terminal radius is eps times this"),
         ("QCQP_TOLERANCE", lit(QCQP_TOLERANCE[p]), "relative band of the ellipsoid (qcqp.h)"),
-        ("QP_INPUT_HESSIAN", init(2.0 * np.diag(data.u_max) @ data.R @ np.diag(data.u_max)),
-         "2 U R U, U = diag(u_max): the torque weight's part of each diagonal block of H"),
         ("STATE_PENALTY", lit(data.state_penalty), "rho_s: price of the state-row slack"),
         ("TERMINAL_PENALTY", lit(data.terminal_penalty),
          "rho_t: cap of the ellipsoid multiplier in the soft subproblem"),
         ("SLACK_HESSIAN", lit(SLACK_HESSIAN), "quadratic weight of the slack"),
-        ("STATE_SLACK_WEIGHTS", c_initializer(data.state_slack_weights, p),
-         "the slack's weight in the state rows of stage k = 1..N: state_slack_decay^(k-1)"),
-        ("QP_ROW_END", _row_end_initializer(lay.N),
-         "the hard QP's row extents: the rows of stage k are zero from column NU k on"),
         ("KEPT_MULTIPLIER_MAX", lit(KEPT_MULTIPLIER_MAX),
          "a budget-stopped QP's working set is kept only with multipliers below this"),
-        *_fallback_constants(FallbackLaw.from_design(config, design), p),
-        *(_observer_constants(design, p) if lay.disturbance else ()),
-        *(_lag_constants(config, p) if lay.lag else ()),
-    ]
-
-
-def _lag_constants(config: Config, precision: str) -> list[tuple[str, str, str]]:
-    factor = np.exp(-config.controller.sample_time
-                    / np.asarray(config.actuator.time_constant, dtype=float))
-    return [("LAG_FACTOR", c_initializer(factor, precision),
-             "a = exp(-delta / T) per axis: tau_hat <- a tau_hat + (1 - a) u_acted")]
-
-
-def _row_end_initializer(N: int) -> str:
-    """The hard QP's row extents (qp.h row_end), one stage per line: NU k for each of the
-    ROWS_PER_STAGE rows of stage k = 1..N (condensing.c writes no other columns)."""
-    stages = [", ".join([str(NU * k)] * ROWS_PER_STAGE) for k in range(1, N + 1)]
-    return "{" + ", \\\n    ".join(stages) + "}"
-
-
-def _fallback_constants(law: FallbackLaw, precision: str) -> list[tuple[str, str, str]]:
-    bound = lambda v: c_literal(v, precision, toward_zero=True)
-    return [
-        ("FALLBACK_ACCELERATION", c_initializer(law.acceleration, precision, toward_zero=True),
-         "a_i, rad/s^2: the fallback law's braking acceleration, |mu_i| <= a_i"),
-        ("FALLBACK_EMERGENCY_ACCELERATION",
-         c_initializer(law.emergency, precision, toward_zero=True),
-         "rad/s^2, its roll and pitch braking outside its viable set"),
         ("FALLBACK_ANGLE_MAX", bound(law.angle_max), "rad, the angle limit the fallback keeps"),
         ("FALLBACK_RATE_MAX", bound(law.rate_max), "rad/s, the body-rate limit it keeps"),
         ("FALLBACK_YAW_RATE_MAX", bound(law.yaw_rate_max),
@@ -481,14 +465,77 @@ def _fallback_constants(law: FallbackLaw, precision: str) -> list[tuple[str, str
     ]
 
 
-def _observer_constants(design: Design, precision: str) -> list[tuple[str, str, str]]:
-    estimator = design.estimator
-    return [
-        ("OBSERVER_GAIN", c_initializer(estimator.gain, precision),
-         "L, 3x3: d_hat += L (rate prediction error), N m per rad/s"),
-        ("DISTURBANCE_MAX", c_initializer(estimator.bound, precision, toward_zero=True),
-         "d_max, N m: the clamp of d_hat"),
+def constant_data(config: Config, design: Design, lay: Layout) -> ConstantData:
+    """The arrays of the design and of the subproblem, defined once in <name>_data.c as the
+    members of <name>_data (declared in <name>_internal.h), for every C file that reads
+    them (with a [disturbance] table, design.estimator must be set)."""
+    data = SubproblemData.from_design(config, design)
+    law = FallbackLaw.from_design(config, design)
+    p, r, N = lay.precision, lay.real, lay.NAME
+    d = _dims(lay)
+    NUd, NXd = d("NU", NU), d("NX", NX)
+    NXP = f"{N}_NX_PREDICTION" if lay.lag else f"{N}_NX"
+    nu_nu = Dim(f"{N}_NU * {N}_NU", NU * NU)
+
+    def real(name, dims, values, doc, toward_zero=False):
+        values = np.asarray(values, dtype=float)
+        size = int(np.prod([dim.value for dim in dims]))
+        if values.size != size:
+            raise GenerateError(f"internal: {name} has {values.size} values, not {size}")
+        return Constant(Field(r, name, dims, doc),
+                        c_initializer(values, p, toward_zero=toward_zero, continued=False))
+
+    # Only what the C reads: the terminal weight is a model function with the lag
+    # (model_terminal_weight), and R enters the gradient only through d_hat. In groups by
+    # their readers, the fallback law's first: with this order the Cortex-M4F build keeps
+    # the stack frames of the static arrays this data replaced (target-report).
+    members = [
+        real("gain_K", (Dim(f"{N}_NU * {N}_NX", NU * NX),), design.K,
+             "K of (29), 3x6 row-major: the CTC law's gain"),
+        real("fallback_acceleration", (NUd,), law.acceleration,
+             "a_i, rad/s^2: the fallback law's braking acceleration, |mu_i| <= a_i",
+             toward_zero=True),
+        real("fallback_emergency_acceleration", (Dim("2", 2),), law.emergency,
+             "rad/s^2, its roll and pitch braking outside its viable set", toward_zero=True),
+        Constant(Field(r, "u_max", (NUd,), "torque bounds (5), N m"), f"{N}_U_MAX"),
+        Constant(Field(r, "inertia", (NUd,), "diagonal of J, kg m^2"), f"{N}_INERTIA"),
+        *((real("terminal_weight", (Dim(f"{N}_NX * {N}_NX", NX * NX),), data.P_over_delta,
+                f"P / delta, the QP's terminal weight (P: {design.terminal_weight})"),)
+          if not lay.lag else ()),
+        real("terminal_factor_T", (Dim(f"{NXP} * {NXP}", lay.nx * lay.nx),), data.S_factor_T,
+             "L' with S = L L' (lower Cholesky factor L of the terminal set's shape (30))"),
+        real("input_hessian", (nu_nu,),
+             2.0 * np.diag(data.u_max) @ data.R @ np.diag(data.u_max),
+             "2 U R U, U = diag(u_max): the torque weight's part of each diagonal block of H"),
+        real("state_slack_weights", (d("N", lay.N),), data.state_slack_weights,
+             "the slack's weight in the state rows of stage k = 1..N: state_slack_decay^(k-1)"),
+        Constant(Field("int", "qp_row_end", (d("NROWS", lay.nrows),),
+                       "the hard QP's row extents: the rows of stage k are zero from column "
+                       "NU k on"), _row_end_initializer(lay.N)),
     ]
+    if lay.disturbance:
+        members += [
+            real("weight_R", (nu_nu,), data.R, "input weight of (11), 3x3"),
+            real("observer_gain", (nu_nu,), design.estimator.gain,
+                 "L, 3x3: d_hat += L (rate prediction error), N m per rad/s"),
+            Constant(Field(r, "disturbance_max", (NUd,), "d_max, N m: the clamp of d_hat"),
+                     f"{N}_DISTURBANCE_MAX"),
+        ]
+    if lay.lag:
+        factor = np.exp(-config.controller.sample_time
+                        / np.asarray(config.actuator.time_constant, dtype=float))
+        members.append(real("lag_factor", (NUd,), factor,
+                            "a = exp(-delta / T) per axis: tau_hat <- a tau_hat + (1 - a) u"))
+    return ConstantData(f"{lay.name}_constant_data", f"{lay.name}_data", (
+        f"The configuration's arrays, written once ({lay.name}_data.c) and read by the "
+        "controller's C (internal: it changes without notice)."), tuple(members))
+
+
+def _row_end_initializer(N: int) -> str:
+    """The hard QP's row extents (qp.h row_end), one stage per line: NU k for each of the
+    ROWS_PER_STAGE rows of stage k = 1..N (condensing.c writes no other columns)."""
+    stages = [", ".join([str(NU * k)] * ROWS_PER_STAGE) for k in range(1, N + 1)]
+    return "{" + ",\n        ".join(stages) + "}"
 
 
 def render(config: Config, name: str, precision: str, design: Design | None = None,
@@ -523,10 +570,12 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
             config.controller.horizon_steps, work_budget.state_dimension(config)),
         "solver_storage": lay.solver_storage, "initialized_mark": f"{INITIALIZED_MARK:#x}",
         "workspace_bytes": workspace_size,
-        "constants": constants(config, design, lay),
+        "public_constants": public_constants(config, design, lay),
+        "internal_constants": internal_constants(config, design, lay),
+        "data": constant_data(config, design, lay),
         "api": declarations, "layout": layout_struct, "statuses": status_members(lay),
         "calls": model_calls(functions, f"{name}_model_"),
-        "sources": [f"{name}_model.c", *runtime_sources],
+        "sources": [f"{name}_data.c", f"{name}_model.c", *runtime_sources],
         "runtime_prefix": f"{name}_rt_",
         "workspace_kib": f"{workspace_size / 1024:.0f}",
         "disturbance": lay.disturbance,
@@ -538,6 +587,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         (f"{name}.h", rendered("controller.h.j2")),
         (f"{name}_config.h", rendered("config.h.j2")),
         (f"{name}_internal.h", rendered("internal.h.j2")),
+        (f"{name}_data.c", rendered("data.c.j2")),
         (f"{name}_model.c", module.source),
         (f"{name}_model.h", module.header),
         (f"{name}_model_calls.h", rendered("model_calls.h.j2")),

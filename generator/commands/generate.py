@@ -14,10 +14,11 @@ from attitude_nmpc.problem.ocp import DisturbanceUnsupported
 
 DESCRIPTION = """\
 Generate the C controller of a configuration into DIR: <name>.h (the API, with an opaque
-workspace), <name>_config.h (dimensions, real type, constants), <name>_internal.h (the
-workspace's layout), the CasADi model <name>_model.c/.h with its typed calls, the hand-written
-controller and QP runtime (c_runtime/), a CMakeLists.txt with a static library target <name>,
-and a README. The rti backend needs nothing but a C99 compiler and libm; the ipopt backend
+workspace) and <name>_config.h (real type, dimensions, workspace size, limits), the two headers
+a firmware includes; <name>_internal.h (the internal dimensions and constants, the workspace's
+layout) and <name>_data.c (the configuration's arrays, defined once), the CasADi model
+<name>_model.c/.h with its typed calls, the hand-written controller and QP runtime
+(c_runtime/), a CMakeLists.txt with a static library target <name>, and a README. The rti backend needs nothing but a C99 compiler and libm; the ipopt backend
 (double only) links Ipopt. Existing files of the same names are replaced; nothing else in DIR
 is touched.
 

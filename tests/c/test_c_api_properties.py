@@ -62,12 +62,18 @@ def _literal(text: str) -> float:
 
 
 def header_constants(config_header: str, NAME: str) -> dict[str, object]:
-    """The #define's of <name>_config.h: numbers, or lists for brace initializers."""
+    """The #define's of <name>_config.h: numbers, or lists for brace initializers (whose
+    elements are numbers or earlier macros, {<NAME>_U_MAX_X, ...})."""
     found = {}
+
+    def element(text: str) -> float:
+        text = text.strip()
+        return found[text[len(NAME) + 1:]] if text.startswith(f"{NAME}_") else _literal(text)
+
     for macro, value in re.findall(rf"^#define {NAME}_(\w+) (.+?)\s*$", config_header, re.M):
         value = value.replace("\\", "")
         if value.startswith("{"):
-            found[macro] = [_literal(v) for v in value.strip("{} ").split(",")]
+            found[macro] = [element(v) for v in value.strip("{} ").split(",")]
         else:
             try:
                 found[macro] = _literal(value)

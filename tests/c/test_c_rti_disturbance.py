@@ -15,6 +15,7 @@ from attitude_nmpc.verify import lockstep_rti as lockstep
 
 from helpers.disturbance import paper_with_disturbance
 from helpers.paths import PAPER_TOML
+from helpers.public_headers import RTI_DISTURBANCE_PUBLIC, leaks
 
 pytestmark = pytest.mark.slow  # generated C built and run, whole closed loops
 
@@ -43,7 +44,12 @@ def test_the_generated_files_carry_the_observer(config, tmp_path):
     written = {p.name: p for p in codegen_rti.generate(config, tmp_path)}
     assert "observer.c" in written
     config_h = written["paper_dist_config.h"].read_text()
-    assert "PAPER_DIST_OBSERVER_GAIN" in config_h and "PAPER_DIST_DISTURBANCE_MAX" in config_h
+    data_c = written["paper_dist_data.c"].read_text()
+    assert "#define PAPER_DIST_DISTURBANCE_MAX {" in config_h  # the user's bound on d_hat
+    assert ".observer_gain = {" in data_c and ".disturbance_max = PAPER_DIST_DISTURBANCE_MAX" \
+        in data_c
+    assert leaks(tmp_path, "paper_dist", RTI_DISTURBANCE_PUBLIC) == {
+        "internal macros in the public headers": [], "public macros missing": []}
     assert "#define NMPC_RTI_DISTURBANCE 1" in written["nmpc_rti_config.h"].read_text()
     assert "observer.c" in written["CMakeLists.txt"].read_text()
     # the same <name>_step as without the table

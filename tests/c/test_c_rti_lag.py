@@ -16,6 +16,7 @@ from attitude_nmpc.simulation.scenarios import jumps, paper
 from attitude_nmpc.verify import lockstep_rti as lockstep
 
 from helpers.paths import CRAZYFLIE_TOML
+from helpers.public_headers import RTI_PUBLIC, leaks
 from helpers.rti_steps import ObservedPair, hessian_condition
 
 pytestmark = pytest.mark.slow  # C builds and whole closed loops
@@ -34,9 +35,18 @@ def config(tmp_path_factory):
 def test_the_header_keeps_the_measured_state(config):
     files = codegen_rti.render(config, "crazyflie", "double")
     assert "#define CRAZYFLIE_NX 6 " in files["crazyflie_config.h"]
-    assert "#define CRAZYFLIE_NX_PREDICTION 9 " in files["crazyflie_config.h"]
+    assert "#define CRAZYFLIE_NX_PREDICTION 9 " in files["crazyflie_internal.h"]
+    assert "NX_PREDICTION" not in files["crazyflie_config.h"]  # not the user's
     assert "applied_torque[CRAZYFLIE_NU]" in files["crazyflie.h"]
     assert "#define NMPC_RTI_LAG 1" in files["nmpc_rti_config.h"]
+
+
+def test_the_public_headers_define_only_the_public_macros(config, tmp_path):
+    for name, text in codegen_rti.render(config, "crazyflie", "float").items():
+        if name.endswith(".h"):
+            (tmp_path / name).write_text(text)
+    assert leaks(tmp_path, "crazyflie", RTI_PUBLIC) == {
+        "internal macros in the public headers": [], "public macros missing": []}
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])

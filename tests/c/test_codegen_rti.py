@@ -2,6 +2,7 @@
 determinism, prefixing, single precision), the C API's answers to bad input, and the first
 steps against python-rti. The closed-loop lockstep is in test_c_rti_lockstep.py."""
 import math
+import re
 import subprocess
 from pathlib import Path
 
@@ -20,9 +21,11 @@ from attitude_nmpc.simulation.plant import euler_rates
 from attitude_nmpc.resources import SHARED_FOLDER
 
 from helpers.paths import PAPER_TOML
+from helpers.public_headers import RTI_PUBLIC, leaks
 
 NAME = "paper_quad"
-OWN_FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}_internal.h", f"{NAME}_model.c",
+OWN_FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}_internal.h", f"{NAME}_data.c",
+             f"{NAME}_model.c",
              f"{NAME}_model.h", f"{NAME}_model_calls.h", "nmpc_rt_config.h", "nmpc_rti_config.h",
              "CMakeLists.txt", "README.md"}
 # Symbols no object of a generated controller may need: dynamic memory, stdio, process exit.
@@ -136,8 +139,9 @@ def test_constants_are_the_designs_numbers_exactly(config, generated):
     from attitude_nmpc.design.procedure import design
     d = design(config)
     text = (generated["double"] / f"{NAME}_config.h").read_text()
+    internal = (generated["double"] / f"{NAME}_internal.h").read_text()
     # repr() literals parse back to the same doubles: the C uses python-rti's numbers.
-    line = next(l for l in text.splitlines() if l.startswith("#define PAPER_QUAD_EPS_MAX "))
+    line = next(l for l in internal.splitlines() if l.startswith("#define PAPER_QUAD_EPS_MAX "))
     assert float(line.split()[-1]) == d.eps_max
     line = next(l for l in text.splitlines() if l.startswith("#define PAPER_QUAD_ANGLE_MAX "))
     assert float(line.split()[-1]) == config.constraints.angle_max
@@ -352,6 +356,34 @@ def test_a_program_that_includes_only_the_public_header_runs(generated, tmp_path
     assert done.returncode == 0 and done.stderr == "", done.stderr
     run = subprocess.run([str(binary)], capture_output=True, text=True)
     assert run.returncode == 0 and run.stdout.endswith("OK\n"), run.stdout
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_the_public_headers_define_only_the_public_macros(generated, precision):
+    """<name>.h and <name>_config.h give a user program the API, the dimensions, the
+    workspace's size and the limits; the controller's own macros (QP_ROW_END, SOLVER_STORAGE,
+    KEPT_MULTIPLIER_MAX, ...) are in <name>_internal.h, which only its C includes."""
+    found = leaks(generated[precision], NAME, RTI_PUBLIC)
+    assert found == {"internal macros in the public headers": [],
+                     "public macros missing": []}
+    internal = (generated[precision] / f"{NAME}_internal.h").read_text()
+    assert "#define PAPER_QUAD_QP_MAX_ITERATIONS " in internal
+
+
+def test_the_configuration_arrays_are_defined_once(generated, objects):
+    """u_max, the weights, the fallback law's accelerations, ...: one const object,
+    <name>_data, defined by <name>_data.o alone and read by the other objects, and no C file
+    that makes its own copy (a static const array of a configuration macro)."""
+    for precision, paths in objects.items():
+        defining = [p.name for p in paths if f"{NAME}_data" in symbols(p, "T")]
+        assert defining == [f"{NAME}_data.o"]
+        readers = {p.name for p in paths if f"{NAME}_data" in symbols(p, "U")}
+        assert {"certificate.o", "condensing.o", "fallback_law.o", "feedback_qp.o",
+                "ladder.o", "api.o"} <= readers
+        for c_file in cbuild.sources(generated[precision]):
+            text = c_file.read_text()
+            assert not re.search(r"static const [^;]*= (NMPC_CONFIG\(|PAPER_QUAD_)", text), \
+                c_file.name
 
 
 def test_model_call_wrappers_follow_the_casadi_signatures():

@@ -29,6 +29,7 @@ from attitude_nmpc.simulation.scenarios import paper
 from attitude_nmpc.verify.lockstep_ipopt import TOLERANCE, lockstep
 
 from helpers.paths import PAPER_TOML
+from helpers.public_headers import IPOPT_PUBLIC, leaks
 
 pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
 
@@ -36,8 +37,9 @@ CONFIG = load_config(PAPER_TOML)
 NAME = "paper_quad"
 U_MAX = np.array(CONFIG.constraints.torque_max)
 RUNTIME = {p.name for p in codegen_ipopt.runtime_files()}
-FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}_internal.h", f"{NAME}_nlp.c", f"{NAME}_nlp.h",
-         f"{NAME}_nlp_calls.h", "nmpc_ipopt_config.h", "CMakeLists.txt", "README.md"} | RUNTIME
+FILES = {f"{NAME}.h", f"{NAME}_config.h", f"{NAME}_internal.h", f"{NAME}_data.c", f"{NAME}_nlp.c",
+         f"{NAME}_nlp.h", f"{NAME}_nlp_calls.h", "nmpc_ipopt_config.h", "CMakeLists.txt",
+         "README.md"} | RUNTIME
 CODE = {s.c_name: s.code for s in statuses.INPUT_ERRORS}  # the refusals, by name
 # Symbols the generated objects may not need (Ipopt itself allocates and may print: it is
 # a library the user links, not generated code).
@@ -373,6 +375,17 @@ def test_the_workspace_is_an_opaque_block_that_holds_its_layout(c_controller):
     assert f"{NAME}_workspace_layout" not in header and "_internal.h" not in header
     (public,) = [s for s in generated.api.structs if s.name == f"{NAME}_workspace"]
     assert [f.name for f in public.fields] == ["storage"]
+
+
+def test_the_public_headers_define_only_the_public_macros(generated):
+    """As for the RTI backend: the NLP's dimensions, bounds and sparsity, CasADi's work sizes
+    and Ipopt's options are in <name>_internal.h and <name>_data.c, not in what a user
+    includes."""
+    out, _ = generated
+    assert leaks(out, NAME, IPOPT_PUBLIC) == {"internal macros in the public headers": [],
+                                             "public macros missing": []}
+    assert f"#define {NAME.upper()}_IPOPT_OPTIONS(" in (out / f"{NAME}_internal.h").read_text()
+    assert ".jacobian_row = {" in (out / f"{NAME}_data.c").read_text()
 
 
 def compile_controller(generated, folder, ipopt, *flags):

@@ -1,9 +1,10 @@
 """The hand-written headers of the test controller "tc" (tests/c/rti/tc*.h, for the CTest suite
 of c_runtime/rti/) stay in step with what the generator writes for a controller named tc:
 the same declarations and workspace layout (tc.h, tc_internal.h, after the preprocessor, the
-numbers left out: tc's are round numbers of its own) and the same model calls with the same
-parameters (tc_model_calls.h, whose bodies are a hand-written test model). With and without a
-[disturbance] table (TC_DISTURBANCE)."""
+numbers left out: tc's are round numbers of its own), the same members of the constant data
+(tc_data.c) and the same model calls with the same parameters (tc_model_calls.h, whose
+bodies are a hand-written test model). With and without a [disturbance] table
+(TC_DISTURBANCE)."""
 import re
 import subprocess
 from pathlib import Path
@@ -20,6 +21,7 @@ TC_DIR = REPO / "tests" / "c" / "rti"
 INCLUDES = [REPO / "c_runtime" / "qp", REPO / "c_runtime" / "rti"]
 MODEL_CALL = re.compile(r"static inline void (model_\w+)\(([^)]*)\)", re.S)
 # Arithmetic on numbers is a value too: (# + #) is #.
+DESIGNATOR = re.compile(r"\.(\w+)\s*=")  # .member = of a designated initializer
 NUMBER_EXPRESSION = re.compile(r"\(\s*#(?:\s*[-+*/]\s*#)*\s*\)|#(?:\s*[-+*/]\s*#)+")
 
 
@@ -62,3 +64,18 @@ def test_the_test_model_has_the_generated_model_calls(rendered):
                 for name, params in MODEL_CALL.findall(path.read_text())}
 
     assert calls(TC_DIR / "tc_model_calls.h") == calls(out / "tc_model_calls.h")
+
+
+def test_the_test_data_initializes_what_the_generator_writes(rendered):
+    """tc_data.c sets the members of tc_data that the generated tc_data.c sets, in its order
+    (the declarations themselves are compared above, in tc_internal.h)."""
+    disturbance, out = rendered
+
+    def members(path: Path, include: Path) -> list[str]:
+        defines = ["-DTC_SINGLE_PRECISION=0"] + (["-DTC_DISTURBANCE"] if disturbance else [])
+        text = subprocess.run(["cc", "-E", "-P", *defines, f"-I{include}", str(path)],
+                              capture_output=True, text=True, check=True).stdout
+        return DESIGNATOR.findall(text[text.find("tc_constant_data tc_data"):])
+
+    assert members(TC_DIR / "tc_data.c", TC_DIR) == members(out / "tc_data.c", out)
+    assert "u_max" in members(out / "tc_data.c", out)

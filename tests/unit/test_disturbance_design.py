@@ -437,7 +437,7 @@ def test_a_refused_bound_is_generated_with_force(tmp_path, capsys):
     out = tmp_path / "out"
     assert cli.main(["generate", str(path), "-o", str(out), "--force"]) == 0
     assert "warning" in capsys.readouterr().err
-    header = (out / "paper_quad_config.h").read_text()
+    header = (out / "paper_quad_internal.h").read_text()
     # The generated terminal radius is that of the reduced box (the C has no estimator yet).
     literal = re.search(r"#define PAPER_QUAD_EPS_MAX\s+\(?([0-9.e+-]+)", header)
     assert float(literal.group(1)) == pytest.approx(design(load_config(path)).eps_max,

@@ -21,7 +21,7 @@ enable_testing()
 foreach(precision double float)
   foreach(variant full no_qp_iterations disturbance)
     set(target test_rti_${precision}_${variant})
-    add_executable(${target} test_rti.c ${CONTROLLER_SOURCES}
+    add_executable(${target} test_rti.c tc_data.c ${CONTROLLER_SOURCES}
       $<$<STREQUAL:${variant},disturbance>:${OBSERVER_SOURCES}>)
     target_include_directories(${target} PRIVATE
       ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/.. ${C_RUNTIME}/common

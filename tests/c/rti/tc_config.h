@@ -1,6 +1,8 @@
 /*
  * tc_config.h: the configuration of the test controller "tc" (hand-written, for the CTest
- * suite of c_runtime/rti/; the generator writes <name>_config.h from a design). A 2-step
+ * suite of c_runtime/rti/; the generator writes <name>_config.h, for users, and the macros of
+ * <name>_internal.h from a design: tc keeps both sets here, and tc_data.c's arrays are made of
+ * them). A 2-step
  * horizon on the test model of tc_model_calls.h (the Euler-angle double integrator), with
  * round numbers that the tests recompute by hand. The precision is TC_SINGLE_PRECISION (0 or
  * 1, set by the build); TC_QP_MAX_ITERATIONS may be set by the build too (0: no subproblem

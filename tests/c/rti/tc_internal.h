@@ -1,7 +1,9 @@
 /*
- * tc_internal.h: the workspace layout of the test controller "tc" (hand-written, for the
- * CTest suite of c_runtime/rti/; the generator writes the same declarations for a real
- * controller from generator/codegen/rti.py's workspace_layout: keep the two in step).
+ * tc_internal.h: the workspace layout and the declaration of the constant data of the test
+ * controller "tc" (hand-written, for the CTest suite of c_runtime/rti/; the generator writes
+ * the same declarations for a real controller from generator/codegen/rti.py's
+ * workspace_layout and constant_data: tests/c/test_rti_test_headers.py keeps the two in
+ * step). Its macros, the internal ones included, are in tc_config.h.
  */
 #ifndef TC_INTERNAL_H
 #define TC_INTERNAL_H
@@ -76,6 +78,31 @@ typedef struct {
 #endif
     tc_real solver_storage[TC_SOLVER_STORAGE]; /* the QP solver's workspace (internal) */
 } tc_workspace_layout;
+
+/*
+ * The configuration's arrays, written once (tc_data.c) and read by the controller's C
+ * (internal: it changes without notice).
+ */
+typedef struct {
+    tc_real gain_K[TC_NU * TC_NX]; /* K of (29), 3x6 row-major: the CTC law's gain */
+    tc_real fallback_acceleration[TC_NU]; /* a_i, rad/s^2: the fallback law's braking acceleration, |mu_i| <= a_i */
+    tc_real fallback_emergency_acceleration[2]; /* rad/s^2, its roll and pitch braking outside its viable set */
+    tc_real u_max[TC_NU]; /* torque bounds (5), N m */
+    tc_real inertia[TC_NU]; /* diagonal of J, kg m^2 */
+    tc_real terminal_weight[TC_NX * TC_NX]; /* P / delta, the QP's terminal weight */
+    tc_real terminal_factor_T[TC_NX * TC_NX]; /* L' with S = L L' (lower Cholesky factor L of the terminal set's shape (30)) */
+    tc_real input_hessian[TC_NU * TC_NU]; /* 2 U R U, U = diag(u_max): the torque weight's part of each diagonal block of H */
+    tc_real state_slack_weights[TC_N]; /* the slack's weight in the state rows of stage k = 1..N: state_slack_decay^(k-1) */
+    int qp_row_end[TC_NROWS]; /* the hard QP's row extents: the rows of stage k are zero from column NU k on */
+#ifdef TC_DISTURBANCE
+    tc_real weight_R[TC_NU * TC_NU]; /* input weight of (11), 3x3 */
+    tc_real observer_gain[TC_NU * TC_NU]; /* L, 3x3: d_hat += L (rate prediction error), N m per rad/s */
+    tc_real disturbance_max[TC_NU]; /* d_max, N m: the clamp of d_hat */
+#endif
+} tc_constant_data;
+
+/* The one definition, in tc_data.c. */
+extern const tc_constant_data tc_data;
 
 /* The status codes with their messages, X(code, message) (tc_status_message). */
 #define TC_STATUS_MESSAGES(X) \
