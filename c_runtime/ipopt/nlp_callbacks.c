@@ -1,7 +1,7 @@
 /*
  * nlp_callbacks.c: the NLP of ocp.py handed to Ipopt. Its bounds, the sparsity of its
  * constraint Jacobian and of the lower triangle of the Hessian of its Lagrangian, Ipopt's
- * options (<name>_config.h), and the callbacks that evaluate it with CasADi's functions
+ * options (<name>_data.c, <name>_internal.h), and the callbacks that evaluate it with CasADi's functions
  * (<name>_nlp.c). Ipopt's user_data is the workspace.
  */
 #include "nmpc_ipopt.h"

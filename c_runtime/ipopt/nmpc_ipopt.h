@@ -4,11 +4,11 @@
  *
  * Contract of "nmpc_ipopt_config.h" (generated for each controller): it defines the
  * prefixes of c_runtime/common/nmpc_controller.h (NMPC_API_PREFIX: every external symbol is
- * NMPC_API(x) = <name>_x; NMPC_CONFIG_PREFIX: the constants of <name>_config.h are
- * NMPC_CONFIG(X) = <NAME>_X) and includes <name>.h (the public API), <name>_internal.h
- * (the internal dimensions, the workspace's layout and the declaration of the arrays of
- * <name>_data.c, DATA), <name>_nlp.h (CasADi's functions) and <name>_nlp_calls.h
- * (their typed call wrappers). nmpc_controller.h, shared with the RTI backend, holds the
+ * NMPC_API(x) = <name>_x; NMPC_CONFIG_PREFIX: the macros of <name>_config.h and
+ * <name>_internal.h are NMPC_CONFIG(X) = <NAME>_X) and includes <name>.h (the public API),
+ * <name>_internal.h (the internal dimensions, the workspace's layout and the declaration of
+ * the arrays of <name>_data.c, DATA), <name>_nlp.h (CasADi's functions) and
+ * <name>_nlp_calls.h (their typed call wrappers). nmpc_controller.h, shared with the RTI backend, holds the
  * names, the real type, the dimensions, the checks of the input and the status messages.
  *
  * The algorithm is python-ipopt's (controllers/python_ipopt.py, ocp.py), step for step.

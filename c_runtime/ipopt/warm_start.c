@@ -2,7 +2,7 @@
  * warm_start.c: where each solve starts (python_ipopt.py, step 1). The primal guess is the
  * last plan shifted by one sample with the saturated u_CTC(x_N) appended, or the saturated
  * CTC rollout from x when there is no plan; the multipliers are the last converged solve's,
- * shifted the same way, or zero. With Ipopt's warm-start options (<name>_config.h) this
+ * shifted the same way, or zero. With Ipopt's warm-start options (<name>_internal.h) this
  * takes about 4 iterations per step instead of 10 on the `paper` scenario.
  */
 #include "nmpc_ipopt.h"

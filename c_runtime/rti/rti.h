@@ -16,7 +16,8 @@
  * them, the fixed-name header "nmpc_rti_config.h", which defines the prefixes of
  * c_runtime/common/nmpc_controller.h (NMPC_API, NMPC_CONFIG: the names, the real type, the
  * dimensions, the checks of the input shared with the Ipopt backend) and includes
- * <name>_internal.h (the workspace's layout, with <name>.h and <name>_config.h) and
+ * <name>_internal.h (the internal constants, the workspace's layout and the declaration of the
+ * configuration's arrays of <name>_data.c, with <name>.h and <name>_config.h) and
  * <name>_model_calls.h (typed wrappers of the CasADi model functions, model_*). Internal
  * symbols shared by these files have the prefix of the QP runtime (nmpc_rt.h):
  *     NMPC_RT(rti_linearize) -> paper_quad_rt_rti_linearize

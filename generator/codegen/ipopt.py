@@ -306,7 +306,7 @@ def api(lay: Layout) -> Api:
 
 def _ipopt_options(config: Config) -> list[tuple[str, str, str]]:
     """(kind, option name, C value) for every option of python-ipopt; the kind is the
-    argument of <name>_config.h's X-macro that adds it (nlp_callbacks.c)."""
+    argument of <name>_internal.h's X-macro that adds it (nlp_callbacks.c)."""
     options = []
     for key, value in ipopt_options(config).items():
         if type(value) is str:

@@ -405,7 +405,8 @@ def public_constants(config: Config, design: Design,
                      lay: Layout) -> list[tuple[str, str, str]]:
     """(macro suffix, C value, comment) for <name>_config.h: the limits and figures a user
     of the controller reads (a firmware's checks and its plant: sample time, bounds,
-    inertia). Everything else is the controller's own (internal_constants, constant_data)."""
+    inertia). Everything else is the controller's own (internal_constants, constant_data).
+    With a [disturbance] table, design.estimator must be set (estimator.with_estimator)."""
     data = SubproblemData.from_design(config, design)
     p = lay.precision
     lit = lambda v: c_literal(v, p)

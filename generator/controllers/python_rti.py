@@ -128,7 +128,7 @@ class PythonRtiController:
         self.model = model or build_model(config, self.design)
         self.data = SubproblemData.from_design(config, self.design)
         # The step's work budget and the charge of a relinearization (C: MAX_WORK,
-        # WORK_LINEARIZATION of <name>_config.h; docs/method.md §8.11).
+        # WORK_LINEARIZATION of <name>_internal.h; docs/method.md §8.11).
         self.max_work = work_budget.max_work(config)
         self.work_linearization = work_budget.linearization_work(
             config.controller.horizon_steps, work_budget.state_dimension(config))

@@ -13,7 +13,7 @@ u = J W(eta) mu + b(eta, eta_dot) (- d_hat). w is the CTC law's own (8), clipped
 Where not all can be met, the priorities are: the torque, then the rate, then the angle.
 The limits are the configuration's tightened by MARGIN (what the sampled nonlinear model
 adds to the exact double integrator). The numbers: FallbackLaw (the generator writes them
-into <name>_config.h).
+into <name>_internal.h and <name>_data.c).
 """
 from __future__ import annotations
 
