@@ -1,7 +1,9 @@
 /*
  * A firmware's view of a generated controller: this program includes <name>.h and nothing
  * else of the controller (the workspace is the opaque block declared there), and runs a short
- * closed loop. Test code (tests/c/test_codegen_rti.py builds and runs it).
+ * closed loop. Test code (tests/c/test_codegen_rti.py builds and runs it). The macros such a
+ * program sees are the allow-list of tests/helpers/public_headers.py, and no more
+ * (test_the_public_headers_define_only_the_public_macros).
  *
  * Compile with the generated directory on the include path and
  *     -DCONTROLLER=<name> -DCONTROLLER_UPPER=<NAME>
