@@ -583,276 +583,447 @@ static int invalid(NMPC_RT(qcqp_result) *result)
     return NMPC_RT_QP_INVALID_INPUT;
 }
 
+/* Whether the objective's upper bound over the box (the hard search's infeasibility
+   certificate, objective_bound) is still to be computed, absent (a bound is infinite) or
+   known: it is computed once, at the first infeasible lam > 0. */
+enum objective_bound_state { BOUND_NOT_COMPUTED, BOUND_ABSENT, BOUND_KNOWN };
+
+/* What a phase of the search found: the search goes on, it stops (its result follows from
+   the best or the last QP: search_end), or it is done (the result is written). */
+enum search_verdict { SEARCH_GOES_ON, SEARCH_STOPS, SEARCH_DONE };
+
+/* The state of one multiplier search, shared by the phases of qcqp_solve. */
+typedef struct {
+    const NMPC_RT(qp_problem) *qp;
+    const NMPC_RT(qcqp_ellipsoid) *ellipsoid;
+    const NMPC_RT(qcqp_limits) *limits;
+    NMPC_RT(qp_problem) lam_qp;          /* the QP of the Lagrangian at lam */
+    const NMPC_RT(qp_working_set) *warm; /* the warm start of the next QP */
+    int n, m, p, ldl;
+    int soft;   /* lam_max < INF */
+    int resume; /* the first QP resumes the stopped one (qcqp.h) */
+    nmpc_rt_real lam_scale; /* the lam at which 2 lam Lq'Lq weighs as much as H */
+    nmpc_rt_real rho_t;     /* the residual the model aims at: the middle of the band */
+    nmpc_rt_real band;      /* the model's tolerance on rho2: a tenth of the band's half width */
+    nmpc_rt_real lam, lam_c; /* the multiplier of the next QP; that of the last one */
+    nmpc_rt_real lo, hi;     /* the bracket: h(lo) > 0 >= h(hi), each once known */
+    int lo_known, hi_known;
+    nmpc_rt_real best_lam, best_h; /* the smallest feasible lam so far (its QP: result->qp) */
+    int best_known;
+    nmpc_rt_real trial_lam, trial_h; /* of the last QP, ws->trial */
+    int have_trial;
+    int have_terms; /* ws->Ltc = Lq'cq formed */
+    int bound;      /* enum objective_bound_state */
+    nmpc_rt_real F_ub;
+    int steps, iterations, work;
+} search_state;
+
+static int valid_search(const NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                        const NMPC_RT(qcqp_ellipsoid) *ellipsoid, nmpc_rt_real lam_start,
+                        const NMPC_RT(qcqp_limits) *limits, const NMPC_RT(qcqp_result) *result)
+{
+    return !(ws == 0 || qp == 0 || ellipsoid == 0 || limits == 0 || result == 0 || qp->n < 1 ||
+             qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX || qp->H == 0 ||
+             qp->g == 0 || qp->lb == 0 || qp->ub == 0 || ellipsoid->p < 1 ||
+             ellipsoid->p > NMPC_RT_QCQP_PMAX || ellipsoid->Lq == 0 || ellipsoid->cq == 0 ||
+             !(ellipsoid->r2 > NMPC_RT_QCQP_ZERO) || !finite_real(ellipsoid->r2) ||
+             !(lam_start >= NMPC_RT_QCQP_ZERO) || !finite_real(lam_start) ||
+             !(limits->lam_max > NMPC_RT_QCQP_ZERO) ||
+             !(limits->tolerance > NMPC_RT_QCQP_ZERO &&
+               limits->tolerance < NMPC_RT_LITERAL(1.0)) ||
+             limits->max_iterations < 0 || limits->max_multiplier_steps < 0 ||
+             limits->max_work < 0 || ellipsoid->ldl < 0 ||
+             (ellipsoid->ldl > 0 && ellipsoid->ldl < qp->n) || qp->ldh < 0 ||
+             (qp->ldh > 0 && qp->ldh < qp->n));
+}
+
+/* The search at its start: lam = min(lam_start, lam_max), nothing known, and its scales:
+   lam_scale (the lam at which 2 lam Lq'Lq weighs as much as H on average over the diagonal,
+   with diag(Lq'Lq) summed in the order lam_hessian uses) and the model's target rho_t. */
+static void start_search(search_state *s, const NMPC_RT(qp_problem) *qp,
+                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
+                         const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
+                         const NMPC_RT(qcqp_limits) *limits, int resume)
+{
+    const nmpc_rt_real tolerance = limits->tolerance;
+    nmpc_rt_real trace_H = NMPC_RT_QCQP_ZERO, trace_LtL = NMPC_RT_QCQP_ZERO;
+    int i, k;
+    s->qp = qp;
+    s->ellipsoid = ellipsoid;
+    s->limits = limits;
+    s->lam_qp = *qp;
+    s->warm = warm_start;
+    s->n = qp->n;
+    s->m = qp->m;
+    s->p = ellipsoid->p;
+    s->ldl = NMPC_RT_QP_STRIDE(ellipsoid->ldl, s->n);
+    s->soft = limits->lam_max < NMPC_RT_QP_INF;
+    s->resume = resume;
+    for (i = 0; i < s->n; ++i) {
+        nmpc_rt_real column2 = NMPC_RT_QCQP_ZERO;
+        for (k = 0; k < s->p; ++k) {
+            column2 += ellipsoid->Lq[k * s->ldl + i] * ellipsoid->Lq[k * s->ldl + i];
+        }
+        trace_H += qp->H[i * NMPC_RT_QP_STRIDE(qp->ldh, s->n) + i];
+        trace_LtL += column2;
+    }
+    s->lam_scale = trace_LtL > NMPC_RT_QCQP_ZERO ? trace_H / (NMPC_RT_QCQP_TWO * trace_LtL)
+                                                 : NMPC_RT_LITERAL(1.0);
+    s->rho_t = NMPC_RT_SQRT(ellipsoid->r2 * (NMPC_RT_LITERAL(1.0) - NMPC_RT_QCQP_HALF * tolerance));
+    s->band = NMPC_RT_LITERAL(0.05) * tolerance * ellipsoid->r2;
+    s->lam = lam_start > limits->lam_max ? limits->lam_max : lam_start;
+    s->lam_c = NMPC_RT_QCQP_ZERO;
+    s->lo = NMPC_RT_QCQP_ZERO;
+    s->hi = NMPC_RT_QCQP_ZERO;
+    s->lo_known = 0;
+    s->hi_known = 0;
+    s->best_lam = NMPC_RT_QCQP_ZERO;
+    s->best_h = NMPC_RT_QCQP_ZERO;
+    s->best_known = 0;
+    s->trial_lam = NMPC_RT_QCQP_ZERO;
+    s->trial_h = NMPC_RT_QCQP_ZERO;
+    s->have_trial = 0;
+    s->have_terms = 0;
+    s->bound = BOUND_NOT_COMPUTED;
+    s->F_ub = NMPC_RT_QCQP_ZERO;
+    s->steps = 0;
+    s->iterations = 0;
+    s->work = 0;
+}
+
+/* finish with the search's counts. */
+static int search_result(int status, const NMPC_RT(qp_result) *qp_result, nmpc_rt_real lam,
+                         nmpc_rt_real h, const search_state *s, NMPC_RT(qcqp_result) *result)
+{
+    return finish(status, qp_result, lam, h, s->steps, s->iterations, s->work, s->n, s->m,
+                  result);
+}
+
+/*
+ * The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq (at lam = 0, the QP
+ * itself), if the work budget covers its setup; its iterations get what is left. Its
+ * solution goes to ws->trial. SEARCH_STOPS when the budget does not cover a QP after the
+ * first; SEARCH_DONE when it does not cover the first (unstarted) or when the QP fails (then
+ * the best feasible iterate as INEXACT, else the QP's own status).
+ */
+static int solve_at_multiplier(NMPC_RT(qcqp_workspace) *ws, search_state *s,
+                               NMPC_RT(qcqp_result) *result)
+{
+    const int n = s->n, p = s->p, max_work = s->limits->max_work;
+    const nmpc_rt_real two_lam = NMPC_RT_QCQP_TWO * s->lam;
+    const int resumed = s->resume && !s->have_trial;
+    const int setup = resumed ? work_charge(PART_RESUME, n, p)
+                              : setup_work(n, p, s->lam, s->warm != 0 ? s->warm->size : 0);
+    int status, qp_iterations, i;
+    if (s->work + setup > max_work) {
+        if (!s->have_trial) {
+            (void)unstarted(s->warm, s->lam, n, s->m, result);
+            return SEARCH_DONE;
+        }
+        return SEARCH_STOPS;
+    }
+    qp_iterations = (max_work - s->work - setup) / work_charge(PART_ITERATION, n, p);
+    if (s->limits->max_iterations - s->iterations < qp_iterations) {
+        qp_iterations = s->limits->max_iterations - s->iterations;
+    }
+    if (s->lam == NMPC_RT_QCQP_ZERO) {
+        s->lam_qp.g = s->qp->g;
+    } else {
+        if (!s->have_terms) {
+            NMPC_RT(matvec_transposed)(p, n, s->ellipsoid->Lq, s->ldl, s->ellipsoid->cq,
+                                       ws->Ltc);
+            s->have_terms = 1;
+        }
+        for (i = 0; i < n; ++i) {
+            ws->g_lam[i] = s->qp->g[i] + two_lam * ws->Ltc[i];
+        }
+        s->lam_qp.g = ws->g_lam;
+        if (!resumed) {
+            lam_hessian(ws, s->qp, s->ellipsoid, two_lam);
+        }
+    }
+    if (resumed) {
+        status = NMPC_RT(qp_resume)(&ws->qp, &s->lam_qp, qp_iterations, &ws->trial);
+    } else if (s->lam == NMPC_RT_QCQP_ZERO) {
+        status = NMPC_RT(qp_solve)(&ws->qp, &s->lam_qp, s->warm, qp_iterations, &ws->trial);
+    } else {
+        status = NMPC_RT(qp_solve_prepared)(&ws->qp, &s->lam_qp, s->warm, qp_iterations,
+                                            &ws->trial);
+    }
+    if (status == NMPC_RT_QP_INVALID_INPUT) {
+        (void)invalid(result);
+        return SEARCH_DONE;
+    }
+    s->iterations += ws->trial.iterations;
+    s->work += setup + work_charge(PART_ITERATION, n, p) * ws->trial.iterations;
+    if (status != NMPC_RT_QP_SOLVED) {
+        if (s->best_known) {
+            (void)search_result(NMPC_RT_QCQP_INEXACT, &result->qp, s->best_lam, s->best_h, s,
+                                result);
+            return SEARCH_DONE;
+        }
+        (void)search_result(status, &ws->trial, s->lam, NMPC_RT_QCQP_ZERO, s, result);
+        result->resumable = status == NMPC_RT_QP_MAX_ITERATIONS;
+        return SEARCH_DONE;
+    }
+    s->warm = &ws->trial.active;
+    s->have_trial = 1;
+    return SEARCH_GOES_ON;
+}
+
+/* The dual certificate of a hard search at an infeasible lam > 0: phi(lam) = f(z) + lam h (a
+   lower bound of the QCQP's optimum) above the objective's upper bound over the box proves
+   that no z of the box meets the ellipsoid. */
+static int infeasibility_certified(search_state *s, const nmpc_rt_real *z, nmpc_rt_real h)
+{
+    nmpc_rt_real phi;
+    if (s->bound == BOUND_NOT_COMPUTED) {
+        s->bound = objective_bound(s->qp, &s->F_ub) ? BOUND_KNOWN : BOUND_ABSENT;
+    }
+    if (s->bound != BOUND_KNOWN) {
+        return 0;
+    }
+    phi = objective(s->qp, z) + s->lam * h;
+    return phi - s->F_ub > NMPC_RT_QP_FEAS_TOL * (s->F_ub + NMPC_RT_FABS(phi));
+}
+
+/*
+ * What the trial's h(lam) = ||Lq z + cq||^2 - r2 says. Feasible (h <= 0): lam bounds the
+ * bracket from above, and the smallest feasible lam is the best (the closest to active: h is
+ * nonincreasing); SOLVED at lam = 0 or with h in the band. Infeasible: lam bounds it from
+ * below; PENALIZED at a soft search's lam_max, INFEASIBLE when a hard search's dual
+ * certificate proves it (at lam = 0, phi = f(z) <= F_ub: not tried). A hard search that goes
+ * on keeps its first QP for qcqp_relaxed_after_hard.
+ */
+static int assess_trial(NMPC_RT(qcqp_workspace) *ws, search_state *s,
+                        NMPC_RT(qcqp_result) *result)
+{
+    const nmpc_rt_real lam = s->lam, r2 = s->ellipsoid->r2;
+    nmpc_rt_real rho2, h;
+    residual_at(ws, s->ellipsoid, s->ldl, s->n, ws->trial.z);
+    rho2 = nmpc_rt_dot(s->p, ws->residual, ws->residual);
+    h = rho2 - r2;
+    s->trial_lam = lam;
+    s->trial_h = h;
+    if (h <= NMPC_RT_QCQP_ZERO) {
+        if (!s->best_known || lam < s->best_lam) {
+            copy_result(&ws->trial, s->n, s->m, &result->qp);
+            s->best_lam = lam;
+            s->best_h = h;
+            s->best_known = 1;
+        }
+        s->hi = lam;
+        s->hi_known = 1;
+        if (lam == NMPC_RT_QCQP_ZERO || h >= -s->limits->tolerance * r2) {
+            (void)search_result(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, s, result);
+            return SEARCH_DONE;
+        }
+    } else {
+        s->lo = lam;
+        s->lo_known = 1;
+        if (s->soft && lam == s->limits->lam_max) {
+            (void)search_result(NMPC_RT_QCQP_PENALIZED, &ws->trial, lam, h, s, result);
+            return SEARCH_DONE;
+        }
+        if (!s->soft && lam > NMPC_RT_QCQP_ZERO && infeasibility_certified(s, ws->trial.z, h)) {
+            (void)search_result(NMPC_RT_QP_INFEASIBLE, &ws->trial, lam, h, s, result);
+            return SEARCH_DONE;
+        }
+    }
+    if (!s->soft && s->steps == 0) {
+        copy_result(&ws->trial, s->n, s->m, &ws->first);
+        ws->first_lam = lam;
+        ws->first_h = h;
+        ws->first_work = s->work;
+        ws->first_kept = 1;
+    }
+    return SEARCH_GOES_ON;
+}
+
+/* Whether the search takes another multiplier step: within its multiplier limit, with a
+   bracket wider than the rounding noise of h (else no further progress), and with the
+   budget covering the residual model (charged here). */
+static int may_take_step(search_state *s)
+{
+    const int model = work_charge(PART_MODEL, s->n, s->p);
+    if (s->steps >= s->limits->max_multiplier_steps) {
+        return 0;
+    }
+    if (s->lo_known && s->hi_known && s->hi - s->lo <= NMPC_RT_SQRT(NMPC_RT_MACHINE_EPS) * s->hi) {
+        return 0;
+    }
+    if (s->work + model > s->limits->max_work) {
+        return 0;
+    }
+    s->work += model;
+    return 1;
+}
+
+/*
+ * The next lam: the root of the residual model of the last QP's active set (its first step
+ * is Newton on psi = 1/rho - 1/rho_t), safeguarded. With a feasible lam known, the root
+ * inside the bracket, lam = 0 while untried, else the bracket's middle; before, a growth-
+ * limited step up, capped at lam_max. SEARCH_STOPS when a hard search's model root lies
+ * beyond what its multiplier budget reaches. *model_kept: the prediction converged and the
+ * safeguards kept it (solve_by_model may then end the step without a QP).
+ */
+static int next_multiplier(NMPC_RT(qcqp_workspace) *ws, search_state *s, int *model_kept)
+{
+    const nmpc_rt_real lam = s->lam, hi = s->hi, lam_max = s->limits->lam_max;
+    nmpc_rt_real next = NMPC_RT_QCQP_ZERO, model_next;
+    int newton_ok, converged;
+    model_build(ws, s->ellipsoid->Lq, s->ldl, s->p, s->n);
+    newton_ok = predict_multiplier(ws, s->p, lam, s->lo_known ? s->lo : NMPC_RT_QCQP_ZERO,
+                                   s->hi_known, hi, s->rho_t, s->band, &next, &converged) &&
+                finite_real(next);
+    model_next = next;
+    if (s->hi_known) {
+        const nmpc_rt_real left = s->lo_known ? s->lo : NMPC_RT_QCQP_ZERO;
+        if (newton_ok && next > left && next < hi) {
+            /* Newton point inside the bracket */
+        } else if (newton_ok && !s->lo_known && next <= NMPC_RT_QCQP_ZERO) {
+            next = NMPC_RT_QCQP_ZERO; /* lam = 0 not tried yet: it may be the solution */
+        } else {
+            next = NMPC_RT_QCQP_HALF * (left + hi);
+        }
+    } else {
+        /* no feasible lam yet (h > 0 here, so a Newton step increases lam) */
+        const nmpc_rt_real base = lam > s->lam_scale ? lam : s->lam_scale;
+        if (!newton_ok || next <= lam) {
+            next = NMPC_RT_QCQP_TWO * base; /* no slope, or no progress (rounding) */
+        } else if (next > NMPC_RT_QCQP_GROWTH * base) {
+            if (!s->soft) {
+                const nmpc_rt_real reachable =
+                    reach(base, s->limits->max_multiplier_steps - s->steps);
+                if (next > reachable && model_dual_feasible(ws, s->ellipsoid->Lq, s->ldl, s->p,
+                                                            s->n, reachable - lam)) {
+                    return SEARCH_STOPS; /* the model's root is beyond the multiplier budget */
+                }
+            }
+            next = NMPC_RT_QCQP_GROWTH * base;
+        }
+        if (next > lam_max) {
+            next = lam_max;
+        }
+    }
+    s->lam_c = lam;
+    s->lam = next;
+    ++s->steps;
+    *model_kept = newton_ok && converged && next == model_next;
+    return SEARCH_GOES_ON;
+}
+
+/*
+ * The model's solution at a kept prediction (next_multiplier): if it is optimal there and h
+ * is in the band, no further QP is needed (SEARCH_DONE, SOLVED). A constraint that enters on
+ * the way joins the model's working set in the factorization at lam_c (qp_hold), one whose
+ * multiplier turns negative leaves it (qp_release; no QP), and the model predicts again
+ * (s->lam), at most NMPC_RT_QCQP_MODEL_CHANGES times in this step. Else SEARCH_GOES_ON: the
+ * next QP, at s->lam.
+ */
+static int solve_by_model(NMPC_RT(qcqp_workspace) *ws, search_state *s,
+                          NMPC_RT(qcqp_result) *result)
+{
+    const NMPC_RT(qcqp_ellipsoid) *ellipsoid = s->ellipsoid;
+    const int n = s->n, p = s->p, ldl = s->ldl;
+    const nmpc_rt_real *z_c = ws->trial.z;
+    int changes = 0;
+    for (;;) {
+        int entering, entering_side, leaving, converged;
+        nmpc_rt_real next;
+        if (model_solution(ws, &s->lam_qp, ellipsoid->Lq, ldl, p, z_c, &entering,
+                           &entering_side, &leaving)) {
+            nmpc_rt_real h;
+            residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
+            h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
+            if (h <= NMPC_RT_QCQP_ZERO && h >= -s->limits->tolerance * ellipsoid->r2) {
+                (void)search_result(NMPC_RT_QP_SOLVED, &ws->trial, s->lam, h, s, result);
+                return SEARCH_DONE;
+            }
+            return SEARCH_GOES_ON;
+        }
+        if (changes >= NMPC_RT_QCQP_MODEL_CHANGES ||
+            s->work + work_charge(PART_CHANGE, n, p) > s->limits->max_work) {
+            return SEARCH_GOES_ON;
+        }
+        s->work += work_charge(PART_CHANGE, n, p);
+        if (leaving >= 0) {
+            NMPC_RT(qp_release)(&ws->qp, &s->lam_qp, leaving, z_c, ws->held_z);
+            model_after_release(ws, ellipsoid->Lq, ldl, p, n);
+        } else if (NMPC_RT(qp_hold)(&ws->qp, &s->lam_qp, entering, entering_side, z_c,
+                                    ws->held_z, ws->M, NMPC_RT_QP_NMAX, p)) {
+            model_after_hold(ws, p, n);
+        } else {
+            return SEARCH_GOES_ON;
+        }
+        ++changes;
+        z_c = ws->held_z;
+        residual_at(ws, ellipsoid, ldl, n, z_c);
+        if (!predict_multiplier(ws, p, s->lam_c, s->lo_known ? s->lo : NMPC_RT_QCQP_ZERO,
+                                s->hi_known, s->hi, s->rho_t, s->band, &next, &converged) ||
+            !converged || !finite_real(next) || (s->hi_known && !(next < s->hi)) ||
+            next > s->limits->lam_max) {
+            return SEARCH_GOES_ON;
+        }
+        s->lam = next;
+    }
+}
+
+/* One multiplier step: the QP at lam, what its h says, and the next lam (with the model's
+   solution there when the prediction is kept). */
+static int multiplier_step(NMPC_RT(qcqp_workspace) *ws, search_state *s,
+                           NMPC_RT(qcqp_result) *result)
+{
+    int verdict, model_kept;
+    verdict = solve_at_multiplier(ws, s, result);
+    if (verdict != SEARCH_GOES_ON) {
+        return verdict;
+    }
+    verdict = assess_trial(ws, s, result);
+    if (verdict != SEARCH_GOES_ON) {
+        return verdict;
+    }
+    if (!may_take_step(s)) {
+        return SEARCH_STOPS;
+    }
+    verdict = next_multiplier(ws, s, &model_kept);
+    if (verdict != SEARCH_GOES_ON || !model_kept) {
+        return verdict;
+    }
+    return solve_by_model(ws, s, result);
+}
+
+/* The result of a search that stopped before an exact solution: the best feasible QP as
+   INEXACT, else the last QP (h > 0 there): soft, a plan of the penalty problem with the
+   weight lam (qcqp.h), INEXACT; hard, MAX_ITERATIONS. */
+static int search_end(const NMPC_RT(qcqp_workspace) *ws, const search_state *s,
+                      NMPC_RT(qcqp_result) *result)
+{
+    if (s->best_known) {
+        return search_result(NMPC_RT_QCQP_INEXACT, &result->qp, s->best_lam, s->best_h, s,
+                             result);
+    }
+    return search_result(s->soft ? NMPC_RT_QCQP_INEXACT : NMPC_RT_QP_MAX_ITERATIONS, &ws->trial,
+                         s->trial_lam, s->trial_h, s, result);
+}
+
 int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                         const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
-                        nmpc_rt_real lam_max, int max_iterations, int max_multiplier_steps,
-                        int max_work, nmpc_rt_real tolerance, int resume,
+                        const NMPC_RT(qcqp_limits) *limits, int resume,
                         NMPC_RT(qcqp_result) *result)
 {
-    NMPC_RT(qp_problem) lam_qp;
-    const NMPC_RT(qp_working_set) *warm = warm_start;
-    nmpc_rt_real F_ub = NMPC_RT_QCQP_ZERO, lam_scale, rho_t, trace_H = NMPC_RT_QCQP_ZERO,
-                 trace_LtL = NMPC_RT_QCQP_ZERO;
-    nmpc_rt_real lam = lam_start, lam_c, lo = NMPC_RT_QCQP_ZERO, hi = NMPC_RT_QCQP_ZERO;
-    nmpc_rt_real best_lam = NMPC_RT_QCQP_ZERO, best_h = NMPC_RT_QCQP_ZERO;
-    nmpc_rt_real trial_lam = NMPC_RT_QCQP_ZERO, trial_h = NMPC_RT_QCQP_ZERO; /* of ws->trial */
-    int lo_known = 0, hi_known = 0, best_known = 0, have_terms = 0, have_bound = -1, soft;
-    int n, m, p, ldl, i, k, steps = 0, iterations = 0, work = 0, have_trial = 0;
-
-    if (ws == 0 || qp == 0 || ellipsoid == 0 || result == 0 || qp->n < 1 ||
-        qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX || qp->H == 0 ||
-        qp->g == 0 || qp->lb == 0 || qp->ub == 0 || ellipsoid->p < 1 ||
-        ellipsoid->p > NMPC_RT_QCQP_PMAX || ellipsoid->Lq == 0 || ellipsoid->cq == 0 ||
-        !(ellipsoid->r2 > NMPC_RT_QCQP_ZERO) || !finite_real(ellipsoid->r2) ||
-        !(lam_start >= NMPC_RT_QCQP_ZERO) || !finite_real(lam_start) ||
-        !(lam_max > NMPC_RT_QCQP_ZERO) ||
-        !(tolerance > NMPC_RT_QCQP_ZERO && tolerance < NMPC_RT_LITERAL(1.0)) ||
-        max_iterations < 0 || max_multiplier_steps < 0 || max_work < 0 || ellipsoid->ldl < 0 ||
-        (ellipsoid->ldl > 0 && ellipsoid->ldl < qp->n) || qp->ldh < 0 ||
-        (qp->ldh > 0 && qp->ldh < qp->n)) {
+    search_state s;
+    int verdict;
+    if (!valid_search(ws, qp, ellipsoid, lam_start, limits, result)) {
         return invalid(result);
     }
-    n = qp->n;
-    m = qp->m;
-    p = ellipsoid->p;
-    ldl = NMPC_RT_QP_STRIDE(ellipsoid->ldl, n);
-    soft = lam_max < NMPC_RT_QP_INF;
     ws->first_kept = 0;
-    if (lam > lam_max) {
-        lam = lam_max;
-    }
-
-    /* The scale of the search: the lam at which 2 lam Lq'Lq weighs as much as H (on average
-       over the diagonal), with diag(Lq'Lq) summed in the order lam_hessian uses. */
-    for (i = 0; i < n; ++i) {
-        nmpc_rt_real column2 = NMPC_RT_QCQP_ZERO;
-        for (k = 0; k < p; ++k) {
-            column2 += ellipsoid->Lq[k * ldl + i] * ellipsoid->Lq[k * ldl + i];
-        }
-        trace_H += qp->H[i * NMPC_RT_QP_STRIDE(qp->ldh, n) + i];
-        trace_LtL += column2;
-    }
-    lam_scale = trace_LtL > NMPC_RT_QCQP_ZERO ? trace_H / (NMPC_RT_QCQP_TWO * trace_LtL)
-                                              : NMPC_RT_LITERAL(1.0);
-    rho_t = NMPC_RT_SQRT(ellipsoid->r2 * (NMPC_RT_LITERAL(1.0) - NMPC_RT_QCQP_HALF * tolerance));
-
-    lam_qp = *qp;
-    for (;;) {
-        nmpc_rt_real rho2, h, two_lam = NMPC_RT_QCQP_TWO * lam, next, model_next;
-        int status, newton_ok, converged, qp_iterations;
-        /* The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq (at lam = 0, the
-           QP itself), if the work budget covers its setup; its iterations get what is left. */
-        const int resumed = resume && !have_trial;
-        const int setup = resumed ? work_charge(PART_RESUME, n, p)
-                                  : setup_work(n, p, lam, warm != 0 ? warm->size : 0);
-        if (work + setup > max_work) {
-            if (!have_trial) {
-                return unstarted(warm, lam, n, m, result);
-            }
-            break;
-        }
-        qp_iterations = (max_work - work - setup) / work_charge(PART_ITERATION, n, p);
-        if (max_iterations - iterations < qp_iterations) {
-            qp_iterations = max_iterations - iterations;
-        }
-        if (lam == NMPC_RT_QCQP_ZERO) {
-            lam_qp.g = qp->g;
-        } else {
-            if (!have_terms) {
-                NMPC_RT(matvec_transposed)(p, n, ellipsoid->Lq, ldl, ellipsoid->cq, ws->Ltc);
-                have_terms = 1;
-            }
-            for (i = 0; i < n; ++i) {
-                ws->g_lam[i] = qp->g[i] + two_lam * ws->Ltc[i];
-            }
-            lam_qp.g = ws->g_lam;
-            if (!resumed) {
-                lam_hessian(ws, qp, ellipsoid, two_lam);
-            }
-        }
-        if (resumed) {
-            status = NMPC_RT(qp_resume)(&ws->qp, &lam_qp, qp_iterations, &ws->trial);
-        } else if (lam == NMPC_RT_QCQP_ZERO) {
-            status = NMPC_RT(qp_solve)(&ws->qp, &lam_qp, warm, qp_iterations, &ws->trial);
-        } else {
-            status = NMPC_RT(qp_solve_prepared)(&ws->qp, &lam_qp, warm, qp_iterations,
-                                                &ws->trial);
-        }
-        if (status == NMPC_RT_QP_INVALID_INPUT) {
-            return invalid(result);
-        }
-        iterations += ws->trial.iterations;
-        work += setup + work_charge(PART_ITERATION, n, p) * ws->trial.iterations;
-        if (status != NMPC_RT_QP_SOLVED) {
-            if (best_known) {
-                return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps,
-                              iterations, work, n, m, result);
-            }
-            (void)finish(status, &ws->trial, lam, NMPC_RT_QCQP_ZERO, steps, iterations, work, n,
-                         m, result);
-            result->resumable = status == NMPC_RT_QP_MAX_ITERATIONS;
-            return status;
-        }
-        warm = &ws->trial.active;
-        have_trial = 1;
-
-        /* h(lam) = ||Lq z + cq||^2 - r2 */
-        residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
-        rho2 = nmpc_rt_dot(p, ws->residual, ws->residual);
-        h = rho2 - ellipsoid->r2;
-        trial_lam = lam;
-        trial_h = h;
-        if (h <= NMPC_RT_QCQP_ZERO) {
-            /* feasible: the smallest feasible lam is the closest to active (h nonincreasing) */
-            if (!best_known || lam < best_lam) {
-                copy_result(&ws->trial, n, m, &result->qp);
-                best_lam = lam;
-                best_h = h;
-                best_known = 1;
-            }
-            hi = lam;
-            hi_known = 1;
-            if (lam == NMPC_RT_QCQP_ZERO || h >= -tolerance * ellipsoid->r2) {
-                return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps, iterations, work, n, m,
-                              result);
-            }
-        } else {
-            lo = lam;
-            lo_known = 1;
-            if (soft && lam == lam_max) {
-                return finish(NMPC_RT_QCQP_PENALIZED, &ws->trial, lam, h, steps, iterations,
-                              work, n, m, result);
-            }
-            if (!soft && have_bound < 0 && lam > NMPC_RT_QCQP_ZERO) {
-                have_bound = objective_bound(qp, &F_ub); /* at lam = 0, phi <= F_ub */
-            }
-            if (have_bound > 0 && lam > NMPC_RT_QCQP_ZERO) {
-                /* dual certificate: phi(lam) = f(z) + lam h > max of f over the box */
-                const nmpc_rt_real phi = objective(qp, ws->trial.z) + lam * h;
-                if (phi - F_ub > NMPC_RT_QP_FEAS_TOL * (F_ub + NMPC_RT_FABS(phi))) {
-                    return finish(NMPC_RT_QP_INFEASIBLE, &ws->trial, lam, h, steps,
-                                  iterations, work, n, m, result);
-                }
-            }
-        }
-        if (!soft && steps == 0) {
-            /* the search goes on: keep its first QP for qcqp_relaxed_after_hard */
-            copy_result(&ws->trial, n, m, &ws->first);
-            ws->first_lam = lam;
-            ws->first_h = h;
-            ws->first_work = work;
-            ws->first_kept = 1;
-        }
-        if (steps >= max_multiplier_steps) {
-            break;
-        }
-        if (lo_known && hi_known && hi - lo <= NMPC_RT_SQRT(NMPC_RT_MACHINE_EPS) * hi) {
-            break; /* the bracket is at the rounding noise of h: no further progress */
-        }
-        if (work + work_charge(PART_MODEL, n, p) > max_work) {
-            break;
-        }
-        work += work_charge(PART_MODEL, n, p);
-
-        /* Next lam: the root of the residual model of this QP's active set (its first
-           step is Newton on psi = 1/rho - 1/rho_t). */
-        model_build(ws, ellipsoid->Lq, ldl, p, n);
-        next = NMPC_RT_QCQP_ZERO;
-        newton_ok = predict_multiplier(ws, p, lam, lo_known ? lo : NMPC_RT_QCQP_ZERO,
-                                       hi_known, hi, rho_t,
-                                       NMPC_RT_LITERAL(0.05) * tolerance * ellipsoid->r2,
-                                       &next, &converged) &&
-                    finite_real(next);
-        model_next = next;
-        if (hi_known) {
-            const nmpc_rt_real left = lo_known ? lo : NMPC_RT_QCQP_ZERO;
-            if (newton_ok && next > left && next < hi) {
-                /* Newton point inside the bracket */
-            } else if (newton_ok && !lo_known && next <= NMPC_RT_QCQP_ZERO) {
-                next = NMPC_RT_QCQP_ZERO; /* lam = 0 not tried yet: it may be the solution */
-            } else {
-                next = NMPC_RT_QCQP_HALF * (left + hi);
-            }
-        } else {
-            /* no feasible lam yet (h > 0 here, so a Newton step increases lam) */
-            const nmpc_rt_real base = lam > lam_scale ? lam : lam_scale;
-            if (!newton_ok || next <= lam) {
-                next = NMPC_RT_QCQP_TWO * base; /* no slope, or no progress (rounding) */
-            } else if (next > NMPC_RT_QCQP_GROWTH * base) {
-                if (!soft) {
-                    const nmpc_rt_real reachable = reach(base, max_multiplier_steps - steps);
-                    if (next > reachable &&
-                        model_dual_feasible(ws, ellipsoid->Lq, ldl, p, n, reachable - lam)) {
-                        break; /* the model's root is beyond what the multiplier budget reaches */
-                    }
-                }
-                next = NMPC_RT_QCQP_GROWTH * base;
-            }
-            if (next > lam_max) {
-                next = lam_max;
-            }
-        }
-        lam_c = lam;
-        lam = next;
-        ++steps;
-        /* The model's solution at a converged prediction that the safeguards kept: if it
-           is optimal there and h is in the band, no further QP is needed. A constraint that
-           enters on the way joins the model's working set in the factorization at lam_c
-           (qp_hold), one whose multiplier turns negative leaves it (qp_release; no QP), and
-           the model predicts again, at most NMPC_RT_QCQP_MODEL_CHANGES times in this step. */
-        if (newton_ok && converged && next == model_next) {
-            const nmpc_rt_real *z_c = ws->trial.z;
-            int changes = 0;
-            for (;;) {
-                int entering, entering_side, leaving;
-                if (model_solution(ws, &lam_qp, ellipsoid->Lq, ldl, p, z_c, &entering,
-                                   &entering_side, &leaving)) {
-                    residual_at(ws, ellipsoid, ldl, n, ws->trial.z);
-                    h = nmpc_rt_dot(p, ws->residual, ws->residual) - ellipsoid->r2;
-                    if (h <= NMPC_RT_QCQP_ZERO && h >= -tolerance * ellipsoid->r2) {
-                        return finish(NMPC_RT_QP_SOLVED, &ws->trial, lam, h, steps,
-                                      iterations, work, n, m, result);
-                    }
-                    break;
-                }
-                if (changes >= NMPC_RT_QCQP_MODEL_CHANGES ||
-                    work + work_charge(PART_CHANGE, n, p) > max_work) {
-                    break;
-                }
-                work += work_charge(PART_CHANGE, n, p);
-                if (leaving >= 0) {
-                    NMPC_RT(qp_release)(&ws->qp, &lam_qp, leaving, z_c, ws->held_z);
-                    model_after_release(ws, ellipsoid->Lq, ldl, p, n);
-                } else if (NMPC_RT(qp_hold)(&ws->qp, &lam_qp, entering, entering_side, z_c,
-                                            ws->held_z, ws->M, NMPC_RT_QP_NMAX, p)) {
-                    model_after_hold(ws, p, n);
-                } else {
-                    break;
-                }
-                ++changes;
-                z_c = ws->held_z;
-                residual_at(ws, ellipsoid, ldl, n, z_c);
-                if (!predict_multiplier(ws, p, lam_c, lo_known ? lo : NMPC_RT_QCQP_ZERO,
-                                        hi_known, hi, rho_t,
-                                        NMPC_RT_LITERAL(0.05) * tolerance * ellipsoid->r2, &next,
-                                        &converged) ||
-                    !converged || !finite_real(next) || (hi_known && !(next < hi)) ||
-                    next > lam_max) {
-                    break;
-                }
-                lam = next;
-            }
-        }
-    }
-    if (best_known) {
-        return finish(NMPC_RT_QCQP_INEXACT, &result->qp, best_lam, best_h, steps, iterations,
-                      work, n, m, result);
-    }
-    /* the last QP (h was > 0 there); soft: a plan of the penalty problem with the weight
-       lam (qcqp.h) */
-    return finish(soft ? NMPC_RT_QCQP_INEXACT : NMPC_RT_QP_MAX_ITERATIONS, &ws->trial, trial_lam,
-                  trial_h, steps, iterations, work, n, m, result);
+    start_search(&s, qp, ellipsoid, warm_start, lam_start, limits, resume);
+    do {
+        verdict = multiplier_step(ws, &s, result);
+    } while (verdict == SEARCH_GOES_ON);
+    return verdict == SEARCH_DONE ? result->status : search_end(ws, &s, result);
 }
 
 /*
@@ -866,21 +1037,20 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
  */
 int NMPC_RT(qcqp_relaxed_after_hard)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                                      const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
-                                     nmpc_rt_real lam_max, int max_iterations,
-                                     int max_multiplier_steps, int max_work,
-                                     nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result)
+                                     const NMPC_RT(qcqp_limits) *limits,
+                                     NMPC_RT(qcqp_result) *result)
 {
     const nmpc_rt_real lam = ws->first_lam, h = ws->first_h;
     int status = NMPC_RT_QCQP_INEXACT;
-    if (!ws->first_kept || max_multiplier_steps != 0 || lam > lam_max ||
-        ws->first.iterations > max_iterations || ws->first_work > max_work) {
+    if (!ws->first_kept || limits->max_multiplier_steps != 0 || lam > limits->lam_max ||
+        ws->first.iterations > limits->max_iterations || ws->first_work > limits->max_work) {
         return 0;
     }
     if (h <= NMPC_RT_QCQP_ZERO) {
-        if (lam == NMPC_RT_QCQP_ZERO || h >= -tolerance * ellipsoid->r2) {
+        if (lam == NMPC_RT_QCQP_ZERO || h >= -limits->tolerance * ellipsoid->r2) {
             status = NMPC_RT_QP_SOLVED;
         }
-    } else if (lam == lam_max) {
+    } else if (lam == limits->lam_max) {
         status = NMPC_RT_QCQP_PENALIZED;
     }
     ws->first_kept = 0;

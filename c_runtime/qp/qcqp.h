@@ -73,7 +73,7 @@
 #include "qp.h"
 
 /*
- * The work of a search (qcqp_solve's max_work), in units of about 1,000 Cortex-M4F
+ * The work of a search (its limits' max_work), in units of about 1,000 Cortex-M4F
  * instructions (float, -O2; docs/method.md §8.11): each part is charged before it runs and
  * runs only if the budget still covers it. A QP costs its setup, QP + HESSIAN (at lam > 0) +
  * WARM_START per constraint of its warm start (a resumed one: RESUME), and ITERATION per
@@ -111,6 +111,17 @@ typedef struct {
     nmpc_rt_real r2;        /* > 0 */
     int ldl;                /* row stride of Lq: 0 (= n) or >= n */
 } NMPC_RT(qcqp_ellipsoid);
+
+/* The limits of a search (qcqp_solve, qcqp_relaxed_after_hard). */
+typedef struct {
+    nmpc_rt_real lam_max;     /* > 0: the multiplier's cap (soft constraint, see above);
+                                 NMPC_RT_QP_INF: hard */
+    int max_iterations;       /* active-set iterations summed over the search's QPs, >= 0 */
+    int max_multiplier_steps; /* lam values tried after lam_start, >= 0 */
+    int max_work;             /* work units (NMPC_RT_QCQP_WORK_*), >= 0; a search without a
+                                 work budget: NMPC_RT_QCQP_UNLIMITED_WORK */
+    nmpc_rt_real tolerance;   /* the relative band of h (above), in (0, 1) */
+} NMPC_RT(qcqp_limits);
 
 typedef struct {
     int status;           /* NMPC_RT_QP_*, NMPC_RT_QCQP_INEXACT or NMPC_RT_QCQP_PENALIZED */
@@ -152,10 +163,9 @@ typedef struct {
 } NMPC_RT(qcqp_workspace);
 
 /*
- * Solves the QCQP. lam_max > 0 caps the multiplier (soft constraint, see above; INF: hard).
- * lam_start >= 0 is the first lam tried (0, or the previous controller
- * step's lam to save steps); warm_start (may be NULL) is the working set of its QP. The
- * tolerance is the relative band above, in (0, 1). Returns result->status. result->qp is
+ * Solves the QCQP within the limits (above). lam_start >= 0 is the first lam tried (0, or the
+ * previous controller step's lam to save steps); warm_start (may be NULL) is the working set
+ * of its QP. Returns result->status. result->qp is
  * written during the search (warm_start is read before that, so it may point into it).
  *
  * resume = 1 continues a search whose result was resumable (MAX_ITERATIONS in a QP), with
@@ -168,8 +178,7 @@ typedef struct {
 int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                         const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                         const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
-                        nmpc_rt_real lam_max, int max_iterations, int max_multiplier_steps,
-                        int max_work, nmpc_rt_real tolerance, int resume,
+                        const NMPC_RT(qcqp_limits) *limits, int resume,
                         NMPC_RT(qcqp_result) *result);
 
 /*
@@ -183,8 +192,7 @@ int NMPC_RT(qcqp_solve)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *
  */
 int NMPC_RT(qcqp_relaxed_after_hard)(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                                      const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
-                                     nmpc_rt_real lam_max, int max_iterations,
-                                     int max_multiplier_steps, int max_work,
-                                     nmpc_rt_real tolerance, NMPC_RT(qcqp_result) *result);
+                                     const NMPC_RT(qcqp_limits) *limits,
+                                     NMPC_RT(qcqp_result) *result);
 
 #endif /* NMPC_RT_QCQP_H */

@@ -177,7 +177,13 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     solver_state *s = solver(ws);
     NMPC_RT(qp_problem) qp;
     NMPC_RT(qcqp_ellipsoid) ellipsoid;
+    NMPC_RT(qcqp_limits) limits;
     int k;
+    limits.lam_max = level == HARD ? NMPC_RT_QP_INF : NMPC_CONFIG(TERMINAL_PENALTY);
+    limits.max_iterations = max_iterations;
+    limits.max_multiplier_steps = max_multiplier_steps;
+    limits.max_work = max_work;
+    limits.tolerance = NMPC_CONFIG(QCQP_TOLERANCE);
     qp.H = &ws->qp_H[0][0];
     qp.ldh = SOFT_NZ;
     qp.g = ws->qp_g;
@@ -199,10 +205,7 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
         qp.ubA = ws->soft_ubA;
         soft_warm_start(s);
         return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start,
-                                   NMPC_CONFIG(TERMINAL_PENALTY),
-                                   NMPC_CONFIG(TERMINAL_PENALTY), max_iterations,
-                                   max_multiplier_steps, max_work, NMPC_CONFIG(QCQP_TOLERANCE),
-                                   0, &s->result);
+                                   NMPC_CONFIG(TERMINAL_PENALTY), &limits, 0, &s->result);
     }
     qp.n = NZ;
     qp.m = NROWS;
@@ -211,10 +214,7 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     qp.lbA = ws->lbA;
     qp.ubA = ws->ubA;
     if (level == TERMINAL_SOFT && ws->start_level == HARD &&
-        NMPC_RT(qcqp_relaxed_after_hard)(&s->qcqp, &qp, &ellipsoid,
-                                         NMPC_CONFIG(TERMINAL_PENALTY), max_iterations,
-                                         max_multiplier_steps, max_work,
-                                         NMPC_CONFIG(QCQP_TOLERANCE), &s->result)) {
+        NMPC_RT(qcqp_relaxed_after_hard)(&s->qcqp, &qp, &ellipsoid, &limits, &s->result)) {
         return s->result.status;
     }
     s->warm_start.size = ws->active_size;
@@ -222,11 +222,8 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
         s->warm_start.constraint[k] = ws->active_constraint[k];
         s->warm_start.side[k] = ws->active_side[k];
     }
-    return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, ws->lam,
-                               level == TERMINAL_SOFT ? NMPC_CONFIG(TERMINAL_PENALTY)
-                                                      : NMPC_RT_QP_INF,
-                               max_iterations, max_multiplier_steps, max_work,
-                               NMPC_CONFIG(QCQP_TOLERANCE), resume, &s->result);
+    return NMPC_RT(qcqp_solve)(&s->qcqp, &qp, &ellipsoid, &s->warm_start, ws->lam, &limits,
+                               resume, &s->result);
 }
 
 /* A solved subproblem becomes the plan and, unless STATE_SOFT, the next warm start (the

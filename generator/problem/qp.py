@@ -809,6 +809,302 @@ def qp_setup_work(charges: WorkCharges, lam: float, warm_start_size: int) -> int
             + charges.warm_start * warm_start_size)
 
 
+@dataclass(frozen=True)
+class QCQPLimits:
+    """The limits of a search (qcqp.h qcqp_limits; solve_qcqp's keyword arguments)."""
+
+    lam_max: float = np.inf  # > 0: the multiplier's cap (soft constraint); inf: hard
+    max_iterations: int = 1000  # active-set iterations summed over the search's QPs
+    max_multiplier_steps: int = 20  # lam values tried after lam_start
+    max_work: int = UNLIMITED_WORK  # work units (WORK_*)
+    tolerance: float = 1e-6  # the relative band of h, in (0, 1)
+
+
+# Whether the objective's upper bound over the box (the hard search's infeasibility
+# certificate) is still to be computed, absent (a bound is infinite) or known (qcqp.c).
+BOUND_NOT_COMPUTED, BOUND_ABSENT, BOUND_KNOWN = range(3)
+# What a phase of the search found (qcqp.c search_verdict): it goes on, it stops (the result
+# follows from the best or the last QP: _search_end) or it is done (_Search.result).
+SEARCH_GOES_ON, SEARCH_STOPS, SEARCH_DONE = range(3)
+
+
+@dataclass
+class _Search:
+    """The state of one multiplier search, shared by the phases of solve_qcqp (qcqp.c
+    search_state)."""
+
+    problem: QPProblem
+    Lq: np.ndarray
+    cq: np.ndarray
+    r2: float
+    limits: QCQPLimits
+    warm: WorkingSet  # the warm start of the next QP
+    resume: QCQPResult | None  # the stopped search the first QP resumes
+    charges: WorkCharges = field(init=False)
+    LtL: np.ndarray = field(init=False)  # Lq'Lq (lower triangle)
+    Ltc: np.ndarray = field(init=False)  # Lq'cq
+    H_low: np.ndarray = field(init=False)
+    soft: bool = field(init=False)
+    lam_scale: float = field(init=False)  # the lam at which 2 lam Lq'Lq weighs as much as H
+    rho_t: float = field(init=False)  # the residual the model aims at: the band's middle
+    band: float = field(init=False)  # the model's tolerance on rho2
+    lam: float = 0.0  # the multiplier of the next QP
+    lam_c: float = 0.0  # that of the last one
+    lo: float = 0.0  # the bracket: h(lo) > 0 >= h(hi), each once known
+    hi: float = 0.0
+    lo_known: bool = False
+    hi_known: bool = False
+    best: QPResult | None = None  # the smallest feasible lam's QP so far
+    best_lam: float = 0.0
+    best_h: float = 0.0
+    trial: QPResult | None = None  # the last QP
+    trial_lam: float = 0.0
+    trial_h: float = 0.0
+    factor: _Workspace | None = None  # the last QP's factorization
+    residual: np.ndarray | None = None  # Lq z + cq of the last QP
+    model: _ResidualModel | None = None
+    bound: int = BOUND_NOT_COMPUTED
+    F_ub: float = 0.0
+    steps: int = 0
+    iterations: int = 0
+    work: int = 0
+    result: QCQPResult | None = None  # written when SEARCH_DONE
+
+    def __post_init__(self) -> None:
+        """The search at its start (qcqp.c start_search): lam = min(lam_start, lam_max)
+        (set by the caller), nothing known, and its scales."""
+        n = self.problem.H.shape[0]
+        self.charges = work_charges(n, self.Lq.shape[0])
+        self.LtL = np.tril(np.add.accumulate(self.Lq[:, :, None] * self.Lq[:, None, :],
+                                             axis=0)[-1])
+        self.Ltc = _matvec_transposed(self.Lq, self.cq)
+        self.H_low = np.tril(self.problem.H)
+        self.soft = self.limits.lam_max < INF
+        trace_H = float(np.add.accumulate(np.diag(self.problem.H))[-1])
+        trace_LtL = float(np.add.accumulate(np.diag(self.LtL))[-1])
+        self.lam_scale = trace_H / (2.0 * trace_LtL) if trace_LtL > 0.0 else 1.0
+        self.rho_t = np.sqrt(self.r2 * (1.0 - 0.5 * self.limits.tolerance))
+        self.band = 0.05 * self.limits.tolerance * self.r2
+
+    def finish(self, status: int, qp: QPResult, lam: float, h: float) -> int:
+        """The result, with the search's counts (qcqp.c finish): one that rounding broke (a
+        non-finite z, lam or h: beyond INF or NaN) is no solution. Returns SEARCH_DONE."""
+        if status in (SOLVED, INEXACT, PENALIZED) and not (
+                np.all(np.abs(qp.z) < INF) and abs(lam) < INF and abs(h) < INF):
+            status = NOT_POSITIVE_DEFINITE
+        self.result = QCQPResult(z=qp.z.copy(), status=status, lam=float(lam), h=float(h),
+                                 multiplier_steps=self.steps, iterations=self.iterations,
+                                 qp=qp, work=self.work)
+        return SEARCH_DONE
+
+
+def _check_search_input(problem: QPProblem, Lq, cq, r2: float, lam_start: float,
+                        limits: QCQPLimits, resume: QCQPResult | None):
+    """The checked problem, Lq and cq, or QPInputError (qcqp.c valid_search)."""
+    problem = _check_problem(problem)
+    n = problem.H.shape[0]
+    Lq = np.asarray(Lq, dtype=float).reshape(-1, n)
+    cq = np.asarray(cq, dtype=float).reshape(-1)
+    if Lq.shape[0] < 1 or cq.shape != (Lq.shape[0],):
+        raise QPInputError(f"Lq must be p x {n} and cq of length p >= 1")
+    if not (0.0 < r2 < INF) or not (0.0 <= lam_start < INF) or not (
+            0.0 < limits.tolerance < 1.0):
+        raise QPInputError("need 0 < r2, 0 <= lam_start (finite) and 0 < tolerance < 1")
+    if not limits.lam_max > 0.0:
+        raise QPInputError("need lam_max > 0 (inf for a hard constraint)")
+    if limits.max_iterations < 0 or limits.max_multiplier_steps < 0 or limits.max_work < 0:
+        raise QPInputError("max_iterations, max_multiplier_steps and max_work must be >= 0")
+    if resume is not None and not resume.resumable:
+        raise QPInputError("resume needs a resumable result (a search stopped in a QP)")
+    return problem, Lq, cq
+
+
+def _solve_at_multiplier(s: _Search) -> int:
+    """The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq, if the work budget
+    covers its setup; its iterations get what is left (qcqp.c solve_at_multiplier).
+    SEARCH_STOPS when the budget does not cover a QP after the first; SEARCH_DONE when it
+    does not cover the first, or when the QP fails."""
+    n, m = s.problem.H.shape[0], s.problem.A.shape[0]
+    resumed = s.resume is not None and s.trial is None
+    setup = s.charges.resume if resumed else qp_setup_work(s.charges, s.lam,
+                                                           len(s.warm.constraints))
+    if s.work + setup > s.limits.max_work:
+        if s.trial is None:
+            return s.finish(MAX_ITERATIONS, QPResult(
+                z=np.zeros(n), status=MAX_ITERATIONS, active=s.warm, y_rows=np.zeros(m),
+                y_bounds=np.zeros(n), iterations=0), s.lam, 0.0)
+        return SEARCH_STOPS
+    two_lam = 2.0 * s.lam
+    p = s.problem
+    lam_problem = QPProblem(H=s.H_low + two_lam * s.LtL, g=p.g + two_lam * s.Ltc, A=p.A,
+                            lbA=p.lbA, ubA=p.ubA, lb=p.lb, ub=p.ub)
+    trial, s.factor = _solve_qp(lam_problem, s.warm, min(
+        s.limits.max_iterations - s.iterations,
+        (s.limits.max_work - s.work - setup) // s.charges.iteration),
+        s.resume.factor if resumed else None)
+    s.iterations += trial.iterations
+    s.work += setup + s.charges.iteration * trial.iterations
+    if trial.status != SOLVED:
+        if s.best is not None:
+            return s.finish(INEXACT, s.best, s.best_lam, s.best_h)
+        s.finish(trial.status, trial, s.lam, 0.0)
+        if trial.status == MAX_ITERATIONS:
+            s.result.resumable, s.result.factor = True, s.factor
+        return SEARCH_DONE
+    s.trial = trial
+    s.warm = trial.active
+    return SEARCH_GOES_ON
+
+
+def _infeasibility_certified(s: _Search, z: np.ndarray, h: float) -> bool:
+    """The dual certificate of a hard search at an infeasible lam > 0: phi(lam) = f(z) + lam h
+    above the objective's upper bound over the box (qcqp.c infeasibility_certified)."""
+    if s.bound == BOUND_NOT_COMPUTED:
+        bound = _objective_bound(s.problem)
+        s.bound, s.F_ub = (BOUND_ABSENT, 0.0) if bound is None else (BOUND_KNOWN, bound)
+    if s.bound != BOUND_KNOWN:
+        return False
+    phi = _objective(s.problem, z) + s.lam * h
+    return phi - s.F_ub > FEAS_TOL * (s.F_ub + abs(phi))
+
+
+def _assess_trial(s: _Search) -> int:
+    """What the trial's h(lam) = ||Lq z + cq||^2 - r2 says (qcqp.c assess_trial): feasible,
+    the bracket's upper end and the best so far when the smallest (SOLVED at lam = 0 or in
+    the band); infeasible, its lower end (PENALIZED at a soft search's lam_max, INFEASIBLE
+    by a hard search's dual certificate)."""
+    lam, trial = s.lam, s.trial
+    s.residual = _matvec(s.Lq, trial.z) + s.cq
+    rho2 = _dot(s.residual, s.residual)
+    h = rho2 - s.r2
+    s.trial_lam, s.trial_h = lam, h
+    if h <= 0.0:
+        if s.best is None or lam < s.best_lam:
+            s.best, s.best_lam, s.best_h = trial, lam, h
+        s.hi, s.hi_known = lam, True
+        if lam == 0.0 or h >= -s.limits.tolerance * s.r2:
+            return s.finish(SOLVED, trial, lam, h)
+    else:
+        s.lo, s.lo_known = lam, True
+        if s.soft and lam == s.limits.lam_max:
+            return s.finish(PENALIZED, trial, lam, h)
+        if not s.soft and lam > 0.0 and _infeasibility_certified(s, trial.z, h):
+            return s.finish(INFEASIBLE, trial, lam, h)
+    return SEARCH_GOES_ON
+
+
+def _may_take_step(s: _Search) -> bool:
+    """Within the multiplier limit, a bracket wider than the rounding noise of h, and the
+    residual model within the budget (charged here; qcqp.c may_take_step)."""
+    if s.steps >= s.limits.max_multiplier_steps:
+        return False
+    if s.lo_known and s.hi_known and s.hi - s.lo <= np.sqrt(MACHINE_EPS) * s.hi:
+        return False
+    if s.work + s.charges.model > s.limits.max_work:
+        return False
+    s.work += s.charges.model
+    return True
+
+
+def _next_multiplier(s: _Search) -> tuple[int, bool]:
+    """The next lam: the root of the residual model of the last QP's active set, safeguarded
+    (qcqp.c next_multiplier); (verdict, whether the converged prediction was kept)."""
+    lam, hi = s.lam, s.hi
+    s.model = _ResidualModel(s.Lq, s.factor, s.residual)
+    nxt = s.model.predict(lam, s.lo if s.lo_known else 0.0, s.hi_known, hi, s.rho_t, s.band)
+    newton_ok = nxt is not None and bool(np.isfinite(nxt)) and abs(nxt) < INF
+    model_next = nxt
+    if s.hi_known:
+        left = s.lo if s.lo_known else 0.0
+        if newton_ok and left < nxt < hi:
+            pass  # Newton point inside the bracket
+        elif newton_ok and not s.lo_known and nxt <= 0.0:
+            nxt = 0.0  # lam = 0 not tried yet: it may be the solution
+        else:
+            nxt = 0.5 * (left + hi)
+    else:
+        # no feasible lam yet (h > 0 here, so a Newton step increases lam)
+        base = lam if lam > s.lam_scale else s.lam_scale
+        if not newton_ok or nxt <= lam:
+            nxt = 2.0 * base  # no slope, or no progress (rounding)
+        elif nxt > GROWTH * base:
+            if not s.soft:
+                reach = _reach(base, s.limits.max_multiplier_steps - s.steps)
+                if nxt > reach and s.model.dual_feasible(s.Lq, s.factor, reach - lam):
+                    return SEARCH_STOPS, False  # the root is beyond the multiplier budget
+            nxt = GROWTH * base
+        if nxt > s.limits.lam_max:
+            nxt = s.limits.lam_max
+    s.lam_c = lam
+    s.lam = float(nxt)
+    s.steps += 1
+    return SEARCH_GOES_ON, bool(newton_ok and s.model.converged and nxt == model_next)
+
+
+def _solve_by_model(s: _Search) -> int:
+    """The model's solution at a kept prediction: SOLVED without a QP if it is optimal there
+    and h is in the band; a constraint that enters on the way joins the model's working set
+    at lam_c, one whose multiplier turns negative leaves it, and the model predicts again, at
+    most MODEL_CHANGES_PER_STEP times (qcqp.c solve_by_model)."""
+    model, Lq, cq, factor = s.model, s.Lq, s.cq, s.factor
+    z_c = s.trial.z
+    changes = 0
+    while True:
+        solution, change = model.solution(Lq, factor, z_c)
+        if solution is not None:
+            residual = _matvec(Lq, solution.z) + cq
+            h = _dot(residual, residual) - s.r2
+            if 0.0 >= h >= -s.limits.tolerance * s.r2:
+                return s.finish(SOLVED, solution, s.lam, h)
+            return SEARCH_GOES_ON
+        if changes >= MODEL_CHANGES_PER_STEP or s.work + s.charges.change > s.limits.max_work:
+            return SEARCH_GOES_ON
+        s.work += s.charges.change
+        kind, c, side = change
+        if kind == LEAVE:
+            z_c = _release(factor, z_c, c)
+            model.released(Lq, factor, _matvec(Lq, z_c) + cq)
+        else:
+            z_c = _hold(factor, z_c, c, side, model.M)
+            if z_c is None:
+                return SEARCH_GOES_ON
+            model.held(_matvec(Lq, z_c) + cq)
+        changes += 1
+        nxt = model.predict(s.lam_c, s.lo if s.lo_known else 0.0, s.hi_known, s.hi, s.rho_t,
+                            s.band)
+        if nxt is None or not model.converged or not np.isfinite(nxt) or (
+                s.hi_known and not nxt < s.hi) or nxt > s.limits.lam_max:
+            return SEARCH_GOES_ON
+        s.lam = float(nxt)
+
+
+def _multiplier_step(s: _Search) -> int:
+    """One multiplier step: the QP at lam, what its h says, the next lam (and the model's
+    solution there when its prediction is kept; qcqp.c multiplier_step)."""
+    verdict = _solve_at_multiplier(s)
+    if verdict != SEARCH_GOES_ON:
+        return verdict
+    verdict = _assess_trial(s)
+    if verdict != SEARCH_GOES_ON:
+        return verdict
+    if not _may_take_step(s):
+        return SEARCH_STOPS
+    verdict, model_kept = _next_multiplier(s)
+    if verdict != SEARCH_GOES_ON or not model_kept:
+        return verdict
+    return _solve_by_model(s)
+
+
+def _search_end(s: _Search) -> QCQPResult:
+    """A search stopped before an exact solution: the best feasible QP as INEXACT, else the
+    last QP (h > 0 there; soft: a plan of the penalty problem with the weight lam, INEXACT)."""
+    if s.best is not None:
+        s.finish(INEXACT, s.best, s.best_lam, s.best_h)
+    else:
+        s.finish(INEXACT if s.soft else MAX_ITERATIONS, s.trial, s.trial_lam, s.trial_h)
+    return s.result
+
+
 def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                warm_start: WorkingSet | None = None, lam_start: float = 0.0,
                lam_max: float = np.inf, max_iterations: int = 1000,
@@ -818,193 +1114,27 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
     """The QP plus ||Lq z + cq||^2 <= r2, by a safeguarded Newton search on its multiplier lam
     (c_runtime/qp/qcqp.h): each lam is the QP with H + 2 lam Lq'Lq, g + 2 lam Lq'cq, warm-started
     from the previous lam's active set; SOLVED when lam = 0 is feasible or
-    h = ||Lq z + cq||^2 - r2 is in [-tolerance r2, 0]. max_iterations bounds the active-set
-    iterations summed over all QPs, max_multiplier_steps the lam values after lam_start,
-    max_work the work units (WORK_*) of the whole search: each QP, iteration, residual model
-    and model change is charged before it runs and runs only within the budget (qcqp.h). A
-    search whose first QP the budget does not cover returns MAX_ITERATIONS with the warm start
-    as its active set and z = 0. resume: a resumable result of a search on the same H, A, Lq
-    and lam_max (the same linearization), whose first QP, at lam_start (that result's lam),
-    continues the stopped one (qcqp_resume; warm_start is not read).
+    h = ||Lq z + cq||^2 - r2 is in [-tolerance r2, 0]. The limits (QCQPLimits): max_iterations
+    bounds the active-set iterations summed over all QPs, max_multiplier_steps the lam values
+    after lam_start, max_work the work units (WORK_*) of the whole search: each QP, iteration,
+    residual model and model change is charged before it runs and runs only within the
+    budget (qcqp.h). A search whose first QP the budget does not cover returns MAX_ITERATIONS
+    with the warm start as its active set and z = 0. resume: a resumable result of a search on
+    the same H, A, Lq and lam_max (the same linearization), whose first QP, at lam_start (that
+    result's lam), continues the stopped one (qcqp_resume; warm_start is not read).
     A finite lam_max makes the constraint soft, the exact L1 penalty lam_max max(0, h): lam is
     capped there and, if h(lam_max) > 0, z(lam_max) is the solution (status PENALIZED); a
     soft search stopped by its multiplier limit with no feasible iterate returns the last QP
     solution (a plan of the penalty problem with the weight lam) as INEXACT.
     """
-    problem = _check_problem(problem)
+    limits = QCQPLimits(lam_max=lam_max, max_iterations=max_iterations,
+                        max_multiplier_steps=max_multiplier_steps, max_work=max_work,
+                        tolerance=tolerance)
+    problem, Lq, cq = _check_search_input(problem, Lq, cq, r2, lam_start, limits, resume)
     n, m = problem.H.shape[0], problem.A.shape[0]
-    Lq = np.asarray(Lq, dtype=float).reshape(-1, n)
-    cq = np.asarray(cq, dtype=float).reshape(-1)
-    if Lq.shape[0] < 1 or cq.shape != (Lq.shape[0],):
-        raise QPInputError(f"Lq must be p x {n} and cq of length p >= 1")
-    if not (0.0 < r2 < INF) or not (0.0 <= lam_start < INF) or not (0.0 < tolerance < 1.0):
-        raise QPInputError("need 0 < r2, 0 <= lam_start (finite) and 0 < tolerance < 1")
-    if not lam_max > 0.0:
-        raise QPInputError("need lam_max > 0 (inf for a hard constraint)")
-    soft = lam_max < INF
-    if max_iterations < 0 or max_multiplier_steps < 0 or max_work < 0:
-        raise QPInputError("max_iterations, max_multiplier_steps and max_work must be >= 0")
-    warm = _check_working_set(warm_start, n, m)
-    if resume is not None and not resume.resumable:
-        raise QPInputError("resume needs a resumable result (a search stopped in a QP)")
-    charges = work_charges(n, Lq.shape[0])
-
-    # Lq'Lq (lower triangle), Lq'cq, and the scales of the search.
-    LtL = np.tril(np.add.accumulate(Lq[:, :, None] * Lq[:, None, :], axis=0)[-1])
-    Ltc = _matvec_transposed(Lq, cq)
-    trace_H = float(np.add.accumulate(np.diag(problem.H))[-1])
-    trace_LtL = float(np.add.accumulate(np.diag(LtL))[-1])
-    # the lam at which 2 lam Lq'Lq weighs as much as H (on average over the diagonal)
-    lam_scale = trace_H / (2.0 * trace_LtL) if trace_LtL > 0.0 else 1.0
-    F_ub = None if soft else _objective_bound(problem)
-    rho_t = np.sqrt(r2 * (1.0 - 0.5 * tolerance))
-    H_low = np.tril(problem.H)
-
-    lam = min(float(lam_start), lam_max)
-    lo = hi = 0.0
-    lo_known = hi_known = False
-    best: QPResult | None = None
-    best_lam = best_h = 0.0
-    steps = iterations = work = 0
-    trial: QPResult | None = None
-    trial_lam = trial_h = 0.0  # the multiplier and h of the last QP (trial)
-
-    def finish(status: int, qp: QPResult, lam: float, h: float) -> QCQPResult:
-        # A result that rounding broke (a non-finite z, lam or h: beyond INF or NaN) is no
-        # solution (qcqp.c finish).
-        if status in (SOLVED, INEXACT, PENALIZED) and not (
-                np.all(np.abs(qp.z) < INF) and abs(lam) < INF and abs(h) < INF):
-            status = NOT_POSITIVE_DEFINITE
-        return QCQPResult(z=qp.z.copy(), status=status, lam=float(lam), h=float(h),
-                          multiplier_steps=steps, iterations=iterations, qp=qp, work=work)
-
-    while True:
-        # The QP of the Lagrangian at lam: H + 2 lam Lq'Lq, g + 2 lam Lq'cq, if the work
-        # budget covers its factorization and warm start; its iterations get what is left.
-        resumed = resume is not None and trial is None
-        setup = charges.resume if resumed else qp_setup_work(charges, lam,
-                                                               len(warm.constraints))
-        if work + setup > max_work:
-            if trial is None:
-                return finish(MAX_ITERATIONS, QPResult(
-                    z=np.zeros(n), status=MAX_ITERATIONS, active=warm, y_rows=np.zeros(m),
-                    y_bounds=np.zeros(n), iterations=0), lam, 0.0)
-            break
-        two_lam = 2.0 * lam
-        lam_problem = QPProblem(H=H_low + two_lam * LtL, g=problem.g + two_lam * Ltc,
-                                A=problem.A, lbA=problem.lbA, ubA=problem.ubA,
-                                lb=problem.lb, ub=problem.ub)
-        trial, factor = _solve_qp(lam_problem, warm, min(
-            max_iterations - iterations, (max_work - work - setup) // charges.iteration),
-            resume.factor if resumed else None)
-        iterations += trial.iterations
-        work += setup + charges.iteration * trial.iterations
-        if trial.status != SOLVED:
-            if best is not None:
-                return finish(INEXACT, best, best_lam, best_h)
-            stopped = finish(trial.status, trial, lam, 0.0)
-            if trial.status == MAX_ITERATIONS:
-                stopped.resumable, stopped.factor = True, factor
-            return stopped
-        warm = trial.active
-
-        # h(lam) = ||Lq z + cq||^2 - r2
-        residual = _matvec(Lq, trial.z) + cq
-        rho2 = _dot(residual, residual)
-        h = rho2 - r2
-        trial_lam, trial_h = lam, h
-        if h <= 0.0:
-            # feasible: the smallest feasible lam is the closest to active (h nonincreasing)
-            if best is None or lam < best_lam:
-                best, best_lam, best_h = trial, lam, h
-            hi, hi_known = lam, True
-            if lam == 0.0 or h >= -tolerance * r2:
-                return finish(SOLVED, trial, lam, h)
-        else:
-            lo, lo_known = lam, True
-            if soft and lam == lam_max:
-                return finish(PENALIZED, trial, lam, h)
-            if F_ub is not None and lam > 0.0:  # at lam = 0, phi = f(z) <= F_ub
-                # dual certificate: phi(lam) = f(z) + lam h above the max of f over the box
-                phi = _objective(problem, trial.z) + lam * h
-                if phi - F_ub > FEAS_TOL * (F_ub + abs(phi)):
-                    return finish(INFEASIBLE, trial, lam, h)
-        if steps >= max_multiplier_steps:
-            break
-        if lo_known and hi_known and hi - lo <= np.sqrt(MACHINE_EPS) * hi:
-            break  # the bracket is at the rounding noise of h: no further progress
-        if work + charges.model > max_work:
-            break
-
-        # Next lam: the root of the residual model of this QP's active set (its first step
-        # is Newton on psi = 1/rho - 1/rho_t).
-        work += charges.model
-        model = _ResidualModel(Lq, factor, residual)
-        nxt = model.predict(lam, lo if lo_known else 0.0, hi_known, hi, rho_t,
-                            0.05 * tolerance * r2)
-        newton_ok = nxt is not None and bool(np.isfinite(nxt)) and abs(nxt) < INF
-        model_next = nxt
-        if hi_known:
-            left = lo if lo_known else 0.0
-            if newton_ok and left < nxt < hi:
-                pass  # Newton point inside the bracket
-            elif newton_ok and not lo_known and nxt <= 0.0:
-                nxt = 0.0  # lam = 0 not tried yet: it may be the solution
-            else:
-                nxt = 0.5 * (left + hi)
-        else:
-            # no feasible lam yet (h > 0 here, so a Newton step increases lam)
-            base = lam if lam > lam_scale else lam_scale
-            if not newton_ok or nxt <= lam:
-                nxt = 2.0 * base  # no slope, or no progress (rounding)
-            elif nxt > GROWTH * base:
-                if not soft:
-                    reach = _reach(base, max_multiplier_steps - steps)
-                    if nxt > reach and model.dual_feasible(Lq, factor, reach - lam):
-                        break  # the model's root is beyond what the multiplier budget reaches
-                nxt = GROWTH * base
-            if nxt > lam_max:
-                nxt = lam_max
-        lam_c = lam
-        lam = float(nxt)
-        steps += 1
-        # The model's solution at a converged prediction that the safeguards kept: if it is
-        # optimal there and h is in the band, no further QP is needed. A constraint that
-        # enters on the way joins the model's working set in the factorization at lam_c, one
-        # whose multiplier turns negative leaves it (no QP), and the model predicts again, at
-        # most MODEL_CHANGES_PER_STEP times in this step.
-        if newton_ok and model.converged and nxt == model_next:
-            z_c = trial.z
-            changes = 0
-            while True:
-                solution, change = model.solution(Lq, factor, z_c)
-                if solution is not None:
-                    residual = _matvec(Lq, solution.z) + cq
-                    h = _dot(residual, residual) - r2
-                    if 0.0 >= h >= -tolerance * r2:
-                        trial = solution
-                        return finish(SOLVED, trial, lam, h)
-                    break
-                if changes >= MODEL_CHANGES_PER_STEP or work + charges.change > max_work:
-                    break
-                work += charges.change
-                kind, c, side = change
-                if kind == LEAVE:
-                    z_c = _release(factor, z_c, c)
-                    model.released(Lq, factor, _matvec(Lq, z_c) + cq)
-                else:
-                    z_c = _hold(factor, z_c, c, side, model.M)
-                    if z_c is None:
-                        break
-                    model.held(_matvec(Lq, z_c) + cq)
-                changes += 1
-                nxt = model.predict(lam_c, lo if lo_known else 0.0, hi_known, hi, rho_t,
-                                    0.05 * tolerance * r2)
-                if nxt is None or not model.converged or not np.isfinite(nxt) or (
-                        hi_known and not nxt < hi) or nxt > lam_max:
-                    break
-                lam = float(nxt)
-    if best is not None:
-        return finish(INEXACT, best, best_lam, best_h)
-    # the last QP (h > 0 there); soft: a plan of the penalty problem with the weight lam
-    return finish(INEXACT if soft else MAX_ITERATIONS, trial, trial_lam, trial_h)
+    search = _Search(problem, Lq, cq, r2, limits, _check_working_set(warm_start, n, m), resume)
+    search.lam = min(float(lam_start), lam_max)
+    verdict = SEARCH_GOES_ON
+    while verdict == SEARCH_GOES_ON:
+        verdict = _multiplier_step(search)
+    return search.result if verdict == SEARCH_DONE else _search_end(search)

@@ -32,6 +32,7 @@ size_t NMPC_RT(sizeof_qp_problem)(void) { return sizeof(NMPC_RT(qp_problem)); }
 size_t NMPC_RT(sizeof_qp_result)(void) { return sizeof(NMPC_RT(qp_result)); }
 size_t NMPC_RT(sizeof_qcqp_result)(void) { return sizeof(NMPC_RT(qcqp_result)); }
 size_t NMPC_RT(sizeof_qcqp_ellipsoid)(void) { return sizeof(NMPC_RT(qcqp_ellipsoid)); }
+size_t NMPC_RT(sizeof_qcqp_limits)(void) { return sizeof(NMPC_RT(qcqp_limits)); }
 size_t NMPC_RT(sizeof_qcqp_workspace)(void) { return sizeof(NMPC_RT(qcqp_workspace)); }
 """
 
@@ -55,14 +56,16 @@ typedef struct {{
 }} qcqp_result;
 int {prefix}qp_solve(void *ws, const qp_problem *qp, const qp_working_set *warm,
                      int max_iterations, qp_result *result);
+typedef struct {{
+    {real} lam_max; int max_iterations; int max_multiplier_steps; int max_work;
+    {real} tolerance;
+}} qcqp_limits;
 int {prefix}qcqp_solve(void *ws, const qp_problem *qp, const qcqp_ellipsoid *ellipsoid,
-                       const qp_working_set *warm, {real} lam_start, {real} lam_max,
-                       int max_iterations, int max_multiplier_steps, int max_work,
-                       {real} tolerance, int resume, qcqp_result *result);
+                       const qp_working_set *warm, {real} lam_start, const qcqp_limits *limits,
+                       int resume, qcqp_result *result);
 int {prefix}qcqp_relaxed_after_hard(void *ws, const qp_problem *qp,
-                                    const qcqp_ellipsoid *ellipsoid, {real} lam_max,
-                                    int max_iterations, int max_multiplier_steps,
-                                    int max_work, {real} tolerance, qcqp_result *result);
+                                    const qcqp_ellipsoid *ellipsoid, const qcqp_limits *limits,
+                                    qcqp_result *result);
 typedef struct {{
     int qp; int resume; int hessian; int warm_start; int iteration; int model; int change;
 }} qcqp_work;
@@ -72,6 +75,7 @@ size_t {prefix}sizeof_qp_problem(void);
 size_t {prefix}sizeof_qp_result(void);
 size_t {prefix}sizeof_qcqp_result(void);
 size_t {prefix}sizeof_qcqp_ellipsoid(void);
+size_t {prefix}sizeof_qcqp_limits(void);
 size_t {prefix}sizeof_qcqp_workspace(void);
 """
 
@@ -117,8 +121,9 @@ class CRuntime:
         self._fn = {name: getattr(self.lib, prefix + name) for name in (
             "qp_solve", "qcqp_solve", "qcqp_relaxed_after_hard", "qcqp_work_charges",
             "qp_status_message", "sizeof_qp_problem", "sizeof_qp_result", "sizeof_qcqp_result", "sizeof_qcqp_ellipsoid",
-            "sizeof_qcqp_workspace")}
-        for struct in ("qp_problem", "qp_result", "qcqp_result", "qcqp_ellipsoid"):
+            "sizeof_qcqp_limits", "sizeof_qcqp_workspace")}
+        for struct in ("qp_problem", "qp_result", "qcqp_result", "qcqp_ellipsoid",
+                       "qcqp_limits"):
             c_size = self._fn["sizeof_" + struct]()
             if self.ffi.sizeof(struct) != c_size:
                 raise RuntimeError(f"cffi layout of {struct} ({self.ffi.sizeof(struct)} bytes) "
@@ -200,9 +205,10 @@ class CRuntime:
         qp = self._problem(problem, keep, padding)
         ellipsoid = self._ellipsoid(qp.n, Lq, cq, r2, padding, keep)
         result = self.ffi.new("qcqp_result *")
+        limits = self._limits(lam_max, max_iterations, max_multiplier_steps, max_work,
+                              tolerance)
         self._fn["qcqp_solve"](self.workspace, qp, ellipsoid, self._working_set(warm_start),
-                               lam_start, lam_max, max_iterations, max_multiplier_steps,
-                               max_work, tolerance, 0, result)
+                               lam_start, limits, 0, result)
         return self._qcqp_result(result, qp.n, qp.m)
 
     def resume_qcqp(self, problem: pyqp.QPProblem, Lq, cq, r2: float, lam: float,
@@ -215,8 +221,9 @@ class CRuntime:
         qp = self._problem(problem, keep)
         ellipsoid = self._ellipsoid(qp.n, Lq, cq, r2, 0, keep)
         result = self.ffi.new("qcqp_result *")
-        self._fn["qcqp_solve"](self.workspace, qp, ellipsoid, self.ffi.NULL, lam, lam_max,
-                               max_iterations, max_multiplier_steps, max_work, tolerance, 1,
+        limits = self._limits(lam_max, max_iterations, max_multiplier_steps, max_work,
+                              tolerance)
+        self._fn["qcqp_solve"](self.workspace, qp, ellipsoid, self.ffi.NULL, lam, limits, 1,
                                result)
         return self._qcqp_result(result, qp.n, qp.m)
 
@@ -230,11 +237,22 @@ class CRuntime:
         qp = self._problem(problem, keep)
         ellipsoid = self._ellipsoid(qp.n, Lq, cq, r2, 0, keep)
         result = self.ffi.new("qcqp_result *")
-        if not self._fn["qcqp_relaxed_after_hard"](self.workspace, qp, ellipsoid, lam_max,
-                                                   max_iterations, max_multiplier_steps,
-                                                   max_work, tolerance, result):
+        limits = self._limits(lam_max, max_iterations, max_multiplier_steps, max_work,
+                              tolerance)
+        if not self._fn["qcqp_relaxed_after_hard"](self.workspace, qp, ellipsoid, limits,
+                                                   result):
             return None
         return self._qcqp_result(result, qp.n, qp.m)
+
+    def _limits(self, lam_max: float, max_iterations: int, max_multiplier_steps: int,
+                max_work: int, tolerance: float):
+        limits = self.ffi.new("qcqp_limits *")
+        limits.lam_max = lam_max
+        limits.max_iterations = max_iterations
+        limits.max_multiplier_steps = max_multiplier_steps
+        limits.max_work = max_work
+        limits.tolerance = tolerance
+        return limits
 
     def _ellipsoid(self, n: int, Lq, cq, r2: float, padding: int, keep: list):
         ellipsoid = self.ffi.new("qcqp_ellipsoid *")

@@ -47,6 +47,8 @@ static uint32_t instructions(uint32_t start, uint32_t end)
 int main(void)
 {
     static const char *const names[3] = {"qcqp cold", "qcqp warm", "qp cold"};
+    const NMPC_RT(qcqp_limits) limits = {NMPC_RT_QP_INF, 200, 30, NMPC_RT_QCQP_UNLIMITED_WORK,
+                                         1e-3f};
     int k, i, l;
     platform_init();
     for (i = 0; i < 15; ++i) {
@@ -73,14 +75,12 @@ int main(void)
         e_prev = e;
         e_prev.cq = data_cq_prev + 6 * k;
         t0 = platform_ticks();
-        NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0.0f, NMPC_RT_QP_INF, 200, 30,
-                            NMPC_RT_QCQP_UNLIMITED_WORK, 1e-3f, 0, &result);
+        NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0.0f, &limits, 0, &result);
         counts[0][k] = instructions(t0, platform_ticks());
-        NMPC_RT(qcqp_solve)(&ws, &qp_prev, &e_prev, 0, 0.0f, NMPC_RT_QP_INF, 200, 30,
-                            NMPC_RT_QCQP_UNLIMITED_WORK, 1e-3f, 0, &previous);
+        NMPC_RT(qcqp_solve)(&ws, &qp_prev, &e_prev, 0, 0.0f, &limits, 0, &previous);
         t0 = platform_ticks();
-        NMPC_RT(qcqp_solve)(&ws, &qp, &e, &previous.qp.active, previous.lam, NMPC_RT_QP_INF,
-                            200, 30, NMPC_RT_QCQP_UNLIMITED_WORK, 1e-3f, 0, &result);
+        NMPC_RT(qcqp_solve)(&ws, &qp, &e, &previous.qp.active, previous.lam, &limits, 0,
+                            &result);
         counts[1][k] = instructions(t0, platform_ticks());
         t0 = platform_ticks();
         NMPC_RT(qp_solve)(&ws.qp, &qp, 0, 200, &result.qp);

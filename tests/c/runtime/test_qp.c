@@ -353,6 +353,19 @@ static NMPC_RT(qcqp_ellipsoid) ellipsoid(const nmpc_rt_real *Lq, const nmpc_rt_r
     return e;
 }
 
+/* The limits of a search without a work budget. */
+static NMPC_RT(qcqp_limits) search_limits(nmpc_rt_real lam_max, int max_iterations,
+                                          int max_multiplier_steps, nmpc_rt_real tolerance)
+{
+    NMPC_RT(qcqp_limits) limits;
+    limits.lam_max = lam_max;
+    limits.max_iterations = max_iterations;
+    limits.max_multiplier_steps = max_multiplier_steps;
+    limits.max_work = NMPC_RT_QCQP_UNLIMITED_WORK;
+    limits.tolerance = tolerance;
+    return limits;
+}
+
 /* An ellipsoid ||Lq z + cq||^2 <= r2 centered at a point z_c of the box (rows relaxed to
    contain it); r2 is `factor` times the value at the QP solution. */
 static void make_ellipsoid(problem_data *d, nmpc_rt_real *Lq, nmpc_rt_real *cq,
@@ -403,8 +416,8 @@ static void test_qcqp(void)
                        0);
         qp = view(&d);
         e = ellipsoid(Lq, cq, r2);
-        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
-                                      NMPC_RT_QCQP_UNLIMITED_WORK, tolerance, 0, &qcqp_result);
+        const NMPC_RT(qcqp_limits) limits = search_limits(NMPC_RT_QP_INF, 500, 30, tolerance);
+        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, &limits, 0, &qcqp_result);
         check(status == NMPC_RT_QP_SOLVED, "qcqp", "status", (double)status);
         for (i = 0; i < P; ++i) {
             residual[i] = cq[i];
@@ -442,8 +455,8 @@ static void test_qcqp(void)
         make_ellipsoid(&d, Lq, cq, &r2, NMPC_RT_LITERAL(0.3), 10);
         qp = view(&d);
         e = ellipsoid(Lq, cq, 1);
-        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, NMPC_RT_QP_INF, 500, 50,
-                                      NMPC_RT_QCQP_UNLIMITED_WORK, tolerance, 0, &qcqp_result);
+        const NMPC_RT(qcqp_limits) limits = search_limits(NMPC_RT_QP_INF, 500, 50, tolerance);
+        status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, 0, &limits, 0, &qcqp_result);
         check(status == NMPC_RT_QP_INFEASIBLE && qcqp_result.multiplier_steps < 30,
               "qcqp infeasible", "status", (double)status);
     }
@@ -511,16 +524,11 @@ static void test_row_extents(void)
         } else {
             NMPC_RT(qcqp_result) cut_result;
             e = ellipsoid(Lq, cq, r2);
-            NMPC_RT(qcqp_solve)(&ws, &full, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
-                                NMPC_RT_QCQP_UNLIMITED_WORK,
-                                NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3)
-                                                         : NMPC_RT_LITERAL(1e-8),
-                                0, &qcqp_result);
-            NMPC_RT(qcqp_solve)(&ws, &cut, &e, 0, 0, NMPC_RT_QP_INF, 500, 30,
-                                NMPC_RT_QCQP_UNLIMITED_WORK,
-                                NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3)
-                                                         : NMPC_RT_LITERAL(1e-8),
-                                0, &cut_result);
+            const NMPC_RT(qcqp_limits) limits = search_limits(
+                NMPC_RT_QP_INF, 500, 30,
+                NMPC_RT_SINGLE_PRECISION ? NMPC_RT_LITERAL(1e-3) : NMPC_RT_LITERAL(1e-8));
+            NMPC_RT(qcqp_solve)(&ws, &full, &e, 0, 0, &limits, 0, &qcqp_result);
+            NMPC_RT(qcqp_solve)(&ws, &cut, &e, 0, 0, &limits, 0, &cut_result);
             active_ellipsoids += qcqp_result.lam > 0;
             check(qcqp_result.status == NMPC_RT_QP_SOLVED &&
                       qcqp_result.status == cut_result.status &&
@@ -573,14 +581,15 @@ static void test_non_finite_result(void)
     NMPC_RT(qp_problem) qp;
     NMPC_RT(qcqp_ellipsoid) e;
     nmpc_rt_real Lq[P * N], cq[P], r2;
+    NMPC_RT(qcqp_limits) limits;
     int status;
     random_problem(&d, N, 0);
     make_ellipsoid(&d, Lq, cq, &r2, NMPC_RT_LITERAL(0.3), 0);
     d.g[0] = (nmpc_rt_real)NAN;
     qp = view(&d);
     e = ellipsoid(Lq, cq, r2);
-    status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, NMPC_RT_LITERAL(0.1), NMPC_RT_LITERAL(0.1),
-                                 100, 3, NMPC_RT_QCQP_UNLIMITED_WORK, NMPC_RT_LITERAL(1e-3), 0,
+    limits = search_limits(NMPC_RT_LITERAL(0.1), 100, 3, NMPC_RT_LITERAL(1e-3));
+    status = NMPC_RT(qcqp_solve)(&ws, &qp, &e, 0, NMPC_RT_LITERAL(0.1), &limits, 0,
                                  &qcqp_result);
     check(status == NMPC_RT_QP_NOT_POSITIVE_DEFINITE && qcqp_result.status == status,
           "non-finite result", "a NaN solution of a soft QCQP is no solution", status);
