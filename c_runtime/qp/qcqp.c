@@ -95,7 +95,7 @@ static void model_gram(NMPC_RT(qcqp_workspace) *ws, int p, int r)
  * s = w'(I + 2 mu K)^-1 K w, so that d rho2 / d mu = -4 s. Returns 0 if I + 2 mu K is not
  * positive definite.
  * When the QP never formed J (ws->qp.inverted = 0: no constraint entered, q = 0), J2 = J =
- * L^-T with L in ws->qp.Jt, and M' = L^-1 Lq' comes from p forward substitutions.
+ * L_H^-T with L_H in ws->qp.Jt, and M' = L_H^-1 Lq' comes from p forward substitutions.
  */
 NMPC_RT_NOINLINE static void model_build(NMPC_RT(qcqp_workspace) *ws, const nmpc_rt_real *Lq, int ldl, int p,
                         int n)
@@ -273,7 +273,7 @@ NMPC_RT_NOINLINE static int model_dual_feasible(NMPC_RT(qcqp_workspace) *ws,
  * negative u (the constraint that leaves W), or when every u >= 0, *entering, the most
  * violated inactive constraint (side in *entering_side; the one that enters W first); the
  * other is -1.
- * Without J (see model_build), J2 y = L^-T y by back substitution.
+ * Without J (see model_build), J2 y = L_H^-T y by back substitution.
  */
 NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_problem) *lam_qp,
                           const nmpc_rt_real *Lq, int ldl, int p, const nmpc_rt_real *z_c,
@@ -300,7 +300,7 @@ NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NM
             ws->qp.work[k] = -two_mu * mw;
         }
     }
-    if (!ws->qp.inverted) { /* q = 0: z += L^-T y */
+    if (!ws->qp.inverted) { /* q = 0: z += L_H^-T y */
         NMPC_RT(lower_transposed_solve)(n, ws->qp.Jt, NMPC_RT_QP_NMAX, ws->qp.work);
         for (k = 0; k < n; ++k) {
             ws->model_z[k] += ws->qp.work[k];

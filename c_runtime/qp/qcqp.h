@@ -85,7 +85,7 @@
  * Cortex-M4F at n = 15, 30 and 60), rounded up. The mirror: generator/problem/qp.py
  * work_charges.
  */
-#define NMPC_RT_QCQP_WORK_QP 16         /* H = L L', z0 = -H^-1 g, J = L^-T */
+#define NMPC_RT_QCQP_WORK_QP 16         /* H = L_H L_H', z0 = -H^-1 g, J = L_H^-T */
 #define NMPC_RT_QCQP_WORK_RESUME 3      /* a resumed QP's z0 = -J J' g (qcqp_resume) */
 #define NMPC_RT_QCQP_WORK_HESSIAN 6     /* H + 2 lam Lq'Lq */
 #define NMPC_RT_QCQP_WORK_WARM_START 2  /* per warm-start constraint */

@@ -1,7 +1,8 @@
 /*
  * qp.c: Goldfarb-Idnani dual active-set QP (see qp.h). Notation of the paper:
  *   constraints n_i'z >= b_i (a lower side: n = a, b = lb; an upper side: n = -a, b = -ub),
- *   H = L L', J = L^-T Q with L^-1 N = Q [R; 0] for the active normals N, J = [J1 J2].
+ *   H = L_H L_H' (L_H: the Cholesky factor of H), J = L_H^-T Q with L_H^-1 N = Q [R; 0]
+ *   for the active normals N, J = [J1 J2].
  *   Then H^-1 = J J', the primal step direction for a new constraint p is
  *   z = J2 J2' n_p and the dual step direction is r = R^-1 J1' n_p.
  * Jt = J' is stored so that the rotations and products work on contiguous rows.
@@ -72,7 +73,7 @@ static nmpc_rt_real side_violation(const NMPC_RT(qp_problem) *qp, int c, int sid
     return side == NMPC_RT_QP_LOWER ? bound - value : value - bound;
 }
 
-/* J = L^-T, formed in place (Jt = L^-1) the first time a constraint needs it. */
+/* J = L_H^-T, formed in place (Jt = L_H^-1) the first time a constraint needs it. */
 static void form_J(NMPC_RT(qp_workspace) *ws, int n)
 {
     if (!ws->inverted) {
@@ -501,175 +502,252 @@ static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
    (qp_solve_prepared), or from the factors and working set of the last solve (qp_resume). */
 enum { FROM_H, PREPARED, RESUMED };
 
-static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
-                 const NMPC_RT(qp_working_set) *warm_start_set, int max_iterations,
-                 NMPC_RT(qp_result) *result, int start)
-{
-    int n, c, k, iterations = 0;
-    nmpc_rt_real *z;
-    if (!valid_input(ws, qp, warm_start_set, max_iterations, result)) {
-        if (ws != 0 && qp != 0 && result != 0 && qp->n >= 1 && qp->n <= NMPC_RT_QP_NMAX &&
-            qp->m >= 0 && qp->m <= NMPC_RT_QP_MMAX) {
-            return fail(ws, qp, NMPC_RT_QP_INVALID_INPUT, result);
-        }
-        if (result != 0) {
-            result->status = NMPC_RT_QP_INVALID_INPUT;
-            result->iterations = 0;
-            result->active.size = 0;
-        }
-        return NMPC_RT_QP_INVALID_INPUT;
-    }
-    n = qp->n;
-    z = result->z;
-    if (start != RESUMED) {
-        /* The warm start may alias result->active: copy it before anything is written. */
-        ws->warm.size = warm_start_set != 0 ? warm_start_set->size : 0;
-        for (k = 0; k < ws->warm.size; ++k) {
-            ws->warm.constraint[k] = warm_start_set->constraint[k];
-            ws->warm.side[k] = warm_start_set->side[k];
-        }
-        ws->q = 0;
-        for (c = 0; c < qp->m + n; ++c) {
-            ws->is_active[c] = 0;
-        }
-    }
+/* add_violated's result when its constraint joined the active set (the solve goes on);
+   outside the statuses of qp.h. */
+#define CONSTRAINT_ADDED (-2)
 
-    /* Crossed bounds: no common point. */
-    for (c = 0; c < qp->m + n; ++c) {
+/* INVALID_INPUT, with z zero and the active set empty where the dimensions allow it. */
+static int reject_input(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                        NMPC_RT(qp_result) *result)
+{
+    if (ws != 0 && qp != 0 && result != 0 && qp->n >= 1 && qp->n <= NMPC_RT_QP_NMAX &&
+        qp->m >= 0 && qp->m <= NMPC_RT_QP_MMAX) {
+        return fail(ws, qp, NMPC_RT_QP_INVALID_INPUT, result);
+    }
+    if (result != 0) {
+        result->status = NMPC_RT_QP_INVALID_INPUT;
+        result->iterations = 0;
+        result->active.size = 0;
+    }
+    return NMPC_RT_QP_INVALID_INPUT;
+}
+
+/* A fresh working set: the warm start copied (it may alias result->active, so before
+   anything is written), no constraint active. */
+static void reset_working_set(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                              const NMPC_RT(qp_working_set) *warm_start_set)
+{
+    int c, k;
+    ws->warm.size = warm_start_set != 0 ? warm_start_set->size : 0;
+    for (k = 0; k < ws->warm.size; ++k) {
+        ws->warm.constraint[k] = warm_start_set->constraint[k];
+        ws->warm.side[k] = warm_start_set->side[k];
+    }
+    ws->q = 0;
+    for (c = 0; c < qp->m + qp->n; ++c) {
+        ws->is_active[c] = 0;
+    }
+}
+
+/* Crossed bounds (lower > upper on a constraint): no common point. */
+static int bounds_crossed(const NMPC_RT(qp_problem) *qp)
+{
+    int c;
+    for (c = 0; c < qp->m + qp->n; ++c) {
         const nmpc_rt_real lower = side_bound(qp, c, NMPC_RT_QP_LOWER);
         const nmpc_rt_real upper = side_bound(qp, c, NMPC_RT_QP_UPPER);
         if (bound_present(lower) && bound_present(upper) && lower > upper) {
-            return fail(ws, qp, NMPC_RT_QP_INFEASIBLE, result);
+            return 1;
         }
     }
+    return 0;
+}
 
-    if (start == RESUMED) {
-        /* The factors stay: z0 = -H^-1 g = -J J' g, then the working set's multipliers. */
-        form_J(ws, n);
-        NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->g, ws->step);
-        NMPC_RT(matvec_transposed)(n, n, ws->Jt, NMPC_RT_QP_NMAX, ws->step, ws->z0);
-        for (k = 0; k < n; ++k) {
-            ws->z0[k] = -ws->z0[k];
-        }
-    } else {
-        /* Step 0: H = L L' (J = L^-T, formed when a constraint needs it), and the unconstrained
-           minimizer z0 = -H^-1 g = -L^-T L^-1 g: the dual feasible starting point with no active
-           constraint. */
-        for (k = 0; k < n && start == FROM_H; ++k) {
-            const nmpc_rt_real *row = qp->H + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
-            for (c = 0; c <= k; ++c) {
-                ws->Jt[k * NMPC_RT_QP_NMAX + c] = row[c];
-            }
-            for (c = k + 1; c < n; ++c) {
-                ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
-            }
-        }
-        if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
-            return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
-        }
-        ws->inverted = 0;
-        for (k = 0; k < n; ++k) {
-            ws->z0[k] = qp->g[k];
-        }
-        NMPC_RT(lower_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
-        NMPC_RT(lower_transposed_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
-        for (k = 0; k < n; ++k) {
-            ws->z0[k] = -ws->z0[k];
-        }
-        for (c = 0; c < qp->m; ++c) {
-            ws->row_norm1[c] = abs_sum(row_length(qp, c), row_of(qp, c));
-        }
-        add_warm_start(ws, qp);
+/* A resumed solve keeps the factors: z0 = -H^-1 g = -J J' g (the working set's multipliers
+   follow in dual_feasible_start). */
+static void resumed_minimizer(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp)
+{
+    const int n = qp->n;
+    int k;
+    form_J(ws, n);
+    NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->g, ws->step);
+    NMPC_RT(matvec_transposed)(n, n, ws->Jt, NMPC_RT_QP_NMAX, ws->step, ws->z0);
+    for (k = 0; k < n; ++k) {
+        ws->z0[k] = -ws->z0[k];
     }
-    if (dual_feasible_start(ws, qp, max_iterations, &iterations, z) != 0) {
-        write_result(ws, qp, NMPC_RT_QP_MAX_ITERATIONS, iterations, result);
-        return NMPC_RT_QP_MAX_ITERATIONS;
-    }
+}
 
+/* Step 0: H = L_H L_H' (J = L_H^-T, formed when a constraint needs it; from H, or from the
+   Hessian already in ws->Jt), and the unconstrained minimizer z0 = -H^-1 g = -L_H^-T L_H^-1 g:
+   the dual feasible starting point with no active constraint; then the rows' 1-norms and
+   the warm start factored in. Returns 0 if H is not (numerically) positive definite. */
+static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int start)
+{
+    const int n = qp->n;
+    int c, k;
+    for (k = 0; k < n && start == FROM_H; ++k) {
+        const nmpc_rt_real *row = qp->H + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
+        for (c = 0; c <= k; ++c) {
+            ws->Jt[k * NMPC_RT_QP_NMAX + c] = row[c];
+        }
+        for (c = k + 1; c < n; ++c) {
+            ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
+        }
+    }
+    if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
+        return 0;
+    }
+    ws->inverted = 0;
+    for (k = 0; k < n; ++k) {
+        ws->z0[k] = qp->g[k];
+    }
+    NMPC_RT(lower_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
+    NMPC_RT(lower_transposed_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
+    for (k = 0; k < n; ++k) {
+        ws->z0[k] = -ws->z0[k];
+    }
+    for (c = 0; c < qp->m; ++c) {
+        ws->row_norm1[c] = abs_sum(row_length(qp, c), row_of(qp, c));
+    }
+    add_warm_start(ws, qp);
+    return 1;
+}
+
+/* (a) The step directions for constraint p: d = J'n_p; the primal one z_step = J2 d2 (formed
+   later, for a primal step), the dual one r = R^-1 d1. Returns whether n_p depends on the
+   active normals (no primal step), with ||d|| and ||d2||^2. */
+static int step_directions(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int p,
+                           int side, nmpc_rt_real *dnorm, nmpc_rt_real *d2norm2)
+{
+    const int n = qp->n, q = ws->q;
+    nmpc_rt_real dnorm2;
+    int k;
+    transformed_normal(ws, qp, p, side, ws->d);
+    dnorm2 = nmpc_rt_dot(n, ws->d, ws->d);
+    *dnorm = NMPC_RT_SQRT(dnorm2);
+    *d2norm2 = nmpc_rt_dot(n - q, ws->d + q, ws->d + q);
+    for (k = 0; k < q; ++k) {
+        ws->r[k] = ws->d[k];
+    }
+    NMPC_RT(upper_solve)(q, ws->R, NMPC_RT_QP_NMAX, ws->r);
+    return *d2norm2 <= NMPC_RT_QP_DEP_TOL * NMPC_RT_QP_DEP_TOL * dnorm2;
+}
+
+/* (b) The partial step length t1: the first active multiplier to reach zero along -r (only
+   significantly positive r_j count). Returns its position l, or -1 (no dual step). */
+static int partial_step(const NMPC_RT(qp_workspace) *ws, nmpc_rt_real dnorm, nmpc_rt_real *t1)
+{
+    int k, l = -1;
+    *t1 = NMPC_RT_QP_ZERO;
+    for (k = 0; k < ws->q; ++k) {
+        if (ws->r[k] * ws->normal_norm[k] > NMPC_RT_QP_DEP_TOL * dnorm) {
+            const nmpc_rt_real uk = ws->u[k] > NMPC_RT_QP_ZERO ? ws->u[k] : NMPC_RT_QP_ZERO;
+            const nmpc_rt_real ratio = uk / ws->r[k];
+            if (l < 0 || ratio < *t1) {
+                *t1 = ratio;
+                l = k;
+            }
+        }
+    }
+    return l;
+}
+
+/* Step 2: steps towards the violated constraint p (on side, by violation) until a full step
+   adds it (CONSTRAINT_ADDED), each partial or dual step dropping the active constraint whose
+   multiplier reaches zero. Returns MAX_ITERATIONS or INFEASIBLE when the solve ends here. */
+static int add_violated(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int p,
+                        int side, nmpc_rt_real violation, int max_iterations, int *iterations,
+                        nmpc_rt_real *z)
+{
+    const int n = qp->n;
+    nmpc_rt_real u_plus = NMPC_RT_QP_ZERO; /* multiplier of p while it is being added */
     for (;;) {
-        /* Step 1: choose a violated constraint p; none means z is optimal. */
-        int side = NMPC_RT_QP_LOWER;
-        nmpc_rt_real violation;
-        nmpc_rt_real u_plus = NMPC_RT_QP_ZERO; /* multiplier of p while it is being added */
-        const int p = NMPC_RT(qp_most_violated)(ws, qp, z, &side, &violation);
-        if (p < 0) {
-            write_result(ws, qp, NMPC_RT_QP_SOLVED, iterations, result);
-            return NMPC_RT_QP_SOLVED;
+        const int q = ws->q;
+        nmpc_rt_real dnorm, d2norm2, t, t1, t2;
+        int k, l, dependent, full;
+        if (*iterations >= max_iterations) {
+            return NMPC_RT_QP_MAX_ITERATIONS;
         }
-        /* Step 2: steps towards p until it is added (full step). */
-        for (;;) {
-            const int q = ws->q;
-            nmpc_rt_real dnorm2, dnorm, d2norm2, t, t1 = NMPC_RT_QP_ZERO, t2;
-            int l = -1, dependent, full;
-            if (iterations >= max_iterations) {
-                write_result(ws, qp, NMPC_RT_QP_MAX_ITERATIONS, iterations, result);
-                return NMPC_RT_QP_MAX_ITERATIONS;
-            }
-            /* (a) step directions: d = J'n_p; primal z_step = J2 d2, dual r = R^-1 d1. */
-            transformed_normal(ws, qp, p, side, ws->d);
-            dnorm2 = nmpc_rt_dot(n, ws->d, ws->d);
-            dnorm = NMPC_RT_SQRT(dnorm2);
-            d2norm2 = nmpc_rt_dot(n - q, ws->d + q, ws->d + q);
-            dependent = d2norm2 <= NMPC_RT_QP_DEP_TOL * NMPC_RT_QP_DEP_TOL * dnorm2;
-            for (k = 0; k < q; ++k) {
-                ws->r[k] = ws->d[k];
-            }
-            NMPC_RT(upper_solve)(q, ws->R, NMPC_RT_QP_NMAX, ws->r);
-            /* (b) partial step length t1: the first active multiplier to reach zero along
-               -r (only significantly positive r_j count). */
-            for (k = 0; k < q; ++k) {
-                if (ws->r[k] * ws->normal_norm[k] > NMPC_RT_QP_DEP_TOL * dnorm) {
-                    const nmpc_rt_real uk = ws->u[k] > NMPC_RT_QP_ZERO ? ws->u[k] : NMPC_RT_QP_ZERO;
-                    const nmpc_rt_real ratio = uk / ws->r[k];
-                    if (l < 0 || ratio < t1) {
-                        t1 = ratio;
-                        l = k;
-                    }
-                }
-            }
-            /* (c) no primal step (n_p depends on the active normals) and no dual step:
-               the constraints are infeasible. */
-            if (dependent && l < 0) {
-                write_result(ws, qp, NMPC_RT_QP_INFEASIBLE, iterations, result);
-                return NMPC_RT_QP_INFEASIBLE;
-            }
-            if (dependent) {
-                /* (d) dual step only: z unchanged, drop constraint l. */
-                t = t1;
-                for (k = 0; k < q; ++k) {
-                    ws->u[k] -= t * ws->r[k];
-                }
-                u_plus += t;
-                drop_constraint(ws, n, l);
-                ++iterations;
-                continue;
-            }
-            /* (e) full step length t2 makes p active: n_p'z_step = ||d2||^2. */
-            t2 = violation / d2norm2;
-            for (k = 0; k < n; ++k) {
-                ws->step[k] = NMPC_RT_QP_ZERO;
-            }
-            for (k = q; k < n; ++k) {
-                nmpc_rt_axpy(n, ws->d[k], ws->Jt + k * NMPC_RT_QP_NMAX, ws->step);
-            }
-            full = l < 0 || t2 <= t1;
-            t = full ? t2 : t1;
-            nmpc_rt_axpy(n, t, ws->step, z);
+        dependent = step_directions(ws, qp, p, side, &dnorm, &d2norm2);
+        l = partial_step(ws, dnorm, &t1);
+        /* (c) no primal step (n_p depends on the active normals) and no dual step: the
+           constraints are infeasible. */
+        if (dependent && l < 0) {
+            return NMPC_RT_QP_INFEASIBLE;
+        }
+        if (dependent) {
+            /* (d) dual step only: z unchanged, drop constraint l. */
+            t = t1;
             for (k = 0; k < q; ++k) {
                 ws->u[k] -= t * ws->r[k];
             }
             u_plus += t;
-            ++iterations;
-            if (full) {
-                /* full step: p joins the active set, back to step 1. */
-                add_constraint(ws, n, p, side, dnorm, u_plus, 0, 0, 0);
-                break;
-            }
-            /* partial step: drop l, p stays violated by the rest. */
-            violation -= t * d2norm2;
             drop_constraint(ws, n, l);
+            ++*iterations;
+            continue;
+        }
+        /* (e) full step length t2 makes p active: n_p'z_step = ||d2||^2. */
+        t2 = violation / d2norm2;
+        for (k = 0; k < n; ++k) {
+            ws->step[k] = NMPC_RT_QP_ZERO;
+        }
+        for (k = q; k < n; ++k) {
+            nmpc_rt_axpy(n, ws->d[k], ws->Jt + k * NMPC_RT_QP_NMAX, ws->step);
+        }
+        full = l < 0 || t2 <= t1;
+        t = full ? t2 : t1;
+        nmpc_rt_axpy(n, t, ws->step, z);
+        for (k = 0; k < q; ++k) {
+            ws->u[k] -= t * ws->r[k];
+        }
+        u_plus += t;
+        ++*iterations;
+        if (full) {
+            /* full step: p joins the active set, back to step 1. */
+            add_constraint(ws, n, p, side, dnorm, u_plus, 0, 0, 0);
+            return CONSTRAINT_ADDED;
+        }
+        /* partial step: drop l, p stays violated by the rest. */
+        violation -= t * d2norm2;
+        drop_constraint(ws, n, l);
+    }
+}
+
+/* The Goldfarb-Idnani iterations from a dual feasible z: step 1 chooses the most violated
+   constraint (none: z is optimal, SOLVED), step 2 adds it. Returns the status. */
+static int iterate(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int max_iterations,
+                   int *iterations, nmpc_rt_real *z)
+{
+    for (;;) {
+        int side = NMPC_RT_QP_LOWER, status;
+        nmpc_rt_real violation;
+        const int p = NMPC_RT(qp_most_violated)(ws, qp, z, &side, &violation);
+        if (p < 0) {
+            return NMPC_RT_QP_SOLVED;
+        }
+        status = add_violated(ws, qp, p, side, violation, max_iterations, iterations, z);
+        if (status != CONSTRAINT_ADDED) {
+            return status;
         }
     }
+}
+
+static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                 const NMPC_RT(qp_working_set) *warm_start_set, int max_iterations,
+                 NMPC_RT(qp_result) *result, int start)
+{
+    int status, iterations = 0;
+    if (!valid_input(ws, qp, warm_start_set, max_iterations, result)) {
+        return reject_input(ws, qp, result);
+    }
+    if (start != RESUMED) {
+        reset_working_set(ws, qp, warm_start_set);
+    }
+    if (bounds_crossed(qp)) {
+        return fail(ws, qp, NMPC_RT_QP_INFEASIBLE, result);
+    }
+    if (start == RESUMED) {
+        resumed_minimizer(ws, qp);
+    } else if (!factor_hessian(ws, qp, start)) {
+        return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
+    }
+    if (dual_feasible_start(ws, qp, max_iterations, &iterations, result->z) != 0) {
+        status = NMPC_RT_QP_MAX_ITERATIONS;
+    } else {
+        status = iterate(ws, qp, max_iterations, &iterations, result->z);
+    }
+    write_result(ws, qp, status, iterations, result);
+    return status;
 }
 
 int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,

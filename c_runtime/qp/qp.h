@@ -92,10 +92,10 @@ typedef struct {
  * Newton step.
  */
 typedef struct {
-    /* Jt = J' with J = L^-T Q (H = L L'): rows 0..q-1 of Jt span the active normals' part,
-       rows q..n-1 the null space, in the metric of H (Goldfarb-Idnani's J). Formed when a
-       constraint first enters: until then (inverted = 0, q = 0) Jt holds L (lower
-       triangle), and J = L^-T is implied. */
+    /* Jt = J' with J = L_H^-T Q (H = L_H L_H', L_H its Cholesky factor): rows 0..q-1 of Jt
+       span the active normals' part, rows q..n-1 the null space, in the metric of H
+       (Goldfarb-Idnani's J). Formed when a constraint first enters: until then
+       (inverted = 0, q = 0) Jt holds L_H (lower triangle), and J = L_H^-T is implied. */
     nmpc_rt_real Jt[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];
     int inverted;
     /* R: q x q upper triangular, J' N = [R; 0] for the active normals N (stride NMAX). */

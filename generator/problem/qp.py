@@ -46,7 +46,7 @@ ENTER, LEAVE = 0, 1  # the kinds of those changes (_ResidualModel.solution)
 # in units of about 1,000 Cortex-M4F instructions: each part is charged before it runs, and
 # runs only if the budget covers it. These constants are the charges fitted at n = 15, 16 and
 # p = 6 (WORK_REFERENCE); work_charges scales them to other sizes.
-WORK_QP = 16  # a QP's factorization: H = L L', z0 = -H^-1 g, J = L^-T
+WORK_QP = 16  # a QP's factorization: H = L_H L_H', z0 = -H^-1 g, J = L_H^-T
 WORK_RESUME = 3  # a resumed QP's z0 = -J J' g (solve_qcqp's resume)
 WORK_HESSIAN = 6  # H + 2 lam Lq'Lq, for a QP at lam > 0
 WORK_WARM_START = 2  # per constraint of a QP's warm start
@@ -193,16 +193,17 @@ def _cholesky(H: np.ndarray) -> np.ndarray | None:
     """Lower Cholesky factor from the lower triangle of H, left-looking with _dot
     (cholesky); None when a pivot is not above PD_TOL times its diagonal entry."""
     n = H.shape[0]
-    L = np.tril(H).astype(float)
+    factor = np.tril(H).astype(float)
     for j in range(n):
-        pivot = L[j, j] - _dot(L[j, :j], L[j, :j])
-        if not pivot > PD_TOL * L[j, j]:
+        pivot = factor[j, j] - _dot(factor[j, :j], factor[j, :j])
+        if not pivot > PD_TOL * factor[j, j]:
             return None
         diag = np.sqrt(pivot)
-        L[j, j] = diag
+        factor[j, j] = diag
         if j + 1 < n:
-            L[j + 1:, j] = (L[j + 1:, j] - _matvec(L[j + 1:, :j], L[j, :j])) / diag
-    return L
+            factor[j + 1:, j] = (factor[j + 1:, j]
+                                 - _matvec(factor[j + 1:, :j], factor[j, :j])) / diag
+    return factor
 
 
 def _lower_inverse(L: np.ndarray) -> np.ndarray:
@@ -254,7 +255,8 @@ class _Workspace:
     """The state of one Goldfarb-Idnani solve (mirror of NMPC_RT(qp_workspace)).
 
     Constraints n'z >= b: a lower side has n = a, b = lb; an upper side n = -a, b = -ub.
-    H = L L', J = L^-T Q with L^-1 N = Q [R; 0] for the active normals N; Jt = J'.
+    H = L_H L_H' (L_H its Cholesky factor), J = L_H^-T Q with L_H^-1 N = Q [R; 0] for the
+    active normals N; Jt = J'.
     H^-1 = J J'; for a new constraint p the primal step direction is J2 J2' n_p and the dual
     step direction is R^-1 J1' n_p.
     """
@@ -265,7 +267,7 @@ class _Workspace:
         self.m = p.A.shape[0]
         n = self.n
         self.Jt = np.zeros((n, n))
-        self.L = np.zeros((n, n))  # the Cholesky factor of H
+        self.H_factor = np.zeros((n, n))  # L_H, the Cholesky factor of H
         self.inverted = False  # the C code has formed J (a constraint has entered)
         self.R = np.zeros((n, n))
         self.u = np.zeros(n)                # multipliers of the active set
@@ -430,45 +432,42 @@ def _check_working_set(ws: WorkingSet | None, n: int, m: int) -> WorkingSet:
     return ws
 
 
-def _solve_qp(problem: QPProblem, warm_start: WorkingSet, max_iterations: int,
-              resume_from: _Workspace | None = None) -> tuple[QPResult, _Workspace]:
-    """qp_solve of c_runtime/qp/qp.c on a checked problem; also returns the factorization.
-    resume_from: the factorization of a solve that stopped on its iteration limit, on a
-    problem with the same H and A: qp_resume (warm_start is not read)."""
-    if resume_from is not None:
-        ws = copy.deepcopy(resume_from)
-        ws.p = problem
-    else:
-        ws = _Workspace(problem)
-    p, n, m = problem, ws.n, ws.m
-    zeros = np.zeros(n)
+# _add_violated's result when its constraint joined the active set (qp.c CONSTRAINT_ADDED).
+CONSTRAINT_ADDED = -2
 
-    # Crossed bounds: no common point.
+
+def _bounds_crossed(ws: _Workspace) -> bool:
+    """Crossed bounds (lower > upper on a constraint): no common point (bounds_crossed)."""
+    p = ws.p
     lowers, uppers = np.concatenate((p.lbA, p.lb)), np.concatenate((p.ubA, p.ub))
-    for c in range(m + n):
-        if _present(lowers[c]) and _present(uppers[c]) and lowers[c] > uppers[c]:
-            ws.q = 0
-            return ws.result(zeros, INFEASIBLE, 0), ws
+    return any(_present(lowers[c]) and _present(uppers[c]) and lowers[c] > uppers[c]
+               for c in range(ws.m + ws.n))
 
-    if resume_from is not None:
-        # The factors stay: z0 = -H^-1 g = -J J' g, then the working set's multipliers.
-        ws.inverted = True
-        z0 = -_matvec_transposed(ws.Jt, _matvec(ws.Jt, p.g))
-        return _iterate(ws, z0, max_iterations)
 
-    # Step 0: H = L L', Jt = L^-1 (J = L^-T; the C code forms it when first needed, with the
-    # same values), unconstrained minimizer z0 = -L^-T L^-1 g: the dual feasible starting
-    # point with no active constraint.
-    L = _cholesky(p.H)
-    if L is None:
-        return ws.result(zeros, NOT_POSITIVE_DEFINITE, 0), ws
-    ws.L = L
-    ws.Jt = _lower_inverse(L)
-    z0 = -_lower_transposed_solve(L, _lower_solve(L, p.g))
+def _resumed_minimizer(ws: _Workspace) -> np.ndarray:
+    """A resumed solve keeps the factors: z0 = -H^-1 g = -J J' g (resumed_minimizer)."""
+    ws.inverted = True
+    return -_matvec_transposed(ws.Jt, _matvec(ws.Jt, ws.p.g))
 
-    # Warm start: factor the working set in order (skip absent bounds, repeated and dependent
-    # constraints), then drop the most negative multiplier of the equality-constrained
-    # problem until all are >= 0: a dual feasible start.
+
+def _factor_hessian(ws: _Workspace, warm_start: WorkingSet) -> np.ndarray | None:
+    """Step 0 (factor_hessian): H = L_H L_H', Jt = L_H^-1 (J = L_H^-T; the C code forms it
+    when first needed, with the same values), the unconstrained minimizer
+    z0 = -L_H^-T L_H^-1 g (the dual feasible starting point with no active constraint), and
+    the warm start factored in. None if H is not positive definite."""
+    H_factor = _cholesky(ws.p.H)
+    if H_factor is None:
+        return None
+    ws.H_factor = H_factor
+    ws.Jt = _lower_inverse(H_factor)
+    z0 = -_lower_transposed_solve(H_factor, _lower_solve(H_factor, ws.p.g))
+    _add_warm_start(ws, warm_start)
+    return z0
+
+
+def _add_warm_start(ws: _Workspace, warm_start: WorkingSet) -> None:
+    """Factor the working set in order, skipping absent bounds, repeated and dependent
+    constraints (add_warm_start)."""
     for c, side in zip(warm_start.constraints, warm_start.sides):
         if ws.is_active[c] != 0 or not _present(ws.side_bound(c, side)):
             continue
@@ -478,13 +477,40 @@ def _solve_qp(problem: QPProblem, warm_start: WorkingSet, max_iterations: int,
         if d2norm2 <= DEP_TOL * DEP_TOL * dnorm2:
             continue
         ws.add_constraint(d, c, side, np.sqrt(dnorm2), 0.0)
-    return _iterate(ws, z0, max_iterations)
 
 
-def _iterate(ws: _Workspace, z0: np.ndarray,
-             max_iterations: int) -> tuple[QPResult, _Workspace]:
-    """From the factored working set: its dual feasible start (the drops), then the
-    Goldfarb-Idnani iterations (qp.c dual_feasible_start, iterate)."""
+def _solve_qp(problem: QPProblem, warm_start: WorkingSet, max_iterations: int,
+              resume_from: _Workspace | None = None) -> tuple[QPResult, _Workspace]:
+    """qp_solve of c_runtime/qp/qp.c (solve) on a checked problem; also returns the
+    factorization. resume_from: the factorization of a solve that stopped on its iteration
+    limit, on a problem with the same H and A: qp_resume (warm_start is not read)."""
+    if resume_from is not None:
+        ws = copy.deepcopy(resume_from)
+        ws.p = problem
+    else:
+        ws = _Workspace(problem)
+    zeros = np.zeros(ws.n)
+    if _bounds_crossed(ws):
+        ws.q = 0
+        return ws.result(zeros, INFEASIBLE, 0), ws
+    if resume_from is not None:
+        z0 = _resumed_minimizer(ws)
+    else:
+        z0 = _factor_hessian(ws, warm_start)
+        if z0 is None:
+            return ws.result(zeros, NOT_POSITIVE_DEFINITE, 0), ws
+    z, iterations, hit_limit = _dual_feasible_start(ws, z0, max_iterations)
+    if hit_limit:
+        return ws.result(z, MAX_ITERATIONS, iterations), ws
+    z, iterations, status = _iterate(ws, z, iterations, max_iterations)
+    return ws.result(z, status, iterations), ws
+
+
+def _dual_feasible_start(ws: _Workspace, z0: np.ndarray,
+                         max_iterations: int) -> tuple[np.ndarray, int, bool]:
+    """From the factored working set, drop the most negative multiplier of the
+    equality-constrained problem until all are >= 0 (dual_feasible_start): (z, the drops,
+    whether the iteration limit stopped them)."""
     iterations = 0
     hit_limit = False
     while True:
@@ -506,62 +532,85 @@ def _iterate(ws: _Workspace, z0: np.ndarray,
         ws.drop_constraint(l)
         iterations += 1
     z = np.add.accumulate(np.vstack((z0, v[:, None] * ws.Jt[:ws.q])), axis=0)[-1]
-    if hit_limit:
-        return ws.result(z, MAX_ITERATIONS, iterations), ws
+    return z, iterations, hit_limit
 
+
+def _step_directions(ws: _Workspace, cp: int, side: int):
+    """(a) d = J'n_p, the dual direction r = R^-1 d1 (step_directions): (whether n_p depends
+    on the active normals, d, ||d||, ||d2||^2, r)."""
+    q = ws.q
+    d = ws.transformed_normal(cp, side)
+    dnorm2 = _dot(d, d)
+    dnorm = np.sqrt(dnorm2)
+    d2norm2 = _dot(d[q:], d[q:])
+    r = ws.upper_solve(d[:q])
+    return d2norm2 <= DEP_TOL * DEP_TOL * dnorm2, d, dnorm, d2norm2, r
+
+
+def _partial_step(ws: _Workspace, r: np.ndarray, dnorm: float) -> tuple[int, float]:
+    """(b) The partial step length t1: the first active multiplier to reach zero along -r,
+    only significantly positive r_j counting (partial_step): (its position or -1, t1)."""
+    t1, l = 0.0, -1
+    for k in range(ws.q):
+        if r[k] * ws.normal_norm[k] > DEP_TOL * dnorm:
+            ratio = max(ws.u[k], 0.0) / r[k]
+            if l < 0 or ratio < t1:
+                t1, l = ratio, k
+    return l, t1
+
+
+def _add_violated(ws: _Workspace, cp: int, side: int, violation: float, z: np.ndarray,
+                  iterations: int, max_iterations: int) -> tuple[np.ndarray, int, int]:
+    """Step 2: steps towards the violated constraint p until a full step adds it
+    (add_violated): (z, iterations, CONSTRAINT_ADDED or the status the solve ends with)."""
+    u_plus = 0.0  # multiplier of p while it is being added
     while True:
-        # Step 1: choose a violated constraint p; none means z is optimal.
+        q = ws.q
+        if iterations >= max_iterations:
+            return z, iterations, MAX_ITERATIONS
+        dependent, d, dnorm, d2norm2, r = _step_directions(ws, cp, side)
+        l, t1 = _partial_step(ws, r, dnorm)
+        # (c) no primal step (n_p depends on the active normals) and no dual step:
+        # the constraints are infeasible.
+        if dependent and l < 0:
+            return z, iterations, INFEASIBLE
+        if dependent:
+            # (d) dual step only: z unchanged, drop l.
+            ws.u[:q] -= t1 * r
+            u_plus += t1
+            ws.drop_constraint(l)
+            iterations += 1
+            continue
+        # (e) full step length t2 makes p active (n_p' step = ||d2||^2).
+        t2 = violation / d2norm2
+        step = _matvec_transposed(ws.Jt[q:], d[q:])
+        full = l < 0 or t2 <= t1
+        t = t2 if full else t1
+        z = z + t * step
+        ws.u[:q] -= t * r
+        u_plus += t
+        iterations += 1
+        if full:
+            # full step: p joins the active set; back to step 1.
+            ws.add_constraint(d, cp, side, dnorm, u_plus)
+            return z, iterations, CONSTRAINT_ADDED
+        # partial step: drop l, p stays violated by the rest.
+        violation -= t * d2norm2
+        ws.drop_constraint(l)
+
+
+def _iterate(ws: _Workspace, z: np.ndarray, iterations: int,
+             max_iterations: int) -> tuple[np.ndarray, int, int]:
+    """The Goldfarb-Idnani iterations from a dual feasible z (iterate): step 1 chooses the
+    most violated constraint (none: z is optimal), step 2 adds it. (z, iterations, status)."""
+    while True:
         cp, side, violation = ws.most_violated(z)
         if cp < 0:
-            return ws.result(z, SOLVED, iterations), ws
-        u_plus = 0.0  # multiplier of p while it is being added
-        # Step 2: steps towards p until it is added by a full step.
-        while True:
-            q = ws.q
-            if iterations >= max_iterations:
-                return ws.result(z, MAX_ITERATIONS, iterations), ws
-            # (a) step directions: d = J'n_p; primal step J2 d2, dual r = R^-1 d1.
-            d = ws.transformed_normal(cp, side)
-            dnorm2 = _dot(d, d)
-            dnorm = np.sqrt(dnorm2)
-            d2norm2 = _dot(d[q:], d[q:])
-            dependent = d2norm2 <= DEP_TOL * DEP_TOL * dnorm2
-            r = ws.upper_solve(d[:q])
-            # (b) partial step length t1: the first active multiplier to reach zero along -r
-            # (only significantly positive r_j count).
-            t1, l = 0.0, -1
-            for k in range(q):
-                if r[k] * ws.normal_norm[k] > DEP_TOL * dnorm:
-                    ratio = max(ws.u[k], 0.0) / r[k]
-                    if l < 0 or ratio < t1:
-                        t1, l = ratio, k
-            # (c) no primal step (n_p depends on the active normals) and no dual step:
-            # the constraints are infeasible.
-            if dependent and l < 0:
-                return ws.result(z, INFEASIBLE, iterations), ws
-            if dependent:
-                # (d) dual step only: z unchanged, drop l.
-                ws.u[:q] -= t1 * r
-                u_plus += t1
-                ws.drop_constraint(l)
-                iterations += 1
-                continue
-            # (e) full step length t2 makes p active (n_p' step = ||d2||^2).
-            t2 = violation / d2norm2
-            step = _matvec_transposed(ws.Jt[q:], d[q:])
-            full = l < 0 or t2 <= t1
-            t = t2 if full else t1
-            z = z + t * step
-            ws.u[:q] -= t * r
-            u_plus += t
-            iterations += 1
-            if full:
-                # full step: p joins the active set; back to step 1.
-                ws.add_constraint(d, cp, side, dnorm, u_plus)
-                break
-            # partial step: drop l, p stays violated by the rest.
-            violation -= t * d2norm2
-            ws.drop_constraint(l)
+            return z, iterations, SOLVED
+        z, iterations, status = _add_violated(ws, cp, side, violation, z, iterations,
+                                              max_iterations)
+        if status != CONSTRAINT_ADDED:
+            return z, iterations, status
 
 
 def solve_qp(problem: QPProblem, warm_start: WorkingSet | None = None,
@@ -615,8 +664,8 @@ class _ResidualModel:
     """The residual of the QP solution as a function of lam = lam_c + mu with the active set
     of the QP at lam_c held: z(mu) = z_c + J2 y(mu) (J2' H_lam_c J2 = I) gives
     Lq z(mu) + cq = (I + 2 mu K)^-1 e, e = Lq z_c + cq, K = M M', M = Lq J2 (p x p).
-    Before the C code has formed J (q = 0), J2 = L^-T, so M' = L^-1 Lq' (forward
-    substitutions) and J2 y = L^-T y."""
+    Before the C code has formed J (q = 0), J2 = L_H^-T, so M' = L_H^-1 Lq' (forward
+    substitutions) and J2 y = L_H^-T y."""
 
     def __init__(self, Lq: np.ndarray, factor: _Workspace, residual: np.ndarray):
         q, n = factor.q, factor.n
@@ -626,7 +675,7 @@ class _ResidualModel:
         M = np.zeros((p, n - q))
         for a in range(p):
             M[a] = (_matvec(factor.Jt[q:], Lq[a]) if factor.inverted
-                    else _lower_solve(factor.L, Lq[a]))
+                    else _lower_solve(factor.H_factor, Lq[a]))
         self.M = M
         self._gram()
 
@@ -661,11 +710,12 @@ class _ResidualModel:
         if mu == 0.0:  # I + 2 mu K = I: w = e and t = K e, without a factor
             self.w = self.e.copy()
             return _dot(self.w, self.w), _dot(self.w, _matvec(self.K, self.w))
-        L = _cholesky(np.eye(self.p) + (2.0 * mu) * self.K)
-        if L is None:
+        model_factor = _cholesky(np.eye(self.p) + (2.0 * mu) * self.K)  # of I + 2 mu K
+        if model_factor is None:
             return None
-        w = _lower_transposed_solve(L, _lower_solve(L, self.e))
-        t = _lower_transposed_solve(L, _lower_solve(L, _matvec(self.K, w)))
+        w = _lower_transposed_solve(model_factor, _lower_solve(model_factor, self.e))
+        t = _lower_transposed_solve(model_factor,
+                                    _lower_solve(model_factor, _matvec(self.K, w)))
         self.w = w
         return _dot(w, w), _dot(w, t)
 
@@ -736,7 +786,7 @@ class _ResidualModel:
             for k in range(n - q):
                 z = z + y[k] * factor.Jt[q + k]
         else:
-            z = z + _lower_transposed_solve(factor.L, y)
+            z = z + _lower_transposed_solve(factor.H_factor, y)
         v = _matvec_transposed(Lq, self.w)
         u = factor.upper_solve(_matvec(factor.Jt[:q], v))
         most_negative, leaving = 0.0, -1
