@@ -113,160 +113,270 @@ static void keep_iterate(workspace *ws, const NMPC_RT(qcqp_result) *result, cons
     copy(3, eta_d, ws->resume_eta_d);
 }
 
-int NMPC_RT(rti_feedback)(workspace *ws, const real x[NXP], const real eta_d[3], real u[NU],
-                           info_t *info)
+/* The figures of one feedback, as the phases of rti_feedback find them (reported in info). */
+typedef struct {
+    const real *applied; /* the plan whose first torque is applied; 0 until a rung gives one */
+    real eps, state_slack, terminal_slack;
+    int status, qp_status, qp_iterations, multiplier_steps, work;
+    int solved; /* a subproblem's plan is in ws->plan */
+    int cost_decrease_failed;
+} feedback_figures;
+
+/* What the last reported check of a plan found (rti_check_plan writes them; apart from the
+   feedback's figures, whose address then never leaves rti_feedback and its phases). */
+typedef struct {
+    real terminal_ratio, cost;
+    int within_state_limits;
+} check_figures;
+
+/* The linearization this sample's first subproblem is solved on: the one prepare made, or
+   when there is none the saturated CTC law rolled out from x, or when the stopped QP to
+   resume was for another set point the plan (shifted by prepare) from x, charged
+   WORK_LINEARIZATION. Returns the work charged. */
+static int sample_linearization(workspace *ws, const real x[NXP], const real eta_d[3])
 {
-    real x_e[NXP];
-    const real *applied = 0;
-    real eps, terminal_ratio = (real)NAN, cost = (real)NAN;
-    real state_slack = LIT(0.0), terminal_slack = LIT(0.0);
-    int status, qp_status = 0, qp_iterations = 0, multiplier_steps = 0, work = 0, solved = 0;
-    int cost_decrease_failed = 0, within_state_limits = 0;
-    int j, i;
-    for (i = 0; i < NXP; ++i) {
-        x_e[i] = i < 3 ? eta_d[i] : LIT(0.0);
-    }
-    eps = terminal_radius(eta_d);
+    int work = 0;
     if (!ws->has_linearization) {
         ws->active_size = 0;
         ws->lam = LIT(0.0);
         ws->resume = 0;
-        NMPC_RT(rti_linearize)(ws, x, 0, eta_d); /* the saturated CTC law rolled out from x */
+        NMPC_RT(rti_linearize)(ws, x, 0, eta_d);
     } else if (ws->resume && !same_set_point(eta_d, ws->resume_eta_d)) {
-        /* The set point changed: the stopped QP is not this sample's; linearize along the
-           plan (shifted by prepare) from x. */
         ws->resume = 0;
         work = NMPC_CONFIG(WORK_LINEARIZATION);
         NMPC_RT(rti_linearize)(ws, x, N, eta_d);
     }
     ws->has_linearization = 0; /* used by this sample */
     ws->trace_count = 0;
-    status = NMPC_CONFIG(STATUS_FALLBACK_LAW);
-    /* The subproblems: relinearized along the last plan while it is not certified. */
+    return work;
+}
+
+/* The relaxation levels of one subproblem, state limits first: from start_level, the
+   terminal set relaxed alone, then the state rows too, each solve with what is left of the
+   step's budget, until one gives a plan (or STATE_SOFT was tried). Returns the last level. */
+static int solve_levels(workspace *ws, feedback_figures *f, const real eta_d[3])
+{
+    const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
+    int level = ws->start_level;
+    for (;;) {
+        /* After a failed hard search, the relaxed one takes no multiplier step. */
+        const int relaxed_after_hard = level == TERMINAL_SOFT && ws->start_level == HARD;
+        f->qp_status = NMPC_RT(rti_solve_subproblem)(
+            ws, level, NMPC_CONFIG(QP_MAX_ITERATIONS) - f->qp_iterations,
+            relaxed_after_hard ? 0 : NMPC_CONFIG(MULTIPLIER_STEPS) - f->multiplier_steps,
+            NMPC_CONFIG(MAX_WORK) - f->work, ws->resume);
+        /* Only the step's first solve resumes (STATE_SOFT never does), and a solve that
+           worked leaves its own factors in the solver (keep_iterate may set it again). */
+        if (level != STATE_SOFT || result->work > 0) {
+            ws->resume = 0;
+        }
+        f->qp_iterations += result->iterations;
+        f->multiplier_steps += result->multiplier_steps;
+        f->work += result->work;
+        if (level == STATE_SOFT || has_solution(f->qp_status)) {
+            return level;
+        }
+        if (level == TERMINAL_SOFT && !f->solved) {
+            keep_iterate(ws, result, eta_d);
+        }
+        level += 1;
+    }
+}
+
+static void trace_subproblem(workspace *ws, int j, int qp_status, int level)
+{
+    const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
+    ws->trace_qp_status[j] = qp_status;
+    ws->trace_iterations[j] = result->iterations;
+    ws->trace_multiplier_steps[j] = result->multiplier_steps;
+    ws->trace_lam[j] = result->lam;
+    ws->trace_certified[j] = -1;
+    ws->trace_soft[j] = level;
+    ws->trace_terminal_ratio[j] = (real)NAN;
+    ws->trace_count = j + 1;
+}
+
+/* A solved subproblem at a level: its slacks, the level the next one starts at (RTI
+   continuation: while the terminal set stays out of reach, the next subproblem starts
+   relaxed; it still returns the hard solution when one exists with an ellipsoid multiplier
+   below the cap), and its plan becomes ws->plan. */
+static void accept_subproblem(workspace *ws, feedback_figures *f, int level)
+{
+    const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
+    if (level == STATE_SOFT) {
+        f->state_slack = result->qp.z[NZ];
+    }
+    if (level != HARD) {
+        f->terminal_slack = result->h > LIT(0.0) ? result->h : LIT(0.0);
+    }
+    ws->start_level = level != HARD && result->h > LIT(0.0) ? TERMINAL_SOFT : HARD;
+    NMPC_RT(rti_accept_solution)(ws, level);
+    f->solved = 1;
+}
+
+/* ws->plan rolled through the nonlinear model and tested (12b)-(12c): certified, it is
+   applied (rung 0), its cost compared with the shifted last certified plan's, and kept as
+   the certified plan. Returns whether it was certified. */
+static int certify_plan(workspace *ws, feedback_figures *f, check_figures *check, int j,
+                        const real x[NXP], const real x_e[NXP], const real eta_d[3])
+{
+    ws->trace_certified[j] = NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, f->eps,
+                                                     &check->terminal_ratio, &check->cost,
+                                                     &check->within_state_limits);
+    ws->trace_terminal_ratio[j] = check->terminal_ratio;
+    if (!ws->trace_certified[j]) {
+        return 0;
+    }
+    f->applied = ws->plan;
+    f->status = NMPC_CONFIG(STATUS_CERTIFIED);
+    if (NMPC_RT(rti_certified_for)(ws, eta_d)) {
+        f->cost_decrease_failed = check->cost > NMPC_RT(rti_candidate_cost)(ws, x, x_e, eta_d);
+    }
+    copy(NZ, ws->plan, ws->certified_plan);
+    copy(3, eta_d, ws->certified_eta_d);
+    ws->has_certified = 1;
+    return 1;
+}
+
+/* State limits first: the least-violation plan is the linearized model's; when its rollout
+   leaves the limits and the rollout of the plan this subproblem was linearized along keeps
+   them, that plan stays. The check of ws->plan stays the one reported (within_state_limits
+   is not read after a STATE_SOFT level). */
+static void keep_limits_after_state_soft(workspace *ws, const feedback_figures *f,
+                                         const real x[NXP], const real x_e[NXP])
+{
+    int within_state_limits = 0;
+    linearization_plan(ws, ws->candidate);
+    (void)NMPC_RT(rti_check_plan)(ws, ws->candidate, x, x_e, f->eps, 0, 0,
+                                  &within_state_limits);
+    if (within_state_limits) {
+        copy(NZ, ws->candidate, ws->plan);
+    }
+}
+
+/* The subproblems: relinearized along the last plan while it is not certified, at most
+   MAX_LINEARIZATIONS and within the work budget; they stop at a subproblem without a
+   solution, and after a relaxed one unless its rollout leaves the state limits
+   (TERMINAL_SOFT only: relinearizing does not make an infeasible subproblem feasible, it
+   only corrects a relaxed plan whose nonlinear rollout leaves the state limits). */
+static void solve_subproblems(workspace *ws, feedback_figures *f, check_figures *check,
+                              const real x[NXP], const real x_e[NXP], const real eta_d[3])
+{
+    int j;
     for (j = 0; j < NMPC_CONFIG(MAX_LINEARIZATIONS); ++j) {
-        const NMPC_RT(qcqp_result) *result = &solver(ws)->result;
-        int level = ws->start_level;
+        int level;
         if (j > 0) {
-            if (work + NMPC_CONFIG(WORK_LINEARIZATION) > NMPC_CONFIG(MAX_WORK)) {
-                break; /* the work budget does not cover another subproblem */
+            if (f->work + NMPC_CONFIG(WORK_LINEARIZATION) > NMPC_CONFIG(MAX_WORK)) {
+                return; /* the work budget does not cover another subproblem */
             }
-            work += NMPC_CONFIG(WORK_LINEARIZATION);
+            f->work += NMPC_CONFIG(WORK_LINEARIZATION);
             NMPC_RT(rti_linearize)(ws, x, N, eta_d);
         }
-        NMPC_RT(rti_feedback_qp)(ws, x, x_e, eps, ws->resume);
-        /* State limits first: the terminal set relaxed alone, then the state rows too; each
-           solve with what is left of the step's budget. */
-        for (;;) {
-            /* After a failed hard search, the relaxed one takes no multiplier step. */
-            const int relaxed_after_hard = level == TERMINAL_SOFT && ws->start_level == HARD;
-            qp_status = NMPC_RT(rti_solve_subproblem)(
-                ws, level, NMPC_CONFIG(QP_MAX_ITERATIONS) - qp_iterations,
-                relaxed_after_hard ? 0 : NMPC_CONFIG(MULTIPLIER_STEPS) - multiplier_steps,
-                NMPC_CONFIG(MAX_WORK) - work, ws->resume);
-            /* Only the step's first solve resumes (STATE_SOFT never does), and a solve that
-               worked leaves its own factors in the solver (keep_iterate may set it again). */
-            if (level != STATE_SOFT || result->work > 0) {
-                ws->resume = 0;
-            }
-            qp_iterations += result->iterations;
-            multiplier_steps += result->multiplier_steps;
-            work += result->work;
-            if (level == STATE_SOFT || has_solution(qp_status)) {
-                break;
-            }
-            if (level == TERMINAL_SOFT && !solved) {
-                keep_iterate(ws, result, eta_d);
-            }
-            level += 1;
+        NMPC_RT(rti_feedback_qp)(ws, x, x_e, f->eps, ws->resume);
+        level = solve_levels(ws, f, eta_d);
+        trace_subproblem(ws, j, f->qp_status, level);
+        if (!has_solution(f->qp_status)) {
+            return;
         }
-        ws->trace_qp_status[j] = qp_status;
-        ws->trace_iterations[j] = result->iterations;
-        ws->trace_multiplier_steps[j] = result->multiplier_steps;
-        ws->trace_lam[j] = result->lam;
-        ws->trace_certified[j] = -1;
-        ws->trace_soft[j] = level;
-        ws->trace_terminal_ratio[j] = (real)NAN;
-        ws->trace_count = j + 1;
-        if (!has_solution(qp_status)) {
-            break;
+        accept_subproblem(ws, f, level);
+        if (certify_plan(ws, f, check, j, x, x_e, eta_d)) {
+            return;
         }
-        if (level == STATE_SOFT) {
-            state_slack = result->qp.z[NZ];
+        if (level == STATE_SOFT && !check->within_state_limits) {
+            keep_limits_after_state_soft(ws, f, x, x_e);
         }
-        if (level != HARD) {
-            terminal_slack = result->h > LIT(0.0) ? result->h : LIT(0.0);
-        }
-        /* RTI continuation: while the terminal set stays out of reach, the next subproblem
-           starts relaxed (it still returns the hard solution when one exists with an
-           ellipsoid multiplier below the cap). */
-        ws->start_level = level != HARD && result->h > LIT(0.0) ? TERMINAL_SOFT : HARD;
-        NMPC_RT(rti_accept_solution)(ws, level);
-        solved = 1;
-        ws->trace_certified[j] = NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps,
-                                                         &terminal_ratio, &cost,
-                                                         &within_state_limits);
-        ws->trace_terminal_ratio[j] = terminal_ratio;
-        if (ws->trace_certified[j]) {
-            applied = ws->plan;
-            status = NMPC_CONFIG(STATUS_CERTIFIED);
-            if (NMPC_RT(rti_certified_for)(ws, eta_d)) {
-                cost_decrease_failed = cost > NMPC_RT(rti_candidate_cost)(ws, x, x_e, eta_d);
-            }
-            copy(NZ, ws->plan, ws->certified_plan);
-            copy(3, eta_d, ws->certified_eta_d);
-            ws->has_certified = 1;
-            break;
-        }
-        if (level == STATE_SOFT && !within_state_limits) {
-            /* State limits first: the least-violation plan is the linearized model's; when
-               its rollout leaves the limits and the rollout of the plan this subproblem was
-               linearized along keeps them, that plan stays. The check of ws->plan stays the
-               one reported (within_state_limits is not read after a STATE_SOFT level). */
-            linearization_plan(ws, ws->candidate);
-            (void)NMPC_RT(rti_check_plan)(ws, ws->candidate, x, x_e, eps, 0, 0,
-                                          &within_state_limits);
-            if (within_state_limits) {
-                copy(NZ, ws->candidate, ws->plan);
-            }
-        }
-        if (level == STATE_SOFT || (level == TERMINAL_SOFT && within_state_limits)) {
-            /* Relinearizing does not make an infeasible subproblem feasible; it only corrects
-               a relaxed plan whose nonlinear rollout leaves the state limits. */
-            break;
+        if (level == STATE_SOFT || (level == TERMINAL_SOFT && check->within_state_limits)) {
+            return;
         }
     }
-    /* The rungs below a certified plan. The shifted plan only while x keeps the state limits
-       its rollout was certified with. */
-    if (applied == 0) {
-        if (NMPC_RT(rti_certified_for)(ws, eta_d) && NMPC_RT(rti_within_state_limits)(x)) {
-            NMPC_RT(rti_shift_plan)(ws, ws->certified_plan, x, eta_d);
-            applied = ws->certified_plan;
-            status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
-        } else {
-            ws->has_certified = 0;
-            if (!solved) {
-                /* None solved within the budget (§8.11): the plan this sample was linearized
-                   along (the last plan, shifted) while its rollout from x keeps the limits.
-                   Its check is not reported: info keeps NaN, as python-rti's. */
-                (void)NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, eps, &terminal_ratio,
-                                              &cost, &within_state_limits);
-                terminal_ratio = (real)NAN;
-                cost = (real)NAN;
-            }
-            if (solved || within_state_limits) {
-                applied = ws->plan;
-                status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
-            } else {
-                /* (into the scratch plan: the frame of this function is on the stack bound's
-                   deepest chain) */
-                NMPC_RT(rti_fallback_law)(ws, x, eta_d, ws->candidate);
-                applied = ws->candidate;
-                status = NMPC_CONFIG(STATUS_FALLBACK_LAW);
-            }
-        }
+}
+
+/* The rungs below a certified plan: the last certified plan shifted, only while x keeps the
+   state limits its rollout was certified with (rung 1); the last subproblem's plan,
+   uncertified (rung 2); when none was solved within the budget (§8.11), the plan this
+   sample was linearized along (the last plan, shifted) while its rollout from x keeps the
+   limits (rung 2; its check is not reported: info keeps NaN, as python-rti's), else the
+   fallback law (rung 3). */
+static void fall_back(workspace *ws, feedback_figures *f, check_figures *check,
+                      const real x[NXP], const real x_e[NXP], const real eta_d[3])
+{
+    if (NMPC_RT(rti_certified_for)(ws, eta_d) && NMPC_RT(rti_within_state_limits)(x)) {
+        NMPC_RT(rti_shift_plan)(ws, ws->certified_plan, x, eta_d);
+        f->applied = ws->certified_plan;
+        f->status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
+        return;
+    }
+    ws->has_certified = 0;
+    if (!f->solved) {
+        (void)NMPC_RT(rti_check_plan)(ws, ws->plan, x, x_e, f->eps, &check->terminal_ratio,
+                                      &check->cost, &check->within_state_limits);
+        check->terminal_ratio = (real)NAN;
+        check->cost = (real)NAN;
+    }
+    if (f->solved || check->within_state_limits) {
+        f->applied = ws->plan;
+        f->status = NMPC_CONFIG(STATUS_FALLBACK_UNCERTIFIED);
+    } else {
+        /* (into the scratch plan: the frame of rti_feedback is on the stack bound's deepest
+           chain) */
+        NMPC_RT(rti_fallback_law)(ws, x, eta_d, ws->candidate);
+        f->applied = ws->candidate;
+        f->status = NMPC_CONFIG(STATUS_FALLBACK_LAW);
+    }
+}
+
+static void report(const workspace *ws, const feedback_figures *f, const check_figures *check,
+                   info_t *info)
+{
+    info->status = f->status;
+    info->qp_solves = ws->trace_count;
+    info->qp_iterations = f->qp_iterations;
+    info->multiplier_steps = f->multiplier_steps;
+    info->work = f->work;
+    info->qp_status = f->qp_status;
+    info->eps = f->eps;
+    info->cost = check->cost;
+    info->lam = ws->trace_lam[ws->trace_count - 1];
+    info->terminal_ratio = check->terminal_ratio;
+    info->state_slack = f->state_slack;
+    info->terminal_slack = f->terminal_slack;
+    info->cost_decrease_failed = f->cost_decrease_failed;
+#ifdef NMPC_RTI_DISTURBANCE
+    copy(NU, ws->disturbance, info->disturbance);
+    info->disturbance_reset = ws->disturbance_reset;
+#endif
+}
+
+int NMPC_RT(rti_feedback)(workspace *ws, const real x[NXP], const real eta_d[3], real u[NU],
+                           info_t *info)
+{
+    feedback_figures f;
+    check_figures check;
+    real x_e[NXP];
+    int i;
+    for (i = 0; i < NXP; ++i) {
+        x_e[i] = i < 3 ? eta_d[i] : LIT(0.0);
+    }
+    f.applied = 0;
+    f.eps = terminal_radius(eta_d);
+    check.terminal_ratio = (real)NAN;
+    check.cost = (real)NAN;
+    check.within_state_limits = 0;
+    f.state_slack = LIT(0.0);
+    f.terminal_slack = LIT(0.0);
+    f.status = NMPC_CONFIG(STATUS_FALLBACK_LAW);
+    f.qp_status = 0;
+    f.qp_iterations = 0;
+    f.multiplier_steps = 0;
+    f.solved = 0;
+    f.cost_decrease_failed = 0;
+    f.work = sample_linearization(ws, x, eta_d);
+    solve_subproblems(ws, &f, &check, x, x_e, eta_d);
+    if (f.applied == 0) {
+        fall_back(ws, &f, &check, x, x_e, eta_d);
     }
     for (i = 0; i < NU; ++i) {
-        u[i] = saturate(applied[i], u_max[i]);
+        u[i] = saturate(f.applied[i], u_max[i]);
     }
     copy(NU, u, ws->previous_u);
     ws->has_previous = 1;
@@ -274,23 +384,7 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NXP], const real eta_d[3],
        point, which the next sample shifts and solves again from the kept iterate. */
     ws->has_plan = 1;
     if (info != 0) {
-        info->status = status;
-        info->qp_solves = ws->trace_count;
-        info->qp_iterations = qp_iterations;
-        info->multiplier_steps = multiplier_steps;
-        info->work = work;
-        info->qp_status = qp_status;
-        info->eps = eps;
-        info->cost = cost;
-        info->lam = ws->trace_lam[ws->trace_count - 1];
-        info->terminal_ratio = terminal_ratio;
-        info->state_slack = state_slack;
-        info->terminal_slack = terminal_slack;
-        info->cost_decrease_failed = cost_decrease_failed;
-#ifdef NMPC_RTI_DISTURBANCE
-        copy(NU, ws->disturbance, info->disturbance);
-        info->disturbance_reset = ws->disturbance_reset;
-#endif
+        report(ws, &f, &check, info);
     }
-    return status;
+    return f.status;
 }

@@ -100,6 +100,11 @@ class RtiTrace:
     applied_torque: np.ndarray | None = None  # the lag's estimate of tau used (None: no lag)
 
 
+def _has_solution(result: qp.QCQPResult) -> bool:
+    """A QCQP status that gives a plan (C: has_solution)."""
+    return result.status in (qp.SOLVED, qp.INEXACT, qp.PENALIZED)
+
+
 def _keeps_limits(check: PlanCheck) -> bool:
     """Does the plan's rollout keep the angle and rate limits (4)?"""
     return check.angle_ratio <= 1.0 and check.rate_ratio <= 1.0
@@ -250,8 +255,42 @@ class PythonRtiController:
         return np.concatenate([x, net_torque(self.applied_torque, self.d_hat)])
 
     def feedback(self, x, eta_d) -> tuple[np.ndarray, RtiTrace]:
-        x = np.asarray(x, dtype=float)
+        """One feedback, in the phases of the C's rti_feedback (ladder.c): the linearization
+        of this sample, the subproblems, the rungs below a certified plan, the torque."""
         eta_d = np.asarray(eta_d, dtype=float)
+        x, in_flight, measured_applied, reset = self.measured_state(x)
+        eps = self.design.eps(eta_d)
+        trace = RtiTrace(eps=eps, disturbance=None if self.d_hat is None else self.d_hat.copy(),
+                         disturbance_reset=reset)
+        lin, spent, resumed = self.sample_linearization(x, eta_d)
+        trace.resumed = resumed is not None
+        lin, spent, solved, applied = self.solve_subproblems(trace, x, eta_d, eps, lin, spent,
+                                                             resumed)
+        trace.work = spent.work
+        if not solved and trace.subproblems:
+            self.keep_iterate(trace, eta_d, lin)
+        if applied is None:
+            applied = self.fall_back(trace, x, eta_d, eps, solved)
+        # NaN only comes from a state far outside the model's domain (W singular): 0 then.
+        u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
+        trace.u = u
+        self.prev_x, self.prev_u, self.prev_eta_d = x, u, eta_d
+        # The torque that acts over the coming sample: u, or with the delay the one in flight.
+        self.acted_u = in_flight if self.config.controller.input_delay_steps else u
+        if self.applied_torque is not None:
+            trace.applied_torque = measured_applied
+            self.applied_torque = (self.lag_factor * self.applied_torque
+                                   + (1.0 - self.lag_factor) * self.acted_u)
+        self.last_trace = trace
+        return u, trace
+
+    def measured_state(self, x):
+        """The state the subproblems start from (C: api.c, before rti_feedback): the
+        disturbance observer's update (a [disturbance] table), the measured x with the lag's
+        estimate of the applied torque (an [actuator] table), predicted over the input delay
+        with the torque in flight. (x, the torque in flight, the lag's estimate measured now,
+        whether the estimate was reset)."""
+        x = np.asarray(x, dtype=float)
         reset = False
         if self.d_hat is not None:
             if self.observed_x is not None:
@@ -267,10 +306,14 @@ class PythonRtiController:
             # The torque computed now takes effect one sample later: plan from the state
             # then, predicted with the torque in flight (zero before the first one).
             x = self.predict(x, in_flight)
-        eps = self.design.eps(eta_d)
-        trace = RtiTrace(eps=eps, disturbance=None if self.d_hat is None else self.d_hat.copy(),
-                         disturbance_reset=reset)
-        rti = self.config.rti
+        return x, in_flight, measured_applied, reset
+
+    def sample_linearization(self, x, eta_d):
+        """The linearization the first subproblem is solved on (C: sample_linearization): the
+        one prepare made, or without one the saturated CTC law rolled out from x. The first
+        solve resumes the last sample's stopped QP, for the same set point; for another one,
+        the plan (shifted by prepare) is linearized from x instead, charged. (lin, the budget
+        spent, the stopped search to resume or None)."""
         if self.linearization is None:
             self.plan = self.initial_plan(x, eta_d)
             self.active, self.lam = qp.WorkingSet(), 0.0
@@ -278,125 +321,138 @@ class PythonRtiController:
             self.linearization = linearize(self.model, self.data, x, self.plan, self.d_hat,
                                            eta_d)
         lin, self.linearization = self.linearization, None  # used by this sample
-        applied = None
-        solved = False  # a subproblem's plan is in self.plan
         spent = Spent()
-        # The first solve resumes the last sample's stopped QP, for the same set point; for
-        # another one, the plan (shifted by prepare) is linearized from x instead.
         resumed = self.resume[2] if self.resume is not None else None
         if self.resume is not None and not np.array_equal(self.resume[1], eta_d):
             resumed = None
             spent = Spent(work=self.work_linearization)
             lin = linearize(self.model, self.data, x, self.plan, self.d_hat, eta_d)
         self.resume = None
-        trace.resumed = resumed is not None
-        for j in range(rti.max_linearizations):
+        return lin, spent, resumed
+
+    def solve_levels(self, sub: QcqpData, spent: Spent, resumed):
+        """The relaxation levels of one subproblem, state limits first (C: solve_levels):
+        from start_level, the terminal set relaxed alone (same rows, same warm start), then
+        the state rows too, until one gives a plan or STATE_SOFT was tried. (its Subproblem,
+        the budget spent, the stopped search still to resume)."""
+        rti = self.config.rti
+        record = None
+        for level in range(self.start_level, STATE_SOFT + 1):
+            failed = record.failed + [record.result] if record else []
+            if level == STATE_SOFT:
+                problem = soft_qcqp(self.data, sub)
+                # Warm-started where the relaxed search stopped (with s = 0), the
+                # multiplier at its cap.
+                result = self.solve(problem, soft_working_set(self.data, record.result.qp.active),
+                                    self.data.terminal_penalty, self.data.terminal_penalty,
+                                    spent)
+            else:
+                problem = sub
+                # After a failed hard search, the relaxed one takes no multiplier step.
+                budget = (replace(spent, multiplier_steps=rti.multiplier_steps)
+                          if level == TERMINAL_SOFT and self.start_level == HARD else spent)
+                result = self.solve(sub, self.active, self.lam, np.inf if level == HARD
+                                    else self.data.terminal_penalty, budget, resumed)
+                resumed = None
+            spent = spent.after(result)
+            record = Subproblem(problem, result, None, level, failed)
+            if _has_solution(result):
+                break
+        return record, spent, resumed
+
+    def accept_subproblem(self, trace: RtiTrace, record: Subproblem) -> None:
+        """A solved subproblem (C: accept_subproblem): its slacks, the warm start and the
+        level the next one starts at, and its plan."""
+        result = record.result
+        soft = record.level != HARD
+        if record.level == STATE_SOFT:
+            # The soft QP's working set does not fit the hard QP: the next one starts cold.
+            self.active, self.lam = qp.WorkingSet(), 0.0
+            trace.state_slack = float(result.z[self.data.nz])
+        else:
+            self.active, self.lam = result.qp.active, result.lam
+        if soft:
+            trace.terminal_slack = max(float(result.h), 0.0)
+        # RTI continuation: while the terminal set stays out of reach, the next subproblem
+        # starts relaxed (it still returns the hard solution when one exists with an
+        # ellipsoid multiplier below the cap).
+        self.start_level = TERMINAL_SOFT if soft and result.h > 0.0 else HARD
+        z = np.clip(result.z[:self.data.nz], -1.0, 1.0)
+        self.plan = z.reshape(self.data.N, NU) * self.u_max
+
+    def certify_plan(self, trace: RtiTrace, record: Subproblem, x, eta_d, eps) -> bool:
+        """The plan rolled through the nonlinear model and tested (12b)-(12c) (C:
+        certify_plan): certified, it is applied, its cost compared with the shifted last
+        certified plan's, and kept as the certified plan."""
+        record.check = check_plan(self.model, self.config, self.design, x, self.plan, eta_d,
+                                  eps, self.d_hat)
+        if not record.check.certified:
+            return False
+        trace.status = statuses.CERTIFIED
+        if self.certified_for(eta_d):
+            candidate = self.shifted(self.certified_plan, x, eta_d)
+            cost = check_plan(self.model, self.config, self.design, x, candidate, eta_d, eps,
+                              self.d_hat).cost
+            trace.cost_decrease_failed = record.check.cost > cost
+        self.certified_plan = self.plan.copy()
+        self.certified_eta_d = eta_d.copy()
+        return True
+
+    def keep_limits_after_state_soft(self, lin: Linearization, x, eta_d, eps) -> None:
+        """State limits first: the least-violation plan is the linearized model's; when its
+        rollout leaves the limits and the rollout of the plan this subproblem was linearized
+        along keeps them, that plan stays (C: keep_limits_after_state_soft)."""
+        along = (lin.z_bar * np.tile(self.u_max, self.data.N)).reshape(self.data.N, NU)
+        if _keeps_limits(check_plan(self.model, self.config, self.design, x, along, eta_d,
+                                    eps, self.d_hat)):
+            self.plan = along
+
+    def solve_subproblems(self, trace: RtiTrace, x, eta_d, eps, lin: Linearization,
+                          spent: Spent, resumed):
+        """The subproblems, relinearized along the last plan while it is not certified (C:
+        solve_subproblems): at most rti.max_linearizations within the work budget; they stop
+        at one without a solution, and after a relaxed one unless its rollout leaves the state
+        limits (relinearizing does not make an infeasible subproblem feasible; it only
+        corrects a relaxed plan whose nonlinear rollout leaves them). (the last
+        linearization, the budget spent, whether one was solved, the certified plan's torque
+        or None)."""
+        solved = False  # a subproblem's plan is in self.plan
+        for j in range(self.config.rti.max_linearizations):
             if j > 0:
                 if spent.work + self.work_linearization > self.max_work:
                     break  # the work budget does not cover another subproblem
                 spent = replace(spent, work=spent.work + self.work_linearization)
                 lin = linearize(self.model, self.data, x, self.plan, self.d_hat, eta_d)
             sub = feedback_qp(self.data, lin, x, eta_d, eps, self.d_hat)
-            record = None
-            # State limits first: the terminal set is relaxed alone (same rows, same warm
-            # start), the state rows only when they cannot be met either.
-            for level in range(self.start_level, STATE_SOFT + 1):
-                failed = record.failed + [record.result] if record else []
-                if level == STATE_SOFT:
-                    problem = soft_qcqp(self.data, sub)
-                    # Warm-started where the relaxed search stopped (with s = 0), the
-                    # multiplier at its cap.
-                    result = self.solve(problem,
-                                        soft_working_set(self.data, record.result.qp.active),
-                                        self.data.terminal_penalty,
-                                        self.data.terminal_penalty, spent)
-                else:
-                    problem = sub
-                    # After a failed hard search, the relaxed one takes no multiplier step.
-                    budget = (replace(spent, multiplier_steps=rti.multiplier_steps)
-                              if level == TERMINAL_SOFT and self.start_level == HARD else spent)
-                    result = self.solve(sub, self.active, self.lam, np.inf if level == HARD
-                                        else self.data.terminal_penalty, budget, resumed)
-                    resumed = None
-                spent = spent.after(result)
-                record = Subproblem(problem, result, None, level, failed)
-                if result.status in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
-                    break
-            soft = record.level != HARD
+            record, spent, resumed = self.solve_levels(sub, spent, resumed)
             trace.subproblems.append(record)
-            if result.status not in (qp.SOLVED, qp.INEXACT, qp.PENALIZED):
+            if not _has_solution(record.result):
                 break
-            if record.level == STATE_SOFT:
-                # The soft QP's working set does not fit the hard QP: the next one starts cold.
-                self.active, self.lam = qp.WorkingSet(), 0.0
-                trace.state_slack = float(result.z[self.data.nz])
-            else:
-                self.active, self.lam = result.qp.active, result.lam
-            if soft:
-                trace.terminal_slack = max(float(result.h), 0.0)
-            # RTI continuation: while the terminal set stays out of reach, the next subproblem
-            # starts relaxed (it still returns the hard solution when one exists with an
-            # ellipsoid multiplier below the cap).
-            self.start_level = TERMINAL_SOFT if soft and result.h > 0.0 else HARD
-            z = np.clip(result.z[:self.data.nz], -1.0, 1.0)
-            self.plan = z.reshape(self.data.N, NU) * self.u_max
+            self.accept_subproblem(trace, record)
             solved = True
-            record.check = check_plan(self.model, self.config, self.design, x, self.plan,
-                                      eta_d, eps, self.d_hat)
-            if record.check.certified:
-                applied = self.plan[0]
-                trace.status = statuses.CERTIFIED
-                if self.certified_for(eta_d):
-                    candidate = self.shifted(self.certified_plan, x, eta_d)
-                    cost = check_plan(self.model, self.config, self.design, x, candidate,
-                                      eta_d, eps, self.d_hat).cost
-                    trace.cost_decrease_failed = record.check.cost > cost
-                self.certified_plan = self.plan.copy()
-                self.certified_eta_d = eta_d.copy()
-                break
+            if self.certify_plan(trace, record, x, eta_d, eps):
+                return lin, spent, solved, self.plan[0]
             if record.level == STATE_SOFT and not _keeps_limits(record.check):
-                # State limits first: the least-violation plan is the linearized model's;
-                # when its rollout leaves the limits and the rollout of the plan this
-                # subproblem was linearized along keeps them, that plan stays (C:
-                # rti_feedback, with linearization_plan).
-                along = (lin.z_bar * np.tile(self.u_max, self.data.N)).reshape(self.data.N, NU)
-                if _keeps_limits(check_plan(self.model, self.config, self.design, x, along,
-                                            eta_d, eps, self.d_hat)):
-                    self.plan = along
-            if record.level == STATE_SOFT or (soft and _keeps_limits(record.check)):
-                # Relinearizing does not make an infeasible subproblem feasible; it only
-                # corrects a relaxed plan whose nonlinear rollout leaves the state limits.
+                self.keep_limits_after_state_soft(lin, x, eta_d, eps)
+            if record.level == STATE_SOFT or (record.level == TERMINAL_SOFT
+                                              and _keeps_limits(record.check)):
                 break
-        trace.work = spent.work
-        if not solved and trace.subproblems:
-            self.keep_iterate(trace, eta_d, lin)
+        return lin, spent, solved, None
 
-        if applied is None:
-            # The shifted plan only while x keeps the state limits its rollout was certified
-            # with (docs/method.md §9).
-            if self.certified_for(eta_d) and self.within_state_limits(x):
-                self.certified_plan = self.shifted(self.certified_plan, x, eta_d)
-                applied = self.certified_plan[0]
-                trace.status = statuses.FALLBACK_SHIFTED
-            else:
-                self.certified_plan = None
-                if solved:
-                    applied = self.plan[0]
-                    trace.status = statuses.FALLBACK_UNCERTIFIED
-                else:
-                    applied, trace.status = self.continue_unsolved(x, eta_d, eps)
-        # NaN only comes from a state far outside the model's domain (W singular): 0 then.
-        u = np.clip(np.where(np.isnan(applied), 0.0, applied), -self.u_max, self.u_max)
-        trace.u = u
-        self.prev_x, self.prev_u, self.prev_eta_d = x, u, eta_d
-        # The torque that acts over the coming sample: u, or with the delay the one in flight.
-        self.acted_u = in_flight if self.config.controller.input_delay_steps else u
-        if self.applied_torque is not None:
-            trace.applied_torque = measured_applied
-            self.applied_torque = (self.lag_factor * self.applied_torque
-                                   + (1.0 - self.lag_factor) * self.acted_u)
-        self.last_trace = trace
-        return u, trace
+    def fall_back(self, trace: RtiTrace, x, eta_d, eps, solved: bool) -> np.ndarray:
+        """The rungs below a certified plan (C: fall_back): the last certified plan shifted,
+        only while x keeps the state limits its rollout was certified with (docs/method.md
+        §9); the last subproblem's plan, uncertified; with none solved, continue_unsolved."""
+        if self.certified_for(eta_d) and self.within_state_limits(x):
+            self.certified_plan = self.shifted(self.certified_plan, x, eta_d)
+            trace.status = statuses.FALLBACK_SHIFTED
+            return self.certified_plan[0]
+        self.certified_plan = None
+        if solved:
+            trace.status = statuses.FALLBACK_UNCERTIFIED
+            return self.plan[0]
+        applied, trace.status = self.continue_unsolved(x, eta_d, eps)
+        return applied
 
     def keep_iterate(self, trace: RtiTrace, eta_d, lin: Linearization) -> None:
         """No subproblem solved within the step's budget: the next sample continues the
