@@ -203,52 +203,61 @@ def check_no_disturbance(config: Config) -> None:
             "observer; a [disturbance] table needs the rti backend (python-rti, c-rti)")
 
 
-def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
-    check_no_disturbance(config)
-    N = config.controller.horizon_steps
-    delta = config.controller.sample_time
-    angle_max = config.constraints.angle_max
-    rate_max = config.constraints.rate_max
-    u_max = np.array(config.constraints.torque_max, dtype=float)
-    NX = model.nx  # 9 with the lag: the torque in the state, scaled by torque_max
-    x_scale = np.array([angle_max] * 3 + [rate_max] * 3 + ([] if NX == 6 else list(u_max)))
-    Q, R, P, S = (ca.DM(m) for m in (design.Q, design.R, design.P, design.S))
-    e1 = np.zeros(NX)
-    e1[0] = angle_max
-    cost_scale = float(e1 @ design.P @ e1)
+@dataclass(frozen=True)
+class _Costs:
+    """The cost (11) and the terminal set's form (12c) of a configuration, on CasADi
+    expressions."""
 
-    def stage_cost(x, u, x_e):
+    config: Config
+    design: Design
+
+    def stage(self, x, u, x_e):
         e = x - x_e
-        return delta * (ca.bilin(Q, e, e) + ca.bilin(R, u, u))
+        d = self.design
+        return self.config.controller.sample_time * (ca.bilin(ca.DM(d.Q), e, e)
+                                                     + ca.bilin(ca.DM(d.R), u, u))
 
-    def terminal_error(x, x_e):
+    def terminal_error(self, x, x_e):
         """x - x_e in the terminal set's coordinates: D(eta_d) (x - x_e) with the lag
         (Design.terminal_map; eta_d = x_e[:3])."""
         e = x - x_e
-        if design.lag is None:
+        if self.design.lag is None:
             return e
-        J = ca.DM(list(config.vehicle.inertia))
+        J = ca.DM(list(self.config.vehicle.inertia))
         torque = J * ca.mtimes(W_inverse(x_e[:3]), e[6:] / J)
         return ca.vertcat(e[:6], torque)
 
-    def terminal_cost(x, x_e):
-        e = terminal_error(x, x_e)
-        return ca.bilin(P, e, e)
+    def terminal(self, x, x_e):
+        e = self.terminal_error(x, x_e)
+        return ca.bilin(ca.DM(self.design.P), e, e)
 
-    def terminal_form(x, x_e):
-        e = terminal_error(x, x_e)
-        return ca.bilin(S, e, e)
+    def terminal_form(self, x, x_e):
+        e = self.terminal_error(x, x_e)
+        return ca.bilin(ca.DM(self.design.S), e, e)
 
-    # --- the NLP ----------------------------------------------------------------------
-    # One stage, an SX function mapped over the horizon: its cost term and its constraint
-    # rows [dynamics residual (6), omega_x, omega_y of x_{k+1} (2)]. The map keeps the
-    # horizon out of the expression graph: derivatives and generated C are those of one
-    # stage, looped N times.
+
+def _state_scale(config: Config, nx: int) -> np.ndarray:
+    """The scale of the state in w: angle_max, rate_max and, with the lag (nx = 9), the
+    torque scaled by torque_max."""
+    cons = config.constraints
+    return np.array([cons.angle_max] * 3 + [cons.rate_max] * 3
+                    + ([] if nx == 6 else list(cons.torque_max)))
+
+
+def _nlp(config: Config, model: Model, costs: _Costs, x_scale: np.ndarray,
+         cost_scale: float) -> dict:
+    """The NLP {'x': w, 'p': p, 'f': f, 'g': g}. One stage, an SX function mapped over the
+    horizon: its cost term and its constraint rows [dynamics residual (nx), omega_x, omega_y
+    of x_{k+1} (2)]. The map keeps the horizon out of the expression graph: derivatives and
+    generated C are those of one stage, looped N times."""
+    N, NX = config.controller.horizon_steps, model.nx
+    rate_max = config.constraints.rate_max
+    u_max = np.array(config.constraints.torque_max, dtype=float)
     xk, xk1, x_ek = (ca.SX.sym(n, NX) for n in ("x_k", "x_next", "x_e"))
     uk = ca.SX.sym("u_k", NU)
     stage = ca.Function(
         "ocp_stage", [xk, uk, xk1, x_ek],
-        [stage_cost(xk, uk, x_ek),
+        [costs.stage(xk, uk, x_ek),
          ca.vertcat((model.rk4(xk, uk) - xk1) / ca.DM(x_scale), _omega_xy(model, xk1) / rate_max)],
         ["x_k", "u_k", "x_next", "x_e"], ["cost", "g"])
 
@@ -261,32 +270,31 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
     U = stages[:NU, :] * ca.repmat(ca.DM(u_max), 1, N)
     X = stages[NU:, :] * ca.repmat(ca.DM(x_scale), 1, N)  # x_1 .. x_N
     X_prev = ca.horzcat(x0, X[:, :N - 1])  # x_0 .. x_{N-1}
-    costs, G = stage.map(N)(X_prev, U, X, ca.repmat(x_e, 1, N))
+    stage_costs, G = stage.map(N)(X_prev, U, X, ca.repmat(x_e, 1, N))
     x_N = X[:, N - 1]
-    cost = ca.sum2(costs) + terminal_cost(x_N, x_e)
-    g = ca.vertcat(ca.vec(G), terminal_form(x_N, x_e) / eps**2)
-    nlp = {"x": w, "p": p, "f": cost / cost_scale, "g": g}
-    # The applied torque (with the lag) is bounded like the command: a convex combination of
-    # commands within the box stays in it.
+    cost = ca.sum2(stage_costs) + costs.terminal(x_N, x_e)
+    g = ca.vertcat(ca.vec(G), costs.terminal_form(x_N, x_e) / eps**2)
+    return {"x": w, "p": p, "f": cost / cost_scale, "g": g}
+
+
+def _nlp_bounds(N: int, NX: int) -> tuple[list, list, list, list]:
+    """lbw, ubw, lbg, ubg. The applied torque (with the lag) is bounded like the command: a
+    convex combination of commands within the box stays in it."""
     stage_lbw = [-1.0] * NU + [-1.0, -1.0] + [-np.inf] * 4 + [-1.0] * (NX - 6)
     stage_ubw = [1.0] * NU + [1.0, 1.0] + [np.inf] * 4 + [1.0] * (NX - 6)
-    lbw, ubw = stage_lbw * N, stage_ubw * N
     lbg = ([0.0] * NX + [-1.0, -1.0]) * N + [-np.inf]
     ubg = ([0.0] * NX + [1.0, 1.0]) * N + [1.0]
+    return stage_lbw * N, stage_ubw * N, lbg, ubg
 
-    # --- plan helpers -----------------------------------------------------------------
-    x0s = ca.MX.sym("x0", NX)
-    eta_ds = ca.MX.sym("eta_d", 3)
-    eps_s = ca.MX.sym("eps")
+
+def _plan_layout(N: int, NX: int, u_max: np.ndarray,
+                 x_scale: np.ndarray) -> tuple[ca.Function, ca.Function]:
+    """pack_plan and unpack_plan, w <-> plan: w = [v_0, z_1, v_1, z_2, ..., v_{N-1}, z_N]
+    (see Ocp.u_index, Ocp.x_index)."""
     us = ca.MX.sym("u", NU * N)
     xs = ca.MX.sym("x", NX * (N + 1))
-    x_es = ca.vertcat(eta_ds, ca.DM.zeros(NX - 3))
+    x0s = ca.MX.sym("x0", NX)
     u_maxs = ca.DM(u_max)
-
-    def saturate(u):
-        return ca.fmin(ca.fmax(u, -u_maxs), u_maxs)
-
-    # w <-> plan: w = [v_0, z_1, v_1, z_2, ..., v_{N-1}, z_N] (see u_index, x_index).
     u_columns = ca.reshape(us, NU, N)  # column k: u_k
     x_columns = ca.reshape(xs, NX, N + 1)  # column k: x_k
     pack_plan = ca.Function(
@@ -294,33 +302,61 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
         [ca.vec(ca.vertcat(u_columns / ca.repmat(u_maxs, 1, N),
                            x_columns[:, 1:] / ca.repmat(ca.DM(x_scale), 1, N)))],
         ["u", "x"], ["w"])
-    ws = ca.MX.sym("w", n_stage * N)
-    w_columns = ca.reshape(ws, n_stage, N)
+    ws = ca.MX.sym("w", (NU + NX) * N)
+    w_columns = ca.reshape(ws, NU + NX, N)
     unpack_plan = ca.Function(
         "unpack_plan", [ws, x0s],
         [ca.vec(w_columns[:NU, :] * ca.repmat(u_maxs, 1, N)),
          ca.vertcat(x0s, ca.vec(w_columns[NU:, :] * ca.repmat(ca.DM(x_scale), 1, N)))],
         ["w", "x0"], ["u", "x"])
+    return pack_plan, unpack_plan
 
+
+def _plan_checks(config: Config, model: Model,
+                 costs: _Costs) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """rollout, plan_cost and plan_margins of an input sequence on its nonlinear rollout."""
+    N, NX = config.controller.horizon_steps, model.nx
+    angle_max, rate_max = config.constraints.angle_max, config.constraints.rate_max
+    x0s = ca.MX.sym("x0", NX)
+    eta_ds = ca.MX.sym("eta_d", 3)
+    eps_s = ca.MX.sym("eps")
+    us = ca.MX.sym("u", NU * N)
+    x_es = ca.vertcat(eta_ds, ca.DM.zeros(NX - 3))
+    u_maxs = ca.DM(np.array(config.constraints.torque_max, dtype=float))
     states = [x0s]
     for k in range(N):
         states.append(model.rk4(states[-1], us[NU * k:NU * (k + 1)]))
     rollout = ca.Function("rollout", [x0s, us], [ca.vertcat(*states)], ["x0", "u"], ["x"])
 
-    plan_cost = sum(stage_cost(states[k], us[NU * k:NU * (k + 1)], x_es) for k in range(N))
-    plan_cost += terminal_cost(states[N], x_es)
-    plan_cost = ca.Function("plan_cost", [x0s, eta_ds, us], [plan_cost],
-                            ["x0", "eta_d", "u"], ["cost"])
+    cost = sum(costs.stage(states[k], us[NU * k:NU * (k + 1)], x_es) for k in range(N))
+    cost += costs.terminal(states[N], x_es)
+    plan_cost = ca.Function("plan_cost", [x0s, eta_ds, us], [cost], ["x0", "eta_d", "u"],
+                            ["cost"])
 
     angle_margins = [ca.fabs(states[k][:2]) / angle_max - 1 for k in range(1, N + 1)]
     rate_margins = [ca.fabs(_omega_xy(model, states[k])) / rate_max - 1
                     for k in range(1, N + 1)]
     torque_margins = [ca.fabs(us[NU * k:NU * (k + 1)]) / u_maxs - 1 for k in range(N)]
-    terminal_margin = ca.sqrt(terminal_form(states[N], x_es)) / eps_s - 1
+    terminal_margin = ca.sqrt(costs.terminal_form(states[N], x_es)) / eps_s - 1
     plan_margins = ca.Function(
         "plan_margins", [x0s, eta_ds, eps_s, us],
         [ca.vertcat(*angle_margins, *rate_margins, *torque_margins, terminal_margin)],
         ["x0", "eta_d", "eps", "u"], ["margins"])
+    return rollout, plan_cost, plan_margins
+
+
+def _ctc_functions(config: Config, model: Model) -> tuple[ca.Function, ca.Function]:
+    """shift (the plan one sample later, the saturated u_CTC appended) and ctc_plan (the
+    saturated CTC law rolled out: a cold start)."""
+    N, NX = config.controller.horizon_steps, model.nx
+    x0s = ca.MX.sym("x0", NX)
+    eta_ds = ca.MX.sym("eta_d", 3)
+    us = ca.MX.sym("u", NU * N)
+    xs = ca.MX.sym("x", NX * (N + 1))
+    u_maxs = ca.DM(np.array(config.constraints.torque_max, dtype=float))
+
+    def saturate(u):
+        return ca.fmin(ca.fmax(u, -u_maxs), u_maxs)
 
     x_last = xs[NX * N:]
     u_append = saturate(model.ctc(x_last, eta_ds))
@@ -336,15 +372,37 @@ def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
     ctc_plan = ca.Function("ctc_plan", [x0s, eta_ds],
                            [ca.vertcat(*ctc_inputs), ca.vertcat(*ctc_states)],
                            ["x0", "eta_d"], ["u", "x"])
+    return shift, ctc_plan
 
-    # (33), the same formula as Design.eps, for the generated C.
+
+def _terminal_radius(config: Config, design: Design) -> ca.Function:
+    """(33), the same formula as Design.eps, for the generated C."""
+    angle_max = config.constraints.angle_max
+    eta_ds = ca.MX.sym("eta_d", 3)
     eps_eta = ca.fmin(ca.fmin(design.eps_max,
                               angle_max - ca.fmax(ca.fabs(eta_ds[0]), ca.fabs(eta_ds[1]))),
                       design.eps_rate_bound)
-    terminal_radius = ca.Function("terminal_radius", [eta_ds], [eps_eta], ["eta_d"], ["eps"])
+    return ca.Function("terminal_radius", [eta_ds], [eps_eta], ["eta_d"], ["eps"])
 
-    return Ocp(N=N, n_w=n_stage * N, n_g=(NX + 2) * N + 1, nlp=nlp,
+
+def build_ocp(config: Config, design: Design, model: Model) -> Ocp:
+    check_no_disturbance(config)
+    N = config.controller.horizon_steps
+    NX = model.nx  # 9 with the lag: the torque in the state, scaled by torque_max
+    u_max = np.array(config.constraints.torque_max, dtype=float)
+    x_scale = _state_scale(config, NX)
+    e1 = np.zeros(NX)
+    e1[0] = config.constraints.angle_max
+    cost_scale = float(e1 @ design.P @ e1)  # COST_SCALE_NOTE
+    costs = _Costs(config, design)
+    lbw, ubw, lbg, ubg = _nlp_bounds(N, NX)
+    pack_plan, unpack_plan = _plan_layout(N, NX, u_max, x_scale)
+    rollout, plan_cost, plan_margins = _plan_checks(config, model, costs)
+    shift, ctc_plan = _ctc_functions(config, model)
+    return Ocp(N=N, n_w=(NU + NX) * N, n_g=(NX + 2) * N + 1,
+               nlp=_nlp(config, model, costs, x_scale, cost_scale),
                lbw=np.array(lbw), ubw=np.array(ubw), lbg=np.array(lbg), ubg=np.array(ubg),
                u_scale=u_max, x_scale=x_scale, cost_scale=cost_scale,
-               pack_plan=pack_plan, unpack_plan=unpack_plan, rollout=rollout, plan_cost=plan_cost, plan_margins=plan_margins, shift=shift,
-               ctc_plan=ctc_plan, terminal_radius=terminal_radius, nx=NX)
+               pack_plan=pack_plan, unpack_plan=unpack_plan, rollout=rollout,
+               plan_cost=plan_cost, plan_margins=plan_margins, shift=shift,
+               ctc_plan=ctc_plan, terminal_radius=_terminal_radius(config, design), nx=NX)
