@@ -26,7 +26,7 @@ from attitude_nmpc.design import procedure
 from attitude_nmpc.design.certificates import Certification, certify as _certify
 from attitude_nmpc.design.generation_checks import refusals as _refusals
 from attitude_nmpc.design.procedure import Design
-from attitude_nmpc.problem.estimator import with_estimator
+from attitude_nmpc.design.estimator import with_estimator
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.simulation.campaign import run_campaign
 from attitude_nmpc.simulation.closed_loop import Trajectory, run_closed_loop
@@ -41,7 +41,7 @@ __all__ = ["load_config", "design", "certify", "refusals", "generate", "build", 
 def design(config: Config) -> Design:
     """Procedure 1 for config and, with a [disturbance] table, the disturbance observer
     designed and certified on the prediction model (Design.estimator)."""
-    return with_estimator(config, procedure.design(config))
+    return with_estimator(config, procedure.design(config), build_model)
 
 
 def certify(config: Config, d: Design | None = None, **sampling) -> Certification:

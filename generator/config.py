@@ -160,7 +160,7 @@ class IpoptSettings:
 class Disturbance:
     """Optional [disturbance] table: an unknown, slowly varying body torque d that enters
     like the control torque, its bound, and the bandwidth of its estimator
-    (problem/estimator.py)."""
+    (design/estimator.py)."""
 
     # N m, |d_i| <= torque_max_i < constraints.torque_max_i
     torque_max: tuple[float, float, float] = field(metadata=_key("vector", 3))

@@ -8,7 +8,7 @@ certified plan (0); else the previous certified plan, shifted, while the set poi
 unchanged (1); else the subproblem's plan, uncertified: the least-violation plan of the
 exact-penalty subproblem when the OCP is infeasible (2); else, when no subproblem could be
 solved, the fallback law (3): in the RTI controllers the CTC law that keeps the angle and
-rate limits (problem/fallback_law.py), in the Ipopt backend the saturated CTC law.
+rate limits (reference/fallback_law.py), in the Ipopt backend the saturated CTC law.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 /*
  * qcqp.c: QP plus one exact ellipsoid by a safeguarded Newton search on its multiplier
- * (see qcqp.h). The numpy mirror generator/problem/qp.py (solve_qcqp) follows it step by step.
+ * (see qcqp.h). The numpy mirror generator/reference/qp.py (solve_qcqp) follows it step by step.
  */
 #include "qcqp.h"
 

@@ -82,7 +82,7 @@
  * CHANGE. The charges follow the QP's size (qcqp_work_charges): the constants below, fitted
  * at n = 15, 16 and p = 6, up to that size, and above it each constant scaled by its part's
  * operation count (qcqp.c operation_count, polynomials of n and p measured on the
- * Cortex-M4F at n = 15, 30 and 60), rounded up. The mirror: generator/problem/qp.py
+ * Cortex-M4F at n = 15, 30 and 60), rounded up. The mirror: generator/reference/qp.py
  * work_charges.
  */
 #define NMPC_RT_QCQP_WORK_QP 16         /* H = L_H L_H', z0 = -H^-1 g, J = L_H^-T */

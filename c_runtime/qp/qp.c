@@ -6,7 +6,7 @@
  *   Then H^-1 = J J', the primal step direction for a new constraint p is
  *   z = J2 J2' n_p and the dual step direction is r = R^-1 J1' n_p.
  * Jt = J' is stored so that the rotations and products work on contiguous rows.
- * The numpy mirror generator/problem/qp.py follows this file step by step.
+ * The numpy mirror generator/reference/qp.py follows this file step by step.
  */
 #include "qp.h"
 

@@ -32,7 +32,7 @@
  * step, or dropped by a partial or a dual step), including the drops of the warm start.
  * max_iterations bounds them, so the worst-case time is known.
  *
- * The numpy mirror generator/problem/qp.py performs the same operations in the same order.
+ * The numpy mirror generator/reference/qp.py performs the same operations in the same order.
  */
 #ifndef NMPC_RT_QP_H
 #define NMPC_RT_QP_H

@@ -1,5 +1,5 @@
 /*
- * fallback_law.c: the fallback law of rung 3 (docs/method.md §9.1; problem/fallback_law.py,
+ * fallback_law.c: the fallback law of rung 3 (docs/method.md §9.1; reference/fallback_law.py,
  * operation for operation), a computed-torque law that keeps the angle and rate limits; see
  * rti.h. Per axis the Euler rate w of the next sample is the CTC law's (8), clipped: yaw into
  * +-FALLBACK_YAW_RATE_MAX; roll and pitch into the rates from which the next sample is viable

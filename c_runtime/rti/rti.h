@@ -8,7 +8,7 @@
  *     fallback_law.c the law of the last rung: CTC that keeps the angle and rate limits
  *     api.c          <name>_init/prepare/feedback/step/..., the checks of the input, refusal
  *     observer.c     (c_runtime/rti_disturbance/, with a [disturbance] table only) the
- *                    disturbance observer's step (problem/observer.py)
+ *                    disturbance observer's step (reference/observer.py)
  * The algorithm is python-rti's (generator/controllers/python_rti.py, problem/subproblem.py,
  * plan_check.py), operation for operation: the lockstep compares the two.
  *

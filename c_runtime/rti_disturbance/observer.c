@@ -1,5 +1,5 @@
 /*
- * observer.c: the disturbance observer's step (problem/observer.py), copied into a
+ * observer.c: the disturbance observer's step (reference/observer.py), copied into a
  * controller with a [disturbance] table only; see rti.h. With x_prev = ws->observed_x (the
  * state measured at the last sample) and u = ws->acted_u (the torque that acted over it):
  *     x_pred = RK4(x_prev, u + d_hat),  d_hat <- clamp(d_hat + L (eta_dot - x_pred[3:6]), +-d_max)

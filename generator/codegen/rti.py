@@ -42,8 +42,8 @@ from attitude_nmpc.codegen.model_calls import model_calls
 from attitude_nmpc.codegen.casadi_c import PRECISIONS, CFunction, GeneratedModule, generate_module
 from attitude_nmpc.config import NAME_PATTERN, Config
 from attitude_nmpc.design.procedure import Design, design as run_design
-from attitude_nmpc.problem.estimator import with_estimator
-from attitude_nmpc.problem.fallback_law import FallbackLaw
+from attitude_nmpc.design.estimator import with_estimator
+from attitude_nmpc.reference.fallback_law import FallbackLaw
 from attitude_nmpc.problem.model import NU, NX, Model, build_model, state_size
 from attitude_nmpc.problem import work_budget
 from attitude_nmpc.resources import SHARED_FOLDER, c_runtime_dir
@@ -495,7 +495,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
            model: Model | None = None) -> dict[str, str]:
     """The generated files (name -> text), the runtime copy excepted."""
     name, precision = check_name(name), _check_precision(precision)
-    design = with_estimator(config, design or run_design(config))
+    design = with_estimator(config, design or run_design(config), build_model)
     model = model or build_model(config, design)
     lay = layout(config, name, precision)
     declarations = api(lay)

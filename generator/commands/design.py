@@ -22,7 +22,7 @@ from attitude_nmpc.config import AXIS_SHARES, derive_torque_boxes, load_config
 from attitude_nmpc.design import torque_boxes
 from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.problem import work_budget
-from attitude_nmpc.problem.estimator import DisturbanceEstimator, Worst
+from attitude_nmpc.design.estimator import DisturbanceEstimator, Worst
 
 
 # Set points of the report's eps (33) table, as fractions of the angle limit.

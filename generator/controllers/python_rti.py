@@ -21,7 +21,7 @@ One sample (prepare + feedback, see problem/subproblem.py for the subproblem):
    else the last subproblem's plan, uncertified (status 2). When no subproblem was solved
    within the step's budget: the plan the step was linearized along (the last plan, shifted)
    while its rollout keeps the angle and rate limits (status 2), else the fallback law that
-   keeps them (problem/fallback_law.py, status 3); the next sample continues the relaxed
+   keeps them (reference/fallback_law.py, status 3); the next sample continues the relaxed
    QP from where it stopped (docs/method.md §8.11). The torque is clipped to |u| <= u_max.
 
 With a [disturbance] table (offset-free MPC), each feedback first updates the estimate d_hat
@@ -51,14 +51,15 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from attitude_nmpc.problem import qp, work_budget
+from attitude_nmpc.problem import work_budget
+from attitude_nmpc.reference import qp
 from attitude_nmpc import statuses
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design, design as run_design
-from attitude_nmpc.problem.estimator import with_estimator
-from attitude_nmpc.problem.fallback_law import FallbackLaw
+from attitude_nmpc.design.estimator import with_estimator
+from attitude_nmpc.reference.fallback_law import FallbackLaw
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
-from attitude_nmpc.problem.observer import observe
+from attitude_nmpc.reference.observer import observe
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
 from attitude_nmpc.problem.subproblem import (HARD, KEPT_MULTIPLIER_MAX, QCQP_TOLERANCE,
                                               STATE_SOFT, TERMINAL_SOFT, Linearization, QcqpData,
@@ -129,7 +130,7 @@ class PythonRtiController:
     def __init__(self, config: Config, design: Design | None = None,
                  model: Model | None = None):
         self.config = config
-        self.design = with_estimator(config, design or run_design(config))
+        self.design = with_estimator(config, design or run_design(config), build_model)
         self.model = model or build_model(config, self.design)
         self.data = SubproblemData.from_design(config, self.design)
         # The step's work budget and the charge of a relinearization (C: MAX_WORK,

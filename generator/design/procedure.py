@@ -10,7 +10,7 @@ torque left for control, u_max - d_max: eps_max (20), hence L (23), R* (38) and 
 continuous and discrete P shrink with it, so does the radius (33) where eps_max binds, and C2
 (15) is checked against it.
 The estimation transient (d_hat != d) is not covered by these certificates. The estimator of
-d_hat is designed on the prediction model in problem/estimator.py.
+d_hat is designed on the prediction model in design/estimator.py.
 
 Equation numbers are the paper's; docs/method.md gives the method, §6 its corrections.
 """
@@ -57,7 +57,7 @@ class Design:
     sample_time: float
     # The torque box of Procedure 1: torque_max, less disturbance.torque_max with the table.
     control_torque_max: np.ndarray
-    # with a [disturbance] table: the observer of problem/estimator.py (api.design sets it)
+    # with a [disturbance] table: the observer of design/estimator.py (api.design sets it)
     estimator: object | None = None
     # with an [actuator] table: the lag's terminal ingredients (lag_terminal.py); then A_K,
     # S, Q, R_star and both P are its 9 x 9 ones and eps_max its torque term

@@ -48,7 +48,7 @@ import numpy as np
 
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 from attitude_nmpc.problem.model import NU, Model, as_array, equilibrium
 
 # Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qp/qcqp.h):

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 
 from attitude_nmpc.config import WORK_AUTO, WORK_NONE, Config, ConfigError
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 from attitude_nmpc.problem.model import NU, NX, state_size
 from attitude_nmpc.problem.subproblem import ROWS_PER_STAGE
 

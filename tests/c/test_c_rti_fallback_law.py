@@ -12,7 +12,7 @@ from attitude_nmpc import statuses
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.design.procedure import design as run_design
-from attitude_nmpc.problem.fallback_law import FallbackLaw, in_viable_set
+from attitude_nmpc.reference.fallback_law import FallbackLaw, in_viable_set
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.simulation.plant import PlantOptions

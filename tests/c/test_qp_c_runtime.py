@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 from attitude_nmpc.resources import c_runtime_dir
 from helpers.qp_problems import attitude_qcqp, random_qcqp, random_qp
 from helpers.qp_runtime import WARNINGS, build_runtime

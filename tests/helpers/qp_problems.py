@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from attitude_nmpc.problem.qp import QPProblem
+from attitude_nmpc.reference.qp import QPProblem
 
 
 def random_qp(rng: np.random.Generator, n: int, m: int, box: float = 1.0,
@@ -114,7 +114,7 @@ def random_qcqp(rng: np.random.Generator, n: int, m: int, p: int = 6,
     solution z_qp (Lq z = -cq at z_qp plus a small perturbation), with r2 drawn
     log-uniformly in [0.3, 3] times its value at z_qp: the ellipsoid is active about half of
     the time, and mostly feasible."""
-    from attitude_nmpc.problem.qp import solve_qp
+    from attitude_nmpc.reference.qp import solve_qp
 
     problem = random_qp(rng, n, m, condition=condition)
     Lq = rng.standard_normal((p, n))

@@ -10,7 +10,7 @@ from pathlib import Path
 import cffi
 import numpy as np
 
-from attitude_nmpc.problem import qp as pyqp
+from attitude_nmpc.reference import qp as pyqp
 from attitude_nmpc.resources import c_runtime_dir
 
 WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wdouble-promotion", "-Werror"]

@@ -5,7 +5,7 @@ import dataclasses
 
 import numpy as np
 
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 
 
 def solved_nothing(trace) -> bool:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from attitude_nmpc import statuses
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.problem.subproblem import KEPT_MULTIPLIER_MAX, TERMINAL_SOFT

@@ -101,7 +101,8 @@ def test_a_stale_path_is_found():
     subfolders = {"problem", "qp", "rti"}
     assert not _exists("generator/qp.py", "c_runtime/qp/qp.h", known, basenames, subfolders)
     assert not _exists("rti_subproblem.py", "c_runtime/rti/rti.h", known, basenames, subfolders)
-    assert _exists("problem/qp.py", "c_runtime/qp/qp.h", known, basenames, subfolders)
+    assert _exists("reference/qp.py", "c_runtime/qp/qp.h", known, basenames, subfolders)
+    assert not _exists("problem/qp.py", "c_runtime/qp/qp.h", known, basenames, subfolders)
     assert _exists("qcqp.h", "c_runtime/qp/qp.c", known, basenames, subfolders)
     assert _exists("build/cf2.elf", "examples/crazyflie_app/README.md", known, basenames,
                    subfolders)

@@ -13,7 +13,7 @@ from attitude_nmpc import api, cli
 from attitude_nmpc.api import design, refusals
 from attitude_nmpc.config import ConfigError, load_config
 from attitude_nmpc.design.procedure import sampled_closed_loop_matrix
-from attitude_nmpc.problem.estimator import envelope_grid, error_matrices, rate_input_jacobian
+from attitude_nmpc.design.estimator import envelope_grid, error_matrices, rate_input_jacobian
 from attitude_nmpc.problem.model import as_array, build_model
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML

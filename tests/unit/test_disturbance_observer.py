@@ -1,4 +1,4 @@
-"""The disturbance observer's step (problem/observer.py): its contraction at the hover, the
+"""The disturbance observer's step (reference/observer.py): its contraction at the hover, the
 clamp to the bound, the reset of a non-finite estimate; and python-rti running it."""
 from dataclasses import replace
 
@@ -9,7 +9,7 @@ from attitude_nmpc import api
 from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.problem.model import as_array, build_model
-from attitude_nmpc.problem.observer import observe
+from attitude_nmpc.reference.observer import observe
 
 from helpers.disturbance import paper_with_disturbance
 

@@ -1,4 +1,4 @@
-"""The fallback law of rung 3 (problem/fallback_law.py, docs/method.md §9) on the paper's model:
+"""The fallback law of rung 3 (reference/fallback_law.py, docs/method.md §9) on the paper's model:
 closed loop under the law alone from its viable set keeps the angle and rate limits; its torque
 is finite and within the bounds from any state; inside its limits it is the CTC law."""
 import itertools
@@ -8,7 +8,7 @@ import pytest
 
 from attitude_nmpc.config import load_config
 from attitude_nmpc.design.procedure import design as run_design
-from attitude_nmpc.problem.fallback_law import FallbackLaw, in_viable_set
+from attitude_nmpc.reference.fallback_law import FallbackLaw, in_viable_set
 from attitude_nmpc.problem.model import as_array, build_model
 
 from helpers.paths import PAPER_TOML

@@ -200,8 +200,8 @@ def test_the_crazyflie_lag_example_is_certified():
     assert config.actuator.time_constant == (0.072, 0.072, 0.072)
     assert config.disturbance.torque_max[0] >= 0.029 * 9.81 * 0.002  # m g 2 mm
     d = design(config)
-    from attitude_nmpc.problem.estimator import with_estimator
-    d = with_estimator(config, d)
+    from attitude_nmpc.design.estimator import with_estimator
+    d = with_estimator(config, d, build_model)
     certification = certify(config, d, build_model(config, d))
     assert certification.all_hold, [c.name for c in certification.certificates if not c.holds]
 

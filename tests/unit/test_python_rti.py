@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 from attitude_nmpc import statuses
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.config import load_config

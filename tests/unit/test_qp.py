@@ -1,4 +1,4 @@
-"""The numpy Goldfarb-Idnani QP (attitude_nmpc.problem.qp.solve_qp) against a reference solver, by
+"""The numpy Goldfarb-Idnani QP (attitude_nmpc.reference.qp.solve_qp) against a reference solver, by
 its KKT residuals, and on degenerate, infeasible and warm-started problems."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import casadi
 import numpy as np
 import pytest
 
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 from helpers.qp_problems import kkt_residuals, random_qp
 
 HAS_QPOASES = casadi.has_conic("qpoases")

@@ -1,4 +1,4 @@
-"""The numpy QCQP (attitude_nmpc.problem.qp.solve_qcqp: QP plus one exact ellipsoid by a search on
+"""The numpy QCQP (attitude_nmpc.reference.qp.solve_qcqp: QP plus one exact ellipsoid by a search on
 its multiplier) against scipy, by its KKT conditions, and on inactive, infeasible and
 limited problems."""
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 from helpers.qp_problems import attitude_qcqp, kkt_residuals, random_qcqp
 
 TOLERANCE = 1e-9  # acceptance band of the tests: h in [-1e-9 r2, 0]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from attitude_nmpc.problem import qp
+from attitude_nmpc.reference import qp
 from helpers.qp_problems import attitude_qcqp, random_qcqp
 
 TOLERANCE = 1e-6

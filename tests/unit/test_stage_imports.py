@@ -2,8 +2,9 @@
 
 Order: the shared modules at the package's top (config, statuses, resources, entry_points,
 backends: lazy entries only)
-< design < problem < codegen < build < controllers < simulation < verify < target < api (the
-Python API) < commands < cli. Imports inside functions count too."""
+< design < reference (the numpy mirrors of c_runtime/) < problem < codegen < build
+< controllers < simulation < verify < target < api (the Python API) < commands < cli.
+Imports inside functions count too."""
 import ast
 from pathlib import Path
 
@@ -11,8 +12,8 @@ import attitude_nmpc
 
 PACKAGE = Path(attitude_nmpc.__file__).resolve().parent
 SHARED = {"config", "statuses", "resources", "entry_points", "backends", "__init__"}
-STAGES = ("design", "problem", "codegen", "build", "controllers", "simulation", "verify",
-          "target", "api", "commands", "cli")
+STAGES = ("design", "reference", "problem", "codegen", "build", "controllers", "simulation",
+          "verify", "target", "api", "commands", "cli")
 
 
 def rank(module: str) -> int:

@@ -12,7 +12,8 @@ import pytest
 
 from attitude_nmpc.config import ConfigError, load_config
 from attitude_nmpc.controllers.python_rti import PythonRtiController
-from attitude_nmpc.problem import qp, work_budget
+from attitude_nmpc.problem import work_budget
+from attitude_nmpc.reference import qp
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.simulation.scenarios import steps as steps_scenario
 from helpers.paths import PAPER_TOML

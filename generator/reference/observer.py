@@ -16,18 +16,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from attitude_nmpc.problem.estimator import DisturbanceEstimator
-from attitude_nmpc.problem.model import NU, Model, as_array
+from attitude_nmpc.design.estimator import DisturbanceEstimator
+from attitude_nmpc.reference.prediction_model import PredictionModel
+
+AXES = 3  # of the torque and of d (problem/model.py NU)
 
 
-def observe(model: Model, estimator: DisturbanceEstimator, d_hat: np.ndarray,
+def observe(model: PredictionModel, estimator: DisturbanceEstimator, d_hat: np.ndarray,
             x_previous: np.ndarray, u_acted: np.ndarray,
             x: np.ndarray) -> tuple[np.ndarray, bool]:
     """(d_hat_k, reset): the new estimate, and whether it was reset to zero."""
-    x_pred = as_array(model.rk4(x_previous, u_acted + d_hat))
+    x_pred = np.array(model.rk4(x_previous, u_acted + d_hat), dtype=float).ravel()
     error = np.asarray(x, dtype=float)[3:6] - x_pred[3:6]
-    updated = d_hat + np.array([sum(estimator.gain[i, j] * error[j] for j in range(NU))
-                                for i in range(NU)])
+    updated = d_hat + np.array([sum(estimator.gain[i, j] * error[j] for j in range(AXES))
+                                for i in range(AXES)])
     if not np.all(np.isfinite(updated)):
-        return np.zeros(NU), True
+        return np.zeros(AXES), True
     return np.clip(updated, -estimator.bound, estimator.bound), False

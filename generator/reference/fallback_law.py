@@ -24,7 +24,7 @@ import numpy as np
 
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design
-from attitude_nmpc.problem.model import Model, as_array
+from attitude_nmpc.reference.prediction_model import PredictionModel
 
 BRAKING_SHARE = 0.4  # a_i = BRAKING_SHARE u_max_i / J_i: the rest covers b and the coupling
 EMERGENCY_SHARE = 0.9  # outside the viable set: braking up to this share of u_max_i / J_i
@@ -66,7 +66,7 @@ class FallbackLaw:
                    np.array(design.K, dtype=float), np.array(config.vehicle.inertia, float),
                    np.array(config.constraints.torque_max, float), delta)
 
-    def torque(self, model: Model, x, eta_d, d_hat=None) -> np.ndarray:
+    def torque(self, model: PredictionModel, x, eta_d, d_hat=None) -> np.ndarray:
         """The law's torque at x for the set point eta_d (less d_hat), |u_i| <= u_max_i,
         finite."""
         return _torque(self, model, np.asarray(x, dtype=float),
@@ -94,7 +94,7 @@ def _clip(value: float, low: float, high: float) -> float:
     return high if value > high else (low if value < low else value)
 
 
-def _torque(law: FallbackLaw, model: Model, x: np.ndarray, eta_d: np.ndarray,
+def _torque(law: FallbackLaw, model: PredictionModel, x: np.ndarray, eta_d: np.ndarray,
             d_hat) -> np.ndarray:
     v = x[3:]
     e = x - np.concatenate([eta_d, np.zeros(3)])
@@ -104,7 +104,7 @@ def _torque(law: FallbackLaw, model: Model, x: np.ndarray, eta_d: np.ndarray,
     w[2] = _clip(v[2] + delta * float(law.K[2] @ e), -law.yaw_rate_max, law.yaw_rate_max)
     w[2] = _clip(w[2], v[2] - a[2] * delta, v[2] + a[2] * delta)
     # W at the angles predicted for the next sample: omega_i = W_ii w_i + the other terms.
-    W_next = as_array(model.ctc_terms(np.concatenate([x[:3] + delta * v, v]))[0])
+    W_next = np.array(model.ctc_terms(np.concatenate([x[:3] + delta * v, v]))[0], dtype=float)
     for i in range(2):
         other = 1 - i
         coupling = W_next[i, 2] * w[2] + W_next[i, other] * v[other]
@@ -125,7 +125,8 @@ def _torque(law: FallbackLaw, model: Model, x: np.ndarray, eta_d: np.ndarray,
         w[i] = _clip(w[i], rate_low, rate_high)
         w[i] = _clip(w[i], v[i] - braking * delta, v[i] + braking * delta)
     mu = (w - v) / delta
-    W, b = (as_array(m) for m in model.ctc_terms(x))
+    W, b = (np.array(m, dtype=float) for m in model.ctc_terms(x))
+    b = b.ravel()
     u = law.inertia * (W @ mu) + b
     if d_hat is not None:
         u = u - d_hat
@@ -133,12 +134,12 @@ def _torque(law: FallbackLaw, model: Model, x: np.ndarray, eta_d: np.ndarray,
     return np.clip(np.where(np.isnan(u), 0.0, u), -law.u_max, law.u_max)
 
 
-def in_viable_set(law: FallbackLaw, model: Model, x, emergency: bool = False) -> bool:
+def in_viable_set(law: FallbackLaw, model: PredictionModel, x, emergency: bool = False) -> bool:
     """Is x in the law's viable set (docs/method.md §9): the angles, their stopping points under
     the braking a (the emergency braking with emergency=True) and the body rates within the
     tightened limits, the yaw rate within yaw_rate_max?"""
     x = np.asarray(x, dtype=float)
-    omega = as_array(model.body_rates(x))
+    omega = np.array(model.body_rates(x), dtype=float).ravel()
     braking = law.emergency if emergency else law.acceleration[:2]
     stops = [x[i] + x[3 + i] * abs(x[3 + i]) / (2.0 * braking[i]) for i in range(2)]
     return bool(max(abs(x[0]), abs(x[1]), abs(stops[0]), abs(stops[1])) <= law.angle_max

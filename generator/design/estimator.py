@@ -38,13 +38,13 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import casadi as ca
 import numpy as np
 
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design
-from attitude_nmpc.problem.model import Model, build_model
 
 # Grid of the envelope, points per coordinate: odd, so that 0 and both ends are on it.
 ANGLE_POINTS = 7  # phi, theta
@@ -83,7 +83,7 @@ class DisturbanceEstimator:
     grid_points: int
 
 
-def rate_input_jacobian(model: Model) -> ca.Function:
+def rate_input_jacobian(model) -> ca.Function:
     """G(x, v) = d RK4(x, v)[3:6] / dv: how a torque held for one sample moves the rates.
 
     With the lag ([actuator] table) d acts on the body directly, so it shifts both the
@@ -101,7 +101,7 @@ def rate_input_jacobian(model: Model) -> ca.Function:
                        ["x", "v"], ["G"])
 
 
-def envelope_grid(model: Model, config: Config) -> tuple[np.ndarray, np.ndarray]:
+def envelope_grid(model, config: Config) -> tuple[np.ndarray, np.ndarray]:
     """The grid of the envelope: n x 6 states (psi = 0) and n x 3 net torques."""
     cons = config.constraints
     a, r = cons.angle_max, cons.rate_max
@@ -140,9 +140,9 @@ def _spectral_radii(matrices: np.ndarray) -> np.ndarray:
     return np.max(np.abs(np.linalg.eigvals(matrices)), axis=1)
 
 
-def design_estimator(config: Config, design: Design) -> DisturbanceEstimator:
-    """The observer gain for config.disturbance and its certificate on the envelope."""
-    model = build_model(config, design)
+def design_estimator(config: Config, design: Design, model) -> DisturbanceEstimator:
+    """The observer gain for config.disturbance and its certificate on the envelope; model:
+    the design's prediction model (problem/model.py build_model)."""
     G_function = rate_input_jacobian(model)
     bandwidth = config.disturbance.estimator_bandwidth
     pole = math.exp(-bandwidth * config.controller.sample_time)
@@ -166,9 +166,13 @@ def design_estimator(config: Config, design: Design) -> DisturbanceEstimator:
     )
 
 
-def with_estimator(config: Config, design: Design) -> Design:
+def with_estimator(config: Config, design: Design,
+                   build_model: Callable[[Config, Design], object]) -> Design:
     """design with its observer: with a [disturbance] table and Design.estimator not yet set
-    (procedure.design leaves it None), the one designed here; otherwise design unchanged."""
+    (procedure.design leaves it None), the one designed here on the model build_model makes
+    (problem/model.py build_model: design/ comes before problem/); otherwise design
+    unchanged, and no model is built."""
     if config.disturbance is None or design.estimator is not None:
         return design
-    return replace(design, estimator=design_estimator(config, design))
+    return replace(design, estimator=design_estimator(config, design,
+                                                      build_model(config, design)))
