@@ -209,18 +209,12 @@ FIGURES = (
     FigureSpec("target-paper", "Cortex-M4F (float, -O2, QEMU), `paper.toml`",
                "attitude-nmpc target-report examples/paper.toml",
                lambda: _target("paper.toml")),
-    FigureSpec("target-crazyflie", "Cortex-M4F (float, -O2, QEMU), `crazyflie.toml`",
-               "attitude-nmpc target-report examples/crazyflie.toml",
-               lambda: _target("crazyflie.toml")),
     FigureSpec("paper-c-rti", "`paper` scenario, c-rti, nominal plant",
                "attitude-nmpc simulate examples/paper.toml --controller c-rti",
                lambda: _paper("paper.toml")),
     FigureSpec("jumps-paper", "`jumps` (set points every 0.5 s, yaw by 3-6 rad), nominal plant",
                "attitude-nmpc simulate examples/paper.toml --controller c-rti --scenario jumps",
                lambda: _jumps("paper.toml", delay=False)),
-    FigureSpec("jumps-crazyflie", "`jumps` on `crazyflie.toml`, its one-sample delay on the "
-               "plant", "attitude-nmpc simulate examples/crazyflie.toml --controller c-rti "
-               "--scenario jumps --input-delay", lambda: _jumps("crazyflie.toml", delay=True)),
     FigureSpec("hold-observer", "hold 15 s under 20 % of `torque_max`, with the observer",
                "attitude-nmpc simulate examples/paper_disturbance.toml --controller c-rti "
                "--setpoints examples/hold.csv --steps 1500 --disturbance 8.6e-4,-8.6e-4,3.4e-4",
@@ -231,17 +225,17 @@ FIGURES = (
                "--setpoints examples/hold.csv --steps 1500 --input-delay "
                "--disturbance 8.6e-4,-8.6e-4,3.4e-4",
                lambda: _hold("paper_disturbance_delay.toml", HOLD_DISTURBANCE, delay=True)),
-    FigureSpec("lag-crazyflie", "`crazyflie_lag.toml` (72 ms in the model) on the plant with "
+    FigureSpec("lag-crazyflie", "`crazyflie.toml` (72 ms in the model) on the plant with "
                "a 70 ms lag and the one-sample delay, `--scenario` paper, steps, jumps",
-               "attitude-nmpc simulate examples/crazyflie_lag.toml --controller c-rti "
+               "attitude-nmpc simulate examples/crazyflie.toml --controller c-rti "
                "--scenario paper --actuator-lag 0.07 --input-delay",
-               lambda: _lagged_scenarios("crazyflie_lag.toml", 0.07)),
-    FigureSpec("verify-lag", "C against python-rti, double, `crazyflie_lag.toml`",
-               "attitude-nmpc verify examples/crazyflie_lag.toml --precision double",
-               lambda: _verify("crazyflie_lag.toml")),
-    FigureSpec("target-lag", "Cortex-M4F (float, -O2, QEMU), `crazyflie_lag.toml` (the "
+               lambda: _lagged_scenarios("crazyflie.toml", 0.07)),
+    FigureSpec("verify-lag", "C against python-rti, double, `crazyflie.toml` (the lag)",
+               "attitude-nmpc verify examples/crazyflie.toml --precision double",
+               lambda: _verify("crazyflie.toml")),
+    FigureSpec("target-lag", "Cortex-M4F (float, -O2, QEMU), `crazyflie.toml` (the "
                "firmware's plant with the lag)", "attitude-nmpc target-report "
-               "examples/crazyflie_lag.toml", lambda: _target("crazyflie_lag.toml")),
+               "examples/crazyflie.toml", lambda: _target("crazyflie.toml")),
     FigureSpec("campaign-paper", "`paper.toml`, lag 0-30 ms unmodelled",
                "attitude-nmpc campaign examples/paper.toml --runs 1000 --delay-compensation",
                lambda: _campaign("paper.toml", 1000), "campaign"),

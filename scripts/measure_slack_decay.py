@@ -25,12 +25,14 @@ from attitude_nmpc.simulation.metrics import constraint_ratios  # noqa: E402
 from attitude_nmpc.simulation.plant import PlantOptions  # noqa: E402
 from attitude_nmpc.simulation.scenarios import jumps  # noqa: E402
 from helpers.limits import STATE_LIMIT_TOLERANCE  # noqa: E402
-from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML  # noqa: E402
+from helpers.crazyflie import without_lag  # noqa: E402
+from helpers.paths import PAPER_TOML  # noqa: E402
 from helpers.rti_steps import riding_the_limits  # noqa: E402
 
-ROWS = (("crazyflie.toml", CRAZYFLIE_TOML, True, "double", (1.0, 0.5, 0.3, 0.1)),
+# crazyflie.toml without its lag: docs/method.md's table was measured on the 6-state model
+ROWS = (("crazyflie.toml", None, True, "double", (1.0, 0.5, 0.3, 0.1)),
         ("paper.toml", PAPER_TOML, False, "double", (1.0, 0.5, 0.3, 0.1)),
-        ("crazyflie.toml", CRAZYFLIE_TOML, True, "float", (1.0, 0.3)))
+        ("crazyflie.toml", None, True, "float", (1.0, 0.3)))
 
 
 def cell(trajectory, config) -> str:
@@ -44,7 +46,7 @@ def cell(trajectory, config) -> str:
 
 def main() -> None:
     for name, path, delay, precision, decays in ROWS:
-        base = riding_the_limits(load_config(path))
+        base = riding_the_limits(load_config(path) if path else without_lag())
         for scale in (0.9, 1.1):
             plant = PlantOptions(input_delay=delay, inertia_mismatch=(scale,) * 3)
             cells = []

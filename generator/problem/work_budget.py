@@ -8,7 +8,7 @@ the feedback (the gradient and row bounds, the plan's check, the candidate's cos
 instruction counts, and the instructions per charged unit, are the measured models below
 (Cortex-M4F, float, -O2, `attitude-nmpc target-report` on the paper's vehicle at N = 5, 10
 and 20 with a state of NX = 6); for another state dimension they are scaled linearly through
-the one other measured state: the lag's 9 states (examples/crazyflie_lag.toml at N = 5), whose
+the one other measured state: the lag's 9 states (examples/crazyflie.toml at N = 5), whose
 slowest prepare is 38.0k instructions against 26.2k.
 """
 from __future__ import annotations

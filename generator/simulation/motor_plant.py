@@ -61,11 +61,15 @@ class MotorOptions:
 
 
 def configured_time_constant(config: Config) -> float:
-    """s: the [actuator] table's time_constant when the configuration has one, else
+    """s: the [actuator] table's time_constant when the configuration has one (the mean of
+    its three per-axis values: the four motors make every axis' torque), else
     DEFAULT_TIME_CONSTANT."""
     actuator = getattr(config, "actuator", None)  # a table of a later version
     value = getattr(actuator, "time_constant", None)
-    return DEFAULT_TIME_CONSTANT if value is None else float(value)
+    if value is None:
+        return DEFAULT_TIME_CONSTANT
+    values = [float(v) for v in np.atleast_1d(value)]
+    return values[0] if len(set(values)) == 1 else sum(values) / len(values)
 
 
 class Drive(Protocol):
@@ -169,6 +173,18 @@ class MotorPlant(Plant):
                              "(3) are singular at |theta| = 90 deg")
         self.last_sample = {"saturated_low": low, "saturated_high": high, "capped": capped}
         return delivered / self.ticks_per_sample
+
+    def advance_tick(self, commands) -> np.ndarray:
+        """One firmware tick with four capped motor commands (0 .. UINT16_MAX) held, for a loop
+        that runs the firmware's tick itself (the Crazyflie app's closed-loop test, which
+        mixes its adapter's output as the firmware does). Returns the tick's mean delivered
+        torque (N m)."""
+        commands = [float(c) for c in commands]
+        if len(commands) != 4 or not all(0 <= c <= pd.UINT16_MAX for c in commands):
+            raise ValueError(f"four motor commands in 0 .. {pd.UINT16_MAX}, got {commands!r}")
+        torque = self._integrate_tick(commands)
+        self.ticks += 1
+        return torque
 
     def _integrate_tick(self, commands) -> np.ndarray:
         """Hold the commands for one tick; returns the tick's mean delivered torque."""

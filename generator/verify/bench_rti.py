@@ -15,8 +15,9 @@ In the same run, python-ipopt (the paper's method: the full NLP by IPOPT) is tim
 first steps of the same scenario, for the ratio. The double controller is also timed on the
 other WORST_CASE_SCENARIOS (steps, jumps) for the ratio of the slowest step to the median
 per scenario, the host's view of the worst case (target TARGET_MAX_OVER_MEDIAN).
-A configuration with `input_delay_steps = 1` is benched on the plant it is for: each torque
-acts one sample late (plant_for), as in target-report's firmware loop.
+A configuration with `input_delay_steps = 1` or an [actuator] table is benched on the plant it
+is for: each torque acts one sample late, through the configured lag (plant_for), as in
+target-report's firmware loop.
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.registry import ControllerUnavailable, make_controller
 from attitude_nmpc.simulation.scenarios import by_name, paper
 from attitude_nmpc.verify import bench_harness
+from attitude_nmpc.verify.lockstep_rti import modeled_plant
 
 PRECISIONS = ("double", "float")
 TARGET_MEDIAN_US = 10.0  # issue 4, on this 2-core host (reported, not asserted)
@@ -91,6 +93,7 @@ class HorizonRun:
     ipopt: IpoptRun
     worst_case: dict[str, PrecisionRun]  # double, per scenario of WORST_CASE_SCENARIOS
     plant_delay: bool  # every closed loop on the plant with the one-sample input delay
+    plant_lag: float = 0.0  # s, the plant's actuator lag (the configured one)
 
     @property
     def ratio(self) -> float | None:
@@ -101,9 +104,10 @@ class HorizonRun:
 
 
 def plant_for(config: Config) -> PlantOptions:
-    """The plant of the benched closed loops: with the one-sample delay the controller
-    models (input_delay_steps = 1), else the nominal one."""
-    return PlantOptions(input_delay=config.controller.input_delay_steps == 1)
+    """The plant of the benched closed loops: the one the controller models (the lockstep's,
+    lockstep_rti.modeled_plant): with its one-sample delay (input_delay_steps = 1) and its
+    [actuator] lag, else the nominal one."""
+    return modeled_plant(config)
 
 
 def time_precision(config: Config, precision: str, steps: int, work: Path,
@@ -155,7 +159,8 @@ def bench(config: Config, horizons: list[int] | None = None, steps: int | None =
             worst_case = {s: time_precision(cfg, "double", steps, work, s)
                           for s in WORST_CASE_SCENARIOS}
             results.append(HorizonRun(N=N, runs=runs, ipopt=ipopt, worst_case=worst_case,
-                                      plant_delay=plant_for(cfg).input_delay))
+                                      plant_delay=plant_for(cfg).input_delay,
+                                      plant_lag=plant_for(cfg).actuator_lag))
     return results
 
 
@@ -165,6 +170,9 @@ def report(results: list[HorizonRun]) -> str:
               f"{'QPs/step':>8} {'worst 1x':>9}")
     delay = (" (the plant with the one-sample delay of input_delay_steps = 1)"
              if any(h.plant_delay for h in results) else "")
+    lag = max(h.plant_lag for h in results)
+    if lag > 0:
+        delay += f" (the plant with the configured actuator lag, {1e3 * lag:g} ms)"
     lines = [f"step time of the generated controller, us: C harness, paper scenario{delay} "
              f"replayed, each step's fastest of {REPEATS} measurements (worst 1x: the slowest "
              f"single one)", header]

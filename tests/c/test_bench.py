@@ -52,19 +52,22 @@ def test_bench_cli_rejects_a_bad_horizon(capsys):
 
 
 def test_a_delayed_configuration_is_benched_on_the_delayed_plant(capsys):
-    """crazyflie.toml models a one-sample delay (input_delay_steps = 1): the closed loops the
-    harness replays have it on the plant, as target-report's firmware loop does. Without
-    it the controller predicts a delay that is not there: of its first 150 paper steps 150
-    are certified on the delayed plant and 134 on the plain one (measured)."""
+    """crazyflie.toml models a one-sample delay (input_delay_steps = 1) and its motors' 72 ms
+    lag ([actuator]): the closed loops the harness replays have both on the plant, as
+    target-report's firmware loop does. Without them the controller predicts a delay and a
+    lag that are not there."""
     config = load_config(CRAZYFLIE_TOML)
-    assert benchmark.plant_for(config).input_delay
-    assert not benchmark.plant_for(load_config(PAPER_TOML)).input_delay
+    plant = benchmark.plant_for(config)
+    assert plant.input_delay and plant.actuator_lag == 0.072
+    paper_plant = benchmark.plant_for(load_config(PAPER_TOML))
+    assert not paper_plant.input_delay and paper_plant.actuator_lag == 0.0
     code = cli.main(["bench", str(CRAZYFLIE_TOML), "--steps", "150", "--ipopt-steps", "2"])
     out = capsys.readouterr().out
     assert code == 0, out
-    assert "paper scenario (the plant with the one-sample delay of input_delay_steps = 1)" in out
+    assert ("paper scenario (the plant with the one-sample delay of input_delay_steps = 1) "
+            "(the plant with the configured actuator lag, 72 ms)") in out
     assert "replay statuses differ" not in out
     simulated = api.simulate(config, "c-rti", "paper", steps=150,
-                             plant=PlantOptions(input_delay=True)).metrics["certified_steps"]
+                             plant=plant).metrics["certified_steps"]
     row = next(line.split() for line in out.splitlines() if re.match(r"\s*5 double ", line))
     assert row[9] == f"{simulated}/150"

@@ -15,6 +15,7 @@ from attitude_nmpc.simulation.closed_loop import run_closed_loop
 from attitude_nmpc.simulation.scenarios import jumps, paper
 from attitude_nmpc.verify import lockstep_rti as lockstep
 
+from helpers.crazyflie import text_without
 from helpers.paths import CRAZYFLIE_TOML
 from helpers.rti_steps import ObservedPair, hessian_condition
 
@@ -25,8 +26,9 @@ LAG = 0.072
 
 @pytest.fixture(scope="module")
 def config(tmp_path_factory):
+    """crazyflie.toml with its lag and without its [disturbance] table."""
     path = tmp_path_factory.mktemp("lag") / "crazyflie_lag.toml"
-    path.write_text(CRAZYFLIE_TOML.read_text(encoding="utf-8")
+    path.write_text(text_without()
                     + f"\n[actuator]\ntime_constant = {LAG}\n", encoding="utf-8")
     return load_config(path)
 
@@ -65,12 +67,12 @@ def test_c_rti_carries_the_applied_torque(config):
 
 
 @pytest.fixture(scope="module")
-def config_with_disturbance(tmp_path_factory):
-    path = tmp_path_factory.mktemp("lag_d") / "crazyflie_lag_d.toml"
-    path.write_text(CRAZYFLIE_TOML.read_text(encoding="utf-8")
-                    + f"\n[actuator]\ntime_constant = {LAG}\n"
-                    + "\n[disturbance]\ntorque_max = [6e-4, 6e-4, 1e-4]\n", encoding="utf-8")
-    return load_config(path)
+def config_with_disturbance():
+    """examples/crazyflie.toml: its lag (72 ms) and its bound (6e-4 / 6e-4 / 1e-4 N m)."""
+    config = load_config(CRAZYFLIE_TOML)
+    assert config.actuator.time_constant == (LAG,) * 3
+    assert config.disturbance.torque_max == (6e-4, 6e-4, 1e-4)
+    return config
 
 
 def test_double_lockstep_with_the_lag_and_the_observer(config_with_disturbance, build_root):

@@ -19,7 +19,7 @@ from attitude_nmpc.simulation.scenarios import jumps
 from attitude_nmpc.verify import lockstep_rti as lockstep
 
 from helpers.limits import STATE_LIMIT_TOLERANCE, assert_limits_kept_without_the_law
-from helpers.paths import CRAZYFLIE_TOML
+from helpers.crazyflie import without_lag
 from helpers.rti_steps import ObservedPair, hessian_condition, riding_the_limits
 
 pytestmark = pytest.mark.slow  # C builds and closed loops of hundreds of steps
@@ -29,7 +29,8 @@ DELAYED = PlantOptions(input_delay=True)  # the plant crazyflie.toml's input_del
 
 @pytest.fixture(scope="module")
 def config():
-    return load_config(CRAZYFLIE_TOML)
+    """crazyflie.toml without its lag: the STATE_SOFT steps below were found on it."""
+    return without_lag()
 
 
 def _least_violation_steps(python: PythonRtiController):

@@ -9,7 +9,8 @@ import pytest
 from attitude_nmpc.codegen import rti as codegen_rti
 from attitude_nmpc.config import load_config
 
-from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
+from helpers.crazyflie import without_lag
+from helpers.paths import PAPER_TOML
 
 pytestmark = [pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed"),
               pytest.mark.slow]  # builds and runs generated C
@@ -108,7 +109,8 @@ def run(command, cwd=None):
 def programs(tmp_path_factory):
     root = tmp_path_factory.mktemp("firmware")
     codegen_rti.generate(load_config(PAPER_TOML), root / "paper_quad", "paper_quad", "double")
-    codegen_rti.generate(load_config(CRAZYFLIE_TOML), root / "crazyflie", "crazyflie", "float")
+    # crazyflie.toml without its lag: the crude loop below has no motors that lag
+    codegen_rti.generate(without_lag(), root / "crazyflie", "crazyflie", "float")
     project = root / "project"
     project.mkdir()
     (project / "main.c").write_text(MAIN_C)

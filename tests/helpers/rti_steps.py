@@ -38,7 +38,7 @@ class ObservedPair:
 def riding_the_limits(config):
     """The configuration with the rows' former back-off (1 %) and no work budget: the plans
     ride the limits and the state rows are often out of reach, as before the defaults of
-    docs/method.md §8.11 (4 %, 90 work units), with which `jumps` of crazyflie.toml has one
-    least-violation step. For the tests of the relaxed levels' logic."""
+    docs/method.md §8.11 (4 %, 90 work units), with which `jumps` of crazyflie.toml (without its
+    lag) has one least-violation step. For the tests of the relaxed levels' logic."""
     return dataclasses.replace(config, rti=dataclasses.replace(
         config.rti, state_backoff=0.01, max_work=100000))

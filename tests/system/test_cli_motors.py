@@ -57,13 +57,14 @@ def test_campaign_refuses(tmp_path, capsys, args, message):
 
 def test_a_pid_campaign_on_the_motors(tmp_path, capsys):
     """Three short runs (no C build): the report has the plant, the settled RMS per axis and
-    the motors' shares, per run and over the runs; the PID drew no delay."""
+    the motors' shares, per run and over the runs; the PID drew no delay. The motors' time
+    constant is the configuration's [actuator] one (crazyflie.toml: 72 ms)."""
     assert cli.main(["campaign", str(CRAZYFLIE_TOML), "--runs", "3", "--steps", "200",
                      "--controller", "pid", "--plant", "motors", "--workers", "1",
                      "--out", str(tmp_path)]) in (0, 1)
     report = json.loads((tmp_path / "campaign.json").read_text())
     assert report["controller"] == "pid"
-    assert report["plant"] == {"motors": {"time_constant": 0.07}}
+    assert report["plant"] == {"motors": {"time_constant": 0.072}}
     assert report["draws"]["actuator_lag_s"] == [0.0, 0.0]
     assert all(not r["parameters"]["input_delay"] for r in report["runs_detail"])
     a = report["aggregate"]

@@ -2,20 +2,25 @@
 the firmware's units, without the firmware: the adapter and a generated float controller built
 for the host against the stubs (NMPC_CF_STUBS), driven tick by tick at 1 kHz as the stabilizer
 drives it, the NMPC task's body run after each tick, the firmware's power distribution
-(controlModeForceTorque) between it and a rigid-body plant."""
+(controlModeForceTorque) between it and the rigid body with four lagging motors (the
+motor-level plant, generator/simulation/motor_plant.py: each motor's speed a first-order lag of
+70 ms, thrust proportional to its square; examples/crazyflie.toml's model takes 72 ms)."""
 from __future__ import annotations
 
 import json
 import math
 import shutil
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from attitude_nmpc import cli
 from attitude_nmpc.build import cbuild
-from attitude_nmpc.simulation import plant, scenarios
+from attitude_nmpc.simulation import scenarios
+from attitude_nmpc.simulation.motor_plant import MotorOptions, MotorPlant
+from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.target import build as target_build
 from attitude_nmpc.config import load_config
 
@@ -34,6 +39,9 @@ THRUST_MAX = 0.12  # N per motor
 THRUST2TORQUE = 0.0069928948992470565  # m
 CF_MASS = 0.029  # kg
 HOVER_THRUST = CF_MASS * 9.81 / (4 * THRUST_MAX) * THRUST_FULL_SCALE  # setpoint_t's thrust
+# s: the motors' true time constant, issue 25's Crazyflie figure (the motor-level plant's
+# default), against the 72 ms that the controller's model takes.
+MOTOR_TIME_CONSTANT = 0.07
 
 _CDEF = """
 typedef uint32_t stabilizerStep_t;
@@ -85,13 +93,23 @@ size_t environmentStructSize(int which);
 """
 
 
+def table_flags(config_name: str, generated) -> list[str]:
+    """What src/Kbuild reads from the generated header: NMPC_CF_DISTURBANCE for a
+    [disturbance] table, NMPC_CF_LAG for an [actuator] table."""
+    header = (generated / f"{config_name}_config.h").read_text()
+    return [flag for macro, flag in (("_DISTURBANCE_MAX ", "-DNMPC_CF_DISTURBANCE=1"),
+                                     ("_LAG_FACTOR ", "-DNMPC_CF_LAG=1")) if macro in header]
+
+
 def adapter_flags(config_name: str, generated) -> list[str]:
-    """The adapter's compile flags against the stubs (C11, the project's strict warnings)."""
+    """The adapter's compile flags against the stubs (C11, the project's strict warnings),
+    with src/Kbuild's flags of the controller's tables."""
     c11 = [flag if flag != "-std=c99" else "-std=c11" for flag in cbuild.STRICT_FLAGS]
     return [*c11, "-DNMPC_CF_STUBS", f"-DNMPC_CONTROLLER={config_name}",
             f"-DNMPC_CONTROLLER_UPPER={config_name.upper()}",
             f'-DNMPC_CONTROLLER_HEADER="{config_name}.h"', f"-I{generated}",
-            f"-I{APP / 'stubs'}", f"-I{EXAMPLES / 'firmware'}"]
+            f"-I{APP / 'stubs'}", f"-I{EXAMPLES / 'firmware'}",
+            *table_flags(config_name, generated)]
 
 
 def generate(config_path, out, name) -> None:
@@ -133,7 +151,7 @@ def adapter(tmp_path_factory):
     return build_adapter(CRAZYFLIE_TOML, tmp_path_factory.mktemp("crazyflie_adapter"))
 
 
-def motor_forces(control, legacy=False) -> np.ndarray:
+def motor_commands(control, legacy=False) -> np.ndarray:
     """The firmware's power distribution (power_distribution_quadrotor.c, M1 front right, M2
     back right, M3 back left, M4 front left), to PWM, capped, back to forces, N.
     controlModeForceTorque: per motor thrust/4 -+ roll -+ pitch -+ yaw parts, the roll and
@@ -141,7 +159,7 @@ def motor_forces(control, legacy=False) -> np.ndarray:
     tau_z / (4 THRUST2TORQUE), each motor clipped at 0, converted to PWM (force / THRUST_MAX *
     65535). controlModeLegacy (the PID): PWM thrust -+ roll/2 -+ pitch/2 -+ yaw (int16).
     Then all lowered by the excess of the highest over 65535 (powerDistributionCap), idle
-    thrust 0; PWM to force as the force-torque mode's conversion."""
+    thrust 0: the four motor commands (0 .. 65535)."""
     if legacy:
         r, p = int(control.roll / 2), int(control.pitch / 2)
         t, y = control.thrust, control.yaw
@@ -156,8 +174,12 @@ def motor_forces(control, legacy=False) -> np.ndarray:
         forces = np.array([thrust - roll - pitch - yaw, thrust - roll + pitch + yaw,
                            thrust + roll + pitch - yaw, thrust + roll - pitch + yaw])
         pwm = np.trunc(np.maximum(forces, 0.0) / THRUST_MAX * THRUST_FULL_SCALE)
-    pwm = np.maximum(pwm - max(pwm.max() - THRUST_FULL_SCALE, 0.0), 0.0)
-    return pwm / THRUST_FULL_SCALE * THRUST_MAX
+    return np.maximum(pwm - max(pwm.max() - THRUST_FULL_SCALE, 0.0), 0.0)
+
+
+def motor_forces(control, legacy=False) -> np.ndarray:
+    """The motor thrusts the commands ask for (N), the force-torque mode's conversion."""
+    return motor_commands(control, legacy) / THRUST_FULL_SCALE * THRUST_MAX
 
 
 def body_torque(forces: np.ndarray) -> np.ndarray:
@@ -192,23 +214,44 @@ class FirmwareLoop:
     """The stabilizer's view of the plant: state_t, sensorData_t and setpoint_t filled as the
     firmware fills them (degrees, the legacy pitch sign, the gyro in deg/s through the sensors
     task's 80 Hz low-pass), one call of the out-of-tree controller per 1 kHz tick into the
-    stabilizer's one control_t (which keeps what a controller leaves alone), the NMPC task's
-    body after it."""
+    stabilizer's one control_t (which keeps what a controller leaves alone), its motor commands
+    held over the tick by the motors (MotorPlant.advance_tick: each motor's speed lags its
+    command by motor_time_constant), the NMPC task's body after it."""
 
-    def __init__(self, adapter, gyro_filter=True):
+    def __init__(self, adapter, gyro_filter=True, motor_time_constant=MOTOR_TIME_CONSTANT):
         self.config, self.ffi, self.lib = adapter
         ffi = self.ffi
         self.control = ffi.new("control_t *")
         self.setpoint = ffi.new("setpoint_t *")
         self.sensors = ffi.new("sensorData_t *")
         self.state = ffi.new("state_t *")
-        self.s = np.zeros(6)  # [eta, omega], rad, rad/s, right-handed
-        self.disturbance = np.zeros(3)  # N m on the body, beside the motors' torque
+        # [eta, omega], rad, rad/s, right-handed, and the motors (at the hover thrust)
+        self.motors = MotorPlant(self.config, PlantOptions(), MotorOptions(motor_time_constant))
         self.gyro_vibration = lambda tick: (0.0, 0.0, 0.0)  # deg/s added to the gyro
         self.gyro_filter = GyroLowPass() if gyro_filter else (lambda gyro: gyro)
         self.tick = 1  # the stabilizer starts counting at 1
         self.setpoint.mode.roll = self.setpoint.mode.pitch = self.setpoint.mode.yaw = \
             self.lib.modeAbs
+
+    @property
+    def s(self) -> np.ndarray:
+        """The rigid body's state [eta, omega] (rad, rad/s)."""
+        return self.motors.state
+
+    @s.setter
+    def s(self, value) -> None:
+        """A new start: the body at value, the motors at the hover thrust."""
+        self.motors.reset(np.array(value, dtype=float))
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """N m on the body, beside the motors' torque."""
+        return np.array(self.motors.options.disturbance)
+
+    @disturbance.setter
+    def disturbance(self, value) -> None:
+        self.motors.options = replace(self.motors.options,
+                                      disturbance=tuple(float(v) for v in value))
 
     def boot(self, ticks=None):
         """ticks (default: one sample's worth) disarmed at the plant's state, then armed: the
@@ -237,18 +280,19 @@ class FirmwareLoop:
         self.sensors.gyro.x, self.sensors.gyro.y, self.sensors.gyro.z = self.gyro_filter(gyro)
 
     def run_tick(self, move=True, fill=True):
-        """One stabilizer tick, then the NMPC task; move: the plant advances one tick under
-        the motors' torque (returned); fill: the firmware's structs are refilled first."""
+        """One stabilizer tick, then the NMPC task; move: the plant advances one tick with the
+        motor commands held (the torque they ask for is returned); fill: the firmware's
+        structs are refilled first."""
         if fill:
             self.fill()
         self.lib.controllerOutOfTree(self.control, self.setpoint, self.sensors, self.state,
                                      self.tick)
         legacy = self.control.controlMode == self.lib.controlModeLegacy
         assert legacy or self.control.controlMode == self.lib.controlModeForceTorque
-        u = body_torque(motor_forces(self.control, legacy))
+        commands = motor_commands(self.control, legacy)
+        u = body_torque(commands / THRUST_FULL_SCALE * THRUST_MAX)
         if move:
-            self.s = plant.integrate_sample(self.s, u + self.disturbance,
-                                            self.config.vehicle.inertia, TICK, 1)
+            self.motors.advance_tick(commands)
         self.lib.controllerNmpcWorkerRun()
         self.tick += 1
         return u
@@ -280,17 +324,29 @@ def fresh_firmware(adapter):
 
 
 def test_tracking_matches_simulate(adapter, tmp_path):
-    """The paper scenario through the firmware's units and power distribution tracks as
-    `attitude-nmpc simulate` does (c-rti, float, the same config, the torque one sample late
-    as in the app's pipeline): with the ideal gyro of simulate, within 10 % (measured: 1 %;
-    the decimated state, the mean of the sample's ticks moved forward by its lag, costs that);
-    with the firmware's 80 Hz gyro low-pass, within 15 % (measured: 10 %, the same with one
-    tick's gyro instead of the mean: the filter's own cost)."""
+    """The paper scenario through the firmware's units, power distribution and lagging motors
+    tracks as `attitude-nmpc simulate --plant motors` does (c-rti, float, the same config and
+    motors, the torque one sample late as in the app's pipeline). The float controller with
+    the lag is sensitive (docs/method.md §12.4: its QPs' conditioning): simulate's own RMS
+    moves by up to 18 % when the motors' time constant moves by 1 ms (69, 69.5, 70, 70.5,
+    71 ms: phi 2.36-2.62, theta 2.43-2.87, psi 6.76-7.15 deg, measured), so the reference is
+    the range of those five runs. With the ideal gyro of simulate, within 10 % of that range
+    (measured: within 1 % of it). The firmware's 80 Hz gyro low-pass delays the rates by
+    about 2.8 ms (its group delay sqrt(2) / (2 pi 80 Hz)), which this loop, a sample late on
+    72 ms motors, pays for: measured 5 % to 29 % more roll RMS than with the ideal gyro (at
+    69.5 / 70 / 70.5 ms), at 70 ms 15 % above the range's top, theta and psi within it; bound
+    35 % above the range."""
     config, _, lib = adapter
-    out = tmp_path / "simulate"
-    assert cli.main(["simulate", str(CRAZYFLIE_TOML), "--controller", "c-rti", "--precision",
-                     "float", "--input-delay", "--out", str(out)]) == 0
-    reference = np.array(json.loads((out / "metrics.json").read_text())["rms_angle_error_deg"])
+    references = []
+    for time_constant in MOTOR_TIME_CONSTANT + np.array([-1e-3, -5e-4, 0.0, 5e-4, 1e-3]):
+        out = tmp_path / f"simulate_{time_constant}"
+        assert cli.main(["simulate", str(CRAZYFLIE_TOML), "--controller", "c-rti",
+                         "--precision", "float", "--input-delay", "--plant", "motors",
+                         "--motor-time-constant", repr(float(time_constant)), "--out",
+                         str(out)]) == 0
+        references.append(json.loads((out / "metrics.json").read_text())[
+            "rms_angle_error_deg"])
+    low, high = np.min(references, axis=0), np.max(references, axis=0)
     scenario = scenarios.paper(config)
     period = round(config.controller.sample_time / TICK)
 
@@ -315,9 +371,9 @@ def test_tracking_matches_simulate(adapter, tmp_path):
 
     ideal, filtered = rms_error(False), rms_error(True)
     print(f"RMS angle error {ideal} deg (ideal gyro), {filtered} deg (80 Hz low-pass), "
-          f"simulate {reference}, ratios {ideal / reference}, {filtered / reference}")
-    assert np.all(np.abs(ideal / reference - 1.0) <= 0.10)
-    assert np.all(np.abs(filtered / reference - 1.0) <= 0.15)
+          f"simulate {low} .. {high} deg")
+    assert np.all((0.90 * low <= ideal) & (ideal <= 1.10 * high))
+    assert np.all((0.90 * low <= filtered) & (filtered <= 1.35 * high))
 
 
 def test_zero_output_while_disarmed_and_fresh_start_on_rearm(adapter):
@@ -677,9 +733,13 @@ def test_gyro_vibration_is_averaged_out(adapter):
     """Gyro vibration of 100 deg/s amplitude at 100 and 300 Hz (the sample rate's multiples,
     which one tick in ten would alias to a constant rate error: 54 and 7 deg/s after the 80 Hz
     low-pass) and 50 deg/s at 95 Hz (aliased to 5 Hz; the mean passes 5 % of it: 1.5 deg/s,
-    0.05 deg of angle at 5 Hz; one tick's gyro would pass 29 deg/s), from a tilt: the closed
-    loop stays within 0.15 deg of the one without vibration (measured 0.09 deg, all of it the
-    95 Hz part: the multiples alone cancel to 2e-4 deg)."""
+    0.05 deg of angle at 5 Hz; one tick's gyro would pass 29 deg/s), from a tilt. The
+    multiples alone: the closed loop stays within 0.01 deg of the one without vibration
+    through the whole run (measured 0.003 deg). All three: once settled (the last of 2 s),
+    within 0.15 deg (measured 0.08 deg, the 95 Hz part's). While it settles from the tilt the
+    two runs part by up to 0.75 deg (measured; the 95 Hz part alone 0.14 deg): the float
+    controller with the lag answers small state differences unevenly (docs/method.md §12.4),
+    not the decimation."""
     config, _, lib = adapter
     rng = np.random.default_rng(7)
 
@@ -694,16 +754,22 @@ def test_gyro_vibration_is_averaged_out(adapter):
 
     phases = rng.uniform(0, 2 * math.pi, size=(3, 3))
 
-    def vibration(tick):
-        t = tick * TICK
-        return tuple(100 * math.sin(2 * math.pi * 100 * t + phases[i, 0])
-                     + 100 * math.sin(2 * math.pi * 300 * t + phases[i, 1])
-                     + 50 * math.sin(2 * math.pi * 95 * t + phases[i, 2]) for i in range(3))
+    def vibration(parts):
+        def gyro(tick):
+            t = tick * TICK
+            return tuple(sum(amplitude * math.sin(2 * math.pi * frequency * t + phases[i, k])
+                             for k, (frequency, amplitude) in enumerate(parts))
+                         for i in range(3))
+        return gyro
 
-    clean, shaken = hold(lambda tick: (0.0, 0.0, 0.0)), hold(vibration)
-    difference = np.abs(shaken - clean).max(axis=0)
-    print("largest attitude difference with the vibration, deg:", difference)
-    assert np.all(difference < 0.15)
+    clean = hold(lambda tick: (0.0, 0.0, 0.0))
+    multiples = np.abs(hold(vibration([(100, 100), (300, 100)])) - clean).max(axis=0)
+    shaken = np.abs(hold(vibration([(100, 100), (300, 100), (95, 50)])) - clean)
+    settled = shaken[1000:].max(axis=0)
+    print("largest attitude difference, deg: the multiples", multiples, "all, settled",
+          settled, "all, settling", shaken[:1000].max(axis=0))
+    assert np.all(multiples < 0.01)
+    assert np.all(settled < 0.15)
 
 
 def test_telemetry(adapter):
@@ -725,26 +791,27 @@ def test_telemetry(adapter):
     assert loop.log("stepTicks", "uint16_t") == 0 and loop.log("overruns", "uint32_t") == 0
 
 
-def test_disturbance_estimate_logged(tmp_path):
-    """A controller generated with a [disturbance] table (crazyflie.toml with a bound of
-    4e-4 / 4e-4 / 5e-5 N m) built with NMPC_CF_DISTURBANCE = 1, as src/Kbuild builds it from
-    the generated header: under a constant body torque of 2e-4 / -1.5e-4 / 3e-5 N m its d_hat
-    (LOG nmpc.dHatX/Y/Z) settles on it within 10 % in 3 s, and the hold with it."""
-    toml = tmp_path / "crazyflie_disturbance.toml"
-    toml.write_text(CRAZYFLIE_TOML.read_text().replace('name = "crazyflie"', 'name = "cfd"')
-                    + "\n[disturbance]\ntorque_max = [4e-4, 4e-4, 5e-5]\n")
-    header = tmp_path / "nmpc" / "cfd_config.h"
-    built = build_adapter(toml, tmp_path, ["-DNMPC_CF_DISTURBANCE=1"])
-    assert "_DISTURBANCE_MAX " in header.read_text()  # what src/Kbuild looks for
-    fresh_firmware(built)
-    loop = FirmwareLoop(built)
+def test_disturbance_and_applied_torque_estimates_logged(adapter):
+    """examples/crazyflie.toml has a [disturbance] table (6e-4 / 6e-4 / 1e-4 N m) and an
+    [actuator] table (72 ms), so src/Kbuild builds the adapter with NMPC_CF_DISTURBANCE and
+    NMPC_CF_LAG: under a constant body torque of 2e-4 / -1.5e-4 / 3e-5 N m (a 0.7 mm / 0.5 mm
+    centre-of-mass offset and a drag mismatch) its d_hat (LOG nmpc.dHatX/Y/Z) settles on it
+    within 10 % in 3 s, and the hold with it; the applied torque's estimate (tauAppX/Y/Z, the
+    controller's own, at the previous sample) is then the steady torque the motors deliver,
+    -d, within 10 %."""
+    config, _, _ = adapter
+    assert config.disturbance is not None and config.actuator is not None
+    fresh_firmware(adapter)
+    loop = FirmwareLoop(adapter)
     loop.command([0.0, 0.0, 0.0])
     loop.disturbance = np.array([2e-4, -1.5e-4, 3e-5])
     loop.boot()
     fly(loop, 3000)
     d_hat = np.array([loop.log(f"dHat{axis}") for axis in "XYZ"])
-    print("d_hat", d_hat, "attitude", np.degrees(loop.s[:3]))
+    applied = np.array([loop.log(f"tauApp{axis}") for axis in "XYZ"])
+    print("d_hat", d_hat, "applied", applied, "attitude", np.degrees(loop.s[:3]))
     assert np.all(np.abs(d_hat / loop.disturbance - 1.0) < 0.10)
+    assert np.all(np.abs(applied / -loop.disturbance - 1.0) < 0.10)
     assert np.all(np.abs(np.degrees(loop.s[:3])) < 0.5)
 
 

@@ -24,6 +24,7 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.problem import work_budget
 from attitude_nmpc.target.build import TargetError
 
+from helpers.crazyflie import without_lag
 from helpers.paths import CRAZYFLIE_TOML, EXAMPLES, PAPER_TOML
 
 pytestmark = pytest.mark.slow  # C builds, whole closed loops or envelope grids: seconds each
@@ -193,9 +194,10 @@ def test_firmware_plant_matches_the_python_plant(paper, target_run):
 
 
 def test_firmware_plant_applies_the_torque_a_sample_late_for_a_delay_config(work):
-    """crazyflie.toml has input_delay_steps = 1: the firmware's plant (its host build) gets
-    each torque one sample after the step that returned it, zero during the first."""
-    config = load_config(CRAZYFLIE_TOML)
+    """crazyflie.toml (without its lag) has input_delay_steps = 1: the firmware's plant (its
+    host build) gets each torque one sample after the step that returned it, zero during the
+    first."""
+    config = without_lag()
     assert config.controller.input_delay_steps == 1
     controller = work / "controller_crazyflie"
     codegen_rti.generate(config, controller, config.name, "float")
@@ -211,9 +213,9 @@ def test_firmware_plant_applies_the_torque_a_sample_late_for_a_delay_config(work
 
 
 def test_firmware_plant_lags_the_torque_for_an_actuator_config(work):
-    """crazyflie_lag.toml has [actuator] (72 ms) and the one-sample delay: the firmware's
+    """crazyflie.toml has [actuator] (72 ms) and the one-sample delay: the firmware's
     plant (its host build) lags each torque it gets like generator/simulation/plant.py."""
-    config = load_config(EXAMPLES / "crazyflie_lag.toml")
+    config = load_config(CRAZYFLIE_TOML)
     lag = config.actuator.time_constant[0]
     controller = work / "controller_crazyflie_lag"
     codegen_rti.generate(config, controller, config.name, "float")

@@ -1,4 +1,5 @@
-"""`terminal_weight_scale` on `examples/crazyflie.toml` (docs/method.md §7): its torque weight
+"""`terminal_weight_scale` on `examples/crazyflie.toml` without its lag (the 6-state model;
+docs/method.md §7): its torque weight
 makes the plans lazy, and 10 x P pulls them into the terminal set. The generated C controller
 (double) on the paper scenario with the one-sample delay its configuration is for: every step
 certified, and tracking within 10 % of python-ipopt on the same OCP, where the unscaled weight
@@ -10,7 +11,7 @@ from attitude_nmpc import api
 from attitude_nmpc.config import load_config
 from attitude_nmpc.simulation.plant import PlantOptions
 
-from helpers.paths import CRAZYFLIE_TOML
+from helpers.crazyflie import without_lag
 
 pytestmark = pytest.mark.slow  # C builds and three closed loops of 1500 steps
 
@@ -19,7 +20,7 @@ DELAYED = PlantOptions(input_delay=True)
 
 @pytest.fixture(scope="module")
 def config():
-    return load_config(CRAZYFLIE_TOML)
+    return without_lag()
 
 
 @pytest.fixture(scope="module")

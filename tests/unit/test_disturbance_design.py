@@ -16,6 +16,7 @@ from attitude_nmpc.design.procedure import sampled_closed_loop_matrix
 from attitude_nmpc.problem.estimator import envelope_grid, error_matrices, rate_input_jacobian
 from attitude_nmpc.problem.model import as_array, build_model
 
+from helpers import crazyflie
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
 
@@ -269,7 +270,7 @@ def test_a_near_deadbeat_gain_fails_at_steep_tilts(tmp_path, capsys):
 def test_the_estimator_is_certified_on_the_crazyflie(tmp_path):
     # 25 % of the Crazyflie's torque_max; its 20 deg angle limit couples the axes more.
     quarter = [0.25 * u for u in load_config(CRAZYFLIE_TOML).constraints.torque_max]
-    text = (CRAZYFLIE_TOML.read_text(encoding="utf-8")
+    text = (crazyflie.text_without()  # the rigid body's design, its own table below
             + f"\n[disturbance]\ntorque_max = [{', '.join(map(repr, quarter))}]\n")
     path = tmp_path / "crazyflie.toml"
     path.write_text(text, encoding="utf-8")

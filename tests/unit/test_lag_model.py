@@ -18,14 +18,16 @@ from attitude_nmpc.problem.model import NX_LAG, as_array, build_model
 from attitude_nmpc.simulation.plant import Plant, PlantOptions, integrate_sample
 from attitude_nmpc.simulation.scenarios import by_name
 
+from helpers.crazyflie import text_without
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
 LAG = 0.072
 
 
 def lagged(tmp_path, source, time_constant=LAG, name="lagged.toml"):
+    """source with [actuator] time_constant (and without its own [actuator], [disturbance])."""
     path = tmp_path / name
-    path.write_text(source.read_text(encoding="utf-8")
+    path.write_text(text_without(source=source)
                     + f"\n[actuator]\ntime_constant = {time_constant!r}\n", encoding="utf-8")
     return load_config(path)
 
@@ -171,12 +173,10 @@ def test_the_observer_runs_on_the_augmented_prediction(tmp_path):
     """With [disturbance] too: holding level under a 2 mm / 1 mm centre-of-mass offset's
     torque (m g 2 mm = 5.7e-4 N m) on a plant with the lag and the one-sample delay, the mean
     angle error over the last 0.5 s of 8 s is below 1e-6 deg (measured 1e-11) and d_hat
-    converges to d; the estimator's certificates hold."""
-    path = tmp_path / "crazyflie_lag_d.toml"
-    path.write_text(CRAZYFLIE_TOML.read_text(encoding="utf-8")
-                    + f"\n[actuator]\ntime_constant = {LAG}\n"
-                    + "\n[disturbance]\ntorque_max = [6e-4, 6e-4, 1e-4]\n", encoding="utf-8")
-    config = load_config(path)
+    converges to d; the estimator's certificates hold (examples/crazyflie.toml: its lag,
+    72 ms, and its bound, 6e-4 / 6e-4 / 1e-4 N m)."""
+    config = load_config(CRAZYFLIE_TOML)
+    assert config.actuator.time_constant == (LAG,) * 3
     controller = PythonRtiController(config)
     d = np.array([5.7e-4, -2.85e-4, 0.0])
     plant = Plant(config, PlantOptions(actuator_lag=LAG, input_delay=True, disturbance=d))
@@ -192,11 +192,10 @@ def test_the_observer_runs_on_the_augmented_prediction(tmp_path):
     assert certification.all_hold
 
 
-def test_the_crazyflie_lag_example_is_certified():
-    """examples/crazyflie_lag.toml: the 72 ms lag and the 2 mm offset's bound, every
+def test_the_crazyflie_example_is_certified():
+    """examples/crazyflie.toml: the 72 ms lag and the 2 mm offset's bound, every
     certificate holding (the observer's included)."""
-    from helpers.paths import EXAMPLES
-    config = load_config(EXAMPLES / "crazyflie_lag.toml")
+    config = load_config(CRAZYFLIE_TOML)
     assert config.actuator.time_constant == (0.072, 0.072, 0.072)
     assert config.disturbance.torque_max[0] >= 0.029 * 9.81 * 0.002  # m g 2 mm
     d = design(config)
@@ -223,3 +222,24 @@ def test_the_lockstep_bound_follows_the_conditioning(crazyflie_lag):
         assert step_bound(controller) == pytest.approx(expected, rel=1e-6)
         bounds.append(step_bound(controller))
     assert min(bounds) >= DOUBLE_TOLERANCE and max(bounds) > DOUBLE_TOLERANCE
+
+
+def test_the_ctc_baseline_runs_the_lag_law_on_its_estimate(crazyflie_lag):
+    """`--controller ctc` with an [actuator] table: the lag's terminal law on [x, tau_hat],
+    tau_hat carried by the exact lag from its own commands, so on a plant with the same lag
+    (no delay) it is the plant's applied torque (rounding only). From a 5 deg tilt the loop
+    decays as the CTC loop's poles -1 +- 1j (K = -2 / -2) do, e^-t: below 5 e^-6 = 0.0124 deg
+    after 6 s, 0.02 accepted; a reset starts the estimate at zero again."""
+    from attitude_nmpc.controllers.ctc import CtcController
+    config = crazyflie_lag.with_changes(input_delay_steps=0)
+    controller = CtcController(config)
+    plant = Plant(config, PlantOptions(actuator_lag=LAG))
+    plant.reset(np.array([math.radians(5.0), 0.0, 0.0, 0.0, 0.0, 0.0]))
+    for _ in range(600):
+        estimate = controller.applied_torque.copy()
+        np.testing.assert_allclose(estimate, plant.actuator_torque, rtol=0, atol=1e-18)
+        plant.advance(controller.step(plant.measure(), np.zeros(3)).u)
+    print("tilt after 6 s, deg:", np.degrees(plant.eta))
+    assert np.max(np.abs(np.degrees(plant.eta))) < 0.02
+    controller.reset()
+    assert np.all(controller.applied_torque == 0.0)

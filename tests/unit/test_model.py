@@ -12,6 +12,7 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.design.procedure import design
 from attitude_nmpc.problem.model import W_inverse, W_matrix, build_model
 
+from helpers import crazyflie
 from helpers.paths import EXAMPLES
 
 LIMIT = math.radians(80.0)  # random attitudes up to 80 deg, away from the pitch singularity
@@ -24,9 +25,11 @@ def random_states(rng, n):
     return np.column_stack([eta, rng.uniform(-3.0, 3.0, (n, 3))])
 
 
-@pytest.fixture(scope="module", params=["paper.toml", "crazyflie.toml"])
+@pytest.fixture(scope="module", params=["paper.toml", "crazyflie.toml without the lag"])
 def vehicle(request):
-    config = load_config(EXAMPLES / request.param)
+    """The 6-state model of two vehicles (crazyflie.toml's lag: tests/unit/test_lag_model.py)."""
+    config = (load_config(EXAMPLES / request.param) if request.param == "paper.toml"
+              else crazyflie.without_lag())
     d = design(config)
     return config, d, build_model(config, d)
 

@@ -14,6 +14,7 @@ from attitude_nmpc.simulation.motor_plant import (MotorOptions, MotorPlant, Torq
                                                   configured_time_constant)
 from attitude_nmpc.simulation.plant import Plant, PlantOptions
 
+from helpers.crazyflie import without_lag
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
 CONFIG = load_config(CRAZYFLIE_TOML)
@@ -140,24 +141,28 @@ def test_the_time_constant_comes_from_an_actuator_table_when_there_is_one():
 
     assert configured_time_constant(WithActuator()) == 0.033
     assert configured_time_constant(WithoutActuator()) == 0.07  # the documented default
+    # a real table holds three per-axis values: their mean (crazyflie.toml: 72 ms on each)
+    assert configured_time_constant(CONFIG) == 0.072
 
 
 def test_without_lag_the_closed_loop_is_that_of_the_body_torque_plant():
     """The ctc law on paper for 3 s, both plants: the only difference is the truncation of
     each motor command to a whole unit (at most UNIT_TORQUE = 2.4e-7 N m per axis), measured
     at most 3e-5 rad on the angles and 1.1e-4 rad/s on the rates; bounds 3 times that. A motor
-    lag of 20 ms moves them by more than 1e-3 rad."""
+    lag of 20 ms moves them by more than 1e-3 rad. (crazyflie.toml without its [actuator]
+    table: the rigid body's ctc law, the same on both plants.)"""
     from attitude_nmpc.controllers.registry import make_controller
     from attitude_nmpc.simulation.closed_loop import run_closed_loop
     from attitude_nmpc.simulation.scenarios import by_name
-    controller = make_controller("ctc", CONFIG)
-    scenario = by_name("paper", CONFIG, None)
-    body = run_closed_loop(CONFIG, controller, scenario, 300, progress=False)
-    motors = run_closed_loop(CONFIG, controller, scenario, 300, progress=False,
+    config = without_lag()
+    controller = make_controller("ctc", config)
+    scenario = by_name("paper", config, None)
+    body = run_closed_loop(config, controller, scenario, 300, progress=False)
+    motors = run_closed_loop(config, controller, scenario, 300, progress=False,
                              motors=MotorOptions(0.0))
     assert np.max(np.abs(motors.eta - body.eta)) < 1e-4
     assert np.max(np.abs(motors.omega - body.omega)) < 3.3e-4
     assert motors.motors["thrust"].shape == (300, 4)
-    lagged = run_closed_loop(CONFIG, controller, scenario, 300, progress=False,
+    lagged = run_closed_loop(config, controller, scenario, 300, progress=False,
                              motors=MotorOptions(0.02))
     assert np.max(np.abs(lagged.eta - body.eta)) > 1e-3

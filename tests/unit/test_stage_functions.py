@@ -13,13 +13,15 @@ from attitude_nmpc.config import load_config
 from attitude_nmpc.design.procedure import design
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.problem.subproblem import SubproblemData
-from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
+from helpers.crazyflie import without_lag
+from helpers.paths import PAPER_TOML
 from test_model import random_states
 
 
-@pytest.fixture(scope="module", params=[PAPER_TOML, CRAZYFLIE_TOML], ids=["paper", "crazyflie"])
+@pytest.fixture(scope="module", params=[PAPER_TOML, None], ids=["paper", "crazyflie"])
 def vehicle(request):
-    config = load_config(request.param)
+    """The 6-state model's stages: paper.toml and crazyflie.toml without its lag."""
+    config = load_config(request.param) if request.param else without_lag()
     d = design(config)
     return config, build_model(config, d), SubproblemData.from_design(config, d)
 

@@ -1,6 +1,7 @@
 # The adapter's cost per stabilizer tick on the Cortex-M4F, in QEMU (README.md, "Timing"):
 # main.c with controller_nmpc.c against the stubs (NMPC_CF_STUBS) and a generated float
-# controller, on examples/firmware's mps2-an386 board support:
+# controller, on examples/firmware's mps2-an386 board support, the plant lagging the torque as
+# the configuration's [actuator] table says (examples/firmware/plant.c):
 #
 #   attitude-nmpc generate examples/crazyflie.toml -o CTRL --precision float --name crazyflie
 #   python -c "from attitude_nmpc import target_build, config; target_build.write_scenario_source(
@@ -42,6 +43,18 @@ target_compile_definitions(crazyflie_app_timing PRIVATE NMPC_CF_STUBS
     NMPC_CONTROLLER=${CONTROLLER_NAME}
     NMPC_CONTROLLER_UPPER=${CONTROLLER_NAME_UPPER}
     NMPC_CONTROLLER_HEADER="${CONTROLLER_NAME}.h")
+# As src/Kbuild: the generated header says whether the controller has a [disturbance] or an
+# [actuator] table.
+file(READ "${CONTROLLER_DIR}/${CONTROLLER_NAME}_config.h" CONTROLLER_CONFIG_H)
+foreach(table DISTURBANCE_MAX:NMPC_CF_DISTURBANCE LAG_FACTOR:NMPC_CF_LAG)
+    string(REPLACE ":" ";" table "${table}")
+    list(GET table 0 macro)
+    list(GET table 1 flag)
+    string(FIND "${CONTROLLER_CONFIG_H}" "_${macro} " found)
+    if(NOT found EQUAL -1)
+        target_compile_definitions(crazyflie_app_timing PRIVATE ${flag}=1)
+    endif()
+endforeach()
 target_include_directories(crazyflie_app_timing PRIVATE
     "${APP_DIR}/stubs" "${FIRMWARE_DIR}" "${BOARD_DIR}")
 # The adapter is C11 like the firmware (gnu11); the generated controller keeps its C99.

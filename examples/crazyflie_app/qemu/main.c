@@ -11,7 +11,8 @@
  *   end <exit status>
  *
  * The torque changes only at a sample and is held for its ticks, so the plant (plant.c)
- * advances one sample at a time with it.
+ * advances one sample at a time with it, through the scenario's actuator lag (the
+ * configuration's [actuator] table; none without it).
  */
 #include <stdint.h>
 
@@ -59,6 +60,7 @@ int main(void)
     sensorData_t sensors = {0};
     state_t state = {0};
     float s[6];
+    float applied[3] = {0.0f, 0.0f, 0.0f}; /* the motors' lagged torque, N m */
     uint32_t tick = 1u; /* the stabilizer starts counting at 1 */
 
     platform_init();
@@ -97,7 +99,7 @@ int main(void)
             }
         }
         const float u[3] = {control.torqueX, control.torqueY, control.torqueZ};
-        plant_advance(&scenario->plant, s, u);
+        plant_advance_lagged(&scenario->plant, s, applied, u);
     }
     write_cost("tick", &tick_cost);
     write_cost("task", &task_cost);

@@ -16,9 +16,17 @@
  * (the firmware's 80 Hz gyro low-pass is above the 50 Hz Nyquist limit), averages out. The
  * mean lags the last tick by (n - 1) / 2 ticks (4.5 ms); the angles are moved forward by that
  * lag with their mean rate (first order, the kinematics only), the rates by the torque
- * applied over the window (J^-1 u, its gyroscopic part neglected). The window is kept every
- * tick, idle or not, so a start's first sample has a full one too; only after
- * controllerOutOfTreeInit does the first sample wait (at most period_ticks - 1 ticks) for it.
+ * applied over the window (J^-1 tau per tick, weighted by how much of the window's mean each
+ * tick's rate misses, the gyroscopic part neglected). The command is held over the window
+ * (it changes at samples only). The torque applied is that command, or, for a controller
+ * generated with an [actuator] table (NMPC_CF_LAG), the motors' lagged torque as the
+ * controller itself estimates it (info.applied_torque): tau_hat <- a tau_hat + (1 - a) u,
+ * a = exp(-delta / T), from zero at its init, with u the torque in flight over the sample,
+ * kept here by the same recursion from the same start and commands, and within the window
+ * its exact exponential.
+ * The window is kept every tick, idle or not, so a start's first sample has a full one too;
+ * only after controllerOutOfTreeInit does the first sample wait (at most period_ticks - 1
+ * ticks) for it.
  *
  * Start and resets. While the supervisor has not armed, or the collective thrust is below
  * the firmware's idle threshold (NMPC_CF_IDLE_THRUST, controller_lee.c's 1000), the output is
@@ -72,7 +80,8 @@
  * NMPC_CF_STUBS the stand-ins of ../stubs/crazyflie_stubs.h; NMPC_CONTROLLER,
  * NMPC_CONTROLLER_UPPER and NMPC_CONTROLLER_HEADER name the generated controller
  * (controller_binding.h); NMPC_CF_DISTURBANCE = 1 for a controller with a [disturbance]
- * table (src/Kbuild sets it from the generated header). C11 (the firmware builds gnu11).
+ * table, NMPC_CF_LAG = 1 for one with an [actuator] table (src/Kbuild sets both from the
+ * generated header). C11 (the firmware builds gnu11).
  */
 #include <math.h>
 #include <stdbool.h>
@@ -121,6 +130,9 @@ bool controllerNmpcWorkerRun(void);
 static const float inertia[3] = NMPC_MACRO(INERTIA); /* kg m^2 */
 #ifndef NMPC_CF_DISTURBANCE
 #define NMPC_CF_DISTURBANCE 0
+#endif
+#ifndef NMPC_CF_LAG
+#define NMPC_CF_LAG 0
 #endif
 
 #define DEG_TO_RAD 0.017453292519943295f
@@ -265,7 +277,17 @@ static bool pid_flying; /* the PID has the craft (nmpc.usePid) */
 static bool motors_cut; /* refusals without the PID: zero output until idle or disarmed */
 static uint32_t refusals_in_a_row;
 static setpoint_mode_t mode_previous; /* the set point's modes at the last tick */
-static real torque[3]; /* the torque applied, N m */
+static real torque[3]; /* the torque commanded, N m */
+/* The applied torque's estimate at the last sample, N m (see "State, decimated"; the command
+ * without the lag). */
+static float applied[3];
+/* With the lag, the weight of the applied torque's gap to the command in the window's
+ * impulse (decimated_state): sum_m (m + 1) r^(m + 1) c, r = a^(1 / n) the lag over one tick,
+ * c = (1 - r) / -ln r the tick's mean of it; 0 without the lag. */
+static float lag_window_weight[3];
+#if NMPC_CF_LAG
+static const real lag_factor[3] = NMPC_MACRO(LAG_FACTOR); /* a = exp(-delta / T) */
+#endif
 static float actuator_thrust; /* positionController's thrust, 0 .. 65535 */
 static attitude_t attitude_position; /* positionController's attitude, deg (legacy pitch) */
 static float angle_integrated[2]; /* roll, pitch set points in modeVelocity, rad */
@@ -304,6 +326,9 @@ static float log_setpoint[3];
 static float log_thrust;
 #if NMPC_CF_DISTURBANCE
 static float log_disturbance[3];
+#endif
+#if NMPC_CF_LAG
+static float log_applied[3];
 #endif
 static uint8_t use_pid;
 static uint8_t pid_fallback = 1u;
@@ -400,6 +425,7 @@ static void restart(const state_t *state)
     refusals_in_a_row = 0u;
     for (int i = 0; i < 3; ++i) {
         torque[i] = 0.0f;
+        applied[i] = 0.0f; /* the controller's init: the motors at rest */
     }
     reset_integrated_setpoints(state);
     const float yaw = wrap_pi(state->attitude.yaw * DEG_TO_RAD);
@@ -484,7 +510,12 @@ static void measure(const state_t *state, const sensorData_t *sensors)
 }
 
 /* x_k from the window's mean (see "State, decimated"); psi as the latest tick's, unwrapped,
- * plus the mean of the window's yaws relative to it. */
+ * plus the mean of the window's yaws relative to it. The rates: the latest tick's rate is the
+ * mean plus (1/n) sum_j (omega_latest - omega_j), and omega_latest - omega_j is J^-1 times the
+ * torque applied over the ticks from j on, so the torque over the window's m-th tick
+ * (chronologically, m = 0 .. n - 2) counts (m + 1) / n: for the held command u,
+ * n (n - 1) / 2 / n ticks, (n - 1) / 2, and for the lag's gap g to it at the last sample,
+ * g r^(m + 1) c per tick (lag_window_weight). The applied estimate moves on by the sample. */
 static void decimated_state(real x[6])
 {
     const uint32_t latest = (window_next + period_ticks - 1u) % period_ticks;
@@ -507,8 +538,15 @@ static void decimated_state(real x[6])
     eta[2] += psi_latest;
     NMPC(eta_dot_from_body_rates)(eta, omega, x + 3); /* the mean rate: mid-window */
     for (int i = 0; i < 3; ++i) {
+        const float gap = applied[i] - torque[i];
+        const float impulse = 0.5f * (n - 1.0f) * torque[i] + gap * lag_window_weight[i] / n;
         x[i] = eta[i] + lag * x[3 + i];
-        omega[i] += lag * torque[i] / inertia[i];
+        omega[i] += impulse / ((float)RATE_MAIN_LOOP * inertia[i]);
+#if NMPC_CF_LAG
+        applied[i] = torque[i] + gap * lag_factor[i]; /* at this sample */
+#else
+        applied[i] = torque[i];
+#endif
     }
     NMPC(eta_dot_from_body_rates)(x, omega, x + 3);
 }
@@ -578,6 +616,11 @@ static void run_sample(const setpoint_t *setpoint, bool position_mode)
 #if NMPC_CF_DISTURBANCE
         for (int i = 0; i < 3; ++i) {
             log_disturbance[i] = (float)done.info.disturbance[i];
+        }
+#endif
+#if NMPC_CF_LAG
+        for (int i = 0; i < 3; ++i) {
+            log_applied[i] = (float)done.info.applied_torque[i];
         }
 #endif
     } else if (awaiting_result) {
@@ -653,6 +696,18 @@ void controllerOutOfTreeInit(void)
         period_ticks = 0u; /* the self-test fails; the output stays zero */
     }
     window_next = window_filled = 0u;
+    for (int i = 0; i < 3; ++i) {
+        applied[i] = 0.0f;
+        lag_window_weight[i] = 0.0f;
+#if NMPC_CF_LAG
+        const float tick = period_ticks ? powf(lag_factor[i], 1.0f / (float)period_ticks) : 0.0f;
+        const float mean = tick > 0.0f ? (1.0f - tick) / -logf(tick) : 0.0f;
+        float power = tick;
+        for (uint32_t m = 0u; m + 1u < period_ticks; ++m, power *= tick) {
+            lag_window_weight[i] += (float)(m + 1u) * power * mean;
+        }
+#endif
+    }
     cycle_counter_start();
     tilt_limit_find();
     worker_start();
@@ -697,8 +752,6 @@ void controllerOutOfTree(control_t *control, const setpoint_t *setpoint,
     nmpc_fly(control, setpoint, state, stabilizerStep);
 }
 
-/* An applied-torque estimate, once the generated model carries one, goes here beside d_hat:
- * from the step's info into the result, and logged as tauApp{X,Y,Z}. */
 LOG_GROUP_START(nmpc)
 LOG_ADD(LOG_INT8, status, &log_status)          /* <NAME>_STATUS_* of the last step */
 LOG_ADD(LOG_UINT16, qpIter, &log_qp_iterations) /* its active-set iterations */
@@ -723,6 +776,11 @@ LOG_ADD(LOG_FLOAT, thrust, &log_thrust)         /* thrustSi, N */
 LOG_ADD(LOG_FLOAT, dHatX, &log_disturbance[0])  /* the disturbance estimate d_hat, N m */
 LOG_ADD(LOG_FLOAT, dHatY, &log_disturbance[1])
 LOG_ADD(LOG_FLOAT, dHatZ, &log_disturbance[2])
+#endif
+#if NMPC_CF_LAG
+LOG_ADD(LOG_FLOAT, tauAppX, &log_applied[0])    /* the applied torque's estimate, N m */
+LOG_ADD(LOG_FLOAT, tauAppY, &log_applied[1])    /* (info.applied_torque of the last step) */
+LOG_ADD(LOG_FLOAT, tauAppZ, &log_applied[2])
 #endif
 LOG_GROUP_STOP(nmpc)
 
