@@ -1,6 +1,8 @@
-"""examples/crazyflie.toml without the motors' lag: its vehicle, limits and weights on the
-6-state model, for the tests of the code paths without an [actuator] table (the rigid-body
-model, its kernels, the motor-level plant against the body-torque plant, ...)."""
+"""examples/crazyflie.toml without the motors' lag, as it was before the lag: its vehicle,
+weights and motors on the 6-state model, at the firmware's 20 deg tilt limit (its angle limit
+then; the file now takes 22.5 deg, see its comment). For the tests of the code paths without an
+[actuator] table (the rigid-body model, its kernels, the motor-level plant against the
+body-torque plant, the relaxed levels, ...), whose figures docs/method.md §7-§11 quotes."""
 from __future__ import annotations
 
 import re
@@ -12,6 +14,7 @@ from attitude_nmpc.config import Config, load_config
 from helpers.paths import CRAZYFLIE_TOML
 
 LAG_TABLES = ("actuator", "disturbance")  # what crazyflie.toml adds to the rigid body
+LAG_FREE_ANGLE_MAX_DEG = 20.0  # the firmware's tilt limit, crazyflie.toml's before the lag
 
 
 def text_without(tables=LAG_TABLES, source: Path = CRAZYFLIE_TOML) -> str:
@@ -29,16 +32,17 @@ def text_without(tables=LAG_TABLES, source: Path = CRAZYFLIE_TOML) -> str:
     return text
 
 
-def write_without_lag(directory: Path, name: str = "crazyflie_no_lag.toml") -> Path:
-    """crazyflie.toml without [actuator] and [disturbance], written to directory/name (for the
-    command line)."""
-    path = Path(directory) / name
-    path.write_text(text_without(), encoding="utf-8")
-    return path
+def lag_free_text() -> str:
+    """The TOML text of without_lag()."""
+    text, count = re.subn(r"^angle_max_deg = .*$", f"angle_max_deg = {LAG_FREE_ANGLE_MAX_DEG}",
+                          text_without(), flags=re.M)
+    assert count == 1
+    return text
 
 
 def without_lag() -> Config:
-    """crazyflie.toml's configuration without [actuator] and [disturbance]."""
+    """crazyflie.toml's configuration without [actuator] and [disturbance], at 20 deg."""
     config = load_config(CRAZYFLIE_TOML)
     assert config.actuator is not None and config.disturbance is not None
-    return replace(config, actuator=None, disturbance=None)
+    return replace(config, actuator=None, disturbance=None, constraints=replace(
+        config.constraints, angle_max_deg=LAG_FREE_ANGLE_MAX_DEG))

@@ -558,7 +558,7 @@ def test_hand_back_to_the_pid_and_back_in_flight(adapter):
 
 def test_refusals_zero_torque_then_hand_back_or_cut(adapter):
     """NaN and out-of-range set points. An out-of-range roll (90 deg) is held at the limit
-    (18 deg), a huge yaw (1e30 deg) wrapped: neither is refused. A NaN roll for one sample:
+    (20.25 deg), a huge yaw (1e30 deg) wrapped: neither is refused. A NaN roll for one sample:
     that step is refused, its zero torque applied, then the NMPC flies on (an infinite roll,
     a NaN roll rate alike; the rate is not integrated). NaN for K = 3
     samples (the default build option): the PID takes over (nmpc.usePid set, handBack); with
@@ -686,8 +686,11 @@ def test_mode_change_resets_and_start_in_flight(adapter):
     """Selected in flight (controllerOutOfTreeInit) at a heading of 120 deg in yaw-rate mode:
     the heading is held, not turned to 0. A change of the set point's modes resets the position
     controller once (not every tick) and restarts a rate-mode set point from the current
-    angle. In position mode the position controller's tilt limit is the NMPC's (18 deg) while
-    it flies, the firmware's (20 deg) again when the PID takes over."""
+    angle. In position mode the position controller's tilt limit is the firmware's (20 deg,
+    inside the NMPC's set-point limit of 0.9 x 22.5 = 20.25 deg): a 30 deg request is held at
+    20 deg by the position controller itself, and the limit is left alone. Raised above the
+    NMPC's limit (25 deg), it is lowered to that while the NMPC flies and put back for the
+    PID."""
     config, _, lib = adapter
     period = round(config.controller.sample_time / TICK)
     fresh_firmware(adapter)
@@ -713,19 +716,26 @@ def test_mode_change_resets_and_start_in_flight(adapter):
     assert math.degrees(loop.log("phiD")) == pytest.approx(roll_at_change, abs=1e-4)
     assert abs(math.degrees(loop.s[0]) - roll_at_change) < 0.1
 
-    # Position mode: the position controller asks for 30 deg of roll.
+    # Position mode: the position controller asks for 30 deg of roll; its own limit holds it.
     lib.environmentSetPositionOutput(HOVER_THRUST, 30.0, 0.0)
     sp = loop.setpoint
     sp.mode.x = sp.mode.y = sp.mode.z = lib.modeAbs
     sp.mode.roll = sp.mode.pitch = lib.modeDisable
     fly(loop, 3 * period)
     limit = math.degrees(0.9 * config.constraints.angle_max)
+    assert limit == pytest.approx(20.25, rel=1e-12)
+    assert lib.environmentTiltLimit(0) == lib.environmentTiltLimit(1) == 20.0
+    assert math.degrees(loop.log("phiD")) == pytest.approx(20.0, rel=1e-6)
+    # rLimit raised to 25 deg (a persistent parameter): lowered to the NMPC's limit while it
+    # flies, put back for the PID.
+    lib.environmentSetTiltLimits(25.0, 20.0)
+    fly(loop, 3 * period)
     assert lib.environmentTiltLimit(0) == pytest.approx(limit, rel=1e-6)
-    assert lib.environmentTiltLimit(1) == pytest.approx(limit, rel=1e-6)
+    assert lib.environmentTiltLimit(1) == 20.0
     assert math.degrees(loop.log("phiD")) == pytest.approx(limit, rel=1e-5)
     loop.set_param("usePid", 1)
     fly(loop, period)
-    assert lib.environmentTiltLimit(0) == lib.environmentTiltLimit(1) == 20.0
+    assert lib.environmentTiltLimit(0) == 25.0 and lib.environmentTiltLimit(1) == 20.0
     lib.environmentSetPositionOutput(0.0, 0.0, 0.0)
 
 
@@ -838,6 +848,13 @@ def test_vehicle_checks_fail_for_the_wrong_firmware(adapter, tmp_path):
     assert compiles("upgrade", upgraded, sorted(upgrade))[0]
     ok, errors = compiles("upgrade", upgraded, [])
     assert not ok and "does not fit this" in errors
+    # The firmware's set-point tilt limit must be admissible: 20 deg is within 0.9 x 22.5 deg,
+    # so is 20.2 deg; 20.3 deg is not (nor is 20 deg with the set points held within 85 %).
+    assert compiles(config.name, generated, ["-DPID_VEL_ROLL_MAX=20.2f"])[0]
+    for flags in (["-DPID_VEL_ROLL_MAX=20.3f"], ["-DPID_VEL_PITCH_MAX=20.3f"],
+                  ["-DNMPC_CF_SETPOINT_FRACTION=0.85f"]):
+        ok, errors = compiles(config.name, generated, flags)
+        assert not ok and "tilt limit (PID_VEL_ROLL_MAX, PID_VEL_PITCH_MAX)" in errors, flags
 
 
 @pytest.mark.skipif(not (shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm")),

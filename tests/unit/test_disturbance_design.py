@@ -270,7 +270,7 @@ def test_a_near_deadbeat_gain_fails_at_steep_tilts(tmp_path, capsys):
 def test_the_estimator_is_certified_on_the_crazyflie(tmp_path):
     # 25 % of the Crazyflie's torque_max; its 20 deg angle limit couples the axes more.
     quarter = [0.25 * u for u in load_config(CRAZYFLIE_TOML).constraints.torque_max]
-    text = (crazyflie.text_without()  # the rigid body's design, its own table below
+    text = (crazyflie.lag_free_text()  # the rigid body's design, its own table below
             + f"\n[disturbance]\ntorque_max = [{', '.join(map(repr, quarter))}]\n")
     path = tmp_path / "crazyflie.toml"
     path.write_text(text, encoding="utf-8")

@@ -60,10 +60,14 @@
  *              (position, velocity, high-level commander); else setpoint->attitude, or, for an
  *              axis in modeVelocity (rate mode), its attitudeRate integrated over the samples.
  *              Held within NMPC_CF_SETPOINT_FRACTION of the controller's angle limit (the
- *              problem needs |phi_d|, |theta_d| < angle_max). In position mode that limit is
- *              also the position controller's own (posCtlPid.rLimit, pLimit, lowered to it
- *              while the NMPC is the controller, put back for the PID): one tilt limit,
- *              inside the position controller, whose integrators then see the tilt they get.
+ *              problem needs |phi_d|, |theta_d| < angle_max), which is above the firmware's
+ *              own set-point tilt limit (PID_VEL_ROLL_MAX, PID_VEL_PITCH_MAX: 20 deg;
+ *              checked below; examples/crazyflie.toml takes 22.5 deg). So in position mode
+ *              the tilt limit is the position controller's (posCtlPid.rLimit, pLimit), as for
+ *              the PID: its velocity PIDs' output limits and integrators (their anti-windup)
+ *              see the tilt the craft is asked for. Only parameters raised above the NMPC's
+ *              limit are lowered to it while the NMPC is the controller, and put back for the
+ *              PID: one tilt limit, inside the position controller.
  *   yaw        modeAbs: setpoint->attitude.yaw; modeVelocity: its rate integrated; modeDisable:
  *              the yaw of attitudeQuaternion if mode.quat is modeAbs, else the heading held.
  *              Reached the short way.
@@ -146,6 +150,18 @@ _Static_assert(sizeof(real) == sizeof(float), "generate the controller with --pr
 _Static_assert(NMPC_MACRO(INPUT_DELAY_STEPS) == 1,
                "the controller must be generated with input_delay_steps = 1");
 _Static_assert(NMPC_CF_REFUSALS_TO_HAND_BACK >= 1, "NMPC_CF_REFUSALS_TO_HAND_BACK >= 1");
+/* The firmware's set-point tilt limit (the position controller's rLimit, pLimit defaults) must
+ * be admissible: within the set points' share of the generated angle limit (a floating constant
+ * expression: a GNU extension, see vehicle_checks.h). */
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpedantic"
+_Static_assert(PID_VEL_ROLL_MAX * DEG_TO_RAD <= NMPC_CF_SETPOINT_FRACTION * NMPC_MACRO(ANGLE_MAX) &&
+                   PID_VEL_PITCH_MAX * DEG_TO_RAD <=
+                       NMPC_CF_SETPOINT_FRACTION * NMPC_MACRO(ANGLE_MAX),
+               "the firmware's tilt limit (PID_VEL_ROLL_MAX, PID_VEL_PITCH_MAX) is not below "
+               "NMPC_CF_SETPOINT_FRACTION of the controller's angle limit: generate it with "
+               "angle_max_deg >= the limit / NMPC_CF_SETPOINT_FRACTION (crazyflie.toml: 22.5)");
+#pragma GCC diagnostic pop
 
 /* ---- the step's cycle counter ------------------------------------------------------------ */
 
@@ -306,7 +322,7 @@ static uint32_t window_filled; /* ticks in it: period_ticks once that many have 
 /* The position controller's tilt limits (posCtlPid.rLimit, pLimit, deg). */
 static paramVarId_t tilt_limit_id[2];
 static float tilt_limit_firmware[2]; /* their values before the NMPC lowered them */
-static bool tilt_limit_lowered;
+static bool tilt_limit_lowered[2];
 
 /* Telemetry (LOG_GROUP nmpc) and the hand-back (PARAM_GROUP nmpc). */
 static int8_t log_status;
@@ -376,7 +392,9 @@ static void tilt_limit_find(void)
     tilt_limit_id[1] = paramGetVarId("posCtlPid", "pLimit");
 }
 
-/* The position controller's tilt limit lowered to the NMPC's set-point limit (if above). */
+/* The position controller's tilt limit lowered to the NMPC's set-point limit where it is above
+ * (a parameter raised by the user; the firmware's 20 deg is below, see the static assert). A
+ * value other than the one written here is the user's again: kept to put back. */
 static void tilt_limit_lower(void)
 {
     const float limit = NMPC_CF_SETPOINT_FRACTION * NMPC_MACRO(ANGLE_MAX) / DEG_TO_RAD;
@@ -385,26 +403,25 @@ static void tilt_limit_lower(void)
             continue;
         }
         const float value = paramGetFloat(tilt_limit_id[i]);
-        if (value > limit) {
-            if (!tilt_limit_lowered) {
-                tilt_limit_firmware[i] = value;
-            }
-            paramSetFloat(tilt_limit_id[i], limit);
-        } else if (!tilt_limit_lowered) {
+        if (tilt_limit_lowered[i] && value == limit) {
+            continue; /* still the one written here */
+        }
+        tilt_limit_lowered[i] = value > limit;
+        if (tilt_limit_lowered[i]) {
             tilt_limit_firmware[i] = value;
+            paramSetFloat(tilt_limit_id[i], limit);
         }
     }
-    tilt_limit_lowered = true;
 }
 
 static void tilt_limit_restore(void)
 {
-    for (int i = 0; i < 2 && tilt_limit_lowered; ++i) {
-        if (PARAM_VARID_IS_VALID(tilt_limit_id[i])) {
+    for (int i = 0; i < 2; ++i) {
+        if (tilt_limit_lowered[i] && PARAM_VARID_IS_VALID(tilt_limit_id[i])) {
             paramSetFloat(tilt_limit_id[i], tilt_limit_firmware[i]);
         }
+        tilt_limit_lowered[i] = false;
     }
-    tilt_limit_lowered = false;
 }
 
 /* The set points that integrate from the current attitude, the position controller afresh. */

@@ -210,6 +210,13 @@ _Static_assert(sizeof(control_t) == 20, "control_t layout");
 #ifndef THRUST2TORQUE
 #define THRUST2TORQUE 0.0069928948992470565f /* m */
 #endif
+/* The position controller's tilt limits' defaults (posCtlPid.rLimit, pLimit), deg. */
+#ifndef PID_VEL_ROLL_MAX
+#define PID_VEL_ROLL_MAX 20.0f
+#endif
+#ifndef PID_VEL_PITCH_MAX
+#define PID_VEL_PITCH_MAX 20.0f
+#endif
 
 /* ---- controller.h: the out-of-tree controller (CONFIG_CONTROLLER_OOT) --------------------- */
 void controllerOutOfTreeInit(void);

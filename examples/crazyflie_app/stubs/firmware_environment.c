@@ -33,7 +33,7 @@ uint32_t cycleCounterRead(void) { return cycles; }
  * (ids from NMPC_PARAM_FIRST, in its table's order) ------------------------------------------ */
 
 #define NMPC_PARAM_FIRST 16u
-static float tilt_limits[2] = {20.0f, 20.0f}; /* posCtlPid.rLimit, pLimit: PID_VEL_*_MAX */
+static float tilt_limits[2] = {PID_VEL_ROLL_MAX, PID_VEL_PITCH_MAX}; /* posCtlPid.rLimit, pLimit */
 
 paramVarId_t paramGetVarId(const char *group, const char *name)
 {
