@@ -19,6 +19,10 @@ export NMPC_NAME # read by src/Kbuild
 
 OOT := $(CURDIR)
 OOT_CONFIG := $(CURDIR)/app-config
+# FreeRTOS's task-switch hooks in every file of the firmware's build (tasks.c calls them): the
+# NMPC step's own cycles, without the other tasks' (src/task_switch_hooks.h). oot.mk hands
+# EXTRA_CFLAGS to the firmware's kbuild.
+EXTRA_CFLAGS += -include $(CURDIR)/src/task_switch_hooks.h
 
 # The default goal: generate, then the firmware's `all` (tools/make/oot.mk).
 all: $(NMPC_DIR)/$(NMPC_NAME).h

@@ -80,6 +80,7 @@ bool controllerNmpcWorkerRun(void);
 void environmentSetArmed(bool armed);
 void environmentSetMaxThrust(float newtons);
 void environmentSetCycles(uint32_t cycles);
+void environmentSetStepCycles(uint32_t own, uint32_t other);
 void environmentSetPositionOutput(float thrust, float roll, float pitch);
 void environmentSetTiltLimits(float roll, float pitch);
 float environmentTiltLimit(int axis);
@@ -328,14 +329,15 @@ def test_tracking_matches_simulate(adapter, tmp_path):
     tracks as `attitude-nmpc simulate --plant motors` does (c-rti, float, the same config and
     motors, the torque one sample late as in the app's pipeline). The float controller with
     the lag is sensitive (docs/method.md §12.4: its QPs' conditioning): simulate's own RMS
-    moves by up to 18 % when the motors' time constant moves by 1 ms (69, 69.5, 70, 70.5,
-    71 ms: phi 2.36-2.62, theta 2.43-2.87, psi 6.76-7.15 deg, measured), so the reference is
-    the range of those five runs. With the ideal gyro of simulate, within 10 % of that range
-    (measured: within 1 % of it). The firmware's 80 Hz gyro low-pass delays the rates by
-    about 2.8 ms (its group delay sqrt(2) / (2 pi 80 Hz)), which this loop, a sample late on
-    72 ms motors, pays for: measured 5 % to 29 % more roll RMS than with the ideal gyro (at
-    69.5 / 70 / 70.5 ms), at 70 ms 15 % above the range's top, theta and psi within it; bound
-    35 % above the range."""
+    moves by up to 11 % when the motors' time constant moves by 1 ms (69, 69.5, 70, 70.5,
+    71 ms: phi 2.31-2.56, theta 2.39-2.65, psi 6.50-6.83 deg, measured; up to 18 % at the
+    former 20 deg limit), so the reference is the range of those five runs. With the ideal
+    gyro of simulate, within 10 % of that range (measured: inside it). The firmware's 80 Hz
+    gyro low-pass delays the rates by about 2.8 ms (its group delay sqrt(2) / (2 pi 80 Hz)),
+    which this loop, a sample late on 72 ms motors, pays for on roll: measured 10 % more roll
+    RMS than with the ideal gyro, 3 % above the range's top (theta and psi within 1 % of its
+    bottom); at the former 20 deg limit 5 % to 29 % more than the ideal gyro at 69.5, 70 and
+    70.5 ms, 15 % above the range. Bound 35 % above the range."""
     config, _, lib = adapter
     references = []
     for time_constant in MOTOR_TIME_CONSTANT + np.array([-1e-3, -5e-4, 0.0, 5e-4, 1e-3]):
@@ -782,9 +784,31 @@ def test_gyro_vibration_is_averaged_out(adapter):
     assert np.all(settled < 0.15)
 
 
+def test_step_cycles_are_the_steps_own(adapter):
+    """LOG nmpc.stepCycles counts the step's own cycles: the stub scheduler pre-empts the NMPC
+    task halfway through its step for another task's 400 000 cycles (the adapter's hook called
+    as the firmware's tasks.c calls it with task_switch_hooks.h: the NMPC task switched out,
+    then the other), and the count is the step's 123 457, exactly; without the pre-emption
+    the same."""
+    config, _, lib = adapter
+    period = round(config.controller.sample_time / TICK)
+    fresh_firmware(adapter)
+    loop = FirmwareLoop(adapter)
+    loop.command([0.0, 0.0, 0.0])
+    loop.boot()
+    fly(loop, 3 * period)
+    try:
+        for own, other in ((123457, 400000), (98765, 0)):
+            lib.environmentSetStepCycles(own, other)
+            fly(loop, 2 * period)  # steps with it, and their results taken
+            assert loop.log("stepCycles", "uint32_t") == own
+    finally:
+        lib.environmentSetStepCycles(0, 0)
+
+
 def test_telemetry(adapter):
     """The LOG group nmpc: the torque applied, the set point sent, thrustSi, the step's status,
-    work and cycles (the stub's counter advances between the step's two reads)."""
+    work and cycles."""
     config, _, lib = adapter
     period = round(config.controller.sample_time / TICK)
     fresh_firmware(adapter)

@@ -8,7 +8,9 @@
  * the step thus never runs inside the 1 kHz loop. Each torque takes effect one sample after
  * its measurement, which the controller models: it must be generated with
  * input_delay_steps = 1 (checked below). A step that is not done by the next sample (an
- * overrun, logged) leaves the previous torque. The task's cycles: the DWT cycle counter.
+ * overrun, logged) leaves the previous torque. The step's cycles: the DWT cycle counter over
+ * the NMPC task's own runs, not the other tasks' that pre-empted it (FreeRTOS's task-switch
+ * hook, task_switch_hooks.h; interrupt handlers stay in).
  *
  * State, decimated. x_k is made of the mean of the 1 kHz attitude and gyro over the sample's
  * ticks, not of one tick's: the mean (a 10-tap boxcar) has nulls at 100, 200, ... Hz, so
@@ -181,6 +183,25 @@ static uint32_t cycle_counter(void) { return DWT_CYCCNT_REGISTER; }
 static void cycle_counter_start(void) {}
 static uint32_t cycle_counter(void) { return cycleCounterRead(); }
 #endif
+/* Called by tasks.c at each task switch with the task leaving the CPU (task_switch_hooks.h). A
+ * firmware built without the app Makefile's EXTRA_CFLAGS calls it never: stepCycles then
+ * includes the time the step was pre-empted (stepTicks says when). */
+void nmpcTaskSwitchedOut(const void *task);
+
+/* The NMPC task's own cycles: summed up to its last switch-out, each run from the switch before
+ * it (the previous task's switch-out, after which it came in) to its own. */
+static const void *nmpc_task; /* its handle */
+static volatile uint32_t task_cycles; /* its runs' cycles up to the last switch */
+static volatile uint32_t last_switch_at; /* the counter at the last switch-out of any task */
+
+void nmpcTaskSwitchedOut(const void *task)
+{
+    const uint32_t now = cycle_counter();
+    if (task == nmpc_task) {
+        task_cycles += now - last_switch_at;
+    }
+    last_switch_at = now;
+}
 
 /* ---- the NMPC task and what it shares with the stabilizer -------------------------------- */
 
@@ -237,7 +258,7 @@ static void worker_start(void)
 {
     if (request_signal == NULL) {
         request_signal = xSemaphoreCreateBinaryStatic(&request_signal_buffer);
-        STATIC_MEM_TASK_CREATE(nmpcTask, nmpcTask, "NMPC", NULL, NMPC_TASK_PRI);
+        nmpc_task = STATIC_MEM_TASK_CREATE(nmpcTask, nmpcTask, "NMPC", NULL, NMPC_TASK_PRI);
     }
 }
 
@@ -246,12 +267,23 @@ static void worker_signal(void)
     xSemaphoreGive(request_signal);
 }
 #else
-/* Without the firmware nothing is concurrent: the caller runs controllerNmpcWorkerRun. */
+/* Without the firmware nothing is concurrent: the caller runs controllerNmpcWorkerRun, as the
+ * task cfStubNmpcTask (a stub scheduler may switch it out and in, crazyflie_stubs.h). */
 #define SHARED_LOCK()
 #define SHARED_UNLOCK()
-static void worker_start(void) {}
+static void worker_start(void) { nmpc_task = &cfStubNmpcTask; }
 static void worker_signal(void) {}
 #endif
+
+/* The NMPC task's own cycles so far, read by the task itself (running since the last switch). */
+static uint32_t task_own_cycles(void)
+{
+    SHARED_LOCK();
+    const uint32_t now = cycle_counter();
+    const uint32_t cycles = task_cycles + (now - last_switch_at);
+    SHARED_UNLOCK();
+    return cycles;
+}
 
 /* The task's body: the pending request's step, its result published for the stabilizer. */
 bool controllerNmpcWorkerRun(void)
@@ -270,9 +302,9 @@ bool controllerNmpcWorkerRun(void)
         (void)NMPC(init)(&workspace);
     }
     const uint32_t ticks = stabilizer_ticks;
-    const uint32_t start = cycle_counter();
+    const uint32_t start = task_own_cycles();
     done.status = NMPC(step)(&workspace, job.x, job.eta_d, done.u, &done.info);
-    done.cycles = cycle_counter() - start;
+    done.cycles = task_own_cycles() - start;
     done.ticks = stabilizer_ticks - ticks;
     done.sequence = job.sequence;
     SHARED_LOCK();
@@ -773,7 +805,7 @@ LOG_GROUP_START(nmpc)
 LOG_ADD(LOG_INT8, status, &log_status)          /* <NAME>_STATUS_* of the last step */
 LOG_ADD(LOG_UINT16, qpIter, &log_qp_iterations) /* its active-set iterations */
 LOG_ADD(LOG_UINT16, work, &log_work)            /* its work units ([rti] max_work) */
-LOG_ADD(LOG_UINT32, stepCycles, &log_step_cycles) /* its duration, CPU cycles (DWT) */
+LOG_ADD(LOG_UINT32, stepCycles, &log_step_cycles) /* its own CPU cycles (DWT, see above) */
 LOG_ADD(LOG_UINT16, stepTicks, &log_step_ticks) /* stabilizer ticks within it (pre-emptions) */
 LOG_ADD(LOG_FLOAT, eps, &log_eps)               /* its terminal set radius (33) */
 LOG_ADD(LOG_UINT32, overruns, &log_overruns)    /* steps not done by the next sample */

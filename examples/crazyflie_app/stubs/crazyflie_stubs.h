@@ -250,6 +250,10 @@ void paramSetInt(paramVarId_t varid, int valuei);
 
 /* The cycle counter of a stub build (the firmware's is the DWT's, read in the adapter). */
 uint32_t cycleCounterRead(void);
+/* The NMPC task of a stub build (its handle: this address) and the adapter's task-switch hook
+ * (the firmware's tasks.c calls it, task_switch_hooks.h; a stub scheduler here). */
+extern const char cfStubNmpcTask;
+void nmpcTaskSwitchedOut(const void *task);
 
 /* ---- log.h, param.h: each group a table that a test reads ---------------------------------- */
 #define LOG_UINT8 1

@@ -15,6 +15,25 @@ static uint32_t position_resets, pid_calls, pid_resets;
 void environmentSetArmed(bool value) { armed = value; }
 void environmentSetMaxThrust(float newtons) { max_thrust = newtons; }
 void environmentSetCycles(uint32_t value) { cycles = value; }
+
+/* ---- the cycle counter and a scheduler that pre-empts the NMPC task ------------------------
+ * The adapter reads the counter at its step's start and end. environmentSetStepCycles(own,
+ * other) makes the next steps take `own` cycles of their own, halfway through which another
+ * task runs for `other`: at the end read the counter has moved by own + other, and the NMPC
+ * task was switched out, then the other task (the adapter's hook, with the counter at each
+ * switch, as tasks.c calls it). */
+const char cfStubNmpcTask = 0;
+static const char other_task = 0;
+static uint32_t step_own, step_other;
+static uint32_t reads; /* counter reads of the step, outside the hooks */
+static bool in_scheduler;
+
+void environmentSetStepCycles(uint32_t own, uint32_t other)
+{
+    step_own = own;
+    step_other = other;
+    reads = 0u;
+}
 void environmentSetPositionOutput(float thrust, float roll, float pitch)
 {
     position_thrust = thrust;
@@ -27,7 +46,20 @@ uint32_t environmentPidResets(void) { return pid_resets; }
 
 bool supervisorIsArmed(void) { return armed; }
 float powerDistributionGetMaxThrust(void) { return max_thrust; }
-uint32_t cycleCounterRead(void) { return cycles; }
+uint32_t cycleCounterRead(void)
+{
+    if (in_scheduler || step_own == 0u || reads++ % 2u == 0u) {
+        return cycles; /* a hook's read, or the step's start */
+    }
+    cycles += step_own / 2u;
+    in_scheduler = true;
+    nmpcTaskSwitchedOut(&cfStubNmpcTask); /* the other task comes in */
+    cycles += step_other;
+    nmpcTaskSwitchedOut(&other_task); /* the NMPC task comes back */
+    in_scheduler = false;
+    cycles += step_own - step_own / 2u;
+    return cycles;
+}
 
 /* ---- parameters: the position controller's tilt limits (ids 0, 1), the adapter's group nmpc
  * (ids from NMPC_PARAM_FIRST, in its table's order) ------------------------------------------ */

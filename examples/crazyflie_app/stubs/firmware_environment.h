@@ -15,6 +15,9 @@
 void environmentSetArmed(bool armed);
 void environmentSetMaxThrust(float newtons); /* powerDistributionGetMaxThrust(), N */
 void environmentSetCycles(uint32_t cycles);  /* the cycle counter */
+/* From the next step on, each step takes `own` cycles of its own and is pre-empted for
+ * `other` cycles by another task halfway (firmware_environment.c); own 0: the counter holds. */
+void environmentSetStepCycles(uint32_t own, uint32_t other);
 /* positionController's output: the thrust (0 .. 65535) and attitude (deg, legacy pitch),
  * the attitude clamped to the tilt limits (the parameters posCtlPid.rLimit, pLimit, deg). */
 void environmentSetPositionOutput(float thrust, float roll, float pitch);
