@@ -7,7 +7,6 @@ import pytest
 
 from attitude_nmpc import api, cli
 from attitude_nmpc.config import load_config
-from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.verify import bench_rti as benchmark
 
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML

@@ -8,7 +8,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from attitude_nmpc.config import load_config
 from attitude_nmpc.controllers.c_rti import CRtiController
 from attitude_nmpc.controllers.python_rti import PythonRtiController
 from attitude_nmpc.problem.subproblem import STATE_SOFT

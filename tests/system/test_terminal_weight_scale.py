@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from attitude_nmpc import api
-from attitude_nmpc.config import load_config
 from attitude_nmpc.simulation.plant import PlantOptions
 
 from helpers.crazyflie import without_lag
