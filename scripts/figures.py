@@ -200,8 +200,8 @@ HOLD_DISTURBANCE = (8.6e-4, -8.6e-4, 3.4e-4)  # 20 % of paper.toml's torque_max,
 FIGURES = (
     FigureSpec("bench-paper", "C step, `paper.toml`, N = 5 (host)",
                "attitude-nmpc bench examples/paper.toml", lambda: _bench("paper.toml")),
-    FigureSpec("bench-crazyflie", "C step, `crazyflie.toml` (its one-sample delay on the "
-               "plant)", "attitude-nmpc bench examples/crazyflie.toml",
+    FigureSpec("bench-crazyflie", "C step, `crazyflie.toml` (its one-sample delay and its lag "
+               "on the plant)", "attitude-nmpc bench examples/crazyflie.toml",
                lambda: _bench("crazyflie.toml")),
     FigureSpec("verify-paper", "C against python-rti, double, `paper`",
                "attitude-nmpc verify examples/paper.toml --precision double",
