@@ -8,7 +8,9 @@
  * the step thus never runs inside the 1 kHz loop. Each torque takes effect one sample after
  * its measurement, which the controller models: it must be generated with
  * input_delay_steps = 1 (checked below). A step that is not done by the next sample (an
- * overrun, logged) leaves the previous torque. The task's cycles: the DWT cycle counter.
+ * overrun, logged) leaves the previous torque. The step's cycles: the DWT cycle counter over
+ * the NMPC task's own runs, not the other tasks' that pre-empted it (FreeRTOS's task-switch
+ * hook, task_switch_hooks.h; interrupt handlers stay in).
  *
  * State, decimated. x_k is made of the mean of the 1 kHz attitude and gyro over the sample's
  * ticks, not of one tick's: the mean (a 10-tap boxcar) has nulls at 100, 200, ... Hz, so
@@ -16,9 +18,17 @@
  * (the firmware's 80 Hz gyro low-pass is above the 50 Hz Nyquist limit), averages out. The
  * mean lags the last tick by (n - 1) / 2 ticks (4.5 ms); the angles are moved forward by that
  * lag with their mean rate (first order, the kinematics only), the rates by the torque
- * applied over the window (J^-1 u, its gyroscopic part neglected). The window is kept every
- * tick, idle or not, so a start's first sample has a full one too; only after
- * controllerOutOfTreeInit does the first sample wait (at most period_ticks - 1 ticks) for it.
+ * applied over the window (J^-1 tau per tick, weighted by how much of the window's mean each
+ * tick's rate misses, the gyroscopic part neglected). The command is held over the window
+ * (it changes at samples only). The torque applied is that command, or, for a controller
+ * generated with an [actuator] table (NMPC_CF_LAG), the motors' lagged torque as the
+ * controller itself estimates it (info.applied_torque): tau_hat <- a tau_hat + (1 - a) u,
+ * a = exp(-delta / T), from zero at its init, with u the torque in flight over the sample,
+ * kept here by the same recursion from the same start and commands, and within the window
+ * its exact exponential.
+ * The window is kept every tick, idle or not, so a start's first sample has a full one too;
+ * only after controllerOutOfTreeInit does the first sample wait (at most period_ticks - 1
+ * ticks) for it.
  *
  * Start and resets. While the supervisor has not armed, or the collective thrust is below
  * the firmware's idle threshold (NMPC_CF_IDLE_THRUST, controller_lee.c's 1000), the output is
@@ -52,10 +62,14 @@
  *              (position, velocity, high-level commander); else setpoint->attitude, or, for an
  *              axis in modeVelocity (rate mode), its attitudeRate integrated over the samples.
  *              Held within NMPC_CF_SETPOINT_FRACTION of the controller's angle limit (the
- *              problem needs |phi_d|, |theta_d| < angle_max). In position mode that limit is
- *              also the position controller's own (posCtlPid.rLimit, pLimit, lowered to it
- *              while the NMPC is the controller, put back for the PID): one tilt limit,
- *              inside the position controller, whose integrators then see the tilt they get.
+ *              problem needs |phi_d|, |theta_d| < angle_max), which is above the firmware's
+ *              own set-point tilt limit (PID_VEL_ROLL_MAX, PID_VEL_PITCH_MAX: 20 deg;
+ *              checked below; examples/crazyflie.toml takes 22.5 deg). So in position mode
+ *              the tilt limit is the position controller's (posCtlPid.rLimit, pLimit), as for
+ *              the PID: its velocity PIDs' output limits and integrators (their anti-windup)
+ *              see the tilt the craft is asked for. Only parameters raised above the NMPC's
+ *              limit are lowered to it while the NMPC is the controller, and put back for the
+ *              PID: one tilt limit, inside the position controller.
  *   yaw        modeAbs: setpoint->attitude.yaw; modeVelocity: its rate integrated; modeDisable:
  *              the yaw of attitudeQuaternion if mode.quat is modeAbs, else the heading held.
  *              Reached the short way.
@@ -72,7 +86,8 @@
  * NMPC_CF_STUBS the stand-ins of ../stubs/crazyflie_stubs.h; NMPC_CONTROLLER,
  * NMPC_CONTROLLER_UPPER and NMPC_CONTROLLER_HEADER name the generated controller
  * (controller_binding.h); NMPC_CF_DISTURBANCE = 1 for a controller with a [disturbance]
- * table (src/Kbuild sets it from the generated header). C11 (the firmware builds gnu11).
+ * table, NMPC_CF_LAG = 1 for one with an [actuator] table (src/Kbuild sets both from the
+ * generated header). C11 (the firmware builds gnu11).
  */
 #include <math.h>
 #include <stdbool.h>
@@ -122,6 +137,9 @@ static const float inertia[3] = NMPC_MACRO(INERTIA); /* kg m^2 */
 #ifndef NMPC_CF_DISTURBANCE
 #define NMPC_CF_DISTURBANCE 0
 #endif
+#ifndef NMPC_CF_LAG
+#define NMPC_CF_LAG 0
+#endif
 
 #define DEG_TO_RAD 0.017453292519943295f
 #define PI_F 3.14159265358979f
@@ -134,6 +152,18 @@ _Static_assert(sizeof(real) == sizeof(float), "generate the controller with --pr
 _Static_assert(NMPC_MACRO(INPUT_DELAY_STEPS) == 1,
                "the controller must be generated with input_delay_steps = 1");
 _Static_assert(NMPC_CF_REFUSALS_TO_HAND_BACK >= 1, "NMPC_CF_REFUSALS_TO_HAND_BACK >= 1");
+/* The firmware's set-point tilt limit (the position controller's rLimit, pLimit defaults) must
+ * be admissible: within the set points' share of the generated angle limit (a floating constant
+ * expression: a GNU extension, see vehicle_checks.h). */
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpedantic"
+_Static_assert(PID_VEL_ROLL_MAX * DEG_TO_RAD <= NMPC_CF_SETPOINT_FRACTION * NMPC_MACRO(ANGLE_MAX) &&
+                   PID_VEL_PITCH_MAX * DEG_TO_RAD <=
+                       NMPC_CF_SETPOINT_FRACTION * NMPC_MACRO(ANGLE_MAX),
+               "the firmware's tilt limit (PID_VEL_ROLL_MAX, PID_VEL_PITCH_MAX) is not below "
+               "NMPC_CF_SETPOINT_FRACTION of the controller's angle limit: generate it with "
+               "angle_max_deg >= the limit / NMPC_CF_SETPOINT_FRACTION (crazyflie.toml: 22.5)");
+#pragma GCC diagnostic pop
 
 /* ---- the step's cycle counter ------------------------------------------------------------ */
 
@@ -153,6 +183,25 @@ static uint32_t cycle_counter(void) { return DWT_CYCCNT_REGISTER; }
 static void cycle_counter_start(void) {}
 static uint32_t cycle_counter(void) { return cycleCounterRead(); }
 #endif
+/* Called by tasks.c at each task switch with the task leaving the CPU (task_switch_hooks.h). A
+ * firmware built without the app Makefile's EXTRA_CFLAGS calls it never: stepCycles then
+ * includes the time the step was pre-empted (stepTicks says when). */
+void nmpcTaskSwitchedOut(const void *task);
+
+/* The NMPC task's own cycles: summed up to its last switch-out, each run from the switch before
+ * it (the previous task's switch-out, after which it came in) to its own. */
+static const void *nmpc_task; /* its handle */
+static volatile uint32_t task_cycles; /* its runs' cycles up to the last switch */
+static volatile uint32_t last_switch_at; /* the counter at the last switch-out of any task */
+
+void nmpcTaskSwitchedOut(const void *task)
+{
+    const uint32_t now = cycle_counter();
+    if (task == nmpc_task) {
+        task_cycles += now - last_switch_at;
+    }
+    last_switch_at = now;
+}
 
 /* ---- the NMPC task and what it shares with the stabilizer -------------------------------- */
 
@@ -209,7 +258,7 @@ static void worker_start(void)
 {
     if (request_signal == NULL) {
         request_signal = xSemaphoreCreateBinaryStatic(&request_signal_buffer);
-        STATIC_MEM_TASK_CREATE(nmpcTask, nmpcTask, "NMPC", NULL, NMPC_TASK_PRI);
+        nmpc_task = STATIC_MEM_TASK_CREATE(nmpcTask, nmpcTask, "NMPC", NULL, NMPC_TASK_PRI);
     }
 }
 
@@ -218,12 +267,23 @@ static void worker_signal(void)
     xSemaphoreGive(request_signal);
 }
 #else
-/* Without the firmware nothing is concurrent: the caller runs controllerNmpcWorkerRun. */
+/* Without the firmware nothing is concurrent: the caller runs controllerNmpcWorkerRun, as the
+ * task cfStubNmpcTask (a stub scheduler may switch it out and in, crazyflie_stubs.h). */
 #define SHARED_LOCK()
 #define SHARED_UNLOCK()
-static void worker_start(void) {}
+static void worker_start(void) { nmpc_task = &cfStubNmpcTask; }
 static void worker_signal(void) {}
 #endif
+
+/* The NMPC task's own cycles so far, read by the task itself (running since the last switch). */
+static uint32_t task_own_cycles(void)
+{
+    SHARED_LOCK();
+    const uint32_t now = cycle_counter();
+    const uint32_t cycles = task_cycles + (now - last_switch_at);
+    SHARED_UNLOCK();
+    return cycles;
+}
 
 /* The task's body: the pending request's step, its result published for the stabilizer. */
 bool controllerNmpcWorkerRun(void)
@@ -242,9 +302,9 @@ bool controllerNmpcWorkerRun(void)
         (void)NMPC(init)(&workspace);
     }
     const uint32_t ticks = stabilizer_ticks;
-    const uint32_t start = cycle_counter();
+    const uint32_t start = task_own_cycles();
     done.status = NMPC(step)(&workspace, job.x, job.eta_d, done.u, &done.info);
-    done.cycles = cycle_counter() - start;
+    done.cycles = task_own_cycles() - start;
     done.ticks = stabilizer_ticks - ticks;
     done.sequence = job.sequence;
     SHARED_LOCK();
@@ -265,7 +325,17 @@ static bool pid_flying; /* the PID has the craft (nmpc.usePid) */
 static bool motors_cut; /* refusals without the PID: zero output until idle or disarmed */
 static uint32_t refusals_in_a_row;
 static setpoint_mode_t mode_previous; /* the set point's modes at the last tick */
-static real torque[3]; /* the torque applied, N m */
+static real torque[3]; /* the torque commanded, N m */
+/* The applied torque's estimate at the last sample, N m (see "State, decimated"; the command
+ * without the lag). */
+static float applied[3];
+/* With the lag, the weight of the applied torque's gap to the command in the window's
+ * impulse (decimated_state): sum_m (m + 1) r^(m + 1) c, r = a^(1 / n) the lag over one tick,
+ * c = (1 - r) / -ln r the tick's mean of it; 0 without the lag. */
+static float lag_window_weight[3];
+#if NMPC_CF_LAG
+static const real lag_factor[3] = NMPC_MACRO(LAG_FACTOR); /* a = exp(-delta / T) */
+#endif
 static float actuator_thrust; /* positionController's thrust, 0 .. 65535 */
 static attitude_t attitude_position; /* positionController's attitude, deg (legacy pitch) */
 static float angle_integrated[2]; /* roll, pitch set points in modeVelocity, rad */
@@ -284,7 +354,7 @@ static uint32_t window_filled; /* ticks in it: period_ticks once that many have 
 /* The position controller's tilt limits (posCtlPid.rLimit, pLimit, deg). */
 static paramVarId_t tilt_limit_id[2];
 static float tilt_limit_firmware[2]; /* their values before the NMPC lowered them */
-static bool tilt_limit_lowered;
+static bool tilt_limit_lowered[2];
 
 /* Telemetry (LOG_GROUP nmpc) and the hand-back (PARAM_GROUP nmpc). */
 static int8_t log_status;
@@ -304,6 +374,9 @@ static float log_setpoint[3];
 static float log_thrust;
 #if NMPC_CF_DISTURBANCE
 static float log_disturbance[3];
+#endif
+#if NMPC_CF_LAG
+static float log_applied[3];
 #endif
 static uint8_t use_pid;
 static uint8_t pid_fallback = 1u;
@@ -351,7 +424,9 @@ static void tilt_limit_find(void)
     tilt_limit_id[1] = paramGetVarId("posCtlPid", "pLimit");
 }
 
-/* The position controller's tilt limit lowered to the NMPC's set-point limit (if above). */
+/* The position controller's tilt limit lowered to the NMPC's set-point limit where it is above
+ * (a parameter raised by the user; the firmware's 20 deg is below, see the static assert). A
+ * value other than the one written here is the user's again: kept to put back. */
 static void tilt_limit_lower(void)
 {
     const float limit = NMPC_CF_SETPOINT_FRACTION * NMPC_MACRO(ANGLE_MAX) / DEG_TO_RAD;
@@ -360,26 +435,25 @@ static void tilt_limit_lower(void)
             continue;
         }
         const float value = paramGetFloat(tilt_limit_id[i]);
-        if (value > limit) {
-            if (!tilt_limit_lowered) {
-                tilt_limit_firmware[i] = value;
-            }
-            paramSetFloat(tilt_limit_id[i], limit);
-        } else if (!tilt_limit_lowered) {
+        if (tilt_limit_lowered[i] && value == limit) {
+            continue; /* still the one written here */
+        }
+        tilt_limit_lowered[i] = value > limit;
+        if (tilt_limit_lowered[i]) {
             tilt_limit_firmware[i] = value;
+            paramSetFloat(tilt_limit_id[i], limit);
         }
     }
-    tilt_limit_lowered = true;
 }
 
 static void tilt_limit_restore(void)
 {
-    for (int i = 0; i < 2 && tilt_limit_lowered; ++i) {
-        if (PARAM_VARID_IS_VALID(tilt_limit_id[i])) {
+    for (int i = 0; i < 2; ++i) {
+        if (tilt_limit_lowered[i] && PARAM_VARID_IS_VALID(tilt_limit_id[i])) {
             paramSetFloat(tilt_limit_id[i], tilt_limit_firmware[i]);
         }
+        tilt_limit_lowered[i] = false;
     }
-    tilt_limit_lowered = false;
 }
 
 /* The set points that integrate from the current attitude, the position controller afresh. */
@@ -400,6 +474,7 @@ static void restart(const state_t *state)
     refusals_in_a_row = 0u;
     for (int i = 0; i < 3; ++i) {
         torque[i] = 0.0f;
+        applied[i] = 0.0f; /* the controller's init: the motors at rest */
     }
     reset_integrated_setpoints(state);
     const float yaw = wrap_pi(state->attitude.yaw * DEG_TO_RAD);
@@ -484,7 +559,12 @@ static void measure(const state_t *state, const sensorData_t *sensors)
 }
 
 /* x_k from the window's mean (see "State, decimated"); psi as the latest tick's, unwrapped,
- * plus the mean of the window's yaws relative to it. */
+ * plus the mean of the window's yaws relative to it. The rates: the latest tick's rate is the
+ * mean plus (1/n) sum_j (omega_latest - omega_j), and omega_latest - omega_j is J^-1 times the
+ * torque applied over the ticks from j on, so the torque over the window's m-th tick
+ * (chronologically, m = 0 .. n - 2) counts (m + 1) / n: for the held command u,
+ * n (n - 1) / 2 / n ticks, (n - 1) / 2, and for the lag's gap g to it at the last sample,
+ * g r^(m + 1) c per tick (lag_window_weight). The applied estimate moves on by the sample. */
 static void decimated_state(real x[6])
 {
     const uint32_t latest = (window_next + period_ticks - 1u) % period_ticks;
@@ -507,8 +587,15 @@ static void decimated_state(real x[6])
     eta[2] += psi_latest;
     NMPC(eta_dot_from_body_rates)(eta, omega, x + 3); /* the mean rate: mid-window */
     for (int i = 0; i < 3; ++i) {
+        const float gap = applied[i] - torque[i];
+        const float impulse = 0.5f * (n - 1.0f) * torque[i] + gap * lag_window_weight[i] / n;
         x[i] = eta[i] + lag * x[3 + i];
-        omega[i] += lag * torque[i] / inertia[i];
+        omega[i] += impulse / ((float)RATE_MAIN_LOOP * inertia[i]);
+#if NMPC_CF_LAG
+        applied[i] = torque[i] + gap * lag_factor[i]; /* at this sample */
+#else
+        applied[i] = torque[i];
+#endif
     }
     NMPC(eta_dot_from_body_rates)(x, omega, x + 3);
 }
@@ -578,6 +665,11 @@ static void run_sample(const setpoint_t *setpoint, bool position_mode)
 #if NMPC_CF_DISTURBANCE
         for (int i = 0; i < 3; ++i) {
             log_disturbance[i] = (float)done.info.disturbance[i];
+        }
+#endif
+#if NMPC_CF_LAG
+        for (int i = 0; i < 3; ++i) {
+            log_applied[i] = (float)done.info.applied_torque[i];
         }
 #endif
     } else if (awaiting_result) {
@@ -653,6 +745,18 @@ void controllerOutOfTreeInit(void)
         period_ticks = 0u; /* the self-test fails; the output stays zero */
     }
     window_next = window_filled = 0u;
+    for (int i = 0; i < 3; ++i) {
+        applied[i] = 0.0f;
+        lag_window_weight[i] = 0.0f;
+#if NMPC_CF_LAG
+        const float tick = period_ticks ? powf(lag_factor[i], 1.0f / (float)period_ticks) : 0.0f;
+        const float mean = tick > 0.0f ? (1.0f - tick) / -logf(tick) : 0.0f;
+        float power = tick;
+        for (uint32_t m = 0u; m + 1u < period_ticks; ++m, power *= tick) {
+            lag_window_weight[i] += (float)(m + 1u) * power * mean;
+        }
+#endif
+    }
     cycle_counter_start();
     tilt_limit_find();
     worker_start();
@@ -697,13 +801,11 @@ void controllerOutOfTree(control_t *control, const setpoint_t *setpoint,
     nmpc_fly(control, setpoint, state, stabilizerStep);
 }
 
-/* An applied-torque estimate, once the generated model carries one, goes here beside d_hat:
- * from the step's info into the result, and logged as tauApp{X,Y,Z}. */
 LOG_GROUP_START(nmpc)
 LOG_ADD(LOG_INT8, status, &log_status)          /* <NAME>_STATUS_* of the last step */
 LOG_ADD(LOG_UINT16, qpIter, &log_qp_iterations) /* its active-set iterations */
 LOG_ADD(LOG_UINT16, work, &log_work)            /* its work units ([rti] max_work) */
-LOG_ADD(LOG_UINT32, stepCycles, &log_step_cycles) /* its duration, CPU cycles (DWT) */
+LOG_ADD(LOG_UINT32, stepCycles, &log_step_cycles) /* its own CPU cycles (DWT, see above) */
 LOG_ADD(LOG_UINT16, stepTicks, &log_step_ticks) /* stabilizer ticks within it (pre-emptions) */
 LOG_ADD(LOG_FLOAT, eps, &log_eps)               /* its terminal set radius (33) */
 LOG_ADD(LOG_UINT32, overruns, &log_overruns)    /* steps not done by the next sample */
@@ -723,6 +825,11 @@ LOG_ADD(LOG_FLOAT, thrust, &log_thrust)         /* thrustSi, N */
 LOG_ADD(LOG_FLOAT, dHatX, &log_disturbance[0])  /* the disturbance estimate d_hat, N m */
 LOG_ADD(LOG_FLOAT, dHatY, &log_disturbance[1])
 LOG_ADD(LOG_FLOAT, dHatZ, &log_disturbance[2])
+#endif
+#if NMPC_CF_LAG
+LOG_ADD(LOG_FLOAT, tauAppX, &log_applied[0])    /* the applied torque's estimate, N m */
+LOG_ADD(LOG_FLOAT, tauAppY, &log_applied[1])    /* (info.applied_torque of the last step) */
+LOG_ADD(LOG_FLOAT, tauAppZ, &log_applied[2])
 #endif
 LOG_GROUP_STOP(nmpc)
 

@@ -210,6 +210,13 @@ _Static_assert(sizeof(control_t) == 20, "control_t layout");
 #ifndef THRUST2TORQUE
 #define THRUST2TORQUE 0.0069928948992470565f /* m */
 #endif
+/* The position controller's tilt limits' defaults (posCtlPid.rLimit, pLimit), deg. */
+#ifndef PID_VEL_ROLL_MAX
+#define PID_VEL_ROLL_MAX 20.0f
+#endif
+#ifndef PID_VEL_PITCH_MAX
+#define PID_VEL_PITCH_MAX 20.0f
+#endif
 
 /* ---- controller.h: the out-of-tree controller (CONFIG_CONTROLLER_OOT) --------------------- */
 void controllerOutOfTreeInit(void);
@@ -243,6 +250,10 @@ void paramSetInt(paramVarId_t varid, int valuei);
 
 /* The cycle counter of a stub build (the firmware's is the DWT's, read in the adapter). */
 uint32_t cycleCounterRead(void);
+/* The NMPC task of a stub build (its handle: this address) and the adapter's task-switch hook
+ * (the firmware's tasks.c calls it, task_switch_hooks.h; a stub scheduler here). */
+extern const char cfStubNmpcTask;
+void nmpcTaskSwitchedOut(const void *task);
 
 /* ---- log.h, param.h: each group a table that a test reads ---------------------------------- */
 #define LOG_UINT8 1
