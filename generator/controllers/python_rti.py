@@ -57,6 +57,7 @@ from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.fallback_law import FallbackLaw
+from attitude_nmpc.problem.lag_qp import LagKernels
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
 from attitude_nmpc.problem.observer import observe
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
@@ -127,6 +128,9 @@ class PythonRtiController:
         self.design = with_estimator(config, design or run_design(config))
         self.model = model or build_model(config, self.design)
         self.data = SubproblemData.from_design(config, self.design)
+        if config.actuator is not None:  # the lag's QP formed as the C forms it (lag_qp.py)
+            self.data = replace(self.data, lag_kernels=LagKernels.build(
+                self.model, self.data, self.design.lag.inertia))
         # The step's work budget and the charge of a relinearization (C: MAX_WORK,
         # WORK_LINEARIZATION of <name>_config.h; docs/method.md §8.11).
         self.max_work = work_budget.max_work(config)

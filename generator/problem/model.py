@@ -13,7 +13,7 @@ is then the lag's backstepping of the CTC law (lag_terminal_law).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -245,8 +245,23 @@ def _build_lag_model(config: Config, design: Design) -> Model:
                             [W_matrix(rigid[:3]), ctc_bias(J, rigid[:3], rigid[3:])],
                             ["x"], ["W", "b"])
     body_rates, rate_constraint, eta_dot_from_rates = _rate_functions(x, eta, eta_dot, eta_d)
-    return Model(dynamics, dynamics_body_form, ctc, ctc_terms, rk4, rk4_jacobians, body_rates,
-                 rate_constraint, eta_dot_from_rates, delta, NX_LAG)
+    model = Model(dynamics, dynamics_body_form, ctc, ctc_terms, rk4, rk4_jacobians, body_rates,
+                  rate_constraint, eta_dot_from_rates, delta, NX_LAG)
+    return _with_the_generated_rk4(model, x, u)
+
+
+def _with_the_generated_rk4(model: Model, x, u) -> Model:
+    """The lag's model with the RK4 step and its Jacobians of the generated C (the body-rate
+    form, forward sensitivities through the stages: stage_functions.rk4_jacobians), the same
+    step as above up to rounding. The lag's QP is stiff (docs/method.md §12.4): python-rti
+    forms it with the C's own operations (problem/lag_qp.py), and a prediction rounded
+    otherwise would reach the QP as noise amplified by its conditioning."""
+    from attitude_nmpc.codegen import stage_functions  # it builds on this module
+    x_next, A, B, _, _ = stage_functions.rk4_jacobians(model, np.ones(NU))(x, u)
+    return replace(model,
+                   rk4=ca.Function("rk4", [x, u], [x_next], ["x", "u"], ["x_next"]),
+                   rk4_jacobians=ca.Function("rk4_jacobians", [x, u], [x_next, A, B],
+                                             ["x", "u"], ["x_next", "A", "B"]))
 
 
 def as_array(dm) -> np.ndarray:

@@ -9,9 +9,10 @@ of the QP's dot products (numpy's BLAS against plain loops): rounding difference
 1e-16, amplified by the QP's conditioning. Measured on the paper scenario: at most 4e-12
 u_max (1e-11 on the Crazyflie's). 1e-9 u_max leaves a wide margin for rounding and none for
 a wrong formula, a different active set or a different fallback. Where the QP is worse
-conditioned (the relaxed subproblems on the jump profile, or the actuator lag's stiff
-terminal set, docs/method.md §12.4: cond up to 3e7) a backward-stable solve passes the
-rounding differences on as about cond * eps, and the bound follows it.
+conditioned (the relaxed subproblems on the jump profile) a backward-stable solve passes the
+rounding differences on as about cond * eps, and the bound follows it. The actuator lag's QP
+(cond up to 4e7, docs/method.md §12.4) is formed by python-rti as the C forms it
+(problem/lag_qp.py): the same bits, 0 u_max measured.
 The QP iterates (the subproblems' statuses, iteration counts, ellipsoid multipliers and
 certificates, the last QP's multipliers, and the working set after the step) are compared
 too: the first step where they differ is reported, because it usually explains a later

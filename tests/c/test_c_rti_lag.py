@@ -12,15 +12,19 @@ from attitude_nmpc.controllers.registry import make_controller
 from attitude_nmpc.simulation.plant import Plant, PlantOptions
 from attitude_nmpc.config import load_config
 from attitude_nmpc.simulation.closed_loop import run_closed_loop
-from attitude_nmpc.simulation.scenarios import jumps, paper
+from attitude_nmpc.simulation.scenarios import jumps, paper, steps
 from attitude_nmpc.verify import lockstep_rti as lockstep
 
 from helpers.paths import CRAZYFLIE_TOML
-from helpers.rti_steps import ObservedPair, hessian_condition
 
 pytestmark = pytest.mark.slow  # C builds and whole closed loops
 
 LAG = 0.072
+# The lag's lockstep: python-rti forms the lag's QP as the C does (problem/lag_qp.py), so what
+# is left is the rounding of the few numpy products outside it (the fallback law's: 1e-16 u_max
+# measured on jumps) and another CPU's libm. A difference that reached the QP's data would
+# come out as about cond x eps (cond 4e6 to 4e7: 1e-10 to 1e-9 u_max), far above this bound.
+LAG_LOCKSTEP_TOLERANCE = 1e-12
 
 
 @pytest.fixture(scope="module")
@@ -74,49 +78,32 @@ def config_with_disturbance(tmp_path_factory):
 
 
 def test_double_lockstep_with_the_lag_and_the_observer(config_with_disturbance, build_root):
-    """The observer on the augmented prediction: d_hat within 1e-12 u_max of python-rti's
-    (measured 1.5e-16), the statuses and iterates identical, the torques within the
-    conditioning's bound (measured 1.4e-9 u_max), with a 2 mm / 1 mm centre-of-mass offset's
-    torque on the plant."""
+    """The observer on the augmented prediction, with a 2 mm / 1 mm centre-of-mass offset's
+    torque on the plant: the statuses and iterates identical, the torques and d_hat within
+    LAG_LOCKSTEP_TOLERANCE u_max of python-rti's (measured 0: the same bits)."""
     config = config_with_disturbance
     pair = lockstep.LockstepPair(config, build_root)
-    conditions = []
-    observed = ObservedPair(pair, lambda p: conditions.append(
-        max(hessian_condition(s) for s in p.python.last_trace.subproblems)))
-    run_closed_loop(config, observed, paper(config), None,
+    run_closed_loop(config, pair, paper(config), None,
                     lockstep.modeled_plant(config, (5.7e-4, -2.9e-4, 0.0)), progress=False)
     report = pair.report()
     assert report.status_mismatches == 0
     assert report.first_iterate_difference is None
-    bounds = np.maximum(lockstep.DOUBLE_TOLERANCE, np.array(conditions) * np.finfo(float).eps)
-    du = np.array([c.du_ratio for c in report.comparisons])
-    assert np.all(du <= bounds), (int(np.argmax(du / bounds)), float(np.max(du / bounds)))
-    assert report.max_dd_ratio <= 1e-12
+    assert report.max_du_ratio <= LAG_LOCKSTEP_TOLERANCE
+    assert report.max_dd_ratio <= LAG_LOCKSTEP_TOLERANCE
 
 
-@pytest.mark.parametrize("scenario", [paper, jumps])
+@pytest.mark.parametrize("scenario", [paper, steps, jumps])
 def test_double_lockstep_with_the_lag(config, build_root, scenario):
-    """Identical statuses and QP iterates on every step, the torques within
-    max(DOUBLE_TOLERANCE, cond * eps) of u_max, cond that of the step's QP Hessian (as on the
-    nominal jump profile, test_c_rti_lockstep.py): the lag's terminal set is stiff in the
-    torque's direction (cond 4e6 median, up to 3e7 on paper, against 9e5 without the lag).
-    Measured: paper 8.7e-10 u_max at most (3.8e-10 on certified steps), jumps 2.6e-9 (0.07
-    of its bound). The applied torque's estimates agree to rounding (the C estimate is reset
-    to python-rti's every step, like the torque in flight: lockstep_rti.LockstepPair). The
-    `steps` scenario is left out: its least-violation plans diverge between C and Python
-    after step ~650 with or without the lag (examples/crazyflie.toml alone: 0.95 u_max at
-    step 657), a chaotic closed loop on QPs of cond 1e8 and more."""
+    """Identical statuses and QP iterates on every step, the torques and the applied torque's
+    estimates within LAG_LOCKSTEP_TOLERANCE u_max. python-rti forms the lag's QP with the C's
+    kernels in the C's order (problem/lag_qp.py), so the QPs are the same bits: measured 0 on
+    paper and steps, 1e-16 u_max on jumps (the fallback law's numpy products)."""
     pair = lockstep.LockstepPair(config, build_root)
-    conditions = []
-    observed = ObservedPair(pair, lambda p: conditions.append(
-        max(hessian_condition(s) for s in p.python.last_trace.subproblems)))
-    run_closed_loop(config, observed, scenario(config), None, lockstep.modeled_plant(config),
+    run_closed_loop(config, pair, scenario(config), None, lockstep.modeled_plant(config),
                     progress=False)
     report = pair.report()
     assert report.steps == 1500
     assert report.status_mismatches == 0
     assert report.first_iterate_difference is None
-    bounds = np.maximum(lockstep.DOUBLE_TOLERANCE, np.array(conditions) * np.finfo(float).eps)
-    du = np.array([c.du_ratio for c in report.comparisons])
-    assert np.all(du <= bounds), (int(np.argmax(du / bounds)), float(np.max(du / bounds)))
-    assert report.max_dd_ratio <= 1e-12
+    assert report.max_du_ratio <= LAG_LOCKSTEP_TOLERANCE
+    assert report.max_dd_ratio <= LAG_LOCKSTEP_TOLERANCE
