@@ -57,7 +57,6 @@ from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.problem.estimator import with_estimator
 from attitude_nmpc.problem.fallback_law import FallbackLaw
-from attitude_nmpc.problem.lag_qp import LagKernels
 from attitude_nmpc.problem.model import NU, Model, as_array, build_model
 from attitude_nmpc.problem.observer import observe
 from attitude_nmpc.problem.plan_check import PlanCheck, check_plan, rollout
@@ -66,6 +65,7 @@ from attitude_nmpc.problem.subproblem import (HARD, KEPT_MULTIPLIER_MAX, QCQP_TO
                                               SubproblemData, feedback_qp, linearize, net_torque,
                                               soft_qcqp, soft_working_set)
 from attitude_nmpc.controllers.base import StepResult
+from attitude_nmpc.controllers.lag_qp import LagKernels
 
 
 @dataclass

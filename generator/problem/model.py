@@ -252,12 +252,12 @@ def _build_lag_model(config: Config, design: Design) -> Model:
 
 def _with_the_generated_rk4(model: Model, x, u) -> Model:
     """The lag's model with the RK4 step and its Jacobians of the generated C (the body-rate
-    form, forward sensitivities through the stages: stage_functions.rk4_jacobians), the same
-    step as above up to rounding. The lag's QP is stiff (docs/method.md §12.4): python-rti
-    forms it with the C's own operations (problem/lag_qp.py), and a prediction rounded
-    otherwise would reach the QP as noise amplified by its conditioning."""
-    from attitude_nmpc.codegen import stage_functions  # it builds on this module
-    x_next, A, B, _, _ = stage_functions.rk4_jacobians(model, np.ones(NU))(x, u)
+    form, forward sensitivities through the stages: rk4_sensitivities.py), the same step as
+    above up to rounding. The lag's QP is stiff (docs/method.md §12.4): python-rti forms it
+    with the C's own operations (controllers/lag_qp.py), and a prediction rounded otherwise
+    would reach the QP as noise amplified by its conditioning."""
+    from attitude_nmpc.problem import rk4_sensitivities  # it builds on this module
+    x_next, A, B, _, _ = rk4_sensitivities.rk4_jacobians(model, np.ones(NU))(x, u)
     return replace(model,
                    rk4=ca.Function("rk4", [x, u], [x_next], ["x", "u"], ["x_next"]),
                    rk4_jacobians=ca.Function("rk4_jacobians", [x, u], [x_next, A, B],

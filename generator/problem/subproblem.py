@@ -99,8 +99,8 @@ class SubproblemData:
     # with the lag: eta_d -> D(eta_d), the terminal set and weight are in D (x_N - x_e)
     # (Design.terminal_map); None without it
     terminal_map: object = None
-    # with the lag, in python-rti: the C's kernels (lag_qp.LagKernels), and linearize and
-    # feedback_qp form the QP as the C does (lag_qp.py); None: the literal sums below
+    # with the lag, in python-rti: the C's kernels (controllers/lag_qp.py LagKernels), whose
+    # linearize and feedback_qp form the QP as the C does; None: the literal sums below
     lag_kernels: object = None
 
     @staticmethod
@@ -178,10 +178,9 @@ def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
               eta_d: np.ndarray | None = None) -> Linearization:
     """Roll the plan (N x 3 torques) out from x_lin and condense (preparation phase). With
     the lag, the terminal weight is that of the set point eta_d (D(eta_d)' P D(eta_d)); with
-    data.lag_kernels, formed as the C forms it (lag_qp.py)."""
+    data.lag_kernels, formed as the C forms it (controllers/lag_qp.py)."""
     if data.lag_kernels is not None:
-        from attitude_nmpc.problem import lag_qp  # it builds on this module
-        return lag_qp.linearize(data.lag_kernels, model, data, x_lin, u_plan, d_hat, eta_d)
+        return data.lag_kernels.linearize(model, data, x_lin, u_plan, d_hat, eta_d)
     N, nz, NX = data.N, data.nz, data.nx
     U = np.diag(data.u_max)
     x_bar = np.zeros((N + 1, NX))
@@ -224,8 +223,7 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
     N, nz = data.N, data.nz
     x_e = equilibrium(eta_d, data.nx)
     if data.lag_kernels is not None:
-        from attitude_nmpc.problem import lag_qp
-        return lag_qp.feedback_qp(data.lag_kernels, data, lin, x, x_e, eps, d_hat)
+        return data.lag_kernels.feedback_qp(data, lin, x, x_e, eps, d_hat)
     dx0 = np.asarray(x, dtype=float) - lin.x_lin
     z_bar = lin.z_bar
     if d_hat is not None:  # the estimate moved since the linearization: shift z_bar

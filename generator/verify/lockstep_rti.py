@@ -12,7 +12,7 @@ a wrong formula, a different active set or a different fallback. Where the QP is
 conditioned (the relaxed subproblems on the jump profile) a backward-stable solve passes the
 rounding differences on as about cond * eps, and the bound follows it. The actuator lag's QP
 (cond up to 4e7, docs/method.md §12.4) is formed by python-rti as the C forms it
-(problem/lag_qp.py): the same bits, 0 u_max measured.
+(controllers/lag_qp.py): the same bits, 0 u_max measured.
 The QP iterates (the subproblems' statuses, iteration counts, ellipsoid multipliers and
 certificates, the last QP's multipliers, and the working set after the step) are compared
 too: the first step where they differ is reported, because it usually explains a later

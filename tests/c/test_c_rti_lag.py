@@ -20,7 +20,7 @@ from helpers.paths import CRAZYFLIE_TOML
 pytestmark = pytest.mark.slow  # C builds and whole closed loops
 
 LAG = 0.072
-# The lag's lockstep: python-rti forms the lag's QP as the C does (problem/lag_qp.py), so what
+# The lag's lockstep: python-rti forms the lag's QP as the C does (controllers/lag_qp.py), so what
 # is left is the rounding of the few numpy products outside it (the fallback law's: 1e-16 u_max
 # measured on jumps) and another CPU's libm. A difference that reached the QP's data would
 # come out as about cond x eps (cond 4e6 to 4e7: 1e-10 to 1e-9 u_max), far above this bound.
@@ -96,7 +96,7 @@ def test_double_lockstep_with_the_lag_and_the_observer(config_with_disturbance, 
 def test_double_lockstep_with_the_lag(config, build_root, scenario):
     """Identical statuses and QP iterates on every step, the torques and the applied torque's
     estimates within LAG_LOCKSTEP_TOLERANCE u_max. python-rti forms the lag's QP with the C's
-    kernels in the C's order (problem/lag_qp.py), so the QPs are the same bits: measured 0 on
+    kernels in the C's order (controllers/lag_qp.py), so the QPs are the same bits: measured 0 on
     paper and steps, 1e-16 u_max on jumps (the fallback law's numpy products)."""
     pair = lockstep.LockstepPair(config, build_root)
     run_closed_loop(config, pair, scenario(config), None, lockstep.modeled_plant(config),

@@ -1,14 +1,14 @@
-"""The lag's subproblem formed as the C forms it (problem/lag_qp.py) is subproblem.py's literal
+"""The lag's subproblem formed as the C forms it (controllers/lag_qp.py) is subproblem.py's literal
 sums to rounding, and the lag's model is the generated C's RK4 step."""
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from attitude_nmpc.codegen import stage_functions
 from attitude_nmpc.config import load_config
 from attitude_nmpc.design.procedure import design as run_design
-from attitude_nmpc.problem.lag_qp import LagKernels, LagLinearization
+from attitude_nmpc.controllers.lag_qp import LagKernels, LagLinearization
+from attitude_nmpc.problem import rk4_sensitivities
 from attitude_nmpc.problem.model import NU, as_array, build_model
 from attitude_nmpc.problem.subproblem import SubproblemData, feedback_qp, linearize
 
@@ -65,9 +65,9 @@ def test_the_c_order_qp_is_the_literal_one(setup):
 
 def test_the_lag_model_steps_as_the_generated_c(setup):
     """model.rk4 and model.rk4_jacobians of the lag are the C's body-rate form with forward
-    sensitivities (stage_functions.rk4_jacobians): the same numbers, bit for bit."""
+    sensitivities (rk4_sensitivities.rk4_jacobians, which the C's stage functions emit): the same numbers, bit for bit."""
     config, design, model, literal, _ = setup
-    c_step = stage_functions.rk4_jacobians(model, literal.u_max)
+    c_step = rk4_sensitivities.rk4_jacobians(model, literal.u_max)
     rng = np.random.default_rng(5)
     for _ in range(5):
         x = np.concatenate([rng.uniform(-0.3, 0.3, 6), rng.uniform(-1, 1, 3) * literal.u_max])

@@ -16,7 +16,8 @@ LB_k = Lambda_{k+1} Bu_k; forward, block column j by block column, V = G_{k,j}: 
 blocks 2 LB'V, the stage's rows and S_factor_T D G_N; and in the feedback, the affine parts
 d_{k+1} = A_k d_k - Bu_k w_k, the gradient rho_N = D'(P/delta) D e_N, rho_k = Q t_k + A_k'
 rho_{k+1}, g_k = 2 Bu_k' rho_{k+1}. tests/unit/test_lag_qp.py checks that these are the literal
-sums to rounding.
+sums to rounding. python-rti sets SubproblemData.lag_kernels to a LagKernels, and
+subproblem.linearize and feedback_qp hand the lag's subproblem to it.
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from attitude_nmpc.codegen import stage_functions
 from attitude_nmpc.problem.model import NU, Model
 from attitude_nmpc.problem.subproblem import (ROWS_PER_STAGE, Linearization, QcqpData,
                                               SubproblemData, net_torque)
@@ -50,7 +52,6 @@ class LagKernels:
 
     @staticmethod
     def build(model: Model, data: SubproblemData, inertia) -> "LagKernels":
-        from attitude_nmpc.codegen import stage_functions  # it builds on problem/
         U = np.diag(data.u_max)
         return LagKernels(
             rk4_jacobians=stage_functions.rk4_jacobians(model, data.u_max),
@@ -64,6 +65,13 @@ class LagKernels:
     def call(self, name: str, *args) -> list[np.ndarray]:
         out = self.kernels[name](*args)
         return [_flat(v) for v in (out if isinstance(out, (list, tuple)) else [out])]
+
+    # subproblem.linearize and feedback_qp call these when SubproblemData.lag_kernels is set
+    def linearize(self, model, data, x_lin, u_plan, d_hat, eta_d) -> "LagLinearization":
+        return linearize(self, model, data, x_lin, u_plan, d_hat, eta_d)
+
+    def feedback_qp(self, data, lin, x, x_e, eps, d_hat) -> QcqpData:
+        return feedback_qp(self, data, lin, x, x_e, eps, d_hat)
 
 
 @dataclass
