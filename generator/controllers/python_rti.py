@@ -66,6 +66,7 @@ from attitude_nmpc.problem.subproblem import (HARD, KEPT_MULTIPLIER_MAX, QCQP_TO
                                               SubproblemData, feedback_qp, linearize, net_torque,
                                               soft_qcqp, soft_working_set)
 from attitude_nmpc.controllers.base import StepResult
+from attitude_nmpc.controllers.lag_qp import LagKernels
 
 
 @dataclass
@@ -133,6 +134,9 @@ class PythonRtiController:
         self.design = with_estimator(config, design or run_design(config), build_model)
         self.model = model or build_model(config, self.design)
         self.data = SubproblemData.from_design(config, self.design)
+        if config.actuator is not None:  # the lag's QP formed as the C forms it (lag_qp.py)
+            self.data = replace(self.data, lag_kernels=LagKernels.build(
+                self.model, self.data, self.design.lag.inertia))
         # The step's work budget and the charge of a relinearization (C: MAX_WORK,
         # WORK_LINEARIZATION of <name>_internal.h; docs/method.md §8.11).
         self.max_work = work_budget.max_work(config)
