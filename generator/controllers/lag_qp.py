@@ -6,7 +6,7 @@ Why: the lag's QP is stiff (docs/method.md §12.4; its Hessians' condition numbe
 4e7). The literal sums of subproblem.py and the C's recursions agree to a few 1e-16 of the
 QP's data, and a backward-stable solve passes that on as cond x eps: 7e-10 u_max between
 python-rti and the C. Formed by the same operations on the same numbers, the data are the
-same bits, and so are the solver's iterates (problem/qp.py mirrors qp.c in the same way).
+same bits, and so are the solver's iterates (reference/qp.py mirrors qp.c in the same way).
 Without the lag, subproblem.py's sums stay the specification (the nominal controller is
 pinned by tests/unit/test_nominal_unchanged.py).
 
