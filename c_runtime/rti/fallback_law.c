@@ -7,7 +7,9 @@
  * limit), with the emergency braking when a does not suffice (outside the viable set), then
  * into the body-rate limit through W at the predicted angles; every axis into v +- a delta
  * (the priorities where not all can be met: torque, rate, angle). mu = (w - v) / delta is
- * imposed by the CTC inversion (6), u = J W mu + b.
+ * imposed by the CTC inversion (6), u = J W mu + b. With the lag (NMPC_RTI_LAG) that torque is
+ * the mean applied torque wanted over the coming sample, and the command the one that gives
+ * it from the applied torque's estimate x[NX..]: u = (mean - c tau) / (1 - c).
  */
 #include "rti.h"
 
@@ -65,9 +67,12 @@ static real ctc_acceleration(int i, const real x[NX], const real eta_d[3])
     return s;
 }
 
-void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real eta_d[3],
+void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NXP], const real eta_d[3],
                                real u[NU])
 {
+#ifdef NMPC_RTI_LAG
+    static const real mean_share[NU] = NMPC_CONFIG(FALLBACK_LAG_MEAN_SHARE);
+#endif
     const real *v = x + 3;
     real w[NU], mu[NU], predicted[NX], W[NU * NU], b[NU];
     int i, j;
@@ -119,6 +124,17 @@ void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real
 #endif
         /* NaN only from a state far outside the model's domain (W singular): 0 then. */
         u[i] = s == s ? clip(s, u_max[i]) : LIT(0.0);
+#ifdef NMPC_RTI_LAG
+        {
+            /* The motors' torque at the start of the sample (the state's is the net one). */
+            real tau = x[NX + i];
+#ifdef NMPC_RTI_DISTURBANCE
+            tau -= ws->disturbance[i];
+#endif
+            s = (u[i] - mean_share[i] * tau) / (LIT(1.0) - mean_share[i]);
+            u[i] = s == s ? clip(s, u_max[i]) : LIT(0.0);
+        }
+#endif
     }
     (void)ws;
 }

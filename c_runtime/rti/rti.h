@@ -177,8 +177,9 @@ int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);
 int NMPC_RT(rti_within_state_limits)(const real x[NXP]);
 
 /* fallback_law.c: the torque of rung 3 at x for eta_d (less d_hat with a [disturbance]
-   table): |u_i| <= u_max_i, finite (docs/method.md §9). */
-void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real eta_d[3],
+   table; with the lag, the command whose mean applied torque over the sample is the law's):
+   |u_i| <= u_max_i, finite (docs/method.md §9, §12.6). */
+void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NXP], const real eta_d[3],
                                real u[NU]);
 
 #ifdef NMPC_RTI_DISTURBANCE

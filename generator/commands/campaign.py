@@ -23,7 +23,8 @@ DESCRIPTION = textwrap.fill(
     f"(std up to {campaign.GYRO_NOISE_MAX:g} rad/s), angle noise (std up to "
     f"{campaign.ANGLE_NOISE_MAX:g} rad), a one-sample input delay (probability "
     f"{campaign.DELAY_PROBABILITY:g}), a first-order actuator lag (time constant uniform in "
-    "--actuator-lag-ms, not modeled by the controller), a constant body torque (uniform within "
+    "--actuator-lag-ms, not modeled by the controller; with an [actuator] table, --lag-ratio "
+    "times the modeled one), a constant body torque (uniform within "
     "the [disturbance] table's torque_max, zero without the table; a share --overload-share "
     f"of the runs at {campaign.OVERLOAD_FACTOR:g}x the bound, reported apart) and random "
     "set-point steps (roll and pitch within "
@@ -68,6 +69,42 @@ def lag_range_ms(text: str) -> tuple[float, float]:
     return lo * 1e-3, hi * 1e-3
 
 
+def positive_float_text(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def lag_draw(args, config, motors) -> tuple[tuple[float, float], float | None]:
+    """The range of the true lag's time constant (s) and the configured one it is a ratio of
+    (None: drawn in ms, not as a ratio). ValueError for options that do not fit."""
+    configured = campaign.configured_lag(config)
+    if args.lag_ratio is not None:
+        if configured is None:
+            raise ValueError("--lag-ratio draws the lag as a ratio of the configured one: the "
+                             "configuration has no [actuator] table (use --actuator-lag-ms)")
+        if args.actuator_lag_ms is not None:
+            raise ValueError("give --lag-ratio or --actuator-lag-ms, not both")
+        lo, hi = args.lag_ratio
+        if lo > hi:
+            raise ValueError(f"--lag-ratio MIN MAX needs MIN <= MAX, got {lo:g} {hi:g}")
+    if motors is not None:
+        if args.lag_ratio is not None or (args.actuator_lag_ms or (0, 0))[1] > 0:
+            raise ValueError("--plant motors has no body-torque lag to draw: the motors' time "
+                             "constant is --motor-time-constant")
+        return (0.0, 0.0), None
+    if args.actuator_lag_ms is not None:
+        return args.actuator_lag_ms, None
+    if configured is None:
+        return campaign.LAG_RANGE, None
+    lo, hi = args.lag_ratio if args.lag_ratio is not None else campaign.LAG_RATIO_RANGE
+    return (lo * configured, hi * configured), configured
+
+
 def add_parser(subparsers) -> None:
     p = config_command(subparsers, "campaign", "Monte Carlo robustness runs of the C controller",
                        DESCRIPTION, EPILOG, raw_description=True)
@@ -84,6 +121,12 @@ def add_parser(subparsers) -> None:
                    help="range of the actuator lag's time constant, drawn uniformly (ms; "
                         f"default: {lo:g},{hi:g}; with --plant motors 0,0, the only range it "
                         "takes)")
+    p.add_argument("--lag-ratio", type=positive_float_text, nargs=2, metavar=("MIN", "MAX"),
+                   help="with an [actuator] table: the true lag's time constant drawn "
+                        "uniformly in MIN..MAX times the configured one (default: "
+                        f"{campaign.LAG_RATIO_RANGE[0]:g} {campaign.LAG_RATIO_RANGE[1]:g} with "
+                        "the table on the body-torque plant; not with --actuator-lag-ms); the "
+                        "summary prints the lag margin, the largest ratio with no divergence")
     p.add_argument("--overload-share", type=fraction, default=campaign.OVERLOAD_SHARE,
                    metavar="P", help=f"share of the runs whose disturbance is "
                                      f"{campaign.OVERLOAD_FACTOR:g}x the [disturbance] bound "
@@ -116,19 +159,17 @@ def run(args) -> int:
         motors = motor_options(args, config)
     except ValueError as exc:
         return error("campaign", str(exc))
-    lag_range = args.actuator_lag_ms
-    if lag_range is None:
-        lag_range = campaign.LAG_RANGE if motors is None else (0.0, 0.0)
-    elif motors is not None and lag_range[1] > 0:
-        return error("campaign", "--plant motors has no body-torque lag to draw: the motors' "
-                                 "time constant is --motor-time-constant")
+    try:
+        lag_range, configured_lag = lag_draw(args, config, motors)
+    except ValueError as exc:
+        return error("campaign", str(exc))
     out = Path(args.out) if args.out else Path(f"campaign-{config.name}")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         return error("campaign", f"cannot create the output directory {out}: {exc.strerror}")
-    ranges = campaign.DrawRanges(lag_range=lag_range,
-                                 overload_share=args.overload_share)
+    ranges = campaign.DrawRanges(lag_range=lag_range, overload_share=args.overload_share,
+                                 configured_lag=configured_lag)
     start = time.perf_counter()
     try:
         report = campaign.run_campaign(config, args.runs, seed=args.seed, steps=args.steps,

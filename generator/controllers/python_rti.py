@@ -423,7 +423,11 @@ class PythonRtiController:
         if _keeps_limits(check_plan(self.model, self.config, self.design, x, self.plan,
                                     eta_d, eps, self.d_hat)):
             return self.plan[0], statuses.FALLBACK_UNCERTIFIED
-        return (self.fallback_law.torque(self.model, x[:6], eta_d, self.d_hat),
+        # With the lag: the motors' torque at the start of the sample (the state's is the net
+        # torque, tau_hat + d_hat with a [disturbance] table).
+        applied = None if self.applied_torque is None else (
+            x[6:] if self.d_hat is None else x[6:] - self.d_hat)
+        return (self.fallback_law.torque(self.model, x, eta_d, self.d_hat, applied),
                 statuses.FALLBACK_LAW)
 
     def step(self, x, eta_d) -> StepResult:

@@ -38,6 +38,7 @@ by the sampled certificates only (certificates.py).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,6 +78,23 @@ def terminal_map(inertia, eta_d) -> np.ndarray:
     D[2 * AXES:, 2 * AXES:] = np.linalg.inv(torque_map_inverse(inertia, float(eta_d[0]),
                                                                float(eta_d[1])))
     return D
+
+
+def invariant_error_shape(A_e: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """The (e, e_dot) block of the terminal set's shape for one axis: the paper's (30), I +
+    k'k, when A_e' S + S A_e is negative definite for it (well damped, slow gains: -2/-2);
+    otherwise I + k'k + beta X, X the solution of A_e' X + X A_e = -I and beta twice the
+    largest eigenvalue of A_e'(I + k'k) + (I + k'k)A_e, so that the shape's derivative is
+    at most -lambda I. Fast gains (a law as fast as the motors allow) fail (30)'s LMI: the
+    k'k term's derivative grows as |k|^3 against the |k|^2 of the decay. The added term keeps
+    S_e >= I (the angle and rate extents of (33) hold) and makes the set invariant."""
+    S0 = np.eye(2) + np.outer(k, k)
+    (a, b), (_, c) = (A_e.T @ S0 + S0 @ A_e).tolist()
+    largest = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)  # closed form: the same bits anywhere
+    if largest < 0:
+        return S0
+    X = axis_lyapunov(A_e, np.eye(2), axes=1, discrete=False)
+    return S0 + 2.0 * largest * X
 
 
 def _torque_radius(S, K_u, inertia, torque_max, phi, theta) -> float:
@@ -158,8 +176,8 @@ def lag_terminal(config: Config, K: np.ndarray, Q6: np.ndarray, R: np.ndarray,
         k_u, A, A_sampled = _axis_loop(float(inertia[i]), ka, kr, float(T[i]), delta)
         A_c[np.ix_(index, index)], A_d[np.ix_(index, index)] = A, A_sampled
         K_u[i, index] = k_u
-        S_e = np.array([[1 + ka * ka, ka * kr], [ka * kr, 1 + kr * kr]])
         A_e = np.array([[0.0, 1.0], [ka, kr]])
+        S_e = invariant_error_shape(A_e, np.array([ka, kr]))
         M_e = A_e.T @ S_e + S_e @ A_e
         Sb = S_e @ np.array([0.0, 1.0])
         c = float(Sb @ np.linalg.solve(-M_e, Sb))

@@ -11,6 +11,9 @@ u = J W(eta) mu + b(eta, eta_dot) (- d_hat). w is the CTC law's own (8), clipped
 - yaw: into +-yaw_rate_max, which bounds its coupling into omega_x, omega_y;
 - every axis: into v +- a delta (|mu| <= a, within the torque).
 Where not all can be met, the priorities are: the torque, then the rate, then the angle.
+With an [actuator] table the torque acts through the motors' lag: the law's torque is then
+the mean applied torque it wants over the coming sample, and the command is the one that
+gives that mean from the applied torque's estimate (lag_command; docs/method.md §12.6).
 The limits are the configuration's tightened by MARGIN (what the sampled nonlinear model
 adds to the exact double integrator). The numbers: FallbackLaw (the generator writes them
 into <name>_config.h).
@@ -46,6 +49,9 @@ class FallbackLaw:
     inertia: np.ndarray  # (3,), the diagonal of J
     u_max: np.ndarray  # (3,)
     delta: float  # s
+    # with an [actuator] table: c_i = (T_i / delta) (1 - exp(-delta / T_i)), the share of the
+    # applied torque at the start of a sample in its mean over the sample (None: no lag)
+    lag_mean_share: tuple[float, float, float] | None = None
 
     @classmethod
     def from_design(cls, config: Config, design: Design) -> "FallbackLaw":
@@ -62,15 +68,34 @@ class FallbackLaw:
         yaw_rate_max = YAW_COUPLING_SHARE * rate_max / math.sin(config.constraints.angle_max)
         emergency = tuple(EMERGENCY_SHARE * u / j for u, j in
                           zip(config.constraints.torque_max[:2], config.vehicle.inertia[:2]))
+        share = None
+        if config.actuator is not None:
+            share = tuple(float(T / delta * -math.expm1(-delta / T)) for T in
+                          np.broadcast_to(np.asarray(config.actuator.time_constant, float), 3))
         return cls(acceleration, emergency, angle_max, rate_max, yaw_rate_max,
                    np.array(design.K, dtype=float), np.array(config.vehicle.inertia, float),
-                   np.array(config.constraints.torque_max, float), delta)
+                   np.array(config.constraints.torque_max, float), delta, share)
 
-    def torque(self, model: Model, x, eta_d, d_hat=None) -> np.ndarray:
-        """The law's torque at x for the set point eta_d (less d_hat), |u_i| <= u_max_i,
-        finite."""
-        return _torque(self, model, np.asarray(x, dtype=float),
-                       np.asarray(eta_d, dtype=float), d_hat)
+    def torque(self, model: Model, x, eta_d, d_hat=None, applied=None) -> np.ndarray:
+        """The law's command at x (the first 6 entries: eta, eta_dot) for the set point
+        eta_d (less d_hat), |u_i| <= u_max_i, finite. With the lag, applied is the motors'
+        torque at the start of the sample (the estimate, without d_hat)."""
+        x = np.asarray(x, dtype=float)
+        u = _torque(self, model, x[:6], np.asarray(eta_d, dtype=float), d_hat)
+        if self.lag_mean_share is None:
+            return u
+        return self.lag_command(u, np.asarray(applied, dtype=float))
+
+    def lag_command(self, mean, applied) -> np.ndarray:
+        """The command whose mean applied torque over the coming sample is `mean`, from the
+        applied torque `applied` at its start, clipped to the box: over a held sample the lag
+        tau' = (u - tau) / T gives the mean c tau_0 + (1 - c) u, c = lag_mean_share. The law
+        chose its torque as if it acted at once; through a 72 ms lag at 10 ms only 7 % of a
+        change acts on average over the sample, and the law's braking came seven samples
+        late (docs/method.md §12.6)."""
+        c = np.asarray(self.lag_mean_share)
+        u = (mean - c * applied) / (1.0 - c)
+        return np.clip(np.where(np.isnan(u), 0.0, u), -self.u_max, self.u_max)
 
 
 def _upper_next_rate(p: float, v: float, a: float, delta: float, limit: float) -> float:

@@ -16,7 +16,8 @@ process pool or a Dask cluster, campaign_workers.py). A run draws, in this order
   * a one-sample input delay (torque applied a sample late) with probability 1/2;
   * the seed of the plant's measurement noise;
   * the time constant of a first-order actuator lag, uniform in `lag_range` (default 0..30 ms:
-    a brushless motor and propeller's speed response, which the controllers do not model);
+    a brushless motor and propeller's speed response, which the controllers do not model;
+    with an [actuator] table, LAG_RATIO_RANGE times the modeled one, `configured_lag`);
   * whether the run is an overload run (probability `overload_share`);
   * a constant body torque d (centre-of-gravity offset, a weaker motor): three uniforms
     r_i in [-1, 1], d_i = r_i torque_max_i of the [disturbance] table, or in an overload run
@@ -66,6 +67,8 @@ GYRO_NOISE_MAX = 0.01  # rad/s, standard deviation
 ANGLE_NOISE_MAX = 1e-3  # rad, standard deviation
 DELAY_PROBABILITY = 0.5
 LAG_RANGE = (0.0, 0.03)  # s, actuator time constant
+# with an [actuator] table: the true time constant over the modeled one (issue 25's 0.5-2x)
+LAG_RATIO_RANGE = (0.5, 2.0)
 OVERLOAD_SHARE = 0.1  # share of the runs with the disturbance at OVERLOAD_FACTOR x its bound
 OVERLOAD_FACTOR = 1.5
 TILT_FRACTION = 0.9  # roll and pitch set points within +-90 % of the angle limit
@@ -87,6 +90,9 @@ class DrawRanges:
 
     lag_range: tuple[float, float] = LAG_RANGE  # s
     overload_share: float = OVERLOAD_SHARE
+    # s: the modeled time constant the lag range is a ratio of (None: not drawn as a ratio);
+    # the report gives the lag margin as a ratio of it
+    configured_lag: float | None = None
 
     def __post_init__(self):
         lo, hi = (float(v) for v in self.lag_range)
@@ -120,6 +126,15 @@ class RunDraw:
                 "noise_seed": p.seed, "actuator_lag": p.actuator_lag,
                 "disturbance": list(p.disturbance), "disturbance_overload": self.overload,
                 "setpoints": [[t, *eta_d] for t, eta_d in zip(self.times, self.setpoints)]}
+
+
+def configured_lag(config: Config) -> float | None:
+    """s: the [actuator] table's time constant (the largest of per-axis values; the plant's
+    lag is one for all axes), None without the table."""
+    actuator = config.actuator
+    if actuator is None:
+        return None
+    return float(np.max(np.asarray(actuator.time_constant, dtype=float)))
 
 
 def disturbance_bound(config: Config) -> np.ndarray:
@@ -295,6 +310,7 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
         "draws": {"inertia_mismatch": list(INERTIA_RANGE), "gyro_noise_max": GYRO_NOISE_MAX,
                   "angle_noise_max": ANGLE_NOISE_MAX, "input_delay_probability":
                   DELAY_PROBABILITY, "actuator_lag_s": list(ranges.lag_range),
+                  "configured_lag_s": ranges.configured_lag,
                   "disturbance_max": bound.tolist(),
                   "overload_share": ranges.overload_share if np.any(bound > 0) else 0.0,
                   "overload_factor": OVERLOAD_FACTOR,
@@ -303,8 +319,8 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
                   "offset_window_s": OFFSET_WINDOW, "offset_min_hold_s": OFFSET_MIN_HOLD},
         "divergence_angle_deg": math.degrees(DIVERGENCE_ANGLE),
         "failure": {"limit_ratio": FAILURE_LIMIT_RATIO, "offset_deg": FAILURE_OFFSET},
-        "aggregate": aggregate(within),
-        "aggregate_overload": aggregate(overload) if overload else None,
+        "aggregate": aggregate(within, ranges.configured_lag),
+        "aggregate_overload": aggregate(overload, ranges.configured_lag) if overload else None,
         "runs_detail": results,
     }
 
@@ -318,18 +334,24 @@ def _percentiles(values) -> dict | None:
             "mean": float(values.mean())}
 
 
-def lag_margin(results: list[dict]) -> dict:
+def lag_margin(results: list[dict], configured: float | None = None) -> dict:
     """s: the smallest actuator lag among the diverged runs (None if none diverged), and the
-    largest lag of the runs below it, the largest lag with no divergence up to it."""
+    largest lag of the runs below it, the largest lag with no divergence up to it. With the
+    configured (modeled) time constant, both also as ratios of it: the lag margin."""
     diverged = [r["parameters"]["actuator_lag"] for r in results if r["diverged"]]
     first = min(diverged) if diverged else None
     below = [r["parameters"]["actuator_lag"] for r in results
              if first is None or r["parameters"]["actuator_lag"] < first]
-    return {"largest_without_divergence_s": max(below) if below else None,
-            "smallest_diverged_s": first}
+    largest = max(below) if below else None
+    margin = {"largest_without_divergence_s": largest, "smallest_diverged_s": first}
+    if configured is not None:
+        margin["largest_ratio_without_divergence"] = (None if largest is None
+                                                      else largest / configured)
+        margin["smallest_diverged_ratio"] = None if first is None else first / configured
+    return margin
 
 
-def aggregate(results: list[dict]) -> dict:
+def aggregate(results: list[dict], configured_lag: float | None = None) -> dict:
     """Totals over the runs: divergences, violations per bound, statuses, RMS errors,
     steady-state offsets, the worst constraint ratio and the actuator lag margin."""
     total_steps = sum(r["steps_completed"] for r in results)
@@ -376,7 +398,7 @@ def aggregate(results: list[dict]) -> dict:
                                           if r["rms_angle_error_deg"] is not None),
         "steady_state_offset_deg": _percentiles(r["max_steady_state_offset_deg"]
                                                 for r in results),
-        "actuator_lag": lag_margin(results),
+        "actuator_lag": lag_margin(results, configured_lag),
         **aggregate_settled_and_motors(results),
     }
 

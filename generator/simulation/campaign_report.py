@@ -32,6 +32,18 @@ def _lag_ms(seconds) -> str:
     return "-" if seconds is None else f"{1e3 * seconds:.3f} ms"
 
 
+def _lag_margin_line(report: dict, lag: dict) -> list[str]:
+    """With the lag drawn as a ratio of the modeled one: the lag margin."""
+    configured = report["draws"].get("configured_lag_s")
+    if configured is None:
+        return []
+    ratio = lag["largest_ratio_without_divergence"]
+    first = lag["smallest_diverged_ratio"]
+    return [f"  lag margin (largest true / modeled time constant with no divergence, modeled "
+            f"{_lag_ms(configured)}): " + ("-" if ratio is None else f"{ratio:.3f}")
+            + ("" if first is None else f" (smallest ratio of a diverged run: {first:.3f})")]
+
+
 def _run_list(indices: list[int], shown: int = 20) -> str:
     """ (runs 1, 5, ...): the first `shown` run indices (campaign.json has them all)."""
     if not indices:
@@ -60,6 +72,7 @@ def _group_lines(report: dict, a: dict) -> list[str]:
         f"  largest actuator lag with no divergence: {_lag_ms(lag['largest_without_divergence_s'])}"
         + ("" if lag["smallest_diverged_s"] is None else
            f" (smallest lag of a diverged run: {_lag_ms(lag['smallest_diverged_s'])})"),
+        *_lag_margin_line(report, lag),
         "  steady-state offset per run (largest |mean error| over the last "
         f"{report['draws']['offset_window_s']:g} s of a hold of at least "
         f"{report['draws']['offset_min_hold_s']:g} s): "
@@ -101,7 +114,12 @@ def summary_table(report: dict) -> str:
         f"campaign: {report['runs']} runs x {report['steps']} steps, {report['config']} "
         f"({report['controller']}, {report['precision']}), seed {report['seed']}",
         f"  actuator lag {1e3 * draws['actuator_lag_s'][0]:g}.."
-        f"{1e3 * draws['actuator_lag_s'][1]:g} ms, disturbance within +-[{bound}] N m, "
+        f"{1e3 * draws['actuator_lag_s'][1]:g} ms"
+        + ("" if draws.get("configured_lag_s") is None else
+           f" ({draws['actuator_lag_s'][0] / draws['configured_lag_s']:g}.."
+           f"{draws['actuator_lag_s'][1] / draws['configured_lag_s']:g} x the modeled "
+           f"{1e3 * draws['configured_lag_s']:g} ms)")
+        + f", disturbance within +-[{bound}] N m, "
         f"delay {'compensated' if report['delay_compensation'] else 'not modeled'}"
         + ("" if report.get("plant", "torque") == "torque" else
            f", motor-level plant (time constant "

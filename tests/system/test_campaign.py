@@ -142,6 +142,46 @@ def test_lag_margin_is_the_largest_lag_below_the_first_divergence():
                                          "smallest_diverged_s": None}
 
 
+def test_the_lag_margin_as_a_ratio_of_the_modeled_lag():
+    runs = [lag_result(0, 0.036, False), lag_result(1, 0.1, True), lag_result(2, 0.09, False)]
+    margin = campaign.lag_margin(runs, configured=0.072)
+    assert margin["largest_without_divergence_s"] == 0.09
+    assert margin["largest_ratio_without_divergence"] == pytest.approx(1.25, rel=1e-15)
+    assert margin["smallest_diverged_ratio"] == pytest.approx(0.1 / 0.072, rel=1e-15)
+
+
+def test_with_the_lag_modeled_the_true_lag_is_drawn_as_a_ratio_of_it(tmp_path, capsys):
+    """crazyflie_lag.toml (72 ms modeled): by default 0.5-2x, i.e. 36-144 ms, and the summary
+    prints the lag margin; --lag-ratio changes the range, and refuses what does not fit."""
+    lag_toml = EXAMPLES / "crazyflie_lag.toml"
+    out = tmp_path / "campaign"
+    code = cli.main(["campaign", str(lag_toml), "--runs", "2", "--steps", "40",
+                     "--workers", "1", "--out", str(out), "--lag-ratio", "0.9", "1.1"])
+    printed = capsys.readouterr().out
+    report = json.loads((out / REPORT_FILE).read_text())
+    assert code in (0, 1)
+    assert report["draws"]["configured_lag_s"] == pytest.approx(0.072, rel=1e-15)
+    assert report["draws"]["actuator_lag_s"] == pytest.approx([0.9 * 0.072, 1.1 * 0.072],
+                                                               rel=1e-15)
+    lags = [r["parameters"]["actuator_lag"] for r in report["runs_detail"]]
+    assert all(0.9 * 0.072 <= lag <= 1.1 * 0.072 for lag in lags)
+    margin = report["aggregate"]["actuator_lag"]
+    if margin["smallest_diverged_s"] is None:
+        assert margin["largest_ratio_without_divergence"] == pytest.approx(max(lags) / 0.072)
+    assert "lag margin (largest true / modeled time constant" in printed
+    assert "(0.9..1.1 x the modeled 72 ms)" in printed
+    args = cli.build_parser().parse_args(["campaign", str(lag_toml), "--runs", "1"])
+    config = load_config(lag_toml)
+    from attitude_nmpc.commands.campaign import lag_draw
+    assert lag_draw(args, config, None) == (pytest.approx((0.036, 0.144), rel=1e-15), 0.072)
+    # Refused: a ratio without a modeled lag, both ranges, MIN > MAX.
+    for argv in ([str(PAPER_TOML), "--lag-ratio", "0.5", "2"],
+                 [str(lag_toml), "--lag-ratio", "0.5", "2", "--actuator-lag-ms", "0,30"],
+                 [str(lag_toml), "--lag-ratio", "2", "0.5"]):
+        assert cli.main(["campaign", *argv, "--runs", "1", "--out", str(tmp_path / "x")]) == 2
+        assert "--lag-ratio" in capsys.readouterr().err
+
+
 def test_an_unmodelled_actuator_lag_of_30_ms_destabilizes_the_paper_tuning(config, build_root):
     """Run 2 of seed 0 (J_y 25 % light) without lag, with a 15 ms and with a 30 ms lag: the
     controller holds the vehicle at 15 ms, with the rate bound exceeded by 15 %, and loses it

@@ -11,7 +11,7 @@ from attitude_nmpc.design.procedure import design as run_design
 from attitude_nmpc.problem.fallback_law import FallbackLaw, in_viable_set
 from attitude_nmpc.problem.model import as_array, build_model
 
-from helpers.paths import PAPER_TOML
+from helpers.paths import EXAMPLES, PAPER_TOML
 
 # The limits hold on every sample up to rounding of the RK4 step (1e-16 relative): 1e-6.
 LIMIT_TOLERANCE = 1e-6
@@ -135,3 +135,28 @@ def test_outside_its_viable_set_the_law_brakes_with_the_emergency_acceleration(p
     braking = law.inertia[0] * -law.emergency[0] + b[0]
     assert u[0] == pytest.approx(braking, rel=1e-12)
     assert abs(u[0]) > 0.85 * law.u_max[0]
+
+
+def test_with_the_lag_the_command_gives_the_law_its_mean_torque_over_the_sample():
+    """crazyflie_lag.toml (72 ms modeled): the command of lag_command, held over a sample of
+    the exact lag from the applied torque tau_0, averages to the torque the law wants (where
+    the box allows it); the law applied at once gave 7 % of a change on average over the
+    first sample, the law's braking seven samples late on `jumps` (docs/method.md §12.6)."""
+    config = load_config(EXAMPLES / "crazyflie_lag.toml")
+    law = FallbackLaw.from_design(config, run_design(config))
+    T, delta = 0.072, config.controller.sample_time
+    u_max = np.array(config.constraints.torque_max)
+    tau0 = np.array([0.3, -0.2, 0.1]) * u_max
+    mean = tau0 + np.array([0.03, -0.03, 0.02]) * u_max  # reachable within the box
+    u = law.lag_command(mean, tau0)
+    assert np.all(np.abs(u) < u_max)
+    # The mean of tau(s) = u + (tau0 - u) exp(-s / T) over [0, delta], by quadrature.
+    s = (np.arange(20000) + 0.5) * delta / 20000  # the midpoint rule
+    achieved = np.mean(u[:, None] + (tau0 - u)[:, None] * np.exp(-s / T), axis=1)
+    np.testing.assert_allclose(achieved, mean, rtol=0, atol=1e-9 * np.max(u_max))
+    # Beyond what one sample can reach: the full box toward it.
+    far = law.lag_command(-u_max, u_max)
+    np.testing.assert_array_equal(far, -u_max)
+    # Without the table the law's torque is its command.
+    paper = load_config(PAPER_TOML)
+    assert FallbackLaw.from_design(paper, run_design(paper)).lag_mean_share is None

@@ -223,3 +223,22 @@ def test_the_lockstep_bound_follows_the_conditioning(crazyflie_lag):
         assert step_bound(controller) == pytest.approx(expected, rel=1e-6)
         bounds.append(step_bound(controller))
     assert min(bounds) >= DOUBLE_TOLERANCE and max(bounds) > DOUBLE_TOLERANCE
+
+
+@pytest.mark.parametrize("gains, paper_shape", [((-2.0, -2.0), True), ((-25.0, -7.0), False),
+                                                ((-64.0, -11.3), False)])
+def test_the_terminal_set_shape_is_invariant_for_fast_gains(gains, paper_shape):
+    """(30)'s I + k'k is kept where its LMI holds (crazyflie.toml's -2/-2); for a law as fast as
+    the motors allow it fails (the LMI's largest eigenvalue > 0), and the shape adds the
+    Lyapunov term: A' S + S A < 0 and S >= I + k'k >= I (the extents of (33) hold)."""
+    from attitude_nmpc.design.lag_terminal import invariant_error_shape
+    ka, kr = gains
+    A = np.array([[0.0, 1.0], [ka, kr]])
+    k = np.array([ka, kr])
+    paper = np.eye(2) + np.outer(k, k)
+    S = invariant_error_shape(A, k)
+    assert (np.max(np.linalg.eigvalsh(A.T @ paper + paper @ A)) < 0) == paper_shape
+    if paper_shape:
+        np.testing.assert_array_equal(S, paper)
+    assert np.max(np.linalg.eigvalsh(A.T @ S + S @ A)) < 0
+    assert np.min(np.linalg.eigvalsh(S - paper)) >= -1e-12 * np.max(np.abs(S))
