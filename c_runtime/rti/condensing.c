@@ -66,9 +66,13 @@ static void terminal(workspace *ws, int j, const real V[NXP * NU])
     for (a = 0; a < ROWS_PER_STAGE; ++a) {
         rows[a] = hard_row(ws, ROWS_PER_STAGE * (N - 1) + a) + NU * j;
     }
-#ifdef NMPC_RTI_LAG /* TV = S_factor_T D V, D of the linearization's set point */
-    model_terminal(V, ws->input_gain[N - 1], ws->omega_jac[N], ws->terminal_map, TV, H_block,
-                   rows);
+#ifdef NMPC_RTI_LAG /* TV = S_factor_T D V, D of the linearization's set point; the angle
+                       rows the stopping points' (subproblem.stop_row) */
+    real lead[2];
+    lead[0] = stop_lead(ws->x_bar[N], 0);
+    lead[1] = stop_lead(ws->x_bar[N], 1);
+    model_terminal(V, ws->input_gain[N - 1], ws->omega_jac[N], ws->terminal_map, lead, TV,
+                   H_block, rows);
 #else
     model_terminal(V, ws->input_gain[N - 1], ws->omega_jac[N], TV, H_block, rows);
 #endif

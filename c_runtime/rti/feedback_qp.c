@@ -91,7 +91,15 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const r
     for (k = 1; k <= N; ++k) {
         const int r = ROWS_PER_STAGE * (k - 1);
         for (i = 0; i < 2; ++i) {
-            const real offset = ws->c[k][i] / NMPC_CONFIG(ANGLE_MAX);
+            real offset = ws->c[k][i] / NMPC_CONFIG(ANGLE_MAX);
+#ifdef NMPC_RTI_LAG
+            if (k == N) { /* the stopping point through the lag (subproblem.stop_row) */
+                static const real braking[2] = NMPC_CONFIG(STOP_BRAKING);
+                const real v = ws->x_bar[N][3 + i];
+                offset = (ws->c[N][i] + stop_lead(ws->x_bar[N], i) * ws->c[N][3 + i] -
+                          v * ABS(v) / (LIT(2.0) * braking[i])) / NMPC_CONFIG(ANGLE_MAX);
+            }
+#endif
             ws->lbA[r + i] = -tight - offset;
             ws->ubA[r + i] = tight - offset;
         }

@@ -236,10 +236,18 @@ int NMPC_RT(rti_feedback)(workspace *ws, const real x[NXP], const real eta_d[3],
         }
     }
     /* The rungs below a certified plan. The shifted plan only while x keeps the state limits
-       its rollout was certified with. */
+       its rollout was certified with, and its rollout from x still passes the check: a
+       vehicle off the plan's prediction (a torque or a lag the model does not have) is
+       evidence that its certificate no longer holds (docs/method.md §12.6). */
     if (applied == 0) {
+        int shifted_certified = 0;
         if (NMPC_RT(rti_certified_for)(ws, eta_d) && NMPC_RT(rti_within_state_limits)(x)) {
+            int keeps_limits;
             NMPC_RT(rti_shift_plan)(ws, ws->certified_plan, x, eta_d);
+            shifted_certified = NMPC_RT(rti_check_plan)(ws, ws->certified_plan, x, x_e, eps,
+                                                        0, 0, &keeps_limits);
+        }
+        if (shifted_certified) {
             applied = ws->certified_plan;
             status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
         } else {

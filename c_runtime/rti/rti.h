@@ -104,6 +104,17 @@ static inline real clip(real v, real bound)
     return v > bound ? bound : (v < -bound ? -bound : v);
 }
 
+#ifdef NMPC_RTI_LAG
+/* subproblem.stop_lead: the weight of the Euler rate in the stop row of roll (i = 0) or pitch
+   (1) at stage N, T + |v_bar| / A, along the linearization's x_bar_N (docs/method.md §12.6). */
+static inline real stop_lead(const real x_bar_N[NXP], int i)
+{
+    static const real lag[2] = NMPC_CONFIG(STOP_LAG);
+    static const real braking[2] = NMPC_CONFIG(STOP_BRAKING);
+    return lag[i] + ABS(x_bar_N[3 + i]) / braking[i];
+}
+#endif
+
 
 /* The torque the prediction model sees: u + d_hat (into v) with a [disturbance] table, u
    itself without. */

@@ -448,16 +448,20 @@ def constants(config: Config, design: Design, lay: Layout) -> list[tuple[str, st
          "a budget-stopped QP's working set is kept only with multipliers below this"),
         *_fallback_constants(FallbackLaw.from_design(config, design), p),
         *(_observer_constants(design, p) if lay.disturbance else ()),
-        *(_lag_constants(config, design, p) if lay.lag else ()),
+        *(_lag_constants(config, design, data, p) if lay.lag else ()),
     ]
 
 
-def _lag_constants(config: Config, design: Design, precision: str) -> list[tuple[str, str, str]]:
+def _lag_constants(config: Config, design: Design, data: SubproblemData, precision: str) -> list[tuple[str, str, str]]:
     factor = np.exp(-config.controller.sample_time
                     / np.asarray(config.actuator.time_constant, dtype=float))
     share = FallbackLaw.from_design(config, design).lag_mean_share
     return [("LAG_FACTOR", c_initializer(factor, precision),
              "a = exp(-delta / T) per axis: tau_hat <- a tau_hat + (1 - a) u_acted"),
+            ("STOP_LAG", c_initializer(data.stop_lag, precision),
+             "s, T of roll and pitch in the stop rows of stage N (subproblem.stop_row)"),
+            ("STOP_BRAKING", c_initializer(data.stop_braking, precision),
+             "rad/s^2, the braking A of roll and pitch in the stop rows"),
             ("FALLBACK_LAG_MEAN_SHARE", c_initializer(share, precision),
              "c = (T / delta)(1 - a): the mean applied torque over a sample is c tau_0 + "
              "(1 - c) u (the fallback law's command, fallback_law.c)")]

@@ -31,7 +31,9 @@ the controller template, with the weights and bounds of the design baked in:
     input_gain(Lambda_next, Bu)     LB = Lambda_next Bu
     advance(A_k, V, LB, Omega_k)    A_k V, 2 LB'V, and the four rows of stage k: V's phi,
                                     theta rows over angle_max, Omega_k V over rate_max
-    terminal(V, LB, Omega_N)        S_factor_T V, 2 LB'V, and the rows of stage N
+    terminal(V, LB, Omega_N)        S_factor_T V, 2 LB'V, and the rows of stage N (with the
+                                    lag: also M and lead inputs; the angle rows are then
+                                    the stopping points', subproblem.stop_row)
 (the rows of 2 LB'V, of the stage's rows and of S_factor_T V each a separate output)
 with V = G_{k,j} (block j of d x_k / d z), and those of the gradient (feedback_qp.c):
     affine_step(A_k, Bu_k, d, w)    A_k d - Bu_k w                  (d_{k+1})
@@ -268,8 +270,16 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
     M = ca.SX.sym("M", NU, NU) if data.terminal_map is not None else None
     TV = ca.mtimes(T, V if M is None else _terminal_map(M, V))
     terminal_in, terminal_names = ([V, LB, Omega_arg], ["V", "LB", "Omega"])
+    terminal_rows = stage_rows
     if M is not None:
         terminal_in, terminal_names = terminal_in + [M], terminal_names + ["M"]
+    if data.stop_lag is not None:
+        # The roll and pitch rows of stage N: their stopping points through the lag
+        # (subproblem.stop_row), with the lead T + |v_bar| / A of each an input.
+        lead = ca.SX.sym("lead", 2)
+        terminal_in, terminal_names = terminal_in + [lead], terminal_names + ["lead"]
+        terminal_rows = [(V[i, :] + lead[i] * V[3 + i, :]) / data.angle_max for i in range(2)]
+        terminal_rows += stage_rows[2:]
     H_names = [f"H_block_{a}" for a in range(NU)]
     row_names = [f"rows_{a}" for a in range(4)]
     kernels = {} if M is None else {
@@ -286,7 +296,7 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
                                [ca.mtimes(A, V), *H_rows, *stage_rows],
                                ["A", "V", "LB", "Omega"], ["V_next", *H_names, *row_names]),
         "terminal": ca.Function("terminal", terminal_in,
-                                [*(TV[a, :] for a in range(NX)), *H_rows, *stage_rows],
+                                [*(TV[a, :] for a in range(NX)), *H_rows, *terminal_rows],
                                 terminal_names,
                                 [*(f"TV_{a}" for a in range(NX)), *H_names, *row_names]),
         "affine_step": ca.Function("affine_step", [A_arg, Bu_arg, d, w],

@@ -373,9 +373,14 @@ class PythonRtiController:
 
         if applied is None:
             # The shifted plan only while x keeps the state limits its rollout was certified
-            # with (docs/method.md §9).
-            if self.certified_for(eta_d) and self.within_state_limits(x):
-                self.certified_plan = self.shifted(self.certified_plan, x, eta_d)
+            # with, and its rollout from x still passes the check: a vehicle off the plan's
+            # prediction (a torque or a lag the model does not have) is evidence that its
+            # certificate no longer holds (docs/method.md §9, §12.6).
+            shifted = (self.shifted(self.certified_plan, x, eta_d)
+                       if self.certified_for(eta_d) and self.within_state_limits(x) else None)
+            if shifted is not None and check_plan(self.model, self.config, self.design, x,
+                                                  shifted, eta_d, eps, self.d_hat).certified:
+                self.certified_plan = shifted
                 applied = self.certified_plan[0]
                 trace.status = statuses.FALLBACK_SHIFTED
             else:

@@ -49,6 +49,7 @@ import numpy as np
 from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.problem import qp
+from attitude_nmpc.problem.fallback_law import EMERGENCY_SHARE
 from attitude_nmpc.problem.model import NU, Model, as_array, equilibrium
 
 # Relative acceptance band of the terminal ellipsoid in the subproblem (c_runtime/qp/qcqp.h):
@@ -99,6 +100,11 @@ class SubproblemData:
     # with the lag: eta_d -> D(eta_d), the terminal set and weight are in D (x_N - x_e)
     # (Design.terminal_map); None without it
     terminal_map: object = None
+    # with the lag: the roll and pitch rows of stage N keep the stopping point through the
+    # lag within the limits (stop_row): the time constants T (s) and the braking A (rad/s^2,
+    # the fallback law's emergency braking); None without it
+    stop_lag: tuple[float, float] | None = None
+    stop_braking: tuple[float, float] | None = None
 
     @staticmethod
     def from_design(config: Config, design: Design) -> "SubproblemData":
@@ -115,7 +121,8 @@ class SubproblemData:
             state_slack_weights=state_slack_weights(config.rti.state_slack_decay,
                                                     config.controller.horizon_steps),
             nx=design.S.shape[0],
-            terminal_map=None if design.lag is None else design.terminal_map)
+            terminal_map=None if design.lag is None else design.terminal_map,
+            **({} if design.lag is None else stop_constants(config)))
 
     @property
     def nz(self) -> int:
@@ -211,6 +218,37 @@ def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
                          d_lin=None if d_hat is None else np.array(d_hat, dtype=float), D=D)
 
 
+def stop_constants(config: Config) -> dict:
+    """With the lag: SubproblemData's stop_lag and stop_braking (roll and pitch)."""
+    T = np.broadcast_to(np.asarray(config.actuator.time_constant, dtype=float), 3)
+    braking = [EMERGENCY_SHARE * u / j for u, j in
+               zip(config.constraints.torque_max[:2], config.vehicle.inertia[:2])]
+    return {"stop_lag": (float(T[0]), float(T[1])),
+            "stop_braking": (float(braking[0]), float(braking[1]))}
+
+
+def stop_lead(data: SubproblemData, v_bar: float, i: int) -> float:
+    """s: the weight of the Euler rate in the stop row of axis i, T + |v_bar| / A."""
+    return data.stop_lag[i] + abs(v_bar) / data.stop_braking[i]
+
+
+def stop_row(data: SubproblemData, G_N: np.ndarray, c_N: np.ndarray, v_bar: float,
+             i: int) -> tuple[np.ndarray, float]:
+    """With the lag, the angle row of axis i (roll, pitch) at stage N: the stopping point
+    p + T v + v |v| / (2 A) within the limits instead of the angle p (docs/method.md §12.6).
+    Braking at A through the lag T takes at most v T + v^2 / (2 A) to stop (the lag acts
+    like a delay of at most T), which the 50 ms horizon does not see: without the row the
+    relaxed plans of `jumps` approached the angle limit at 3 rad/s, 7 deg before it, where
+    no torque can stop the vehicle in time. Linearized along the plan's v_bar, like the rate
+    rows: row (G_N[i] + lead G_N[3+i]) z, offset c_N[i] + lead c_N[3+i] - v_bar |v_bar| /
+    (2 A), lead = stop_lead. Returns the row and the offset, both over angle_max."""
+    lead = stop_lead(data, v_bar, i)
+    row = (G_N[i] + lead * G_N[3 + i]) / data.angle_max
+    offset = (c_N[i] + lead * c_N[3 + i]
+              - v_bar * abs(v_bar) / (2.0 * data.stop_braking[i])) / data.angle_max
+    return row, offset
+
+
 def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: np.ndarray,
                 eps: float, d_hat: np.ndarray | None = None) -> QcqpData:
     """The QP for the measured state x and set point eta_d (feedback phase)."""
@@ -240,10 +278,14 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
     ubA = np.zeros(data.nrows)
     for k in range(1, N + 1):
         r = ROWS_PER_STAGE * (k - 1)
-        # Angles, linear in x: rows phi, theta scaled by angle_max.
+        # Angles, linear in x: rows phi, theta scaled by angle_max (at stage N with the
+        # lag: their stopping points, stop_row).
         for i in range(2):
-            A[r + i] = lin.G[k][i] / data.angle_max
-            offset = c[k][i] / data.angle_max
+            if k == N and data.stop_lag is not None:
+                A[r + i], offset = stop_row(data, lin.G[k], c[k], lin.x_bar[k][3 + i], i)
+            else:
+                A[r + i] = lin.G[k][i] / data.angle_max
+                offset = c[k][i] / data.angle_max
             lbA[r + i], ubA[r + i] = -tight - offset, tight - offset
         # Rates omega_x, omega_y, linearized about x_bar_k, scaled by rate_max.
         for i in range(2):

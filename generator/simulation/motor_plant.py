@@ -62,10 +62,17 @@ class MotorOptions:
 
 def configured_time_constant(config: Config) -> float:
     """s: the [actuator] table's time_constant when the configuration has one, else
-    DEFAULT_TIME_CONSTANT."""
+    DEFAULT_TIME_CONSTANT. ValueError for per-axis values that differ: the four motors have
+    one time constant."""
     actuator = getattr(config, "actuator", None)  # a table of a later version
     value = getattr(actuator, "time_constant", None)
-    return DEFAULT_TIME_CONSTANT if value is None else float(value)
+    if value is None:
+        return DEFAULT_TIME_CONSTANT
+    values = {float(v) for v in np.atleast_1d(value)}
+    if len(values) > 1:
+        raise ValueError("the [actuator] table's time constants differ per axis; the motors "
+                         "have one: give --motor-time-constant")
+    return values.pop()
 
 
 class Drive(Protocol):

@@ -140,6 +140,18 @@ def test_the_time_constant_comes_from_an_actuator_table_when_there_is_one():
 
     assert configured_time_constant(WithActuator()) == 0.033
     assert configured_time_constant(WithoutActuator()) == 0.07  # the documented default
+    # A parsed configuration holds three per-axis values (crazyflie_lag.toml: one, 72 ms).
+    assert configured_time_constant(load_config(CRAZYFLIE_TOML.with_name(
+        "crazyflie_lag.toml"))) == 0.072
+
+    class PerAxis:
+        time_constant = (0.03, 0.03, 0.05)
+
+    class WithPerAxis:
+        actuator = PerAxis()
+
+    with pytest.raises(ValueError, match="--motor-time-constant"):
+        configured_time_constant(WithPerAxis())
 
 
 def test_without_lag_the_closed_loop_is_that_of_the_body_torque_plant():

@@ -125,8 +125,10 @@ def test_fallback_ladder(config, monkeypatch):
     assert first.status == statuses.CERTIFIED
     plan = controller.certified_plan.copy()
 
-    # No subproblem certifies any more: the previous certified plan is shifted (rung 2).
-    monkeypatch.setattr(python_rti, "check_plan", _never_certified(python_rti.check_plan))
+    # No subproblem certifies any more: the previous certified plan is shifted (rung 2),
+    # since its rollout from the measured state still passes the check.
+    monkeypatch.setattr(python_rti, "check_plan",
+                        _only_the_shifted_certified(python_rti.check_plan, controller))
     x1 = controller.model.rk4(x, first.u).full().ravel()
     second = controller.step(x1, eta_d)
     assert second.status == statuses.FALLBACK_SHIFTED
@@ -169,11 +171,40 @@ def _any_subproblem(controller, x, eta_d):
     return sub, qp.WorkingSet(), 0.0, np.inf
 
 
-def _never_certified(check_plan):
-    def check(*args, **kwargs):
-        result = check_plan(*args, **kwargs)
-        return type(result)(**{**result.__dict__, "certified": False})
+def _only_the_shifted_certified(check_plan, controller):
+    """check_plan that certifies no subproblem's plan, only the shifted certified plan (when
+    its real check passes)."""
+    def check(model, config, design, x, plan, eta_d, *args, **kwargs):
+        result = check_plan(model, config, design, x, plan, eta_d, *args, **kwargs)
+        shifted = (controller.certified_plan is not None
+                   and np.array_equal(plan, controller.shifted(controller.certified_plan, x,
+                                                               eta_d)))
+        return type(result)(**{**result.__dict__, "certified": result.certified and shifted})
     return check
+
+
+def test_the_shifted_plan_is_dropped_when_its_rollout_from_x_fails_the_check(config,
+                                                                              monkeypatch):
+    """Rung 1 only while the shifted plan's rollout from the measured state still passes the
+    check: a vehicle pushed off the plan's prediction (here a roll rate 0.5 rad/s off, as an
+    unknown torque or lag makes it) gets the fresh subproblem's plan (rung 2) instead of an
+    open-loop continuation (docs/method.md §12.6)."""
+    controller = PythonRtiController(config)
+    x = np.array([0.01, -0.01, 0.0, 0.1, 0.0, 0.0])
+    eta_d = np.array([0.02, 0.0, 0.05])
+    first = controller.step(x, eta_d)
+    assert first.status == statuses.CERTIFIED
+    monkeypatch.setattr(python_rti, "check_plan",
+                        _only_the_shifted_certified(python_rti.check_plan, controller))
+    x1 = controller.model.rk4(x, first.u).full().ravel() + np.array([0, 0, 0, 0.5, 0, 0])
+    assert controller.within_state_limits(x1)
+    candidate = controller.shifted(controller.certified_plan, x1, eta_d)
+    assert not python_rti.check_plan(controller.model, config, controller.design, x1,
+                                     candidate, eta_d, controller.design.eps(eta_d)).certified
+    second = controller.step(x1, eta_d)
+    assert second.status == statuses.FALLBACK_UNCERTIFIED
+    np.testing.assert_array_equal(second.u, controller.plan[0])
+    assert controller.certified_plan is None
 
 
 def _leaving_the_limits(check_plan):

@@ -1,7 +1,9 @@
 """Rung 1 of the ladder (the certified plan, shifted) only while the state keeps the angle and
-rate limits its rollout was certified with (docs/method.md §9): beyond them the vehicle has
-left the plan's prediction, the certified plan is dropped and the subproblem's plan applied.
-python-rti and the generated C (double) take the same rungs with the same torques."""
+rate limits its rollout was certified with and the shifted plan's rollout from it still
+passes the check (docs/method.md §9, §12.6): off the plan's prediction (moving outward faster
+than the torque can stop, or beyond a limit) the certified plan is dropped and the
+subproblem's plan applied. python-rti and the generated C (double) take the same rungs with
+the same torques."""
 import numpy as np
 import pytest
 
@@ -31,7 +33,9 @@ def test_python_rti_drops_the_shifted_plan_beyond_the_limits():
     config = riding_the_limits(load_config(PAPER_TOML))
     controller = PythonRtiController(config)
     steps = ladder(controller, config)
-    assert [s.status for s in steps] == [statuses.CERTIFIED, statuses.FALLBACK_SHIFTED,
+    # Within the limits, the shifted plan's rollout from `within` leaves them: dropped
+    # (before the check of its rollout it was applied, status 1).
+    assert [s.status for s in steps] == [statuses.CERTIFIED, statuses.FALLBACK_UNCERTIFIED,
                                          statuses.FALLBACK_UNCERTIFIED]
     assert controller.certified_plan is None
 
