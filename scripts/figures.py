@@ -135,12 +135,14 @@ def _lagged_scenarios(name: str, lag: float) -> Measured:
                                                              "omega_y"))
         law = m["status_counts"][str(statuses.FALLBACK_LAW)]["count"]
         rms = " / ".join(f"{v:.2f}" for v in m["rms_angle_error_deg"])
-        parts.append(f"{scenario}: {beyond} samples beyond a limit (angle {angle:.2f}x, rate "
+        settled = " / ".join(f"{v:.2f}" for v in m["settled_rms_angle_error_deg"])
+        parts.append(f"{scenario}: {beyond} samples beyond a limit (angle {angle:.3f}x, rate "
                      f"{rate:.2f}x), {law} steps of the fallback law, {m['certified_steps']} / "
-                     f"{m['steps']} certified, RMS {rms} deg")
+                     f"{m['steps']} certified, RMS {rms} deg, settled {settled} deg")
         details.append(f"- {scenario}: `metrics.json` " + json.dumps(
             {k: m[k] for k in ("max_constraint_ratio", "constraint_violations",
-                               "status_counts", "rms_angle_error_deg")}))
+                               "status_counts", "rms_angle_error_deg",
+                               "settled_rms_angle_error_deg")}))
     return Measured("; ".join(parts), "\n".join(details))
 
 
@@ -172,12 +174,22 @@ def _hold(name: str, disturbance: tuple[float, float, float], delay: bool) -> Me
         {k: m[k] for k in ("final_mean_error_deg", "max_constraint_ratio")}))
 
 
-def _campaign(name: str, runs: int, lag_ms: tuple[float, float] | None = None) -> Measured:
+def _campaign(name: str, runs: int, lag_ms: tuple[float, float] | None = None,
+              lag_ratio: tuple[float, float] | None = None) -> Measured:
+    """lag_ms: the unmodelled lag's range; lag_ratio: with [actuator], the true lag as a
+    ratio of the modeled one (the campaign command's default then)."""
     from attitude_nmpc.simulation import campaign
     from attitude_nmpc.simulation.campaign_report import summary_table
-    ranges = campaign.DrawRanges() if lag_ms is None else campaign.DrawRanges(
-        lag_range=(lag_ms[0] * 1e-3, lag_ms[1] * 1e-3))
-    report = campaign.run_campaign(_load(name), runs, workers=2, delay_compensation=True,
+    config = _load(name)
+    if lag_ratio is not None:
+        modeled = campaign.configured_lag(config)
+        ranges = campaign.DrawRanges(lag_range=(lag_ratio[0] * modeled,
+                                                lag_ratio[1] * modeled),
+                                     configured_lag=modeled)
+    else:
+        ranges = campaign.DrawRanges() if lag_ms is None else campaign.DrawRanges(
+            lag_range=(lag_ms[0] * 1e-3, lag_ms[1] * 1e-3))
+    report = campaign.run_campaign(config, runs, workers=2, delay_compensation=True,
                                    ranges=ranges, progress=False)
     a = report["aggregate"]
     reasons = a["failed_by_reason"]
@@ -189,6 +201,9 @@ def _campaign(name: str, runs: int, lag_ms: tuple[float, float] | None = None) -
             f"p95 offset {offset['p95']:.3g} deg (p50 {offset['p50']:.3g}); worst ratio "
             f"{worst['ratio']:.3g} ({worst['bound']}); largest lag without divergence "
             + ("-" if lag is None else f"{1e3 * lag:.1f} ms"))
+    margin = a["actuator_lag"].get("largest_ratio_without_divergence")
+    if margin is not None:
+        cell += f" ({margin:.2f}x the modeled lag: the lag margin)"
     if report["aggregate_overload"] is not None:
         over = report["aggregate_overload"]
         cell += f"; at 1.5x the disturbance bound {over['runs_failed']} / {over['runs']} failed"
@@ -249,6 +264,10 @@ FIGURES = (
                "attitude-nmpc campaign examples/paper.toml --runs 1000 --delay-compensation "
                "--actuator-lag-ms 0,5", lambda: _campaign("paper.toml", 1000, (0, 5)),
                "campaign"),
+    FigureSpec("campaign-lag", "`crazyflie_lag.toml` (72 ms modeled), true lag 0.5-2x the "
+               "modeled (36-144 ms)", "attitude-nmpc campaign examples/crazyflie_lag.toml "
+               "--runs 1000 --delay-compensation",
+               lambda: _campaign("crazyflie_lag.toml", 1000, lag_ratio=(0.5, 2.0)), "campaign"),
     FigureSpec("campaign-disturbance", "`paper_disturbance.toml` (the observer), no lag",
                "attitude-nmpc campaign examples/paper_disturbance.toml --runs 1000 "
                "--delay-compensation --actuator-lag-ms 0,0",

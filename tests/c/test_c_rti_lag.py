@@ -128,3 +128,54 @@ def test_double_lockstep_with_the_lag(config, build_root, scenario):
     du = np.array([c.du_ratio for c in report.comparisons])
     assert np.all(du <= bounds), (int(np.argmax(du / bounds)), float(np.max(du / bounds)))
     assert report.max_dd_ratio <= 1e-12
+
+
+PLANT_LAG = 0.07  # s: issue 25's plant, 70 ms against the example's modeled 72 ms
+
+
+@pytest.mark.parametrize("scenario_name, angle_bound", [("paper", 1.0), ("steps", 1.0),
+                                                         ("jumps", 1.02)])
+def test_the_lag_example_keeps_its_limits_on_the_lagged_plant(build_root, scenario_name,
+                                                              angle_bound):
+    """examples/crazyflie_lag.toml (c-rti, double) on the plant with a 70 ms first-order lag
+    and the one-sample delay: paper and steps within the angle and rate limits with no step
+    of the fallback law, jumps within 1.02x (issue 25). Measured: angle 0.79x / 0.96x /
+    0.962x, rate 0.22x / 0.65x / 0.96x, no step of the law on any (docs/method.md §12.6);
+    before the stop rows jumps reached 1.34x and 1.53x."""
+    from attitude_nmpc.simulation.metrics import compute_metrics
+    from attitude_nmpc.simulation.scenarios import by_name
+    from attitude_nmpc import statuses
+    from helpers.paths import EXAMPLES
+    config = load_config(EXAMPLES / "crazyflie_lag.toml")
+    controller = make_controller("c-rti", config, build_root=build_root)
+    trajectory = run_closed_loop(config, controller, by_name(scenario_name, config), None,
+                                 PlantOptions(actuator_lag=PLANT_LAG, input_delay=True),
+                                 progress=False)
+    ratios = compute_metrics(trajectory, config)["max_constraint_ratio"]
+    assert max(ratios["phi"], ratios["theta"]) <= angle_bound
+    assert max(ratios["omega_x"], ratios["omega_y"]) <= 1.0
+    if scenario_name != "jumps":
+        assert statuses.FALLBACK_LAW not in set(trajectory.status.tolist())
+
+
+def test_the_lag_example_holds_level_with_the_centre_of_mass_off(build_root):
+    """The 2 mm / 1 mm centre-of-mass offset (5.7e-4, 2.85e-4 N m) on the lagged plant with
+    the delay, from the level rest state: no violation, the mean error over the last 0.5 s
+    below 0.01 deg (issue 25; measured 1e-11 deg, the largest tilt 4.1 deg while the observer
+    learns the torque). Before the rung-1 check, with the gains -25/-7, the shifted plan flew
+    open loop and the tilt reached 35 deg."""
+    from attitude_nmpc.simulation.metrics import compute_metrics
+    from attitude_nmpc.simulation.scenarios import Scenario
+    from helpers.paths import EXAMPLES
+    config = load_config(EXAMPLES / "crazyflie_lag.toml")
+    controller = make_controller("c-rti", config, build_root=build_root)
+    level = Scenario("level", config.controller.sample_time, np.array([0.0]),
+                     np.zeros((1, 3)), 1500)
+    trajectory = run_closed_loop(config, controller, level, None,
+                                 PlantOptions(actuator_lag=PLANT_LAG, input_delay=True,
+                                              disturbance=(5.7e-4, 2.85e-4, 0.0)),
+                                 progress=False)
+    metrics = compute_metrics(trajectory, config)
+    assert all(n == 0 for n in metrics["constraint_violations"].values())
+    error = np.degrees(np.mean(trajectory.eta[-50:] - trajectory.eta_d[-50:], axis=0))
+    assert np.max(np.abs(error)) <= 0.01

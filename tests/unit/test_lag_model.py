@@ -242,3 +242,41 @@ def test_the_terminal_set_shape_is_invariant_for_fast_gains(gains, paper_shape):
         np.testing.assert_array_equal(S, paper)
     assert np.max(np.linalg.eigvalsh(A.T @ S + S @ A)) < 0
     assert np.min(np.linalg.eigvalsh(S - paper)) >= -1e-12 * np.max(np.abs(S))
+
+
+def test_the_stop_row_is_the_stopping_point_linearized_along_the_plan(crazyflie_lag):
+    """subproblem.stop_row: at z = z_bar it is the stopping point p + T v + v|v|/(2A) of the
+    plan's x_bar_N over angle_max, and its slope along z is that function's gradient there
+    (finite differences of the linear model x_N = c_N + G_N z); the QP's stage-N angle rows
+    are these, the earlier stages' the angles."""
+    from attitude_nmpc.problem.subproblem import (ROWS_PER_STAGE, SubproblemData,
+                                                  feedback_qp, linearize, stop_row)
+    config = crazyflie_lag
+    d = design(config)
+    model = build_model(config, d)
+    data = SubproblemData.from_design(config, d)
+    assert data.stop_lag == (LAG, LAG)
+    x = np.array([0.2, -0.1, 0.3, 2.0, -1.5, 0.4, 1e-3, -5e-4, 1e-4])
+    eta_d = np.array([-0.3, 0.3, 0.0])
+    plan = np.tile([-1.5e-3, 1.2e-3, 1e-4], (data.N, 1))
+    lin = linearize(model, data, x, plan, None, eta_d)
+    sub = feedback_qp(data, lin, x, eta_d, d.eps(eta_d))
+    N, r = data.N, ROWS_PER_STAGE * (data.N - 1)
+    c_N = lin.x_bar[N] - lin.G[N] @ lin.z_bar  # x = x_lin: x_N = c_N + G_N z
+
+    def stopping(x_N, i):
+        p, v, A = x_N[i], x_N[3 + i], data.stop_braking[i]
+        return (p + LAG * v + v * abs(v) / (2 * A)) / data.angle_max
+
+    tight = 1 - data.state_backoff
+    for i in range(2):
+        row, offset = stop_row(data, lin.G[N], c_N, lin.x_bar[N][3 + i], i)
+        np.testing.assert_allclose(sub.A[r + i], row, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(sub.ubA[r + i], tight - offset, rtol=0, atol=1e-12)
+        assert row @ lin.z_bar + offset == pytest.approx(stopping(lin.x_bar[N], i), abs=1e-12)
+        dz = 1e-6 * np.eye(data.nz)[1 + i]
+        slope = (stopping(c_N + lin.G[N] @ (lin.z_bar + dz), i)
+                 - stopping(c_N + lin.G[N] @ (lin.z_bar - dz), i)) / 2e-6
+        assert row[1 + i] == pytest.approx(slope, rel=1e-6)
+        # the earlier stages: the angle itself
+        np.testing.assert_allclose(sub.A[i], lin.G[1][i] / data.angle_max, rtol=0, atol=0)
