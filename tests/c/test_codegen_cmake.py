@@ -142,6 +142,11 @@ def test_the_controllers_did_work(programs):
         rows = [line.split() for line in programs[name]]
         statuses = [int(r[2]) for r in rows]
         qp_solves = [int(r[3]) for r in rows]
-        assert all(s in (0, 1, 2) for s in statuses)
+        assert all(s in (0, 1, 2, 3) for s in statuses)
+        # The fallback law at most once: this plant (explicit Euler) is not the controller's
+        # RK4 model, and since rung 1 needs the shifted plan's rollout from x to pass the
+        # check (docs/method.md §12.6), crazyflie's loop takes the law once (k = 64, after
+        # the set point changed at k = 60, no subproblem solved within the budget).
+        assert sum(s == 3 for s in statuses) <= 1, name
         assert sum(s == 0 for s in statuses) >= 60, name
         assert max(qp_solves) >= 1

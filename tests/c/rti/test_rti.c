@@ -364,7 +364,7 @@ static void test_ladder(void)
     const real other_eta_d[3] = {LIT(0.01), LIT(0.0), LIT(0.0)};
     const real start = LIT(0.02);
     real x[NX] = {LIT(0.02), LIT(-0.01), LIT(0.01), LIT(0.0), LIT(0.0), LIT(0.0)};
-    real x_next[NX], u[NU], expected[NU];
+    real x_next[NX], u[NU];
     workspace *ws = layout_of(&storage);
     tc_info info;
     int k, i, status;
@@ -379,17 +379,17 @@ static void test_ladder(void)
     }
     check(ABS(x[0]) < LIT(0.1) * start, t, "the loop brings phi towards 0", (double)x[0]);
     /* within the limits but moving outward faster than the torque can stop (no feasible
-       subproblem, the same set point): the certified plan, shifted: its second torque */
-    for (i = 0; i < NU; ++i) {
-        expected[i] = ws->certified_plan[NU + i];
-    }
+       subproblem, the same set point): the shifted plan's rollout from x leaves the limits,
+       it fails its check and is dropped (docs/method.md §12.6); the soft subproblem's plan */
     x[0] = LIT(0.095);
     x[3] = LIT(0.9);
     status = run(x, eta_d, u, &info);
-    check(status == TC_STATUS_FALLBACK_SHIFTED, t, "shifted certified plan", status);
+    check(status == TC_STATUS_FALLBACK_UNCERTIFIED, t, "no shifted plan off its prediction",
+          status);
     check(info.state_slack > LIT(0.0), t, "the soft subproblem's slack", (double)info.state_slack);
+    check(!ws->has_certified, t, "the certified plan is dropped", ws->has_certified);
     for (i = 0; i < NU; ++i) {
-        check(u[i] == expected[i], t, "the shifted plan's torque", (double)(u[i] - expected[i]));
+        check(u[i] == clip(ws->plan[i], u_max[i]), t, "the soft plan's torque", (double)u[i]);
     }
     /* beyond the angle bound: the vehicle has left the certified plan's prediction, which is
        dropped; the soft subproblem's plan */
