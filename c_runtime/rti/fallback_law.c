@@ -7,7 +7,9 @@
  * limit), with the emergency braking when a does not suffice (outside the viable set), then
  * into the body-rate limit through W at the predicted angles; every axis into v +- a delta
  * (the priorities where not all can be met: torque, rate, angle). mu = (w - v) / delta is
- * imposed by the CTC inversion (6), u = J W mu + b.
+ * imposed by the CTC inversion (6), u = J W mu + b. With the lag (NMPC_RTI_LAG) that torque is
+ * the mean applied torque wanted over the coming sample, and the command the one that gives
+ * it from the applied torque's estimate x[NX..]: u = (mean - c tau) / (1 - c).
  */
 #include "rti.h"
 
@@ -59,7 +61,7 @@ static real ctc_acceleration(int i, const real x[NX], const real eta_d[3])
     return s;
 }
 
-void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real eta_d[3],
+void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NXP], const real eta_d[3],
                                real u[NU])
 {
     const real *v = x + 3;
@@ -114,6 +116,18 @@ void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real
 #endif
         /* NaN only from a state far outside the model's domain (W singular): 0 then. */
         u[i] = s == s ? clip(s, DATA.u_max[i]) : LIT(0.0);
+#ifdef NMPC_RTI_LAG
+        {
+            /* The motors' torque at the start of the sample (the state's is the net one). */
+            const real c = DATA.fallback_lag_mean_share[i];
+            real tau = x[NX + i];
+#ifdef NMPC_RTI_DISTURBANCE
+            tau -= ws->disturbance[i];
+#endif
+            s = (u[i] - c * tau) / (LIT(1.0) - c);
+            u[i] = s == s ? clip(s, DATA.u_max[i]) : LIT(0.0);
+        }
+#endif
     }
     (void)ws;
 }

@@ -290,7 +290,10 @@ static void solve_subproblems(workspace *ws, feedback_figures *f, check_figures 
 }
 
 /* The rungs below a certified plan: the last certified plan shifted, only while x keeps the
-   state limits its rollout was certified with (rung 1); the last subproblem's plan,
+   state limits its rollout was certified with and its rollout from x still passes the check
+   (rung 1: a vehicle off the plan's prediction, by a torque or a lag the model does not
+   have, is evidence that its certificate no longer holds, docs/method.md §12.6); the last
+   subproblem's plan,
    uncertified (rung 2); when none was solved within the budget (§8.11), the plan this
    sample was linearized along (the last plan, shifted) while its rollout from x keeps the
    limits (rung 2; its check is not reported: info keeps NaN, as python-rti's), else the
@@ -299,10 +302,14 @@ static void fall_back(workspace *ws, feedback_figures *f, check_figures *check,
                       const real x[NXP], const real x_e[NXP], const real eta_d[3])
 {
     if (NMPC_RT(rti_certified_for)(ws, eta_d) && NMPC_RT(rti_within_state_limits)(x)) {
+        int keeps_limits;
         NMPC_RT(rti_shift_plan)(ws, ws->certified_plan, x, eta_d);
-        f->applied = ws->certified_plan;
-        f->status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
-        return;
+        if (NMPC_RT(rti_check_plan)(ws, ws->certified_plan, x, x_e, f->eps, 0, 0,
+                                    &keeps_limits)) {
+            f->applied = ws->certified_plan;
+            f->status = NMPC_CONFIG(STATUS_FALLBACK_SHIFTED);
+            return;
+        }
     }
     ws->has_certified = 0;
     if (!f->solved) {

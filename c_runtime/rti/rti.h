@@ -105,6 +105,15 @@ static inline real clip(real v, real bound)
     return v > bound ? bound : (v < -bound ? -bound : v);
 }
 
+#ifdef NMPC_RTI_LAG
+/* subproblem.stop_lead: the weight of the Euler rate in the stop row of roll (i = 0) or pitch
+   (1) at stage N, T + |v_bar| / A, along the linearization's x_bar_N (docs/method.md §12.6). */
+static inline real stop_lead(const real x_bar_N[NXP], int i)
+{
+    return DATA.stop_lag[i] + ABS(x_bar_N[3 + i]) / DATA.stop_braking[i];
+}
+#endif
+
 
 /* The torque the prediction model sees: u + d_hat (into v) with a [disturbance] table, u
    itself without. */
@@ -177,8 +186,9 @@ int NMPC_RT(rti_certified_for)(const workspace *ws, const real eta_d[3]);
 int NMPC_RT(rti_within_state_limits)(const real x[NXP]);
 
 /* fallback_law.c: the torque of rung 3 at x for eta_d (less d_hat with a [disturbance]
-   table): |u_i| <= u_max_i, finite (docs/method.md §9). */
-void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NX], const real eta_d[3],
+   table; with the lag, the command whose mean applied torque over the sample is the law's):
+   |u_i| <= u_max_i, finite (docs/method.md §9, §12.6). */
+void NMPC_RT(rti_fallback_law)(const workspace *ws, const real x[NXP], const real eta_d[3],
                                real u[NU]);
 
 #ifdef NMPC_RTI_DISTURBANCE

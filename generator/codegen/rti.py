@@ -525,8 +525,17 @@ def constant_data(config: Config, design: Design, lay: Layout) -> ConstantData:
     if lay.lag:
         factor = np.exp(-config.controller.sample_time
                         / np.asarray(config.actuator.time_constant, dtype=float))
-        members.append(real("lag_factor", (NUd,), factor,
-                            "a = exp(-delta / T) per axis: tau_hat <- a tau_hat + (1 - a) u"))
+        members += [
+            real("lag_factor", (NUd,), factor,
+                 "a = exp(-delta / T) per axis: tau_hat <- a tau_hat + (1 - a) u"),
+            real("stop_lag", (Dim("2", 2),), data.stop_lag,
+                 "s, T of roll and pitch in the stop rows of stage N (subproblem.stop_row)"),
+            real("stop_braking", (Dim("2", 2),), data.stop_braking,
+                 "rad/s^2, the braking A of roll and pitch in the stop rows"),
+            real("fallback_lag_mean_share", (NUd,), law.lag_mean_share,
+                 "c = (T / delta)(1 - a): the mean applied torque over a sample is c tau_0 + "
+                 "(1 - c) u (the fallback law's command, fallback_law.c)"),
+        ]
     return ConstantData(f"{lay.name}_constant_data", f"{lay.name}_data", (
         f"The configuration's arrays, written once ({lay.name}_data.c) and read by the "
         "controller's C (internal: it changes without notice)."), tuple(members))

@@ -106,6 +106,8 @@ def linearize(kernels: LagKernels, model: Model, data: SubproblemData, x_lin: np
     w, dw = kernels.rate_constraint(x_bar[N])
     omega_bar[N], omega_jac[N] = _flat(w), _flat(dw).reshape(2, NX)
 
+    lead = np.array([_stop_lead(data, x_bar[N], i) for i in range(2)])  # condensing.c terminal
+
     # condense(): Lambda backward, then block column by block column.
     H = np.zeros((nz, nz))
     rows = np.zeros((ROWS_PER_STAGE * N, nz))
@@ -124,7 +126,7 @@ def linearize(kernels: LagKernels, model: Model, data: SubproblemData, x_lin: np
             V = out[0]
             H[NU * (k - 1):NU * k, columns] = np.vstack(out[1:1 + NU])
             rows[ROWS_PER_STAGE * (k - 1):ROWS_PER_STAGE * k, columns] = np.vstack(out[1 + NU:])
-        out = kernels.call("terminal", V, gains[N - 1], omega_jac[N], M)
+        out = kernels.call("terminal", V, gains[N - 1], omega_jac[N], M, lead)
         TV[:, columns] = np.vstack(out[:NX])
         H[NU * (N - 1):, columns] = np.vstack(out[NX:NX + NU])
         rows[ROWS_PER_STAGE * (N - 1):, columns] = np.vstack(out[NX + NU:])
@@ -137,6 +139,11 @@ def linearize(kernels: LagKernels, model: Model, data: SubproblemData, x_lin: np
         omega_bar=omega_bar, omega_jac=omega_jac, H=H,
         d_lin=None if d_hat is None else np.array(d_hat, dtype=float),
         D=None, A=A, Bu=Bu, TV=TV, rows=rows, M=M)
+
+
+def _stop_lead(data: SubproblemData, x_bar_N: np.ndarray, i: int) -> float:
+    """rti.h stop_lead: T + |v_bar| / A of roll (i = 0) or pitch (1), as subproblem.stop_lead."""
+    return data.stop_lag[i] + abs(x_bar_N[3 + i]) / data.stop_braking[i]
 
 
 def _in_order(x: np.ndarray, y: np.ndarray) -> float:
@@ -182,6 +189,10 @@ def feedback_qp(kernels: LagKernels, data: SubproblemData, lin: LagLinearization
         r = ROWS_PER_STAGE * (k - 1)
         for i in range(2):
             offset = c[k][i] / data.angle_max
+            if k == N:  # the stopping point through the lag (subproblem.stop_row)
+                v = lin.x_bar[N][3 + i]
+                offset = (c[N][i] + _stop_lead(data, lin.x_bar[N], i) * c[N][3 + i]
+                          - v * abs(v) / (2.0 * data.stop_braking[i])) / data.angle_max
             lbA[r + i], ubA[r + i] = -tight - offset, tight - offset
         for i in range(2):
             v = _in_order(lin.omega_jac[k][i], c[k] - lin.x_bar[k])

@@ -446,12 +446,18 @@ class PythonRtiController:
 
     def fall_back(self, trace: RtiTrace, x, eta_d, eps, solved: bool) -> np.ndarray:
         """The rungs below a certified plan (C: fall_back): the last certified plan shifted,
-        only while x keeps the state limits its rollout was certified with (docs/method.md
-        §9); the last subproblem's plan, uncertified; with none solved, continue_unsolved."""
+        only while x keeps the state limits its rollout was certified with and its rollout
+        from x still passes the check (a vehicle off the plan's prediction, by a torque or a
+        lag the model does not have, is evidence that its certificate no longer holds;
+        docs/method.md §9, §12.6); the last subproblem's plan, uncertified; with none solved,
+        continue_unsolved."""
         if self.certified_for(eta_d) and self.within_state_limits(x):
-            self.certified_plan = self.shifted(self.certified_plan, x, eta_d)
-            trace.status = statuses.FALLBACK_SHIFTED
-            return self.certified_plan[0]
+            shifted = self.shifted(self.certified_plan, x, eta_d)
+            if check_plan(self.model, self.config, self.design, x, shifted, eta_d, eps,
+                          self.d_hat).certified:
+                self.certified_plan = shifted
+                trace.status = statuses.FALLBACK_SHIFTED
+                return self.certified_plan[0]
         self.certified_plan = None
         if solved:
             trace.status = statuses.FALLBACK_UNCERTIFIED
@@ -484,7 +490,11 @@ class PythonRtiController:
         if _keeps_limits(check_plan(self.model, self.config, self.design, x, self.plan,
                                     eta_d, eps, self.d_hat)):
             return self.plan[0], statuses.FALLBACK_UNCERTIFIED
-        return (self.fallback_law.torque(self.model, x[:6], eta_d, self.d_hat),
+        # With the lag: the motors' torque at the start of the sample (the state's is the net
+        # torque, tau_hat + d_hat with a [disturbance] table).
+        applied = None if self.applied_torque is None else (
+            x[6:] if self.d_hat is None else x[6:] - self.d_hat)
+        return (self.fallback_law.torque(self.model, x, eta_d, self.d_hat, applied),
                 statuses.FALLBACK_LAW)
 
     def step(self, x, eta_d) -> StepResult:

@@ -61,15 +61,18 @@ class MotorOptions:
 
 
 def configured_time_constant(config: Config) -> float:
-    """s: the [actuator] table's time_constant when the configuration has one (the mean of
-    its three per-axis values: the four motors make every axis' torque), else
-    DEFAULT_TIME_CONSTANT."""
+    """s: the [actuator] table's time_constant when the configuration has one, else
+    DEFAULT_TIME_CONSTANT. ValueError for per-axis values that differ: the four motors have
+    one time constant."""
     actuator = getattr(config, "actuator", None)  # a table of a later version
     value = getattr(actuator, "time_constant", None)
     if value is None:
         return DEFAULT_TIME_CONSTANT
-    values = [float(v) for v in np.atleast_1d(value)]
-    return values[0] if len(set(values)) == 1 else sum(values) / len(values)
+    values = {float(v) for v in np.atleast_1d(value)}
+    if len(values) > 1:
+        raise ValueError("the [actuator] table's time constants differ per axis; the motors "
+                         "have one: give --motor-time-constant")
+    return values.pop()
 
 
 class Drive(Protocol):

@@ -1,6 +1,7 @@
 """examples/crazyflie.toml without the motors' lag, as it was before the lag: its vehicle,
 weights and motors on the 6-state model, at the firmware's 20 deg tilt limit (its angle limit
-then; the file now takes 22.5 deg, see its comment). For the tests of the code paths without an
+then; the file now takes 22.5 deg, see its comment) and with its terminal gains of then, -2/-2
+(the file's -25/-7 are set for the lag, docs/method.md §12.6). For the tests of the code paths without an
 [actuator] table (the rigid-body model, its kernels, the motor-level plant against the
 body-torque plant, the relaxed levels, ...), whose figures docs/method.md §7-§11 quotes."""
 from __future__ import annotations
@@ -15,6 +16,7 @@ from helpers.paths import CRAZYFLIE_TOML
 
 LAG_TABLES = ("actuator", "disturbance")  # what crazyflie.toml adds to the rigid body
 LAG_FREE_ANGLE_MAX_DEG = 20.0  # the firmware's tilt limit, crazyflie.toml's before the lag
+LAG_FREE_GAIN = -2.0  # every K_angle and K_rate entry before the lag
 
 
 def text_without(tables=LAG_TABLES, source: Path = CRAZYFLIE_TOML) -> str:
@@ -37,6 +39,10 @@ def lag_free_text() -> str:
     text, count = re.subn(r"^angle_max_deg = .*$", f"angle_max_deg = {LAG_FREE_ANGLE_MAX_DEG}",
                           text_without(), flags=re.M)
     assert count == 1
+    for name in ("K_angle", "K_rate"):
+        text, count = re.subn(rf"^{name} = .*$", f"{name} = [{LAG_FREE_GAIN}, {LAG_FREE_GAIN}, "
+                              f"{LAG_FREE_GAIN}]", text, flags=re.M)
+        assert count == 1
     return text
 
 
@@ -45,4 +51,5 @@ def without_lag() -> Config:
     config = load_config(CRAZYFLIE_TOML)
     assert config.actuator is not None and config.disturbance is not None
     return replace(config, actuator=None, disturbance=None, constraints=replace(
-        config.constraints, angle_max_deg=LAG_FREE_ANGLE_MAX_DEG))
+        config.constraints, angle_max_deg=LAG_FREE_ANGLE_MAX_DEG), controller=replace(
+        config.controller, K_angle=(LAG_FREE_GAIN,) * 3, K_rate=(LAG_FREE_GAIN,) * 3))
