@@ -151,11 +151,11 @@ def test_the_lag_margin_as_a_ratio_of_the_modeled_lag():
 
 
 def test_with_the_lag_modeled_the_true_lag_is_drawn_as_a_ratio_of_it(tmp_path, capsys):
-    """crazyflie_lag.toml (72 ms modeled): by default 0.5-2x, i.e. 36-144 ms, and the summary
+    """crazyflie.toml (72 ms modeled): by default 0.5-2x, i.e. 36-144 ms, and the summary
     prints the lag margin; --lag-ratio changes the range, and refuses what does not fit."""
-    lag_toml = EXAMPLES / "crazyflie_lag.toml"
+    lag_toml = EXAMPLES / "crazyflie.toml"
     out = tmp_path / "campaign"
-    code = cli.main(["campaign", str(lag_toml), "--runs", "2", "--steps", "40",
+    code = cli.main(["campaign", str(lag_toml), "--runs", "2", "--samples", "40",
                      "--workers", "1", "--out", str(out), "--lag-ratio", "0.9", "1.1"])
     printed = capsys.readouterr().out
     report = json.loads((out / REPORT_FILE).read_text())

@@ -138,11 +138,11 @@ def test_outside_its_viable_set_the_law_brakes_with_the_emergency_acceleration(p
 
 
 def test_with_the_lag_the_command_gives_the_law_its_mean_torque_over_the_sample():
-    """crazyflie_lag.toml (72 ms modeled): the command of lag_command, held over a sample of
+    """crazyflie.toml (72 ms modeled): the command of lag_command, held over a sample of
     the exact lag from the applied torque tau_0, averages to the torque the law wants (where
     the box allows it); the law applied at once gave 7 % of a change on average over the
     first sample, the law's braking seven samples late on `jumps` (docs/method.md §12.6)."""
-    config = load_config(EXAMPLES / "crazyflie_lag.toml")
+    config = load_config(EXAMPLES / "crazyflie.toml")
     law = FallbackLaw.from_design(config, run_design(config))
     T, delta = 0.072, config.controller.sample_time
     u_max = np.array(config.constraints.torque_max)

@@ -18,7 +18,7 @@ from attitude_nmpc.problem.model import NX_LAG, as_array, build_model
 from attitude_nmpc.simulation.plant import Plant, PlantOptions, integrate_sample
 from attitude_nmpc.simulation.scenarios import by_name
 
-from helpers.crazyflie import text_without
+from helpers.crazyflie import lag_free_text, text_without
 from helpers.paths import CRAZYFLIE_TOML, PAPER_TOML
 
 LAG = 0.072
@@ -34,7 +34,13 @@ def lagged(tmp_path, source, time_constant=LAG, name="lagged.toml"):
 
 @pytest.fixture(scope="module")
 def crazyflie_lag(tmp_path_factory):
-    return lagged(tmp_path_factory.mktemp("lag"), CRAZYFLIE_TOML)
+    """crazyflie.toml's vehicle with the lag and the terminal gains -2/-2 (the lag's mechanics
+    and the figures below were measured with them; the example's own -25/-7 are tested on the
+    lagged plant in tests/c/test_c_rti_lag.py)."""
+    path = tmp_path_factory.mktemp("lag") / "lagged.toml"
+    path.write_text(lag_free_text() + f"\n[actuator]\ntime_constant = {LAG!r}\n",
+                    encoding="utf-8")
+    return load_config(path)
 
 
 def test_the_lag_is_exact_over_the_held_sample(crazyflie_lag):
@@ -228,9 +234,8 @@ def test_the_ctc_baseline_runs_the_lag_law_on_its_estimate(crazyflie_lag):
     """`--controller ctc` with an [actuator] table: the lag's terminal law on [x, tau_hat],
     tau_hat carried by the exact lag from its own commands, so on a plant with the same lag
     (no delay) it is the plant's applied torque (rounding only). From a 5 deg tilt the loop
-    decays at least as fast as the CTC loop's poles with K = -2 / -2 (-1 +- 1j, e^-t) would:
-    below 5 e^-6 = 0.0124 deg after 6 s, 0.02 accepted (crazyflie.toml's -25 / -7 are
-    faster); a reset starts the estimate at zero again."""
+    decays as the CTC loop's poles -1 +- 1j (K = -2 / -2) do, e^-t: below 5 e^-6 = 0.0124 deg
+    after 6 s, 0.02 accepted; a reset starts the estimate at zero again."""
     from attitude_nmpc.controllers.ctc import CtcController
     config = crazyflie_lag.with_changes(input_delay_steps=0)
     controller = CtcController(config)
