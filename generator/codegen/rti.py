@@ -432,7 +432,18 @@ def public_constants(config: Config, design: Design,
         *((("DISTURBANCE_MAX", c_initializer(design.estimator.bound, p, toward_zero=True),
             "d_max, N m: the clamp of the disturbance estimate (info.disturbance)"),)
           if lay.disturbance else ()),
+        # With the lag a firmware carries the applied torque's estimate across its own delay
+        # (examples/crazyflie_app: its Kbuild looks for this macro).
+        *((("LAG_FACTOR", c_initializer(lag_factor(config), p),
+            "a = exp(-delta / T) per axis: the applied torque's estimate (info.applied_torque) "
+            "follows tau_hat <- a tau_hat + (1 - a) u"),) if lay.lag else ()),
     ]
+
+
+def lag_factor(config: Config) -> np.ndarray:
+    """a = exp(-delta / T) per axis: the exact lag over a held sample."""
+    return np.exp(-config.controller.sample_time
+                  / np.broadcast_to(np.asarray(config.actuator.time_constant, dtype=float), 3))
 
 
 def internal_constants(config: Config, design: Design,
@@ -523,11 +534,10 @@ def constant_data(config: Config, design: Design, lay: Layout) -> ConstantData:
                      f"{N}_DISTURBANCE_MAX"),
         ]
     if lay.lag:
-        factor = np.exp(-config.controller.sample_time
-                        / np.asarray(config.actuator.time_constant, dtype=float))
         members += [
-            real("lag_factor", (NUd,), factor,
-                 "a = exp(-delta / T) per axis: tau_hat <- a tau_hat + (1 - a) u"),
+            Constant(Field(r, "lag_factor", (NUd,),
+                           "a = exp(-delta / T) per axis: tau_hat <- a tau_hat + (1 - a) u"),
+                     f"{N}_LAG_FACTOR"),
             real("stop_lag", (Dim("2", 2),), data.stop_lag,
                  "s, T of roll and pitch in the stop rows of stage N (subproblem.stop_row)"),
             real("stop_braking", (Dim("2", 2),), data.stop_braking,

@@ -17,7 +17,7 @@ from attitude_nmpc.verify import lockstep_rti as lockstep
 
 from helpers.crazyflie import text_without
 from helpers.paths import CRAZYFLIE_TOML
-from helpers.public_headers import RTI_PUBLIC, leaks
+from helpers.public_headers import RTI_LAG_PUBLIC, leaks
 
 pytestmark = pytest.mark.slow  # C builds and whole closed loops
 
@@ -51,7 +51,7 @@ def test_the_public_headers_define_only_the_public_macros(config, tmp_path):
     for name, text in codegen_rti.render(config, "crazyflie", "float").items():
         if name.endswith(".h"):
             (tmp_path / name).write_text(text)
-    assert leaks(tmp_path, "crazyflie", RTI_PUBLIC) == {
+    assert leaks(tmp_path, "crazyflie", RTI_LAG_PUBLIC) == {
         "internal macros in the public headers": [], "public macros missing": []}
 
 

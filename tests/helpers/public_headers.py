@@ -21,6 +21,9 @@ RTI_PUBLIC = frozenset({
 # ... with a [disturbance] table: the bound of the estimate that info.disturbance reports
 # (examples/crazyflie_app/src/Kbuild looks for it).
 RTI_DISTURBANCE_PUBLIC = RTI_PUBLIC | {"DISTURBANCE_MAX"}
+# ... with an [actuator] table: the lag's factor per sample, with which a firmware carries
+# info.applied_torque across its own delay (examples/crazyflie_app/src/Kbuild looks for it).
+RTI_LAG_PUBLIC = RTI_PUBLIC | {"LAG_FACTOR"}
 # The Ipopt backend: its workspace is counted in doubles, and info.max_margin and
 # info.ipopt_status are read against CERTIFY_TOL and IPOPT_NOT_SOLVED.
 IPOPT_PUBLIC = frozenset({

@@ -23,12 +23,9 @@ RELATIVE = 1e-13
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    path = tmp_path_factory.mktemp("lag_qp") / "crazyflie_lag.toml"
-    path.write_text(CRAZYFLIE_TOML.read_text(encoding="utf-8")
-                    + "\n[actuator]\ntime_constant = 0.072\n"
-                    + "\n[disturbance]\ntorque_max = [6e-4, 6e-4, 1e-4]\n", encoding="utf-8")
-    config = load_config(path)
+def setup():
+    config = load_config(CRAZYFLIE_TOML)  # its lag (72 ms) and its [disturbance] bound
+    assert config.actuator is not None and config.disturbance is not None
     design = run_design(config)
     model = build_model(config, design)
     literal = SubproblemData.from_design(config, design)
