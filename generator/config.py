@@ -13,6 +13,8 @@ from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 TERMINAL_WEIGHTS = ("continuous", "discrete")
 MOTOR_LAYOUTS = ("x",)
@@ -175,6 +177,11 @@ class Actuator:
     state)."""
 
     time_constant: tuple[float, float, float]  # s, T per axis (roll, pitch, yaw), > 0
+
+    def sample_factor(self, sample_time: float) -> np.ndarray:
+        """a = exp(-delta / T) per axis: the exact lag over a held sample, tau <- a tau +
+        (1 - a) u (the controllers' estimate, and the C's LAG_FACTOR, use this one value)."""
+        return np.exp(-sample_time / np.asarray(self.time_constant, dtype=float))
 
 
 # A motor slower than this is not an attitude actuator: a clear error instead of a design

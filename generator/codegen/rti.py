@@ -434,16 +434,11 @@ def public_constants(config: Config, design: Design,
           if lay.disturbance else ()),
         # With the lag a firmware carries the applied torque's estimate across its own delay
         # (examples/crazyflie_app: its Kbuild looks for this macro).
-        *((("LAG_FACTOR", c_initializer(lag_factor(config), p),
+        *((("LAG_FACTOR",
+            c_initializer(config.actuator.sample_factor(config.controller.sample_time), p),
             "a = exp(-delta / T) per axis: the applied torque's estimate (info.applied_torque) "
             "follows tau_hat <- a tau_hat + (1 - a) u"),) if lay.lag else ()),
     ]
-
-
-def lag_factor(config: Config) -> np.ndarray:
-    """a = exp(-delta / T) per axis: the exact lag over a held sample."""
-    return np.exp(-config.controller.sample_time
-                  / np.broadcast_to(np.asarray(config.actuator.time_constant, dtype=float), 3))
 
 
 def internal_constants(config: Config, design: Design,

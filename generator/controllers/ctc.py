@@ -27,8 +27,8 @@ class CtcController:
         self.design = design(config)
         self._ctc = build_model(config, self.design).ctc
         self.torque_max = np.array(config.constraints.torque_max)
-        self.lag_factor = (None if config.actuator is None else np.exp(
-            -config.controller.sample_time / np.array(config.actuator.time_constant)))
+        self.lag_factor = (None if config.actuator is None else config.actuator.sample_factor(
+            config.controller.sample_time))
         self.reset()
 
     def reset(self) -> None:

@@ -63,8 +63,8 @@ class PythonIpoptController:
         options.update({"print_time": False, "expand": True})
         self.solver = ca.nlpsol("python_ipopt", "ipopt", self.ocp.nlp, options)
         self.torque_max = np.array(config.constraints.torque_max, dtype=float)
-        self.lag_factor = (None if config.actuator is None else np.exp(
-            -config.controller.sample_time / np.asarray(config.actuator.time_constant)))
+        self.lag_factor = (None if config.actuator is None else config.actuator.sample_factor(
+            config.controller.sample_time))
         self.reset()
 
     def reset(self) -> None:

@@ -144,8 +144,8 @@ class PythonRtiController:
             config.controller.horizon_steps, work_budget.state_dimension(config))
         self.u_max = np.array(config.constraints.torque_max, dtype=float)
         self.fallback_law = FallbackLaw.from_design(config, self.design)
-        self.lag_factor = (None if config.actuator is None else np.exp(
-            -config.controller.sample_time / np.asarray(config.actuator.time_constant)))
+        self.lag_factor = (None if config.actuator is None else config.actuator.sample_factor(
+            config.controller.sample_time))
         self.last_trace: RtiTrace | None = None
         self.reset()
 
