@@ -352,7 +352,8 @@ NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NM
 
 /*
  * The Hessian of the QP at lam > 0, H + 2 lam Lq'Lq (lower triangle), into the QP's factor
- * storage ws->qp.Jt (strict upper triangle zero) for qp_solve_prepared. (Lq'Lq)_ij =
+ * storage ws->qp.Jt (strict upper triangle zero) for qp_solve_prepared; with a change of
+ * variables (qp.h) that in w, H_w + 2 lam Lq_w'Lq_w. (Lq'Lq)_ij =
  * sum_k Lq_ki Lq_kj is summed in the order k = 0, 1, ..., p - 1, four entries of a row at a
  * time so that Lq_ki is loaded once for them.
  */
@@ -361,10 +362,11 @@ NMPC_RT_NOINLINE static void lam_hessian(NMPC_RT(qcqp_workspace) *ws, const NMPC
 {
     const int n = qp->n, p = ellipsoid->p;
     const int ldh = NMPC_RT_QP_STRIDE(qp->ldh, n), ldl = NMPC_RT_QP_STRIDE(ellipsoid->ldl, n);
-    const nmpc_rt_real *Lq = ellipsoid->Lq;
+    const nmpc_rt_real *Lq = qp->T != 0 ? ellipsoid->Lq_w : ellipsoid->Lq;
+    const nmpc_rt_real *hessian = qp->T != 0 ? qp->H_w : qp->H;
     int i, j, k;
     for (i = 0; i < n; ++i) {
-        const nmpc_rt_real *H = qp->H + i * ldh;
+        const nmpc_rt_real *H = hessian + i * ldh;
         nmpc_rt_real *out = ws->qp.Jt + i * NMPC_RT_QP_NMAX;
         for (j = 0; j + 3 <= i; j += 4) {
             nmpc_rt_real s0 = NMPC_RT_QCQP_ZERO, s1 = NMPC_RT_QCQP_ZERO;
@@ -634,7 +636,7 @@ static int valid_search(const NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_prob
              limits->max_iterations < 0 || limits->max_multiplier_steps < 0 ||
              limits->max_work < 0 || ellipsoid->ldl < 0 ||
              (ellipsoid->ldl > 0 && ellipsoid->ldl < qp->n) || qp->ldh < 0 ||
-             (qp->ldh > 0 && qp->ldh < qp->n));
+             (qp->ldh > 0 && qp->ldh < qp->n) || (qp->T != 0 && ellipsoid->Lq_w == 0));
 }
 
 /* The search at its start: lam = min(lam_start, lam_max), nothing known, and its scales:

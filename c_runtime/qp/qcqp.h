@@ -110,6 +110,8 @@ typedef struct {
     const nmpc_rt_real *cq; /* p */
     nmpc_rt_real r2;        /* > 0 */
     int ldl;                /* row stride of Lq: 0 (= n) or >= n */
+    const nmpc_rt_real *Lq_w; /* Lq T (stride ldl) with the QP's change of variables T
+                                 (qp.h), formed in w like H_w; NULL without one */
 } NMPC_RT(qcqp_ellipsoid);
 
 /* The limits of a search (qcqp_solve, qcqp_relaxed_after_hard). */

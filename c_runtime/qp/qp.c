@@ -479,6 +479,9 @@ static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
         (qp->lda > 0 && qp->lda < qp->n)) {
         return 0;
     }
+    if (qp->T != 0 && (qp->H_w == 0 || qp->ldt < 0 || (qp->ldt > 0 && qp->ldt < qp->n))) {
+        return 0;
+    }
     for (k = 0; k < qp->m && qp->row_end != 0; ++k) {
         if (qp->row_end[k] < 0 || qp->row_end[k] > qp->n) {
             return 0;
@@ -553,8 +556,8 @@ static int bounds_crossed(const NMPC_RT(qp_problem) *qp)
     return 0;
 }
 
-/* A resumed solve keeps the factors: z0 = -H^-1 g = -J J' g (the working set's multipliers
-   follow in dual_feasible_start). */
+/* z0 = -H^-1 g = -J J' g from the factors: a resumed solve keeps them (the working set's
+   multipliers follow in dual_feasible_start), a change of variables has just formed J. */
 static void resumed_minimizer(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp)
 {
     const int n = qp->n;
@@ -567,16 +570,37 @@ static void resumed_minimizer(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
     }
 }
 
+/* With a change of variables z = T w (qp.h): Jt = L_w^-1 T' from the factor L_w of H_w in
+   ws->Jt, row by row (row i of L_w^-1 is zero beyond column i), so that J = T L_w^-T. */
+static void change_variables(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp)
+{
+    const int n = qp->n, ldt = NMPC_RT_QP_STRIDE(qp->ldt, n);
+    int i, j;
+    NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
+    for (i = 0; i < n; ++i) {
+        nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+        for (j = 0; j <= i; ++j) {
+            ws->work[j] = row[j];
+        }
+        for (j = 0; j < n; ++j) {
+            row[j] = nmpc_rt_dot(i + 1, ws->work, qp->T + j * ldt);
+        }
+    }
+    ws->inverted = 1;
+}
+
 /* Step 0: H = L_H L_H' (J = L_H^-T, formed when a constraint needs it; from H, or from the
    Hessian already in ws->Jt), and the unconstrained minimizer z0 = -H^-1 g = -L_H^-T L_H^-1 g:
    the dual feasible starting point with no active constraint; then the rows' 1-norms and
-   the warm start factored in. Returns 0 if H is not (numerically) positive definite. */
+   the warm start factored in. With a change of variables, H_w = L_w L_w', J = T L_w^-T formed
+   at once and z0 = -J J' g. Returns 0 if H (H_w) is not (numerically) positive definite. */
 static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int start)
 {
     const int n = qp->n;
+    const nmpc_rt_real *hessian = qp->T != 0 ? qp->H_w : qp->H;
     int c, k;
     for (k = 0; k < n && start == FROM_H; ++k) {
-        const nmpc_rt_real *row = qp->H + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
+        const nmpc_rt_real *row = hessian + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
         for (c = 0; c <= k; ++c) {
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = row[c];
         }
@@ -588,13 +612,18 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
         return 0;
     }
     ws->inverted = 0;
-    for (k = 0; k < n; ++k) {
-        ws->z0[k] = qp->g[k];
-    }
-    NMPC_RT(lower_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
-    NMPC_RT(lower_transposed_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
-    for (k = 0; k < n; ++k) {
-        ws->z0[k] = -ws->z0[k];
+    if (qp->T != 0) {
+        change_variables(ws, qp);
+        resumed_minimizer(ws, qp);
+    } else {
+        for (k = 0; k < n; ++k) {
+            ws->z0[k] = qp->g[k];
+        }
+        NMPC_RT(lower_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
+        NMPC_RT(lower_transposed_solve)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->z0);
+        for (k = 0; k < n; ++k) {
+            ws->z0[k] = -ws->z0[k];
+        }
     }
     for (c = 0; c < qp->m; ++c) {
         ws->row_norm1[c] = abs_sum(row_length(qp, c), row_of(qp, c));

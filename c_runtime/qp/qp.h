@@ -21,6 +21,14 @@
  * product changes nothing), as long as z and J are finite. The condensed RTI rows are zero
  * on the later stages' torques.
  *
+ * A change of variables (T not NULL): where H is ill conditioned but the Hessian in other
+ * coordinates w, z = T w, is not, the caller forms H_w = T'HT in w directly (from factors in
+ * w, so that H's rounding never enters it) and the solver factors H_w = L_w L_w' and works
+ * with J = T L_w^-T (J J' = H^-1) instead of L_H^-T: the rounding of the factor then follows
+ * cond(H_w), not cond(H). Everything else (g, rows, bounds, z, multipliers, working sets)
+ * stays in z; H itself is read only by qcqp.c's estimates (objective values, lam's scale).
+ * qp_solve_prepared then expects the Hessian in w in ws->Jt.
+ *
  * Constraint numbering (working sets, multipliers): constraint c in [0, m) is row c of A,
  * constraint m + i is the bound on z_i. Sides: NMPC_RT_QP_LOWER (-1), NMPC_RT_QP_UPPER (+1).
  *
@@ -65,6 +73,9 @@ typedef struct {
     int ldh;                 /* row stride of H: 0 (= n) or >= n */
     int lda;                 /* row stride of A: 0 (= n) or >= n */
     const int *row_end;      /* m row extents, or NULL (full rows): see above */
+    const nmpc_rt_real *T;   /* n x n change of variables z = T w, or NULL (none): below */
+    const nmpc_rt_real *H_w; /* n x n, T'HT (row stride ldh, lower triangle read) */
+    int ldt;                 /* row stride of T: 0 (= n) or >= n */
 } NMPC_RT(qp_problem);
 
 /* The row stride ld of an n-column matrix (0: n). */

@@ -97,6 +97,13 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
     for (i = 0; i < NELLIPSOID; ++i) {
         ws->Lq[i][NZ] = LIT(0.0);
     }
+#ifdef NMPC_RTI_LAG /* the same in the basis of the applied torques (T leaves the slack) */
+    fill(SOFT_NZ, LIT(0.0), ws->qp_H_w[NZ]);
+    ws->qp_H_w[NZ][NZ] = NMPC_CONFIG(SLACK_HESSIAN);
+    for (i = 0; i < NELLIPSOID; ++i) {
+        ws->Lq_w[i][NZ] = LIT(0.0);
+    }
+#endif
     ws->initialized = INITIALIZED;
     return 0;
 }

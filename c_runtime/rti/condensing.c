@@ -112,6 +112,75 @@ NOINLINE static void condense(workspace *ws)
     }
 }
 
+#ifdef NMPC_RTI_LAG
+/* block (i, m) of qp_H_w += B (its lower triangle on the diagonal). */
+static void add_block(workspace *ws, int i, int m, const real B[NU * NU])
+{
+    int a, b;
+    for (a = 0; a < NU; ++a) {
+        for (b = 0; b < NU && (i > m || b <= a); ++b) {
+            ws->qp_H_w[NU * i + a][NU * m + b] += B[a * NU + b];
+        }
+    }
+}
+
+/*
+ * With the lag, the Hessian in the basis of the applied torques, H_w = T'HT (lower triangle,
+ * problem/lag_basis.py), and S_factor_T D G^w_N into Lq_w (scaled in feedback_qp), formed in
+ * w: from the columns G^w_{k,m} = G_{k,m} T_mm + G_{k,m+1} T_{m+1,m} of d x_k / d w, stage by
+ * stage (G^w_{m+1,m} = Bu_m T_mm, G^w_{m+2,m} = A_{m+1} G^w_{m+1,m} + Bu_{m+1} T_{m+1,m},
+ * then G^w_{k+1,m} = A_k G^w_{k,m}), as
+ *     H_w = T' blkdiag(2 U R U) T + 2 sum_{k=1}^{N-1} G^w_k'Q G^w_k + 2 G^w_N' D'(P/delta)D G^w_N,
+ * so that the stiff H's rounding never enters H_w (lag_qp.condense_in_basis is this loop).
+ */
+NOINLINE static void condense_in_basis(workspace *ws)
+{
+    real *Lambda = ws->cost_to_go[1]; /* condense's scratch, free again */
+    real block[NU * NU];
+    real *TV[NELLIPSOID];
+    int k, i, m, a;
+    for (i = 0; i < NZ; ++i) {
+        for (m = 0; m <= i; ++m) {
+            ws->qp_H_w[i][m] = DATA.basis_input_hessian[i * NZ + m];
+        }
+    }
+    for (k = 1; k <= N; ++k) {
+        for (m = 0; m < k; ++m) {
+            real *V = ws->basis_column[m];
+            if (m == k - 1) {
+                model_basis_start(ws->input_B[m], DATA.basis_diagonal + NU * m, V);
+                continue;
+            }
+            if (m == k - 2) {
+                model_basis_second(ws->dynamics_A[k - 1], V, ws->input_B[k - 1],
+                                   DATA.basis_subdiagonal + NU * m, ws->column[0]);
+            } else {
+                model_propagate(ws->dynamics_A[k - 1], V, ws->column[0]);
+            }
+            copy(NXP * NU, ws->column[0], V);
+        }
+        for (i = 0; i < k && k < N; ++i) {
+            for (m = 0; m <= i; ++m) {
+                model_stage_gram(ws->basis_column[i], ws->basis_column[m], block);
+                add_block(ws, i, m, block);
+            }
+        }
+    }
+    model_terminal_weight(ws->terminal_map, Lambda);
+    for (m = 0; m < N; ++m) {
+        model_weigh(Lambda, ws->basis_column[m], ws->column[0]);
+        for (i = m; i < N; ++i) {
+            model_terminal_gram(ws->basis_column[i], ws->column[0], block);
+            add_block(ws, i, m, block);
+        }
+        for (a = 0; a < NELLIPSOID; ++a) {
+            TV[a] = &ws->Lq_w[a][NU * m];
+        }
+        model_terminal_factor(ws->basis_column[m], ws->terminal_map, TV);
+    }
+}
+#endif
+
 /* x_next = RK4(x, u), A = d x_next / d x, Bu = (d x_next / d u) diag(u_max), row-major, and
    the rate constraint's omega_xy and Omega at x; the step's sines and cosines first
    (model_rk4_angles, into angles), so that the large model_rk4_jacobians calls no libm
@@ -155,4 +224,7 @@ NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NXP], int c
         ws->z_bar[j] = ws->plan[j] / DATA.u_max[j % NU];
     }
     condense(ws);
+#ifdef NMPC_RTI_LAG
+    condense_in_basis(ws);
+#endif
 }

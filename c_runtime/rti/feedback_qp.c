@@ -111,6 +111,9 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const r
         real s = LIT(0.0);
         for (j = 0; j < NZ && !resumed; ++j) {
             ws->Lq[i][j] = ws->Lq[i][j] / radius;
+#ifdef NMPC_RTI_LAG
+            ws->Lq_w[i][j] = ws->Lq_w[i][j] / radius;
+#endif
         }
         for (k = 0; k < NXP; ++k) {
             s += DATA.terminal_factor_T[i * NXP + k] * e[k];
@@ -191,6 +194,17 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     ellipsoid.p = NELLIPSOID;
     ellipsoid.Lq = &ws->Lq[0][0];
     ellipsoid.ldl = SOFT_NZ;
+#ifdef NMPC_RTI_LAG /* the Hessian factored in the applied torques (condensing.c) */
+    qp.T = DATA.basis;
+    qp.H_w = &ws->qp_H_w[0][0];
+    qp.ldt = SOFT_NZ;
+    ellipsoid.Lq_w = &ws->Lq_w[0][0];
+#else
+    qp.T = 0;
+    qp.H_w = 0;
+    qp.ldt = 0;
+    ellipsoid.Lq_w = 0;
+#endif
     ellipsoid.cq = ws->cq;
     ellipsoid.r2 = LIT(1.0);
     if (level == STATE_SOFT) {

@@ -50,7 +50,7 @@ from attitude_nmpc.design.procedure import Design, design as run_design
 from attitude_nmpc.design.estimator import with_estimator
 from attitude_nmpc.reference.fallback_law import FallbackLaw
 from attitude_nmpc.problem.model import NU, NX, Model, build_model, state_size
-from attitude_nmpc.problem import work_budget
+from attitude_nmpc.problem import lag_basis, work_budget
 from attitude_nmpc.resources import SHARED_FOLDER, c_runtime_dir
 from attitude_nmpc.problem.subproblem import (KEPT_MULTIPLIER_MAX, QCQP_TOLERANCE,
                                               ROWS_PER_STAGE, SLACK_HESSIAN, SubproblemData)
@@ -283,6 +283,14 @@ def _lag_fields(lay: Layout) -> tuple[Field, ...]:
               "tau_hat, N m: the applied torque's estimate at the next measurement"),
         Field(r, "terminal_map", (Dim(f"{lay.NAME}_NU * {lay.NAME}_NU", NU * NU),),
               "M of D = blkdiag(I, M) for the linearization's set point, row-major"),
+        Field(r, "qp_H_w", (d("SOFT_NZ", lay.soft_nz), d("SOFT_NZ", lay.soft_nz)),
+              "the QP Hessian in the basis of the applied torques, T'HT (lower triangle; "
+              "problem/lag_basis.py), laid out as qp_H"),
+        Field(r, "Lq_w", (d("NELLIPSOID", lay.nx), d("SOFT_NZ", lay.soft_nz)),
+              "Lq T: the terminal ellipsoid in that basis, laid out as Lq"),
+        Field(r, "basis_column", (d("N", lay.N),
+                                  Dim(f"{lay.NAME}_NX_PREDICTION * {lay.NAME}_NU", lay.nx * NU)),
+              "condensing scratch: the blocks G^w_{k,m} of d x_k / d w of one stage k"),
     )
 
 
@@ -385,7 +393,8 @@ def model_functions(lay: Layout, model: Model, data: SubproblemData,
     angles, jacobians = stage_functions.rk4_with_angles(model, data.u_max)
     lag = ([CFunction(p + "terminal_weight", kernels["terminal_weight"]),
             CFunction(p + "terminal_map",
-                      stage_functions.terminal_map_function(design.lag.inertia))]
+                      stage_functions.terminal_map_function(design.lag.inertia)),
+            *(CFunction(p + name, kernels[name]) for name in stage_functions.BASIS_KERNELS)]
            if lay.lag else [])
     return [CFunction(p + "rk4_angles", angles), CFunction(p + "rk4_jacobians", jacobians),
             *(CFunction(p + name, kernels[name])
@@ -472,10 +481,12 @@ def internal_constants(config: Config, design: Design,
     ]
 
 
-def constant_data(config: Config, design: Design, lay: Layout) -> ConstantData:
+def constant_data(config: Config, design: Design, lay: Layout,
+                  basis=None) -> ConstantData:
     """The arrays of the design and of the subproblem, defined once in <name>_data.c as the
     members of <name>_data (declared in <name>_internal.h), for every C file that reads
-    them (with a [disturbance] table, design.estimator must be set)."""
+    them (with a [disturbance] table, design.estimator must be set; with an [actuator]
+    table, basis is the QP's change of variables, lag_basis.for_controller)."""
     data = SubproblemData.from_design(config, design)
     law = FallbackLaw.from_design(config, design)
     p, r, N = lay.precision, lay.real, lay.NAME
@@ -540,10 +551,30 @@ def constant_data(config: Config, design: Design, lay: Layout) -> ConstantData:
             real("fallback_lag_mean_share", (NUd,), law.lag_mean_share,
                  "c = (T / delta)(1 - a): the mean applied torque over a sample is c tau_0 + "
                  "(1 - c) u (the fallback law's command, fallback_law.c)"),
+            *_basis_members(real, basis, lay),
         ]
     return ConstantData(f"{lay.name}_constant_data", f"{lay.name}_data", (
         f"The configuration's arrays, written once ({lay.name}_data.c) and read by the "
         "controller's C (internal: it changes without notice)."), tuple(members))
+
+
+def _basis_members(real, basis, lay: Layout) -> list:
+    """With the lag, the QP's change of variables z = T w (problem/lag_basis.py): T with the
+    soft QP's slack left as it is (stride SOFT_NZ), its two diagonals by stage, and the
+    torque weight in w."""
+    N, nz, soft = lay.NAME, lay.nz, lay.soft_nz
+    T = np.eye(soft)
+    T[:nz, :nz] = basis.T
+    return [
+        real("basis", (Dim(f"{N}_SOFT_NZ * {N}_SOFT_NZ", soft * soft),), T,
+             "T of z = T w (block lower bidiagonal; the slack's entry 1), row-major"),
+        real("basis_diagonal", (Dim(f"{N}_NZ", nz),), basis.diagonal,
+             "T_mm per stage m and axis: w_m's weight in z_m"),
+        real("basis_subdiagonal", (Dim(f"{N}_NZ - {N}_NU", nz - NU),), basis.subdiagonal,
+             "T_{m+1,m} per stage m = 0..N-2 and axis: w_m's weight in z_{m+1}"),
+        real("basis_input_hessian", (Dim(f"{N}_NZ * {N}_NZ", nz * nz),), basis.input_hessian,
+             "T' blkdiag(2 U R U) T: the torque weight in w, row-major"),
+    ]
 
 
 def _row_end_initializer(N: int) -> str:
@@ -561,7 +592,9 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
     model = model or build_model(config, design)
     lay = layout(config, name, precision)
     declarations = api(lay)
-    functions = model_functions(lay, model, SubproblemData.from_design(config, design), design)
+    data = SubproblemData.from_design(config, design)
+    functions = model_functions(lay, model, data, design)
+    basis = lag_basis.for_controller(config, model, data) if lay.lag else None
     module: GeneratedModule = generate_module(f"{name}_model", functions, precision,
                                               small_angles=True)
     runtime_sources = [p.name for p in runtime_files(lay.disturbance) if p.suffix == ".c"]
@@ -587,7 +620,7 @@ def render(config: Config, name: str, precision: str, design: Design | None = No
         "workspace_bytes": workspace_size,
         "public_constants": public_constants(config, design, lay),
         "internal_constants": internal_constants(config, design, lay),
-        "data": constant_data(config, design, lay),
+        "data": constant_data(config, design, lay, basis),
         "api": declarations, "layout": layout_struct, "statuses": status_members(lay),
         "calls": model_calls(functions, f"{name}_model_"),
         "sources": [f"{name}_data.c", f"{name}_model.c", *runtime_sources],

@@ -193,7 +193,8 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
     kernels = {} if M is None else {
         "terminal_weight": ca.Function(
             "terminal_weight", [M], [_lower_mirrored(_terminal_weight(M, data.P_over_delta))],
-            ["M"], ["Lambda"])}
+            ["M"], ["Lambda"]),
+        **_basis_kernels(A_arg, A, Bu_arg, Bu, Lambda_arg, Lambda, Q, TV, V, M, NX)}
     return kernels | {
         "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A_arg],
                                   [_lower_mirrored(Q + ca.mtimes(A.T, ca.mtimes(Lambda, A)))],
@@ -226,6 +227,45 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
         "stage_cost": ca.Function("stage_cost", [e, w],
                                   [ca.bilin(Q, e, e) + ca.bilin(ca.DM(data.R), w, w)],
                                   ["e", "u"], ["cost"]),
+    }
+
+
+# The kernels of _basis_kernels, in the generated C with the lag.
+BASIS_KERNELS = ("basis_start", "basis_second", "propagate", "stage_gram", "weigh",
+                 "terminal_gram", "terminal_factor")
+
+
+def _basis_kernels(A_arg, A, Bu_arg, Bu, Lambda_arg, Lambda, Q, TV, V, M, NX):
+    """With the lag, the products of the Hessian in the basis of the applied torques
+    (problem/lag_basis.py; condensing.c condense_in_basis), with V = G^w_{k,m}, the block m
+    of d x_k / d w, and t a column of the basis (T_mm or T_{m+1,m}, per axis):
+        basis_start(Bu, t)          Bu diag(t)            (G^w_{m+1,m})
+        basis_second(A, V, Bu, t)   A V + Bu diag(t)      (G^w_{m+2,m})
+        propagate(A, V)             A V                   (the later stages)
+        stage_gram(Vi, V)           2 Vi'Q V              (a block of H_w, k < N)
+        weigh(Lambda, V)            Lambda V              (Lambda = D'(P/delta) D)
+        terminal_gram(Vi, WV)       2 Vi' WV
+        terminal_factor(V, M)       S_factor_T D V        (Lq_w, one output per row)"""
+    t = ca.SX.sym("t", NU)
+    Vi, WV = ca.SX.sym("Vi", NX, NU), ca.SX.sym("WV", NX, NU)
+    injected = ca.mtimes(Bu, ca.diag(t))
+    return {
+        "basis_start": ca.Function("basis_start", [Bu_arg, t], [injected], ["Bu", "t"],
+                                   ["V"]),
+        "basis_second": ca.Function("basis_second", [A_arg, V, Bu_arg, t],
+                                    [ca.mtimes(A, V) + injected], ["A", "V", "Bu", "t"],
+                                    ["V_next"]),
+        "propagate": ca.Function("propagate", [A_arg, V], [ca.mtimes(A, V)], ["A", "V"],
+                                 ["V_next"]),
+        "stage_gram": ca.Function("stage_gram", [Vi, V], [2.0 * ca.mtimes(Vi.T, ca.mtimes(Q, V))],
+                                  ["Vi", "V"], ["H_block"]),
+        "weigh": ca.Function("weigh", [Lambda_arg, V], [ca.mtimes(Lambda, V)],
+                             ["Lambda", "V"], ["WV"]),
+        "terminal_gram": ca.Function("terminal_gram", [Vi, WV], [2.0 * ca.mtimes(Vi.T, WV)],
+                                     ["Vi", "WV"], ["H_block"]),
+        "terminal_factor": ca.Function("terminal_factor", [V, M],
+                                       [TV[a, :] for a in range(NX)], ["V", "M"],
+                                       [f"TV_{a}" for a in range(NX)]),
     }
 
 

@@ -84,6 +84,7 @@ class LagLinearization(Linearization):
     TV: np.ndarray | None = None  # (nx, 3N)
     rows: np.ndarray | None = None  # (4N, 3N)
     M: np.ndarray | None = None  # the torque block of D (3 x 3)
+    TV_w: np.ndarray | None = None  # S_factor_T D G^w_N (the C's Lq_w before the feedback)
 
 
 def linearize(kernels: LagKernels, model: Model, data: SubproblemData, x_lin: np.ndarray,
@@ -133,12 +134,50 @@ def linearize(kernels: LagKernels, model: Model, data: SubproblemData, x_lin: np
     for k in range(N):
         H[NU * k:NU * (k + 1), NU * k:NU * (k + 1)] += kernels.input_hessian
     H = np.tril(H) + np.tril(H, -1).T  # the QP reads the lower triangle
+    H_w, TV_w = condense_in_basis(kernels, data, A, Bu, M)
     z_bar = (u_plan / data.u_max).reshape(-1)
     return LagLinearization(
         x_lin=np.array(x_lin, dtype=float), z_bar=z_bar, x_bar=x_bar, G=None, E=None,
         omega_bar=omega_bar, omega_jac=omega_jac, H=H,
         d_lin=None if d_hat is None else np.array(d_hat, dtype=float),
-        D=None, A=A, Bu=Bu, TV=TV, rows=rows, M=M)
+        D=None, A=A, Bu=Bu, TV=TV, rows=rows, M=M, H_w=H_w, TV_w=TV_w)
+
+
+def condense_in_basis(kernels: LagKernels, data: SubproblemData, A: list, Bu: list,
+                      M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """condensing.c condense_in_basis: H_w = T'HT and S_factor_T D G^w_N from the columns
+    G^w_{k,m} (block m of d x_k / d w), stage by stage (stage_functions._basis_kernels)."""
+    N, nz, NX = data.N, data.nz, data.nx
+    basis = data.basis
+    H_w = np.tril(basis.input_hessian)
+    TV_w = np.zeros((NX, nz))
+    V = [None] * N
+    block = lambda i, m: (slice(NU * i, NU * (i + 1)), slice(NU * m, NU * (m + 1)))
+
+    def add(i, m, H_block):
+        rows, columns = block(i, m)
+        H_w[rows, columns] = H_w[rows, columns] + (np.tril(H_block) if i == m else H_block)
+
+    for k in range(1, N + 1):
+        for m in range(k):
+            if m == k - 1:
+                V[m] = kernels.call("basis_start", Bu[m], basis.diagonal[NU * m:NU * (m + 1)])[0]
+            elif m == k - 2:
+                V[m] = kernels.call("basis_second", A[k - 1], V[m], Bu[k - 1],
+                                    basis.subdiagonal[NU * m:NU * (m + 1)])[0]
+            else:
+                V[m] = kernels.call("propagate", A[k - 1], V[m])[0]
+        if k < N:
+            for i in range(k):
+                for m in range(i + 1):
+                    add(i, m, kernels.call("stage_gram", V[i], V[m])[0])
+    Lambda = kernels.call("terminal_weight", M)[0]
+    for m in range(N):
+        WV = kernels.call("weigh", Lambda, V[m])[0]
+        for i in range(m, N):
+            add(i, m, kernels.call("terminal_gram", V[i], WV)[0])
+        TV_w[:, NU * m:NU * (m + 1)] = np.vstack(kernels.call("terminal_factor", V[m], M))
+    return np.tril(H_w) + np.tril(H_w, -1).T, TV_w
 
 
 def _stop_lead(data: SubproblemData, x_bar_N: np.ndarray, i: int) -> float:
@@ -203,4 +242,5 @@ def feedback_qp(kernels: LagKernels, data: SubproblemData, lin: LagLinearization
     Lq = lin.TV / radius
     cq = np.array([_in_order(data.S_factor_T[i], e) / radius for i in range(NX)])
     return QcqpData(H=lin.H, g=g, A=lin.rows, lbA=lbA, ubA=ubA, lb=-np.ones(nz),
-                    ub=np.ones(nz), Lq=Lq, cq=cq)
+                    ub=np.ones(nz), Lq=Lq, cq=cq, T=data.basis.T, H_w=lin.H_w,
+                    Lq_w=lin.TV_w / radius)

@@ -67,6 +67,7 @@ from attitude_nmpc.problem.subproblem import (HARD, KEPT_MULTIPLIER_MAX, QCQP_TO
                                               soft_qcqp, soft_working_set)
 from attitude_nmpc.controllers.base import StepResult
 from attitude_nmpc.controllers.lag_qp import LagKernels
+from attitude_nmpc.problem import lag_basis
 
 
 @dataclass
@@ -134,7 +135,10 @@ class PythonRtiController:
         self.design = with_estimator(config, design or run_design(config), build_model)
         self.model = model or build_model(config, self.design)
         self.data = SubproblemData.from_design(config, self.design)
-        if config.actuator is not None:  # the lag's QP formed as the C forms it (lag_qp.py)
+        if config.actuator is not None:  # the lag's QP formed as the C forms it (lag_qp.py),
+            # its Hessian factored in the applied torques (lag_basis.py)
+            self.data = replace(self.data, basis=lag_basis.for_controller(
+                config, self.model, self.data))
             self.data = replace(self.data, lag_kernels=LagKernels.build(
                 self.model, self.data, self.design.lag.inertia))
         # The step's work budget and the charge of a relinearization (C: MAX_WORK,
@@ -219,12 +223,12 @@ class PythonRtiController:
         (resume: the stopped search it continues, at self.lam)."""
         rti = self.config.rti
         return qp.solve_qcqp(
-            qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub),
+            qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub, sub.T, sub.H_w),
             sub.Lq, sub.cq, 1.0, warm_start=warm_start, lam_start=lam_start, lam_max=lam_max,
             max_iterations=rti.qp_max_iterations - spent.iterations,
             max_multiplier_steps=rti.multiplier_steps - spent.multiplier_steps,
             max_work=self.max_work - spent.work, tolerance=QCQP_TOLERANCE["double"],
-            resume=resume)
+            resume=resume, Lq_w=sub.Lq_w)
 
     # -- the two RTI phases --------------------------------------------------------------
 

@@ -108,6 +108,9 @@ class SubproblemData:
     # the fallback law's emergency braking); None without it
     stop_lag: tuple[float, float] | None = None
     stop_braking: tuple[float, float] | None = None
+    # with the lag: the QP's change of variables z = T w (problem/lag_basis.py LagBasis,
+    # set by lag_basis.for_controller); None without it
+    basis: object = None
 
     @staticmethod
     def from_design(config: Config, design: Design) -> "SubproblemData":
@@ -152,6 +155,8 @@ class Linearization:
     # with the lag: D(eta_d) of the set point linearized for; the QP's terminal rows, weight
     # and gradient use it (None: D = I)
     D: np.ndarray | None = None
+    # with the lag's change of variables (data.basis): the Hessian in w, T'HT formed in w
+    H_w: np.ndarray | None = None
 
 
 @dataclass
@@ -167,6 +172,11 @@ class QcqpData:
     ub: np.ndarray  # (3N,) = +1
     Lq: np.ndarray  # (6, 3N)
     cq: np.ndarray  # (6,)
+    # with the lag's change of variables z = T w (lag_basis.py): T, H_w = T'HT and Lq T,
+    # each formed in w; None without it
+    T: np.ndarray | None = None
+    H_w: np.ndarray | None = None
+    Lq_w: np.ndarray | None = None
 
 
 def state_slack_weights(decay: float, N: int) -> np.ndarray:
@@ -218,10 +228,17 @@ def linearize(model: Model, data: SubproblemData, x_lin: np.ndarray,
     for k in range(N):
         H[NU * k:NU * (k + 1), NU * k:NU * (k + 1)] += URU
     H = 2.0 * H
+    H_w = None
+    if data.basis is not None:  # sum_k (G_k T)'Q (G_k T) + (G_N T)'(P/delta)(G_N T) + T'RT
+        T = data.basis.T
+        H_w = data.basis.input_hessian + 2.0 * (
+            sum((G[k] @ T).T @ data.Q @ (G[k] @ T) for k in range(1, N))
+            + (G_N @ T).T @ data.P_over_delta @ (G_N @ T))
     z_bar = (u_plan / data.u_max).reshape(-1)
     return Linearization(x_lin=np.array(x_lin, dtype=float), z_bar=z_bar, x_bar=x_bar, G=G,
                          E=E, omega_bar=omega_bar, omega_jac=omega_jac, H=H,
-                         d_lin=None if d_hat is None else np.array(d_hat, dtype=float), D=D)
+                         d_lin=None if d_hat is None else np.array(d_hat, dtype=float), D=D,
+                         H_w=H_w)
 
 
 def stop_constants(config: Config) -> dict:
@@ -305,8 +322,10 @@ def feedback_qp(data: SubproblemData, lin: Linearization, x: np.ndarray, eta_d: 
     radius = eps * np.sqrt(1.0 - data.terminal_backoff)
     Lq = data.S_factor_T @ G_N / radius
     cq = data.S_factor_T @ e_N / radius
+    basis = data.basis
     return QcqpData(H=lin.H, g=g, A=A, lbA=lbA, ubA=ubA, lb=-np.ones(nz), ub=np.ones(nz),
-                    Lq=Lq, cq=cq)
+                    Lq=Lq, cq=cq, T=None if basis is None else basis.T, H_w=lin.H_w,
+                    Lq_w=None if basis is None else data.S_factor_T @ G_N @ basis.T / radius)
 
 
 def soft_working_set(data: SubproblemData, active: qp.WorkingSet) -> qp.WorkingSet:
@@ -346,7 +365,14 @@ def soft_qcqp(data: SubproblemData, sub: QcqpData) -> QcqpData:
     ubA = np.full(2 * m, np.inf)
     ubA[0::2] = sub.ubA
     lbA[1::2] = sub.lbA
+    with_slack = lambda M, corner: np.block([[M, np.zeros((nz, 1))],
+                                             [np.zeros((1, nz)), np.full((1, 1), corner)]])
+    no_slack = lambda L: np.hstack([L, np.zeros((L.shape[0], 1))])
+    changed = sub.T is not None  # the change of variables leaves the slack as it is
     return QcqpData(
         H=H, g=np.append(sub.g, data.state_penalty), A=A, lbA=lbA, ubA=ubA,
         lb=np.append(sub.lb, 0.0), ub=np.append(sub.ub, np.inf),
-        Lq=np.hstack([sub.Lq, np.zeros((sub.Lq.shape[0], 1))]), cq=sub.cq)
+        Lq=no_slack(sub.Lq), cq=sub.cq,
+        T=with_slack(sub.T, 1.0) if changed else None,
+        H_w=with_slack(sub.H_w, SLACK_HESSIAN) if changed else None,
+        Lq_w=no_slack(sub.Lq_w) if changed else None)

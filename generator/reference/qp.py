@@ -107,6 +107,10 @@ class QPProblem:
     ubA: np.ndarray  # (m,)
     lb: np.ndarray   # (n,)
     ub: np.ndarray   # (n,)
+    # A change of variables z = T w (qp.h): T (n, n) and H_w = T'HT, formed in w by the
+    # caller; the solver factors H_w and works with J = T L_w^-T. None: none.
+    T: np.ndarray | None = None
+    H_w: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -418,7 +422,12 @@ def _check_problem(problem: QPProblem) -> QPProblem:
         if value.shape != (size,):
             raise QPInputError(f"{name} must have {size} entries, got {value.shape[0]}")
         arrays[name] = value
-    return QPProblem(H=H, A=A, **arrays)
+    T = H_w = None
+    if problem.T is not None:
+        T, H_w = np.asarray(problem.T, dtype=float), np.asarray(problem.H_w, dtype=float)
+        if T.shape != (n, n) or H_w.shape != (n, n):
+            raise QPInputError(f"T and H_w must be {n} x {n}, got {T.shape} and {H_w.shape}")
+    return QPProblem(H=H, A=A, T=T, H_w=H_w, **arrays)
 
 
 def _check_working_set(ws: WorkingSet | None, n: int, m: int) -> WorkingSet:
@@ -454,13 +463,21 @@ def _factor_hessian(ws: _Workspace, warm_start: WorkingSet) -> np.ndarray | None
     """Step 0 (factor_hessian): H = L_H L_H', Jt = L_H^-1 (J = L_H^-T; the C code forms it
     when first needed, with the same values), the unconstrained minimizer
     z0 = -L_H^-T L_H^-1 g (the dual feasible starting point with no active constraint), and
-    the warm start factored in. None if H is not positive definite."""
-    H_factor = _cholesky(ws.p.H)
+    the warm start factored in; with a change of variables H_w = L_w L_w', Jt = L_w^-1 T'
+    and z0 = -J J' g. None if H (H_w) is not positive definite."""
+    T = ws.p.T
+    H_factor = _cholesky(ws.p.H if T is None else ws.p.H_w)
     if H_factor is None:
         return None
     ws.H_factor = H_factor
     ws.Jt = _lower_inverse(H_factor)
-    z0 = -_lower_transposed_solve(H_factor, _lower_solve(H_factor, ws.p.g))
+    if T is None:
+        z0 = -_lower_transposed_solve(H_factor, _lower_solve(H_factor, ws.p.g))
+    else:  # change_variables: Jt = L_w^-1 T', then z0 = -J J' g
+        L_inverse = ws.Jt
+        ws.Jt = np.array([[_dot(L_inverse[i, :i + 1], T[j, :i + 1]) for j in range(ws.n)]
+                          for i in range(ws.n)])
+        z0 = _resumed_minimizer(ws)
     _add_warm_start(ws, warm_start)
     return z0
 
@@ -890,7 +907,9 @@ class _Search:
     limits: QCQPLimits
     warm: WorkingSet  # the warm start of the next QP
     resume: QCQPResult | None  # the stopped search the first QP resumes
+    Lq_w: np.ndarray | None = None  # Lq T with the problem's change of variables
     charges: WorkCharges = field(init=False)
+    LtL_w: np.ndarray | None = field(init=False)  # Lq_w'Lq_w (lower triangle)
     LtL: np.ndarray = field(init=False)  # Lq'Lq (lower triangle)
     Ltc: np.ndarray = field(init=False)  # Lq'cq
     H_low: np.ndarray = field(init=False)
@@ -927,6 +946,8 @@ class _Search:
         self.charges = work_charges(n, self.Lq.shape[0])
         self.LtL = np.tril(np.add.accumulate(self.Lq[:, :, None] * self.Lq[:, None, :],
                                              axis=0)[-1])
+        self.LtL_w = None if self.Lq_w is None else np.tril(np.add.accumulate(
+            self.Lq_w[:, :, None] * self.Lq_w[:, None, :], axis=0)[-1])
         self.Ltc = _matvec_transposed(self.Lq, self.cq)
         self.H_low = np.tril(self.problem.H)
         self.soft = self.limits.lam_max < INF
@@ -987,7 +1008,8 @@ def _solve_at_multiplier(s: _Search) -> int:
     two_lam = 2.0 * s.lam
     p = s.problem
     lam_problem = QPProblem(H=s.H_low + two_lam * s.LtL, g=p.g + two_lam * s.Ltc, A=p.A,
-                            lbA=p.lbA, ubA=p.ubA, lb=p.lb, ub=p.ub)
+                            lbA=p.lbA, ubA=p.ubA, lb=p.lb, ub=p.ub, T=p.T,
+                            H_w=None if p.T is None else np.tril(p.H_w) + two_lam * s.LtL_w)
     trial, s.factor = _solve_qp(lam_problem, s.warm, min(
         s.limits.max_iterations - s.iterations,
         (s.limits.max_work - s.work - setup) // s.charges.iteration),
@@ -1160,7 +1182,8 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
                lam_max: float = np.inf, max_iterations: int = 1000,
                max_multiplier_steps: int = 20, tolerance: float = 1e-6,
                max_work: int = UNLIMITED_WORK,
-               resume: QCQPResult | None = None) -> QCQPResult:
+               resume: QCQPResult | None = None,
+               Lq_w: np.ndarray | None = None) -> QCQPResult:
     """The QP plus ||Lq z + cq||^2 <= r2, by a safeguarded Newton search on its multiplier lam
     (c_runtime/qp/qcqp.h): each lam is the QP with H + 2 lam Lq'Lq, g + 2 lam Lq'cq, warm-started
     from the previous lam's active set; SOLVED when lam = 0 is feasible or
@@ -1176,13 +1199,20 @@ def solve_qcqp(problem: QPProblem, Lq: np.ndarray, cq: np.ndarray, r2: float,
     capped there and, if h(lam_max) > 0, z(lam_max) is the solution (status PENALIZED); a
     soft search stopped by its multiplier limit with no feasible iterate returns the last QP
     solution (a plan of the penalty problem with the weight lam) as INEXACT.
+    With a change of variables (problem.T, qp.h), Lq_w = Lq T is the ellipsoid's matrix in w
+    (formed there like H_w) for the Hessians H_w + 2 lam Lq_w'Lq_w.
     """
     limits = QCQPLimits(lam_max=lam_max, max_iterations=max_iterations,
                         max_multiplier_steps=max_multiplier_steps, max_work=max_work,
                         tolerance=tolerance)
     problem, Lq, cq = _check_search_input(problem, Lq, cq, r2, lam_start, limits, resume)
     n, m = problem.H.shape[0], problem.A.shape[0]
-    search = _Search(problem, Lq, cq, r2, limits, _check_working_set(warm_start, n, m), resume)
+    if (problem.T is None) != (Lq_w is None):
+        raise QPInputError("Lq_w is needed with a change of variables T, and only then")
+    if Lq_w is not None:
+        Lq_w = np.asarray(Lq_w, dtype=float).reshape(Lq.shape)
+    search = _Search(problem, Lq, cq, r2, limits, _check_working_set(warm_start, n, m), resume,
+                     Lq_w)
     search.lam = min(float(lam_start), lam_max)
     verdict = SEARCH_GOES_ON
     while verdict == SEARCH_GOES_ON:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from attitude_nmpc.problem import lag_basis
 from attitude_nmpc.reference import qp
 from attitude_nmpc.resources import c_runtime_dir
 from helpers.qp_problems import attitude_qcqp, random_qcqp, random_qp
@@ -414,3 +415,48 @@ def test_strides_below_the_row_length_are_invalid(c_double):
     status = c_double._fn["qp_solve"](c_double.workspace, c_problem, c_double.ffi.NULL, 100,
                                       result)
     assert status == qp.INVALID_INPUT
+
+
+def with_change_of_variables(problem: qp.QPProblem, Lq, rng):
+    """The problem with a change of variables z = T w like the lag's (problem/lag_basis.py:
+    block lower bidiagonal, lag factor 0.87, a random Jacobi-like scale), H_w = T'HT, and
+    Lq T."""
+    n = problem.H.shape[0]
+    T = lag_basis.command_map(np.full(3, 0.87), n // 3) * rng.uniform(0.05, 0.2, n)[None, :]
+    H_w = T.T @ problem.H @ T
+    return qp.QPProblem(**{**problem.__dict__, "T": T, "H_w": (H_w + H_w.T) / 2}), Lq @ T
+
+
+def test_double_change_of_variables_lockstep(c_double):
+    """With a change of variables (qp.h) C and Python agree as without one, and the solution
+    is the problem's own: the same z as without T up to the conditioning of the two
+    factorizations (cond(H) about 1e3 here: 1e-9 of z is a thousand times the rounding)."""
+    rng = np.random.default_rng(211)
+    statuses = Counter()
+    for problem, Lq, cq, r2 in problems(113, 60):
+        changed, Lq_w = with_change_of_variables(problem, Lq, rng)
+        py, c = qp.solve_qp(changed), c_double.solve_qp(changed)
+        assert_same_qp(py, c)
+        plain = qp.solve_qp(problem)
+        assert py.status == plain.status
+        if py.status == qp.SOLVED:
+            assert np.max(np.abs(py.z - plain.z)) <= 1e-9 * max(1.0, np.max(np.abs(plain.z)))
+        statuses[py.status] += 1
+        py = qp.solve_qcqp(changed, Lq, cq, r2, tolerance=1e-6, Lq_w=Lq_w)
+        c = c_double.solve_qcqp(changed, Lq, cq, r2, tolerance=1e-6, Lq_w=Lq_w)
+        assert (c.status, c.multiplier_steps, c.iterations) == (
+            py.status, py.multiplier_steps, py.iterations)
+        assert_same_qp(py.qp, c.qp)
+        assert close(c.lam, py.lam, scale=0.0)
+    assert statuses[qp.SOLVED] >= 50
+
+
+def test_a_change_of_variables_needs_its_parts(c_double):
+    """T without H_w is invalid input, in C and in Python; a QCQP with T needs Lq_w."""
+    problem, Lq, cq, r2 = next(problems(117, 1))
+    changed, Lq_w = with_change_of_variables(problem, Lq, np.random.default_rng(3))
+    broken = qp.QPProblem(**{**changed.__dict__, "H_w": None})
+    assert c_double.solve_qp(broken).status == qp.INVALID_INPUT
+    with pytest.raises(qp.QPInputError):
+        qp.solve_qcqp(changed, Lq, cq, r2)
+    assert c_double.solve_qcqp(changed, Lq, cq, r2).status == qp.INVALID_INPUT

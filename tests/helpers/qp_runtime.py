@@ -42,6 +42,7 @@ typedef struct {{
     const {real} *H; const {real} *g; const {real} *A;
     const {real} *lbA; const {real} *ubA; const {real} *lb; const {real} *ub;
     int ldh; int lda; const int *row_end;
+    const {real} *T; const {real} *H_w; int ldt;
 }} qp_problem;
 typedef struct {{ int size; int constraint[{nmax}]; int side[{nmax}]; }} qp_working_set;
 typedef struct {{
@@ -49,7 +50,9 @@ typedef struct {{
     {real} z[{nmax}]; {real} y_rows[{mmax}]; {real} y_bounds[{nmax}];
     qp_working_set active;
 }} qp_result;
-typedef struct {{ int p; const {real} *Lq; const {real} *cq; {real} r2; int ldl; }} qcqp_ellipsoid;
+typedef struct {{
+    int p; const {real} *Lq; const {real} *cq; {real} r2; int ldl; const {real} *Lq_w;
+}} qcqp_ellipsoid;
 typedef struct {{
     int status; {real} lam; {real} h; int multiplier_steps; int iterations; int work;
     int resumable; qp_result qp;
@@ -155,6 +158,10 @@ class CRuntime:
             setattr(qp, name, self._array(getattr(problem, name), keep))
         qp.H, qp.ldh = self._matrix(problem.H, qp.n, padding, keep)
         qp.A, qp.lda = self._matrix(problem.A, qp.n, padding, keep)
+        if problem.T is not None:
+            qp.T, qp.ldt = self._matrix(problem.T, qp.n, padding, keep)
+        if problem.H_w is not None:  # H's stride (qp.h)
+            qp.H_w, _ = self._matrix(problem.H_w, qp.n, padding, keep)
         keep.append(qp)
         return qp
 
@@ -199,11 +206,13 @@ class CRuntime:
                    warm_start: pyqp.WorkingSet | None = None, lam_start: float = 0.0,
                    lam_max: float = np.inf, max_iterations: int = 1000,
                    max_multiplier_steps: int = 20, tolerance: float = 1e-6,
-                   max_work: int = pyqp.UNLIMITED_WORK, padding: int = 0) -> pyqp.QCQPResult:
-        """padding > 0: H, A and Lq stored with that many extra entries per row."""
+                   max_work: int = pyqp.UNLIMITED_WORK, padding: int = 0,
+                   Lq_w=None) -> pyqp.QCQPResult:
+        """padding > 0: H, A and Lq stored with that many extra entries per row. Lq_w: Lq T
+        with the problem's change of variables T."""
         keep: list = []
         qp = self._problem(problem, keep, padding)
-        ellipsoid = self._ellipsoid(qp.n, Lq, cq, r2, padding, keep)
+        ellipsoid = self._ellipsoid(qp.n, Lq, cq, r2, padding, keep, Lq_w)
         result = self.ffi.new("qcqp_result *")
         limits = self._limits(lam_max, max_iterations, max_multiplier_steps, max_work,
                               tolerance)
@@ -254,10 +263,12 @@ class CRuntime:
         limits.tolerance = tolerance
         return limits
 
-    def _ellipsoid(self, n: int, Lq, cq, r2: float, padding: int, keep: list):
+    def _ellipsoid(self, n: int, Lq, cq, r2: float, padding: int, keep: list, Lq_w=None):
         ellipsoid = self.ffi.new("qcqp_ellipsoid *")
         ellipsoid.p = np.asarray(cq).reshape(-1).shape[0]
         ellipsoid.Lq, ellipsoid.ldl = self._matrix(Lq, n, padding, keep)
+        if Lq_w is not None:  # Lq's stride (qcqp.h)
+            ellipsoid.Lq_w, _ = self._matrix(Lq_w, n, padding, keep)
         ellipsoid.cq = self._array(cq, keep)
         ellipsoid.r2 = r2
         keep.append(ellipsoid)

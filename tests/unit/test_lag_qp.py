@@ -8,7 +8,7 @@ import pytest
 from attitude_nmpc.config import load_config
 from attitude_nmpc.design.procedure import design as run_design
 from attitude_nmpc.controllers.lag_qp import LagKernels, LagLinearization
-from attitude_nmpc.problem import rk4_sensitivities
+from attitude_nmpc.problem import lag_basis, rk4_sensitivities
 from attitude_nmpc.problem.model import NU, as_array, build_model
 from attitude_nmpc.problem.subproblem import SubproblemData, feedback_qp, linearize
 
@@ -29,6 +29,7 @@ def setup():
     design = run_design(config)
     model = build_model(config, design)
     literal = SubproblemData.from_design(config, design)
+    literal = replace(literal, basis=lag_basis.for_controller(config, model, literal))
     c_order = replace(literal, lag_kernels=LagKernels.build(model, literal,
                                                             design.lag.inertia))
     return config, design, model, literal, c_order
@@ -56,7 +57,7 @@ def test_the_c_order_qp_is_the_literal_one(setup):
         lin = linearize(model, c_order, x_lin, plan, d_lin, eta_d)
         assert isinstance(lin, LagLinearization)
         got = feedback_qp(c_order, lin, x, eta_d, eps, d_hat)
-        for what in ("H", "g", "A", "lbA", "ubA", "Lq", "cq"):
+        for what in ("H", "g", "A", "lbA", "ubA", "Lq", "cq", "H_w", "Lq_w"):
             _close(getattr(got, what), getattr(expected, what), what)
 
 
