@@ -56,6 +56,9 @@ static NMPC_RT(qp_problem) view(const problem_data *d)
     qp.ldh = 0; /* contiguous */
     qp.lda = 0;
     qp.row_end = 0; /* full rows */
+    qp.T = 0;       /* no change of variables */
+    qp.H_w = 0;
+    qp.ldt = 0;
     return qp;
 }
 
@@ -350,6 +353,7 @@ static NMPC_RT(qcqp_ellipsoid) ellipsoid(const nmpc_rt_real *Lq, const nmpc_rt_r
     e.cq = cq;
     e.r2 = r2;
     e.ldl = 0;
+    e.Lq_w = 0;
     return e;
 }
 
