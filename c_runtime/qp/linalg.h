@@ -112,6 +112,11 @@ int NMPC_RT(cholesky)(int n, nmpc_rt_real *A, int lda, nmpc_rt_real tol);
    entries. */
 void NMPC_RT(lower_inverse)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *work);
 
+/* L <- the lower Cholesky factor of L L' + x x' (a rank-one update by Givens rotations,
+   column by column; x is overwritten). Never forms the sum: its rounding stays relative to
+   each term (qcqp.c's Hessians at a large multiplier). */
+void NMPC_RT(cholesky_update)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *x);
+
 /* y = A x, A m x n (leading dimension lda), y_i = nmpc_rt_dot(row i, x). */
 void NMPC_RT(matvec)(int m, int n, const nmpc_rt_real *A, int lda, const nmpc_rt_real *x,
                      nmpc_rt_real *y);

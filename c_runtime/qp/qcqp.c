@@ -352,8 +352,8 @@ NMPC_RT_NOINLINE static int model_solution(NMPC_RT(qcqp_workspace) *ws, const NM
 
 /*
  * The Hessian of the QP at lam > 0, H + 2 lam Lq'Lq (lower triangle), into the QP's factor
- * storage ws->qp.Jt (strict upper triangle zero) for qp_solve_prepared; with a change of
- * variables (qp.h) that in w, H_w + 2 lam Lq_w'Lq_w. (Lq'Lq)_ij =
+ * storage ws->qp.Jt (strict upper triangle zero) for qp_solve_prepared (without a change of
+ * variables; with one, qp_solve_updated). (Lq'Lq)_ij =
  * sum_k Lq_ki Lq_kj is summed in the order k = 0, 1, ..., p - 1, four entries of a row at a
  * time so that Lq_ki is loaded once for them.
  */
@@ -362,11 +362,10 @@ NMPC_RT_NOINLINE static void lam_hessian(NMPC_RT(qcqp_workspace) *ws, const NMPC
 {
     const int n = qp->n, p = ellipsoid->p;
     const int ldh = NMPC_RT_QP_STRIDE(qp->ldh, n), ldl = NMPC_RT_QP_STRIDE(ellipsoid->ldl, n);
-    const nmpc_rt_real *Lq = qp->T != 0 ? ellipsoid->Lq_w : ellipsoid->Lq;
-    const nmpc_rt_real *hessian = qp->T != 0 ? qp->H_w : qp->H;
+    const nmpc_rt_real *Lq = ellipsoid->Lq;
     int i, j, k;
     for (i = 0; i < n; ++i) {
-        const nmpc_rt_real *H = hessian + i * ldh;
+        const nmpc_rt_real *H = qp->H + i * ldh;
         nmpc_rt_real *out = ws->qp.Jt + i * NMPC_RT_QP_NMAX;
         for (j = 0; j + 3 <= i; j += 4) {
             nmpc_rt_real s0 = NMPC_RT_QCQP_ZERO, s1 = NMPC_RT_QCQP_ZERO;
@@ -740,12 +739,19 @@ static int solve_at_multiplier(NMPC_RT(qcqp_workspace) *ws, search_state *s,
             ws->g_lam[i] = s->qp->g[i] + two_lam * ws->Ltc[i];
         }
         s->lam_qp.g = ws->g_lam;
-        if (!resumed) {
+        if (!resumed && s->qp->T == 0) {
             lam_hessian(ws, s->qp, s->ellipsoid, two_lam);
         }
     }
     if (resumed) {
         status = NMPC_RT(qp_resume)(&ws->qp, &s->lam_qp, qp_iterations, &ws->trial);
+    } else if (s->lam != NMPC_RT_QCQP_ZERO && s->qp->T != 0) {
+        /* with a change of variables: H_w + 2 lam Lq_w'Lq_w by updates of H_w's factor (in
+           float the sum's rounding, eps 2 lam ||Lq_w||^2, exceeds H_w's small eigenvalues
+           at the penalized QPs' multipliers: NOT_POSITIVE_DEFINITE) */
+        status = NMPC_RT(qp_solve_updated)(&ws->qp, &s->lam_qp, s->ellipsoid->Lq_w, p, s->ldl,
+                                           NMPC_RT_SQRT(two_lam), s->warm, qp_iterations,
+                                           &ws->trial);
     } else if (s->lam == NMPC_RT_QCQP_ZERO) {
         status = NMPC_RT(qp_solve)(&ws->qp, &s->lam_qp, s->warm, qp_iterations, &ws->trial);
     } else {

@@ -502,8 +502,17 @@ static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
 }
 
 /* How solve starts: from H (qp_solve), from the Hessian already in ws->Jt
-   (qp_solve_prepared), or from the factors and working set of the last solve (qp_resume). */
-enum { FROM_H, PREPARED, RESUMED };
+   (qp_solve_prepared), from H (H_w) with rank-one updates (qp_solve_updated), or from the
+   factors and working set of the last solve (qp_resume). */
+enum { FROM_H, PREPARED, UPDATED, RESUMED };
+
+/* qp_solve_updated's rows: the Hessian is that of the problem plus scale^2 U'U. */
+typedef struct {
+    int p;
+    const nmpc_rt_real *U;
+    int ldu;
+    nmpc_rt_real scale;
+} hessian_update;
 
 /* add_violated's result when its constraint joined the active set (the solve goes on);
    outside the statuses of qp.h. */
@@ -590,16 +599,18 @@ static void change_variables(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
 }
 
 /* Step 0: H = L_H L_H' (J = L_H^-T, formed when a constraint needs it; from H, or from the
-   Hessian already in ws->Jt), and the unconstrained minimizer z0 = -H^-1 g = -L_H^-T L_H^-1 g:
-   the dual feasible starting point with no active constraint; then the rows' 1-norms and
+   Hessian or its factor already in ws->Jt), and the unconstrained minimizer
+   z0 = -H^-1 g = -L_H^-T L_H^-1 g: the dual feasible starting point with no active
+   constraint; then the rows' 1-norms and
    the warm start factored in. With a change of variables, H_w = L_w L_w', J = T L_w^-T formed
    at once and z0 = -J J' g. Returns 0 if H (H_w) is not (numerically) positive definite. */
-static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int start)
+static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int start,
+                          const hessian_update *update)
 {
     const int n = qp->n;
     const nmpc_rt_real *hessian = qp->T != 0 ? qp->H_w : qp->H;
     int c, k;
-    for (k = 0; k < n && start == FROM_H; ++k) {
+    for (k = 0; k < n && (start == FROM_H || start == UPDATED); ++k) {
         const nmpc_rt_real *row = hessian + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
         for (c = 0; c <= k; ++c) {
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = row[c];
@@ -610,6 +621,13 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
     }
     if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
         return 0;
+    }
+    for (k = 0; start == UPDATED && k < update->p; ++k) {
+        const nmpc_rt_real *row = update->U + k * NMPC_RT_QP_STRIDE(update->ldu, n);
+        for (c = 0; c < n; ++c) {
+            ws->work[c] = update->scale * row[c];
+        }
+        NMPC_RT(cholesky_update)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
     }
     ws->inverted = 0;
     if (qp->T != 0) {
@@ -753,7 +771,7 @@ static int iterate(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int
 
 static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                  const NMPC_RT(qp_working_set) *warm_start_set, int max_iterations,
-                 NMPC_RT(qp_result) *result, int start)
+                 NMPC_RT(qp_result) *result, int start, const hessian_update *update)
 {
     int status, iterations = 0;
     if (!valid_input(ws, qp, warm_start_set, max_iterations, result)) {
@@ -767,7 +785,7 @@ static int solve(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
     }
     if (start == RESUMED) {
         resumed_minimizer(ws, qp);
-    } else if (!factor_hessian(ws, qp, start)) {
+    } else if (!factor_hessian(ws, qp, start, update)) {
         return fail(ws, qp, NMPC_RT_QP_NOT_POSITIVE_DEFINITE, result);
     }
     if (dual_feasible_start(ws, qp, max_iterations, &iterations, result->z) != 0) {
@@ -783,20 +801,33 @@ int NMPC_RT(qp_solve)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                       const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
                       NMPC_RT(qp_result) *result)
 {
-    return solve(ws, qp, warm_start, max_iterations, result, FROM_H);
+    return solve(ws, qp, warm_start, max_iterations, result, FROM_H, 0);
 }
 
 int NMPC_RT(qp_solve_prepared)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                                const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
                                NMPC_RT(qp_result) *result)
 {
-    return solve(ws, qp, warm_start, max_iterations, result, PREPARED);
+    return solve(ws, qp, warm_start, max_iterations, result, PREPARED, 0);
+}
+
+int NMPC_RT(qp_solve_updated)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                              const nmpc_rt_real *U, int p, int ldu, nmpc_rt_real scale,
+                              const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
+                              NMPC_RT(qp_result) *result)
+{
+    hessian_update update;
+    update.p = p;
+    update.U = U;
+    update.ldu = ldu;
+    update.scale = scale;
+    return solve(ws, qp, warm_start, max_iterations, result, UPDATED, &update);
 }
 
 int NMPC_RT(qp_resume)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                        int max_iterations, NMPC_RT(qp_result) *result)
 {
-    return solve(ws, qp, 0, max_iterations, result, RESUMED);
+    return solve(ws, qp, 0, max_iterations, result, RESUMED, 0);
 }
 
 const char *NMPC_RT(qp_status_message)(int status)

@@ -149,6 +149,16 @@ int NMPC_RT(qp_solve_prepared)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
                                NMPC_RT(qp_result) *result);
 
 /*
+ * Internal, for qcqp.c: qp_solve of the problem whose Hessian is qp's plus scale^2 U'U (U:
+ * p x n, row stride ldu; with a change of variables, in w: H_w + scale^2 U'U), factored by p
+ * rank-one updates of the factor of H (H_w), never formed (linalg.h cholesky_update).
+ */
+int NMPC_RT(qp_solve_updated)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
+                              const nmpc_rt_real *U, int p, int ldu, nmpc_rt_real scale,
+                              const NMPC_RT(qp_working_set) *warm_start, int max_iterations,
+                              NMPC_RT(qp_result) *result);
+
+/*
  * Continues the last solve in ws (its status MAX_ITERATIONS) on a problem with the same n,
  * m, H and A but a new g and new bounds (the next sample's QP on the same linearization):
  * the factors and the working set of that solve stay, z0 = -H^-1 g is formed from them, the

@@ -224,6 +224,22 @@ def _lower_inverse(L: np.ndarray) -> np.ndarray:
     return X
 
 
+def _cholesky_update(L: np.ndarray, x: np.ndarray) -> None:
+    """L <- the lower Cholesky factor of L L' + x x', in place, by Givens rotations column by
+    column (cholesky_update; x is overwritten)."""
+    n = L.shape[0]
+    for k in range(n):
+        if x[k] == 0.0:
+            continue
+        r = _givens_norm(float(L[k, k]), float(x[k]))
+        c = r / L[k, k]
+        s = x[k] / L[k, k]
+        L[k, k] = r
+        for i in range(k + 1, n):
+            L[i, k] = (L[i, k] + s * x[i]) / c
+            x[i] = c * x[i] - s * L[i, k]
+
+
 def _lower_solve(L: np.ndarray, x: np.ndarray) -> np.ndarray:
     """L^-1 x, forward substitution (lower_solve)."""
     x = x.copy()
@@ -459,16 +475,23 @@ def _resumed_minimizer(ws: _Workspace) -> np.ndarray:
     return -_matvec_transposed(ws.Jt, _matvec(ws.Jt, ws.p.g))
 
 
-def _factor_hessian(ws: _Workspace, warm_start: WorkingSet) -> np.ndarray | None:
+def _factor_hessian(ws: _Workspace, warm_start: WorkingSet,
+                    update: tuple[np.ndarray, float] | None = None) -> np.ndarray | None:
     """Step 0 (factor_hessian): H = L_H L_H', Jt = L_H^-1 (J = L_H^-T; the C code forms it
     when first needed, with the same values), the unconstrained minimizer
     z0 = -L_H^-T L_H^-1 g (the dual feasible starting point with no active constraint), and
     the warm start factored in; with a change of variables H_w = L_w L_w', Jt = L_w^-1 T'
-    and z0 = -J J' g. None if H (H_w) is not positive definite."""
+    and z0 = -J J' g. update = (U, scale): the Hessian is H (H_w) + scale^2 U'U, factored by
+    rank-one updates of H's (H_w's) factor (qp_solve_updated). None if H (H_w) is not
+    positive definite."""
     T = ws.p.T
     H_factor = _cholesky(ws.p.H if T is None else ws.p.H_w)
     if H_factor is None:
         return None
+    if update is not None:
+        U, scale = update
+        for row in U:
+            _cholesky_update(H_factor, scale * row)
     ws.H_factor = H_factor
     ws.Jt = _lower_inverse(H_factor)
     if T is None:
@@ -497,7 +520,8 @@ def _add_warm_start(ws: _Workspace, warm_start: WorkingSet) -> None:
 
 
 def _solve_qp(problem: QPProblem, warm_start: WorkingSet, max_iterations: int,
-              resume_from: _Workspace | None = None) -> tuple[QPResult, _Workspace]:
+              resume_from: _Workspace | None = None,
+              update: tuple[np.ndarray, float] | None = None) -> tuple[QPResult, _Workspace]:
     """qp_solve of c_runtime/qp/qp.c (solve) on a checked problem; also returns the
     factorization. resume_from: the factorization of a solve that stopped on its iteration
     limit, on a problem with the same H and A: qp_resume (warm_start is not read)."""
@@ -513,7 +537,7 @@ def _solve_qp(problem: QPProblem, warm_start: WorkingSet, max_iterations: int,
     if resume_from is not None:
         z0 = _resumed_minimizer(ws)
     else:
-        z0 = _factor_hessian(ws, warm_start)
+        z0 = _factor_hessian(ws, warm_start, update)
         if z0 is None:
             return ws.result(zeros, NOT_POSITIVE_DEFINITE, 0), ws
     z, iterations, hit_limit = _dual_feasible_start(ws, z0, max_iterations)
@@ -909,7 +933,6 @@ class _Search:
     resume: QCQPResult | None  # the stopped search the first QP resumes
     Lq_w: np.ndarray | None = None  # Lq T with the problem's change of variables
     charges: WorkCharges = field(init=False)
-    LtL_w: np.ndarray | None = field(init=False)  # Lq_w'Lq_w (lower triangle)
     LtL: np.ndarray = field(init=False)  # Lq'Lq (lower triangle)
     Ltc: np.ndarray = field(init=False)  # Lq'cq
     H_low: np.ndarray = field(init=False)
@@ -946,8 +969,6 @@ class _Search:
         self.charges = work_charges(n, self.Lq.shape[0])
         self.LtL = np.tril(np.add.accumulate(self.Lq[:, :, None] * self.Lq[:, None, :],
                                              axis=0)[-1])
-        self.LtL_w = None if self.Lq_w is None else np.tril(np.add.accumulate(
-            self.Lq_w[:, :, None] * self.Lq_w[:, None, :], axis=0)[-1])
         self.Ltc = _matvec_transposed(self.Lq, self.cq)
         self.H_low = np.tril(self.problem.H)
         self.soft = self.limits.lam_max < INF
@@ -1008,12 +1029,14 @@ def _solve_at_multiplier(s: _Search) -> int:
     two_lam = 2.0 * s.lam
     p = s.problem
     lam_problem = QPProblem(H=s.H_low + two_lam * s.LtL, g=p.g + two_lam * s.Ltc, A=p.A,
-                            lbA=p.lbA, ubA=p.ubA, lb=p.lb, ub=p.ub, T=p.T,
-                            H_w=None if p.T is None else np.tril(p.H_w) + two_lam * s.LtL_w)
+                            lbA=p.lbA, ubA=p.ubA, lb=p.lb, ub=p.ub, T=p.T, H_w=p.H_w)
+    # with a change of variables, H_w + 2 lam Lq_w'Lq_w by updates of H_w's factor
+    # (qcqp.c solve_at_multiplier)
+    update = (s.Lq_w, float(np.sqrt(two_lam))) if p.T is not None and s.lam != 0.0 else None
     trial, s.factor = _solve_qp(lam_problem, s.warm, min(
         s.limits.max_iterations - s.iterations,
         (s.limits.max_work - s.work - setup) // s.charges.iteration),
-        s.resume.factor if resumed else None)
+        s.resume.factor if resumed else None, update)
     s.iterations += trial.iterations
     s.work += setup + s.charges.iteration * trial.iterations
     if trial.status != SOLVED:
