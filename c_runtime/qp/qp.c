@@ -598,12 +598,12 @@ static void change_variables(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
     ws->inverted = 1;
 }
 
-/* Step 0: H = L_H L_H' (J = L_H^-T, formed when a constraint needs it; from H, or from the
-   Hessian or its factor already in ws->Jt), and the unconstrained minimizer
-   z0 = -H^-1 g = -L_H^-T L_H^-1 g: the dual feasible starting point with no active
-   constraint; then the rows' 1-norms and
-   the warm start factored in. With a change of variables, H_w = L_w L_w', J = T L_w^-T formed
-   at once and z0 = -J J' g. Returns 0 if H (H_w) is not (numerically) positive definite. */
+/* Step 0: H = L_H L_H' (J = L_H^-T, formed when a constraint needs it; from H, from the
+   Hessian already in ws->Jt, or from H and the rank-one updates of update), and the
+   unconstrained minimizer z0 = -H^-1 g = -L_H^-T L_H^-1 g: the dual feasible starting point
+   with no active constraint; then the rows' 1-norms and the warm start factored in. With a
+   change of variables, H_w = L_w L_w', J = T L_w^-T formed at once and z0 = -J J' g.
+   Returns 0 if H (H_w) is not (numerically) positive definite. */
 static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int start,
                           const hessian_update *update)
 {

@@ -439,6 +439,8 @@ def _check_problem(problem: QPProblem) -> QPProblem:
             raise QPInputError(f"{name} must have {size} entries, got {value.shape[0]}")
         arrays[name] = value
     T = H_w = None
+    if (problem.T is None) != (problem.H_w is None):
+        raise QPInputError("a change of variables needs both T and H_w")
     if problem.T is not None:
         T, H_w = np.asarray(problem.T, dtype=float), np.asarray(problem.H_w, dtype=float)
         if T.shape != (n, n) or H_w.shape != (n, n):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ import pytest
 from attitude_nmpc.problem import lag_basis
 from attitude_nmpc.reference import qp
 from attitude_nmpc.resources import c_runtime_dir
+from helpers.lag_subproblems import crazyflie_lag, subproblems
 from helpers.qp_problems import attitude_qcqp, random_qcqp, random_qp
 from helpers.qp_runtime import WARNINGS, build_runtime
 
@@ -458,5 +460,30 @@ def test_a_change_of_variables_needs_its_parts(c_double):
     broken = qp.QPProblem(**{**changed.__dict__, "H_w": None})
     assert c_double.solve_qp(broken).status == qp.INVALID_INPUT
     with pytest.raises(qp.QPInputError):
+        qp.solve_qp(broken)
+    with pytest.raises(qp.QPInputError):
         qp.solve_qcqp(changed, Lq, cq, r2)
     assert c_double.solve_qcqp(changed, Lq, cq, r2).status == qp.INVALID_INPUT
+
+
+def test_float_penalized_qcqp_of_the_lag(tmp_path):
+    """The lag's penalized QPs (docs/method.md §12.4; crazyflie.toml's subproblems at lam_max =
+    its terminal_penalty, 1): 2 lam Lq'Lq exceeds H's small eigenvalues by 1e7 and more.
+    Formed as a sum in float (no change of variables) the factorization fails on many of them
+    (measured 23 of 60); with the change of variables the search updates H_w's factor with
+    Lq_w's rows (qp_solve_updated): none fails, and z is double's within 2e-3 u_max (measured
+    at most 5.9e-4; a wrong active set or factor is off by 0.1 to 2)."""
+    runtime = build_runtime(tmp_path, "float", nmax=15, mmax=20, pmax=9)
+    config, design, model, data = crazyflie_lag()
+    failed_as_a_sum = 0
+    for sub in subproblems(design, model, data, 60):
+        plain = qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub)
+        changed = replace(plain, T=sub.T, H_w=sub.H_w)
+        options = dict(lam_max=config.rti.terminal_penalty, tolerance=1e-3)
+        reference = qp.solve_qcqp(changed, sub.Lq, sub.cq, 1.0, Lq_w=sub.Lq_w, **options)
+        c = runtime.solve_qcqp(changed, sub.Lq, sub.cq, 1.0, Lq_w=sub.Lq_w, **options)
+        assert c.status == reference.status == qp.PENALIZED
+        assert np.max(np.abs(c.z - reference.z)) <= 2e-3
+        failed_as_a_sum += runtime.solve_qcqp(plain, sub.Lq, sub.cq, 1.0, **options).status \
+            == qp.NOT_POSITIVE_DEFINITE
+    assert failed_as_a_sum >= 10

@@ -5,25 +5,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from attitude_nmpc.config import load_config
-from attitude_nmpc.design.procedure import design as run_design
 from attitude_nmpc.problem import lag_basis
-from attitude_nmpc.problem.model import NU, build_model
-from attitude_nmpc.problem.subproblem import SubproblemData, feedback_qp, linearize
+from attitude_nmpc.problem.model import NU
 from attitude_nmpc.reference import qp
 
-from helpers.paths import CRAZYFLIE_TOML
-
+from helpers.lag_subproblems import crazyflie_lag, subproblems
 
 
 @pytest.fixture(scope="module")
 def setup():
-    config = load_config(CRAZYFLIE_TOML)
-    design = run_design(config)
-    model = build_model(config, design)
-    data = SubproblemData.from_design(config, design)
-    return config, design, model, replace(data, basis=lag_basis.for_controller(
-        config, model, data))
+    return crazyflie_lag()
 
 
 def test_the_command_map_inverts_the_lag():
@@ -38,25 +29,12 @@ def test_the_command_map_inverts_the_lag():
         assert np.allclose(tau, v[NU * k:NU * (k + 1)], rtol=0, atol=1e-14)
 
 
-def _subproblems(config, design, model, data, count):
-    rng = np.random.default_rng(7)
-    u_max = data.u_max
-    for _ in range(count):
-        x_lin = np.concatenate([rng.uniform(-0.2, 0.2, 3), rng.uniform(-1, 1, 3),
-                                rng.uniform(-0.5, 0.5, 3) * u_max])
-        plan = rng.uniform(-1, 1, (data.N, NU)) * u_max
-        eta_d = rng.uniform(-0.2, 0.2, 3)
-        d = np.zeros(NU)
-        lin = linearize(model, data, x_lin, plan, d, eta_d)
-        yield feedback_qp(data, lin, x_lin, eta_d, design.eps(eta_d), d)
-
-
 def test_the_hessian_is_better_conditioned_in_w(setup):
     """H_w = T'HT, and its condition number is at least 100 times smaller than H's (measured:
     4e6 against 1e4 at the median; docs/method.md §12.4)."""
     config, design, model, data = setup
     T = data.basis.T
-    for sub in _subproblems(config, design, model, data, 10):
+    for sub in subproblems(design, model, data, 10):
         expected = T.T @ sub.H @ T
         assert np.max(np.abs(sub.H_w - expected)) <= 1e-12 * np.max(np.abs(expected))
         assert np.linalg.cond(sub.H) >= 100 * np.linalg.cond(sub.H_w)
@@ -67,7 +45,7 @@ def test_the_qcqp_solution_is_the_same_in_either_basis(setup):
     """The QCQP with and without the change of variables: the same status and the same z up
     to H's conditioning in double (cond 4e6: 1e-8 u_max is a hundred times its rounding)."""
     config, design, model, data = setup
-    for sub in _subproblems(config, design, model, data, 10):
+    for sub in subproblems(design, model, data, 10):
         plain = qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub)
         changed = replace(plain, T=sub.T, H_w=sub.H_w)
         a = qp.solve_qcqp(plain, sub.Lq, sub.cq, 1.0)

@@ -287,3 +287,17 @@ def test_the_givens_norm_survives_underflowing_and_overflowing_squares():
     assert qp._givens_norm(0.0, tiny) == tiny
     assert abs(qp._givens_norm(3 * tiny, -4 * tiny) / (5 * tiny) - 1) <= 2 * qp.MACHINE_EPS
     assert abs(qp._givens_norm(-3 * huge, 4 * huge) / (5 * huge) - 1) <= 2 * qp.MACHINE_EPS
+
+
+def test_the_cholesky_update_is_the_factor_of_the_sum():
+    """cholesky_update (qp.c's rank-one updates of a factor): L L' + x x' to rounding, and a
+    valid factor (lower, positive diagonal) even where x x' is 1e8 times L L'."""
+    rng = np.random.default_rng(5)
+    for scale in (1.0, 1e4):
+        B = rng.normal(size=(8, 8))
+        L = np.linalg.cholesky(B @ B.T / 8 + 0.1 * np.eye(8))
+        x = scale * rng.normal(size=8)
+        expected = L @ L.T + np.outer(x, x)
+        qp._cholesky_update(L, x.copy())
+        assert np.allclose(np.triu(L, 1), 0.0) and np.all(np.diag(L) > 0)
+        assert np.max(np.abs(L @ L.T - expected)) <= 1e-13 * np.max(np.abs(expected))
