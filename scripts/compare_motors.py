@@ -1,9 +1,10 @@
 """The NMPC against the Crazyflie firmware's PID on the motor-level plant (issue 26).
 
     python scripts/compare_motors.py [--config examples/crazyflie.toml]
-        [--motor-time-constant 0.07] [--runs 200] [--workers 2] [--out DIR]
+        [--motor-time-constant 0.07] [--runs 200] [--workers 2] [--precision float] [--out DIR]
 
-For each controller (c-rti, the generated C NMPC, with the one-sample delay of the firmware
+For each controller (c-rti, the generated C NMPC in --precision, float by default as the
+Cortex-M4F runs it, with the one-sample delay of the firmware
 app's task on the plant when the configuration models it, input_delay_steps = 1; pid, the
 firmware's PID in its own loop, no delay) it runs the paper, steps and jumps scenarios and a
 campaign (`attitude-nmpc campaign --plant motors`, --delay-compensation for the NMPC), all on
@@ -35,9 +36,11 @@ from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, by_name
 CONTROLLERS = ("c-rti", "pid")
 
 
-def scenario_row(config, name: str, scenario: str, motors: MotorOptions) -> dict:
+def scenario_row(config, name: str, scenario: str, motors: MotorOptions,
+                 precision: str) -> dict:
     delayed = name != "pid" and config.controller.input_delay_steps == 1
-    controller = make_controller(name, config)
+    controller = make_controller(name, config, **({} if name == "pid" else
+                                                  {"precision": precision}))
     failure = None
     try:
         tr = run_closed_loop(config, controller, by_name(scenario, config, None),
@@ -57,8 +60,10 @@ def scenario_row(config, name: str, scenario: str, motors: MotorOptions) -> dict
             "runs": 1, "failure": failure}
 
 
-def campaign_row(config, name: str, motors: MotorOptions, runs: int, workers) -> dict:
+def campaign_row(config, name: str, motors: MotorOptions, runs: int, workers,
+                 precision: str) -> dict:
     report = campaign.run_campaign(config, runs, workers=workers, controller=name,
+                                   **({} if name == "pid" else {"precision": precision}),
                                    motors=motors, delay_compensation=name != "pid",
                                    ranges=campaign.DrawRanges(lag_range=(0.0, 0.0)),
                                    progress=None)
@@ -74,9 +79,9 @@ def campaign_row(config, name: str, motors: MotorOptions, runs: int, workers) ->
             "diverged_runs": a["diverged_runs"]}
 
 
-def table(rows: list[dict], motors: MotorOptions, config_path: str) -> str:
+def table(rows: list[dict], motors: MotorOptions, config_path: str, precision: str) -> str:
     lines = [f"Motor-level plant, {config_path}, motor time constant "
-             f"{1e3 * motors.time_constant:g} ms", "",
+             f"{1e3 * motors.time_constant:g} ms, the NMPC in {precision}", "",
              "| case | controller | settled RMS phi / theta / psi (deg) | largest angle ratio "
              "| largest rate ratio | motors saturated | diverged |",
              "|---|---|---|---|---|---|---|"]
@@ -95,6 +100,8 @@ def main(argv=None) -> int:
     parser.add_argument("--motor-time-constant", type=float, default=0.07, metavar="SECONDS")
     parser.add_argument("--runs", type=int, default=200, help="runs per campaign (0: none)")
     parser.add_argument("--workers", type=int, help="campaign workers (default: all cores)")
+    parser.add_argument("--precision", choices=("double", "float"), default="float",
+                        help="the NMPC's arithmetic (default float, the Cortex-M4F's)")
     parser.add_argument("--out", help="write comparison.json and comparison.md here")
     args = parser.parse_args(argv)
     config = load_config(args.config)
@@ -102,19 +109,20 @@ def main(argv=None) -> int:
     rows = []
     for scenario in SCENARIO_NAMES:
         for name in CONTROLLERS:
-            rows.append(scenario_row(config, name, scenario, motors))
+            rows.append(scenario_row(config, name, scenario, motors, args.precision))
             print(f"{scenario} {name} done", file=sys.stderr)
     if args.runs > 0:
         for name in CONTROLLERS:
-            rows.append(campaign_row(config, name, motors, args.runs, args.workers))
-    text = table(rows, motors, args.config)
+            rows.append(campaign_row(config, name, motors, args.runs, args.workers,
+                                     args.precision))
+    text = table(rows, motors, args.config, args.precision)
     print(text)
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "comparison.json").write_text(json.dumps(
             {"config": args.config, "motor_time_constant": motors.time_constant,
-             "rows": rows}, indent=2) + "\n", encoding="utf-8")
+             "precision": args.precision, "rows": rows}, indent=2) + "\n", encoding="utf-8")
         (out / "comparison.md").write_text(text + "\n", encoding="utf-8")
     return 0
 

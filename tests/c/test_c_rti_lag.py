@@ -148,6 +148,38 @@ def test_the_lag_example_keeps_its_limits_on_the_lagged_plant(build_root, scenar
         assert statuses.FALLBACK_LAW not in set(trajectory.status.tolist())
 
 
+def test_the_float_controller_follows_double_with_the_lag(build_root):
+    """examples/crazyflie.toml in float (the Cortex-M4F's arithmetic) against double on the
+    lagged plant, `steps` (set points up to 95 % of the angle limit): no QP fails and the
+    settled roll and pitch RMS are within 0.2 deg of double's (measured 0.30 / 0.55 against
+    0.32 / 0.56 deg). On the 69 ms motor plant, with the lag's QP factored in the commands,
+    the float controller settled to 11.5 / 13.9 deg (-2/-2 gains), and with the multiplier
+    search's Hessians formed as sums 98 QPs failed NOT_POSITIVE_DEFINITE and it settled to
+    1.34 / 1.31 deg against double's 0.34 / 0.57 (docs/method.md §12.4)."""
+    from attitude_nmpc.reference import qp
+    from attitude_nmpc.simulation.metrics import compute_metrics
+    from attitude_nmpc.simulation.scenarios import by_name
+    config = load_config(CRAZYFLIE_TOML)
+    settled, failed = {}, []
+    for precision in ("double", "float"):
+        controller = make_controller("c-rti", config, build_root=build_root,
+                                     precision=precision)
+        step = controller.step
+
+        def watched(x, eta_d, step=step):
+            result = step(x, eta_d)
+            failed.append(result.details["qp_status"] == qp.NOT_POSITIVE_DEFINITE)
+            return result
+        controller.step = watched
+        trajectory = run_closed_loop(config, controller, by_name("steps", config), None,
+                                     PlantOptions(actuator_lag=PLANT_LAG, input_delay=True),
+                                     progress=False)
+        settled[precision] = compute_metrics(trajectory, config)["settled_rms_angle_error_deg"]
+    assert not any(failed)
+    for axis in range(2):
+        assert abs(settled["float"][axis] - settled["double"][axis]) <= 0.2, settled
+
+
 def test_the_lag_example_holds_level_with_the_centre_of_mass_off(build_root):
     """The 2 mm / 1 mm centre-of-mass offset (5.7e-4, 2.85e-4 N m) on the lagged plant with
     the delay, from the level rest state: no violation, the mean error over the last 0.5 s
