@@ -50,20 +50,21 @@ void NMPC_RT(lower_inverse)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *work)
 void NMPC_RT(cholesky_update)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *x)
 {
     /* Column k: the rotation of (L_kk, x_k) to (r, 0), c = r / L_kk, s = x_k / L_kk, applied
-       to the rest of the column and of x. */
+       to the rest of the column (divided by c: times 1 / c = L_kk / r) and of x. */
     int i, k;
     for (k = 0; k < n; ++k) {
-        nmpc_rt_real r, c, s;
+        nmpc_rt_real r, c, s, c_inverse;
         if (x[k] == NMPC_RT_LITERAL(0.0)) {
             continue;
         }
         r = nmpc_rt_givens_norm(L[k * ldl + k], x[k]);
         c = r / L[k * ldl + k];
         s = x[k] / L[k * ldl + k];
+        c_inverse = L[k * ldl + k] / r;
         L[k * ldl + k] = r;
         for (i = k + 1; i < n; ++i) {
             nmpc_rt_real *l = L + i * ldl + k;
-            *l = (*l + s * x[i]) / c;
+            *l = (*l + s * x[i]) * c_inverse;
             x[i] = c * x[i] - s * *l;
         }
     }

@@ -234,9 +234,10 @@ def _cholesky_update(L: np.ndarray, x: np.ndarray) -> None:
         r = _givens_norm(float(L[k, k]), float(x[k]))
         c = r / L[k, k]
         s = x[k] / L[k, k]
+        c_inverse = L[k, k] / r
         L[k, k] = r
         for i in range(k + 1, n):
-            L[i, k] = (L[i, k] + s * x[i]) / c
+            L[i, k] = (L[i, k] + s * x[i]) * c_inverse
             x[i] = c * x[i] - s * L[i, k]
 
 
