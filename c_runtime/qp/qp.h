@@ -27,7 +27,9 @@
  * with J = T L_w^-T (J J' = H^-1) instead of L_H^-T: the rounding of the factor then follows
  * cond(H_w), not cond(H). Everything else (g, rows, bounds, z, multipliers, working sets)
  * stays in z; H itself is read only by qcqp.c's estimates (objective values, lam's scale).
- * qp_solve_prepared then expects the Hessian in w in ws->Jt.
+ * qp_solve_prepared then expects the Hessian in w in ws->Jt. T is lower triangular (its
+ * strict upper triangle is never read); the product L_w^-1 T' skips each row's leading zeros
+ * (the lag's T is block lower bidiagonal), with bit-identical results.
  *
  * Constraint numbering (working sets, multipliers): constraint c in [0, m) is row c of A,
  * constraint m + i is the bound on z_i. Sides: NMPC_RT_QP_LOWER (-1), NMPC_RT_QP_UPPER (+1).
@@ -73,7 +75,8 @@ typedef struct {
     int ldh;                 /* row stride of H: 0 (= n) or >= n */
     int lda;                 /* row stride of A: 0 (= n) or >= n */
     const int *row_end;      /* m row extents, or NULL (full rows): see above */
-    const nmpc_rt_real *T;   /* n x n change of variables z = T w, or NULL (none): below */
+    const nmpc_rt_real *T;   /* n x n lower triangular change of variables z = T w, or
+                                NULL (none): above */
     const nmpc_rt_real *H_w; /* n x n, T'HT (row stride ldh, lower triangle read) */
     int ldt;                 /* row stride of T: 0 (= n) or >= n */
 } NMPC_RT(qp_problem);

@@ -107,8 +107,9 @@ class QPProblem:
     ubA: np.ndarray  # (m,)
     lb: np.ndarray   # (n,)
     ub: np.ndarray   # (n,)
-    # A change of variables z = T w (qp.h): T (n, n) and H_w = T'HT, formed in w by the
-    # caller; the solver factors H_w and works with J = T L_w^-T. None: none.
+    # A change of variables z = T w (qp.h): T (n, n; lower triangular, its strict upper
+    # triangle is not read) and H_w = T'HT, formed in w by the caller; the solver factors
+    # H_w and works with J = T L_w^-T. None: none.
     T: np.ndarray | None = None
     H_w: np.ndarray | None = None
 
@@ -453,6 +454,28 @@ def _bounds_crossed(ws: _Workspace) -> bool:
                for c in range(ws.m + ws.n))
 
 
+def _change_variables(L_inverse: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Jt = L_w^-1 T' (change_variables): entry (i, j) summed over the nonzeros of row j of
+    T (lower triangular) in columns k <= min(i, j): with at most two of them, their products
+    and one addition, else _dot from the first (the same values as the sum over k <= i)."""
+    n = T.shape[0]
+    Jt = np.zeros((n, n))
+    for j in range(n):
+        nonzero = np.flatnonzero(T[j, :j + 1])
+        first = int(nonzero[0]) if nonzero.size and nonzero[0] < j else j
+        later = [int(k) for k in nonzero if k > first]
+        for i in range(first, n):
+            last = min(i, j)
+            if len(later) > 1:
+                Jt[i, j] = _dot(L_inverse[i, first:last + 1], T[j, first:last + 1])
+            elif later and later[0] <= last:
+                Jt[i, j] = (L_inverse[i, first] * T[j, first]
+                            + L_inverse[i, later[0]] * T[j, later[0]])
+            else:
+                Jt[i, j] = L_inverse[i, first] * T[j, first]
+    return Jt
+
+
 def _resumed_minimizer(ws: _Workspace) -> np.ndarray:
     """A resumed solve keeps the factors: z0 = -H^-1 g = -J J' g (resumed_minimizer)."""
     ws.inverted = True
@@ -474,9 +497,7 @@ def _factor_hessian(ws: _Workspace, warm_start: WorkingSet) -> np.ndarray | None
     if T is None:
         z0 = -_lower_transposed_solve(H_factor, _lower_solve(H_factor, ws.p.g))
     else:  # change_variables: Jt = L_w^-1 T', then z0 = -J J' g
-        L_inverse = ws.Jt
-        ws.Jt = np.array([[_dot(L_inverse[i, :i + 1], T[j, :i + 1]) for j in range(ws.n)]
-                          for i in range(ws.n)])
+        ws.Jt = _change_variables(ws.Jt, T)
         z0 = _resumed_minimizer(ws)
     _add_warm_start(ws, warm_start)
     return z0

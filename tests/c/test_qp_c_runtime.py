@@ -460,3 +460,23 @@ def test_a_change_of_variables_needs_its_parts(c_double):
     with pytest.raises(qp.QPInputError):
         qp.solve_qcqp(changed, Lq, cq, r2)
     assert c_double.solve_qcqp(changed, Lq, cq, r2).status == qp.INVALID_INPUT
+
+
+def test_double_change_of_variables_lower_triangular_lockstep(c_double):
+    """A change of variables with a full lower triangular T (more than two nonzeros per row:
+    change_variables' other branch, qp.c) in lockstep too, and the problem's own solution."""
+    rng = np.random.default_rng(223)
+    solved = 0
+    for problem, _, _, _ in problems(127, 20):
+        n = problem.H.shape[0]
+        T = np.eye(n) + np.tril(rng.uniform(-0.3, 0.3, (n, n)), -1)
+        H_w = T.T @ problem.H @ T
+        changed = qp.QPProblem(**{**problem.__dict__, "T": T, "H_w": (H_w + H_w.T) / 2})
+        py, c = qp.solve_qp(changed), c_double.solve_qp(changed)
+        assert_same_qp(py, c)
+        plain = qp.solve_qp(problem)
+        assert py.status == plain.status
+        if py.status == qp.SOLVED:
+            assert np.max(np.abs(py.z - plain.z)) <= 1e-9 * max(1.0, np.max(np.abs(plain.z)))
+            solved += 1
+    assert solved >= 15

@@ -287,3 +287,26 @@ def test_the_givens_norm_survives_underflowing_and_overflowing_squares():
     assert qp._givens_norm(0.0, tiny) == tiny
     assert abs(qp._givens_norm(3 * tiny, -4 * tiny) / (5 * tiny) - 1) <= 2 * qp.MACHINE_EPS
     assert abs(qp._givens_norm(-3 * huge, 4 * huge) / (5 * huge) - 1) <= 2 * qp.MACHINE_EPS
+
+
+@pytest.mark.parametrize("structure", ["lag", "lower"])
+def test_the_change_of_variables_skips_only_zeros(structure):
+    """qp._change_variables (C: change_variables) sums only T's nonzeros (two per row for the
+    lag's T, from the first nonzero for a full lower triangle) and gives the same numbers, to
+    the last bit, as the sum of _dot over all k <= i that it replaces: only exact zeros are
+    left out (IEEE addition of +-0 changes nothing; with two terms any grouping rounds once)."""
+    from attitude_nmpc.problem import lag_basis
+
+    rng = np.random.default_rng(17)
+    n = 15
+    L_inverse = np.tril(rng.normal(size=(n, n)))
+    if structure == "lag":
+        T = lag_basis.command_map(np.array([0.87, 0.9, 0.8]), n // 3) * rng.uniform(
+            0.05, 0.2, n)[None, :]
+    else:
+        T = np.tril(rng.normal(size=(n, n)))
+        T[4, :2] = 0.0  # leading zeros of one row, and one of its inner zeros
+        T[4, 3] = 0.0
+    dense = np.array([[qp._dot(L_inverse[i, :i + 1], T[j, :i + 1]) for j in range(n)]
+                      for i in range(n)])
+    assert np.array_equal(qp._change_variables(L_inverse, T), dense)
