@@ -574,28 +574,13 @@ static void resumed_minimizer(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
  * With a change of variables z = T w (qp.h): Jt = L_w^-1 T' from the factor L_w of H_w in
  * ws->Jt. Entry (i, j) is row i of L_w^-1 (zero beyond column i) times row j of T (lower
  * triangular), summed over T's nonzeros in columns k <= min(i, j) only: where row j has at
- * most two nonzeros (the lag's T: T_jj and T_{j,j-NU}), their two products (two_terms);
- * else nmpc_rt_dot from its first nonzero. Either is bit-identical to the sum over all
+ * most two nonzeros (the lag's T: T_jj and T_{j,j-NU}), their two products; else
+ * nmpc_rt_dot from its first nonzero. Either is bit-identical to the sum over all
  * k <= i (the terms left out are exact zeros, and with two terms, or with the leading zeros
  * dropped, nmpc_rt_dot's partial sums hold the same terms: as with the rows' extents, qp.h).
  * Column by column from the last, so that column j overwrites entries of L_w^-1 that no
  * later column reads (they read k <= j - 1).
  */
-/* x_a y_a + x_b y_b (a < b), the two terms as nmpc_rt_dot sums them among zeros: in one
-   partial sum if a and b have the same parity, else one in each (the same roundings, fused
-   multiply-adds included). */
-static nmpc_rt_real two_terms(const nmpc_rt_real *x, const nmpc_rt_real *y, int a, int b)
-{
-    nmpc_rt_real first = NMPC_RT_QP_ZERO, other = NMPC_RT_QP_ZERO;
-    first += x[a] * y[a];
-    if ((b - a) % 2 == 0) {
-        first += x[b] * y[b];
-    } else {
-        other += x[b] * y[b];
-    }
-    return first + other;
-}
-
 static void change_variables(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp)
 {
     const int n = qp->n, ldt = NMPC_RT_QP_STRIDE(qp->ldt, n);
@@ -603,29 +588,43 @@ static void change_variables(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
     NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
     for (j = n - 1; j >= 0; --j) {
         const nmpc_rt_real *t = qp->T + j * ldt;
-        int first = 0, second = -1, more = 0; /* more: a third nonzero */
+        int first = 0, second = n, more = 0; /* second: n if none; more: a third nonzero */
         while (first < j && t[first] == NMPC_RT_QP_ZERO) {
             ++first;
         }
         for (k = first + 1; k <= j; ++k) {
             if (t[k] != NMPC_RT_QP_ZERO) {
-                more = second >= 0;
-                second = second >= 0 ? second : k;
+                more = second < n;
+                second = second < n ? second : k;
             }
         }
         for (i = 0; i < first; ++i) {
             ws->Jt[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QP_ZERO;
         }
-        for (i = first; i < n; ++i) {
-            nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-            const int last = i < j ? i : j;
-            if (more) {
-                row[j] = nmpc_rt_dot(last - first + 1, row + first, t + first);
-            } else if (second >= 0 && second <= last) {
-                row[j] = two_terms(row, t, first, second);
-            } else {
-                row[j] = row[first] * t[first];
+        if (more) {
+            for (i = first; i < n; ++i) {
+                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+                row[j] = nmpc_rt_dot((i < j ? i : j) - first + 1, row + first, t + first);
             }
+            continue;
+        }
+        for (i = first; i < second; ++i) { /* k = first only */
+            nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+            row[j] = row[first] * t[first];
+        }
+        /* both terms, as nmpc_rt_dot sums them among zeros: in one partial sum if first and
+           second have the same parity, else one in each (the same roundings, fused
+           multiply-adds included) */
+        for (i = second; i < n; ++i) {
+            nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+            nmpc_rt_real sum = NMPC_RT_QP_ZERO, other = NMPC_RT_QP_ZERO;
+            sum += row[first] * t[first];
+            if ((second - first) % 2 == 0) {
+                sum += row[second] * t[second];
+            } else {
+                other += row[second] * t[second];
+            }
+            row[j] = sum + other;
         }
     }
     ws->inverted = 1;
