@@ -19,7 +19,9 @@
  * sum_{k>i} G_{k,i}' W_k G_{k,j} = Bu_i' [sum_{k>i} Phi_{k,i+1}' W_k Phi_{k,i+1}] G_{i+1,j}
  * with Phi_{k,m} = A_{k-1} .. A_m. The products are the model's condensing kernels
  * (model_cost_to_go, model_input_gain, model_advance, model_terminal); the gradient and the
- * affine parts c_k follow in feedback_qp.c.
+ * affine parts c_k follow in feedback_qp.c. With the lag, the Hessian is formed in the basis
+ * of the applied torques instead (condense_in_basis: H_w, which the QP factors), and H in z
+ * from it (hessian_in_commands); condense then forms the rows and S_factor_T D G_N only.
  */
 #include "rti.h"
 
@@ -35,54 +37,73 @@ static real *hard_row(workspace *ws, int i)
    workspace through these pointers. */
 static void advance(workspace *ws, int k, int j, const real V[NXP * NU], real V_next[NXP * NU])
 {
-    real *H_block[NU], *rows[ROWS_PER_STAGE];
+    real *rows[ROWS_PER_STAGE];
     int a;
-    for (a = 0; a < NU; ++a) {
-        H_block[a] = &ws->qp_H[NU * (k - 1) + a][NU * j];
-    }
     for (a = 0; a < ROWS_PER_STAGE; ++a) {
         rows[a] = hard_row(ws, ROWS_PER_STAGE * (k - 1) + a) + NU * j;
     }
+#ifdef NMPC_RTI_LAG /* no H block: hessian_in_commands */
+    model_advance(ws->dynamics_A[k], V, ws->omega_jac[k], V_next, rows);
+#else
+    real *H_block[NU];
+    for (a = 0; a < NU; ++a) {
+        H_block[a] = &ws->qp_H[NU * (k - 1) + a][NU * j];
+    }
     model_advance(ws->dynamics_A[k], V, ws->input_gain[k - 1], ws->omega_jac[k], V_next,
                   H_block, rows);
+#endif
 }
 
 static void terminal(workspace *ws, int j, const real V[NXP * NU])
 {
-    real *TV[NELLIPSOID], *H_block[NU], *rows[ROWS_PER_STAGE];
+    real *TV[NELLIPSOID], *rows[ROWS_PER_STAGE];
     int a;
     for (a = 0; a < NELLIPSOID; ++a) {
         TV[a] = &ws->Lq[a][NU * j];
-    }
-    for (a = 0; a < NU; ++a) {
-        H_block[a] = &ws->qp_H[NU * (N - 1) + a][NU * j];
     }
     for (a = 0; a < ROWS_PER_STAGE; ++a) {
         rows[a] = hard_row(ws, ROWS_PER_STAGE * (N - 1) + a) + NU * j;
     }
 #ifdef NMPC_RTI_LAG /* TV = S_factor_T D V, D of the linearization's set point; the angle
-                       rows the stopping points' (subproblem.stop_row) */
+                       rows the stopping points' (subproblem.stop_row); no H block */
     real lead[2];
     lead[0] = stop_lead(ws->x_bar[N], 0);
     lead[1] = stop_lead(ws->x_bar[N], 1);
-    model_terminal(V, ws->input_gain[N - 1], ws->omega_jac[N], ws->terminal_map, lead, TV,
-                   H_block, rows);
+    model_terminal(V, ws->omega_jac[N], ws->terminal_map, lead, TV, rows);
 #else
+    real *H_block[NU];
+    for (a = 0; a < NU; ++a) {
+        H_block[a] = &ws->qp_H[NU * (N - 1) + a][NU * j];
+    }
     model_terminal(V, ws->input_gain[N - 1], ws->omega_jac[N], TV, H_block, rows);
 #endif
 }
 
+#ifdef NMPC_RTI_LAG
+/* The QP rows and S_factor_T D G_N (into Lq, scaled in feedback_qp); the Hessian follows in
+   the basis of the applied torques (condense_in_basis, hessian_in_commands). */
+NOINLINE static void condense(workspace *ws)
+{
+    int j, k;
+    for (j = 0; j < N; ++j) {
+        const real *V = ws->input_B[j]; /* G_{j+1,j} */
+        real *V_next = ws->column[0];
+        for (k = j + 1; k < N; ++k) {
+            advance(ws, k, j, V, V_next);
+            V = V_next;
+            V_next = V_next == ws->column[0] ? ws->column[1] : ws->column[0];
+        }
+        terminal(ws, j, V);
+    }
+}
+#else
 /* H (lower triangle), the QP rows and S_factor_T G_N (into Lq, scaled in feedback_qp). The
    rows of stage k are zero on the torques from stage k on: init wrote those zeros once. */
 NOINLINE static void condense(workspace *ws)
 {
     real *Lambda = ws->cost_to_go[0], *Lambda_prev = ws->cost_to_go[1];
     int i, j, k, a, b;
-#ifdef NMPC_RTI_LAG /* Lambda_N = D'(P/delta) D */
-    model_terminal_weight(ws->terminal_map, Lambda);
-#else
     copy(NXP * NXP, DATA.terminal_weight, Lambda);
-#endif
     for (i = N - 1; i >= 0; --i) {
         model_input_gain(Lambda, ws->input_B[i], ws->input_gain[i]);
         if (i > 0) {
@@ -111,15 +132,18 @@ NOINLINE static void condense(workspace *ws)
         }
     }
 }
+#endif
 
 #ifdef NMPC_RTI_LAG
-/* block (i, m) of qp_H_w += B (its lower triangle on the diagonal). */
+/* block (i, m) of qp_H_w += B (i > m), its lower triangle (i = m). */
 static void add_block(workspace *ws, int i, int m, const real B[NU * NU])
 {
     int a, b;
     for (a = 0; a < NU; ++a) {
-        for (b = 0; b < NU && (i > m || b <= a); ++b) {
-            ws->qp_H_w[NU * i + a][NU * m + b] += B[a * NU + b];
+        real *row = &ws->qp_H_w[NU * i + a][NU * m];
+        const int columns = i > m ? NU : a + 1;
+        for (b = 0; b < columns; ++b) {
+            row[b] += B[a * NU + b];
         }
     }
 }
@@ -132,51 +156,90 @@ static void add_block(workspace *ws, int i, int m, const real B[NU * NU])
  * then G^w_{k+1,m} = A_k G^w_{k,m}), as
  *     H_w = T' blkdiag(2 U R U) T + 2 sum_{k=1}^{N-1} G^w_k'Q G^w_k + 2 G^w_N' D'(P/delta)D G^w_N,
  * so that the stiff H's rounding never enters H_w (lag_qp.condense_in_basis is this loop).
+ * V[m] points at the block of column m (in basis_column or the spare ws->column[0]): a
+ * propagated block goes to the spare, which then takes the old block's place.
  */
 NOINLINE static void condense_in_basis(workspace *ws)
 {
     real *Lambda = ws->cost_to_go[1]; /* condense's scratch, free again */
     real block[NU * NU];
     real *TV[NELLIPSOID];
+    real *V[N];
+    real *spare = ws->column[0];
     int k, i, m, a;
     for (i = 0; i < NZ; ++i) {
-        for (m = 0; m <= i; ++m) {
-            ws->qp_H_w[i][m] = DATA.basis_input_hessian[i * NZ + m];
-        }
+        copy(i + 1, DATA.basis_input_hessian + i * NZ, ws->qp_H_w[i]);
+    }
+    for (m = 0; m < N; ++m) {
+        V[m] = ws->basis_column[m];
     }
     for (k = 1; k <= N; ++k) {
         for (m = 0; m < k; ++m) {
-            real *V = ws->basis_column[m];
+            real *old = V[m];
             if (m == k - 1) {
-                model_basis_start(ws->input_B[m], DATA.basis_diagonal + NU * m, V);
+                model_basis_start(ws->input_B[m], DATA.basis_diagonal + NU * m, V[m]);
                 continue;
             }
             if (m == k - 2) {
-                model_basis_second(ws->dynamics_A[k - 1], V, ws->input_B[k - 1],
-                                   DATA.basis_subdiagonal + NU * m, ws->column[0]);
+                model_basis_second(ws->dynamics_A[k - 1], old, ws->input_B[k - 1],
+                                   DATA.basis_subdiagonal + NU * m, spare);
             } else {
-                model_propagate(ws->dynamics_A[k - 1], V, ws->column[0]);
+                model_propagate(ws->dynamics_A[k - 1], old, spare);
             }
-            copy(NXP * NU, ws->column[0], V);
+            V[m] = spare;
+            spare = old;
         }
         for (i = 0; i < k && k < N; ++i) {
             for (m = 0; m <= i; ++m) {
-                model_stage_gram(ws->basis_column[i], ws->basis_column[m], block);
+                model_stage_gram(V[i], V[m], block);
                 add_block(ws, i, m, block);
             }
         }
     }
     model_terminal_weight(ws->terminal_map, Lambda);
     for (m = 0; m < N; ++m) {
-        model_weigh(Lambda, ws->basis_column[m], ws->column[0]);
+        model_weigh(Lambda, V[m], spare);
         for (i = m; i < N; ++i) {
-            model_terminal_gram(ws->basis_column[i], ws->column[0], block);
+            model_terminal_gram(V[i], spare, block);
             add_block(ws, i, m, block);
         }
         for (a = 0; a < NELLIPSOID; ++a) {
             TV[a] = &ws->Lq_w[a][NU * m];
         }
-        model_terminal_factor(ws->basis_column[m], ws->terminal_map, TV);
+        model_terminal_factor(V[m], ws->terminal_map, TV);
+    }
+}
+
+/*
+ * The Hessian in the commands, H = T^-T H_w T^-1 (its lower triangle into qp_H), from H_w:
+ * the QP factors H_w, and qcqp.c's estimates (objective values, lam's scale) read H. With
+ * T's two diagonals, by back substitutions: first X = H_w T^-1 row by row (x T = row i of
+ * H_w: x_m = (h_m - T_{m+NU,m} x_{m+NU}) / T_mm, m = NZ - 1 .. 0) into qp_H's full rows, then
+ * H = T^-T X column by column (T'h = column c of X: h_m = (x_m - T_{m+NU,m} h_{m+NU}) / T_mm,
+ * m = NZ - 1 .. c, in place). lag_qp.hessian_in_commands is this loop.
+ */
+NOINLINE static void hessian_in_commands(workspace *ws)
+{
+    const real *diagonal = DATA.basis_diagonal, *subdiagonal = DATA.basis_subdiagonal;
+    int i, m, c;
+    for (i = 0; i < NZ; ++i) {
+        real *x = ws->qp_H[i];
+        for (m = NZ - 1; m >= 0; --m) {
+            real s = m <= i ? ws->qp_H_w[i][m] : ws->qp_H_w[m][i];
+            if (m + NU < NZ) {
+                s -= subdiagonal[m] * x[m + NU];
+            }
+            x[m] = s / diagonal[m];
+        }
+    }
+    for (c = 0; c < NZ; ++c) {
+        for (m = NZ - 1; m >= c; --m) {
+            real s = ws->qp_H[m][c];
+            if (m + NU < NZ) {
+                s -= subdiagonal[m] * ws->qp_H[m + NU][c];
+            }
+            ws->qp_H[m][c] = s / diagonal[m];
+        }
     }
 }
 #endif
@@ -226,5 +289,6 @@ NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NXP], int c
     condense(ws);
 #ifdef NMPC_RTI_LAG
     condense_in_basis(ws);
+    hessian_in_commands(ws);
 #endif
 }

@@ -211,8 +211,9 @@ def workspace_layout(lay: Layout) -> Struct:
               "A_k = d x_{k+1} / d x_k, row-major"),
         Field(r, "input_B", (d("N", lay.N), Dim(f"{NXm} * {N}_NU", nx * NU)),
               "Bu_k = d x_{k+1} / d u_k diag(u_max), row-major"),
-        Field(r, "input_gain", (d("N", lay.N), Dim(f"{NXm} * {N}_NU", nx * NU)),
-              "LB_k = Lambda_{k+1} Bu_k of the condensing, row-major"),
+        *(() if lay.lag else (  # the lag's Hessian in z comes from H_w (condensing.c)
+            Field(r, "input_gain", (d("N", lay.N), Dim(f"{NXm} * {N}_NU", nx * NU)),
+                  "LB_k = Lambda_{k+1} Bu_k of the condensing, row-major"),)),
         Field(r, "omega_bar", (STd, Dim("2", 2)), "omega_x, omega_y along x_bar"),
         Field(r, "omega_jac", (STd, Dim(f"2 * {NXm}", 2 * nx)),
               f"their Jacobians (2 x {nx}, row-major)"),
@@ -400,7 +401,8 @@ def model_functions(lay: Layout, model: Model, data: SubproblemData,
             *(CFunction(p + name, kernels[name])
               for name in ("cost_to_go", "input_gain", "advance", "terminal", "affine_step",
                            "gradient_step", "input_gradient", "terminal_gradient",
-                           "stage_cost", "terminal_cost", "terminal_measure")),
+                           "stage_cost", "terminal_cost", "terminal_measure")
+              if name in kernels),  # the lag has no cost_to_go, input_gain
             *lag,
             CFunction(p + "rk4", stage_functions.rk4_step(model, data.u_max)),
             CFunction(p + "rate_constraint", model.rate_constraint),

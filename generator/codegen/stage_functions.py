@@ -21,7 +21,10 @@ the controller template, with the weights and bounds of the design baked in:
                                     lag: also M and lead inputs; the angle rows are then
                                     the stopping points', subproblem.stop_row)
 (the rows of 2 LB'V, of the stage's rows and of S_factor_T V each a separate output)
-with V = G_{k,j} (block j of d x_k / d z), and those of the gradient (feedback_qp.c):
+with V = G_{k,j} (block j of d x_k / d z). With the lag there is no cost_to_go nor
+input_gain, and advance(A_k, V, Omega_k) and terminal(V, Omega_N, M, lead) form no H block:
+the Hessian in z comes from the one in the applied torques (_basis_kernels; condensing.c
+hessian_in_commands). Those of the gradient (feedback_qp.c):
     affine_step(A_k, Bu_k, d, w)    A_k d - Bu_k w                  (d_{k+1})
     gradient_step(A_k, rho_next, t) Q t + A_k' rho_next             (rho_k)
     input_gradient(Bu_k, rho_next)  2 Bu_k' rho_next                (g_k)
@@ -177,7 +180,12 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
     # an input (lag_terminal_map): TV = S_factor_T D V, and the terminal weight D'(P/delta) D.
     M = ca.SX.sym("M", NU, NU) if data.terminal_map is not None else None
     TV = ca.mtimes(T, V if M is None else _terminal_map(M, V))
-    terminal_in, terminal_names = ([V, LB, Omega_arg], ["V", "LB", "Omega"])
+    # With the lag the Hessian in z comes from H_w (condensing.c hessian_in_commands): advance
+    # and terminal then form no H block and take no LB, and there is no Lambda recursion.
+    with_H = M is None
+    H_in, H_in_names, H_out, H_out_names = (([LB], ["LB"], H_rows, [f"H_block_{a}" for a in
+                                               range(NU)]) if with_H else ([], [], [], []))
+    terminal_in, terminal_names = ([V, *H_in, Omega_arg], ["V", *H_in_names, "Omega"])
     terminal_rows = stage_rows
     if M is not None:
         terminal_in, terminal_names = terminal_in + [M], terminal_names + ["M"]
@@ -188,26 +196,27 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
         terminal_in, terminal_names = terminal_in + [lead], terminal_names + ["lead"]
         terminal_rows = [(V[i, :] + lead[i] * V[3 + i, :]) / data.angle_max for i in range(2)]
         terminal_rows += stage_rows[2:]
-    H_names = [f"H_block_{a}" for a in range(NU)]
     row_names = [f"rows_{a}" for a in range(4)]
-    kernels = {} if M is None else {
-        "terminal_weight": ca.Function(
-            "terminal_weight", [M], [_lower_mirrored(_terminal_weight(M, data.P_over_delta))],
-            ["M"], ["Lambda"]),
-        **_basis_kernels(A_arg, A, Bu_arg, Bu, Lambda_arg, Lambda, Q, TV, V, M, NX)}
-    return kernels | {
+    kernels = {
         "cost_to_go": ca.Function("cost_to_go", [Lambda_arg, A_arg],
                                   [_lower_mirrored(Q + ca.mtimes(A.T, ca.mtimes(Lambda, A)))],
                                   ["Lambda_next", "A"], ["Lambda"]),
         "input_gain": ca.Function("input_gain", [Lambda_arg, Bu_arg], [ca.mtimes(Lambda, Bu)],
                                   ["Lambda_next", "Bu"], ["LB"]),
-        "advance": ca.Function("advance", [A_arg, V, LB, Omega_arg],
-                               [ca.mtimes(A, V), *H_rows, *stage_rows],
-                               ["A", "V", "LB", "Omega"], ["V_next", *H_names, *row_names]),
+    } if with_H else {
+        "terminal_weight": ca.Function(
+            "terminal_weight", [M], [_lower_mirrored(_terminal_weight(M, data.P_over_delta))],
+            ["M"], ["Lambda"]),
+        **_basis_kernels(A_arg, A, Bu_arg, Bu, Lambda_arg, Lambda, Q, TV, V, M, NX)}
+    return kernels | {
+        "advance": ca.Function("advance", [A_arg, V, *H_in, Omega_arg],
+                               [ca.mtimes(A, V), *H_out, *stage_rows],
+                               ["A", "V", *H_in_names, "Omega"],
+                               ["V_next", *H_out_names, *row_names]),
         "terminal": ca.Function("terminal", terminal_in,
-                                [*(TV[a, :] for a in range(NX)), *H_rows, *terminal_rows],
+                                [*(TV[a, :] for a in range(NX)), *H_out, *terminal_rows],
                                 terminal_names,
-                                [*(f"TV_{a}" for a in range(NX)), *H_names, *row_names]),
+                                [*(f"TV_{a}" for a in range(NX)), *H_out_names, *row_names]),
         "affine_step": ca.Function("affine_step", [A_arg, Bu_arg, d, w],
                                    [ca.mtimes(A, d) - ca.mtimes(Bu, w)],
                                    ["A", "Bu", "d", "w"], ["d_next"]),

@@ -11,9 +11,10 @@ Without the lag, subproblem.py's sums stay the specification (the nominal contro
 pinned by tests/unit/test_nominal_unchanged.py).
 
 What subproblem.py forms literally, this forms by the recursions of condensing.c (the
-comment at its top): backward Lambda_N = D'(P/delta) D, Lambda_k = Q + A_k' Lambda_{k+1} A_k,
-LB_k = Lambda_{k+1} Bu_k; forward, block column j by block column, V = G_{k,j}: the Hessian's
-blocks 2 LB'V, the stage's rows and S_factor_T D G_N; and in the feedback, the affine parts
+comment at its top): block column j by block column, V = G_{k,j}: the stage's rows and
+S_factor_T D G_N; the Hessian in the applied torques H_w stage by stage from the blocks of
+d x_k / d w (condense_in_basis), and the one in z from it, H = T^-T H_w T^-1
+(hessian_in_commands); and in the feedback, the affine parts
 d_{k+1} = A_k d_k - Bu_k w_k, the gradient rho_N = D'(P/delta) D e_N, rho_k = Q t_k + A_k'
 rho_{k+1}, g_k = 2 Bu_k' rho_{k+1}. tests/unit/test_lag_qp.py checks that these are the literal
 sums to rounding. python-rti sets SubproblemData.lag_kernels to a LagKernels, and
@@ -109,32 +110,22 @@ def linearize(kernels: LagKernels, model: Model, data: SubproblemData, x_lin: np
 
     lead = np.array([_stop_lead(data, x_bar[N], i) for i in range(2)])  # condensing.c terminal
 
-    # condense(): Lambda backward, then block column by block column.
-    H = np.zeros((nz, nz))
+    # condense(): block column by block column, the rows and S_factor_T D G_N; the Hessian
+    # in the applied torques (condense_in_basis), and from it the one in z.
     rows = np.zeros((ROWS_PER_STAGE * N, nz))
     TV = np.zeros((NX, nz))
-    Lambda = kernels.call("terminal_weight", M)[0]
-    gains = [None] * N
-    for i in range(N - 1, -1, -1):
-        gains[i] = kernels.call("input_gain", Lambda, Bu[i])[0]
-        if i > 0:
-            Lambda = kernels.call("cost_to_go", Lambda, A[i])[0]
     for j in range(N):
         V = Bu[j]
         columns = slice(NU * j, NU * (j + 1))
         for k in range(j + 1, N):
-            out = kernels.call("advance", A[k], V, gains[k - 1], omega_jac[k])
+            out = kernels.call("advance", A[k], V, omega_jac[k])
             V = out[0]
-            H[NU * (k - 1):NU * k, columns] = np.vstack(out[1:1 + NU])
-            rows[ROWS_PER_STAGE * (k - 1):ROWS_PER_STAGE * k, columns] = np.vstack(out[1 + NU:])
-        out = kernels.call("terminal", V, gains[N - 1], omega_jac[N], M, lead)
+            rows[ROWS_PER_STAGE * (k - 1):ROWS_PER_STAGE * k, columns] = np.vstack(out[1:])
+        out = kernels.call("terminal", V, omega_jac[N], M, lead)
         TV[:, columns] = np.vstack(out[:NX])
-        H[NU * (N - 1):, columns] = np.vstack(out[NX:NX + NU])
-        rows[ROWS_PER_STAGE * (N - 1):, columns] = np.vstack(out[NX + NU:])
-    for k in range(N):
-        H[NU * k:NU * (k + 1), NU * k:NU * (k + 1)] += kernels.input_hessian
-    H = np.tril(H) + np.tril(H, -1).T  # the QP reads the lower triangle
+        rows[ROWS_PER_STAGE * (N - 1):, columns] = np.vstack(out[NX:])
     H_w, TV_w = condense_in_basis(kernels, data, A, Bu, M)
+    H = hessian_in_commands(H_w, data.basis)
     z_bar = (u_plan / data.u_max).reshape(-1)
     return LagLinearization(
         x_lin=np.array(x_lin, dtype=float), z_bar=z_bar, x_bar=x_bar, G=None, E=None,
@@ -178,6 +169,28 @@ def condense_in_basis(kernels: LagKernels, data: SubproblemData, A: list, Bu: li
             add(i, m, kernels.call("terminal_gram", V[i], WV)[0])
         TV_w[:, NU * m:NU * (m + 1)] = np.vstack(kernels.call("terminal_factor", V[m], M))
     return np.tril(H_w) + np.tril(H_w, -1).T, TV_w
+
+
+def hessian_in_commands(H_w: np.ndarray, basis) -> np.ndarray:
+    """condensing.c hessian_in_commands: H = T^-T H_w T^-1 by back substitutions with T's two
+    diagonals, X = H_w T^-1 (x_m = (h_m - T_{m+3,m} x_{m+3}) / T_mm, m descending), then
+    H = T^-T X (the same on X's columns, rows m >= c): each entry as the C forms it (the
+    loops over the other index are vectorized: elementwise, the same operations)."""
+    nz = H_w.shape[0]
+    diagonal, subdiagonal = basis.diagonal, basis.subdiagonal
+    X = np.zeros((nz, nz))
+    for m in range(nz - 1, -1, -1):
+        s = H_w[:, m]
+        if m + NU < nz:
+            s = s - subdiagonal[m] * X[:, m + NU]
+        X[:, m] = s / diagonal[m]
+    H = X
+    for m in range(nz - 1, -1, -1):
+        s = H[m, :m + 1]
+        if m + NU < nz:
+            s = s - subdiagonal[m] * H[m + NU, :m + 1]
+        H[m, :m + 1] = s / diagonal[m]
+    return np.tril(H) + np.tril(H, -1).T  # the QP reads the lower triangle
 
 
 def _stop_lead(data: SubproblemData, x_bar_N: np.ndarray, i: int) -> float:
