@@ -608,23 +608,31 @@ static void change_variables(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
             }
             continue;
         }
-        for (i = first; i < second; ++i) { /* k = first only */
-            nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-            row[j] = row[first] * t[first];
-        }
-        /* both terms, as nmpc_rt_dot sums them among zeros: in one partial sum if first and
-           second have the same parity, else one in each (the same roundings, fused
-           multiply-adds included) */
-        for (i = second; i < n; ++i) {
-            nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-            nmpc_rt_real sum = NMPC_RT_QP_ZERO, other = NMPC_RT_QP_ZERO;
-            sum += row[first] * t[first];
-            if ((second - first) % 2 == 0) {
-                sum += row[second] * t[second];
-            } else {
-                other += row[second] * t[second];
+        {
+            const nmpc_rt_real t_first = t[first];
+            const nmpc_rt_real t_second = second < n ? t[second] : NMPC_RT_QP_ZERO;
+            const int same_parity = (second - first) % 2 == 0;
+            for (i = first; i < second; ++i) { /* k = first only */
+                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+                row[j] = row[first] * t_first;
             }
-            row[j] = sum + other;
+            /* both terms, as nmpc_rt_dot sums them among zeros: in one partial sum if first
+               and second have the same parity, else one in each (the same roundings, fused
+               multiply-adds included) */
+            for (i = second; i < n && same_parity; ++i) {
+                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+                nmpc_rt_real sum = NMPC_RT_QP_ZERO;
+                sum += row[first] * t_first;
+                sum += row[second] * t_second;
+                row[j] = sum;
+            }
+            for (i = second; i < n && !same_parity; ++i) {
+                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+                nmpc_rt_real sum = NMPC_RT_QP_ZERO, other = NMPC_RT_QP_ZERO;
+                sum += row[first] * t_first;
+                other += row[second] * t_second;
+                row[j] = sum + other;
+            }
         }
     }
     ws->inverted = 1;

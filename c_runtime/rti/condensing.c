@@ -224,21 +224,24 @@ NOINLINE static void hessian_in_commands(workspace *ws)
     int i, m, c;
     for (i = 0; i < NZ; ++i) {
         real *x = ws->qp_H[i];
-        for (m = NZ - 1; m >= 0; --m) {
-            real s = m <= i ? ws->qp_H_w[i][m] : ws->qp_H_w[m][i];
-            if (m + NU < NZ) {
-                s -= subdiagonal[m] * x[m + NU];
-            }
-            x[m] = s / diagonal[m];
+        copy(i + 1, ws->qp_H_w[i], x); /* row i of H_w from its lower triangle */
+        for (m = i + 1; m < NZ; ++m) {
+            x[m] = ws->qp_H_w[m][i];
+        }
+        for (m = NZ - 1; m >= NZ - NU; --m) {
+            x[m] = x[m] / diagonal[m];
+        }
+        for (m = NZ - NU - 1; m >= 0; --m) {
+            x[m] = (x[m] - subdiagonal[m] * x[m + NU]) / diagonal[m];
         }
     }
     for (c = 0; c < NZ; ++c) {
-        for (m = NZ - 1; m >= c; --m) {
-            real s = ws->qp_H[m][c];
-            if (m + NU < NZ) {
-                s -= subdiagonal[m] * ws->qp_H[m + NU][c];
-            }
-            ws->qp_H[m][c] = s / diagonal[m];
+        for (m = NZ - 1; m >= NZ - NU && m >= c; --m) {
+            ws->qp_H[m][c] = ws->qp_H[m][c] / diagonal[m];
+        }
+        for (m = NZ - NU - 1; m >= c; --m) {
+            ws->qp_H[m][c] = (ws->qp_H[m][c] - subdiagonal[m] * ws->qp_H[m + NU][c]) /
+                             diagonal[m];
         }
     }
 }
