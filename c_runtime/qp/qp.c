@@ -580,8 +580,8 @@ static void resumed_minimizer(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
 }
 
 /*
- * With a change of variables z = T w (qp.h): Jt = L_w^-1 T' from the factor L_w of H_w in
- * ws->Jt. Entry (i, j) is row i of L_w^-1 (zero beyond column i) times row j of T (lower
+ * With a change of variables z = T w (qp.h): Jt = L_w^-1 T' from L_w^-1 (L_w the factor of
+ * H_w) in ws->Jt. Entry (i, j) is row i of L_w^-1 (zero beyond column i) times row j of T (lower
  * triangular), summed over T's nonzeros in columns k <= min(i, j) only: where row j has at
  * most two nonzeros (the lag's T: T_jj and T_{j,j-NU}), their two products; else
  * nmpc_rt_dot from its first nonzero. Either is bit-identical to the sum over all
@@ -590,11 +590,11 @@ static void resumed_minimizer(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
  * Column by column from the last, so that column j overwrites entries of L_w^-1 that no
  * later column reads (they read k <= j - 1).
  */
-static void change_variables(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp)
+NMPC_RT_NOINLINE static void change_variables(NMPC_RT(qp_workspace) *ws,
+                                          const NMPC_RT(qp_problem) *qp)
 {
     const int n = qp->n, ldt = NMPC_RT_QP_STRIDE(qp->ldt, n);
     int i, j, k;
-    NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
     for (j = n - 1; j >= 0; --j) {
         const nmpc_rt_real *t = qp->T + j * ldt;
         int first = 0, second = n, more = 0; /* second: n if none; more: a third nonzero */
@@ -679,7 +679,8 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
         NMPC_RT(cholesky_update)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
     }
     ws->inverted = 0;
-    if (qp->T != 0) {
+    if (qp->T != 0) { /* not in change_variables: the stack bound of the QP's call chain */
+        NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
         change_variables(ws, qp);
         resumed_minimizer(ws, qp);
     } else {
