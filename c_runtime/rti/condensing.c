@@ -135,15 +135,21 @@ NOINLINE static void condense(workspace *ws)
 #endif
 
 #ifdef NMPC_RTI_LAG
-/* block (i, m) of qp_H_w += B (i > m), its lower triangle (i = m). */
-static void add_block(workspace *ws, int i, int m, const real B[NU * NU])
+/* block (i, m) of qp_H_w += B (i > m), its lower triangle (i = m); fixed trip counts, so
+   that the compiler unrolls them. */
+static inline void add_block(workspace *ws, int i, int m, const real B[NU * NU])
 {
     int a, b;
     for (a = 0; a < NU; ++a) {
         real *row = &ws->qp_H_w[NU * i + a][NU * m];
-        const int columns = i > m ? NU : a + 1;
-        for (b = 0; b < columns; ++b) {
-            row[b] += B[a * NU + b];
+        if (i > m) {
+            for (b = 0; b < NU; ++b) {
+                row[b] += B[a * NU + b];
+            }
+        } else {
+            for (b = 0; b <= a; ++b) {
+                row[b] += B[a * NU + b];
+            }
         }
     }
 }
