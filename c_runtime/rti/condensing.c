@@ -167,7 +167,7 @@ static inline void add_block(workspace *ws, int i, int m, const real B[NU * NU])
  */
 NOINLINE static void condense_in_basis(workspace *ws)
 {
-    real *Lambda = ws->cost_to_go[1]; /* condense's scratch, free again */
+    real *Lambda = ws->cost_to_go[0];
     real block[NU * NU];
     real *TV[NELLIPSOID];
     real *V[N];

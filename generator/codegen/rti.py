@@ -238,8 +238,10 @@ def workspace_layout(lay: Layout) -> Struct:
         Field(r, "stage_angles", (Dim(str(stage_functions.RK4_ANGLES),
                                           stage_functions.RK4_ANGLES),),
               "linearization scratch: the sines and cosines of one RK4 step"),
-        Field(r, "cost_to_go", (Dim("2", 2), Dim(f"{NXm} * {NXm}", nx * nx)),
-              "condensing scratch: Lambda_{k+1}, Lambda_k"),
+        Field(r, "cost_to_go", (Dim("1", 1) if lay.lag else Dim("2", 2),
+                                Dim(f"{NXm} * {NXm}", nx * nx)),
+              "condensing scratch: Lambda_N = D'(P/delta) D (condense_in_basis)" if lay.lag
+              else "condensing scratch: Lambda_{k+1}, Lambda_k"),
         Field(r, "column", (Dim("2", 2), Dim(f"{NXm} * {N}_NU", nx * NU)),
               "condensing scratch: G_{k,j}, G_{k+1,j}"),
         Field(r, "candidate", (NZd,),
