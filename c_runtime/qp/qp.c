@@ -579,20 +579,69 @@ static void resumed_minimizer(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
     }
 }
 
-/* With a change of variables z = T w (qp.h): Jt = L_w^-1 T' from the factor L_w of H_w in
-   ws->Jt, row by row (row i of L_w^-1 is zero beyond column i), so that J = T L_w^-T. */
-static void change_variables(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp)
+/*
+ * With a change of variables z = T w (qp.h): Jt = L_w^-1 T' from L_w^-1 (L_w the factor of
+ * H_w) in ws->Jt. Entry (i, j) is row i of L_w^-1 (zero beyond column i) times row j of T (lower
+ * triangular), summed over T's nonzeros in columns k <= min(i, j) only: where row j has at
+ * most two nonzeros (the lag's T: T_jj and T_{j,j-NU}), their two products; else
+ * nmpc_rt_dot from its first nonzero. Either is bit-identical to the sum over all
+ * k <= i (the terms left out are exact zeros, and with two terms, or with the leading zeros
+ * dropped, nmpc_rt_dot's partial sums hold the same terms: as with the rows' extents, qp.h).
+ * Column by column from the last, so that column j overwrites entries of L_w^-1 that no
+ * later column reads (they read k <= j - 1).
+ */
+NMPC_RT_NOINLINE static void change_variables(NMPC_RT(qp_workspace) *ws,
+                                          const NMPC_RT(qp_problem) *qp)
 {
     const int n = qp->n, ldt = NMPC_RT_QP_STRIDE(qp->ldt, n);
-    int i, j;
-    NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
-    for (i = 0; i < n; ++i) {
-        nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-        for (j = 0; j <= i; ++j) {
-            ws->work[j] = row[j];
+    int i, j, k;
+    for (j = n - 1; j >= 0; --j) {
+        const nmpc_rt_real *t = qp->T + j * ldt;
+        int first = 0, second = n, more = 0; /* second: n if none; more: a third nonzero */
+        while (first < j && t[first] == NMPC_RT_QP_ZERO) {
+            ++first;
         }
-        for (j = 0; j < n; ++j) {
-            row[j] = nmpc_rt_dot(i + 1, ws->work, qp->T + j * ldt);
+        for (k = first + 1; k <= j; ++k) {
+            if (t[k] != NMPC_RT_QP_ZERO) {
+                more = second < n;
+                second = second < n ? second : k;
+            }
+        }
+        for (i = 0; i < first; ++i) {
+            ws->Jt[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QP_ZERO;
+        }
+        if (more) {
+            for (i = first; i < n; ++i) {
+                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+                row[j] = nmpc_rt_dot((i < j ? i : j) - first + 1, row + first, t + first);
+            }
+            continue;
+        }
+        {
+            const nmpc_rt_real t_first = t[first];
+            const nmpc_rt_real t_second = second < n ? t[second] : NMPC_RT_QP_ZERO;
+            const int same_parity = (second - first) % 2 == 0;
+            for (i = first; i < second; ++i) { /* k = first only */
+                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+                row[j] = row[first] * t_first;
+            }
+            /* both terms, as nmpc_rt_dot sums them among zeros: in one partial sum if first
+               and second have the same parity, else one in each (the same roundings, fused
+               multiply-adds included) */
+            for (i = second; i < n && same_parity; ++i) {
+                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+                nmpc_rt_real sum = NMPC_RT_QP_ZERO;
+                sum += row[first] * t_first;
+                sum += row[second] * t_second;
+                row[j] = sum;
+            }
+            for (i = second; i < n && !same_parity; ++i) {
+                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
+                nmpc_rt_real sum = NMPC_RT_QP_ZERO, other = NMPC_RT_QP_ZERO;
+                sum += row[first] * t_first;
+                other += row[second] * t_second;
+                row[j] = sum + other;
+            }
         }
     }
     ws->inverted = 1;
@@ -630,7 +679,8 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
         NMPC_RT(cholesky_update)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
     }
     ws->inverted = 0;
-    if (qp->T != 0) {
+    if (qp->T != 0) { /* not in change_variables: the stack bound of the QP's call chain */
+        NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
         change_variables(ws, qp);
         resumed_minimizer(ws, qp);
     } else {
