@@ -9,7 +9,8 @@ instruction counts, and the instructions per charged unit, are the measured mode
 (Cortex-M4F, float, -O2, `attitude-nmpc target-report` on the paper's vehicle at N = 5, 10
 and 20 with a state of NX = 6); for another state dimension they are scaled linearly through
 the one other measured state: the lag's 9 states (examples/crazyflie.toml at N = 5), whose
-slowest prepare is 38.0k instructions against 26.2k.
+slowest prepare is 49.9k instructions against 26.2k and whose feedback's uncharged part is
+77.2k against 37.1k.
 """
 from __future__ import annotations
 
@@ -70,13 +71,24 @@ class Envelope:
                 f"{self.instructions_per_unit} x {self.max_work} (docs/method.md §8.11)")
 
 
-# The prepare's instructions at 9 states over those at 6 (target-report at N = 5).
-LAG_PREPARE_RATIO = 38.0 / 26.2
+# The instructions at 9 states over those at 6 (target-report at N = 5, the slowest step of
+# examples/crazyflie.toml against examples/paper.toml): the prepare 49.9k / 26.2k, the
+# feedback's uncharged part 77.2k / 37.1k (the lag's condensing in the applied torques and
+# the QP's change of variables, docs/method.md §12.4).
+LAG_PREPARE_RATIO = 49.9 / 26.2
+LAG_FEEDBACK_RATIO = 77.2 / 37.1
+# The relinearization's charge keeps the state scaling it was set with (38.0k / 26.2k: 59
+# units at N = 5 and 9 states): 59 x INSTRUCTIONS_PER_UNIT = 53.1k instructions covers the
+# measured prepare of 49.9k, so the envelope holds with it (a larger charge would only leave
+# the relaxed QPs less of the budget).
+LAG_CHARGE_RATIO = 38.0 / 26.2
 LAG_NX = 9
 
 
-def _state_scale(nx: int) -> float:
-    return 1.0 + (nx - REFERENCE_NX) * (LAG_PREPARE_RATIO - 1.0) / (LAG_NX - REFERENCE_NX)
+def _state_scale(nx: int, lag_ratio: float) -> float:
+    """The factor of an instruction model from REFERENCE_NX to nx states (linear in nx,
+    lag_ratio at LAG_NX)."""
+    return 1.0 + (nx - REFERENCE_NX) * (lag_ratio - 1.0) / (LAG_NX - REFERENCE_NX)
 
 
 def _polynomial(coefficients, horizon: int) -> float:
@@ -85,19 +97,23 @@ def _polynomial(coefficients, horizon: int) -> float:
 
 def prepare_instructions(horizon: int, nx: int = NX) -> int:
     """The slowest <name>_prepare at this horizon (the model of the measured counts)."""
-    return math.ceil(_polynomial(PREPARE_INSTRUCTIONS, horizon) * _state_scale(nx))
+    return math.ceil(_polynomial(PREPARE_INSTRUCTIONS, horizon)
+                     * _state_scale(nx, LAG_PREPARE_RATIO))
 
 
 def feedback_fixed_instructions(horizon: int, nx: int = NX) -> int:
     """The feedback's uncharged part at this horizon (the measured envelope's intercept)."""
-    return math.ceil(_polynomial(FEEDBACK_FIXED_INSTRUCTIONS, horizon) * _state_scale(nx))
+    return math.ceil(_polynomial(FEEDBACK_FIXED_INSTRUCTIONS, horizon)
+                     * _state_scale(nx, LAG_FEEDBACK_RATIO))
 
 
 def linearization_work(horizon: int, nx: int = NX) -> int:
     """The charge of a relinearization (C: <NAME>_WORK_LINEARIZATION): WORK_LINEARIZATION at
-    N = 5 and NX = 6, scaled as the prepare's instructions, rounded up."""
-    ratio = prepare_instructions(horizon, nx) / prepare_instructions(REFERENCE_HORIZON,
-                                                                     REFERENCE_NX)
+    N = 5 and NX = 6, scaled as the prepare's instructions in the horizon and by
+    LAG_CHARGE_RATIO in the states, rounded up."""
+    ratio = (_polynomial(PREPARE_INSTRUCTIONS, horizon)
+             / _polynomial(PREPARE_INSTRUCTIONS, REFERENCE_HORIZON)
+             * _state_scale(nx, LAG_CHARGE_RATIO))
     return max(WORK_LINEARIZATION, math.ceil(WORK_LINEARIZATION * ratio - 1e-9))
 
 
