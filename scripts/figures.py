@@ -23,7 +23,7 @@ import os
 import platform
 import subprocess
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -121,6 +121,9 @@ def _jumps(name: str, delay: bool) -> Measured:
     return Measured("; ".join(parts), "\n".join(details))
 
 
+LAG_SCENARIOS = ("paper", "steps", "jumps")  # the lag figures of issue 25
+
+
 def _lagged_scenarios(name: str, lag: float) -> Measured:
     """c-rti on paper, steps and jumps, the plant with a first-order lag and the delay."""
     from attitude_nmpc import api, statuses
@@ -128,7 +131,7 @@ def _lagged_scenarios(name: str, lag: float) -> Measured:
     config = _load(name)
     plant = PlantOptions(actuator_lag=lag, input_delay=True)
     parts, details = [], []
-    for scenario in ("paper", "steps", "jumps"):
+    for scenario in LAG_SCENARIOS:
         m = api.simulate(config, "c-rti", scenario=scenario, plant=plant).metrics
         angle = max(m["max_constraint_ratio"][k] for k in ("phi", "theta"))
         rate = max(m["max_constraint_ratio"][k] for k in ("omega_x", "omega_y"))
@@ -144,6 +147,44 @@ def _lagged_scenarios(name: str, lag: float) -> Measured:
             {k: m[k] for k in ("max_constraint_ratio", "constraint_violations",
                                "status_counts", "rms_angle_error_deg",
                                "settled_rms_angle_error_deg")}))
+    return Measured("; ".join(parts), "\n".join(details))
+
+
+def _settled_against_ipopt(name: str, lag: float) -> Measured:
+    """c-rti's settled RMS against python-ipopt's on the same augmented OCP, per scenario and
+    axis (c-rti / python-ipopt), on the plant with a first-order lag. The configuration
+    without its [disturbance] table for both: the Ipopt backend refuses it. Twice: on the
+    plant with the one-sample delay (the file's input_delay_steps; python-ipopt does not
+    carry the delay, c-rti does), and without the delay with input_delay_steps = 0 (the same
+    OCP from the same state for both)."""
+    from attitude_nmpc import api, statuses
+    from attitude_nmpc.simulation.plant import PlantOptions
+    config = replace(_load(name), disturbance=None)
+    cases = (("with the delay", config, True),
+             ("without the delay", config.with_changes(input_delay_steps=0), False))
+    parts, details = [], []
+    for label, case, delay in cases:
+        plant = PlantOptions(actuator_lag=lag, input_delay=delay)
+        worst, cells = 0.0, []
+        for scenario in LAG_SCENARIOS:
+            runs = {c: api.simulate(case, c, scenario=scenario, plant=plant).metrics
+                    for c in ("c-rti", "python-ipopt")}
+            rti, ipopt = (runs[c]["settled_rms_angle_error_deg"] for c in runs)
+            ratios = [r / i for r, i in zip(rti, ipopt)]
+            worst = max(worst, *ratios)
+            cells.append(f"{scenario} " + " / ".join(f"{r:.2f}" for r in ratios))
+            for c, m in runs.items():
+                law = m["status_counts"][str(statuses.FALLBACK_LAW)]["count"]
+                settled = " / ".join(f"{v:.2f}" for v in m["settled_rms_angle_error_deg"])
+                details.append(f"- {label}, {scenario}, {c}: settled RMS {settled} deg, "
+                               f"{m['certified_steps']} / {m['steps']} certified, {law} steps "
+                               f"of the fallback law; `metrics.json` " + json.dumps(
+                                   {k: m[k] for k in ("settled_rms_angle_error_deg",
+                                                      "rms_angle_error_deg",
+                                                      "max_constraint_ratio",
+                                                      "status_counts")}))
+        parts.append(f"{label}: c-rti / python-ipopt settled RMS (roll / pitch / yaw) "
+                     + ", ".join(cells) + f" (worst {worst:.2f})")
     return Measured("; ".join(parts), "\n".join(details))
 
 
@@ -246,6 +287,13 @@ FIGURES = (
                "attitude-nmpc simulate examples/crazyflie.toml --controller c-rti "
                "--scenario paper --actuator-lag 0.07 --input-delay",
                lambda: _lagged_scenarios("crazyflie.toml", 0.07)),
+    FigureSpec("lag-crazyflie-ipopt", "the same plant (70 ms lag), c-rti against python-ipopt "
+               "on the same augmented OCP: `crazyflie.toml` without its `[disturbance]` table "
+               "(python-ipopt refuses it) for both, `--controller python-ipopt` the same "
+               "command; ratios of the settled RMS per scenario, roll / pitch / yaw",
+               "attitude-nmpc simulate examples/crazyflie.toml --controller c-rti "
+               "--scenario paper --actuator-lag 0.07 --input-delay",
+               lambda: _settled_against_ipopt("crazyflie.toml", 0.07)),
     FigureSpec("verify-lag", "C against python-rti, double, `crazyflie.toml` (the lag)",
                "attitude-nmpc verify examples/crazyflie.toml --precision double",
                lambda: _verify("crazyflie.toml")),
@@ -263,6 +311,10 @@ FIGURES = (
                "modeled (36-144 ms)", "attitude-nmpc campaign examples/crazyflie.toml "
                "--runs 1000 --delay-compensation",
                lambda: _campaign("crazyflie.toml", 1000, lag_ratio=(0.5, 2.0)), "campaign"),
+    FigureSpec("campaign-paper-lag", "`paper_lag.toml` (the paper's tuning, 72 ms modeled), "
+               "true lag 0.5-2x the modeled (36-144 ms)", "attitude-nmpc campaign "
+               "examples/paper_lag.toml --runs 1000 --delay-compensation",
+               lambda: _campaign("paper_lag.toml", 1000, lag_ratio=(0.5, 2.0)), "campaign"),
     FigureSpec("campaign-disturbance", "`paper_disturbance.toml` (the observer), no lag",
                "attitude-nmpc campaign examples/paper_disturbance.toml --runs 1000 "
                "--delay-compensation --actuator-lag-ms 0,0",
