@@ -165,7 +165,7 @@ def _settled_against_ipopt(name: str, lag: float) -> Measured:
     parts, details = [], []
     for label, case, delay in cases:
         plant = PlantOptions(actuator_lag=lag, input_delay=delay)
-        worst, cells = 0.0, []
+        worst, cells, laws = 0.0, [], []
         for scenario in LAG_SCENARIOS:
             runs = {c: api.simulate(case, c, scenario=scenario, plant=plant).metrics
                     for c in ("c-rti", "python-ipopt")}
@@ -173,6 +173,9 @@ def _settled_against_ipopt(name: str, lag: float) -> Measured:
             ratios = [r / i for r, i in zip(rti, ipopt)]
             worst = max(worst, *ratios)
             cells.append(f"{scenario} " + " / ".join(f"{r:.2f}" for r in ratios))
+            ipopt_run = runs["python-ipopt"]
+            laws.append(f"{ipopt_run['status_counts'][str(statuses.FALLBACK_LAW)]['count']} / "
+                        f"{ipopt_run['steps']}")
             for c, m in runs.items():
                 law = m["status_counts"][str(statuses.FALLBACK_LAW)]["count"]
                 settled = " / ".join(f"{v:.2f}" for v in m["settled_rms_angle_error_deg"])
@@ -183,8 +186,8 @@ def _settled_against_ipopt(name: str, lag: float) -> Measured:
                                                       "rms_angle_error_deg",
                                                       "max_constraint_ratio",
                                                       "status_counts")}))
-        parts.append(f"{label}: c-rti / python-ipopt settled RMS (roll / pitch / yaw) "
-                     + ", ".join(cells) + f" (worst {worst:.2f})")
+        parts.append(f"{label}: " + ", ".join(cells) + f" (worst {worst:.2f}; python-ipopt "
+                     f"on its fallback law {', '.join(laws)} steps)")
     return Measured("; ".join(parts), "\n".join(details))
 
 
@@ -287,10 +290,9 @@ FIGURES = (
                "attitude-nmpc simulate examples/crazyflie.toml --controller c-rti "
                "--scenario paper --actuator-lag 0.07 --input-delay",
                lambda: _lagged_scenarios("crazyflie.toml", 0.07)),
-    FigureSpec("lag-crazyflie-ipopt", "the same plant (70 ms lag), c-rti against python-ipopt "
-               "on the same augmented OCP: `crazyflie.toml` without its `[disturbance]` table "
-               "(python-ipopt refuses it) for both, `--controller python-ipopt` the same "
-               "command; ratios of the settled RMS per scenario, roll / pitch / yaw",
+    FigureSpec("lag-crazyflie-ipopt", "settled RMS, c-rti / python-ipopt on the same augmented "
+               "OCP (`crazyflie.toml` without its `[disturbance]` table, which python-ipopt "
+               "refuses), the 70 ms lag, with and without the delay; roll / pitch / yaw",
                "attitude-nmpc simulate examples/crazyflie.toml --controller c-rti "
                "--scenario paper --actuator-lag 0.07 --input-delay",
                lambda: _settled_against_ipopt("crazyflie.toml", 0.07)),
