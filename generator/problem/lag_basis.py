@@ -20,11 +20,12 @@ formed from the condensing's columns in w, and works with J = T L_w^-T
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from attitude_nmpc.problem.model import NU
+from attitude_nmpc.problem.subproblem import linearize
 
 
 @dataclass(frozen=True)
@@ -68,10 +69,6 @@ def lag_basis(lag_factor: np.ndarray, N: int, nominal_H: np.ndarray,
 def for_controller(config, model, data) -> LagBasis:
     """The basis of a controller with an [actuator] table: a from its time constants, the
     nominal Hessian of the level rest state (subproblem.linearize, literal sums)."""
-    from dataclasses import replace
-
-    from attitude_nmpc.problem.subproblem import linearize
-
     N, nx = data.N, data.nx
     zeros = np.zeros(NU)
     literal = replace(data, lag_kernels=None, basis=None)
