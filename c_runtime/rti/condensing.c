@@ -79,10 +79,9 @@ static void terminal(workspace *ws, int j, const real V[NXP * NU])
 #endif
 }
 
-#ifdef NMPC_RTI_LAG
-/* The QP rows and S_factor_T D G_N (into Lq, scaled in feedback_qp); the Hessian follows in
-   the basis of the applied torques (condense_in_basis, hessian_in_commands). */
-NOINLINE static void condense(workspace *ws)
+/* Block column by block column, V = G_{k,j} forward from G_{j+1,j} = Bu_j: the stages' rows
+   and S_factor_T (D) G_N, and without the lag the H blocks 2 LB'V (advance, terminal). */
+static void sweep_columns(workspace *ws)
 {
     int j, k;
     for (j = 0; j < N; ++j) {
@@ -96,13 +95,21 @@ NOINLINE static void condense(workspace *ws)
         terminal(ws, j, V);
     }
 }
+
+#ifdef NMPC_RTI_LAG
+/* The QP rows and S_factor_T D G_N (into Lq, scaled in feedback_qp); the Hessian follows in
+   the basis of the applied torques (condense_in_basis, hessian_in_commands). */
+NOINLINE static void condense(workspace *ws)
+{
+    sweep_columns(ws);
+}
 #else
 /* H (lower triangle), the QP rows and S_factor_T G_N (into Lq, scaled in feedback_qp). The
    rows of stage k are zero on the torques from stage k on: init wrote those zeros once. */
 NOINLINE static void condense(workspace *ws)
 {
     real *Lambda = ws->cost_to_go[0], *Lambda_prev = ws->cost_to_go[1];
-    int i, j, k, a, b;
+    int i, k, a, b;
     copy(NXP * NXP, DATA.terminal_weight, Lambda);
     for (i = N - 1; i >= 0; --i) {
         model_input_gain(Lambda, ws->input_B[i], ws->input_gain[i]);
@@ -114,16 +121,7 @@ NOINLINE static void condense(workspace *ws)
             Lambda_prev = swap;
         }
     }
-    for (j = 0; j < N; ++j) {
-        const real *V = ws->input_B[j]; /* G_{j+1,j} */
-        real *V_next = ws->column[0];
-        for (k = j + 1; k < N; ++k) {
-            advance(ws, k, j, V, V_next);
-            V = V_next;
-            V_next = V_next == ws->column[0] ? ws->column[1] : ws->column[0];
-        }
-        terminal(ws, j, V);
-    }
+    sweep_columns(ws);
     for (k = 0; k < N; ++k) { /* + 2 U R U on the diagonal blocks */
         for (a = 0; a < NU; ++a) {
             for (b = 0; b < NU; ++b) {

@@ -429,21 +429,29 @@ def with_change_of_variables(problem: qp.QPProblem, Lq, rng):
     return qp.QPProblem(**{**problem.__dict__, "T": T, "H_w": (H_w + H_w.T) / 2}), Lq @ T
 
 
+def same_in_c_and_without_the_change(c_double, problem: qp.QPProblem,
+                                     changed: qp.QPProblem) -> int:
+    """The QP with a change of variables: C and Python in lockstep, and the problem's own
+    solution (the same status and z as without T, up to the conditioning of the two
+    factorizations: cond(H) about 1e3 here, so 1e-9 of z is a thousand times the rounding).
+    Returns the status."""
+    py, c = qp.solve_qp(changed), c_double.solve_qp(changed)
+    assert_same_qp(py, c)
+    plain = qp.solve_qp(problem)
+    assert py.status == plain.status
+    if py.status == qp.SOLVED:
+        assert np.max(np.abs(py.z - plain.z)) <= 1e-9 * max(1.0, np.max(np.abs(plain.z)))
+    return py.status
+
+
 def test_double_change_of_variables_lockstep(c_double):
     """With a change of variables (qp.h) C and Python agree as without one, and the solution
-    is the problem's own: the same z as without T up to the conditioning of the two
-    factorizations (cond(H) about 1e3 here: 1e-9 of z is a thousand times the rounding)."""
+    is the problem's own (same_in_c_and_without_the_change); the QCQP in lockstep too."""
     rng = np.random.default_rng(211)
     statuses = Counter()
     for problem, Lq, cq, r2 in problems(113, 60):
         changed, Lq_w = with_change_of_variables(problem, Lq, rng)
-        py, c = qp.solve_qp(changed), c_double.solve_qp(changed)
-        assert_same_qp(py, c)
-        plain = qp.solve_qp(problem)
-        assert py.status == plain.status
-        if py.status == qp.SOLVED:
-            assert np.max(np.abs(py.z - plain.z)) <= 1e-9 * max(1.0, np.max(np.abs(plain.z)))
-        statuses[py.status] += 1
+        statuses[same_in_c_and_without_the_change(c_double, problem, changed)] += 1
         py = qp.solve_qcqp(changed, Lq, cq, r2, tolerance=1e-6, Lq_w=Lq_w)
         c = c_double.solve_qcqp(changed, Lq, cq, r2, tolerance=1e-6, Lq_w=Lq_w)
         assert (c.status, c.multiplier_steps, c.iterations) == (
@@ -476,13 +484,7 @@ def test_double_change_of_variables_lower_triangular_lockstep(c_double):
         T = np.eye(n) + np.tril(rng.uniform(-0.3, 0.3, (n, n)), -1)
         H_w = T.T @ problem.H @ T
         changed = qp.QPProblem(**{**problem.__dict__, "T": T, "H_w": (H_w + H_w.T) / 2})
-        py, c = qp.solve_qp(changed), c_double.solve_qp(changed)
-        assert_same_qp(py, c)
-        plain = qp.solve_qp(problem)
-        assert py.status == plain.status
-        if py.status == qp.SOLVED:
-            assert np.max(np.abs(py.z - plain.z)) <= 1e-9 * max(1.0, np.max(np.abs(plain.z)))
-            solved += 1
+        solved += same_in_c_and_without_the_change(c_double, problem, changed) == qp.SOLVED
     assert solved >= 15
 
 
