@@ -88,6 +88,24 @@ static inline int below(real v, real bound)
     return v < bound && v > -bound;
 }
 
+/* The set point's yaw made the heading nearest the measured yaw psi: psi_d moved by whole
+   turns to within pi of psi, so that the controller turns the short way (yaw has no limit
+   and the model does not depend on it: a whole turn changes nothing else). It is psi_d,
+   bit for bit, when that is within pi of psi already, and psi_d too beyond 1e9 rad (float
+   has no whole turns there). */
+static inline real nearest_heading(real psi_d, real psi)
+{
+    const real pi = (real)3.14159265358979323846;
+    const real d = psi_d - psi;
+    if (below(d, pi) || !below(d, (real)1e9)) {
+        return psi_d;
+    }
+    {
+        const long turns = (long)((d + (d > 0 ? pi : -pi)) / (2 * pi)); /* rounded */
+        return psi_d - (real)turns * (2 * pi);
+    }
+}
+
 /* 0, or the negative status that refuses these arguments of <name>_step (after the
    backend's check of the workspace), in the order of statuses.py. */
 static inline int check_arguments(const real x[NX], const real eta_d[3], const real u[NU])

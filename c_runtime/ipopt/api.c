@@ -49,10 +49,13 @@ int NMPC_API(step)(NMPC_API(workspace) *storage, const real x[NX], const real et
 {
     workspace *ws = layout_of(storage);
     const int status = NMPC_API(check_inputs)(ws, x, eta_d, u);
+    real heading[3]; /* eta_d, its yaw the heading nearest the measured one: the short way */
     if (status != 0) {
         return NMPC_API(refuse)(status, u, info);
     }
-    return NMPC_API(sample)(ws, x, eta_d, u, info);
+    copy(heading, eta_d, 3);
+    heading[2] = nearest_heading(eta_d[2], x[2]);
+    return NMPC_API(sample)(ws, x, heading, u, info);
 }
 
 const char *NMPC_API(status_message)(int status)

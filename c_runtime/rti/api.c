@@ -158,6 +158,7 @@ int NMPC_API(feedback)(NMPC_API(workspace) *public_ws, const real x[NX], const r
 #endif
     copy(NX, x, ws->previous_x);
     copy(3, eta_d, ws->previous_eta_d);
+    ws->previous_eta_d[2] = nearest_heading(eta_d[2], ws->previous_x[2]); /* the short way */
 #ifdef NMPC_RTI_DISTURBANCE
     NMPC_RT(rti_observe)(ws, ws->previous_x);
 #endif

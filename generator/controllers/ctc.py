@@ -18,6 +18,7 @@ from attitude_nmpc.config import Config
 from attitude_nmpc.design.procedure import design
 from attitude_nmpc.problem.model import as_array, build_model
 from attitude_nmpc.controllers.base import StepResult
+from attitude_nmpc.controllers.heading import toward_heading
 
 
 class CtcController:
@@ -37,6 +38,7 @@ class CtcController:
 
     def step(self, x: np.ndarray, eta_d: np.ndarray) -> StepResult:
         start = time.perf_counter()
+        eta_d = toward_heading(eta_d, x)  # the short way (generator/controllers/heading.py)
         state = x if self.applied_torque is None else np.concatenate([x, self.applied_torque])
         u_ctc = as_array(self._ctc(state, eta_d))
         u = np.clip(u_ctc, -self.torque_max, self.torque_max)

@@ -40,6 +40,7 @@ from attitude_nmpc.problem.model import NX, build_model
 from attitude_nmpc.problem.ipopt_options import CONVERGED, NOT_SOLVED, ipopt_options
 from attitude_nmpc.problem.ocp import Ocp, Plan, build_ocp
 from attitude_nmpc.controllers.base import InputRefused, StepResult
+from attitude_nmpc.controllers.heading import toward_heading
 
 def shift_multipliers(ocp: Ocp, lam_g: np.ndarray, lam_x: np.ndarray):
     """Multipliers moved one stage earlier, like the plan; the last stage keeps its own."""
@@ -87,6 +88,7 @@ class PythonIpoptController:
         if refused:
             raise InputRefused(f"python-ipopt refused its input: "
                                f"{statuses.status_message(refused)} (status {refused})")
+        eta_d = toward_heading(eta_d, x)  # the short way (generator/controllers/heading.py)
         estimate = None
         if self.applied_torque is not None:
             estimate = self.applied_torque.copy()

@@ -66,6 +66,7 @@ from attitude_nmpc.problem.subproblem import (HARD, KEPT_MULTIPLIER_MAX, QCQP_TO
                                               SubproblemData, feedback_qp, linearize, net_torque,
                                               soft_qcqp, soft_working_set)
 from attitude_nmpc.controllers.base import StepResult
+from attitude_nmpc.controllers.heading import toward_heading
 from attitude_nmpc.controllers.lag_qp import LagKernels
 from attitude_nmpc.problem import lag_basis
 
@@ -266,7 +267,7 @@ class PythonRtiController:
     def feedback(self, x, eta_d) -> tuple[np.ndarray, RtiTrace]:
         """One feedback, in the phases of the C's rti_feedback (ladder.c): the linearization
         of this sample, the subproblems, the rungs below a certified plan, the torque."""
-        eta_d = np.asarray(eta_d, dtype=float)
+        eta_d = toward_heading(eta_d, x)  # the short way (generator/controllers/heading.py)
         x, in_flight, measured_applied, reset = self.measured_state(x)
         eps = self.design.eps(eta_d)
         trace = RtiTrace(eps=eps, disturbance=None if self.d_hat is None else self.d_hat.copy(),

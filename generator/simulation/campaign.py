@@ -180,7 +180,7 @@ def steady_state_offsets(trajectory, times, sample_time: float) -> list[list[flo
     shortest = round(OFFSET_MIN_HOLD / sample_time)
     starts = [round(t / sample_time) for t in times]
     ends = starts[1:] + [trajectory.steps]
-    error = trajectory.eta - trajectory.eta_d
+    error = trajectory.eta - trajectory.eta_d  # yaw unwrapped: a spin stays visible
     offsets = []
     for start, end in zip(starts, ends):
         end = min(end, trajectory.steps)

@@ -8,10 +8,11 @@ integrator's error (below 1e-10 per sample, plant.py), far below anything physic
 4e-6 on phi, 6e-6 on u_psi) are therefore counted; `max_constraint_ratio` (max |value| /
 bound, raw, without tolerance) shows how large every overshoot is.
 
-The settled RMS error (`settled_rms_angle_error_deg`) leaves out the transients: per axis, the
-RMS of the angle error over the second half of every hold (a run of steps with the same set
-point), yaw wrapped to +-180 deg (a controller that turns the short way, as the firmware's PID
-does, is not charged a full turn). On the motor-level plant, `motor_saturated_share` is each
+Angle errors are eta - eta_d with the yaw's wrapped to +-180 deg: every controller turns the
+short way (generator/controllers/heading.py; the firmware's PID does too) and is not charged
+a full turn. The settled RMS error (`settled_rms_angle_error_deg`) leaves out the
+transients: per axis, the RMS of the angle error over the second half of every hold (a run
+of steps with the same set point). On the motor-level plant, `motor_saturated_share` is each
 motor's share of the firmware's ticks at which its command was at 0 or at full thrust
 (`motors` has the two apart).
 """
@@ -63,10 +64,20 @@ def constraint_ratios(trajectory: Trajectory, config: Config) -> dict[str, np.nd
     }
 
 
+def angle_error(tr: Trajectory) -> np.ndarray:
+    """rad, eta - eta_d per step, the yaw wrapped to [-pi, pi) (module docstring); a yaw
+    error within half a turn is kept bit for bit (adding and removing pi would round it)."""
+    error = tr.eta - tr.eta_d
+    yaw = error[:, 2]
+    far = np.abs(yaw) >= math.pi
+    yaw[far] = (yaw[far] + math.pi) % (2 * math.pi) - math.pi
+    return error
+
+
 def compute_metrics(trajectory: Trajectory, config: Config,
                     tolerance: float = VIOLATION_TOLERANCE) -> dict:
     tr = trajectory
-    error = tr.eta - tr.eta_d  # yaw is not wrapped: the plant's psi is continuous
+    error = angle_error(tr)
     ratios = constraint_ratios(tr, config)
     codes, counts = np.unique(tr.status, return_counts=True)
     observed = dict(zip(codes.tolist(), counts.tolist()))
@@ -105,8 +116,7 @@ def settled_rms_error_deg(tr: Trajectory) -> list[float]:
     starts = [0, *changes.tolist()]
     ends = [*changes.tolist(), tr.steps]
     rows = np.concatenate([np.arange((a + b) // 2, b) for a, b in zip(starts, ends)])
-    error = tr.eta[rows] - tr.eta_d[rows]
-    error[:, 2] = (error[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    error = angle_error(tr)[rows]
     return np.degrees(np.sqrt(np.mean(error**2, axis=0))).tolist()
 
 

@@ -39,8 +39,10 @@ def test_ctc_is_the_saturated_law_of_model_py():
     assert result.eps == design(CONFIG).eps(eta_d)
     assert result.solve_us > 0
     # Far from the set point the law asks for more than u_max: each axis is clipped.
-    far = controller.step(np.array([0, 0, 0, 0, 0, 0.0]), np.array([0.08, -0.08, 3000.0]))
-    raw = as_array(model.ctc(np.zeros(6), [0.08, -0.08, 3000.0]))
+    # (The yaw set point is a heading within half a turn of the vehicle's.)
+    fast = np.array([0, 0, 0, 0, 0, -400.0])  # rad/s of yaw rate
+    far = controller.step(fast, np.array([0.08, -0.08, 3.0]))
+    raw = as_array(model.ctc(fast, [0.08, -0.08, 3.0]))
     u_max = np.array(CONFIG.constraints.torque_max)
     assert abs(raw[2]) > u_max[2]
     np.testing.assert_array_equal(far.u, np.clip(raw, -u_max, u_max))
