@@ -21,6 +21,9 @@ from helpers.rti_steps import solved_nothing
 
 pytestmark = pytest.mark.slow  # 500 closed-loop steps of python-rti: about 2 s
 
+# The first 5 s of `jumps`. Its yaw set points are headings (generator/controllers/heading.py):
+# yaw jumps of at most half a turn, where the budget binds less often than over the 3-6 rad
+# the controller turned before (the counts below were 55, 64 and 43 then).
 STEPS = 500
 
 
@@ -61,24 +64,26 @@ def test_a_step_that_solves_nothing_applies_the_last_plan_and_keeps_its_iterate(
     multipliers run off along the dual's ray)."""
     config, controller, _ = tight_run
     exits = [r for r in controller.records[1:] if solved_nothing(r[0])]
-    assert len(exits) >= 30  # measured: 55 of 500
+    assert len(exits) >= 15  # measured: 20 of 500
     u_max = np.array(config.constraints.torque_max)
     cut_short = 0
     for trace, linearized_plan, u, active, lam, start_level, active_before in exits:
         assert trace.status == statuses.FALLBACK_UNCERTIFIED  # the plan kept the limits
         np.testing.assert_array_equal(u, np.clip(linearized_plan[0], -u_max, u_max))
-        stopped = trace.subproblems[-1].failed[-1]  # the TERMINAL_SOFT solve before STATE_SOFT
-        assert stopped.iterations > 0 and start_level == TERMINAL_SOFT
+        # The last solve the budget stopped; it may have had no iteration, when the budget
+        # ended with the factorization of its QP (measured: step 400).
+        stopped = trace.subproblems[-1].failed[-1]
+        assert start_level == TERMINAL_SOFT
         if stopped.status == qp.MAX_ITERATIONS:
             cut_short += 1
             multipliers = np.abs(np.concatenate([stopped.qp.y_rows, stopped.qp.y_bounds]))
-            # Far below the cut (measured: at most 4.4e6), so no rounding decides it.
+            # Far below the cut (measured: at most 1.7e4), so no rounding decides it.
             assert multipliers.max() < 1e-3 * KEPT_MULTIPLIER_MAX
             assert active == stopped.qp.active and lam == stopped.lam
         else:
             assert stopped.status == qp.INFEASIBLE
             assert active == active_before  # not continued
-    assert cut_short >= len(exits) - 3  # measured: 54 of 55
+    assert cut_short >= len(exits) - 3  # measured: 20 of 20
 
 
 def test_the_next_sample_continues_from_the_kept_iterate(tight_run):
@@ -89,7 +94,7 @@ def test_the_next_sample_continues_from_the_kept_iterate(tight_run):
     continued = [(records[k][0], records[k + 1][0]) for k in range(1, len(records) - 1)
                  if solved_nothing(records[k][0])]
     solved_next = [after for _, after in continued if not solved_nothing(after)]
-    assert len(solved_next) >= len(continued) // 2  # measured: 41 of 58
+    assert len(solved_next) >= len(continued) // 2  # measured: 15 of 20
 
 
 def test_a_tight_budget_keeps_the_limits_without_the_fallback_law(tight_run):
@@ -116,8 +121,8 @@ def test_every_step_stays_within_its_work_budget(default_run):
     config, controller, _ = default_run
     work = np.array([r[0].work for r in controller.records])
     assert work.max() <= config.rti.max_work
-    # the budget binds: steps end within an iteration's work of it (measured: 64 of 500)
-    assert np.count_nonzero(work > config.rti.max_work - qp.WORK_ITERATION) >= 40
+    # the budget binds: steps end within an iteration's work of it (measured: 38 of 500)
+    assert np.count_nonzero(work > config.rti.max_work - qp.WORK_ITERATION) >= 25
 
 
 def test_a_budget_exit_is_resumed_by_the_next_sample(default_run):
@@ -126,7 +131,7 @@ def test_a_budget_exit_is_resumed_by_the_next_sample(default_run):
     config, controller, trajectory = default_run
     records = controller.records
     resumed = [k for k in range(1, len(records)) if records[k][0].resumed]
-    assert len(resumed) >= 30  # measured: 43 of 500
+    assert len(resumed) >= 15  # measured: 20 of 500
     for k in resumed:
         before, after = records[k - 1][0], records[k][0]
         assert solved_nothing(before)
