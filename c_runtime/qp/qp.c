@@ -82,6 +82,64 @@ static void form_J(NMPC_RT(qp_workspace) *ws, int n)
     }
 }
 
+/* Rows a and b of Jt are rotated together: both start at the smaller of their starts
+   (qp.h row_start), which is returned. */
+static int rotation_start(NMPC_RT(qp_workspace) *ws, int a, int b)
+{
+    const int start = ws->row_start[a] < ws->row_start[b] ? ws->row_start[a] : ws->row_start[b];
+    ws->row_start[a] = start;
+    ws->row_start[b] = start;
+    return start;
+}
+
+/* y = Jt x over the first `length` columns, each row from its start (two rows per pass
+   where their starts agree, summed as matvec sums them: the same numbers as matvec). */
+static void rows_times(const NMPC_RT(qp_workspace) *ws, int n, int length,
+                       const nmpc_rt_real *x, nmpc_rt_real *y)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        const int start = ws->row_start[k];
+        const nmpc_rt_real *row = ws->Jt + k * NMPC_RT_QP_NMAX + start;
+        if (start >= length) {
+            y[k] = NMPC_RT_QP_ZERO;
+        } else if (k + 1 < n && ws->row_start[k + 1] == start) {
+            nmpc_rt_dot2(length - start, row, row + NMPC_RT_QP_NMAX, x + start, y + k, y + k + 1);
+            ++k;
+        } else {
+            y[k] = nmpc_rt_dot(length - start, row, x + start);
+        }
+    }
+}
+
+/* y += sum_{first <= k < last} a_k (row k of Jt), each row from its start (whole rows
+   without a structure: the branch stays out of the loop). */
+static void rows_axpy(const NMPC_RT(qp_workspace) *ws, int n, int first, int last,
+                      const nmpc_rt_real *a, nmpc_rt_real *y)
+{
+    int k;
+    if (ws->structured) {
+        for (k = first; k < last; ++k) {
+            const int start = ws->row_start[k];
+            nmpc_rt_axpy(n - start, a[k], ws->Jt + k * NMPC_RT_QP_NMAX + start, y + start);
+        }
+    } else {
+        for (k = first; k < last; ++k) {
+            nmpc_rt_axpy(n, a[k], ws->Jt + k * NMPC_RT_QP_NMAX, y);
+        }
+    }
+}
+
+/* step = J2 d2 = sum_{k >= q} d_k (row k of Jt): the primal step direction. */
+static void null_space_step(NMPC_RT(qp_workspace) *ws, int n, int q)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        ws->step[k] = NMPC_RT_QP_ZERO;
+    }
+    rows_axpy(ws, n, q, n, ws->d, ws->step);
+}
+
 /* d = J' n for the normal n of constraint c on its side (n = a or -a). */
 static void transformed_normal(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp,
                                int c, int side, nmpc_rt_real *d)
@@ -90,7 +148,11 @@ static void transformed_normal(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
     int k;
     form_J(ws, n);
     if (c < qp->m) {
-        NMPC_RT(matvec)(n, row_length(qp, c), ws->Jt, NMPC_RT_QP_NMAX, row_of(qp, c), d);
+        if (ws->structured) {
+            rows_times(ws, n, row_length(qp, c), row_of(qp, c), d);
+        } else {
+            NMPC_RT(matvec)(n, row_length(qp, c), ws->Jt, NMPC_RT_QP_NMAX, row_of(qp, c), d);
+        }
     } else {
         for (k = 0; k < n; ++k) {
             d[k] = ws->Jt[k * NMPC_RT_QP_NMAX + (c - qp->m)];
@@ -100,6 +162,30 @@ static void transformed_normal(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_probl
         for (k = 0; k < n; ++k) {
             d[k] = -d[k];
         }
+    }
+}
+
+/* The Givens rotation (cs, sn) of (d[k - 1], d[k]) to (h, 0), applied to them. */
+static void zeroing_rotation(nmpc_rt_real *d, int k, nmpc_rt_real *cs, nmpc_rt_real *sn)
+{
+    const nmpc_rt_real h = nmpc_rt_givens_norm(d[k - 1], d[k]);
+    *cs = d[k - 1] / h;
+    *sn = d[k] / h;
+    d[k - 1] = h;
+    d[k] = NMPC_RT_QP_ZERO;
+}
+
+/* The companion's columns `column` and `column` + 1 rotated like their rows of Jt. */
+static void rotate_companion(nmpc_rt_real *companion, int ldc, int rows, int column,
+                             nmpc_rt_real cs, nmpc_rt_real sn)
+{
+    int a;
+    for (a = 0; a < rows; ++a) {
+        nmpc_rt_real *row = companion + a * ldc + column;
+        const nmpc_rt_real x = row[0];
+        const nmpc_rt_real y = row[1];
+        row[0] = cs * x + sn * y;
+        row[1] = cs * y - sn * x;
     }
 }
 
@@ -116,23 +202,25 @@ static void add_constraint(NMPC_RT(qp_workspace) *ws, int n, int c, int side,
 {
     nmpc_rt_real *d = ws->d;
     const int q = ws->q;
-    int k, a;
-    for (k = n - 1; k > q; --k) {
+    const int structured = ws->structured; /* one loop each: no test per rotation */
+    int k;
+    for (k = n - 1; k > q && structured; --k) {
         if (d[k] != NMPC_RT_QP_ZERO) {
-            const nmpc_rt_real h = nmpc_rt_givens_norm(d[k - 1], d[k]);
-            const nmpc_rt_real cs = d[k - 1] / h;
-            const nmpc_rt_real sn = d[k] / h;
-            d[k - 1] = h;
-            d[k] = NMPC_RT_QP_ZERO;
+            nmpc_rt_real cs, sn;
+            const int start = rotation_start(ws, k - 1, k);
+            zeroing_rotation(d, k, &cs, &sn);
+            nmpc_rt_rotate(n - start, cs, sn, ws->Jt + (k - 1) * NMPC_RT_QP_NMAX + start,
+                           ws->Jt + k * NMPC_RT_QP_NMAX + start);
+            rotate_companion(companion, ldc, rows, k - 1 - q, cs, sn);
+        }
+    }
+    for (k = n - 1; k > q && !structured; --k) {
+        if (d[k] != NMPC_RT_QP_ZERO) {
+            nmpc_rt_real cs, sn;
+            zeroing_rotation(d, k, &cs, &sn);
             nmpc_rt_rotate(n, cs, sn, ws->Jt + (k - 1) * NMPC_RT_QP_NMAX,
                            ws->Jt + k * NMPC_RT_QP_NMAX);
-            for (a = 0; a < rows; ++a) {
-                nmpc_rt_real *row = companion + a * ldc + (k - 1 - q);
-                const nmpc_rt_real x = row[0];
-                const nmpc_rt_real y = row[1];
-                row[0] = cs * x + sn * y;
-                row[1] = cs * y - sn * x;
-            }
+            rotate_companion(companion, ldc, rows, k - 1 - q, cs, sn);
         }
     }
     for (k = 0; k <= q; ++k) {
@@ -182,8 +270,14 @@ static void drop_constraint(NMPC_RT(qp_workspace) *ws, int n, int l)
                 rowj[k] = cs * x + sn * y;
                 rowj1[k] = cs * y - sn * x;
             }
-            nmpc_rt_rotate(n, cs, sn, ws->Jt + j * NMPC_RT_QP_NMAX,
-                           ws->Jt + (j + 1) * NMPC_RT_QP_NMAX);
+            if (ws->structured) {
+                const int start = rotation_start(ws, j, j + 1);
+                nmpc_rt_rotate(n - start, cs, sn, ws->Jt + j * NMPC_RT_QP_NMAX + start,
+                               ws->Jt + (j + 1) * NMPC_RT_QP_NMAX + start);
+            } else {
+                nmpc_rt_rotate(n, cs, sn, ws->Jt + j * NMPC_RT_QP_NMAX,
+                               ws->Jt + (j + 1) * NMPC_RT_QP_NMAX);
+            }
         }
     }
     ws->q = q - 1;
@@ -195,6 +289,10 @@ static void equality_point(const NMPC_RT(qp_workspace) *ws, int n, nmpc_rt_real 
     int k;
     for (k = 0; k < n; ++k) {
         z[k] = ws->z0[k];
+    }
+    if (ws->structured) {
+        rows_axpy(ws, n, 0, ws->q, ws->r, z);
+        return;
     }
     for (k = 0; k < ws->q; ++k) {
         nmpc_rt_axpy(n, ws->r[k], ws->Jt + k * NMPC_RT_QP_NMAX, z);
@@ -313,12 +411,9 @@ int NMPC_RT(qp_hold)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, i
     NMPC_RT(upper_solve)(q, ws->R, NMPC_RT_QP_NMAX, ws->r);
     t = side_violation(qp, c, side, z) / d2norm2;
     for (k = 0; k < n; ++k) {
-        ws->step[k] = NMPC_RT_QP_ZERO;
         z_held[k] = z[k];
     }
-    for (k = q; k < n; ++k) {
-        nmpc_rt_axpy(n, ws->d[k], ws->Jt + k * NMPC_RT_QP_NMAX, ws->step);
-    }
+    null_space_step(ws, n, q);
     nmpc_rt_axpy(n, t, ws->step, z_held);
     for (k = 0; k < q; ++k) {
         ws->u[k] -= t * ws->r[k];
@@ -350,12 +445,9 @@ void NMPC_RT(qp_release)(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *q
         ws->u[k] += u_l * ws->r[k];
     }
     for (k = 0; k < n; ++k) {
-        ws->step[k] = NMPC_RT_QP_ZERO;
         z_released[k] = z[k];
     }
-    for (k = q; k < n; ++k) {
-        nmpc_rt_axpy(n, ws->d[k], ws->Jt + k * NMPC_RT_QP_NMAX, ws->step);
-    }
+    null_space_step(ws, n, q);
     nmpc_rt_axpy(n, -u_l, ws->step, z_released);
 }
 
@@ -572,78 +664,120 @@ static void resumed_minimizer(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_proble
     const int n = qp->n;
     int k;
     form_J(ws, n);
-    NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->g, ws->step);
-    NMPC_RT(matvec_transposed)(n, n, ws->Jt, NMPC_RT_QP_NMAX, ws->step, ws->z0);
+    if (ws->structured) {
+        rows_times(ws, n, n, qp->g, ws->step);
+        for (k = 0; k < n; ++k) { /* J (J'g), as matvec_transposed sums it */
+            ws->z0[k] = NMPC_RT_QP_ZERO;
+        }
+        rows_axpy(ws, n, 0, n, ws->step, ws->z0);
+    } else {
+        NMPC_RT(matvec)(n, n, ws->Jt, NMPC_RT_QP_NMAX, qp->g, ws->step);
+        NMPC_RT(matvec_transposed)(n, n, ws->Jt, NMPC_RT_QP_NMAX, ws->step, ws->z0);
+    }
     for (k = 0; k < n; ++k) {
         ws->z0[k] = -ws->z0[k];
     }
 }
 
 /*
- * With a change of variables z = T w (qp.h): Jt = L_w^-1 T' from L_w^-1 (L_w the factor of
- * H_w) in ws->Jt. Entry (i, j) is row i of L_w^-1 (zero beyond column i) times row j of T (lower
- * triangular), summed over T's nonzeros in columns k <= min(i, j) only: where row j has at
- * most two nonzeros (the lag's T: T_jj and T_{j,j-NU}), their two products; else
- * nmpc_rt_dot from its first nonzero. Either is bit-identical to the sum over all
- * k <= i (the terms left out are exact zeros, and with two terms, or with the leading zeros
- * dropped, nmpc_rt_dot's partial sums hold the same terms: as with the rows' extents, qp.h).
- * Column by column from the last, so that column j overwrites entries of L_w^-1 that no
- * later column reads (they read k <= j - 1).
+ * With a change of variables, H_w is factored in reversed order (qp.h): the lower
+ * triangle of ws->Jt becomes that of P H_w P (P reverses the order of rows and columns),
+ * in place: entry (k, c) takes (n-1-c, n-1-k), its mirror in the lower triangle.
+ */
+static void reverse_lower(NMPC_RT(qp_workspace) *ws, int n)
+{
+    int k, c;
+    for (k = 0; k < n; ++k) {
+        for (c = 0; c <= k; ++c) {
+            const int k2 = n - 1 - c, c2 = n - 1 - k; /* (k2, c2) after (k, c): swap once */
+            if (k2 > k || (k2 == k && c2 > c)) {
+                nmpc_rt_real *x = ws->Jt + k * NMPC_RT_QP_NMAX + c;
+                nmpc_rt_real *y = ws->Jt + k2 * NMPC_RT_QP_NMAX + c2;
+                const nmpc_rt_real t = *x;
+                *x = *y;
+                *y = t;
+            }
+        }
+    }
+}
+
+/* X = L^-1 of the reversed factor L (lower, in ws->Jt) becomes U_w^-1 = P X P (upper), in
+   place: the strict lower triangle moves to the strict upper one (zero until then), the
+   diagonal is reversed. */
+static void reverse_to_upper(NMPC_RT(qp_workspace) *ws, int n)
+{
+    int i, j;
+    for (i = 1; i < n; ++i) {
+        for (j = 0; j < i; ++j) {
+            ws->Jt[(n - 1 - i) * NMPC_RT_QP_NMAX + (n - 1 - j)] = ws->Jt[i * NMPC_RT_QP_NMAX + j];
+            ws->Jt[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QP_ZERO;
+        }
+    }
+    for (i = 0; i < n - 1 - i; ++i) {
+        const nmpc_rt_real t = ws->Jt[i * NMPC_RT_QP_NMAX + i];
+        ws->Jt[i * NMPC_RT_QP_NMAX + i] = ws->Jt[(n - 1 - i) * (NMPC_RT_QP_NMAX + 1)];
+        ws->Jt[(n - 1 - i) * (NMPC_RT_QP_NMAX + 1)] = t;
+    }
+}
+
+/*
+ * With a change of variables z = T w (qp.h): Jt = U_w^-1 T' from U_w^-1 (upper triangular)
+ * in ws->Jt, upper triangular. Entry (i, j), i <= j, is row i of U_w^-1 (zero before column
+ * i) times row j of T (lower triangular, zero before its first nonzero f_j), summed by
+ * nmpc_rt_dot over the columns max(i, f_j)..j only. Where row j has no nonzero between f_j
+ * and j (the lag's T: T_jj and T_{j,j-NU}), those one or two products, summed as
+ * nmpc_rt_dot sums them among the zeros: in one partial sum if f_j and j have the same
+ * parity, else one in each (the same roundings, fused multiply-adds included). Column by
+ * column from the last, so that column j overwrites entries that no later column reads
+ * (they read columns <= j - 1). Row k of the result starts at column k (ws->row_start).
  */
 NMPC_RT_NOINLINE static void change_variables(NMPC_RT(qp_workspace) *ws,
-                                          const NMPC_RT(qp_problem) *qp)
+                                              const NMPC_RT(qp_problem) *qp)
 {
     const int n = qp->n, ldt = NMPC_RT_QP_STRIDE(qp->ldt, n);
     int i, j, k;
     for (j = n - 1; j >= 0; --j) {
         const nmpc_rt_real *t = qp->T + j * ldt;
-        int first = 0, second = n, more = 0; /* second: n if none; more: a third nonzero */
+        int first = 0, inner = 0; /* inner: a nonzero between first and j */
         while (first < j && t[first] == NMPC_RT_QP_ZERO) {
             ++first;
         }
-        for (k = first + 1; k <= j; ++k) {
-            if (t[k] != NMPC_RT_QP_ZERO) {
-                more = second < n;
-                second = second < n ? second : k;
-            }
+        for (k = first + 1; k < j; ++k) {
+            inner = inner || t[k] != NMPC_RT_QP_ZERO;
         }
-        for (i = 0; i < first; ++i) {
-            ws->Jt[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QP_ZERO;
-        }
-        if (more) {
-            for (i = first; i < n; ++i) {
+        if (inner) {
+            for (i = 0; i <= j; ++i) {
                 nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-                row[j] = nmpc_rt_dot((i < j ? i : j) - first + 1, row + first, t + first);
+                const int start = i > first ? i : first;
+                row[j] = nmpc_rt_dot(j - start + 1, row + start, t + start);
             }
             continue;
         }
         {
-            const nmpc_rt_real t_first = t[first];
-            const nmpc_rt_real t_second = second < n ? t[second] : NMPC_RT_QP_ZERO;
-            const int same_parity = (second - first) % 2 == 0;
-            for (i = first; i < second; ++i) { /* k = first only */
+            const nmpc_rt_real t_first = t[first], t_last = t[j];
+            const int same_parity = (j - first) % 2 == 0;
+            for (i = 0; i <= j; ++i) {
                 nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-                row[j] = row[first] * t_first;
-            }
-            /* both terms, as nmpc_rt_dot sums them among zeros: in one partial sum if first
-               and second have the same parity, else one in each (the same roundings, fused
-               multiply-adds included) */
-            for (i = second; i < n && same_parity; ++i) {
-                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-                nmpc_rt_real sum = NMPC_RT_QP_ZERO;
-                sum += row[first] * t_first;
-                sum += row[second] * t_second;
-                row[j] = sum;
-            }
-            for (i = second; i < n && !same_parity; ++i) {
-                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-                nmpc_rt_real sum = NMPC_RT_QP_ZERO, other = NMPC_RT_QP_ZERO;
-                sum += row[first] * t_first;
-                other += row[second] * t_second;
-                row[j] = sum + other;
+                if (i > first || first == j) { /* the last column's term only */
+                    row[j] = row[j] * t_last;
+                } else if (same_parity) {
+                    nmpc_rt_real sum = NMPC_RT_QP_ZERO;
+                    sum += row[first] * t_first;
+                    sum += row[j] * t_last;
+                    row[j] = sum;
+                } else {
+                    nmpc_rt_real sum = NMPC_RT_QP_ZERO, other = NMPC_RT_QP_ZERO;
+                    sum += row[first] * t_first;
+                    other += row[j] * t_last;
+                    row[j] = sum + other;
+                }
             }
         }
     }
+    for (i = 0; i < n; ++i) {
+        ws->row_start[i] = i;
+    }
+    ws->structured = 1;
     ws->inverted = 1;
 }
 
@@ -651,7 +785,8 @@ NMPC_RT_NOINLINE static void change_variables(NMPC_RT(qp_workspace) *ws,
    Hessian already in ws->Jt, or from H and the rank-one updates of update), and the
    unconstrained minimizer z0 = -H^-1 g = -L_H^-T L_H^-1 g: the dual feasible starting point
    with no active constraint; then the rows' 1-norms and the warm start factored in. With a
-   change of variables, H_w = L_w L_w', J = T L_w^-T formed at once and z0 = -J J' g.
+   change of variables, H_w = U_w U_w' in reversed order (its rows and the updates' rows
+   reversed), J = T U_w^-T formed at once and z0 = -J J' g.
    Returns 0 if H (H_w) is not (numerically) positive definite. */
 static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int start,
                           const hessian_update *update)
@@ -668,19 +803,24 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
         }
     }
+    if (qp->T != 0) {
+        reverse_lower(ws, n);
+    }
     if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
         return 0;
     }
     for (k = 0; start == UPDATED && k < update->p; ++k) {
         const nmpc_rt_real *row = update->U + k * NMPC_RT_QP_STRIDE(update->ldu, n);
         for (c = 0; c < n; ++c) {
-            ws->work[c] = update->scale * row[c];
+            ws->work[c] = update->scale * row[qp->T != 0 ? n - 1 - c : c];
         }
         NMPC_RT(cholesky_update)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
     }
     ws->inverted = 0;
+    ws->structured = 0;
     if (qp->T != 0) { /* not in change_variables: the stack bound of the QP's call chain */
         NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
+        reverse_to_upper(ws, n);
         change_variables(ws, qp);
         resumed_minimizer(ws, qp);
     } else {
@@ -775,12 +915,7 @@ static int add_violated(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp
         }
         /* (e) full step length t2 makes p active: n_p'z_step = ||d2||^2. */
         t2 = violation / d2norm2;
-        for (k = 0; k < n; ++k) {
-            ws->step[k] = NMPC_RT_QP_ZERO;
-        }
-        for (k = q; k < n; ++k) {
-            nmpc_rt_axpy(n, ws->d[k], ws->Jt + k * NMPC_RT_QP_NMAX, ws->step);
-        }
+        null_space_step(ws, n, q);
         full = l < 0 || t2 <= t1;
         t = full ? t2 : t1;
         nmpc_rt_axpy(n, t, ws->step, z);

@@ -23,13 +23,23 @@
  *
  * A change of variables (T not NULL): where H is ill conditioned but the Hessian in other
  * coordinates w, z = T w, is not, the caller forms H_w = T'HT in w directly (from factors in
- * w, so that H's rounding never enters it) and the solver factors H_w = L_w L_w' and works
- * with J = T L_w^-T (J J' = H^-1) instead of L_H^-T: the rounding of the factor then follows
+ * w, so that H's rounding never enters it) and the solver factors H_w = U_w U_w' and works
+ * with J = T U_w^-T (J J' = H^-1) instead of L_H^-T: the rounding of the factor then follows
  * cond(H_w), not cond(H). Everything else (g, rows, bounds, z, multipliers, working sets)
  * stays in z; H itself is read only by qcqp.c's estimates (objective values, lam's scale).
  * qp_solve_prepared then expects the Hessian in w in ws->Jt. T is lower triangular (its
- * strict upper triangle is never read); the product L_w^-1 T' skips each row's leading zeros
- * (the lag's T is block lower bidiagonal), with bit-identical results.
+ * strict upper triangle is never read). H_w is factored in reversed order, H_w = U_w U_w'
+ * with U_w upper triangular (the Cholesky factor of H_w with rows and columns reversed,
+ * reversed back), and J = T U_w^-T: T and U_w^-T are both lower triangular, so J' is upper
+ * triangular, and the Givens rotations and products with its rows skip their leading zeros
+ * (below). The product U_w^-1 T' runs over T's nonzeros only (the lag's T is block lower
+ * bidiagonal).
+ *
+ * Leading zeros of J' (ws->row_start, with a change of variables only: ws->structured):
+ * row k of Jt is exactly zero before column row_start[k] (k as formed). A rotation of two
+ * rows starts at the smaller of their starts, which both rows then take; every product with
+ * a row of Jt starts at its start. Leaving out exact zeros this way gives the numbers of the
+ * full rows, to the last bit (as with row_end).
  *
  * Constraint numbering (working sets, multipliers): constraint c in [0, m) is row c of A,
  * constraint m + i is the bound on z_i. Sides: NMPC_RT_QP_LOWER (-1), NMPC_RT_QP_UPPER (+1).
@@ -112,6 +122,8 @@ typedef struct {
        (inverted = 0, q = 0) Jt holds L_H (lower triangle), and J = L_H^-T is implied. */
     nmpc_rt_real Jt[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];
     int inverted;
+    int row_start[NMPC_RT_QP_NMAX]; /* row k of Jt is zero before column row_start[k] */
+    int structured; /* row_start is kept (a change of variables); else every row is full */
     /* R: q x q upper triangular, J' N = [R; 0] for the active normals N (stride NMAX). */
     nmpc_rt_real R[NMPC_RT_QP_NMAX * NMPC_RT_QP_NMAX];
     nmpc_rt_real d[NMPC_RT_QP_NMAX];    /* J' n_p */

@@ -14,7 +14,8 @@ and v scaled by D (the inverse square roots of the diagonal of M'HM at the level
 linearization: Jacobi) makes the variable change z = T w, T = M D, under which
 H_w = T'HT has condition numbers near 1e4 (crazyflie.toml, both gains of §12.6). The QP
 stays in z (its box, rows, working sets and multipliers unchanged): the solver factors H_w,
-formed from the condensing's columns in w, and works with J = T L_w^-T
+formed from the condensing's columns in w, and works with J = T U_w^-T (H_w = U_w U_w',
+factored in reversed order so that J' is upper triangular)
 (c_runtime/qp/qp.h, "A change of variables"). T is block lower bidiagonal: w_m enters z_m
 (T_mm = D_m / (1 - a)) and z_{m+1} (T_{m+1,m} = -a D_m / (1 - a)), and nothing else.
 """

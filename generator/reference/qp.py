@@ -109,7 +109,7 @@ class QPProblem:
     ub: np.ndarray   # (n,)
     # A change of variables z = T w (qp.h): T (n, n; lower triangular, its strict upper
     # triangle is not read) and H_w = T'HT, formed in w by the caller; the solver factors
-    # H_w and works with J = T L_w^-T. None: none.
+    # H_w (in reversed order, H_w = U_w U_w') and works with J = T U_w^-T. None: none.
     T: np.ndarray | None = None
     H_w: np.ndarray | None = None
 
@@ -473,25 +473,19 @@ def _bounds_crossed(ws: _Workspace) -> bool:
                for c in range(ws.m + ws.n))
 
 
-def _change_variables(L_inverse: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """Jt = L_w^-1 T' (change_variables): entry (i, j) summed over the nonzeros of row j of
-    T (lower triangular) in columns k <= min(i, j): with at most two of them, their products
-    and one addition, else _dot from the first (the same values as the sum over k <= i)."""
+def _change_variables(U_inverse: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Jt = U_w^-1 T' (change_variables), upper triangular: entry (i, j), i <= j, is _dot of
+    row i of U_w^-1 (upper triangular) and row j of T (lower triangular) over the columns
+    max(i, f_j)..j only, f_j the first nonzero of T's row j (the same value as _dot over
+    all columns: only exact zeros are left out)."""
     n = T.shape[0]
     Jt = np.zeros((n, n))
     for j in range(n):
-        nonzero = np.flatnonzero(T[j, :j + 1])
-        first = int(nonzero[0]) if nonzero.size and nonzero[0] < j else j
-        later = [int(k) for k in nonzero if k > first]
-        for i in range(first, n):
-            last = min(i, j)
-            if len(later) > 1:
-                Jt[i, j] = _dot(L_inverse[i, first:last + 1], T[j, first:last + 1])
-            elif later and later[0] <= last:
-                Jt[i, j] = (L_inverse[i, first] * T[j, first]
-                            + L_inverse[i, later[0]] * T[j, later[0]])
-            else:
-                Jt[i, j] = L_inverse[i, first] * T[j, first]
+        nonzero = np.flatnonzero(T[j, :j])
+        first = int(nonzero[0]) if nonzero.size else j
+        for i in range(j + 1):
+            start = max(i, first)
+            Jt[i, j] = _dot(U_inverse[i, start:j + 1], T[j, start:j + 1])
     return Jt
 
 
@@ -506,24 +500,30 @@ def _factor_hessian(ws: _Workspace, warm_start: WorkingSet,
     """Step 0 (factor_hessian): H = L_H L_H', Jt = L_H^-1 (J = L_H^-T; the C code forms it
     when first needed, with the same values), the unconstrained minimizer
     z0 = -L_H^-T L_H^-1 g (the dual feasible starting point with no active constraint), and
-    the warm start factored in; with a change of variables H_w = L_w L_w', Jt = L_w^-1 T'
-    and z0 = -J J' g. update = (U, scale): the Hessian is H (H_w) + scale^2 U'U, factored by
-    rank-one updates of H's (H_w's) factor (qp_solve_updated). None if H (H_w) is not
-    positive definite."""
+    the warm start factored in; with a change of variables H_w = U_w U_w' in reversed order
+    (U_w = P L P with L the Cholesky factor of P H_w P, P the reversal; the updates' rows
+    reversed too), Jt = U_w^-1 T' (upper triangular) and z0 = -J J' g. update = (U, scale):
+    the Hessian is H (H_w) + scale^2 U'U, factored by rank-one updates of H's (H_w's)
+    factor (qp_solve_updated). None if H (H_w) is not positive definite."""
     T = ws.p.T
-    H_factor = _cholesky(ws.p.H if T is None else ws.p.H_w)
+    if T is None:
+        hessian, reverse = ws.p.H, slice(None)
+    else:  # its lower triangle, reversed (reverse_lower)
+        H_w = np.tril(ws.p.H_w) + np.tril(ws.p.H_w, -1).T
+        hessian, reverse = H_w[::-1, ::-1], slice(None, None, -1)
+    H_factor = _cholesky(hessian)
     if H_factor is None:
         return None
     if update is not None:
         U, scale = update
         for row in U:
-            _cholesky_update(H_factor, scale * row)
+            _cholesky_update(H_factor, scale * row[reverse])
     ws.H_factor = H_factor
     ws.Jt = _lower_inverse(H_factor)
     if T is None:
         z0 = -_lower_transposed_solve(H_factor, _lower_solve(H_factor, ws.p.g))
-    else:  # change_variables: Jt = L_w^-1 T', then z0 = -J J' g
-        ws.Jt = _change_variables(ws.Jt, T)
+    else:  # reverse_to_upper and change_variables: Jt = U_w^-1 T', then z0 = -J J' g
+        ws.Jt = _change_variables(ws.Jt[::-1, ::-1], T)
         z0 = _resumed_minimizer(ws)
     _add_warm_start(ws, warm_start)
     return z0

@@ -291,15 +291,17 @@ def test_the_givens_norm_survives_underflowing_and_overflowing_squares():
 
 @pytest.mark.parametrize("structure", ["lag", "lower"])
 def test_the_change_of_variables_skips_only_zeros(structure):
-    """qp._change_variables (C: change_variables) sums only T's nonzeros (two per row for the
-    lag's T, from the first nonzero for a full lower triangle) and gives the same numbers, to
-    the last bit, as the sum of _dot over all k <= i that it replaces: only exact zeros are
-    left out (IEEE addition of +-0 changes nothing; with two terms any grouping rounds once)."""
+    """qp._change_variables (C: change_variables) sums only T's nonzero columns (two per row
+    for the lag's T, from the first nonzero for a full lower triangle) against the upper
+    triangular U_w^-1, and gives the same numbers, to the last bit, as _dot over all
+    columns: only exact zeros are left out (IEEE addition of +-0 changes nothing, and
+    nmpc_rt_dot's two partial sums hold the same terms, in the same order, from any even or
+    odd start)."""
     from attitude_nmpc.problem import lag_basis
 
     rng = np.random.default_rng(17)
     n = 15
-    L_inverse = np.tril(rng.normal(size=(n, n)))
+    U_inverse = np.triu(rng.normal(size=(n, n)))
     if structure == "lag":
         T = lag_basis.command_map(np.array([0.87, 0.9, 0.8]), n // 3) * rng.uniform(
             0.05, 0.2, n)[None, :]
@@ -307,9 +309,34 @@ def test_the_change_of_variables_skips_only_zeros(structure):
         T = np.tril(rng.normal(size=(n, n)))
         T[4, :2] = 0.0  # leading zeros of one row, and one of its inner zeros
         T[4, 3] = 0.0
-    dense = np.array([[qp._dot(L_inverse[i, :i + 1], T[j, :i + 1]) for j in range(n)]
-                      for i in range(n)])
-    assert np.array_equal(qp._change_variables(L_inverse, T), dense)
+    dense = np.array([[qp._dot(U_inverse[i], T[j]) for j in range(n)] for i in range(n)])
+    assert np.array_equal(qp._change_variables(U_inverse, T), dense)
+
+
+def test_the_change_of_variables_leaves_an_upper_triangular_factor():
+    """With a change of variables the factor of H_w is taken in reversed order, so that J'
+    (Jt) is upper triangular, the structure qp.c's rotations and products skip, and still
+    J J' = H^-1 with H = T^-T H_w T^-1."""
+    from attitude_nmpc.problem import lag_basis
+
+    rng = np.random.default_rng(3)
+    n = 15
+    T = lag_basis.command_map(np.array([0.87, 0.9, 0.8]), n // 3) * rng.uniform(
+        0.05, 0.2, n)[None, :]
+    B = rng.normal(size=(n, n))
+    H_w = B @ B.T / n + 0.5 * np.eye(n)
+    T_inverse = np.linalg.inv(T)
+    H = T_inverse.T @ H_w @ T_inverse
+    problem = qp.QPProblem(H=(H + H.T) / 2, g=rng.normal(size=n), A=np.zeros((0, n)),
+                           lbA=np.zeros(0), ubA=np.zeros(0), lb=-np.ones(n), ub=np.ones(n),
+                           T=T, H_w=H_w)
+    ws = qp._Workspace(qp._check_problem(problem))
+    z0 = qp._factor_hessian(ws, qp.WorkingSet())
+    assert np.array_equal(np.tril(ws.Jt, -1), np.zeros((n, n)))
+    J = ws.Jt.T
+    H_inverse = T @ np.linalg.inv(H_w) @ T.T
+    assert np.max(np.abs(J @ J.T - H_inverse)) <= 1e-12 * np.max(np.abs(H_inverse))
+    assert np.max(np.abs(z0 + H_inverse @ problem.g)) <= 1e-12 * np.max(np.abs(z0))
 
 
 def test_the_cholesky_update_is_the_factor_of_the_sum():
