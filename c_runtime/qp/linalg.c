@@ -70,6 +70,63 @@ void NMPC_RT(cholesky_update)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *x)
     }
 }
 
+/* The rotation of (L_kk, x_k) to (r, 0) of cholesky_update: c, s and 1 / c; L_kk <- r. */
+static void update_rotation(nmpc_rt_real *diagonal, nmpc_rt_real x, nmpc_rt_real *c,
+                            nmpc_rt_real *s, nmpc_rt_real *c_inverse)
+{
+    const nmpc_rt_real r = nmpc_rt_givens_norm(*diagonal, x);
+    *c = r / *diagonal;
+    *s = x / *diagonal;
+    *c_inverse = *diagonal / r;
+    *diagonal = r;
+}
+
+void NMPC_RT(cholesky_update_pair)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *x,
+                                   nmpc_rt_real *y)
+{
+    /* Column k: x's rotation, then y's (with L_kk and the column as x's left them); the
+       column's entries are loaded and stored once for both. Update y at column k reads
+       only column k after x's update of it, and x's and y's own entries: the numbers of
+       cholesky_update with x, then with y. */
+    int i, k;
+    for (k = 0; k < n; ++k) {
+        nmpc_rt_real cx = NMPC_RT_LITERAL(1.0), sx = NMPC_RT_LITERAL(0.0);
+        nmpc_rt_real cy = NMPC_RT_LITERAL(1.0), sy = NMPC_RT_LITERAL(0.0);
+        nmpc_rt_real ix = NMPC_RT_LITERAL(1.0), iy = NMPC_RT_LITERAL(1.0);
+        const int rotate_x = x[k] != NMPC_RT_LITERAL(0.0);
+        int rotate_y;
+        if (rotate_x) {
+            update_rotation(L + k * ldl + k, x[k], &cx, &sx, &ix);
+        }
+        rotate_y = y[k] != NMPC_RT_LITERAL(0.0);
+        if (rotate_y) {
+            update_rotation(L + k * ldl + k, y[k], &cy, &sy, &iy);
+        }
+        if (rotate_x && rotate_y) {
+            for (i = k + 1; i < n; ++i) {
+                nmpc_rt_real *l = L + i * ldl + k;
+                const nmpc_rt_real xi = x[i], yi = y[i];
+                const nmpc_rt_real lx = (*l + sx * xi) * ix;
+                const nmpc_rt_real ly = (lx + sy * yi) * iy;
+                x[i] = cx * xi - sx * lx;
+                y[i] = cy * yi - sy * ly;
+                *l = ly;
+            }
+        } else if (rotate_x || rotate_y) {
+            nmpc_rt_real *v = rotate_x ? x : y;
+            const nmpc_rt_real c = rotate_x ? cx : cy, s = rotate_x ? sx : sy;
+            const nmpc_rt_real c_inverse = rotate_x ? ix : iy;
+            for (i = k + 1; i < n; ++i) {
+                nmpc_rt_real *l = L + i * ldl + k;
+                const nmpc_rt_real vi = v[i];
+                const nmpc_rt_real lv = (*l + s * vi) * c_inverse;
+                v[i] = c * vi - s * lv;
+                *l = lv;
+            }
+        }
+    }
+}
+
 void NMPC_RT(matvec)(int m, int n, const nmpc_rt_real *A, int lda, const nmpc_rt_real *x,
                      nmpc_rt_real *y)
 {

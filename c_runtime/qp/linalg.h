@@ -117,6 +117,11 @@ void NMPC_RT(lower_inverse)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *work)
    each term (qcqp.c's Hessians at a large multiplier). */
 void NMPC_RT(cholesky_update)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *x);
 
+/* cholesky_update by x, then by y (L L' + x x' + y y'), in one pass over L: the same
+   numbers as the two calls. */
+void NMPC_RT(cholesky_update_pair)(int n, nmpc_rt_real *L, int ldl, nmpc_rt_real *x,
+                                   nmpc_rt_real *y);
+
 /* y = A x, A m x n (leading dimension lda), y_i = nmpc_rt_dot(row i, x). */
 void NMPC_RT(matvec)(int m, int n, const nmpc_rt_real *A, int lda, const nmpc_rt_real *x,
                      nmpc_rt_real *y);

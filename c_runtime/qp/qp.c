@@ -809,12 +809,20 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
     if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
         return 0;
     }
-    for (k = 0; start == UPDATED && k < update->p; ++k) {
-        const nmpc_rt_real *row = update->U + k * NMPC_RT_QP_STRIDE(update->ldu, n);
+    for (k = 0; start == UPDATED && k < update->p; k += 2) { /* two rows per pass */
+        const int ldu = NMPC_RT_QP_STRIDE(update->ldu, n);
+        const nmpc_rt_real *row = update->U + k * ldu;
         for (c = 0; c < n; ++c) {
             ws->work[c] = update->scale * row[qp->T != 0 ? n - 1 - c : c];
         }
-        NMPC_RT(cholesky_update)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
+        if (k + 1 == update->p) {
+            NMPC_RT(cholesky_update)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
+            break;
+        }
+        for (c = 0; c < n; ++c) { /* ws->d is free until the warm start */
+            ws->d[c] = update->scale * row[ldu + (qp->T != 0 ? n - 1 - c : c)];
+        }
+        NMPC_RT(cholesky_update_pair)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work, ws->d);
     }
     ws->inverted = 0;
     ws->structured = 0;

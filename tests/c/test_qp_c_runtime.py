@@ -509,3 +509,37 @@ def test_float_penalized_qcqp_of_the_lag(tmp_path):
         failed_as_a_sum += runtime.solve_qcqp(plain, sub.Lq, sub.cq, 1.0, **options).status \
             == qp.NOT_POSITIVE_DEFINITE
     assert failed_as_a_sum >= 10
+
+
+_UPDATE_CDEF = """
+void {prefix}cholesky_update(int n, {real} *L, int ldl, {real} *x);
+void {prefix}cholesky_update_pair(int n, {real} *L, int ldl, {real} *x, {real} *y);
+"""
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_the_paired_rank_one_updates_are_two_updates(tmp_path, precision):
+    """linalg.c cholesky_update_pair (qp.c's multiplier Hessians, two rows of Lq_w per pass
+    over the factor) gives the numbers of cholesky_update by x and then by y, to the last
+    bit, with zeros in x, in y and in both (the rotations they skip)."""
+    runtime = build_runtime(tmp_path, precision, nmax=15, mmax=20, extra_cdef=_UPDATE_CDEF)
+    update = getattr(runtime.lib, runtime.prefix + "cholesky_update")
+    pair = getattr(runtime.lib, runtime.prefix + "cholesky_update_pair")
+    ffi, dtype = runtime.ffi, runtime.dtype
+    rng = np.random.default_rng(11)
+    n, ld = 12, 15
+    B = rng.normal(size=(n, n))
+    L0 = np.zeros((n, ld))
+    L0[:, :n] = np.linalg.cholesky(B @ B.T / n + 0.1 * np.eye(n))
+    for scale in (1.0, 1e3):
+        x0, y0 = scale * rng.normal(size=n), scale * rng.normal(size=n)
+        x0[[0, 5]] = 0.0  # x skips column 0, y column 3, both column 5
+        y0[[3, 5]] = 0.0
+        buffers = [np.array(v, dtype=dtype) for v in (L0, x0, y0, L0, x0, y0)]
+        ptr = [ffi.cast(f"{precision} *", ffi.from_buffer(b)) for b in buffers]
+        update(n, ptr[0], ld, ptr[1])
+        update(n, ptr[0], ld, ptr[2])
+        pair(n, ptr[3], ld, ptr[4], ptr[5])
+        for one, other in zip(buffers[:3], buffers[3:]):
+            assert np.array_equal(one, other)
+        assert not np.array_equal(buffers[0], np.array(L0, dtype=dtype))
