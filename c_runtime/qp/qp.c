@@ -701,80 +701,39 @@ static void reverse_lower(NMPC_RT(qp_workspace) *ws, int n)
     }
 }
 
-/* X = L^-1 of the reversed factor L (lower, in ws->Jt) becomes U_w^-1 = P X P (upper), in
-   place: the strict lower triangle moves to the strict upper one (zero until then), the
-   diagonal is reversed. */
-static void reverse_to_upper(NMPC_RT(qp_workspace) *ws, int n)
-{
-    int i, j;
-    for (i = 1; i < n; ++i) {
-        for (j = 0; j < i; ++j) {
-            ws->Jt[(n - 1 - i) * NMPC_RT_QP_NMAX + (n - 1 - j)] = ws->Jt[i * NMPC_RT_QP_NMAX + j];
-            ws->Jt[i * NMPC_RT_QP_NMAX + j] = NMPC_RT_QP_ZERO;
-        }
-    }
-    for (i = 0; i < n - 1 - i; ++i) {
-        const nmpc_rt_real t = ws->Jt[i * NMPC_RT_QP_NMAX + i];
-        ws->Jt[i * NMPC_RT_QP_NMAX + i] = ws->Jt[(n - 1 - i) * (NMPC_RT_QP_NMAX + 1)];
-        ws->Jt[(n - 1 - i) * (NMPC_RT_QP_NMAX + 1)] = t;
-    }
-}
-
 /*
- * With a change of variables z = T w (qp.h): Jt = U_w^-1 T' from U_w^-1 (upper triangular)
- * in ws->Jt, upper triangular. Entry (i, j), i <= j, is row i of U_w^-1 (zero before column
- * i) times row j of T (lower triangular, zero before its first nonzero f_j), summed by
- * nmpc_rt_dot over the columns max(i, f_j)..j only. Where row j has no nonzero between f_j
- * and j (the lag's T: T_jj and T_{j,j-NU}), those one or two products, summed as
- * nmpc_rt_dot sums them among the zeros: in one partial sum if f_j and j have the same
- * parity, else one in each (the same roundings, fused multiply-adds included). Column by
- * column from the last, so that column j overwrites entries that no later column reads
- * (they read columns <= j - 1). Row k of the result starts at column k (ws->row_start).
+ * With a change of variables z = T w (qp.h): Jt = U_w^-1 T' from the reversed factor
+ * L = P U_w P (lower triangular, in ws->Jt), column by column, without U_w^-1: column i of
+ * Jt is U_w^-1 (row i of T)' = P L^-1 P (row i of T)', by forward substitution with L from
+ * row n-1-i on (P (row i of T)' is zero before it; nmpc_rt_dot from there), so that Jt is
+ * upper triangular and row k starts at column k (ws->row_start). The columns are written
+ * to the upper triangle while L's strict lower triangle is still read (its diagonal is
+ * kept in ws->work first), which is then cleared.
  */
 NMPC_RT_NOINLINE static void change_variables(NMPC_RT(qp_workspace) *ws,
                                               const NMPC_RT(qp_problem) *qp)
 {
     const int n = qp->n, ldt = NMPC_RT_QP_STRIDE(qp->ldt, n);
-    int i, j, k;
-    for (j = n - 1; j >= 0; --j) {
-        const nmpc_rt_real *t = qp->T + j * ldt;
-        int first = 0, inner = 0; /* inner: a nonzero between first and j */
-        while (first < j && t[first] == NMPC_RT_QP_ZERO) {
-            ++first;
+    nmpc_rt_real *y = ws->step; /* the column, reversed: y[a] is entry n-1-a */
+    int i, a;
+    for (a = 0; a < n; ++a) {
+        ws->work[a] = ws->Jt[a * (NMPC_RT_QP_NMAX + 1)];
+    }
+    for (i = 0; i < n; ++i) {
+        const nmpc_rt_real *t = qp->T + i * ldt;
+        const int first = n - 1 - i;
+        for (a = first; a < n; ++a) {
+            const nmpc_rt_real *row = ws->Jt + a * NMPC_RT_QP_NMAX;
+            y[a] = (t[n - 1 - a] - nmpc_rt_dot(a - first, row + first, y + first)) / ws->work[a];
         }
-        for (k = first + 1; k < j; ++k) {
-            inner = inner || t[k] != NMPC_RT_QP_ZERO;
-        }
-        if (inner) {
-            for (i = 0; i <= j; ++i) {
-                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-                const int start = i > first ? i : first;
-                row[j] = nmpc_rt_dot(j - start + 1, row + start, t + start);
-            }
-            continue;
-        }
-        {
-            const nmpc_rt_real t_first = t[first], t_last = t[j];
-            const int same_parity = (j - first) % 2 == 0;
-            for (i = 0; i <= j; ++i) {
-                nmpc_rt_real *row = ws->Jt + i * NMPC_RT_QP_NMAX;
-                if (i > first || first == j) { /* the last column's term only */
-                    row[j] = row[j] * t_last;
-                } else if (same_parity) {
-                    nmpc_rt_real sum = NMPC_RT_QP_ZERO;
-                    sum += row[first] * t_first;
-                    sum += row[j] * t_last;
-                    row[j] = sum;
-                } else {
-                    nmpc_rt_real sum = NMPC_RT_QP_ZERO, other = NMPC_RT_QP_ZERO;
-                    sum += row[first] * t_first;
-                    other += row[j] * t_last;
-                    row[j] = sum + other;
-                }
-            }
+        for (a = first; a < n; ++a) {
+            ws->Jt[(n - 1 - a) * NMPC_RT_QP_NMAX + i] = y[a];
         }
     }
     for (i = 0; i < n; ++i) {
+        for (a = 0; a < i; ++a) {
+            ws->Jt[i * NMPC_RT_QP_NMAX + a] = NMPC_RT_QP_ZERO;
+        }
         ws->row_start[i] = i;
     }
     ws->structured = 1;
@@ -786,7 +745,7 @@ NMPC_RT_NOINLINE static void change_variables(NMPC_RT(qp_workspace) *ws,
    unconstrained minimizer z0 = -H^-1 g = -L_H^-T L_H^-1 g: the dual feasible starting point
    with no active constraint; then the rows' 1-norms and the warm start factored in. With a
    change of variables, H_w = U_w U_w' in reversed order (its rows and the updates' rows
-   reversed), J = T U_w^-T formed at once and z0 = -J J' g.
+   reversed), J' = U_w^-1 T' formed at once (change_variables) and z0 = -J J' g.
    Returns 0 if H (H_w) is not (numerically) positive definite. */
 static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *qp, int start,
                           const hessian_update *update)
@@ -826,9 +785,7 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
     }
     ws->inverted = 0;
     ws->structured = 0;
-    if (qp->T != 0) { /* not in change_variables: the stack bound of the QP's call chain */
-        NMPC_RT(lower_inverse)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
-        reverse_to_upper(ws, n);
+    if (qp->T != 0) {
         change_variables(ws, qp);
         resumed_minimizer(ws, qp);
     } else {

@@ -32,8 +32,8 @@
  * with U_w upper triangular (the Cholesky factor of H_w with rows and columns reversed,
  * reversed back), and J = T U_w^-T: T and U_w^-T are both lower triangular, so J' is upper
  * triangular, and the Givens rotations and products with its rows skip their leading zeros
- * (below). The product U_w^-1 T' runs over T's nonzeros only (the lag's T is block lower
- * bidiagonal).
+ * (below). J' = U_w^-1 T' is formed column by column by forward substitution with the
+ * reversed factor (U_w^-1 itself is never formed).
  *
  * Leading zeros of J' (ws->row_start, with a change of variables only: ws->structured):
  * row k of Jt is exactly zero before column row_start[k] (k as formed). A rotation of two

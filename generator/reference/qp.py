@@ -473,19 +473,17 @@ def _bounds_crossed(ws: _Workspace) -> bool:
                for c in range(ws.m + ws.n))
 
 
-def _change_variables(U_inverse: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """Jt = U_w^-1 T' (change_variables), upper triangular: entry (i, j), i <= j, is _dot of
-    row i of U_w^-1 (upper triangular) and row j of T (lower triangular) over the columns
-    max(i, f_j)..j only, f_j the first nonzero of T's row j (the same value as _dot over
-    all columns: only exact zeros are left out)."""
+def _change_variables(L: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Jt = U_w^-1 T' (change_variables) from the reversed factor L = P U_w P (P the
+    reversal): column i is P L^-1 P T[i]', by forward substitution (_lower_solve: the
+    entries before row n-1-i, where P T[i]' is zero, stay exact zeros, as the C's
+    substitution from that row gives), so that Jt is upper triangular."""
     n = T.shape[0]
     Jt = np.zeros((n, n))
-    for j in range(n):
-        nonzero = np.flatnonzero(T[j, :j])
-        first = int(nonzero[0]) if nonzero.size else j
-        for i in range(j + 1):
-            start = max(i, first)
-            Jt[i, j] = _dot(U_inverse[i, start:j + 1], T[j, start:j + 1])
+    for i in range(n):
+        b = np.zeros(n)
+        b[n - 1 - i:] = T[i, i::-1]
+        Jt[:, i] = _lower_solve(L, b)[::-1]
     return Jt
 
 
@@ -519,11 +517,11 @@ def _factor_hessian(ws: _Workspace, warm_start: WorkingSet,
         for row in U:
             _cholesky_update(H_factor, scale * row[reverse])
     ws.H_factor = H_factor
-    ws.Jt = _lower_inverse(H_factor)
     if T is None:
+        ws.Jt = _lower_inverse(H_factor)
         z0 = -_lower_transposed_solve(H_factor, _lower_solve(H_factor, ws.p.g))
-    else:  # reverse_to_upper and change_variables: Jt = U_w^-1 T', then z0 = -J J' g
-        ws.Jt = _change_variables(ws.Jt[::-1, ::-1], T)
+    else:  # change_variables: Jt = U_w^-1 T', then z0 = -J J' g
+        ws.Jt = _change_variables(H_factor, T)
         z0 = _resumed_minimizer(ws)
     _add_warm_start(ws, warm_start)
     return z0

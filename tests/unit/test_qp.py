@@ -290,27 +290,27 @@ def test_the_givens_norm_survives_underflowing_and_overflowing_squares():
 
 
 @pytest.mark.parametrize("structure", ["lag", "lower"])
-def test_the_change_of_variables_skips_only_zeros(structure):
-    """qp._change_variables (C: change_variables) sums only T's nonzero columns (two per row
-    for the lag's T, from the first nonzero for a full lower triangle) against the upper
-    triangular U_w^-1, and gives the same numbers, to the last bit, as _dot over all
-    columns: only exact zeros are left out (IEEE addition of +-0 changes nothing, and
-    nmpc_rt_dot's two partial sums hold the same terms, in the same order, from any even or
-    odd start)."""
+def test_the_change_of_variables_is_the_inverse_factor_times_T(structure):
+    """qp._change_variables (C: change_variables) forms U_w^-1 T' from the reversed factor
+    L = P U_w P by forward substitution, column by column: to rounding the product with the
+    inverse, exactly upper triangular (the zeros before each column's first row stay
+    exact), for the lag's T (two nonzeros per row) and a full lower triangle."""
     from attitude_nmpc.problem import lag_basis
 
     rng = np.random.default_rng(17)
     n = 15
-    U_inverse = np.triu(rng.normal(size=(n, n)))
+    B = rng.normal(size=(n, n))
+    L = np.linalg.cholesky(B @ B.T / n + 0.5 * np.eye(n))
     if structure == "lag":
         T = lag_basis.command_map(np.array([0.87, 0.9, 0.8]), n // 3) * rng.uniform(
             0.05, 0.2, n)[None, :]
     else:
-        T = np.tril(rng.normal(size=(n, n)))
-        T[4, :2] = 0.0  # leading zeros of one row, and one of its inner zeros
-        T[4, 3] = 0.0
-    dense = np.array([[qp._dot(U_inverse[i], T[j]) for j in range(n)] for i in range(n)])
-    assert np.array_equal(qp._change_variables(U_inverse, T), dense)
+        T = np.tril(rng.normal(size=(n, n))) + 3 * np.eye(n)
+    U = L[::-1, ::-1]
+    expected = np.linalg.solve(U, T.T)
+    Jt = qp._change_variables(L, T)
+    assert np.array_equal(np.tril(Jt, -1), np.zeros((n, n)))
+    assert np.max(np.abs(Jt - expected)) <= 1e-12 * np.max(np.abs(expected))
 
 
 def test_the_change_of_variables_leaves_an_upper_triangular_factor():
