@@ -28,28 +28,46 @@ static int finite_real(nmpc_rt_real x)
     return x == x && NMPC_RT_FABS(x) < NMPC_RT_QP_INF;
 }
 
-/* 1/2 z'Hz + g'z from the lower triangle of H. */
-static nmpc_rt_real objective(const NMPC_RT(qp_problem) *qp, const nmpc_rt_real *z)
+/* 1/2 z'Hz + g'z from the lower triangle of H; with a change of variables (qp.h, H not
+   read) 1/2 w'H_w w + g'z, with T w = z by forward substitution. */
+NMPC_RT_NOINLINE static nmpc_rt_real objective(const NMPC_RT(qp_problem) *qp,
+                                               const nmpc_rt_real *z)
 {
     const int n = qp->n;
+    const nmpc_rt_real *H = qp->T != 0 ? qp->H_w : qp->H;
+    const nmpc_rt_real *x = z;
+    nmpc_rt_real w[NMPC_RT_QP_NMAX];
     nmpc_rt_real quadratic = NMPC_RT_QCQP_ZERO;
     int i;
+    if (qp->T != 0) {
+        const int ldt = NMPC_RT_QP_STRIDE(qp->ldt, n);
+        for (i = 0; i < n; ++i) {
+            const nmpc_rt_real *t = qp->T + i * ldt;
+            w[i] = (z[i] - nmpc_rt_dot(i, t, w)) / t[i];
+        }
+        x = w;
+    }
     for (i = 0; i < n; ++i) {
-        const nmpc_rt_real *row = qp->H + i * NMPC_RT_QP_STRIDE(qp->ldh, n);
-        quadratic += z[i] * (NMPC_RT_QCQP_TWO * nmpc_rt_dot(i, row, z) + row[i] * z[i]);
+        const nmpc_rt_real *row = H + i * NMPC_RT_QP_STRIDE(qp->ldh, n);
+        quadratic += x[i] * (NMPC_RT_QCQP_TWO * nmpc_rt_dot(i, row, x) + row[i] * x[i]);
     }
     return NMPC_RT_QCQP_HALF * quadratic + nmpc_rt_dot(n, qp->g, z);
 }
 
 /*
  * Upper bound of the objective over the box lb <= z <= ub (s_i = max |bound_i|):
- * 1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i. Returns 0 if a bound is absent.
+ * 1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i. With a change of variables (qp.h, H not
+ * read) 1/2 sum_ij |(H_w)_ij| sigma_i sigma_j + sum_i |g_i| s_i, where
+ * sigma_i = (s_i + sum_{k<i} |T_ik| sigma_k) / |T_ii| bounds |w_i| for T w = z in the box
+ * (by induction over the forward substitution). Returns 0 if a bound is absent.
  */
 NMPC_RT_NOINLINE static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_rt_real *bound)
 {
     const int n = qp->n;
     const int ldh = NMPC_RT_QP_STRIDE(qp->ldh, n);
-    nmpc_rt_real s[NMPC_RT_QP_NMAX];
+    const nmpc_rt_real *H = qp->T != 0 ? qp->H_w : qp->H;
+    nmpc_rt_real s[NMPC_RT_QP_NMAX], sigma[NMPC_RT_QP_NMAX];
+    const nmpc_rt_real *x = s;
     nmpc_rt_real quadratic = NMPC_RT_QCQP_ZERO, linear = NMPC_RT_QCQP_ZERO;
     int i, j;
     for (i = 0; i < n; ++i) {
@@ -60,12 +78,24 @@ NMPC_RT_NOINLINE static int objective_bound(const NMPC_RT(qp_problem) *qp, nmpc_
         }
         s[i] = lower > upper ? lower : upper;
     }
+    if (qp->T != 0) {
+        const int ldt = NMPC_RT_QP_STRIDE(qp->ldt, n);
+        for (i = 0; i < n; ++i) {
+            const nmpc_rt_real *t = qp->T + i * ldt;
+            nmpc_rt_real sum = s[i];
+            for (j = 0; j < i; ++j) {
+                sum += NMPC_RT_FABS(t[j]) * sigma[j];
+            }
+            sigma[i] = sum / NMPC_RT_FABS(t[i]);
+        }
+        x = sigma;
+    }
     for (i = 0; i < n; ++i) {
         nmpc_rt_real row = NMPC_RT_QCQP_ZERO;
         for (j = 0; j < i; ++j) {
-            row += NMPC_RT_FABS(qp->H[i * ldh + j]) * s[j];
+            row += NMPC_RT_FABS(H[i * ldh + j]) * x[j];
         }
-        quadratic += s[i] * (NMPC_RT_QCQP_TWO * row + NMPC_RT_FABS(qp->H[i * ldh + i]) * s[i]);
+        quadratic += x[i] * (NMPC_RT_QCQP_TWO * row + NMPC_RT_FABS(H[i * ldh + i]) * x[i]);
         linear += NMPC_RT_FABS(qp->g[i]) * s[i];
     }
     *bound = NMPC_RT_QCQP_HALF * quadratic + linear;
@@ -624,7 +654,8 @@ static int valid_search(const NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_prob
                         const NMPC_RT(qcqp_limits) *limits, const NMPC_RT(qcqp_result) *result)
 {
     return !(ws == 0 || qp == 0 || ellipsoid == 0 || limits == 0 || result == 0 || qp->n < 1 ||
-             qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX || qp->H == 0 ||
+             qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX ||
+             (qp->H == 0 && qp->T == 0) ||
              qp->g == 0 || qp->lb == 0 || qp->ub == 0 || ellipsoid->p < 1 ||
              ellipsoid->p > NMPC_RT_QCQP_PMAX || ellipsoid->Lq == 0 || ellipsoid->cq == 0 ||
              !(ellipsoid->r2 > NMPC_RT_QCQP_ZERO) || !finite_real(ellipsoid->r2) ||
@@ -640,13 +671,17 @@ static int valid_search(const NMPC_RT(qcqp_workspace) *ws, const NMPC_RT(qp_prob
 
 /* The search at its start: lam = min(lam_start, lam_max), nothing known, and its scales:
    lam_scale (the lam at which 2 lam Lq'Lq weighs as much as H on average over the diagonal,
-   with diag(Lq'Lq) summed in the order lam_hessian uses) and the model's target rho_t. */
+   with diag(Lq'Lq) summed in the order lam_hessian uses; with a change of variables in w,
+   H_w and Lq_w: the Hessians the solver factors) and the model's target rho_t. */
 static void start_search(search_state *s, const NMPC_RT(qp_problem) *qp,
                          const NMPC_RT(qcqp_ellipsoid) *ellipsoid,
                          const NMPC_RT(qp_working_set) *warm_start, nmpc_rt_real lam_start,
                          const NMPC_RT(qcqp_limits) *limits, int resume)
 {
     const nmpc_rt_real tolerance = limits->tolerance;
+    /* with a change of variables both in w (qp.h: H is not read), H_w and Lq_w */
+    const nmpc_rt_real *H = qp->T != 0 ? qp->H_w : qp->H;
+    const nmpc_rt_real *Lq = qp->T != 0 ? ellipsoid->Lq_w : ellipsoid->Lq;
     nmpc_rt_real trace_H = NMPC_RT_QCQP_ZERO, trace_LtL = NMPC_RT_QCQP_ZERO;
     int i, k;
     s->qp = qp;
@@ -663,9 +698,9 @@ static void start_search(search_state *s, const NMPC_RT(qp_problem) *qp,
     for (i = 0; i < s->n; ++i) {
         nmpc_rt_real column2 = NMPC_RT_QCQP_ZERO;
         for (k = 0; k < s->p; ++k) {
-            column2 += ellipsoid->Lq[k * s->ldl + i] * ellipsoid->Lq[k * s->ldl + i];
+            column2 += Lq[k * s->ldl + i] * Lq[k * s->ldl + i];
         }
-        trace_H += qp->H[i * NMPC_RT_QP_STRIDE(qp->ldh, s->n) + i];
+        trace_H += H[i * NMPC_RT_QP_STRIDE(qp->ldh, s->n) + i];
         trace_LtL += column2;
     }
     s->lam_scale = trace_LtL > NMPC_RT_QCQP_ZERO ? trace_H / (NMPC_RT_QCQP_TWO * trace_LtL)

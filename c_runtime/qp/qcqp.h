@@ -26,7 +26,8 @@
  * multiplier step. Most problems need one QP, or two when W changes beyond that.
  * A bracket [lo, hi] (h(lo) > 0 >= h(hi)) is kept; a prediction outside it is replaced by
  * its midpoint, and before any feasible point is known, a lam whose model has no slope is
- * doubled (at least to trace(H) / (2 ||Lq||_F^2)) and a prediction grows lam by at most a
+ * doubled (at least to trace(H) / (2 ||Lq||_F^2), in w with a change of variables: trace(H_w)
+ * / (2 ||Lq_w||_F^2)) and a prediction grows lam by at most a
  * factor 10. Every QP is warm-started from the active set of the previous lam.
  *
  * Acceptance (status SOLVED): lam = 0 with h(0) <= 0, or h(lam) in [-tolerance r2, 0]
@@ -37,7 +38,8 @@
  * Infeasibility (status INFEASIBLE): the lam = 0 QP is infeasible (the linear constraints
  * have no common point), or the dual certificate phi(lam) = f(z(lam)) + lam h(lam) > F_ub
  * holds, where F_ub = sum_ij |H_ij| / 2 + sum_i |g_i| (scaled by max(|lb_i|, |ub_i|)) bounds
- * the objective f over the box lb <= z <= ub: weak duality gives phi(lam) <= f(z) for every
+ * the objective f over the box lb <= z <= ub (with a change of variables the bound in w of
+ * qcqp.c objective_bound): weak duality gives phi(lam) <= f(z) for every
  * feasible z, so no z satisfies the linear constraints and the ellipsoid. The certificate
  * needs every bound finite; without it an infeasible problem ends with MAX_ITERATIONS.
  *

@@ -561,7 +561,7 @@ static int valid_input(const NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem
     if (qp->n < 1 || qp->n > NMPC_RT_QP_NMAX || qp->m < 0 || qp->m > NMPC_RT_QP_MMAX) {
         return 0;
     }
-    if (qp->H == 0 || qp->g == 0 || qp->lb == 0 || qp->ub == 0) {
+    if ((qp->H == 0 && qp->T == 0) || qp->g == 0 || qp->lb == 0 || qp->ub == 0) {
         return 0;
     }
     if (qp->m > 0 && (qp->A == 0 || qp->lbA == 0 || qp->ubA == 0)) {

@@ -26,7 +26,8 @@
  * w, so that H's rounding never enters it) and the solver factors H_w = U_w U_w' and works
  * with J = T U_w^-T (J J' = H^-1) instead of L_H^-T: the rounding of the factor then follows
  * cond(H_w), not cond(H). Everything else (g, rows, bounds, z, multipliers, working sets)
- * stays in z; H itself is read only by qcqp.c's estimates (objective values, lam's scale).
+ * stays in z; H itself is not read (qp->H may be NULL): qcqp.c's estimates take H_w (the
+ * objective of z through T w = z, lam's scale and the objective's bound in w, qcqp.c).
  * qp_solve_prepared then expects the Hessian in w in ws->Jt. T is lower triangular (its
  * strict upper triangle is never read). H_w is factored in reversed order, H_w = U_w U_w'
  * with U_w upper triangular (the Cholesky factor of H_w with rows and columns reversed,
@@ -75,7 +76,8 @@
 typedef struct {
     int n;                   /* variables, 1 <= n <= NMPC_RT_QP_NMAX */
     int m;                   /* general rows, 0 <= m <= NMPC_RT_QP_MMAX */
-    const nmpc_rt_real *H;   /* n x n, symmetric positive definite */
+    const nmpc_rt_real *H;   /* n x n, symmetric positive definite (not read, may be NULL,
+                                with T) */
     const nmpc_rt_real *g;   /* n */
     const nmpc_rt_real *A;   /* m x n (may be NULL when m = 0) */
     const nmpc_rt_real *lbA; /* m */

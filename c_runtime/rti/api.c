@@ -85,8 +85,10 @@ int NMPC_API(init)(NMPC_API(workspace) *public_ws)
     fill(NZ, LIT(1.0), ws->ub);
     ws->lb[NZ] = LIT(0.0);
     ws->ub[NZ] = NMPC_RT_QP_INF;
+#ifndef NMPC_RTI_LAG /* with the lag: qp_H_w below (no H in z) */
     fill(SOFT_NZ, LIT(0.0), ws->qp_H[NZ]);
     ws->qp_H[NZ][NZ] = NMPC_CONFIG(SLACK_HESSIAN);
+#endif
     ws->qp_g[NZ] = NMPC_CONFIG(STATE_PENALTY);
     /* The slack's weight in the state rows of stage k = 1..N of the least-violation
        subproblem (subproblem.soft_qcqp): state_slack_decay^(k-1), all 1 by default. */

@@ -20,8 +20,8 @@
  * with Phi_{k,m} = A_{k-1} .. A_m. The products are the model's condensing kernels
  * (model_cost_to_go, model_input_gain, model_advance, model_terminal); the gradient and the
  * affine parts c_k follow in feedback_qp.c. With the lag, the Hessian is formed in the basis
- * of the applied torques instead (condense_in_basis: H_w, which the QP factors), and H in z
- * from it (hessian_in_commands); condense then forms the rows and S_factor_T D G_N only.
+ * of the applied torques instead (condense_in_basis: H_w, which the QP factors; H in z is
+ * not needed, qp.h); condense then forms the rows and S_factor_T D G_N only.
  */
 #include "rti.h"
 
@@ -42,7 +42,7 @@ static void advance(workspace *ws, int k, int j, const real V[NXP * NU], real V_
     for (a = 0; a < ROWS_PER_STAGE; ++a) {
         rows[a] = hard_row(ws, ROWS_PER_STAGE * (k - 1) + a) + NU * j;
     }
-#ifdef NMPC_RTI_LAG /* no H block: hessian_in_commands */
+#ifdef NMPC_RTI_LAG /* no H block: H_w in condense_in_basis */
     model_advance(ws->dynamics_A[k], V, ws->omega_jac[k], V_next, rows);
 #else
     real *H_block[NU];
@@ -98,7 +98,7 @@ static void sweep_columns(workspace *ws)
 
 #ifdef NMPC_RTI_LAG
 /* The QP rows and S_factor_T D G_N (into Lq, scaled in feedback_qp); the Hessian follows in
-   the basis of the applied torques (condense_in_basis, hessian_in_commands). */
+   the basis of the applied torques (condense_in_basis). */
 NOINLINE static void condense(workspace *ws)
 {
     sweep_columns(ws);
@@ -213,42 +213,6 @@ NOINLINE static void condense_in_basis(workspace *ws)
         model_terminal_factor(V[m], ws->terminal_map, TV);
     }
 }
-
-/*
- * The Hessian in the commands, H = T^-T H_w T^-1 (its lower triangle into qp_H), from H_w:
- * the QP factors H_w, and qcqp.c's estimates (objective values, lam's scale) read H. With
- * T's two diagonals, by back substitutions: first X = H_w T^-1 row by row (x T = row i of
- * H_w: x_m = (h_m - T_{m+NU,m} x_{m+NU}) / T_mm, m = NZ - 1 .. 0) into qp_H's full rows, then
- * H = T^-T X column by column (T'h = column c of X: h_m = (x_m - T_{m+NU,m} h_{m+NU}) / T_mm,
- * m = NZ - 1 .. c, in place). lag_qp.hessian_in_commands is this loop.
- */
-NOINLINE static void hessian_in_commands(workspace *ws)
-{
-    const real *diagonal = DATA.basis_diagonal, *subdiagonal = DATA.basis_subdiagonal;
-    int i, m, c;
-    for (i = 0; i < NZ; ++i) {
-        real *x = ws->qp_H[i];
-        copy(i + 1, ws->qp_H_w[i], x); /* row i of H_w from its lower triangle */
-        for (m = i + 1; m < NZ; ++m) {
-            x[m] = ws->qp_H_w[m][i];
-        }
-        for (m = NZ - 1; m >= NZ - NU; --m) {
-            x[m] = x[m] / diagonal[m];
-        }
-        for (m = NZ - NU - 1; m >= 0; --m) {
-            x[m] = (x[m] - subdiagonal[m] * x[m + NU]) / diagonal[m];
-        }
-    }
-    for (c = 0; c < NZ; ++c) {
-        for (m = NZ - 1; m >= NZ - NU && m >= c; --m) {
-            ws->qp_H[m][c] = ws->qp_H[m][c] / diagonal[m];
-        }
-        for (m = NZ - NU - 1; m >= c; --m) {
-            ws->qp_H[m][c] = (ws->qp_H[m][c] - subdiagonal[m] * ws->qp_H[m + NU][c]) /
-                             diagonal[m];
-        }
-    }
-}
 #endif
 
 /* x_next = RK4(x, u), A = d x_next / d x, Bu = (d x_next / d u) diag(u_max), row-major, and
@@ -296,6 +260,5 @@ NOINLINE void NMPC_RT(rti_linearize)(workspace *ws, const real x_lin[NXP], int c
     condense(ws);
 #ifdef NMPC_RTI_LAG
     condense_in_basis(ws);
-    hessian_in_commands(ws);
 #endif
 }

@@ -125,8 +125,8 @@ NOINLINE void NMPC_RT(rti_feedback_qp)(workspace *ws, const real x[NXP], const r
 /* The exact-penalty subproblem (rti_subproblem.soft_qcqp) from the hard one, in the same
    storage: [z; s] with one slack s for the state rows; row i, of stage k, becomes rows 2i
    (A_i z - w_k s <= ubA_i, the hard row itself) and 2i + 1 (A_i z + w_k s >= lbA_i), with
-   w_k = STATE_SLACK_WEIGHTS[k - 1]. The slack's entries of qp_H, qp_g, qp_A, Lq, lb and ub
-   are constant (set by init). */
+   w_k = STATE_SLACK_WEIGHTS[k - 1]. The slack's entries of qp_H (with the lag qp_H_w), qp_g,
+   qp_A, Lq, lb and ub are constant (set by init). */
 static void soft_subproblem(workspace *ws)
 {
     int i;
@@ -185,7 +185,11 @@ NOINLINE int NMPC_RT(rti_solve_subproblem)(workspace *ws, int level, int max_ite
     limits.max_multiplier_steps = max_multiplier_steps;
     limits.max_work = max_work;
     limits.tolerance = NMPC_CONFIG(QCQP_TOLERANCE);
+#ifdef NMPC_RTI_LAG /* H in z is not read with the change of variables below (qp.h) */
+    qp.H = 0;
+#else
     qp.H = &ws->qp_H[0][0];
+#endif
     qp.ldh = SOFT_NZ;
     qp.g = ws->qp_g;
     qp.A = &ws->qp_A[0][0];

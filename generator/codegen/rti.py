@@ -218,8 +218,9 @@ def workspace_layout(lay: Layout) -> Struct:
         Field(r, "omega_jac", (STd, Dim(f"2 * {NXm}", 2 * nx)),
               f"their Jacobians (2 x {nx}, row-major)"),
         Field(r, "c", (STd, NXd), "affine parts of the linearized states"),
-        Field(r, "qp_H", (SZd, SZd), "QP Hessian, lower triangle: the hard QP's in the leading "
-              "NZ x NZ block, the soft QP's slack last"),
+        *(() if lay.lag else (  # the lag's QP reads H_w only (qp.h, a change of variables)
+            Field(r, "qp_H", (SZd, SZd), "QP Hessian, lower triangle: the hard QP's in the "
+                  "leading NZ x NZ block, the soft QP's slack last"),)),
         Field(r, "qp_g", (SZd,), "QP gradient (the soft QP's slack price last)"),
         Field(r, "qp_A", (SRd, SZd), "QP rows (phi, theta, omega_x, omega_y at k = 1..N): the "
               "hard QP's row i is row 2i; the soft QP's rows 2i (A_i z - s <= ubA_i) and 2i+1 "

@@ -23,8 +23,8 @@ the controller template, with the weights and bounds of the design baked in:
 (the rows of 2 LB'V, of the stage's rows and of S_factor_T V each a separate output)
 with V = G_{k,j} (block j of d x_k / d z). With the lag there is no cost_to_go nor
 input_gain, and advance(A_k, V, Omega_k) and terminal(V, Omega_N, M, lead) form no H block:
-the Hessian in z comes from the one in the applied torques (_basis_kernels; condensing.c
-hessian_in_commands). Those of the gradient (feedback_qp.c):
+the QP reads the Hessian in the applied torques only (_basis_kernels; c_runtime/qp/qp.h,
+"A change of variables"). Those of the gradient (feedback_qp.c):
     affine_step(A_k, Bu_k, d, w)    A_k d - Bu_k w                  (d_{k+1})
     gradient_step(A_k, rho_next, t) Q t + A_k' rho_next             (rho_k)
     input_gradient(Bu_k, rho_next)  2 Bu_k' rho_next                (g_k)
@@ -180,8 +180,8 @@ def condensing_kernels(model: Model, data: SubproblemData) -> dict[str, ca.Funct
     # an input (lag_terminal_map): TV = S_factor_T D V, and the terminal weight D'(P/delta) D.
     M = ca.SX.sym("M", NU, NU) if data.terminal_map is not None else None
     TV = ca.mtimes(T, V if M is None else _terminal_map(M, V))
-    # With the lag the Hessian in z comes from H_w (condensing.c hessian_in_commands): advance
-    # and terminal then form no H block and take no LB, and there is no Lambda recursion.
+    # With the lag the QP reads H_w only (condense_in_basis): advance and terminal then form
+    # no H block and take no LB, and there is no Lambda recursion.
     with_H = M is None
     H_in, H_in_names, H_out, H_out_names = (([LB], ["LB"], H_rows, [f"H_block_{a}" for a in
                                                range(NU)]) if with_H else ([], [], [], []))

@@ -14,7 +14,9 @@ What subproblem.py forms literally, this forms by the recursions of condensing.c
 comment at its top): block column j by block column, V = G_{k,j}: the stage's rows and
 S_factor_T D G_N; the Hessian in the applied torques H_w stage by stage from the blocks of
 d x_k / d w (condense_in_basis), and the one in z from it, H = T^-T H_w T^-1
-(hessian_in_commands); and in the feedback, the affine parts
+(hessian_in_commands: for the diagnostics only, verify's condition bound and the tests; the
+solvers read H_w, and the C does not form H, c_runtime/qp/qp.h); and in the feedback, the
+affine parts
 d_{k+1} = A_k d_k - Bu_k w_k, the gradient rho_N = D'(P/delta) D e_N, rho_k = Q t_k + A_k'
 rho_{k+1}, g_k = 2 Bu_k' rho_{k+1}. tests/unit/test_lag_qp.py checks that these are the literal
 sums to rounding. python-rti sets SubproblemData.lag_kernels to a LagKernels, and
@@ -172,7 +174,8 @@ def condense_in_basis(kernels: LagKernels, data: SubproblemData, A: list, Bu: li
 
 
 def hessian_in_commands(H_w: np.ndarray, basis) -> np.ndarray:
-    """condensing.c hessian_in_commands: H = T^-T H_w T^-1 by back substitutions with T's two
+    """H = T^-T H_w T^-1 (the C's former condensing.c hessian_in_commands; for the diagnostics,
+    the solvers read H_w) by back substitutions with T's two
     diagonals, X = H_w T^-1 (x_m = (h_m - T_{m+3,m} x_{m+3}) / T_mm, m descending), then
     H = T^-T X (the same on X's columns, rows m >= c): each entry as the C forms it (the
     loops over the other index are vectorized: elementwise, the same operations)."""

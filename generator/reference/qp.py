@@ -700,25 +700,40 @@ SLOPE_TOL = 256.0 * MACHINE_EPS
 
 
 def _objective(problem: QPProblem, z: np.ndarray) -> float:
-    """1/2 z'Hz + g'z from the lower triangle of H (objective)."""
-    H = problem.H
+    """1/2 z'Hz + g'z from the lower triangle of H (objective); with a change of variables
+    (H not read) 1/2 w'H_w w + g'z, with T w = z by forward substitution."""
+    H, x = problem.H, z
+    if problem.T is not None:
+        H, T = problem.H_w, problem.T
+        x = np.zeros(z.shape[0])
+        for i in range(z.shape[0]):
+            x[i] = (z[i] - _dot(T[i, :i], x[:i])) / T[i, i]
     quadratic = 0.0
-    for i in range(z.shape[0]):
-        quadratic += z[i] * (2.0 * _dot(H[i, :i], z[:i]) + H[i, i] * z[i])
+    for i in range(x.shape[0]):
+        quadratic += x[i] * (2.0 * _dot(H[i, :i], x[:i]) + H[i, i] * x[i])
     return 0.5 * quadratic + _dot(problem.g, z)
 
 
 def _objective_bound(problem: QPProblem) -> float | None:
     """Upper bound of the objective over the box (s_i = max |bound_i|):
-    1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i; None if a bound is absent (objective_bound)."""
+    1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i; with a change of variables (H not read)
+    1/2 sum_ij |(H_w)_ij| sigma_i sigma_j + sum_i |g_i| s_i, with
+    sigma_i = (s_i + sum_{k<i} |T_ik| sigma_k) / |T_ii| >= |w_i| for T w = z in the box. None
+    if a bound is absent (objective_bound)."""
     lower, upper = np.abs(problem.lb), np.abs(problem.ub)
     if not (np.all(lower < INF) and np.all(upper < INF)):
         return None
     s = np.where(lower > upper, lower, upper)
-    H = np.abs(problem.H)
+    x, H = s, np.abs(problem.H if problem.T is None else problem.H_w)
+    if problem.T is not None:
+        T = np.abs(problem.T)
+        x = np.zeros(s.shape[0])
+        for i in range(s.shape[0]):
+            terms = np.concatenate(([s[i]], T[i, :i] * x[:i]))  # summed from s_i on
+            x[i] = float(np.add.accumulate(terms)[-1]) / T[i, i]
     quadratic = linear = 0.0
     for i in range(s.shape[0]):
-        quadratic += s[i] * (2.0 * _dot_in_order(H[i, :i], s[:i]) + H[i, i] * s[i])
+        quadratic += x[i] * (2.0 * _dot_in_order(H[i, :i], x[:i]) + H[i, i] * x[i])
         linear += abs(problem.g[i]) * s[i]
     return 0.5 * quadratic + linear
 
@@ -994,8 +1009,13 @@ class _Search:
         self.Ltc = _matvec_transposed(self.Lq, self.cq)
         self.H_low = np.tril(self.problem.H)
         self.soft = self.limits.lam_max < INF
-        trace_H = float(np.add.accumulate(np.diag(self.problem.H))[-1])
-        trace_LtL = float(np.add.accumulate(np.diag(self.LtL))[-1])
+        if self.problem.T is None:
+            trace_H = float(np.add.accumulate(np.diag(self.problem.H))[-1])
+            trace_LtL = float(np.add.accumulate(np.diag(self.LtL))[-1])
+        else:  # in w (H not read): H_w and Lq_w, the Hessians the solver factors
+            trace_H = float(np.add.accumulate(np.diag(self.problem.H_w))[-1])
+            columns2 = np.add.accumulate(self.Lq_w * self.Lq_w, axis=0)[-1]
+            trace_LtL = float(np.add.accumulate(columns2)[-1])
         self.lam_scale = trace_H / (2.0 * trace_LtL) if trace_LtL > 0.0 else 1.0
         self.rho_t = np.sqrt(self.r2 * (1.0 - 0.5 * self.limits.tolerance))
         self.band = 0.05 * self.limits.tolerance * self.r2

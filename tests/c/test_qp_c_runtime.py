@@ -543,3 +543,26 @@ def test_the_paired_rank_one_updates_are_two_updates(tmp_path, precision):
         for one, other in zip(buffers[:3], buffers[3:]):
             assert np.array_equal(one, other)
         assert not np.array_equal(buffers[0], np.array(L0, dtype=dtype))
+
+
+def test_with_a_change_of_variables_H_is_not_read(c_double):
+    """With a change of variables the QCQP's estimates take H_w (qp.h, qcqp.c: the objective
+    through T w = z, lam's scale, the objective's bound in w): C and Python in lockstep with
+    H full of NaN, and an ellipsoid out of the box's reach certified INFEASIBLE by the dual
+    bound in w (sound: every z of the box has |w_i| <= sigma_i)."""
+    rng = np.random.default_rng(229)
+    statuses = Counter()
+    for problem, Lq, cq, r2 in problems(131, 20):
+        changed, Lq_w = with_change_of_variables(problem, Lq, rng)
+        blind = qp.QPProblem(**{**changed.__dict__, "H": np.full_like(problem.H, np.nan)})
+        far = Lq @ np.full(problem.H.shape[0], 30.0)  # the ellipsoid's centre at z = -30
+        for centre in (cq, far):
+            py = qp.solve_qcqp(blind, Lq, centre, r2, tolerance=1e-6, Lq_w=Lq_w)
+            c = c_double.solve_qcqp(blind, Lq, centre, r2, tolerance=1e-6, Lq_w=Lq_w)
+            assert (c.status, c.multiplier_steps, c.iterations) == (
+                py.status, py.multiplier_steps, py.iterations)
+            assert_same_qp(py.qp, c.qp)
+            assert close(c.lam, py.lam, scale=0.0)
+            statuses[centre is far, py.status] += 1
+    assert statuses[False, qp.SOLVED] >= 15
+    assert statuses[True, qp.INFEASIBLE] >= 15
