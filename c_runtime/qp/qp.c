@@ -740,6 +740,19 @@ NMPC_RT_NOINLINE static void change_variables(NMPC_RT(qp_workspace) *ws,
     ws->inverted = 1;
 }
 
+/* out = scale x, reversed (out_c = scale x_{n-1-c}) with a change of variables. */
+static void scaled_row(int n, const nmpc_rt_real *x, nmpc_rt_real scale, int reversed,
+                       nmpc_rt_real *out)
+{
+    int c;
+    for (c = 0; c < n && !reversed; ++c) {
+        out[c] = scale * x[c];
+    }
+    for (c = 0; c < n && reversed; ++c) {
+        out[c] = scale * x[n - 1 - c];
+    }
+}
+
 /* Step 0: H = L_H L_H' (J = L_H^-T, formed when a constraint needs it; from H, from the
    Hessian already in ws->Jt, or from H and the rank-one updates of update), and the
    unconstrained minimizer z0 = -H^-1 g = -L_H^-T L_H^-1 g: the dual feasible starting point
@@ -751,10 +764,11 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
                           const hessian_update *update)
 {
     const int n = qp->n;
-    const nmpc_rt_real *hessian = qp->T != 0 ? qp->H_w : qp->H;
+    const int ldh = NMPC_RT_QP_STRIDE(qp->ldh, n);
+    const int reversed = qp->T != 0;
     int c, k;
-    for (k = 0; k < n && (start == FROM_H || start == UPDATED); ++k) {
-        const nmpc_rt_real *row = hessian + k * NMPC_RT_QP_STRIDE(qp->ldh, n);
+    for (k = 0; k < n && !reversed && (start == FROM_H || start == UPDATED); ++k) {
+        const nmpc_rt_real *row = qp->H + k * ldh;
         for (c = 0; c <= k; ++c) {
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = row[c];
         }
@@ -762,7 +776,16 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
             ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
         }
     }
-    if (qp->T != 0) {
+    for (k = 0; k < n && reversed && (start == FROM_H || start == UPDATED); ++k) {
+        const nmpc_rt_real *column = qp->H_w + (n - 1 - k); /* (k, c) of P H_w P: H_w's */
+        for (c = 0; c <= k; ++c) {                          /* (n-1-c, n-1-k), lower */
+            ws->Jt[k * NMPC_RT_QP_NMAX + c] = column[(n - 1 - c) * ldh];
+        }
+        for (c = k + 1; c < n; ++c) {
+            ws->Jt[k * NMPC_RT_QP_NMAX + c] = NMPC_RT_QP_ZERO;
+        }
+    }
+    if (reversed && start == PREPARED) { /* the Hessian in w, prepared in ws->Jt */
         reverse_lower(ws, n);
     }
     if (NMPC_RT(cholesky)(n, ws->Jt, NMPC_RT_QP_NMAX, NMPC_RT_QP_PD_TOL) != 0) {
@@ -771,16 +794,13 @@ static int factor_hessian(NMPC_RT(qp_workspace) *ws, const NMPC_RT(qp_problem) *
     for (k = 0; start == UPDATED && k < update->p; k += 2) { /* two rows per pass */
         const int ldu = NMPC_RT_QP_STRIDE(update->ldu, n);
         const nmpc_rt_real *row = update->U + k * ldu;
-        for (c = 0; c < n; ++c) {
-            ws->work[c] = update->scale * row[qp->T != 0 ? n - 1 - c : c];
-        }
+        scaled_row(n, row, update->scale, reversed, ws->work);
         if (k + 1 == update->p) {
             NMPC_RT(cholesky_update)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work);
             break;
         }
-        for (c = 0; c < n; ++c) { /* ws->d is free until the warm start */
-            ws->d[c] = update->scale * row[ldu + (qp->T != 0 ? n - 1 - c : c)];
-        }
+        scaled_row(n, row + ldu, update->scale, reversed, ws->d); /* d: free until the warm
+                                                                     start */
         NMPC_RT(cholesky_update_pair)(n, ws->Jt, NMPC_RT_QP_NMAX, ws->work, ws->d);
     }
     ws->inverted = 0;
