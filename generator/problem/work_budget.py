@@ -9,8 +9,8 @@ instruction counts, and the instructions per charged unit, are the measured mode
 (Cortex-M4F, float, -O2, `attitude-nmpc target-report` on the paper's vehicle at N = 5, 10
 and 20 with a state of NX = 6); for another state dimension they are scaled linearly through
 the one other measured state: the lag's 9 states (examples/crazyflie.toml at N = 5), whose
-slowest prepare is 49.9k instructions against 26.2k and whose feedback's uncharged part is
-77.2k against 37.1k.
+slowest prepare is 44.7k instructions against 26.2k and whose feedback's uncharged part is
+68.6k against 37.1k.
 """
 from __future__ import annotations
 
@@ -72,15 +72,16 @@ class Envelope:
 
 
 # The instructions at 9 states over those at 6 (target-report at N = 5, the slowest step of
-# examples/crazyflie.toml against examples/paper.toml): the prepare 49.9k / 26.2k, the
-# feedback's uncharged part 77.2k / 37.1k (the lag's condensing in the applied torques and
-# the QP's change of variables, docs/method.md §12.4).
-LAG_PREPARE_RATIO = 49.9 / 26.2
-LAG_FEEDBACK_RATIO = 77.2 / 37.1
+# examples/crazyflie.toml against examples/paper.toml, on the 4,500 steps of paper, steps
+# and jumps): the prepare 44.7k / 26.2k, the feedback's uncharged part 68.6k / 37.1k (the
+# lag's condensing in the applied torques and the QP's change of variables, docs/method.md
+# §12.4).
+LAG_PREPARE_RATIO = 44.7 / 26.2
+LAG_FEEDBACK_RATIO = 68.6 / 37.1
 # The relinearization's charge keeps the state scaling it was set with (38.0k / 26.2k: 59
 # units at N = 5 and 9 states): 59 x INSTRUCTIONS_PER_UNIT = 53.1k instructions covers the
-# measured prepare of 49.9k, so the envelope holds with it (a larger charge would only leave
-# the relaxed QPs less of the budget).
+# measured prepare of 44.7k, so the envelope holds with it (a smaller one would give the
+# relaxed QPs more of the budget, and the slowest step more work).
 LAG_CHARGE_RATIO = 38.0 / 26.2
 LAG_NX = 9
 

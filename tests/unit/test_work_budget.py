@@ -78,16 +78,16 @@ def test_a_budget_below_a_relinearization_is_refused(tmp_path):
 
 
 def test_the_lag_s_nine_states_scale_the_models_as_measured():
-    """The lag's 9 states measured a prepare of 49.9k instructions against 26.2k at 6 and a
-    feedback's uncharged part of 77.2k against 37.1k (N = 5): the models follow those ratios.
+    """The lag's 9 states measured a prepare of 44.7k instructions against 26.2k at 6 and a
+    feedback's uncharged part of 68.6k against 37.1k (N = 5): the models follow those ratios.
     The relinearization's charge keeps 59 units (ceil(40 x 38.0 / 26.2)): 59 x 900
     instructions still cover the measured prepare."""
     assert work_budget.prepare_instructions(5, 9) == pytest.approx(
-        work_budget.prepare_instructions(5, 6) * 49.9 / 26.2, rel=1e-3)
+        work_budget.prepare_instructions(5, 6) * 44.7 / 26.2, rel=1e-3)
     assert work_budget.feedback_fixed_instructions(5, 9) == pytest.approx(
-        work_budget.feedback_fixed_instructions(5, 6) * 77.2 / 37.1, rel=1e-3)
+        work_budget.feedback_fixed_instructions(5, 6) * 68.6 / 37.1, rel=1e-3)
     assert work_budget.linearization_work(5, 9) == 59
-    assert 59 * work_budget.INSTRUCTIONS_PER_UNIT >= 49_900
+    assert 59 * work_budget.INSTRUCTIONS_PER_UNIT >= 44_700
     assert work_budget.auto_work(5, 9) > work_budget.linearization_work(5, 9)
 
 
