@@ -109,7 +109,7 @@ class QPProblem:
     ub: np.ndarray   # (n,)
     # A change of variables z = T w (qp.h): T (n, n; lower triangular, its strict upper
     # triangle is not read) and H_w = T'HT, formed in w by the caller; the solver factors
-    # H_w and works with J = T L_w^-T. None: none.
+    # H_w (in reversed order, H_w = U_w U_w') and works with J = T U_w^-T. None: none.
     T: np.ndarray | None = None
     H_w: np.ndarray | None = None
 
@@ -473,25 +473,17 @@ def _bounds_crossed(ws: _Workspace) -> bool:
                for c in range(ws.m + ws.n))
 
 
-def _change_variables(L_inverse: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """Jt = L_w^-1 T' (change_variables): entry (i, j) summed over the nonzeros of row j of
-    T (lower triangular) in columns k <= min(i, j): with at most two of them, their products
-    and one addition, else _dot from the first (the same values as the sum over k <= i)."""
+def _change_variables(L: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Jt = U_w^-1 T' (change_variables) from the reversed factor L = P U_w P (P the
+    reversal): column i is P L^-1 P T[i]', by forward substitution (_lower_solve: the
+    entries before row n-1-i, where P T[i]' is zero, stay exact zeros, as the C's
+    substitution from that row gives), so that Jt is upper triangular."""
     n = T.shape[0]
     Jt = np.zeros((n, n))
-    for j in range(n):
-        nonzero = np.flatnonzero(T[j, :j + 1])
-        first = int(nonzero[0]) if nonzero.size and nonzero[0] < j else j
-        later = [int(k) for k in nonzero if k > first]
-        for i in range(first, n):
-            last = min(i, j)
-            if len(later) > 1:
-                Jt[i, j] = _dot(L_inverse[i, first:last + 1], T[j, first:last + 1])
-            elif later and later[0] <= last:
-                Jt[i, j] = (L_inverse[i, first] * T[j, first]
-                            + L_inverse[i, later[0]] * T[j, later[0]])
-            else:
-                Jt[i, j] = L_inverse[i, first] * T[j, first]
+    for i in range(n):
+        b = np.zeros(n)
+        b[n - 1 - i:] = T[i, i::-1]
+        Jt[:, i] = _lower_solve(L, b)[::-1]
     return Jt
 
 
@@ -506,24 +498,30 @@ def _factor_hessian(ws: _Workspace, warm_start: WorkingSet,
     """Step 0 (factor_hessian): H = L_H L_H', Jt = L_H^-1 (J = L_H^-T; the C code forms it
     when first needed, with the same values), the unconstrained minimizer
     z0 = -L_H^-T L_H^-1 g (the dual feasible starting point with no active constraint), and
-    the warm start factored in; with a change of variables H_w = L_w L_w', Jt = L_w^-1 T'
-    and z0 = -J J' g. update = (U, scale): the Hessian is H (H_w) + scale^2 U'U, factored by
-    rank-one updates of H's (H_w's) factor (qp_solve_updated). None if H (H_w) is not
-    positive definite."""
+    the warm start factored in; with a change of variables H_w = U_w U_w' in reversed order
+    (U_w = P L P with L the Cholesky factor of P H_w P, P the reversal; the updates' rows
+    reversed too), Jt = U_w^-1 T' (upper triangular) and z0 = -J J' g. update = (U, scale):
+    the Hessian is H (H_w) + scale^2 U'U, factored by rank-one updates of H's (H_w's)
+    factor (qp_solve_updated). None if H (H_w) is not positive definite."""
     T = ws.p.T
-    H_factor = _cholesky(ws.p.H if T is None else ws.p.H_w)
+    if T is None:
+        hessian, reverse = ws.p.H, slice(None)
+    else:  # its lower triangle, reversed (reverse_lower)
+        H_w = np.tril(ws.p.H_w) + np.tril(ws.p.H_w, -1).T
+        hessian, reverse = H_w[::-1, ::-1], slice(None, None, -1)
+    H_factor = _cholesky(hessian)
     if H_factor is None:
         return None
     if update is not None:
         U, scale = update
         for row in U:
-            _cholesky_update(H_factor, scale * row)
+            _cholesky_update(H_factor, scale * row[reverse])
     ws.H_factor = H_factor
-    ws.Jt = _lower_inverse(H_factor)
     if T is None:
+        ws.Jt = _lower_inverse(H_factor)
         z0 = -_lower_transposed_solve(H_factor, _lower_solve(H_factor, ws.p.g))
-    else:  # change_variables: Jt = L_w^-1 T', then z0 = -J J' g
-        ws.Jt = _change_variables(ws.Jt, T)
+    else:  # change_variables: Jt = U_w^-1 T', then z0 = -J J' g
+        ws.Jt = _change_variables(H_factor, T)
         z0 = _resumed_minimizer(ws)
     _add_warm_start(ws, warm_start)
     return z0
@@ -702,25 +700,40 @@ SLOPE_TOL = 256.0 * MACHINE_EPS
 
 
 def _objective(problem: QPProblem, z: np.ndarray) -> float:
-    """1/2 z'Hz + g'z from the lower triangle of H (objective)."""
-    H = problem.H
+    """1/2 z'Hz + g'z from the lower triangle of H (objective); with a change of variables
+    (H not read) 1/2 w'H_w w + g'z, with T w = z by forward substitution."""
+    H, x = problem.H, z
+    if problem.T is not None:
+        H, T = problem.H_w, problem.T
+        x = np.zeros(z.shape[0])
+        for i in range(z.shape[0]):
+            x[i] = (z[i] - _dot(T[i, :i], x[:i])) / T[i, i]
     quadratic = 0.0
-    for i in range(z.shape[0]):
-        quadratic += z[i] * (2.0 * _dot(H[i, :i], z[:i]) + H[i, i] * z[i])
+    for i in range(x.shape[0]):
+        quadratic += x[i] * (2.0 * _dot(H[i, :i], x[:i]) + H[i, i] * x[i])
     return 0.5 * quadratic + _dot(problem.g, z)
 
 
 def _objective_bound(problem: QPProblem) -> float | None:
     """Upper bound of the objective over the box (s_i = max |bound_i|):
-    1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i; None if a bound is absent (objective_bound)."""
+    1/2 sum_ij |H_ij| s_i s_j + sum_i |g_i| s_i; with a change of variables (H not read)
+    1/2 sum_ij |(H_w)_ij| sigma_i sigma_j + sum_i |g_i| s_i, with
+    sigma_i = (s_i + sum_{k<i} |T_ik| sigma_k) / |T_ii| >= |w_i| for T w = z in the box. None
+    if a bound is absent (objective_bound)."""
     lower, upper = np.abs(problem.lb), np.abs(problem.ub)
     if not (np.all(lower < INF) and np.all(upper < INF)):
         return None
     s = np.where(lower > upper, lower, upper)
-    H = np.abs(problem.H)
+    x, H = s, np.abs(problem.H if problem.T is None else problem.H_w)
+    if problem.T is not None:
+        T = np.abs(problem.T)
+        x = np.zeros(s.shape[0])
+        for i in range(s.shape[0]):
+            terms = np.concatenate(([s[i]], T[i, :i] * x[:i]))  # summed from s_i on
+            x[i] = float(np.add.accumulate(terms)[-1]) / T[i, i]
     quadratic = linear = 0.0
     for i in range(s.shape[0]):
-        quadratic += s[i] * (2.0 * _dot_in_order(H[i, :i], s[:i]) + H[i, i] * s[i])
+        quadratic += x[i] * (2.0 * _dot_in_order(H[i, :i], x[:i]) + H[i, i] * x[i])
         linear += abs(problem.g[i]) * s[i]
     return 0.5 * quadratic + linear
 
@@ -996,8 +1009,13 @@ class _Search:
         self.Ltc = _matvec_transposed(self.Lq, self.cq)
         self.H_low = np.tril(self.problem.H)
         self.soft = self.limits.lam_max < INF
-        trace_H = float(np.add.accumulate(np.diag(self.problem.H))[-1])
-        trace_LtL = float(np.add.accumulate(np.diag(self.LtL))[-1])
+        if self.problem.T is None:
+            trace_H = float(np.add.accumulate(np.diag(self.problem.H))[-1])
+            trace_LtL = float(np.add.accumulate(np.diag(self.LtL))[-1])
+        else:  # in w (H not read): H_w and Lq_w, the Hessians the solver factors
+            trace_H = float(np.add.accumulate(np.diag(self.problem.H_w))[-1])
+            columns2 = np.add.accumulate(self.Lq_w * self.Lq_w, axis=0)[-1]
+            trace_LtL = float(np.add.accumulate(columns2)[-1])
         self.lam_scale = trace_H / (2.0 * trace_LtL) if trace_LtL > 0.0 else 1.0
         self.rho_t = np.sqrt(self.r2 * (1.0 - 0.5 * self.limits.tolerance))
         self.band = 0.05 * self.limits.tolerance * self.r2
