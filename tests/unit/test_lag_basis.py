@@ -42,13 +42,22 @@ def test_the_hessian_is_better_conditioned_in_w(setup):
 
 
 def test_the_qcqp_solution_is_the_same_in_either_basis(setup):
-    """The QCQP with and without the change of variables: the same status and the same z up
-    to H's conditioning in double (cond 4e6: 1e-8 u_max is a hundred times its rounding)."""
+    """The QCQP with and without the change of variables: the same status and, where there is
+    a solution, the same z up to H's conditioning in double (cond 4e6: 1e-8 u_max is a
+    hundred times its rounding; measured at most 1.1e-12). From these random states the
+    terminal set is out of reach (INFEASIBLE, whose last iterate depends on where the
+    multiplier search started: from H_w's scale with the change of variables, reference/qp.py),
+    so each QCQP is solved again with the ellipsoid's radius 100 times larger, where all are
+    SOLVED."""
     config, design, model, data = setup
     for sub in subproblems(design, model, data, 10):
         plain = qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub)
         changed = replace(plain, T=sub.T, H_w=sub.H_w)
-        a = qp.solve_qcqp(plain, sub.Lq, sub.cq, 1.0)
-        b = qp.solve_qcqp(changed, sub.Lq, sub.cq, 1.0, Lq_w=sub.Lq_w)
-        assert a.status == b.status
-        assert np.max(np.abs(a.z - b.z)) <= 1e-8
+        for scale in (1.0, 0.01):  # ||scale (Lq z + cq)||^2 <= 1: the radius over scale
+            a = qp.solve_qcqp(plain, scale * sub.Lq, scale * sub.cq, 1.0)
+            b = qp.solve_qcqp(changed, scale * sub.Lq, scale * sub.cq, 1.0,
+                              Lq_w=scale * sub.Lq_w)
+            assert a.status == b.status
+            if scale < 1.0:
+                assert a.status == qp.SOLVED
+                assert np.max(np.abs(a.z - b.z)) <= 1e-8
