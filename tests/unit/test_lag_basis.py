@@ -42,13 +42,21 @@ def test_the_hessian_is_better_conditioned_in_w(setup):
 
 
 def test_the_qcqp_solution_is_the_same_in_either_basis(setup):
-    """The QCQP with and without the change of variables: the same status and the same z up
-    to H's conditioning in double (cond 4e6: 1e-8 u_max is a hundred times its rounding)."""
+    """The QCQP with and without the change of variables: the same status, and where it has
+    a solution the same z up to H's conditioning in double (cond 4e6: 1e-8 u_max is a hundred
+    times its rounding). These hard searches are all INFEASIBLE (the terminal set out of
+    reach), certified in either basis; their z is the last iterate, which follows the
+    multiplier's path (its scale is taken in w with the change, qcqp.c), so z is compared on
+    the relaxed searches that the ladder solves next (lam_max = crazyflie.toml's terminal
+    penalty, 1: PENALIZED; measured within 2e-13)."""
     config, design, model, data = setup
     for sub in subproblems(design, model, data, 10):
         plain = qp.QPProblem(sub.H, sub.g, sub.A, sub.lbA, sub.ubA, sub.lb, sub.ub)
         changed = replace(plain, T=sub.T, H_w=sub.H_w)
         a = qp.solve_qcqp(plain, sub.Lq, sub.cq, 1.0)
         b = qp.solve_qcqp(changed, sub.Lq, sub.cq, 1.0, Lq_w=sub.Lq_w)
-        assert a.status == b.status
+        assert a.status == b.status == qp.INFEASIBLE
+        a = qp.solve_qcqp(plain, sub.Lq, sub.cq, 1.0, lam_max=1.0)
+        b = qp.solve_qcqp(changed, sub.Lq, sub.cq, 1.0, Lq_w=sub.Lq_w, lam_max=1.0)
+        assert a.status == b.status == qp.PENALIZED
         assert np.max(np.abs(a.z - b.z)) <= 1e-8
