@@ -746,23 +746,27 @@ def test_gyro_vibration_is_averaged_out(adapter):
     which one tick in ten would alias to a constant rate error: 54 and 7 deg/s after the 80 Hz
     low-pass) and 50 deg/s at 95 Hz (aliased to 5 Hz; the mean passes 5 % of it: 1.5 deg/s,
     0.05 deg of angle at 5 Hz; one tick's gyro would pass 29 deg/s), from a tilt. The
-    multiples alone: the closed loop stays within 0.01 deg of the one without vibration
-    through the whole run (measured 0.003 deg). All three: once settled (the last of 2 s),
-    within 0.15 deg (measured 0.08 deg, the 95 Hz part's). While it settles from the tilt the
-    two runs part by up to 0.75 deg (measured; the 95 Hz part alone 0.14 deg): the float
-    controller with the lag answers small state differences unevenly (docs/method.md §12.4),
-    not the decimation."""
+    multiples alone: the first two NMPC steps command the torques of the run without
+    vibration to rounding, within 1e-5 u_max (measured at most 4.5e-7; a constant rate error
+    of 54 deg/s moves them by 0.8 to 1.1 u_max). Later the two runs part by up to 0.03 deg while
+    they settle, and that is the float controller with the lag answering rounding-level state
+    differences unevenly (docs/method.md §12.4), not the decimation: an initial roll 1e-9 rad
+    off, without vibration, parts them by 0.014 deg too (at 1e-8 rad, 0.2 deg on an earlier
+    solver). All three: once settled (the last of 2 s), within 0.15 deg (measured 0.08 deg,
+    the 95 Hz part's)."""
     config, _, lib = adapter
     rng = np.random.default_rng(7)
+    u_max = np.array(config.constraints.torque_max)
 
-    def hold(vibration):
+    def hold(vibration, ticks=2000):
         fresh_firmware(adapter)
         loop = FirmwareLoop(adapter)
         loop.s = np.array([0.05, -0.05, 0.1, 0.0, 0.0, 0.0])
         loop.command([0.0, 0.0, 0.0])
         loop.gyro_vibration = vibration
         loop.boot(100)  # the sensors' filter in its steady state, as on the vehicle
-        return fly(loop, 2000, lambda lp: np.degrees(lp.s[:3]))
+        return fly(loop, ticks, lambda lp: np.concatenate((
+            np.degrees(lp.s[:3]), [lp.log(name) for name in ("tauX", "tauY", "tauZ")])))
 
     phases = rng.uniform(0, 2 * math.pi, size=(3, 3))
 
@@ -775,12 +779,15 @@ def test_gyro_vibration_is_averaged_out(adapter):
         return gyro
 
     clean = hold(lambda tick: (0.0, 0.0, 0.0))
-    multiples = np.abs(hold(vibration([(100, 100), (300, 100)])) - clean).max(axis=0)
-    shaken = np.abs(hold(vibration([(100, 100), (300, 100), (95, 50)])) - clean)
+    first_steps = slice(0, 30)  # the NMPC steps of ticks 10 and 20 (100 Hz)
+    multiples = np.abs(hold(vibration([(100, 100), (300, 100)]), 30)[first_steps, 3:]
+                       - clean[first_steps, 3:]).max(axis=0) / u_max
+    shaken = np.abs(hold(vibration([(100, 100), (300, 100), (95, 50)]))[:, :3] - clean[:, :3])
     settled = shaken[1000:].max(axis=0)
-    print("largest attitude difference, deg: the multiples", multiples, "all, settled",
-          settled, "all, settling", shaken[:1000].max(axis=0))
-    assert np.all(multiples < 0.01)
+    print("the multiples: the first steps' torques apart by (u_max)", multiples,
+          "all: attitude apart once settled, deg", settled, "while settling",
+          shaken[:1000].max(axis=0))
+    assert np.all(multiples < 1e-5)
     assert np.all(settled < 0.15)
 
 
