@@ -8,7 +8,7 @@ integrator's error (below 1e-10 per sample, plant.py), far below anything physic
 4e-6 on phi, 6e-6 on u_psi) are therefore counted; `max_constraint_ratio` (max |value| /
 bound, raw, without tolerance) shows how large every overshoot is.
 
-Angle errors are eta - eta_d with the yaw's wrapped to +-180 deg: every controller turns the
+Angle errors are eta - eta_d with the yaw wrapped to +-180 deg: every controller turns the
 short way (generator/controllers/heading.py; the firmware's PID does too) and is not charged
 a full turn. The settled RMS error (`settled_rms_angle_error_deg`) leaves out the
 transients: per axis, the RMS of the angle error over the second half of every hold (a run
