@@ -60,6 +60,14 @@ def assert_same_qp(py: qp.QPResult, c: qp.QPResult) -> None:
     assert close(c.y_rows, py.y_rows, scale) and close(c.y_bounds, py.y_bounds, scale)
 
 
+def assert_same_qcqp(py: qp.QCQPResult, c: qp.QCQPResult) -> None:
+    """The same search in C as in Python: status, steps, iterations, QP iterate and lam."""
+    assert (c.status, c.multiplier_steps, c.iterations) == (
+        py.status, py.multiplier_steps, py.iterations)
+    assert_same_qp(py.qp, c.qp)
+    assert close(c.lam, py.lam, scale=0.0)
+
+
 def test_double_qp_lockstep(c_double):
     statuses = Counter()
     for problem, _, _, _ in problems(101, 200):
@@ -78,10 +86,8 @@ def test_double_qcqp_lockstep(c_double):
     for problem, Lq, cq, r2 in problems(103, 300):
         py = qp.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6)
         c = c_double.solve_qcqp(problem, Lq, cq, r2, tolerance=1e-6)
-        assert (c.status, c.multiplier_steps, c.iterations) == (
-            py.status, py.multiplier_steps, py.iterations)
-        assert_same_qp(py.qp, c.qp)
-        assert close(c.lam, py.lam, scale=0.0) and close(c.h, py.h, scale=r2)
+        assert_same_qcqp(py, c)
+        assert close(c.h, py.h, scale=r2)
         statuses[py.status] += 1
         active += py.lam > 0.0
         # warm start from the previous lam and active set of a neighbouring problem
@@ -106,10 +112,7 @@ def test_double_qcqp_lockstep_with_a_small_multiplier_budget(c_double):
         py = qp.solve_qcqp(problem, Lq, 30.0 * cq, r2, tolerance=1e-6, max_multiplier_steps=3)
         c = c_double.solve_qcqp(problem, Lq, 30.0 * cq, r2, tolerance=1e-6,
                                 max_multiplier_steps=3)
-        assert (c.status, c.multiplier_steps, c.iterations) == (
-            py.status, py.multiplier_steps, py.iterations)
-        assert_same_qp(py.qp, c.qp)
-        assert close(c.lam, py.lam, scale=0.0)
+        assert_same_qcqp(py, c)
         stops += py.status == qp.MAX_ITERATIONS and py.multiplier_steps < 3
     assert stops >= 40  # measured: 65 of 200
 
@@ -255,10 +258,8 @@ def test_double_soft_qcqp_lockstep(c_double):
         lam_max = 0.5 * hard.lam if hard.lam > 0.0 else 1.0
         py = qp.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6)
         c = c_double.solve_qcqp(problem, Lq, cq, r2, lam_max=lam_max, tolerance=1e-6)
-        assert (c.status, c.multiplier_steps, c.iterations) == (
-            py.status, py.multiplier_steps, py.iterations)
-        assert_same_qp(py.qp, c.qp)
-        assert close(c.lam, py.lam, scale=0.0) and close(c.h, py.h, scale=r2)
+        assert_same_qcqp(py, c)
+        assert close(c.h, py.h, scale=r2)
         statuses[py.status] += 1
     assert statuses[qp.PENALIZED] >= 20  # every problem whose ellipsoid was active
 
@@ -454,10 +455,7 @@ def test_double_change_of_variables_lockstep(c_double):
         statuses[same_in_c_and_without_the_change(c_double, problem, changed)] += 1
         py = qp.solve_qcqp(changed, Lq, cq, r2, tolerance=1e-6, Lq_w=Lq_w)
         c = c_double.solve_qcqp(changed, Lq, cq, r2, tolerance=1e-6, Lq_w=Lq_w)
-        assert (c.status, c.multiplier_steps, c.iterations) == (
-            py.status, py.multiplier_steps, py.iterations)
-        assert_same_qp(py.qp, c.qp)
-        assert close(c.lam, py.lam, scale=0.0)
+        assert_same_qcqp(py, c)
     assert statuses[qp.SOLVED] >= 50
 
 
@@ -559,10 +557,7 @@ def test_with_a_change_of_variables_H_is_not_read(c_double):
         for centre in (cq, far):
             py = qp.solve_qcqp(blind, Lq, centre, r2, tolerance=1e-6, Lq_w=Lq_w)
             c = c_double.solve_qcqp(blind, Lq, centre, r2, tolerance=1e-6, Lq_w=Lq_w)
-            assert (c.status, c.multiplier_steps, c.iterations) == (
-                py.status, py.multiplier_steps, py.iterations)
-            assert_same_qp(py.qp, c.qp)
-            assert close(c.lam, py.lam, scale=0.0)
+            assert_same_qcqp(py, c)
             statuses[centre is far, py.status] += 1
     assert statuses[False, qp.SOLVED] >= 15
     assert statuses[True, qp.INFEASIBLE] >= 15
