@@ -1,7 +1,8 @@
 """The NMPC against the Crazyflie firmware's PID on the motor-level plant (issue 26).
 
     python scripts/compare_motors.py [--config examples/crazyflie.toml]
-        [--motor-time-constant 0.07] [--runs 200] [--workers 2] [--precision float] [--out DIR]
+        [--motor-time-constant 0.07] [--runs 200] [--workers 2] [--precision float]
+        [--jumps-by-axis] [--out DIR]
 
 For each controller (c-rti, the generated C NMPC in --precision, float by default as the
 Cortex-M4F runs it, with the one-sample delay of the firmware
@@ -12,12 +13,15 @@ the motor-level plant with the given motor time constant, and prints one Markdow
 settled RMS per axis (second half of each hold, yaw wrapped; the campaign's median over the
 runs), the largest angle and rate ratio |value| / limit on the true plant, the motors'
 saturated share of the ticks (the largest of the four; the campaign's mean over the runs),
-and whether the run diverged (the campaign's diverged runs). With --out it writes
+and whether the run diverged (the campaign's diverged runs). --jumps-by-axis adds `jumps`
+with its set points on some axes only (roll and pitch, roll, yaw; the others level), which
+separates the tilt's own pace from what the yaw turns do to it. With --out it writes
 comparison.json (every figure) and comparison.md (the table) there.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -31,19 +35,31 @@ from attitude_nmpc.simulation.closed_loop import ClosedLoopError, run_closed_loo
 from attitude_nmpc.simulation.metrics import compute_metrics
 from attitude_nmpc.simulation.motor_plant import MotorOptions
 from attitude_nmpc.simulation.plant import PlantOptions
-from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, by_name
+from attitude_nmpc.simulation.scenarios import SCENARIO_NAMES, Scenario, by_name
 
 CONTROLLERS = ("c-rti", "pid")
 
 
-def scenario_row(config, name: str, scenario: str, motors: MotorOptions,
+def jumps_by_axis(config) -> list[tuple[str, Scenario]]:
+    """`jumps` with its set points on some axes only, the others held at 0: where the
+    settled error of the full scenario comes from (the tilt's own pace, or the yaw turns)."""
+    full = by_name("jumps", config, None)
+    cases = []
+    for label, kept in (("roll, pitch", (0, 1)), ("roll", (0,)), ("yaw", (2,))):
+        setpoints = np.zeros_like(full.setpoints)
+        setpoints[:, kept] = full.setpoints[:, kept]
+        cases.append((f"jumps, {label} only", dataclasses.replace(full, setpoints=setpoints)))
+    return cases
+
+
+def scenario_row(config, name: str, case: str, scenario: Scenario, motors: MotorOptions,
                  precision: str) -> dict:
     delayed = name != "pid" and config.controller.input_delay_steps == 1
     controller = make_controller(name, config, **({} if name == "pid" else
                                                   {"precision": precision}))
     failure = None
     try:
-        tr = run_closed_loop(config, controller, by_name(scenario, config, None),
+        tr = run_closed_loop(config, controller, scenario,
                              plant_options=PlantOptions(input_delay=delayed), progress=False,
                              motors=motors)
     except ClosedLoopError as exc:
@@ -51,7 +67,7 @@ def scenario_row(config, name: str, scenario: str, motors: MotorOptions,
     m = compute_metrics(tr, config)
     ratios = m["max_constraint_ratio"]
     tilt = np.max(np.abs(tr.eta[:, :2]))
-    return {"controller": name, "case": scenario, "input_delay": delayed,
+    return {"controller": name, "case": case, "input_delay": delayed,
             "settled_rms_deg": m["settled_rms_angle_error_deg"],
             "angle_ratio": max(ratios["phi"], ratios["theta"]),
             "rate_ratio": max(ratios["omega_x"], ratios["omega_y"]),
@@ -102,15 +118,21 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, help="campaign workers (default: all cores)")
     parser.add_argument("--precision", choices=("double", "float"), default="float",
                         help="the NMPC's arithmetic (default float, the Cortex-M4F's)")
+    parser.add_argument("--jumps-by-axis", action="store_true",
+                        help="also fly jumps with its set points on roll and pitch only, on "
+                             "roll only and on yaw only (the other axes held level)")
     parser.add_argument("--out", help="write comparison.json and comparison.md here")
     args = parser.parse_args(argv)
     config = load_config(args.config)
     motors = MotorOptions(time_constant=args.motor_time_constant)
+    cases = [(name, by_name(name, config, None)) for name in SCENARIO_NAMES]
+    if args.jumps_by_axis:
+        cases += jumps_by_axis(config)
     rows = []
-    for scenario in SCENARIO_NAMES:
+    for case, scenario in cases:
         for name in CONTROLLERS:
-            rows.append(scenario_row(config, name, scenario, motors, args.precision))
-            print(f"{scenario} {name} done", file=sys.stderr)
+            rows.append(scenario_row(config, name, case, scenario, motors, args.precision))
+            print(f"{case} {name} done", file=sys.stderr)
     if args.runs > 0:
         for name in CONTROLLERS:
             rows.append(campaign_row(config, name, motors, args.runs, args.workers,
