@@ -25,11 +25,17 @@ float: the float C controller and the double C controller each run their own clo
 compare float with a state it never produced). The contract: every axis' RMS tracking error
 within FLOAT_RMS_TOLERANCE of double's, and the same constraint record (violation counts per
 bound, metrics.py). The float controller rounds at FLT_EPSILON (about 1e-7) and its QP
-tolerances are relative to it: its torques differ from double's by about 1e-4 u_max step by
-step, and the RMS errors by about 1e-5 of themselves (measured on the paper scenario), far
-below 2 %, unless float changes what the controller does (many more fallbacks, a different
-active set that sticks): that is what the bound is there to catch. And |u| <= u_max holds
-exactly in float too (the bounds are rounded toward zero, codegen_rti.c_literal).
+tolerances are relative to it: without an [actuator] table its torques differ from double's
+by about 1e-4 u_max step by step, and the RMS errors by about 5e-5 of themselves
+(examples/paper.toml), far below 2 %, unless float changes what the controller does (many
+more fallbacks, a different active set that sticks): that is what the bound is there to
+catch. With the lag the QP is stiffer (docs/method.md §12.4) and the relaxed plans' cost is
+flat along some torques: fed the double closed loop's measurements, float's torques leave
+double's by 1e-2 u_max within the first 20 steps of `paper` (examples/crazyflie.toml; the
+plans' costs agree to 5e-6), and the RMS errors differ by 0.6 / 1.5 / 0.2 %. So there the
+bound sits near what float's rounding does, and nearby tunings cross it (docs/method.md
+§13.1). And |u| <= u_max holds exactly in float too (the bounds are rounded
+toward zero, codegen_rti.c_literal).
 """
 from __future__ import annotations
 
