@@ -27,6 +27,7 @@ int NMPC_API(init)(NMPC_API(workspace) *storage)
     clear(ws->plan_x, (N + 1) * NX);
     clear(ws->plan_eta_d, 3);
     ws->iterations = 0;
+    clear(ws->in_flight, NU);
     ws->initialized = NMPC_CONFIG(INITIALIZED_MARK);
     return 0;
 }
@@ -55,7 +56,20 @@ int NMPC_API(step)(NMPC_API(workspace) *storage, const real x[NX], const real et
     }
     copy(heading, eta_d, 3);
     heading[2] = nearest_heading(eta_d[2], x[2]);
+#if NMPC_CONFIG(INPUT_DELAY_STEPS)
+    {
+        /* The torque computed now takes effect one sample later: plan from the state then,
+           predicted with the torque in flight (zero before the first one). */
+        real x_then[NX];
+        int result;
+        NMPC_CALL(predict)(&ws->casadi, x, ws->in_flight, x_then);
+        result = NMPC_API(sample)(ws, x_then, heading, u, info);
+        copy(ws->in_flight, u, NU);
+        return result;
+    }
+#else
     return NMPC_API(sample)(ws, x, heading, u, info);
+#endif
 }
 
 const char *NMPC_API(status_message)(int status)

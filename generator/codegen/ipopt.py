@@ -20,7 +20,8 @@ Writes into out_dir, and nothing else:
     <name>_nlp.c/.h      CasADi-generated: the NLP callbacks (objective, gradient,
                          constraints, their Jacobian, the Hessian of the Lagrangian) and the
                          plan helpers of ocp.py (pack, unpack, rollout, cost, margins, shift,
-                         CTC rollout)
+                         CTC rollout) and the model's sample step (the input delay's
+                         prediction)
     <name>_nlp_calls.h   a typed call for each of those functions, from its signature
     nmpc_ipopt_config.h  binds the static C to this controller (prefixes, headers)
     nmpc_ipopt.h, *.c    c_runtime/ipopt/, copied verbatim: the controller's C (Ipopt's
@@ -153,12 +154,13 @@ def nlp_callbacks(ocp: Ocp, prefix: str) -> list[CasadiFunction]:
 
 
 def plan_helpers(ocp: Ocp, model, prefix: str) -> list[CasadiFunction]:
-    """The plan functions of ocp.py (and the model's eta_dot conversion) for the C step."""
+    """The plan functions of ocp.py (and the model's sample step, for the input delay, and
+    its eta_dot conversion) for the C step."""
     pairs = [("plan_pack", ocp.pack_plan), ("plan_unpack", ocp.unpack_plan),
              ("plan_rollout", ocp.rollout), ("plan_cost", ocp.plan_cost),
              ("plan_margins", ocp.plan_margins), ("plan_shift", ocp.shift),
              ("plan_ctc", ocp.ctc_plan), ("terminal_radius", ocp.terminal_radius),
-             ("eta_dot_from_rates", model.eta_dot_from_rates)]
+             ("predict", model.rk4), ("eta_dot_from_rates", model.eta_dot_from_rates)]
     return [CasadiFunction(prefix + short, _renamed(prefix + short, f)) for short, f in pairs]
 
 
@@ -245,6 +247,8 @@ def internal_structs(lay: Layout) -> tuple[Struct, Struct]:
         Field(r, "margins", (NMd,), "constraint margins of the solution's rollout"),
         Field(r, "objective", doc="Ipopt's final objective (scaled cost)"),
         Field("int", "iterations", doc="Ipopt iterations of the last solve"),
+        Field(r, "in_flight", (Dim(f"{N}_NU", NU),),
+              "with INPUT_DELAY_STEPS = 1: the torque commanded last sample, N m"),
         Field(casadi_work.name, "casadi", doc="CasADi's work arrays"),
     ))
     return casadi_work, memory
@@ -462,6 +466,7 @@ def build(config: Config, name: str) -> Generated:
         "rate_input_max": c_literal(statuses.ABSURD_RATE_FACTOR * cons.rate_max, "double"),
         "certify_tol": c_literal(CERTIFY_TOL, "double"),
         "sample_time": c_literal(config.controller.sample_time, "double"),
+        "input_delay_steps": config.controller.input_delay_steps,
         "sample_time_ms": f"{1000 * config.controller.sample_time:g}",
         "not_solved": IPOPT_NOT_SOLVED, "initialized_mark": f"{INITIALIZED_MARK:#x}",
         "options": _ipopt_options(config), "api": declarations, "internal": internal,

@@ -21,6 +21,9 @@ One sample:
 The inputs the generated C controllers refuse are refused here too (InputRefused, with the
 same status, input_status): x or eta_d not finite, |phi_d| or |theta_d| not below
 angle_max (no terminal set), an Euler rate not below ABSURD_RATE_FACTOR rate_max.
+With `input_delay_steps = 1` the torque computed now takes effect one sample later, as in
+python-rti and the C controllers: the OCP starts from the state one sample ahead, predicted
+from the measured x with the torque in flight (model.rk4; zero before the first command).
 The applied torque is clipped to |u| <= torque_max. StepResult.solve_us is the wall time of
 the whole step (guess, solve, check, fallback); details hold the Ipopt iterations, its return
 status, the time of the nlpsol call alone, and the cost (11) of the applied plan on its
@@ -75,6 +78,8 @@ class PythonIpoptController:
         # With an [actuator] table: the applied torque's estimate, carried forward from the
         # commands through the exact lag like python-rti's (the OCP's x0 is [x, tau_hat]).
         self.applied_torque = None if self.config.actuator is None else np.zeros(3)
+        # With input_delay_steps = 1: the torque in flight, commanded last sample.
+        self.in_flight = np.zeros(3)
 
     @property
     def plan(self) -> Plan | None:
@@ -93,6 +98,10 @@ class PythonIpoptController:
         if self.applied_torque is not None:
             estimate = self.applied_torque.copy()
             x = np.concatenate([x, estimate])
+        delayed = bool(self.config.controller.input_delay_steps)
+        in_flight = self.in_flight.copy()
+        if delayed:
+            x = np.array(self.model.rk4(x, in_flight), dtype=float).ravel()
         ocp = self.ocp
         eps = self.design.eps(eta_d)
         if self._plan is not None:
@@ -141,7 +150,10 @@ class PythonIpoptController:
         details["cost"] = ocp.cost(x, eta_d, applied)
         if estimate is not None:
             details["applied_torque"] = estimate
-            self.applied_torque = self.lag_factor * estimate + (1.0 - self.lag_factor) * u
+            # The exact lag over the coming sample, with the torque that acts over it.
+            acted = in_flight if delayed else u
+            self.applied_torque = self.lag_factor * estimate + (1.0 - self.lag_factor) * acted
+        self.in_flight = u
         return StepResult(u=u, status=status, eps=eps,
                           solve_us=1e6 * (time.perf_counter() - start), solves=int(eps > 0),
                           details=details)

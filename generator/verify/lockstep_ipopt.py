@@ -4,7 +4,8 @@ with python-ipopt.
 On the whole `paper` scenario (its 1500 steps, unless `steps` says otherwise), the simulated
 vehicle is driven by python-ipopt; at every step the same measured state and set point go
 to python-ipopt and, through cffi, to the generated C controller built against the system's
-Ipopt (Debian's 3.11; CasADi bundles 3.14). Checked:
+Ipopt (Debian's 3.11; CasADi bundles 3.14); with `input_delay_steps = 1` the vehicle
+applies each torque one sample late, as both controllers plan for. Checked:
 on the steps where both converged, the torques agree within TOLERANCE * u_max (per axis).
 Reported: how many steps converged in each, the steps where the statuses differ, and for
 every disagreement what each solver did (return status, iterations, the largest constraint
@@ -114,7 +115,9 @@ def lockstep(config: Config, steps: int | None = None, ipopt: IpoptInstallation 
     report = LockstepReport(steps=steps, c_ipopt_version=ipopt.version,
                             python_ipopt_version=python_version)
     u_max = np.array(config.constraints.torque_max)
-    plant = Plant(config, PlantOptions(disturbance=tuple(disturbance)))
+    # With input_delay_steps = 1 the vehicle has the delay the controllers plan for.
+    plant = Plant(config, PlantOptions(input_delay=bool(config.controller.input_delay_steps),
+                                       disturbance=tuple(disturbance)))
     start = time.perf_counter()
     try:
         for k in range(steps):

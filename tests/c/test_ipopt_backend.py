@@ -1,8 +1,9 @@
 """The generated Ipopt backend (codegen/ipopt.py, c_runtime/ipopt/): the files, the quality
 gates (strict builds against Ipopt 3.11 and 3.14, symbols, determinism, prefixing, CMake, a
 program that includes only <name>.h), the C API's answers to bad input (the RTI controller's
-refusals, shared with python-ipopt), lockstep with python-ipopt on the start of `paper` and
-(slow) on all of it, on the fallbacks, and the verify and bench commands on a few steps."""
+refusals, shared with python-ipopt), lockstep with python-ipopt on the start of `paper` (also
+with the input delay) and (slow) on all of it, on the fallbacks, and the verify and bench
+commands on a few steps."""
 import shutil
 import subprocess
 
@@ -205,6 +206,17 @@ def test_lockstep_with_python_ipopt_on_the_start_of_the_paper_scenario(build_roo
     measured state to both. The two solve the same NLP from the same guess with the same
     options, so the torques agree far below the tolerance (measured: ~1e-15 u_max)."""
     report = lockstep(CONFIG, 60, ipopt=installation(), build_root=build_root)
+    assert report.python_converged == report.c_converged == report.both_converged == 60
+    assert report.status_equal == 60
+    assert report.passed and report.max_difference <= TOLERANCE
+
+
+def test_lockstep_with_python_ipopt_with_the_input_delay(build_root):
+    """input_delay_steps = 1 (the C predicts over the delay with its generated RK4 step, as
+    python-ipopt with model.rk4): 60 steps of `paper` on the plant with the delay, every step
+    converged in both, identical statuses, the torques within the tolerance."""
+    report = lockstep(CONFIG.with_changes(input_delay_steps=1), 60, ipopt=system_ipopt(),
+                      build_root=build_root)
     assert report.python_converged == report.c_converged == report.both_converged == 60
     assert report.status_equal == 60
     assert report.passed and report.max_difference <= TOLERANCE

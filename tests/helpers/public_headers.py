@@ -27,8 +27,8 @@ RTI_LAG_PUBLIC = RTI_PUBLIC | {"LAG_FACTOR"}
 # The Ipopt backend: its workspace is counted in doubles, and info.max_margin and
 # info.ipopt_status are read against CERTIFY_TOL and IPOPT_NOT_SOLVED.
 IPOPT_PUBLIC = frozenset({
-    "H", "CONFIG_H", "NX", "NU", "N", "WORKSPACE_DOUBLES", "SAMPLE_TIME", "U_MAX",
-    "ANGLE_MAX", "RATE_INPUT_MAX", "CERTIFY_TOL", "IPOPT_NOT_SOLVED"})
+    "H", "CONFIG_H", "NX", "NU", "N", "WORKSPACE_DOUBLES", "SAMPLE_TIME", "INPUT_DELAY_STEPS",
+    "U_MAX", "ANGLE_MAX", "RATE_INPUT_MAX", "CERTIFY_TOL", "IPOPT_NOT_SOLVED"})
 
 
 def _defined_macros(source: str, include_dir: Path) -> set[str]:

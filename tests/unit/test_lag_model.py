@@ -146,14 +146,16 @@ def test_python_rti_carries_the_applied_torque(crazyflie_lag, delay):
     assert statuses.count(0) > 150
 
 
-def test_python_ipopt_solves_the_augmented_ocp(crazyflie_lag):
-    """python-ipopt on the same augmented OCP: its x0 carries the same estimate, and its
-    certified plans' rollouts are 9-state and keep the limits (60 steps of paper)."""
+@pytest.mark.parametrize("delay", [False, True])
+def test_python_ipopt_solves_the_augmented_ocp(crazyflie_lag, delay):
+    """python-ipopt on the same augmented OCP: its x0 carries the same estimate (with the
+    delay, carried with the torque in flight, as the plant applies it), and its certified
+    plans' rollouts are 9-state and keep the limits (60 steps of paper)."""
     from attitude_nmpc.controllers.python_ipopt import PythonIpoptController
-    config = crazyflie_lag.with_changes(input_delay_steps=0)
+    config = crazyflie_lag.with_changes(input_delay_steps=int(delay))
     controller = PythonIpoptController(config)
     assert controller.ocp.nx == NX_LAG
-    plant = Plant(config, PlantOptions(actuator_lag=LAG))
+    plant = Plant(config, PlantOptions(actuator_lag=LAG, input_delay=delay))
     scenario = by_name("paper", config, 60)
     certified = 0
     for k in range(60):

@@ -163,3 +163,28 @@ def test_multiplier_shift_moves_stages_and_keeps_the_terminal_multiplier(control
     np.testing.assert_array_equal(g[8 * (ocp.N - 1):], lam_g[8 * (ocp.N - 1):])
     np.testing.assert_array_equal(x[:9 * (ocp.N - 1)], lam_x[9:])
     np.testing.assert_array_equal(x[9 * (ocp.N - 1):], lam_x[9 * (ocp.N - 1):])
+
+
+def test_with_the_input_delay_it_plans_from_the_state_one_sample_ahead():
+    """input_delay_steps = 1: each step solves the OCP from the measured state predicted over
+    one sample with the torque in flight (zero first, then the last command), as python-rti
+    and the C controllers do. So it answers as the undelayed controller answers that
+    predicted state, step after step (the same NLPs from the same warm starts; measured: the
+    same torques to the bit), on 20 steps of `paper` on the delayed plant."""
+    from attitude_nmpc.problem.model import build_model
+    from attitude_nmpc.simulation.plant import Plant, PlantOptions
+    delayed = make_controller("python-ipopt", CONFIG.with_changes(input_delay_steps=1))
+    undelayed = make_controller("python-ipopt", CONFIG)
+    model = build_model(CONFIG, undelayed.design)
+    plant = Plant(CONFIG, PlantOptions(input_delay=True))
+    scenario = paper(CONFIG)
+    in_flight = np.zeros(3)
+    for k in range(20):
+        x = plant.measure()
+        d = delayed.step(x, scenario.eta_d(k))
+        u = undelayed.step(as_array(model.rk4(x, in_flight)), scenario.eta_d(k))
+        assert d.status == u.status
+        np.testing.assert_allclose(d.u, u.u, rtol=0, atol=1e-12 * U_MAX.max())
+        in_flight = d.u
+        plant.advance(d.u)
+    assert not np.allclose(in_flight, 0.0)  # the torque in flight did act on the prediction
