@@ -27,7 +27,8 @@ from the measured x with the torque in flight (model.rk4; zero before the first 
 The applied torque is clipped to |u| <= torque_max. StepResult.solve_us is the wall time of
 the whole step (guess, solve, check, fallback); details hold the Ipopt iterations, its return
 status, the time of the nlpsol call alone, and the cost (11) of the applied plan on its
-nonlinear rollout from the measured state.
+nonlinear rollout from the state it was planned from (the measured one, or the one predicted
+over the delay).
 """
 from __future__ import annotations
 

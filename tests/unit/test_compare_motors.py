@@ -33,4 +33,3 @@ def test_jumps_by_axis_keeps_the_named_axes_and_levels_the_others():
                                   np.broadcast_to(expected, full.setpoints[:, axis].shape))
         # the held axes really move in the full scenario, so the case differs from it
         assert np.any(full.setpoints[:, [a for a in range(3) if a not in axes]] != 0)
-
