@@ -5,7 +5,8 @@ On the whole `paper` scenario (its 1500 steps, unless `steps` says otherwise), t
 vehicle is driven by python-ipopt; at every step the same measured state and set point go
 to python-ipopt and, through cffi, to the generated C controller built against the system's
 Ipopt (Debian's 3.11; CasADi bundles 3.14); with `input_delay_steps = 1` the vehicle
-applies each torque one sample late, as both controllers plan for. Checked:
+applies each torque one sample late, as both controllers plan for, and the C is given the
+torque in flight that the plant gets (python-ipopt's), as the RTI lockstep does. Checked:
 on the steps where both converged, the torques agree within TOLERANCE * u_max (per axis).
 Reported: how many steps converged in each, the steps where the statuses differ, and for
 every disagreement what each solver did (return status, iterations, the largest constraint
@@ -125,6 +126,13 @@ def lockstep(config: Config, steps: int | None = None, ipopt: IpoptInstallation 
             eta_d = scenario.eta_d(k)
             py = reference.step(x, eta_d)
             cc = c.step(x, eta_d)
+            if config.controller.input_delay_steps:
+                # The torque in flight is an input of a delay-compensated controller, like x:
+                # both must predict with the one the plant really gets (python-ipopt's). Left
+                # to its own, the C would feed its rounding differences back through the
+                # prediction, and they grow by the controller's gain every sample.
+                for i, value in enumerate(py.u):
+                    c.internal.in_flight[i] = value
             record = StepRecord(
                 k=k, python_status=py.status, c_status=cc.status,
                 python_ipopt=py.details["ipopt_status"], c_ipopt=cc.details["ipopt_status"],

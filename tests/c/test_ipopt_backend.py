@@ -213,12 +213,16 @@ def test_lockstep_with_python_ipopt_on_the_start_of_the_paper_scenario(build_roo
 
 def test_lockstep_with_python_ipopt_with_the_input_delay(build_root):
     """input_delay_steps = 1 (the C predicts over the delay with its generated RK4 step, as
-    python-ipopt with model.rk4): 60 steps of `paper` on the plant with the delay, every step
-    converged in both, identical statuses, the torques within the tolerance."""
-    report = lockstep(CONFIG.with_changes(input_delay_steps=1), 60, ipopt=system_ipopt(),
-                      build_root=build_root)
-    assert report.python_converged == report.c_converged == report.both_converged == 60
-    assert report.status_equal == 60
+    python-ipopt with model.rk4): all of `paper` on the plant with the delay, every step
+    converged in both, identical statuses, the torques within the tolerance (measured:
+    4e-15 u_max). The whole scenario, because the lockstep must give the C the torque in
+    flight the plant gets: with its own, the two parted beyond the tolerance from step 310 on
+    (1.0e-6 u_max, growing with every step, 1.35 u_max at the worst)."""
+    config = CONFIG.with_changes(input_delay_steps=1)
+    steps = paper(config).length
+    report = lockstep(config, ipopt=system_ipopt(), build_root=build_root)
+    assert report.python_converged == report.c_converged == report.both_converged == steps
+    assert report.status_equal == steps
     assert report.passed and report.max_difference <= TOLERANCE
 
 
