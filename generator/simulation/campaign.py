@@ -80,6 +80,8 @@ DIVERGENCE_ANGLE = math.radians(45.0)
 FAILURE_LIMIT_RATIO = 1.5  # a run beyond 1.5x an angle, rate or torque limit has failed
 FAILURE_OFFSET = 1.0  # deg: so has one that ends a hold more than this off its set point
 FAILURE_REASONS = ("diverged", "limit", "offset")
+AXIS_NAMES = ("phi", "theta", "psi")
+LAG_BINS = 4  # equal bands of the drawn actuator lag in which the failed runs are counted
 DEFAULT_STEPS = 1500  # 15 s per run, as the paper's scenario
 PERCENTILES = (5, 25, 50, 75, 95)
 
@@ -319,8 +321,9 @@ def run_campaign(config: Config, runs: int, seed: int = 0, steps: int = DEFAULT_
                   "offset_window_s": OFFSET_WINDOW, "offset_min_hold_s": OFFSET_MIN_HOLD},
         "divergence_angle_deg": math.degrees(DIVERGENCE_ANGLE),
         "failure": {"limit_ratio": FAILURE_LIMIT_RATIO, "offset_deg": FAILURE_OFFSET},
-        "aggregate": aggregate(within, ranges.configured_lag),
-        "aggregate_overload": aggregate(overload, ranges.configured_lag) if overload else None,
+        "aggregate": aggregate(within, ranges.configured_lag, ranges.lag_range),
+        "aggregate_overload": (aggregate(overload, ranges.configured_lag, ranges.lag_range)
+                               if overload else None),
         "runs_detail": results,
     }
 
@@ -351,9 +354,46 @@ def lag_margin(results: list[dict], configured: float | None = None) -> dict:
     return margin
 
 
-def aggregate(results: list[dict], configured_lag: float | None = None) -> dict:
-    """Totals over the runs: divergences, violations per bound, statuses, RMS errors,
-    steady-state offsets, the worst constraint ratio and the actuator lag margin."""
+def offset_failures_by_axis(results: list[dict]) -> dict:
+    """Per axis, the runs that ended a hold more than FAILURE_OFFSET off on that axis."""
+    return {axis: sum(1 for r in results if r["steady_state_offset_deg"] is not None
+                      and r["steady_state_offset_deg"][i] > FAILURE_OFFSET)
+            for i, axis in enumerate(AXIS_NAMES)}
+
+
+def failures_by_lag(results: list[dict], lag_range: tuple[float, float] | None,
+                    configured: float | None = None) -> list[dict] | None:
+    """The failed runs in LAG_BINS equal bands of the drawn lag range (s), with and without
+    the input delay: where, in the draws, the controller loses (None when the range is a
+    single value: nothing drawn). With the configured (modeled) time constant, each band also
+    as ratios of it."""
+    if lag_range is None or not lag_range[1] > lag_range[0]:
+        return None
+    lo, hi = lag_range
+    edges = np.linspace(lo, hi, LAG_BINS + 1)
+    bands = []
+    for k in range(LAG_BINS):
+        def in_band(r, k=k):  # the last band is closed: hi was drawn as well
+            lag = r["parameters"]["actuator_lag"]
+            return edges[k] <= lag < edges[k + 1] or (k == LAG_BINS - 1 and lag == hi)
+        members = [r for r in results if in_band(r)]
+        band = {"lag_s": [float(edges[k]), float(edges[k + 1])],
+                **{key: {"runs": sum(1 for r in members
+                                     if r["parameters"]["input_delay"] == delayed),
+                         "failed": sum(1 for r in members if r["failed"]
+                                       and r["parameters"]["input_delay"] == delayed)}
+                   for key, delayed in (("with_delay", True), ("without_delay", False))}}
+        if configured is not None:
+            band["ratio"] = [float(edges[k]) / configured, float(edges[k + 1]) / configured]
+        bands.append(band)
+    return bands
+
+
+def aggregate(results: list[dict], configured_lag: float | None = None,
+              lag_range: tuple[float, float] | None = None) -> dict:
+    """Totals over the runs: failures (by reason, by axis off its set point, by the drawn lag
+    and delay), divergences, violations per bound, statuses, RMS errors, steady-state
+    offsets, the worst constraint ratio and the actuator lag margin."""
     total_steps = sum(r["steps_completed"] for r in results)
     status_steps: dict[int, int] = {}
     for r in results:
@@ -376,6 +416,8 @@ def aggregate(results: list[dict], configured_lag: float | None = None) -> dict:
         "failed_runs": [r["index"] for r in results if r["failed"]],
         "failed_by_reason": {reason: sum(1 for r in results if reason in r["failure_reasons"])
                              for reason in FAILURE_REASONS},
+        "offset_failed_by_axis": offset_failures_by_axis(results),
+        "failed_by_lag": failures_by_lag(results, lag_range, configured_lag),
         "runs_diverged": sum(1 for r in results if r["diverged"]),
         "diverged_runs": [r["index"] for r in results if r["diverged"]],
         # the same split by the input delay the runs drew

@@ -44,6 +44,35 @@ def _lag_margin_line(report: dict, lag: dict) -> list[str]:
             + ("" if first is None else f" (smallest ratio of a diverged run: {first:.3f})")]
 
 
+def _offset_axis_line(a: dict) -> list[str]:
+    """Which axes the runs ended a hold off on (a run off on two axes counts on both)."""
+    by_axis = a.get("offset_failed_by_axis")
+    if not a["failed_by_reason"]["offset"] or by_axis is None:
+        return []
+    return [f"      off on roll {by_axis['phi']}, pitch {by_axis['theta']}, yaw "
+            f"{by_axis['psi']} (runs)"]
+
+
+def _lag_band_lines(a: dict) -> list[str]:
+    """The failed runs per band of the drawn actuator lag, with and without the delay."""
+    bands = a.get("failed_by_lag")
+    if not bands:
+        return []
+    spans = []
+    for band in bands:
+        lo, hi = band["lag_s"]
+        ratio = ("" if "ratio" not in band else
+                 f" ({band['ratio'][0]:.2f}-{band['ratio'][1]:.2f}x the modeled)")
+        spans.append(f"{1e3 * lo:.1f}-{1e3 * hi:.1f} ms{ratio}")
+    width = max(len(span) for span in spans)
+    count = lambda c: f"{c['failed']} / {c['runs']}"
+    lines = ["  failed runs / runs by the true actuator lag:",
+             f"    {'':{width}s}  {'with the delay':>14s}  {'without':>10s}"]
+    lines += [f"    {span:{width}s}  {count(band['with_delay']):>14s}  "
+              f"{count(band['without_delay']):>10s}" for span, band in zip(spans, bands)]
+    return lines
+
+
 def _run_list(indices: list[int], shown: int = 20) -> str:
     """ (runs 1, 5, ...): the first `shown` run indices (campaign.json has them all)."""
     if not indices:
@@ -63,6 +92,7 @@ def _group_lines(report: dict, a: dict) -> list[str]:
         f"    diverged {reasons['diverged']}, beyond {failure['limit_ratio']:g}x a limit "
         f"{reasons['limit']}, a hold ended more than {failure['offset_deg']:g} deg off "
         f"{reasons['offset']} (a run may have several)",
+        *_offset_axis_line(a),
         f"  runs diverged (|phi| or |theta| > {report['divergence_angle_deg']:g} deg, or "
         f"stopped): {a['runs_diverged']} / {a['runs']}"
         + _run_list(a["diverged_runs"]),
@@ -73,6 +103,7 @@ def _group_lines(report: dict, a: dict) -> list[str]:
         + ("" if lag["smallest_diverged_s"] is None else
            f" (smallest lag of a diverged run: {_lag_ms(lag['smallest_diverged_s'])})"),
         *_lag_margin_line(report, lag),
+        *_lag_band_lines(a),
         "  steady-state offset per run (largest |mean error| over the last "
         f"{report['draws']['offset_window_s']:g} s of a hold of at least "
         f"{report['draws']['offset_min_hold_s']:g} s): "

@@ -262,6 +262,16 @@ def test_the_report_adds_up(two_workers, config):
     assert split["with_delay"]["runs"] + split["without_delay"]["runs"] == RUNS
     assert split["with_delay"]["diverged"] + split["without_delay"]["diverged"] == a["runs_diverged"]
     assert split["with_delay"]["runs"] == sum(r["parameters"]["input_delay"] for r in runs)
+    # Every run in one band of the drawn lag (default 0-30 ms), every failed run counted once.
+    bands = a["failed_by_lag"]
+    assert len(bands) == campaign.LAG_BINS and bands[0]["lag_s"][0] == 0.0
+    assert bands[-1]["lag_s"][1] == pytest.approx(campaign.LAG_RANGE[1], rel=1e-15)
+    assert sum(b[k]["runs"] for b in bands for k in ("with_delay", "without_delay")) == RUNS
+    assert sum(b[k]["failed"] for b in bands
+               for k in ("with_delay", "without_delay")) == a["runs_failed"]
+    # A run off its set point is off on at least one axis, and on at most all three.
+    by_axis = a["offset_failed_by_axis"].values()
+    assert max(by_axis) <= a["failed_by_reason"]["offset"] <= sum(by_axis)
     top = max(runs, key=lambda r: r["worst_constraint"]["ratio"])
     assert a["worst_constraint"] == {**top["worst_constraint"], "run": top["index"]}
     # a run that stopped before the end of its first hold has no offset: it counts as diverged
@@ -432,8 +442,9 @@ def test_the_overload_runs_are_reported_apart(overloaded, disturbed):
         np.testing.assert_allclose(np.abs(r["parameters"]["disturbance"]), 1.5 * bound)
     for r in within:
         assert np.all(np.abs(r["parameters"]["disturbance"]) <= bound)
-    assert report["aggregate"] == campaign.aggregate(within)
-    assert report["aggregate_overload"] == campaign.aggregate(over)
+    lag_range = tuple(report["draws"]["actuator_lag_s"])
+    assert report["aggregate"] == campaign.aggregate(within, lag_range=lag_range)
+    assert report["aggregate_overload"] == campaign.aggregate(over, lag_range=lag_range)
     assert report["aggregate"]["runs"] + report["aggregate_overload"]["runs"] == 6
     assert report["draws"]["disturbance_max"] == list(bound)
     assert report["draws"]["overload_share"] == 0.5
