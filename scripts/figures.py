@@ -241,8 +241,10 @@ def _campaign(name: str, runs: int, lag_ms: tuple[float, float] | None = None,
     offset = a["steady_state_offset_deg"]
     worst = a["worst_constraint"]
     lag = a["actuator_lag"]["largest_without_divergence_s"]
+    off = a["offset_failed_by_axis"]
     cell = (f"**{a['runs_failed']} / {a['runs']} failed** (diverged {reasons['diverged']}, "
-            f"beyond 1.5x a limit {reasons['limit']}, more than 1 deg off {reasons['offset']}); "
+            f"beyond 1.5x a limit {reasons['limit']}, more than 1 deg off {reasons['offset']}: "
+            f"on roll / pitch / yaw {off['phi']} / {off['theta']} / {off['psi']}); "
             f"p95 offset {offset['p95']:.3g} deg (p50 {offset['p50']:.3g}); worst ratio "
             f"{worst['ratio']:.3g} ({worst['bound']}); largest lag without divergence "
             + ("-" if lag is None else f"{1e3 * lag:.1f} ms"))
