@@ -29,13 +29,14 @@ from attitude_nmpc.design.procedure import Design
 from attitude_nmpc.design.estimator import with_estimator
 from attitude_nmpc.problem.model import build_model
 from attitude_nmpc.simulation.campaign import run_campaign
+from attitude_nmpc.simulation.campaign_replay import Replayed, replay_run
 from attitude_nmpc.simulation.closed_loop import Trajectory, run_closed_loop
 from attitude_nmpc.simulation.metrics import compute_metrics
 from attitude_nmpc.simulation.plant import PlantOptions
 from attitude_nmpc.simulation.scenarios import Scenario, by_name
 
 __all__ = ["load_config", "design", "certify", "refusals", "generate", "build", "simulate",
-           "campaign", "Simulation"]
+           "campaign", "replay_campaign_run", "Simulation"]
 
 
 def design(config: Config) -> Design:
@@ -107,3 +108,11 @@ def campaign(config: Config, runs: int, **options) -> dict:
     `attitude-nmpc campaign`); options as simulation.campaign.run_campaign takes them
     (seed, steps, workers, precision, delay_compensation, progress, ...)."""
     return run_campaign(config, runs, **options)
+
+
+def replay_campaign_run(config: Config, index: int, **options) -> Replayed:
+    """Run `index` of the campaign of these options flown again alone: its result (its
+    entry of campaign.json's runs_detail) and its Trajectory (`attitude-nmpc campaign
+    --replay-run I`); options as simulation.campaign_replay.replay_run takes them (seed,
+    steps, precision, delay_compensation, ranges, ...)."""
+    return replay_run(config, index, **options)

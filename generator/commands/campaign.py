@@ -2,12 +2,16 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import textwrap
 import time
 from pathlib import Path
 
 from attitude_nmpc.simulation import campaign
+from attitude_nmpc.simulation.campaign_replay import replay_run, run_lines
+from attitude_nmpc.simulation.metrics import compute_metrics, summary, write_metrics
+from attitude_nmpc.simulation.trajectory_io import write_trajectory
 from attitude_nmpc.simulation.campaign_workers import SchedulerError, default_workers
 from attitude_nmpc.simulation.campaign_report import summary_table, write_figure, write_report
 from attitude_nmpc.config import load_config
@@ -16,6 +20,8 @@ from attitude_nmpc.commands.arguments import (add_motor_arguments, add_samples_o
                                              config_command, fraction, motor_options,
                                              nonnegative_int, positive_int)
 
+
+RUN_FILE = "run.json"  # --replay-run: the run's entry of campaign.json
 
 DESCRIPTION = textwrap.fill(
     "Monte Carlo closed loops of the generated C controller (c-rti) against the simulated "
@@ -46,7 +52,8 @@ DESCRIPTION = textwrap.fill(
     "PID instead (no delay: it runs in the firmware's loop), and --plant motors the "
     "motor-level plant (four motors through the firmware's power distribution; the torque "
     "lag is then that of the motors, --motor-time-constant, and --actuator-lag-ms defaults "
-    "to 0,0).", width=92)
+    "to 0,0). --replay-run I flies run I again alone, with the same options, and writes its "
+    "trajectory.", width=92)
 
 EPILOG = f"""\
 a run diverged: it stopped (the vehicle reached |theta| = 90 deg, or no usable torque), or the
@@ -111,8 +118,16 @@ def lag_draw(args, config, motors) -> tuple[tuple[float, float], float | None]:
 def add_parser(subparsers) -> None:
     p = config_command(subparsers, "campaign", "Monte Carlo robustness runs of the C controller",
                        DESCRIPTION, EPILOG, raw_description=True)
-    p.add_argument("--runs", type=positive_int, required=True, metavar="N",
-                   help="number of closed-loop runs")
+    p.add_argument("--runs", type=positive_int, metavar="N",
+                   help="number of closed-loop runs (required, but with --replay-run)")
+    p.add_argument("--replay-run", type=nonnegative_int, metavar="I",
+                   help="fly run I of the campaign of these options again, alone (in this "
+                        "process), and write its run.json (its entry of campaign.json), "
+                        "trajectory.csv and metrics.json into --out (default: "
+                        "campaign-<name>-run<I>) instead of running the campaign")
+    p.add_argument("--plot", action="store_true",
+                   help="with --replay-run: also write the run's PNG figures into --out, as "
+                        "simulate --plot does")
     p.add_argument("--workers", type=positive_int, metavar="K",
                    help="worker processes (default: all cores; 1 runs in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS",
@@ -156,7 +171,25 @@ def add_parser(subparsers) -> None:
     p.set_defaults(run=run)
 
 
+def option_error(args) -> str | None:
+    """What is wrong with the options besides the configuration (None: nothing)."""
+    if args.replay_run is None:
+        if args.runs is None:
+            return "the following argument is required: --runs N (or --replay-run I)"
+        if args.plot:
+            return "--plot draws one run's figures: it needs --replay-run I"
+        return None
+    if args.runs is not None and args.replay_run >= args.runs:
+        return f"--replay-run {args.replay_run} is not among the {args.runs} runs (0..{args.runs - 1})"
+    if args.scheduler is not None or args.workers is not None:
+        return "--replay-run flies one run in this process: --workers and --scheduler do not apply"
+    return None
+
+
 def run(args) -> int:
+    wrong = option_error(args)
+    if wrong is not None:
+        return error("campaign", wrong)
     config = load_config(args.config)  # a ConfigError is reported by the CLI (exit 2)
     try:
         motors = motor_options(args, config)
@@ -166,13 +199,17 @@ def run(args) -> int:
         lag_range, configured_lag = lag_draw(args, config, motors)
     except ValueError as exc:
         return error("campaign", str(exc))
-    out = Path(args.out) if args.out else Path(f"campaign-{config.name}")
+    default_out = (f"campaign-{config.name}" if args.replay_run is None
+                   else f"campaign-{config.name}-run{args.replay_run}")
+    out = Path(args.out) if args.out else Path(default_out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         return error("campaign", f"cannot create the output directory {out}: {exc.strerror}")
     ranges = campaign.DrawRanges(lag_range=lag_range, overload_share=args.overload_share,
                                  configured_lag=configured_lag)
+    if args.replay_run is not None:
+        return replay(args, config, ranges, motors, out)
     start = time.perf_counter()
     try:
         report = campaign.run_campaign(config, args.runs, seed=args.seed, steps=args.samples,
@@ -188,4 +225,29 @@ def run(args) -> int:
     where = (f"on the Dask cluster at {args.scheduler}" if args.scheduler else
              f"with {args.workers or default_workers()} worker(s)")
     print(f"wall time {wall:.1f} s {where}; wrote " + ", ".join(str(p) for p in written))
+    if report["aggregate"]["runs_failed"]:
+        print("to look at a failed run: the same command with --replay-run I (and --plot) "
+              "flies run I again and writes its trajectory")
     return EXIT_FAILED if report["aggregate"]["runs_failed"] else EXIT_OK
+
+
+def replay(args, config, ranges, motors, out: Path) -> int:
+    """--replay-run I: run I alone, its trajectory written (exit 1 when it failed within the
+    disturbance bound, as the campaign's)."""
+    replayed = replay_run(config, args.replay_run, seed=args.seed, steps=args.samples,
+                          precision=args.precision,
+                          delay_compensation=args.delay_compensation, ranges=ranges,
+                          controller=args.controller, motors=motors)
+    result, trajectory = replayed.result, replayed.trajectory
+    print("\n".join(run_lines(result, ranges.configured_lag)))
+    written = [out / RUN_FILE]
+    (out / RUN_FILE).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    if trajectory.steps:
+        metrics = compute_metrics(trajectory, config)
+        print(summary(metrics))
+        written += [write_trajectory(trajectory, out), write_metrics(metrics, out)]
+        if args.plot:
+            from attitude_nmpc.simulation.plots import write_figures  # matplotlib
+            written += write_figures(trajectory, config, metrics, out)
+    print("wrote " + ", ".join(str(p) for p in written))
+    return EXIT_FAILED if result["failed"] and not result["overload"] else EXIT_OK

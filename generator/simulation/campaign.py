@@ -213,13 +213,21 @@ def with_verdict(result: dict) -> dict:
 def run_one(config: Config, controller, draw: RunDraw, steps: int, motors=None) -> dict:
     """One closed loop of the draw; its results (no timing). motors: the MotorOptions of the
     motor-level plant (None: the body-torque plant)."""
-    failure = None
+    return run_result(config, draw, *fly(config, controller, draw, steps, motors))
+
+
+def fly(config: Config, controller, draw: RunDraw, steps: int, motors=None):
+    """The closed loop of the draw: (its Trajectory, up to where it stopped; the reason it
+    stopped, None when it ran all the steps)."""
     try:
-        trajectory = run_closed_loop(config, controller,
-                                     draw.scenario(config, steps), steps, draw.plant,
-                                     progress=False, motors=motors)
+        return run_closed_loop(config, controller, draw.scenario(config, steps), steps,
+                               draw.plant, progress=False, motors=motors), None
     except ClosedLoopError as exc:
-        trajectory, failure = exc.trajectory, str(exc)
+        return exc.trajectory, str(exc)
+
+
+def run_result(config: Config, draw: RunDraw, trajectory, failure: str | None) -> dict:
+    """A run's results (no timing) from its closed loop (fly)."""
     result = {"index": draw.index, "overload": draw.overload, "parameters": draw.parameters(),
               "steps_completed": trajectory.steps, "failure": failure}
     if trajectory.steps == 0:

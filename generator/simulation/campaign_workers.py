@@ -40,28 +40,35 @@ class WorkerSetup:
     controller: str = "c-rti"  # or "pid", the firmware's PID (the motor-level plant)
     motors: object = None  # the motor-level plant's MotorOptions; None: the body-torque plant
 
-    def make_controllers(self) -> dict:
-        """The controller of each kind of run (input_delay False/True): with
-        delay_compensation, each kind gets one with input_delay_steps matching its delay;
-        without, the configuration's own controller runs both. The pid controller has no
-        delay to compensate: one runs both."""
+    def make_controller(self, delayed: bool):
+        """The controller of the runs that drew the input delay (delayed) or not: with
+        delay_compensation, one with input_delay_steps matching it; without, the
+        configuration's own. The pid controller has no delay to compensate."""
         if self.controller == "pid":
             from attitude_nmpc.controllers.pid import PidController
-            pid = PidController(self.config)
-            return {False: pid, True: pid}
+            return PidController(self.config)
         from attitude_nmpc.controllers.c_rti import CRtiController  # cffi and the build
+        config = (self.config.with_changes(input_delay_steps=int(delayed))
+                  if self.delay_compensation else self.config)
+        return CRtiController(config, precision=self.precision, build_root=self.build_root)
 
-        def build(config):
-            return CRtiController(config, precision=self.precision, build_root=self.build_root)
-        if not self.delay_compensation:
-            plain = build(self.config)
-            return {False: plain, True: plain}
-        return {delayed: build(self.config.with_changes(input_delay_steps=int(delayed)))
-                for delayed in (False, True)}
+    def make_controllers(self) -> dict:
+        """The controller of each kind of run (input_delay False/True), one object for both
+        when they are the same controller (pid, or without delay_compensation)."""
+        if self.controller == "pid" or not self.delay_compensation:
+            one = self.make_controller(False)
+            return {False: one, True: one}
+        return {delayed: self.make_controller(delayed) for delayed in (False, True)}
+
+    def flown(self, draw: RunDraw) -> RunDraw:
+        """The draw as the controller flies it: the pid runs in the firmware's loop, with no
+        sample of delay."""
+        if self.controller == "pid":
+            return replace(draw, plant=replace(draw.plant, input_delay=False))
+        return draw
 
     def run(self, controllers: dict, draw: RunDraw) -> dict:
-        if self.controller == "pid":  # in the firmware's loop: no sample of delay
-            draw = replace(draw, plant=replace(draw.plant, input_delay=False))
+        draw = self.flown(draw)
         return run_one(self.config, controllers[draw.plant.input_delay], draw, self.steps,
                        self.motors)
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from attitude_nmpc.simulation import campaign
-from attitude_nmpc import cli
+from attitude_nmpc import api, cli
 from attitude_nmpc.simulation.campaign_report import (FIGURE_FILE, REPORT_FILE, summary_table,
                                                       write_figure, write_report)
 from attitude_nmpc.config import load_config
@@ -396,20 +396,28 @@ def test_the_figure_is_written_for_a_campaign_with_diverged_runs(config, tmp_pat
     assert write_figure(report, tmp_path).stat().st_size > 10_000
 
 
-def test_known_delay_is_compensated(config, build_root):
+NO_LAG = campaign.DrawRanges(lag_range=(0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def compensated(config, build_root):
+    """Seed 0's first 6 runs, 400 steps, no actuator lag, the delay compensated."""
+    return campaign.run_campaign(config, 6, seed=0, steps=400, workers=2,
+                                 build_root=build_root, progress=False,
+                                 delay_compensation=True, ranges=NO_LAG)
+
+
+def test_known_delay_is_compensated(config, build_root, compensated):
     """--delay-compensation: the runs that draw the delay get a controller with
     input_delay_steps = 1. Without actuator lag, seed 0's first runs include delayed ones in
     which the plain controller leaves the limits far behind (worst ratios 3.0 and 3.8; since
     the ladder keeps the shifted plan only within the limits they no longer diverge) and
     which the compensated one flies certified within the limits."""
-    no_lag = campaign.DrawRanges(lag_range=(0.0, 0.0))
-    draws = [campaign.draw_run(config, 0, i, 400, no_lag) for i in range(6)]
+    draws = [campaign.draw_run(config, 0, i, 400, NO_LAG) for i in range(6)]
     assert any(d.plant.input_delay for d in draws)
     plain = campaign.run_campaign(config, 6, seed=0, steps=400, workers=1,
-                                  build_root=build_root, progress=False, ranges=no_lag)
-    known = campaign.run_campaign(config, 6, seed=0, steps=400, workers=2,
-                                  build_root=build_root, progress=False,
-                                  delay_compensation=True, ranges=no_lag)
+                                  build_root=build_root, progress=False, ranges=NO_LAG)
+    known = compensated
     assert known["delay_compensation"] is True and plain["delay_compensation"] is False
     delayed = [d.index for d in draws if d.plant.input_delay]
     assert any(plain["runs_detail"][i]["worst_constraint"]["ratio"] > 2.0 for i in delayed)
@@ -421,6 +429,56 @@ def test_known_delay_is_compensated(config, build_root):
     for d in draws:
         if not d.plant.input_delay:
             assert known["runs_detail"][d.index] == plain["runs_detail"][d.index]
+
+
+def test_a_replayed_run_is_the_campaigns_with_its_trajectory(config, build_root, compensated):
+    """replay_run flies run i alone with the controller of its kind (here a delayed and an
+    undelayed run of a compensated campaign) and gives the campaign's result for it, from
+    its own closed loop: the trajectory's steps and worst tilt are the result's."""
+    delayed = [r["index"] for r in compensated["runs_detail"] if r["parameters"]["input_delay"]]
+    plain = [r["index"] for r in compensated["runs_detail"]
+             if not r["parameters"]["input_delay"]]
+    for index in (delayed[0], plain[0]):
+        replayed = api.replay_campaign_run(config, index, seed=0, steps=400,
+                                           build_root=build_root, delay_compensation=True,
+                                           ranges=NO_LAG)
+        assert json.dumps(replayed.result, sort_keys=True) == json.dumps(
+            compensated["runs_detail"][index], sort_keys=True)
+        assert replayed.trajectory.steps == replayed.result["steps_completed"] == 400
+        tilt = np.degrees(np.max(np.abs(replayed.trajectory.eta[:, :2]), axis=0))
+        np.testing.assert_allclose(tilt, replayed.result["max_abs_tilt_deg"], rtol=1e-12)
+
+
+def test_the_cli_replays_a_run_and_writes_its_trajectory(tmp_path, capsys):
+    """campaign --replay-run I with the options of a campaign: run I's entry of its
+    campaign.json, its trajectory and metrics, and the campaign's exit status for it."""
+    options = [str(PAPER_TOML), "--samples", "60", "--seed", "3"]
+    cli.main(["campaign", *options, "--runs", "2", "--workers", "1",
+              "--out", str(tmp_path / "all")])
+    report = json.loads((tmp_path / "all" / REPORT_FILE).read_text())
+    capsys.readouterr()
+    out = tmp_path / "one"
+    code = cli.main(["campaign", *options, "--replay-run", "1", "--out", str(out)])
+    printed = capsys.readouterr().out
+    run = json.loads((out / "run.json").read_text())
+    assert run == report["runs_detail"][1]
+    assert code == (1 if run["failed"] else 0)
+    rows = (out / "trajectory.csv").read_text().splitlines()
+    assert len(rows) == 1 + 60
+    assert json.loads((out / "metrics.json").read_text())["steps"] == 60
+    assert printed.startswith("campaign run 1:\n")
+    assert ("verdict: " + ("FAILED" if run["failed"] else "passed")) in printed
+
+
+@pytest.mark.parametrize("options, message", [
+    ([], "--runs N (or --replay-run I)"),
+    (["--runs", "2", "--replay-run", "2"], "--replay-run 2 is not among the 2 runs (0..1)"),
+    (["--replay-run", "0", "--workers", "2"], "--workers and --scheduler do not apply"),
+    (["--runs", "2", "--plot"], "--plot draws one run's figures: it needs --replay-run I"),
+])
+def test_bad_replay_options_are_refused(options, message, tmp_path, capsys):
+    assert cli.main(["campaign", str(PAPER_TOML), "--out", str(tmp_path), *options]) == 2
+    assert message in capsys.readouterr().err
 
 
 @pytest.fixture(scope="module")
