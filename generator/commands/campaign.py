@@ -180,9 +180,11 @@ def option_error(args) -> str | None:
             return "--plot draws one run's figures: it needs --replay-run I"
         return None
     if args.runs is not None and args.replay_run >= args.runs:
-        return f"--replay-run {args.replay_run} is not among the {args.runs} runs (0..{args.runs - 1})"
+        return (f"--replay-run {args.replay_run} is not among the {args.runs} runs "
+                f"(0..{args.runs - 1})")
     if args.scheduler is not None or args.workers is not None:
-        return "--replay-run flies one run in this process: --workers and --scheduler do not apply"
+        return ("--replay-run flies one run in this process: --workers and --scheduler do "
+                "not apply")
     return None
 
 

@@ -377,14 +377,13 @@ def failures_by_lag(results: list[dict], lag_range: tuple[float, float] | None,
     as ratios of it."""
     if lag_range is None or not lag_range[1] > lag_range[0]:
         return None
-    lo, hi = lag_range
-    edges = np.linspace(lo, hi, LAG_BINS + 1)
+    edges = np.linspace(lag_range[0], lag_range[1], LAG_BINS + 1)
+    # band k holds edges[k] <= lag < edges[k + 1]; the last one also the range's upper end
+    band_of = [min(int(np.searchsorted(edges, r["parameters"]["actuator_lag"], side="right"))
+                   - 1, LAG_BINS - 1) for r in results]
     bands = []
     for k in range(LAG_BINS):
-        def in_band(r, k=k):  # the last band is closed: hi was drawn as well
-            lag = r["parameters"]["actuator_lag"]
-            return edges[k] <= lag < edges[k + 1] or (k == LAG_BINS - 1 and lag == hi)
-        members = [r for r in results if in_band(r)]
+        members = [r for r, b in zip(results, band_of) if b == k]
         band = {"lag_s": [float(edges[k]), float(edges[k + 1])],
                 **{key: {"runs": sum(1 for r in members
                                      if r["parameters"]["input_delay"] == delayed),
