@@ -46,17 +46,17 @@ def _lag_margin_line(report: dict, lag: dict) -> list[str]:
 
 def _offset_axis_line(a: dict) -> list[str]:
     """Which axes the runs ended a hold off on (a run off on two axes counts on both)."""
-    by_axis = a.get("offset_failed_by_axis")
-    if not a["failed_by_reason"]["offset"] or by_axis is None:
+    if not a["failed_by_reason"]["offset"]:
         return []
+    by_axis = a["offset_failed_by_axis"]
     return [f"      off on roll {by_axis['phi']}, pitch {by_axis['theta']}, yaw "
             f"{by_axis['psi']} (runs)"]
 
 
 def _lag_band_lines(a: dict) -> list[str]:
     """The failed runs per band of the drawn actuator lag, with and without the delay."""
-    bands = a.get("failed_by_lag")
-    if not bands:
+    bands = a["failed_by_lag"]
+    if bands is None:
         return []
     spans = []
     for band in bands:
@@ -65,7 +65,9 @@ def _lag_band_lines(a: dict) -> list[str]:
                  f" ({band['ratio'][0]:.2f}-{band['ratio'][1]:.2f}x the modeled)")
         spans.append(f"{1e3 * lo:.1f}-{1e3 * hi:.1f} ms{ratio}")
     width = max(len(span) for span in spans)
-    count = lambda c: f"{c['failed']} / {c['runs']}"
+
+    def count(c: dict) -> str:
+        return f"{c['failed']} / {c['runs']}"
     lines = ["  failed runs / runs by the true actuator lag:",
              f"    {'':{width}s}  {'with the delay':>14s}  {'without':>10s}"]
     lines += [f"    {span:{width}s}  {count(band['with_delay']):>14s}  "
